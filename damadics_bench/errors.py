@@ -1,0 +1,43 @@
+"""The one exception family of damadics-bench.
+
+The library raises these and never prints or exits; the CLI catches :class:`DamadicsError`, prints its message
+once (no traceback unless ``--debug``) and exits with :attr:`DamadicsError.exit_code`.
+"""
+
+from __future__ import annotations
+
+
+class DamadicsError(Exception):
+    """Base class of every error the library raises on purpose."""
+
+    exit_code = 1
+
+
+class ScenarioError(DamadicsError):
+    """A scenario file or object is malformed: bad YAML, unknown key, wrong type, value out of range."""
+
+
+class InputDataError(DamadicsError):
+    """A measured or recorded input file is missing, unreadable, or holds unusable values."""
+
+
+class ModelError(DamadicsError):
+    """An unknown model id or an invalid calibrated model file."""
+
+
+class DatasetError(DamadicsError):
+    """A dataset file or directory cannot be read or written."""
+
+
+class DetectorError(DamadicsError):
+    """A detector cannot be found, imported, or breaks its contract."""
+
+
+class ScoreError(DamadicsError):
+    """Inputs to the scorer are inconsistent (lengths, shapes, zone times)."""
+
+
+class RegressionFound(DamadicsError):
+    """A comparison against a stored baseline found a regression."""
+
+    exit_code = 3

@@ -1,0 +1,25 @@
+"""The FGen fault-strength profile (model-spec §6.1)."""
+
+from __future__ import annotations
+
+from .._jit import njit
+
+#: FGen's stand-in for an infinite rate or time.
+FGEN_INFINITY = 1e26
+
+
+@njit
+def fgen_strength(t, start_s, strength, development_s, direction, stop_s):
+    """Signed fault value f(t) [-] of one FGen event.
+
+    ``start_s`` [s] is where the ramp begins (f = 0 exactly there), ``strength`` [-] the maximum magnitude MFS,
+    ``development_s`` [s] the time to reach it (0 = abrupt: full strength from the next instant on),
+    ``direction`` ±1 and ``stop_s`` [s] the time from which f = 0 (use FGEN_INFINITY for never).
+    """
+    if t < start_s or t >= stop_s:
+        return 0.0
+    rate = strength / development_s if development_s > 0.0 else FGEN_INFINITY
+    ramp = rate * (t - start_s)
+    if ramp > strength:
+        ramp = strength
+    return direction * ramp

@@ -1,0 +1,30 @@
+"""Shared test helpers.
+
+Reference data (real measurements and original Simulink output) is read from ``../shared/data`` beside the
+checkout, or from the folder named by ``DAMADICS_DATA``. When a file is missing the test is skipped locally and
+fails in CI (``CI=true``), so CI never passes without the reference checks.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import pytest
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+def data_dir() -> Path:
+    return Path(os.environ.get("DAMADICS_DATA", REPO.parent / "shared" / "data"))
+
+
+def shared_data(name: str) -> Path:
+    """Path of a reference data file; skip (locally) or fail (CI) when it is absent."""
+    path = data_dir() / name
+    if not path.is_file():
+        msg = f"reference data file {path} is missing (set DAMADICS_DATA to the folder holding it)"
+        if os.environ.get("CI", "").lower() in ("1", "true", "yes"):
+            pytest.fail(msg)
+        pytest.skip(msg)
+    return path
