@@ -13,12 +13,14 @@ from typing import NamedTuple
 import numpy as np
 
 from ..errors import ModelError
+from ..signals import BY_NAME
+
+SPAN = {name: s.span for name, s in BY_NAME.items()}
 
 
-def _table(*values: float) -> np.ndarray:
-    a = np.array(values, dtype=np.float64)
-    a.setflags(write=False)
-    return a
+def _table(*values: float) -> tuple[float, ...]:
+    # Tables are tuples of floats: immutable, and the compiled kernel passes them without reference counting.
+    return tuple(float(v) for v in values)
 
 
 class ActuatorParams(NamedTuple):
@@ -27,8 +29,8 @@ class ActuatorParams(NamedTuple):
     filter_input_max: float  # hardware saturation of the filter input [-]
     controller_gain: float  # P gain of the positioner [-]
     zoh_steps: int  # controller zero-order hold, in integration steps (0.035 s / 2.5 ms)
-    ep_cvi: np.ndarray  # E/P table: controller output [-]
-    ep_out: np.ndarray  # E/P table: normalised valve opening of the pneumatic amplifier [-]
+    ep_cvi: tuple[float, ...]  # E/P table: controller output [-]
+    ep_out: tuple[float, ...]  # E/P table: normalised valve opening of the pneumatic amplifier [-]
     lever_m: float  # feedback lever length [m]
     lever_offset_m: float  # feedback lever initial adjustment [m]
     lever_deg_per_span: float  # feedback angle for 100 % of span [deg]
@@ -67,20 +69,26 @@ class ActuatorParams(NamedTuple):
     plug_diameter_m: float  # for the plug force Fvc [m]
     vapour_a_k: float  # log10 pv = b - a/T [K]
     vapour_b: float
-    rc_p1_pa: np.ndarray  # critical pressure ratio table: inlet pressure [Pa]
-    rc_value: np.ndarray  # ... critical pressure ratio [-]
-    km_travel_pct: np.ndarray  # pressure recovery table: relative travel [%]
-    km_value: np.ndarray  # ... Km [-]
-    compressibility_t_c: np.ndarray  # water compressibility table: temperature [degC]
-    compressibility_per_pa: np.ndarray  # ... [1/Pa]
+    rc_p1_pa: tuple[float, ...]  # critical pressure ratio table: inlet pressure [Pa]
+    rc_value: tuple[float, ...]  # ... critical pressure ratio [-]
+    km_travel_pct: tuple[float, ...]  # pressure recovery table: relative travel [%]
+    km_value: tuple[float, ...]  # ... Km [-]
+    compressibility_t_c: tuple[float, ...]  # water compressibility table: temperature [degC]
+    compressibility_per_pa: tuple[float, ...]  # ... [1/Pa]
     density_t_max_c: float  # temperature clip of the density model [degC]
     # bypass (§4.9)
     bypass_kvs_m3_per_h: float
-    bypass_km_value: np.ndarray  # Km of the bypass vs closing travel 0, 10, ..., 100 % [-]
+    bypass_km_travel_pct: tuple[float, ...]  # bypass pressure recovery table: relative closing travel [%]
+    bypass_km_value: tuple[float, ...]  # ... Km of the bypass [-]
     # external blocks and transducer ranges (§4.10, §2.2)
     pressure_max_pa: float
     temperature_in_max_c: float
     temperature_max_c: float
+    # transducer spans (§2.2): a reading is clip(value / span, 0, 1)
+    span_p_pa: float
+    span_t_c: float
+    span_x_m: float
+    span_f_t_h: float
     # noise (§4.11)
     noise_sigma: float  # Gaussian noise of every transducer [normalised]
     mains_amplitude: float  # 50 Hz interference amplitude [normalised]
@@ -137,10 +145,15 @@ DABLIB_1_22 = ActuatorParams(
     compressibility_per_pa=_table(5.26e-10, 5.02e-10, 4.81e-10, 4.69e-10, 4.42e-10),
     density_t_max_c=110.0,
     bypass_kvs_m3_per_h=19.75,
+    bypass_km_travel_pct=_table(*range(0, 101, 10)),
     bypass_km_value=_table(0.45, 0.5, 0.555, 0.61, 0.67, 0.725, 0.785, 0.85, 0.90, 0.95, 1.00),
     pressure_max_pa=4.0e6,
     temperature_in_max_c=200.0,
     temperature_max_c=300.0,
+    span_p_pa=SPAN["P1"],
+    span_t_c=SPAN["T1"],
+    span_x_m=SPAN["X"],
+    span_f_t_h=SPAN["F"],
     noise_sigma=np.sqrt(0.0025 * 2 / 1e6 / 0.0025),  # band-limited white noise: Cov / Ts = 2e-6
     mains_amplitude=0.0025,
     mains_hz=50.0,

@@ -1,0 +1,178 @@
+"""The run driver: resolves a scenario into kernel arrays, draws the noise, and integrates chunk by chunk."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any, Callable, Iterable, Sequence
+
+import numpy as np
+import pandas as pd
+
+from ..errors import ScenarioError
+from ..faults.catalogue import get_fault
+from ..faults.profile import FGEN_INFINITY
+from ..physics.parameters import STEP_S, ActuatorParams
+from ..signals import ALL_COLUMNS, BY_NAME, FAULT_ID, INPUTS, TIME
+from . import kernel as K
+
+#: Major steps integrated per kernel call; bounds the memory of the noise buffers (about 0.5 MB).
+CHUNK_STEPS = 1 << 16
+
+
+@dataclass(frozen=True)
+class FaultEvent:
+    """One FGen event in kernel terms: fault (id), start [s], strength (magnitude) [-], development [s],
+    direction (±1), stop [s] or None."""
+
+    fault: str
+    start_s: float
+    strength: float
+    development_s: float = 0.0
+    direction: int | None = None
+    stop_s: float | None = None
+
+
+def encode_inputs(terms_by_input: dict[str, Sequence[Any]]):
+    """Flatten each input's primitive terms (Const, Sine, Ramp, Table) into the kernel's arrays."""
+    kinds, pars, t_first, t_len, tab_t, tab_v = [], [], [], [], [], []
+    first, count = [], []
+    n_tab = 0
+    for name in INPUTS:
+        terms = list(terms_by_input[name])
+        first.append(len(kinds))
+        count.append(len(terms))
+        for term in terms:
+            kind = type(term).__name__
+            a, n = 0, 0
+            if kind == "Const":
+                code, par = K.TERM_CONST, (term.value, 0.0, 0.0, 0.0)
+            elif kind == "Sine":
+                code, par = K.TERM_SINE, (term.mean, term.amplitude, term.frequency_hz, term.phase_rad)
+            elif kind == "Ramp":
+                code, par = K.TERM_RAMP, (term.start_s, term.slope, term.initial, 0.0)
+            elif kind == "Table":
+                tt = np.asarray(term.t, dtype=np.float64)
+                vv = np.asarray(term.v, dtype=np.float64)
+                code, par, a, n = K.TERM_TABLE, (0.0, 0.0, 0.0, 0.0), n_tab, len(tt)
+                tab_t.append(tt)
+                tab_v.append(vv)
+                n_tab += n
+            else:
+                raise TypeError(f"unknown input term {term!r}")
+            kinds.append(code)
+            pars.append(par)
+            t_first.append(a)
+            t_len.append(n)
+    cat = lambda parts: np.concatenate(parts) if parts else np.zeros(1)  # noqa: E731
+    return (
+        np.asarray(first, dtype=np.int64),
+        np.asarray(count, dtype=np.int64),
+        np.asarray(kinds, dtype=np.int64),
+        np.asarray(pars, dtype=np.float64).reshape(-1, 4),
+        np.asarray(t_first, dtype=np.int64),
+        np.asarray(t_len, dtype=np.int64),
+        cat(tab_t),
+        cat(tab_v),
+    )
+
+
+def encode_faults(events: Iterable[Any]):
+    """Fault events (objects with fault, start_s, strength, development_s, direction, stop_s) as kernel arrays."""
+    idx, par = [], []
+    for ev in events:
+        fault = get_fault(ev.fault)
+        direction = fault.direction if ev.direction is None else int(ev.direction)
+        stop = FGEN_INFINITY if ev.stop_s is None else float(ev.stop_s)
+        idx.append(fault.index)
+        par.append((float(ev.start_s), float(ev.strength), float(ev.development_s or 0.0),
+                    1.0 if direction >= 0 else -1.0, stop))
+    return np.asarray(idx, dtype=np.int64), np.asarray(par, dtype=np.float64).reshape(-1, 5)
+
+
+def noise_generators(seed: int) -> dict[str, np.random.Generator]:
+    """One generator per transducer, derived from the scenario seed and DABLib's transducer seed."""
+    return {name: np.random.default_rng(np.random.SeedSequence([int(seed), s.seed])) for name, s in BY_NAME.items()}
+
+
+def row_count(duration_s: float, sample_time_s: float) -> int:
+    """Number of output rows at 0, Ts, 2 Ts, ... strictly below ``duration_s``."""
+    return max(1, math.ceil(duration_s / sample_time_s - 1e-9))
+
+
+def steps_per_row(sample_time_s: float) -> int:
+    m = round(sample_time_s / STEP_S)
+    if m < 1 or abs(m * STEP_S - sample_time_s) > 1e-9 * max(1.0, sample_time_s):
+        raise ScenarioError(f"sample_time_s must be a positive multiple of {STEP_S} s, got {sample_time_s}")
+    return m
+
+
+@dataclass
+class SimulationResult:
+    """Output rows of one run: measurements, fault label and ground truth (columns of ``signals.ALL_COLUMNS``)."""
+
+    time_s: np.ndarray
+    values: np.ndarray  # (rows, len(ALL_COLUMNS) - 1)
+    metadata: dict = field(default_factory=dict)
+
+    def __len__(self) -> int:
+        return len(self.time_s)
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        if name == TIME:
+            return self.time_s
+        return self.values[:, ALL_COLUMNS.index(name) - 1]
+
+    def to_pandas(self) -> pd.DataFrame:
+        df = pd.DataFrame(self.values, columns=list(ALL_COLUMNS[1:]))
+        df.insert(0, TIME, self.time_s)
+        df[FAULT_ID] = df[FAULT_ID].astype(np.int8)
+        return df
+
+
+def run(
+    params: ActuatorParams,
+    terms_by_input: dict[str, Sequence[Any]],
+    events: Iterable[Any] = (),
+    *,
+    duration_s: float,
+    sample_time_s: float = 1.0,
+    seed: int = 0,
+    noise: bool = True,
+    progress: Callable[[float], None] | None = None,
+) -> SimulationResult:
+    """Simulate the actuator and return its output rows.
+
+    ``terms_by_input`` maps CV, P1 [Pa], P2 [Pa], T1 [degC] to lists of primitive terms; ``events`` are fault
+    events; ``progress`` is called with the simulated time [s] reached after each chunk.
+    """
+    row_every = steps_per_row(sample_time_s)
+    n_rows = row_count(duration_s, sample_time_s)
+    n_steps = (n_rows - 1) * row_every + 1
+    inputs = encode_inputs(terms_by_input)
+    faults = encode_faults(events)
+    rngs = noise_generators(seed)
+    sigma = params.noise_sigma
+    row_rngs = [rngs[name] for name in ("P1", "P2", "T1", "X", "F")]
+
+    state = np.empty(K.N_STATE)
+    mem = np.empty(K.N_MEM)
+    K.initial_state(params, state, mem)
+    out = np.empty((n_rows, K.N_OUT))
+    rows_per_chunk = max(1, CHUNK_STEPS // row_every)
+    for row0 in range(0, n_rows, rows_per_chunk):
+        rows = min(rows_per_chunk, n_rows - row0)
+        k0 = row0 * row_every
+        steps = min(rows * row_every, n_steps - k0)
+        if noise:
+            cv_noise = sigma * rngs["CV"].standard_normal(steps)
+            row_noise = np.column_stack([sigma * g.standard_normal(rows) for g in row_rngs])
+        else:
+            cv_noise = np.zeros(steps)
+            row_noise = np.zeros((rows, K.N_ROW_NOISE))
+        K.advance(state, mem, k0, steps, STEP_S, row_every, params, inputs, faults, cv_noise, row_noise, noise,
+                  out[row0:row0 + rows], row0)
+        if progress is not None:
+            progress((k0 + steps - 1) * STEP_S)
+    time_s = np.arange(n_rows) * (row_every * STEP_S)
+    return SimulationResult(time_s=time_s, values=out)
