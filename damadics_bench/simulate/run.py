@@ -176,3 +176,53 @@ def run(
             progress((k0 + steps - 1) * STEP_S)
     time_s = np.arange(n_rows) * (row_every * STEP_S)
     return SimulationResult(time_s=time_s, values=out)
+
+
+def provenance(scenario) -> dict:
+    """What a run file records about how it was made: the resolved scenario, its hash, seed, model, versions."""
+    import numba
+
+    from .. import __version__
+
+    return {
+        "scenario_id": scenario.id,
+        "scenario": scenario.resolved(),
+        "scenario_sha256": scenario.content_hash(),
+        "seed": scenario.seed,
+        "model": scenario.model,
+        "noise": scenario.noise,
+        "sample_time_s": scenario.sample_time_s,
+        "integrator": {"method": "rk4", "step_s": STEP_S},
+        "package": "damadics-bench",
+        "package_version": __version__,
+        "numpy_version": np.__version__,
+        "numba_version": numba.__version__,
+    }
+
+
+def simulate(scenario, *, progress: Callable[[float], None] | None = None) -> SimulationResult:
+    """Simulate a scenario (a :class:`~damadics_bench.scenario.Scenario` or the path of a YAML file)."""
+    from ..physics.parameters import get_model
+    from ..scenario import Scenario, load_scenario
+
+    if not isinstance(scenario, Scenario):
+        scenario = load_scenario(scenario)
+    params = get_model(scenario.model) if scenario.model_path is None else _calibrated(scenario.model_path)
+    result = run(
+        params,
+        scenario.input_terms(),
+        scenario.faults,
+        duration_s=scenario.duration_s,
+        sample_time_s=scenario.sample_time_s,
+        seed=scenario.seed,
+        noise=scenario.noise,
+        progress=progress,
+    )
+    result.metadata = provenance(scenario)
+    return result
+
+
+def _calibrated(path):
+    from ..errors import ModelError
+
+    raise ModelError(f"{path}: calibrated model files are not supported by this version of damadics-bench")

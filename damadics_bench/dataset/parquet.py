@@ -1,0 +1,82 @@
+"""Run files: one Parquet file per run with a fixed Arrow schema and the provenance in the file metadata.
+
+Files are written atomically (a temporary name in the same folder, then a rename), so a reader never sees a
+partial file. Any Parquet reader can open them: the provenance is plain JSON under the metadata key ``damadics``.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+from pathlib import Path
+
+import pandas as pd
+import pyarrow as pa
+import pyarrow.parquet as pq
+
+from ..errors import DatasetError
+from ..signals import ALL_COLUMNS, BY_NAME, FAULT_ID, TIME, TRUTH
+
+METADATA_KEY = b"damadics"
+_UNITS = {TIME: "s", FAULT_ID: "1..19 (0 = none)", "fault_strength": "1 (signed)"}
+_UNITS.update({name: f"1 (of {s.span:g} {s.unit})" for name, s in BY_NAME.items()})
+_UNITS.update({s.name: s.unit for s in TRUTH})
+
+
+def arrow_schema(columns=ALL_COLUMNS, metadata: dict | None = None) -> pa.Schema:
+    fields = [
+        pa.field(name, pa.int8() if name == FAULT_ID else pa.float64(), nullable=False,
+                 metadata={b"unit": _UNITS[name].encode()})
+        for name in columns
+    ]
+    meta = {METADATA_KEY: json.dumps(metadata, sort_keys=True).encode()} if metadata is not None else None
+    return pa.schema(fields, metadata=meta)
+
+
+def write_table_atomic(table: pa.Table, path: str | os.PathLike) -> Path:
+    """Write ``table`` to ``path`` through a temporary file in the same folder and a rename."""
+    path = Path(path)
+    folder = path.parent if str(path.parent) else Path(".")
+    if folder.exists() and not folder.is_dir():
+        raise DatasetError(f"{folder} is not a directory")
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=folder)
+    except OSError as exc:
+        raise DatasetError(f"cannot write to {folder}: {exc.strerror or exc}") from None
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            pq.write_table(table, fh, compression="zstd")
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    return path
+
+
+def write_run(result, path: str | os.PathLike, *, columns=ALL_COLUMNS, metadata: dict | None = None) -> Path:
+    """Write a :class:`~damadics_bench.simulate.SimulationResult` (only ``columns``) with its provenance."""
+    meta = result.metadata if metadata is None else metadata
+    schema = arrow_schema(columns, meta)
+    arrays = [pa.array(result[name], type=schema.field(name).type) for name in columns]
+    return write_table_atomic(pa.Table.from_arrays(arrays, schema=schema), path)
+
+
+def read_metadata(path: str | os.PathLike) -> dict:
+    """The provenance stored in a run file."""
+    try:
+        meta = pq.read_schema(path).metadata or {}
+    except (OSError, pa.ArrowInvalid) as exc:
+        raise DatasetError(f"{path}: not a readable Parquet file ({exc})") from None
+    if METADATA_KEY not in meta:
+        raise DatasetError(f"{path}: not a damadics-bench run file (no '{METADATA_KEY.decode()}' metadata)")
+    return json.loads(meta[METADATA_KEY])
+
+
+def read_run(path: str | os.PathLike) -> tuple[pd.DataFrame, dict]:
+    """(data, provenance) of a run file."""
+    meta = read_metadata(path)
+    return pq.read_table(path).to_pandas(), meta
