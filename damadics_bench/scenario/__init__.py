@@ -1,0 +1,39 @@
+"""Scenarios: the YAML format, its validation, and the input trajectories as primitive terms.
+
+``load_scenario(path)`` reads and checks a file; ``Scenario.input_terms()`` gives each input as a list of
+:mod:`~damadics_bench.scenario.terms` primitives for the simulation kernel; ``resolved()`` and ``content_hash()``
+identify a scenario in dataset metadata; ``scenario_json_schema()`` is for editors.
+"""
+
+from .schema import (
+    Benchmark,
+    FaultEvent,
+    FileSpec,
+    Inputs,
+    Scenario,
+    Trajectory,
+    scenario_from_dict,
+    scenario_json_schema,
+)
+from .terms import Const, Ramp, Sine, Table, Term, evaluate_terms
+from .yaml_io import ScenarioLoader, load_scenario, parse_yaml
+
+__all__ = [
+    "Benchmark",
+    "Const",
+    "FaultEvent",
+    "FileSpec",
+    "Inputs",
+    "Ramp",
+    "Scenario",
+    "ScenarioLoader",
+    "Sine",
+    "Table",
+    "Term",
+    "Trajectory",
+    "evaluate_terms",
+    "load_scenario",
+    "parse_yaml",
+    "scenario_from_dict",
+    "scenario_json_schema",
+]

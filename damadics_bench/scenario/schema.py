@@ -1,0 +1,666 @@
+"""The scenario format: pydantic models, their checks, and the translation of validation errors into messages.
+
+A scenario says how long to simulate and how often to record, which model and seed to use, how the four physical
+inputs move, which faults happen when, and where the benchmark zone lies. Every model forbids unknown keys. Numbers
+are strict: ``"3.5e6"`` (a string) or ``true`` is not accepted where a number is expected.
+
+Validation never lets a pydantic error escape: :func:`scenario_from_dict` turns it into a :class:`ScenarioError`
+listing every problem, one per line, each naming the scenario source and the field path. Data files named by
+``file`` inputs are read after the structure is valid; their problems raise :class:`InputDataError`.
+"""
+
+from __future__ import annotations
+
+import difflib
+import hashlib
+import json
+import math
+import types
+from pathlib import Path
+from typing import Annotated, Any, Optional, Union, get_args, get_origin
+
+import numpy as np
+from annotated_types import MinLen
+from pydantic import (
+    AllowInfNan,
+    BaseModel,
+    BeforeValidator,
+    ConfigDict,
+    Field,
+    PrivateAttr,
+    Strict,
+    StrictBool,
+    StrictInt,
+    ValidationError,
+    ValidationInfo,
+    field_validator,
+    model_validator,
+)
+from pydantic_core import PydanticCustomError
+
+from ..errors import ModelError, ScenarioError
+from ..faults.catalogue import get_fault
+from ..physics.parameters import STEP_S, get_model
+from ..signals import INPUTS
+from . import terms as T
+from .datafiles import load_column
+
+#: Relative tolerance for "sample_time_s is a multiple of the integration step" (float noise in decimal input).
+MULTIPLE_RTOL = 1e-9
+MODEL_FILE_SUFFIXES = (".yaml", ".yml")
+TRAJECTORY_KINDS = ("constant", "sine", "steps", "ramp", "piecewise_linear", "sum", "file")
+ID_PATTERN = r"^[A-Za-z0-9][A-Za-z0-9._-]*$"
+
+# ---------------------------------------------------------------------------------------------------------------
+# helpers
+
+
+def _num(x: float) -> str:
+    """A number as people write it: 1725 rather than 1725.0."""
+    if isinstance(x, float) and x.is_integer() and abs(x) < 1e15:
+        return str(int(x))
+    return repr(x)
+
+
+def describe(value: Any) -> str:
+    """Short description of a found value for an error message."""
+    if value is None:
+        return "null"
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, (int, float)):
+        return _num(value)
+    if isinstance(value, str):
+        return f"the string {value!r}" if len(value) <= 40 else f"the string {value[:37] + '...'!r}"
+    if isinstance(value, dict):
+        text = repr(value)
+        return f"the mapping {text}" if len(text) <= 50 else f"a mapping with keys {', '.join(map(str, value))}"
+    if isinstance(value, (list, tuple)):
+        text = repr(list(value))
+        return f"the list {text}" if len(text) <= 50 else f"a list of {len(value)} items"
+    return f"a {type(value).__name__}"
+
+
+def _fail(msg: str, *field: str | int) -> PydanticCustomError:
+    """An error for a validator to raise; ``field`` extends the error's location (e.g. the checked sub-field)."""
+    return PydanticCustomError("scenario", "{msg}", {"msg": msg, "field": tuple(field)})
+
+
+def _base_dir(info: ValidationInfo) -> Path:
+    ctx = info.context or {}
+    base = ctx.get("base_dir")
+    return Path(base) if base is not None else Path.cwd()
+
+
+def _check_pair(value: Any) -> Any:
+    if isinstance(value, (list, tuple)) and len(value) == 2:
+        return value
+    raise _fail(f"must be a [time_s, value] pair, got {describe(value)}")
+
+
+#: A finite number; ints are accepted and stored as float, strings and booleans are not.
+Num = Annotated[float, Strict(), AllowInfNan(False)]
+Pair = Annotated[tuple[Num, Num], BeforeValidator(_check_pair)]
+Points = Annotated[list[Pair], MinLen(1)]
+
+
+class _Model(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# trajectories
+
+
+class SineSpec(_Model):
+    """``mean + amplitude * sin(2 pi frequency_hz t + phase_rad)``."""
+
+    mean: Num
+    amplitude: Num
+    frequency_hz: Annotated[Num, Field(ge=0)]
+    phase_rad: Num = 0.0
+
+
+class RampSpec(_Model):
+    """``initial + slope * max(0, t - start_s)``; ``slope`` in units per second."""
+
+    start_s: Num = 0.0
+    slope: Num
+    initial: Num = 0.0
+
+
+class PiecewiseLinearSpec(_Model):
+    """Straight lines between ``[t, value]`` points with strictly increasing times, held outside them."""
+
+    points: Points
+
+    @field_validator("points")
+    @classmethod
+    def _increasing(cls, points):
+        for i in range(1, len(points)):
+            if not points[i][0] > points[i - 1][0]:
+                raise _fail(
+                    f"must be > {_num(points[i - 1][0])} (times strictly increase), got {_num(points[i][0])}", i, 0
+                )
+        return points
+
+
+class FileSpec(_Model):
+    """A column of a CSV or Parquet file: ``value * scale + offset``, linear in time, held outside the record.
+
+    A relative ``path`` is taken relative to the scenario file's folder and stored resolved.
+    """
+
+    path: str
+    column: str
+    time_column: str = "t_s"
+    scale: Num = 1.0
+    offset: Num = 0.0
+
+    _t: Optional[np.ndarray] = PrivateAttr(default=None)
+    _v: Optional[np.ndarray] = PrivateAttr(default=None)
+    _sha256: Optional[str] = PrivateAttr(default=None)
+
+    @field_validator("path")
+    @classmethod
+    def _resolve(cls, value: str, info: ValidationInfo) -> str:
+        if not value.strip():
+            raise _fail("must be a file path, got an empty string")
+        path = Path(value).expanduser()
+        if not path.is_absolute():
+            path = _base_dir(info) / path
+        return str(path.resolve())
+
+    def load(self, where: str | None = None) -> None:
+        """Read the column (once); ``where`` prefixes error messages (scenario file and field path)."""
+        if self._t is None:
+            where = where or f"file input {self.path}"
+            t, v, sha = load_column(Path(self.path), self.column, self.time_column, where)
+            self._t, self._v, self._sha256 = t, v, sha
+
+    def data(self) -> tuple[np.ndarray, np.ndarray]:
+        """``(t [s], raw values)`` of the column, before scale and offset."""
+        self.load()
+        return self._t, self._v
+
+    @property
+    def sha256(self) -> str:
+        self.load()
+        return self._sha256
+
+
+def _one_kind_schema(schema: dict) -> None:
+    """Schema of a trajectory: exactly one of the kinds, none of them null (None only marks an absent kind)."""
+    for prop in schema.get("properties", {}).values():
+        prop.pop("default", None)
+        options = [o for o in prop.pop("anyOf", []) if o != {"type": "null"}]
+        if len(options) == 1:
+            prop.update(options[0])
+        elif options:
+            prop["anyOf"] = options
+    schema["minProperties"] = 1
+    schema["maxProperties"] = 1
+
+
+class Trajectory(_Model):
+    """One input signal over time: a mapping with exactly one key, the trajectory kind."""
+
+    model_config = ConfigDict(json_schema_extra=_one_kind_schema)
+
+    constant: Num | None = Field(None, description="the same value at all times")
+    sine: SineSpec | None = None
+    steps: Points | None = Field(
+        None, description="[[time_s, value], ...]: 0 before the first time, each value from its time on"
+    )
+    ramp: RampSpec | None = None
+    piecewise_linear: PiecewiseLinearSpec | None = None
+    sum: Annotated[list["Trajectory"], MinLen(1)] | None = Field(
+        None, description="the sum of the listed trajectories"
+    )
+    file: FileSpec | None = None
+
+    @model_validator(mode="before")
+    @classmethod
+    def _exactly_one_kind(cls, data: Any) -> Any:
+        kinds = ", ".join(TRAJECTORY_KINDS)
+        if not isinstance(data, dict):
+            raise _fail(f"must be a mapping with one trajectory kind ({kinds}), got {describe(data)}")
+        if not data:
+            raise _fail(f"must name one trajectory kind ({kinds}), got an empty mapping")
+        known = [k for k in data if k in TRAJECTORY_KINDS]
+        if len(known) > 1:
+            raise _fail(
+                f"must have exactly one trajectory kind, got {' and '.join(map(repr, known))} "
+                "(to add trajectories, list them under 'sum')"
+            )
+        for key in known:
+            if data[key] is None:
+                raise _fail("must not be empty (null)", key)
+        return data  # unknown keys are reported by extra="forbid", with a did-you-mean
+
+    @field_validator("steps")
+    @classmethod
+    def _non_decreasing(cls, steps):
+        for i in range(1, len(steps)):
+            if steps[i][0] < steps[i - 1][0]:
+                raise _fail(
+                    f"must be >= {_num(steps[i - 1][0])} (step times must not decrease), got {_num(steps[i][0])}",
+                    i,
+                    0,
+                )
+        return steps
+
+    @property
+    def kind(self) -> str:
+        return next(k for k in TRAJECTORY_KINDS if getattr(self, k) is not None)
+
+    def walk(self, path: str):
+        """Yield ``(field path, trajectory)`` for this trajectory and, depth first, every one inside a sum."""
+        yield path, self
+        for i, child in enumerate(self.sum or ()):
+            yield from child.walk(f"{path}.sum[{i}]")
+
+    def terms(self) -> list[T.Term]:
+        """The flat list of primitive terms whose sum is this trajectory."""
+        kind = self.kind
+        if kind == "constant":
+            return [T.Const(self.constant)]
+        if kind == "sine":
+            s = self.sine
+            return [T.Sine(s.mean, s.amplitude, s.frequency_hz, s.phase_rad)]
+        if kind == "steps":
+            times = np.array([p[0] for p in self.steps])
+            values = np.array([p[1] for p in self.steps])
+            # knots (t0, 0), (t0, v0), (t1, v0), (t1, v1), ...: a jump at every step time
+            return [T.Table(np.repeat(times, 2), np.concatenate([[0.0], np.repeat(values, 2)[:-1]]))]
+        if kind == "ramp":
+            r = self.ramp
+            return [T.Ramp(r.start_s, r.slope, r.initial)]
+        if kind == "piecewise_linear":
+            pts = self.piecewise_linear.points
+            return [T.Table([p[0] for p in pts], [p[1] for p in pts])]
+        if kind == "sum":
+            return [term for child in self.sum for term in child.terms()]
+        f = self.file
+        t, v = f.data()
+        return [T.Table(t, v * f.scale + f.offset)]
+
+    def value(self, t) -> np.ndarray:
+        """Values at the times ``t`` [s], computed straight from the definition (the reference for ``terms``)."""
+        t = np.asarray(t, dtype=float)
+        kind = self.kind
+        if kind == "constant":
+            return np.full(t.shape, self.constant)
+        if kind == "sine":
+            s = self.sine
+            return s.mean + s.amplitude * np.sin(2.0 * math.pi * s.frequency_hz * t + s.phase_rad)
+        if kind == "steps":
+            out = np.zeros(t.shape)
+            for time, value in self.steps:
+                out[t >= time] = value
+            return out
+        if kind == "ramp":
+            r = self.ramp
+            return r.initial + r.slope * np.maximum(0.0, t - r.start_s)
+        if kind == "piecewise_linear":
+            pts = self.piecewise_linear.points
+            return np.interp(t, [p[0] for p in pts], [p[1] for p in pts])
+        if kind == "sum":
+            return np.sum([child.value(t) for child in self.sum], axis=0)
+        f = self.file
+        ft, fv = f.data()
+        return np.interp(t, ft, fv) * f.scale + f.offset
+
+    def resolved(self) -> dict:
+        kind = self.kind
+        if kind == "constant":
+            return {"constant": self.constant}
+        if kind == "steps":
+            return {"steps": [list(p) for p in self.steps]}
+        if kind == "sum":
+            return {"sum": [child.resolved() for child in self.sum]}
+        spec = getattr(self, kind).model_dump(mode="json")
+        if kind == "file":
+            spec["sha256"] = self.file.sha256
+        return {kind: spec}
+
+
+Trajectory.model_rebuild()
+
+
+class Inputs(_Model):
+    """The four physical inputs: CV [0..1], P1 [Pa], P2 [Pa], T1 [degC]."""
+
+    CV: Trajectory = Field(description="controller output, 0..1 (of 100 %)")
+    P1: Trajectory = Field(description="valve inlet pressure [Pa]")
+    P2: Trajectory = Field(description="valve outlet pressure [Pa]")
+    T1: Trajectory = Field(description="medium temperature [degC]")
+
+    def items(self):
+        return [(name, getattr(self, name)) for name in INPUTS]
+
+
+assert tuple(Inputs.model_fields) == INPUTS
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# faults and benchmark zone
+
+
+class FaultEvent(_Model):
+    """One fault occurrence: the FGen profile from ``start_s``, reaching ``strength`` after ``development_s``."""
+
+    fault: str = Field(description="fault id, f1 to f19")
+    start_s: Annotated[Num, Field(ge=0)]
+    strength: Num = Field(description="maximum magnitude; the signed fault value is direction * strength")
+    development_s: Annotated[Num, Field(ge=0)] = Field(description="time to full strength; 0 for abrupt")
+    direction: StrictInt | None = Field(
+        None, validate_default=True, description="+1 or -1; default: the catalogue's benchmark direction"
+    )
+    stop_s: Num | None = Field(None, description="time from which the fault is off; null: never")
+
+    @field_validator("fault", mode="before")
+    @classmethod
+    def _canonical(cls, value: Any) -> str:
+        if isinstance(value, bool) or not isinstance(value, (str, int)):
+            raise _fail(f"must be a fault id such as 'f13', got {describe(value)}")
+        try:
+            return get_fault(value).id
+        except ScenarioError as exc:
+            raise _fail(str(exc)) from None
+
+    @field_validator("direction")
+    @classmethod
+    def _direction(cls, value: int | None, info: ValidationInfo) -> int | None:
+        fault_id = info.data.get("fault")
+        if value is None:
+            return get_fault(fault_id).direction if fault_id else None
+        if value not in (1, -1):
+            raise _fail(f"must be +1 or -1, got {describe(value)}")
+        if fault_id:
+            fault = get_fault(fault_id)
+            if not fault.allows_direction(value):
+                lo, hi = fault.limits
+                raise _fail(f"must be +1 for {fault.id}: its limits [{_num(lo)}, {_num(hi)}] hold no negative values")
+        return value
+
+    @model_validator(mode="after")
+    def _ranges(self):
+        fault = get_fault(self.fault)
+        lo, hi = fault.limits
+        top = hi if self.direction > 0 else -lo
+        if not 0.0 <= self.strength <= top:
+            which = "" if self.direction == fault.direction else f" with direction {self.direction:+d}"
+            raise _fail(f"must be in [0, {_num(top)}] for {fault.id}{which}, got {_num(self.strength)}", "strength")
+        if self.stop_s is not None and not self.stop_s > self.start_s:
+            raise _fail(f"must be > start_s ({_num(self.start_s)}), got {_num(self.stop_s)}", "stop_s")
+        return self
+
+
+class Benchmark(_Model):
+    """Benchmark zone times: detection counts from ``t_on_s`` to ``t_hor_s`` [s]."""
+
+    t_on_s: Annotated[Num, Field(ge=0)]
+    t_hor_s: Annotated[Num, Field(ge=0)]
+
+    @model_validator(mode="after")
+    def _ordered(self):
+        if self.t_on_s > self.t_hor_s:
+            raise _fail(f"must be >= t_on_s ({_num(self.t_on_s)}), got {_num(self.t_hor_s)}", "t_hor_s")
+        return self
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# the scenario
+
+
+class Scenario(_Model):
+    """A complete simulation scenario; build it with ``load_scenario`` or ``scenario_from_dict``."""
+
+    id: str = Field(pattern=ID_PATTERN, description="name: letters, digits, '.', '_', '-'")
+    version: Annotated[StrictInt, Field(ge=1)] = 1
+    description: str = ""
+    duration_s: Annotated[Num, Field(gt=0)] = Field(description="simulated time [s]")
+    sample_time_s: Annotated[Num, Field(gt=0)] = Field(description="output sample time [s], a multiple of 2.5 ms")
+    seed: Annotated[StrictInt, Field(ge=0)]
+    noise: StrictBool = Field(description="false: every transducer is noise-free")
+    model: str = Field(description="a registered model id, or a calibrated model file (.yaml/.yml)")
+    inputs: Inputs
+    faults: list[FaultEvent] = Field(default_factory=list)
+    benchmark: Benchmark | None = None
+
+    _source: str = PrivateAttr(default="<scenario>")
+    _model_sha256: Optional[str] = PrivateAttr(default=None)
+
+    @field_validator("sample_time_s")
+    @classmethod
+    def _multiple_of_step(cls, value: float) -> float:
+        n = round(value / STEP_S)
+        if n < 1 or abs(value - n * STEP_S) > MULTIPLE_RTOL * value:
+            raise _fail(
+                f"must be a positive multiple of the {STEP_S * 1e3:g} ms integration step ({STEP_S} s), "
+                f"got {_num(value)}"
+            )
+        return value
+
+    @field_validator("model")
+    @classmethod
+    def _known_model(cls, value: str, info: ValidationInfo) -> str:
+        if value.lower().endswith(MODEL_FILE_SUFFIXES):
+            path = Path(value).expanduser()
+            if not path.is_absolute():
+                path = _base_dir(info) / path
+            path = path.resolve()
+            if not path.is_file():
+                raise _fail(f"calibrated model file {path} not found")
+            return str(path)
+        try:
+            get_model(value)
+        except ModelError as exc:
+            raise _fail(str(exc)) from None
+        return value
+
+    # -- derived quantities -------------------------------------------------------------------------------------
+
+    @property
+    def source(self) -> str:
+        """Where the scenario came from (a file path or ``<scenario>``), as used in error messages."""
+        return self._source
+
+    @property
+    def model_path(self) -> Path | None:
+        """The calibrated model file, or None for a registered model id."""
+        return Path(self.model) if self.model.lower().endswith(MODEL_FILE_SUFFIXES) else None
+
+    @property
+    def steps_per_sample(self) -> int:
+        """Integration steps of ``STEP_S`` per output sample."""
+        return round(self.sample_time_s / STEP_S)
+
+    @property
+    def n_samples(self) -> int:
+        """Number of output samples: times 0, sample_time_s, ... strictly below duration_s."""
+        ratio = self.duration_s / self.sample_time_s
+        nearest = round(ratio)
+        if abs(ratio - nearest) <= MULTIPLE_RTOL * max(ratio, 1.0):
+            return int(nearest)
+        return math.ceil(ratio)
+
+    def sample_times(self) -> np.ndarray:
+        """Output times [s]."""
+        return np.arange(self.n_samples) * self.sample_time_s
+
+    def input_terms(self) -> dict[str, list[T.Term]]:
+        """Primitive terms of each input, keyed CV, P1, P2, T1."""
+        return {name: traj.terms() for name, traj in self.inputs.items()}
+
+    def _load_data(self) -> None:
+        """Read every data file the scenario names (and hash a calibrated model file) while the paths are fresh."""
+        if self.model_path is not None:
+            try:
+                self._model_sha256 = hashlib.sha256(self.model_path.read_bytes()).hexdigest()
+            except OSError as exc:
+                raise ScenarioError(f"scenario {self._source}: model: cannot read {self.model}: {exc}") from None
+        for name, traj in self.inputs.items():
+            for path, sub in traj.walk(f"inputs.{name}"):
+                if sub.file is not None:
+                    sub.file.load(f"scenario {self._source}: {path}.file")
+
+    def resolved(self) -> dict:
+        """The scenario with every default filled in, as JSON-ready data (file inputs carry their sha256)."""
+        out = {}
+        for key, value in self.model_dump(mode="json", exclude={"inputs"}).items():
+            out[key] = value
+            if key == "model":
+                if self.model_path is not None and self._model_sha256 is None:
+                    self._model_sha256 = hashlib.sha256(self.model_path.read_bytes()).hexdigest()
+                out["model_sha256"] = self._model_sha256
+                out["inputs"] = {name: traj.resolved() for name, traj in self.inputs.items()}
+        return out
+
+    def content_hash(self) -> str:
+        """sha256 (hex) of the canonical JSON of :meth:`resolved`."""
+        text = json.dumps(self.resolved(), sort_keys=True, separators=(",", ":"), ensure_ascii=False, allow_nan=False)
+        return hashlib.sha256(text.encode("utf-8")).hexdigest()
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# building and error messages
+
+
+def scenario_from_dict(data: dict, source: str = "<scenario>", base_dir=None) -> Scenario:
+    """Validate plain data (as read from YAML) into a :class:`Scenario`.
+
+    ``source`` names the scenario in messages; relative file paths are taken from ``base_dir`` (default: the
+    current directory). Raises :class:`ScenarioError` for bad content, :class:`InputDataError` for bad data files.
+    """
+    if not isinstance(data, dict):
+        raise ScenarioError(f"scenario {source}: must be a mapping of scenario fields, got {describe(data)}")
+    context = {"base_dir": Path(base_dir) if base_dir is not None else Path.cwd(), "source": source}
+    try:
+        scenario = Scenario.model_validate(data, context=context)
+    except ValidationError as exc:
+        raise ScenarioError(format_errors(exc, source)) from None
+    scenario._source = source
+    scenario._load_data()
+    return scenario
+
+
+def scenario_json_schema() -> dict:
+    """JSON Schema of the scenario format, generated from the models above."""
+    schema = Scenario.model_json_schema()
+    return {"$schema": "https://json-schema.org/draft/2020-12/schema", **schema, "title": "damadics-bench scenario"}
+
+
+_EXPECTED = {
+    "float_type": "must be a number",
+    "float_parsing": "must be a number",
+    "finite_number": "must be a finite number",
+    "int_type": "must be an integer",
+    "int_parsing": "must be an integer",
+    "int_from_float": "must be an integer",
+    "bool_type": "must be true or false",
+    "bool_parsing": "must be true or false",
+    "string_type": "must be a string",
+    "list_type": "must be a list",
+    "tuple_type": "must be a list",
+    "model_type": "must be a mapping",
+    "model_attributes_type": "must be a mapping",
+    "dict_type": "must be a mapping",
+}
+_BOUNDS = {"greater_than": ("gt", ">"), "greater_than_equal": ("ge", ">="), "less_than": ("lt", "<"),
+           "less_than_equal": ("le", "<=")}  # fmt: skip
+
+
+def _unwrap(tp):
+    while True:
+        origin = get_origin(tp)
+        if origin is Annotated:
+            tp = get_args(tp)[0]
+        elif origin in (Union, types.UnionType):
+            options = [a for a in get_args(tp) if a is not type(None) and get_args(a)[:1] != (None,)]
+            if not options:
+                return None
+            tp = options[0]
+        else:
+            return tp
+
+
+def _allowed_keys(loc: tuple) -> list[str]:
+    """Field names of the model found at ``loc`` (walking from Scenario), for did-you-mean hints."""
+    tp = Scenario
+    for part in loc:
+        tp = _unwrap(tp)
+        if isinstance(tp, type) and issubclass(tp, BaseModel) and isinstance(part, str) and part in tp.model_fields:
+            tp = tp.model_fields[part].annotation
+        elif get_origin(tp) in (list, tuple) and isinstance(part, int):
+            tp = get_args(tp)[0]
+        else:
+            return []
+    tp = _unwrap(tp)
+    return list(tp.model_fields) if isinstance(tp, type) and issubclass(tp, BaseModel) else []
+
+
+def _path(loc) -> str:
+    text = ""
+    for part in loc:
+        text += f"[{part}]" if isinstance(part, int) else (f".{part}" if text else str(part))
+    return text
+
+
+def _message(err: dict) -> tuple[tuple, str]:
+    """(location, message) of one pydantic error."""
+    kind, loc, ctx, found = err["type"], tuple(err["loc"]), err.get("ctx") or {}, err.get("input")
+    if kind == "scenario":
+        return loc + tuple(ctx.get("field", ())), ctx["msg"]
+    if kind == "missing":
+        return loc, "is required"
+    if kind == "extra_forbidden":
+        allowed = _allowed_keys(loc[:-1])
+        close = difflib.get_close_matches(str(loc[-1]), allowed, n=1)
+        if close:
+            return loc, f"unknown key (did you mean {close[0]!r}?)"
+        return loc, "unknown key" + (f"; expected one of: {', '.join(allowed)}" if allowed else "")
+    if kind in _EXPECTED:
+        return loc, f"{_EXPECTED[kind]}, got {describe(found)}"
+    if kind in _BOUNDS:
+        key, op = _BOUNDS[kind]
+        return loc, f"must be {op} {_num(ctx[key])}, got {describe(found)}"
+    if kind == "too_short":
+        return loc, f"must have at least {ctx['min_length']} item(s), got {ctx.get('actual_length', 0)}"
+    if kind == "too_long":
+        return loc, f"must have at most {ctx['max_length']} item(s), got {ctx.get('actual_length')}"
+    if kind == "string_pattern_mismatch":
+        return loc, f"must match the pattern {ctx['pattern']}, got {describe(found)}"
+    return loc, f"{err['msg']} (got {describe(found)})"
+
+
+def format_errors(exc: ValidationError, source: str) -> str:
+    """One line per problem, unknown keys first (a misspelt key often explains the other errors)."""
+    errors = exc.errors(include_url=False)
+    errors.sort(key=lambda e: e["type"] != "extra_forbidden")
+    lines = []
+    for err in errors:
+        loc, msg = _message(err)
+        path = _path(loc)
+        sep = " " if msg.startswith(("must ", "is ")) else ": "
+        line = f"scenario {source}: {path}{sep}{msg}" if path else f"scenario {source}: {msg}"
+        if line not in lines:
+            lines.append(line)
+    return "\n".join(lines)
+
+
+__all__ = [
+    "Benchmark",
+    "FaultEvent",
+    "FileSpec",
+    "Inputs",
+    "PiecewiseLinearSpec",
+    "RampSpec",
+    "Scenario",
+    "SineSpec",
+    "Trajectory",
+    "format_errors",
+    "scenario_from_dict",
+    "scenario_json_schema",
+]
