@@ -40,7 +40,7 @@ from pydantic_core import PydanticCustomError
 
 from ..errors import ModelError, ScenarioError
 from ..faults.catalogue import get_fault
-from ..physics.parameters import STEP_S, get_model
+from ..physics.parameters import MODEL_ID, STEP_S, get_model
 from ..signals import INPUTS
 from . import terms as T
 from .datafiles import load_column
@@ -353,7 +353,7 @@ class FaultEvent(_Model):
     fault: str = Field(description="fault id, f1 to f19")
     start_s: Annotated[Num, Field(ge=0)]
     strength: Num = Field(description="maximum magnitude; the signed fault value is direction * strength")
-    development_s: Annotated[Num, Field(ge=0)] = Field(description="time to full strength; 0 for abrupt")
+    development_s: Annotated[Num, Field(ge=0)] = Field(0.0, description="time to full strength; 0 (default): abrupt")
     direction: StrictInt | None = Field(
         None, validate_default=True, description="+1 or -1; default: the catalogue's benchmark direction"
     )
@@ -414,6 +414,15 @@ class Benchmark(_Model):
 # the scenario
 
 
+def sample_count(duration_s: float, sample_time_s: float) -> int:
+    """Number of output samples at 0, sample_time_s, ... strictly below ``duration_s``."""
+    ratio = duration_s / sample_time_s
+    nearest = round(ratio)
+    if abs(ratio - nearest) <= MULTIPLE_RTOL * max(ratio, 1.0):
+        return max(1, int(nearest))
+    return math.ceil(ratio)
+
+
 class Scenario(_Model):
     """A complete simulation scenario; build it with ``load_scenario`` or ``scenario_from_dict``."""
 
@@ -422,9 +431,9 @@ class Scenario(_Model):
     description: str = ""
     duration_s: Annotated[Num, Field(gt=0)] = Field(description="simulated time [s]")
     sample_time_s: Annotated[Num, Field(gt=0)] = Field(description="output sample time [s], a multiple of 2.5 ms")
-    seed: Annotated[StrictInt, Field(ge=0)]
-    noise: StrictBool = Field(description="false: every transducer is noise-free")
-    model: str = Field(description="a registered model id, or a calibrated model file (.yaml/.yml)")
+    seed: Annotated[StrictInt, Field(ge=0)] = 0
+    noise: StrictBool = Field(True, description="false: every transducer is noise-free")
+    model: str = Field(MODEL_ID, description="a registered model id, or a calibrated model file (.yaml/.yml)")
     inputs: Inputs
     faults: list[FaultEvent] = Field(default_factory=list)
     benchmark: Benchmark | None = None
@@ -480,11 +489,7 @@ class Scenario(_Model):
     @property
     def n_samples(self) -> int:
         """Number of output samples: times 0, sample_time_s, ... strictly below duration_s."""
-        ratio = self.duration_s / self.sample_time_s
-        nearest = round(ratio)
-        if abs(ratio - nearest) <= MULTIPLE_RTOL * max(ratio, 1.0):
-            return int(nearest)
-        return math.ceil(ratio)
+        return sample_count(self.duration_s, self.sample_time_s)
 
     def sample_times(self) -> np.ndarray:
         """Output times [s]."""

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 from typing import Any, Callable, Iterable, Sequence
 
@@ -13,6 +12,7 @@ from ..errors import ScenarioError
 from ..faults.catalogue import get_fault
 from ..faults.profile import FGEN_INFINITY
 from ..physics.parameters import STEP_S, ActuatorParams
+from ..scenario.schema import MULTIPLE_RTOL, sample_count
 from ..signals import ALL_COLUMNS, BY_NAME, FAULT_ID, INPUTS, TIME
 from . import kernel as K
 
@@ -95,14 +95,9 @@ def noise_generators(seed: int) -> dict[str, np.random.Generator]:
     return {name: np.random.default_rng(np.random.SeedSequence([int(seed), s.seed])) for name, s in BY_NAME.items()}
 
 
-def row_count(duration_s: float, sample_time_s: float) -> int:
-    """Number of output rows at 0, Ts, 2 Ts, ... strictly below ``duration_s``."""
-    return max(1, math.ceil(duration_s / sample_time_s - 1e-9))
-
-
 def steps_per_row(sample_time_s: float) -> int:
     m = round(sample_time_s / STEP_S)
-    if m < 1 or abs(m * STEP_S - sample_time_s) > 1e-9 * max(1.0, sample_time_s):
+    if m < 1 or abs(m * STEP_S - sample_time_s) > MULTIPLE_RTOL * sample_time_s:
         raise ScenarioError(f"sample_time_s must be a positive multiple of {STEP_S} s, got {sample_time_s}")
     return m
 
@@ -147,7 +142,7 @@ def run(
     events; ``progress`` is called with the simulated time [s] reached after each chunk.
     """
     row_every = steps_per_row(sample_time_s)
-    n_rows = row_count(duration_s, sample_time_s)
+    n_rows = sample_count(duration_s, sample_time_s)
     n_steps = (n_rows - 1) * row_every + 1
     inputs = encode_inputs(terms_by_input)
     faults = encode_faults(events)

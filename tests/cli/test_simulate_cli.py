@@ -1,0 +1,107 @@
+"""`damadics simulate`: the file it writes, and one clear message with exit code 1 for each kind of bad input."""
+
+from __future__ import annotations
+
+import json
+import textwrap
+
+import pandas as pd
+import pyarrow.parquet as pq
+import pytest
+from typer.testing import CliRunner
+
+from damadics_bench.cli import app
+from damadics_bench.signals import ALL_COLUMNS
+
+runner = CliRunner()
+
+GOOD = """\
+id: cli-example
+duration_s: 20
+sample_time_s: 1.0
+seed: 7
+noise: true
+model: dablib-1.22
+inputs:
+  CV: {sine: {mean: 0.5, amplitude: 0.25, frequency_hz: 0.01}}
+  P1: {sine: {mean: 3.5e6, amplitude: 1.75e5, frequency_hz: 0.1}}
+  P2: {constant: 2.6e6}
+  T1: {constant: 43.0}
+faults:
+  - {fault: f13, start_s: 10, strength: 1.0, development_s: 5}
+benchmark: {t_on_s: 5, t_hor_s: 20}
+"""
+
+
+def write(tmp_path, text, name="sc.yaml"):
+    path = tmp_path / name
+    path.write_text(textwrap.dedent(text))
+    return path
+
+
+def test_simulate_writes_a_run_file(tmp_path):
+    out = tmp_path / "run.parquet"
+    res = runner.invoke(app, ["simulate", str(write(tmp_path, GOOD)), "-o", str(out)])
+    assert res.exit_code == 0, res.output
+    df = pd.read_parquet(out)
+    assert list(df.columns) == list(ALL_COLUMNS)
+    assert len(df) == 20 and df["t_s"].iloc[-1] == 19.0
+    assert df["fault_id"].iloc[-1] == 13 and df["fault_strength"].iloc[-1] == 1.0
+    meta = json.loads(pq.read_schema(out).metadata[b"damadics"])
+    assert meta["scenario_id"] == "cli-example" and meta["seed"] == 7 and meta["model"] == "dablib-1.22"
+    assert len(meta["scenario_sha256"]) == 64 and meta["package_version"]
+    assert meta["scenario"]["faults"][0]["direction"] == 1
+    assert list(tmp_path.glob("*.tmp")) == []
+
+
+BAD = [
+    ("malformed", "id: x\nduration_s: [1, 2\n", "line"),
+    ("unknown key", GOOD.replace("sine: {mean: 0.5", "sinus: {mean: 0.5"), "did you mean 'sine'"),
+    ("wrong type", GOOD.replace("duration_s: 20", "duration_s: twenty"), "duration_s"),
+    ("strength", GOOD.replace("strength: 1.0", "strength: 1.5"), "faults[0].strength must be in [0, 1] for f13"),
+    ("negative duration", GOOD.replace("duration_s: 20", "duration_s: -5"), "duration_s"),
+    ("sample time", GOOD.replace("sample_time_s: 1.0", "sample_time_s: 0.001"), "2.5 ms"),
+    ("unknown fault", GOOD.replace("fault: f13", "fault: f31"), "f31"),
+    ("missing input file", GOOD.replace("T1: {constant: 43.0}", "T1: {file: {path: nope.csv, column: T}}"),
+     "nope.csv"),
+]
+
+
+@pytest.mark.parametrize("case,text,needle", BAD, ids=[b[0] for b in BAD])
+def test_bad_input_is_one_clear_message(tmp_path, case, text, needle):
+    out = tmp_path / "run.parquet"
+    res = runner.invoke(app, ["simulate", str(write(tmp_path, text)), "-o", str(out)])
+    assert res.exit_code == 1
+    assert "sc.yaml" in res.output and needle in res.output
+    assert "Traceback" not in res.output
+    assert not out.exists()
+
+
+def test_nan_in_measured_input_column(tmp_path):
+    (tmp_path / "rec.csv").write_text("t_s,T\n0,40\n1,nan\n2,41\n")
+    text = GOOD.replace("T1: {constant: 43.0}", "T1: {file: {path: rec.csv, column: T}}")
+    out = tmp_path / "run.parquet"
+    res = runner.invoke(app, ["simulate", str(write(tmp_path, text)), "-o", str(out)])
+    assert res.exit_code == 1 and "rec.csv" in res.output and "inputs.T1" in res.output
+    assert not out.exists()
+
+
+def test_missing_scenario_and_unwritable_output(tmp_path):
+    res = runner.invoke(app, ["simulate", str(tmp_path / "none.yaml"), "-o", str(tmp_path / "r.parquet")])
+    assert res.exit_code == 1 and "none.yaml" in res.output
+    blocker = tmp_path / "file"
+    blocker.write_text("")
+    res = runner.invoke(app, ["simulate", str(write(tmp_path, GOOD)), "-o", str(blocker / "r.parquet")])
+    assert res.exit_code == 1 and "not a directory" in res.output
+
+
+def test_usage_error_exit_code(tmp_path):
+    res = runner.invoke(app, ["simulate", str(write(tmp_path, GOOD))])  # no -o
+    assert res.exit_code == 2
+
+
+def test_schema_command_prints_json_schema():
+    res = runner.invoke(app, ["schema"])
+    assert res.exit_code == 0
+    schema = json.loads(res.output)
+    assert "inputs" in schema["properties"]

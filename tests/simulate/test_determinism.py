@@ -1,0 +1,71 @@
+"""Reproducibility: same scenario and seed give identical data; chunking, and compiling with numba or not, do not
+change a single bit; another seed gives other noise with the stated sigma."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pyarrow.parquet as pq
+
+from damadics_bench import simulate
+from damadics_bench.dataset import write_run
+from damadics_bench.physics.parameters import DABLIB_1_22
+from damadics_bench.simulate import driver as run_module
+
+from .helpers import DGEN_INPUTS, scenario
+
+FAULT = [{"fault": "f10", "start_s": 20, "strength": 0.5, "development_s": 10}]
+
+
+def test_same_seed_gives_identical_files(tmp_path):
+    sc = scenario(faults=FAULT, duration_s=200, noise=True, seed=3)
+    a = write_run(simulate(sc), tmp_path / "a.parquet")
+    b = write_run(simulate(sc), tmp_path / "b.parquet")
+    assert a.read_bytes() == b.read_bytes()
+    assert pq.read_schema(a).metadata == pq.read_schema(b).metadata
+
+
+def test_other_seed_other_noise_with_stated_sigma():
+    a = simulate(scenario(inputs={**DGEN_INPUTS, "CV": {"constant": 0.5}}, duration_s=2000, noise=True, seed=1))
+    b = simulate(scenario(inputs={**DGEN_INPUTS, "CV": {"constant": 0.5}}, duration_s=2000, noise=True, seed=2))
+    assert not np.array_equal(a["T1"], b["T1"])
+    # T1 is constant, so T1' minus its clean value is the transducer noise (the 50 Hz term is 0 at whole seconds)
+    for r in (a, b):
+        noise = r["T1"] - 43.0 / 200.0
+        # sample std of 2000 normal draws: relative standard error 1/sqrt(2*2000) = 1.6 %, 5 of them allowed
+        assert abs(noise.std() / DABLIB_1_22.noise_sigma - 1) < 0.08
+        assert abs(noise.mean()) < 5 * DABLIB_1_22.noise_sigma / np.sqrt(2000)
+
+
+def test_chunk_size_does_not_change_results(monkeypatch):
+    sc = scenario(faults=FAULT, duration_s=60, noise=True, sample_time_s=0.5)
+    whole = simulate(sc)
+    monkeypatch.setattr(run_module, "CHUNK_STEPS", 1000)  # 1000 steps: not a multiple of the 14-step ZOH
+    chunked = simulate(sc)
+    assert np.array_equal(whole.values, chunked.values)
+
+
+_SCRIPT = """
+import sys, numpy as np
+from tests.simulate.helpers import scenario
+from damadics_bench import simulate
+sc = scenario(faults=[{"fault": "f13", "start_s": 2, "strength": 0.5, "development_s": 3},
+                      {"fault": "f4", "start_s": 1, "strength": 0.1, "development_s": 0}],
+              duration_s=8, noise=True, seed=5, sample_time_s=0.0025)
+np.save(sys.argv[1], simulate(sc).values)
+"""
+
+
+def test_disabling_numba_gives_the_same_results(tmp_path):
+    repo = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+    results = {}
+    for jit in ("0", "1"):
+        out = tmp_path / f"jit{jit}.npy"
+        env = {**os.environ, "NUMBA_DISABLE_JIT": jit, "PYTHONPATH": repo}
+        subprocess.run([sys.executable, "-c", _SCRIPT, str(out)], check=True, env=env, cwd=repo)
+        results[jit] = np.load(out)
+    assert results["0"].shape == (3200, 19)
+    np.testing.assert_array_equal(results["0"], results["1"])
