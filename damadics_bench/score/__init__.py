@@ -4,23 +4,33 @@ Pure functions over numpy arrays and lists of per-run records; no I/O and no pri
 
 * :func:`picalc_indexes` -- the 12 indexes as DABLib v1.22's PICALC block computes them (-1 when undetermined);
 * :func:`clean_indexes` -- the same rules with nominal fault times, NaN plus a reason, |fs| and the moments;
-* :func:`derive_isolation_signals` -- PID, CID, FFID and the fault vector from indicated elementary diagnoses.
+* :func:`derive_isolation_signals` -- PID, CID, FFID and the fault vector from indicated elementary diagnoses;
+* :func:`event_metrics` -- per-episode detection and first-alarm delay, false-alarm episodes per hour;
+* :func:`confusion_table`, :func:`suite_summary`, :func:`seed_spread` -- tables over many runs.
 """
 
 from .clean import MOMENT_NAMES, REASONS, CleanIndexes, clean_indexes
+from .events import event_metrics
 from .isolation import IsolationSignals, declared_diagnosis, derive_isolation_signals, elementary_partition
 from .picalc import INDEX_NAMES, dacc_trace, picalc_indexes
+from .summary import STEP1_MODES, confusion_table, is_determined, seed_spread, suite_summary
 
 __all__ = [
     "INDEX_NAMES",
     "MOMENT_NAMES",
     "REASONS",
+    "STEP1_MODES",
     "CleanIndexes",
     "IsolationSignals",
     "clean_indexes",
+    "confusion_table",
     "dacc_trace",
     "declared_diagnosis",
     "derive_isolation_signals",
     "elementary_partition",
+    "event_metrics",
+    "is_determined",
     "picalc_indexes",
+    "seed_spread",
+    "suite_summary",
 ]

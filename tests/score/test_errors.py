@@ -39,8 +39,6 @@ def test_score_error_is_a_damadics_error():
 )
 def test_bad_arrays(change, message):
     arrays = {**run(), **change}
-    if "time_s" in change and change["time_s"].size != 100:
-        pytest.fail("test setup: time_s must keep 100 samples")
     with pytest.raises(ScoreError, match=message):
         picalc_indexes(**arrays, **ZONE)
     with pytest.raises(ScoreError, match=message):

@@ -1,0 +1,108 @@
+"""Tables over many runs: the confusion table, the suite summary and the spread over noise seeds."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+
+from damadics_bench.errors import ScoreError
+from damadics_bench.score import confusion_table, is_determined, seed_spread, suite_summary
+
+
+def rec(scenario, fault, mode=None, t_dt=math.nan, t_it=math.nan, **extra):
+    return {"scenario": scenario, "fault": fault, "mode": mode, "t_dt": t_dt, "t_it": t_it, **extra}
+
+
+class TestConfusionTable:
+    def test_counts_true_fault_against_declared_diagnosis(self):
+        records = [
+            {"fault": "f13", "declared": "DGN2"},
+            {"fault": "f13", "declared": "DGN2"},
+            {"fault": "f13", "declared": "OK"},
+            {"fault": "f1", "declared": "DGN10"},
+            {"fault": "f1", "declared": None},
+            {"fault": None, "declared": "OK"},
+            {"fault": None, "declared": "DGN2"},
+        ]
+        table = confusion_table(records)
+        assert list(table.index) == ["f1", "f13", "OK"]  # catalogue order, fault-free runs last
+        assert list(table.columns) == ["DGN2", "DGN10", "OK", "unknown"]  # natural order, then OK, unknown
+        assert table.loc["f13"].tolist() == [2, 0, 1, 0]
+        assert table.loc["f1"].tolist() == [0, 1, 0, 1]
+        assert table.loc["OK"].tolist() == [1, 0, 1, 0]
+        assert int(table.to_numpy().sum()) == len(records)
+
+    def test_ok_and_unknown_columns_are_always_present(self):
+        table = confusion_table([{"fault": "F7", "declared": "DGN1"}])
+        assert list(table.columns) == ["DGN1", "OK", "unknown"]
+        assert list(table.index) == ["f7"]
+
+    def test_unknown_true_fault_raises(self):
+        with pytest.raises(ScoreError, match="run record 0 has unknown fault 'f42'"):
+            confusion_table([{"fault": "f42", "declared": "OK"}])
+
+
+class TestSuiteSummary:
+    RECORDS = [
+        rec("S1-f1-AS", "f1", "AS", t_dt=10.0, t_it=20.0),
+        rec("S1-f1-AB", "f1", "AB", t_dt=2.0, t_it=-1.0),  # PICALC's -1: not isolated
+        rec("S1-f13-AB", "f13", "AB", t_dt=4.0),
+        rec("S1-f13-IS", "f13", "IS", t_dt=300.0, t_it=400.0),
+        rec("S1-f18-AS", "f18", "AS", t_dt=-1.0),  # not detected
+        rec("S1-f18-AS-2", "f18", "AS", t_dt=math.nan),  # clean mode's NaN: not detected
+        rec("S1-f14-AS", "f14", "AS", status="error"),  # a crashed run has no indexes
+        rec("nominal", None),
+    ]
+
+    def test_counts_and_medians(self):
+        s = suite_summary(self.RECORDS)
+        assert (s["runs"], s["fault_free_runs"], s["scenarios"]) == (7, 1, 7)
+        assert (s["detected"], s["isolated"]) == (4, 2)
+        assert s["median_t_dt_by_mode"] == {"AS": 10.0, "AB": 3.0, "IS": 300.0}  # Step I order
+        assert s["median_t_dt_by_group"]["valve"] == 6.0  # f1 AS 10 and AB 2
+        assert s["median_t_dt_by_group"]["positioner"] == 152.0  # f13 AB 4 and IS 300 (f14 never detected)
+        assert math.isnan(s["median_t_dt_by_group"]["external"])  # f18 never detected
+        assert list(s["median_t_dt_by_group"]) == ["valve", "positioner", "external"]
+
+    def test_seeds_of_a_scenario_are_merged(self):
+        records = [
+            rec("S1-f1-AS", "f1", "AS", t_dt=10.0, seed=0, t_it=1.0),
+            rec("S1-f1-AS", "f1", "AS", t_dt=30.0, seed=1, t_it=1.0),
+            rec("S1-f1-AS", "f1", "AS", t_dt=14.0, seed=2, t_it=1.0),
+            rec("S1-f7-AS", "f7", "AS", t_dt=100.0, seed=0),
+            rec("S1-f7-AS", "f7", "AS", t_dt=-1.0, seed=1),
+        ]
+        s = suite_summary(records)
+        assert (s["runs"], s["scenarios"]) == (5, 2)
+        assert s["detected"] == 1  # f7 missed in one of its seeds
+        assert s["isolated"] == 1
+        # per-scenario medians 14 (f1) and 100 (f7, its one determined seed), then their median
+        assert s["median_t_dt_by_mode"] == {"AS": 57.0}
+
+    def test_runs_of_one_scenario_must_agree(self):
+        with pytest.raises(ScoreError, match="scenario 'S1' has runs with different faults"):
+            suite_summary([rec("S1", "f1", "AS"), rec("S1", "f2", "AS")])
+
+    def test_records_need_a_scenario(self):
+        with pytest.raises(ScoreError, match="run record 1 has no 'scenario' id"):
+            suite_summary([rec("S1", "f1"), {"fault": "f1"}])
+
+
+def test_seed_spread():
+    records = [
+        rec("A", "f1", t_dt=10.0), rec("A", "f1", t_dt=30.0), rec("A", "f1", t_dt=14.0), rec("A", "f1", t_dt=-1.0),
+        rec("B", "f2", t_dt=math.nan),
+    ]
+    table = seed_spread(records)
+    assert list(table.index) == ["A", "B"]
+    assert table.loc["A"].tolist() == [4, 3, 10.0, 14.0, 30.0]
+    assert table.loc["B", "runs"] == 1 and table.loc["B", "determined"] == 0
+    assert math.isnan(table.loc["B", "median"])
+    assert seed_spread(records, index="t_it").loc["A", "determined"] == 0
+
+
+@pytest.mark.parametrize(("value", "expected"), [(0.0, True), (12.5, True), (-1.0, False), (math.nan, False),
+                                                 (math.inf, False), (None, False), ("x", False)])
+def test_is_determined(value, expected):
+    assert is_determined(value) is expected
