@@ -5,7 +5,7 @@ The pipeline, one sub-package per stage::
     scenario (YAML) -> simulate -> dataset (Parquet) -> detect (user plug-in) -> score (tables)
 
 >>> import damadics_bench as db
->>> result = db.simulate(db.load_scenario("scenarios/examples/f13-incipient.yaml"))  # doctest: +SKIP
+>>> result = db.simulate(db.load_scenario("scenarios/examples/example3-f13-incipient.yaml"))  # doctest: +SKIP
 >>> frame = result.to_pandas()                                                         # doctest: +SKIP
 
 ``physics`` holds the DABLib v1.22 model as plain functions, ``faults`` the 19-fault catalogue, ``signals`` the

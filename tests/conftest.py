@@ -16,7 +16,11 @@ REPO = Path(__file__).resolve().parents[1]
 
 
 def data_dir() -> Path:
-    return Path(os.environ.get("DAMADICS_DATA", REPO.parent / "shared" / "data"))
+    return Path(os.environ["DAMADICS_DATA"])
+
+
+# scenario files name measured records as ${DAMADICS_DATA}/...; point it at the shared folder unless set
+os.environ.setdefault("DAMADICS_DATA", str(REPO.parent / "shared" / "data"))
 
 
 def shared_data(name: str) -> Path:

@@ -15,6 +15,8 @@ import difflib
 import hashlib
 import json
 import math
+import os
+import re
 import types
 from pathlib import Path
 from typing import Annotated, Any, Optional, Union, get_args, get_origin
@@ -148,7 +150,8 @@ class PiecewiseLinearSpec(_Model):
 class FileSpec(_Model):
     """A column of a CSV or Parquet file: ``value * scale + offset``, linear in time, held outside the record.
 
-    A relative ``path`` is taken relative to the scenario file's folder and stored resolved.
+    A relative ``path`` is taken relative to the scenario file's folder and stored resolved; environment
+    variables in it (``${DAMADICS_DATA}/record.csv``) are expanded.
     """
 
     path: str
@@ -166,7 +169,11 @@ class FileSpec(_Model):
     def _resolve(cls, value: str, info: ValidationInfo) -> str:
         if not value.strip():
             raise _fail("must be a file path, got an empty string")
-        path = Path(value).expanduser()
+        expanded = os.path.expandvars(value)
+        unset = re.search(r"\$\{?(\w+)", expanded)
+        if unset:
+            raise _fail(f"environment variable {unset.group(1)} in {value!r} is not set")
+        path = Path(expanded).expanduser()
         if not path.is_absolute():
             path = _base_dir(info) / path
         return str(path.resolve())
@@ -429,8 +436,9 @@ class Scenario(_Model):
     id: str = Field(pattern=ID_PATTERN, description="name: letters, digits, '.', '_', '-'")
     version: Annotated[StrictInt, Field(ge=1)] = 1
     description: str = ""
+    mode: Optional[str] = Field(None, description="benchmark mode label; Step I: AS, AM, AB, IS, IM, IL")
     duration_s: Annotated[Num, Field(gt=0)] = Field(description="simulated time [s]")
-    sample_time_s: Annotated[Num, Field(gt=0)] = Field(description="output sample time [s], a multiple of 2.5 ms")
+    sample_time_s: Annotated[Num, Field(gt=0)] = Field(1.0, description="output sample time [s], a multiple of 2.5 ms")
     seed: Annotated[StrictInt, Field(ge=0)] = 0
     noise: StrictBool = Field(True, description="false: every transducer is noise-free")
     model: str = Field(MODEL_ID, description="a registered model id, or a calibrated model file (.yaml/.yml)")

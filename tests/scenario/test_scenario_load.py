@@ -330,7 +330,7 @@ def test_json_schema_describes_the_format():
     for kind in ("constant", "sine", "steps", "ramp", "piecewise_linear", "sum", "file"):
         assert f'"{kind}"' in text
     assert schema["additionalProperties"] is False
-    assert set(schema["required"]) >= {"id", "duration_s", "sample_time_s", "inputs"}
+    assert set(schema["required"]) >= {"id", "duration_s", "inputs"}
     assert schema["properties"]["model"]["default"] == "dablib-1.22"
     trajectory = schema["$defs"]["Trajectory"]
     assert trajectory["minProperties"] == trajectory["maxProperties"] == 1

@@ -1,0 +1,166 @@
+"""Dataset generation: every scenario of a suite rendered to one Parquet file, in parallel, resumable.
+
+A run file is written atomically, so an interrupted generation leaves complete files only; a rerun skips every run
+whose file exists with the same scenario content hash and redoes the rest. Each run depends only on its scenario,
+so serial, parallel and Dask runs give bit-identical files.
+"""
+
+from __future__ import annotations
+
+import os
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import dataclass
+from multiprocessing import get_context
+from pathlib import Path
+from typing import Callable, Iterable
+
+from ..errors import DamadicsError, DatasetError
+from ..signals import DETECTOR_COLUMNS
+from .hidden import public_digest
+from .index import write_index
+from .parquet import read_metadata, write_run
+
+
+@dataclass(frozen=True)
+class RunDone:
+    record: dict  # the index record of the run
+    simulated_s: float  # simulated time of the run [s] (0 when skipped)
+    skipped: bool
+
+
+def run_record(scenario, file: str, rows: int) -> dict:
+    bench = scenario.benchmark
+    return {
+        "run_id": scenario.id,
+        "scenario_id": scenario.id,
+        "fault": scenario.faults[0].fault if scenario.faults else None,
+        "mode": scenario.mode,
+        "seed": scenario.seed,
+        "rows": rows,
+        "scenario_sha256": scenario.content_hash(),
+        "file": file,
+        "t_on_s": bench.t_on_s if bench else None,
+        "t_hor_s": bench.t_hor_s if bench else None,
+    }
+
+
+def hidden_record(record: dict, digest: str) -> dict:
+    """The index record of a hidden run: nothing about its fault or noise seed."""
+    return {**record, "fault": None, "mode": None, "seed": None, "scenario_sha256": digest}
+
+
+def render(scenario, out_dir: str, hidden_salt: bytes | None = None) -> RunDone:
+    """Simulate one scenario into ``out_dir/<id>.parquet``, unless an identical run file is already there.
+
+    With ``hidden_salt`` the file keeps only the detector's columns and public metadata (Step II).
+    """
+    from ..simulate import simulate
+
+    name = f"{scenario.id}.parquet"
+    path = Path(out_dir) / name
+    digest = scenario.content_hash() if hidden_salt is None else public_digest(scenario, hidden_salt)
+
+    def record(rows):
+        rec = run_record(scenario, name, rows)
+        return rec if hidden_salt is None else hidden_record(rec, digest)
+
+    if path.is_file():
+        try:
+            if read_metadata(path).get("scenario_sha256") == digest:
+                return RunDone(record(scenario.n_samples), 0.0, True)
+        except DatasetError:
+            pass  # unreadable or foreign: render again
+    result = simulate(scenario)
+    if hidden_salt is None:
+        write_run(result, path)
+    else:
+        meta = {k: result.metadata[k] for k in ("model", "noise", "sample_time_s", "integrator", "package",
+                                                "package_version")}
+        meta.update(scenario_id=scenario.id, scenario_sha256=digest, hidden=True,
+                    benchmark=scenario.benchmark.model_dump() if scenario.benchmark else None)
+        write_run(result, path, columns=DETECTOR_COLUMNS, metadata=meta)
+    return RunDone(record(len(result)), scenario.duration_s, False)
+
+
+def prepare_output(out_dir: str | os.PathLike) -> Path:
+    """Create the output directory (or check it), and remove temporary files an interrupted run left behind."""
+    out = Path(out_dir)
+    if out.exists() and not out.is_dir():
+        raise DatasetError(f"output directory {out} is a file")
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        probe = out / ".write-test"
+        probe.write_bytes(b"")
+        probe.unlink()
+    except OSError as exc:
+        raise DatasetError(f"output directory {out} is not writable ({exc.strerror or exc})") from None
+    for stale in out.glob(".*.tmp"):
+        stale.unlink(missing_ok=True)
+    return out
+
+
+def _local(scenarios, out: str, jobs: int, salt) -> Iterable[RunDone]:
+    if jobs <= 1:
+        for sc in scenarios:
+            yield render(sc, out, salt)
+        return
+    with ProcessPoolExecutor(max_workers=jobs, mp_context=get_context("spawn")) as pool:
+        futures = [pool.submit(render, sc, out, salt) for sc in scenarios]
+        try:
+            for fut in as_completed(futures):
+                yield fut.result()
+        except BaseException:
+            pool.shutdown(wait=False, cancel_futures=True)
+            raise
+
+
+def _dask(scenarios, out: str, scheduler: str | None, salt) -> Iterable[RunDone]:
+    try:
+        from distributed import Client, as_completed as dask_completed
+    except ImportError:
+        raise DamadicsError("the dask executor needs dask.distributed: pip install 'damadics-bench[dask]'") from None
+    if not scheduler:
+        raise DamadicsError("--executor dask needs --scheduler ADDRESS (e.g. tcp://127.0.0.1:8786)")
+    try:
+        client = Client(scheduler, timeout="10s")
+    except (OSError, TimeoutError) as exc:
+        raise DamadicsError(f"cannot reach the Dask scheduler at {scheduler}: {exc}") from None
+    try:
+        futures = [client.submit(render, sc, out, salt, pure=False, key=f"render-{sc.id}") for sc in scenarios]
+        for fut in dask_completed(futures):
+            yield fut.result()
+    finally:
+        client.close()
+
+
+def generate(
+    scenarios: list,
+    out_dir: str | os.PathLike,
+    *,
+    jobs: int | None = None,
+    executor: str = "local",
+    scheduler: str | None = None,
+    on_run: Callable[[RunDone], None] | None = None,
+    hidden_salt: bytes | None = None,
+    key_sha256: str | None = None,
+) -> list[dict]:
+    """Render ``scenarios`` into ``out_dir`` and write its index; returns the index records.
+
+    ``hidden_salt`` and ``key_sha256`` make a hidden (Step II) dataset, see :mod:`.hidden`.
+    """
+    out = prepare_output(out_dir)
+    ordered = sorted(scenarios, key=lambda sc: -sc.duration_s)  # longest first balances the workers
+    jobs = jobs or os.cpu_count() or 1
+    if executor == "local":
+        done = _local(ordered, str(out), min(jobs, len(ordered)), hidden_salt)
+    elif executor == "dask":
+        done = _dask(ordered, str(out), scheduler, hidden_salt)
+    else:
+        raise DamadicsError(f"unknown executor {executor!r}; use 'local' or 'dask'")
+    records = []
+    for item in done:
+        records.append(item.record)
+        if on_run is not None:
+            on_run(item)
+    write_index(out, records, hidden=hidden_salt is not None, key_sha256=key_sha256)
+    return sorted(records, key=lambda r: r["run_id"])

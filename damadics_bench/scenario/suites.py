@@ -1,0 +1,218 @@
+"""Suites: named or on-disk collections of scenarios, and sweeps that expand a matrix into scenarios.
+
+A suite argument is a shipped suite name (``step1``, ``nominal``, ``examples``), a folder (every ``*.yaml`` in it,
+recursively, in name order) or a YAML file. A YAML file is a scenario, or a sweep when it has a ``matrix`` key::
+
+    sweep: my-sweep                     # a name for messages
+    id: "sw-{fault}-s{strength}-{op}-seed{seed}"
+    matrix:
+      fault: [f1, f7]
+      strength: [0.25, 0.5]
+      seed: [1, 2]
+      op:                               # an axis whose values are mappings is merged into the template
+        low:  {inputs: {CV: {constant: 0.3}}}
+        high: {inputs: {CV: {constant: 0.7}}}
+    template:                           # a scenario; "{name}" as a whole value takes the axis value
+      duration_s: 3600
+      seed: "{seed}"
+      inputs: {...}
+      faults: [{fault: "{fault}", start_s: 900, strength: "{strength}"}]
+"""
+
+from __future__ import annotations
+
+import copy
+import difflib
+import itertools
+import re
+import sys
+from importlib import resources
+from pathlib import Path
+
+import yaml
+
+from ..errors import ScenarioError
+from ..faults.catalogue import (
+    ABRUPT_MODES,
+    FAULTS,
+    INCIPIENT_MODES,
+    STEP1_FAULT_START_S,
+    step1_mode,
+)
+from .schema import Scenario, scenario_from_dict
+from .yaml_io import load_scenario, parse_yaml
+
+SHIPPED = ("step1", "nominal", "examples")
+_PLACEHOLDER = re.compile(r"^\{(\w+)\}$")
+
+#: DGen's excitation (model-spec §6.3): the inputs of every Step I scenario.
+DGEN_INPUTS = {
+    "CV": {"sine": {"mean": 0.5, "amplitude": 0.25, "frequency_hz": 0.01}},
+    "P1": {"sine": {"mean": 3.5e6, "amplitude": 1.75e5, "frequency_hz": 0.1}},
+    "P2": {"sine": {"mean": 2.6e6, "amplitude": 2.6e4, "frequency_hz": 0.3183098861837907}},
+    "T1": {"constant": 43.0},
+}
+
+
+def shipped_root() -> Path:
+    return Path(str(resources.files("damadics_bench.scenarios")))
+
+
+def _files(folder: Path) -> list[Path]:
+    return sorted(p for p in folder.rglob("*") if p.suffix in (".yaml", ".yml") and p.is_file())
+
+
+def load_suite(spec: str | Path) -> list[Scenario]:
+    """Scenarios of a suite name, folder or file; errors for unknown names, empty suites and duplicate ids."""
+    text = str(spec)
+    path = Path(text).expanduser()
+    if text in SHIPPED:
+        files = _files(shipped_root() / text)
+    elif path.is_dir():
+        files = _files(path)
+    elif path.is_file():
+        files = [path]
+    else:
+        close = difflib.get_close_matches(text, SHIPPED, n=1)
+        hint = f" (did you mean {close[0]}?)" if close else ""
+        raise ScenarioError(f"suite {text!r}: no such suite or file{hint}; shipped suites: {', '.join(SHIPPED)}")
+    scenarios = [sc for f in files for sc in load_file(f)]
+    if not scenarios:
+        raise ScenarioError(f"suite {text!r} holds no scenarios")
+    return scenarios
+
+
+def load_suites(specs) -> list[Scenario]:
+    """Scenarios of several suites, in order; two scenarios with one id are an error."""
+    scenarios = [sc for spec in specs for sc in load_suite(spec)]
+    check_unique(scenarios)
+    return scenarios
+
+
+def check_unique(scenarios: list[Scenario]) -> None:
+    seen: dict[str, str] = {}
+    for sc in scenarios:
+        if sc.id in seen:
+            raise ScenarioError(f"two scenarios have the id {sc.id!r}: {seen[sc.id]} and {sc.source}")
+        seen[sc.id] = sc.source
+
+
+def load_file(path: Path) -> list[Scenario]:
+    """One scenario, or the expansion of a sweep file."""
+    try:
+        text = path.read_text()
+    except OSError as exc:
+        raise ScenarioError(f"scenario {path}: cannot read ({exc.strerror})") from None
+    data = parse_yaml(text, str(path))
+    if isinstance(data, dict) and "matrix" in data:
+        return expand_sweep(data, str(path), path.parent)
+    return [load_scenario(path)]
+
+
+def _substitute(node, values: dict):
+    if isinstance(node, dict):
+        return {k: _substitute(v, values) for k, v in node.items()}
+    if isinstance(node, list):
+        return [_substitute(v, values) for v in node]
+    if isinstance(node, str):
+        m = _PLACEHOLDER.match(node)
+        if m and m.group(1) in values:
+            return values[m.group(1)]
+        return node.format_map(_Keep(values)) if "{" in node else node
+    return node
+
+
+class _Keep(dict):
+    def __missing__(self, key):
+        return "{" + key + "}"
+
+
+def _merge(base: dict, extra: dict) -> dict:
+    out = dict(base)
+    for k, v in extra.items():
+        out[k] = _merge(out[k], v) if isinstance(v, dict) and isinstance(out.get(k), dict) else v
+    return out
+
+
+def expand_sweep(data: dict, source: str, base_dir: Path) -> list[Scenario]:
+    """Scenarios of every combination of the matrix axes."""
+    allowed = {"sweep", "id", "matrix", "template", "description"}
+    unknown = sorted(set(data) - allowed)
+    if unknown:
+        close = difflib.get_close_matches(unknown[0], sorted(allowed), n=1)
+        hint = f" (did you mean {close[0]!r}?)" if close else ""
+        raise ScenarioError(f"sweep {source}: {unknown[0]}: unknown key{hint}")
+    matrix, template, id_format = data.get("matrix"), data.get("template"), data.get("id")
+    if not isinstance(matrix, dict) or not isinstance(template, dict) or not isinstance(id_format, str):
+        raise ScenarioError(f"sweep {source}: needs 'id' (a format string), 'matrix' (a mapping of axes) and "
+                            f"'template' (a scenario)")
+    axes = []
+    for name, values in matrix.items():
+        if isinstance(values, dict):
+            axes.append([(name, key, patch) for key, patch in values.items()])
+        elif isinstance(values, list):
+            axes.append([(name, v, None) for v in values])
+        else:
+            raise ScenarioError(f"sweep {source}: matrix.{name} must be a list or a mapping, got {values!r}")
+    scenarios = []
+    for combo in itertools.product(*axes):
+        values = {name: value for name, value, _ in combo}
+        doc = copy.deepcopy(template)
+        for _, _, patch in combo:
+            if patch is not None:
+                doc = _merge(doc, patch)
+        doc = _substitute(doc, values)
+        doc["id"] = id_format.format_map(_Keep(values))
+        scenarios.append(scenario_from_dict(doc, source=f"{source} [{doc['id']}]", base_dir=base_dir))
+    if not scenarios:
+        raise ScenarioError(f"sweep {source}: the matrix expands to zero scenarios (an axis is empty)")
+    check_unique(scenarios)
+    return scenarios
+
+
+# -- Step I ----------------------------------------------------------------------------------------------------
+
+def step1_documents() -> list[dict]:
+    """The 44 Step I scenarios (model-spec §6.5) as scenario documents, in the benchmark's order."""
+    docs = []
+    modes = [*ABRUPT_MODES, *INCIPIENT_MODES]
+    for fault in FAULTS:
+        for mode in (m for m in modes if m in fault.step1_modes):
+            strength, development, t_on, t_hor = step1_mode(fault, mode)
+            docs.append({
+                "id": f"S1-f{fault.number:02d}-{mode}",
+                "description": f"Step I: {fault.description}, {'abrupt' if development == 0 else 'incipient'} "
+                               f"({mode})",
+                "mode": mode,
+                "duration_s": t_hor,
+                "sample_time_s": 1.0,
+                "seed": 1000 + len(docs) + 1,
+                "noise": True,
+                "model": "dablib-1.22",
+                "inputs": DGEN_INPUTS,
+                "faults": [{"fault": fault.id, "start_s": STEP1_FAULT_START_S, "strength": strength,
+                            "development_s": development, "direction": fault.direction}],
+                "benchmark": {"t_on_s": t_on, "t_hor_s": t_hor},
+            })
+    return docs
+
+
+def write_step1(folder: Path) -> list[Path]:
+    """Write the Step I suite files (maintenance: ``python -m damadics_bench.scenario.suites step1 DIR``)."""
+    folder.mkdir(parents=True, exist_ok=True)
+    header = ("# Step I scenario of the DAMADICS benchmark (model-spec 6.5), written from the fault catalogue by\n"
+              "# `python -m damadics_bench.scenario.suites step1 scenarios/step1`.\n")
+    paths = []
+    for doc in step1_documents():
+        path = folder / f"{doc['id']}.yaml"
+        path.write_text(header + yaml.safe_dump(doc, sort_keys=False, default_flow_style=None, width=110))
+        paths.append(path)
+    return paths
+
+
+if __name__ == "__main__":  # pragma: no cover - maintenance entry point
+    if len(sys.argv) == 3 and sys.argv[1] == "step1":
+        for p in write_step1(Path(sys.argv[2])):
+            print(p)
+    else:
+        sys.exit("usage: python -m damadics_bench.scenario.suites step1 DIR")

@@ -1,0 +1,1 @@
+"""Shipped scenario suites (installed as ``damadics_bench.scenarios``): step1/, nominal/, examples/."""

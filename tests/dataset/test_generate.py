@@ -1,0 +1,178 @@
+"""`damadics generate`: suites, sweeps, resume, atomic files, parallel = serial = Dask, bad input."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+from pathlib import Path
+
+import pytest
+from typer.testing import CliRunner
+
+from damadics_bench.cli import app
+from damadics_bench.dataset import read_index
+from damadics_bench.dataset.generate import generate
+from damadics_bench.scenario.suites import load_suite
+
+runner = CliRunner()
+REPO = Path(__file__).resolve().parents[2]
+
+SCENARIO = """\
+id: {id}
+duration_s: {duration}
+seed: {seed}
+inputs:
+  CV: {{sine: {{mean: 0.5, amplitude: 0.25, frequency_hz: 0.01}}}}
+  P1: {{constant: 3.5e6}}
+  P2: {{constant: 2.6e6}}
+  T1: {{constant: 43.0}}
+faults: [{{fault: f18, start_s: 50, strength: 0.5}}]
+benchmark: {{t_on_s: 30, t_hor_s: {duration}}}
+"""
+
+
+def small_suite(folder: Path, n=4, duration=200) -> Path:
+    folder.mkdir(parents=True, exist_ok=True)
+    for i in range(n):
+        (folder / f"s{i}.yaml").write_text(SCENARIO.format(id=f"run-{i}", duration=duration + 50 * i, seed=i))
+    return folder
+
+
+def file_bytes(folder: Path) -> dict[str, bytes]:
+    return {p.name: p.read_bytes() for p in sorted(folder.glob("*.parquet"))}
+
+
+def test_parallel_equals_serial_and_resume(tmp_path):
+    suite = small_suite(tmp_path / "suite")
+    serial = generate(load_suite(suite), tmp_path / "serial", jobs=1)
+    generate(load_suite(suite), tmp_path / "parallel", jobs=2)
+    assert file_bytes(tmp_path / "serial") == file_bytes(tmp_path / "parallel")
+    index = read_index(tmp_path / "serial")
+    assert [r["run_id"] for r in index["runs"]] == ["run-0", "run-1", "run-2", "run-3"]
+    assert index["runs"][1] == {**serial[1], "rows": 250, "fault": "f18", "seed": 1}
+    # resume: unchanged runs are skipped, a changed scenario is redone
+    (suite / "s2.yaml").write_text(SCENARIO.format(id="run-2", duration=300, seed=99))
+    events = []
+    generate(load_suite(suite), tmp_path / "serial", jobs=1, on_run=events.append)
+    assert sorted((e.record["run_id"], e.skipped) for e in events) == [
+        ("run-0", True), ("run-1", True), ("run-2", False), ("run-3", True)]
+
+
+def test_sweep_expands_a_matrix(tmp_path):
+    sweep = tmp_path / "sweep.yaml"
+    sweep.write_text(textwrap.dedent("""\
+        sweep: demo
+        id: "sw-{fault}-{strength}-{op}-{seed}"
+        matrix:
+          fault: [f1, f7]
+          strength: [0.25, 0.5]
+          seed: [1, 2]
+          op:
+            low: {inputs: {CV: {constant: 0.3}}}
+            high: {inputs: {CV: {constant: 0.7}}}
+        template:
+          duration_s: 100
+          seed: "{seed}"
+          inputs: {CV: {constant: 0.5}, P1: {constant: 3.5e6}, P2: {constant: 2.6e6}, T1: {constant: 43}}
+          faults: [{fault: "{fault}", start_s: 50, strength: "{strength}"}]
+        """))
+    scenarios = load_suite(sweep)
+    assert len(scenarios) == 16
+    sc = next(s for s in scenarios if s.id == "sw-f7-0.5-high-2")
+    assert sc.seed == 2 and sc.faults[0].fault == "f7" and sc.faults[0].strength == 0.5
+    assert sc.inputs.CV.value([0.0])[0] == 0.7
+
+
+BAD = [
+    (["stepp1"], "did you mean step1"),
+]
+
+
+def test_unknown_suite_has_did_you_mean(tmp_path):
+    res = runner.invoke(app, ["generate", "stepp1", "--out", str(tmp_path / "o")])
+    assert res.exit_code == 1 and "did you mean step1" in res.output
+
+
+def test_output_directory_is_a_file_or_unwritable(tmp_path):
+    suite = small_suite(tmp_path / "suite", n=1)
+    blocker = tmp_path / "file"
+    blocker.write_text("")
+    res = runner.invoke(app, ["generate", str(suite), "--out", str(blocker)])
+    assert res.exit_code == 1 and "is a file" in res.output
+    res = runner.invoke(app, ["generate", str(suite), "--out", "/proc/self/damadics-out"])
+    assert res.exit_code == 1 and "not writable" in res.output
+
+
+def test_matrix_with_zero_scenarios_and_duplicate_ids(tmp_path):
+    sweep = tmp_path / "empty.yaml"
+    sweep.write_text("sweep: e\nid: 'e-{seed}'\nmatrix: {seed: []}\ntemplate: {duration_s: 10}\n")
+    res = runner.invoke(app, ["generate", str(sweep), "--out", str(tmp_path / "o")])
+    assert res.exit_code == 1 and "zero scenarios" in res.output
+    suite = small_suite(tmp_path / "suite", n=1)
+    (suite / "copy.yaml").write_text((suite / "s0.yaml").read_text())
+    res = runner.invoke(app, ["generate", str(suite), "--out", str(tmp_path / "o")])
+    assert res.exit_code == 1 and "two scenarios have the id 'run-0'" in res.output
+
+
+def _start(args, out):
+    return subprocess.Popen([sys.executable, "-m", "damadics_bench.cli", "generate", *args, "--out", str(out)],
+                            cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.PIPE, start_new_session=True)
+
+
+def _wait_for_files(out: Path, count: int, proc, timeout=120):
+    deadline = time.time() + timeout
+    while len(list(out.glob("*.parquet"))) < count:
+        assert proc.poll() is None, proc.stderr.read().decode()
+        assert time.time() < deadline
+        time.sleep(0.05)
+
+
+def test_sigkill_leaves_complete_files_and_rerun_completes(tmp_path):
+    suite = small_suite(tmp_path / "suite", n=6, duration=1500)
+    reference = tmp_path / "reference"
+    generate(load_suite(suite), reference, jobs=1)
+    out = tmp_path / "killed"
+    proc = _start([str(suite), "--jobs", "1"], out)
+    _wait_for_files(out, 2, proc)
+    os.killpg(proc.pid, signal.SIGKILL)
+    proc.wait()
+    done = list(out.glob("*.parquet"))
+    assert 2 <= len(done) < 6
+    for path in done:  # every file that has the final name is complete
+        assert path.read_bytes() == (reference / path.name).read_bytes()
+    assert not (out / "index.json").exists()
+    res = runner.invoke(app, ["generate", str(suite), "--out", str(out), "--jobs", "1"])
+    assert res.exit_code == 0, res.output
+    assert file_bytes(out) == file_bytes(reference)
+    assert list(out.glob(".*.tmp")) == []
+    assert json.loads((out / "index.json").read_text()) == json.loads((reference / "index.json").read_text())
+
+
+def test_ctrl_c_exits_cleanly_with_a_message(tmp_path):
+    suite = small_suite(tmp_path / "suite", n=6, duration=1500)
+    out = tmp_path / "interrupted"
+    proc = _start([str(suite), "--jobs", "2"], out)
+    _wait_for_files(out, 1, proc)
+    os.killpg(proc.pid, signal.SIGINT)
+    _, stderr = proc.communicate(timeout=60)
+    assert proc.returncode == 130
+    assert "interrupted" in stderr.decode() and "Traceback" not in stderr.decode()
+    assert list(out.glob(".*.tmp")) == []
+
+
+def test_dask_executor_writes_the_same_files(tmp_path):
+    distributed = pytest.importorskip("distributed")
+    suite = small_suite(tmp_path / "suite", n=3)
+    generate(load_suite(suite), tmp_path / "local", jobs=1)
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=False,
+                                  dashboard_address=None) as cluster:
+        res = runner.invoke(app, ["generate", str(suite), "--out", str(tmp_path / "dask"), "--executor", "dask",
+                                  "--scheduler", cluster.scheduler_address])
+    assert res.exit_code == 0, res.output
+    assert file_bytes(tmp_path / "dask") == file_bytes(tmp_path / "local")
+    assert (tmp_path / "dask" / "index.json").read_bytes() == (tmp_path / "local" / "index.json").read_bytes()
