@@ -22,10 +22,14 @@ from ..scenario.schema import scenario_from_dict
 from ..scenario.suites import DGEN_INPUTS
 
 KEY_SCHEMA = "damadics-key/1"
+#: Run names are random letters; no 'f', so a name can never read like a fault id.
+_TOKEN_LETTERS = list("abcdeghjkmnpqrstuvwxyz")
 
 
 def draw_hidden(secret_seed: int, duration_s: float = 3600.0) -> tuple[list, dict, bytes]:
     """(scenarios, key document, salt) of a hidden suite drawn from ``secret_seed``."""
+    if duration_s < 1500.0:
+        raise DatasetError(f"hidden runs need at least 1500 s (set-up zone and room for a fault), got {duration_s:g}")
     rng = np.random.default_rng(np.random.SeedSequence([int(secret_seed), 0x5EC2E7]))
     salt = rng.bytes(32)
     scenarios, key_runs = [], {}
@@ -35,12 +39,13 @@ def draw_hidden(secret_seed: int, duration_s: float = 3600.0) -> tuple[list, dic
         fault = candidates[int(rng.integers(len(candidates)))]
         top = fault.limits[1] if fault.direction > 0 else -fault.limits[0]
         strength = round(float(rng.uniform(0.25, top)), 3)
-        development = 0.0 if rng.random() < 0.5 else round(float(rng.uniform(60.0, 1800.0)), 1)
-        start = round(float(rng.uniform(t_on + 300.0, duration_s - development - 600.0)), 1)
+        longest = min(1800.0, 0.25 * duration_s)
+        development = 0.0 if rng.random() < 0.5 else round(float(rng.uniform(60.0, longest)), 1)
+        start = round(float(rng.uniform(t_on + 300.0, duration_s - development - 300.0)), 1)
         stop = None
         if rng.random() < 0.3:
             stop = round(float(min(duration_s - 60.0, start + development + rng.uniform(300.0, 900.0))), 1)
-        run_id = f"H-{rng.bytes(4).hex()}"
+        run_id = "H-" + "".join(rng.choice(_TOKEN_LETTERS, 8))
         event = {"fault": fault.id, "start_s": start, "strength": strength, "development_s": development,
                  "direction": fault.direction, "stop_s": stop}
         bench = {"t_on_s": t_on, "t_hor_s": duration_s}
