@@ -18,6 +18,8 @@ Execution order of one major step k at t_k = k h (model-spec §3.3 and §8.32):
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numpy as np
 
 from .._jit import njit
@@ -62,9 +64,6 @@ N_STATE = 6
 # discrete memories
 PS_MEM, X_MEM, XBL_MEM, POS_MEM, DIR_STEM, S_MEM, SBL_MEM, DIR_FB, CVI_HOLD, FLAG_PREV = range(10)
 N_MEM = 10
-# exogenous signals at one time
-EX_CV, EX_P1F, EX_P2F, EX_T1F, EX_PV, EX_PZF, EX_PZ_EFF, EX_AEF = range(8)
-N_EX = 8
 # input trajectory primitives
 TERM_CONST, TERM_SINE, TERM_RAMP, TERM_TABLE = range(4)
 # fault event parameters
@@ -120,9 +119,31 @@ def input_value(i, t, inputs):
     return total
 
 
+class Exogenous(NamedTuple):
+    """The time functions at one instant, after the external fault blocks: what the block outputs, the RK stages
+    and the output rows read besides the fault vector itself."""
+
+    cv: float  # clean controller output [-]
+    p1f: float  # inlet pressure after f17 [Pa]
+    p2f: float  # outlet pressure after f17 [Pa]
+    t1f: float  # medium temperature after f7 [degC]
+    pv: float  # vapour pressure at t1f [Pa]
+    pzf: float  # positioner supply after f16 (relative) [Pa]
+    pz_eff: float  # supply the positioner can use [Pa]
+    aef: float  # effective diaphragm area after f10 [m2]
+    mains: float  # 50 Hz interference [-], 0 with the noise off
+    f2: float  # the faults the RK stages read (fault fN is f[N - 1]) [-]
+    f3: float
+    f9: float
+    f10: float
+    f11: float
+    f12: float
+
+
 @njit(inline="always")
-def exogenous(t, p, inputs, faults, ex, f):
-    """Inputs after the external fault blocks, and the fault vector ``f``, at time ``t``."""
+def exogenous(t, p, inputs, faults, noise_on, f, t1f_known, pv_known):
+    """Exogenous signals at time ``t``; fills the fault vector ``f``. ``pv_known`` is the vapour pressure at
+    ``t1f_known`` (NaN for none), reused when T1f has not changed."""
     ev_fault, ev_par = faults
     f[:] = 0.0
     for e in range(ev_fault.shape[0]):
@@ -130,35 +151,62 @@ def exogenous(t, p, inputs, faults, ex, f):
             t, ev_par[e, EV_START], ev_par[e, EV_STRENGTH], ev_par[e, EV_DEVELOPMENT], ev_par[e, EV_DIRECTION],
             ev_par[e, EV_STOP],
         )
-    ex[EX_CV] = input_value(0, t, inputs)
-    ex[EX_P1F], ex[EX_P2F] = valve_pressures(input_value(1, t, inputs), input_value(2, t, inputs), f[16], p)
+    p1f, p2f = valve_pressures(input_value(1, t, inputs), input_value(2, t, inputs), f[16], p)
     t1f = medium_temperature(input_value(3, t, inputs), f[6], p)
-    if t1f != ex[EX_T1F] or ex[EX_PV] == 0.0:  # the vapour pressure only changes with T1f
-        ex[EX_PV] = vapour_pressure(t1f, p)
-    ex[EX_T1F] = t1f
-    ex[EX_PZF] = supply_pressure(f[15], p)
-    ex[EX_PZ_EFF] = effective_supply(ex[EX_PZF], p)
-    ex[EX_AEF] = diaphragm_area(f[9], p)
+    pv = pv_known if t1f == t1f_known else vapour_pressure(t1f, p)
+    pzf = supply_pressure(f[15], p)
+    return Exogenous(
+        cv=input_value(0, t, inputs), p1f=p1f, p2f=p2f, t1f=t1f, pv=pv, pzf=pzf, pz_eff=effective_supply(pzf, p),
+        aef=diaphragm_area(f[9], p), mains=mains_interference(t, p) if noise_on else 0.0,
+        f2=f[1], f3=f[2], f9=f[8], f10=f[9], f11=f[10], f12=f[11],
+    )
+
+
+class Held(NamedTuple):
+    """The discrete values the four RK stages of one step hold."""
+
+    cvi: float  # controller output (ZOH) [-]
+    cv_noise: float  # noise sample of the CV transducer [-]
+    xbl: float  # stem backlash: last output [m] ...
+    dir_stem: int  # ... and direction
+    db: float  # stem backlash width [m]
+    hb: float  # upper travel bound [m]
+
+
+class StageInputs(NamedTuple):
+    """What the derivatives use besides the states: it depends only on the stage time and the held values, so it
+    is computed once per distinct (time, memories) pair of a step; stages 2 and 3 share theirs."""
+
+    cv_in: float  # CV after its transducer [-]
+    mass_flow: float  # net air mass flow into the chamber [kg/s]
+    p1e: float  # inlet pressure the valve sees [Pa]
+    spring: float  # spring force on the remembered displacement [N]
+    at_lower: bool  # remembered displacement at or below 0
 
 
 @njit(inline="always")
-def derivatives(t, l1, l2, mass, pabs, vel, pos, ex, f, cv_noise, noise_on, cvi, xbl_hist, dir_stem, db, hb,
-                x_prev, ps_prev, p):
-    """Time derivatives of the six states at one RK stage, the discrete values held."""
-    disturbance = cv_noise + mains_interference(t, p) if noise_on else 0.0
-    cv_in = transducer(ex[EX_CV], 1.0, 0.0, disturbance)
-    d_l1, d_l2 = filter_derivatives(cv_in, l1, l2, p)
+def stage_inputs(ex, held, x_mem, ps_mem, noise_on, p):
+    """Stage inputs from the exogenous signals ``ex``, the held values and the memories of X [m] and Ps [Pa]."""
+    disturbance = held.cv_noise + ex.mains if noise_on else 0.0
+    cvp = ep_transducer(held.cvi, ex.f12, p)
+    return StageInputs(
+        cv_in=transducer(ex.cv, 1.0, 0.0, disturbance),
+        mass_flow=air_flow(cvp, ex.pz_eff, ps_mem, p) - leak_flow(ex.f9, ex.f10, ps_mem, p),
+        p1e=inlet_pressure(ex.p1f, ex.pv),
+        spring=spring_force(x_mem, ex.f11, p),
+        at_lower=x_mem <= 0.0,
+    )
 
-    cvp = ep_transducer(cvi, f[11], p)
-    mass_flow = air_flow(cvp, ex[EX_PZ_EFF], ps_prev, p) - leak_flow(f[8], f[9], ps_prev, p)
 
-    x = displacement(play(pos, db, xbl_hist, dir_stem), hb)
-    aef = ex[EX_AEF]
-    d_mass, d_pabs = chamber_derivatives(mass, pabs, mass_flow, aef, x, vel, p)
-
-    xf = plug_travel(x / p.stroke_m, f[1], f[2])
-    fvc = plug_force(inlet_pressure(ex[EX_P1F], ex[EX_PV]), ex[EX_P2F], pressure_recovery(xf, p), p)
-    force = stem_force(pabs - p.p_atm_pa, aef, fvc, spring_force(x_prev, f[10], p), vel, hb <= x, x_prev <= 0.0, p)
+@njit(inline="always")
+def derivatives(l1, l2, mass, pabs, vel, pos, ex, u, held, p):
+    """Time derivatives of the six states at one RK stage: ``ex`` and ``u`` at the stage time, ``held`` values."""
+    d_l1, d_l2 = filter_derivatives(u.cv_in, l1, l2, p)
+    x = displacement(play(pos, held.db, held.xbl, held.dir_stem), held.hb)
+    d_mass, d_pabs = chamber_derivatives(mass, pabs, u.mass_flow, ex.aef, x, vel, p)
+    xf = plug_travel(x / p.stroke_m, ex.f2, ex.f3)
+    fvc = plug_force(u.p1e, ex.p2f, pressure_recovery(xf, p), p)
+    force = stem_force(pabs - p.p_atm_pa, ex.aef, fvc, u.spring, vel, held.hb <= x, u.at_lower, p)
     return d_l1, d_l2, d_mass, d_pabs, force / p.moving_mass_kg, vel
 
 
@@ -167,52 +215,53 @@ def advance(state, mem, k0, n_steps, h, row_every, p, inputs, faults, cv_noise, 
     """Integrate major steps k0 .. k0 + n_steps - 1 and write output rows ``k // row_every - row0`` into ``out``.
 
     ``cv_noise[j]`` is the CV transducer's noise sample of step k0 + j; ``row_noise[r]`` the noise of the other
-    transducers at row r. ``state`` and ``mem`` are updated in place.
+    transducers at row r. ``state`` and ``mem`` are updated in place (the loop works on local copies).
     """
-    ex_now = np.zeros(N_EX)
-    ex_mid = np.zeros(N_EX)
-    ex_end = np.zeros(N_EX)
-    f_now = np.zeros(19)
-    f_mid = np.zeros(19)
-    f_end = np.zeros(19)
-    exogenous(k0 * h, p, inputs, faults, ex_now, f_now)
+    l1, l2, mass, pabs, vel, pos = state[L1], state[L2], state[MASS], state[PABS], state[VEL], state[POS]
+    ps_mem, x_mem, xbl_mem, pos_mem = mem[PS_MEM], mem[X_MEM], mem[XBL_MEM], mem[POS_MEM]
+    s_mem, sbl_mem, cvi, flag_prev = mem[S_MEM], mem[SBL_MEM], mem[CVI_HOLD], mem[FLAG_PREV]
+    dir_stem, dir_fb = int(mem[DIR_STEM]), int(mem[DIR_FB])
+
+    f_now = np.zeros(19)  # fault vector at t_k
+    f_mid = np.zeros(19)  # ... at t_k + h/2
+    ex_now = exogenous(k0 * h, p, inputs, faults, noise_on, f_now, np.nan, 0.0)
+    hh = 0.5 * h
+    w = h / 6.0
 
     for j in range(n_steps):
         k = k0 + j
         t = k * h
-        l1, l2, mass, pabs, vel, pos = state[L1], state[L2], state[MASS], state[PABS], state[VEL], state[POS]
 
         # -- 2. block outputs at t_k
         hb = upper_bound(f_now[0], f_now[1], f_now[2], p)
-        db = backlash_width(f_now[3], f_now[7], mem[X_MEM], p)
-        dir_stem = motion_direction(pos - mem[POS_MEM], int(mem[DIR_STEM]))
-        xbl = play(pos, db, mem[XBL_MEM], dir_stem)
+        db = backlash_width(f_now[3], f_now[7], x_mem, p)
+        dir_stem = motion_direction(pos - pos_mem, dir_stem)
+        xbl = play(pos, db, xbl_mem, dir_stem)
         x = displacement(xbl, hb)
-        flag = 1.0 if (hb <= x or mem[X_MEM] <= 0.0) else 0.0
-        if k > 0 and flag != mem[FLAG_PREV]:
+        flag = 1.0 if (hb <= x or x_mem <= 0.0) else 0.0
+        if k > 0 and flag != flag_prev:
             vel = 0.0  # integrator reset on either edge of the bound flag
-        mem[FLAG_PREV] = flag
+        flag_prev = flag
 
         x_fb, x_meas = rod_sensor(x, f_now[12], p)
         s = feedback_input(x_fb, p)
-        dir_fb = motion_direction(s - mem[S_MEM], int(mem[DIR_FB]))
-        s_bl = play(s, feedback_width(f_now[14], p), mem[SBL_MEM], dir_fb)
+        dir_fb = motion_direction(s - s_mem, dir_fb)
+        s_bl = play(s, feedback_width(f_now[14], p), sbl_mem, dir_fb)
         if k % p.zoh_steps == 0:
-            mem[CVI_HOLD] = controller(set_point(l2), feedback_pv(s_bl, p), p)
-        cvi = mem[CVI_HOLD]
+            cvi = controller(set_point(l2), feedback_pv(s_bl, p), p)
         ps = pabs - p.p_atm_pa
 
         if k % row_every == 0:
             r = k // row_every - row0
             rn = row_noise[r]
-            mains = mains_interference(t, p) if noise_on else 0.0
-            p1f, p2f, t1f, pv = ex_now[EX_P1F], ex_now[EX_P2F], ex_now[EX_T1F], ex_now[EX_PV]
+            mains = ex_now.mains
+            p1f, p2f, t1f, pv = ex_now.p1f, ex_now.p2f, ex_now.t1f, ex_now.pv
             xf = plug_travel(x / p.stroke_m, f_now[1], f_now[2])
             fv = external_leakage(valve_flow(xf, inlet_pressure(p1f, pv), p2f, t1f, pv, f_now[1], f_now[2],
                                              f_now[5], p), f_now[4])
             fb = bypass_flow(f_now[17], p1f, p2f, pv, p)
             flow = fv + fb
-            out[r, OUT_CV] = ex_now[EX_CV]
+            out[r, OUT_CV] = ex_now.cv
             out[r, OUT_P1] = transducer(p1f, p.span_p_pa, 0.0, mains + rn[NOISE_P1])
             out[r, OUT_P2] = transducer(p2f, p.span_p_pa, 0.0, mains + rn[NOISE_P2])
             out[r, OUT_T1] = transducer(t1f, p.span_t_c, 0.0, mains + rn[NOISE_T1])
@@ -230,7 +279,7 @@ def advance(state, mem, k0, n_steps, h, row_every, p, inputs, faults, cv_noise, 
             out[r, OUT_FV_T_H] = fv
             out[r, OUT_FBYPASS] = fb
             out[r, OUT_PS] = ps
-            out[r, OUT_PZ] = ex_now[EX_PZF]
+            out[r, OUT_PZ] = ex_now.pzf
             out[r, OUT_CVI] = cvi
             out[r, OUT_SP] = set_point(l2)
             out[r, OUT_P1F] = p1f
@@ -238,42 +287,33 @@ def advance(state, mem, k0, n_steps, h, row_every, p, inputs, faults, cv_noise, 
             out[r, OUT_T1F] = t1f
 
         # -- 3. memories of step k (stage 1 still uses those of step k-1)
-        x_prev1, ps_prev1 = mem[X_MEM], mem[PS_MEM]
-        mem[PS_MEM] = ps
-        mem[X_MEM] = x
-        mem[XBL_MEM] = xbl
-        mem[POS_MEM] = pos
-        mem[DIR_STEM] = dir_stem
-        mem[S_MEM] = s
-        mem[SBL_MEM] = s_bl
-        mem[DIR_FB] = dir_fb
+        x_prev1, ps_prev1 = x_mem, ps_mem
+        ps_mem, x_mem, xbl_mem, pos_mem, s_mem, sbl_mem = ps, x, xbl, pos, s, s_bl
 
-        # -- 4. RK4 with the discrete values held
-        n = cv_noise[j]
-        t_mid = t + 0.5 * h
-        t_end = (k + 1) * h
-        exogenous(t_mid, p, inputs, faults, ex_mid, f_mid)
-        exogenous(t_end, p, inputs, faults, ex_end, f_end)
-        a1, a2, a3, a4, a5, a6 = derivatives(t, l1, l2, mass, pabs, vel, pos, ex_now, f_now, n, noise_on, cvi, xbl,
-                                             dir_stem, db, hb, x_prev1, ps_prev1, p)
-        hh = 0.5 * h
-        b1, b2, b3, b4, b5, b6 = derivatives(t_mid, l1 + hh * a1, l2 + hh * a2, mass + hh * a3, pabs + hh * a4,
-                                             vel + hh * a5, pos + hh * a6, ex_mid, f_mid, n, noise_on, cvi, xbl,
-                                             dir_stem, db, hb, x, ps, p)
-        c1, c2, c3, c4, c5, c6 = derivatives(t_mid, l1 + hh * b1, l2 + hh * b2, mass + hh * b3, pabs + hh * b4,
-                                             vel + hh * b5, pos + hh * b6, ex_mid, f_mid, n, noise_on, cvi, xbl,
-                                             dir_stem, db, hb, x, ps, p)
-        d1, d2, d3, d4, d5, d6 = derivatives(t_end, l1 + h * c1, l2 + h * c2, mass + h * c3, pabs + h * c4,
-                                             vel + h * c5, pos + h * c6, ex_end, f_end, n, noise_on, cvi, xbl,
-                                             dir_stem, db, hb, x, ps, p)
-        w = h / 6.0
-        state[L1] = l1 + w * (a1 + 2.0 * b1 + 2.0 * c1 + d1)
-        state[L2] = l2 + w * (a2 + 2.0 * b2 + 2.0 * c2 + d2)
+        # -- 4. RK4 with the discrete values held; f_now is not read again in this step and takes f(t_{k+1})
+        held = Held(cvi=cvi, cv_noise=cv_noise[j], xbl=xbl, dir_stem=dir_stem, db=db, hb=hb)
+        ex_mid = exogenous(t + hh, p, inputs, faults, noise_on, f_mid, ex_now.t1f, ex_now.pv)
+        ex_end = exogenous((k + 1) * h, p, inputs, faults, noise_on, f_now, ex_mid.t1f, ex_mid.pv)
+        u_now = stage_inputs(ex_now, held, x_prev1, ps_prev1, noise_on, p)
+        u_mid = stage_inputs(ex_mid, held, x, ps, noise_on, p)
+        u_end = stage_inputs(ex_end, held, x, ps, noise_on, p)
+        a1, a2, a3, a4, a5, a6 = derivatives(l1, l2, mass, pabs, vel, pos, ex_now, u_now, held, p)
+        b1, b2, b3, b4, b5, b6 = derivatives(l1 + hh * a1, l2 + hh * a2, mass + hh * a3, pabs + hh * a4,
+                                             vel + hh * a5, pos + hh * a6, ex_mid, u_mid, held, p)
+        c1, c2, c3, c4, c5, c6 = derivatives(l1 + hh * b1, l2 + hh * b2, mass + hh * b3, pabs + hh * b4,
+                                             vel + hh * b5, pos + hh * b6, ex_mid, u_mid, held, p)
+        d1, d2, d3, d4, d5, d6 = derivatives(l1 + h * c1, l2 + h * c2, mass + h * c3, pabs + h * c4,
+                                             vel + h * c5, pos + h * c6, ex_end, u_end, held, p)
+        l1 = l1 + w * (a1 + 2.0 * b1 + 2.0 * c1 + d1)
+        l2 = l2 + w * (a2 + 2.0 * b2 + 2.0 * c2 + d2)
         # -- 5. limited integrators
-        state[MASS] = clip(mass + w * (a3 + 2.0 * b3 + 2.0 * c3 + d3), 0.0, p.air_mass_max_kg)
-        state[PABS] = clip(pabs + w * (a4 + 2.0 * b4 + 2.0 * c4 + d4), 0.0, p.p_abs_max_pa)
-        state[VEL] = vel + w * (a5 + 2.0 * b5 + 2.0 * c5 + d5)
-        state[POS] = clip(pos + w * (a6 + 2.0 * b6 + 2.0 * c6 + d6), p.pos_min_m, p.pos_max_m)
+        mass = clip(mass + w * (a3 + 2.0 * b3 + 2.0 * c3 + d3), 0.0, p.air_mass_max_kg)
+        pabs = clip(pabs + w * (a4 + 2.0 * b4 + 2.0 * c4 + d4), 0.0, p.p_abs_max_pa)
+        vel = vel + w * (a5 + 2.0 * b5 + 2.0 * c5 + d5)
+        pos = clip(pos + w * (a6 + 2.0 * b6 + 2.0 * c6 + d6), p.pos_min_m, p.pos_max_m)
+        ex_now = ex_end
 
-        ex_now, ex_end = ex_end, ex_now
-        f_now, f_end = f_end, f_now
+    state[L1], state[L2], state[MASS], state[PABS], state[VEL], state[POS] = l1, l2, mass, pabs, vel, pos
+    mem[PS_MEM], mem[X_MEM], mem[XBL_MEM], mem[POS_MEM] = ps_mem, x_mem, xbl_mem, pos_mem
+    mem[S_MEM], mem[SBL_MEM], mem[CVI_HOLD], mem[FLAG_PREV] = s_mem, sbl_mem, cvi, flag_prev
+    mem[DIR_STEM], mem[DIR_FB] = dir_stem, dir_fb
