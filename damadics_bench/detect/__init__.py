@@ -1,0 +1,31 @@
+"""The detector plug-in contract, its discovery from a file or an entry point, and the contract checker.
+
+>>> from damadics_bench.detect import Detector
+>>> class Always(Detector):
+...     def detect(self, frame):
+...         return frame[[]].assign(detected=True)
+
+``find_detector(path_or_name)`` locates a user's detector; ``check_detector(detector)`` runs the contract checks
+(the ``damadics check`` command); ``decisions(out, frame, declared)`` validates one ``detect()`` output.
+"""
+
+from .base import DETECTED, FAULT_FREE, Detector, declared_names, isolates
+from .check import CHECKS, CheckResult, check_detector
+from .discover import ENTRY_POINT_GROUP, DetectorSource, find_detector, registered_detectors
+from .output import decisions
+
+__all__ = [
+    "CHECKS",
+    "DETECTED",
+    "ENTRY_POINT_GROUP",
+    "FAULT_FREE",
+    "CheckResult",
+    "Detector",
+    "DetectorSource",
+    "check_detector",
+    "declared_names",
+    "decisions",
+    "find_detector",
+    "isolates",
+    "registered_detectors",
+]

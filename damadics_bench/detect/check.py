@@ -1,0 +1,353 @@
+"""The contract checker: small named checks that a detector keeps the plug-in contract.
+
+Each check is a function ``check_<name>(ctx)`` that returns None when the detector passes and raises
+:class:`CheckFailed` with the reason otherwise. :func:`check_detector` runs them in order and returns one
+:class:`CheckResult` per check; a check whose prerequisite failed (nothing to look at when ``fit`` raises) is
+reported as skipped. The checker runs the user's code in this process.
+"""
+
+from __future__ import annotations
+
+import pickle
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+import pandas as pd
+
+from ..errors import DetectorError, ScoreError
+from ..signals import ALL_COLUMNS, DETECTOR_COLUMNS, TIME, TRUTH_PREFIX
+from .base import DETECTED, Detector, declared_names
+from .output import check_columns, check_shape, check_types, check_values, decisions
+
+#: Fixed fractions of the probe run at which the causality check cuts it, besides the cuts after decision changes.
+CUT_FRACTIONS = (0.25, 0.5, 0.75)
+#: Samples kept after a decision change when cutting there (1: the change is the last sample kept).
+CUT_AFTER_CHANGE = (1, 5)
+#: How many of each decision's changes the causality check cuts after.
+CHANGES_CUT = 3
+MAX_CUTS = 20
+#: The value given to a ``random_state`` parameter left at None, for the determinism check.
+FIXED_RANDOM_STATE = 0
+
+
+class CheckFailed(Exception):
+    """A detector fails a check; the message says why."""
+
+
+class Skipped(Exception):
+    """A check cannot run because an earlier one failed."""
+
+
+@dataclass(frozen=True)
+class CheckResult:
+    name: str
+    status: str  # "pass" | "fail" | "skip"
+    message: str = ""
+
+    @property
+    def passed(self) -> bool:
+        return self.status == "pass"
+
+
+@dataclass
+class Context:
+    """What the checks share: the unfitted detector, the data, and (once computed) the fitted one and its output."""
+
+    detector: Detector
+    train: list[pd.DataFrame]
+    probe: pd.DataFrame
+    _fitted: Detector | None = None
+    _output: object = None
+    _failed: set = field(default_factory=set)
+
+    def fresh_train(self) -> list[pd.DataFrame]:
+        return [t.copy() for t in self.train]
+
+    def fitted(self) -> Detector:
+        if self._fitted is None:
+            if "fit" in self._failed:
+                raise Skipped("fit() failed")
+            try:
+                self._fitted = self.detector.clone().fit(self.fresh_train())
+            except Exception as exc:  # noqa: BLE001 - user code
+                self._failed.add("fit")
+                raise Skipped(f"fit() raised {_describe(exc)}") from None
+            if not isinstance(self._fitted, Detector):
+                self._failed.add("fit")
+                raise Skipped("fit() did not return the detector")
+        return self._fitted
+
+    def output(self):
+        if self._output is None:
+            fitted = self.fitted()
+            if "detect" in self._failed:
+                raise Skipped("detect() failed")
+            try:
+                self._output = fitted.detect(self.probe.copy())
+            except Exception as exc:  # noqa: BLE001 - user code
+                self._failed.add("detect")
+                raise Skipped(f"detect() raised {_describe(exc)}") from None
+        return self._output
+
+    def valid_output(self) -> dict[str, np.ndarray]:
+        try:
+            return decisions(self.output(), self.probe, declared_names(self.detector))
+        except DetectorError as exc:
+            raise Skipped(f"the output is invalid ({exc})") from None
+
+
+def _describe(exc: BaseException) -> str:
+    return f"{type(exc).__name__}: {exc}"
+
+
+def _first_difference(a: dict[str, np.ndarray], b: dict[str, np.ndarray], t: np.ndarray) -> str | None:
+    """Where two sets of decisions differ first, in words, or None when they are equal."""
+    if list(a) != list(b):
+        return f"the columns differ: {list(a)} and {list(b)}"
+    for name in a:
+        diff = np.flatnonzero(a[name] != b[name])
+        if diff.size:
+            k = int(diff[0])
+            return f"{name!r} at t = {t[k]:g} s is {bool(a[name][k])} in one and {bool(b[name][k])} in the other"
+    return None
+
+
+# -- the checks --------------------------------------------------------------------------------------------------
+
+
+def check_parameters_stored(ctx: Context) -> None:
+    """__init__ stores its keyword parameters; get_params() reads them back and clone() rebuilds the detector."""
+    try:
+        params = ctx.detector.get_params()
+        copy = ctx.detector.clone()
+        again = copy.get_params()
+    except DetectorError as exc:
+        raise CheckFailed(str(exc)) from None
+    except Exception as exc:  # noqa: BLE001 - user __init__
+        raise CheckFailed(f"rebuilding the detector from get_params() raised {_describe(exc)}") from None
+    changed = [k for k in params if repr(params[k]) != repr(again.get(k))]
+    if changed:
+        raise CheckFailed(
+            f"__init__ changes parameter {changed[0]!r} ({params[changed[0]]!r} becomes {again[changed[0]]!r}); "
+            f"store parameters unchanged and derive values in fit()"
+        )
+
+
+def check_diagnoses_valid(ctx: Context) -> None:
+    """The class declares its elementary diagnoses as disjoint sets of known fault ids."""
+    from ..score import elementary_partition
+
+    diagnoses = type(ctx.detector).diagnoses or {}
+    for name in diagnoses:
+        if not isinstance(name, str) or not name or name == DETECTED or name == TIME:
+            raise CheckFailed(f"diagnosis name {name!r} is not usable as a column name")
+    try:
+        elementary_partition(diagnoses)
+    except ScoreError as exc:
+        raise CheckFailed(str(exc)) from None
+
+
+def check_no_ground_truth(ctx: Context) -> None:
+    """fit() and detect() work on the measured columns alone (ground truth is absent from their input)."""
+    try:
+        ctx.detector.clone().fit(ctx.fresh_train()).detect(ctx.probe.copy())
+    except KeyError as exc:
+        column = exc.args[0] if exc.args else None
+        if isinstance(column, str) and (column in ALL_COLUMNS or column.startswith(TRUTH_PREFIX)):
+            raise CheckFailed(
+                f"reads the column {column!r}, which a detector never sees; its input holds only "
+                f"{', '.join(DETECTOR_COLUMNS)}"
+            ) from None
+    except Exception:  # noqa: BLE001 - other failures are reported by the checks that follow
+        pass
+
+
+def check_fit_returns_self(ctx: Context) -> None:
+    """fit(runs) returns the detector itself."""
+    det = ctx.detector.clone()
+    try:
+        result = det.fit(ctx.fresh_train())
+    except Exception as exc:  # noqa: BLE001 - user code
+        raise CheckFailed(f"fit() raised {_describe(exc)}") from None
+    if result is not det:
+        raise CheckFailed(f"fit() returned {type(result).__name__} {result!r:.60}, not self; end fit() with "
+                          f"'return self'")
+
+
+def check_detect_runs(ctx: Context) -> None:
+    """detect(frame) runs on a fitted detector without raising."""
+    try:
+        ctx.output()
+    except Skipped as exc:
+        if "detect" in ctx._failed:
+            raise CheckFailed(str(exc)) from None
+        raise
+
+
+def check_output_length_and_index(ctx: Context) -> None:
+    """detect() returns a DataFrame with one row per input sample, on the input's index."""
+    _as_check(check_shape, ctx.output(), ctx.probe)
+
+
+def check_output_types(ctx: Context) -> None:
+    """Every output column is boolean (or numeric 0/1)."""
+    out = ctx.output()
+    if not isinstance(out, pd.DataFrame):
+        raise Skipped("the output is not a DataFrame")
+    _as_check(check_types, out)
+
+
+def check_decisions_binary(ctx: Context) -> None:
+    """Decisions are 0/1 (True/False) with no NaN."""
+    out = ctx.output()
+    if not isinstance(out, pd.DataFrame):
+        raise Skipped("the output is not a DataFrame")
+    _as_check(check_values, out)
+
+
+def check_diagnoses_declared(ctx: Context) -> None:
+    """The output has 'detected', and every other column is one of the declared diagnoses."""
+    out = ctx.output()
+    if not isinstance(out, pd.DataFrame):
+        raise Skipped("the output is not a DataFrame")
+    _as_check(check_columns, out, declared_names(ctx.detector))
+
+
+def check_input_unchanged(ctx: Context) -> None:
+    """fit() and detect() leave the frames they are given unchanged."""
+    train = ctx.fresh_train()
+    probe = ctx.probe.copy()
+    try:
+        ctx.detector.clone().fit(train).detect(probe)
+    except Exception as exc:  # noqa: BLE001 - user code
+        raise Skipped(f"fit/detect raised {_describe(exc)}") from None
+    for label, given, kept in [("detect()", probe, ctx.probe)] + [
+        (f"fit() (run {i})", a, b) for i, (a, b) in enumerate(zip(train, ctx.train))
+    ]:
+        if not given.equals(kept):
+            raise CheckFailed(f"{label} modified the frame it was given; work on a copy")
+
+
+def check_deterministic(ctx: Context) -> None:
+    """Two detectors with the same parameters (and a fixed random_state) fitted on the same data decide alike,
+    and detect() gives the same decisions when called twice."""
+    ctx.valid_output()
+    params = ctx.detector.get_params()
+    if "random_state" in params and params["random_state"] is None:
+        params["random_state"] = FIXED_RANDOM_STATE
+    declared = declared_names(ctx.detector)
+    runs = []
+    for _ in range(2):
+        det = type(ctx.detector)(**params).fit(ctx.fresh_train())
+        runs.append(decisions(det.detect(ctx.probe.copy()), ctx.probe, declared))
+    runs.append(decisions(det.detect(ctx.probe.copy()), ctx.probe, declared))
+    t = ctx.probe[TIME].to_numpy()
+    where = _first_difference(runs[0], runs[1], t)
+    if where:
+        raise CheckFailed(f"two fits with the same parameters give different decisions: {where}")
+    where = _first_difference(runs[1], runs[2], t)
+    if where:
+        raise CheckFailed(f"detect() called twice on the same run gives different decisions: {where}")
+
+
+def check_causal(ctx: Context) -> None:
+    """Decisions up to time t do not change when the data after t is cut off (several cut points)."""
+    full = ctx.valid_output()
+    fitted = ctx.fitted()
+    t = ctx.probe[TIME].to_numpy()
+    declared = declared_names(ctx.detector)
+    for k in cut_points(full, len(ctx.probe)):
+        part = ctx.probe.iloc[:k].copy()
+        try:
+            got = decisions(fitted.detect(part), part, declared)
+        except Exception as exc:  # noqa: BLE001 - user code
+            raise CheckFailed(f"detect() on the run cut after t = {t[k - 1]:g} s fails: {_describe(exc)}") from None
+        for name, values in got.items():
+            diff = np.flatnonzero(values != full[name][:k])
+            if diff.size:
+                j = int(diff[0])
+                raise CheckFailed(
+                    f"looks ahead: {name!r} at t = {t[j]:g} s is {bool(full[name][j])} on the whole run but "
+                    f"{bool(values[j])} when the data after t = {t[k - 1]:g} s is removed"
+                )
+
+
+def cut_points(full: dict[str, np.ndarray], n: int) -> list[int]:
+    """Prefix lengths to cut at: fixed fractions of the run, and just after changes of each decision."""
+    cuts = {int(n * f) for f in CUT_FRACTIONS}
+    for values in full.values():
+        changes = np.flatnonzero(values[1:] != values[:-1]) + 1
+        if changes.size:
+            # The first, the middle and the last change: spread over the run, not bunched at its start.
+            for c in changes[np.unique(np.linspace(0, changes.size - 1, CHANGES_CUT).round().astype(int))]:
+                cuts.update(int(c) + after for after in CUT_AFTER_CHANGE)
+    return sorted(c for c in cuts if 2 <= c < n)[:MAX_CUTS]
+
+
+def check_picklable(ctx: Context) -> None:
+    """The fitted detector survives pickling (the evaluation sends it to worker processes) and decides alike."""
+    fitted = ctx.fitted()
+    full = ctx.valid_output()
+    try:
+        copy = pickle.loads(pickle.dumps(fitted))
+    except Exception as exc:  # noqa: BLE001 - user objects
+        raise CheckFailed(f"the fitted detector cannot be pickled: {_describe(exc)}") from None
+    got = decisions(copy.detect(ctx.probe.copy()), ctx.probe, declared_names(ctx.detector))
+    where = _first_difference(full, got, ctx.probe[TIME].to_numpy())
+    if where:
+        raise CheckFailed(f"the unpickled detector decides differently: {where}")
+
+
+def _as_check(fn, *args) -> None:
+    try:
+        fn(*args)
+    except DetectorError as exc:
+        raise CheckFailed(str(exc)) from None
+
+
+CHECKS: tuple[Callable[[Context], None], ...] = (
+    check_parameters_stored,
+    check_diagnoses_valid,
+    check_no_ground_truth,
+    check_fit_returns_self,
+    check_detect_runs,
+    check_output_length_and_index,
+    check_output_types,
+    check_decisions_binary,
+    check_diagnoses_declared,
+    check_input_unchanged,
+    check_deterministic,
+    check_causal,
+    check_picklable,
+)
+
+
+def check_name(fn) -> str:
+    return fn.__name__.removeprefix("check_")
+
+
+def check_detector(detector: Detector, train: list[pd.DataFrame] | None = None,
+                   probe: pd.DataFrame | None = None) -> list[CheckResult]:
+    """Run every check on ``detector`` (unfitted); default data: :func:`~damadics_bench.detect.probe.probe_data`."""
+    if train is None or probe is None:
+        from .probe import probe_data
+
+        default_train, default_probe = probe_data()
+        train = default_train if train is None else train
+        probe = default_probe if probe is None else probe
+    columns = list(DETECTOR_COLUMNS)
+    ctx = Context(detector, [t[columns].reset_index(drop=True) for t in train], probe[columns].reset_index(drop=True))
+    results = []
+    for fn in CHECKS:
+        try:
+            fn(ctx)
+        except CheckFailed as exc:
+            results.append(CheckResult(check_name(fn), "fail", str(exc)))
+        except Skipped as exc:
+            results.append(CheckResult(check_name(fn), "skip", f"skipped: {exc}"))
+        except Exception as exc:  # noqa: BLE001 - user code failing inside a check
+            results.append(CheckResult(check_name(fn), "fail", f"raised {_describe(exc)}"))
+        else:
+            results.append(CheckResult(check_name(fn), "pass"))
+    return results

@@ -1,0 +1,248 @@
+"""Finding the user's detector: in a Python file, or registered by an installed package under an entry point.
+
+In a file, the detector is looked up in this order:
+
+1. the name given explicitly (``--detector NAME``);
+2. the module-level ``__detector__``: the name of a Detector subclass or instance in the file (or the object);
+3. the module-level ``detector``: a Detector instance or subclass;
+4. the single public (not ``_``-prefixed) Detector subclass defined in the file itself (imported ones do not count).
+
+A class is instantiated with its default parameters. An installed package registers a detector (a class or an
+instance) in the entry-point group :data:`ENTRY_POINT_GROUP`; ``damadics evaluate NAME`` then finds it by name.
+Every way of failing raises :class:`~damadics_bench.errors.DetectorError` with its own message.
+"""
+
+from __future__ import annotations
+
+import copy
+import difflib
+import hashlib
+import importlib.metadata
+import importlib.util
+import re
+import sys
+import traceback
+from dataclasses import dataclass, field
+from pathlib import Path
+from types import ModuleType
+
+from ..errors import DetectorError
+from .base import Detector
+
+ENTRY_POINT_GROUP = "damadics_bench.detectors"
+CONVENTIONAL_NAME = "detector"
+NAME_ATTRIBUTE = "__detector__"
+
+
+@dataclass(frozen=True)
+class DetectorSource:
+    """Where a detector comes from: enough for a worker process to load the same one again.
+
+    ``kind`` is ``"file"`` (``location`` is the resolved path) or ``"entry_point"`` (``location`` is its name);
+    ``name`` is the attribute chosen in the file (None for an entry point); ``params`` overrides parameters.
+    """
+
+    kind: str
+    location: str
+    name: str | None = None
+    params: dict = field(default_factory=dict)
+
+    @property
+    def label(self) -> str:
+        if self.kind == "entry_point":
+            return f"{self.location} (entry point)"
+        return f"{self.location}:{self.name}" if self.name else self.location
+
+    @property
+    def module_name(self) -> str | None:
+        """Name the file is imported under (stable for a path, so pickles made in one process load in another)."""
+        if self.kind != "file":
+            return None
+        return _module_name(Path(self.location))
+
+    def import_module(self) -> ModuleType | None:
+        """Import the file (once per process), so that classes defined in it can be unpickled."""
+        if self.kind != "file":
+            return None
+        return import_file(Path(self.location))
+
+    def load(self) -> Detector:
+        """A fresh, unfitted detector, with ``params`` applied."""
+        if self.kind == "file":
+            det = _pick_from_module(self.import_module(), Path(self.location), self.name)[1]
+        else:
+            det = _from_entry_point(self.location)
+        if self.params:
+            det.set_params(**self.params)
+        return det
+
+
+def find_detector(target: str, name: str | None = None, params: dict | None = None) -> tuple[DetectorSource, Detector]:
+    """Locate a detector given a file path or an entry-point name; returns its source and a fresh instance."""
+    params = dict(params or {})
+    path = Path(target).expanduser()
+    if _looks_like_path(target, path):
+        if not path.exists():
+            raise DetectorError(f"detector file {target} not found")
+        if path.is_dir():
+            raise DetectorError(f"{target} is a directory; give the Python file that defines the detector")
+        path = path.resolve()
+        module = import_file(path)
+        chosen, det = _pick_from_module(module, path, name)
+        source = DetectorSource("file", str(path), chosen, params)
+    else:
+        if name is not None:
+            raise DetectorError(f"--detector {name} applies to a detector file, but {target!r} is an entry point")
+        det = _from_entry_point(target)
+        source = DetectorSource("entry_point", target, None, params)
+    if params:
+        det.set_params(**params)
+    return source, det
+
+
+def registered_detectors() -> dict[str, str]:
+    """Entry points of the group :data:`ENTRY_POINT_GROUP`: name -> "module:attribute"."""
+    return {ep.name: ep.value for ep in importlib.metadata.entry_points(group=ENTRY_POINT_GROUP)}
+
+
+# -- files ------------------------------------------------------------------------------------------------------
+
+
+def _looks_like_path(target: str, path: Path) -> bool:
+    return target.endswith(".py") or "/" in target or "\\" in target or path.exists()
+
+
+def _module_name(path: Path) -> str:
+    stem = re.sub(r"\W", "_", path.stem) or "detector"
+    digest = hashlib.sha1(str(path).encode()).hexdigest()[:10]
+    return f"_damadics_user_{stem}_{digest}"
+
+
+def import_file(path: Path) -> ModuleType:
+    """Import a Python file as a module (cached in ``sys.modules``); its folder goes on ``sys.path``."""
+    path = Path(path).resolve()
+    mod_name = _module_name(path)
+    if mod_name in sys.modules:
+        return sys.modules[mod_name]
+    try:
+        source = path.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as exc:
+        raise DetectorError(f"cannot read detector file {path}: {exc}") from None
+    try:
+        compile(source, str(path), "exec")
+    except SyntaxError as exc:
+        text = (exc.text or "").strip()
+        shown = f": {text}" if text else ""
+        raise DetectorError(f"{path}, line {exc.lineno}: syntax error ({exc.msg}){shown}") from None
+    folder = str(path.parent)
+    if folder not in sys.path:
+        sys.path.insert(0, folder)
+    spec = importlib.util.spec_from_file_location(mod_name, path)
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[mod_name] = module
+    try:
+        spec.loader.exec_module(module)
+    except BaseException as exc:  # noqa: BLE001 - user code may raise anything, SystemExit included
+        del sys.modules[mod_name]
+        if isinstance(exc, KeyboardInterrupt):
+            raise
+        line = _user_line(exc, path)
+        raise DetectorError(
+            f"{path}: importing it failed{line}: {type(exc).__name__}: {exc}"
+        ) from None
+    return module
+
+
+def _user_line(exc: BaseException, path: Path) -> str:
+    frames = [f for f in traceback.extract_tb(exc.__traceback__) if Path(f.filename) == path]
+    return f" at line {frames[-1].lineno}" if frames else ""
+
+
+def _pick_from_module(module: ModuleType, path: Path, name: str | None) -> tuple[str, Detector]:
+    """(attribute name, fresh instance) of the detector the lookup order selects."""
+    if name is not None:
+        return name, _instantiate(path, name, _named(module, path, name, "--detector"))
+    marker = getattr(module, NAME_ATTRIBUTE, None)
+    if marker is not None:
+        if isinstance(marker, str):
+            return marker, _instantiate(path, marker, _named(module, path, marker, NAME_ATTRIBUTE))
+        return NAME_ATTRIBUTE, _instantiate(path, NAME_ATTRIBUTE, marker)
+    conventional = getattr(module, CONVENTIONAL_NAME, None)
+    if conventional is not None and _is_detector(conventional):
+        return CONVENTIONAL_NAME, _instantiate(path, CONVENTIONAL_NAME, conventional)
+    candidates = _defined_classes(module)
+    if not candidates:
+        raise DetectorError(
+            f"{path} defines no detector: give --detector NAME, set {NAME_ATTRIBUTE} = \"ClassName\", define a "
+            f"module-level '{CONVENTIONAL_NAME}', or define one subclass of damadics_bench.detect.Detector"
+        )
+    if len(candidates) > 1:
+        raise DetectorError(
+            f"{path} defines {len(candidates)} detectors ({', '.join(candidates)}); choose one with --detector NAME"
+        )
+    only = candidates[0]
+    return only, _instantiate(path, only, getattr(module, only))
+
+
+def _named(module: ModuleType, path: Path, name: str, how: str):
+    if hasattr(module, name):
+        return getattr(module, name)
+    choices = sorted(set(_defined_classes(module)) | {k for k, v in vars(module).items()
+                                                      if isinstance(v, Detector)})
+    close = difflib.get_close_matches(name, choices, n=1) or difflib.get_close_matches(
+        name, [k for k in vars(module) if not k.startswith("_")], n=1)
+    hint = f" (did you mean {close[0]!r}?)" if close else ""
+    listed = f"; detectors in the file: {', '.join(choices)}" if choices else ""
+    raise DetectorError(f"{path} has no detector named {name!r} (from {how}){hint}{listed}")
+
+
+def _is_detector(obj) -> bool:
+    return isinstance(obj, Detector) or (isinstance(obj, type) and issubclass(obj, Detector) and obj is not Detector)
+
+
+def _defined_classes(module: ModuleType) -> list[str]:
+    return [
+        k for k, v in vars(module).items()
+        if isinstance(v, type) and issubclass(v, Detector) and v is not Detector
+        and v.__module__ == module.__name__ and not k.startswith("_")
+    ]
+
+
+def _instantiate(where, name: str, obj) -> Detector:
+    """A fresh detector: a copy of an instance (the module's own stays untouched), or a class built with defaults."""
+    if isinstance(obj, Detector):
+        try:
+            return copy.deepcopy(obj)
+        except Exception as exc:  # noqa: BLE001 - user objects
+            raise DetectorError(f"{where}: cannot copy the detector {name!r}: {type(exc).__name__}: {exc}") from None
+    if isinstance(obj, type) and issubclass(obj, Detector) and obj is not Detector:
+        try:
+            return obj()
+        except Exception as exc:  # noqa: BLE001 - user code
+            raise DetectorError(
+                f"{where}: cannot create {obj.__name__}() with its default parameters: {type(exc).__name__}: {exc}"
+            ) from None
+    raise DetectorError(
+        f"{where}: {name!r} is a {type(obj).__name__}, not a damadics_bench.detect.Detector subclass or instance"
+    )
+
+
+# -- entry points -------------------------------------------------------------------------------------------------
+
+
+def _from_entry_point(name: str) -> Detector:
+    eps = {ep.name: ep for ep in importlib.metadata.entry_points(group=ENTRY_POINT_GROUP)}
+    if name not in eps:
+        close = difflib.get_close_matches(name, list(eps), n=1)
+        hint = f" (did you mean {close[0]!r}?)" if close else ""
+        listed = ", ".join(sorted(eps)) if eps else "none"
+        raise DetectorError(
+            f"{name!r} is neither a detector file nor a detector registered in the entry-point group "
+            f"{ENTRY_POINT_GROUP!r}{hint}; registered: {listed}"
+        )
+    ep = eps[name]
+    try:
+        obj = ep.load()
+    except Exception as exc:  # noqa: BLE001 - an installed package's import
+        raise DetectorError(f"entry point {name!r} ({ep.value}) failed to load: {type(exc).__name__}: {exc}") from None
+    return _instantiate(f"entry point {name!r} ({ep.value})", ep.value, obj)

@@ -1,0 +1,59 @@
+"""The small built-in data the checker runs a detector on when the user gives none.
+
+Two fault-free runs to fit on and one probe run in which faults come and go, so that a detector's decisions
+change several times (the causality check cuts the run just after such changes). All three come from the
+simulator with fixed seeds, so the checker sees the same data on every machine.
+"""
+
+from __future__ import annotations
+
+import functools
+
+import pandas as pd
+
+from ..signals import DETECTOR_COLUMNS
+
+DURATION_S = 1000.0
+TRAIN_SEEDS = (101, 102)
+PROBE_SEED = 103
+#: The probe run's faults: f1 (valve clogging, seen in CV - X) and f19 (flow sensor, seen in F), each on and off.
+PROBE_FAULTS = (
+    {"fault": "f1", "start_s": 300.0, "strength": 0.5, "stop_s": 500.0},
+    {"fault": "f19", "start_s": 650.0, "strength": 0.5, "stop_s": 850.0},
+)
+
+
+def probe_scenario(seed: int, faults=()) -> dict:
+    """A DGen-like scenario (the inputs of DABLib's Example III) as a dict for ``scenario_from_dict``."""
+    return {
+        "id": f"check-probe-{seed}",
+        "duration_s": DURATION_S,
+        "sample_time_s": 1.0,
+        "seed": seed,
+        "inputs": {
+            "CV": {"sine": {"mean": 0.5, "amplitude": 0.25, "frequency_hz": 0.01}},
+            "P1": {"sine": {"mean": 3.5e6, "amplitude": 1.75e5, "frequency_hz": 0.1}},
+            "P2": {"sine": {"mean": 2.6e6, "amplitude": 2.6e4, "frequency_hz": 0.3183098861837907}},
+            "T1": {"constant": 43.0},
+        },
+        "faults": [dict(f) for f in faults],
+        "benchmark": {"t_on_s": 100.0, "t_hor_s": DURATION_S},
+    }
+
+
+@functools.lru_cache(maxsize=1)
+def _simulated() -> tuple[tuple[pd.DataFrame, ...], pd.DataFrame]:
+    from ..scenario import scenario_from_dict
+    from ..simulate import simulate
+
+    def frame(sc: dict) -> pd.DataFrame:
+        return simulate(scenario_from_dict(sc, source="checker probe")).to_pandas()[list(DETECTOR_COLUMNS)]
+
+    train = tuple(frame(probe_scenario(seed)) for seed in TRAIN_SEEDS)
+    return train, frame(probe_scenario(PROBE_SEED, PROBE_FAULTS))
+
+
+def probe_data() -> tuple[list[pd.DataFrame], pd.DataFrame]:
+    """(fault-free training runs, probe run), fresh copies holding only the detector columns."""
+    train, probe = _simulated()
+    return [t.copy() for t in train], probe.copy()

@@ -1,0 +1,126 @@
+"""The contract checker: every shipped baseline passes, and each broken detector fails the check meant for it."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from damadics_bench.detect import CHECKS, check_detector, find_detector
+from damadics_bench.detect.check import cut_points
+
+from . import samples
+
+BASELINES = sorted((Path(__file__).resolve().parents[2] / "baselines").glob("*.py"))
+
+
+def run_checks(tmp_path, text) -> dict:
+    _, det = find_detector(str(samples.write(tmp_path, text)))
+    return {r.name: r for r in check_detector(det)}
+
+
+def failed(results: dict) -> set:
+    return {name for name, r in results.items() if r.status == "fail"}
+
+
+def test_there_are_two_baselines():
+    assert [p.name for p in BASELINES] == ["pca_t2_spe.py", "residual_threshold.py"]
+
+
+@pytest.mark.parametrize("path", BASELINES, ids=[p.stem for p in BASELINES])
+def test_every_shipped_baseline_passes_every_check(path):
+    _, det = find_detector(str(path))
+    results = check_detector(det)
+    assert len(results) == len(CHECKS)
+    assert [r for r in results if r.status != "pass"] == []
+
+
+@pytest.mark.parametrize("text", [samples.GOOD, samples.ISOLATING], ids=["detection-only", "isolating"])
+def test_a_detector_that_keeps_the_contract_passes(tmp_path, text):
+    results = run_checks(tmp_path, text)
+    assert {r.status for r in results.values()} == {"pass"}
+
+
+def test_looking_ahead_fails_causality(tmp_path):
+    results = run_checks(tmp_path, samples.LOOKAHEAD)
+    assert failed(results) == {"causal"}
+    assert "looks ahead" in results["causal"].message and "when the data after t =" in results["causal"].message
+
+
+def test_whole_run_normalisation_fails_causality(tmp_path):
+    assert failed(run_checks(tmp_path, samples.WHOLE_RUN_ZSCORE)) == {"causal"}
+
+
+def test_wrong_length_fails_the_shape_check(tmp_path):
+    results = run_checks(tmp_path, samples.WRONG_LENGTH)
+    assert "output_length_and_index" in failed(results)
+    assert "999 rows for an input of 1000 rows" in results["output_length_and_index"].message
+    # Checks that need a valid output are skipped rather than failed for the same cause.
+    assert results["causal"].status == "skip"
+
+
+def test_nan_fails_the_binary_check(tmp_path):
+    results = run_checks(tmp_path, samples.NAN)
+    assert failed(results) == {"decisions_binary"}
+    assert "4 missing value(s) (NaN), the first at row 0" in results["decisions_binary"].message
+
+
+def test_unseeded_randomness_fails_determinism(tmp_path):
+    results = run_checks(tmp_path, samples.NONDETERMINISTIC)
+    assert "deterministic" in failed(results)
+    assert "different decisions" in results["deterministic"].message
+
+
+def test_reading_ground_truth_is_named(tmp_path):
+    results = run_checks(tmp_path, samples.READS_TRUTH)
+    assert "no_ground_truth" in failed(results)
+    assert "'fault_id'" in results["no_ground_truth"].message
+
+
+def test_fit_must_return_self(tmp_path):
+    results = run_checks(tmp_path, samples.FIT_RETURNS_NONE)
+    assert "fit_returns_self" in failed(results)
+    assert "return self" in results["fit_returns_self"].message
+
+
+def test_undeclared_diagnosis_column(tmp_path):
+    results = run_checks(tmp_path, samples.UNDECLARED_DIAGNOSIS)
+    assert failed(results) == {"diagnoses_declared"}
+    assert "'DGN7'" in results["diagnoses_declared"].message
+
+
+def test_overlapping_diagnoses(tmp_path):
+    results = run_checks(tmp_path, samples.OVERLAPPING_DIAGNOSES)
+    assert "diagnoses_valid" in failed(results)
+    assert "f2" in results["diagnoses_valid"].message
+
+
+def test_scores_instead_of_decisions(tmp_path):
+    results = run_checks(tmp_path, samples.FLOAT_SCORES)
+    assert "decisions_binary" in failed(results)
+    assert "must be 0/1" in results["decisions_binary"].message
+
+
+def test_mutating_the_input(tmp_path):
+    assert "input_unchanged" in failed(run_checks(tmp_path, samples.MUTATES_INPUT))
+
+
+def test_unpicklable_fitted_detector(tmp_path):
+    results = run_checks(tmp_path, samples.UNPICKLABLE)
+    assert failed(results) == {"picklable"}
+
+
+def test_parameters_not_stored(tmp_path):
+    results = run_checks(tmp_path, samples.PARAMS_NOT_STORED)
+    assert "parameters_stored" in failed(results)
+    assert "self.threshold" in results["parameters_stored"].message
+
+
+def test_cut_points_follow_decision_changes():
+    import numpy as np
+
+    d = np.zeros(1000, dtype=bool)
+    d[400:450] = True
+    cuts = cut_points({"detected": d}, 1000)
+    assert {250, 500, 750} <= set(cuts)  # the fixed fractions 1/4, 1/2, 3/4 of 1000 samples
+    assert {401, 405, 451, 455} <= set(cuts)  # 1 and 5 samples after the rise at 400 and the fall at 450
