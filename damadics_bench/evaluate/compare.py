@@ -1,0 +1,185 @@
+"""The regression gate: compare new results with a stored baseline, per scenario and in summary.
+
+Per scenario (the runs of one scenario id, over noise seeds, taken together), a change is a regression when
+
+* a run that finished (status ok) now fails (error or timeout), or the scenario is missing from the new results;
+* the fault was detected in every run and no longer is (detected -> missed);
+* the median detection time t_dt grew by more than ``t_dt_s`` (default 5 s);
+* the false-alarm rate grew by more than ``r_fd`` (default 0.01): the mean r_fd of a faulty scenario, or the mean
+  false-alarm fraction (r_fd without PICALC's mask) of a fault-free one;
+* the fault was isolated in every run and no longer is (isolation lost).
+
+In the summary, fewer scenarios detected or isolated, and a per-mode median t_dt worse by more than ``t_dt_s``, are
+regressions too. Changes the other way are listed as improvements. Default tolerances: 5 s is five samples of the
+benchmark's 1 s sampling (first alarms move by a few samples with the noise of a changed seed or platform); 0.01 is
+one percentage point of the fault-free benchmark time.
+"""
+
+from __future__ import annotations
+
+import math
+import statistics
+from dataclasses import dataclass, field
+
+from ..errors import ScoreError
+from ..score import is_determined
+from .tables import NONE, fmt_rate, fmt_time, markdown_table
+
+DEFAULT_T_DT_S = 5.0
+DEFAULT_R_FD = 0.01
+
+
+@dataclass(frozen=True)
+class Tolerances:
+    t_dt_s: float = DEFAULT_T_DT_S  # allowed growth of t_dt [s]
+    r_fd: float = DEFAULT_R_FD  # allowed growth of the false-alarm rate [-]
+
+    def __post_init__(self):
+        for name in ("t_dt_s", "r_fd"):
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0):
+                raise ScoreError(f"tolerance {name} must be a finite number >= 0, got {value!r}")
+
+
+@dataclass(frozen=True)
+class Change:
+    scenario: str
+    fault: str | None
+    what: str  # status | detection | t_dt | false alarms | isolation | missing | new | summary keys
+    old: str
+    new: str
+    regression: bool
+
+
+@dataclass
+class Comparison:
+    old_label: str
+    new_label: str
+    tolerances: Tolerances
+    changes: list[Change] = field(default_factory=list)
+    warnings: list[str] = field(default_factory=list)
+
+    @property
+    def regressions(self) -> list[Change]:
+        return [c for c in self.changes if c.regression]
+
+    @property
+    def regressed_scenarios(self) -> list[str]:
+        return sorted({c.scenario for c in self.regressions if c.scenario != "(summary)"})
+
+    def to_markdown(self) -> str:
+        n = len(self.regressions)
+        head = f"## damadics compare: {n} regression{'s' if n != 1 else ''}" if n else \
+            "## damadics compare: no regression"
+        tol = self.tolerances
+        lines = [head, "", f"Baseline `{self.old_label}`, new `{self.new_label}`; tolerances: t_dt +{tol.t_dt_s:g} s, "
+                 f"false-alarm rate +{tol.r_fd:g}.", ""]
+        lines += [f"> warning: {w}" for w in self.warnings] + ([""] if self.warnings else [])
+        if self.changes:
+            rows = [[c.scenario, c.fault or "none", c.what, c.old, c.new,
+                     "**regression**" if c.regression else "improvement"] for c in self.changes]
+            lines += [markdown_table(["scenario", "fault", "change", "baseline", "new", ""], rows), ""]
+        else:
+            lines += ["No scenario changed beyond the tolerances.", ""]
+        return "\n".join(lines)
+
+
+def compare_results(old, new, tolerances: Tolerances | None = None) -> Comparison:
+    """Compare two :class:`~damadics_bench.evaluate.results.Results` (baseline first)."""
+    tol = tolerances or Tolerances()
+    if old.mode != new.mode:
+        raise ScoreError(f"cannot compare {old.mode}-mode results ({old.source or 'baseline'}) with {new.mode}-mode "
+                         f"results; evaluate both with the same --mode")
+    cmp = Comparison(_label(old), _label(new), tol)
+    old_hash, new_hash = old.dataset.get("index_sha256"), new.dataset.get("index_sha256")
+    if old_hash != new_hash:
+        cmp.warnings.append(f"the datasets differ (index sha256 {str(old_hash)[:12]} vs {str(new_hash)[:12]}); "
+                            f"scenarios are matched by id")
+    before, after = _by_scenario(old.runs), _by_scenario(new.runs)
+    for sid, a in before.items():
+        if sid not in after:
+            cmp.changes.append(Change(sid, a["fault"], "missing", f"{a['runs']} run(s)", "absent", True))
+            continue
+        cmp.changes += _scenario_changes(sid, a, after[sid], tol)
+    cmp.changes += [Change(sid, b["fault"], "new", "absent", f"{b['runs']} run(s)", False)
+                    for sid, b in after.items() if sid not in before]
+    cmp.changes += _summary_changes(old.summary, new.summary, tol)
+    return cmp
+
+
+def _label(results) -> str:
+    name = results.detector.get("name", "?")
+    return f"{results.source} ({name})" if results.source else name
+
+
+def _by_scenario(runs: list[dict]) -> dict[str, dict]:
+    """Per scenario: fault, status, detected, median t_dt, false-alarm rate, isolated."""
+    groups: dict[str, list[dict]] = {}
+    for r in runs:
+        groups.setdefault(str(r["scenario_id"]), []).append(r)
+    out = {}
+    for sid, rs in groups.items():
+        faulty = rs[0].get("fault") is not None
+        failed = [r for r in rs if r.get("status") != "ok"]
+        t_dt = [float(r["t_dt"]) for r in rs if is_determined(r.get("t_dt"))]
+        fa_key = "r_fd" if faulty else "false_alarm_fraction"
+        fa = [float(r[fa_key]) for r in rs if is_determined(r.get(fa_key))]
+        out[sid] = {
+            "fault": rs[0].get("fault"),
+            "faulty": faulty,
+            "runs": len(rs),
+            "status": failed[0]["status"] if failed else "ok",
+            "error": failed[0].get("error") if failed else None,
+            "detected": faulty and len(t_dt) == len(rs),
+            "t_dt": statistics.median(t_dt) if t_dt else math.nan,
+            "false_alarms": statistics.fmean(fa) if fa else math.nan,
+            "isolated": faulty and all(is_determined(r.get("t_it")) for r in rs),
+        }
+    return out
+
+
+def _scenario_changes(sid: str, a: dict, b: dict, tol: Tolerances) -> list[Change]:
+    fault = a["fault"]
+    changes = []
+
+    def add(what, old, new, regression):
+        changes.append(Change(sid, fault, what, old, new, regression))
+
+    if a["status"] != b["status"]:
+        add("status", a["status"], b["status"] + (f": {b['error']}" if b["error"] else ""), b["status"] != "ok")
+    if a["faulty"]:
+        if a["detected"] and not b["detected"]:
+            add("detection", f"detected (t_dt {fmt_time(a['t_dt'])} s)", "missed", True)
+        elif b["detected"] and not a["detected"]:
+            add("detection", "missed", f"detected (t_dt {fmt_time(b['t_dt'])} s)", False)
+        elif a["detected"] and b["detected"]:
+            delta = b["t_dt"] - a["t_dt"]
+            if abs(delta) > tol.t_dt_s:
+                add("t_dt", f"{fmt_time(a['t_dt'])} s", f"{fmt_time(b['t_dt'])} s ({delta:+.1f} s)", delta > 0)
+        if a["isolated"] and not b["isolated"]:
+            add("isolation", "isolated", "lost", True)
+        elif b["isolated"] and not a["isolated"]:
+            add("isolation", "not isolated", "isolated", False)
+    fa_old, fa_new = a["false_alarms"], b["false_alarms"]
+    if not (math.isnan(fa_old) or math.isnan(fa_new)) and abs(fa_new - fa_old) > tol.r_fd:
+        label = "r_fd" if a["faulty"] else "false-alarm fraction"
+        add(label, fmt_rate(fa_old), f"{fmt_rate(fa_new)} ({fa_new - fa_old:+.3f})", fa_new > fa_old)
+    return changes
+
+
+def _summary_changes(old: dict, new: dict, tol: Tolerances) -> list[Change]:
+    changes = []
+    for key in ("detected", "isolated"):
+        a, b = old.get(key), new.get(key)
+        if isinstance(a, int) and isinstance(b, int) and a != b:
+            changes.append(Change("(summary)", None, f"scenarios {key}", f"{a}/{old.get('total')}",
+                                  f"{b}/{new.get('total')}", b < a))
+    ma, mb = old.get("median_t_dt_by_mode") or {}, new.get("median_t_dt_by_mode") or {}
+    for mode in ma:
+        a, b = ma.get(mode), mb.get(mode)
+        if is_determined(a) and is_determined(b) and abs(b - a) > tol.t_dt_s:
+            changes.append(Change("(summary)", None, f"median t_dt {mode}", f"{fmt_time(a)} s",
+                                  f"{fmt_time(b)} s ({b - a:+.1f} s)", b > a))
+        elif is_determined(a) and not is_determined(b):
+            changes.append(Change("(summary)", None, f"median t_dt {mode}", f"{fmt_time(a)} s", NONE, True))
+    return changes

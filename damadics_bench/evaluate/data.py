@@ -1,0 +1,212 @@
+"""Datasets as the evaluation sees them: the checked index, each run's file and its ground truth.
+
+Ground truth of a run is its fault events and benchmark zone. For an ordinary dataset it comes from the run file's
+provenance (the resolved scenario) and the index's zone fields; for a hidden (Step II) dataset it comes from the key
+file, which must hash to the index's ``key_sha256``. A hidden dataset without its key can still be run (the
+decisions are written) but not scored.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pyarrow as pa
+import pyarrow.parquet as pq
+
+from ..dataset import INDEX_NAME, read_index, read_metadata
+from ..dataset.hidden import KEY_SCHEMA
+from ..errors import DatasetError, ScenarioError
+from ..faults import get_fault
+from ..signals import DETECTOR_COLUMNS, FAULT_STRENGTH, TIME
+
+__all__ = ["KEY_SCHEMA", "Dataset", "Run", "Truth", "load_dataset", "load_training", "read_frame",
+           "read_scoring_inputs"]
+
+
+@dataclass(frozen=True)
+class Truth:
+    """What the scorer needs to know about a run: its fault events (in time order) and benchmark zone [s]."""
+
+    faults: tuple[dict, ...]
+    t_on_s: float | None
+    t_hor_s: float | None
+
+    @property
+    def fault(self) -> str | None:
+        """The (first) true fault id, None for a fault-free run."""
+        return self.faults[0]["fault"] if self.faults else None
+
+
+@dataclass(frozen=True)
+class Run:
+    run_id: str
+    scenario_id: str
+    fault: str | None
+    mode: str | None
+    seed: int | None
+    path: Path
+    truth: Truth | None  # None: hidden dataset without its key
+    truth_from_key: bool = False
+
+
+@dataclass(frozen=True)
+class Dataset:
+    directory: Path
+    index_sha256: str
+    hidden: bool
+    key_sha256: str | None  # the hash of the key that was checked and used, if any
+    runs: tuple[Run, ...]
+
+    def describe(self) -> dict:
+        return {"path": str(self.directory), "index_sha256": self.index_sha256, "hidden": self.hidden,
+                "key_sha256": self.key_sha256, "runs": len(self.runs)}
+
+
+def sha256_file(path: str | os.PathLike) -> str:
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+
+
+def load_dataset(directory: str | os.PathLike, *, key: str | os.PathLike | None = None,
+                 role: str = "dataset") -> Dataset:
+    """The checked dataset of ``directory``; ``key`` is the key file of a hidden dataset; ``role`` names it in
+    messages ("dataset", "training dataset")."""
+    directory = Path(directory)
+    index = read_index(directory)
+    if not index.get("runs"):
+        raise DatasetError(f"{role} {directory}: {INDEX_NAME} lists no runs")
+    hidden = bool(index.get("hidden"))
+    key_runs = _read_key(Path(key), index, directory) if key is not None else None
+    runs = tuple(_run(directory, rec, hidden, key_runs, role) for rec in index["runs"])
+    return Dataset(directory, sha256_file(directory / INDEX_NAME), hidden,
+                   index.get("key_sha256") if key is not None else None, runs)
+
+
+def load_training(directory: str | os.PathLike) -> Dataset:
+    """A dataset of fault-free runs to fit on; a run with a fault (or a hidden dataset) is an error."""
+    data = load_dataset(directory, role="training dataset")
+    if data.hidden:
+        raise DatasetError(f"training dataset {directory} is hidden; fit on a dataset of fault-free runs")
+    for run in data.runs:
+        if run.truth.faults:
+            raise DatasetError(
+                f"training dataset {directory}: run {run.run_id} has fault {run.truth.fault}; fit on fault-free "
+                f"runs only"
+            )
+    return data
+
+
+def _run(directory: Path, rec: dict, hidden: bool, key_runs: dict | None, role: str) -> Run:
+    path = directory / rec["file"]
+    meta = read_metadata(path)
+    where = f"{role} {directory}: run {rec['run_id']} ({rec['file']})"
+    if rec.get("scenario_sha256") and meta.get("scenario_sha256") not in (None, rec["scenario_sha256"]):
+        raise DatasetError(
+            f"{where} holds scenario {meta.get('scenario_id')!r} with hash {meta['scenario_sha256'][:12]}, but "
+            f"{INDEX_NAME} lists hash {rec['scenario_sha256'][:12]}; the files do not match the index (regenerate "
+            f"the dataset or its index)"
+        )
+    try:
+        names = pq.read_schema(path).names
+    except (OSError, pa.ArrowInvalid) as exc:
+        raise DatasetError(f"{where}: unreadable ({exc})") from None
+    missing = [c for c in DETECTOR_COLUMNS if c not in names]
+    if missing:
+        raise DatasetError(f"{where} lacks the column(s) {', '.join(missing)}")
+    if key_runs is not None:
+        entry = key_runs[rec["run_id"]]
+        bench = entry.get("benchmark") or {}
+        truth = Truth(
+            faults=_faults(entry.get("faults") or [], f"key entry of run {rec['run_id']}"),
+            t_on_s=_first_number(bench.get("t_on_s"), rec.get("t_on_s")),
+            t_hor_s=_first_number(bench.get("t_hor_s"), rec.get("t_hor_s")),
+        )
+    elif hidden:
+        truth = None
+    else:
+        scenario = meta.get("scenario") or {}
+        bench = scenario.get("benchmark") or {}
+        truth = Truth(
+            faults=_faults(scenario.get("faults") or [], where),
+            t_on_s=_first_number(rec.get("t_on_s"), bench.get("t_on_s")),
+            t_hor_s=_first_number(rec.get("t_hor_s"), bench.get("t_hor_s")),
+        )
+    fault = rec.get("fault") or (truth.fault if truth is not None else None)
+    return Run(str(rec["run_id"]), str(rec.get("scenario_id") or rec["run_id"]), fault, rec.get("mode"),
+               rec.get("seed"), path, truth, key_runs is not None)
+
+
+def _first_number(*values) -> float | None:
+    for v in values:
+        if v is not None:
+            return float(v)
+    return None
+
+
+def _faults(events: list, where: str) -> tuple[dict, ...]:
+    out = []
+    for i, ev in enumerate(events):
+        if not isinstance(ev, dict) or "fault" not in ev or not isinstance(ev.get("start_s"), (int, float)):
+            raise DatasetError(f"{where}: faults[{i}] must be a mapping with 'fault' and a numeric 'start_s'")
+        try:
+            fault = get_fault(ev["fault"])
+        except ScenarioError as exc:  # an unknown fault id
+            raise DatasetError(f"{where}: faults[{i}]: {exc}") from None
+        out.append({
+            "fault": fault.id,
+            "start_s": float(ev["start_s"]),
+            "strength": float(ev.get("strength", 1.0)),
+            "development_s": float(ev.get("development_s") or 0.0),
+            "direction": int(ev.get("direction") or fault.direction),
+            "stop_s": None if ev.get("stop_s") is None else float(ev["stop_s"]),
+        })
+    return tuple(sorted(out, key=lambda e: e["start_s"]))
+
+
+def _read_key(path: Path, index: dict, directory: Path) -> dict[str, dict]:
+    """The key's entry per run id, after checking its SHA-256 against the index (and its schema)."""
+    from ..dataset.hidden import verify_key
+
+    if not index.get("key_sha256"):
+        raise DatasetError(f"dataset {directory} publishes no key_sha256 in its {INDEX_NAME}; --key is only for "
+                           f"hidden datasets")
+    doc = verify_key(path, index["key_sha256"])
+    runs = doc.get("runs")
+    if not isinstance(runs, dict):
+        raise DatasetError(f"key file {path}: 'runs' must map run ids to their faults and benchmark zone")
+    for rec in index["runs"]:
+        if not isinstance(runs.get(rec["run_id"]), dict):
+            raise DatasetError(f"key file {path} has no entry for run {rec['run_id']!r} of dataset {directory}")
+    return runs
+
+
+def read_frame(run: Run) -> pd.DataFrame:
+    """The columns a detector may see, on a default RangeIndex."""
+    return pq.read_table(run.path, columns=list(DETECTOR_COLUMNS)).to_pandas()
+
+
+def read_scoring_inputs(run: Run) -> tuple[np.ndarray, np.ndarray]:
+    """(time [s], signed fault strength [-]) of a run: from the file, or rebuilt from the key's fault events."""
+    names = pq.read_schema(run.path).names
+    use_file = FAULT_STRENGTH in names and run.truth is not None and not run.truth_from_key
+    table = pq.read_table(run.path, columns=[TIME, FAULT_STRENGTH] if use_file else [TIME])
+    t = table.column(TIME).to_numpy()
+    if use_file:
+        return t, table.column(FAULT_STRENGTH).to_numpy()
+    return t, fault_strength(t, run.truth.faults if run.truth else ())
+
+
+def fault_strength(t: np.ndarray, faults) -> np.ndarray:
+    """The FGen signed fault value on the grid ``t`` for a list of fault events (summed where they overlap)."""
+    from ..faults.profile import FGEN_INFINITY, fgen_strength
+
+    fs = np.zeros(t.size)
+    for ev in faults:
+        stop = FGEN_INFINITY if ev["stop_s"] is None else ev["stop_s"]
+        args = (ev["start_s"], ev["strength"], ev["development_s"], float(ev["direction"]), stop)
+        fs += np.fromiter((fgen_strength(float(tk), *args) for tk in t), float, t.size)
+    return fs

@@ -1,0 +1,179 @@
+"""An evaluation's results: the per-run records, the summary, and the files they are written to.
+
+``results.json`` (schema :data:`RESULTS_SCHEMA`) holds the detector (name, source, parameters, diagnoses), the
+dataset (path, SHA-256 of its ``index.json``, hidden flag, key hash), the training set, the scoring mode, the
+settings, the package version, ``runs`` (one record per run: ids, fault, mode, status, error, every index by name,
+event metrics, declared diagnosis, clean-mode reasons) and ``summary``. NaN and infinite values are written as
+null. ``results.csv`` and ``results.md`` hold the same runs as a flat table; ``decisions.parquet`` the per-sample
+decisions (run_id, t_s, detected, one column per diagnosis) of every run that finished.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import re
+from collections import Counter
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pyarrow as pa
+
+from ..errors import ScoreError
+from ..score import confusion_table, suite_summary
+from .harness import STATUSES
+
+RESULTS_SCHEMA = "damadics-results/1"
+RESULTS_JSON, RESULTS_CSV, RESULTS_MD, DECISIONS = "results.json", "results.csv", "results.md", "decisions.parquet"
+#: Run fields in the order of the tables (indexes and event metrics follow).
+RUN_ID_FIELDS = ("run_id", "scenario_id", "fault", "mode", "seed", "status", "error", "elapsed_s", "scored")
+
+
+@dataclass
+class Results:
+    detector: dict
+    dataset: dict
+    train: dict
+    mode: str
+    settings: dict
+    package_version: str
+    runs: list[dict]
+    summary: dict
+    decisions: pd.DataFrame | None = field(default=None, repr=False)
+    source: str | None = None  # the file it was read from, if any
+
+    def to_dict(self) -> dict:
+        return jsonable({
+            "schema": RESULTS_SCHEMA,
+            "package_version": self.package_version,
+            "detector": self.detector,
+            "dataset": self.dataset,
+            "train": self.train,
+            "mode": self.mode,
+            "settings": self.settings,
+            "runs": self.runs,
+            "summary": self.summary,
+        })
+
+    def to_pandas(self) -> pd.DataFrame:
+        """One row per run, nested fields flattened (reasons as ``name:reason`` pairs), no tracebacks."""
+        rows = []
+        for r in self.runs:
+            row = {k: v for k, v in r.items() if k not in ("reasons", "traceback")}
+            row["reasons"] = "; ".join(f"{k}:{v}" for k, v in (r.get("reasons") or {}).items())
+            rows.append(row)
+        return pd.DataFrame(rows)
+
+    def write(self, out_dir: str | os.PathLike) -> list[Path]:
+        """Write results.json, results.csv, results.md and decisions.parquet into ``out_dir``."""
+        from ..dataset.parquet import write_table_atomic
+        from .tables import results_markdown
+
+        out = Path(out_dir)
+        try:
+            out.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise ScoreError(f"cannot create the results folder {out}: {exc.strerror or exc}") from None
+        paths = [
+            _write_text(out / RESULTS_JSON, json.dumps(self.to_dict(), indent=1, allow_nan=False) + "\n"),
+            _write_text(out / RESULTS_CSV, self.to_pandas().to_csv(index=False)),
+            _write_text(out / RESULTS_MD, results_markdown(self)),
+        ]
+        if self.decisions is not None:
+            paths.append(write_table_atomic(pa.Table.from_pandas(self.decisions, preserve_index=False),
+                                            out / DECISIONS))
+        return paths
+
+
+def _write_text(path: Path, text: str) -> Path:
+    tmp = path.with_name(f".{path.name}.tmp")
+    try:
+        tmp.write_text(text)
+        os.replace(tmp, path)
+    except OSError as exc:
+        tmp.unlink(missing_ok=True)
+        raise ScoreError(f"cannot write {path}: {exc.strerror or exc}") from None
+    return path
+
+
+def read_results(path: str | os.PathLike) -> Results:
+    """A results.json file (or a folder holding one), checked for its schema."""
+    path = Path(path)
+    if path.is_dir():
+        path = path / RESULTS_JSON
+    if not path.is_file():
+        raise ScoreError(f"results file {path} not found")
+    try:
+        doc = json.loads(path.read_text())
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise ScoreError(f"{path}: not a readable results file ({exc})") from None
+    schema = doc.get("schema") if isinstance(doc, dict) else None
+    if schema != RESULTS_SCHEMA:
+        raise ScoreError(f"{path}: results schema must be {RESULTS_SCHEMA!r}, found {schema!r}; re-run the "
+                         f"evaluation with this version of damadics-bench to make a comparable baseline")
+    missing = [k for k in ("detector", "dataset", "mode", "runs", "summary") if k not in doc]
+    if missing or not isinstance(doc["runs"], list):
+        raise ScoreError(f"{path}: incomplete results file (missing {', '.join(missing) or 'a runs list'})")
+    return Results(doc["detector"], doc["dataset"], doc.get("train") or {}, doc["mode"], doc.get("settings") or {},
+                   doc.get("package_version", "?"), doc["runs"], doc["summary"], source=str(path))
+
+
+def summarize(runs: list[dict], *, isolating: bool) -> dict:
+    """Counts by status, scenarios detected / isolated out of ``total``, per-mode and per-group median t_dt,
+    the mean false-alarm fraction of the fault-free runs, and (for an isolating detector) the confusion table."""
+    scored = [r for r in runs if r.get("scored")]
+    records = [{"scenario": r["scenario_id"], "fault": r["fault"], "mode": r["mode"], "t_dt": r.get("t_dt"),
+                "t_it": r.get("t_it"), "declared": r.get("declared")} for r in scored]
+    suite = suite_summary(records)
+    statuses = Counter(r["status"] for r in runs)
+    fa = [r["false_alarm_fraction"] for r in scored
+          if r["fault"] is None and r["status"] == "ok" and _finite(r.get("false_alarm_fraction"))]
+    summary = {
+        "runs": len(runs),
+        "statuses": {s: statuses.get(s, 0) for s in STATUSES},
+        "scored_runs": len(scored),
+        "total": suite["scenarios"],
+        "detected": suite["detected"],
+        "isolated": suite["isolated"] if isolating else None,
+        "fault_free_runs": suite["fault_free_runs"],
+        "median_t_dt_by_mode": suite["median_t_dt_by_mode"],
+        "median_t_dt_by_group": suite["median_t_dt_by_group"],
+        "mean_false_alarm_fraction": float(np.mean(fa)) if fa else None,
+    }
+    if isolating and records:
+        table = confusion_table(records)
+        summary["confusion"] = {row: {col: int(table.loc[row, col]) for col in table.columns} for row in table.index}
+    return summary
+
+
+def _finite(x) -> bool:
+    return isinstance(x, (int, float)) and math.isfinite(x)
+
+
+def _natural(value) -> list:
+    """Sort key putting "f2" before "f10"."""
+    return [(0, int(p), "") if p.isdigit() else (1, 0, p) for p in re.split(r"(\d+)", str(value)) if p]
+
+
+def jsonable(obj):
+    """``obj`` with numpy scalars and arrays made plain, NaN/inf as None, sets sorted, unknown objects as repr."""
+    if isinstance(obj, dict):
+        return {str(k): jsonable(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [jsonable(v) for v in obj]
+    if isinstance(obj, (set, frozenset)):
+        return sorted((jsonable(v) for v in obj), key=_natural)
+    if isinstance(obj, np.ndarray):
+        return jsonable(obj.tolist())
+    if isinstance(obj, (bool, np.bool_)):
+        return bool(obj)
+    if isinstance(obj, (int, np.integer)):
+        return int(obj)
+    if isinstance(obj, (float, np.floating)):
+        return float(obj) if math.isfinite(obj) else None
+    if obj is None or isinstance(obj, str):
+        return obj
+    return repr(obj)

@@ -1,0 +1,135 @@
+"""The evaluation: fit once on a nominal dataset, run the detector on every run in worker processes, score.
+
+Fitting happens in a worker process too, so a detector that crashes its process while fitting is a clear error
+rather than a dead evaluation; the fitted detector travels to the run workers pickled.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from collections.abc import Callable
+
+import numpy as np
+import pandas as pd
+
+from .. import __version__
+from ..detect.base import DETECTED, Detector, declared_names, isolates
+from ..detect.discover import DetectorSource
+from ..errors import DamadicsError, DetectorError
+from .data import Dataset, read_scoring_inputs
+from .harness import ERROR, OK, JobResult, run_jobs
+from .results import Results, jsonable, summarize
+from .scoring import EVENT_FIELDS, MODES, index_names, score_run
+from .worker import detect_job, fit_job
+
+#: Default per-run wall-time limit [s]: generous for a Step I run of 1 s samples (IL runs hold ~86 000 samples).
+DEFAULT_TIMEOUT_S = 600.0
+DEFAULT_FIT_TIMEOUT_S = 1800.0
+
+
+def default_jobs(n_runs: int) -> int:
+    return max(1, min(os.cpu_count() or 1, n_runs))
+
+
+def evaluate_detector(
+    source: DetectorSource,
+    detector: Detector,
+    data: Dataset,
+    train: Dataset,
+    *,
+    mode: str = "clean",
+    jobs: int | None = None,
+    timeout_s: float | None = DEFAULT_TIMEOUT_S,
+    fit_timeout_s: float | None = DEFAULT_FIT_TIMEOUT_S,
+    memory_mb: float | None = None,
+    on_run: Callable[[int, JobResult], None] | None = None,
+) -> Results:
+    """Fit ``detector`` (found at ``source``) on ``train``, run it on every run of ``data`` and score each run.
+
+    ``jobs`` worker processes run at a time (default: one per CPU); each run may take ``timeout_s`` seconds and
+    ``memory_mb`` of address space. A run whose worker fails becomes a record with status error or timeout.
+    """
+    if mode not in MODES:
+        raise DetectorError(f"unknown scoring mode {mode!r}; modes: {', '.join(MODES)}")
+    user_file = source.location if source.kind == "file" else None
+    fitted = _fit(source, train, fit_timeout_s, memory_mb, user_file)
+    jobs = jobs or default_jobs(len(data.runs))
+    outcomes = run_jobs([(detect_job, (source, fitted, str(run.path))) for run in data.runs],
+                        workers=jobs, timeout_s=timeout_s, memory_mb=memory_mb, user_file=user_file, on_done=on_run)
+    diagnoses = {k: set(v) for k, v in (type(detector).diagnoses or {}).items()}
+    runs, frames = [], []
+    for run, outcome in zip(data.runs, outcomes):
+        record, decided = _score(run, outcome, diagnoses, mode)
+        runs.append(record)
+        if decided is not None:
+            frames.append(_decision_frame(run.run_id, decided["t_s"], decided["columns"], declared_names(detector)))
+    params = detector.get_params()
+    return Results(
+        detector={"name": type(detector).__name__, "source": source.label, "parameters": jsonable(params),
+                  "diagnoses": jsonable(diagnoses), "isolates": isolates(detector)},
+        dataset=data.describe(),
+        train=train.describe(),
+        mode=mode,
+        settings={"jobs": jobs, "timeout_s": timeout_s, "fit_timeout_s": fit_timeout_s, "memory_mb": memory_mb},
+        package_version=__version__,
+        runs=runs,
+        summary=summarize(runs, isolating=isolates(detector)),
+        decisions=pd.concat(frames, ignore_index=True) if frames else None,
+    )
+
+
+def _fit(source, train: Dataset, timeout_s, memory_mb, user_file) -> bytes:
+    [result] = run_jobs([(fit_job, (source, [str(r.path) for r in train.runs]))], workers=1, timeout_s=timeout_s,
+                        memory_mb=memory_mb, user_file=user_file)
+    if result.status == OK:
+        return result.value
+    if result.status == ERROR:
+        raise DetectorError(f"fitting {source.label} on {train.directory} failed: {result.error}")
+    raise DetectorError(f"fitting {source.label} on {train.directory} {result.error}")
+
+
+def _blank(run, outcome: JobResult, mode: str) -> dict:
+    record = {
+        "run_id": run.run_id, "scenario_id": run.scenario_id, "fault": run.fault, "mode": run.mode,
+        "seed": run.seed, "status": outcome.status, "error": outcome.error,
+        "elapsed_s": round(outcome.elapsed_s, 3), "scored": False,
+    }
+    record.update({name: None for name in index_names(mode)})
+    record.update({name: None for name in EVENT_FIELDS})
+    record.update({"declared": None, "reasons": {}})
+    if outcome.traceback:
+        record["traceback"] = outcome.traceback
+    return record
+
+
+def _score(run, outcome: JobResult, diagnoses, mode: str) -> tuple[dict, dict | None]:
+    record = _blank(run, outcome, mode)
+    if outcome.status != OK:
+        return record, None
+    columns = outcome.value
+    try:
+        t, fs = read_scoring_inputs(run)
+    except (OSError, DamadicsError) as exc:
+        record.update(status=ERROR, error=f"cannot read the run for scoring: {exc}")
+        return record, None
+    decided = {"t_s": t, "columns": columns}
+    if run.truth is None:
+        return record, decided
+    try:
+        record.update(score_run(t, fs, columns, run.truth, diagnoses=diagnoses, mode=mode))
+    except DamadicsError as exc:
+        record.update(status=ERROR, error=f"scoring failed: {exc}")
+        return record, decided
+    record["scored"] = True
+    for name in index_names(mode):
+        value = record[name]
+        record[name] = None if value is None or not math.isfinite(value) else value
+    return record, decided
+
+
+def _decision_frame(run_id: str, t: np.ndarray, columns: dict, declared: tuple[str, ...]) -> pd.DataFrame:
+    data = {"run_id": pd.Series([run_id] * t.size, dtype="string"), "t_s": t, DETECTED: columns[DETECTED]}
+    for name in declared:
+        data[name] = columns.get(name, ~columns[DETECTED] if name == "DGN0" else np.zeros(t.size, bool))
+    return pd.DataFrame(data)

@@ -1,0 +1,32 @@
+"""Datasets shared by the evaluation tests, simulated once per session (about 1 s in all)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from .datasets import TRAIN_RUNS, make_dataset
+
+REPO = Path(__file__).resolve().parents[2]
+BASELINES = REPO / "baselines"
+
+#: Runs of distinct lengths [s] for the misbehaving detector of tests/evaluate/detectors.py, which picks its
+#: misbehaviour from the number of samples.
+HARNESS_RUNS = (("ok-300", [], None, 21), ("raise-400", [], None, 22), ("sleep-500", [], None, 23),
+                ("exit-600", [], None, 24), ("memory-700", [], None, 25), ("sysexit-800", [], None, 26))
+HARNESS_LENGTHS = {"ok-300": 300.0, "raise-400": 400.0, "sleep-500": 500.0, "exit-600": 600.0,
+                   "memory-700": 700.0, "sysexit-800": 800.0}
+
+
+@pytest.fixture(scope="session")
+def datasets(tmp_path_factory) -> dict[str, Path]:
+    """{"data": the six-run test dataset, "train": two fault-free runs}."""
+    root = tmp_path_factory.mktemp("datasets")
+    return {"data": make_dataset(root / "data"), "train": make_dataset(root / "train", TRAIN_RUNS)}
+
+
+@pytest.fixture(scope="session")
+def harness_data(tmp_path_factory) -> Path:
+    root = tmp_path_factory.mktemp("harness")
+    return make_dataset(root / "data", HARNESS_RUNS, duration_s=HARNESS_LENGTHS)

@@ -1,0 +1,139 @@
+"""The regression gate on hand-made results: each kind of regression, the tolerance edges, improvements."""
+
+from __future__ import annotations
+
+import copy
+
+import pytest
+
+from damadics_bench.errors import ScoreError
+from damadics_bench.evaluate import DEFAULT_R_FD, DEFAULT_T_DT_S, Results, Tolerances, compare_results
+from damadics_bench.evaluate.results import summarize
+
+
+def run(sid, fault="f1", mode="AB", t_dt=10.0, t_it=None, r_fd=0.0, fa=0.0, status="ok"):
+    return {"run_id": sid, "scenario_id": sid, "fault": fault, "mode": mode, "status": status, "scored": True,
+            "error": None if status == "ok" else "boom", "t_dt": t_dt, "t_it": t_it, "r_fd": r_fd,
+            "false_alarm_fraction": fa, "declared": None}
+
+
+def results(runs, mode="clean", isolating=False) -> Results:
+    return Results(detector={"name": "D", "isolates": isolating}, dataset={"index_sha256": "abc"}, train={},
+                   mode=mode, settings={}, package_version="0", runs=runs,
+                   summary=summarize(runs, isolating=isolating))
+
+
+BASE = [run("S-f1", "f1", "AB", t_dt=10.0), run("S-f13", "f13", "IS", t_dt=300.0, t_it=320.0),
+        run("S-ok", None, None, t_dt=None, r_fd=None, fa=0.0)]
+
+
+def changed(new_runs, tol=None, old_runs=BASE):
+    cmp = compare_results(results(old_runs), results(new_runs), tol)
+    return cmp, {(c.scenario, c.what): c.regression for c in cmp.changes}
+
+
+def with_(sid, **fields):
+    runs = copy.deepcopy(BASE)
+    for r in runs:
+        if r["scenario_id"] == sid:
+            r.update(fields)
+    return runs
+
+
+def test_identical_results_have_no_change():
+    cmp, changes = changed(BASE)
+    assert changes == {} and cmp.regressions == []
+    assert "no regression" in cmp.to_markdown()
+
+
+def test_defaults_are_the_documented_ones():
+    assert (Tolerances().t_dt_s, Tolerances().r_fd) == (DEFAULT_T_DT_S, DEFAULT_R_FD) == (5.0, 0.01)
+
+
+@pytest.mark.parametrize("delta,regression", [(5.0, None), (5.5, True), (-5.5, False)])
+def test_t_dt_tolerance_edge(delta, regression):
+    # The default tolerance is 5 s: "worse by more than 5 s" regresses, exactly 5 s does not.
+    _, changes = changed(with_("S-f1", t_dt=10.0 + delta))
+    assert changes.get(("S-f1", "t_dt")) is regression
+
+
+def test_a_wider_tolerance_lets_a_larger_change_pass():
+    _, changes = changed(with_("S-f1", t_dt=18.0), Tolerances(t_dt_s=10.0))  # +8 s within the 10 s given here
+    assert ("S-f1", "t_dt") not in changes
+
+
+def test_detected_to_missed():
+    cmp, changes = changed(with_("S-f1", t_dt=None))
+    assert changes[("S-f1", "detection")] is True
+    assert changes[("(summary)", "scenarios detected")] is True
+    assert cmp.regressed_scenarios == ["S-f1"]
+
+
+def test_missed_to_detected_is_an_improvement():
+    _, changes = changed(BASE, old_runs=with_("S-f1", t_dt=None))
+    assert changes[("S-f1", "detection")] is False
+
+
+@pytest.mark.parametrize("r_fd,regression", [(0.005, None), (0.02, True)])
+def test_false_alarm_rate_tolerance(r_fd, regression):
+    # The default tolerance is 0.01 (one percentage point of fault-free time): +0.005 passes, +0.02 does not.
+    _, changes = changed(with_("S-f1", r_fd=r_fd))
+    assert changes.get(("S-f1", "r_fd")) is regression
+
+
+def test_false_alarms_of_a_fault_free_run_count_too():
+    _, changes = changed(with_("S-ok", false_alarm_fraction=0.05))
+    assert changes[("S-ok", "false-alarm fraction")] is True
+
+
+def test_isolation_lost():
+    _, changes = changed(with_("S-f13", t_it=None))
+    assert changes[("S-f13", "isolation")] is True
+
+
+def test_a_run_that_now_fails():
+    _, changes = changed(with_("S-f1", status="timeout", t_dt=None))
+    assert changes[("S-f1", "status")] is True and changes[("S-f1", "detection")] is True
+
+
+def test_a_missing_scenario_is_a_regression_and_a_new_one_is_not():
+    _, changes = changed([r for r in BASE if r["scenario_id"] != "S-f13"] + [run("S-new", "f2")])
+    assert changes[("S-f13", "missing")] is True and changes[("S-new", "new")] is False
+
+
+def test_median_by_mode_in_the_summary():
+    # Two AB scenarios each 4 s later: below the per-scenario tolerance, and so is the median.
+    runs = BASE + [run("S-f2", "f2", "AB", t_dt=20.0)]
+    later = copy.deepcopy(runs)
+    for r in later:
+        if r["mode"] == "AB":
+            r["t_dt"] += 4.0
+    assert compare_results(results(runs), results(later)).regressions == []
+    for r in later:
+        if r["mode"] == "AB":
+            r["t_dt"] += 4.0  # now 8 s later than the baseline
+    cmp = compare_results(results(runs), results(later))
+    assert {(c.scenario, c.what) for c in cmp.regressions} == {
+        ("S-f1", "t_dt"), ("S-f2", "t_dt"), ("(summary)", "median t_dt AB")}
+
+
+def test_markdown_lists_each_change():
+    text = changed(with_("S-f1", t_dt=None))[0].to_markdown()
+    assert text.startswith("## damadics compare: 3 regressions")  # the scenario, and the summary: count, AB median
+    assert "| S-f1 | f1 | detection | detected (t_dt 10 s) | missed | **regression** |" in text
+
+
+def test_results_of_different_modes_cannot_be_compared():
+    with pytest.raises(ScoreError, match="cannot compare clean-mode results"):
+        compare_results(results(BASE), results(BASE, mode="picalc"))
+
+
+def test_different_datasets_are_flagged():
+    new = results(BASE)
+    new.dataset = {"index_sha256": "def"}
+    assert "the datasets differ" in compare_results(results(BASE), new).to_markdown()
+
+
+def test_negative_tolerance_is_refused():
+    with pytest.raises(ScoreError, match="t_dt_s must be a finite number >= 0"):
+        Tolerances(t_dt_s=-1.0)
