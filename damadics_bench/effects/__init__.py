@@ -1,0 +1,13 @@
+"""Model extensions (effects) that calibration can add to the DABLib model; every one is off by default.
+
+An effect is a named group of parameters of :class:`~damadics_bench.physics.parameters.ActuatorParams`, with the
+value that switches it off (the DABLib value or a neutral one), physical bounds for fitting, and its physics in
+one paragraph. ``dablib-1.22`` is the model with every effect off, bit for bit. A calibrated model is a base model
+id plus effect parameters, stored as YAML (:mod:`.model_file`) and usable as ``model:`` in any scenario.
+"""
+
+from .catalogue import EFFECTS, Effect, EffectParameter, get_effect
+from .model_file import CalibratedModel, load_model_file, write_model_file
+
+__all__ = ["EFFECTS", "CalibratedModel", "Effect", "EffectParameter", "get_effect", "load_model_file",
+           "write_model_file"]

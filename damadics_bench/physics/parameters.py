@@ -93,6 +93,20 @@ class ActuatorParams(NamedTuple):
     noise_sigma: float  # Gaussian noise of every transducer [normalised]
     mains_amplitude: float  # 50 Hz interference amplitude [normalised]
     mains_hz: float
+    # model extensions found by calibration (damadics_bench.effects); the defaults switch every one of them off
+    static_friction_n: float = 0.0  # stem breakaway force [N]
+    coulomb_friction_n: float = 0.0  # stem sliding friction [N]
+    controller_dead_zone: float = 0.0  # dead zone on the positioner error [-]
+    x_lag_s: float = 0.0  # X transmitter first-order lag [s]
+    x_delay_s: float = 0.0  # X transmitter pure delay [s]
+    f_lag_s: float = 0.0  # F transmitter first-order lag [s]
+    f_delay_s: float = 0.0  # F transmitter pure delay [s]
+    x_gain: float = 1.0  # X reading = gain * X + bias [-]
+    x_bias: float = 0.0
+    f_gain: float = 1.0  # F reading = gain * F + bias [-]
+    f_bias: float = 0.0
+    cv_hold_s: float = 0.0  # the controller output reaches the positioner held on this grid [s] ...
+    cv_shift_s: float = 0.0  # ... and this much later than logged [s]
 
 
 DABLIB_1_22 = ActuatorParams(

@@ -19,7 +19,7 @@ import os
 import re
 import types
 from pathlib import Path
-from typing import Annotated, Any, Optional, Union, get_args, get_origin
+from typing import Annotated, Any, Literal, Optional, Union, get_args, get_origin
 
 import numpy as np
 from annotated_types import MinLen
@@ -417,6 +417,21 @@ class Benchmark(_Model):
         return self
 
 
+class ClosedLoop(_Model):
+    """The actuator inside DABLib Example IV's level loop (model-spec §7.2): a tank filled by the valve flow, pipe
+    pressures that fall with the flow, and a P or PI controller on the measured level. In this mode the input
+    ``CV`` is the level set point (fraction of the 2 m level span), ``P1`` and ``P2`` are pressure disturbances
+    added to the pipe model [Pa], ``T1`` is the medium temperature."""
+
+    controller: Literal["P", "PI"] = "P"
+    gain: Num = Field(100.0, description="controller gain on (level - set point), reverse acting")
+    lag_s: Annotated[Num, Field(gt=0)] = Field(0.5, description="first-order lag of the controller [s]")
+    integral_time_s: Annotated[Num, Field(gt=0)] = Field(60.0, description="PI integral time [s] (PI only)")
+    tank_area_m2: Annotated[Num, Field(gt=0)] = 20.0
+    outflow_coefficient: Annotated[Num, Field(ge=0)] = Field(0.0013, description="outflow = c sqrt(2 g h) [m3/s]")
+    level0_m: Annotated[Num, Field(ge=0, le=2)] = 0.9
+
+
 # ---------------------------------------------------------------------------------------------------------------
 # the scenario
 
@@ -445,6 +460,7 @@ class Scenario(_Model):
     inputs: Inputs
     faults: list[FaultEvent] = Field(default_factory=list)
     benchmark: Benchmark | None = None
+    closed_loop: ClosedLoop | None = None
 
     _source: str = PrivateAttr(default="<scenario>")
     _model_sha256: Optional[str] = PrivateAttr(default=None)

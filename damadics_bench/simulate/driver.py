@@ -218,6 +218,6 @@ def simulate(scenario, *, progress: Callable[[float], None] | None = None) -> Si
 
 
 def _calibrated(path):
-    from ..errors import ModelError
+    from ..effects import load_model_file
 
-    raise ModelError(f"{path}: calibrated model files are not supported by this version of damadics-bench")
+    return load_model_file(path).params()

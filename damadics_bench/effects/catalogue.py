@@ -1,0 +1,99 @@
+"""The effect catalogue: data only; the physics of each effect is in the kernel and physics functions that read
+the parameter fields named here."""
+
+from __future__ import annotations
+
+import difflib
+from dataclasses import dataclass
+
+from ..errors import ModelError
+from ..physics.parameters import DABLIB_1_22
+
+
+@dataclass(frozen=True)
+class EffectParameter:
+    name: str  # as written in model files and reports
+    field: str  # the ActuatorParams field it sets
+    lower: float  # fitting bounds, physical units
+    upper: float
+    unit: str
+
+    @property
+    def off(self) -> float:
+        """The value of the reference model (the effect switched off)."""
+        return float(getattr(DABLIB_1_22, self.field))
+
+
+@dataclass(frozen=True)
+class Effect:
+    name: str
+    physics: str
+    parameters: tuple[EffectParameter, ...]
+
+    def overrides(self, values: dict[str, float]) -> dict[str, float]:
+        """ActuatorParams field values for the given effect parameter values (missing ones stay off)."""
+        known = {p.name: p for p in self.parameters}
+        out = {}
+        for name, value in values.items():
+            if name not in known:
+                close = difflib.get_close_matches(name, list(known), n=1)
+                hint = f" (did you mean {close[0]}?)" if close else ""
+                raise ModelError(f"effect {self.name}: unknown parameter {name!r}{hint}; "
+                                 f"parameters: {', '.join(known)}")
+            p = known[name]
+            if not p.lower <= float(value) <= p.upper:
+                raise ModelError(f"effect {self.name}: {name} must be in [{p.lower:g}, {p.upper:g}] {p.unit}, "
+                                 f"got {value}")
+            out[p.field] = float(value)
+        return out
+
+
+def _p(name, field, lower, upper, unit):
+    return EffectParameter(name, field, lower, upper, unit)
+
+
+EFFECTS: tuple[Effect, ...] = (
+    Effect("stick_slip_friction",
+           "Static and Coulomb friction on the stem (Karnopp): at rest the stem stays put until the net force "
+           "exceeds the breakaway force; moving, a constant friction force opposes the velocity.",
+           (_p("static_n", "static_friction_n", 0.0, 2000.0, "N"),
+            _p("coulomb_n", "coulomb_friction_n", 0.0, 2000.0, "N"))),
+    Effect("positioner_parameters",
+           "The positioner's P gain, its air supply pressure, and the spring's bench set (preload and stiffness).",
+           (_p("gain", "controller_gain", 10.0, 300.0, "1"),
+            _p("supply_pa", "supply_pa", 150e3, 800e3, "Pa"),
+            _p("spring_preload_m", "spring_preload_m", 0.0, 0.03, "m"),
+            _p("spring_n_per_m", "spring_n_per_m", 20e3, 150e3, "N/m"))),
+    Effect("valve_characteristic",
+           "The valve's flow coefficient Kvs and the exponent of its equal-percentage characteristic.",
+           (_p("kvs_m3_per_h", "kvs_m3_per_h", 40.0, 250.0, "m3/h"),
+            _p("exponent", "kv_exponent", 2.0, 8.0, "1"))),
+    Effect("x_transmitter_dynamics",
+           "The stem-position transmitter as a first-order lag followed by a pure delay.",
+           (_p("lag_s", "x_lag_s", 0.0, 30.0, "s"), _p("delay_s", "x_delay_s", 0.0, 10.0, "s"))),
+    Effect("f_transmitter_dynamics",
+           "The flow transmitter as a first-order lag followed by a pure delay.",
+           (_p("lag_s", "f_lag_s", 0.0, 30.0, "s"), _p("delay_s", "f_delay_s", 0.0, 10.0, "s"))),
+    Effect("x_sensor_gain_bias",
+           "A linear calibration error of the stem-position reading: gain * X' + bias (span units).",
+           (_p("gain", "x_gain", 0.8, 1.2, "1"), _p("bias", "x_bias", -0.1, 0.1, "1"))),
+    Effect("f_sensor_gain_bias",
+           "A linear calibration error of the flow reading: gain * F' + bias (span units).",
+           (_p("gain", "f_gain", 0.5, 1.5, "1"), _p("bias", "f_bias", -0.2, 0.2, "1"))),
+    Effect("cv_sample_timing",
+           "The logged controller output reaches the positioner held on a coarser grid and later than logged.",
+           (_p("hold_s", "cv_hold_s", 0.0, 5.0, "s"), _p("shift_s", "cv_shift_s", -5.0, 5.0, "s"))),
+    Effect("positioner_dead_zone",
+           "A dead zone on the positioner's control error: errors smaller than it give no correction.",
+           (_p("dead_zone", "controller_dead_zone", 0.0, 0.05, "1"),)),
+)
+
+_BY_NAME = {e.name: e for e in EFFECTS}
+
+
+def get_effect(name: str) -> Effect:
+    if name in _BY_NAME:
+        return _BY_NAME[name]
+    close = difflib.get_close_matches(name, list(_BY_NAME), n=1)
+    hint = f" (did you mean {close[0]}?)" if close else ""
+    raise ModelError(f"unknown effect {name!r}{hint}; effects: {', '.join(_BY_NAME)}")
