@@ -239,3 +239,4 @@ def main(argv: Optional[list[str]] = None):
 
 if __name__ == "__main__":
     main()
+from . import _cli_evaluate  # noqa: E402,F401  (registers evaluate, check, compare)

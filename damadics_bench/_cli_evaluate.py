@@ -1,0 +1,158 @@
+"""``damadics evaluate``, ``damadics check`` and ``damadics compare``: argument handling and printing only."""
+
+from __future__ import annotations
+
+import json
+from enum import Enum
+from pathlib import Path
+from typing import List, Optional
+
+import typer
+from rich import box
+from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+from rich.table import Table
+
+from .cli import _guard, app, err, out
+from .errors import DetectorError, RegressionFound
+
+
+class Mode(str, Enum):
+    clean = "clean"
+    picalc = "picalc"
+
+
+def _params(pairs: List[str]) -> dict:
+    params = {}
+    for pair in pairs:
+        name, sep, text = pair.partition("=")
+        if not sep or not name.strip():
+            raise typer.BadParameter(f"expected NAME=VALUE, got {pair!r}", param_hint="--param")
+        try:
+            params[name.strip()] = json.loads(text)
+        except json.JSONDecodeError:
+            params[name.strip()] = text
+    return params
+
+
+DETECTOR_ARG = typer.Argument(..., help="Detector file (.py), or the name of a detector registered by a package.")
+NAME_OPT = typer.Option(None, "--detector", "-d", help="Name of the detector class or instance in the file.")
+PARAM_OPT = typer.Option([], "--param", "-p", help="Set a detector parameter: NAME=VALUE (VALUE read as JSON).")
+TOL_T_DT = typer.Option(5.0, "--tol-t-dt", min=0, help="Allowed growth of t_dt [s] before it is a regression.")
+TOL_R_FD = typer.Option(0.01, "--tol-r-fd", min=0, help="Allowed growth of the false-alarm rate r_fd [-].")
+
+
+def _print_results(results) -> None:
+    from .evaluate.tables import notes, summary_lines, table_columns, table_rows
+
+    columns = table_columns(bool(results.detector.get("isolates")))[:-1]  # notes go below the table
+    table = Table(title=f"{results.detector['name']} on {results.dataset['path']} ({results.mode} mode; times in s)",
+                  box=box.SIMPLE_HEAD, padding=(0, 1), pad_edge=False, collapse_padding=True, show_edge=False)
+    for col in columns:
+        table.add_column(col, no_wrap=True, min_width=len(col),
+                         justify="left" if col in ("run", "fault", "mode", "status", "declared") else "right")
+    for row in table_rows(results):
+        table.add_row(*row[:-1])
+    out.print(table)
+    for run_id, note in notes(results):
+        out.print(f"  {run_id}: {note}", highlight=False, markup=False, soft_wrap=True)
+    for line in summary_lines(results):
+        out.print(line, highlight=False)
+
+
+def _gate(comparison, out_dir: Optional[Path]) -> None:
+    """Print the Markdown diff (and keep it beside the results); RegressionFound (exit 3) on a regression."""
+    text = comparison.to_markdown()
+    out.print(text, markup=False, highlight=False, soft_wrap=True)
+    if out_dir is not None:
+        (out_dir / "comparison.md").write_text(text + "\n")
+    if comparison.regressions:
+        scenarios = comparison.regressed_scenarios
+        listed = f" in {', '.join(scenarios)}" if scenarios else " in the summary"
+        raise RegressionFound(f"{len(comparison.regressions)} regression(s){listed}")
+
+
+@app.command()
+@_guard
+def evaluate(
+    detector: str = DETECTOR_ARG,
+    data: Path = typer.Option(..., "--data", help="Dataset directory to evaluate on."),
+    train: Path = typer.Option(..., "--train", help="Dataset directory of fault-free runs to fit on."),
+    out_dir: Optional[Path] = typer.Option(None, "--out", help="Folder for results.json/.csv/.md, decisions.parquet."),
+    name: Optional[str] = NAME_OPT,
+    param: List[str] = PARAM_OPT,
+    mode: Mode = typer.Option(Mode.clean, "--mode", help="clean (nominal fault times, NaN + reason) or picalc."),
+    jobs: Optional[int] = typer.Option(None, "--jobs", "-j", min=1, help="Worker processes [default: CPUs]."),
+    timeout: float = typer.Option(600.0, "--timeout", min=0.001, help="Wall-time limit per run [s]."),
+    fit_timeout: float = typer.Option(1800.0, "--fit-timeout", min=0.001, help="Wall-time limit of fit [s]."),
+    memory_mb: Optional[float] = typer.Option(None, "--memory-mb", min=1, help="Address-space limit per worker [MB]."),
+    key: Optional[Path] = typer.Option(None, "--key", help="Key file of a hidden (Step II) dataset."),
+    baseline: Optional[Path] = typer.Option(None, "--baseline", help="Stored results.json to compare against."),
+    tol_t_dt: float = TOL_T_DT,
+    tol_r_fd: float = TOL_R_FD,
+):
+    """Fit a detector on nominal runs, run it on every run of a dataset, score and tabulate the results."""
+    from .detect import find_detector
+    from .evaluate import Tolerances, compare_results, evaluate_detector, load_dataset, load_training, read_results
+
+    source, det = find_detector(detector, name, _params(param))
+    tolerances = Tolerances(tol_t_dt, tol_r_fd)
+    old = read_results(baseline) if baseline is not None else None
+    dataset = load_dataset(data, key=key)
+    training = load_training(train)
+    with Progress(TextColumn("evaluating"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(), console=err,
+                  transient=True, disable=not err.is_terminal) as bar:
+        task = bar.add_task("runs", total=len(dataset.runs))
+        results = evaluate_detector(source, det, dataset, training, mode=mode.value, jobs=jobs, timeout_s=timeout,
+                                    fit_timeout_s=fit_timeout, memory_mb=memory_mb,
+                                    on_run=lambda i, r: bar.advance(task))
+    _print_results(results)
+    if out_dir is not None:
+        for path in results.write(out_dir):
+            out.print(f"wrote {path}", highlight=False)
+    if old is not None:
+        _gate(compare_results(old, results, tolerances), out_dir)
+
+
+@app.command()
+@_guard
+def check(
+    detector: str = DETECTOR_ARG,
+    name: Optional[str] = NAME_OPT,
+    param: List[str] = PARAM_OPT,
+    train: Optional[Path] = typer.Option(None, "--train", help="Fault-free dataset to fit on [default: built-in]."),
+    data: Optional[Path] = typer.Option(None, "--data", help="Dataset whose first faulty run is the probe."),
+):
+    """Check that a detector keeps the plug-in contract (one line per check; exit 1 when one fails)."""
+    from .detect import check_detector, find_detector
+    from .evaluate.data import load_dataset, load_training, read_frame
+
+    source, det = find_detector(detector, name, _params(param))
+    train_frames = [read_frame(r) for r in load_training(train).runs] if train is not None else None
+    probe = None
+    if data is not None:
+        runs = load_dataset(data).runs
+        probe = read_frame(next((r for r in runs if r.fault), runs[0]))
+    results = check_detector(det, train_frames, probe)
+    out.print(f"checking {source.label}", highlight=False)
+    for res in results:
+        mark = {"pass": "[green]PASS[/]", "fail": "[red]FAIL[/]", "skip": "[yellow]SKIP[/]"}[res.status]
+        tail = f": {res.message}" if res.message else ""
+        out.print(f"{mark} {res.name}{tail}", highlight=False, soft_wrap=True)
+    failed = [r for r in results if r.status == "fail"]
+    if failed:
+        raise DetectorError(f"{len(failed)} of {len(results)} checks failed: {', '.join(r.name for r in failed)}")
+    out.print(f"all {len(results)} checks passed", highlight=False)
+
+
+@app.command()
+@_guard
+def compare(
+    old: Path = typer.Argument(..., help="Baseline results.json (or the folder holding it)."),
+    new: Path = typer.Argument(..., help="New results.json (or the folder holding it)."),
+    tol_t_dt: float = TOL_T_DT,
+    tol_r_fd: float = TOL_R_FD,
+):
+    """Compare results with a baseline; print a Markdown diff; exit 3 on a regression beyond the tolerances."""
+    from .evaluate import Tolerances, compare_results, read_results
+
+    _gate(compare_results(read_results(old), read_results(new), Tolerances(tol_t_dt, tol_r_fd)), None)
