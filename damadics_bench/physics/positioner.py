@@ -34,8 +34,19 @@ def controller(sp, pv, p):
 @njit
 def ep_transducer(cvi, f12, p):
     """E/P transducer and pneumatic amplifier: normalised air-valve opening CVP in [-1, 1]; f12 scales it."""
-    i = interp(clip(cvi, -1.0, 1.0), p.ep_cvi, p.ep_out)
-    return clip(clip(i * (1.0 - clip(f12, -1.0, 1.0)), -1.0, 1.0), -1.0, 1.0)
+    return ep_fault(ep_opening(cvi, p), f12)
+
+
+@njit
+def ep_opening(cvi, p):
+    """Opening of the pneumatic amplifier [-] for controller output ``cvi`` without f12 (the E/P table)."""
+    return interp(clip(cvi, -1.0, 1.0), p.ep_cvi, p.ep_out)
+
+
+@njit
+def ep_fault(opening, f12):
+    """CVP in [-1, 1] from the amplifier ``opening`` [-] and the E/P fault f12."""
+    return clip(clip(opening * (1.0 - clip(f12, -1.0, 1.0)), -1.0, 1.0), -1.0, 1.0)
 
 
 @njit

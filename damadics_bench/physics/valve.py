@@ -31,7 +31,7 @@ def water_density(p1_pa, t1_c, p):
     return rho0 / (1.0 - interp(tc, p.compressibility_t_c, p.compressibility_per_pa) * p1_pa)
 
 
-@njit
+@njit(inline="always")
 def plug_travel(x_rel, f2, f3):
     """Effective relative plug travel [-] after the sedimentation (f2) and erosion (f3) offsets."""
     xf = clip(x_rel + 0.20 * clip(f2, 0.0, 1.0), 0.0, 1.0)

@@ -30,7 +30,8 @@ from ..physics.chamber import air_flow, chamber_derivatives, effective_supply, l
 from ..physics.external import medium_temperature, supply_pressure, valve_pressures
 from ..physics.positioner import (
     controller,
-    ep_transducer,
+    ep_fault,
+    ep_opening,
     feedback_input,
     feedback_pv,
     feedback_width,
@@ -66,6 +67,13 @@ PS_MEM, X_MEM, XBL_MEM, POS_MEM, DIR_STEM, S_MEM, SBL_MEM, DIR_FB, CVI_HOLD, FLA
 N_MEM = 10
 # input trajectory primitives
 TERM_CONST, TERM_SINE, TERM_RAMP, TERM_TABLE = range(4)
+N_INPUTS = 4  # CV, P1, P2, T1
+N_FAULTS = 19
+# exogenous signals, one row per stage time
+EX_CV, EX_P1F, EX_P2F, EX_T1F, EX_PV, EX_PZF, EX_PZ_EFF, EX_AEF, EX_MAINS = range(9)
+N_EX = 9
+#: Steps whose stage times are evaluated together (the time functions of a block fit in the L1 cache).
+BLOCK_STEPS = 64
 # fault event parameters
 EV_START, EV_STRENGTH, EV_DEVELOPMENT, EV_DIRECTION, EV_STOP = range(5)
 
@@ -92,43 +100,97 @@ def initial_state(p, state, mem):
 
 
 @njit(inline="always")
-def input_value(i, t, inputs):
-    """Value of input ``i`` at time ``t``: the sum of its primitive terms."""
+def stage_times(k, n, h, tau):
+    """The 2n + 1 distinct stage times of steps k .. k+n-1: tau[2j] = t_{k+j}, tau[2j+1] = t_{k+j} + h/2, and
+    tau[2n] = t_{k+n}, the end of the last step."""
+    for j in range(n):
+        t = (k + j) * h
+        tau[2 * j] = t
+        tau[2 * j + 1] = t + 0.5 * h
+    tau[2 * n] = (k + n) * h
+
+
+@njit(inline="always")
+def input_values(i, tau, m, inputs, v):
+    """Input ``i`` at the increasing times ``tau[:m]`` into ``v[:m]``: the sum of its primitive terms."""
     term_first, term_count, term_kind, term_par, table_first, table_len, table_t, table_v = inputs
-    total = 0.0
+    for q in range(m):
+        v[q] = 0.0
     for j in range(term_first[i], term_first[i] + term_count[i]):
         kind = term_kind[j]
+        c0, c1, c2, c3 = term_par[j, 0], term_par[j, 1], term_par[j, 2], term_par[j, 3]
         if kind == TERM_CONST:
-            total += term_par[j, 0]
-        elif kind == TERM_SINE:
-            total += term_par[j, 0] + term_par[j, 1] * np.sin(2.0 * np.pi * term_par[j, 2] * t + term_par[j, 3])
-        elif kind == TERM_RAMP:
-            total += term_par[j, 2] + term_par[j, 1] * max(0.0, t - term_par[j, 0])
+            for q in range(m):
+                v[q] += c0
+        elif kind == TERM_SINE:  # mean, amplitude, frequency [Hz], phase [rad]
+            for q in range(m):
+                v[q] += c0 + c1 * np.sin(2.0 * np.pi * c2 * tau[q] + c3)
+        elif kind == TERM_RAMP:  # start [s], slope, initial value
+            for q in range(m):
+                v[q] += c2 + c1 * max(0.0, tau[q] - c0)
         else:
             a = table_first[j]
             n = table_len[j]
             tt = table_t[a:a + n]
-            if t < tt[0]:
-                total += table_v[a]
-            elif t >= tt[n - 1]:
-                total += table_v[a + n - 1]
-            else:
-                k = np.searchsorted(tt, t, side="right")  # tt[k-1] <= t < tt[k]
-                w = (t - tt[k - 1]) / (tt[k] - tt[k - 1])
-                total += table_v[a + k - 1] + w * (table_v[a + k] - table_v[a + k - 1])
-    return total
+            c = np.searchsorted(tt, tau[0], side="right")  # a cursor, tt[c-1] <= t < tt[c], moved as t increases
+            for q in range(m):
+                t = tau[q]
+                while c < n and tt[c] <= t:
+                    c += 1
+                if t < tt[0]:
+                    v[q] += table_v[a]
+                elif t >= tt[n - 1]:
+                    v[q] += table_v[a + n - 1]
+                else:
+                    w = (t - tt[c - 1]) / (tt[c] - tt[c - 1])
+                    v[q] += table_v[a + c - 1] + w * (table_v[a + c] - table_v[a + c - 1])
+
+
+@njit(inline="always")
+def fault_vectors(tau, m, faults, f):
+    """The fault vector at each time ``tau[q]`` into ``f[q]``: the sum of the FGen events of each fault."""
+    ev_fault, ev_par = faults
+    for q in range(m):
+        for i in range(N_FAULTS):
+            f[q, i] = 0.0
+    for e in range(ev_fault.shape[0]):
+        i = ev_fault[e]
+        start, strength, development = ev_par[e, EV_START], ev_par[e, EV_STRENGTH], ev_par[e, EV_DEVELOPMENT]
+        direction, stop = ev_par[e, EV_DIRECTION], ev_par[e, EV_STOP]
+        for q in range(m):
+            f[q, i] += fgen_strength(tau[q], start, strength, development, direction, stop)
+
+
+@njit(inline="always")
+def time_functions(tau, m, p, inputs, faults, noise_on, u, ex, f, t1f_known, pv_known):
+    """Everything that depends on time alone, at the times ``tau[:m]``: the fault vectors ``f[q]`` and the
+    exogenous signals ``ex[q, EX_*]`` (inputs after the external fault blocks, 50 Hz term); ``u`` is scratch.
+    ``pv_known`` is the vapour pressure at ``t1f_known``; returns the pair for the next call."""
+    for i in range(N_INPUTS):
+        input_values(i, tau, m, inputs, u[i])
+    fault_vectors(tau, m, faults, f)
+    for q in range(m):
+        ex[q, EX_CV] = u[0, q]
+        ex[q, EX_P1F], ex[q, EX_P2F] = valve_pressures(u[1, q], u[2, q], f[q, 16], p)
+        t1f = medium_temperature(u[3, q], f[q, 6], p)
+        if t1f != t1f_known:  # the vapour pressure only changes with T1f
+            t1f_known, pv_known = t1f, vapour_pressure(t1f, p)
+        ex[q, EX_T1F] = t1f
+        ex[q, EX_PV] = pv_known
+        ex[q, EX_PZF] = supply_pressure(f[q, 15], p)
+        ex[q, EX_PZ_EFF] = effective_supply(ex[q, EX_PZF], p)
+        ex[q, EX_AEF] = diaphragm_area(f[q, 9], p)
+        ex[q, EX_MAINS] = mains_interference(tau[q], p) if noise_on else 0.0
+    return t1f_known, pv_known
 
 
 class Exogenous(NamedTuple):
-    """The time functions at one instant, after the external fault blocks: what the block outputs, the RK stages
-    and the output rows read besides the fault vector itself."""
+    """The exogenous signals at one stage time, as the RK stages read them."""
 
     cv: float  # clean controller output [-]
     p1f: float  # inlet pressure after f17 [Pa]
     p2f: float  # outlet pressure after f17 [Pa]
-    t1f: float  # medium temperature after f7 [degC]
-    pv: float  # vapour pressure at t1f [Pa]
-    pzf: float  # positioner supply after f16 (relative) [Pa]
+    pv: float  # vapour pressure at T1f [Pa]
     pz_eff: float  # supply the positioner can use [Pa]
     aef: float  # effective diaphragm area after f10 [m2]
     mains: float  # 50 Hz interference [-], 0 with the noise off
@@ -141,31 +203,19 @@ class Exogenous(NamedTuple):
 
 
 @njit(inline="always")
-def exogenous(t, p, inputs, faults, noise_on, f, t1f_known, pv_known):
-    """Exogenous signals at time ``t``; fills the fault vector ``f``. ``pv_known`` is the vapour pressure at
-    ``t1f_known`` (NaN for none), reused when T1f has not changed."""
-    ev_fault, ev_par = faults
-    f[:] = 0.0
-    for e in range(ev_fault.shape[0]):
-        f[ev_fault[e]] += fgen_strength(
-            t, ev_par[e, EV_START], ev_par[e, EV_STRENGTH], ev_par[e, EV_DEVELOPMENT], ev_par[e, EV_DIRECTION],
-            ev_par[e, EV_STOP],
-        )
-    p1f, p2f = valve_pressures(input_value(1, t, inputs), input_value(2, t, inputs), f[16], p)
-    t1f = medium_temperature(input_value(3, t, inputs), f[6], p)
-    pv = pv_known if t1f == t1f_known else vapour_pressure(t1f, p)
-    pzf = supply_pressure(f[15], p)
+def exogenous(q, ex, f):
+    """The exogenous signals at stage time ``q`` of the block."""
     return Exogenous(
-        cv=input_value(0, t, inputs), p1f=p1f, p2f=p2f, t1f=t1f, pv=pv, pzf=pzf, pz_eff=effective_supply(pzf, p),
-        aef=diaphragm_area(f[9], p), mains=mains_interference(t, p) if noise_on else 0.0,
-        f2=f[1], f3=f[2], f9=f[8], f10=f[9], f11=f[10], f12=f[11],
+        cv=ex[q, EX_CV], p1f=ex[q, EX_P1F], p2f=ex[q, EX_P2F], pv=ex[q, EX_PV], pz_eff=ex[q, EX_PZ_EFF],
+        aef=ex[q, EX_AEF], mains=ex[q, EX_MAINS],
+        f2=f[q, 1], f3=f[q, 2], f9=f[q, 8], f10=f[q, 9], f11=f[q, 10], f12=f[q, 11],
     )
 
 
 class Held(NamedTuple):
     """The discrete values the four RK stages of one step hold."""
 
-    cvi: float  # controller output (ZOH) [-]
+    opening: float  # E/P amplifier opening for the controller output (ZOH) [-]
     cv_noise: float  # noise sample of the CV transducer [-]
     xbl: float  # stem backlash: last output [m] ...
     dir_stem: int  # ... and direction
@@ -188,7 +238,7 @@ class StageInputs(NamedTuple):
 def stage_inputs(ex, held, x_mem, ps_mem, noise_on, p):
     """Stage inputs from the exogenous signals ``ex``, the held values and the memories of X [m] and Ps [Pa]."""
     disturbance = held.cv_noise + ex.mains if noise_on else 0.0
-    cvp = ep_transducer(held.cvi, ex.f12, p)
+    cvp = ep_fault(held.opening, ex.f12)
     return StageInputs(
         cv_in=transducer(ex.cv, 1.0, 0.0, disturbance),
         mass_flow=air_flow(cvp, ex.pz_eff, ps_mem, p) - leak_flow(ex.f9, ex.f10, ps_mem, p),
@@ -221,97 +271,105 @@ def advance(state, mem, k0, n_steps, h, row_every, p, inputs, faults, cv_noise, 
     ps_mem, x_mem, xbl_mem, pos_mem = mem[PS_MEM], mem[X_MEM], mem[XBL_MEM], mem[POS_MEM]
     s_mem, sbl_mem, cvi, flag_prev = mem[S_MEM], mem[SBL_MEM], mem[CVI_HOLD], mem[FLAG_PREV]
     dir_stem, dir_fb = int(mem[DIR_STEM]), int(mem[DIR_FB])
+    opening = ep_opening(cvi, p)
 
-    f_now = np.zeros(19)  # fault vector at t_k
-    f_mid = np.zeros(19)  # ... at t_k + h/2
-    ex_now = exogenous(k0 * h, p, inputs, faults, noise_on, f_now, np.nan, 0.0)
+    # the time functions of one block of steps, at its 2 BLOCK_STEPS + 1 stage times
+    m_max = 2 * BLOCK_STEPS + 1
+    tau = np.empty(m_max)
+    u = np.empty((N_INPUTS, m_max))
+    ex = np.empty((m_max, N_EX))
+    f = np.empty((m_max, N_FAULTS))
+    t1f_known, pv_known = np.nan, 0.0
     hh = 0.5 * h
     w = h / 6.0
 
-    for j in range(n_steps):
-        k = k0 + j
-        t = k * h
+    for b0 in range(0, n_steps, BLOCK_STEPS):
+        nb = min(BLOCK_STEPS, n_steps - b0)
+        stage_times(k0 + b0, nb, h, tau)
+        t1f_known, pv_known = time_functions(tau, 2 * nb + 1, p, inputs, faults, noise_on, u, ex, f, t1f_known,
+                                             pv_known)
+        for j in range(nb):
+            k = k0 + b0 + j
+            q = 2 * j  # t_k = tau[q], t_k + h/2 = tau[q + 1], t_{k+1} = tau[q + 2]
 
-        # -- 2. block outputs at t_k
-        hb = upper_bound(f_now[0], f_now[1], f_now[2], p)
-        db = backlash_width(f_now[3], f_now[7], x_mem, p)
-        dir_stem = motion_direction(pos - pos_mem, dir_stem)
-        xbl = play(pos, db, xbl_mem, dir_stem)
-        x = displacement(xbl, hb)
-        flag = 1.0 if (hb <= x or x_mem <= 0.0) else 0.0
-        if k > 0 and flag != flag_prev:
-            vel = 0.0  # integrator reset on either edge of the bound flag
-        flag_prev = flag
+            # -- 2. block outputs at t_k
+            hb = upper_bound(f[q, 0], f[q, 1], f[q, 2], p)
+            db = backlash_width(f[q, 3], f[q, 7], x_mem, p)
+            dir_stem = motion_direction(pos - pos_mem, dir_stem)
+            xbl = play(pos, db, xbl_mem, dir_stem)
+            x = displacement(xbl, hb)
+            flag = 1.0 if (hb <= x or x_mem <= 0.0) else 0.0
+            if k > 0 and flag != flag_prev:
+                vel = 0.0  # integrator reset on either edge of the bound flag
+            flag_prev = flag
 
-        x_fb, x_meas = rod_sensor(x, f_now[12], p)
-        s = feedback_input(x_fb, p)
-        dir_fb = motion_direction(s - s_mem, dir_fb)
-        s_bl = play(s, feedback_width(f_now[14], p), sbl_mem, dir_fb)
-        if k % p.zoh_steps == 0:
-            cvi = controller(set_point(l2), feedback_pv(s_bl, p), p)
-        ps = pabs - p.p_atm_pa
+            x_fb, x_meas = rod_sensor(x, f[q, 12], p)
+            s = feedback_input(x_fb, p)
+            dir_fb = motion_direction(s - s_mem, dir_fb)
+            s_bl = play(s, feedback_width(f[q, 14], p), sbl_mem, dir_fb)
+            if k % p.zoh_steps == 0:
+                cvi = controller(set_point(l2), feedback_pv(s_bl, p), p)
+                opening = ep_opening(cvi, p)
+            ps = pabs - p.p_atm_pa
 
-        if k % row_every == 0:
-            r = k // row_every - row0
-            rn = row_noise[r]
-            mains = ex_now.mains
-            p1f, p2f, t1f, pv = ex_now.p1f, ex_now.p2f, ex_now.t1f, ex_now.pv
-            xf = plug_travel(x / p.stroke_m, f_now[1], f_now[2])
-            fv = external_leakage(valve_flow(xf, inlet_pressure(p1f, pv), p2f, t1f, pv, f_now[1], f_now[2],
-                                             f_now[5], p), f_now[4])
-            fb = bypass_flow(f_now[17], p1f, p2f, pv, p)
-            flow = fv + fb
-            out[r, OUT_CV] = ex_now.cv
-            out[r, OUT_P1] = transducer(p1f, p.span_p_pa, 0.0, mains + rn[NOISE_P1])
-            out[r, OUT_P2] = transducer(p2f, p.span_p_pa, 0.0, mains + rn[NOISE_P2])
-            out[r, OUT_T1] = transducer(t1f, p.span_t_c, 0.0, mains + rn[NOISE_T1])
-            out[r, OUT_X] = transducer(x_meas, p.span_x_m, 0.0, mains + rn[NOISE_X])
-            out[r, OUT_F] = transducer(flow, p.span_f_t_h, f_now[18], mains + rn[NOISE_F])
-            fid = 0
-            for i in range(19):
-                if f_now[i] != 0.0:
-                    fid = i + 1
-                    break
-            out[r, OUT_FAULT_ID] = fid
-            out[r, OUT_FAULT_STRENGTH] = f_now[fid - 1] if fid > 0 else 0.0
-            out[r, OUT_X_M] = x
-            out[r, OUT_F_T_H] = flow
-            out[r, OUT_FV_T_H] = fv
-            out[r, OUT_FBYPASS] = fb
-            out[r, OUT_PS] = ps
-            out[r, OUT_PZ] = ex_now.pzf
-            out[r, OUT_CVI] = cvi
-            out[r, OUT_SP] = set_point(l2)
-            out[r, OUT_P1F] = p1f
-            out[r, OUT_P2F] = p2f
-            out[r, OUT_T1F] = t1f
+            if k % row_every == 0:
+                r = k // row_every - row0
+                mains = ex[q, EX_MAINS]
+                p1f, p2f, t1f, pv = ex[q, EX_P1F], ex[q, EX_P2F], ex[q, EX_T1F], ex[q, EX_PV]
+                xf = plug_travel(x / p.stroke_m, f[q, 1], f[q, 2])
+                fv = external_leakage(valve_flow(xf, inlet_pressure(p1f, pv), p2f, t1f, pv, f[q, 1], f[q, 2],
+                                                 f[q, 5], p), f[q, 4])
+                fb = bypass_flow(f[q, 17], p1f, p2f, pv, p)
+                flow = fv + fb
+                out[r, OUT_CV] = ex[q, EX_CV]
+                out[r, OUT_P1] = transducer(p1f, p.span_p_pa, 0.0, mains + row_noise[r, NOISE_P1])
+                out[r, OUT_P2] = transducer(p2f, p.span_p_pa, 0.0, mains + row_noise[r, NOISE_P2])
+                out[r, OUT_T1] = transducer(t1f, p.span_t_c, 0.0, mains + row_noise[r, NOISE_T1])
+                out[r, OUT_X] = transducer(x_meas, p.span_x_m, 0.0, mains + row_noise[r, NOISE_X])
+                out[r, OUT_F] = transducer(flow, p.span_f_t_h, f[q, 18], mains + row_noise[r, NOISE_F])
+                fid = 0
+                for i in range(N_FAULTS):
+                    if f[q, i] != 0.0:
+                        fid = i + 1
+                        break
+                out[r, OUT_FAULT_ID] = fid
+                out[r, OUT_FAULT_STRENGTH] = f[q, fid - 1] if fid > 0 else 0.0
+                out[r, OUT_X_M] = x
+                out[r, OUT_F_T_H] = flow
+                out[r, OUT_FV_T_H] = fv
+                out[r, OUT_FBYPASS] = fb
+                out[r, OUT_PS] = ps
+                out[r, OUT_PZ] = ex[q, EX_PZF]
+                out[r, OUT_CVI] = cvi
+                out[r, OUT_SP] = set_point(l2)
+                out[r, OUT_P1F] = p1f
+                out[r, OUT_P2F] = p2f
+                out[r, OUT_T1F] = t1f
 
-        # -- 3. memories of step k (stage 1 still uses those of step k-1)
-        x_prev1, ps_prev1 = x_mem, ps_mem
-        ps_mem, x_mem, xbl_mem, pos_mem, s_mem, sbl_mem = ps, x, xbl, pos, s, s_bl
+            # -- 3. memories of step k (stage 1 still uses those of step k-1)
+            x_prev1, ps_prev1 = x_mem, ps_mem
+            ps_mem, x_mem, xbl_mem, pos_mem, s_mem, sbl_mem = ps, x, xbl, pos, s, s_bl
 
-        # -- 4. RK4 with the discrete values held; f_now is not read again in this step and takes f(t_{k+1})
-        held = Held(cvi=cvi, cv_noise=cv_noise[j], xbl=xbl, dir_stem=dir_stem, db=db, hb=hb)
-        ex_mid = exogenous(t + hh, p, inputs, faults, noise_on, f_mid, ex_now.t1f, ex_now.pv)
-        ex_end = exogenous((k + 1) * h, p, inputs, faults, noise_on, f_now, ex_mid.t1f, ex_mid.pv)
-        u_now = stage_inputs(ex_now, held, x_prev1, ps_prev1, noise_on, p)
-        u_mid = stage_inputs(ex_mid, held, x, ps, noise_on, p)
-        u_end = stage_inputs(ex_end, held, x, ps, noise_on, p)
-        a1, a2, a3, a4, a5, a6 = derivatives(l1, l2, mass, pabs, vel, pos, ex_now, u_now, held, p)
-        b1, b2, b3, b4, b5, b6 = derivatives(l1 + hh * a1, l2 + hh * a2, mass + hh * a3, pabs + hh * a4,
-                                             vel + hh * a5, pos + hh * a6, ex_mid, u_mid, held, p)
-        c1, c2, c3, c4, c5, c6 = derivatives(l1 + hh * b1, l2 + hh * b2, mass + hh * b3, pabs + hh * b4,
-                                             vel + hh * b5, pos + hh * b6, ex_mid, u_mid, held, p)
-        d1, d2, d3, d4, d5, d6 = derivatives(l1 + h * c1, l2 + h * c2, mass + h * c3, pabs + h * c4,
-                                             vel + h * c5, pos + h * c6, ex_end, u_end, held, p)
-        l1 = l1 + w * (a1 + 2.0 * b1 + 2.0 * c1 + d1)
-        l2 = l2 + w * (a2 + 2.0 * b2 + 2.0 * c2 + d2)
-        # -- 5. limited integrators
-        mass = clip(mass + w * (a3 + 2.0 * b3 + 2.0 * c3 + d3), 0.0, p.air_mass_max_kg)
-        pabs = clip(pabs + w * (a4 + 2.0 * b4 + 2.0 * c4 + d4), 0.0, p.p_abs_max_pa)
-        vel = vel + w * (a5 + 2.0 * b5 + 2.0 * c5 + d5)
-        pos = clip(pos + w * (a6 + 2.0 * b6 + 2.0 * c6 + d6), p.pos_min_m, p.pos_max_m)
-        ex_now = ex_end
+            # -- 4. RK4 with the discrete values held, the time functions at the stage times
+            held = Held(opening=opening, cv_noise=cv_noise[b0 + j], xbl=xbl, dir_stem=dir_stem, db=db, hb=hb)
+            ex_now, ex_mid, ex_end = exogenous(q, ex, f), exogenous(q + 1, ex, f), exogenous(q + 2, ex, f)
+            u_now = stage_inputs(ex_now, held, x_prev1, ps_prev1, noise_on, p)
+            u_mid = stage_inputs(ex_mid, held, x, ps, noise_on, p)
+            u_end = stage_inputs(ex_end, held, x, ps, noise_on, p)
+            a1, a2, a3, a4, a5, a6 = derivatives(l1, l2, mass, pabs, vel, pos, ex_now, u_now, held, p)
+            b1, b2, b3, b4, b5, b6 = derivatives(l1 + hh * a1, l2 + hh * a2, mass + hh * a3, pabs + hh * a4,
+                                                 vel + hh * a5, pos + hh * a6, ex_mid, u_mid, held, p)
+            c1, c2, c3, c4, c5, c6 = derivatives(l1 + hh * b1, l2 + hh * b2, mass + hh * b3, pabs + hh * b4,
+                                                 vel + hh * b5, pos + hh * b6, ex_mid, u_mid, held, p)
+            d1, d2, d3, d4, d5, d6 = derivatives(l1 + h * c1, l2 + h * c2, mass + h * c3, pabs + h * c4,
+                                                 vel + h * c5, pos + h * c6, ex_end, u_end, held, p)
+            l1 = l1 + w * (a1 + 2.0 * b1 + 2.0 * c1 + d1)
+            l2 = l2 + w * (a2 + 2.0 * b2 + 2.0 * c2 + d2)
+            # -- 5. limited integrators
+            mass = clip(mass + w * (a3 + 2.0 * b3 + 2.0 * c3 + d3), 0.0, p.air_mass_max_kg)
+            pabs = clip(pabs + w * (a4 + 2.0 * b4 + 2.0 * c4 + d4), 0.0, p.p_abs_max_pa)
+            vel = vel + w * (a5 + 2.0 * b5 + 2.0 * c5 + d5)
+            pos = clip(pos + w * (a6 + 2.0 * b6 + 2.0 * c6 + d6), p.pos_min_m, p.pos_max_m)
 
     state[L1], state[L2], state[MASS], state[PABS], state[VEL], state[POS] = l1, l2, mass, pabs, vel, pos
     mem[PS_MEM], mem[X_MEM], mem[XBL_MEM], mem[POS_MEM] = ps_mem, x_mem, xbl_mem, pos_mem
