@@ -14,6 +14,8 @@ from rich.table import Table
 
 from .cli import _guard, app, err, out
 from .errors import DetectorError, RegressionFound
+from .evaluate.compare import DEFAULT_R_FD, DEFAULT_T_DT_S
+from .evaluate.run import DEFAULT_FIT_TIMEOUT_S, DEFAULT_TIMEOUT_S
 
 
 class Mode(str, Enum):
@@ -37,8 +39,10 @@ def _params(pairs: List[str]) -> dict:
 DETECTOR_ARG = typer.Argument(..., help="Detector file (.py), or the name of a detector registered by a package.")
 NAME_OPT = typer.Option(None, "--detector", "-d", help="Name of the detector class or instance in the file.")
 PARAM_OPT = typer.Option([], "--param", "-p", help="Set a detector parameter: NAME=VALUE (VALUE read as JSON).")
-TOL_T_DT = typer.Option(5.0, "--tol-t-dt", min=0, help="Allowed growth of t_dt [s] before it is a regression.")
-TOL_R_FD = typer.Option(0.01, "--tol-r-fd", min=0, help="Allowed growth of the false-alarm rate r_fd [-].")
+TOL_T_DT = typer.Option(DEFAULT_T_DT_S, "--tol-t-dt", min=0,
+                        help="Allowed growth of t_dt, in seconds, before it is a regression.")
+TOL_R_FD = typer.Option(DEFAULT_R_FD, "--tol-r-fd", min=0,
+                        help="Allowed growth of the false-alarm rate (r_fd, a fraction) before it is a regression.")
 
 
 def _print_results(results) -> None:
@@ -46,7 +50,7 @@ def _print_results(results) -> None:
 
     columns = table_columns(bool(results.detector.get("isolates")))[:-1]  # notes go below the table
     table = Table(title=f"{results.detector['name']} on {results.dataset['path']} ({results.mode} mode; times in s)",
-                  box=box.SIMPLE_HEAD, padding=(0, 1), pad_edge=False, collapse_padding=True, show_edge=False)
+                  box=box.SIMPLE_HEAD, padding=(0, 0), show_edge=False)
     for col in columns:
         table.add_column(col, no_wrap=True, min_width=len(col),
                          justify="left" if col in ("run", "fault", "mode", "status", "declared") else "right")
@@ -81,10 +85,14 @@ def evaluate(
     name: Optional[str] = NAME_OPT,
     param: List[str] = PARAM_OPT,
     mode: Mode = typer.Option(Mode.clean, "--mode", help="clean (nominal fault times, NaN + reason) or picalc."),
-    jobs: Optional[int] = typer.Option(None, "--jobs", "-j", min=1, help="Worker processes [default: CPUs]."),
-    timeout: float = typer.Option(600.0, "--timeout", min=0.001, help="Wall-time limit per run [s]."),
-    fit_timeout: float = typer.Option(1800.0, "--fit-timeout", min=0.001, help="Wall-time limit of fit [s]."),
-    memory_mb: Optional[float] = typer.Option(None, "--memory-mb", min=1, help="Address-space limit per worker [MB]."),
+    jobs: Optional[int] = typer.Option(None, "--jobs", "-j", min=1,
+                                       help="Worker processes (default: one per CPU, at most one per run)."),
+    timeout: float = typer.Option(DEFAULT_TIMEOUT_S, "--timeout", min=0.001,
+                                  help="Wall-time limit per run, in seconds."),
+    fit_timeout: float = typer.Option(DEFAULT_FIT_TIMEOUT_S, "--fit-timeout", min=0.001,
+                                      help="Wall-time limit of fit, in seconds."),
+    memory_mb: Optional[float] = typer.Option(None, "--memory-mb", min=1,
+                                              help="Address-space limit per worker process, in MB (Unix)."),
     key: Optional[Path] = typer.Option(None, "--key", help="Key file of a hidden (Step II) dataset."),
     baseline: Optional[Path] = typer.Option(None, "--baseline", help="Stored results.json to compare against."),
     tol_t_dt: float = TOL_T_DT,
@@ -119,7 +127,8 @@ def check(
     detector: str = DETECTOR_ARG,
     name: Optional[str] = NAME_OPT,
     param: List[str] = PARAM_OPT,
-    train: Optional[Path] = typer.Option(None, "--train", help="Fault-free dataset to fit on [default: built-in]."),
+    train: Optional[Path] = typer.Option(None, "--train",
+                                         help="Fault-free dataset to fit on (default: built-in simulated runs)."),
     data: Optional[Path] = typer.Option(None, "--data", help="Dataset whose first faulty run is the probe."),
 ):
     """Check that a detector keeps the plug-in contract (one line per check; exit 1 when one fails)."""

@@ -25,6 +25,7 @@ from ..errors import ScoreError
 from ..score import is_determined
 from .tables import NONE, fmt_rate, fmt_time, markdown_table
 
+SUMMARY = "(summary)"  # the scenario column of a change in the summary
 DEFAULT_T_DT_S = 5.0
 DEFAULT_R_FD = 0.01
 
@@ -65,7 +66,7 @@ class Comparison:
 
     @property
     def regressed_scenarios(self) -> list[str]:
-        return sorted({c.scenario for c in self.regressions if c.scenario != "(summary)"})
+        return sorted({c.scenario for c in self.regressions if c.scenario != SUMMARY})
 
     def to_markdown(self) -> str:
         n = len(self.regressions)
@@ -76,7 +77,7 @@ class Comparison:
                  f"false-alarm rate +{tol.r_fd:g}.", ""]
         lines += [f"> warning: {w}" for w in self.warnings] + ([""] if self.warnings else [])
         if self.changes:
-            rows = [[c.scenario, c.fault or "none", c.what, c.old, c.new,
+            rows = [[c.scenario, c.fault or ("" if c.scenario == SUMMARY else "none"), c.what, c.old, c.new,
                      "**regression**" if c.regression else "improvement"] for c in self.changes]
             lines += [markdown_table(["scenario", "fault", "change", "baseline", "new", ""], rows), ""]
         else:
@@ -172,14 +173,14 @@ def _summary_changes(old: dict, new: dict, tol: Tolerances) -> list[Change]:
     for key in ("detected", "isolated"):
         a, b = old.get(key), new.get(key)
         if isinstance(a, int) and isinstance(b, int) and a != b:
-            changes.append(Change("(summary)", None, f"scenarios {key}", f"{a}/{old.get('total')}",
+            changes.append(Change(SUMMARY, None, f"scenarios {key}", f"{a}/{old.get('total')}",
                                   f"{b}/{new.get('total')}", b < a))
     ma, mb = old.get("median_t_dt_by_mode") or {}, new.get("median_t_dt_by_mode") or {}
     for mode in ma:
         a, b = ma.get(mode), mb.get(mode)
         if is_determined(a) and is_determined(b) and abs(b - a) > tol.t_dt_s:
-            changes.append(Change("(summary)", None, f"median t_dt {mode}", f"{fmt_time(a)} s",
+            changes.append(Change(SUMMARY, None, f"median t_dt {mode}", f"{fmt_time(a)} s",
                                   f"{fmt_time(b)} s ({b - a:+.1f} s)", b > a))
         elif is_determined(a) and not is_determined(b):
-            changes.append(Change("(summary)", None, f"median t_dt {mode}", f"{fmt_time(a)} s", NONE, True))
+            changes.append(Change(SUMMARY, None, f"median t_dt {mode}", f"{fmt_time(a)} s", NONE, True))
     return changes

@@ -85,6 +85,7 @@ class Results:
         if self.decisions is not None:
             paths.append(write_table_atomic(pa.Table.from_pandas(self.decisions, preserve_index=False),
                                             out / DECISIONS))
+        self.source = str(out / RESULTS_JSON)
         return paths
 
 
