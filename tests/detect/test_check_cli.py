@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import pytest
 from typer.testing import CliRunner
 
 from damadics_bench.cli import app
@@ -25,6 +26,17 @@ def test_a_failing_check_exits_1_and_is_named(tmp_path):
     assert "FAIL causal: looks ahead" in res.output
     assert f"1 of {len(CHECKS)} checks failed: causal" in res.output
     assert "Traceback" not in res.output
+
+
+@pytest.mark.parametrize("text,line", [
+    (samples.LOOKAHEAD, "FAIL causal: looks ahead"),
+    (samples.WRONG_LENGTH, "FAIL output_length_and_index: detect() returned 999 rows for an input of 1000 rows"),
+    (samples.NAN, "FAIL decisions_binary: column 'detected' holds 4 missing value(s) (NaN)"),
+    (samples.NONDETERMINISTIC, "FAIL deterministic:"),
+], ids=["looks-ahead", "wrong-length", "nan", "not-deterministic"])
+def test_check_catches_each_broken_detector(tmp_path, text, line):
+    res = runner.invoke(app, ["check", str(samples.write(tmp_path, text))])
+    assert res.exit_code == 1 and line in res.output and "Traceback" not in res.output
 
 
 def test_parameters_from_the_command_line(tmp_path):

@@ -79,6 +79,22 @@ def test_compare_two_stored_results(stored, datasets, tmp_path):
     assert wide.exit_code == 3 and "regression(s) in f1-AM" in wide.output and "f16-IS |" not in wide.output
 
 
+def test_evaluate_survives_a_detector_that_raises_hangs_and_exits(harness_data, datasets, tmp_path):
+    from .detectors import MISBEHAVING
+    from .test_harness import MEMORY_MB, TIMEOUT_S  # where their numbers come from is said there
+
+    res = invoke("evaluate", write(tmp_path, MISBEHAVING), "--data", harness_data, "--train", datasets["train"],
+                 "-j", 3, "--timeout", TIMEOUT_S, "--memory-mb", MEMORY_MB, "--out", tmp_path / "out")
+    assert res.exit_code == 0, res.output
+    assert "raise-400: ValueError: cannot handle 400 samples" in res.output
+    assert f"sleep-500: timed out after {TIMEOUT_S:g} s" in res.output
+    assert "memory-700: MemoryError" in res.output
+    assert "exit-600: the worker process exited with code 7" in res.output
+    assert "runs: 6 (1 ok, 4 error, 1 timeout)" in res.output
+    rows = {r["run_id"]: r["status"] for r in json.loads((tmp_path / "out" / "results.json").read_text())["runs"]}
+    assert rows["ok-300"] == "ok" and rows["sleep-500"] == "timeout" and rows["exit-600"] == "error"
+
+
 def test_picalc_mode(datasets):
     res = evaluate(datasets, "--mode", "picalc")
     assert res.exit_code == 0 and "picalc mode" in res.output
