@@ -45,10 +45,13 @@ def evaluate_detector(
     memory_mb: float | None = None,
     on_run: Callable[[int, JobResult], None] | None = None,
 ) -> Results:
-    """Fit ``detector`` (found at ``source``) on ``train``, run it on every run of ``data`` and score each run.
+    """Fit the detector on ``train``, run it on every run of ``data`` and score each run.
 
-    ``jobs`` worker processes run at a time (default: one per CPU); each run may take ``timeout_s`` seconds and
-    ``memory_mb`` of address space. A run whose worker fails becomes a record with status error or timeout.
+    ``source`` and ``detector`` are what :func:`~damadics_bench.detect.find_detector` returned: the workers load
+    the detector again from ``source``, and the results report ``detector``'s parameters and diagnoses. ``jobs``
+    worker processes run at a time (default: one per CPU, at most one per run); each run may take ``timeout_s``
+    seconds and ``memory_mb`` of address space. A run whose worker fails becomes a record with status error or
+    timeout; a fit that fails raises :class:`~damadics_bench.errors.DetectorError`.
     """
     if mode not in MODES:
         raise DetectorError(f"unknown scoring mode {mode!r}; modes: {', '.join(MODES)}")
