@@ -233,10 +233,15 @@ def plot(
     out.print(f"{output}", highlight=False)
 
 
+# commands that live beside their sub-package register themselves on `app`
+from . import _cli_evaluate  # noqa: E402,F401  (evaluate, check, compare)
+
+
 def main(argv: Optional[list[str]] = None):
     app(args=argv, prog_name="damadics")
 
 
-if __name__ == "__main__":
-    main()
-from . import _cli_evaluate  # noqa: E402,F401  (registers evaluate, check, compare)
+if __name__ == "__main__":  # python -m damadics_bench.cli: run the imported module, which has every command
+    from damadics_bench.cli import main as _main
+
+    _main()
