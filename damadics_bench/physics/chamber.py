@@ -29,7 +29,10 @@ def air_flow(cvp, pz_eff_pa, ps_pa, p):
 @njit
 def leak_flow(f9, f10, ps_pa, p):
     """Air mass flow lost through housing leakage f9 and diaphragm perforation f10 [kg/s]."""
-    return (clip(f9, 0.0, 1.0) + clip(f10, 0.0, 1.0)) * p.leak_gain * math.sqrt(abs(ps_pa))
+    opening = clip(f9, 0.0, 1.0) + clip(f10, 0.0, 1.0)
+    if opening == 0.0:  # no leak, and no square root to take
+        return 0.0
+    return opening * p.leak_gain * math.sqrt(abs(ps_pa))
 
 
 @njit

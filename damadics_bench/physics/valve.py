@@ -34,8 +34,10 @@ def water_density(p1_pa, t1_c, p):
 @njit(inline="always")
 def plug_travel(x_rel, f2, f3):
     """Effective relative plug travel [-] after the sedimentation (f2) and erosion (f3) offsets."""
-    xf = clip(x_rel + 0.20 * clip(f2, 0.0, 1.0), 0.0, 1.0)
-    return clip(xf - 0.10 * clip(f3, 0.0, 1.0), 0.0, 1.0)
+    offset_up, offset_down = 0.20 * clip(f2, 0.0, 1.0), 0.10 * clip(f3, 0.0, 1.0)
+    if offset_up == 0.0 and offset_down == 0.0:  # the same value, two saturations shorter
+        return clip(x_rel, 0.0, 1.0)
+    return clip(clip(x_rel + offset_up, 0.0, 1.0) - offset_down, 0.0, 1.0)
 
 
 @njit
