@@ -1,0 +1,271 @@
+"""Residual diagnosis: numbers that say what structure is left in the residuals and which effects it points to.
+
+Every function takes residuals in % of span over one window (NaN where not usable). The thresholds that turn a
+number into a finding are module constants with their reasons.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from scipy import signal as sps
+from scipy.ndimage import median_filter
+from scipy.stats import chi2
+
+from ..physics import valve as V
+from ..physics.parameters import ActuatorParams
+from .records import OUTPUT_SIGNALS, Record
+
+#: Lags of the Ljung-Box statistic [samples]: 20 s at 1 s sampling, past the positioner's slowest time constant.
+LB_LAGS = 20
+#: Whiteness is rejected below this p-value.
+LB_ALPHA = 0.01
+#: Lags searched for the best alignment of measured and model signals [samples].
+MAX_LAG = 30
+#: A spectral line must stand this many times above the running median of its spectrum: a Welch estimate of white
+#: noise from ~14 half-overlapping 256-sample segments (a half-hour window) has a relative spread of ~0.2, so its
+#: largest of 128 bins rarely exceeds 2x the median.
+PEAK_RATIO = 6.0
+#: ... and carry at least this RMS [% of span] (the transducer noise is 0.14 %).
+PEAK_MIN_RMS = 0.1
+#: Motion threshold of the direction-conditioned means [% of span per s], above the 0.1 % quantisation of X.
+MOTION_PCT_PER_S = 0.1
+#: A correlation counts as a finding above this magnitude.
+CORR_FINDING = 0.2
+
+
+def _finite(*arrays):
+    ok = np.ones(len(arrays[0]), dtype=bool)
+    for a in arrays:
+        ok &= np.isfinite(a)
+    return ok
+
+
+def _corr(a, b) -> float:
+    ok = _finite(a, b)
+    if ok.sum() < 3 or np.std(a[ok]) == 0 or np.std(b[ok]) == 0:
+        return 0.0
+    return float(np.corrcoef(a[ok], b[ok])[0, 1])
+
+
+def ljung_box(e: np.ndarray, lags: int = LB_LAGS) -> dict:
+    """Autocorrelation of the residual and the Ljung-Box statistic Q over ``lags`` lags."""
+    x = e[np.isfinite(e)]
+    n = len(x)
+    x = x - x.mean()
+    denom = float(np.dot(x, x)) or 1.0
+    rho = np.array([np.dot(x[:-k], x[k:]) / denom for k in range(1, lags + 1)])
+    q = float(n * (n + 2) * np.sum(rho**2 / (n - np.arange(1, lags + 1))))
+    p = float(chi2.sf(q, lags))
+    return {"q": q, "lags": lags, "p_value": p, "white": bool(p >= LB_ALPHA),
+            "acf": [float(r) for r in rho[:10]]}
+
+
+def best_lag(measured: np.ndarray, model: np.ndarray, max_lag: int = MAX_LAG) -> dict:
+    """The lag [samples] that maximises corr(measured(t), model(t - lag)); > 0: the measurement lags the model."""
+    best = (-2.0, 0)
+    at0 = _corr(measured, model)
+    for lag in range(-max_lag, max_lag + 1):
+        if lag >= 0:
+            c = _corr(measured[lag:], model[:len(model) - lag])
+        else:
+            c = _corr(measured[:lag], model[-lag:])
+        if c > best[0]:
+            best = (c, lag)
+    return {"lag": int(best[1]), "corr": float(best[0]), "corr_at_0": at0}
+
+
+def regressors(record: Record, mask: np.ndarray) -> dict[str, np.ndarray]:
+    """Candidate explanations of a residual, over the samples of ``mask`` (NaN elsewhere)."""
+    dt = record.sample_time_s
+    x = 100.0 * record.outputs["X"]
+    cv = 100.0 * record.inputs["CV"]
+    dx = np.gradient(x, dt)
+    motion = np.where(dx > MOTION_PCT_PER_S, 1.0, np.where(dx < -MOTION_PCT_PER_S, -1.0, 0.0))
+    out = {"CV": cv, "dCV/dt": np.gradient(cv, dt), "X": x, "dX/dt": dx, "direction": motion,
+           "P1-P2": record.inputs["P1"] - record.inputs["P2"], "T1": record.inputs["T1"], "time": record.t}
+    return {k: np.where(mask, v, np.nan) for k, v in out.items()}
+
+
+def static_map(e: np.ndarray, by: np.ndarray, bins: int = 8, min_count: int = 20) -> dict:
+    """Mean residual in quantile bins of ``by``; the spread of the bin means and the slope of e against by."""
+    ok = _finite(e, by)
+    if ok.sum() < 2 * min_count:
+        return {"bins": [], "spread": 0.0, "slope": 0.0}
+    edges = np.unique(np.quantile(by[ok], np.linspace(0, 1, bins + 1)))
+    idx = np.clip(np.searchsorted(edges, by[ok], side="right") - 1, 0, len(edges) - 2)
+    rows = []
+    for i in range(len(edges) - 1):
+        sel = idx == i
+        if sel.sum() >= min_count:
+            rows.append({"from": float(edges[i]), "to": float(edges[i + 1]), "mean": float(e[ok][sel].mean()),
+                         "n": int(sel.sum())})
+    means = [r["mean"] for r in rows]
+    slope = float(np.polyfit(by[ok], e[ok], 1)[0]) if np.std(by[ok]) > 0 else 0.0
+    return {"bins": rows, "spread": float(max(means) - min(means)) if means else 0.0, "slope": slope}
+
+
+def direction_means(e: np.ndarray, motion: np.ndarray) -> dict:
+    """Mean residual while X rises, while it falls, and the difference (a hysteresis width) [% of span]."""
+    ok = np.isfinite(e)
+    up, down = ok & (motion > 0), ok & (motion < 0)
+    mu = float(e[up].mean()) if up.any() else float("nan")
+    md = float(e[down].mean()) if down.any() else float("nan")
+    return {"rising": mu, "falling": md, "difference": mu - md, "n_rising": int(up.sum()),
+            "n_falling": int(down.sum())}
+
+
+def spectrum(e: np.ndarray, sample_time_s: float):
+    """Welch power spectral density [%^2/Hz] of a residual (NaN samples removed, constant detrended)."""
+    x = e[np.isfinite(e)]
+    nper = int(min(256, max(16, len(x) // 4)))
+    f, p = sps.welch(x, fs=1.0 / sample_time_s, nperseg=nper, detrend="constant", window="hann")
+    return f, p
+
+
+def peaks(e: np.ndarray, sample_time_s: float, name: str, reference: np.ndarray | None = None,
+          top: int = 5) -> list[dict]:
+    """Spectral lines of a residual: bins that stand PEAK_RATIO above the running median of the spectrum.
+
+    Each peak gives its frequency, the RMS it carries above the background [% of span], how far it stands out,
+    and whether ``reference`` (an input, e.g. CV) has a line at the same frequency.
+    """
+    f, p = spectrum(e, sample_time_s)
+    if len(f) < 8:
+        return []
+    df = f[1] - f[0]
+    background = np.maximum(median_filter(p, size=15, mode="nearest"), 1e-30)
+    ref_line = None
+    if reference is not None:
+        fr, pr = spectrum(reference, sample_time_s)
+        ref_line = pr / np.maximum(median_filter(pr, size=15, mode="nearest"), 1e-30)
+    found, _ = sps.find_peaks(p / background, height=PEAK_RATIO)
+    out = []
+    for i in found:
+        if i == 0:
+            continue
+        lo, hi = max(1, i - 2), min(len(f), i + 3)
+        power = float(np.sum(np.maximum(p[lo:hi] - background[lo:hi], 0.0)) * df)
+        rms = math.sqrt(power)
+        if rms < PEAK_MIN_RMS:
+            continue
+        peak = {"signal": name, "frequency_hz": float(f[i]), "rms": rms, "ratio": float(p[i] / background[i])}
+        if ref_line is not None:
+            peak["in_inputs"] = bool(ref_line[max(0, i - 1):i + 2].max() >= PEAK_RATIO)
+        out.append(peak)
+    return sorted(out, key=lambda d: -d["rms"])[:top]
+
+
+def valve_alone(record: Record, params: ActuatorParams) -> np.ndarray:
+    """F' [span units] of the valve law fed with the measured X and the measured P1, P2, T1 (no positioner),
+    clipped to the transmitter's range like the model's F'."""
+    x = np.clip(record.outputs["X"], 0.0, 1.0)
+    out = np.full(len(x), np.nan)
+    for i in range(len(x)):
+        if not np.isfinite(x[i]):
+            continue
+        t1 = float(record.inputs["T1"][i])
+        pv = V.vapour_pressure(t1, params)
+        p1e = V.inlet_pressure(float(record.inputs["P1"][i]), pv)
+        xf = V.plug_travel(float(x[i]), 0.0, 0.0)
+        fv = V.valve_flow(xf, p1e, float(record.inputs["P2"][i]), t1, pv, 0.0, 0.0, 0.0, params)
+        out[i] = min(max(fv / params.span_f_t_h, 0.0), 1.0)  # the flow transmitter's range, as the model's F'
+    return out
+
+
+def diagnose(record: Record, model: dict, res: dict, mask: dict, params: ActuatorParams) -> dict:
+    """Every diagnostic number of the residuals ``res`` over ``mask`` (per signal), and the findings."""
+    dt = record.sample_time_s
+    n = len(res["X"])
+    out: dict = {"signals": {}}
+    for s in OUTPUT_SIGNALS:
+        m = mask[s][:n]
+        e = np.where(m, res[s], np.nan)
+        reg = regressors(record.head(n), m)
+        meas = np.where(m, record.outputs[s][:n], np.nan)
+        out["signals"][s] = {
+            "mean": float(np.nanmean(e)),
+            "rms": float(np.sqrt(np.nanmean(e * e))),
+            "whiteness": ljung_box(e),
+            "alignment": best_lag(meas, np.where(m, model[s], np.nan)),
+            "correlations": {k: _corr(e, v) for k, v in reg.items()},
+            "map_X": static_map(e, reg["X"]),
+            "map_CV": static_map(e, reg["CV"]),
+            "direction": direction_means(e, reg["direction"]),
+            "peaks": peaks(e, dt, s, reference=np.where(m, reg["CV"], np.nan)),
+        }
+    m = mask["F"][:n]
+    fv = valve_alone(record.head(n), params)
+    ev = np.where(m, 100.0 * (record.outputs["F"][:n] - fv), np.nan)
+    ok = np.isfinite(ev)
+    gain, bias = np.polyfit(fv[ok], record.outputs["F"][:n][ok], 1) if ok.sum() > 2 else (1.0, 0.0)
+    out["valve_alone"] = {"mean": float(np.nanmean(ev)), "rms": float(np.sqrt(np.nanmean(ev * ev))),
+                          "model_rms": out["signals"]["F"]["rms"], "gain": float(gain), "bias": float(100 * bias),
+                          "map_X": static_map(ev, 100.0 * record.outputs["X"][:n])}
+    out["findings"] = findings(out)
+    return out
+
+
+def _f(fid, signal, value, unit, significant, points_to, text):
+    return {"id": fid, "signal": signal, "value": float(value), "unit": unit, "significant": bool(significant),
+            "points_to": list(points_to), "text": text}
+
+
+def findings(d: dict) -> list[dict]:
+    """The diagnostic numbers read as findings, each pointing to the effects that could produce it."""
+    x, f, va = d["signals"]["X"], d["signals"]["F"], d["valve_alone"]
+    out = []
+    for s, sig, sensor, dyn in (("X", x, "x_sensor_gain_bias", "x_transmitter_dynamics"),
+                                ("F", f, "f_sensor_gain_bias", "f_transmitter_dynamics")):
+        noise_floor = 0.2  # % of span: the transducer noise (0.14 %) and the 0.1 % quantisation of the logs
+        out.append(_f(f"{s}_bias", s, sig["mean"], "% of span", abs(sig["mean"]) > max(0.25, 0.1 * sig["rms"]),
+                      [sensor] + (["valve_characteristic"] if s == "F" else ["positioner_parameters"]),
+                      f"mean {s} residual {sig['mean']:+.2f} % of span"))
+        slope = sig["map_X"]["slope"]
+        out.append(_f(f"{s}_static_map", s, sig["map_X"]["spread"], "% of span",
+                      sig["map_X"]["spread"] > max(4 * noise_floor, 0.3 * sig["rms"]),
+                      [sensor] + (["valve_characteristic"] if s == "F" else ["positioner_parameters"]),
+                      f"binned mean {s} residual varies by {sig['map_X']['spread']:.2f} % over the X range "
+                      f"(slope {slope:+.3f} per % of X)"))
+        lag = sig["alignment"]["lag"]
+        out.append(_f(f"{s}_lag", s, lag, "samples", lag != 0,
+                      [dyn] + (["cv_sample_timing", "positioner_parameters"] if s == "X" else []),
+                      f"measured {s} best aligned with the model at lag {lag:+d} samples "
+                      f"(corr {sig['alignment']['corr']:.3f} vs {sig['alignment']['corr_at_0']:.3f} at 0)"))
+        c = sig["correlations"]["dX/dt"]
+        out.append(_f(f"{s}_vs_velocity", s, c, "corr", abs(c) > CORR_FINDING,
+                      [dyn, "positioner_parameters", "cv_sample_timing"] if s == "X" else [dyn],
+                      f"{s} residual correlates {c:+.2f} with dX/dt (a residual that follows the velocity is a lag)"))
+        h = sig["direction"]["difference"]
+        out.append(_f(f"{s}_hysteresis", s, h, "% of span", abs(h) > max(2 * noise_floor, 0.2 * sig["rms"]),
+                      ["stick_slip_friction", "positioner_dead_zone"],
+                      f"mean {s} residual {sig['direction']['rising']:+.2f} % while X rises, "
+                      f"{sig['direction']['falling']:+.2f} % while it falls"))
+        for reg in ("P1-P2", "T1"):
+            c = sig["correlations"][reg]
+            out.append(_f(f"{s}_vs_{reg}", s, c, "corr", abs(c) > CORR_FINDING,
+                          ["valve_characteristic"] if s == "F" else [],
+                          f"{s} residual correlates {c:+.2f} with {reg}"))
+        c = sig["correlations"]["time"]
+        out.append(_f(f"{s}_drift", s, c, "corr", abs(c) > CORR_FINDING, [],
+                      f"{s} residual correlates {c:+.2f} with time (a drift no library effect models)"))
+        wh = sig["whiteness"]
+        out.append(_f(f"{s}_whiteness", s, wh["q"], "Ljung-Box Q", not wh["white"], [],
+                      f"Ljung-Box Q = {wh['q']:.0f} over {wh['lags']} lags (p = {wh['p_value']:.2g}): "
+                      + ("white" if wh["white"] else "not white")))
+        for pk in sig["peaks"]:
+            origin = ("CV has a line there too: the model's response at that frequency"
+                      if pk.get("in_inputs") else "not in the inputs: a disturbance the model does not contain")
+            out.append(_f(f"{s}_peak", s, pk["frequency_hz"], "Hz", True, [],
+                          f"{s} residual has a spectral line at {pk['frequency_hz']:.4f} Hz carrying "
+                          f"{pk['rms']:.2f} % RMS ({origin})"))
+    share = va["rms"] / va["model_rms"] if va["model_rms"] > 0 else 1.0
+    out.append(_f("valve_alone", "F", va["rms"], "% of span", True,
+                  ["valve_characteristic", "f_sensor_gain_bias"] if share > 0.6 else ["positioner_parameters"],
+                  f"the valve law fed with the measured X leaves {va['rms']:.2f} % RMS of F (the whole model "
+                  f"{va['model_rms']:.2f} %): "
+                  + ("most of the F error is in the valve or the flow reading" if share > 0.6
+                     else "most of the F error comes from the stem position")
+                  + f"; measured F = {va['gain']:.3f} x valve law {va['bias']:+.2f} %"))
+    return out

@@ -1,0 +1,364 @@
+"""Measured records: column maps (YAML) and the readers for CSV, Parquet and the Lublin daily files.
+
+A column map says which column of a file is the time and which hold the actuator's inputs (CV, P1, P2, T1) and
+measured outputs (X, F), each with ``model value = raw * scale + offset`` into the model's units: CV in [0, 1],
+P1 and P2 in Pa, T1 in degC, X in span units (closing travel / 0.0381 m), F in span units (t/h / 40).
+
+```yaml
+kind: damadics-column-map/1
+id: lublin-actuator3
+format: csv                # csv, parquet or lublin-daily (default: from the file suffix)
+time: {column: t_s}
+signals:
+  CV: {column: CV_percent, scale: 0.01}
+  P1: {column: P1_kPa, scale: 1000}
+  ...
+gaps: {max_input_gap_s: 10, settle_s: 60}
+```
+
+Gaps and NaN (the policy every record goes through):
+
+* time must be finite and strictly increasing, on a regular grid whose step is a multiple of the 2.5 ms integration
+  step; missing rows of the grid count as NaN in every signal;
+* inputs: a NaN run of at most ``max_input_gap_s`` inside the record is interpolated linearly; a longer run (or one
+  at either end) is bridged the same way (linear inside, the nearest value at the ends) so that the model can run
+  through it, but those samples and the ``settle_s`` after them are left out of every error measure;
+* outputs: samples with a NaN output are dropped from that output's error measures, never filled;
+* a signal with no value at all is an error. Every count is reported.
+"""
+
+from __future__ import annotations
+
+import difflib
+from dataclasses import dataclass, field
+from importlib import resources
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import yaml
+
+from ..errors import InputDataError
+from ..physics.parameters import STEP_S
+from ..scenario.terms import Table
+
+MAP_KIND = "damadics-column-map/1"
+INPUT_SIGNALS = ("CV", "P1", "P2", "T1")
+OUTPUT_SIGNALS = ("X", "F")
+SIGNALS = INPUT_SIGNALS + OUTPUT_SIGNALS
+FORMATS = ("csv", "parquet", "lublin-daily")
+
+#: Tags of the 33 tab-separated columns of an official Lublin daily file (DDMMYYYY.txt), in file order.
+LUBLIN_DAILY_COLUMNS = (
+    "t",
+    "P51_05", "P51_06", "T51_01", "F51_01", "LC51_03CV", "LC51_03X", "LC51_03PV", "TC51_05", "T51_08", "D51_01",
+    "D51_02", "F51_02", "PC51_01", "T51_06", "P51_03", "T51_07",
+    "P57_03", "P57_04", "T57_03", "FC57_03PV", "FC57_03CV", "FC57_03X",
+    "P74_00", "P74_01", "T74_00", "F74_00", "LC74_20CV", "LC74_20X", "LC74_20PV", "F74_30", "P74_30", "T74_30",
+)
+#: The actuator signals of the daily file: actuator -> signal -> tag.
+LUBLIN_ACTUATORS = {
+    1: {"P1": "P51_05", "P2": "P51_06", "T1": "T51_01", "F": "F51_01", "CV": "LC51_03CV", "X": "LC51_03X"},
+    2: {"P1": "P57_03", "P2": "P57_04", "T1": "T57_03", "F": "FC57_03PV", "CV": "FC57_03CV", "X": "FC57_03X"},
+    3: {"P1": "P74_00", "P2": "P74_01", "T1": "T74_00", "F": "F74_00", "CV": "LC74_20CV", "X": "LC74_20X"},
+}
+# kPa -> Pa, degC, % -> [0, 1], flow / 40 (t/h; actuators 1 and 2 log m3/h, taken at 1 t/m3)
+_LUBLIN_SCALES = {"P1": 1000.0, "P2": 1000.0, "T1": 1.0, "CV": 0.01, "X": 0.01, "F": 1.0 / 40.0}
+
+
+@dataclass(frozen=True)
+class ColumnSpec:
+    """One mapped column: ``model value = raw * scale + offset``."""
+
+    column: str
+    scale: float = 1.0
+    offset: float = 0.0
+
+
+@dataclass(frozen=True)
+class ColumnMap:
+    id: str
+    time: ColumnSpec
+    signals: dict[str, ColumnSpec]
+    format: str | None = None  # None: from the file suffix
+    delimiter: str | None = None  # CSV only (None: comma)
+    max_input_gap_s: float = 10.0
+    settle_s: float = 60.0
+    description: str = ""
+    source: str = "<map>"
+
+
+def lublin_daily_map(actuator: int, **gaps) -> ColumnMap:
+    """The column map of one actuator (1-3) of an official Lublin daily file."""
+    if actuator not in LUBLIN_ACTUATORS:
+        raise InputDataError(f"Lublin daily files hold actuators 1, 2 and 3, not {actuator!r}")
+    tags = LUBLIN_ACTUATORS[actuator]
+    signals = {s: ColumnSpec(tags[s], _LUBLIN_SCALES[s]) for s in SIGNALS}
+    return ColumnMap(id=f"lublin-daily-actuator{actuator}", time=ColumnSpec("t"), signals=signals,
+                     format="lublin-daily", source=f"<lublin daily, actuator {actuator}>", **gaps)
+
+
+# -- column maps -------------------------------------------------------------------------------------------------
+
+def shipped_maps_dir() -> Path:
+    return Path(str(resources.files("damadics_bench.scenarios"))) / "maps"
+
+
+def shipped_map_names() -> list[str]:
+    folder = shipped_maps_dir()
+    return sorted(p.stem for p in folder.glob("*.yaml")) if folder.is_dir() else []
+
+
+def load_column_map(spec: str | Path) -> ColumnMap:
+    """A column map from a YAML file path or the name of a shipped map (``scenarios/maps/NAME.yaml``)."""
+    path = Path(str(spec)).expanduser()
+    if not path.is_file():
+        names = shipped_map_names()
+        if str(spec) not in names:
+            close = difflib.get_close_matches(str(spec), names, n=1)
+            hint = f" (did you mean {close[0]}?)" if close else ""
+            raise InputDataError(f"column map {str(spec)!r}: no such file or shipped map{hint}; "
+                                 f"shipped maps: {', '.join(names) or 'none'}")
+        path = shipped_maps_dir() / f"{spec}.yaml"
+    try:
+        doc = yaml.safe_load(path.read_text())
+    except OSError as exc:
+        raise InputDataError(f"column map {path}: cannot read ({exc.strerror})") from None
+    except yaml.YAMLError as exc:
+        raise InputDataError(f"column map {path}: not valid YAML ({exc})") from None
+    return column_map_from_dict(doc, source=str(path))
+
+
+def _spec(value, where: str) -> ColumnSpec:
+    if isinstance(value, str):
+        return ColumnSpec(value)
+    if not isinstance(value, dict) or "column" not in value:
+        raise InputDataError(f"{where} must be a column name or {{column: NAME, scale: S, offset: O}}, got {value!r}")
+    unknown = sorted(set(value) - {"column", "scale", "offset"})
+    if unknown:
+        raise InputDataError(f"{where}: unknown key {unknown[0]!r} (keys: column, scale, offset)")
+    try:
+        scale, offset = float(value.get("scale", 1.0)), float(value.get("offset", 0.0))
+    except (TypeError, ValueError):
+        raise InputDataError(f"{where}: scale and offset must be numbers, got {value!r}") from None
+    if not (np.isfinite(scale) and np.isfinite(offset)) or scale == 0.0:
+        raise InputDataError(f"{where}: scale must be a non-zero number and offset finite, got {value!r}")
+    return ColumnSpec(str(value["column"]), scale, offset)
+
+
+def column_map_from_dict(doc, source: str = "<map>") -> ColumnMap:
+    where = f"column map {source}"
+    if not isinstance(doc, dict) or doc.get("kind") != MAP_KIND:
+        found = doc.get("kind") if isinstance(doc, dict) else type(doc).__name__
+        raise InputDataError(f"{where}: kind must be {MAP_KIND!r}, found {found!r}")
+    allowed = {"kind", "id", "description", "format", "delimiter", "actuator", "time", "signals", "gaps"}
+    unknown = sorted(set(doc) - allowed)
+    if unknown:
+        close = difflib.get_close_matches(unknown[0], sorted(allowed), n=1)
+        hint = f" (did you mean {close[0]}?)" if close else ""
+        raise InputDataError(f"{where}: unknown key {unknown[0]!r}{hint}")
+    fmt = doc.get("format")
+    if fmt is not None and fmt not in FORMATS:
+        raise InputDataError(f"{where}: format must be one of {', '.join(FORMATS)}, got {fmt!r}")
+    signals: dict[str, ColumnSpec] = {}
+    time = ColumnSpec("t_s")
+    if "actuator" in doc:  # a Lublin daily actuator: its columns are the defaults
+        if fmt not in (None, "lublin-daily"):
+            raise InputDataError(f"{where}: actuator is only meaningful with format lublin-daily")
+        fmt = "lublin-daily"
+        base = lublin_daily_map(doc["actuator"])
+        signals, time = dict(base.signals), base.time
+    given = doc.get("signals") or {}
+    if not isinstance(given, dict):
+        raise InputDataError(f"{where}: signals must map {', '.join(SIGNALS)} to columns")
+    for name, value in given.items():
+        if name not in SIGNALS:
+            close = difflib.get_close_matches(str(name), SIGNALS, n=1)
+            hint = f" (did you mean {close[0]}?)" if close else ""
+            raise InputDataError(f"{where}: signals: unknown signal {name!r}{hint}; signals: {', '.join(SIGNALS)}")
+        signals[name] = _spec(value, f"{where}: signals.{name}")
+    missing = [s for s in SIGNALS if s not in signals]
+    if missing:
+        raise InputDataError(f"{where}: signals: no column mapped for {', '.join(missing)} "
+                             f"(a map names the time, CV, P1, P2, T1, X and F columns)")
+    if "time" in doc:
+        time = _spec(doc["time"], f"{where}: time")
+    gaps = doc.get("gaps") or {}
+    if not isinstance(gaps, dict) or set(gaps) - {"max_input_gap_s", "settle_s"}:
+        raise InputDataError(f"{where}: gaps takes max_input_gap_s and settle_s, got {gaps!r}")
+    try:
+        max_gap, settle = float(gaps.get("max_input_gap_s", 10.0)), float(gaps.get("settle_s", 60.0))
+    except (TypeError, ValueError):
+        raise InputDataError(f"{where}: gaps values must be numbers of seconds, got {gaps!r}") from None
+    if max_gap < 0 or settle < 0:
+        raise InputDataError(f"{where}: gaps values must not be negative, got {gaps!r}")
+    return ColumnMap(id=str(doc.get("id", Path(source).stem)), time=time, signals=signals, format=fmt,
+                     delimiter=doc.get("delimiter"), max_input_gap_s=max_gap, settle_s=settle,
+                     description=str(doc.get("description", "")), source=source)
+
+
+# -- reading -----------------------------------------------------------------------------------------------------
+
+@dataclass
+class Record:
+    """A measured record on a regular grid from t = 0 (``t_offset_s`` is the file's time of the first row).
+
+    ``inputs`` are complete (gaps filled by the policy above) in model units; ``outputs`` X and F are in span units
+    with NaN where missing; ``usable[s]`` marks the samples of output ``s`` that enter error measures.
+    """
+
+    source: str
+    map_id: str
+    t: np.ndarray
+    sample_time_s: float
+    inputs: dict[str, np.ndarray]
+    outputs: dict[str, np.ndarray]
+    usable: dict[str, np.ndarray]
+    t_offset_s: float = 0.0
+    counts: dict = field(default_factory=dict)
+
+    @property
+    def duration_s(self) -> float:
+        return len(self.t) * self.sample_time_s
+
+    def terms(self) -> dict[str, list]:
+        """The inputs as scenario terms (tables interpolated linearly in time)."""
+        return {name: [Table(self.t, self.inputs[name])] for name in INPUT_SIGNALS}
+
+    def head(self, n: int) -> "Record":
+        """The first ``n`` samples as a record of its own."""
+        cut = lambda d: {k: v[:n].copy() for k, v in d.items()}  # noqa: E731
+        return Record(self.source, self.map_id, self.t[:n].copy(), self.sample_time_s, cut(self.inputs),
+                      cut(self.outputs), cut(self.usable), self.t_offset_s, dict(self.counts))
+
+
+def _read_frame(path: Path, cmap: ColumnMap) -> pd.DataFrame:
+    fmt = cmap.format or ("parquet" if path.suffix.lower() in (".parquet", ".pq") else "csv")
+    if not path.is_file():
+        raise InputDataError(f"record {path}: no such file")
+    try:
+        if fmt == "parquet":
+            return pd.read_parquet(path)
+        if fmt == "lublin-daily":
+            with path.open() as fh:
+                first = fh.readline().rstrip("\r\n")
+            if len(first.split("\t")) != len(LUBLIN_DAILY_COLUMNS):
+                raise InputDataError(f"record {path}: a Lublin daily file has {len(LUBLIN_DAILY_COLUMNS)} "
+                                     f"tab-separated columns, the first line has {len(first.split(chr(9)))}")
+            return pd.read_csv(path, sep="\t", header=None, names=list(LUBLIN_DAILY_COLUMNS), na_values=["NaN"])
+        return pd.read_csv(path, sep=cmap.delimiter or ",", na_values=["NaN", "nan"])
+    except InputDataError:
+        raise
+    except (OSError, ValueError, pd.errors.ParserError) as exc:
+        raise InputDataError(f"record {path}: cannot read as {fmt} ({exc})") from None
+    except Exception as exc:  # pyarrow raises its own types for broken Parquet files
+        raise InputDataError(f"record {path}: cannot read as {fmt} ({type(exc).__name__}: {exc})") from None
+
+
+def _numeric(frame: pd.DataFrame, column: str, what: str, where: str) -> np.ndarray:
+    if column not in frame.columns:
+        names = [str(c) for c in frame.columns]
+        close = difflib.get_close_matches(column, names, n=1)
+        hint = f" (did you mean {close[0]}?)" if close else ""
+        raise InputDataError(f"{where}: column {column!r} (mapped to {what}) is not in the file{hint}; "
+                             f"columns: {', '.join(names[:40])}")
+    raw = frame[column]
+    values = pd.to_numeric(raw, errors="coerce")
+    bad = values.isna() & raw.notna()
+    if bad.any():
+        i = int(np.flatnonzero(bad.to_numpy())[0])
+        raise InputDataError(f"{where}: column {column!r} ({what}) must hold numbers; data row {i + 1} holds "
+                             f"{str(raw.iloc[i])!r} ({int(bad.sum())} such values)")
+    values = values.to_numpy(dtype=float)
+    if not np.isfinite(values).any():
+        raise InputDataError(f"{where}: column {column!r} ({what}) holds no values (every sample is NaN)")
+    return values
+
+
+def _grid(t: np.ndarray, column: str, where: str) -> tuple[np.ndarray, float]:
+    """Grid indices of the samples and the grid step [s]."""
+    if not np.isfinite(t).all():
+        i = int(np.flatnonzero(~np.isfinite(t))[0])
+        raise InputDataError(f"{where}: time column {column!r} has no value in data row {i + 1}")
+    if len(t) < 2:
+        raise InputDataError(f"{where}: the record has {len(t)} row; calibration needs a time series")
+    dt = np.diff(t)
+    if (dt <= 0).any():
+        i = int(np.flatnonzero(dt <= 0)[0])
+        raise InputDataError(f"{where}: time column {column!r} must increase from row to row; data row {i + 2} "
+                             f"(t = {t[i + 1]:g} s) follows data row {i + 1} (t = {t[i]:g} s)")
+    step = float(np.median(dt))
+    m = round(step / STEP_S)
+    if m < 1 or abs(m * STEP_S - step) > 1e-6 * step:
+        raise InputDataError(f"{where}: the sample time {step:g} s (median time step) must be a multiple of the "
+                             f"{STEP_S * 1000:g} ms integration step")
+    step = m * STEP_S
+    pos = (t - t[0]) / step
+    idx = np.rint(pos).astype(np.int64)
+    off = np.abs(pos - idx)
+    if (off > 0.1).any():
+        i = int(np.argmax(off))
+        raise InputDataError(f"{where}: time {t[i]:g} s (data row {i + 1}) is off the {step:g} s grid of the "
+                             f"record by {off[i] * step:g} s; resample the record to a regular grid first")
+    return idx, step
+
+
+def _nan_runs(missing: np.ndarray) -> list[tuple[int, int]]:
+    """(start, stop) index pairs of the runs of True."""
+    edges = np.diff(np.concatenate([[0], missing.astype(np.int8), [0]]))
+    return list(zip(np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)))
+
+
+def record_from_frame(frame: pd.DataFrame, cmap: ColumnMap, source: str = "<frame>") -> Record:
+    """Apply a column map and the gap policy to a table of raw columns."""
+    where = f"record {source} (map {cmap.id})"
+    t_raw = _numeric(frame, cmap.time.column, "time", where) * cmap.time.scale + cmap.time.offset
+    idx, step = _grid(t_raw, cmap.time.column, where)
+    n = int(idx[-1]) + 1
+    raw = {}
+    for name in SIGNALS:
+        spec = cmap.signals[name]
+        v = np.full(n, np.nan)
+        v[idx] = _numeric(frame, spec.column, name, where) * spec.scale + spec.offset
+        raw[name] = v
+    t = np.arange(n) * step
+    counts = {"rows": int(len(frame)), "samples": n, "missing_rows": int(n - len(frame)), "sample_time_s": step,
+              "max_input_gap_s": cmap.max_input_gap_s, "settle_s": cmap.settle_s}
+    excluded = np.zeros(n, dtype=bool)
+    settle = int(round(cmap.settle_s / step))
+    inputs = {}
+    for name in INPUT_SIGNALS:
+        v = raw[name]
+        miss = ~np.isfinite(v)
+        interpolated = bridged = 0
+        for a, b in _nan_runs(miss):
+            if a > 0 and b < n and (b - a) * step <= cmap.max_input_gap_s:
+                interpolated += b - a
+            else:
+                bridged += b - a
+                excluded[a:min(n, b + settle)] = True
+        good = np.flatnonzero(~miss)
+        inputs[name] = np.interp(t, t[good], v[good]) if miss.any() else v
+        counts[name] = {"nan": int(miss.sum()), "interpolated": interpolated, "bridged": bridged}
+    outputs, usable = {}, {}
+    for name in OUTPUT_SIGNALS:
+        v = raw[name]
+        miss = ~np.isfinite(v)
+        outputs[name] = v
+        usable[name] = ~miss & ~excluded
+        counts[name] = {"nan": int(miss.sum()), "dropped": int((~usable[name]).sum())}
+    counts["excluded_by_input_gaps"] = int(excluded.sum())
+    return Record(source=source, map_id=cmap.id, t=t, sample_time_s=step, inputs=inputs, outputs=outputs,
+                  usable=usable, t_offset_s=float(t_raw[0]), counts=counts)
+
+
+def read_record(path: str | Path, column_map: ColumnMap | str | Path) -> Record:
+    """Read a measured record (CSV, Parquet or a Lublin daily file) through a column map (object, name or path)."""
+    cmap = column_map if isinstance(column_map, ColumnMap) else load_column_map(column_map)
+    path = Path(path)
+    return record_from_frame(_read_frame(path, cmap), cmap, source=str(path))
+
+
+def read_lublin_daily(path: str | Path, actuator: int, **gaps) -> Record:
+    """Read one actuator (1-3) of an official Lublin daily file (33 tab-separated columns, ``NaN`` for missing)."""
+    return read_record(path, lublin_daily_map(actuator, **gaps))

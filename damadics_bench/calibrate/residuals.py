@@ -1,0 +1,93 @@
+"""The model driven by a record's measured inputs (noise off), its residuals, and the error measures.
+
+Residuals are ``measured - model`` in % of span (X over 0.0381 m, F over 40 t/h), as DABLib's validation scopes
+show them (model-spec §9.1). The fit window runs from the end of the start-up transient to the split; the
+held-out window from the split to the end of the record.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..errors import InputDataError
+from ..physics.parameters import ActuatorParams
+from ..simulate.driver import run
+from .records import OUTPUT_SIGNALS, Record
+
+PCT = 100.0
+#: DABLib's validation claim: the stem-position error stays below 7.5 % of span (model-spec §9.1).
+LIMIT_PCT = 7.5
+
+
+@dataclass(frozen=True)
+class Windows:
+    """Fit and held-out windows as [start, stop) times [s] and boolean masks over the record's samples."""
+
+    fit_s: tuple[float, float]
+    held_s: tuple[float, float]
+    fit: np.ndarray
+    held: np.ndarray
+
+    def mask(self, record: Record, which: str, signal: str) -> np.ndarray:
+        return getattr(self, which) & record.usable[signal]
+
+
+def split_windows(record: Record, fit_fraction: float = 0.5, *, startup_s: float = 60.0,
+                  min_window_s: float = 300.0) -> Windows:
+    """Fit on [startup_s, split), judge on [split, end), split = fit_fraction of the record's duration."""
+    if not 0.0 < fit_fraction < 1.0:
+        raise InputDataError(f"fit fraction must lie strictly between 0 and 1, got {fit_fraction}")
+    dt = record.sample_time_s
+    split = round(fit_fraction * len(record.t)) * dt
+    end = record.duration_s
+    fit_len, held_len = split - startup_s, end - split
+    if min(fit_len, held_len) < min_window_s:
+        raise InputDataError(
+            f"record {record.source}: {end:g} s long; the fit window ({startup_s:g} s start-up skipped, then "
+            f"{max(fit_len, 0):g} s to the split at {split:g} s) and the held-out window ({held_len:g} s) must "
+            f"each last at least {min_window_s:g} s; give a longer record or another --fit-fraction")
+    t = record.t
+    fit = (t >= startup_s) & (t < split)
+    held = t >= split
+    for name in OUTPUT_SIGNALS:
+        for label, m in (("fit", fit), ("held-out", held)):
+            if (m & record.usable[name]).sum() * dt < min_window_s / 2:
+                raise InputDataError(f"record {record.source}: too few usable {name} samples in the {label} "
+                                     f"window ({int((m & record.usable[name]).sum())}); check the gaps and NaN")
+    return Windows(fit_s=(startup_s, split), held_s=(split, end), fit=fit, held=held)
+
+
+def simulate_record(record: Record, params: ActuatorParams, duration_s: float | None = None,
+                    terms: dict | None = None) -> dict[str, np.ndarray]:
+    """Model outputs X' and F' (span units) on the record's grid, noise off; ``duration_s`` cuts the run short."""
+    duration = record.duration_s if duration_s is None else duration_s
+    res = run(params, terms if terms is not None else record.terms(), duration_s=duration,
+              sample_time_s=record.sample_time_s, noise=False)
+    return {name: np.asarray(res[name]) for name in OUTPUT_SIGNALS}
+
+
+def residuals(record: Record, model: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+    """Measured minus model [% of span] for X and F over the samples the model covers; NaN where not usable."""
+    out = {}
+    for name in OUTPUT_SIGNALS:
+        n = len(model[name])
+        e = PCT * (record.outputs[name][:n] - model[name])
+        out[name] = np.where(record.usable[name][:n], e, np.nan)
+    return out
+
+
+def error_stats(e: np.ndarray) -> dict:
+    """mean, RMS, max |e| [% of span] and the share of samples with |e| > 7.5 % [% of samples]."""
+    e = e[np.isfinite(e)]
+    if len(e) == 0:
+        return {"mean": float("nan"), "rms": float("nan"), "max": float("nan"), "share_over_7_5": float("nan"),
+                "n": 0}
+    return {"mean": float(e.mean()), "rms": float(np.sqrt(np.mean(e * e))), "max": float(np.abs(e).max()),
+            "share_over_7_5": float(PCT * np.mean(np.abs(e) > LIMIT_PCT)), "n": int(len(e))}
+
+
+def window_stats(res: dict[str, np.ndarray], mask: np.ndarray) -> dict[str, dict]:
+    """Error measures of X and F over the samples of ``mask``."""
+    return {name: error_stats(res[name][mask[:len(res[name])]]) for name in OUTPUT_SIGNALS}
