@@ -2,7 +2,7 @@
 
 Generates (or resumes) the Step I and nominal datasets, evaluates each baseline with ``damadics evaluate``, and
 writes a compact Markdown summary between the ``<!-- baselines:start -->`` and ``<!-- baselines:end -->`` markers
-of README.md. Usage: ``python baselines/readme_table.py [WORK_DIR]`` (default: ./out/baselines).
+of README.md. Usage: ``python docs/make_baselines_table.py [WORK_DIR]`` (default: ./out/baselines).
 """
 
 from __future__ import annotations
