@@ -74,6 +74,8 @@ EX_CV, EX_P1F, EX_P2F, EX_T1F, EX_PV, EX_PZF, EX_PZ_EFF, EX_AEF, EX_MAINS = rang
 N_EX = 9
 #: Steps whose stage times are evaluated together (the time functions of a block fit in the L1 cache).
 BLOCK_STEPS = 64
+#: Longest period of the 50 Hz term, in half steps, that is tabulated instead of evaluated at every stage time.
+MAINS_TABLE_MAX = 64
 # fault event parameters
 EV_START, EV_STRENGTH, EV_DEVELOPMENT, EV_DIRECTION, EV_STOP = range(5)
 
@@ -108,6 +110,22 @@ def stage_times(k, n, h, tau):
         tau[2 * j] = t
         tau[2 * j + 1] = t + 0.5 * h
     tau[2 * n] = (k + n) * h
+
+
+@njit(inline="always")
+def mains_period(h, p, table):
+    """The 50 Hz term at the stage times repeats every P half steps when 2 / (mains_hz h) is a whole number P
+    (16 for 50 Hz and 2.5 ms): then fill ``table[:P]`` with its values at 0, h/2, ..., (P-1) h/2 and return P;
+    otherwise return 0 (the term is evaluated at every stage time)."""
+    cycles = 2.0 / (p.mains_hz * h)
+    if not cycles < table.shape[0] + 0.5:  # also rejects inf and NaN
+        return 0
+    period = int(round(cycles))
+    if period < 1 or abs(cycles - period) > 1e-9 * cycles:
+        return 0
+    for i in range(period):
+        table[i] = mains_interference(i * (0.5 * h), p)
+    return period
 
 
 @njit(inline="always")
@@ -162,9 +180,10 @@ def fault_vectors(tau, m, faults, f):
 
 
 @njit(inline="always")
-def time_functions(tau, m, p, inputs, faults, noise_on, u, ex, f, t1f_known, pv_known):
+def time_functions(tau, m, p, inputs, faults, noise_on, half0, mains, period, u, ex, f, t1f_known, pv_known):
     """Everything that depends on time alone, at the times ``tau[:m]``: the fault vectors ``f[q]`` and the
     exogenous signals ``ex[q, EX_*]`` (inputs after the external fault blocks, 50 Hz term); ``u`` is scratch.
+    ``tau[0]`` is half step ``half0`` and ``mains[:period]`` the tabulated 50 Hz term (see :func:`mains_period`).
     ``pv_known`` is the vapour pressure at ``t1f_known``; returns the pair for the next call."""
     for i in range(N_INPUTS):
         input_values(i, tau, m, inputs, u[i])
@@ -180,7 +199,12 @@ def time_functions(tau, m, p, inputs, faults, noise_on, u, ex, f, t1f_known, pv_
         ex[q, EX_PZF] = supply_pressure(f[q, 15], p)
         ex[q, EX_PZ_EFF] = effective_supply(ex[q, EX_PZF], p)
         ex[q, EX_AEF] = diaphragm_area(f[q, 9], p)
-        ex[q, EX_MAINS] = mains_interference(tau[q], p) if noise_on else 0.0
+        if not noise_on:
+            ex[q, EX_MAINS] = 0.0
+        elif period > 0:
+            ex[q, EX_MAINS] = mains[(half0 + q) % period]
+        else:
+            ex[q, EX_MAINS] = mains_interference(tau[q], p)
     return t1f_known, pv_known
 
 
@@ -280,14 +304,16 @@ def advance(state, mem, k0, n_steps, h, row_every, p, inputs, faults, cv_noise, 
     ex = np.empty((m_max, N_EX))
     f = np.empty((m_max, N_FAULTS))
     t1f_known, pv_known = np.nan, 0.0
+    mains_table = np.empty(MAINS_TABLE_MAX)
+    period = mains_period(h, p, mains_table)
     hh = 0.5 * h
     w = h / 6.0
 
     for b0 in range(0, n_steps, BLOCK_STEPS):
         nb = min(BLOCK_STEPS, n_steps - b0)
         stage_times(k0 + b0, nb, h, tau)
-        t1f_known, pv_known = time_functions(tau, 2 * nb + 1, p, inputs, faults, noise_on, u, ex, f, t1f_known,
-                                             pv_known)
+        t1f_known, pv_known = time_functions(tau, 2 * nb + 1, p, inputs, faults, noise_on, 2 * (k0 + b0),
+                                             mains_table, period, u, ex, f, t1f_known, pv_known)
         for j in range(nb):
             k = k0 + b0 + j
             q = 2 * j  # t_k = tau[q], t_k + h/2 = tau[q + 1], t_{k+1} = tau[q + 2]
