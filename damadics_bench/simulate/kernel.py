@@ -14,6 +14,14 @@ Execution order of one major step k at t_k = k h (model-spec §3.3 and §8.32):
 4. RK4 from t_k to t_{k+1}, the discrete values held; stage 1 sees the memories of step k-1 as the block outputs
    of step 2 did, stages 2-4 those of step k; time functions at the stage times;
 5. the limited states (air mass, chamber pressure, stem position) clipped to their limits.
+
+How it is made fast without changing that order: everything that depends on time alone (inputs, fault vectors,
+external fault blocks, the 50 Hz term) is evaluated ahead, for the 2n+1 distinct stage times of a block of n steps
+(t_k, t_k + h/2, ..., t_{k+n}), in tight loops; the step loop reads those rows. What the stages derive from the time
+functions and the held values alone (CV after its transducer, air flow, spring force) is computed once per distinct
+stage time of a step, so stages 2 and 3 share it. The states, memories and per-time values are local variables and
+immutable NamedTuples, so the loop does no reference counting. Every value is the same expression of the same
+operands as in a straightforward step-by-step evaluation; only the 50 Hz term comes from a table of one period.
 """
 
 from __future__ import annotations
@@ -120,7 +128,7 @@ def mains_period(h, p, table):
     cycles = 2.0 / (p.mains_hz * h)
     if not cycles < table.shape[0] + 0.5:  # also rejects inf and NaN
         return 0
-    period = int(round(cycles))
+    period = round(cycles)
     if period < 1 or abs(cycles - period) > 1e-9 * cycles:
         return 0
     for i in range(period):
