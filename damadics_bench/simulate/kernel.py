@@ -282,14 +282,17 @@ def stage_inputs(ex, held, x_mem, ps_mem, noise_on, p):
 
 @njit(inline="always")
 def derivatives(l1, l2, mass, pabs, vel, pos, ex, u, held, p):
-    """Time derivatives of the six states at one RK stage: ``ex`` and ``u`` at the stage time, ``held`` values."""
+    """Time derivatives of the six states at one RK stage: ``ex`` and ``u`` at the stage time, ``held`` values.
+
+    The acceleration is the force times 1/m, which LLVM hoists out of the loop: the same bits as force/m for
+    DABLib's 2 kg (a power of two) and one division fewer on the critical path of every stage."""
     d_l1, d_l2 = filter_derivatives(u.cv_in, l1, l2, p)
     x = displacement(play(pos, held.db, held.xbl, held.dir_stem), held.hb)
     d_mass, d_pabs = chamber_derivatives(mass, pabs, u.mass_flow, ex.aef, x, vel, p)
     xf = plug_travel(x / p.stroke_m, ex.f2, ex.f3)
     fvc = plug_force(u.p1e, ex.p2f, pressure_recovery(xf, p), p)
     force = stem_force(pabs - p.p_atm_pa, ex.aef, fvc, u.spring, vel, held.hb <= x, u.at_lower, p)
-    return d_l1, d_l2, d_mass, d_pabs, force / p.moving_mass_kg, vel
+    return d_l1, d_l2, d_mass, d_pabs, force * (1.0 / p.moving_mass_kg), vel
 
 
 @njit
