@@ -235,6 +235,7 @@ def plot(
 
 # commands that live beside their sub-package register themselves on `app`
 from . import _cli_evaluate  # noqa: E402,F401  (evaluate, check, compare)
+from . import _cli_calibrate  # noqa: E402,F401  (registers calibrate)
 
 
 def main(argv: Optional[list[str]] = None):

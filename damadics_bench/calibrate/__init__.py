@@ -1,9 +1,18 @@
 """Calibration: close the loop between the model and measured data.
 
 Read a measured record through a column map (:mod:`.records`), drive the model with its measured inputs and take
-the residuals of X and F (:mod:`.residuals`), and diagnose their structure (:mod:`.diagnose`).
+the residuals of X and F (:mod:`.residuals`), diagnose their structure (:mod:`.diagnose`), fit the candidate
+effects of :data:`damadics_bench.effects.EFFECTS` on a fit window and judge them on a held-out window
+(:mod:`.fit`), and write the report and the calibrated model file (:mod:`.report`).
+
+>>> from damadics_bench.calibrate import read_record, calibrate, write_report      # doctest: +SKIP
+>>> cal = calibrate(read_record("lublin-actuator3-2001-10-11.csv", "lublin-actuator3"))  # doctest: +SKIP
+>>> write_report(cal, "calibration/")                                               # doctest: +SKIP
 """
 
+from .pipeline import Calibration, calibrate
 from .records import ColumnMap, Record, load_column_map, read_lublin_daily, read_record, record_from_frame
+from .report import write_report
 
-__all__ = ["ColumnMap", "Record", "load_column_map", "read_lublin_daily", "read_record", "record_from_frame"]
+__all__ = ["Calibration", "ColumnMap", "Record", "calibrate", "load_column_map", "read_lublin_daily", "read_record",
+           "record_from_frame", "write_report"]

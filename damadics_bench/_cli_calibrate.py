@@ -1,0 +1,50 @@
+"""``damadics calibrate``: argument handling and printing only; the work is in :mod:`damadics_bench.calibrate`."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Optional
+
+import typer
+
+from .cli import _guard, app, err, out
+
+
+@app.command()
+@_guard
+def calibrate(
+    record: Path = typer.Argument(..., help="Measured record: CSV, Parquet, or a Lublin daily file."),
+    column_map: str = typer.Option(..., "--map", "-m",
+                                   help="Column map: a YAML file, or a shipped map name (e.g. lublin-actuator3)."),
+    out_dir: Path = typer.Option(..., "--out", "-o", help="Directory for report.md, report.json, model.yaml."),
+    fit_fraction: float = typer.Option(0.5, "--fit-fraction", min=0.05, max=0.95,
+                                       help="Share of the record to fit on; the rest is held out for judging."),
+    jobs: int = typer.Option(0, "--jobs", "-j", min=0, help="Parallel processes for the candidates (0: all cores)."),
+    effects: Optional[str] = typer.Option(None, "--effects",
+                                          help="Comma-separated candidate effects (default: the whole catalogue)."),
+    model_id: Optional[str] = typer.Option(None, "--model-id", help="Id of the calibrated model (default: MAP-calibrated)."),
+):
+    """Calibrate the model against a measured record: residuals, diagnosis, effect fits, report and model file."""
+    from .calibrate import calibrate as run_calibration
+    from .calibrate import read_record, write_report
+
+    rec = read_record(record, column_map)
+    names = [n.strip() for n in effects.split(",") if n.strip()] if effects else None
+    err.print(f"{record}: {len(rec.t)} samples at {rec.sample_time_s:g} s; fitting "
+              f"{len(names) if names else 'every'} candidate effect{'s' if names is None or len(names) != 1 else ''}"
+              f"...", highlight=False)
+    cal = run_calibration(rec, fit_fraction=fit_fraction, jobs=jobs or None, effects=names, model_id=model_id)
+    paths = write_report(cal, out_dir)
+    for s in ("X", "F"):
+        b, a = cal.before[s], cal.after[s]
+        out.print(f"{s}: held-out RMS {b['rms']:.2f} -> {a['rms']:.2f} % of span, mean {b['mean']:+.2f} -> "
+                  f"{a['mean']:+.2f} %, max {b['max']:.2f} -> {a['max']:.2f} %", highlight=False)
+    chosen = "; ".join(f"{n} (" + ", ".join(f"{k}={v:.4g}" for k, v in cal.parameters[n].items()) + ")"
+                       for n in cal.selected) or "none (the reference model stands)"
+    out.print(f"selected: {chosen}", highlight=False)
+    peaks = cal.residual_summary()["peaks"]
+    if peaks:
+        out.print("unexplained lines: " + ", ".join(f"{p['signal']} {p['frequency_hz']:.4f} Hz ({p['rms']:.2f} %)"
+                                                     for p in peaks), highlight=False)
+    out.print(f"{paths['markdown']}, {paths['json']}, {paths['model']} ({cal.timing['total_s']:.1f} s)",
+              highlight=False)

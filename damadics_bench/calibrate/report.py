@@ -1,0 +1,187 @@
+"""The calibration report: ``report.json`` (numbers), ``report.md`` (tables and figures) and ``model.yaml``."""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+from pathlib import Path
+
+from ..effects import get_effect, write_model_file
+from ..errors import InputDataError
+from .records import OUTPUT_SIGNALS
+
+REPORT_KIND = "damadics-calibration/1"
+_STATS = ("mean", "rms", "max", "share_over_7_5", "n")
+
+
+def _clean(obj):
+    """JSON-safe copy: NaN and infinities become None, numpy scalars plain numbers."""
+    if isinstance(obj, dict):
+        return {str(k): _clean(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_clean(v) for v in obj]
+    if hasattr(obj, "item") and not isinstance(obj, (str, bytes)):
+        obj = obj.item()
+    if isinstance(obj, float) and not math.isfinite(obj):
+        return None
+    return obj
+
+
+def _stats(d: dict) -> dict:
+    return {s: {k: d[s][k] for k in _STATS} for s in OUTPUT_SIGNALS}
+
+
+def _within_bounds(effect: str, values: dict) -> bool:
+    return all(p.lower <= values[p.name] <= p.upper for p in get_effect(effect).parameters)
+
+
+def report_dict(cal, model_file: str = "model.yaml", figures: dict | None = None) -> dict:
+    rec, w = cal.record, cal.windows
+    ranking = []
+    for i, r in enumerate(cal.ranking, start=1):
+        params = r["values"][r["effect"]]
+        ranking.append({
+            "rank": i, "effect": r["effect"], "parameters": params,
+            "rms_X": r["held"]["X"]["rms"], "rms_F": r["held"]["F"]["rms"],
+            "held_out_ratio": r["ratio"], "bic": r["bic"], "aic": r["aic"], "k": len(params),
+            "fit_rms_X": math.sqrt(r["mse_fit"]["X"]), "fit_rms_F": math.sqrt(r["mse_fit"]["F"]),
+            "evaluations": r["evaluations"], "fit_time_s": r["fit_time_s"],
+            "within_bounds": _within_bounds(r["effect"], params),
+            "at_bound": [p.name for p in get_effect(r["effect"]).parameters
+                         if min(params[p.name] - p.lower, p.upper - params[p.name]) <= 0.005 * (p.upper - p.lower)],
+        })
+    reference_bic = cal.reference_bic
+    for row in ranking:
+        row["delta_bic"] = row["bic"] - reference_bic
+    return _clean({
+        "kind": REPORT_KIND,
+        "record": {"source": rec.source, "map": rec.map_id, "samples": len(rec.t),
+                   "sample_time_s": rec.sample_time_s, "duration_s": rec.duration_s,
+                   "t_offset_s": rec.t_offset_s, "counts": rec.counts},
+        "units": {"errors": "measured - model in % of span (X: 0.0381 m, F: 40 t/h)",
+                  "share_over_7_5": "% of samples with |error| > 7.5 % of span",
+                  "held_out_ratio": "geometric mean over X and F of held-out RMS / reference-model RMS"},
+        "windows": {"startup_s": w.fit_s[0], "fit_s": list(w.fit_s), "held_out_s": list(w.held_s)},
+        "base": cal.base,
+        "before": _stats(cal.before), "after": _stats(cal.after),
+        "before_fit_window": _stats(cal.before_fit), "after_fit_window": _stats(cal.after_fit),
+        "ranking": ranking,
+        "selection": {"margin": cal.margin, "reference_bic": reference_bic, "steps": cal.selection["steps"]},
+        "selected": cal.selected,
+        "parameters": cal.parameters,
+        "residual": cal.residual_summary(),
+        "diagnosis": {"before": {"window": "fit", **cal.diagnosis_before},
+                      "after": {"window": "held-out", **cal.diagnosis_after}},
+        "timing": cal.timing,
+        "model": model_file,
+        "figures": figures or {},
+    })
+
+
+def _table(header, rows) -> list[str]:
+    out = ["| " + " | ".join(header) + " |", "|" + "|".join("---" for _ in header) + "|"]
+    out += ["| " + " | ".join(str(c) for c in row) + " |" for row in rows]
+    return out
+
+
+def _num(v, fmt=".2f"):
+    return "–" if v is None else format(v, fmt)
+
+
+def markdown(doc: dict) -> str:
+    rec, w = doc["record"], doc["windows"]
+    c = rec["counts"]
+    lines = [f"# Calibration of {doc['base']} against `{Path(rec['source']).name}`", ""]
+    lines += [f"Record: `{rec['source']}` (map `{rec['map']}`), {rec['samples']} samples at {rec['sample_time_s']:g} s "
+              f"({rec['duration_s']:g} s; first row at t = {rec['t_offset_s']:g} s in the file).",
+              f"Gaps: {c['missing_rows']} grid rows missing; inputs interpolated over NaN runs up to "
+              f"{c['max_input_gap_s']:g} s, longer runs bridged and left out with {c['settle_s']:g} s settling "
+              f"({c['excluded_by_input_gaps']} samples); "
+              + ", ".join(f"{s}: {c[s]['nan']} NaN" for s in ("CV", "P1", "P2", "T1", "X", "F")) + ".",
+              f"Windows: start-up skipped to {w['fit_s'][0]:g} s, fit {w['fit_s'][0]:g}–{w['fit_s'][1]:g} s, "
+              f"held-out {w['held_out_s'][0]:g}–{w['held_out_s'][1]:g} s. Errors are measured − model in % of span; "
+              f"'> 7.5 %' is the share of samples beyond DABLib's 7.5 % validation limit.", ""]
+    lines += ["## Before and after (held-out window)", ""]
+    rows = []
+    for s in OUTPUT_SIGNALS:
+        for label in ("before", "after"):
+            st = doc[label][s]
+            rows.append((s, label, _num(st["mean"], "+.2f"), _num(st["rms"]), _num(st["max"]),
+                         _num(st["share_over_7_5"]), st["n"]))
+    lines += _table(("signal", "model", "mean [%]", "RMS [%]", "max abs [%]", "> 7.5 % [% of samples]", "samples"),
+                    rows)
+    fw = ", ".join(f"{s} RMS {doc['before_fit_window'][s]['rms']:.2f} → {doc['after_fit_window'][s]['rms']:.2f} %"
+                   for s in OUTPUT_SIGNALS)
+    lines += ["", f"Fit window: {fw}.", ""]
+    lines += ["![measured vs model](signals.png)", "", "![residuals](residuals.png)", "",
+              "![X against CV](x_cv_loops.png)", "", "![residual spectrum](residual_spectrum.png)", ""]
+    lines += ["## Diagnosis of the reference model's residuals (fit window)", ""]
+    rows = [(f["id"], f["signal"], _num(f["value"], ".3g"), f["unit"], "yes" if f["significant"] else "no",
+             ", ".join(f["points_to"]) or "no library effect", f["text"])
+            for f in doc["diagnosis"]["before"]["findings"]]
+    lines += _table(("finding", "signal", "value", "unit", "significant", "points to", "what it says"), rows)
+    lines += ["", "## Candidates (each fitted alone on the fit window, judged on the held-out window)", ""]
+    rows = [(r["rank"], r["effect"], ", ".join(f"{k} = {v:.4g}" for k, v in r["parameters"].items())
+             + (f" (at bound: {', '.join(r['at_bound'])})" if r["at_bound"] else ""),
+             _num(r["rms_X"]), _num(r["rms_F"]), _num(r["held_out_ratio"], ".3f"), _num(r["delta_bic"], "+.1f"),
+             r["evaluations"], _num(r["fit_time_s"], ".1f"))
+            for r in doc["ranking"]]
+    lines += _table(("rank", "effect", "fitted parameters", "held-out RMS X [%]", "held-out RMS F [%]",
+                     "held-out ratio", "ΔBIC", "runs", "fit time [s]"), rows)
+    sel = doc["selection"]
+    lines += ["", f"## Selection (greedy; an effect is kept when the held-out ratio falls by ≥ "
+                  f"{100 * sel['margin']:g} % and BIC falls)", ""]
+    lines += _table(("effect", "kept", "why"), [(s["effect"], "yes" if s["accepted"] else "no", s["reason"])
+                                                for s in sel["steps"]])
+    chosen = ", ".join(f"`{n}` ({', '.join(f'{k} = {v:.4g}' for k, v in doc['parameters'][n].items())})"
+                       for n in doc["selected"]) or "none: the reference model stands"
+    lines += ["", f"Selected: {chosen}. Model file: `{doc['model']}`.", ""]
+    res = doc["residual"]
+    lines += ["## What stays unexplained (held-out window, calibrated model)", ""]
+    lines += [f"Whiteness (Ljung–Box over {res['ljung_box']['X']['lags']} lags): "
+              + ", ".join(f"{s} Q = {res['ljung_box'][s]['q']:.0f}, p = {res['ljung_box'][s]['p_value']:.2g} "
+                          f"({'white' if res['ljung_box'][s]['white'] else 'not white'})" for s in OUTPUT_SIGNALS)
+              + ".", ""]
+    if res["peaks"]:
+        lines += _table(("signal", "frequency [Hz]", "RMS [% of span]", "above background", "line in CV too"),
+                        [(p["signal"], f"{p['frequency_hz']:.4f}", f"{p['rms']:.2f}", f"{p['ratio']:.0f}x",
+                          "yes" if p["in_inputs"] else "no") for p in res["peaks"]])
+    else:
+        lines += ["No spectral line stands out of the residual spectra."]
+    lines += [""] + [f"- {f['text']}" for f in res["unexplained"]] + [""]
+    t = doc["timing"]
+    lines += [f"Time: {t['total_s']:.1f} s in all; candidate fits {t['candidates_s']:.1f} s "
+              f"({t['jobs']} processes), selection {t['selection_s']:.1f} s.", ""]
+    return "\n".join(lines)
+
+
+def write_report(cal, out_dir: str | Path, *, plots: bool = True) -> dict[str, Path]:
+    """Write report.json, report.md, model.yaml and the figures into ``out_dir`` (created)."""
+    out_dir = Path(out_dir)
+    try:
+        out_dir.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise InputDataError(f"output directory {out_dir}: cannot create ({exc.strerror})") from None
+    model_path = out_dir / "model.yaml"
+    summary = ", ".join(f"{n}" for n in cal.selected) or "no effect"
+    write_model_file(cal.model, model_path,
+                     description=f"calibrated against {cal.record.source} (map {cal.record.map_id}): {summary}; "
+                                 f"held-out RMS X {cal.before['X']['rms']:.2f} -> {cal.after['X']['rms']:.2f} %, "
+                                 f"F {cal.before['F']['rms']:.2f} -> {cal.after['F']['rms']:.2f} % of span")
+    figures = {}
+    if plots:
+        from .plots import plot_all
+
+        figures = plot_all(cal, out_dir)
+    doc = report_dict(cal, model_file=model_path.name, figures=figures)
+    paths = {"model": model_path, "json": out_dir / "report.json", "markdown": out_dir / "report.md"}
+    _atomic(paths["json"], json.dumps(doc, indent=2) + "\n")
+    _atomic(paths["markdown"], markdown(doc))
+    return paths
+
+
+def _atomic(path: Path, text: str) -> None:
+    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
+    tmp.write_text(text)
+    tmp.replace(path)

@@ -1,0 +1,122 @@
+"""`damadics calibrate`: the report, the model file a scenario can use, and one clear message per bad input."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pandas as pd
+import pytest
+import yaml
+from typer.testing import CliRunner
+
+from damadics_bench import scenario_from_dict, simulate
+from damadics_bench.cli import app
+
+from .synthetic import measured_frame
+
+runner = CliRunner()
+CANDIDATES = "positioner_parameters,valve_characteristic"
+VALVE = {"valve_characteristic": {"kvs_m3_per_h": 100.0, "exponent": 4.6}}
+
+
+@pytest.fixture(scope="module")
+def calibrated(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("cli")
+    record = folder / "plant.csv"
+    measured_frame(VALVE, duration_s=900.0).to_csv(record, index=False)
+    out = folder / "calibration"
+    result = runner.invoke(app, ["calibrate", str(record), "--map", "lublin-actuator3", "--out", str(out),
+                                 "--fit-fraction", "0.5", "--jobs", "2", "--effects", CANDIDATES])
+    return result, record, out
+
+
+def test_calibrate_writes_the_report(calibrated):
+    result, _, out = calibrated
+    assert result.exit_code == 0, result.output
+    assert "selected: valve_characteristic (kvs_m3_per_h=100" in result.output
+    doc = json.loads((out / "report.json").read_text())
+    for key in ("before", "after", "ranking", "selected", "residual"):
+        assert key in doc
+    for label in ("before", "after"):
+        for s in ("X", "F"):
+            assert set(doc[label][s]) >= {"mean", "rms", "max", "share_over_7_5"}
+    assert doc["selected"] == ["valve_characteristic"]
+    assert [r["effect"] for r in doc["ranking"]] == ["valve_characteristic", "positioner_parameters"]
+    for r in doc["ranking"]:
+        assert set(r) >= {"effect", "parameters", "rms_X", "rms_F", "bic", "fit_time_s"}
+    assert set(doc["residual"]) >= {"white", "statistic", "peaks"}
+    md = (out / "report.md").read_text()
+    assert "## Before and after (held-out window)" in md and "fit time [s]" in md
+    for png in ("signals.png", "residuals.png", "x_cv_loops.png", "residual_spectrum.png"):
+        assert (out / png).read_bytes()[:4] == b"\x89PNG"
+
+
+def test_a_scenario_can_use_the_calibrated_model(calibrated, tmp_path):
+    result, record, out = calibrated
+    assert result.exit_code == 0, result.output
+    model = yaml.safe_load((out / "model.yaml").read_text())
+    assert model["kind"] == "damadics-model/1" and list(model["effects"]) == ["valve_characteristic"]
+    inputs = {"CV": {"sine": {"mean": 0.6, "amplitude": 0.1, "frequency_hz": 0.01}}, "P1": {"constant": 3.55e6},
+              "P2": {"constant": 2.62e6}, "T1": {"constant": 100.7}}
+    base = {"id": "calibrated-use", "duration_s": 200, "noise": False, "inputs": inputs}
+    calibrated_run = simulate(scenario_from_dict({**base, "model": "calibration/model.yaml"},
+                                                 base_dir=out.parent)).to_pandas()
+    reference_run = simulate(scenario_from_dict(base)).to_pandas()
+    np.testing.assert_array_equal(calibrated_run["X"], reference_run["X"])  # the valve law does not move the stem
+    assert np.abs(calibrated_run["F"] - reference_run["F"]).max() > 0.02  # kvs 100 vs 120: ~1/6 less flow
+
+
+@pytest.fixture(scope="module")
+def good_frame():
+    return measured_frame({}, duration_s=900.0)
+
+
+@pytest.mark.parametrize("change, message", [
+    (lambda f: f.drop(columns="P2_kPa"), "column 'P2_kPa' (mapped to P2) is not in the file"),
+    (lambda f: f.assign(X_percent=["stuck"] * len(f)), "column 'X_percent' (X) must hold numbers; data row 1 holds "
+                                                       "'stuck'"),
+    (lambda f: f.assign(t_s=f["t_s"].to_numpy()[::-1]), "time column 't_s' must increase from row to row"),
+    (lambda f: f.iloc[:500], "the fit window (60 s start-up skipped, then 190 s to the split at 250 s) and the "
+                             "held-out window (250 s) must each last at least 300 s"),
+    (lambda f: f.assign(F_t_per_h=np.nan), "column 'F_t_per_h' (F) holds no values (every sample is NaN)"),
+    (lambda f: f.assign(T1_degC=np.nan), "column 'T1_degC' (T1) holds no values (every sample is NaN)"),
+])
+def test_bad_records_give_one_message(tmp_path, good_frame, change, message):
+    path = tmp_path / "bad.csv"
+    change(good_frame.copy()).to_csv(path, index=False)
+    result = runner.invoke(app, ["calibrate", str(path), "--map", "lublin-actuator3", "--out", str(tmp_path / "o"),
+                                 "--effects", "valve_characteristic"])
+    assert result.exit_code == 1
+    text = " ".join(result.output.split())
+    assert message in text, text
+    assert "Traceback" not in result.output and text.count("error:") == 1
+    assert not (tmp_path / "o" / "report.json").exists()
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--map", "lublin-actuator"], "no such file or shipped map (did you mean lublin-actuator3?)"),
+    (["--map", "lublin-actuator3", "--effects", "stick_slip"], "unknown effect 'stick_slip' (did you mean "
+                                                               "stick_slip_friction?)"),
+])
+def test_bad_options_give_one_message(tmp_path, good_frame, args, message):
+    path = tmp_path / "rec.csv"
+    good_frame.to_csv(path, index=False)
+    result = runner.invoke(app, ["calibrate", str(path), "--out", str(tmp_path / "o"), *args])
+    assert result.exit_code == 1
+    assert message in " ".join(result.output.split())
+
+
+def test_missing_record(tmp_path):
+    result = runner.invoke(app, ["calibrate", str(tmp_path / "nope.csv"), "--map", "lublin-actuator3",
+                                 "--out", str(tmp_path / "o")])
+    assert result.exit_code == 1 and "no such file" in result.output
+
+
+def test_parquet_record(tmp_path, good_frame):
+    path = tmp_path / "rec.parquet"
+    pd.DataFrame(good_frame).to_parquet(path)
+    result = runner.invoke(app, ["calibrate", str(path), "--map", "lublin-actuator3", "--out", str(tmp_path / "o"),
+                                 "--effects", "valve_characteristic", "--jobs", "1"])
+    assert result.exit_code == 0, result.output
+    assert json.loads((tmp_path / "o" / "report.json").read_text())["selected"] == []

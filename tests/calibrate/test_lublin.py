@@ -1,0 +1,136 @@
+"""Calibration against the real Lublin hour (Actuator 3, 11 Oct 2001): fit on the first 30 min, judge on the last 30.
+
+One calibration with every candidate effect of the catalogue, on two processes, shared by the tests below.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from damadics_bench import scenario_from_dict, simulate
+from damadics_bench.calibrate import calibrate, read_record, write_report
+from damadics_bench.effects import EFFECTS, get_effect, load_model_file
+from tests.conftest import shared_data
+
+from .synthetic import LUBLIN
+
+#: The issue's budget for calibrating the one-hour record with every candidate effect on this machine [s].
+BUDGET_S = 120.0
+
+
+@pytest.fixture(scope="module")
+def calibrated(tmp_path_factory):
+    rec = read_record(shared_data(LUBLIN), "lublin-actuator3")
+    cal = calibrate(rec, fit_fraction=0.5, jobs=2)
+    out = tmp_path_factory.mktemp("lublin-calibration")
+    paths = write_report(cal, out)
+    return cal, paths, json.loads(paths["json"].read_text())
+
+
+@pytest.fixture(scope="module")
+def independent():
+    """The reference model run the way the simulator's own validation runs it: a scenario with file inputs."""
+    path = str(shared_data(LUBLIN))
+    col = lambda c, scale=1.0: {"file": {"path": path, "column": c, "time_column": "t_s", "scale": scale}}  # noqa
+    sc = scenario_from_dict({"id": "lublin-independent", "duration_s": 3600, "sample_time_s": 1.0, "noise": False,
+                             "inputs": {"CV": col("CV_percent", 0.01), "P1": col("P1_kPa", 1000.0),
+                                        "P2": col("P2_kPa", 1000.0), "T1": col("T1_degC")}})
+    run = simulate(sc).to_pandas()
+    real = pd.read_csv(path)
+    return {"t": real["t_s"].to_numpy(), "X": 100 * (real["X_percent"] / 100 - run["X"]).to_numpy(),
+            "F": 100 * (real["F_t_per_h"] / 40 - run["F"]).to_numpy()}
+
+
+def test_before_agrees_with_the_simulator_validation(calibrated, independent):
+    cal, _, doc = calibrated
+    t = independent["t"]
+    full = t >= 60
+    # model-spec §9.2-2, t >= 60 s over the whole hour: X mean +0.36 %, RMS 1.96 %; F RMS 5.2 %. Tolerances are
+    # half a unit of the printed last digit (0.005 for X, 0.05 for F)
+    ex = cal.res_before["X"][full]
+    ef = cal.res_before["F"][full]
+    assert ex.mean() == pytest.approx(0.36, abs=0.005)
+    assert np.sqrt(np.mean(ex**2)) == pytest.approx(1.96, abs=0.005)
+    assert np.sqrt(np.mean(ef**2)) == pytest.approx(5.2, abs=0.05)
+    # the same residuals as the independent scenario run (file inputs, simulate()); 1e-9: float round-off
+    np.testing.assert_allclose(cal.res_before["X"], independent["X"], atol=1e-9)
+    np.testing.assert_allclose(cal.res_before["F"], independent["F"], atol=1e-9)
+    # the report's "before" is the held-out half (t >= 1800 s) of that full-hour computation
+    held = t >= 1800
+    for s in ("X", "F"):
+        e = independent[s][held]
+        b = doc["before"][s]
+        assert b["n"] == 1800
+        assert b["mean"] == pytest.approx(e.mean(), abs=1e-9)
+        assert b["rms"] == pytest.approx(np.sqrt(np.mean(e**2)), abs=1e-9)
+        assert b["max"] == pytest.approx(np.abs(e).max(), abs=1e-9)
+        assert b["share_over_7_5"] == pytest.approx(100 * np.mean(np.abs(e) > 7.5), abs=1e-9)
+    # and the halves are consistent with the whole: the mean square of the hour is the average of its parts
+    fit = full & ~held
+    for s, ref in (("X", 1.96), ("F", 5.2)):
+        ms = (doc["before_fit_window"][s]["rms"] ** 2 * fit.sum() + doc["before"][s]["rms"] ** 2 * held.sum())
+        assert np.sqrt(ms / full.sum()) == pytest.approx(ref, abs=0.05)
+
+
+#: Signals no selected effect can improve while the kernel hooks of the X-side effects (sensor gain/bias,
+#: transmitter dynamics, friction, dead zone, CV timing) are missing: of the effects that act, only the valve
+#: characteristic helps (F), and the positioner parameters add 1.9 % to the held-out ratio, short of the 2 % margin.
+X_PENDING = pytest.mark.xfail(strict=True, reason="no X-side effect acts yet (kernel hooks pending)")
+
+
+@pytest.mark.parametrize("signal", [pytest.param("X", marks=X_PENDING), "F"])
+def test_after_is_lower_on_the_held_out_half(calibrated, signal):
+    cal, _, doc = calibrated
+    assert doc["selected"], "the calibration should find something on the real record"
+    assert doc["after"][signal]["rms"] < doc["before"][signal]["rms"]
+
+
+def test_selected_effects_are_plausible(calibrated):
+    _, _, doc = calibrated
+    for name in doc["selected"]:
+        effect = get_effect(name)
+        values = doc["parameters"][name]
+        assert set(values) == {p.name for p in effect.parameters}
+        for p in effect.parameters:
+            assert p.lower <= values[p.name] <= p.upper, (name, p.name)
+        row = next(r for r in doc["ranking"] if r["effect"] == name)
+        assert row["within_bounds"] and row["held_out_ratio"] < 1.0
+
+
+def test_ranking_covers_every_candidate_within_the_budget(calibrated):
+    cal, _, doc = calibrated
+    assert [r["effect"] for r in doc["ranking"]] != []
+    assert sorted(r["effect"] for r in doc["ranking"]) == sorted(e.name for e in EFFECTS)
+    ratios = [r["held_out_ratio"] for r in doc["ranking"]]
+    assert ratios == sorted(ratios)  # best first
+    for r in doc["ranking"]:
+        assert r["fit_time_s"] > 0 and {"rms_X", "rms_F", "bic", "aic", "parameters"} <= set(r)
+    assert doc["timing"]["total_s"] <= BUDGET_S * (1 if os.cpu_count() >= 2 else 2)
+
+
+def test_what_stays_unexplained_is_reported(calibrated):
+    _, paths, doc = calibrated
+    res = doc["residual"]
+    # the real residuals are not white: DABLib's smooth model misses the plant's fast flow fluctuations
+    assert res["white"] is False
+    assert set(res["statistic"]) == {"X", "F"} and all(q > 0 for q in res["statistic"].values())
+    for p in res["peaks"]:
+        assert set(p) >= {"signal", "frequency_hz", "rms"}
+    assert any(f["id"].endswith("whiteness") for f in res["unexplained"])
+    text = paths["markdown"].read_text()
+    assert "What stays unexplained" in text and "not white" in text
+
+
+def test_report_files(calibrated):
+    cal, paths, doc = calibrated
+    folder = paths["json"].parent
+    for name in ("signals.png", "residuals.png", "x_cv_loops.png", "residual_spectrum.png"):
+        assert (folder / name).stat().st_size > 10_000
+        assert f"]({name})" in paths["markdown"].read_text()
+    model = load_model_file(paths["model"])
+    assert sorted(model.effects) == sorted(doc["selected"])

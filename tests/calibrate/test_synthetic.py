@@ -1,0 +1,95 @@
+"""Records with an undeclared effect: made by the simulator with one effect on (noise on, the Lublin inputs), handed
+to the calibration without saying which. The injected effect must come out first and remove at least half of the
+held-out error; two effects must both be found; a disturbance outside the library must be reported, not
+attributed; a record of the reference model itself must select nothing."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from damadics_bench.calibrate import calibrate
+
+from .synthetic import measured_record
+
+#: Record length [s]: 15 min, fit 60-450 s, judged on 450-900 s. The effects act on the positioner's and the
+#: transmitters' time scales (0.3-10 s), so 6.5 min of the Lublin inputs' busy CV show each of them many times.
+DURATION_S = 900.0
+#: A held-out RMS above this [% of span] is an error the effect made visible: 3.5x the transducer noise
+#: (sigma 0.14 %, model-spec §8.26), which is all that remains once the right effect is fitted.
+VISIBLE_PCT = 0.5
+
+#: Realistic strengths: Actuator 3's own specification (positioner gain 40, supply 240 kPa, model-spec §7.1),
+#: a valve sized 100 m3/h with a flatter characteristic, friction of a few hundred N against the diaphragm's
+#: ~3 kN, transmitter lags/delays of seconds, calibration errors of a few % of span, a 1 % dead zone.
+INJECTED = {
+    "stick_slip_friction": {"static_n": 700.0, "coulomb_n": 400.0},
+    "positioner_parameters": {"gain": 40.0, "supply_pa": 240e3},
+    "valve_characteristic": {"kvs_m3_per_h": 100.0, "exponent": 4.6},
+    "x_transmitter_dynamics": {"lag_s": 2.0, "delay_s": 1.0},
+    "f_transmitter_dynamics": {"lag_s": 3.0, "delay_s": 1.0},
+    "x_sensor_gain_bias": {"gain": 1.04, "bias": -0.03},
+    "f_sensor_gain_bias": {"gain": 0.95, "bias": 0.04},
+    "cv_sample_timing": {"hold_s": 2.0, "shift_s": 1.5},
+    "positioner_dead_zone": {"dead_zone": 0.01},
+}
+#: Effects whose kernel hook has not landed yet: their fields do not change the output, so nothing can be found.
+PENDING = {"stick_slip_friction", "x_transmitter_dynamics", "f_transmitter_dynamics", "x_sensor_gain_bias",
+           "f_sensor_gain_bias", "cv_sample_timing", "positioner_dead_zone"}
+
+
+def _case(name):
+    marks = [pytest.mark.xfail(strict=True, reason=f"the kernel hook of {name} has not landed: its fields do not "
+                                                   f"change the simulation yet")] if name in PENDING else []
+    return pytest.param(name, marks=marks, id=name)
+
+
+def _visible(cal):
+    return [s for s in ("X", "F") if cal.before[s]["rms"] > VISIBLE_PCT]
+
+
+@pytest.mark.parametrize("name", [_case(n) for n in INJECTED])
+def test_an_undeclared_effect_is_found(name, pool):
+    cal = calibrate(measured_record({name: INJECTED[name]}, duration_s=DURATION_S), executor=pool)
+    visible = _visible(cal)
+    assert visible, f"{name} at {INJECTED[name]} should change the record beyond the noise"
+    assert cal.ranking[0]["effect"] == name, [(r["effect"], round(r["ratio"], 3)) for r in cal.ranking[:3]]
+    assert cal.selected == [name]
+    for s in visible:
+        assert cal.after[s]["rms"] <= 0.5 * cal.before[s]["rms"], s
+
+
+def test_two_effects_are_both_selected(pool):
+    effects = {n: INJECTED[n] for n in ("positioner_parameters", "valve_characteristic")}
+    cal = calibrate(measured_record(effects, duration_s=DURATION_S), executor=pool)
+    assert sorted(cal.selected) == sorted(effects)
+    for s in _visible(cal):
+        assert cal.after[s]["rms"] <= 0.5 * cal.before[s]["rms"], s
+
+
+def test_a_disturbance_outside_the_library_is_reported_not_attributed(pool):
+    # a 2 % amplitude oscillation at 0.05 Hz on the flow reading (a pulsating pump, say): no effect models it
+    disturbance = lambda t: 0.02 * np.sin(2 * np.pi * 0.05 * t)  # noqa: E731
+    cal = calibrate(measured_record({}, duration_s=DURATION_S, f_disturbance=disturbance), executor=pool)
+    assert cal.selected == []
+    summary = cal.residual_summary()
+    assert not summary["white"]
+    lines = [p for p in summary["peaks"] if p["signal"] == "F"]
+    assert lines, summary["peaks"]
+    top = lines[0]
+    # Welch resolution 1/256 Hz; the line carries 2 %/sqrt(2) = 1.41 % RMS (10 %: Welch leakage and noise)
+    assert top["frequency_hz"] == pytest.approx(0.05, abs=1 / 256)
+    assert top["rms"] == pytest.approx(2 / np.sqrt(2), rel=0.1)
+    assert not top["in_inputs"]
+    assert not [p for p in summary["peaks"] if p["signal"] == "X"]
+    assert any(f["id"] == "F_peak" and "not in the inputs" in f["text"] for f in summary["unexplained"])
+
+
+def test_the_reference_model_itself_selects_nothing(pool):
+    cal = calibrate(measured_record({}, duration_s=DURATION_S), executor=pool)
+    assert cal.selected == [] and cal.model.effects == {}
+    # what is left is the transducer noise: sigma 0.14 % of span (model-spec §8.26); 450 samples estimate it
+    # to +-3.3 % (1/sqrt(2n)), 15 % leaves room for the CV noise the positioner passes on
+    for s in ("X", "F"):
+        assert cal.after[s]["rms"] == pytest.approx(0.1414, rel=0.15)
+    assert cal.residual_summary()["peaks"] == []
