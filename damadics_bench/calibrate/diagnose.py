@@ -33,6 +33,11 @@ PEAK_MIN_RMS = 0.1
 MOTION_PCT_PER_S = 0.1
 #: A correlation counts as a finding above this magnitude.
 CORR_FINDING = 0.2
+#: A broad band counts as structure when its smoothed level stands this far above the spectrum's median and it
+#: carries this share of the residual's variance (white noise: ratio ~1, share = band width / Nyquist).
+BAND_RATIO, BAND_SHARE = 3.0, 0.25
+#: Coherence above this says a residual band is driven by the reference signal (linear dependence).
+COHERENT = 0.5
 
 
 def _finite(*arrays):
@@ -157,6 +162,36 @@ def peaks(e: np.ndarray, sample_time_s: float, name: str, reference: np.ndarray 
     return sorted(out, key=lambda d: -d["rms"])[:top]
 
 
+def dominant_band(e: np.ndarray, sample_time_s: float, references: dict[str, np.ndarray]) -> dict:
+    """Where a residual's power concentrates: the band around the maximum of the smoothed spectrum (bins above
+    half of it), its RMS [% of span], share of the variance, and its coherence with each reference signal."""
+    ok = np.isfinite(e)
+    for v in references.values():
+        ok &= np.isfinite(v)
+    f, p = spectrum(np.where(ok, e, np.nan), sample_time_s)
+    if len(f) < 8:
+        return {}
+    smooth = np.convolve(p, np.ones(5) / 5, mode="same")
+    i = 1 + int(np.argmax(smooth[1:]))
+    lo, hi = i, i
+    while lo > 1 and smooth[lo - 1] >= 0.5 * smooth[i]:
+        lo -= 1
+    while hi < len(f) - 1 and smooth[hi + 1] >= 0.5 * smooth[i]:
+        hi += 1
+    df = f[1] - f[0]
+    power = float(np.sum(p[lo:hi + 1]) * df)
+    total = float(np.sum(p[1:]) * df) or 1.0
+    nper = int(min(256, max(16, ok.sum() // 4)))
+    coherence = {}
+    for name, v in references.items():
+        fc, c = sps.coherence(e[ok], v[ok], fs=1.0 / sample_time_s, nperseg=nper)
+        sel = (fc >= f[lo]) & (fc <= f[hi])
+        coherence[name] = float(c[sel].mean()) if sel.any() else 0.0
+    return {"frequency_hz": float(f[i]), "from_hz": float(f[lo]), "to_hz": float(f[hi]),
+            "ratio": float(smooth[i] / max(np.median(p[1:]), 1e-30)), "rms": math.sqrt(power),
+            "share": power / total, "coherence": coherence}
+
+
 def valve_alone(record: Record, params: ActuatorParams) -> np.ndarray:
     """F' [span units] of the valve law fed with the measured X and the measured P1, P2, T1 (no positioner),
     clipped to the transmitter's range like the model's F'."""
@@ -194,6 +229,7 @@ def diagnose(record: Record, model: dict, res: dict, mask: dict, params: Actuato
             "map_CV": static_map(e, reg["CV"]),
             "direction": direction_means(e, reg["direction"]),
             "peaks": peaks(e, dt, s, reference=np.where(m, reg["CV"], np.nan)),
+            "band": dominant_band(e, dt, {"X": reg["X"], "CV": reg["CV"], "P1-P2": reg["P1-P2"]}),
         }
     m = mask["F"][:n]
     fv = valve_alone(record.head(n), params)
@@ -254,6 +290,18 @@ def findings(d: dict) -> list[dict]:
         out.append(_f(f"{s}_whiteness", s, wh["q"], "Ljung-Box Q", not wh["white"], [],
                       f"Ljung-Box Q = {wh['q']:.0f} over {wh['lags']} lags (p = {wh['p_value']:.2g}): "
                       + ("white" if wh["white"] else "not white")))
+        band = sig["band"]
+        if band:
+            driven = [k for k, c in band["coherence"].items() if c >= COHERENT]
+            coh = ", ".join(f"{k} {c:.2f}" for k, c in band["coherence"].items())
+            out.append(_f(f"{s}_band", s, band["frequency_hz"], "Hz",
+                          band["ratio"] >= BAND_RATIO and band["share"] >= BAND_SHARE,
+                          ([dyn, "positioner_parameters", "cv_sample_timing"] if driven else []),
+                          f"{s} residual power concentrates in {band['from_hz']:.3f}-{band['to_hz']:.3f} Hz "
+                          f"(maximum at {band['frequency_hz']:.3f} Hz, {band['ratio']:.1f}x the median level; "
+                          f"{band['rms']:.2f} % RMS, {100 * band['share']:.0f} % of the variance); coherence there "
+                          f"with {coh}: " + (f"driven by {', '.join(driven)}" if driven
+                                             else "linked to no input, a disturbance the model does not contain")))
         for pk in sig["peaks"]:
             origin = ("CV has a line there too: the model's response at that frequency"
                       if pk.get("in_inputs") else "not in the inputs: a disturbance the model does not contain")

@@ -50,10 +50,13 @@ class Calibration:
                   "ratio": p["ratio"], "in_inputs": p.get("in_inputs", False)}
                  for s in OUTPUT_SIGNALS for p in sig[s]["peaks"]]
         peaks.sort(key=lambda p: -p["rms"])
+        found = {f["id"]: f for f in self.diagnosis_after["findings"]}
+        bands = [{"signal": s, **{k: sig[s]["band"][k] for k in ("frequency_hz", "from_hz", "to_hz", "rms", "share")}}
+                 for s in OUTPUT_SIGNALS if sig[s]["band"] and found[f"{s}_band"]["significant"]]
         unexplained = [f for f in self.diagnosis_after["findings"] if f["significant"] and f["id"] != "valve_alone"]
         return {"window": "held-out", "white": all(lb[s]["white"] for s in OUTPUT_SIGNALS),
                 "statistic": {s: lb[s]["q"] for s in OUTPUT_SIGNALS}, "ljung_box": lb, "peaks": peaks,
-                "unexplained": unexplained}
+                "bands": bands, "unexplained": unexplained}
 
 
 def calibrate(record: Record, *, fit_fraction: float = 0.5, jobs: int | None = None, effects=None,

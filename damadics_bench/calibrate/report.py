@@ -149,6 +149,9 @@ def markdown(doc: dict) -> str:
                           "yes" if p["in_inputs"] else "no") for p in res["peaks"]])
     else:
         lines += ["No spectral line stands out of the residual spectra."]
+    for b in res["bands"]:
+        lines += ["", f"{b['signal']}: {100 * b['share']:.0f} % of the residual variance ({b['rms']:.2f} % RMS) lies in "
+                      f"{b['from_hz']:.3f}–{b['to_hz']:.3f} Hz (maximum at {b['frequency_hz']:.3f} Hz)."]
     lines += [""] + [f"- {f['text']}" for f in res["unexplained"]] + [""]
     t = doc["timing"]
     lines += [f"Time: {t['total_s']:.1f} s in all; candidate fits {t['candidates_s']:.1f} s "

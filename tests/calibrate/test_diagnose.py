@@ -83,3 +83,19 @@ def test_residuals_are_measured_minus_model():
     model = simulate_record(rec, DABLIB_1_22)
     res = residuals(rec, model)
     np.testing.assert_allclose(res["X"], 100 * (rec.outputs["X"] - model["X"]))
+
+
+def test_dominant_band_and_its_coherence():
+    from scipy import signal as sps
+
+    from damadics_bench.calibrate.diagnose import dominant_band
+
+    b, a = sps.butter(2, [0.15, 0.21], btype="bandpass", fs=1.0)
+    drive = RNG.standard_normal(1800)
+    e = 0.14 * RNG.standard_normal(1800) + 10 * sps.lfilter(b, a, drive)
+    band = dominant_band(e, 1.0, {"unrelated": RNG.standard_normal(1800), "drive": drive})
+    assert 0.15 <= band["frequency_hz"] <= 0.21 and band["share"] > 0.8
+    # coherence of independent series over ~14 segments averages ~1/14; the driven band is linear in the drive
+    assert band["coherence"]["unrelated"] < 0.2 and band["coherence"]["drive"] > 0.9
+    white = dominant_band(RNG.standard_normal(1800), 1.0, {})
+    assert white["ratio"] < 3  # BAND_RATIO: the smoothed maximum of white noise stays near the median
