@@ -90,12 +90,14 @@ def test_dominant_band_and_its_coherence():
 
     from damadics_bench.calibrate.diagnose import dominant_band
 
+    rng = np.random.default_rng(8)
     b, a = sps.butter(2, [0.15, 0.21], btype="bandpass", fs=1.0)
-    drive = RNG.standard_normal(1800)
-    e = 0.14 * RNG.standard_normal(1800) + 10 * sps.lfilter(b, a, drive)
-    band = dominant_band(e, 1.0, {"unrelated": RNG.standard_normal(1800), "drive": drive})
-    assert 0.15 <= band["frequency_hz"] <= 0.21 and band["share"] > 0.8
+    drive = rng.standard_normal(1800)
+    e = 0.14 * rng.standard_normal(1800) + 10 * sps.lfilter(b, a, drive)
+    band = dominant_band(e, 1.0, {"unrelated": rng.standard_normal(1800), "drive": drive})
+    # the half-maximum edges leave out the skirts of a 2nd-order band-pass (about a quarter of its power)
+    assert 0.15 <= band["frequency_hz"] <= 0.21 and band["share"] > 0.6
     # coherence of independent series over ~14 segments averages ~1/14; the driven band is linear in the drive
     assert band["coherence"]["unrelated"] < 0.2 and band["coherence"]["drive"] > 0.9
-    white = dominant_band(RNG.standard_normal(1800), 1.0, {})
+    white = dominant_band(rng.standard_normal(1800), 1.0, {})
     assert white["ratio"] < 3  # BAND_RATIO: the smoothed maximum of white noise stays near the median
