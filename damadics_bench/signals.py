@@ -65,3 +65,10 @@ TRUTH_NAMES = tuple(s.name for s in TRUTH)
 
 #: Every column of a run file, in order.
 ALL_COLUMNS = (TIME,) + MEASUREMENT_NAMES + FAULT_COLUMNS + TRUTH_NAMES
+
+#: Ground truth that a closed-loop run (DABLib Example IV) adds after ALL_COLUMNS.
+LOOP_TRUTH = (
+    Signal("true_level_m", "tank level", "m"),
+    Signal("true_level_sp_m", "tank level set point", "m"),
+)
+LOOP_COLUMNS = tuple(s.name for s in LOOP_TRUTH)

@@ -16,12 +16,12 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from ..errors import DatasetError
-from ..signals import ALL_COLUMNS, BY_NAME, FAULT_ID, TIME, TRUTH
+from ..signals import ALL_COLUMNS, BY_NAME, FAULT_ID, LOOP_TRUTH, TIME, TRUTH
 
 METADATA_KEY = b"damadics"
 _UNITS = {TIME: "s", FAULT_ID: "1..19 (0 = none)", "fault_strength": "1 (signed)"}
 _UNITS.update({name: f"1 (of {s.span:g} {s.unit})" for name, s in BY_NAME.items()})
-_UNITS.update({s.name: s.unit for s in TRUTH})
+_UNITS.update({s.name: s.unit for s in TRUTH + LOOP_TRUTH})
 
 
 def arrow_schema(columns=ALL_COLUMNS, metadata: dict | None = None) -> pa.Schema:
@@ -57,9 +57,11 @@ def write_table_atomic(table: pa.Table, path: str | os.PathLike) -> Path:
     return path
 
 
-def write_run(result, path: str | os.PathLike, *, columns=ALL_COLUMNS, metadata: dict | None = None) -> Path:
-    """Write a :class:`~damadics_bench.simulate.SimulationResult` (only ``columns``) with its provenance."""
+def write_run(result, path: str | os.PathLike, *, columns=None, metadata: dict | None = None) -> Path:
+    """Write a :class:`~damadics_bench.simulate.SimulationResult` (all its columns, or ``columns``) with its
+    provenance."""
     meta = result.metadata if metadata is None else metadata
+    columns = result.columns if columns is None else columns
     schema = arrow_schema(columns, meta)
     arrays = [pa.array(result[name], type=schema.field(name).type) for name in columns]
     return write_table_atomic(pa.Table.from_arrays(arrays, schema=schema), path)

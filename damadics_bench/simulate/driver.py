@@ -12,12 +12,18 @@ from ..errors import ScenarioError
 from ..faults.catalogue import get_fault
 from ..faults.profile import FGEN_INFINITY
 from ..physics.parameters import STEP_S, ActuatorParams
+from ..physics.process import LoopParams
 from ..scenario.schema import MULTIPLE_RTOL, sample_count
-from ..signals import ALL_COLUMNS, BY_NAME, FAULT_ID, INPUTS, TIME
+from ..signals import ALL_COLUMNS, BY_NAME, FAULT_ID, INPUTS, LOOP_COLUMNS, TIME
 from . import kernel as K
 
 #: Major steps integrated per kernel call; bounds the memory of the noise buffers (about 0.5 MB).
 CHUNK_STEPS = 1 << 16
+#: DABLib's noise seed of the level transducer of Example IV (model-spec §7.2).
+LEVEL_SEED = 568478435
+#: Stand-in loop parameters of an open-loop run (never read).
+_NO_LOOP = LoopParams(gain=0.0, lag_s=1.0, integral_time_s=0.0, tank_area_m2=1.0, outflow_coefficient=0.0,
+                      level0_m=0.0)
 
 
 @dataclass(frozen=True)
@@ -107,8 +113,9 @@ class SimulationResult:
     """Output rows of one run: measurements, fault label and ground truth (columns of ``signals.ALL_COLUMNS``)."""
 
     time_s: np.ndarray
-    values: np.ndarray  # (rows, len(ALL_COLUMNS) - 1)
+    values: np.ndarray  # (rows, len(columns) - 1)
     metadata: dict = field(default_factory=dict)
+    columns: tuple = ALL_COLUMNS  # a closed-loop run adds LOOP_COLUMNS
 
     def __len__(self) -> int:
         return len(self.time_s)
@@ -116,10 +123,10 @@ class SimulationResult:
     def __getitem__(self, name: str) -> np.ndarray:
         if name == TIME:
             return self.time_s
-        return self.values[:, ALL_COLUMNS.index(name) - 1]
+        return self.values[:, self.columns.index(name) - 1]
 
     def to_pandas(self) -> pd.DataFrame:
-        df = pd.DataFrame(self.values, columns=list(ALL_COLUMNS[1:]))
+        df = pd.DataFrame(self.values, columns=list(self.columns[1:]))
         df.insert(0, TIME, self.time_s)
         df[FAULT_ID] = df[FAULT_ID].astype(np.int8)
         return df
@@ -134,12 +141,15 @@ def run(
     sample_time_s: float = 1.0,
     seed: int = 0,
     noise: bool = True,
+    loop: LoopParams | None = None,
     progress: Callable[[float], None] | None = None,
 ) -> SimulationResult:
     """Simulate the actuator and return its output rows.
 
     ``terms_by_input`` maps CV, P1 [Pa], P2 [Pa], T1 [degC] to lists of primitive terms; ``events`` are fault
-    events; ``progress`` is called with the simulated time [s] reached after each chunk.
+    events; ``loop`` puts the actuator in the level loop of DABLib Example IV (CV is then the level set point,
+    P1 and P2 disturbances on the pipe pressures); ``progress`` is called with the simulated time [s] reached after
+    each chunk.
     """
     row_every = steps_per_row(sample_time_s)
     n_rows = sample_count(duration_s, sample_time_s)
@@ -154,6 +164,13 @@ def run(
     mem = np.empty(K.N_MEM)
     K.initial_state(params, state, mem)
     out = np.empty((n_rows, K.N_OUT))
+    lp = _NO_LOOP if loop is None else loop
+    loop_state = np.zeros(0 if loop is None else K.N_LOOP)
+    if loop is not None:
+        loop_state[K.LOOP_LEVEL] = loop.level0_m
+    level_rng = np.random.default_rng(np.random.SeedSequence([int(seed), LEVEL_SEED]))
+    x_buffer = np.zeros(2 + round(params.x_delay_s / STEP_S))
+    f_buffer = np.zeros(2 + round(params.f_delay_s / STEP_S))
     rows_per_chunk = max(1, CHUNK_STEPS // row_every)
     for row0 in range(0, n_rows, rows_per_chunk):
         rows = min(rows_per_chunk, n_rows - row0)
@@ -165,12 +182,15 @@ def run(
         else:
             cv_noise = np.zeros(steps)
             row_noise = np.zeros((rows, K.N_ROW_NOISE))
+        level_noise = sigma * level_rng.standard_normal(steps) if noise and loop is not None else cv_noise[:0]
         K.advance(state, mem, k0, steps, STEP_S, row_every, params, inputs, faults, cv_noise, row_noise, noise,
-                  out[row0:row0 + rows], row0)
+                  out[row0:row0 + rows], row0, lp, loop_state, level_noise, x_buffer, f_buffer)
         if progress is not None:
             progress((k0 + steps - 1) * STEP_S)
     time_s = np.arange(n_rows) * (row_every * STEP_S)
-    return SimulationResult(time_s=time_s, values=out)
+    if loop is None:
+        return SimulationResult(time_s=time_s, values=out[:, : len(ALL_COLUMNS) - 1])
+    return SimulationResult(time_s=time_s, values=out, columns=ALL_COLUMNS + LOOP_COLUMNS)
 
 
 def provenance(scenario) -> dict:
@@ -211,10 +231,19 @@ def simulate(scenario, *, progress: Callable[[float], None] | None = None) -> Si
         sample_time_s=scenario.sample_time_s,
         seed=scenario.seed,
         noise=scenario.noise,
+        loop=None if scenario.closed_loop is None else loop_params(scenario.closed_loop),
         progress=progress,
     )
     result.metadata = provenance(scenario)
     return result
+
+
+def loop_params(spec) -> LoopParams:
+    """Kernel parameters of a scenario's ``closed_loop`` section."""
+    return LoopParams(gain=spec.gain, lag_s=spec.lag_s,
+                      integral_time_s=spec.integral_time_s if spec.controller == "PI" else 0.0,
+                      tank_area_m2=spec.tank_area_m2, outflow_coefficient=spec.outflow_coefficient,
+                      level0_m=spec.level0_m)
 
 
 def _calibrated(path):

@@ -31,11 +31,21 @@ from typing import NamedTuple
 import numpy as np
 
 from .._jit import njit
+from ..effects.physics import (
+    dead_zone,
+    is_stuck,
+    lag_coefficient,
+    logged_time,
+    sensor_gain_bias,
+    transmitter,
+    with_friction,
+)
 from ..faults.profile import fgen_strength
 from ..physics._util import clip
 from ..physics.backlash import motion_direction, play
 from ..physics.chamber import air_flow, chamber_derivatives, effective_supply, leak_flow
 from ..physics.external import medium_temperature, supply_pressure, valve_pressures
+from ..physics.process import controller_derivatives, controller_output, pipe_pressures, tank_derivative
 from ..physics.positioner import (
     controller,
     ep_fault,
@@ -78,8 +88,8 @@ TERM_CONST, TERM_SINE, TERM_RAMP, TERM_TABLE = range(4)
 N_INPUTS = 4  # CV, P1, P2, T1
 N_FAULTS = 19
 # exogenous signals, one row per stage time
-EX_CV, EX_P1F, EX_P2F, EX_T1F, EX_PV, EX_PZF, EX_PZ_EFF, EX_AEF, EX_MAINS = range(9)
-N_EX = 9
+EX_CV, EX_P1F, EX_P2F, EX_T1F, EX_PV, EX_PZF, EX_PZ_EFF, EX_AEF, EX_MAINS, EX_CV_POS = range(10)
+N_EX = 10
 #: Steps whose stage times are evaluated together (the time functions of a block fit in the L1 cache).
 BLOCK_STEPS = 64
 #: Longest period of the 50 Hz term, in half steps, that is tabulated instead of evaluated at every stage time.
@@ -92,8 +102,12 @@ EV_START, EV_STRENGTH, EV_DEVELOPMENT, EV_DIRECTION, EV_STOP = range(5)
     OUT_CV, OUT_P1, OUT_P2, OUT_T1, OUT_X, OUT_F,
     OUT_FAULT_ID, OUT_FAULT_STRENGTH,
     OUT_X_M, OUT_F_T_H, OUT_FV_T_H, OUT_FBYPASS, OUT_PS, OUT_PZ, OUT_CVI, OUT_SP, OUT_P1F, OUT_P2F, OUT_T1F,
-) = range(19)
-N_OUT = 19
+    OUT_LEVEL, OUT_LEVEL_SP,
+) = range(21)
+N_OUT = 21  # the last two (tank level and its set point) only in a closed loop
+# closed-loop states: tank level [m], controller lag and integral [-], flow of the previous step [t/h]
+LOOP_LEVEL, LOOP_LAG, LOOP_INTEGRAL, LOOP_FLOW = range(4)
+N_LOOP = 4
 # noise channels drawn once per output row (the CV transducer's noise is drawn every step)
 NOISE_P1, NOISE_P2, NOISE_T1, NOISE_X, NOISE_F = range(5)
 N_ROW_NOISE = 5
@@ -188,16 +202,24 @@ def fault_vectors(tau, m, faults, f):
 
 
 @njit(inline="always")
-def time_functions(tau, m, p, inputs, faults, noise_on, half0, mains, period, u, ex, f, t1f_known, pv_known):
+def time_functions(tau, m, p, inputs, faults, noise_on, half0, mains, period, u, ex, f, t1f_known, pv_known,
+                   tau_pos):
     """Everything that depends on time alone, at the times ``tau[:m]``: the fault vectors ``f[q]`` and the
     exogenous signals ``ex[q, EX_*]`` (inputs after the external fault blocks, 50 Hz term); ``u`` is scratch.
     ``tau[0]`` is half step ``half0`` and ``mains[:period]`` the tabulated 50 Hz term (see :func:`mains_period`).
-    ``pv_known`` is the vapour pressure at ``t1f_known``; returns the pair for the next call."""
+    ``pv_known`` is the vapour pressure at ``t1f_known``; returns the pair for the next call. With the effect
+    cv_sample_timing the positioner sees CV at other times (``tau_pos`` is scratch for them)."""
     for i in range(N_INPUTS):
         input_values(i, tau, m, inputs, u[i])
+    timing = p.cv_hold_s > 0.0 or p.cv_shift_s != 0.0
+    if timing:
+        for q in range(m):
+            tau_pos[q] = logged_time(tau[q], p.cv_hold_s, p.cv_shift_s)
+        input_values(0, tau_pos, m, inputs, u[N_INPUTS])
     fault_vectors(tau, m, faults, f)
     for q in range(m):
         ex[q, EX_CV] = u[0, q]
+        ex[q, EX_CV_POS] = u[N_INPUTS, q] if timing else u[0, q]
         ex[q, EX_P1F], ex[q, EX_P2F] = valve_pressures(u[1, q], u[2, q], f[q, 16], p)
         t1f = medium_temperature(u[3, q], f[q, 6], p)
         if t1f != t1f_known:  # the vapour pressure only changes with T1f
@@ -219,7 +241,7 @@ def time_functions(tau, m, p, inputs, faults, noise_on, half0, mains, period, u,
 class Exogenous(NamedTuple):
     """The exogenous signals at one stage time, as the RK stages read them."""
 
-    cv: float  # clean controller output [-]
+    cv: float  # controller output the positioner receives [-]
     p1f: float  # inlet pressure after f17 [Pa]
     p2f: float  # outlet pressure after f17 [Pa]
     pv: float  # vapour pressure at T1f [Pa]
@@ -235,10 +257,17 @@ class Exogenous(NamedTuple):
 
 
 @njit(inline="always")
+def in_loop(e, cv, p1f, p2f):
+    """The exogenous signals of a stage inside the closed loop: CV from the level controller, the pipe pressures."""
+    return Exogenous(cv=cv, p1f=p1f, p2f=p2f, pv=e.pv, pz_eff=e.pz_eff, aef=e.aef, mains=e.mains, f2=e.f2,
+                     f3=e.f3, f9=e.f9, f10=e.f10, f11=e.f11, f12=e.f12)
+
+
+@njit(inline="always")
 def exogenous(q, ex, f):
     """The exogenous signals at stage time ``q`` of the block."""
     return Exogenous(
-        cv=ex[q, EX_CV], p1f=ex[q, EX_P1F], p2f=ex[q, EX_P2F], pv=ex[q, EX_PV], pz_eff=ex[q, EX_PZ_EFF],
+        cv=ex[q, EX_CV_POS], p1f=ex[q, EX_P1F], p2f=ex[q, EX_P2F], pv=ex[q, EX_PV], pz_eff=ex[q, EX_PZ_EFF],
         aef=ex[q, EX_AEF], mains=ex[q, EX_MAINS],
         f2=f[q, 1], f3=f[q, 2], f9=f[q, 8], f10=f[q, 9], f11=f[q, 10], f12=f[q, 11],
     )
@@ -253,6 +282,7 @@ class Held(NamedTuple):
     dir_stem: int  # ... and direction
     db: float  # stem backlash width [m]
     hb: float  # upper travel bound [m]
+    stuck: bool  # the stem is held by static friction (effect stick_slip_friction)
 
 
 class StageInputs(NamedTuple):
@@ -289,19 +319,39 @@ def derivatives(l1, l2, mass, pabs, vel, pos, ex, u, held, p):
     d_l1, d_l2 = filter_derivatives(u.cv_in, l1, l2, p)
     x = displacement(play(pos, held.db, held.xbl, held.dir_stem), held.hb)
     d_mass, d_pabs = chamber_derivatives(mass, pabs, u.mass_flow, ex.aef, x, vel, p)
-    xf = plug_travel(x / p.stroke_m, ex.f2, ex.f3)
-    fvc = plug_force(u.p1e, ex.p2f, pressure_recovery(xf, p), p)
-    force = stem_force(pabs - p.p_atm_pa, ex.aef, fvc, u.spring, vel, held.hb <= x, u.at_lower, p)
+    force = with_friction(applied_force(pabs, vel, x, ex, u, held, p), vel, held.stuck, p.coulomb_friction_n)
     return d_l1, d_l2, d_mass, d_pabs, force * (1.0 / p.moving_mass_kg), vel
 
 
+@njit(inline="always")
+def applied_force(pabs, vel, x, ex, u, held, p):
+    """Net force on the stem before friction [N], at displacement ``x`` [m]."""
+    xf = plug_travel(x / p.stroke_m, ex.f2, ex.f3)
+    fvc = plug_force(u.p1e, ex.p2f, pressure_recovery(xf, p), p)
+    return stem_force(pabs - p.p_atm_pa, ex.aef, fvc, u.spring, vel, held.hb <= x, u.at_lower, p)
+
+
 @njit
-def advance(state, mem, k0, n_steps, h, row_every, p, inputs, faults, cv_noise, row_noise, noise_on, out, row0):
+def advance(state, mem, k0, n_steps, h, row_every, p, inputs, faults, cv_noise, row_noise, noise_on, out, row0,
+            lp, loop, level_noise, x_buffer, f_buffer):
     """Integrate major steps k0 .. k0 + n_steps - 1 and write output rows ``k // row_every - row0`` into ``out``.
 
     ``cv_noise[j]`` is the CV transducer's noise sample of step k0 + j; ``row_noise[r]`` the noise of the other
     transducers at row r. ``state`` and ``mem`` are updated in place (the loop works on local copies).
+    ``loop`` holds the closed-loop states (empty in open loop) with parameters ``lp`` and the level transducer's
+    noise ``level_noise[j]``; ``x_buffer`` and ``f_buffer`` the states of the transmitter-dynamics effects.
     """
+    loop_on = loop.shape[0] == N_LOOP
+    friction_on = p.static_friction_n > 0.0 or p.coulomb_friction_n > 0.0
+    x_dynamics = p.x_lag_s > 0.0 or p.x_delay_s > 0.0
+    f_dynamics = p.f_lag_s > 0.0 or p.f_delay_s > 0.0
+    x_gain, x_delay = lag_coefficient(p.x_lag_s, h), int(round(p.x_delay_s / h))
+    f_gain, f_delay = lag_coefficient(p.f_lag_s, h), int(round(p.f_delay_s / h))
+    level, lag, integral, flow_prev = 0.0, 0.0, 0.0, 0.0
+    if loop_on:
+        level, lag, integral, flow_prev = loop[LOOP_LEVEL], loop[LOOP_LAG], loop[LOOP_INTEGRAL], loop[LOOP_FLOW]
+    x_read, f_read, cv_loop, sp_level, err, p1l, p2l = 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
+    flow, fv, fb, p1f, p2f, t1f, pv = 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
     l1, l2, mass, pabs, vel, pos = state[L1], state[L2], state[MASS], state[PABS], state[VEL], state[POS]
     ps_mem, x_mem, xbl_mem, pos_mem = mem[PS_MEM], mem[X_MEM], mem[XBL_MEM], mem[POS_MEM]
     s_mem, sbl_mem, cvi, flag_prev = mem[S_MEM], mem[SBL_MEM], mem[CVI_HOLD], mem[FLAG_PREV]
@@ -311,7 +361,8 @@ def advance(state, mem, k0, n_steps, h, row_every, p, inputs, faults, cv_noise, 
     # the time functions of one block of steps, at its 2 BLOCK_STEPS + 1 stage times
     m_max = 2 * BLOCK_STEPS + 1
     tau = np.empty(m_max)
-    u = np.empty((N_INPUTS, m_max))
+    u = np.empty((N_INPUTS + 1, m_max))
+    tau_pos = np.empty(m_max)
     ex = np.empty((m_max, N_EX))
     f = np.empty((m_max, N_FAULTS))
     t1f_known, pv_known = np.nan, 0.0
@@ -324,7 +375,7 @@ def advance(state, mem, k0, n_steps, h, row_every, p, inputs, faults, cv_noise, 
         nb = min(BLOCK_STEPS, n_steps - b0)
         stage_times(k0 + b0, nb, h, tau)
         t1f_known, pv_known = time_functions(tau, 2 * nb + 1, p, inputs, faults, noise_on, 2 * (k0 + b0),
-                                             mains_table, period, u, ex, f, t1f_known, pv_known)
+                                             mains_table, period, u, ex, f, t1f_known, pv_known, tau_pos)
         for j in range(nb):
             k = k0 + b0 + j
             q = 2 * j  # t_k = tau[q], t_k + h/2 = tau[q + 1], t_{k+1} = tau[q + 2]
@@ -345,25 +396,47 @@ def advance(state, mem, k0, n_steps, h, row_every, p, inputs, faults, cv_noise, 
             dir_fb = motion_direction(s - s_mem, dir_fb)
             s_bl = play(s, feedback_width(f[q, 14], p), sbl_mem, dir_fb)
             if k % p.zoh_steps == 0:
-                cvi = controller(set_point(l2), feedback_pv(s_bl, p), p)
+                sp, pv_fb = set_point(l2), feedback_pv(s_bl, p)
+                if p.controller_dead_zone > 0.0:
+                    pv_fb = sp - dead_zone(sp - pv_fb, p.controller_dead_zone)
+                cvi = controller(sp, pv_fb, p)
                 opening = ep_opening(cvi, p)
             ps = pabs - p.p_atm_pa
 
-            if k % row_every == 0:
-                r = k // row_every - row0
-                mains = ex[q, EX_MAINS]
-                p1f, p2f, t1f, pv = ex[q, EX_P1F], ex[q, EX_P2F], ex[q, EX_T1F], ex[q, EX_PV]
+            if loop_on:  # the level loop: CV from the controller, pipe pressures from the last step's flow
+                sp_level = ex[q, EX_CV]
+                noise_level = level_noise[b0 + j] + ex[q, EX_MAINS] if noise_on else 0.0
+                err = transducer(level, lp.level_span_m, 0.0, noise_level) - sp_level
+                cv_loop = controller_output(lag, integral, lp)
+                pp1, pp2 = pipe_pressures(flow_prev, level, lp)
+                p1l, p2l = valve_pressures(pp1 + u[1, q], pp2 + u[2, q], f[q, 16], p)
+
+            row = k % row_every == 0
+            if row or loop_on or f_dynamics:
+                p1f, p2f = (p1l, p2l) if loop_on else (ex[q, EX_P1F], ex[q, EX_P2F])
+                t1f, pv = ex[q, EX_T1F], ex[q, EX_PV]
                 xf = plug_travel(x / p.stroke_m, f[q, 1], f[q, 2])
                 fv = external_leakage(valve_flow(xf, inlet_pressure(p1f, pv), p2f, t1f, pv, f[q, 1], f[q, 2],
                                                  f[q, 5], p), f[q, 4])
                 fb = bypass_flow(f[q, 17], p1f, p2f, pv, p)
                 flow = fv + fb
-                out[r, OUT_CV] = ex[q, EX_CV]
+                f_read = sensor_gain_bias(flow, p.f_gain, p.f_bias, p.span_f_t_h)
+                if f_dynamics:
+                    f_read = transmitter(f_read, k, f_gain, f_delay, f_buffer)
+            if row or x_dynamics:
+                x_read = sensor_gain_bias(x_meas, p.x_gain, p.x_bias, p.span_x_m)
+                if x_dynamics:
+                    x_read = transmitter(x_read, k, x_gain, x_delay, x_buffer)
+
+            if row:
+                r = k // row_every - row0
+                mains = ex[q, EX_MAINS]
+                out[r, OUT_CV] = cv_loop if loop_on else ex[q, EX_CV]
                 out[r, OUT_P1] = transducer(p1f, p.span_p_pa, 0.0, mains + row_noise[r, NOISE_P1])
                 out[r, OUT_P2] = transducer(p2f, p.span_p_pa, 0.0, mains + row_noise[r, NOISE_P2])
                 out[r, OUT_T1] = transducer(t1f, p.span_t_c, 0.0, mains + row_noise[r, NOISE_T1])
-                out[r, OUT_X] = transducer(x_meas, p.span_x_m, 0.0, mains + row_noise[r, NOISE_X])
-                out[r, OUT_F] = transducer(flow, p.span_f_t_h, f[q, 18], mains + row_noise[r, NOISE_F])
+                out[r, OUT_X] = transducer(x_read, p.span_x_m, 0.0, mains + row_noise[r, NOISE_X])
+                out[r, OUT_F] = transducer(f_read, p.span_f_t_h, f[q, 18], mains + row_noise[r, NOISE_F])
                 fid = 0
                 for i in range(N_FAULTS):
                     if f[q, i] != 0.0:
@@ -382,15 +455,26 @@ def advance(state, mem, k0, n_steps, h, row_every, p, inputs, faults, cv_noise, 
                 out[r, OUT_P1F] = p1f
                 out[r, OUT_P2F] = p2f
                 out[r, OUT_T1F] = t1f
+                out[r, OUT_LEVEL] = level if loop_on else np.nan
+                out[r, OUT_LEVEL_SP] = sp_level * lp.level_span_m if loop_on else np.nan
 
             # -- 3. memories of step k (stage 1 still uses those of step k-1)
             x_prev1, ps_prev1 = x_mem, ps_mem
             ps_mem, x_mem, xbl_mem, pos_mem, s_mem, sbl_mem = ps, x, xbl, pos, s, s_bl
 
             # -- 4. RK4 with the discrete values held, the time functions at the stage times
-            held = Held(opening=opening, cv_noise=cv_noise[b0 + j], xbl=xbl, dir_stem=dir_stem, db=db, hb=hb)
+            held = Held(opening=opening, cv_noise=cv_noise[b0 + j], xbl=xbl, dir_stem=dir_stem, db=db, hb=hb,
+                        stuck=False)
             ex_now, ex_mid, ex_end = exogenous(q, ex, f), exogenous(q + 1, ex, f), exogenous(q + 2, ex, f)
+            if loop_on:
+                ex_now, ex_mid, ex_end = (in_loop(ex_now, cv_loop, p1l, p2l), in_loop(ex_mid, cv_loop, p1l, p2l),
+                                          in_loop(ex_end, cv_loop, p1l, p2l))
             u_now = stage_inputs(ex_now, held, x_prev1, ps_prev1, noise_on, p)
+            if friction_on and is_stuck(vel, applied_force(pabs, vel, x, ex_now, u_now, held, p),
+                                        p.static_friction_n):
+                vel = 0.0
+                held = Held(opening=opening, cv_noise=cv_noise[b0 + j], xbl=xbl, dir_stem=dir_stem, db=db, hb=hb,
+                            stuck=True)
             u_mid = stage_inputs(ex_mid, held, x, ps, noise_on, p)
             u_end = stage_inputs(ex_end, held, x, ps, noise_on, p)
             a1, a2, a3, a4, a5, a6 = derivatives(l1, l2, mass, pabs, vel, pos, ex_now, u_now, held, p)
@@ -408,7 +492,26 @@ def advance(state, mem, k0, n_steps, h, row_every, p, inputs, faults, cv_noise, 
             vel = vel + w * (a5 + 2.0 * b5 + 2.0 * c5 + d5)
             pos = clip(pos + w * (a6 + 2.0 * b6 + 2.0 * c6 + d6), p.pos_min_m, p.pos_max_m)
 
+            if loop_on:  # tank and controller over the step, with this step's flow and level error held
+                g1, e1, i1 = loop_derivatives(flow, err, level, lag, integral, lp)
+                g2, e2, i2 = loop_derivatives(flow, err, level + hh * g1, lag + hh * e1, integral + hh * i1, lp)
+                g3, e3, i3 = loop_derivatives(flow, err, level + hh * g2, lag + hh * e2, integral + hh * i2, lp)
+                g4, e4, i4 = loop_derivatives(flow, err, level + h * g3, lag + h * e3, integral + h * i3, lp)
+                level = clip(level + w * (g1 + 2.0 * g2 + 2.0 * g3 + g4), 0.0, lp.level_span_m)
+                lag = lag + w * (e1 + 2.0 * e2 + 2.0 * e3 + e4)
+                integral = integral + w * (i1 + 2.0 * i2 + 2.0 * i3 + i4)
+                flow_prev = flow
+
     state[L1], state[L2], state[MASS], state[PABS], state[VEL], state[POS] = l1, l2, mass, pabs, vel, pos
     mem[PS_MEM], mem[X_MEM], mem[XBL_MEM], mem[POS_MEM] = ps_mem, x_mem, xbl_mem, pos_mem
     mem[S_MEM], mem[SBL_MEM], mem[CVI_HOLD], mem[FLAG_PREV] = s_mem, sbl_mem, cvi, flag_prev
     mem[DIR_STEM], mem[DIR_FB] = dir_stem, dir_fb
+    if loop_on:
+        loop[LOOP_LEVEL], loop[LOOP_LAG], loop[LOOP_INTEGRAL], loop[LOOP_FLOW] = level, lag, integral, flow_prev
+
+
+@njit(inline="always")
+def loop_derivatives(flow_t_h, error, level, lag, integral, lp):
+    """(d level, d lag, d integral)/dt of the closed loop."""
+    d_lag, d_integral = controller_derivatives(error, lag, integral, lp)
+    return tank_derivative(flow_t_h, level, lp), d_lag, d_integral

@@ -67,7 +67,8 @@ finite = st.floats(-1e6, 1e6, allow_nan=False)
 
 
 @given(
-    knots=st.lists(st.tuples(st.floats(-100, 100, allow_nan=False), finite), min_size=1, max_size=12,
+    # knot times on a 0.01 s grid: np.interp, the reference, itself overflows for subnormal knot spacings
+    knots=st.lists(st.tuples(st.integers(-10_000, 10_000).map(lambda i: i / 100), finite), min_size=1, max_size=12,
                    unique_by=lambda k: k[0]),
     probes=st.lists(st.floats(-150, 150, allow_nan=False), min_size=1, max_size=20),
 )

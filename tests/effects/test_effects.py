@@ -1,0 +1,108 @@
+"""Effects: off by default (the reference model bit for bit), each one changes what it says it changes, and a
+calibrated model file drives the simulator."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from damadics_bench import simulate
+from damadics_bench.effects import EFFECTS, CalibratedModel, get_effect, load_model_file, write_model_file
+from damadics_bench.errors import ModelError, ScenarioError
+from damadics_bench.physics.parameters import DABLIB_1_22
+from damadics_bench.scenario import scenario_from_dict
+from damadics_bench.simulate.driver import run
+from tests.simulate.helpers import DGEN_INPUTS
+
+TERMS = scenario_from_dict({"id": "e", "duration_s": 1, "inputs": DGEN_INPUTS}).input_terms()
+
+# a realistic strength of each effect (the middle of what a real actuator shows)
+STRENGTH = {
+    "stick_slip_friction": {"static_n": 600.0, "coulomb_n": 400.0},
+    "positioner_parameters": {"gain": 40.0},
+    "valve_characteristic": {"kvs_m3_per_h": 100.0, "exponent": 4.0},
+    "x_transmitter_dynamics": {"lag_s": 2.0, "delay_s": 1.0},
+    "f_transmitter_dynamics": {"lag_s": 3.0, "delay_s": 2.0},
+    "x_sensor_gain_bias": {"gain": 1.05, "bias": -0.02},
+    "f_sensor_gain_bias": {"gain": 0.9, "bias": 0.03},
+    "cv_sample_timing": {"hold_s": 1.0, "shift_s": 1.0},
+    "positioner_dead_zone": {"dead_zone": 0.02},
+}
+
+
+def simulate_params(params, duration_s=400.0):
+    return run(params, TERMS, duration_s=duration_s, noise=True, seed=3)
+
+
+@pytest.fixture(scope="module")
+def reference():
+    return simulate_params(DABLIB_1_22)
+
+
+def test_every_effect_has_a_strength_here():
+    assert set(STRENGTH) == {e.name for e in EFFECTS}
+
+
+def test_effects_switched_off_are_the_reference_model(reference):
+    off = {e.name: {p.name: p.off for p in e.parameters} for e in EFFECTS}
+    params = CalibratedModel("off", "dablib-1.22", off).params()
+    assert params == DABLIB_1_22
+    assert np.array_equal(simulate_params(params).values, reference.values)
+
+
+@pytest.mark.parametrize("name", sorted(STRENGTH))
+def test_each_effect_changes_the_measurements(reference, name):
+    params = CalibratedModel("x", "dablib-1.22", {name: STRENGTH[name]}).params()
+    changed = simulate_params(params)
+    late = reference.time_s >= 60
+    dx = np.sqrt(np.mean((changed["X"] - reference["X"])[late] ** 2))
+    df = np.sqrt(np.mean((changed["F"] - reference["F"])[late] ** 2))
+    # at least twice the transducer noise (sigma 1.4e-3) on X' or F'
+    assert max(dx, df) > 3e-3, (dx, df)
+    if name.startswith("f_"):  # flow-reading effects leave the valve and its position alone
+        assert np.array_equal(changed["true_X_m"], reference["true_X_m"])
+        assert df > 3e-3
+    if name.startswith("x_"):
+        assert np.array_equal(changed["true_F_t_per_h"], reference["true_F_t_per_h"])
+
+
+def test_transmitter_delay_shifts_the_reading():
+    params = DABLIB_1_22._replace(f_delay_s=3.0)
+    noiseless = run(params, TERMS, duration_s=300, noise=False)
+    base = run(DABLIB_1_22, TERMS, duration_s=300, noise=False)
+    np.testing.assert_allclose(noiseless["F"][103:], base["F"][100:-3], atol=1e-12)
+
+
+def test_stick_slip_friction_makes_the_stem_lag_behind():
+    base = simulate_params(DABLIB_1_22)
+    sticky = simulate_params(DABLIB_1_22._replace(static_friction_n=1500.0, coulomb_friction_n=1000.0))
+    late = base.time_s >= 60
+    err = lambda r: np.sqrt(np.mean((r["X"] - r["CV"])[late] ** 2))  # noqa: E731
+    assert err(sticky) > err(base) + 0.005
+
+
+def test_model_file_round_trip_and_scenario_use(tmp_path, reference):
+    model = CalibratedModel("cal", "dablib-1.22", {"f_sensor_gain_bias": {"gain": 0.9, "bias": 0.01}})
+    path = write_model_file(model, tmp_path / "model.yaml")
+    assert load_model_file(path) == model
+    sc = scenario_from_dict({"id": "c", "duration_s": 400, "seed": 3, "inputs": DGEN_INPUTS, "model": "model.yaml"},
+                            source=str(tmp_path / "s.yaml"), base_dir=tmp_path)
+    result = simulate(sc)
+    assert np.array_equal(result["true_X_m"], reference["true_X_m"])
+    assert not np.array_equal(result["F"], reference["F"])
+    assert result.metadata["scenario"]["model_sha256"]
+
+
+def test_bad_model_files(tmp_path):
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("kind: damadics-model/1\nbase: dablib-1.22\neffects: {stick_slip_friction: {static: 3}}\n")
+    with pytest.raises(ModelError, match="did you mean static_n"):
+        load_model_file(bad)
+    bad.write_text("kind: damadics-model/1\neffects: {stick_slip_friction: {static_n: 1e6}}\n")
+    with pytest.raises(ModelError, match=r"static_n must be in \[0, 2000\]"):
+        load_model_file(bad)
+    with pytest.raises(ModelError, match="did you mean stick_slip_friction"):
+        get_effect("stick_slip_fricton")
+    with pytest.raises(ScenarioError, match="not found"):
+        scenario_from_dict({"id": "c", "duration_s": 4, "inputs": DGEN_INPUTS, "model": "nope.yaml"},
+                           base_dir=tmp_path)
