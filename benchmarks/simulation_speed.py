@@ -23,13 +23,9 @@ import tempfile
 import time
 from pathlib import Path
 
-#: DGen's excitation (model-spec §6.3) and the fault of the DABLib example trace.
-DGEN_INPUTS = {
-    "CV": {"sine": {"mean": 0.5, "amplitude": 0.25, "frequency_hz": 0.01}},
-    "P1": {"sine": {"mean": 3.5e6, "amplitude": 1.75e5, "frequency_hz": 0.1}},
-    "P2": {"sine": {"mean": 2.6e6, "amplitude": 2.6e4, "frequency_hz": 0.3183098861837907}},
-    "T1": {"constant": 43.0},
-}
+from damadics_bench.scenario.suites import DGEN_INPUTS
+
+#: The fault of the DABLib example trace.
 FAULT = {"fault": "f13", "start_s": 900, "strength": 1.0, "development_s": 900}
 HOUR, DAY, WINDOW = 3600.0, 86400.0, 5.0
 

@@ -12,6 +12,7 @@ import functools
 import pandas as pd
 
 from ..signals import DETECTOR_COLUMNS
+from ..scenario.suites import DGEN_INPUTS
 
 DURATION_S = 1000.0
 TRAIN_SEEDS = (101, 102)
@@ -30,12 +31,7 @@ def probe_scenario(seed: int, faults=()) -> dict:
         "duration_s": DURATION_S,
         "sample_time_s": 1.0,
         "seed": seed,
-        "inputs": {
-            "CV": {"sine": {"mean": 0.5, "amplitude": 0.25, "frequency_hz": 0.01}},
-            "P1": {"sine": {"mean": 3.5e6, "amplitude": 1.75e5, "frequency_hz": 0.1}},
-            "P2": {"sine": {"mean": 2.6e6, "amplitude": 2.6e4, "frequency_hz": 0.3183098861837907}},
-            "T1": {"constant": 43.0},
-        },
+        "inputs": DGEN_INPUTS,
         "faults": [dict(f) for f in faults],
         "benchmark": {"t_on_s": 100.0, "t_hor_s": DURATION_S},
     }

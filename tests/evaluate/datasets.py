@@ -11,6 +11,7 @@ from pathlib import Path
 
 from damadics_bench import scenario_from_dict, simulate
 from damadics_bench.dataset import write_index, write_run
+from damadics_bench.scenario.suites import DGEN_INPUTS
 
 DURATION_S = 1200.0
 T_ON_S, T_HOR_S, FAULT_START_S = 200.0, 1200.0, 600.0
@@ -34,12 +35,7 @@ def scenario(run_id: str, faults, seed: int, *, duration_s: float = DURATION_S) 
         "duration_s": duration_s,
         "sample_time_s": 1.0,
         "seed": seed,
-        "inputs": {
-            "CV": {"sine": {"mean": 0.5, "amplitude": 0.25, "frequency_hz": 0.01}},
-            "P1": {"sine": {"mean": 3.5e6, "amplitude": 1.75e5, "frequency_hz": 0.1}},
-            "P2": {"sine": {"mean": 2.6e6, "amplitude": 2.6e4, "frequency_hz": 0.3183098861837907}},
-            "T1": {"constant": 43.0},
-        },
+        "inputs": DGEN_INPUTS,
         "faults": list(faults),
         "benchmark": {"t_on_s": t_on, "t_hor_s": t_hor},
     }

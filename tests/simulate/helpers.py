@@ -3,14 +3,8 @@
 from __future__ import annotations
 
 from damadics_bench.scenario import scenario_from_dict
+from damadics_bench.scenario.suites import DGEN_INPUTS  # noqa: F401  (re-exported for the tests)
 
-#: DGen's excitation (model-spec §6.3).
-DGEN_INPUTS = {
-    "CV": {"sine": {"mean": 0.5, "amplitude": 0.25, "frequency_hz": 0.01}},
-    "P1": {"sine": {"mean": 3.5e6, "amplitude": 1.75e5, "frequency_hz": 0.1}},
-    "P2": {"sine": {"mean": 2.6e6, "amplitude": 2.6e4, "frequency_hz": 0.3183098861837907}},
-    "T1": {"constant": 43.0},
-}
 #: The operating point of model-spec §5 ("How visible each fault is").
 STEADY_INPUTS = {
     "CV": {"constant": 0.5},
