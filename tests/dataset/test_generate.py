@@ -166,7 +166,7 @@ def test_ctrl_c_exits_cleanly_with_a_message(tmp_path):
 
 
 def test_dask_executor_writes_the_same_files(tmp_path):
-    distributed = pytest.importorskip("distributed")
+    import distributed
     suite = small_suite(tmp_path / "suite", n=3)
     generate(load_suite(suite), tmp_path / "local", jobs=1)
     with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=False,
