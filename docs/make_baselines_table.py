@@ -13,7 +13,7 @@ import sys
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
-BASELINES = {"residual_threshold.py": "ResidualThreshold (|CV - X|, debounce)", "pca_t2_spe.py": "PCA T²/SPE"}
+BASELINES = {"residual_threshold.py": "ResidualThreshold (CV − X residual, debounce)", "pca_t2_spe.py": "PCA T²/SPE"}
 MODES = ("AS", "AM", "AB", "IS", "IM", "IL")
 
 
@@ -34,9 +34,9 @@ def main(work: Path) -> None:
                  "--out", str(out))
         summary = json.loads((out / "results.json").read_text())["summary"]
         medians = summary.get("median_t_dt_by_mode", {})
-        cells = " ".join(f"| {medians[m]:.0f}" if medians.get(m) is not None else "| –" for m in MODES)
-        lines.append(f"| {title} | {summary['detected']}/{summary['total']} | {summary['isolated']}/"
-                     f"{summary['total']} | {cells} |")
+        cells = " | ".join(f"{medians[m]:.0f}" if medians.get(m) is not None else "–" for m in MODES)
+        isolated = "–" if summary["isolated"] is None else f"{summary['isolated']}/{summary['total']}"
+        lines.append(f"| {title} | {summary['detected']}/{summary['total']} | {isolated} | {cells} |")
     readme = REPO / "README.md"
     text = readme.read_text()
     start, end = "<!-- baselines:start -->", "<!-- baselines:end -->"
