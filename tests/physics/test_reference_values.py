@@ -17,7 +17,7 @@ FLOW_T_H = ["358.7", "102.8", "29.44", "17.86", "8.44", "3.98", "2.74", "0.0"]
 PLUG_N = [1767, 2020, 2437, 2638, 3034, 3534, 3856, 4418]
 
 
-@pytest.mark.parametrize("xr,flow,force", zip(TRAVEL, FLOW_T_H, PLUG_N))
+@pytest.mark.parametrize("xr,flow,force", list(zip(TRAVEL, FLOW_T_H, PLUG_N)))
 def test_valve_flow_and_plug_force(xr, flow, force):
     pv = valve.vapour_pressure(43.0, P)
     p1e = valve.inlet_pressure(3.5e6, pv)
