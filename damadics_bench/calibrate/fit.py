@@ -3,21 +3,23 @@
 Each candidate's parameters are fitted on the fit window, in coordinates normalised to [0, 1] over the effect's
 bounds: a scrambled Sobol design of 4-16 points (plus the switched-off point) picks the start, then bounded
 Nelder-Mead refines it (derivative-free, because backlash, dead zones and friction make the error surface kinked).
+Scan periods are profiled over multiples of the record's sample time (:data:`ON_SAMPLE_GRID`).
 
 The objective is the Gaussian log-likelihood of the fit-window residuals with one variance per signal, written
 relative to the reference model: ``J = sum_s (n_s / N) ln(MSE_s / MSE_s,ref)`` (0 for the reference model, -0.1
 for 10 % less mean-square error). The same likelihood gives AIC and BIC with the effect's parameter count.
 
 Candidates are judged on the held-out window by the geometric mean over X and F of RMS / RMS_ref (1 for the
-reference model) and ranked by it. Selection is greedy and forward: the candidates that improved on their own are
-tried in rank order; each trial fits the new effect with the chosen ones held (these refitted jointly first, with
-tighter tolerances), and the new effect is kept when the held-out ratio falls by at least
-``MARGIN`` and BIC falls too (then everything kept is refitted jointly). An effect that does not improve the
-held-out error is never selected.
+reference model) and ranked by it. Selection is greedy and forward (:func:`select`): the candidates that improved
+on their own are tried in rank order, each new effect fitted with the chosen ones held; it is kept when the
+held-out ratio falls by at least ``MARGIN``, the held-out RMS of X or F by at least ``ABS_MARGIN_PCT`` and BIC
+falls. Joint refits (Gauss-Newton with scipy's least_squares, then Nelder-Mead) keep the comparisons fair. An
+effect that does not improve the held-out error is never selected.
 """
 
 from __future__ import annotations
 
+import itertools
 import math
 import os
 import time
@@ -27,7 +29,7 @@ from dataclasses import dataclass, field
 from multiprocessing import get_context
 
 import numpy as np
-from scipy.optimize import minimize
+from scipy.optimize import least_squares, minimize
 from scipy.stats import qmc
 
 from ..effects import EFFECTS, get_effect
@@ -39,6 +41,9 @@ from .residuals import Windows, error_stats, residuals, simulate_record
 #: alone moves the ratio of a fitted effect by well under 1 % on half-hour windows (test_synthetic's effect-free
 #: record), real improvements on the Lublin hour are 3-20 %.
 MARGIN = 0.02
+#: ... and lower the held-out RMS of X or F by at least this much [% of span]: a fifth of the transducer noise
+#: (sigma 0.14 %), so that refitting what is left near the noise floor never counts as an effect.
+ABS_MARGIN_PCT = 0.03
 
 
 @dataclass
@@ -56,6 +61,15 @@ class Problem:
 #: Nelder-Mead stops when the simplex spans less than 0.5 % of every parameter's range and the objective varies by
 #: less than 0.01 % of mean-square error across it (a quarter of both for the refits of the selection).
 XATOL, FATOL = 5e-3, 1e-4
+
+
+#: Sobol points of the start screen per fitted parameter (rounded up to a power of two).
+SCREEN_PER_PARAMETER = 4
+#: ActuatorParams fields whose values are scan periods: fitted only on multiples of the record's sample time. A
+#: hold period that is not commensurate with the logging grid aliases, so the error surface is a needle at the true
+#: period (cv_sample_timing injected with a 2 s hold: J = -7.9 at 2.0 s, -1.1 at 1.9 s and 2.1 s) that no
+#: continuous search finds.
+ON_SAMPLE_GRID = frozenset({"cv_hold_s"})
 
 
 class Space:
@@ -109,11 +123,16 @@ class Evaluator:
         self.weights = {s: n[s] / sum(n.values()) for s in OUTPUT_SIGNALS}
         self.evaluations = 0
 
-    def fit_mse(self, values) -> dict[str, float]:
+    def fit_residuals(self, values) -> tuple[dict[str, np.ndarray], dict[str, float]]:
+        """Residuals [% of span] of the usable fit-window samples, per signal, and their mean squares."""
         self.evaluations += 1
         model = simulate_record(self.record, model_params(self.base, values), self.fit_stop, self.terms)
         res = residuals(self.record, model)
-        return {s: float(np.mean(res[s][self.fit_mask[s]] ** 2)) for s in OUTPUT_SIGNALS}
+        e = {s: res[s][self.fit_mask[s]] for s in OUTPUT_SIGNALS}
+        return e, {s: float(np.mean(e[s] ** 2)) for s in OUTPUT_SIGNALS}
+
+    def fit_mse(self, values) -> dict[str, float]:
+        return self.fit_residuals(values)[1]
 
     def objective(self, mse: dict[str, float]) -> float:
         ref = self.problem.ref_mse_fit
@@ -141,10 +160,13 @@ def held_ratio(stats: dict, ref_rms: dict) -> float:
 
 
 def fit(ev: Evaluator, names, *, fixed=None, start=None, screen=True, step=0.2, tight=False) -> dict:
-    """Fit the parameters of effects ``names`` (others in ``fixed`` held) on the fit window."""
+    """Fit the parameters of effects ``names`` (others in ``fixed`` held) on the fit window.
+
+    Parameters in :data:`ON_SAMPLE_GRID` are profiled: with ``screen`` every multiple of the record's sample time
+    within their bounds is tried (the others fitted for each), without it they stay at their ``start`` values.
+    """
     fixed = fixed or {}
     space = Space(names)
-    k = len(space)
     cache: dict[tuple, tuple[float, dict]] = {}
 
     def f(u):
@@ -157,26 +179,61 @@ def fit(ev: Evaluator, names, *, fixed=None, start=None, screen=True, step=0.2, 
         return cache[key][0]
 
     u0 = space.unit(start)
-    best_u, best_j = u0, f(u0)
+    grid = [i for i, (_, p) in enumerate(space.params) if p.field in ON_SAMPLE_GRID]
+    free = [i for i in range(len(space)) if i not in grid]
+    combos = [()]
+    if grid and screen:
+        dt = ev.record.sample_time_s
+        levels = []
+        for i in grid:
+            lo, hi = space.lower[i], space.lower[i] + space.width[i]
+            values = dt * np.arange(math.ceil(lo / dt - 1e-9), math.floor(hi / dt + 1e-9) + 1)
+            levels.append((values - lo) / space.width[i])
+        combos = list(itertools.product(*levels))
+    best_u, best_j = None, math.inf
+    for combo in combos:
+        base = u0.copy()
+        for i, v in zip(grid, combo):
+            base[i] = v
+        u, j = _search(f, base, free, screen=screen, step=step, tight=tight)
+        if j < best_j:
+            best_u, best_j = u, j
+    j, mse = cache[tuple(np.round(np.clip(best_u, 0.0, 1.0), 6))]
+    values = {**fixed, **space.values(best_u)}
+    return {"values": values, "objective": j, "mse_fit": mse, "evaluations": len(cache)}
+
+
+def _search(f, base, free, *, screen, step, tight):
+    """Minimise ``f`` over the coordinates ``free`` of ``base``: Sobol screen, then bounded Nelder-Mead."""
+    k = len(free)
+    if k == 0:
+        return base, f(base)
+
+    def g(v):
+        u = base.copy()
+        u[free] = v
+        return f(u)
+
+    best_v = base[free].copy()
+    best_j = g(best_v)
     if screen:
-        design = qmc.Sobol(d=k, scramble=True, seed=12345).random_base2(int(math.ceil(math.log2(4 * k))))
-        for u in design:
-            j = f(u)
+        for v in qmc.Sobol(d=k, scramble=True, seed=12345).random_base2(int(math.ceil(math.log2(SCREEN_PER_PARAMETER * k)))):
+            j = g(v)
             if j < best_j:
-                best_u, best_j = u, j
-    simplex = [best_u]
+                best_v, best_j = v, j
+    simplex = [best_v]
     for i in range(k):  # steps into the box, towards its wider side
-        v = best_u.copy()
+        v = best_v.copy()
         v[i] = v[i] + step if v[i] + step <= 1.0 or v[i] < 0.5 else v[i] - step
         simplex.append(np.clip(v, 0.0, 1.0))
-    opt = minimize(f, best_u, method="Nelder-Mead", bounds=[(0.0, 1.0)] * k,
+    opt = minimize(g, best_v, method="Nelder-Mead", bounds=[(0.0, 1.0)] * k,
                    options={"initial_simplex": np.array(simplex), "xatol": XATOL / (4 if tight else 1),
                             "fatol": FATOL / (4 if tight else 1), "maxfev": (25 if tight else 20) * (1 + k)})
-    u = np.clip(opt.x, 0.0, 1.0) if opt.fun <= best_j else best_u
-    f(u)
-    j, mse = cache[tuple(np.round(u, 6))]
-    values = {**fixed, **space.values(u)}
-    return {"values": values, "objective": j, "mse_fit": mse, "evaluations": len(cache)}
+    if opt.fun < best_j:
+        best_v, best_j = np.clip(opt.x, 0.0, 1.0), g(np.clip(opt.x, 0.0, 1.0))
+    u = base.copy()
+    u[free] = best_v
+    return u, best_j
 
 
 def evaluate_candidate(ev: Evaluator, names, fit_result: dict, k_total: int) -> dict:
@@ -233,59 +290,123 @@ def rank(results: list[dict]) -> list[dict]:
     return sorted(results, key=lambda r: (r["ratio"], r["bic"]))
 
 
-def select(problem: Problem, ranking: list[dict], reference: dict, margin: float = MARGIN) -> dict:
+def improves(trial: dict, current: dict, margin: float = MARGIN) -> tuple[bool, str]:
+    """Whether ``trial`` beats ``current`` by the selection's margins, and the numbers that decided it."""
+    drop = max(current["held"][s]["rms"] - trial["held"][s]["rms"] for s in OUTPUT_SIGNALS)
+    ok = (trial["ratio"] <= current["ratio"] * (1.0 - margin) and drop >= ABS_MARGIN_PCT
+          and trial["bic"] < current["bic"])
+    return ok, (f"held-out ratio {current['ratio']:.3f} -> {trial['ratio']:.3f} (needs <= "
+                f"{current['ratio'] * (1 - margin):.3f}), largest RMS drop {drop:+.3f} % (needs >= "
+                f"{ABS_MARGIN_PCT:g}), BIC {trial['bic'] - current['bic']:+.1f}")
+
+
+def _trial(problem: Problem, name: str, chosen: dict, start: dict) -> dict:
+    """Effect ``name`` fitted with the ``chosen`` effects held, judged on the held-out window (in a worker)."""
+    ev = _evaluator(problem)
+    t0 = time.perf_counter()
+    names = [*chosen, name]
+    k = sum(len(get_effect(n).parameters) for n in names)
+    result = evaluate_candidate(ev, names, fit(ev, [name], fixed=chosen, start={name: start}, screen=False,
+                                               step=0.1), k)
+    result.pop("residuals")
+    result["time_s"] = time.perf_counter() - t0
+    return result
+
+
+def select(problem: Problem, ranking: list[dict], reference: dict, margin: float = MARGIN, executor=None) -> dict:
     """Greedy combination of the ranked candidates; returns the chosen values, the steps and the final state.
 
-    Only candidates that improved on their own (held-out ratio <= 1 - margin, lower BIC) are tried, in rank order.
-    Before a next candidate is tried, the chosen effects are refitted jointly with tight tolerances, so that a trial
-    is never credited with what a better fit of the effects already chosen would have given; a trial fits the new
-    effect with the chosen ones held, and once kept, all parameters are refitted jointly again.
+    Only candidates that improved on their own (by the margins of :func:`improves`) are tried, in rank order. The
+    best is refitted first (Gauss-Newton), so that a trial is never credited with what a better fit of the effects
+    already chosen would have given. A trial fits the new effect with the chosen ones held; the first in rank order
+    that improves is kept, everything kept is refitted jointly, and the candidates ranked below it are tried again.
+    The trials of one round are independent and run on ``executor`` when given.
     """
     ev = Evaluator(problem)
     steps = []
-    useful = [c for c in ranking if c["ratio"] <= 1.0 - margin and c["bic"] < reference["bic"]]
+    base = {"ratio": 1.0, "bic": reference["bic"], "held": reference["held"]}
+    useful = []
     for cand in ranking:
-        if not any(cand is u for u in useful):
-            steps.append({"effect": cand["effect"], "accepted": False,
-                          "reason": f"on its own, held-out ratio {cand['ratio']:.3f} (needs <= {1 - margin:.3f}) "
-                                    f"and BIC {cand['bic'] - reference['bic']:+.1f} vs the reference model"})
+        ok, why = improves(cand, base, margin)
+        if ok:
+            useful.append(cand)
+        else:
+            steps.append({"effect": cand["effect"], "accepted": False, "reason": f"on its own: {why}"})
     if not useful:
         return {"values": {}, "steps": steps, "final": {"ratio": 1.0, "values": {}}}
+    t0 = time.perf_counter()
     first = useful[0]
-    current = first
-    steps.append({"effect": first["effect"], "accepted": True, "ratio": first["ratio"],
-                  "delta_bic": first["bic"] - reference["bic"], "time_s": 0.0,
-                  "reason": f"best candidate: held-out ratio {first['ratio']:.3f}, "
-                            f"BIC {first['bic'] - reference['bic']:+.1f} vs the reference model"})
-    polished = False
-    for cand in useful[1:]:
-        t0 = time.perf_counter()
+    current = _refit(ev, [first["effect"]], first["values"], first)
+    steps.append({"effect": first["effect"], "accepted": True, "ratio": current["ratio"],
+                  "delta_bic": current["bic"] - reference["bic"], "time_s": time.perf_counter() - t0,
+                  "reason": f"best candidate on its own: {improves(first, base, margin)[1]}; "
+                            f"refitted (Gauss-Newton): ratio {current['ratio']:.3f}"})
+    pending = useful[1:]
+    while pending:
         chosen = current["values"]
-        if not polished:  # a fair baseline for the comparison
-            current = _refit(ev, list(chosen), chosen, current)
-            chosen, polished = current["values"], True
-        name = cand["effect"]
-        names = [*chosen, name]
-        k = sum(len(get_effect(n).parameters) for n in names)
-        trial = evaluate_candidate(ev, names, fit(ev, [name], fixed=chosen, start=cand["values"], screen=False,
-                                                  step=0.1), k)
-        ok = trial["ratio"] <= current["ratio"] * (1.0 - margin) and trial["bic"] < current["bic"]
-        if ok:
-            trial = _refit(ev, names, trial["values"], trial)
-        steps.append({"effect": name, "accepted": bool(ok), "ratio": trial["ratio"],
-                      "delta_bic": trial["bic"] - current["bic"], "time_s": time.perf_counter() - t0,
-                      "reason": (f"added to {'+'.join(chosen)}: held-out ratio {current['ratio']:.3f} -> "
-                                 f"{trial['ratio']:.3f} (needs <= {current['ratio'] * (1 - margin):.3f}), "
-                                 f"BIC {trial['bic'] - current['bic']:+.1f}")})
-        if ok:
-            current, polished = trial, True
+        args = ([problem] * len(pending), [c["effect"] for c in pending], [chosen] * len(pending),
+                [c["values"][c["effect"]] for c in pending])
+        trials = list(executor.map(_trial, *args)) if executor is not None else list(map(_trial, *args))
+        kept = None
+        for i, (cand, trial) in enumerate(zip(pending, trials)):
+            ok, why = improves(trial, current, margin)
+            step = {"effect": cand["effect"], "accepted": bool(ok), "ratio": trial["ratio"],
+                    "delta_bic": trial["bic"] - current["bic"], "time_s": trial["time_s"],
+                    "reason": f"added to {'+'.join(chosen)}: {why}"}
+            steps.append(step)
+            if ok:
+                kept = i
+                t0 = time.perf_counter()
+                current = _refit(ev, list(trial["values"]), trial["values"], trial)
+                step["reason"] += f"; all refitted jointly: ratio {current['ratio']:.3f}"
+                step["time_s"] += time.perf_counter() - t0
+                break
+        if kept is None:
+            break
+        pending = pending[kept + 1:]
     return {"values": {n: dict(v) for n, v in current["values"].items()}, "steps": steps, "final": current}
 
 
-def _refit(ev: Evaluator, names, start, previous: dict) -> dict:
-    """Joint refit of ``names`` from ``start`` with tight tolerances; the previous state if it is not better."""
+def _refit(ev: Evaluator, names, start, previous: dict, nelder_mead: bool = False) -> dict:
+    """Joint refit of ``names`` from ``start`` (Gauss-Newton, optionally then Nelder-Mead with tight tolerances);
+    the previous state if it is not better."""
     k = sum(len(get_effect(n).parameters) for n in names)
-    result = fit(ev, names, start=start, screen=False, step=0.03, tight=True)
+    result = polish(ev, names, start)
+    if nelder_mead:
+        again = fit(ev, names, start=result["values"], screen=False, step=0.03, tight=True)
+        result = min((result, again), key=lambda r: r["objective"])
     if result["objective"] >= previous["objective"]:
         return previous
     return evaluate_candidate(ev, names, result, k)
+
+
+def polish(ev: Evaluator, names, start, *, iterations: int = 6) -> dict:
+    """A few bounded Gauss-Newton steps (scipy least_squares, 'trf') from ``start`` on the fit-window residuals,
+    each signal scaled by its RMS at the start, so that the sum of squares is the objective's local quadratic form.
+    Long correlated valleys (kvs against the exponent, gain against supply) are where Nelder-Mead crawls."""
+    space = Space(names)
+    u0 = space.unit(start)
+    free = [i for i, (_, p) in enumerate(space.params) if p.field not in ON_SAMPLE_GRID]
+    e0, mse0 = ev.fit_residuals(space.values(u0))
+    scale = {s: 1.0 / math.sqrt(max(mse0[s], 1e-12)) for s in OUTPUT_SIGNALS}
+    seen: dict[tuple, dict] = {}
+
+    def unit(v):
+        u = u0.copy()
+        u[free] = np.clip(v, 0.0, 1.0)
+        return u
+
+    def fun(v):
+        e, mse = ev.fit_residuals(space.values(unit(v)))
+        seen[tuple(np.round(v, 9))] = mse
+        return np.concatenate([e[s] * scale[s] for s in OUTPUT_SIGNALS])
+
+    best = {"values": space.values(u0), "mse_fit": mse0, "objective": ev.objective(mse0)}
+    if free:
+        sol = least_squares(fun, u0[free], bounds=(0.0, 1.0), method="trf", diff_step=2e-3, x_scale=1.0,
+                            max_nfev=iterations)
+        mse = seen.get(tuple(np.round(sol.x, 9))) or ev.fit_mse(space.values(unit(sol.x)))
+        if ev.objective(mse) < best["objective"]:
+            best = {"values": space.values(unit(sol.x)), "mse_fit": mse, "objective": ev.objective(mse)}
+    best["evaluations"] = len(seen) + 1
+    return best

@@ -11,7 +11,7 @@ from ..effects import EFFECTS, CalibratedModel, get_effect
 from ..errors import InputDataError
 from ..physics.parameters import get_model
 from .diagnose import diagnose
-from .fit import MARGIN, Evaluator, Problem, fit_candidates, model_params, select
+from .fit import MARGIN, Evaluator, Problem, fit_candidates, model_params, select, worker_pool
 from .records import OUTPUT_SIGNALS, Record
 from .residuals import Windows, residuals, simulate_record, split_windows, window_stats
 
@@ -91,15 +91,20 @@ def calibrate(record: Record, *, fit_fraction: float = 0.5, jobs: int | None = N
     diagnosis_before = diagnose(record, model_before, res_before, fit_mask, params0)
 
     t_fit = time.perf_counter()
-    ranking = fit_candidates(problem, names, jobs=jobs, executor=executor)
-    t_select = time.perf_counter()
-    selection = select(problem, ranking, reference, margin=margin)
+    n_jobs = max(1, min(jobs or os.cpu_count() or 1, len(names)))
+    own_pool = worker_pool(n_jobs) if executor is None and n_jobs > 1 else None
+    pool = executor if executor is not None else own_pool
+    try:
+        ranking = fit_candidates(problem, names, jobs=n_jobs, executor=pool)
+        t_select = time.perf_counter()
+        selection = select(problem, ranking, reference, margin=margin, executor=pool)
+    finally:
+        if own_pool is not None:
+            own_pool.shutdown()
     t_done = time.perf_counter()
 
-    values = {n: v for n, v in selection["values"].items() if n in names}
-    selected = [n for n in names if n in values]
-    order = [s["effect"] for s in selection["steps"] if s["accepted"] and s["effect"] in values]
-    selected = order + [n for n in selected if n not in order]
+    values = selection["values"]
+    selected = list(values)  # in the order the greedy selection added them
     params1 = model_params(params0, values)
     model_after = simulate_record(record, params1) if values else model_before
     res_after = residuals(record, model_after)
@@ -110,7 +115,7 @@ def calibrate(record: Record, *, fit_fraction: float = 0.5, jobs: int | None = N
     model = CalibratedModel(id=stem, base=base, effects={n: dict(values[n]) for n in selected})
     timing = {"total_s": time.perf_counter() - t_start, "candidates_s": t_select - t_fit,
               "selection_s": t_done - t_select,
-              "jobs": getattr(executor, "_max_workers", None) if executor is not None else jobs or os.cpu_count()}
+              "jobs": getattr(executor, "_max_workers", None) if executor is not None else n_jobs}
     return Calibration(record=record, windows=windows, base=base, before=before, after=after,
                        before_fit=before_fit, after_fit=after_fit, model_before=model_before,
                        model_after=model_after, res_before=res_before, res_after=res_after,

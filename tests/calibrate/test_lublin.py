@@ -77,13 +77,7 @@ def test_before_agrees_with_the_simulator_validation(calibrated, independent):
         assert np.sqrt(ms / full.sum()) == pytest.approx(ref, abs=0.05)
 
 
-#: Signals no selected effect can improve while the kernel hooks of the X-side effects (sensor gain/bias,
-#: transmitter dynamics, friction, dead zone, CV timing) are missing: of the effects that act, only the valve
-#: characteristic helps (F), and the positioner parameters add 1.9 % to the held-out ratio, short of the 2 % margin.
-X_PENDING = pytest.mark.xfail(strict=True, reason="no X-side effect acts yet (kernel hooks pending)")
-
-
-@pytest.mark.parametrize("signal", [pytest.param("X", marks=X_PENDING), "F"])
+@pytest.mark.parametrize("signal", ["X", "F"])
 def test_after_is_lower_on_the_held_out_half(calibrated, signal):
     cal, _, doc = calibrated
     assert doc["selected"], "the calibration should find something on the real record"

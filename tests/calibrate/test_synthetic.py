@@ -21,34 +21,23 @@ VISIBLE_PCT = 0.5
 
 #: Realistic strengths: Actuator 3's own specification (positioner gain 40, supply 240 kPa, model-spec §7.1),
 #: a valve sized 100 m3/h with a flatter characteristic, friction of a few hundred N against the diaphragm's
-#: ~3 kN, transmitter lags/delays of seconds, calibration errors of a few % of span, a 1 % dead zone.
+#: ~3 kN, transmitter lags/delays of seconds, calibration errors of a few % of span, a dead zone of +-1 %.
 INJECTED = {
     "stick_slip_friction": {"static_n": 700.0, "coulomb_n": 400.0},
     "positioner_parameters": {"gain": 40.0, "supply_pa": 240e3},
     "valve_characteristic": {"kvs_m3_per_h": 100.0, "exponent": 4.6},
     "x_transmitter_dynamics": {"lag_s": 2.0, "delay_s": 1.0},
     "f_transmitter_dynamics": {"lag_s": 3.0, "delay_s": 1.0},
-    "x_sensor_gain_bias": {"gain": 1.04, "bias": -0.03},
+    "x_sensor_gain_bias": {"gain": 0.97, "bias": 0.04},
     "f_sensor_gain_bias": {"gain": 0.95, "bias": 0.04},
     "cv_sample_timing": {"hold_s": 2.0, "shift_s": 1.5},
-    "positioner_dead_zone": {"dead_zone": 0.01},
+    "positioner_dead_zone": {"dead_zone": 0.02},
 }
-#: Effects whose kernel hook has not landed yet: their fields do not change the output, so nothing can be found.
-PENDING = {"stick_slip_friction", "x_transmitter_dynamics", "f_transmitter_dynamics", "x_sensor_gain_bias",
-           "f_sensor_gain_bias", "cv_sample_timing", "positioner_dead_zone"}
-
-
-def _case(name):
-    marks = [pytest.mark.xfail(strict=True, reason=f"the kernel hook of {name} has not landed: its fields do not "
-                                                   f"change the simulation yet")] if name in PENDING else []
-    return pytest.param(name, marks=marks, id=name)
-
-
 def _visible(cal):
     return [s for s in ("X", "F") if cal.before[s]["rms"] > VISIBLE_PCT]
 
 
-@pytest.mark.parametrize("name", [_case(n) for n in INJECTED])
+@pytest.mark.parametrize("name", list(INJECTED))
 def test_an_undeclared_effect_is_found(name, pool):
     cal = calibrate(measured_record({name: INJECTED[name]}, duration_s=DURATION_S), executor=pool)
     visible = _visible(cal)
