@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Optional
 
 import typer
 
@@ -20,9 +19,10 @@ def calibrate(
     fit_fraction: float = typer.Option(0.5, "--fit-fraction", min=0.05, max=0.95,
                                        help="Share of the record to fit on; the rest is held out for judging."),
     jobs: int = typer.Option(0, "--jobs", "-j", min=0, help="Parallel processes for the candidates (0: all cores)."),
-    effects: Optional[str] = typer.Option(None, "--effects",
-                                          help="Comma-separated candidate effects (default: the whole catalogue)."),
-    model_id: Optional[str] = typer.Option(None, "--model-id", help="Id of the calibrated model (default: MAP-calibrated)."),
+    effects: str | None = typer.Option(None, "--effects",
+                                       help="Comma-separated candidate effects (default: the whole catalogue)."),
+    model_id: str | None = typer.Option(None, "--model-id",
+                                        help="Id of the calibrated model (default: MAP-calibrated)."),
 ):
     """Calibrate the model against a measured record: residuals, diagnosis, effect fits, report and model file."""
     from .calibrate import calibrate as run_calibration

@@ -11,7 +11,14 @@ effects of :data:`damadics_bench.effects.EFFECTS` on a fit window and judge them
 """
 
 from .pipeline import Calibration, calibrate
-from .records import ColumnMap, Record, load_column_map, read_lublin_daily, read_record, record_from_frame
+from .records import (
+    ColumnMap,
+    Record,
+    load_column_map,
+    read_lublin_daily,
+    read_record,
+    record_from_frame,
+)
 from .report import write_report
 
 __all__ = ["Calibration", "ColumnMap", "Record", "calibrate", "load_column_map", "read_lublin_daily", "read_record",

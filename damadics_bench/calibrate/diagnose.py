@@ -31,6 +31,8 @@ PEAK_RATIO = 6.0
 PEAK_MIN_RMS = 0.1
 #: Motion threshold of the direction-conditioned means [% of span per s], above the 0.1 % quantisation of X.
 MOTION_PCT_PER_S = 0.1
+#: Lags of the cross-correlations of a residual with its candidate regressors [samples].
+REG_LAGS = 10
 #: A correlation counts as a finding above this magnitude.
 CORR_FINDING = 0.2
 #: A broad band counts as structure when its smoothed level stands this far above the spectrum's median and it
@@ -79,6 +81,19 @@ def best_lag(measured: np.ndarray, model: np.ndarray, max_lag: int = MAX_LAG) ->
         if c > best[0]:
             best = (c, lag)
     return {"lag": int(best[1]), "corr": float(best[0]), "corr_at_0": at0}
+
+
+def cross_correlation(e: np.ndarray, reg: np.ndarray, max_lag: int = REG_LAGS) -> dict:
+    """corr(e(t), reg(t - lag)) at lag 0 and where its magnitude is largest within +-max_lag samples."""
+    best = (0.0, 0)
+    for lag in range(-max_lag, max_lag + 1):
+        if lag >= 0:
+            c = _corr(e[lag:], reg[:len(reg) - lag])
+        else:
+            c = _corr(e[:lag], reg[-lag:])
+        if abs(c) > abs(best[0]):
+            best = (c, lag)
+    return {"at_0": _corr(e, reg), "largest": float(best[0]), "lag": int(best[1])}
 
 
 def regressors(record: Record, mask: np.ndarray) -> dict[str, np.ndarray]:
@@ -143,7 +158,7 @@ def peaks(e: np.ndarray, sample_time_s: float, name: str, reference: np.ndarray 
     background = np.maximum(median_filter(p, size=15, mode="nearest"), 1e-30)
     ref_line = None
     if reference is not None:
-        fr, pr = spectrum(reference, sample_time_s)
+        _fr, pr = spectrum(reference, sample_time_s)
         ref_line = pr / np.maximum(median_filter(pr, size=15, mode="nearest"), 1e-30)
     found, _ = sps.find_peaks(p / background, height=PEAK_RATIO)
     out = []
@@ -225,6 +240,7 @@ def diagnose(record: Record, model: dict, res: dict, mask: dict, params: Actuato
             "whiteness": ljung_box(e),
             "alignment": best_lag(meas, np.where(m, model[s], np.nan)),
             "correlations": {k: _corr(e, v) for k, v in reg.items()},
+            "cross_correlations": {k: cross_correlation(e, v) for k, v in reg.items()},
             "map_X": static_map(e, reg["X"]),
             "map_CV": static_map(e, reg["CV"]),
             "direction": direction_means(e, reg["direction"]),

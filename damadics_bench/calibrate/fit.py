@@ -1,8 +1,9 @@
 """Fitting the candidate effects, ranking them and choosing a combination.
 
 Each candidate's parameters are fitted on the fit window, in coordinates normalised to [0, 1] over the effect's
-bounds: a scrambled Sobol design of 4-16 points (plus the switched-off point) picks the start, then bounded
-Nelder-Mead refines it (derivative-free, because backlash, dead zones and friction make the error surface kinked).
+bounds: a scrambled Sobol design of 4-16 points (plus the switched-off point) picks the start, a few Gauss-Newton
+steps (scipy least_squares, fast where the error surface is smooth) and bounded Nelder-Mead (derivative-free, for
+the kinks that backlash, dead zones and friction put in the surface) refine it.
 Scan periods are profiled over multiples of the record's sample time (:data:`ON_SAMPLE_GRID`).
 
 The objective is the Gaussian log-likelihood of the fit-window residuals with one variance per signal, written
@@ -10,11 +11,11 @@ relative to the reference model: ``J = sum_s (n_s / N) ln(MSE_s / MSE_s,ref)`` (
 for 10 % less mean-square error). The same likelihood gives AIC and BIC with the effect's parameter count.
 
 Candidates are judged on the held-out window by the geometric mean over X and F of RMS / RMS_ref (1 for the
-reference model) and ranked by it. Selection is greedy and forward (:func:`select`): the candidates that improved
-on their own are tried in rank order, each new effect fitted with the chosen ones held; it is kept when the
-held-out ratio falls by at least ``MARGIN``, the held-out RMS of X or F by at least ``ABS_MARGIN_PCT`` and BIC
-falls. Joint refits (Gauss-Newton with scipy's least_squares, then Nelder-Mead) keep the comparisons fair. An
-effect that does not improve the held-out error is never selected.
+reference model) and ranked by it. Selection is greedy forward selection (:func:`select`): starting from the best
+candidate, each round fits every remaining candidate with the chosen ones held and keeps the one that lowers the
+held-out error most, if the held-out ratio falls by at least ``MARGIN``, the held-out RMS of X or F by at least
+``ABS_MARGIN_PCT`` and BIC falls. Joint refits (Gauss-Newton with scipy's least_squares) keep the comparisons
+fair. An effect that does not improve the held-out error is never selected.
 """
 
 from __future__ import annotations
@@ -63,6 +64,8 @@ class Problem:
 XATOL, FATOL = 5e-3, 1e-4
 
 
+#: Gauss-Newton iterations (scipy least_squares 'trf', forward differences) between the screen and Nelder-Mead.
+GN_STEPS = 5
 #: Sobol points of the start screen per fitted parameter (rounded up to a power of two).
 SCREEN_PER_PARAMETER = 4
 #: ActuatorParams fields whose values are scan periods: fitted only on multiples of the record's sample time. A
@@ -115,7 +118,7 @@ class Evaluator:
         self.base = get_model(problem.base)
         w = problem.windows
         self.fit_stop = w.fit_s[1]
-        n_fit = int(round(self.fit_stop / self.record.sample_time_s))
+        n_fit = round(self.fit_stop / self.record.sample_time_s)
         self.fit_mask = {s: w.mask(self.record, "fit", s)[:n_fit] for s in OUTPUT_SIGNALS}
         self.held_mask = {s: w.mask(self.record, "held", s) for s in OUTPUT_SIGNALS}
         n = {s: int(self.fit_mask[s].sum()) for s in OUTPUT_SIGNALS}
@@ -169,14 +172,21 @@ def fit(ev: Evaluator, names, *, fixed=None, start=None, screen=True, step=0.2, 
     space = Space(names)
     cache: dict[tuple, tuple[float, dict]] = {}
 
-    def f(u):
+    scale = {s: 1.0 / math.sqrt(max(ev.problem.ref_mse_fit[s], 1e-12)) for s in OUTPUT_SIGNALS}
+
+    def run(u):
         u = np.clip(u, 0.0, 1.0)
         key = tuple(np.round(u, 6))
         if key not in cache:
-            values = {**fixed, **space.values(u)}
-            mse = ev.fit_mse(values)
-            cache[key] = (ev.objective(mse), mse)
-        return cache[key][0]
+            e, mse = ev.fit_residuals({**fixed, **space.values(u)})
+            cache[key] = (ev.objective(mse), mse, np.concatenate([e[s] * scale[s] for s in OUTPUT_SIGNALS]))
+        return cache[key]
+
+    def f(u):
+        return run(u)[0]
+
+    def r(u):
+        return run(u)[2]
 
     u0 = space.unit(start)
     grid = [i for i, (_, p) in enumerate(space.params) if p.field in ON_SAMPLE_GRID]
@@ -195,45 +205,52 @@ def fit(ev: Evaluator, names, *, fixed=None, start=None, screen=True, step=0.2, 
         base = u0.copy()
         for i, v in zip(grid, combo):
             base[i] = v
-        u, j = _search(f, base, free, screen=screen, step=step, tight=tight)
+        u, j = _search(f, r, base, free, screen=screen, step=step, tight=tight)
         if j < best_j:
             best_u, best_j = u, j
-    j, mse = cache[tuple(np.round(np.clip(best_u, 0.0, 1.0), 6))]
+    j, mse, _ = cache[tuple(np.round(np.clip(best_u, 0.0, 1.0), 6))]
     values = {**fixed, **space.values(best_u)}
     return {"values": values, "objective": j, "mse_fit": mse, "evaluations": len(cache)}
 
 
-def _search(f, base, free, *, screen, step, tight):
-    """Minimise ``f`` over the coordinates ``free`` of ``base``: Sobol screen, then bounded Nelder-Mead."""
+def _search(f, r, base, free, *, screen, step, tight):
+    """Minimise ``f`` over the coordinates ``free`` of ``base``: Sobol screen, a few Gauss-Newton steps on the
+    residual vector ``r`` (fast where the surface is smooth), then bounded Nelder-Mead (for the kinks)."""
     k = len(free)
     if k == 0:
         return base, f(base)
 
-    def g(v):
+    def full(v):
         u = base.copy()
-        u[free] = v
-        return f(u)
+        u[free] = np.clip(v, 0.0, 1.0)
+        return u
 
     best_v = base[free].copy()
-    best_j = g(best_v)
+    best_j = f(full(best_v))
     if screen:
-        for v in qmc.Sobol(d=k, scramble=True, seed=12345).random_base2(int(math.ceil(math.log2(SCREEN_PER_PARAMETER * k)))):
-            j = g(v)
+        for v in qmc.Sobol(d=k, scramble=True, seed=12345).random_base2(
+                math.ceil(math.log2(SCREEN_PER_PARAMETER * k))):
+            j = f(full(v))
             if j < best_j:
                 best_v, best_j = v, j
+    nm_fev = (25 if tight else 20) * (1 + k)
+    sol = least_squares(lambda v: r(full(v)), best_v, bounds=(0.0, 1.0), method="trf", diff_step=2e-3,
+                        max_nfev=GN_STEPS)
+    j = f(full(sol.x))
+    if j < best_j:
+        best_v, best_j = np.clip(sol.x, 0.0, 1.0), j
+        nm_fev, step = nm_fev // 4, min(step, 0.05)  # Nelder-Mead only polishes what Gauss-Newton found
     simplex = [best_v]
     for i in range(k):  # steps into the box, towards its wider side
         v = best_v.copy()
         v[i] = v[i] + step if v[i] + step <= 1.0 or v[i] < 0.5 else v[i] - step
         simplex.append(np.clip(v, 0.0, 1.0))
-    opt = minimize(g, best_v, method="Nelder-Mead", bounds=[(0.0, 1.0)] * k,
+    opt = minimize(lambda v: f(full(v)), best_v, method="Nelder-Mead", bounds=[(0.0, 1.0)] * k,
                    options={"initial_simplex": np.array(simplex), "xatol": XATOL / (4 if tight else 1),
-                            "fatol": FATOL / (4 if tight else 1), "maxfev": (25 if tight else 20) * (1 + k)})
+                            "fatol": FATOL / (4 if tight else 1), "maxfev": nm_fev})
     if opt.fun < best_j:
-        best_v, best_j = np.clip(opt.x, 0.0, 1.0), g(np.clip(opt.x, 0.0, 1.0))
-    u = base.copy()
-    u[free] = best_v
-    return u, best_j
+        best_v, best_j = np.clip(opt.x, 0.0, 1.0), f(full(opt.x))
+    return full(best_v), best_j
 
 
 def evaluate_candidate(ev: Evaluator, names, fit_result: dict, k_total: int) -> dict:
@@ -316,11 +333,11 @@ def _trial(problem: Problem, name: str, chosen: dict, start: dict) -> dict:
 def select(problem: Problem, ranking: list[dict], reference: dict, margin: float = MARGIN, executor=None) -> dict:
     """Greedy combination of the ranked candidates; returns the chosen values, the steps and the final state.
 
-    Only candidates that improved on their own (by the margins of :func:`improves`) are tried, in rank order. The
-    best is refitted first (Gauss-Newton), so that a trial is never credited with what a better fit of the effects
-    already chosen would have given. A trial fits the new effect with the chosen ones held; the first in rank order
-    that improves is kept, everything kept is refitted jointly, and the candidates ranked below it are tried again.
-    The trials of one round are independent and run on ``executor`` when given.
+    Only candidates that improved on their own (by the margins of :func:`improves`) are tried. The best is kept
+    and refitted (Gauss-Newton), so that a trial is never credited with what a better fit of the effects already
+    chosen would have given. Then, round by round, every remaining candidate is fitted with the chosen effects held
+    (the trials of a round are independent and run on ``executor`` when given); the one that lowers the held-out
+    error most is kept if it passes the margins, everything kept is refitted jointly, and the next round starts.
     """
     ev = Evaluator(problem)
     steps = []
@@ -347,23 +364,23 @@ def select(problem: Problem, ranking: list[dict], reference: dict, margin: float
         args = ([problem] * len(pending), [c["effect"] for c in pending], [chosen] * len(pending),
                 [c["values"][c["effect"]] for c in pending])
         trials = list(executor.map(_trial, *args)) if executor is not None else list(map(_trial, *args))
-        kept = None
+        verdicts = [improves(trial, current, margin) for trial in trials]
+        passing = [i for i, (ok, _) in enumerate(verdicts) if ok]
+        best = min(passing, key=lambda i: trials[i]["ratio"]) if passing else None
         for i, (cand, trial) in enumerate(zip(pending, trials)):
-            ok, why = improves(trial, current, margin)
-            step = {"effect": cand["effect"], "accepted": bool(ok), "ratio": trial["ratio"],
-                    "delta_bic": trial["bic"] - current["bic"], "time_s": trial["time_s"],
-                    "reason": f"added to {'+'.join(chosen)}: {why}"}
-            steps.append(step)
-            if ok:
-                kept = i
-                t0 = time.perf_counter()
-                current = _refit(ev, list(trial["values"]), trial["values"], trial)
-                step["reason"] += f"; all refitted jointly: ratio {current['ratio']:.3f}"
-                step["time_s"] += time.perf_counter() - t0
-                break
-        if kept is None:
+            ok, why = verdicts[i]
+            note = "" if i == best or not ok else f"; passes, but {pending[best]['effect']} does better"
+            steps.append({"effect": cand["effect"], "accepted": i == best, "ratio": trial["ratio"],
+                          "delta_bic": trial["bic"] - current["bic"], "time_s": trial["time_s"],
+                          "reason": f"added to {'+'.join(chosen)}: {why}{note}"})
+        if best is None:
             break
-        pending = pending[kept + 1:]
+        t0 = time.perf_counter()
+        current = _refit(ev, list(trials[best]["values"]), trials[best]["values"], trials[best])
+        step = next(st for st in reversed(steps) if st["effect"] == pending[best]["effect"])
+        step["reason"] += f"; all refitted jointly: ratio {current['ratio']:.3f}"
+        step["time_s"] += time.perf_counter() - t0
+        pending = [c for i, c in enumerate(pending) if i != best]
     return {"values": {n: dict(v) for n, v in current["values"].items()}, "steps": steps, "final": current}
 
 
@@ -387,7 +404,7 @@ def polish(ev: Evaluator, names, start, *, iterations: int = 6) -> dict:
     space = Space(names)
     u0 = space.unit(start)
     free = [i for i, (_, p) in enumerate(space.params) if p.field not in ON_SAMPLE_GRID]
-    e0, mse0 = ev.fit_residuals(space.values(u0))
+    _e0, mse0 = ev.fit_residuals(space.values(u0))
     scale = {s: 1.0 / math.sqrt(max(mse0[s], 1e-12)) for s in OUTPUT_SIGNALS}
     seen: dict[tuple, dict] = {}
 

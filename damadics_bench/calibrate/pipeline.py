@@ -11,7 +11,15 @@ from ..effects import EFFECTS, CalibratedModel, get_effect
 from ..errors import InputDataError
 from ..physics.parameters import get_model
 from .diagnose import diagnose
-from .fit import MARGIN, Evaluator, Problem, fit_candidates, model_params, select, worker_pool
+from .fit import (
+    MARGIN,
+    Evaluator,
+    Problem,
+    fit_candidates,
+    model_params,
+    select,
+    worker_pool,
+)
 from .records import OUTPUT_SIGNALS, Record
 from .residuals import Windows, residuals, simulate_record, split_windows, window_stats
 

@@ -34,7 +34,7 @@ def plot_all(cal, out_dir: Path) -> dict[str, str]:
     files = {}
 
     first = int(np.flatnonzero(cal.windows.held)[0])
-    zoom = slice(first, min(len(t), first + int(round(LOOP_S / cal.record.sample_time_s))))
+    zoom = slice(first, min(len(t), first + round(LOOP_S / cal.record.sample_time_s)))
     fig, axes = plt.subplots(2, 2, figsize=(13, 6.5), gridspec_kw={"width_ratios": [2, 1]})
     for row, s in enumerate(OUTPUT_SIGNALS):
         for ax, part in ((axes[row, 0], slice(None)), (axes[row, 1], zoom)):
@@ -67,7 +67,7 @@ def plot_all(cal, out_dir: Path) -> dict[str, str]:
     # X against CV over a short stretch of the held-out window: the loops of the positioner are visible there
     held = cal.windows.held
     first = int(np.flatnonzero(held)[0])
-    seg = slice(first, min(len(t), first + int(round(LOOP_S / cal.record.sample_time_s))))
+    seg = slice(first, min(len(t), first + round(LOOP_S / cal.record.sample_time_s)))
     cv = cal.record.inputs["CV"][seg]
     fig, axes = plt.subplots(1, 3, figsize=(13, 4.6), sharex=True, sharey=True)
     for ax, (x, color, title) in zip(axes, ((cal.record.outputs["X"], "k", "measured"),

@@ -225,9 +225,9 @@ class Record:
         """The inputs as scenario terms (tables interpolated linearly in time)."""
         return {name: [Table(self.t, self.inputs[name])] for name in INPUT_SIGNALS}
 
-    def head(self, n: int) -> "Record":
+    def head(self, n: int) -> Record:
         """The first ``n`` samples as a record of its own."""
-        cut = lambda d: {k: v[:n].copy() for k, v in d.items()}  # noqa: E731
+        cut = lambda d: {k: v[:n].copy() for k, v in d.items()}
         return Record(self.source, self.map_id, self.t[:n].copy(), self.sample_time_s, cut(self.inputs),
                       cut(self.outputs), cut(self.usable), self.t_offset_s, dict(self.counts))
 
@@ -251,7 +251,7 @@ def _read_frame(path: Path, cmap: ColumnMap) -> pd.DataFrame:
         raise
     except (OSError, ValueError, pd.errors.ParserError) as exc:
         raise InputDataError(f"record {path}: cannot read as {fmt} ({exc})") from None
-    except Exception as exc:  # pyarrow raises its own types for broken Parquet files
+    except Exception as exc:  # noqa: BLE001  (pyarrow raises its own types for broken Parquet files)
         raise InputDataError(f"record {path}: cannot read as {fmt} ({type(exc).__name__}: {exc})") from None
 
 
@@ -322,10 +322,10 @@ def record_from_frame(frame: pd.DataFrame, cmap: ColumnMap, source: str = "<fram
         v[idx] = _numeric(frame, spec.column, name, where) * spec.scale + spec.offset
         raw[name] = v
     t = np.arange(n) * step
-    counts = {"rows": int(len(frame)), "samples": n, "missing_rows": int(n - len(frame)), "sample_time_s": step,
+    counts = {"rows": len(frame), "samples": n, "missing_rows": int(n - len(frame)), "sample_time_s": step,
               "max_input_gap_s": cmap.max_input_gap_s, "settle_s": cmap.settle_s}
     excluded = np.zeros(n, dtype=bool)
-    settle = int(round(cmap.settle_s / step))
+    settle = round(cmap.settle_s / step)
     inputs = {}
     for name in INPUT_SIGNALS:
         v = raw[name]

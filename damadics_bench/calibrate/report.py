@@ -9,6 +9,7 @@ from pathlib import Path
 
 from ..effects import get_effect, write_model_file
 from ..errors import InputDataError
+from .fit import ABS_MARGIN_PCT
 from .records import OUTPUT_SIGNALS
 
 REPORT_KIND = "damadics-calibration/1"
@@ -67,7 +68,8 @@ def report_dict(cal, model_file: str = "model.yaml", figures: dict | None = None
         "before": _stats(cal.before), "after": _stats(cal.after),
         "before_fit_window": _stats(cal.before_fit), "after_fit_window": _stats(cal.after_fit),
         "ranking": ranking,
-        "selection": {"margin": cal.margin, "reference_bic": reference_bic, "steps": cal.selection["steps"]},
+        "selection": {"margin": cal.margin, "abs_margin_pct": ABS_MARGIN_PCT, "reference_bic": reference_bic,
+                      "steps": cal.selection["steps"]},
         "selected": cal.selected,
         "parameters": cal.parameters,
         "residual": cal.residual_summary(),
@@ -92,16 +94,17 @@ def _num(v, fmt=".2f"):
 def markdown(doc: dict) -> str:
     rec, w = doc["record"], doc["windows"]
     c = rec["counts"]
-    lines = [f"# Calibration of {doc['base']} against `{Path(rec['source']).name}`", ""]
-    lines += [f"Record: `{rec['source']}` (map `{rec['map']}`), {rec['samples']} samples at {rec['sample_time_s']:g} s "
-              f"({rec['duration_s']:g} s; first row at t = {rec['t_offset_s']:g} s in the file).",
-              f"Gaps: {c['missing_rows']} grid rows missing; inputs interpolated over NaN runs up to "
-              f"{c['max_input_gap_s']:g} s, longer runs bridged and left out with {c['settle_s']:g} s settling "
-              f"({c['excluded_by_input_gaps']} samples); "
-              + ", ".join(f"{s}: {c[s]['nan']} NaN" for s in ("CV", "P1", "P2", "T1", "X", "F")) + ".",
-              f"Windows: start-up skipped to {w['fit_s'][0]:g} s, fit {w['fit_s'][0]:g}–{w['fit_s'][1]:g} s, "
-              f"held-out {w['held_out_s'][0]:g}–{w['held_out_s'][1]:g} s. Errors are measured − model in % of span; "
-              f"'> 7.5 %' is the share of samples beyond DABLib's 7.5 % validation limit.", ""]
+    record = (f"Record: `{rec['source']}` (map `{rec['map']}`), {rec['samples']} samples at "
+              f"{rec['sample_time_s']:g} s ({rec['duration_s']:g} s; first row at t = {rec['t_offset_s']:g} s in "
+              f"the file).")
+    gaps = (f"Gaps: {c['missing_rows']} grid rows missing; inputs interpolated over NaN runs up to "
+            f"{c['max_input_gap_s']:g} s, longer runs bridged and left out with {c['settle_s']:g} s settling "
+            f"({c['excluded_by_input_gaps']} samples); "
+            + ", ".join(f"{s}: {c[s]['nan']} NaN" for s in ("CV", "P1", "P2", "T1", "X", "F")) + ".")
+    windows = (f"Windows: start-up skipped to {w['fit_s'][0]:g} s, fit {w['fit_s'][0]:g}–{w['fit_s'][1]:g} s, "
+               f"held-out {w['held_out_s'][0]:g}–{w['held_out_s'][1]:g} s. Errors are measured − model in % of "
+               f"span; '> 7.5 %' is the share of samples beyond DABLib's 7.5 % validation limit.")
+    lines = [f"# Calibration of {doc['base']} against `{Path(rec['source']).name}`", "", record, gaps, windows, ""]
     lines += ["## Before and after (held-out window)", ""]
     rows = []
     for s in OUTPUT_SIGNALS:
@@ -121,6 +124,17 @@ def markdown(doc: dict) -> str:
              ", ".join(f["points_to"]) or "no library effect", f["text"])
             for f in doc["diagnosis"]["before"]["findings"]]
     lines += _table(("finding", "signal", "value", "unit", "significant", "points to", "what it says"), rows)
+    sig = doc["diagnosis"]["before"]["signals"]
+    lines += ["", ("Cross-correlation of the residuals with candidate regressors (at lag 0; the largest within "
+                  "±10 samples and its lag, > 0: the residual follows the regressor):"), ""]
+    rows = []
+    for reg in sig["X"]["cross_correlations"]:
+        cells = [reg]
+        for s in OUTPUT_SIGNALS:
+            cc = sig[s]["cross_correlations"][reg]
+            cells += [_num(cc["at_0"], "+.2f"), f"{_num(cc['largest'], '+.2f')} ({cc['lag']:+d})"]
+        rows.append(cells)
+    lines += _table(("regressor", "X at 0", "X largest (lag)", "F at 0", "F largest (lag)"), rows)
     lines += ["", "## Candidates (each fitted alone on the fit window, judged on the held-out window)", ""]
     rows = [(r["rank"], r["effect"], ", ".join(f"{k} = {v:.4g}" for k, v in r["parameters"].items())
              + (f" (at bound: {', '.join(r['at_bound'])})" if r["at_bound"] else ""),
@@ -130,8 +144,10 @@ def markdown(doc: dict) -> str:
     lines += _table(("rank", "effect", "fitted parameters", "held-out RMS X [%]", "held-out RMS F [%]",
                      "held-out ratio", "ΔBIC", "runs", "fit time [s]"), rows)
     sel = doc["selection"]
-    lines += ["", f"## Selection (greedy; an effect is kept when the held-out ratio falls by ≥ "
-                  f"{100 * sel['margin']:g} % and BIC falls)", ""]
+    title = (f"## Selection (forward, greedy; an effect is kept when the held-out ratio falls by ≥ "
+             f"{100 * sel['margin']:g} %, the RMS of X or F by ≥ {sel['abs_margin_pct']:g} % of span, and BIC "
+             f"falls)")
+    lines += ["", title, ""]
     lines += _table(("effect", "kept", "why"), [(s["effect"], "yes" if s["accepted"] else "no", s["reason"])
                                                 for s in sel["steps"]])
     chosen = ", ".join(f"`{n}` ({', '.join(f'{k} = {v:.4g}' for k, v in doc['parameters'][n].items())})"
@@ -150,12 +166,14 @@ def markdown(doc: dict) -> str:
     else:
         lines += ["No spectral line stands out of the residual spectra."]
     for b in res["bands"]:
-        lines += ["", f"{b['signal']}: {100 * b['share']:.0f} % of the residual variance ({b['rms']:.2f} % RMS) lies in "
-                      f"{b['from_hz']:.3f}–{b['to_hz']:.3f} Hz (maximum at {b['frequency_hz']:.3f} Hz)."]
+        text = (f"{b['signal']}: {100 * b['share']:.0f} % of the residual variance ({b['rms']:.2f} % RMS) lies "
+                f"in {b['from_hz']:.3f}–{b['to_hz']:.3f} Hz (maximum at {b['frequency_hz']:.3f} Hz).")
+        lines += ["", text]
     lines += [""] + [f"- {f['text']}" for f in res["unexplained"]] + [""]
     t = doc["timing"]
-    lines += [f"Time: {t['total_s']:.1f} s in all; candidate fits {t['candidates_s']:.1f} s "
-              f"({t['jobs']} processes), selection {t['selection_s']:.1f} s.", ""]
+    timing = (f"Time: {t['total_s']:.1f} s in all; candidate fits {t['candidates_s']:.1f} s "
+              f"({t['jobs']} processes), selection {t['selection_s']:.1f} s.")
+    lines += [timing, ""]
     return "\n".join(lines)
 
 

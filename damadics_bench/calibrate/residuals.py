@@ -85,7 +85,7 @@ def error_stats(e: np.ndarray) -> dict:
         return {"mean": float("nan"), "rms": float("nan"), "max": float("nan"), "share_over_7_5": float("nan"),
                 "n": 0}
     return {"mean": float(e.mean()), "rms": float(np.sqrt(np.mean(e * e))), "max": float(np.abs(e).max()),
-            "share_over_7_5": float(PCT * np.mean(np.abs(e) > LIMIT_PCT)), "n": int(len(e))}
+            "share_over_7_5": float(PCT * np.mean(np.abs(e) > LIMIT_PCT)), "n": len(e)}
 
 
 def window_stats(res: dict[str, np.ndarray], mask: np.ndarray) -> dict[str, dict]:

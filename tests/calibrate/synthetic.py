@@ -6,7 +6,6 @@ it, and the calibration is told nothing about how it was made.
 
 from __future__ import annotations
 
-import numpy as np
 import pandas as pd
 
 from damadics_bench.calibrate import load_column_map, record_from_frame

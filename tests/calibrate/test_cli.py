@@ -53,7 +53,7 @@ def test_calibrate_writes_the_report(calibrated):
 
 
 def test_a_scenario_can_use_the_calibrated_model(calibrated, tmp_path):
-    result, record, out = calibrated
+    result, _record, out = calibrated
     assert result.exit_code == 0, result.output
     model = yaml.safe_load((out / "model.yaml").read_text())
     assert model["kind"] == "damadics-model/1" and list(model["effects"]) == ["valve_characteristic"]
@@ -74,11 +74,11 @@ def good_frame():
 
 @pytest.mark.parametrize("change, message", [
     (lambda f: f.drop(columns="P2_kPa"), "column 'P2_kPa' (mapped to P2) is not in the file"),
-    (lambda f: f.assign(X_percent=["stuck"] * len(f)), "column 'X_percent' (X) must hold numbers; data row 1 holds "
-                                                       "'stuck'"),
+    (lambda f: f.assign(X_percent=["stuck"] * len(f)), ("column 'X_percent' (X) must hold numbers; data row 1 holds "
+                                                       "'stuck'")),
     (lambda f: f.assign(t_s=f["t_s"].to_numpy()[::-1]), "time column 't_s' must increase from row to row"),
-    (lambda f: f.iloc[:500], "the fit window (60 s start-up skipped, then 190 s to the split at 250 s) and the "
-                             "held-out window (250 s) must each last at least 300 s"),
+    (lambda f: f.iloc[:500], ("the fit window (60 s start-up skipped, then 190 s to the split at 250 s) and the "
+                             "held-out window (250 s) must each last at least 300 s")),
     (lambda f: f.assign(F_t_per_h=np.nan), "column 'F_t_per_h' (F) holds no values (every sample is NaN)"),
     (lambda f: f.assign(T1_degC=np.nan), "column 'T1_degC' (T1) holds no values (every sample is NaN)"),
 ])
@@ -96,8 +96,8 @@ def test_bad_records_give_one_message(tmp_path, good_frame, change, message):
 
 @pytest.mark.parametrize("args, message", [
     (["--map", "lublin-actuator"], "no such file or shipped map (did you mean lublin-actuator3?)"),
-    (["--map", "lublin-actuator3", "--effects", "stick_slip"], "unknown effect 'stick_slip' (did you mean "
-                                                               "stick_slip_friction?)"),
+    (["--map", "lublin-actuator3", "--effects", "stick_slip"], ("unknown effect 'stick_slip' (did you mean "
+                                                               "stick_slip_friction?)")),
 ])
 def test_bad_options_give_one_message(tmp_path, good_frame, args, message):
     path = tmp_path / "rec.csv"

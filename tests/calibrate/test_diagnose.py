@@ -6,8 +6,20 @@ import numpy as np
 import pytest
 
 from damadics_bench.calibrate import load_column_map, read_record, record_from_frame
-from damadics_bench.calibrate.diagnose import best_lag, direction_means, ljung_box, peaks, static_map, valve_alone
-from damadics_bench.calibrate.residuals import error_stats, residuals, simulate_record, split_windows
+from damadics_bench.calibrate.diagnose import (
+    best_lag,
+    direction_means,
+    ljung_box,
+    peaks,
+    static_map,
+    valve_alone,
+)
+from damadics_bench.calibrate.residuals import (
+    error_stats,
+    residuals,
+    simulate_record,
+    split_windows,
+)
 from damadics_bench.physics.parameters import DABLIB_1_22
 from tests.conftest import shared_data
 
@@ -57,6 +69,7 @@ def test_static_map_and_direction_means():
     x = RNG.uniform(50, 75, 2000)
     e = 0.1 * (x - 62.5) + 0.05 * RNG.standard_normal(2000)
     m = static_map(e, x)
+    # 2000 samples with noise 0.05 against a 25 % spread of x: the slope's standard error is ~0.3 % of it
     assert m["slope"] == pytest.approx(0.1, rel=0.02)
     assert m["spread"] == pytest.approx(0.1 * 25 * 7 / 8, rel=0.1)  # 8 quantile bins: centres span 7/8 of the range
     motion = np.sign(RNG.standard_normal(2000))

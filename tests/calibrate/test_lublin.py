@@ -6,7 +6,6 @@ One calibration with every candidate effect of the catalogue, on two processes, 
 from __future__ import annotations
 
 import json
-import os
 
 import numpy as np
 import pandas as pd
@@ -36,7 +35,7 @@ def calibrated(tmp_path_factory):
 def independent():
     """The reference model run the way the simulator's own validation runs it: a scenario with file inputs."""
     path = str(shared_data(LUBLIN))
-    col = lambda c, scale=1.0: {"file": {"path": path, "column": c, "time_column": "t_s", "scale": scale}}  # noqa
+    col = lambda c, scale=1.0: {"file": {"path": path, "column": c, "time_column": "t_s", "scale": scale}}
     sc = scenario_from_dict({"id": "lublin-independent", "duration_s": 3600, "sample_time_s": 1.0, "noise": False,
                              "inputs": {"CV": col("CV_percent", 0.01), "P1": col("P1_kPa", 1000.0),
                                         "P2": col("P2_kPa", 1000.0), "T1": col("T1_degC")}})
@@ -71,6 +70,7 @@ def test_before_agrees_with_the_simulator_validation(calibrated, independent):
         assert b["max"] == pytest.approx(np.abs(e).max(), abs=1e-9)
         assert b["share_over_7_5"] == pytest.approx(100 * np.mean(np.abs(e) > 7.5), abs=1e-9)
     # and the halves are consistent with the whole: the mean square of the hour is the average of its parts
+    # (0.05: the printed digits of §9.2-2 again)
     fit = full & ~held
     for s, ref in (("X", 1.96), ("F", 5.2)):
         ms = (doc["before_fit_window"][s]["rms"] ** 2 * fit.sum() + doc["before"][s]["rms"] ** 2 * held.sum())
@@ -79,7 +79,7 @@ def test_before_agrees_with_the_simulator_validation(calibrated, independent):
 
 @pytest.mark.parametrize("signal", ["X", "F"])
 def test_after_is_lower_on_the_held_out_half(calibrated, signal):
-    cal, _, doc = calibrated
+    _cal, _, doc = calibrated
     assert doc["selected"], "the calibration should find something on the real record"
     assert doc["after"][signal]["rms"] < doc["before"][signal]["rms"]
 
@@ -97,14 +97,15 @@ def test_selected_effects_are_plausible(calibrated):
 
 
 def test_ranking_covers_every_candidate_within_the_budget(calibrated):
-    cal, _, doc = calibrated
+    _cal, _, doc = calibrated
     assert [r["effect"] for r in doc["ranking"]] != []
     assert sorted(r["effect"] for r in doc["ranking"]) == sorted(e.name for e in EFFECTS)
     ratios = [r["held_out_ratio"] for r in doc["ranking"]]
     assert ratios == sorted(ratios)  # best first
     for r in doc["ranking"]:
         assert r["fit_time_s"] > 0 and {"rms_X", "rms_F", "bic", "aic", "parameters"} <= set(r)
-    assert doc["timing"]["total_s"] <= BUDGET_S * (1 if os.cpu_count() >= 2 else 2)
+    assert doc["timing"]["jobs"] == 2
+    assert doc["timing"]["total_s"] <= BUDGET_S
 
 
 def test_what_stays_unexplained_is_reported(calibrated):
@@ -121,7 +122,7 @@ def test_what_stays_unexplained_is_reported(calibrated):
 
 
 def test_report_files(calibrated):
-    cal, paths, doc = calibrated
+    _cal, paths, doc = calibrated
     folder = paths["json"].parent
     for name in ("signals.png", "residuals.png", "x_cv_loops.png", "residual_spectrum.png"):
         assert (folder / name).stat().st_size > 10_000

@@ -7,8 +7,17 @@ import pandas as pd
 import pytest
 import yaml
 
-from damadics_bench.calibrate import load_column_map, read_lublin_daily, read_record, record_from_frame
-from damadics_bench.calibrate.records import LUBLIN_ACTUATORS, LUBLIN_DAILY_COLUMNS, shipped_map_names
+from damadics_bench.calibrate import (
+    load_column_map,
+    read_lublin_daily,
+    read_record,
+    record_from_frame,
+)
+from damadics_bench.calibrate.records import (
+    LUBLIN_ACTUATORS,
+    LUBLIN_DAILY_COLUMNS,
+    shipped_map_names,
+)
 from damadics_bench.calibrate.residuals import split_windows
 from damadics_bench.errors import InputDataError
 from tests.conftest import shared_data
@@ -130,8 +139,8 @@ def _frame(**changes):
      r"column 'CV_percent' \(CV\) must hold numbers; data row 6 holds 'open' \(1 such values\)"),
     # time going backwards
     (lambda tmp: (_frame(t_s=np.r_[np.arange(600.0), np.arange(599.0, 1199.0)]), None),
-     r"time column 't_s' must increase from row to row; data row 601 \(t = 599 s\) follows data row 600 "
-     r"\(t = 599 s\)"),
+     (r"time column 't_s' must increase from row to row; data row 601 \(t = 599 s\) follows data row 600 "
+     r"\(t = 599 s\)")),
     # every sample of an output missing
     (lambda tmp: (_frame(F_t_per_h=np.nan), None), r"column 'F_t_per_h' \(F\) holds no values"),
     # every sample of an input missing

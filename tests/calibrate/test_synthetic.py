@@ -44,7 +44,7 @@ def test_an_undeclared_effect_is_found(name, pool):
     assert visible, f"{name} at {INJECTED[name]} should change the record beyond the noise"
     assert cal.ranking[0]["effect"] == name, [(r["effect"], round(r["ratio"], 3)) for r in cal.ranking[:3]]
     assert cal.selected == [name]
-    for s in visible:
+    for s in visible:  # the criterion: the held-out RMS falls by at least half
         assert cal.after[s]["rms"] <= 0.5 * cal.before[s]["rms"], s
 
 
@@ -58,7 +58,7 @@ def test_two_effects_are_both_selected(pool):
 
 def test_a_disturbance_outside_the_library_is_reported_not_attributed(pool):
     # a 2 % amplitude oscillation at 0.05 Hz on the flow reading (a pulsating pump, say): no effect models it
-    disturbance = lambda t: 0.02 * np.sin(2 * np.pi * 0.05 * t)  # noqa: E731
+    disturbance = lambda t: 0.02 * np.sin(2 * np.pi * 0.05 * t)
     cal = calibrate(measured_record({}, duration_s=DURATION_S, f_disturbance=disturbance), executor=pool)
     assert cal.selected == []
     summary = cal.residual_summary()
