@@ -38,9 +38,9 @@ from ..physics.parameters import ActuatorParams, get_model
 from .records import OUTPUT_SIGNALS, Record
 from .residuals import Windows, error_stats, residuals, simulate_record
 
-#: A candidate (or the next effect of a combination) must lower the held-out error ratio by this fraction. Noise
-#: alone moves the ratio of a fitted effect by well under 1 % on half-hour windows (test_synthetic's effect-free
-#: record), real improvements on the Lublin hour are 3-20 %.
+#: A candidate (or the next effect of a combination) must lower the held-out error ratio by this fraction. On a
+#: record of the reference model with noise (test_synthetic, 7.5 min windows) fitted effects move it by under 0.5 %;
+#: the effects kept on the Lublin hour lower it by 3.5 % each.
 MARGIN = 0.02
 #: ... and lower the held-out RMS of X or F by at least this much [% of span]: a fifth of the transducer noise
 #: (sigma 0.14 %), so that refitting what is left near the noise floor never counts as an effect.

@@ -37,6 +37,18 @@ def _within_bounds(effect: str, values: dict) -> bool:
     return all(p.lower <= values[p.name] <= p.upper for p in get_effect(effect).parameters)
 
 
+def _at_bound(effect: str, values: dict) -> list[str]:
+    """Parameters fitted onto a bound of their range (within 0.5 % of it) other than their switched-off value: a
+    fit that wanted to go further than the effect allows."""
+    out = []
+    for p in get_effect(effect).parameters:
+        tol = 0.005 * (p.upper - p.lower)
+        v = values[p.name]
+        if min(v - p.lower, p.upper - v) <= tol and abs(v - p.off) > tol:
+            out.append(p.name)
+    return out
+
+
 def report_dict(cal, model_file: str = "model.yaml", figures: dict | None = None) -> dict:
     rec, w = cal.record, cal.windows
     ranking = []
@@ -49,8 +61,7 @@ def report_dict(cal, model_file: str = "model.yaml", figures: dict | None = None
             "fit_rms_X": math.sqrt(r["mse_fit"]["X"]), "fit_rms_F": math.sqrt(r["mse_fit"]["F"]),
             "evaluations": r["evaluations"], "fit_time_s": r["fit_time_s"],
             "within_bounds": _within_bounds(r["effect"], params),
-            "at_bound": [p.name for p in get_effect(r["effect"]).parameters
-                         if min(params[p.name] - p.lower, p.upper - params[p.name]) <= 0.005 * (p.upper - p.lower)],
+            "at_bound": _at_bound(r["effect"], params),
         })
     reference_bic = cal.reference_bic
     for row in ranking:
@@ -72,6 +83,7 @@ def report_dict(cal, model_file: str = "model.yaml", figures: dict | None = None
                       "steps": cal.selection["steps"]},
         "selected": cal.selected,
         "parameters": cal.parameters,
+        "selected_at_bound": {n: b for n in cal.selected if (b := _at_bound(n, cal.parameters[n]))},
         "residual": cal.residual_summary(),
         "diagnosis": {"before": {"window": "fit", **cal.diagnosis_before},
                       "after": {"window": "held-out", **cal.diagnosis_after}},
@@ -153,6 +165,10 @@ def markdown(doc: dict) -> str:
     chosen = ", ".join(f"`{n}` ({', '.join(f'{k} = {v:.4g}' for k, v in doc['parameters'][n].items())})"
                        for n in doc["selected"]) or "none: the reference model stands"
     lines += ["", f"Selected: {chosen}. Model file: `{doc['model']}`.", ""]
+    for name, params in doc["selected_at_bound"].items():
+        note = (f"Note: `{name}` has {', '.join(params)} on a bound of its range: the data asked for more than "
+                f"the effect allows, so it may stand in for something the library does not model.")
+        lines += [note, ""]
     res = doc["residual"]
     lines += ["## What stays unexplained (held-out window, calibrated model)", ""]
     lines += [f"Whiteness (Ljung–Box over {res['ljung_box']['X']['lags']} lags): "

@@ -94,6 +94,10 @@ def test_selected_effects_are_plausible(calibrated):
             assert p.lower <= values[p.name] <= p.upper, (name, p.name)
         row = next(r for r in doc["ranking"] if r["effect"] == name)
         assert row["within_bounds"] and row["held_out_ratio"] < 1.0
+        # a parameter pushed onto a bound (other than its switched-off value) is reported as such
+        pushed = [p.name for p in effect.parameters if min(values[p.name] - p.lower, p.upper - values[p.name])
+                  <= 0.005 * (p.upper - p.lower) and abs(values[p.name] - p.off) > 0.005 * (p.upper - p.lower)]
+        assert doc["selected_at_bound"].get(name, []) == pushed
 
 
 def test_ranking_covers_every_candidate_within_the_budget(calibrated):
