@@ -5,10 +5,11 @@ from __future__ import annotations
 
 import os
 import time
+from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass, field
 
 from ..effects import EFFECTS, CalibratedModel, get_effect
-from ..errors import InputDataError
+from ..errors import DamadicsError, InputDataError
 from ..physics.parameters import get_model
 from .diagnose import diagnose
 from .fit import (
@@ -106,6 +107,10 @@ def calibrate(record: Record, *, fit_fraction: float = 0.5, jobs: int | None = N
         ranking = fit_candidates(problem, names, jobs=n_jobs, executor=pool)
         t_select = time.perf_counter()
         selection = select(problem, ranking, reference, margin=margin, executor=pool)
+    except BrokenProcessPool as exc:
+        raise DamadicsError(f"calibration: a worker process died ({exc}); it may have run out of memory or been "
+                            f"killed, or the main module cannot be re-imported by 'spawn' (a script read from "
+                            f"stdin); run with jobs=1 (--jobs 1)") from None
     finally:
         if own_pool is not None:
             own_pool.shutdown()

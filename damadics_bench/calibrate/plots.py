@@ -9,8 +9,10 @@ import numpy as np
 from .diagnose import spectrum
 from .records import OUTPUT_SIGNALS
 
-#: Length of the stretch shown in the X-CV loop figure [s].
-LOOP_S = 300.0
+#: Length of the zoomed stretch of the signal figure [s].
+ZOOM_S = 300.0
+#: ... and of the X-CV loop figure [s]: the logged CV moves every second, so loops are legible over a minute.
+LOOP_S = 60.0
 _LABEL = {"X": "X' (closing travel) [-]", "F": "F' (flow / 40 t/h) [-]"}
 
 
@@ -34,7 +36,7 @@ def plot_all(cal, out_dir: Path) -> dict[str, str]:
     files = {}
 
     first = int(np.flatnonzero(cal.windows.held)[0])
-    zoom = slice(first, min(len(t), first + round(LOOP_S / cal.record.sample_time_s)))
+    zoom = slice(first, min(len(t), first + round(ZOOM_S / cal.record.sample_time_s)))
     fig, axes = plt.subplots(2, 2, figsize=(13, 6.5), gridspec_kw={"width_ratios": [2, 1]})
     for row, s in enumerate(OUTPUT_SIGNALS):
         for ax, part in ((axes[row, 0], slice(None)), (axes[row, 1], zoom)):
@@ -47,7 +49,7 @@ def plot_all(cal, out_dir: Path) -> dict[str, str]:
         _split(axes[row, 0], cal)
     axes[0, 0].legend(loc="upper right", fontsize=8)
     axes[0, 0].set_title("measured vs model (dashed: start of the held-out window)")
-    axes[0, 1].set_title(f"the first {LOOP_S:g} s of the held-out window")
+    axes[0, 1].set_title(f"the first {ZOOM_S:g} s of the held-out window")
     for ax in axes[-1]:
         ax.set_xlabel("t [s]")
     files["signals"] = _save(fig, out_dir / "signals.png", plt)
