@@ -160,8 +160,9 @@ def markdown(doc: dict) -> str:
              f"{100 * sel['margin']:g} %, the RMS of X or F by ≥ {sel['abs_margin_pct']:g} % of span, and BIC "
              f"falls)")
     lines += ["", title, ""]
-    lines += _table(("effect", "kept", "why"), [(s["effect"], "yes" if s["accepted"] else "no", s["reason"])
-                                                for s in sel["steps"]])
+    lines += _table(("effect", "kept", "why", "time [s]"),
+                    [(s["effect"], "yes" if s["accepted"] else "no", s["reason"],
+                      _num(s["time_s"], ".1f") if "time_s" in s else "–") for s in sel["steps"]])
     chosen = ", ".join(f"`{n}` ({', '.join(f'{k} = {v:.4g}' for k, v in doc['parameters'][n].items())})"
                        for n in doc["selected"]) or "none: the reference model stands"
     lines += ["", f"Selected: {chosen}. Model file: `{doc['model']}`.", ""]
