@@ -21,6 +21,8 @@ def calibrate(
     jobs: int = typer.Option(0, "--jobs", "-j", min=0, help="Parallel processes for the candidates (0: all cores)."),
     effects: str | None = typer.Option(None, "--effects",
                                        help="Comma-separated candidate effects (default: the whole catalogue)."),
+    start: float | None = typer.Option(None, "--start", help="Use the record from this time on [s, file time]."),
+    stop: float | None = typer.Option(None, "--stop", help="... and before this time [s, file time]."),
     model_id: str | None = typer.Option(None, "--model-id",
                                         help="Id of the calibrated model (default: MAP-calibrated)."),
 ):
@@ -29,6 +31,8 @@ def calibrate(
     from .calibrate import read_record, write_report
 
     rec = read_record(record, column_map)
+    if start is not None or stop is not None:
+        rec = rec.window(start, stop)
     names = [n.strip() for n in effects.split(",") if n.strip()] if effects else None
     err.print(f"{record}: {len(rec.t)} samples at {rec.sample_time_s:g} s; fitting "
               f"{len(names) if names else 'every'} candidate effect{'s' if names is None or len(names) != 1 else ''}"

@@ -225,6 +225,24 @@ class Record:
         """The inputs as scenario terms (tables interpolated linearly in time)."""
         return {name: [Table(self.t, self.inputs[name])] for name in INPUT_SIGNALS}
 
+    def window(self, start_s: float | None = None, stop_s: float | None = None) -> Record:
+        """The samples with file time in [start_s, stop_s) as a record of its own (its time from 0 again), e.g. one
+        hour of a Lublin daily file, whose times are seconds from midnight."""
+        t_file = self.t + self.t_offset_s
+        keep = np.ones(len(self.t), dtype=bool)
+        if start_s is not None:
+            keep &= t_file >= start_s
+        if stop_s is not None:
+            keep &= t_file < stop_s
+        if keep.sum() < 2:
+            raise InputDataError(f"record {self.source}: no samples between {start_s} s and {stop_s} s (the record "
+                                 f"covers {t_file[0]:g}-{t_file[-1]:g} s)")
+        idx = np.flatnonzero(keep)
+        part = lambda d: {k: v[idx].copy() for k, v in d.items()}
+        return Record(self.source, self.map_id, self.t[idx] - self.t[idx[0]], self.sample_time_s,
+                      part(self.inputs), part(self.outputs), part(self.usable), float(t_file[idx[0]]),
+                      {**self.counts, "window_s": [start_s, stop_s], "samples": len(idx)})
+
     def head(self, n: int) -> Record:
         """The first ``n`` samples as a record of its own."""
         cut = lambda d: {k: v[:n].copy() for k, v in d.items()}

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
@@ -11,6 +12,7 @@ import yaml
 from typer.testing import CliRunner
 
 from damadics_bench import scenario_from_dict, simulate
+from damadics_bench.calibrate import load_column_map
 from damadics_bench.cli import app
 
 from .synthetic import measured_frame
@@ -105,6 +107,28 @@ def test_bad_options_give_one_message(tmp_path, good_frame, args, message):
     result = runner.invoke(app, ["calibrate", str(path), "--out", str(tmp_path / "o"), *args])
     assert result.exit_code == 1
     assert message in " ".join(result.output.split())
+
+
+def test_a_map_without_a_signal(tmp_path, good_frame):
+    path, cmap = tmp_path / "rec.csv", tmp_path / "map.yaml"
+    good_frame.to_csv(path, index=False)
+    doc = yaml.safe_load(Path(load_column_map("lublin-actuator3").source).read_text())
+    del doc["signals"]["F"]
+    cmap.write_text(yaml.safe_dump(doc))
+    result = runner.invoke(app, ["calibrate", str(path), "--map", str(cmap), "--out", str(tmp_path / "o")])
+    assert result.exit_code == 1
+    assert "signals: no column mapped for F" in " ".join(result.output.split())
+
+
+def test_start_and_stop_cut_the_record(tmp_path, good_frame):
+    path = tmp_path / "rec.csv"
+    good_frame.to_csv(path, index=False)
+    result = runner.invoke(app, ["calibrate", str(path), "--map", "lublin-actuator3", "--out", str(tmp_path / "o"),
+                                 "--effects", "valve_characteristic", "--jobs", "1", "--start", "100", "--stop", "850"])
+    assert result.exit_code == 0, result.output
+    doc = json.loads((tmp_path / "o" / "report.json").read_text())
+    assert doc["record"]["samples"] == 750 and doc["record"]["t_offset_s"] == 100
+    assert doc["windows"]["held_out_s"] == [375.0, 750.0]
 
 
 def test_missing_record(tmp_path):

@@ -178,3 +178,15 @@ def test_bad_maps(tmp_path, doc, message):
     path.write_text(yaml.safe_dump(doc))
     with pytest.raises(InputDataError, match=message):
         load_column_map(path)
+
+
+def test_a_window_of_a_daily_file(tmp_path, lublin):
+    path = tmp_path / "11102001.txt"
+    _daily_file(path, lublin, 3)
+    rec = read_lublin_daily(path, 3).window(36100, 36700)  # file times: seconds from midnight
+    ref = read_record(shared_data(LUBLIN), MAP)
+    assert rec.t_offset_s == 36100 and len(rec.t) == 600 and rec.t[0] == 0
+    np.testing.assert_allclose(rec.inputs["CV"], ref.inputs["CV"][100:700], rtol=1e-12)
+    np.testing.assert_allclose(rec.outputs["X"], ref.outputs["X"][100:700], rtol=1e-12)
+    with pytest.raises(InputDataError, match="no samples between 0 s and 100 s"):
+        rec.window(0, 100)
