@@ -69,6 +69,31 @@ def test_a_scenario_can_use_the_calibrated_model(calibrated, tmp_path):
     assert np.abs(calibrated_run["F"] - reference_run["F"]).max() > 0.02  # kvs 100 vs 120: ~1/6 less flow
 
 
+def test_a_generated_run_calibrates_back_to_its_model(calibrated, tmp_path):
+    # the loop closed: the calibrated model renders a run file, and calibrating that run (shipped map damadics-run)
+    # finds the same effect again. 3 %: the run's P1', P2' carry 5.6 kPa of transducer noise each, which through the
+    # plug force and the valve law leaves 0.3 % RMS in X and 0.8 % in F even with the true parameters, and kvs trades
+    # against the exponent over the narrow X range of the record (0.5-0.75)
+    from damadics_bench.dataset import write_run
+
+    result, record, out = calibrated
+    assert result.exit_code == 0, result.output
+    inputs = {name: {"file": {"path": str(record), "column": column, "scale": scale}}
+              for name, column, scale in (("CV", "CV_percent", 0.01), ("P1", "P1_kPa", 1000.0),
+                                          ("P2", "P2_kPa", 1000.0), ("T1", "T1_degC", 1.0))}
+    sc = scenario_from_dict({"id": "rendered", "duration_s": 900, "noise": True, "seed": 4, "inputs": inputs,
+                             "model": str(out / "model.yaml")})
+    run_file = write_run(simulate(sc), tmp_path / "rendered.parquet")
+    again = runner.invoke(app, ["calibrate", str(run_file), "--map", "damadics-run", "--out", str(tmp_path / "c"),
+                                "--effects", CANDIDATES, "--jobs", "2"])
+    assert again.exit_code == 0, again.output
+    first = json.loads((out / "report.json").read_text())["parameters"]["valve_characteristic"]
+    second = json.loads((tmp_path / "c" / "report.json").read_text())
+    assert second["selected"] == ["valve_characteristic"]
+    for name, value in first.items():
+        assert second["parameters"]["valve_characteristic"][name] == pytest.approx(value, rel=0.03)
+
+
 @pytest.fixture(scope="module")
 def good_frame():
     return measured_frame({}, duration_s=900.0)
