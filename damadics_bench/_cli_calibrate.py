@@ -34,9 +34,8 @@ def calibrate(
     if start is not None or stop is not None:
         rec = rec.window(start, stop)
     names = [n.strip() for n in effects.split(",") if n.strip()] if effects else None
-    err.print(f"{record}: {len(rec.t)} samples at {rec.sample_time_s:g} s; fitting "
-              f"{len(names) if names else 'every'} candidate effect{'s' if names is None or len(names) != 1 else ''}"
-              f"...", highlight=False)
+    what = "every candidate effect" if not names else f"{len(names)} candidate effect{'s' * (len(names) != 1)}"
+    err.print(f"{record}: {len(rec.t)} samples at {rec.sample_time_s:g} s; fitting {what}...", highlight=False)
     cal = run_calibration(rec, fit_fraction=fit_fraction, jobs=jobs or None, effects=names, model_id=model_id)
     paths = write_report(cal, out_dir)
     for s in ("X", "F"):
