@@ -60,7 +60,7 @@ class Problem:
 
 
 #: Nelder-Mead stops when the simplex spans less than 0.5 % of every parameter's range and the objective varies by
-#: less than 0.01 % of mean-square error across it (a quarter of both for the refits of the selection).
+#: less than 0.01 % of mean-square error across it.
 XATOL, FATOL = 5e-3, 1e-4
 
 
@@ -162,7 +162,7 @@ def held_ratio(stats: dict, ref_rms: dict) -> float:
     return float(math.exp(sum(logs) / len(logs)))
 
 
-def fit(ev: Evaluator, names, *, fixed=None, start=None, screen=True, step=0.2, tight=False) -> dict:
+def fit(ev: Evaluator, names, *, fixed=None, start=None, screen=True, step=0.2) -> dict:
     """Fit the parameters of effects ``names`` (others in ``fixed`` held) on the fit window.
 
     Parameters in :data:`ON_SAMPLE_GRID` are profiled: with ``screen`` every multiple of the record's sample time
@@ -205,7 +205,7 @@ def fit(ev: Evaluator, names, *, fixed=None, start=None, screen=True, step=0.2, 
         base = u0.copy()
         for i, v in zip(grid, combo):
             base[i] = v
-        u, j = _search(f, r, base, free, screen=screen, step=step, tight=tight)
+        u, j = _search(f, r, base, free, screen=screen, step=step)
         if j < best_j:
             best_u, best_j = u, j
     j, mse, _ = cache[tuple(np.round(np.clip(best_u, 0.0, 1.0), 6))]
@@ -213,7 +213,7 @@ def fit(ev: Evaluator, names, *, fixed=None, start=None, screen=True, step=0.2, 
     return {"values": values, "objective": j, "mse_fit": mse, "evaluations": len(cache)}
 
 
-def _search(f, r, base, free, *, screen, step, tight):
+def _search(f, r, base, free, *, screen, step):
     """Minimise ``f`` over the coordinates ``free`` of ``base``: Sobol screen, a few Gauss-Newton steps on the
     residual vector ``r`` (fast where the surface is smooth), then bounded Nelder-Mead (for the kinks)."""
     k = len(free)
@@ -233,7 +233,7 @@ def _search(f, r, base, free, *, screen, step, tight):
             j = f(full(v))
             if j < best_j:
                 best_v, best_j = v, j
-    nm_fev = (25 if tight else 20) * (1 + k)
+    nm_fev = 20 * (1 + k)
     sol = least_squares(lambda v: r(full(v)), best_v, bounds=(0.0, 1.0), method="trf", diff_step=2e-3,
                         max_nfev=GN_STEPS)
     j = f(full(sol.x))
@@ -246,8 +246,7 @@ def _search(f, r, base, free, *, screen, step, tight):
         v[i] = v[i] + step if v[i] + step <= 1.0 or v[i] < 0.5 else v[i] - step
         simplex.append(np.clip(v, 0.0, 1.0))
     opt = minimize(lambda v: f(full(v)), best_v, method="Nelder-Mead", bounds=[(0.0, 1.0)] * k,
-                   options={"initial_simplex": np.array(simplex), "xatol": XATOL / (4 if tight else 1),
-                            "fatol": FATOL / (4 if tight else 1), "maxfev": nm_fev})
+                   options={"initial_simplex": np.array(simplex), "xatol": XATOL, "fatol": FATOL, "maxfev": nm_fev})
     if opt.fun < best_j:
         best_v, best_j = np.clip(opt.x, 0.0, 1.0), f(full(opt.x))
     return full(best_v), best_j
@@ -384,14 +383,10 @@ def select(problem: Problem, ranking: list[dict], reference: dict, margin: float
     return {"values": {n: dict(v) for n, v in current["values"].items()}, "steps": steps, "final": current}
 
 
-def _refit(ev: Evaluator, names, start, previous: dict, nelder_mead: bool = False) -> dict:
-    """Joint refit of ``names`` from ``start`` (Gauss-Newton, optionally then Nelder-Mead with tight tolerances);
-    the previous state if it is not better."""
+def _refit(ev: Evaluator, names, start, previous: dict) -> dict:
+    """Joint refit of ``names`` from ``start`` (Gauss-Newton); the previous state if it is not better."""
     k = sum(len(get_effect(n).parameters) for n in names)
     result = polish(ev, names, start)
-    if nelder_mead:
-        again = fit(ev, names, start=result["values"], screen=False, step=0.03, tight=True)
-        result = min((result, again), key=lambda r: r["objective"])
     if result["objective"] >= previous["objective"]:
         return previous
     return evaluate_candidate(ev, names, result, k)
