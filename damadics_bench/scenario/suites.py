@@ -76,7 +76,7 @@ def load_suite(spec: str | Path) -> list[Scenario]:
         close = difflib.get_close_matches(text, SHIPPED, n=1)
         hint = f" (did you mean {close[0]}?)" if close else ""
         raise ScenarioError(f"suite {text!r}: no such suite or file{hint}; shipped suites: {', '.join(SHIPPED)}")
-    scenarios = [sc for f in files for sc in load_file(f)]
+    scenarios = [sc for f in files for sc in load_file(f, in_folder=len(files) > 1 or not path.is_file())]
     if not scenarios:
         raise ScenarioError(f"suite {text!r} holds no scenarios")
     return scenarios
@@ -97,13 +97,18 @@ def check_unique(scenarios: list[Scenario]) -> None:
         seen[sc.id] = sc.source
 
 
-def load_file(path: Path) -> list[Scenario]:
-    """One scenario, or the expansion of a sweep file."""
+def load_file(path: Path, in_folder: bool = False) -> list[Scenario]:
+    """One scenario, or the expansion of a sweep file. Other YAML documents of the package (column maps, model
+    files: they have a ``kind``) are skipped in a folder and an error when named directly."""
     try:
         text = path.read_text()
     except OSError as exc:
         raise ScenarioError(f"scenario {path}: cannot read ({exc.strerror})") from None
     data = parse_yaml(text, str(path))
+    if isinstance(data, dict) and "kind" in data:
+        if in_folder:
+            return []
+        raise ScenarioError(f"scenario {path}: a {data['kind']} file, not a scenario or a sweep")
     if isinstance(data, dict) and "matrix" in data:
         return expand_sweep(data, str(path), path.parent)
     return [load_scenario(path)]

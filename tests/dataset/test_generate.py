@@ -176,3 +176,11 @@ def test_dask_executor_writes_the_same_files(tmp_path):
     assert res.exit_code == 0, res.output
     assert file_bytes(tmp_path / "dask") == file_bytes(tmp_path / "local")
     assert (tmp_path / "dask" / "index.json").read_bytes() == (tmp_path / "local" / "index.json").read_bytes()
+
+
+def test_a_folder_skips_column_maps_and_a_map_file_is_no_scenario(tmp_path):
+    suite = small_suite(tmp_path / "suite", n=2)
+    (suite / "map.yaml").write_text("kind: damadics-column-map/1\nid: m\n")
+    assert [sc.id for sc in load_suite(suite)] == ["run-0", "run-1"]
+    res = runner.invoke(app, ["generate", str(suite / "map.yaml"), "--out", str(tmp_path / "o")])
+    assert res.exit_code == 1 and "not a scenario" in res.output
