@@ -88,11 +88,6 @@ def test_sweep_expands_a_matrix(tmp_path):
     assert sc.inputs.CV.value([0.0])[0] == 0.7
 
 
-BAD = [
-    (["stepp1"], "did you mean step1"),
-]
-
-
 def test_unknown_suite_has_did_you_mean(tmp_path):
     res = runner.invoke(app, ["generate", "stepp1", "--out", str(tmp_path / "o")])
     assert res.exit_code == 1 and "did you mean step1" in res.output
