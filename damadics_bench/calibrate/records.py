@@ -36,11 +36,11 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
-import yaml
 
 from ..errors import InputDataError
 from ..physics.parameters import STEP_S
 from ..scenario.terms import Table
+from ..scenario.yaml_io import read_yaml_file
 
 MAP_KIND = "damadics-column-map/1"
 INPUT_SIGNALS = ("CV", "P1", "P2", "T1")
@@ -120,12 +120,7 @@ def load_column_map(spec: str | Path) -> ColumnMap:
             raise InputDataError(f"column map {str(spec)!r}: no such file or shipped map{hint}; "
                                  f"shipped maps: {', '.join(names) or 'none'}")
         path = shipped_maps_dir() / f"{spec}.yaml"
-    try:
-        doc = yaml.safe_load(path.read_text())
-    except OSError as exc:
-        raise InputDataError(f"column map {path}: cannot read ({exc.strerror})") from None
-    except yaml.YAMLError as exc:
-        raise InputDataError(f"column map {path}: not valid YAML ({exc})") from None
+    doc = read_yaml_file(path, what="column map", error=InputDataError)
     return column_map_from_dict(doc, source=str(path))
 
 

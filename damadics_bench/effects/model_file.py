@@ -19,6 +19,7 @@ import yaml
 
 from ..errors import ModelError
 from ..physics.parameters import ActuatorParams, get_model
+from ..scenario.yaml_io import read_yaml_file
 from .catalogue import get_effect
 
 MODEL_KIND = "damadics-model/1"
@@ -43,12 +44,7 @@ class CalibratedModel:
 
 def load_model_file(path: str | Path) -> CalibratedModel:
     path = Path(path)
-    try:
-        doc = yaml.safe_load(path.read_text())
-    except OSError as exc:
-        raise ModelError(f"model file {path}: cannot read ({exc.strerror})") from None
-    except yaml.YAMLError as exc:
-        raise ModelError(f"model file {path}: not valid YAML ({exc})") from None
+    doc = read_yaml_file(path, what="model file", error=ModelError)
     if not isinstance(doc, dict) or doc.get("kind") != MODEL_KIND:
         found = doc.get("kind") if isinstance(doc, dict) else type(doc).__name__
         raise ModelError(f"model file {path}: kind must be {MODEL_KIND!r}, found {found!r}")

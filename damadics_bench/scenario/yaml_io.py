@@ -57,30 +57,38 @@ ScenarioLoader.yaml_implicit_resolvers = {
 ScenarioLoader.add_implicit_resolver(_FLOAT_TAG, _FLOAT, list("-+0123456789."))
 
 
-def parse_yaml(text: str, source: str = "<scenario>"):
-    """Parse YAML text with :class:`ScenarioLoader`; syntax errors name the source, line and column."""
+def parse_yaml(text: str, source: str = "<scenario>", *, what: str = "scenario", error=ScenarioError):
+    """Parse YAML text with :class:`ScenarioLoader`; syntax errors name the source, line and column.
+
+    ``what`` names the kind of file in messages and ``error`` is the exception raised (a DamadicsError class)."""
     try:
         return yaml.load(text, Loader=ScenarioLoader)  # noqa: S506 - a SafeLoader subclass
     except yaml.MarkedYAMLError as exc:
         mark = exc.problem_mark or exc.context_mark
         where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
-        what = "; ".join(p for p in (exc.problem, exc.context) if p)
-        raise ScenarioError(f"scenario {source}: invalid YAML{where}: {what}") from None
+        problem = "; ".join(p for p in (exc.problem, exc.context) if p)
+        raise error(f"{what} {source}: invalid YAML{where}: {problem}") from None
     except yaml.YAMLError as exc:
-        raise ScenarioError(f"scenario {source}: invalid YAML: {exc}") from None
+        raise error(f"{what} {source}: invalid YAML: {exc}") from None
+
+
+def read_yaml_file(path, *, what: str = "scenario", error=ScenarioError):
+    """Read and parse a YAML file of the package (scenario, model file, column map) with one set of messages."""
+    source = str(path)
+    try:
+        text = Path(path).read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise error(f"{what} {source}: file not found") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise error(f"{what} {source}: cannot read file: {exc}") from None
+    return parse_yaml(text, source, what=what, error=error)
 
 
 def load_scenario(path) -> Scenario:
     """Read and validate a scenario YAML file; relative paths inside it are taken from its folder."""
     source = str(path)
     path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise ScenarioError(f"scenario {source}: file not found") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ScenarioError(f"scenario {source}: cannot read file: {exc}") from None
-    data = parse_yaml(text, source)
+    data = read_yaml_file(path)
     if data is None:
         raise ScenarioError(f"scenario {source}: the file is empty")
     return scenario_from_dict(data, source=source, base_dir=path.resolve().parent)
