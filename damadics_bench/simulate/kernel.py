@@ -151,8 +151,27 @@ def mains_period(h, p, table):
 
 
 @njit(inline="always")
-def input_values(i, tau, m, inputs, v):
-    """Input ``i`` at the increasing times ``tau[:m]`` into ``v[:m]``: the sum of its primitive terms."""
+def rotations(inputs, h, m, rot):
+    """For every sine term j, ``rot[j, 0, q] = cos(q d)`` and ``rot[j, 1, q] = sin(q d)`` for q < m, with d the
+    term's phase advance over half a step."""
+    term_kind, term_par = inputs[2], inputs[3]
+    for j in range(term_kind.shape[0]):
+        if term_kind[j] == TERM_SINE:
+            d = 2.0 * np.pi * term_par[j, 2] * (0.5 * h)
+            for q in range(m):
+                rot[j, 0, q] = np.cos(q * d)
+                rot[j, 1, q] = np.sin(q * d)
+
+
+@njit(inline="always")
+def input_values(i, tau, m, inputs, v, rot, anchor):
+    """Input ``i`` at the increasing times ``tau[:m]`` into ``v[:m]``: the sum of its primitive terms.
+
+    With ``anchor = (t_a, o)``, o >= 0, the times are half steps apart and ``tau[0]`` is o half steps after t_a; a
+    sine term is then evaluated once, at t_a, and carried to the times by the angle-sum formula with the tabulated
+    ``rot`` (see :func:`rotations`): one sine and cosine per block instead of one per time. The anchors are the
+    block boundaries of the whole run, so the values do not depend on where a chunk starts. The values differ from the direct
+    formula by less than the rounding of the angle itself (below 1e-11 of the amplitude over a simulated day)."""
     term_first, term_count, term_kind, term_par, table_first, table_len, table_t, table_v = inputs
     for q in range(m):
         v[q] = 0.0
@@ -162,7 +181,13 @@ def input_values(i, tau, m, inputs, v):
         if kind == TERM_CONST:
             for q in range(m):
                 v[q] += c0
-        elif kind == TERM_SINE:  # mean, amplitude, frequency [Hz], phase [rad]
+        elif kind == TERM_SINE and anchor[1] >= 0:  # mean, amplitude, frequency [Hz], phase [rad]
+            angle = 2.0 * np.pi * c2 * anchor[0] + c3
+            s0, k0 = c1 * np.sin(angle), c1 * np.cos(angle)
+            o = anchor[1]
+            for q in range(m):
+                v[q] += c0 + (s0 * rot[j, 0, o + q] + k0 * rot[j, 1, o + q])
+        elif kind == TERM_SINE:
             for q in range(m):
                 v[q] += c0 + c1 * np.sin(2.0 * np.pi * c2 * tau[q] + c3)
         elif kind == TERM_RAMP:  # start [s], slope, initial value
@@ -203,19 +228,19 @@ def fault_vectors(tau, m, faults, f):
 
 @njit(inline="always")
 def time_functions(tau, m, p, inputs, faults, noise_on, half0, mains, period, u, ex, f, t1f_known, pv_known,
-                   tau_pos):
+                   tau_pos, rot, anchor):
     """Everything that depends on time alone, at the times ``tau[:m]``: the fault vectors ``f[q]`` and the
     exogenous signals ``ex[q, EX_*]`` (inputs after the external fault blocks, 50 Hz term); ``u`` is scratch.
     ``tau[0]`` is half step ``half0`` and ``mains[:period]`` the tabulated 50 Hz term (see :func:`mains_period`).
     ``pv_known`` is the vapour pressure at ``t1f_known``; returns the pair for the next call. With the effect
     cv_sample_timing the positioner sees CV at other times (``tau_pos`` is scratch for them)."""
     for i in range(N_INPUTS):
-        input_values(i, tau, m, inputs, u[i])
+        input_values(i, tau, m, inputs, u[i], rot, anchor)
     timing = p.cv_hold_s > 0.0 or p.cv_shift_s != 0.0
     if timing:
         for q in range(m):
             tau_pos[q] = logged_time(tau[q], p.cv_hold_s, p.cv_shift_s)
-        input_values(0, tau_pos, m, inputs, u[N_INPUTS])
+        input_values(0, tau_pos, m, inputs, u[N_INPUTS], rot, (0.0, -1))
     fault_vectors(tau, m, faults, f)
     for q in range(m):
         ex[q, EX_CV] = u[0, q]
@@ -365,17 +390,23 @@ def advance(state, mem, k0, n_steps, h, row_every, p, inputs, faults, cv_noise, 
     tau_pos = np.empty(m_max)
     ex = np.empty((m_max, N_EX))
     f = np.empty((m_max, N_FAULTS))
+    rot = np.empty((inputs[2].shape[0], 2, m_max))
+    rotations(inputs, h, m_max, rot)
     t1f_known, pv_known = np.nan, 0.0
     mains_table = np.empty(MAINS_TABLE_MAX)
     period = mains_period(h, p, mains_table)
     hh = 0.5 * h
     w = h / 6.0
 
-    for b0 in range(0, n_steps, BLOCK_STEPS):
-        nb = min(BLOCK_STEPS, n_steps - b0)
+    b0 = 0
+    while b0 < n_steps:  # blocks end at whole multiples of BLOCK_STEPS steps of the run
+        into = (k0 + b0) % BLOCK_STEPS
+        nb = min(BLOCK_STEPS - into, n_steps - b0)
         stage_times(k0 + b0, nb, h, tau)
+        anchor = ((k0 + b0 - into) * h, 2 * into)
         t1f_known, pv_known = time_functions(tau, 2 * nb + 1, p, inputs, faults, noise_on, 2 * (k0 + b0),
-                                             mains_table, period, u, ex, f, t1f_known, pv_known, tau_pos)
+                                             mains_table, period, u, ex, f, t1f_known, pv_known, tau_pos, rot,
+                                             anchor)
         for j in range(nb):
             k = k0 + b0 + j
             q = 2 * j  # t_k = tau[q], t_k + h/2 = tau[q + 1], t_{k+1} = tau[q + 2]
@@ -501,6 +532,7 @@ def advance(state, mem, k0, n_steps, h, row_every, p, inputs, faults, cv_noise, 
                 lag = lag + w * (e1 + 2.0 * e2 + 2.0 * e3 + e4)
                 integral = integral + w * (i1 + 2.0 * i2 + 2.0 * i3 + i4)
                 flow_prev = flow
+        b0 += nb
 
     state[L1], state[L2], state[MASS], state[PABS], state[VEL], state[POS] = l1, l2, mass, pabs, vel, pos
     mem[PS_MEM], mem[X_MEM], mem[XBL_MEM], mem[POS_MEM] = ps_mem, x_mem, xbl_mem, pos_mem
