@@ -16,9 +16,20 @@ def fgen_strength(t, start_s, strength, development_s, direction, stop_s):
     ``development_s`` [s] the time to reach it (0 = abrupt: full strength from the next instant on),
     ``direction`` ±1 and ``stop_s`` [s] the time from which f = 0 (use FGEN_INFINITY for never).
     """
+    return fgen_value(t, start_s, strength, fgen_rate(strength, development_s), direction, stop_s)
+
+
+@njit
+def fgen_rate(strength, development_s):
+    """Growth rate [1/s] of an FGen event's magnitude."""
+    return strength / development_s if development_s > 0.0 else FGEN_INFINITY
+
+
+@njit
+def fgen_value(t, start_s, strength, rate, direction, stop_s):
+    """:func:`fgen_strength` with the event's :func:`fgen_rate` computed once."""
     if t < start_s or t >= stop_s:
         return 0.0
-    rate = strength / development_s if development_s > 0.0 else FGEN_INFINITY
     ramp = rate * (t - start_s)
     if ramp > strength:
         ramp = strength

@@ -40,7 +40,7 @@ from ..effects.physics import (
     transmitter,
     with_friction,
 )
-from ..faults.profile import fgen_strength
+from ..faults.profile import fgen_rate, fgen_value
 from ..physics._util import clip
 from ..physics.backlash import motion_direction, play
 from ..physics.chamber import air_flow, chamber_derivatives, effective_supply, leak_flow
@@ -88,8 +88,8 @@ TERM_CONST, TERM_SINE, TERM_RAMP, TERM_TABLE = range(4)
 N_INPUTS = 4  # CV, P1, P2, T1
 N_FAULTS = 19
 # exogenous signals, one row per stage time
-EX_CV, EX_P1F, EX_P2F, EX_T1F, EX_PV, EX_PZF, EX_PZ_EFF, EX_AEF, EX_MAINS, EX_CV_POS = range(10)
-N_EX = 10
+EX_CV, EX_P1F, EX_P2F, EX_T1F, EX_PV, EX_PZF, EX_PZ_EFF, EX_AEF, EX_MAINS, EX_CV_POS, EX_HB, EX_DB = range(12)
+N_EX = 12
 #: Steps whose stage times are evaluated together (the time functions of a block fit in the L1 cache).
 BLOCK_STEPS = 64
 #: Longest period of the 50 Hz term, in half steps, that is tabulated instead of evaluated at every stage time.
@@ -213,53 +213,64 @@ def input_values(i, tau, m, inputs, v, rot, anchor):
 
 @njit(inline="always")
 def fault_vectors(tau, m, faults, f):
-    """The fault vector at each time ``tau[q]`` into ``f[q]``: the sum of the FGen events of each fault."""
+    """The fault vector at each time ``tau[q]`` into ``f[:, q]``: the sum of the FGen events of each fault."""
     ev_fault, ev_par = faults
-    for q in range(m):
-        for i in range(N_FAULTS):
-            f[q, i] = 0.0
+    f[:, :m] = 0.0
     for e in range(ev_fault.shape[0]):
         i = ev_fault[e]
-        start, strength, development = ev_par[e, EV_START], ev_par[e, EV_STRENGTH], ev_par[e, EV_DEVELOPMENT]
-        direction, stop = ev_par[e, EV_DIRECTION], ev_par[e, EV_STOP]
+        start, strength, direction, stop = ev_par[e, EV_START], ev_par[e, EV_STRENGTH], ev_par[e, EV_DIRECTION], \
+            ev_par[e, EV_STOP]
+        rate = fgen_rate(strength, ev_par[e, EV_DEVELOPMENT])
         for q in range(m):
-            f[q, i] += fgen_strength(tau[q], start, strength, development, direction, stop)
+            f[i, q] += fgen_value(tau[q], start, strength, rate, direction, stop)
 
 
 @njit(inline="always")
 def time_functions(tau, m, p, inputs, faults, noise_on, half0, mains, period, u, ex, f, t1f_known, pv_known,
                    tau_pos, rot, anchor):
-    """Everything that depends on time alone, at the times ``tau[:m]``: the fault vectors ``f[q]`` and the
-    exogenous signals ``ex[q, EX_*]`` (inputs after the external fault blocks, 50 Hz term); ``u`` is scratch.
-    ``tau[0]`` is half step ``half0`` and ``mains[:period]`` the tabulated 50 Hz term (see :func:`mains_period`).
-    ``pv_known`` is the vapour pressure at ``t1f_known``; returns the pair for the next call. With the effect
-    cv_sample_timing the positioner sees CV at other times (``tau_pos`` is scratch for them)."""
+    """Everything that depends on time alone, at the times ``tau[:m]``: the fault vectors ``f[:, q]`` and the
+    exogenous signals ``ex[EX_*, q]`` (inputs after the external fault blocks, 50 Hz term); ``u`` is scratch.
+    ``tau[0]`` is half step ``half0`` and ``mains[:period]`` the tabulated 50 Hz term (see :func:`mains_period`);
+    ``rot`` and ``anchor`` are those of :func:`input_values`. ``pv_known`` is the vapour pressure at
+    ``t1f_known``; returns the pair for the next call. With the effect cv_sample_timing the positioner sees CV at
+    other times (``tau_pos`` is scratch for them). One loop per signal, so that each is a simple loop."""
     for i in range(N_INPUTS):
         input_values(i, tau, m, inputs, u[i], rot, anchor)
-    timing = p.cv_hold_s > 0.0 or p.cv_shift_s != 0.0
-    if timing:
+    fault_vectors(tau, m, faults, f)
+    ex[EX_CV, :m] = u[0, :m]
+    if p.cv_hold_s > 0.0 or p.cv_shift_s != 0.0:
         for q in range(m):
             tau_pos[q] = logged_time(tau[q], p.cv_hold_s, p.cv_shift_s)
         input_values(0, tau_pos, m, inputs, u[N_INPUTS], rot, (0.0, -1))
-    fault_vectors(tau, m, faults, f)
+        ex[EX_CV_POS, :m] = u[N_INPUTS, :m]
+    else:
+        ex[EX_CV_POS, :m] = u[0, :m]
     for q in range(m):
-        ex[q, EX_CV] = u[0, q]
-        ex[q, EX_CV_POS] = u[N_INPUTS, q] if timing else u[0, q]
-        ex[q, EX_P1F], ex[q, EX_P2F] = valve_pressures(u[1, q], u[2, q], f[q, 16], p)
-        t1f = medium_temperature(u[3, q], f[q, 6], p)
-        if t1f != t1f_known:  # the vapour pressure only changes with T1f
-            t1f_known, pv_known = t1f, vapour_pressure(t1f, p)
-        ex[q, EX_T1F] = t1f
-        ex[q, EX_PV] = pv_known
-        ex[q, EX_PZF] = supply_pressure(f[q, 15], p)
-        ex[q, EX_PZ_EFF] = effective_supply(ex[q, EX_PZF], p)
-        ex[q, EX_AEF] = diaphragm_area(f[q, 9], p)
-        if not noise_on:
-            ex[q, EX_MAINS] = 0.0
-        elif period > 0:
-            ex[q, EX_MAINS] = mains[(half0 + q) % period]
-        else:
-            ex[q, EX_MAINS] = mains_interference(tau[q], p)
+        ex[EX_P1F, q], ex[EX_P2F, q] = valve_pressures(u[1, q], u[2, q], f[16, q], p)
+    for q in range(m):
+        ex[EX_T1F, q] = medium_temperature(u[3, q], f[6, q], p)
+    for q in range(m):
+        if ex[EX_T1F, q] != t1f_known:  # the vapour pressure only changes with T1f
+            t1f_known = ex[EX_T1F, q]
+            pv_known = vapour_pressure(t1f_known, p)
+        ex[EX_PV, q] = pv_known
+    for q in range(m):  # travel bound and stem backlash (the latter as it is without f8, see advance)
+        ex[EX_HB, q] = upper_bound(f[0, q], f[1, q], f[2, q], p)
+        ex[EX_DB, q] = backlash_width(f[3, q], 0.0, 0.0, p)
+    for q in range(m):
+        ex[EX_PZF, q] = supply_pressure(f[15, q], p)
+        ex[EX_PZ_EFF, q] = effective_supply(ex[EX_PZF, q], p)
+        ex[EX_AEF, q] = diaphragm_area(f[9, q], p)
+    if not noise_on:
+        ex[EX_MAINS, :m] = 0.0
+    elif period > 0:
+        c = half0 % period
+        for q in range(m):
+            ex[EX_MAINS, q] = mains[c]
+            c = c + 1 if c + 1 < period else 0
+    else:
+        for q in range(m):
+            ex[EX_MAINS, q] = mains_interference(tau[q], p)
     return t1f_known, pv_known
 
 
@@ -292,9 +303,9 @@ def in_loop(e, cv, p1f, p2f):
 def exogenous(q, ex, f):
     """The exogenous signals at stage time ``q`` of the block."""
     return Exogenous(
-        cv=ex[q, EX_CV_POS], p1f=ex[q, EX_P1F], p2f=ex[q, EX_P2F], pv=ex[q, EX_PV], pz_eff=ex[q, EX_PZ_EFF],
-        aef=ex[q, EX_AEF], mains=ex[q, EX_MAINS],
-        f2=f[q, 1], f3=f[q, 2], f9=f[q, 8], f10=f[q, 9], f11=f[q, 10], f12=f[q, 11],
+        cv=ex[EX_CV_POS, q], p1f=ex[EX_P1F, q], p2f=ex[EX_P2F, q], pv=ex[EX_PV, q], pz_eff=ex[EX_PZ_EFF, q],
+        aef=ex[EX_AEF, q], mains=ex[EX_MAINS, q],
+        f2=f[1, q], f3=f[2, q], f9=f[8, q], f10=f[9, q], f11=f[10, q], f12=f[11, q],
     )
 
 
@@ -326,9 +337,12 @@ def stage_inputs(ex, held, x_mem, ps_mem, noise_on, p):
     """Stage inputs from the exogenous signals ``ex``, the held values and the memories of X [m] and Ps [Pa]."""
     disturbance = held.cv_noise + ex.mains if noise_on else 0.0
     cvp = ep_fault(held.opening, ex.f12)
+    mass_flow = air_flow(cvp, ex.pz_eff, ps_mem, p)
+    if ex.f9 != 0.0 or ex.f10 != 0.0:  # x - 0 is x: without a leak the subtraction is skipped, not changed
+        mass_flow -= leak_flow(ex.f9, ex.f10, ps_mem, p)
     return StageInputs(
         cv_in=transducer(ex.cv, 1.0, 0.0, disturbance),
-        mass_flow=air_flow(cvp, ex.pz_eff, ps_mem, p) - leak_flow(ex.f9, ex.f10, ps_mem, p),
+        mass_flow=mass_flow,
         p1e=inlet_pressure(ex.p1f, ex.pv),
         spring=spring_force(x_mem, ex.f11, p),
         at_lower=x_mem <= 0.0,
@@ -351,7 +365,7 @@ def derivatives(l1, l2, mass, pabs, vel, pos, ex, u, held, p):
 @njit(inline="always")
 def applied_force(pabs, vel, x, ex, u, held, p):
     """Net force on the stem before friction [N], at displacement ``x`` [m]."""
-    xf = plug_travel(x / p.stroke_m, ex.f2, ex.f3)
+    xf = plug_travel(x * (1.0 / p.stroke_m), ex.f2, ex.f3)
     fvc = plug_force(u.p1e, ex.p2f, pressure_recovery(xf, p), p)
     return stem_force(pabs - p.p_atm_pa, ex.aef, fvc, u.spring, vel, held.hb <= x, u.at_lower, p)
 
@@ -388,8 +402,8 @@ def advance(state, mem, k0, n_steps, h, row_every, p, inputs, faults, cv_noise, 
     tau = np.empty(m_max)
     u = np.empty((N_INPUTS + 1, m_max))
     tau_pos = np.empty(m_max)
-    ex = np.empty((m_max, N_EX))
-    f = np.empty((m_max, N_FAULTS))
+    ex = np.empty((N_EX, m_max))
+    f = np.empty((N_FAULTS, m_max))
     rot = np.empty((inputs[2].shape[0], 2, m_max))
     rotations(inputs, h, m_max, rot)
     t1f_known, pv_known = np.nan, 0.0
@@ -412,8 +426,8 @@ def advance(state, mem, k0, n_steps, h, row_every, p, inputs, faults, cv_noise, 
             q = 2 * j  # t_k = tau[q], t_k + h/2 = tau[q + 1], t_{k+1} = tau[q + 2]
 
             # -- 2. block outputs at t_k
-            hb = upper_bound(f[q, 0], f[q, 1], f[q, 2], p)
-            db = backlash_width(f[q, 3], f[q, 7], x_mem, p)
+            hb = ex[EX_HB, q]
+            db = ex[EX_DB, q] if f[7, q] == 0.0 else backlash_width(f[3, q], f[7, q], x_mem, p)
             dir_stem = motion_direction(pos - pos_mem, dir_stem)
             xbl = play(pos, db, xbl_mem, dir_stem)
             x = displacement(xbl, hb)
@@ -422,10 +436,10 @@ def advance(state, mem, k0, n_steps, h, row_every, p, inputs, faults, cv_noise, 
                 vel = 0.0  # integrator reset on either edge of the bound flag
             flag_prev = flag
 
-            x_fb, x_meas = rod_sensor(x, f[q, 12], p)
+            x_fb, x_meas = rod_sensor(x, f[12, q], p)
             s = feedback_input(x_fb, p)
             dir_fb = motion_direction(s - s_mem, dir_fb)
-            s_bl = play(s, feedback_width(f[q, 14], p), sbl_mem, dir_fb)
+            s_bl = play(s, feedback_width(f[14, q], p), sbl_mem, dir_fb)
             if k % p.zoh_steps == 0:
                 sp, pv_fb = set_point(l2), feedback_pv(s_bl, p)
                 if p.controller_dead_zone > 0.0:
@@ -435,21 +449,21 @@ def advance(state, mem, k0, n_steps, h, row_every, p, inputs, faults, cv_noise, 
             ps = pabs - p.p_atm_pa
 
             if loop_on:  # the level loop: CV from the controller, pipe pressures from the last step's flow
-                sp_level = ex[q, EX_CV]
-                noise_level = level_noise[b0 + j] + ex[q, EX_MAINS] if noise_on else 0.0
+                sp_level = ex[EX_CV, q]
+                noise_level = level_noise[b0 + j] + ex[EX_MAINS, q] if noise_on else 0.0
                 err = transducer(level, lp.level_span_m, 0.0, noise_level) - sp_level
                 cv_loop = controller_output(lag, integral, lp)
                 pp1, pp2 = pipe_pressures(flow_prev, level, lp)
-                p1l, p2l = valve_pressures(pp1 + u[1, q], pp2 + u[2, q], f[q, 16], p)
+                p1l, p2l = valve_pressures(pp1 + u[1, q], pp2 + u[2, q], f[16, q], p)
 
             row = k % row_every == 0
             if row or loop_on or f_dynamics:
-                p1f, p2f = (p1l, p2l) if loop_on else (ex[q, EX_P1F], ex[q, EX_P2F])
-                t1f, pv = ex[q, EX_T1F], ex[q, EX_PV]
-                xf = plug_travel(x / p.stroke_m, f[q, 1], f[q, 2])
-                fv = external_leakage(valve_flow(xf, inlet_pressure(p1f, pv), p2f, t1f, pv, f[q, 1], f[q, 2],
-                                                 f[q, 5], p), f[q, 4])
-                fb = bypass_flow(f[q, 17], p1f, p2f, pv, p)
+                p1f, p2f = (p1l, p2l) if loop_on else (ex[EX_P1F, q], ex[EX_P2F, q])
+                t1f, pv = ex[EX_T1F, q], ex[EX_PV, q]
+                xf = plug_travel(x * (1.0 / p.stroke_m), f[1, q], f[2, q])
+                fv = external_leakage(valve_flow(xf, inlet_pressure(p1f, pv), p2f, t1f, pv, f[1, q], f[2, q],
+                                                 f[5, q], p), f[4, q])
+                fb = bypass_flow(f[17, q], p1f, p2f, pv, p)
                 flow = fv + fb
                 f_read = sensor_gain_bias(flow, p.f_gain, p.f_bias, p.span_f_t_h)
                 if f_dynamics:
@@ -461,26 +475,26 @@ def advance(state, mem, k0, n_steps, h, row_every, p, inputs, faults, cv_noise, 
 
             if row:
                 r = k // row_every - row0
-                mains = ex[q, EX_MAINS]
-                out[r, OUT_CV] = cv_loop if loop_on else ex[q, EX_CV]
+                mains = ex[EX_MAINS, q]
+                out[r, OUT_CV] = cv_loop if loop_on else ex[EX_CV, q]
                 out[r, OUT_P1] = transducer(p1f, p.span_p_pa, 0.0, mains + row_noise[r, NOISE_P1])
                 out[r, OUT_P2] = transducer(p2f, p.span_p_pa, 0.0, mains + row_noise[r, NOISE_P2])
                 out[r, OUT_T1] = transducer(t1f, p.span_t_c, 0.0, mains + row_noise[r, NOISE_T1])
                 out[r, OUT_X] = transducer(x_read, p.span_x_m, 0.0, mains + row_noise[r, NOISE_X])
-                out[r, OUT_F] = transducer(f_read, p.span_f_t_h, f[q, 18], mains + row_noise[r, NOISE_F])
+                out[r, OUT_F] = transducer(f_read, p.span_f_t_h, f[18, q], mains + row_noise[r, NOISE_F])
                 fid = 0
                 for i in range(N_FAULTS):
-                    if f[q, i] != 0.0:
+                    if f[i, q] != 0.0:
                         fid = i + 1
                         break
                 out[r, OUT_FAULT_ID] = fid
-                out[r, OUT_FAULT_STRENGTH] = f[q, fid - 1] if fid > 0 else 0.0
+                out[r, OUT_FAULT_STRENGTH] = f[fid - 1, q] if fid > 0 else 0.0
                 out[r, OUT_X_M] = x
                 out[r, OUT_F_T_H] = flow
                 out[r, OUT_FV_T_H] = fv
                 out[r, OUT_FBYPASS] = fb
                 out[r, OUT_PS] = ps
-                out[r, OUT_PZ] = ex[q, EX_PZF]
+                out[r, OUT_PZ] = ex[EX_PZF, q]
                 out[r, OUT_CVI] = cvi
                 out[r, OUT_SP] = set_point(l2)
                 out[r, OUT_P1F] = p1f
