@@ -67,7 +67,7 @@ def inlet_pressure(p1_pa, pv_pa):
 @njit
 def plug_force(p1e_pa, p2_pa, km, p):
     """Force of the medium on the plug [N], opposing closing: (P1e - P2)/Km over the plug area."""
-    return (p1e_pa - p2_pa) / km * (math.pi * p.plug_diameter_m**2 / 4.0)
+    return (p1e_pa - p2_pa) * (math.pi * p.plug_diameter_m**2 / 4.0) / km
 
 
 @njit

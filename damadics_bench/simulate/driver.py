@@ -176,13 +176,14 @@ def run(
         rows = min(rows_per_chunk, n_rows - row0)
         k0 = row0 * row_every
         steps = min(rows * row_every, n_steps - k0)
+        cv_noise = np.zeros(steps)
+        row_noise = np.zeros((K.N_ROW_NOISE, rows))  # one row per transducer, so each is a contiguous array
+        level_noise = np.zeros(steps if noise and loop is not None else 0)
         if noise:
-            cv_noise = sigma * rngs["CV"].standard_normal(steps)
-            row_noise = np.column_stack([sigma * g.standard_normal(rows) for g in row_rngs])
-        else:
-            cv_noise = np.zeros(steps)
-            row_noise = np.zeros((rows, K.N_ROW_NOISE))
-        level_noise = sigma * level_rng.standard_normal(steps) if noise and loop is not None else cv_noise[:0]
+            K.gaussian(rngs["CV"], sigma, cv_noise)
+            for g, row in zip(row_rngs, row_noise):
+                K.gaussian(g, sigma, row)
+            K.gaussian(level_rng, sigma, level_noise)
         K.advance(state, mem, k0, steps, STEP_S, row_every, params, inputs, faults, cv_noise, row_noise, noise,
                   out[row0:row0 + rows], row0, lp, loop_state, level_noise, x_buffer, f_buffer)
         if progress is not None:

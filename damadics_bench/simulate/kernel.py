@@ -114,6 +114,14 @@ N_ROW_NOISE = 5
 
 
 @njit
+def gaussian(rng, sigma, out):
+    """Fill ``out`` with ``sigma`` times standard normal draws of the numpy Generator ``rng``: the same numbers as
+    ``sigma * rng.standard_normal(out.size)``, drawn by numba's port of numpy's algorithm about three times faster."""
+    for i in range(out.shape[0]):
+        out[i] = sigma * rng.standard_normal()
+
+
+@njit
 def initial_state(p, state, mem):
     """Fill ``state`` and ``mem`` with the model's initial conditions (model-spec §3.2): everything at rest, the
     valve open, the chamber at atmospheric pressure."""
@@ -164,58 +172,70 @@ def rotations(inputs, h, m, rot):
 
 
 @njit(inline="always")
-def input_values(i, tau, m, inputs, v, rot, anchor):
-    """Input ``i`` at the increasing times ``tau[:m]`` into ``v[:m]``: the sum of its primitive terms.
+def input_values(i, tau, m, inputs, v, row, rot, anchor):
+    """Input ``i`` at the increasing times ``tau[:m]`` into ``v[row, :m]``: the sum of its primitive terms.
 
     With ``anchor = (t_a, o)``, o >= 0, the times are half steps apart and ``tau[0]`` is o half steps after t_a; a
     sine term is then evaluated once, at t_a, and carried to the times by the angle-sum formula with the tabulated
     ``rot`` (see :func:`rotations`): one sine and cosine per block instead of one per time. The anchors are the
-    block boundaries of the whole run, so the values do not depend on where a chunk starts. The values differ from the direct
-    formula by less than the rounding of the angle itself (below 1e-11 of the amplitude over a simulated day)."""
-    term_first, term_count, term_kind, term_par, table_first, table_len, table_t, table_v = inputs
+    block boundaries of the whole run, so the values do not depend on where a chunk starts. The values differ from
+    the direct formula by less than the rounding of the angle itself (below 1e-11 of the amplitude over a simulated
+    day). Arrays are indexed, not sliced, in the loops over a block: a view costs a reference count."""
+    term_first, term_count, term_kind, term_par = inputs[0], inputs[1], inputs[2], inputs[3]
     for q in range(m):
-        v[q] = 0.0
+        v[row, q] = 0.0
     for j in range(term_first[i], term_first[i] + term_count[i]):
         kind = term_kind[j]
         c0, c1, c2, c3 = term_par[j, 0], term_par[j, 1], term_par[j, 2], term_par[j, 3]
         if kind == TERM_CONST:
             for q in range(m):
-                v[q] += c0
+                v[row, q] += c0
         elif kind == TERM_SINE and anchor[1] >= 0:  # mean, amplitude, frequency [Hz], phase [rad]
             angle = 2.0 * np.pi * c2 * anchor[0] + c3
             s0, k0 = c1 * np.sin(angle), c1 * np.cos(angle)
             o = anchor[1]
             for q in range(m):
-                v[q] += c0 + (s0 * rot[j, 0, o + q] + k0 * rot[j, 1, o + q])
+                v[row, q] += c0 + (s0 * rot[j, 0, o + q] + k0 * rot[j, 1, o + q])
         elif kind == TERM_SINE:
             for q in range(m):
-                v[q] += c0 + c1 * np.sin(2.0 * np.pi * c2 * tau[q] + c3)
+                v[row, q] += c0 + c1 * np.sin(2.0 * np.pi * c2 * tau[q] + c3)
         elif kind == TERM_RAMP:  # start [s], slope, initial value
             for q in range(m):
-                v[q] += c2 + c1 * max(0.0, tau[q] - c0)
+                v[row, q] += c2 + c1 * max(0.0, tau[q] - c0)
         else:
-            a = table_first[j]
-            n = table_len[j]
-            tt = table_t[a:a + n]
-            c = np.searchsorted(tt, tau[0], side="right")  # a cursor, tt[c-1] <= t < tt[c], moved as t increases
-            for q in range(m):
-                t = tau[q]
-                while c < n and tt[c] <= t:
-                    c += 1
-                if t < tt[0]:
-                    v[q] += table_v[a]
-                elif t >= tt[n - 1]:
-                    v[q] += table_v[a + n - 1]
-                else:
-                    w = (t - tt[c - 1]) / (tt[c] - tt[c - 1])
-                    v[q] += table_v[a + c - 1] + w * (table_v[a + c] - table_v[a + c - 1])
+            add_table(tau, m, inputs, j, v, row)
+
+
+@njit
+def add_table(tau, m, inputs, j, v, row):
+    """Add the table of term ``j`` interpolated linearly at the increasing times ``tau[:m]``, end values held, to
+    ``v[row, :m]``. (A function of its own, called, not inlined: the reference counts of its arrays would otherwise
+    cost every block of every input.)"""
+    table_first, table_len, table_t, table_v = inputs[4], inputs[5], inputs[6], inputs[7]
+    a, n = table_first[j], table_len[j]
+    tt = table_t[a:a + n]
+    c = np.searchsorted(tt, tau[0], side="right")  # a cursor, tt[c-1] <= t < tt[c], moved as t increases
+    for q in range(m):
+        t = tau[q]
+        while c < n and tt[c] <= t:
+            c += 1
+        if t < tt[0]:
+            v[row, q] += table_v[a]
+        elif t >= tt[n - 1]:
+            v[row, q] += table_v[a + n - 1]
+        else:
+            w = (t - tt[c - 1]) / (tt[c] - tt[c - 1])
+            v[row, q] += table_v[a + c - 1] + w * (table_v[a + c] - table_v[a + c - 1])
 
 
 @njit(inline="always")
 def fault_vectors(tau, m, faults, f):
-    """The fault vector at each time ``tau[q]`` into ``f[:, q]``: the sum of the FGen events of each fault."""
+    """The fault vector at each time ``tau[q]`` into ``f[:, q]``: the sum of the FGen events of each fault.
+    Only the rows of faults with events are written; the others must be zero already."""
     ev_fault, ev_par = faults
-    f[:, :m] = 0.0
+    for e in range(ev_fault.shape[0]):
+        for q in range(m):
+            f[ev_fault[e], q] = 0.0
     for e in range(ev_fault.shape[0]):
         i = ev_fault[e]
         start, strength, direction, stop = ev_par[e, EV_START], ev_par[e, EV_STRENGTH], ev_par[e, EV_DIRECTION], \
@@ -235,16 +255,16 @@ def time_functions(tau, m, p, inputs, faults, noise_on, half0, mains, period, u,
     ``t1f_known``; returns the pair for the next call. With the effect cv_sample_timing the positioner sees CV at
     other times (``tau_pos`` is scratch for them). One loop per signal, so that each is a simple loop."""
     for i in range(N_INPUTS):
-        input_values(i, tau, m, inputs, u[i], rot, anchor)
+        input_values(i, tau, m, inputs, u, i, rot, anchor)
     fault_vectors(tau, m, faults, f)
-    ex[EX_CV, :m] = u[0, :m]
-    if p.cv_hold_s > 0.0 or p.cv_shift_s != 0.0:
+    timing = p.cv_hold_s > 0.0 or p.cv_shift_s != 0.0
+    if timing:
         for q in range(m):
             tau_pos[q] = logged_time(tau[q], p.cv_hold_s, p.cv_shift_s)
-        input_values(0, tau_pos, m, inputs, u[N_INPUTS], rot, (0.0, -1))
-        ex[EX_CV_POS, :m] = u[N_INPUTS, :m]
-    else:
-        ex[EX_CV_POS, :m] = u[0, :m]
+        input_values(0, tau_pos, m, inputs, u, N_INPUTS, rot, (0.0, -1))
+    for q in range(m):
+        ex[EX_CV, q] = u[0, q]
+        ex[EX_CV_POS, q] = u[N_INPUTS if timing else 0, q]
     for q in range(m):
         ex[EX_P1F, q], ex[EX_P2F, q] = valve_pressures(u[1, q], u[2, q], f[16, q], p)
     for q in range(m):
@@ -262,7 +282,8 @@ def time_functions(tau, m, p, inputs, faults, noise_on, half0, mains, period, u,
         ex[EX_PZ_EFF, q] = effective_supply(ex[EX_PZF, q], p)
         ex[EX_AEF, q] = diaphragm_area(f[9, q], p)
     if not noise_on:
-        ex[EX_MAINS, :m] = 0.0
+        for q in range(m):
+            ex[EX_MAINS, q] = 0.0
     elif period > 0:
         c = half0 % period
         for q in range(m):
@@ -375,8 +396,8 @@ def advance(state, mem, k0, n_steps, h, row_every, p, inputs, faults, cv_noise, 
             lp, loop, level_noise, x_buffer, f_buffer):
     """Integrate major steps k0 .. k0 + n_steps - 1 and write output rows ``k // row_every - row0`` into ``out``.
 
-    ``cv_noise[j]`` is the CV transducer's noise sample of step k0 + j; ``row_noise[r]`` the noise of the other
-    transducers at row r. ``state`` and ``mem`` are updated in place (the loop works on local copies).
+    ``cv_noise[j]`` is the CV transducer's noise sample of step k0 + j; ``row_noise[:, r]`` the noise of the
+    other transducers at row r. ``state`` and ``mem`` are updated in place (the loop works on local copies).
     ``loop`` holds the closed-loop states (empty in open loop) with parameters ``lp`` and the level transducer's
     noise ``level_noise[j]``; ``x_buffer`` and ``f_buffer`` the states of the transmitter-dynamics effects.
     """
@@ -403,7 +424,7 @@ def advance(state, mem, k0, n_steps, h, row_every, p, inputs, faults, cv_noise, 
     u = np.empty((N_INPUTS + 1, m_max))
     tau_pos = np.empty(m_max)
     ex = np.empty((N_EX, m_max))
-    f = np.empty((N_FAULTS, m_max))
+    f = np.zeros((N_FAULTS, m_max))
     rot = np.empty((inputs[2].shape[0], 2, m_max))
     rotations(inputs, h, m_max, rot)
     t1f_known, pv_known = np.nan, 0.0
@@ -477,11 +498,11 @@ def advance(state, mem, k0, n_steps, h, row_every, p, inputs, faults, cv_noise, 
                 r = k // row_every - row0
                 mains = ex[EX_MAINS, q]
                 out[r, OUT_CV] = cv_loop if loop_on else ex[EX_CV, q]
-                out[r, OUT_P1] = transducer(p1f, p.span_p_pa, 0.0, mains + row_noise[r, NOISE_P1])
-                out[r, OUT_P2] = transducer(p2f, p.span_p_pa, 0.0, mains + row_noise[r, NOISE_P2])
-                out[r, OUT_T1] = transducer(t1f, p.span_t_c, 0.0, mains + row_noise[r, NOISE_T1])
-                out[r, OUT_X] = transducer(x_read, p.span_x_m, 0.0, mains + row_noise[r, NOISE_X])
-                out[r, OUT_F] = transducer(f_read, p.span_f_t_h, f[18, q], mains + row_noise[r, NOISE_F])
+                out[r, OUT_P1] = transducer(p1f, p.span_p_pa, 0.0, mains + row_noise[NOISE_P1, r])
+                out[r, OUT_P2] = transducer(p2f, p.span_p_pa, 0.0, mains + row_noise[NOISE_P2, r])
+                out[r, OUT_T1] = transducer(t1f, p.span_t_c, 0.0, mains + row_noise[NOISE_T1, r])
+                out[r, OUT_X] = transducer(x_read, p.span_x_m, 0.0, mains + row_noise[NOISE_X, r])
+                out[r, OUT_F] = transducer(f_read, p.span_f_t_h, f[18, q], mains + row_noise[NOISE_F, r])
                 fid = 0
                 for i in range(N_FAULTS):
                     if f[i, q] != 0.0:
