@@ -307,13 +307,21 @@ def rank(results: list[dict]) -> list[dict]:
 
 
 def improves(trial: dict, current: dict, margin: float = MARGIN) -> tuple[bool, str]:
-    """Whether ``trial`` beats ``current`` by the selection's margins, and the numbers that decided it."""
+    """Whether ``trial`` beats ``current`` by the selection's margins with physically plausible parameters, and
+    the numbers that decided it. A fit that pushes a parameter onto a bound of its range (other than its off value)
+    is not plausible: the data asked for more than the effect can give, so the effect would stand in for something
+    else, and it is not selected however much it lowers the error."""
     drop = max(current["held"][s]["rms"] - trial["held"][s]["rms"] for s in OUTPUT_SIGNALS)
+    pushed = [f"{name}.{p}" for name, values in trial["values"].items()
+              for p in get_effect(name).pushed_to_bound(values)]
     ok = (trial["ratio"] <= current["ratio"] * (1.0 - margin) and drop >= ABS_MARGIN_PCT
-          and trial["bic"] < current["bic"])
-    return ok, (f"held-out ratio {current['ratio']:.3f} -> {trial['ratio']:.3f} (needs <= "
-                f"{current['ratio'] * (1 - margin):.3f}), largest RMS drop {drop:+.3f} % (needs >= "
-                f"{ABS_MARGIN_PCT:g}), BIC {trial['bic'] - current['bic']:+.1f}")
+          and trial["bic"] < current["bic"] and not pushed)
+    why = (f"held-out ratio {current['ratio']:.3f} -> {trial['ratio']:.3f} (needs <= "
+           f"{current['ratio'] * (1 - margin):.3f}), largest RMS drop {drop:+.3f} % (needs >= "
+           f"{ABS_MARGIN_PCT:g}), BIC {trial['bic'] - current['bic']:+.1f}")
+    if pushed:
+        why += f"; {', '.join(pushed)} on a bound of its range (needs none)"
+    return ok, why
 
 
 def _trial(problem: Problem, name: str, chosen: dict, start: dict) -> dict:

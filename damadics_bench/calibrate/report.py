@@ -38,15 +38,7 @@ def _within_bounds(effect: str, values: dict) -> bool:
 
 
 def _at_bound(effect: str, values: dict) -> list[str]:
-    """Parameters fitted onto a bound of their range (within 0.5 % of it) other than their switched-off value: a
-    fit that wanted to go further than the effect allows."""
-    out = []
-    for p in get_effect(effect).parameters:
-        tol = 0.005 * (p.upper - p.lower)
-        v = values[p.name]
-        if min(v - p.lower, p.upper - v) <= tol and abs(v - p.off) > tol:
-            out.append(p.name)
-    return out
+    return get_effect(effect).pushed_to_bound(values)
 
 
 def report_dict(cal, model_file: str = "model.yaml", figures: dict | None = None) -> dict:
@@ -84,6 +76,11 @@ def report_dict(cal, model_file: str = "model.yaml", figures: dict | None = None
         "selected": cal.selected,
         "parameters": cal.parameters,
         "selected_at_bound": {n: b for n in cal.selected if (b := _at_bound(n, cal.parameters[n]))},
+        # candidates that would lower the error only with a parameter on a bound: what they would absorb stays
+        # unexplained
+        "refused_at_bound": [{k: r[k] for k in ("effect", "parameters", "at_bound", "held_out_ratio", "rms_X",
+                                                "rms_F")}
+                             for r in ranking if r["at_bound"] and r["held_out_ratio"] < 1.0],
         "residual": cal.residual_summary(),
         "diagnosis": {"before": {"window": "fit", **cal.diagnosis_before},
                       "after": {"window": "held-out", **cal.diagnosis_after}},
@@ -187,6 +184,12 @@ def markdown(doc: dict) -> str:
                 f"in {b['from_hz']:.3f}–{b['to_hz']:.3f} Hz (maximum at {b['frequency_hz']:.3f} Hz).")
         lines += ["", text]
     lines += [""] + [f"- {f['text']}" for f in res["unexplained"]] + [""]
+    for r in doc["refused_at_bound"]:
+        values = ", ".join(f"{k} = {r['parameters'][k]:.4g}" for k in r["at_bound"])
+        lines += [f"Refused: `{r['effect']}` lowers the held-out error on its own (ratio {r['held_out_ratio']:.3f}, "
+                  f"X {r['rms_X']:.2f} %, F {r['rms_F']:.2f} %) only with {values} on a bound of its range. The data "
+                  f"ask for more than that effect can physically give, so the part of the residual it would take "
+                  f"up is left unexplained rather than given to it.", ""]
     t = doc["timing"]
     timing = (f"Time: {t['total_s']:.1f} s in all; candidate fits {t['candidates_s']:.1f} s "
               f"({t['jobs']} processes), selection {t['selection_s']:.1f} s.")

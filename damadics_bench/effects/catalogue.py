@@ -9,6 +9,8 @@ from dataclasses import dataclass
 from ..errors import ModelError
 from ..physics.parameters import DABLIB_1_22
 
+#: A fitted value this close to a bound, as a fraction of the parameter's range, counts as on the bound.
+BOUND_TOLERANCE = 0.005
 
 @dataclass(frozen=True)
 class EffectParameter:
@@ -29,6 +31,17 @@ class Effect:
     name: str
     physics: str
     parameters: tuple[EffectParameter, ...]
+
+    def pushed_to_bound(self, values: dict[str, float]) -> list[str]:
+        """The parameters fitted onto a bound of their range (within 0.5 % of it) other than their switched-off
+        value: the data asked for more than the effect can physically give."""
+        out = []
+        for p in self.parameters:
+            tol = BOUND_TOLERANCE * (p.upper - p.lower)
+            v = values[p.name]
+            if min(v - p.lower, p.upper - v) <= tol and abs(v - p.off) > tol:
+                out.append(p.name)
+        return out
 
     def overrides(self, values: dict[str, float]) -> dict[str, float]:
         """ActuatorParams field values for the given effect parameter values (missing ones stay off)."""
@@ -61,7 +74,7 @@ EFFECTS: tuple[Effect, ...] = (
     Effect("positioner_parameters",
            "The positioner's P gain, its air supply pressure, and the spring's bench set (preload and stiffness).",
            (_p("gain", "controller_gain", 10.0, 300.0, "1"),
-            _p("supply_pa", "supply_pa", 150e3, 800e3, "Pa"),
+            _p("supply_pa", "supply_pa", 140e3, 700e3, "Pa"),  # positioners take 1.4-7 bar
             _p("spring_preload_m", "spring_preload_m", 0.0, 0.03, "m"),
             _p("spring_n_per_m", "spring_n_per_m", 20e3, 150e3, "N/m"))),
     Effect("valve_characteristic",

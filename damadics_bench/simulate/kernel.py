@@ -144,17 +144,20 @@ def stage_times(k, n, h, tau):
 
 @njit(inline="always")
 def mains_period(h, p, table):
-    """The 50 Hz term at the stage times repeats every P half steps when 2 / (mains_hz h) is a whole number P
-    (16 for 50 Hz and 2.5 ms): then fill ``table[:P]`` with its values at 0, h/2, ..., (P-1) h/2 and return P;
-    otherwise return 0 (the term is evaluated at every stage time)."""
+    """The 50 Hz term at the stage times repeats every P half steps when 2 / (mains_hz h) is a whole number
+    P <= MAINS_TABLE_MAX (16 for 50 Hz and 2.5 ms): then fill ``table`` with its values at 0, h/2, ... (period
+    after period, so that any block of stage times is one run of the table) and return P; otherwise return 0 (the
+    term is evaluated at every stage time)."""
     cycles = 2.0 / (p.mains_hz * h)
-    if not cycles < table.shape[0] + 0.5:  # also rejects inf and NaN
+    if not cycles < MAINS_TABLE_MAX + 0.5:  # also rejects inf and NaN
         return 0
     period = round(cycles)
     if period < 1 or abs(cycles - period) > 1e-9 * cycles:
         return 0
     for i in range(period):
         table[i] = mains_interference(i * (0.5 * h), p)
+    for i in range(period, table.shape[0]):
+        table[i] = table[i - period]
     return period
 
 
@@ -287,8 +290,7 @@ def time_functions(tau, m, p, inputs, faults, noise_on, half0, mains, period, u,
     elif period > 0:
         c = half0 % period
         for q in range(m):
-            ex[EX_MAINS, q] = mains[c]
-            c = c + 1 if c + 1 < period else 0
+            ex[EX_MAINS, q] = mains[c + q]
     else:
         for q in range(m):
             ex[EX_MAINS, q] = mains_interference(tau[q], p)
@@ -428,7 +430,7 @@ def advance(state, mem, k0, n_steps, h, row_every, p, inputs, faults, cv_noise, 
     rot = np.empty((inputs[2].shape[0], 2, m_max))
     rotations(inputs, h, m_max, rot)
     t1f_known, pv_known = np.nan, 0.0
-    mains_table = np.empty(MAINS_TABLE_MAX)
+    mains_table = np.empty(MAINS_TABLE_MAX + m_max)
     period = mains_period(h, p, mains_table)
     hh = 0.5 * h
     w = h / 6.0

@@ -94,10 +94,12 @@ def test_selected_effects_are_plausible(calibrated):
             assert p.lower <= values[p.name] <= p.upper, (name, p.name)
         row = next(r for r in doc["ranking"] if r["effect"] == name)
         assert row["within_bounds"] and row["held_out_ratio"] < 1.0
-        # a parameter pushed onto a bound (other than its switched-off value) is reported as such
-        pushed = [p.name for p in effect.parameters if min(values[p.name] - p.lower, p.upper - values[p.name])
-                  <= 0.005 * (p.upper - p.lower) and abs(values[p.name] - p.off) > 0.005 * (p.upper - p.lower)]
-        assert doc["selected_at_bound"].get(name, []) == pushed
+        # and none is pushed onto a bound of its range: the selection refuses such fits
+        tol = 0.005 * np.array([p.upper - p.lower for p in effect.parameters])
+        v = np.array([values[p.name] for p in effect.parameters])
+        lo, hi, off = (np.array([getattr(p, a) for p in effect.parameters]) for a in ("lower", "upper", "off"))
+        assert not np.any((np.minimum(v - lo, hi - v) <= tol) & (np.abs(v - off) > tol)), (name, values)
+    assert doc["selected_at_bound"] == {}
 
 
 def test_ranking_covers_every_candidate_within_the_budget(calibrated):
@@ -123,6 +125,10 @@ def test_what_stays_unexplained_is_reported(calibrated):
     assert any(f["id"].endswith("whiteness") for f in res["unexplained"])
     text = paths["markdown"].read_text()
     assert "What stays unexplained" in text and "not white" in text
+    # a candidate that helps only with a parameter on a bound is refused, and said so
+    for r in doc["refused_at_bound"]:
+        assert r["at_bound"] and r["held_out_ratio"] < 1.0 and r["effect"] not in doc["selected"]
+        assert f"Refused: `{r['effect']}`" in text
 
 
 def test_report_files(calibrated):

@@ -106,3 +106,32 @@ def test_bad_model_files(tmp_path):
     with pytest.raises(ScenarioError, match="not found"):
         scenario_from_dict({"id": "c", "duration_s": 4, "inputs": DGEN_INPUTS, "model": "nope.yaml"},
                            base_dir=tmp_path)
+
+
+def test_pushed_to_bound_names_parameters_on_a_bound_but_not_at_their_off_value():
+    effect = get_effect("positioner_parameters")
+    supply = next(p for p in effect.parameters if p.name == "supply_pa")
+    values = {p.name: p.off for p in effect.parameters}
+    assert effect.pushed_to_bound(values) == []  # the reference model is never "pushed"
+    values["supply_pa"] = supply.upper
+    values["gain"] = 55.0
+    assert effect.pushed_to_bound(values) == ["supply_pa"]
+    values["supply_pa"] = supply.upper - 0.01 * (supply.upper - supply.lower)  # 1 % inside: not on it
+    assert effect.pushed_to_bound(values) == []
+    timing = get_effect("cv_sample_timing")  # hold_s = 0 is both a bound and the off value
+    assert timing.pushed_to_bound({"hold_s": 0.0, "shift_s": 0.3}) == []
+
+
+def test_selection_refuses_a_fit_pushed_onto_a_bound():
+    from damadics_bench.calibrate.fit import improves
+
+    held = {"X": {"rms": 2.0}, "F": {"rms": 5.0}}
+    current = {"ratio": 1.0, "bic": 0.0, "held": held}
+    better = {"X": {"rms": 1.6}, "F": {"rms": 4.0}}
+    inside = {"positioner_parameters": {"gain": 80.0, "supply_pa": 650e3, "spring_preload_m": 0.012,
+                                        "spring_n_per_m": 70e3}}
+    trial = {"ratio": 0.8, "bic": -100.0, "held": better, "values": inside}
+    assert improves(trial, current)[0]
+    on_bound = {"positioner_parameters": {**inside["positioner_parameters"], "supply_pa": 700e3}}
+    ok, why = improves({**trial, "values": on_bound}, current)
+    assert not ok and "positioner_parameters.supply_pa on a bound" in why
