@@ -434,6 +434,8 @@ def advance(state, mem, k0, n_steps, h, row_every, p, inputs, faults, cv_noise, 
     period = mains_period(h, p, mains_table)
     hh = 0.5 * h
     w = h / 6.0
+    # steps to the next controller sample and to the next output row (counters, not a division every step)
+    to_zoh, to_row = (-k0) % p.zoh_steps, (-k0) % row_every
 
     b0 = 0
     while b0 < n_steps:  # blocks end at whole multiples of BLOCK_STEPS steps of the run
@@ -463,7 +465,9 @@ def advance(state, mem, k0, n_steps, h, row_every, p, inputs, faults, cv_noise, 
             s = feedback_input(x_fb, p)
             dir_fb = motion_direction(s - s_mem, dir_fb)
             s_bl = play(s, feedback_width(f[14, q], p), sbl_mem, dir_fb)
-            if k % p.zoh_steps == 0:
+            zoh = to_zoh == 0
+            to_zoh = p.zoh_steps - 1 if zoh else to_zoh - 1
+            if zoh:
                 sp, pv_fb = set_point(l2), feedback_pv(s_bl, p)
                 if p.controller_dead_zone > 0.0:
                     pv_fb = sp - dead_zone(sp - pv_fb, p.controller_dead_zone)
@@ -479,7 +483,8 @@ def advance(state, mem, k0, n_steps, h, row_every, p, inputs, faults, cv_noise, 
                 pp1, pp2 = pipe_pressures(flow_prev, level, lp)
                 p1l, p2l = valve_pressures(pp1 + u[1, q], pp2 + u[2, q], f[16, q], p)
 
-            row = k % row_every == 0
+            row = to_row == 0
+            to_row = row_every - 1 if row else to_row - 1
             if row or loop_on or f_dynamics:
                 p1f, p2f = (p1l, p2l) if loop_on else (ex[EX_P1F, q], ex[EX_P2F, q])
                 t1f, pv = ex[EX_T1F, q], ex[EX_PV, q]
