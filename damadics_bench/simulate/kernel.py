@@ -16,12 +16,15 @@ Execution order of one major step k at t_k = k h (model-spec §3.3 and §8.32):
 5. the limited states (air mass, chamber pressure, stem position) clipped to their limits.
 
 How it is made fast without changing that order: everything that depends on time alone (inputs, fault vectors,
-external fault blocks, the 50 Hz term) is evaluated ahead, for the 2n+1 distinct stage times of a block of n steps
-(t_k, t_k + h/2, ..., t_{k+n}), in tight loops; the step loop reads those rows. What the stages derive from the time
-functions and the held values alone (CV after its transducer, air flow, spring force) is computed once per distinct
-stage time of a step, so stages 2 and 3 share it. The states, memories and per-time values are local variables and
-immutable NamedTuples, so the loop does no reference counting. Every value is the same expression of the same
-operands as in a straightforward step-by-step evaluation; only the 50 Hz term comes from a table of one period.
+external fault blocks, travel bound and backlash width, the 50 Hz term) is evaluated ahead, for the 2n+1 distinct
+stage times of a block of n steps (t_k, t_k + h/2, ..., t_{k+n}), one simple loop per signal; the step loop reads
+those rows. A sine input is evaluated once per block and carried to the stage times by the angle-sum formula, and
+the 50 Hz term is copied from a table of its period. What the stages derive from the time functions and the held
+values alone (CV after its transducer, air flow, spring force) is computed once per distinct stage time of a step,
+so stages 2 and 3 share it. The states, memories and per-time values are local variables and immutable
+NamedTuples, and arrays are indexed rather than sliced, so the loops do no reference counting. The noise comes from
+numba's port of numpy's Generator (:func:`gaussian`). Where a rewrite for speed changes the rounding (the carried
+sines, 1/tau and 1/stroke as factors, the interpolation slope per segment), it changes the last bits only.
 """
 
 from __future__ import annotations
@@ -356,15 +359,20 @@ class StageInputs(NamedTuple):
 
 
 @njit(inline="always")
+def cv_input(ex, held, noise_on):
+    """CV after its transducer [-]: the exogenous CV plus the held noise sample and the 50 Hz term."""
+    return transducer(ex.cv, 1.0, 0.0, held.cv_noise + ex.mains if noise_on else 0.0)
+
+
+@njit(inline="always")
 def stage_inputs(ex, held, x_mem, ps_mem, noise_on, p):
     """Stage inputs from the exogenous signals ``ex``, the held values and the memories of X [m] and Ps [Pa]."""
-    disturbance = held.cv_noise + ex.mains if noise_on else 0.0
     cvp = ep_fault(held.opening, ex.f12)
     mass_flow = air_flow(cvp, ex.pz_eff, ps_mem, p)
     if ex.f9 != 0.0 or ex.f10 != 0.0:  # x - 0 is x: without a leak the subtraction is skipped, not changed
         mass_flow -= leak_flow(ex.f9, ex.f10, ps_mem, p)
     return StageInputs(
-        cv_in=transducer(ex.cv, 1.0, 0.0, disturbance),
+        cv_in=cv_input(ex, held, noise_on),
         mass_flow=mass_flow,
         p1e=inlet_pressure(ex.p1f, ex.pv),
         spring=spring_force(x_mem, ex.f11, p),
@@ -434,6 +442,7 @@ def advance(state, mem, k0, n_steps, h, row_every, p, inputs, faults, cv_noise, 
     period = mains_period(h, p, mains_table)
     hh = 0.5 * h
     w = h / 6.0
+    u_end = StageInputs(cv_in=0.0, mass_flow=0.0, p1e=0.0, spring=0.0, at_lower=False)
     # steps to the next controller sample and to the next output row (counters, not a division every step)
     to_zoh, to_row = (-k0) % p.zoh_steps, (-k0) % row_every
 
@@ -542,7 +551,14 @@ def advance(state, mem, k0, n_steps, h, row_every, p, inputs, faults, cv_noise, 
             if loop_on:
                 ex_now, ex_mid, ex_end = (in_loop(ex_now, cv_loop, p1l, p2l), in_loop(ex_mid, cv_loop, p1l, p2l),
                                           in_loop(ex_end, cv_loop, p1l, p2l))
-            u_now = stage_inputs(ex_now, held, x_prev1, ps_prev1, noise_on, p)
+            if j > 0 and not zoh and not loop_on:
+                # the stage inputs at t_k are those of the last stage of step k-1 (same exogenous values, same
+                # memories, same E/P opening) but for the new noise sample; only within a block, whose rows are
+                # the same whatever the chunks, so that the result does not depend on them
+                u_now = StageInputs(cv_in=cv_input(ex_now, held, noise_on), mass_flow=u_end.mass_flow,
+                                    p1e=u_end.p1e, spring=u_end.spring, at_lower=u_end.at_lower)
+            else:
+                u_now = stage_inputs(ex_now, held, x_prev1, ps_prev1, noise_on, p)
             if friction_on and is_stuck(vel, applied_force(pabs, vel, x, ex_now, u_now, held, p),
                                         p.static_friction_n):
                 vel = 0.0
