@@ -381,6 +381,20 @@ def stage_inputs(ex, held, x_mem, ps_mem, noise_on, p):
 
 
 @njit(inline="always")
+def stage_inputs_after(u, ex_u, ex, held, x_mem, ps_mem, noise_on, p):
+    """:func:`stage_inputs` at ``ex`` given ``u``, those at ``ex_u`` with the same held values and memories: the air
+    flow and the spring force are taken over where the signals they depend on are the same (the same expressions
+    of the same operands, so the same bits)."""
+    if ex.pz_eff == ex_u.pz_eff and ex.f12 == ex_u.f12 and ex.f9 == ex_u.f9 and ex.f10 == ex_u.f10:
+        mass_flow = u.mass_flow
+    else:
+        mass_flow = stage_inputs(ex, held, x_mem, ps_mem, noise_on, p).mass_flow
+    return StageInputs(cv_in=cv_input(ex, held, noise_on), mass_flow=mass_flow, p1e=inlet_pressure(ex.p1f, ex.pv),
+                       spring=u.spring if ex.f11 == ex_u.f11 else spring_force(x_mem, ex.f11, p),
+                       at_lower=u.at_lower)
+
+
+@njit(inline="always")
 def derivatives(l1, l2, mass, pabs, vel, pos, ex, u, held, p):
     """Time derivatives of the six states at one RK stage: ``ex`` and ``u`` at the stage time, ``held`` values.
 
@@ -565,7 +579,7 @@ def advance(state, mem, k0, n_steps, h, row_every, p, inputs, faults, cv_noise, 
                 held = Held(opening=opening, cv_noise=cv_noise[b0 + j], xbl=xbl, dir_stem=dir_stem, db=db, hb=hb,
                             stuck=True)
             u_mid = stage_inputs(ex_mid, held, x, ps, noise_on, p)
-            u_end = stage_inputs(ex_end, held, x, ps, noise_on, p)
+            u_end = stage_inputs_after(u_mid, ex_mid, ex_end, held, x, ps, noise_on, p)
             a1, a2, a3, a4, a5, a6 = derivatives(l1, l2, mass, pabs, vel, pos, ex_now, u_now, held, p)
             b1, b2, b3, b4, b5, b6 = derivatives(l1 + hh * a1, l2 + hh * a2, mass + hh * a3, pabs + hh * a4,
                                                  vel + hh * a5, pos + hh * a6, ex_mid, u_mid, held, p)
