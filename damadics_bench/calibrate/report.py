@@ -37,10 +37,6 @@ def _within_bounds(effect: str, values: dict) -> bool:
     return all(p.lower <= values[p.name] <= p.upper for p in get_effect(effect).parameters)
 
 
-def _at_bound(effect: str, values: dict) -> list[str]:
-    return get_effect(effect).pushed_to_bound(values)
-
-
 def report_dict(cal, model_file: str = "model.yaml", figures: dict | None = None) -> dict:
     rec, w = cal.record, cal.windows
     ranking = []
@@ -53,7 +49,7 @@ def report_dict(cal, model_file: str = "model.yaml", figures: dict | None = None
             "fit_rms_X": math.sqrt(r["mse_fit"]["X"]), "fit_rms_F": math.sqrt(r["mse_fit"]["F"]),
             "evaluations": r["evaluations"], "fit_time_s": r["fit_time_s"],
             "within_bounds": _within_bounds(r["effect"], params),
-            "at_bound": _at_bound(r["effect"], params),
+            "at_bound": get_effect(r["effect"]).pushed_to_bound(params),
         })
     reference_bic = cal.reference_bic
     for row in ranking:
@@ -75,7 +71,8 @@ def report_dict(cal, model_file: str = "model.yaml", figures: dict | None = None
                       "steps": cal.selection["steps"]},
         "selected": cal.selected,
         "parameters": cal.parameters,
-        "selected_at_bound": {n: b for n in cal.selected if (b := _at_bound(n, cal.parameters[n]))},
+        "selected_at_bound": {n: pushed for n in cal.selected
+                              if (pushed := get_effect(n).pushed_to_bound(cal.parameters[n]))},
         # candidates that would lower the error only with a parameter on a bound: what they would absorb stays
         # unexplained
         "refused_at_bound": [{k: r[k] for k in ("effect", "parameters", "at_bound", "held_out_ratio", "rms_X",

@@ -12,6 +12,7 @@ from ..physics.parameters import DABLIB_1_22
 #: A fitted value this close to a bound, as a fraction of the parameter's range, counts as on the bound.
 BOUND_TOLERANCE = 0.005
 
+
 @dataclass(frozen=True)
 class EffectParameter:
     name: str  # as written in model files and reports

@@ -16,8 +16,7 @@ _DABLIB_PI = 3.1415926
 def filter_derivatives(cv_in, l1, l2, p):
     """Derivatives [1/s] of the two first-order lags that smooth the controller input ``cv_in`` [-]."""
     u = clip(cv_in, 0.0, p.filter_input_max)
-    # times 1/tau rather than over tau: the RK stages of the filter are a chain, and a multiplication is the shorter
-    # link (1/tau is computed once per run)
+    # times 1/tau rather than over tau: eight divisions fewer per step (1/tau is computed once per run)
     rate = 1.0 / p.filter_tau_s
     return (u - l1) * rate, (clip(l1, -128.0, 127.0) - l2) * rate
 
