@@ -548,9 +548,22 @@ class Scenario(_Model):
         return out
 
     def content_hash(self) -> str:
-        """sha256 (hex) of the canonical JSON of :meth:`resolved`."""
-        text = json.dumps(self.resolved(), sort_keys=True, separators=(",", ":"), ensure_ascii=False, allow_nan=False)
+        """sha256 (hex) of the canonical JSON of :meth:`resolved` without the locations of the files it reads:
+        their contents' hashes stand for them, so a scenario and its data moved elsewhere keep their hash."""
+        doc = _without_paths(self.resolved())
+        if self.model_path is not None:
+            del doc["model"]  # model_sha256 stands for the calibrated model file
+        text = json.dumps(doc, sort_keys=True, separators=(",", ":"), ensure_ascii=False, allow_nan=False)
         return hashlib.sha256(text.encode("utf-8")).hexdigest()
+
+
+def _without_paths(node):
+    """A copy of resolved scenario data without the ``path`` of file inputs (which carry their ``sha256``)."""
+    if isinstance(node, dict):
+        return {k: _without_paths(v) for k, v in node.items() if not (k == "path" and "sha256" in node)}
+    if isinstance(node, list):
+        return [_without_paths(v) for v in node]
+    return node
 
 
 # ---------------------------------------------------------------------------------------------------------------

@@ -323,6 +323,26 @@ def test_content_hash_changes_with_any_value():
     assert scenario_from_dict(with_("faults.0.strength", 0.5)).content_hash() != h
 
 
+def test_content_hash_follows_the_data_not_where_it_lies(tmp_path):
+    # a scenario folder with its record and calibrated model, moved elsewhere: same hash; other data: another hash
+    def folder(name, cv_values, model_text):
+        d = tmp_path / name
+        d.mkdir()
+        pd.DataFrame({"t_s": [0.0, 1.0], "CV": cv_values}).to_csv(d / "rec.csv", index=False)
+        (d / "plant.yaml").write_text(model_text)
+        text = (EXAMPLE.replace("CV: {sine: {mean: 0.5, amplitude: 0.25, frequency_hz: 0.01}}",
+                                "CV: {file: {path: rec.csv, column: CV}}")
+                .replace("model: dablib-1.22", "model: plant.yaml"))
+        return load_scenario(write(d, text))
+
+    here = folder("here", [0.2, 0.4], "name: plant\n")
+    moved = folder("moved", [0.2, 0.4], "name: plant\n")
+    assert here.resolved()["inputs"]["CV"]["file"]["path"] != moved.resolved()["inputs"]["CV"]["file"]["path"]
+    assert here.content_hash() == moved.content_hash()
+    assert folder("other_record", [0.2, 0.5], "name: plant\n").content_hash() != here.content_hash()
+    assert folder("other_model", [0.2, 0.4], "name: other\n").content_hash() != here.content_hash()
+
+
 def test_json_schema_describes_the_format():
     schema = scenario_json_schema()
     assert isinstance(schema, dict)
