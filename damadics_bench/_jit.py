@@ -2,11 +2,58 @@
 
 The physics is written once as plain Python functions decorated with :func:`njit`; the simulation kernel calls the
 compiled versions, tests may call them directly, and ``NUMBA_DISABLE_JIT=1`` turns them back into plain Python.
+
+numba's on-disk cache knows a compiled function only by the file that defines it, not by the files of the functions
+it inlines: after an edit of ``physics/`` alone the cached kernel would still be the old one. So the package keeps a
+digest of every compiled source beside the cache and drops the cache when the digest changes
+(:func:`drop_stale_cache`, run once at import). This covers the cache numba keeps beside the sources; one under
+``NUMBA_CACHE_DIR`` is left to whoever set it.
 """
 
 from __future__ import annotations
 
+import hashlib
+from pathlib import Path
+
 import numba
+
+#: The sub-packages whose functions are compiled (and inlined into one another).
+COMPILED = ("physics", "effects", "faults", "simulate")
+DIGEST_NAME = "numba-sources.sha256"
+
+
+def sources_digest(root: Path) -> str:
+    """sha256 over the compiled sources under ``root`` (names and contents, in a fixed order)."""
+    h = hashlib.sha256()
+    files = [root / "_jit.py"] + sorted(p for sub in COMPILED for p in (root / sub).glob("*.py"))
+    for path in files:
+        h.update(path.relative_to(root).as_posix().encode() + b"\0" + path.read_bytes() + b"\0")
+    return h.hexdigest()
+
+
+def drop_stale_cache(root: Path) -> bool:
+    """Delete the numba cache files under ``root`` when the compiled sources changed since the digest was written
+    (or no digest was written yet); returns whether they were deleted. Does nothing where it cannot write: an
+    installed package's sources do not change."""
+    digest = sources_digest(root)
+    stamp = root / "__pycache__" / DIGEST_NAME
+    try:
+        if stamp.read_text() == digest:
+            return False
+    except OSError:
+        pass
+    try:
+        for sub in COMPILED:
+            for path in (root / sub / "__pycache__").glob("*.nb[ic]"):
+                path.unlink(missing_ok=True)
+        stamp.parent.mkdir(exist_ok=True)
+        stamp.write_text(digest)
+    except OSError:
+        return False
+    return True
+
+
+drop_stale_cache(Path(__file__).resolve().parent)
 
 
 def njit(fn=None, **options):
