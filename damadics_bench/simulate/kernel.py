@@ -365,15 +365,20 @@ def cv_input(ex, held, noise_on):
 
 
 @njit(inline="always")
-def stage_inputs(ex, held, x_mem, ps_mem, noise_on, p):
-    """Stage inputs from the exogenous signals ``ex``, the held values and the memories of X [m] and Ps [Pa]."""
-    cvp = ep_fault(held.opening, ex.f12)
-    mass_flow = air_flow(cvp, ex.pz_eff, ps_mem, p)
+def chamber_inflow(ex, held, ps_mem, p):
+    """Net air mass flow into the chamber [kg/s]: from the supply through the E/P amplifier, less the leaks."""
+    mass_flow = air_flow(ep_fault(held.opening, ex.f12), ex.pz_eff, ps_mem, p)
     if ex.f9 != 0.0 or ex.f10 != 0.0:  # x - 0 is x: without a leak the subtraction is skipped, not changed
         mass_flow -= leak_flow(ex.f9, ex.f10, ps_mem, p)
+    return mass_flow
+
+
+@njit(inline="always")
+def stage_inputs(ex, held, x_mem, ps_mem, noise_on, p):
+    """Stage inputs from the exogenous signals ``ex``, the held values and the memories of X [m] and Ps [Pa]."""
     return StageInputs(
         cv_in=cv_input(ex, held, noise_on),
-        mass_flow=mass_flow,
+        mass_flow=chamber_inflow(ex, held, ps_mem, p),
         p1e=inlet_pressure(ex.p1f, ex.pv),
         spring=spring_force(x_mem, ex.f11, p),
         at_lower=x_mem <= 0.0,
@@ -385,10 +390,8 @@ def stage_inputs_after(u, ex_u, ex, held, x_mem, ps_mem, noise_on, p):
     """:func:`stage_inputs` at ``ex`` given ``u``, those at ``ex_u`` with the same held values and memories: the air
     flow and the spring force are taken over where the signals they depend on are the same (the same expressions
     of the same operands, so the same bits)."""
-    if ex.pz_eff == ex_u.pz_eff and ex.f12 == ex_u.f12 and ex.f9 == ex_u.f9 and ex.f10 == ex_u.f10:
-        mass_flow = u.mass_flow
-    else:
-        mass_flow = stage_inputs(ex, held, x_mem, ps_mem, noise_on, p).mass_flow
+    same_air = ex.pz_eff == ex_u.pz_eff and ex.f12 == ex_u.f12 and ex.f9 == ex_u.f9 and ex.f10 == ex_u.f10
+    mass_flow = u.mass_flow if same_air else chamber_inflow(ex, held, ps_mem, p)
     return StageInputs(cv_in=cv_input(ex, held, noise_on), mass_flow=mass_flow, p1e=inlet_pressure(ex.p1f, ex.pv),
                        spring=u.spring if ex.f11 == ex_u.f11 else spring_force(x_mem, ex.f11, p),
                        at_lower=u.at_lower)

@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 from damadics_bench import simulate
+from damadics_bench.calibrate.fit import improves
 from damadics_bench.effects import EFFECTS, CalibratedModel, get_effect, load_model_file, write_model_file
 from damadics_bench.errors import ModelError, ScenarioError
 from damadics_bench.physics.parameters import DABLIB_1_22
@@ -123,8 +124,6 @@ def test_pushed_to_bound_names_parameters_on_a_bound_but_not_at_their_off_value(
 
 
 def test_selection_refuses_a_fit_pushed_onto_a_bound():
-    from damadics_bench.calibrate.fit import improves
-
     held = {"X": {"rms": 2.0}, "F": {"rms": 5.0}}
     current = {"ratio": 1.0, "bic": 0.0, "held": held}
     better = {"X": {"rms": 1.6}, "F": {"rms": 4.0}}
