@@ -211,13 +211,23 @@ def show(run_file: Path = typer.Argument(..., help="A run file (.parquet).")):
         out.print(f"  fault {ev['fault']}: start {ev['start_s']:g} s, strength {ev['strength']:g} "
                   f"(direction {ev['direction']:+d}), development {ev['development_s']:g} s"
                   + (f", stop {stop:g} s" if stop is not None else ""), highlight=False)
-    table = Table(title="signals")
-    for col in ("column", "min", "mean", "max"):
+    import numpy as np
+
+    table = Table(title="signals (min, mean and max over the finite values)")
+    for col in ("column", "min", "mean", "max", "non-finite"):
         table.add_column(col, justify="right" if col != "column" else "left")
+    counts = {}
     for name in frame.columns[1:]:
-        col = frame[name]
-        table.add_row(name, f"{col.min():.6g}", f"{col.mean():.6g}", f"{col.max():.6g}")
+        col = frame[name].to_numpy(dtype=float)
+        finite = col[np.isfinite(col)]
+        counts[name] = col.size - finite.size
+        stats = (f"{finite.min():.6g}", f"{finite.mean():.6g}", f"{finite.max():.6g}") if finite.size else ("-",) * 3
+        table.add_row(name, *stats, f"[bold red]{counts[name]}[/]" if counts[name] else "0")
     out.print(table)
+    bad = {name: n for name, n in counts.items() if n}
+    if bad:
+        err.print(f"[bold red]warning:[/] {run_file} holds {sum(bad.values())} non-finite values in "
+                  f"{len(bad)} columns ({', '.join(bad)}); this package never writes such a file", highlight=False)
 
 
 @app.command()

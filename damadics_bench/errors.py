@@ -25,6 +25,10 @@ class ModelError(DamadicsError):
     """An unknown model id or an invalid calibrated model file."""
 
 
+class SimulationError(DamadicsError):
+    """A run left the physical range (a state not finite, an empty chamber); no output is written for it."""
+
+
 class DatasetError(DamadicsError):
     """A dataset file or directory cannot be read or written."""
 

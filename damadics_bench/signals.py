@@ -60,6 +60,8 @@ TRUTH = (
     Signal("true_P1_Pa", "valve inlet pressure after f17", "Pa"),
     Signal("true_P2_Pa", "valve outlet pressure after f17", "Pa"),
     Signal("true_T1_degC", "medium temperature after f7", "degC"),
+    Signal("true_air_mass_kg", "air mass in the servomotor chamber", "kg"),
+    Signal("true_Vchamber_m3", "servomotor chamber volume (dead volume + diaphragm area x piston position)", "m3"),
 )
 TRUTH_NAMES = tuple(s.name for s in TRUTH)
 

@@ -1,8 +1,8 @@
 """Dataset generation: every scenario of a suite rendered to one Parquet file, in parallel, resumable.
 
 A run file is written atomically, so an interrupted generation leaves complete files only; a rerun skips every run
-whose file exists with the same scenario content hash and redoes the rest. Each run depends only on its scenario,
-so serial, parallel and Dask runs give bit-identical files.
+whose file exists with the same scenario content hash and kernel revision and redoes the rest. Each run depends only
+on its scenario, so serial, parallel and Dask runs give bit-identical files.
 """
 
 from __future__ import annotations
@@ -14,7 +14,7 @@ from multiprocessing import get_context
 from pathlib import Path
 from typing import Callable, Iterable
 
-from ..errors import DamadicsError, DatasetError
+from ..errors import DamadicsError, DatasetError, SimulationError
 from ..signals import DETECTOR_COLUMNS
 from .hidden import public_digest
 from .index import write_index
@@ -26,6 +26,7 @@ class RunDone:
     record: dict  # the index record of the run
     simulated_s: float  # simulated time of the run [s] (0 when skipped)
     skipped: bool
+    error: str | None = None  # why the run failed (no file was written for it)
 
 
 def run_record(scenario, file: str, rows: int) -> dict:
@@ -55,6 +56,7 @@ def render(scenario, out_dir: str, hidden_salt: bytes | None = None) -> RunDone:
     With ``hidden_salt`` the file keeps only the detector's columns and public metadata (Step II).
     """
     from ..simulate import simulate
+    from ..simulate.driver import KERNEL_REVISION
 
     name = f"{scenario.id}.parquet"
     path = Path(out_dir) / name
@@ -66,16 +68,20 @@ def render(scenario, out_dir: str, hidden_salt: bytes | None = None) -> RunDone:
 
     if path.is_file():
         try:
-            if read_metadata(path).get("scenario_sha256") == digest:
+            meta = read_metadata(path)
+            if meta.get("scenario_sha256") == digest and meta.get("kernel_revision") == KERNEL_REVISION:
                 return RunDone(record(scenario.n_samples), 0.0, True)
         except DatasetError:
             pass  # unreadable or foreign: render again
-    result = simulate(scenario)
+    try:
+        result = simulate(scenario)
+    except SimulationError as exc:
+        return RunDone(record(0), 0.0, False, error=str(exc))
     if hidden_salt is None:
         write_run(result, path)
     else:
-        meta = {k: result.metadata[k] for k in ("model", "noise", "sample_time_s", "integrator", "package",
-                                                "package_version")}
+        meta = {k: result.metadata[k] for k in ("model", "noise", "sample_time_s", "integrator", "kernel_revision",
+                                                "package", "package_version")}
         meta.update(scenario_id=scenario.id, scenario_sha256=digest, hidden=True,
                     benchmark=scenario.benchmark.model_dump() if scenario.benchmark else None)
         write_run(result, path, columns=DETECTOR_COLUMNS, metadata=meta)
@@ -146,7 +152,9 @@ def generate(
 ) -> list[dict]:
     """Render ``scenarios`` into ``out_dir`` and write its index; returns the index records.
 
-    ``hidden_salt`` and ``key_sha256`` make a hidden (Step II) dataset, see :mod:`.hidden`.
+    ``hidden_salt`` and ``key_sha256`` make a hidden (Step II) dataset, see :mod:`.hidden`. A run that leaves the
+    physical range gets no file and no index record; the others are finished, then
+    :class:`~damadics_bench.errors.SimulationError` names every failed run.
     """
     out = prepare_output(out_dir)
     ordered = sorted(scenarios, key=lambda sc: -sc.duration_s)  # longest first balances the workers
@@ -157,10 +165,16 @@ def generate(
         done = _dask(ordered, str(out), scheduler, hidden_salt)
     else:
         raise DamadicsError(f"unknown executor {executor!r}; use 'local' or 'dask'")
-    records = []
+    records, failed = [], []
     for item in done:
-        records.append(item.record)
+        if item.error is None:
+            records.append(item.record)
+        else:
+            failed.append(item.error)
         if on_run is not None:
             on_run(item)
     write_index(out, records, hidden=hidden_salt is not None, key_sha256=key_sha256)
+    if failed:
+        raise SimulationError(f"{out}: {len(failed)} of {len(ordered)} runs failed and were not written "
+                              f"(the other {len(records)} are complete):\n  " + "\n  ".join(sorted(failed)))
     return sorted(records, key=lambda r: r["run_id"])

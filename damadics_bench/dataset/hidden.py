@@ -16,6 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .._files import atomic_write
 from ..errors import DatasetError
 from ..faults.catalogue import FAULTS, GROUPS, STEP1_T_ON_S
 from ..scenario.schema import scenario_from_dict
@@ -74,7 +75,7 @@ def write_key(key: dict, path: str | Path) -> str:
     data = (json.dumps(key, indent=1, sort_keys=True) + "\n").encode()
     path = Path(path)
     try:
-        path.write_bytes(data)
+        atomic_write(path, lambda fh: fh.write(data), mode=0o600)  # the key is more secret than the data
     except OSError as exc:
         raise DatasetError(f"cannot write the key file {path}: {exc.strerror or exc}") from None
     return hashlib.sha256(data).hexdigest()

@@ -13,6 +13,7 @@ import json
 import os
 from pathlib import Path
 
+from .._files import atomic_write_text
 from ..errors import DatasetError
 
 INDEX_NAME = "index.json"
@@ -31,10 +32,10 @@ def write_index(directory: str | os.PathLike, runs: list[dict], *, hidden: bool 
         "key_sha256": key_sha256,
         "runs": sorted(({k: r.get(k) for k in RUN_FIELDS} for r in runs), key=lambda r: r["run_id"]),
     }
-    tmp = directory / f".{INDEX_NAME}.tmp"
-    tmp.write_text(json.dumps(doc, indent=1, sort_keys=True) + "\n")
-    os.replace(tmp, directory / INDEX_NAME)
-    return directory / INDEX_NAME
+    try:
+        return atomic_write_text(directory / INDEX_NAME, json.dumps(doc, indent=1, sort_keys=True) + "\n")
+    except OSError as exc:
+        raise DatasetError(f"cannot write {directory / INDEX_NAME}: {exc.strerror or exc}") from None
 
 
 def read_index(directory: str | os.PathLike) -> dict:

@@ -8,13 +8,13 @@ from __future__ import annotations
 
 import json
 import os
-import tempfile
 from pathlib import Path
 
 import pandas as pd
 import pyarrow as pa
 import pyarrow.parquet as pq
 
+from .._files import atomic_write
 from ..errors import DatasetError
 from ..signals import ALL_COLUMNS, BY_NAME, FAULT_ID, LOOP_TRUTH, TIME, TRUTH
 
@@ -41,20 +41,9 @@ def write_table_atomic(table: pa.Table, path: str | os.PathLike) -> Path:
     if folder.exists() and not folder.is_dir():
         raise DatasetError(f"{folder} is not a directory")
     try:
-        folder.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=folder)
+        return atomic_write(path, lambda fh: pq.write_table(table, fh, compression="zstd"))
     except OSError as exc:
         raise DatasetError(f"cannot write to {folder}: {exc.strerror or exc}") from None
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            pq.write_table(table, fh, compression="zstd")
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-    return path
 
 
 def write_run(result, path: str | os.PathLike, *, columns=None, metadata: dict | None = None) -> Path:

@@ -22,6 +22,7 @@ import numpy as np
 import pandas as pd
 import pyarrow as pa
 
+from .._files import atomic_write_text
 from ..errors import ScoreError
 from ..score import confusion_table, suite_summary
 from .harness import STATUSES
@@ -90,14 +91,10 @@ class Results:
 
 
 def _write_text(path: Path, text: str) -> Path:
-    tmp = path.with_name(f".{path.name}.tmp")
     try:
-        tmp.write_text(text)
-        os.replace(tmp, path)
+        return atomic_write_text(path, text)
     except OSError as exc:
-        tmp.unlink(missing_ok=True)
         raise ScoreError(f"cannot write {path}: {exc.strerror or exc}") from None
-    return path
 
 
 def read_results(path: str | os.PathLike) -> Results:

@@ -36,11 +36,27 @@ def leak_flow(f9, f10, ps_pa, p):
 
 
 @njit
-def chamber_derivatives(mass_kg, p_abs_pa, mass_flow, area_m2, x_m, v_m_s, p):
-    """(dm/dt [kg/s], dp/dt [Pa/s]) of the chamber air: dp/dt = n p (mdot/m - dV/dt / V), V = V0 + A x."""
-    volume = p.dead_volume_m3 + area_m2 * x_m
-    v = clip(v_m_s, -p.dv_velocity_max, p.dv_velocity_max)
-    return mass_flow, p.polytropic_index * p_abs_pa * (mass_flow / mass_kg - area_m2 * v / volume)
+def chamber_volume(area_m2, x_m, p):
+    """Chamber volume [m3] with the diaphragm at ``x_m`` [m]: V = V0 + A x (§4.4)."""
+    return p.dead_volume_m3 + area_m2 * x_m
+
+
+@njit
+def chamber_pressure(mass_kg, volume_m3, p):
+    """Absolute chamber pressure [Pa] of ``mass_kg`` of air in ``volume_m3``: the isothermal gas law p V = m R T0.
+
+    DABLib integrates dp/dt = p (mdot/m - A v_s / V) instead (§4.4), with V from the displacement after the stem
+    backlash and the volume rate from the velocity before it, clipped to 0.02 m/s. The two agree while the band
+    is narrow and the stem slow; with a wide band they part, and the integrated pressure no longer belongs to the
+    air mass (model-spec §8.34). The gas law holds by construction here.
+    """
+    return mass_kg * (p.gas_constant * p.air_temperature_k) / volume_m3
+
+
+@njit
+def air_mass_limit(volume_m3, p):
+    """Largest air mass [kg] the chamber holds: the integrator's limit, and the mass at the pressure limit."""
+    return min(p.air_mass_max_kg, p.p_abs_max_pa * volume_m3 / (p.gas_constant * p.air_temperature_k))
 
 
 @njit

@@ -42,13 +42,11 @@ class ActuatorParams(NamedTuple):
     gas_constant: float  # R [J/(kg K)]
     air_temperature_k: float  # T0 [K]
     dead_volume_m3: float  # V0 [m3]
-    polytropic_index: float  # n [-] (1 = isothermal)
     p_atm_pa: float  # atmospheric pressure [Pa]
     flow_gain: float  # supply/vent mass-flow gain [kg/(s sqrt(Pa))]
     leak_gain: float  # f9/f10 leak mass-flow gain [kg/(s sqrt(Pa))]
     p_abs_max_pa: float  # chamber pressure limit (absolute) [Pa]
     air_mass_max_kg: float  # chamber air mass limit [kg]
-    dv_velocity_max: float  # velocity clip used for dV/dt [m/s]
     # servomotor (§4.5)
     moving_mass_kg: float  # m_s [kg]
     gravity: float  # g [m/s2]
@@ -126,13 +124,11 @@ DABLIB_1_22 = ActuatorParams(
     gas_constant=287.0,
     air_temperature_k=293.0,
     dead_volume_m3=0.0055,
-    polytropic_index=1.0,
     p_atm_pa=101_325.0,
     flow_gain=2.5e-6,
     leak_gain=2e-6 * 0.1,
     p_abs_max_pa=700_000.0,
     air_mass_max_kg=0.1,
-    dv_velocity_max=0.02,
     moving_mass_kg=2.0,
     gravity=9.81,
     spring_n_per_m=60_892.0,

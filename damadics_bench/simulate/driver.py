@@ -8,15 +8,18 @@ from typing import Any, Callable, Iterable, Sequence
 import numpy as np
 import pandas as pd
 
-from ..errors import ScenarioError
+from ..errors import ScenarioError, SimulationError
 from ..faults.catalogue import get_fault
-from ..faults.profile import FGEN_INFINITY
+from ..faults.profile import FGEN_INFINITY, fgen_strength
 from ..physics.parameters import STEP_S, ActuatorParams
 from ..physics.process import LoopParams
 from ..scenario.schema import MULTIPLE_RTOL, sample_count
 from ..signals import ALL_COLUMNS, BY_NAME, FAULT_ID, INPUTS, LOOP_COLUMNS, TIME
 from . import kernel as K
 
+#: Revision of the simulator's numbers: raised by every change that can alter a run (revision 2: the chamber
+#: pressure from the gas law). Run files record it, and a resumed generation redoes the runs of another revision.
+KERNEL_REVISION = 2
 #: Major steps integrated per kernel call; bounds the memory of the noise buffers (about 0.5 MB).
 CHUNK_STEPS = 1 << 16
 #: DABLib's noise seed of the level transducer of Example IV (model-spec §7.2).
@@ -143,13 +146,15 @@ def run(
     noise: bool = True,
     loop: LoopParams | None = None,
     progress: Callable[[float], None] | None = None,
+    label: str = "run",
 ) -> SimulationResult:
     """Simulate the actuator and return its output rows.
 
     ``terms_by_input`` maps CV, P1 [Pa], P2 [Pa], T1 [degC] to lists of primitive terms; ``events`` are fault
     events; ``loop`` puts the actuator in the level loop of DABLib Example IV (CV is then the level set point,
     P1 and P2 disturbances on the pipe pressures); ``progress`` is called with the simulated time [s] reached after
-    each chunk.
+    each chunk. A run that leaves the physical range (a state or an output not finite, an empty chamber) raises
+    :class:`~damadics_bench.errors.SimulationError`, whose message begins with ``label``.
     """
     row_every = steps_per_row(sample_time_s)
     n_rows = sample_count(duration_s, sample_time_s)
@@ -172,6 +177,9 @@ def run(
     x_buffer = np.zeros(2 + round(params.x_delay_s / STEP_S))
     f_buffer = np.zeros(2 + round(params.f_delay_s / STEP_S))
     rows_per_chunk = max(1, CHUNK_STEPS // row_every)
+    columns = ALL_COLUMNS if loop is None else ALL_COLUMNS + LOOP_COLUMNS
+    n_columns = len(columns)
+    events = list(events)
     for row0 in range(0, n_rows, rows_per_chunk):
         rows = min(rows_per_chunk, n_rows - row0)
         k0 = row0 * row_every
@@ -184,14 +192,43 @@ def run(
             for g, row in zip(row_rngs, row_noise):
                 K.gaussian(g, sigma, row)
             K.gaussian(level_rng, sigma, level_noise)
-        K.advance(state, mem, k0, steps, STEP_S, row_every, params, inputs, faults, cv_noise, row_noise, noise,
-                  out[row0:row0 + rows], row0, lp, loop_state, level_noise, x_buffer, f_buffer)
+        failed_at, what = K.advance(state, mem, k0, steps, STEP_S, row_every, params, inputs, faults, cv_noise,
+                                    row_noise, noise, out[row0:row0 + rows], row0, lp, loop_state, level_noise,
+                                    x_buffer, f_buffer)
+        if what != K.GUARD_OK:
+            raise SimulationError(_left_range(label, failed_at * STEP_S, events, _bad_state(state, what)))
+        written = out[row0:row0 + rows, : n_columns - 1]
+        if not np.isfinite(written).all():
+            r, c = np.argwhere(~np.isfinite(written))[0]
+            raise SimulationError(_left_range(label, (row0 + r) * row_every * STEP_S, events,
+                                              f"output {columns[c + 1]} = {written[r, c]}"))
         if progress is not None:
             progress((k0 + steps - 1) * STEP_S)
     time_s = np.arange(n_rows) * (row_every * STEP_S)
-    if loop is None:
-        return SimulationResult(time_s=time_s, values=out[:, : len(ALL_COLUMNS) - 1])
-    return SimulationResult(time_s=time_s, values=out, columns=ALL_COLUMNS + LOOP_COLUMNS)
+    return SimulationResult(time_s=time_s, values=out[:, : n_columns - 1], columns=columns)
+
+
+def _bad_state(state: np.ndarray, what: int) -> str:
+    """The state the kernel's guard stopped at, in words."""
+    if what == K.GUARD_NO_AIR:
+        return f"chamber air mass = {state[K.MASS]:.3g} kg (must stay above 0)"
+    i = int(np.flatnonzero(~np.isfinite(state))[0]) if not np.isfinite(state).all() else K.MASS
+    return f"{K.STATE_NAMES[i]} = {state[i]}"
+
+
+def _left_range(label: str, t_s: float, events, state: str) -> str:
+    """The message of a run that left the physical range: where, when, under which faults, and what."""
+    active = []
+    for ev in events:
+        fault = get_fault(ev.fault)
+        direction = fault.direction if ev.direction is None else int(ev.direction)
+        value = fgen_strength(t_s, float(ev.start_s), float(ev.strength), float(ev.development_s or 0.0),
+                              1.0 if direction >= 0 else -1.0, FGEN_INFINITY if ev.stop_s is None else ev.stop_s)
+        if value != 0.0:
+            active.append(f"{fault.id} at strength {value:+.3g}")
+    faults = ", ".join(active) if active else "no fault active"
+    return (f"{label}: the simulation left the physical range at t = {t_s:.4f} s ({faults}): {state}; "
+            "no output was written for this run")
 
 
 def provenance(scenario) -> dict:
@@ -209,6 +246,7 @@ def provenance(scenario) -> dict:
         "noise": scenario.noise,
         "sample_time_s": scenario.sample_time_s,
         "integrator": {"method": "rk4", "step_s": STEP_S},
+        "kernel_revision": KERNEL_REVISION,
         "package": "damadics-bench",
         "package_version": __version__,
         "numpy_version": np.__version__,
@@ -234,6 +272,7 @@ def simulate(scenario, *, progress: Callable[[float], None] | None = None) -> Si
         noise=scenario.noise,
         loop=None if scenario.closed_loop is None else loop_params(scenario.closed_loop),
         progress=progress,
+        label=f"scenario {scenario.id}",
     )
     result.metadata = provenance(scenario)
     return result

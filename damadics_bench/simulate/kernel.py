@@ -13,7 +13,11 @@ Execution order of one major step k at t_k = k h (model-spec §3.3 and §8.32):
 3. memories take the values of step k (Ps, X, backlash outputs, positions);
 4. RK4 from t_k to t_{k+1}, the discrete values held; stage 1 sees the memories of step k-1 as the block outputs
    of step 2 did, stages 2-4 those of step k; time functions at the stage times;
-5. the limited states (air mass, chamber pressure, stem position) clipped to their limits.
+5. the limited states (air mass, stem position) clipped to their limits; a state that is not finite, or an empty
+   chamber, stops the integration (the guard).
+
+The chamber pressure is not integrated: it is the gas law of the air mass in the volume the stem displacement
+leaves (``physics.chamber.chamber_pressure``), the one place where this model departs from the DABLib wiring.
 
 How it is made fast without changing that order: everything that depends on time alone (inputs, fault vectors,
 external fault blocks, travel bound and backlash width, the 50 Hz term) is evaluated ahead, for the 2n+1 distinct
@@ -46,7 +50,15 @@ from ..effects.physics import (
 from ..faults.profile import fgen_rate, fgen_value
 from ..physics._util import clip
 from ..physics.backlash import motion_direction, play
-from ..physics.chamber import air_flow, chamber_derivatives, effective_supply, leak_flow
+from ..physics.chamber import (
+    air_flow,
+    air_mass_limit,
+    chamber_pressure,
+    chamber_volume,
+    effective_supply,
+    initial_air_mass,
+    leak_flow,
+)
 from ..physics.external import medium_temperature, supply_pressure, valve_pressures
 from ..physics.process import controller_derivatives, controller_output, pipe_pressures, tank_derivative
 from ..physics.positioner import (
@@ -80,9 +92,12 @@ from ..physics.valve import (
     vapour_pressure,
 )
 
-# continuous states
-L1, L2, MASS, PABS, VEL, POS = range(6)
-N_STATE = 6
+# continuous states (the chamber pressure follows from the air mass and the volume, see physics.chamber)
+L1, L2, MASS, VEL, POS = range(5)
+N_STATE = 5
+STATE_NAMES = ("input filter l1", "input filter l2", "chamber air mass", "stem velocity", "stem position")
+# what the guard found (see advance): all well, a state not finite, no air left in the chamber
+GUARD_OK, GUARD_NOT_FINITE, GUARD_NO_AIR = range(3)
 # discrete memories
 PS_MEM, X_MEM, XBL_MEM, POS_MEM, DIR_STEM, S_MEM, SBL_MEM, DIR_FB, CVI_HOLD, FLAG_PREV = range(10)
 N_MEM = 10
@@ -105,9 +120,10 @@ EV_START, EV_STRENGTH, EV_DEVELOPMENT, EV_DIRECTION, EV_STOP = range(5)
     OUT_CV, OUT_P1, OUT_P2, OUT_T1, OUT_X, OUT_F,
     OUT_FAULT_ID, OUT_FAULT_STRENGTH,
     OUT_X_M, OUT_F_T_H, OUT_FV_T_H, OUT_FBYPASS, OUT_PS, OUT_PZ, OUT_CVI, OUT_SP, OUT_P1F, OUT_P2F, OUT_T1F,
+    OUT_MASS, OUT_VOLUME,
     OUT_LEVEL, OUT_LEVEL_SP,
-) = range(21)
-N_OUT = 21  # the last two (tank level and its set point) only in a closed loop
+) = range(23)
+N_OUT = 23  # the last two (tank level and its set point) only in a closed loop
 # closed-loop states: tank level [m], controller lag and integral [-], flow of the previous step [t/h]
 LOOP_LEVEL, LOOP_LAG, LOOP_INTEGRAL, LOOP_FLOW = range(4)
 N_LOOP = 4
@@ -129,8 +145,7 @@ def initial_state(p, state, mem):
     """Fill ``state`` and ``mem`` with the model's initial conditions (model-spec §3.2): everything at rest, the
     valve open, the chamber at atmospheric pressure."""
     state[:] = 0.0
-    state[MASS] = p.p_atm_pa * p.dead_volume_m3 / (p.gas_constant * p.air_temperature_k)
-    state[PABS] = p.p_atm_pa
+    state[MASS] = initial_air_mass(p)
     mem[:] = 0.0
 
 
@@ -398,16 +413,16 @@ def stage_inputs_after(u, ex_u, ex, held, x_mem, ps_mem, noise_on, p):
 
 
 @njit(inline="always")
-def derivatives(l1, l2, mass, pabs, vel, pos, ex, u, held, p):
-    """Time derivatives of the six states at one RK stage: ``ex`` and ``u`` at the stage time, ``held`` values.
+def derivatives(l1, l2, mass, vel, pos, ex, u, held, p):
+    """Time derivatives of the five states at one RK stage: ``ex`` and ``u`` at the stage time, ``held`` values.
 
     The acceleration is the force times 1/m, which LLVM hoists out of the loop: the same bits as force/m for
     DABLib's 2 kg (a power of two) and one division fewer on the critical path of every stage."""
     d_l1, d_l2 = filter_derivatives(u.cv_in, l1, l2, p)
     x = displacement(play(pos, held.db, held.xbl, held.dir_stem), held.hb)
-    d_mass, d_pabs = chamber_derivatives(mass, pabs, u.mass_flow, ex.aef, x, vel, p)
+    pabs = chamber_pressure(mass, chamber_volume(ex.aef, pos, p), p)
     force = with_friction(applied_force(pabs, vel, x, ex, u, held, p), vel, held.stuck, p.coulomb_friction_n)
-    return d_l1, d_l2, d_mass, d_pabs, force * (1.0 / p.moving_mass_kg), vel
+    return d_l1, d_l2, u.mass_flow, force * (1.0 / p.moving_mass_kg), vel
 
 
 @njit(inline="always")
@@ -439,7 +454,7 @@ def advance(state, mem, k0, n_steps, h, row_every, p, inputs, faults, cv_noise, 
         level, lag, integral, flow_prev = loop[LOOP_LEVEL], loop[LOOP_LAG], loop[LOOP_INTEGRAL], loop[LOOP_FLOW]
     x_read, f_read, cv_loop, sp_level, err, p1l, p2l = 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
     flow, fv, fb, p1f, p2f, t1f, pv = 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
-    l1, l2, mass, pabs, vel, pos = state[L1], state[L2], state[MASS], state[PABS], state[VEL], state[POS]
+    l1, l2, mass, vel, pos = state[L1], state[L2], state[MASS], state[VEL], state[POS]
     ps_mem, x_mem, xbl_mem, pos_mem = mem[PS_MEM], mem[X_MEM], mem[XBL_MEM], mem[POS_MEM]
     s_mem, sbl_mem, cvi, flag_prev = mem[S_MEM], mem[SBL_MEM], mem[CVI_HOLD], mem[FLAG_PREV]
     dir_stem, dir_fb = int(mem[DIR_STEM]), int(mem[DIR_FB])
@@ -482,6 +497,10 @@ def advance(state, mem, k0, n_steps, h, row_every, p, inputs, faults, cv_noise, 
             dir_stem = motion_direction(pos - pos_mem, dir_stem)
             xbl = play(pos, db, xbl_mem, dir_stem)
             x = displacement(xbl, hb)
+            # the chamber: the air mass held at the limits of its integrator, the pressure its gas law
+            volume = chamber_volume(ex[EX_AEF, q], pos, p)
+            mass = min(mass, air_mass_limit(volume, p))
+            pabs = chamber_pressure(mass, volume, p)
             flag = 1.0 if (hb <= x or x_mem <= 0.0) else 0.0
             if k > 0 and flag != flag_prev:
                 vel = 0.0  # integrator reset on either edge of the bound flag
@@ -554,6 +573,8 @@ def advance(state, mem, k0, n_steps, h, row_every, p, inputs, faults, cv_noise, 
                 out[r, OUT_P1F] = p1f
                 out[r, OUT_P2F] = p2f
                 out[r, OUT_T1F] = t1f
+                out[r, OUT_MASS] = mass
+                out[r, OUT_VOLUME] = volume
                 out[r, OUT_LEVEL] = level if loop_on else np.nan
                 out[r, OUT_LEVEL_SP] = sp_level * lp.level_span_m if loop_on else np.nan
 
@@ -583,20 +604,18 @@ def advance(state, mem, k0, n_steps, h, row_every, p, inputs, faults, cv_noise, 
                             stuck=True)
             u_mid = stage_inputs(ex_mid, held, x, ps, noise_on, p)
             u_end = stage_inputs_after(u_mid, ex_mid, ex_end, held, x, ps, noise_on, p)
-            a1, a2, a3, a4, a5, a6 = derivatives(l1, l2, mass, pabs, vel, pos, ex_now, u_now, held, p)
-            b1, b2, b3, b4, b5, b6 = derivatives(l1 + hh * a1, l2 + hh * a2, mass + hh * a3, pabs + hh * a4,
-                                                 vel + hh * a5, pos + hh * a6, ex_mid, u_mid, held, p)
-            c1, c2, c3, c4, c5, c6 = derivatives(l1 + hh * b1, l2 + hh * b2, mass + hh * b3, pabs + hh * b4,
-                                                 vel + hh * b5, pos + hh * b6, ex_mid, u_mid, held, p)
-            d1, d2, d3, d4, d5, d6 = derivatives(l1 + h * c1, l2 + h * c2, mass + h * c3, pabs + h * c4,
-                                                 vel + h * c5, pos + h * c6, ex_end, u_end, held, p)
+            a1, a2, a3, a5, a6 = derivatives(l1, l2, mass, vel, pos, ex_now, u_now, held, p)
+            b1, b2, b3, b5, b6 = derivatives(l1 + hh * a1, l2 + hh * a2, mass + hh * a3, vel + hh * a5,
+                                             pos + hh * a6, ex_mid, u_mid, held, p)
+            c1, c2, c3, c5, c6 = derivatives(l1 + hh * b1, l2 + hh * b2, mass + hh * b3, vel + hh * b5,
+                                             pos + hh * b6, ex_mid, u_mid, held, p)
+            d1, d2, d3, d5, d6 = derivatives(l1 + h * c1, l2 + h * c2, mass + h * c3, vel + h * c5,
+                                             pos + h * c6, ex_end, u_end, held, p)
             l1 = l1 + w * (a1 + 2.0 * b1 + 2.0 * c1 + d1)
             l2 = l2 + w * (a2 + 2.0 * b2 + 2.0 * c2 + d2)
-            # -- 5. limited integrators
-            mass = clip(mass + w * (a3 + 2.0 * b3 + 2.0 * c3 + d3), 0.0, p.air_mass_max_kg)
-            pabs = clip(pabs + w * (a4 + 2.0 * b4 + 2.0 * c4 + d4), 0.0, p.p_abs_max_pa)
+            mass = mass + w * (a3 + 2.0 * b3 + 2.0 * c3 + d3)
             vel = vel + w * (a5 + 2.0 * b5 + 2.0 * c5 + d5)
-            pos = clip(pos + w * (a6 + 2.0 * b6 + 2.0 * c6 + d6), p.pos_min_m, p.pos_max_m)
+            pos = pos + w * (a6 + 2.0 * b6 + 2.0 * c6 + d6)
 
             if loop_on:  # tank and controller over the step, with this step's flow and level error held
                 g1, e1, i1 = loop_derivatives(flow, err, level, lag, integral, lp)
@@ -607,14 +626,23 @@ def advance(state, mem, k0, n_steps, h, row_every, p, inputs, faults, cv_noise, 
                 lag = lag + w * (e1 + 2.0 * e2 + 2.0 * e3 + e4)
                 integral = integral + w * (i1 + 2.0 * i2 + 2.0 * i3 + i4)
                 flow_prev = flow
+            # the guard: a state that is not finite (the sum is then NaN or infinite), or a chamber without air,
+            # ends the run at t_{k+1}; the caller reports the time and the state
+            healthy = abs(l1 + l2 + mass + vel + pos + level + lag + integral) < np.inf
+            if not (healthy and mass > 0.0):
+                state[L1], state[L2], state[MASS], state[VEL], state[POS] = l1, l2, mass, vel, pos
+                return k + 1, GUARD_NO_AIR if healthy else GUARD_NOT_FINITE
+            # -- 5. limited integrators (the air mass at the start of the next step, where its volume is known)
+            pos = clip(pos, p.pos_min_m, p.pos_max_m)
         b0 += nb
 
-    state[L1], state[L2], state[MASS], state[PABS], state[VEL], state[POS] = l1, l2, mass, pabs, vel, pos
+    state[L1], state[L2], state[MASS], state[VEL], state[POS] = l1, l2, mass, vel, pos
     mem[PS_MEM], mem[X_MEM], mem[XBL_MEM], mem[POS_MEM] = ps_mem, x_mem, xbl_mem, pos_mem
     mem[S_MEM], mem[SBL_MEM], mem[CVI_HOLD], mem[FLAG_PREV] = s_mem, sbl_mem, cvi, flag_prev
     mem[DIR_STEM], mem[DIR_FB] = dir_stem, dir_fb
     if loop_on:
         loop[LOOP_LEVEL], loop[LOOP_LAG], loop[LOOP_INTEGRAL], loop[LOOP_FLOW] = level, lag, integral, flow_prev
+    return -1, GUARD_OK
 
 
 @njit(inline="always")

@@ -10,7 +10,7 @@ import pytest
 
 from damadics_bench.calibrate import calibrate
 
-from .synthetic import measured_record
+from .synthetic import measured_frame, measured_record
 
 #: Record length [s]: 15 min, fit 60-450 s, judged on 450-900 s. The effects act on the positioner's and the
 #: transmitters' time scales (0.3-10 s), so 6.5 min of the Lublin inputs' busy CV show each of them many times.
@@ -23,7 +23,6 @@ VISIBLE_PCT = 0.5
 #: a valve sized 100 m3/h with a flatter characteristic, friction of a few hundred N against the diaphragm's
 #: ~3 kN, transmitter lags/delays of seconds, calibration errors of a few % of span, a dead zone of +-1 %.
 INJECTED = {
-    "stick_slip_friction": {"static_n": 700.0, "coulomb_n": 400.0},
     "positioner_parameters": {"gain": 40.0, "supply_pa": 240e3},
     "valve_characteristic": {"kvs_m3_per_h": 100.0, "exponent": 4.6},
     "x_transmitter_dynamics": {"lag_s": 2.0, "delay_s": 1.0},
@@ -35,6 +34,21 @@ INJECTED = {
 }
 def _visible(cal):
     return [s for s in ("X", "F") if cal.before[s]["rms"] > VISIBLE_PCT]
+
+
+#: Friction of a few hundred N is left out of INJECTED: with the chamber pressure from the gas law (README, "The
+#: model"), the positioner overcomes it within a fraction of a second, and the record changes by less than the
+#: noise (0.18 % of span on X for 700/400 N; 0.47 % under the DABLib wiring, whose clipped volume rate let the
+#: stem overshoot at every slip). The test below keeps that fact checked.
+FRICTION = {"static_n": 700.0, "coulomb_n": 400.0}
+
+
+def test_realistic_friction_stays_below_the_noise():
+    base = measured_frame({}, duration_s=DURATION_S)
+    rubbing = measured_frame({"stick_slip_friction": FRICTION}, duration_s=DURATION_S)
+    held_out = base["t_s"] >= DURATION_S / 2
+    change = (rubbing["X_percent"] - base["X_percent"])[held_out]
+    assert 0 < np.sqrt(np.mean(change**2)) < VISIBLE_PCT
 
 
 @pytest.mark.parametrize("name", list(INJECTED))

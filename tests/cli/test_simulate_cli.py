@@ -6,6 +6,7 @@ import json
 import textwrap
 
 import pandas as pd
+import pyarrow as pa
 import pyarrow.parquet as pq
 import pytest
 from typer.testing import CliRunner
@@ -105,3 +106,22 @@ def test_schema_command_prints_json_schema():
     assert res.exit_code == 0
     schema = json.loads(res.output)
     assert "inputs" in schema["properties"]
+
+
+def test_show_counts_non_finite_values(tmp_path):
+    out = tmp_path / "run.parquet"
+    assert runner.invoke(app, ["simulate", str(write(tmp_path, GOOD)), "-o", str(out)]).exit_code == 0
+    res = runner.invoke(app, ["show", str(out)])
+    assert res.exit_code == 0 and "non-finite" in res.output and "warning" not in res.output
+    # a foreign file with NaN in it (this package never writes one): counted per column, and a warning
+    table = pq.read_table(out)
+    frame = table.to_pandas()
+    frame.loc[[3, 4, 5], "X"] = float("nan")
+    frame.loc[[7], "F"] = float("inf")
+    pq.write_table(pa.Table.from_pandas(frame, preserve_index=False).replace_schema_metadata(table.schema.metadata),
+                   out)
+    res = runner.invoke(app, ["show", str(out)])
+    assert res.exit_code == 0
+    rows = {line.split()[1]: line.split() for line in res.output.splitlines() if line.count("│") >= 5}
+    assert rows["X"][-2] == "3" and rows["F"][-2] == "1" and rows["P1"][-2] == "0"
+    assert "holds 4 non-finite values in 2 columns (X, F)" in " ".join(res.output.split())

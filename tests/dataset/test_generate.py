@@ -17,6 +17,7 @@ from typer.testing import CliRunner
 from damadics_bench.cli import app
 from damadics_bench.dataset import read_index
 from damadics_bench.dataset.generate import generate
+from damadics_bench.physics.parameters import DABLIB_1_22, MODELS
 from damadics_bench.scenario.suites import load_suite
 
 runner = CliRunner()
@@ -179,3 +180,39 @@ def test_a_folder_skips_column_maps_and_a_map_file_is_no_scenario(tmp_path):
     assert [sc.id for sc in load_suite(suite)] == ["run-0", "run-1"]
     res = runner.invoke(app, ["generate", str(suite / "map.yaml"), "--out", str(tmp_path / "o")])
     assert res.exit_code == 1 and "not a scenario" in res.output
+
+
+def test_a_run_that_leaves_the_physical_range_fails_alone(tmp_path, monkeypatch):
+    # a model whose leak is a million times DABLib's empties the chamber: the kernel's guard stops that run
+    monkeypatch.setitem(MODELS, "leaky-test", DABLIB_1_22._replace(leak_gain=DABLIB_1_22.leak_gain * 1e6))
+    suite = small_suite(tmp_path / "suite", n=3)
+    leaky = SCENARIO.format(id="run-1", duration=250, seed=1).replace(
+        "faults: [{fault: f18, start_s: 50, strength: 0.5}]", "model: leaky-test\nfaults: [{fault: f9, start_s: 50, strength: 1.0}]")
+    (suite / "s1.yaml").write_text(leaky)
+    out = tmp_path / "out"
+    res = runner.invoke(app, ["generate", str(suite), "--out", str(out), "--jobs", "1"])
+    assert res.exit_code == 1
+    assert "1 of 3 runs failed and were not written (the other 2 are complete)" in res.output
+    assert "scenario run-1: the simulation left the physical range at t = 50." in res.output
+    assert "f9 at strength +1" in res.output and "Traceback" not in res.output
+    assert sorted(p.name for p in out.glob("*.parquet")) == ["run-0.parquet", "run-2.parquet"]
+    assert [r["run_id"] for r in read_index(out)["runs"]] == ["run-0", "run-2"]
+    assert not list(out.glob(".*.tmp"))
+    res = runner.invoke(app, ["simulate", str(suite / "s1.yaml"), "-o", str(tmp_path / "one.parquet")])
+    assert res.exit_code == 1 and "scenario run-1: the simulation left" in res.output
+    assert not (tmp_path / "one.parquet").exists()
+
+
+def test_files_get_the_umask_and_the_key_is_private(tmp_path):
+    old = os.umask(0o022)
+    try:
+        out = tmp_path / "hidden"
+        key = tmp_path / "secret.key.json"
+        res = runner.invoke(app, ["generate", "--hidden", "--secret-seed", "3", "--duration", "1500",
+                                  "--out", str(out), "--key", str(key), "--jobs", "1"])
+        assert res.exit_code == 0, res.output
+    finally:
+        os.umask(old)
+    modes = {p.name: p.stat().st_mode & 0o777 for p in out.iterdir()}
+    assert set(modes.values()) == {0o644}, modes  # 0666 & ~0022, run files and index alike
+    assert key.stat().st_mode & 0o777 == 0o600

@@ -17,9 +17,11 @@ from tests.simulate.helpers import DGEN_INPUTS
 
 TERMS = scenario_from_dict({"id": "e", "duration_s": 1, "inputs": DGEN_INPUTS}).input_terms()
 
-# a realistic strength of each effect (the middle of what a real actuator shows)
+# a realistic strength of each effect (the middle of what a real actuator shows). Friction is the exception: with
+# the chamber pressure from the gas law the positioner overcomes a few hundred N at once (600/400 N moves X' by
+# 0.9e-3 RMS here, below the noise), so the friction is strong and mostly Coulomb (2000/1900 N: 4e-2)
 STRENGTH = {
-    "stick_slip_friction": {"static_n": 600.0, "coulomb_n": 400.0},
+    "stick_slip_friction": {"static_n": 2000.0, "coulomb_n": 1900.0},
     "positioner_parameters": {"gain": 40.0},
     "valve_characteristic": {"kvs_m3_per_h": 100.0, "exponent": 4.0},
     "x_transmitter_dynamics": {"lag_s": 2.0, "delay_s": 1.0},

@@ -14,6 +14,7 @@ from damadics_bench import simulate
 from damadics_bench.dataset import write_run
 from damadics_bench.physics.parameters import DABLIB_1_22
 from damadics_bench.simulate import driver as run_module
+from damadics_bench.signals import ALL_COLUMNS
 
 from .helpers import DGEN_INPUTS, scenario
 
@@ -67,5 +68,5 @@ def test_disabling_numba_gives_the_same_results(tmp_path):
         env = {**os.environ, "NUMBA_DISABLE_JIT": jit, "PYTHONPATH": repo}
         subprocess.run([sys.executable, "-c", _SCRIPT, str(out)], check=True, env=env, cwd=repo)
         results[jit] = np.load(out)
-    assert results["0"].shape == (3200, 19)
+    assert results["0"].shape == (3200, len(ALL_COLUMNS) - 1)
     np.testing.assert_array_equal(results["0"], results["1"])

@@ -1,5 +1,5 @@
 """Every fault's documented effect at the operating point of model-spec §5 (fault at 30 s, read at 90 s, no
-noise), the structural checks of §9.2-4, and numerical health over all faults and strengths."""
+noise) and the structural checks of §9.2-4. Physical soundness over all faults and strengths: test_physical."""
 
 from __future__ import annotations
 
@@ -146,26 +146,3 @@ def test_zero_strength_is_the_fault_free_run(fault):
     cols = [c for c in base.columns if c not in ("fault_id", "fault_strength")]
     assert np.array_equal(base[cols].to_numpy(), zero[cols].to_numpy())
     assert (zero["fault_id"] == 0).all()
-
-
-def _health_cases():
-    for f in FAULTS:
-        for s in (-1.0, -0.5, 0.25, 0.5, 0.75, 1.0):
-            if s < 0 and not f.allows_direction(-1):
-                continue
-            yield f.id, s
-
-
-@pytest.mark.parametrize("fault,signed", list(_health_cases()))
-def test_numerical_health(fault, signed):
-    event = {"fault": fault, "start_s": 100, "strength": abs(signed), "direction": 1 if signed > 0 else -1}
-    run = dgen([event], duration_s=300, noise=True)
-    values = run.drop(columns="fault_id").to_numpy()
-    assert np.isfinite(values).all()
-    assert run[MEASURED].min().min() >= 0.0 and run[MEASURED].max().max() <= 1.0
-    x = run["true_X_m"]
-    assert x.min() >= 0.0 and x.max() <= 1.1 * STROKE  # erosion f3 can extend travel by 10 %
-    ps = run["true_Ps_Pa"]
-    assert ps.min() >= -P.p_atm_pa and ps.max() <= P.p_abs_max_pa - P.p_atm_pa
-    late = run["t_s"] > 100
-    assert np.allclose(run["fault_strength"][late], signed)
