@@ -45,7 +45,7 @@ def scenario(duration_s: float):
 
 
 def best_wall(duration_s: float, repeat: int) -> float:
-    from damadics_bench import simulate
+    from damadics_bench.simulate import simulate
 
     sc = scenario(duration_s)
     best = float("inf")
@@ -61,14 +61,14 @@ def best_wall(duration_s: float, repeat: int) -> float:
 def worker_start() -> dict:
     """Import the package and simulate 5 s: with an empty cache this compiles, with a warm one it loads."""
     t0 = time.perf_counter()
-    from damadics_bench import simulate
+    from damadics_bench.simulate import simulate
 
     simulate(scenario(WINDOW))
     return {"start_s": time.perf_counter() - t0}
 
 
 def worker_speed(repeat: int) -> dict:
-    from damadics_bench import simulate
+    from damadics_bench.simulate import simulate
 
     simulate(scenario(WINDOW))  # load the compiled functions
     return {"window_s": best_wall(WINDOW, 5 * repeat), "hour_s": best_wall(HOUR, repeat),
@@ -76,7 +76,7 @@ def worker_speed(repeat: int) -> dict:
 
 
 def worker_memory() -> dict:
-    from damadics_bench import simulate
+    from damadics_bench.simulate import simulate
 
     simulate(scenario(WINDOW))
     rss_before = _rss_mb()
@@ -88,7 +88,7 @@ def worker_memory() -> dict:
 
 
 def worker_nojit(repeat: int) -> dict:
-    from damadics_bench import simulate
+    from damadics_bench.simulate import simulate
 
     simulate(scenario(1.0))  # first-call costs of the Python path
     return {"window_s": best_wall(WINDOW, max(1, repeat // 2))}

@@ -3,21 +3,32 @@
 The pipeline, one sub-package per stage::
 
     scenario (YAML) -> simulate -> dataset (Parquet) -> detect (user plug-in) -> score (tables)
+                          ^
+    measured data -> calibrate (residuals -> effects -> calibrated model)
 
 >>> import damadics_bench as db
->>> result = db.simulate(db.load_scenario("scenarios/examples/example3-f13-incipient.yaml"))  # doctest: +SKIP
->>> frame = result.to_pandas()                                                         # doctest: +SKIP
+>>> result = db.run_scenario(db.load_scenario("scenarios/examples/example3-f13-incipient.yaml"))  # doctest: +SKIP
+>>> frame = result.to_pandas()                                                             # doctest: +SKIP
 
 ``physics`` holds the DABLib v1.22 model as plain functions, ``faults`` the 19-fault catalogue, ``signals`` the
-column names and spans.
+column names and spans. The names below load their sub-package on first use (PEP 562), so that importing the
+package, or a light part of it such as ``damadics_bench.detect``, loads neither numba nor pydantic.
 """
+
+from __future__ import annotations
+
+from ._lazy import lazy_exports
 
 __version__ = "0.1.0"
 
-from .errors import DamadicsError  # noqa: E402
-from .faults import FAULTS, get_fault  # noqa: E402
-from .scenario import load_scenario, scenario_from_dict  # noqa: E402
-from .simulate import SimulationResult, simulate  # noqa: E402  (the function shadows the sub-package name)
-
-__all__ = ["DamadicsError", "FAULTS", "SimulationResult", "get_fault", "load_scenario", "scenario_from_dict",
-           "simulate"]
+_EXPORTS = {
+    "DamadicsError": (".errors", "DamadicsError"),
+    "FAULTS": (".faults.catalogue", "FAULTS"),
+    "get_fault": (".faults.catalogue", "get_fault"),
+    "load_scenario": (".scenario", "load_scenario"),
+    "scenario_from_dict": (".scenario", "scenario_from_dict"),
+    "SimulationResult": (".simulate.driver", "SimulationResult"),
+    "run_scenario": (".simulate.driver", "simulate"),
+}
+__all__ = sorted(_EXPORTS)
+__getattr__, __dir__ = lazy_exports(__name__, _EXPORTS)

@@ -40,7 +40,7 @@ import pandas as pd
 from ..errors import InputDataError
 from ..physics.parameters import STEP_S
 from ..scenario.terms import Table
-from ..scenario.yaml_io import read_yaml_file
+from .._yaml import read_yaml_file
 
 MAP_KIND = "damadics-column-map/1"
 INPUT_SIGNALS = ("CV", "P1", "P2", "T1")

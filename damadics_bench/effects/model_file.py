@@ -19,7 +19,7 @@ import yaml
 
 from ..errors import ModelError
 from ..physics.parameters import ActuatorParams, get_model
-from ..scenario.yaml_io import read_yaml_file
+from .._yaml import read_yaml_file
 from .catalogue import get_effect
 
 MODEL_KIND = "damadics-model/1"

@@ -23,11 +23,10 @@ from dataclasses import dataclass, field
 
 from ..errors import ScoreError
 from ..score import is_determined
+from .defaults import DEFAULT_R_FD, DEFAULT_T_DT_S
 from .tables import NONE, fmt_rate, fmt_time, markdown_table
 
 SUMMARY = "(summary)"  # the scenario column of a change in the summary
-DEFAULT_T_DT_S = 5.0
-DEFAULT_R_FD = 0.01
 
 
 @dataclass(frozen=True)

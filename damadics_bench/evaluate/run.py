@@ -19,13 +19,11 @@ from ..detect.discover import DetectorSource
 from ..errors import DamadicsError, DetectorError
 from .data import Dataset, read_scoring_inputs
 from .harness import ERROR, OK, JobResult, run_jobs
+from .defaults import DEFAULT_FIT_TIMEOUT_S, DEFAULT_TIMEOUT_S
 from .results import Results, jsonable, summarize
 from .scoring import EVENT_FIELDS, MODES, index_names, score_run
 from .worker import detect_job, fit_job
 
-#: Default per-run wall-time limit [s]: generous for a Step I run of 1 s samples (IL runs hold ~86 000 samples).
-DEFAULT_TIMEOUT_S = 600.0
-DEFAULT_FIT_TIMEOUT_S = 1800.0
 
 
 def default_jobs(n_runs: int) -> int:

@@ -16,7 +16,9 @@ from .schema import (
     scenario_json_schema,
 )
 from .terms import Const, Ramp, Sine, Table, Term, evaluate_terms
-from .yaml_io import ScenarioLoader, load_scenario, parse_yaml
+from .._yaml import YamlLoader as ScenarioLoader
+from .._yaml import parse_yaml
+from .yaml_io import load_scenario
 
 __all__ = [
     "Benchmark",

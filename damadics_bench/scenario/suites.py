@@ -31,6 +31,7 @@ from pathlib import Path
 
 import yaml
 
+from .._yaml import parse_yaml
 from ..errors import ScenarioError
 from ..faults.catalogue import (
     ABRUPT_MODES,
@@ -40,7 +41,7 @@ from ..faults.catalogue import (
     step1_mode,
 )
 from .schema import Scenario, scenario_from_dict
-from .yaml_io import load_scenario, parse_yaml
+from .yaml_io import load_scenario
 
 SHIPPED = ("step1", "nominal", "examples")
 _PLACEHOLDER = re.compile(r"^\{(\w+)\}$")

@@ -29,19 +29,6 @@ _NO_LOOP = LoopParams(gain=0.0, lag_s=1.0, integral_time_s=0.0, tank_area_m2=1.0
                       level0_m=0.0)
 
 
-@dataclass(frozen=True)
-class FaultEvent:
-    """One FGen event in kernel terms: fault (id), start [s], strength (magnitude) [-], development [s],
-    direction (±1), stop [s] or None."""
-
-    fault: str
-    start_s: float
-    strength: float
-    development_s: float = 0.0
-    direction: int | None = None
-    stop_s: float | None = None
-
-
 def encode_inputs(terms_by_input: dict[str, Sequence[Any]]):
     """Flatten each input's primitive terms (Const, Sine, Ramp, Table) into the kernel's arrays."""
     kinds, pars, t_first, t_len, tab_t, tab_v = [], [], [], [], [], []

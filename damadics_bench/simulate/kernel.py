@@ -47,6 +47,7 @@ from ..effects.physics import (
     transmitter,
     with_friction,
 )
+from ..faults.catalogue import N_FAULTS
 from ..faults.profile import fgen_rate, fgen_value
 from ..physics._util import clip
 from ..physics.backlash import motion_direction, play
@@ -104,7 +105,8 @@ N_MEM = 10
 # input trajectory primitives
 TERM_CONST, TERM_SINE, TERM_RAMP, TERM_TABLE = range(4)
 N_INPUTS = 4  # CV, P1, P2, T1
-N_FAULTS = 19
+# rows of the fault vector: fault fN is row N - 1 (faults.catalogue: Fault.index)
+F1, F2, F3, F4, F5, F6, F7, F8, F9, F10, F11, F12, F13, F14, F15, F16, F17, F18, F19 = range(N_FAULTS)
 # exogenous signals, one row per stage time
 EX_CV, EX_P1F, EX_P2F, EX_T1F, EX_PV, EX_PZF, EX_PZ_EFF, EX_AEF, EX_MAINS, EX_CV_POS, EX_HB, EX_DB = range(12)
 N_EX = 12
@@ -287,21 +289,21 @@ def time_functions(tau, m, p, inputs, faults, noise_on, half0, mains, period, u,
         ex[EX_CV, q] = u[0, q]
         ex[EX_CV_POS, q] = u[N_INPUTS if timing else 0, q]
     for q in range(m):
-        ex[EX_P1F, q], ex[EX_P2F, q] = valve_pressures(u[1, q], u[2, q], f[16, q], p)
+        ex[EX_P1F, q], ex[EX_P2F, q] = valve_pressures(u[1, q], u[2, q], f[F17, q], p)
     for q in range(m):
-        ex[EX_T1F, q] = medium_temperature(u[3, q], f[6, q], p)
+        ex[EX_T1F, q] = medium_temperature(u[3, q], f[F7, q], p)
     for q in range(m):
         if ex[EX_T1F, q] != t1f_known:  # the vapour pressure only changes with T1f
             t1f_known = ex[EX_T1F, q]
             pv_known = vapour_pressure(t1f_known, p)
         ex[EX_PV, q] = pv_known
     for q in range(m):  # travel bound and stem backlash (the latter as it is without f8, see advance)
-        ex[EX_HB, q] = upper_bound(f[0, q], f[1, q], f[2, q], p)
-        ex[EX_DB, q] = backlash_width(f[3, q], 0.0, 0.0, p)
+        ex[EX_HB, q] = upper_bound(f[F1, q], f[F2, q], f[F3, q], p)
+        ex[EX_DB, q] = backlash_width(f[F4, q], 0.0, 0.0, p)
     for q in range(m):
-        ex[EX_PZF, q] = supply_pressure(f[15, q], p)
+        ex[EX_PZF, q] = supply_pressure(f[F16, q], p)
         ex[EX_PZ_EFF, q] = effective_supply(ex[EX_PZF, q], p)
-        ex[EX_AEF, q] = diaphragm_area(f[9, q], p)
+        ex[EX_AEF, q] = diaphragm_area(f[F10, q], p)
     if not noise_on:
         for q in range(m):
             ex[EX_MAINS, q] = 0.0
@@ -346,7 +348,7 @@ def exogenous(q, ex, f):
     return Exogenous(
         cv=ex[EX_CV_POS, q], p1f=ex[EX_P1F, q], p2f=ex[EX_P2F, q], pv=ex[EX_PV, q], pz_eff=ex[EX_PZ_EFF, q],
         aef=ex[EX_AEF, q], mains=ex[EX_MAINS, q],
-        f2=f[1, q], f3=f[2, q], f9=f[8, q], f10=f[9, q], f11=f[10, q], f12=f[11, q],
+        f2=f[F2, q], f3=f[F3, q], f9=f[F9, q], f10=f[F10, q], f11=f[F11, q], f12=f[F12, q],
     )
 
 
@@ -493,7 +495,7 @@ def advance(state, mem, k0, n_steps, h, row_every, p, inputs, faults, cv_noise, 
 
             # -- 2. block outputs at t_k
             hb = ex[EX_HB, q]
-            db = ex[EX_DB, q] if f[7, q] == 0.0 else backlash_width(f[3, q], f[7, q], x_mem, p)
+            db = ex[EX_DB, q] if f[F8, q] == 0.0 else backlash_width(f[F4, q], f[F8, q], x_mem, p)
             dir_stem = motion_direction(pos - pos_mem, dir_stem)
             xbl = play(pos, db, xbl_mem, dir_stem)
             x = displacement(xbl, hb)
@@ -506,10 +508,10 @@ def advance(state, mem, k0, n_steps, h, row_every, p, inputs, faults, cv_noise, 
                 vel = 0.0  # integrator reset on either edge of the bound flag
             flag_prev = flag
 
-            x_fb, x_meas = rod_sensor(x, f[12, q], p)
+            x_fb, x_meas = rod_sensor(x, f[F13, q], p)
             s = feedback_input(x_fb, p)
             dir_fb = motion_direction(s - s_mem, dir_fb)
-            s_bl = play(s, feedback_width(f[14, q], p), sbl_mem, dir_fb)
+            s_bl = play(s, feedback_width(f[F15, q], p), sbl_mem, dir_fb)
             zoh = to_zoh == 0
             to_zoh = p.zoh_steps - 1 if zoh else to_zoh - 1
             if zoh:
@@ -526,17 +528,17 @@ def advance(state, mem, k0, n_steps, h, row_every, p, inputs, faults, cv_noise, 
                 err = transducer(level, lp.level_span_m, 0.0, noise_level) - sp_level
                 cv_loop = controller_output(lag, integral, lp)
                 pp1, pp2 = pipe_pressures(flow_prev, level, lp)
-                p1l, p2l = valve_pressures(pp1 + u[1, q], pp2 + u[2, q], f[16, q], p)
+                p1l, p2l = valve_pressures(pp1 + u[1, q], pp2 + u[2, q], f[F17, q], p)
 
             row = to_row == 0
             to_row = row_every - 1 if row else to_row - 1
             if row or loop_on or f_dynamics:
                 p1f, p2f = (p1l, p2l) if loop_on else (ex[EX_P1F, q], ex[EX_P2F, q])
                 t1f, pv = ex[EX_T1F, q], ex[EX_PV, q]
-                xf = plug_travel(x * (1.0 / p.stroke_m), f[1, q], f[2, q])
-                fv = external_leakage(valve_flow(xf, inlet_pressure(p1f, pv), p2f, t1f, pv, f[1, q], f[2, q],
-                                                 f[5, q], p), f[4, q])
-                fb = bypass_flow(f[17, q], p1f, p2f, pv, p)
+                xf = plug_travel(x * (1.0 / p.stroke_m), f[F2, q], f[F3, q])
+                fv = external_leakage(valve_flow(xf, inlet_pressure(p1f, pv), p2f, t1f, pv, f[F2, q], f[F3, q],
+                                                 f[F6, q], p), f[F5, q])
+                fb = bypass_flow(f[F18, q], p1f, p2f, pv, p)
                 flow = fv + fb
                 f_read = sensor_gain_bias(flow, p.f_gain, p.f_bias, p.span_f_t_h)
                 if f_dynamics:
@@ -554,7 +556,7 @@ def advance(state, mem, k0, n_steps, h, row_every, p, inputs, faults, cv_noise, 
                 out[r, OUT_P2] = transducer(p2f, p.span_p_pa, 0.0, mains + row_noise[NOISE_P2, r])
                 out[r, OUT_T1] = transducer(t1f, p.span_t_c, 0.0, mains + row_noise[NOISE_T1, r])
                 out[r, OUT_X] = transducer(x_read, p.span_x_m, 0.0, mains + row_noise[NOISE_X, r])
-                out[r, OUT_F] = transducer(f_read, p.span_f_t_h, f[18, q], mains + row_noise[NOISE_F, r])
+                out[r, OUT_F] = transducer(f_read, p.span_f_t_h, f[F19, q], mains + row_noise[NOISE_F, r])
                 fid = 0
                 for i in range(N_FAULTS):
                     if f[i, q] != 0.0:

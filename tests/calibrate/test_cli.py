@@ -11,7 +11,8 @@ import pytest
 import yaml
 from typer.testing import CliRunner
 
-from damadics_bench import scenario_from_dict, simulate
+from damadics_bench import scenario_from_dict
+from damadics_bench.simulate import simulate
 from damadics_bench.calibrate import load_column_map
 from damadics_bench.cli import app
 

@@ -11,7 +11,8 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from damadics_bench import scenario_from_dict, simulate
+from damadics_bench import scenario_from_dict
+from damadics_bench.simulate import simulate
 from damadics_bench.calibrate import calibrate, read_record, write_report
 from damadics_bench.effects import EFFECTS, get_effect, load_model_file
 from tests.conftest import shared_data

@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from damadics_bench import simulate
+from damadics_bench.simulate import simulate
 from damadics_bench.calibrate.fit import improves
 from damadics_bench.effects import EFFECTS, CalibratedModel, get_effect, load_model_file, write_model_file
 from damadics_bench.errors import ModelError, ScenarioError

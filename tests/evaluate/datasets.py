@@ -9,7 +9,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from damadics_bench import scenario_from_dict, simulate
+from damadics_bench import scenario_from_dict
+from damadics_bench.simulate import simulate
 from damadics_bench.dataset import write_index, write_run
 from damadics_bench.scenario.suites import DGEN_INPUTS
 

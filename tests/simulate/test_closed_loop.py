@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from damadics_bench import simulate
+from damadics_bench.simulate import simulate
 
 from .helpers import scenario
 

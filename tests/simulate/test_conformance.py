@@ -6,7 +6,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from damadics_bench import simulate
+from damadics_bench.simulate import simulate
 from tests.conftest import shared_data
 
 from .helpers import scenario

@@ -10,7 +10,7 @@ import sys
 import numpy as np
 import pyarrow.parquet as pq
 
-from damadics_bench import simulate
+from damadics_bench.simulate import simulate
 from damadics_bench.dataset import write_run
 from damadics_bench.physics.parameters import DABLIB_1_22
 from damadics_bench.simulate import driver as run_module
@@ -52,7 +52,7 @@ def test_chunk_size_does_not_change_results(monkeypatch):
 _SCRIPT = """
 import sys, numpy as np
 from tests.simulate.helpers import scenario
-from damadics_bench import simulate
+from damadics_bench.simulate import simulate
 sc = scenario(faults=[{"fault": "f13", "start_s": 2, "strength": 0.5, "development_s": 3},
                       {"fault": "f4", "start_s": 1, "strength": 0.1, "development_s": 0}],
               duration_s=8, noise=True, seed=5, sample_time_s=0.0025)

@@ -6,7 +6,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from damadics_bench import FAULTS, simulate
+from damadics_bench import FAULTS
+from damadics_bench.simulate import simulate
 from damadics_bench.physics.parameters import DABLIB_1_22 as P
 
 from .helpers import DGEN_INPUTS, STEADY_INPUTS, scenario

@@ -19,7 +19,8 @@ from multiprocessing import get_context
 import numpy as np
 import pytest
 
-from damadics_bench import FAULTS, simulate
+from damadics_bench import FAULTS
+from damadics_bench.simulate import simulate
 from damadics_bench.dataset import read_run
 from damadics_bench.dataset.generate import generate
 from damadics_bench.dataset.hidden import draw_hidden

@@ -17,7 +17,8 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from damadics_bench import FAULTS, simulate
+from damadics_bench import FAULTS
+from damadics_bench.simulate import simulate
 from damadics_bench.errors import SimulationError
 from damadics_bench.physics.parameters import DABLIB_1_22 as P
 from damadics_bench.physics.parameters import STEP_S

@@ -1,4 +1,4 @@
-"""``damadics evaluate``, ``damadics check`` and ``damadics compare``: argument handling and printing only."""
+"""``damadics evaluate``, ``damadics check`` and ``damadics compare``: detectors run, checked and compared."""
 
 from __future__ import annotations
 
@@ -9,31 +9,17 @@ from typing import List, Optional
 
 import typer
 from rich import box
-from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+from rich.progress import MofNCompleteColumn
 from rich.table import Table
 
-from .cli import _guard, app, err, out
-from .errors import DetectorError, RegressionFound
-from .evaluate.compare import DEFAULT_R_FD, DEFAULT_T_DT_S
-from .evaluate.run import DEFAULT_FIT_TIMEOUT_S, DEFAULT_TIMEOUT_S
+from ..errors import DetectorError, RegressionFound
+from ..evaluate.defaults import DEFAULT_FIT_TIMEOUT_S, DEFAULT_R_FD, DEFAULT_T_DT_S, DEFAULT_TIMEOUT_S
+from ._common import out, parse_params, progress
 
 
 class Mode(str, Enum):
     clean = "clean"
     picalc = "picalc"
-
-
-def _params(pairs: List[str]) -> dict:
-    params = {}
-    for pair in pairs:
-        name, sep, text = pair.partition("=")
-        if not sep or not name.strip():
-            raise typer.BadParameter(f"expected NAME=VALUE, got {pair!r}", param_hint="--param")
-        try:
-            params[name.strip()] = json.loads(text)
-        except json.JSONDecodeError:
-            params[name.strip()] = text
-    return params
 
 
 DETECTOR_ARG = typer.Argument(..., help="Detector file (.py), or the name of a detector registered by a package.")
@@ -46,7 +32,7 @@ TOL_R_FD = typer.Option(DEFAULT_R_FD, "--tol-r-fd", min=0,
 
 
 def _print_results(results) -> None:
-    from .evaluate.tables import notes, summary_lines, table_columns, table_rows
+    from ..evaluate.tables import notes, summary_lines, table_columns, table_rows
 
     columns = table_columns(bool(results.detector.get("isolates")))[:-1]  # notes go below the table
     table = Table(title=f"{results.detector['name']} on {results.dataset['path']} ({results.mode} mode; times in s)",
@@ -75,8 +61,6 @@ def _gate(comparison, out_dir: Optional[Path]) -> None:
         raise RegressionFound(f"{len(comparison.regressions)} regression(s){listed}")
 
 
-@app.command()
-@_guard
 def evaluate(
     detector: str = DETECTOR_ARG,
     data: Path = typer.Option(..., "--data", help="Dataset directory to evaluate on."),
@@ -99,17 +83,16 @@ def evaluate(
     tol_r_fd: float = TOL_R_FD,
 ):
     """Fit a detector on nominal runs, run it on every run of a dataset, score and tabulate the results."""
-    from .detect import find_detector
-    from .evaluate import Tolerances, compare_results, evaluate_detector, load_dataset, load_training, read_results
+    from ..detect import find_detector
+    from ..evaluate import Tolerances, compare_results, evaluate_detector, load_dataset, load_training, read_results
 
-    source, det = find_detector(detector, name, _params(param))
+    source, det = find_detector(detector, name, parse_params(param))
     tolerances = Tolerances(tol_t_dt, tol_r_fd)
     old = read_results(baseline) if baseline is not None else None
     dataset = load_dataset(data, key=key)
     training = load_training(train)
-    with Progress(TextColumn("evaluating"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(), console=err,
-                  transient=True, disable=not err.is_terminal) as bar:
-        task = bar.add_task("runs", total=len(dataset.runs))
+    with progress(MofNCompleteColumn()) as bar:
+        task = bar.add_task("evaluating", total=len(dataset.runs))
         results = evaluate_detector(source, det, dataset, training, mode=mode.value, jobs=jobs, timeout_s=timeout,
                                     fit_timeout_s=fit_timeout, memory_mb=memory_mb,
                                     on_run=lambda i, r: bar.advance(task))
@@ -121,8 +104,6 @@ def evaluate(
         _gate(compare_results(old, results, tolerances), out_dir)
 
 
-@app.command()
-@_guard
 def check(
     detector: str = DETECTOR_ARG,
     name: Optional[str] = NAME_OPT,
@@ -132,10 +113,10 @@ def check(
     data: Optional[Path] = typer.Option(None, "--data", help="Dataset whose first faulty run is the probe."),
 ):
     """Check that a detector keeps the plug-in contract (one line per check; exit 1 when one fails)."""
-    from .detect import check_detector, find_detector
-    from .evaluate.data import load_dataset, load_training, read_frame
+    from ..detect import check_detector, find_detector
+    from ..evaluate.data import load_dataset, load_training, read_frame
 
-    source, det = find_detector(detector, name, _params(param))
+    source, det = find_detector(detector, name, parse_params(param))
     train_frames = [read_frame(r) for r in load_training(train).runs] if train is not None else None
     probe = None
     if data is not None:
@@ -153,8 +134,6 @@ def check(
     out.print(f"all {len(results)} checks passed", highlight=False)
 
 
-@app.command()
-@_guard
 def compare(
     old: Path = typer.Argument(..., help="Baseline results.json (or the folder holding it)."),
     new: Path = typer.Argument(..., help="New results.json (or the folder holding it)."),
@@ -162,6 +141,12 @@ def compare(
     tol_r_fd: float = TOL_R_FD,
 ):
     """Compare results with a baseline; print a Markdown diff; exit 3 on a regression beyond the tolerances."""
-    from .evaluate import Tolerances, compare_results, read_results
+    from ..evaluate import Tolerances, compare_results, read_results
 
     _gate(compare_results(read_results(old), read_results(new), Tolerances(tol_t_dt, tol_r_fd)), None)
+
+
+def register(app: typer.Typer) -> None:
+    app.command()(evaluate)
+    app.command()(check)
+    app.command()(compare)

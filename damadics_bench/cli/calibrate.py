@@ -1,4 +1,4 @@
-"""``damadics calibrate``: argument handling and printing only; the work is in :mod:`damadics_bench.calibrate`."""
+"""``damadics calibrate``: the model against a measured record; the work is in :mod:`damadics_bench.calibrate`."""
 
 from __future__ import annotations
 
@@ -6,11 +6,9 @@ from pathlib import Path
 
 import typer
 
-from .cli import _guard, app, err, out
+from ._common import err, out
 
 
-@app.command()
-@_guard
 def calibrate(
     record: Path = typer.Argument(..., help="Measured record: CSV, Parquet, or a Lublin daily file."),
     column_map: str = typer.Option(..., "--map", "-m",
@@ -27,8 +25,8 @@ def calibrate(
                                         help="Id of the calibrated model (default: MAP-calibrated)."),
 ):
     """Calibrate the model against a measured record: residuals, diagnosis, effect fits, report and model file."""
-    from .calibrate import calibrate as run_calibration
-    from .calibrate import read_record, write_report
+    from ..calibrate import calibrate as run_calibration
+    from ..calibrate import read_record, write_report
 
     rec = read_record(record, column_map)
     if start is not None or stop is not None:
@@ -51,3 +49,7 @@ def calibrate(
                                                      for p in peaks), highlight=False)
     out.print(f"{paths['markdown']}, {paths['json']}, {paths['model']} ({cal.timing['total_s']:.1f} s)",
               highlight=False)
+
+
+def register(app: typer.Typer) -> None:
+    app.command()(calibrate)

@@ -1,0 +1,5 @@
+"""``python -m damadics_bench.cli``: the ``damadics`` command."""
+
+from . import main
+
+main()

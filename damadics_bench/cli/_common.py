@@ -1,0 +1,63 @@
+"""What every command shares: the consoles, the error-to-exit-code mapping, one progress-bar factory and the
+``NAME=VALUE`` parameter syntax. Only typer and rich are imported here, so ``damadics --help`` stays fast."""
+
+from __future__ import annotations
+
+import functools
+import json
+
+import typer
+from rich.console import Console
+from rich.progress import BarColumn, Progress, ProgressColumn, TextColumn, TimeElapsedColumn
+
+err = Console(stderr=True, soft_wrap=True)
+out = Console(soft_wrap=True)
+_state = {"debug": False}
+
+
+def options(debug: bool = typer.Option(False, "--debug", help="Show the full traceback on errors.")):
+    """DAMADICS actuator benchmark: simulate the DABLib v1.22 valve actuator and its 19 faults."""
+    _state["debug"] = debug
+
+
+def guard(fn):
+    """Turn a DamadicsError into one message on stderr and its exit code (1 bad input, 3 regression); Ctrl-C
+    into exit code 130."""
+    from ..errors import DamadicsError
+
+    @functools.wraps(fn)
+    def wrapper(*args, **kwargs):
+        try:
+            return fn(*args, **kwargs)
+        except DamadicsError as exc:
+            if _state["debug"]:
+                raise
+            err.print(f"[bold red]error:[/] {exc}", highlight=False, markup=True, soft_wrap=True)
+            raise typer.Exit(exc.exit_code) from None
+        except KeyboardInterrupt:
+            err.print("interrupted")
+            raise typer.Exit(130) from None
+
+    return wrapper
+
+
+def progress(*columns: ProgressColumn | str) -> Progress:
+    """A progress bar on stderr: the task's description, a bar, ``columns``, the elapsed time. It is drawn only
+    on a terminal and disappears when done."""
+    middle = [TextColumn(c) if isinstance(c, str) else c for c in columns]
+    return Progress(TextColumn("{task.description}"), BarColumn(), *middle, TimeElapsedColumn(), console=err,
+                    transient=True, disable=not err.is_terminal)
+
+
+def parse_params(pairs: list[str]) -> dict:
+    """``NAME=VALUE`` pairs as a dict, each VALUE read as JSON where it is JSON, else kept as text."""
+    params = {}
+    for pair in pairs:
+        name, sep, text = pair.partition("=")
+        if not sep or not name.strip():
+            raise typer.BadParameter(f"expected NAME=VALUE, got {pair!r}", param_hint="--param")
+        try:
+            params[name.strip()] = json.loads(text)
+        except json.JSONDecodeError:
+            params[name.strip()] = text
+    return params

@@ -1,0 +1,78 @@
+"""``damadics generate``: suites, sweeps and hidden (Step II) datasets."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Optional
+
+import typer
+
+from ._common import err, out, progress
+
+
+def generate(
+    suites: Optional[list[str]] = typer.Argument(
+        None, help="Shipped suite names (step1, nominal, examples), folders or YAML files."),
+    out_dir: Path = typer.Option(..., "--out", "-o", help="Dataset directory to write."),
+    jobs: int = typer.Option(0, "--jobs", "-j", help="Parallel processes (0: all cores)."),
+    executor: str = typer.Option("local", "--executor", help="local (processes on this machine) or dask."),
+    scheduler: Optional[str] = typer.Option(None, "--scheduler", help="Dask scheduler address (with --executor dask)."),
+    hidden: bool = typer.Option(False, "--hidden", help="Draw a hidden-fault (Step II) dataset instead of suites."),
+    secret: Optional[int] = typer.Option(None, "--secret-seed", help="Secret seed of --hidden (default: random)."),
+    key: Optional[Path] = typer.Option(None, "--key", help="Key file of --hidden (default: OUT.key.json)."),
+    duration: float = typer.Option(3600.0, "--duration", help="Run length of --hidden [s]."),
+):
+    """Render every scenario of the suites to Parquet run files and an index; reruns resume.
+
+    With --hidden, draw one fault per group from a secret seed, write runs without any fault information and the
+    truth to a separate key file whose SHA-256 goes into the dataset index.
+    """
+    import time
+
+    from ..dataset.generate import generate as render_all
+    from ..scenario.suites import load_suites
+
+    extra = {}
+    if hidden:
+        from ..dataset.hidden import draw_hidden, new_secret_seed, write_key
+
+        if suites:
+            raise typer.BadParameter("--hidden draws its own scenarios; give no suites")
+        key_path = key or out_dir.with_name(out_dir.name + ".key.json")
+        if key_path.resolve().parent == out_dir.resolve():
+            raise typer.BadParameter("the key file must not be inside the dataset directory")
+        scenarios, key_doc, salt = draw_hidden(new_secret_seed() if secret is None else secret, duration)
+        digest = write_key(key_doc, key_path)
+        extra = {"hidden_salt": salt, "key_sha256": digest}
+        out.print(f"key file {key_path}: sha256 {digest} (published in {out_dir}/index.json)", highlight=False)
+    elif not suites:
+        raise typer.BadParameter("give at least one suite, folder or scenario file (or --hidden)")
+    else:
+        scenarios = load_suites(suites)
+    total_s = sum(sc.duration_s for sc in scenarios)
+    start = time.perf_counter()
+    counts = {"done": 0, "skipped": 0, "simulated": 0.0}
+    with progress("{task.completed}/{task.total} runs", "{task.fields[speed]}") as bar:
+        task = bar.add_task("generate", total=len(scenarios), speed="")
+
+        def on_run(item):
+            counts["done"] += 1
+            counts["skipped"] += item.skipped
+            counts["simulated"] += item.simulated_s
+            rate = counts["simulated"] / max(time.perf_counter() - start, 1e-9)
+            bar.update(task, advance=1, speed=f"{rate:,.0f} sim-s/s")
+
+        try:
+            render_all(scenarios, out_dir, jobs=jobs or None, executor=executor, scheduler=scheduler,
+                       on_run=on_run, **extra)
+        except KeyboardInterrupt:
+            err.print(f"interrupted: {counts['done']} of {len(scenarios)} runs are complete in {out_dir}; "
+                      f"run the same command again to finish the rest")
+            raise typer.Exit(130) from None
+    wall = time.perf_counter() - start
+    out.print(f"{out_dir}: {len(scenarios)} runs ({counts['skipped']} already there), {total_s:,.0f} s of scenarios, "
+              f"{counts['simulated']:,.0f} s simulated in {wall:.1f} s", highlight=False)
+
+
+def register(app: typer.Typer) -> None:
+    app.command()(generate)

@@ -1,0 +1,41 @@
+"""``damadics simulate`` and ``damadics schema``."""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+import typer
+
+from ._common import out, progress
+
+
+def simulate(
+    scenario: Path = typer.Argument(..., help="Scenario YAML file."),
+    output: Path = typer.Option(..., "-o", "--output", help="Run file to write (.parquet)."),
+):
+    """Simulate one scenario and write it as a Parquet run file."""
+    from ..dataset import write_run
+    from ..scenario import load_scenario
+    from ..simulate import simulate as run_scenario
+
+    sc = load_scenario(scenario)
+    with progress("{task.completed:,.0f}/{task.total:,.0f} s simulated") as bar:
+        task = bar.add_task(sc.id, total=sc.duration_s)
+        result = run_scenario(sc, progress=lambda t: bar.update(task, completed=t))
+    path = write_run(result, output)
+    out.print(f"{path}: {len(result)} rows, {sc.duration_s:g} s simulated, scenario {sc.id} "
+              f"(sha256 {result.metadata['scenario_sha256'][:12]})", highlight=False)
+
+
+def schema():
+    """Print the JSON Schema of the scenario format."""
+    from ..scenario import scenario_json_schema
+
+    sys.stdout.write(json.dumps(scenario_json_schema(), indent=2) + "\n")
+
+
+def register(app: typer.Typer) -> None:
+    app.command()(simulate)
+    app.command()(schema)
