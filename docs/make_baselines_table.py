@@ -12,9 +12,11 @@ import subprocess
 import sys
 from pathlib import Path
 
+from damadics_bench.faults.catalogue import STEP1_MODES
+
 REPO = Path(__file__).resolve().parents[1]
 BASELINES = {"residual_threshold.py": "ResidualThreshold (CV − X residual, debounce)", "pca_t2_spe.py": "PCA T²/SPE"}
-MODES = ("AS", "AM", "AB", "IS", "IM", "IL")
+MODES = STEP1_MODES
 
 
 def damadics(*args: str) -> None:

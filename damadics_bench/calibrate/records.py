@@ -39,7 +39,8 @@ import pandas as pd
 
 from ..errors import InputDataError
 from ..physics.parameters import STEP_S
-from ..scenario.terms import Table
+from ..simulate.grid import steps_per_sample
+from ..simulate.terms import Table
 from .._yaml import read_yaml_file
 
 MAP_KIND = "damadics-column-map/1"
@@ -301,8 +302,8 @@ def _grid(t: np.ndarray, column: str, where: str) -> tuple[np.ndarray, float]:
         raise InputDataError(f"{where}: time column {column!r} must increase from row to row; data row {i + 2} "
                              f"(t = {t[i + 1]:g} s) follows data row {i + 1} (t = {t[i]:g} s)")
     step = float(np.median(dt))
-    m = round(step / STEP_S)
-    if m < 1 or abs(m * STEP_S - step) > 1e-6 * step:
+    m = steps_per_sample(step, rtol=1e-6)  # a median of logged times: looser than for decimal input
+    if m is None:
         raise InputDataError(f"{where}: the sample time {step:g} s (median time step) must be a multiple of the "
                              f"{STEP_S * 1000:g} ms integration step")
     step = m * STEP_S

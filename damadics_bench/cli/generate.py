@@ -34,7 +34,8 @@ def generate(
 
     extra = {}
     if hidden:
-        from ..dataset.hidden import draw_hidden, new_secret_seed, write_key
+        from ..dataset.hidden import draw_hidden, write_key
+        from ..scenario.hidden import new_secret_seed
 
         if suites:
             raise typer.BadParameter("--hidden draws its own scenarios; give no suites")

@@ -25,9 +25,10 @@ from typing import ClassVar
 import pandas as pd
 
 from ..errors import DetectorError
+from ..faults.catalogue import FAULT_FREE_DIAGNOSIS
 
 #: Name of the fault-free diagnosis: "no fault" plus every fault the method cannot detect.
-FAULT_FREE = "DGN0"
+FAULT_FREE = FAULT_FREE_DIAGNOSIS
 #: Name of the detection-decision column in a detector's output.
 DETECTED = "detected"
 

@@ -14,12 +14,12 @@ import numpy as np
 import pandas as pd
 
 from .. import __version__
-from ..detect.base import DETECTED, Detector, declared_names, isolates
+from ..detect.base import DETECTED, FAULT_FREE, Detector, declared_names, isolates
 from ..detect.discover import DetectorSource
 from ..errors import DamadicsError, DetectorError
 from .data import Dataset, read_scoring_inputs
-from .harness import ERROR, OK, JobResult, run_jobs
 from .defaults import DEFAULT_FIT_TIMEOUT_S, DEFAULT_TIMEOUT_S
+from .harness import ERROR, OK, JobResult, run_jobs
 from .results import Results, jsonable, summarize
 from .scoring import EVENT_FIELDS, MODES, index_names, score_run
 from .worker import detect_job, fit_job
@@ -132,5 +132,5 @@ def _score(run, outcome: JobResult, diagnoses, mode: str) -> tuple[dict, dict | 
 def _decision_frame(run_id: str, t: np.ndarray, columns: dict, declared: tuple[str, ...]) -> pd.DataFrame:
     data = {"run_id": pd.Series([run_id] * t.size, dtype="string"), "t_s": t, DETECTED: columns[DETECTED]}
     for name in declared:
-        data[name] = columns.get(name, ~columns[DETECTED] if name == "DGN0" else np.zeros(t.size, bool))
+        data[name] = columns.get(name, ~columns[DETECTED] if name == FAULT_FREE else np.zeros(t.size, bool))
     return pd.DataFrame(data)

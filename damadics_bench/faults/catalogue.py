@@ -18,6 +18,10 @@ INCIPIENT_MODES = {"IS": (900.0, 2400.0), "IM": (3600.0, 5100.0), "IL": (86400.0
 #: Maximum strength of each abrupt Step I mode; the abrupt horizon is the same for all.
 ABRUPT_MODES = {"AS": 0.25, "AM": 0.5, "AB": 0.75}
 ABRUPT_T_HOR_S = 1500.0
+#: Step I modes in the benchmark's order (abrupt small/medium/big, incipient short/medium/long).
+STEP1_MODES = tuple(ABRUPT_MODES) + tuple(INCIPIENT_MODES)
+#: Name of the fault-free diagnosis: "OK" and every fault a method cannot detect (benchmark-spec §1).
+FAULT_FREE_DIAGNOSIS = "DGN0"
 STEP1_T_ON_S = 300.0
 STEP1_FAULT_START_S = 900.0
 

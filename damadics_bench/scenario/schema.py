@@ -44,11 +44,10 @@ from ..errors import ModelError, ScenarioError
 from ..faults.catalogue import get_fault
 from ..physics.parameters import MODEL_ID, STEP_S, get_model
 from ..signals import INPUTS
-from . import terms as T
+from ..simulate import terms as T
+from ..simulate.grid import sample_count, steps_per_sample
 from .datafiles import load_column
 
-#: Relative tolerance for "sample_time_s is a multiple of the integration step" (float noise in decimal input).
-MULTIPLE_RTOL = 1e-9
 MODEL_FILE_SUFFIXES = (".yaml", ".yml")
 TRAJECTORY_KINDS = ("constant", "sine", "steps", "ramp", "piecewise_linear", "sum", "file")
 ID_PATTERN = r"^[A-Za-z0-9][A-Za-z0-9._-]*$"
@@ -436,15 +435,6 @@ class ClosedLoop(_Model):
 # the scenario
 
 
-def sample_count(duration_s: float, sample_time_s: float) -> int:
-    """Number of output samples at 0, sample_time_s, ... strictly below ``duration_s``."""
-    ratio = duration_s / sample_time_s
-    nearest = round(ratio)
-    if abs(ratio - nearest) <= MULTIPLE_RTOL * max(ratio, 1.0):
-        return max(1, int(nearest))
-    return math.ceil(ratio)
-
-
 class Scenario(_Model):
     """A complete simulation scenario; build it with ``load_scenario`` or ``scenario_from_dict``."""
 
@@ -468,8 +458,7 @@ class Scenario(_Model):
     @field_validator("sample_time_s")
     @classmethod
     def _multiple_of_step(cls, value: float) -> float:
-        n = round(value / STEP_S)
-        if n < 1 or abs(value - n * STEP_S) > MULTIPLE_RTOL * value:
+        if steps_per_sample(value) is None:
             raise _fail(
                 f"must be a positive multiple of the {STEP_S * 1e3:g} ms integration step ({STEP_S} s), "
                 f"got {_num(value)}"
@@ -508,7 +497,7 @@ class Scenario(_Model):
     @property
     def steps_per_sample(self) -> int:
         """Integration steps of ``STEP_S`` per output sample."""
-        return round(self.sample_time_s / STEP_S)
+        return steps_per_sample(self.sample_time_s)
 
     @property
     def n_samples(self) -> int:

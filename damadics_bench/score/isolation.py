@@ -21,6 +21,7 @@ import numpy as np
 
 from ..errors import ScoreError
 from ..faults import FAULTS, N_FAULTS
+from ..faults.catalogue import FAULT_FREE_DIAGNOSIS
 from ._trace import BOUNDARY_TOL, check_time
 
 FAULT_IDS = tuple(f.id for f in FAULTS)
@@ -39,7 +40,7 @@ class IsolationSignals:
     fault_vector: np.ndarray
 
 
-def elementary_partition(diagnoses: Mapping[str, Iterable[str]], *, fault_free: str = "DGN0") -> dict[str, frozenset]:
+def elementary_partition(diagnoses: Mapping[str, Iterable[str]], *, fault_free: str = FAULT_FREE_DIAGNOSIS) -> dict[str, frozenset]:
     """The declared diagnoses as a checked partition of f1..f19, unlisted faults added to the fault-free one.
 
     Raises ScoreError for an unknown fault id or a fault listed in two diagnoses.
@@ -75,7 +76,7 @@ def derive_isolation_signals(
     indicated: Mapping[str, np.ndarray],
     true_fault: str | None,
     *,
-    fault_free: str = "DGN0",
+    fault_free: str = FAULT_FREE_DIAGNOSIS,
 ) -> IsolationSignals:
     """PID, CID, FFID and the fault vector from the indicated diagnoses and the true fault.
 
@@ -131,7 +132,7 @@ def derive_isolation_signals(
     )
 
 
-def declared_diagnosis(time_s, indicated: Mapping[str, np.ndarray], *, t_hor_s: float, fault_free: str = "DGN0") -> str:
+def declared_diagnosis(time_s, indicated: Mapping[str, np.ndarray], *, t_hor_s: float, fault_free: str = FAULT_FREE_DIAGNOSIS) -> str:
     """The run-level declaration read at the last sample before t_hor: a diagnosis name, "OK" or "unknown".
 
     "OK" when only the fault-free diagnosis is indicated, the name when exactly one other diagnosis is indicated

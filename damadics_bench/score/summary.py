@@ -23,9 +23,7 @@ import pandas as pd
 
 from ..errors import ScoreError
 from ..faults import FAULTS, GROUPS
-
-#: Step I modes in the benchmark's order (abrupt small/medium/big, incipient short/medium/long).
-STEP1_MODES = ("AS", "AM", "AB", "IS", "IM", "IL")
+from ..faults.catalogue import STEP1_MODES
 _FAULT_BY_ID = {f.id: f for f in FAULTS}
 _FAULT_ORDER = {f.id: f.number for f in FAULTS}
 

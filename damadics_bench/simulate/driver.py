@@ -13,9 +13,10 @@ from ..faults.catalogue import get_fault
 from ..faults.profile import FGEN_INFINITY, fgen_strength
 from ..physics.parameters import STEP_S, ActuatorParams
 from ..physics.process import LoopParams
-from ..scenario.schema import MULTIPLE_RTOL, sample_count
 from ..signals import ALL_COLUMNS, BY_NAME, FAULT_ID, INPUTS, LOOP_COLUMNS, TIME
 from . import kernel as K
+from . import terms as T
+from .grid import sample_count, steps_per_sample
 
 #: Revision of the simulator's numbers: raised by every change that can alter a run (revision 2: the chamber
 #: pressure from the gas law). Run files record it, and a resumed generation redoes the runs of another revision.
@@ -39,15 +40,14 @@ def encode_inputs(terms_by_input: dict[str, Sequence[Any]]):
         first.append(len(kinds))
         count.append(len(terms))
         for term in terms:
-            kind = type(term).__name__
             a, n = 0, 0
-            if kind == "Const":
+            if isinstance(term, T.Const):
                 code, par = K.TERM_CONST, (term.value, 0.0, 0.0, 0.0)
-            elif kind == "Sine":
+            elif isinstance(term, T.Sine):
                 code, par = K.TERM_SINE, (term.mean, term.amplitude, term.frequency_hz, term.phase_rad)
-            elif kind == "Ramp":
+            elif isinstance(term, T.Ramp):
                 code, par = K.TERM_RAMP, (term.start_s, term.slope, term.initial, 0.0)
-            elif kind == "Table":
+            elif isinstance(term, T.Table):
                 tt = np.asarray(term.t, dtype=np.float64)
                 vv = np.asarray(term.v, dtype=np.float64)
                 code, par, a, n = K.TERM_TABLE, (0.0, 0.0, 0.0, 0.0), n_tab, len(tt)
@@ -92,8 +92,8 @@ def noise_generators(seed: int) -> dict[str, np.random.Generator]:
 
 
 def steps_per_row(sample_time_s: float) -> int:
-    m = round(sample_time_s / STEP_S)
-    if m < 1 or abs(m * STEP_S - sample_time_s) > MULTIPLE_RTOL * sample_time_s:
+    m = steps_per_sample(sample_time_s)
+    if m is None:
         raise ScenarioError(f"sample_time_s must be a positive multiple of {STEP_S} s, got {sample_time_s}")
     return m
 
@@ -242,12 +242,9 @@ def provenance(scenario) -> dict:
 
 
 def simulate(scenario, *, progress: Callable[[float], None] | None = None) -> SimulationResult:
-    """Simulate a scenario (a :class:`~damadics_bench.scenario.Scenario` or the path of a YAML file)."""
+    """Simulate a :class:`~damadics_bench.scenario.Scenario` (from ``load_scenario`` or ``scenario_from_dict``)."""
     from ..physics.parameters import get_model
-    from ..scenario import Scenario, load_scenario
 
-    if not isinstance(scenario, Scenario):
-        scenario = load_scenario(scenario)
     params = get_model(scenario.model) if scenario.model_path is None else _calibrated(scenario.model_path)
     result = run(
         params,

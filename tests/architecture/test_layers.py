@@ -19,8 +19,8 @@ LAYERS = [
     {"__init__"},  # the package face: lazy names only (and __version__, which any module may read)
     {"physics", "faults"},  # the model as functions, the fault catalogue
     {"effects", "score"},  # optional model extensions; the benchmark indexes (pure functions)
-    {"scenario"},  # the YAML format and its validation
-    {"simulate"},  # the kernel and the run driver
+    {"simulate"},  # the kernel, its input terms and time grid, the run driver
+    {"scenario"},  # the YAML format and its validation, suites
     {"dataset", "detect"},  # run files and suites; the detector contract and its checker
     {"evaluate", "calibrate"},  # the harness; closing the loop with measured data
     {"cli"},  # the command line, over everything

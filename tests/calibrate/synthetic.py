@@ -11,7 +11,7 @@ import pandas as pd
 from damadics_bench.calibrate import load_column_map, record_from_frame
 from damadics_bench.effects import get_effect
 from damadics_bench.physics.parameters import DABLIB_1_22
-from damadics_bench.scenario.terms import Table
+from damadics_bench.simulate.terms import Table
 from damadics_bench.simulate.driver import run
 from tests.conftest import shared_data
 

@@ -46,7 +46,7 @@ from damadics_bench.faults.catalogue import get_fault
 from damadics_bench.physics import _util, backlash, chamber, external, positioner, process, servomotor
 from damadics_bench.physics import transducers, valve
 from damadics_bench.physics.parameters import STEP_S
-from damadics_bench.scenario.schema import sample_count
+from damadics_bench.simulate.grid import sample_count
 from damadics_bench.signals import BY_NAME, INPUTS
 
 #: DABLib's noise seed of the level transducer (model-spec §7.2), as the driver uses it.

@@ -9,7 +9,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from damadics_bench.scenario.terms import Const, Ramp, Sine, Table, evaluate_terms
+from damadics_bench.simulate.terms import Const, Ramp, Sine, Table, evaluate_terms
 
 
 def test_const_sine_ramp_values():
