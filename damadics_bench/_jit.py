@@ -6,7 +6,8 @@ compiled versions, tests may call them directly, and ``NUMBA_DISABLE_JIT=1`` tur
 numba's on-disk cache knows a compiled function only by the file that defines it, not by the files of the functions
 it inlines: after an edit of ``physics/`` alone the cached kernel would still be the old one. So the package keeps a
 digest of every compiled source beside the cache and drops the cache when the digest changes
-(:func:`drop_stale_cache`, run once at import). This covers the cache numba keeps beside the sources; one under
+(:func:`drop_stale_cache`). The run driver calls :func:`ensure_fresh_cache` before it first calls the kernel, so
+that importing the package deletes nothing. This covers the cache numba keeps beside the sources; one under
 ``NUMBA_CACHE_DIR`` is left to whoever set it.
 """
 
@@ -53,7 +54,15 @@ def drop_stale_cache(root: Path) -> bool:
     return True
 
 
-drop_stale_cache(Path(__file__).resolve().parent)
+_checked = False
+
+
+def ensure_fresh_cache() -> None:
+    """:func:`drop_stale_cache` for this package, once per process, before the kernel is first compiled or loaded."""
+    global _checked
+    if not _checked:
+        drop_stale_cache(Path(__file__).resolve().parent)
+        _checked = True
 
 
 def njit(fn=None, **options):

@@ -6,6 +6,8 @@ once (no traceback unless ``--debug``) and exits with :attr:`DamadicsError.exit_
 
 from __future__ import annotations
 
+import difflib
+
 
 class DamadicsError(Exception):
     """Base class of every error the library raises on purpose."""
@@ -45,3 +47,12 @@ class RegressionFound(DamadicsError):
     """A comparison against a stored baseline found a regression."""
 
     exit_code = 3
+
+
+def did_you_mean(name, choices, *, quoted: bool = False) -> str:
+    """`` (did you mean X?)`` for the choice closest to ``name``, or an empty string when none is close; X is
+    written as ``repr(X)`` when ``quoted``."""
+    close = difflib.get_close_matches(str(name), [str(c) for c in choices], n=1)
+    if not close:
+        return ""
+    return f" (did you mean {close[0]!r}?)" if quoted else f" (did you mean {close[0]}?)"

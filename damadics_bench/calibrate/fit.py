@@ -33,8 +33,8 @@ import numpy as np
 from scipy.optimize import least_squares, minimize
 from scipy.stats import qmc
 
-from ..effects import EFFECTS, get_effect
-from ..physics.parameters import ActuatorParams, get_model
+from ..effects import EFFECTS, get_effect, with_effects
+from ..physics.parameters import get_model
 from .records import OUTPUT_SIGNALS, Record
 from .residuals import Windows, error_stats, residuals, simulate_record
 
@@ -101,13 +101,6 @@ class Space:
         return np.clip((x - self.lower) / self.width, 0.0, 1.0)
 
 
-def model_params(base: ActuatorParams, values: dict[str, dict[str, float]]) -> ActuatorParams:
-    overrides = {}
-    for name, vals in values.items():
-        overrides.update(get_effect(name).overrides(vals))
-    return base._replace(**overrides)
-
-
 class Evaluator:
     """Runs the model for effect parameter values and scores it on the windows."""
 
@@ -129,7 +122,7 @@ class Evaluator:
     def fit_residuals(self, values) -> tuple[dict[str, np.ndarray], dict[str, float]]:
         """Residuals [% of span] of the usable fit-window samples, per signal, and their mean squares."""
         self.evaluations += 1
-        model = simulate_record(self.record, model_params(self.base, values), self.fit_stop, self.terms)
+        model = simulate_record(self.record, with_effects(self.base, values), self.fit_stop, self.terms)
         res = residuals(self.record, model)
         e = {s: res[s][self.fit_mask[s]] for s in OUTPUT_SIGNALS}
         return e, {s: float(np.mean(e[s] ** 2)) for s in OUTPUT_SIGNALS}
@@ -149,7 +142,7 @@ class Evaluator:
 
     def held_out(self, values) -> tuple[dict, dict, float]:
         """Held-out error measures, the full-record residuals, and the held-out error ratio."""
-        model = simulate_record(self.record, model_params(self.base, values), None, self.terms)
+        model = simulate_record(self.record, with_effects(self.base, values), None, self.terms)
         res = residuals(self.record, model)
         stats = {s: error_stats(res[s][self.held_mask[s]]) for s in OUTPUT_SIGNALS}
         ratio = held_ratio(stats, self.problem.ref_rms_held)

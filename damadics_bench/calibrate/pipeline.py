@@ -8,7 +8,7 @@ import time
 from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass, field
 
-from ..effects import EFFECTS, CalibratedModel, get_effect
+from ..effects import EFFECTS, CalibratedModel, get_effect, with_effects
 from ..errors import DamadicsError, InputDataError
 from ..physics.parameters import get_model
 from .diagnose import diagnose
@@ -17,7 +17,6 @@ from .fit import (
     Evaluator,
     Problem,
     fit_candidates,
-    model_params,
     select,
     worker_pool,
 )
@@ -118,7 +117,7 @@ def calibrate(record: Record, *, fit_fraction: float = 0.5, jobs: int | None = N
 
     values = selection["values"]
     selected = list(values)  # in the order the greedy selection added them
-    params1 = model_params(params0, values)
+    params1 = with_effects(params0, values)
     model_after = simulate_record(record, params1) if values else model_before
     res_after = residuals(record, model_after)
     after = {s: window_stats(res_after, held_mask[s])[s] for s in OUTPUT_SIGNALS}

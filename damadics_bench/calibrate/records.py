@@ -29,7 +29,6 @@ Gaps and NaN (the policy every record goes through):
 
 from __future__ import annotations
 
-import difflib
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
@@ -37,7 +36,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from ..errors import InputDataError
+from ..errors import InputDataError, did_you_mean
 from ..physics.parameters import STEP_S
 from ..simulate.grid import steps_per_sample
 from ..simulate.terms import Table
@@ -116,8 +115,7 @@ def load_column_map(spec: str | Path) -> ColumnMap:
     if not path.is_file():
         names = shipped_map_names()
         if str(spec) not in names:
-            close = difflib.get_close_matches(str(spec), names, n=1)
-            hint = f" (did you mean {close[0]}?)" if close else ""
+            hint = did_you_mean(str(spec), names)
             raise InputDataError(f"column map {str(spec)!r}: no such file or shipped map{hint}; "
                                  f"shipped maps: {', '.join(names) or 'none'}")
         path = shipped_maps_dir() / f"{spec}.yaml"
@@ -150,8 +148,7 @@ def column_map_from_dict(doc, source: str = "<map>") -> ColumnMap:
     allowed = {"kind", "id", "description", "format", "delimiter", "actuator", "time", "signals", "gaps"}
     unknown = sorted(set(doc) - allowed)
     if unknown:
-        close = difflib.get_close_matches(unknown[0], sorted(allowed), n=1)
-        hint = f" (did you mean {close[0]}?)" if close else ""
+        hint = did_you_mean(unknown[0], sorted(allowed))
         raise InputDataError(f"{where}: unknown key {unknown[0]!r}{hint}")
     fmt = doc.get("format")
     if fmt is not None and fmt not in FORMATS:
@@ -169,8 +166,7 @@ def column_map_from_dict(doc, source: str = "<map>") -> ColumnMap:
         raise InputDataError(f"{where}: signals must map {', '.join(SIGNALS)} to columns")
     for name, value in given.items():
         if name not in SIGNALS:
-            close = difflib.get_close_matches(str(name), SIGNALS, n=1)
-            hint = f" (did you mean {close[0]}?)" if close else ""
+            hint = did_you_mean(str(name), SIGNALS)
             raise InputDataError(f"{where}: signals: unknown signal {name!r}{hint}; signals: {', '.join(SIGNALS)}")
         signals[name] = _spec(value, f"{where}: signals.{name}")
     missing = [s for s in SIGNALS if s not in signals]
@@ -272,8 +268,7 @@ def _read_frame(path: Path, cmap: ColumnMap) -> pd.DataFrame:
 def _numeric(frame: pd.DataFrame, column: str, what: str, where: str) -> np.ndarray:
     if column not in frame.columns:
         names = [str(c) for c in frame.columns]
-        close = difflib.get_close_matches(column, names, n=1)
-        hint = f" (did you mean {close[0]}?)" if close else ""
+        hint = did_you_mean(column, names)
         raise InputDataError(f"{where}: column {column!r} (mapped to {what}) is not in the file{hint}; "
                              f"columns: {', '.join(names[:40])}")
     raw = frame[column]

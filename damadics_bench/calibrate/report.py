@@ -7,6 +7,7 @@ import math
 import os
 from pathlib import Path
 
+from .._text import jsonable, markdown_table
 from ..effects import get_effect, write_model_file
 from ..errors import InputDataError
 from .fit import ABS_MARGIN_PCT
@@ -14,19 +15,6 @@ from .records import OUTPUT_SIGNALS
 
 REPORT_KIND = "damadics-calibration/1"
 _STATS = ("mean", "rms", "max", "share_over_7_5", "n")
-
-
-def _clean(obj):
-    """JSON-safe copy: NaN and infinities become None, numpy scalars plain numbers."""
-    if isinstance(obj, dict):
-        return {str(k): _clean(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_clean(v) for v in obj]
-    if hasattr(obj, "item") and not isinstance(obj, (str, bytes)):
-        obj = obj.item()
-    if isinstance(obj, float) and not math.isfinite(obj):
-        return None
-    return obj
 
 
 def _stats(d: dict) -> dict:
@@ -54,7 +42,7 @@ def report_dict(cal, model_file: str = "model.yaml", figures: dict | None = None
     reference_bic = cal.reference_bic
     for row in ranking:
         row["delta_bic"] = row["bic"] - reference_bic
-    return _clean({
+    return jsonable({
         "kind": REPORT_KIND,
         "record": {"source": rec.source, "map": rec.map_id, "samples": len(rec.t),
                    "sample_time_s": rec.sample_time_s, "duration_s": rec.duration_s,
@@ -87,10 +75,8 @@ def report_dict(cal, model_file: str = "model.yaml", figures: dict | None = None
     })
 
 
-def _table(header, rows) -> list[str]:
-    out = ["| " + " | ".join(header) + " |", "|" + "|".join("---" for _ in header) + "|"]
-    out += ["| " + " | ".join(str(c) for c in row) + " |" for row in rows]
-    return out
+def _lines(header, rows) -> list[str]:
+    return markdown_table(header, rows).splitlines()
 
 
 def _num(v, fmt=".2f"):
@@ -118,7 +104,7 @@ def markdown(doc: dict) -> str:
             st = doc[label][s]
             rows.append((s, label, _num(st["mean"], "+.2f"), _num(st["rms"]), _num(st["max"]),
                          _num(st["share_over_7_5"]), st["n"]))
-    lines += _table(("signal", "model", "mean [%]", "RMS [%]", "max abs [%]", "> 7.5 % [% of samples]", "samples"),
+    lines += _lines(("signal", "model", "mean [%]", "RMS [%]", "max abs [%]", "> 7.5 % [% of samples]", "samples"),
                     rows)
     fw = ", ".join(f"{s} RMS {doc['before_fit_window'][s]['rms']:.2f} → {doc['after_fit_window'][s]['rms']:.2f} %"
                    for s in OUTPUT_SIGNALS)
@@ -129,7 +115,7 @@ def markdown(doc: dict) -> str:
     rows = [(f["id"], f["signal"], _num(f["value"], ".3g"), f["unit"], "yes" if f["significant"] else "no",
              ", ".join(f["points_to"]) or "no library effect", f["text"])
             for f in doc["diagnosis"]["before"]["findings"]]
-    lines += _table(("finding", "signal", "value", "unit", "significant", "points to", "what it says"), rows)
+    lines += _lines(("finding", "signal", "value", "unit", "significant", "points to", "what it says"), rows)
     sig = doc["diagnosis"]["before"]["signals"]
     lines += ["", ("Cross-correlation of the residuals with candidate regressors (at lag 0; the largest within "
                   "±10 samples and its lag, > 0: the residual follows the regressor):"), ""]
@@ -140,21 +126,21 @@ def markdown(doc: dict) -> str:
             cc = sig[s]["cross_correlations"][reg]
             cells += [_num(cc["at_0"], "+.2f"), f"{_num(cc['largest'], '+.2f')} ({cc['lag']:+d})"]
         rows.append(cells)
-    lines += _table(("regressor", "X at 0", "X largest (lag)", "F at 0", "F largest (lag)"), rows)
+    lines += _lines(("regressor", "X at 0", "X largest (lag)", "F at 0", "F largest (lag)"), rows)
     lines += ["", "## Candidates (each fitted alone on the fit window, judged on the held-out window)", ""]
     rows = [(r["rank"], r["effect"], ", ".join(f"{k} = {v:.4g}" for k, v in r["parameters"].items())
              + (f" (at bound: {', '.join(r['at_bound'])})" if r["at_bound"] else ""),
              _num(r["rms_X"]), _num(r["rms_F"]), _num(r["held_out_ratio"], ".3f"), _num(r["delta_bic"], "+.1f"),
              r["evaluations"], _num(r["fit_time_s"], ".1f"))
             for r in doc["ranking"]]
-    lines += _table(("rank", "effect", "fitted parameters", "held-out RMS X [%]", "held-out RMS F [%]",
+    lines += _lines(("rank", "effect", "fitted parameters", "held-out RMS X [%]", "held-out RMS F [%]",
                      "held-out ratio", "ΔBIC", "runs", "fit time [s]"), rows)
     sel = doc["selection"]
     title = (f"## Selection (forward, greedy; an effect is kept when the held-out ratio falls by ≥ "
              f"{100 * sel['margin']:g} %, the RMS of X or F by ≥ {sel['abs_margin_pct']:g} % of span, and BIC "
              f"falls)")
     lines += ["", title, ""]
-    lines += _table(("effect", "kept", "why", "time [s]"),
+    lines += _lines(("effect", "kept", "why", "time [s]"),
                     [(s["effect"], "yes" if s["accepted"] else "no", s["reason"],
                       _num(s["time_s"], ".1f") if "time_s" in s else "–") for s in sel["steps"]])
     chosen = ", ".join(f"`{n}` ({', '.join(f'{k} = {v:.4g}' for k, v in doc['parameters'][n].items())})"
@@ -171,7 +157,7 @@ def markdown(doc: dict) -> str:
                           f"({'white' if res['ljung_box'][s]['white'] else 'not white'})" for s in OUTPUT_SIGNALS)
               + ".", ""]
     if res["peaks"]:
-        lines += _table(("signal", "frequency [Hz]", "RMS [% of span]", "above background", "line in CV too"),
+        lines += _lines(("signal", "frequency [Hz]", "RMS [% of span]", "above background", "line in CV too"),
                         [(p["signal"], f"{p['frequency_hz']:.4f}", f"{p['rms']:.2f}", f"{p['ratio']:.0f}x",
                           "yes" if p["in_inputs"] else "no") for p in res["peaks"]])
     else:

@@ -24,7 +24,7 @@ from typing import ClassVar
 
 import pandas as pd
 
-from ..errors import DetectorError
+from ..errors import DetectorError, did_you_mean
 from ..faults.catalogue import FAULT_FREE_DIAGNOSIS
 
 #: Name of the fault-free diagnosis: "no fault" plus every fault the method cannot detect.
@@ -75,10 +75,8 @@ class Detector:
         known = self._param_names()
         for name, value in params.items():
             if name not in known:
-                import difflib
-
-                close = difflib.get_close_matches(name, known, n=1)
-                hint = f" (did you mean {close[0]!r}?)" if close else ""
+                
+                hint = did_you_mean(name, known, quoted=True)
                 listed = ", ".join(known) if known else "none"
                 raise DetectorError(f"{type(self).__name__} has no parameter {name!r}{hint}; parameters: {listed}")
             setattr(self, name, value)

@@ -15,7 +15,6 @@ Every way of failing raises :class:`~damadics_bench.errors.DetectorError` with i
 from __future__ import annotations
 
 import copy
-import difflib
 import hashlib
 import importlib.metadata
 import importlib.util
@@ -26,7 +25,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from types import ModuleType
 
-from ..errors import DetectorError
+from ..errors import DetectorError, did_you_mean
 from .base import Detector
 
 ENTRY_POINT_GROUP = "damadics_bench.detectors"
@@ -189,9 +188,8 @@ def _named(module: ModuleType, path: Path, name: str, how: str):
         return getattr(module, name)
     choices = sorted(set(_defined_classes(module)) | {k for k, v in vars(module).items()
                                                       if isinstance(v, Detector)})
-    close = difflib.get_close_matches(name, choices, n=1) or difflib.get_close_matches(
-        name, [k for k in vars(module) if not k.startswith("_")], n=1)
-    hint = f" (did you mean {close[0]!r}?)" if close else ""
+    hint = did_you_mean(name, choices, quoted=True) or did_you_mean(
+        name, [k for k in vars(module) if not k.startswith("_")], quoted=True)
     listed = f"; detectors in the file: {', '.join(choices)}" if choices else ""
     raise DetectorError(f"{path} has no detector named {name!r} (from {how}){hint}{listed}")
 
@@ -233,8 +231,7 @@ def _instantiate(where, name: str, obj) -> Detector:
 def _from_entry_point(name: str) -> Detector:
     eps = {ep.name: ep for ep in importlib.metadata.entry_points(group=ENTRY_POINT_GROUP)}
     if name not in eps:
-        close = difflib.get_close_matches(name, list(eps), n=1)
-        hint = f" (did you mean {close[0]!r}?)" if close else ""
+        hint = did_you_mean(name, list(eps), quoted=True)
         listed = ", ".join(sorted(eps)) if eps else "none"
         raise DetectorError(
             f"{name!r} is neither a detector file nor a detector registered in the entry-point group "

@@ -6,8 +6,8 @@ one paragraph. ``dablib-1.22`` is the model with every effect off, bit for bit. 
 id plus effect parameters, stored as YAML (:mod:`.model_file`) and usable as ``model:`` in any scenario.
 """
 
-from .catalogue import EFFECTS, Effect, EffectParameter, get_effect
+from .catalogue import EFFECTS, Effect, EffectParameter, get_effect, with_effects
 from .model_file import CalibratedModel, load_model_file, write_model_file
 
 __all__ = ["EFFECTS", "CalibratedModel", "Effect", "EffectParameter", "get_effect", "load_model_file",
-           "write_model_file"]
+           "with_effects", "write_model_file"]

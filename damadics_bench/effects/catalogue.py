@@ -3,10 +3,9 @@ the parameter fields named here."""
 
 from __future__ import annotations
 
-import difflib
 from dataclasses import dataclass
 
-from ..errors import ModelError
+from ..errors import ModelError, did_you_mean
 from ..physics.parameters import DABLIB_1_22
 
 #: A fitted value this close to a bound, as a fraction of the parameter's range, counts as on the bound.
@@ -50,8 +49,7 @@ class Effect:
         out = {}
         for name, value in values.items():
             if name not in known:
-                close = difflib.get_close_matches(name, list(known), n=1)
-                hint = f" (did you mean {close[0]}?)" if close else ""
+                hint = did_you_mean(name, list(known))
                 raise ModelError(f"effect {self.name}: unknown parameter {name!r}{hint}; "
                                  f"parameters: {', '.join(known)}")
             p = known[name]
@@ -108,6 +106,14 @@ _BY_NAME = {e.name: e for e in EFFECTS}
 def get_effect(name: str) -> Effect:
     if name in _BY_NAME:
         return _BY_NAME[name]
-    close = difflib.get_close_matches(name, list(_BY_NAME), n=1)
-    hint = f" (did you mean {close[0]}?)" if close else ""
+    hint = did_you_mean(name, list(_BY_NAME))
     raise ModelError(f"unknown effect {name!r}{hint}; effects: {', '.join(_BY_NAME)}")
+
+
+def with_effects(base, effects: dict):
+    """``base`` (:class:`~damadics_bench.physics.parameters.ActuatorParams`) with the parameters of ``effects``,
+    a mapping of effect name to its parameter values, checked against their bounds."""
+    overrides = {}
+    for name, values in effects.items():
+        overrides.update(get_effect(name).overrides(values))
+    return base._replace(**overrides)

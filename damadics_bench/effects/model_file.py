@@ -20,7 +20,7 @@ import yaml
 from ..errors import ModelError
 from ..physics.parameters import ActuatorParams, get_model
 from .._yaml import read_yaml_file
-from .catalogue import get_effect
+from .catalogue import with_effects
 
 MODEL_KIND = "damadics-model/1"
 
@@ -32,10 +32,7 @@ class CalibratedModel:
     effects: dict[str, dict[str, float]] = field(default_factory=dict)
 
     def params(self) -> ActuatorParams:
-        overrides = {}
-        for name, values in self.effects.items():
-            overrides.update(get_effect(name).overrides(values))
-        return get_model(self.base)._replace(**overrides)
+        return with_effects(get_model(self.base), self.effects)
 
     def to_dict(self) -> dict:
         return {"kind": MODEL_KIND, "id": self.id, "base": self.base,

@@ -21,10 +21,11 @@ import math
 import statistics
 from dataclasses import dataclass, field
 
+from .._text import markdown_table
 from ..errors import ScoreError
 from ..score import is_determined
 from .defaults import DEFAULT_R_FD, DEFAULT_T_DT_S
-from .tables import NONE, fmt_rate, fmt_time, markdown_table
+from .tables import NONE, fmt_rate, fmt_time
 
 SUMMARY = "(summary)"  # the scenario column of a change in the summary
 

@@ -14,13 +14,14 @@ import numpy as np
 import pandas as pd
 
 from .. import __version__
+from .._text import jsonable
 from ..detect.base import DETECTED, FAULT_FREE, Detector, declared_names, isolates
 from ..detect.discover import DetectorSource
 from ..errors import DamadicsError, DetectorError
 from .data import Dataset, read_scoring_inputs
 from .defaults import DEFAULT_FIT_TIMEOUT_S, DEFAULT_TIMEOUT_S
 from .harness import ERROR, OK, JobResult, run_jobs
-from .results import Results, jsonable, summarize
+from .results import Results, summarize
 from .scoring import EVENT_FIELDS, MODES, index_names, score_run
 from .worker import detect_job, fit_job
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 
+from .._text import markdown_table
 from ..faults import FAULTS
 
 NONE = "–"
@@ -87,15 +88,6 @@ def summary_lines(results) -> list[str]:
     if s.get("mean_false_alarm_fraction") is not None:
         lines.append(f"mean false-alarm fraction of the fault-free runs: {s['mean_false_alarm_fraction']:.4f}")
     return lines
-
-
-def markdown_table(columns: list[str], rows: list[list[str]]) -> str:
-    def cell(x: str) -> str:
-        return str(x).replace("|", "\\|").replace("\n", " ")
-
-    out = ["| " + " | ".join(columns) + " |", "|" + "---|" * len(columns)]
-    out += ["| " + " | ".join(cell(c) for c in row) + " |" for row in rows]
-    return "\n".join(out)
 
 
 def results_markdown(results) -> str:

@@ -8,10 +8,9 @@ the 19-vector; nothing else about a fault is written anywhere else.
 
 from __future__ import annotations
 
-import difflib
 from dataclasses import dataclass
 
-from ..errors import ScenarioError
+from ..errors import ScenarioError, did_you_mean
 
 #: Development time [s] and benchmark horizon t_hor [s] of each incipient Step I mode (model-spec §6.5, §8.19).
 INCIPIENT_MODES = {"IS": (900.0, 2400.0), "IM": (3600.0, 5100.0), "IL": (86400.0, 85500.0)}
@@ -110,8 +109,7 @@ def get_fault(fault: str | int) -> Fault:
     key = f"f{fault}" if isinstance(fault, int) else str(fault).strip().lower()
     if key in _BY_ID:
         return _BY_ID[key]
-    close = difflib.get_close_matches(key, list(_BY_ID), n=1)
-    hint = f" (did you mean {close[0]}?)" if close else ""
+    hint = did_you_mean(key, list(_BY_ID))
     raise ScenarioError(f"unknown fault {fault!r}{hint}; faults are f1 to f19")
 
 

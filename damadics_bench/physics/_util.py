@@ -22,6 +22,5 @@ def interp(x, xp, fp):
     i = 1
     while xp[i] < x:
         i += 1
-    # the slope depends on the segment alone, so its division need not wait for x
     slope = (fp[i] - fp[i - 1]) / (xp[i] - xp[i - 1])
     return fp[i - 1] + slope * (x - xp[i - 1])

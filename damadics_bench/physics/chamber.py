@@ -16,9 +16,25 @@ def effective_supply(pz_pa, p):
 
 @njit
 def air_flow(cvp, pz_eff_pa, ps_pa, p):
-    """Air mass flow into the chamber [kg/s]: filled from the supply when CVP > 0, vented otherwise.
+    """Air mass flow into the chamber [kg/s]: filled from the supply when CVP > 0, vented otherwise (§4.4).
 
     ``ps_pa`` is the chamber pressure (relative) of the previous major step, as the model's Memory block holds it.
+
+    Parameters
+    ----------
+    cvp : float
+        Normalised air-valve opening CVP of the E/P transducer, in [-1, 1] [-].
+    pz_eff_pa : float
+        Supply pressure the positioner can use, relative (:func:`effective_supply`) [Pa].
+    ps_pa : float
+        Chamber pressure Ps, relative, of the previous major step (Ps_mem) [Pa].
+    p : ActuatorParams
+        Parameter set (physics.parameters).
+
+    Returns
+    -------
+    float
+        Air mass flow into the chamber, negative while venting [kg/s].
     """
     p_up = pz_eff_pa if cvp > 0.0 else 0.0
     dp = p_up - ps_pa
@@ -28,9 +44,26 @@ def air_flow(cvp, pz_eff_pa, ps_pa, p):
 
 @njit
 def leak_flow(f9, f10, ps_pa, p):
-    """Air mass flow lost through housing leakage f9 and diaphragm perforation f10 [kg/s]."""
+    """Air mass flow lost through housing leakage f9 and diaphragm perforation f10 [kg/s] (§4.4).
+
+    Parameters
+    ----------
+    f9 : float
+        Value of fault f9 (servomotor housing or terminals leakage), clipped to [0, 1] [-].
+    f10 : float
+        Value of fault f10 (diaphragm perforation), clipped to [0, 1] [-].
+    ps_pa : float
+        Chamber pressure Ps, relative, of the previous major step (Ps_mem) [Pa].
+    p : ActuatorParams
+        Parameter set (physics.parameters).
+
+    Returns
+    -------
+    float
+        Air mass flow leaving the chamber through the leaks, >= 0 [kg/s].
+    """
     opening = clip(f9, 0.0, 1.0) + clip(f10, 0.0, 1.0)
-    if opening == 0.0:  # no leak, and no square root to take
+    if opening == 0.0:  # no leak
         return 0.0
     return opening * p.leak_gain * math.sqrt(abs(ps_pa))
 

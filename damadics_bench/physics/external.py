@@ -8,9 +8,27 @@ from ._util import clip
 
 @njit
 def valve_pressures(p1_pa, p2_pa, f17, p):
-    """(P1f, P2f) [Pa] after f17, clipped to the 0..4 MPa transducer range.
+    """(P1f, P2f) [Pa] after f17, clipped to the 0..4 MPa transducer range (§4.10).
 
     f17 > 0 lowers the outlet pressure P2 by the factor (1 - f17); f17 < 0 lowers the inlet pressure P1 by (1 - |f17|).
+
+    Parameters
+    ----------
+    p1_pa : float
+        Valve inlet pressure P1 [Pa].
+    p2_pa : float
+        Valve outlet pressure P2 [Pa].
+    f17 : float
+        Value of fault f17 (unexpected pressure change across the valve), clipped to [-1, 1] [-].
+    p : ActuatorParams
+        Parameter set (physics.parameters).
+
+    Returns
+    -------
+    p1f : float
+        Inlet pressure P1f after f17 [Pa].
+    p2f : float
+        Outlet pressure P2f after f17 [Pa].
     """
     f = clip(f17, -1.0, 1.0)
     p2_drop = abs(f) if f > 0.0 else 0.0

@@ -7,12 +7,11 @@ variant is ``DABLIB_1_22._replace(...)``. Any change that can move a benchmark s
 
 from __future__ import annotations
 
-import difflib
 from typing import NamedTuple
 
 import numpy as np
 
-from ..errors import ModelError
+from ..errors import ModelError, did_you_mean
 from ..signals import BY_NAME
 
 SPAN = {name: s.span for name, s in BY_NAME.items()}
@@ -182,6 +181,5 @@ def get_model(model_id: str) -> ActuatorParams:
     try:
         return MODELS[model_id]
     except KeyError:
-        close = difflib.get_close_matches(str(model_id), list(MODELS), n=1)
-        hint = f" (did you mean {close[0]}?)" if close else ""
+        hint = did_you_mean(str(model_id), list(MODELS))
         raise ModelError(f"unknown model {model_id!r}{hint}; known models: {', '.join(MODELS)}") from None

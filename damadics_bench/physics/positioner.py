@@ -14,9 +14,27 @@ _DABLIB_PI = 3.1415926
 
 @njit
 def filter_derivatives(cv_in, l1, l2, p):
-    """Derivatives [1/s] of the two first-order lags that smooth the controller input ``cv_in`` [-]."""
+    """Derivatives [1/s] of the two first-order lags that smooth the controller input ``cv_in`` [-] (§4.1).
+
+    Parameters
+    ----------
+    cv_in : float
+        Controller output CV after its transducer, clipped to [0, filter_input_max] [-].
+    l1 : float
+        State of the first lag [-].
+    l2 : float
+        State of the second lag, the set point SP [-].
+    p : ActuatorParams
+        Parameter set (physics.parameters).
+
+    Returns
+    -------
+    d_l1 : float
+        dl1/dt [1/s].
+    d_l2 : float
+        dl2/dt [1/s].
+    """
     u = clip(cv_in, 0.0, p.filter_input_max)
-    # times 1/tau rather than over tau: eight divisions fewer per step (1/tau is computed once per run)
     rate = 1.0 / p.filter_tau_s
     return (u - l1) * rate, (clip(l1, -128.0, 127.0) - l2) * rate
 

@@ -45,8 +45,28 @@ def tank_derivative(inflow_t_h, level_m, lp):
 
 @njit
 def controller_derivatives(error, lag, integral, lp):
-    """(d lag/dt, d integral/dt) of the controller for ``error`` = measured level - set point [-]; the integral
-    stops while the output is saturated in the direction it would push (anti-windup)."""
+    """(d lag/dt, d integral/dt) of the level controller for ``error`` = measured level - set point (§7.2).
+
+    The integral stops while the output is saturated in the direction it would push (anti-windup).
+
+    Parameters
+    ----------
+    error : float
+        Measured level minus its set point, both normalised to the level span [-].
+    lag : float
+        State of the controller's first-order lag on the error [-].
+    integral : float
+        State of the controller's integral [-].
+    lp : LoopParams
+        Parameters of the level loop (physics.process).
+
+    Returns
+    -------
+    d_lag : float
+        d lag/dt [1/s].
+    d_integral : float
+        d integral/dt, 0 for a P controller or while the output is saturated [1/s].
+    """
     d_integral = lag / lp.integral_time_s if lp.integral_time_s > 0.0 else 0.0
     out = lp.gain * (lag + integral)
     if (out >= 1.0 and d_integral > 0.0) or (out <= 0.0 and d_integral < 0.0):

@@ -35,14 +35,33 @@ def water_density(p1_pa, t1_c, p):
 def plug_travel(x_rel, f2, f3):
     """Effective relative plug travel [-] after the sedimentation (f2) and erosion (f3) offsets."""
     offset_up, offset_down = 0.20 * clip(f2, 0.0, 1.0), 0.10 * clip(f3, 0.0, 1.0)
-    if offset_up == 0.0 and offset_down == 0.0:  # the same value, two saturations shorter
+    if offset_up == 0.0 and offset_down == 0.0:  # no plug fault: the travel itself
         return clip(x_rel, 0.0, 1.0)
     return clip(clip(x_rel + offset_up, 0.0, 1.0) - offset_down, 0.0, 1.0)
 
 
 @njit
 def relative_kv(xf, f2, f3, f6, p):
-    """Relative flow coefficient [-]: equal percentage with a linear shut-off, then f2, f3 and the additive f6."""
+    """Relative flow coefficient [-]: equal percentage with a linear shut-off, then f2, f3 and the additive f6 (§4.7).
+
+    Parameters
+    ----------
+    xf : float
+        Effective relative plug travel Xf, closing (0 = open, 1 = closed), after :func:`plug_travel` [-].
+    f2 : float
+        Value of fault f2 (plug or seat sedimentation), clipped to [0, 1] [-].
+    f3 : float
+        Value of fault f3 (plug or seat erosion), clipped to [0, 1] [-].
+    f6 : float
+        Value of fault f6 (internal leakage), clipped to [0, 1]; adds 0.1 f6 [-].
+    p : ActuatorParams
+        Parameter set (physics.parameters).
+
+    Returns
+    -------
+    float
+        Relative flow coefficient Kvr = Kv / Kvs, in [0, 1.1] (not clipped after f6) [-].
+    """
     x = clip(xf, 0.0, 1.0)
     kvr = math.exp(-p.kv_exponent * min(x, p.kv_linear_from))
     if x > p.kv_linear_from:
@@ -66,7 +85,24 @@ def inlet_pressure(p1_pa, pv_pa):
 
 @njit
 def plug_force(p1e_pa, p2_pa, km, p):
-    """Force of the medium on the plug [N], opposing closing: (P1e - P2)/Km over the plug area."""
+    """Force of the medium on the plug [N], opposing closing: (P1e - P2)/Km over the plug area (§4.7).
+
+    Parameters
+    ----------
+    p1e_pa : float
+        Inlet pressure the valve sees, P1e = max(P1f, pv) (:func:`inlet_pressure`) [Pa].
+    p2_pa : float
+        Outlet pressure P2f [Pa].
+    km : float
+        Pressure recovery factor Km at the plug travel (:func:`pressure_recovery`) [-].
+    p : ActuatorParams
+        Parameter set (physics.parameters).
+
+    Returns
+    -------
+    float
+        Plug force Fvc [N].
+    """
     return (p1e_pa - p2_pa) * (math.pi * p.plug_diameter_m**2 / 4.0) / km
 
 
@@ -80,7 +116,34 @@ def _usable_drop(dp, km, p1_pa, pv_pa, p):
 
 @njit
 def valve_flow(xf, p1e_pa, p2_pa, t1_c, pv_pa, f2, f3, f6, p):
-    """Mass flow through the main valve [t/h] at relative travel ``xf`` (choked flow included)."""
+    """Mass flow through the main valve [t/h] at relative travel ``xf`` (choked flow included, §4.7).
+
+    Parameters
+    ----------
+    xf : float
+        Effective relative plug travel Xf, closing (0 = open, 1 = closed), after :func:`plug_travel` [-].
+    p1e_pa : float
+        Inlet pressure the valve sees, P1e = max(P1f, pv) (:func:`inlet_pressure`) [Pa].
+    p2_pa : float
+        Outlet pressure P2f [Pa].
+    t1_c : float
+        Medium temperature T1f, after f7 [degC].
+    pv_pa : float
+        Vapour pressure pv of the medium at T1f (:func:`vapour_pressure`) [Pa].
+    f2 : float
+        Value of fault f2 (plug or seat sedimentation), clipped to [0, 1] [-].
+    f3 : float
+        Value of fault f3 (plug or seat erosion), clipped to [0, 1] [-].
+    f6 : float
+        Value of fault f6 (internal leakage), clipped to [0, 1] [-].
+    p : ActuatorParams
+        Parameter set (physics.parameters).
+
+    Returns
+    -------
+    float
+        Main-valve flow Fv, before the external leakage f5 [t/h].
+    """
     km = pressure_recovery(xf, p)
     dpu = _usable_drop(p1e_pa - p2_pa, km, p1e_pa, pv_pa, p)
     rho = water_density(p1e_pa, t1_c, p)
@@ -96,7 +159,26 @@ def external_leakage(fv_t_h, f5):
 
 @njit
 def bypass_flow(f18, p1_pa, p2_pa, pv_pa, p):
-    """Flow through the bypass valve [m3/h] opened by f18 (closed when f18 = 0), constant density 1000 kg/m3."""
+    """Flow through the bypass valve [m3/h] opened by f18 (closed when f18 = 0), constant density 1000 kg/m3 (§4.9).
+
+    Parameters
+    ----------
+    f18 : float
+        Value of fault f18 (bypass valve opened), the bypass opening, clipped to [0, 1] [-].
+    p1_pa : float
+        Inlet pressure P1f, used as it is (no max with pv here) [Pa].
+    p2_pa : float
+        Outlet pressure P2f [Pa].
+    pv_pa : float
+        Vapour pressure pv of the medium at T1f (:func:`vapour_pressure`) [Pa].
+    p : ActuatorParams
+        Parameter set (physics.parameters).
+
+    Returns
+    -------
+    float
+        Bypass flow Fv3 [m3/h].
+    """
     closing = 1.0 - clip(f18, 0.0, 1.0)
     km = interp(100.0 * closing, p.bypass_km_travel_pct, p.bypass_km_value)
     dpu = _usable_drop(p1_pa - p2_pa, km, p1_pa, pv_pa, p)

@@ -7,7 +7,6 @@ modification time and size, so four inputs taken from one file cost one read. Ev
 
 from __future__ import annotations
 
-import difflib
 import hashlib
 import io
 from collections import OrderedDict
@@ -17,7 +16,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from ..errors import InputDataError
+from ..errors import InputDataError, did_you_mean
 
 PARQUET_SUFFIXES = (".parquet", ".pq")
 CSV_SUFFIXES = (".csv",)
@@ -78,8 +77,7 @@ def read_data_file(path: Path, where: str) -> DataFile:
 def _numeric_column(frame: pd.DataFrame, name: str, role: str, path: Path, where: str) -> np.ndarray:
     if name not in frame.columns:
         columns = [str(c) for c in frame.columns]
-        close = difflib.get_close_matches(name, columns, n=1)
-        hint = f" (did you mean {close[0]!r}?)" if close else ""
+        hint = did_you_mean(name, columns, quoted=True)
         shown = ", ".join(columns[:20]) + (", ..." if len(columns) > 20 else "")
         raise InputDataError(f"{where}: {role} {name!r} not found in data file {path}{hint}; columns: {shown}")
     col = frame[name]

@@ -11,7 +11,6 @@ listing every problem, one per line, each naming the scenario source and the fie
 
 from __future__ import annotations
 
-import difflib
 import hashlib
 import json
 import math
@@ -40,7 +39,7 @@ from pydantic import (
 )
 from pydantic_core import PydanticCustomError
 
-from ..errors import ModelError, ScenarioError
+from ..errors import ModelError, ScenarioError, did_you_mean
 from ..faults.catalogue import get_fault
 from ..physics.parameters import MODEL_ID, STEP_S, get_model
 from ..signals import INPUTS
@@ -648,9 +647,9 @@ def _message(err: dict) -> tuple[tuple, str]:
         return loc, "is required"
     if kind == "extra_forbidden":
         allowed = _allowed_keys(loc[:-1])
-        close = difflib.get_close_matches(str(loc[-1]), allowed, n=1)
-        if close:
-            return loc, f"unknown key (did you mean {close[0]!r}?)"
+        hint = did_you_mean(loc[-1], allowed, quoted=True)
+        if hint:
+            return loc, "unknown key" + hint
         return loc, "unknown key" + (f"; expected one of: {', '.join(allowed)}" if allowed else "")
     if kind in _EXPECTED:
         return loc, f"{_EXPECTED[kind]}, got {describe(found)}"

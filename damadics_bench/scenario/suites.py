@@ -22,7 +22,6 @@ recursively, in name order) or a YAML file. A YAML file is a scenario, or a swee
 from __future__ import annotations
 
 import copy
-import difflib
 import itertools
 import re
 import sys
@@ -32,7 +31,7 @@ from pathlib import Path
 import yaml
 
 from .._yaml import parse_yaml
-from ..errors import ScenarioError
+from ..errors import ScenarioError, did_you_mean
 from ..faults.catalogue import (
     ABRUPT_MODES,
     FAULTS,
@@ -74,8 +73,7 @@ def load_suite(spec: str | Path) -> list[Scenario]:
     elif path.is_file():
         files = [path]
     else:
-        close = difflib.get_close_matches(text, SHIPPED, n=1)
-        hint = f" (did you mean {close[0]}?)" if close else ""
+        hint = did_you_mean(text, SHIPPED)
         raise ScenarioError(f"suite {text!r}: no such suite or file{hint}; shipped suites: {', '.join(SHIPPED)}")
     scenarios = [sc for f in files for sc in load_file(f, in_folder=len(files) > 1 or not path.is_file())]
     if not scenarios:
@@ -145,8 +143,7 @@ def expand_sweep(data: dict, source: str, base_dir: Path) -> list[Scenario]:
     allowed = {"sweep", "id", "matrix", "template", "description"}
     unknown = sorted(set(data) - allowed)
     if unknown:
-        close = difflib.get_close_matches(unknown[0], sorted(allowed), n=1)
-        hint = f" (did you mean {close[0]!r}?)" if close else ""
+        hint = did_you_mean(unknown[0], sorted(allowed), quoted=True)
         raise ScenarioError(f"sweep {source}: {unknown[0]}: unknown key{hint}")
     matrix, template, id_format = data.get("matrix"), data.get("template"), data.get("id")
     if not isinstance(matrix, dict) or not isinstance(template, dict) or not isinstance(id_format, str):

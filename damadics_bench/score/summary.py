@@ -15,12 +15,12 @@ key (a run whose detector failed) all mean "not detected" / "not isolated".
 from __future__ import annotations
 
 import math
-import re
 from collections.abc import Iterable, Mapping
 
 import numpy as np
 import pandas as pd
 
+from .._text import natural_key
 from ..errors import ScoreError
 from ..faults import FAULTS, GROUPS
 from ..faults.catalogue import STEP1_MODES
@@ -51,7 +51,7 @@ def confusion_table(records: Iterable[Mapping]) -> pd.DataFrame:
         pairs.append(("OK" if true is None else true, "unknown" if declared is None else str(declared)))
     rows = sorted({p[0] for p in pairs if p[0] != "OK"}, key=_FAULT_ORDER.get)
     rows += ["OK"] if any(p[0] == "OK" for p in pairs) else []
-    cols = sorted({p[1] for p in pairs} - {"OK", "unknown"}, key=_natural_key) + ["OK", "unknown"]
+    cols = sorted({p[1] for p in pairs} - {"OK", "unknown"}, key=natural_key) + ["OK", "unknown"]
     table = pd.DataFrame(0, index=pd.Index(rows, name="true fault"), columns=pd.Index(cols, name="declared"))
     for true, declared in pairs:
         table.loc[true, declared] += 1
@@ -149,6 +149,3 @@ def _true_fault(rec: Mapping, i: int) -> str | None:
         raise ScoreError(f"run record {i} has unknown fault {fault!r}; faults are f1 to f19 or None")
     return fid
 
-
-def _natural_key(name: str):
-    return [int(part) if part.isdigit() else part for part in re.split(r"(\d+)", name)]

@@ -8,6 +8,7 @@ from typing import Any, Callable, Iterable, Sequence
 import numpy as np
 import pandas as pd
 
+from .._jit import ensure_fresh_cache
 from ..errors import ScenarioError, SimulationError
 from ..faults.catalogue import get_fault
 from ..faults.profile import FGEN_INFINITY, fgen_strength
@@ -143,6 +144,7 @@ def run(
     each chunk. A run that leaves the physical range (a state or an output not finite, an empty chamber) raises
     :class:`~damadics_bench.errors.SimulationError`, whose message begins with ``label``.
     """
+    ensure_fresh_cache()
     row_every = steps_per_row(sample_time_s)
     n_rows = sample_count(duration_s, sample_time_s)
     n_steps = (n_rows - 1) * row_every + 1

@@ -25,10 +25,16 @@ stage times of a block of n steps (t_k, t_k + h/2, ..., t_{k+n}), one simple loo
 those rows. A sine input is evaluated once per block and carried to the stage times by the angle-sum formula, and
 the 50 Hz term is copied from a table of its period. What the stages derive from the time functions and the held
 values alone (CV after its transducer, air flow, spring force) is computed once per distinct stage time of a step,
-so stages 2 and 3 share it. The states, memories and per-time values are local variables and immutable
-NamedTuples, and arrays are indexed rather than sliced, so the loops do no reference counting. The noise comes from
-numba's port of numpy's Generator (:func:`gaussian`). Where a rewrite for speed changes the rounding (the carried
-sines, 1/tau and 1/stroke as factors, the interpolation slope per segment), it changes the last bits only.
+so stages 2 and 3 share it. In ``physics.servomotor.stem_force`` the plug force, which depends on the stem
+position, is subtracted last, because that is measurably faster in the RK stages. The physics functions it calls
+are written for the same end: the input filter multiplies by 1/tau (computed once per run) instead of dividing,
+an interpolation divides by its segment alone, so that the division need not wait for x, and the plug travel and
+the leak return early when their faults are off (the same value, without the saturations or the square root). The
+states, memories and per-time
+values are local variables and immutable NamedTuples, and arrays are indexed rather than sliced, so the loops do no
+reference counting. The noise comes from numba's port of numpy's Generator (:func:`gaussian`). Where a rewrite for
+speed changes the rounding (the carried sines, 1/tau and 1/stroke as factors, the interpolation slope per segment),
+it changes the last bits only.
 """
 
 from __future__ import annotations

@@ -9,7 +9,7 @@ from __future__ import annotations
 import pandas as pd
 
 from damadics_bench.calibrate import load_column_map, record_from_frame
-from damadics_bench.effects import get_effect
+from damadics_bench.effects import with_effects
 from damadics_bench.physics.parameters import DABLIB_1_22
 from damadics_bench.simulate.terms import Table
 from damadics_bench.simulate.driver import run
@@ -23,10 +23,7 @@ def lublin_frame() -> pd.DataFrame:
 
 
 def params_with(effects: dict) -> object:
-    overrides = {}
-    for name, values in effects.items():
-        overrides.update(get_effect(name).overrides(values))
-    return DABLIB_1_22._replace(**overrides)
+    return with_effects(DABLIB_1_22, effects)
 
 
 def measured_frame(effects: dict, duration_s: float = 1200.0, seed: int = 11, f_disturbance=None) -> pd.DataFrame:

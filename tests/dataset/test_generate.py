@@ -11,7 +11,6 @@ import textwrap
 import time
 from pathlib import Path
 
-import pytest
 from typer.testing import CliRunner
 
 from damadics_bench.cli import app
