@@ -10,7 +10,7 @@ import pandas as pd
 
 from .._jit import ensure_fresh_cache
 from ..errors import ScenarioError, SimulationError
-from ..faults.catalogue import get_fault
+from ..faults.catalogue import FAULTS, get_fault
 from ..faults.profile import FGEN_INFINITY, fgen_strength
 from ..physics.parameters import STEP_S, ActuatorParams
 from ..physics.process import LoopParams
@@ -201,20 +201,18 @@ def _bad_state(state: np.ndarray, what: int) -> str:
     """The state the kernel's guard stopped at, in words."""
     if what == K.GUARD_NO_AIR:
         return f"chamber air mass = {state[K.MASS]:.3g} kg (must stay above 0)"
-    i = int(np.flatnonzero(~np.isfinite(state))[0]) if not np.isfinite(state).all() else K.MASS
-    return f"{K.STATE_NAMES[i]} = {state[i]}"
+    bad = np.flatnonzero(~np.isfinite(state))
+    return f"{K.STATE_NAMES[bad[0]]} = {state[bad[0]]}" if bad.size else "closed-loop controller state not finite"
 
 
 def _left_range(label: str, t_s: float, events, state: str) -> str:
     """The message of a run that left the physical range: where, when, under which faults, and what."""
     active = []
-    for ev in events:
-        fault = get_fault(ev.fault)
-        direction = fault.direction if ev.direction is None else int(ev.direction)
-        value = fgen_strength(t_s, float(ev.start_s), float(ev.strength), float(ev.development_s or 0.0),
-                              1.0 if direction >= 0 else -1.0, FGEN_INFINITY if ev.stop_s is None else ev.stop_s)
+    for i, ev in zip(*encode_faults(events)):
+        value = fgen_strength(t_s, ev[K.EV_START], ev[K.EV_STRENGTH], ev[K.EV_DEVELOPMENT], ev[K.EV_DIRECTION],
+                              ev[K.EV_STOP])
         if value != 0.0:
-            active.append(f"{fault.id} at strength {value:+.3g}")
+            active.append(f"{FAULTS[i].id} at strength {value:+.3g}")
     faults = ", ".join(active) if active else "no fault active"
     return (f"{label}: the simulation left the physical range at t = {t_s:.4f} s ({faults}): {state}; "
             "no output was written for this run")
