@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import sys
+from enum import Enum
 from pathlib import Path
 
 import typer
@@ -29,11 +30,20 @@ def simulate(
               f"(sha256 {result.metadata['scenario_sha256'][:12]})", highlight=False)
 
 
-def schema():
-    """Print the JSON Schema of the scenario format."""
-    from ..scenario import scenario_json_schema
+class Kind(str, Enum):
+    scenario = "scenario"
+    model = "model"
 
-    sys.stdout.write(json.dumps(scenario_json_schema(), indent=2) + "\n")
+
+def schema(kind: Kind = typer.Option(Kind.scenario, "--kind", help="scenario (YAML scenario files) or model "
+                                                                   "(calibrated model files).")):
+    """Print the JSON Schema of a file format, for editors."""
+    if kind is Kind.model:
+        from ..effects.model_file import model_json_schema as json_schema
+    else:
+        from ..scenario import scenario_json_schema as json_schema
+
+    sys.stdout.write(json.dumps(json_schema(), indent=2) + "\n")
 
 
 def register(app: typer.Typer) -> None:

@@ -14,15 +14,36 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Annotated, Any, Literal, Optional
 
 import yaml
+from pydantic import AllowInfNan, BaseModel, ConfigDict, Field, Strict, ValidationError
 
-from ..errors import ModelError
-from ..physics.parameters import ActuatorParams, get_model
+from .._files import atomic_write_text
+from .._validation import format_errors
 from .._yaml import read_yaml_file
+from ..errors import ModelError
+from ..physics.parameters import MODEL_ID, ActuatorParams, get_model
 from .catalogue import with_effects
 
 MODEL_KIND = "damadics-model/1"
+
+#: A finite number; ints are accepted and stored as float, strings and booleans are not.
+_Number = Annotated[float, Strict(), AllowInfNan(False)]
+
+
+class ModelFile(BaseModel):
+    """The format of a calibrated model file (validated on load; ``damadics schema --kind model``)."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    kind: Literal["damadics-model/1"] = Field(description="format and version of the file")
+    id: Optional[str] = Field(None, description="model id (default: the file name)")
+    base: str = Field(MODEL_ID, description="the registered model the effects are added to")
+    description: str = ""
+    effects: dict[str, dict[str, _Number]] = Field(
+        default_factory=dict, description="effect name -> its parameters (damadics_bench/effects/catalogue.py)")
+    report: Any = Field(None, description="free-form: what the calibration found")
 
 
 @dataclass(frozen=True)
@@ -40,19 +61,14 @@ class CalibratedModel:
 
 
 def load_model_file(path: str | Path) -> CalibratedModel:
+    """Read and check a calibrated model file: its format, then every effect name and parameter bound."""
     path = Path(path)
     doc = read_yaml_file(path, what="model file", error=ModelError)
-    if not isinstance(doc, dict) or doc.get("kind") != MODEL_KIND:
-        found = doc.get("kind") if isinstance(doc, dict) else type(doc).__name__
-        raise ModelError(f"model file {path}: kind must be {MODEL_KIND!r}, found {found!r}")
-    unknown = sorted(set(doc) - {"kind", "id", "base", "effects", "description", "report"})
-    if unknown:
-        raise ModelError(f"model file {path}: unknown key {unknown[0]!r}")
-    effects = doc.get("effects") or {}
-    if not isinstance(effects, dict) or not all(isinstance(v, dict) for v in effects.values()):
-        raise ModelError(f"model file {path}: effects must map effect names to parameter mappings")
-    model = CalibratedModel(id=str(doc.get("id", path.stem)), base=str(doc.get("base", "dablib-1.22")),
-                            effects={k: {n: float(x) for n, x in v.items()} for k, v in effects.items()})
+    try:
+        checked = ModelFile.model_validate(doc)
+    except ValidationError as exc:
+        raise ModelError(format_errors(exc, str(path), ModelFile, what="model file")) from None
+    model = CalibratedModel(id=checked.id or path.stem, base=checked.base, effects=checked.effects)
     try:
         model.params()
     except ModelError as exc:
@@ -60,10 +76,14 @@ def load_model_file(path: str | Path) -> CalibratedModel:
     return model
 
 
+def model_json_schema() -> dict:
+    """JSON Schema of the calibrated model file format."""
+    return {"$schema": "https://json-schema.org/draft/2020-12/schema", **ModelFile.model_json_schema(),
+            "title": "damadics-bench calibrated model"}
+
+
 def write_model_file(model: CalibratedModel, path: str | Path, *, description: str = "") -> Path:
     doc = model.to_dict()
     if description:
         doc["description"] = description
-    path = Path(path)
-    path.write_text(yaml.safe_dump(doc, sort_keys=False))
-    return path
+    return atomic_write_text(Path(path), yaml.safe_dump(doc, sort_keys=False))

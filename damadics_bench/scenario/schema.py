@@ -16,9 +16,8 @@ import json
 import math
 import os
 import re
-import types
 from pathlib import Path
-from typing import Annotated, Any, Literal, Optional, Union, get_args, get_origin
+from typing import Annotated, Any, Literal, Optional
 
 import numpy as np
 from annotated_types import MinLen
@@ -37,9 +36,9 @@ from pydantic import (
     field_validator,
     model_validator,
 )
-from pydantic_core import PydanticCustomError
 
-from ..errors import ModelError, ScenarioError, did_you_mean
+from .._validation import describe, fail as _fail, format_errors, number as _num
+from ..errors import ModelError, ScenarioError
 from ..faults.catalogue import get_fault
 from ..physics.parameters import MODEL_ID, STEP_S, get_model
 from ..signals import INPUTS
@@ -53,37 +52,6 @@ ID_PATTERN = r"^[A-Za-z0-9][A-Za-z0-9._-]*$"
 
 # ---------------------------------------------------------------------------------------------------------------
 # helpers
-
-
-def _num(x: float) -> str:
-    """A number as people write it: 1725 rather than 1725.0."""
-    if isinstance(x, float) and x.is_integer() and abs(x) < 1e15:
-        return str(int(x))
-    return repr(x)
-
-
-def describe(value: Any) -> str:
-    """Short description of a found value for an error message."""
-    if value is None:
-        return "null"
-    if isinstance(value, bool):
-        return "true" if value else "false"
-    if isinstance(value, (int, float)):
-        return _num(value)
-    if isinstance(value, str):
-        return f"the string {value!r}" if len(value) <= 40 else f"the string {value[:37] + '...'!r}"
-    if isinstance(value, dict):
-        text = repr(value)
-        return f"the mapping {text}" if len(text) <= 50 else f"a mapping with keys {', '.join(map(str, value))}"
-    if isinstance(value, (list, tuple)):
-        text = repr(list(value))
-        return f"the list {text}" if len(text) <= 50 else f"a list of {len(value)} items"
-    return f"a {type(value).__name__}"
-
-
-def _fail(msg: str, *field: str | int) -> PydanticCustomError:
-    """An error for a validator to raise; ``field`` extends the error's location (e.g. the checked sub-field)."""
-    return PydanticCustomError("scenario", "{msg}", {"msg": msg, "field": tuple(field)})
 
 
 def _base_dir(info: ValidationInfo) -> Path:
@@ -570,7 +538,7 @@ def scenario_from_dict(data: dict, source: str = "<scenario>", base_dir=None) ->
     try:
         scenario = Scenario.model_validate(data, context=context)
     except ValidationError as exc:
-        raise ScenarioError(format_errors(exc, source)) from None
+        raise ScenarioError(format_errors(exc, source, Scenario)) from None
     scenario._source = source
     scenario._load_data()
     return scenario
@@ -580,104 +548,6 @@ def scenario_json_schema() -> dict:
     """JSON Schema of the scenario format, generated from the models above."""
     schema = Scenario.model_json_schema()
     return {"$schema": "https://json-schema.org/draft/2020-12/schema", **schema, "title": "damadics-bench scenario"}
-
-
-_EXPECTED = {
-    "float_type": "must be a number",
-    "float_parsing": "must be a number",
-    "finite_number": "must be a finite number",
-    "int_type": "must be an integer",
-    "int_parsing": "must be an integer",
-    "int_from_float": "must be an integer",
-    "bool_type": "must be true or false",
-    "bool_parsing": "must be true or false",
-    "string_type": "must be a string",
-    "list_type": "must be a list",
-    "tuple_type": "must be a list",
-    "model_type": "must be a mapping",
-    "model_attributes_type": "must be a mapping",
-    "dict_type": "must be a mapping",
-}
-_BOUNDS = {"greater_than": ("gt", ">"), "greater_than_equal": ("ge", ">="), "less_than": ("lt", "<"),
-           "less_than_equal": ("le", "<=")}  # fmt: skip
-
-
-def _unwrap(tp):
-    while True:
-        origin = get_origin(tp)
-        if origin is Annotated:
-            tp = get_args(tp)[0]
-        elif origin in (Union, types.UnionType):
-            options = [a for a in get_args(tp) if a is not type(None) and get_args(a)[:1] != (None,)]
-            if not options:
-                return None
-            tp = options[0]
-        else:
-            return tp
-
-
-def _allowed_keys(loc: tuple) -> list[str]:
-    """Field names of the model found at ``loc`` (walking from Scenario), for did-you-mean hints."""
-    tp = Scenario
-    for part in loc:
-        tp = _unwrap(tp)
-        if isinstance(tp, type) and issubclass(tp, BaseModel) and isinstance(part, str) and part in tp.model_fields:
-            tp = tp.model_fields[part].annotation
-        elif get_origin(tp) in (list, tuple) and isinstance(part, int):
-            tp = get_args(tp)[0]
-        else:
-            return []
-    tp = _unwrap(tp)
-    return list(tp.model_fields) if isinstance(tp, type) and issubclass(tp, BaseModel) else []
-
-
-def _path(loc) -> str:
-    text = ""
-    for part in loc:
-        text += f"[{part}]" if isinstance(part, int) else (f".{part}" if text else str(part))
-    return text
-
-
-def _message(err: dict) -> tuple[tuple, str]:
-    """(location, message) of one pydantic error."""
-    kind, loc, ctx, found = err["type"], tuple(err["loc"]), err.get("ctx") or {}, err.get("input")
-    if kind == "scenario":
-        return loc + tuple(ctx.get("field", ())), ctx["msg"]
-    if kind == "missing":
-        return loc, "is required"
-    if kind == "extra_forbidden":
-        allowed = _allowed_keys(loc[:-1])
-        hint = did_you_mean(loc[-1], allowed, quoted=True)
-        if hint:
-            return loc, "unknown key" + hint
-        return loc, "unknown key" + (f"; expected one of: {', '.join(allowed)}" if allowed else "")
-    if kind in _EXPECTED:
-        return loc, f"{_EXPECTED[kind]}, got {describe(found)}"
-    if kind in _BOUNDS:
-        key, op = _BOUNDS[kind]
-        return loc, f"must be {op} {_num(ctx[key])}, got {describe(found)}"
-    if kind == "too_short":
-        return loc, f"must have at least {ctx['min_length']} item(s), got {ctx.get('actual_length', 0)}"
-    if kind == "too_long":
-        return loc, f"must have at most {ctx['max_length']} item(s), got {ctx.get('actual_length')}"
-    if kind == "string_pattern_mismatch":
-        return loc, f"must match the pattern {ctx['pattern']}, got {describe(found)}"
-    return loc, f"{err['msg']} (got {describe(found)})"
-
-
-def format_errors(exc: ValidationError, source: str) -> str:
-    """One line per problem, unknown keys first (a misspelt key often explains the other errors)."""
-    errors = exc.errors(include_url=False)
-    errors.sort(key=lambda e: e["type"] != "extra_forbidden")
-    lines = []
-    for err in errors:
-        loc, msg = _message(err)
-        path = _path(loc)
-        sep = " " if msg.startswith(("must ", "is ")) else ": "
-        line = f"scenario {source}: {path}{sep}{msg}" if path else f"scenario {source}: {msg}"
-        if line not in lines:
-            lines.append(line)
-    return "\n".join(lines)
 
 
 __all__ = [

@@ -3,15 +3,18 @@ calibrated model file drives the simulator."""
 
 from __future__ import annotations
 
+import json
+
 import numpy as np
 import pytest
 
-from damadics_bench.simulate import simulate
 from damadics_bench.calibrate.fit import improves
 from damadics_bench.effects import EFFECTS, CalibratedModel, get_effect, load_model_file, write_model_file
+from damadics_bench.effects.model_file import MODEL_KIND
 from damadics_bench.errors import ModelError, ScenarioError
 from damadics_bench.physics.parameters import DABLIB_1_22
 from damadics_bench.scenario import scenario_from_dict
+from damadics_bench.simulate import simulate
 from damadics_bench.simulate.driver import run
 from tests.simulate.helpers import DGEN_INPUTS
 
@@ -136,3 +139,36 @@ def test_selection_refuses_a_fit_pushed_onto_a_bound():
     on_bound = {"positioner_parameters": {**inside["positioner_parameters"], "supply_pa": 700e3}}
     ok, why = improves({**trial, "values": on_bound}, current)
     assert not ok and "positioner_parameters.supply_pa on a bound" in why
+
+
+@pytest.mark.parametrize("text,message", [
+    ("kind: damadics-model/1\nbse: dablib-1.22\n", "bse: unknown key (did you mean 'base'?)"),
+    ("kind: damadics-model/2\n", "kind must be 'damadics-model/1', got the string 'damadics-model/2'"),
+    ("base: dablib-1.22\n", "kind is required"),
+    ("[1, 2]\n", "must be a mapping, got the list [1, 2]"),
+    ("kind: damadics-model/1\neffects: {f_sensor_gain_bias: {gain: high}}\n",
+     "effects.f_sensor_gain_bias.gain must be a number, got the string 'high'"),
+    ("kind: damadics-model/1\neffects: {f_sensor_gain_bias: 1.04}\n",
+     "effects.f_sensor_gain_bias must be a mapping, got 1.04"),
+])
+def test_model_file_messages_name_the_file_and_the_field(tmp_path, text, message):
+    # the scenario format's message renderer, applied to the model file format
+    path = tmp_path / "plant.yaml"
+    path.write_text(text)
+    with pytest.raises(ModelError) as info:
+        load_model_file(path)
+    assert str(info.value) == f"model file {path}: {message}"
+
+
+def test_schema_of_each_file_format():
+    from typer.testing import CliRunner
+
+    from damadics_bench.cli import app
+
+    runner = CliRunner()
+    model = json.loads(runner.invoke(app, ["schema", "--kind", "model"]).output)
+    assert model["title"] == "damadics-bench calibrated model" and model["properties"]["kind"]["const"] == MODEL_KIND
+    scenario = json.loads(runner.invoke(app, ["schema"]).output)
+    assert scenario["title"] == "damadics-bench scenario" and "inputs" in scenario["properties"]
+    res = runner.invoke(app, ["schema", "--kind", "map"])
+    assert res.exit_code == 2

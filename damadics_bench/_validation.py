@@ -1,0 +1,145 @@
+"""One way to turn pydantic's validation errors into messages: one line per problem, naming the file, the field
+path, what was expected and what was found, unknown keys first and with a did-you-mean. Every file format of the
+package (scenarios, calibrated model files) is a pydantic model whose errors are rendered here."""
+
+from __future__ import annotations
+
+import types
+from typing import Annotated, Any, Union, get_args, get_origin
+
+from pydantic import BaseModel, ValidationError
+from pydantic_core import PydanticCustomError
+
+from .errors import did_you_mean
+
+
+def number(x: float) -> str:
+    """A number as people write it: 1725 rather than 1725.0."""
+    if isinstance(x, float) and x.is_integer() and abs(x) < 1e15:
+        return str(int(x))
+    return repr(x)
+
+
+def describe(value: Any) -> str:
+    """Short description of a found value for an error message."""
+    if value is None:
+        return "null"
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, (int, float)):
+        return number(value)
+    if isinstance(value, str):
+        return f"the string {value!r}" if len(value) <= 40 else f"the string {value[:37] + '...'!r}"
+    if isinstance(value, dict):
+        text = repr(value)
+        return f"the mapping {text}" if len(text) <= 50 else f"a mapping with keys {', '.join(map(str, value))}"
+    if isinstance(value, (list, tuple)):
+        text = repr(list(value))
+        return f"the list {text}" if len(text) <= 50 else f"a list of {len(value)} items"
+    return f"a {type(value).__name__}"
+
+
+def fail(msg: str, *field: str | int) -> PydanticCustomError:
+    """An error for a validator to raise; ``field`` extends the error's location (e.g. the checked sub-field)."""
+    return PydanticCustomError("damadics", "{msg}", {"msg": msg, "field": tuple(field)})
+
+
+_EXPECTED = {
+    "float_type": "must be a number",
+    "float_parsing": "must be a number",
+    "finite_number": "must be a finite number",
+    "int_type": "must be an integer",
+    "int_parsing": "must be an integer",
+    "int_from_float": "must be an integer",
+    "bool_type": "must be true or false",
+    "bool_parsing": "must be true or false",
+    "string_type": "must be a string",
+    "list_type": "must be a list",
+    "tuple_type": "must be a list",
+    "model_type": "must be a mapping",
+    "model_attributes_type": "must be a mapping",
+    "dict_type": "must be a mapping",
+}
+_BOUNDS = {"greater_than": ("gt", ">"), "greater_than_equal": ("ge", ">="), "less_than": ("lt", "<"),
+           "less_than_equal": ("le", "<=")}  # fmt: skip
+
+
+def _unwrap(tp):
+    while True:
+        origin = get_origin(tp)
+        if origin is Annotated:
+            tp = get_args(tp)[0]
+        elif origin in (Union, types.UnionType):
+            options = [a for a in get_args(tp) if a is not type(None) and get_args(a)[:1] != (None,)]
+            if not options:
+                return None
+            tp = options[0]
+        else:
+            return tp
+
+
+def _allowed_keys(root: type[BaseModel], loc: tuple) -> list[str]:
+    """Field names of the model found at ``loc`` (walking from ``root``), for did-you-mean hints."""
+    tp = root
+    for part in loc:
+        tp = _unwrap(tp)
+        if isinstance(tp, type) and issubclass(tp, BaseModel) and isinstance(part, str) and part in tp.model_fields:
+            tp = tp.model_fields[part].annotation
+        elif get_origin(tp) in (list, tuple) and isinstance(part, int):
+            tp = get_args(tp)[0]
+        else:
+            return []
+    tp = _unwrap(tp)
+    return list(tp.model_fields) if isinstance(tp, type) and issubclass(tp, BaseModel) else []
+
+
+def _path(loc) -> str:
+    text = ""
+    for part in loc:
+        text += f"[{part}]" if isinstance(part, int) else (f".{part}" if text else str(part))
+    return text
+
+
+def _message(err: dict, root: type[BaseModel]) -> tuple[tuple, str]:
+    """(location, message) of one pydantic error."""
+    kind, loc, ctx, found = err["type"], tuple(err["loc"]), err.get("ctx") or {}, err.get("input")
+    if kind == "damadics":
+        return loc + tuple(ctx.get("field", ())), ctx["msg"]
+    if kind == "missing":
+        return loc, "is required"
+    if kind == "extra_forbidden":
+        allowed = _allowed_keys(root, loc[:-1])
+        hint = did_you_mean(loc[-1], allowed, quoted=True)
+        if hint:
+            return loc, "unknown key" + hint
+        return loc, "unknown key" + (f"; expected one of: {', '.join(allowed)}" if allowed else "")
+    if kind in _EXPECTED:
+        return loc, f"{_EXPECTED[kind]}, got {describe(found)}"
+    if kind in _BOUNDS:
+        key, op = _BOUNDS[kind]
+        return loc, f"must be {op} {number(ctx[key])}, got {describe(found)}"
+    if kind == "too_short":
+        return loc, f"must have at least {ctx['min_length']} item(s), got {ctx.get('actual_length', 0)}"
+    if kind == "too_long":
+        return loc, f"must have at most {ctx['max_length']} item(s), got {ctx.get('actual_length')}"
+    if kind == "literal_error":
+        return loc, f"must be {ctx['expected']}, got {describe(found)}"
+    if kind == "string_pattern_mismatch":
+        return loc, f"must match the pattern {ctx['pattern']}, got {describe(found)}"
+    return loc, f"{err['msg']} (got {describe(found)})"
+
+
+def format_errors(exc: ValidationError, source: str, root: type[BaseModel], what: str = "scenario") -> str:
+    """One line per problem of ``exc`` (from validating ``root``), each beginning ``{what} {source}:``; unknown keys
+    first (a misspelt key often explains the other errors)."""
+    errors = exc.errors(include_url=False)
+    errors.sort(key=lambda e: e["type"] != "extra_forbidden")
+    lines = []
+    for err in errors:
+        loc, msg = _message(err, root)
+        path = _path(loc)
+        sep = " " if msg.startswith(("must ", "is ")) else ": "
+        line = f"{what} {source}: {path}{sep}{msg}" if path else f"{what} {source}: {msg}"
+        if line not in lines:
+            lines.append(line)
+    return "\n".join(lines)
