@@ -136,3 +136,11 @@ def test_report_files(calibrated):
         assert f"]({name})" in paths["markdown"].read_text()
     model = load_model_file(paths["model"])
     assert sorted(model.effects) == sorted(doc["selected"])
+
+
+def test_findings_point_to_effects_of_the_catalogue(calibrated):
+    _cal, _, doc = calibrated
+    names = {e.name for e in EFFECTS}
+    pointed = {name for window in ("before", "after") for finding in doc["diagnosis"][window]["findings"]
+               for name in finding["points_to"]}
+    assert pointed and pointed <= names, sorted(pointed - names)
