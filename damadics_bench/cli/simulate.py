@@ -33,13 +33,16 @@ def simulate(
 class Kind(str, Enum):
     scenario = "scenario"
     model = "model"
+    sweep = "sweep"
 
 
-def schema(kind: Kind = typer.Option(Kind.scenario, "--kind", help="scenario (YAML scenario files) or model "
-                                                                   "(calibrated model files).")):
+def schema(kind: Kind = typer.Option(Kind.scenario, "--kind", help="scenario (YAML scenario files), model "
+                                                                   "(calibrated model files) or sweep.")):
     """Print the JSON Schema of a file format, for editors."""
     if kind is Kind.model:
         from ..effects.model_file import model_json_schema as json_schema
+    elif kind is Kind.sweep:
+        from ..scenario.suites import sweep_json_schema as json_schema
     else:
         from ..scenario import scenario_json_schema as json_schema
 

@@ -27,9 +27,12 @@ import re
 import sys
 from importlib import resources
 from pathlib import Path
+from typing import Any, Optional, Union
 
 import yaml
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
 
+from .._validation import describe, fail, format_errors
 from .._yaml import parse_yaml
 from ..errors import ScenarioError, did_you_mean
 from ..faults.catalogue import (
@@ -138,25 +141,42 @@ def _merge(base: dict, extra: dict) -> dict:
     return out
 
 
+class Sweep(BaseModel):
+    """The format of a sweep file (see the module docstring; ``damadics schema --kind sweep``)."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    sweep: Optional[str] = Field(None, description="a name for messages")
+    description: str = ""
+    id: str = Field(description='format string of the scenario ids, e.g. "sw-{fault}-seed{seed}"')
+    matrix: dict[str, Union[list[Any], dict[str, Any]]] = Field(
+        description="axis name -> its values (a list), or named patches merged into the template (a mapping)")
+    template: dict[str, Any] = Field(description='a scenario; "{axis}" as a whole value takes the axis value')
+
+    @field_validator("matrix", mode="before")
+    @classmethod
+    def _axes(cls, value: Any) -> Any:
+        for name, values in value.items() if isinstance(value, dict) else ():
+            if not isinstance(values, (list, dict)):
+                raise fail(f"must be a list or a mapping, got {describe(values)}", name)
+        return value
+
+
+def sweep_json_schema() -> dict:
+    """JSON Schema of the sweep file format."""
+    return {"$schema": "https://json-schema.org/draft/2020-12/schema", **Sweep.model_json_schema(),
+            "title": "damadics-bench sweep"}
+
+
 def expand_sweep(data: dict, source: str, base_dir: Path) -> list[Scenario]:
     """Scenarios of every combination of the matrix axes."""
-    allowed = {"sweep", "id", "matrix", "template", "description"}
-    unknown = sorted(set(data) - allowed)
-    if unknown:
-        hint = did_you_mean(unknown[0], sorted(allowed), quoted=True)
-        raise ScenarioError(f"sweep {source}: {unknown[0]}: unknown key{hint}")
-    matrix, template, id_format = data.get("matrix"), data.get("template"), data.get("id")
-    if not isinstance(matrix, dict) or not isinstance(template, dict) or not isinstance(id_format, str):
-        raise ScenarioError(f"sweep {source}: needs 'id' (a format string), 'matrix' (a mapping of axes) and "
-                            f"'template' (a scenario)")
-    axes = []
-    for name, values in matrix.items():
-        if isinstance(values, dict):
-            axes.append([(name, key, patch) for key, patch in values.items()])
-        elif isinstance(values, list):
-            axes.append([(name, v, None) for v in values])
-        else:
-            raise ScenarioError(f"sweep {source}: matrix.{name} must be a list or a mapping, got {values!r}")
+    try:
+        sweep = Sweep.model_validate(data)
+    except ValidationError as exc:
+        raise ScenarioError(format_errors(exc, source, Sweep, what="sweep")) from None
+    matrix, template, id_format = sweep.matrix, sweep.template, sweep.id
+    axes = [[(name, key, patch) for key, patch in values.items()] if isinstance(values, dict)
+            else [(name, v, None) for v in values] for name, values in matrix.items()]
     scenarios = []
     for combo in itertools.product(*axes):
         values = {name: value for name, value, _ in combo}

@@ -11,6 +11,7 @@ import textwrap
 import time
 from pathlib import Path
 
+import pytest
 from typer.testing import CliRunner
 
 from damadics_bench.cli import app
@@ -215,3 +216,18 @@ def test_files_get_the_umask_and_the_key_is_private(tmp_path):
     modes = {p.name: p.stat().st_mode & 0o777 for p in out.iterdir()}
     assert set(modes.values()) == {0o644}, modes  # 0666 & ~0022, run files and index alike
     assert key.stat().st_mode & 0o777 == 0o600
+
+
+@pytest.mark.parametrize("text,message", [
+    ("id: 'e-{seed}'\nmatrx: {seed: [1]}\nmatrix: {seed: [1]}\ntemplate: {duration_s: 10}\n",
+     "matrx: unknown key (did you mean 'matrix'?)"),
+    ("id: 'e-{seed}'\nmatrix: {seed: 3}\ntemplate: {duration_s: 10}\n", "matrix.seed must be a list or a mapping, got 3"),
+    ("matrix: {seed: [1]}\ntemplate: {duration_s: 10}\n", "id is required"),
+    ("id: 7\nmatrix: {seed: [1]}\ntemplate: {duration_s: 10}\n", "id must be a string, got 7"),
+])
+def test_sweep_errors_name_the_file_and_the_field(tmp_path, text, message):
+    sweep = tmp_path / "bad-sweep.yaml"
+    sweep.write_text(text)
+    res = runner.invoke(app, ["generate", str(sweep), "--out", str(tmp_path / "o")])
+    assert res.exit_code == 1 and "Traceback" not in res.output
+    assert f"sweep {sweep}: {message}" in " ".join(res.output.split())

@@ -170,5 +170,7 @@ def test_schema_of_each_file_format():
     assert model["title"] == "damadics-bench calibrated model" and model["properties"]["kind"]["const"] == MODEL_KIND
     scenario = json.loads(runner.invoke(app, ["schema"]).output)
     assert scenario["title"] == "damadics-bench scenario" and "inputs" in scenario["properties"]
+    sweep = json.loads(runner.invoke(app, ["schema", "--kind", "sweep"]).output)
+    assert sweep["title"] == "damadics-bench sweep" and set(sweep["required"]) == {"id", "matrix", "template"}
     res = runner.invoke(app, ["schema", "--kind", "map"])
     assert res.exit_code == 2
