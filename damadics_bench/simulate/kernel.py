@@ -16,8 +16,9 @@ Execution order of one major step k at t_k = k h (model-spec §3.3 and §8.32):
 5. the limited states (air mass, stem position) clipped to their limits; a state that is not finite, or an empty
    chamber, stops the integration (the guard).
 
-The chamber pressure is not integrated: it is the gas law of the air mass in the volume the stem displacement
-leaves (``physics.chamber.chamber_pressure``), the one place where this model departs from the DABLib wiring.
+The chamber pressure is not integrated: it is the gas law of the air mass in the volume at the piston position
+before the backlash (``physics.chamber.chamber_pressure``), the one place where this model departs from the
+DABLib wiring.
 
 How it is made fast without changing that order: everything that depends on time alone (inputs, fault vectors,
 external fault blocks, travel bound and backlash width, the 50 Hz term) is evaluated ahead, for the 2n+1 distinct
@@ -30,9 +31,8 @@ position, is subtracted last, because that is measurably faster in the RK stages
 are written for the same end: the input filter multiplies by 1/tau (computed once per run) instead of dividing,
 an interpolation divides by its segment alone, so that the division need not wait for x, and the plug travel and
 the leak return early when their faults are off (the same value, without the saturations or the square root). The
-states, memories and per-time
-values are local variables and immutable NamedTuples, and arrays are indexed rather than sliced, so the loops do no
-reference counting. The noise comes from numba's port of numpy's Generator (:func:`gaussian`). Where a rewrite for
+states, memories and per-time values are local variables and immutable NamedTuples, and arrays are indexed rather
+than sliced, so the loops do no reference counting. The noise comes from numba's port of numpy's Generator (:func:`gaussian`). Where a rewrite for
 speed changes the rounding (the carried sines, 1/tau and 1/stroke as factors, the interpolation slope per segment),
 it changes the last bits only.
 """

@@ -132,7 +132,7 @@ def test_hidden_draws_are_physical(pool):
     check_runs(pool, [(f"seed {seed} {sc.id}", sc) for seed in range(1000, 1020) for sc in draw_hidden(seed)[0]])
 
 
-def test_literal_wiring_would_have_failed():
+def test_the_gas_law_check_can_fail():
     # the check above can fail: a pressure that does not belong to the air mass is caught
     frame = simulate(run_of(STEADY_INPUTS, [], noise=False)).to_pandas()
     frame["true_Ps_Pa"] *= 1.001
