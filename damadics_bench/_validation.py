@@ -1,16 +1,25 @@
 """One way to turn pydantic's validation errors into messages: one line per problem, naming the file, the field
 path, what was expected and what was found, unknown keys first and with a did-you-mean. Every file format of the
-package (scenarios, calibrated model files) is a pydantic model whose errors are rendered here."""
+package (scenarios, sweeps, calibrated model files, column maps) is a pydantic model whose errors are rendered
+here."""
 
 from __future__ import annotations
 
 import types
 from typing import Annotated, Any, Union, get_args, get_origin
 
-from pydantic import BaseModel, ValidationError
+from pydantic import AllowInfNan, BaseModel, Strict, ValidationError
 from pydantic_core import PydanticCustomError
 
 from .errors import did_you_mean
+
+#: A finite number in a file: ints are accepted and stored as float; strings and booleans are refused.
+Number = Annotated[float, Strict(), AllowInfNan(False)]
+
+
+def json_schema(model: type[BaseModel], title: str) -> dict:
+    """The JSON Schema (draft 2020-12) of a file format, for editors (``damadics schema``)."""
+    return {"$schema": "https://json-schema.org/draft/2020-12/schema", **model.model_json_schema(), "title": title}
 
 
 def number(x: float) -> str:

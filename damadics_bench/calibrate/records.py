@@ -32,21 +32,22 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
+from typing import Annotated, Any, Literal, Optional
 
 import numpy as np
 import pandas as pd
+from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, ValidationError, field_validator, model_validator
 
 from ..errors import InputDataError, did_you_mean
 from ..physics.parameters import STEP_S
 from ..simulate.grid import steps_per_sample
 from ..simulate.terms import Table
+from .._validation import Number, describe, fail, format_errors, json_schema
 from .._yaml import read_yaml_file
 
-MAP_KIND = "damadics-column-map/1"
 INPUT_SIGNALS = ("CV", "P1", "P2", "T1")
 OUTPUT_SIGNALS = ("X", "F")
 SIGNALS = INPUT_SIGNALS + OUTPUT_SIGNALS
-FORMATS = ("csv", "parquet", "lublin-daily")
 
 #: Tags of the 33 tab-separated columns of an official Lublin daily file (DDMMYYYY.txt), in file order.
 LUBLIN_DAILY_COLUMNS = (
@@ -123,70 +124,113 @@ def load_column_map(spec: str | Path) -> ColumnMap:
     return column_map_from_dict(doc, source=str(path))
 
 
-def _spec(value, where: str) -> ColumnSpec:
+def _column(value: Any) -> Any:
     if isinstance(value, str):
-        return ColumnSpec(value)
-    if not isinstance(value, dict) or "column" not in value:
-        raise InputDataError(f"{where} must be a column name or {{column: NAME, scale: S, offset: O}}, got {value!r}")
-    unknown = sorted(set(value) - {"column", "scale", "offset"})
-    if unknown:
-        raise InputDataError(f"{where}: unknown key {unknown[0]!r} (keys: column, scale, offset)")
-    try:
-        scale, offset = float(value.get("scale", 1.0)), float(value.get("offset", 0.0))
-    except (TypeError, ValueError):
-        raise InputDataError(f"{where}: scale and offset must be numbers, got {value!r}") from None
-    if not (np.isfinite(scale) and np.isfinite(offset)) or scale == 0.0:
-        raise InputDataError(f"{where}: scale must be a non-zero number and offset finite, got {value!r}")
-    return ColumnSpec(str(value["column"]), scale, offset)
+        return {"column": value}
+    if isinstance(value, dict):
+        return value
+    raise fail(f"must be a column name or {{column: NAME, scale: S, offset: O}}, got {describe(value)}")
+
+
+class ColumnField(BaseModel):
+    """One column of the file and its conversion to model units: ``raw * scale + offset``."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    column: str
+    scale: Number = 1.0
+    offset: Number = 0.0
+
+    @field_validator("scale")
+    @classmethod
+    def _nonzero(cls, value: float) -> float:
+        if value == 0.0:
+            raise fail("must be a non-zero number, got 0")
+        return value
+
+
+#: A column given by its name alone, or as ``{column, scale, offset}``.
+Column = Annotated[ColumnField, BeforeValidator(_column)]
+
+
+class SignalColumns(BaseModel):
+    """The columns of the actuator's signals (all six, unless ``actuator`` gives the defaults)."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    CV: Optional[Column] = None
+    P1: Optional[Column] = None
+    P2: Optional[Column] = None
+    T1: Optional[Column] = None
+    X: Optional[Column] = None
+    F: Optional[Column] = None
+
+
+class GapPolicy(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    max_input_gap_s: Annotated[Number, Field(ge=0)] = Field(
+        10.0, description="input NaN runs up to this long are interpolated and kept in the error measures [s]")
+    settle_s: Annotated[Number, Field(ge=0)] = Field(
+        60.0, description="samples left out of the error measures after a longer input gap [s]")
+
+
+class ColumnMapFile(BaseModel):
+    """The format of a column map (validated on load; ``damadics schema --kind map``)."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    kind: Literal["damadics-column-map/1"] = Field(description="format and version of the file")
+    id: Optional[str] = Field(None, description="map id (default: the file name)")
+    description: str = ""
+    format: Optional[Literal["csv", "parquet", "lublin-daily"]] = Field(
+        None, description="file format (default: from the file suffix)")
+    delimiter: Optional[str] = Field(None, description="CSV field separator (default: comma)")
+    actuator: Optional[Literal[1, 2, 3]] = Field(
+        None, description="an actuator of an official Lublin daily file: its columns are the defaults")
+    time: Optional[Column] = Field(None, description="the time column [s after scale and offset] (default: t_s)")
+    signals: SignalColumns = SignalColumns()
+    gaps: GapPolicy = GapPolicy()
+
+    @model_validator(mode="after")
+    def _complete(self) -> "ColumnMapFile":
+        if self.actuator is not None:
+            if self.format not in (None, "lublin-daily"):
+                raise fail("is only meaningful with format lublin-daily", "actuator")
+            return self
+        missing = [s for s in SIGNALS if getattr(self.signals, s) is None]
+        if missing:
+            raise fail(f"no column mapped for {', '.join(missing)} "
+                       f"(a map names the time, CV, P1, P2, T1, X and F columns)", "signals")
+        return self
+
+
+def _spec(field: ColumnField) -> ColumnSpec:
+    return ColumnSpec(field.column, field.scale, field.offset)
 
 
 def column_map_from_dict(doc, source: str = "<map>") -> ColumnMap:
-    where = f"column map {source}"
-    if not isinstance(doc, dict) or doc.get("kind") != MAP_KIND:
-        found = doc.get("kind") if isinstance(doc, dict) else type(doc).__name__
-        raise InputDataError(f"{where}: kind must be {MAP_KIND!r}, found {found!r}")
-    allowed = {"kind", "id", "description", "format", "delimiter", "actuator", "time", "signals", "gaps"}
-    unknown = sorted(set(doc) - allowed)
-    if unknown:
-        hint = did_you_mean(unknown[0], sorted(allowed))
-        raise InputDataError(f"{where}: unknown key {unknown[0]!r}{hint}")
-    fmt = doc.get("format")
-    if fmt is not None and fmt not in FORMATS:
-        raise InputDataError(f"{where}: format must be one of {', '.join(FORMATS)}, got {fmt!r}")
-    signals: dict[str, ColumnSpec] = {}
-    time = ColumnSpec("t_s")
-    if "actuator" in doc:  # a Lublin daily actuator: its columns are the defaults
-        if fmt not in (None, "lublin-daily"):
-            raise InputDataError(f"{where}: actuator is only meaningful with format lublin-daily")
-        fmt = "lublin-daily"
-        base = lublin_daily_map(doc["actuator"])
-        signals, time = dict(base.signals), base.time
-    given = doc.get("signals") or {}
-    if not isinstance(given, dict):
-        raise InputDataError(f"{where}: signals must map {', '.join(SIGNALS)} to columns")
-    for name, value in given.items():
-        if name not in SIGNALS:
-            hint = did_you_mean(str(name), SIGNALS)
-            raise InputDataError(f"{where}: signals: unknown signal {name!r}{hint}; signals: {', '.join(SIGNALS)}")
-        signals[name] = _spec(value, f"{where}: signals.{name}")
-    missing = [s for s in SIGNALS if s not in signals]
-    if missing:
-        raise InputDataError(f"{where}: signals: no column mapped for {', '.join(missing)} "
-                             f"(a map names the time, CV, P1, P2, T1, X and F columns)")
-    if "time" in doc:
-        time = _spec(doc["time"], f"{where}: time")
-    gaps = doc.get("gaps") or {}
-    if not isinstance(gaps, dict) or set(gaps) - {"max_input_gap_s", "settle_s"}:
-        raise InputDataError(f"{where}: gaps takes max_input_gap_s and settle_s, got {gaps!r}")
+    """Validate a column map document and resolve its defaults."""
     try:
-        max_gap, settle = float(gaps.get("max_input_gap_s", 10.0)), float(gaps.get("settle_s", 60.0))
-    except (TypeError, ValueError):
-        raise InputDataError(f"{where}: gaps values must be numbers of seconds, got {gaps!r}") from None
-    if max_gap < 0 or settle < 0:
-        raise InputDataError(f"{where}: gaps values must not be negative, got {gaps!r}")
-    return ColumnMap(id=str(doc.get("id", Path(source).stem)), time=time, signals=signals, format=fmt,
-                     delimiter=doc.get("delimiter"), max_input_gap_s=max_gap, settle_s=settle,
-                     description=str(doc.get("description", "")), source=source)
+        checked = ColumnMapFile.model_validate(doc)
+    except ValidationError as exc:
+        raise InputDataError(format_errors(exc, source, ColumnMapFile, what="column map")) from None
+    fmt, time, signals = checked.format, ColumnSpec("t_s"), {}
+    if checked.actuator is not None:
+        base = lublin_daily_map(checked.actuator)
+        fmt, time, signals = "lublin-daily", base.time, dict(base.signals)
+    signals.update({name: _spec(getattr(checked.signals, name)) for name in SIGNALS
+                    if getattr(checked.signals, name) is not None})
+    if checked.time is not None:
+        time = _spec(checked.time)
+    return ColumnMap(id=checked.id or Path(source).stem, time=time, signals=signals, format=fmt,
+                     delimiter=checked.delimiter, max_input_gap_s=checked.gaps.max_input_gap_s,
+                     settle_s=checked.gaps.settle_s, description=checked.description, source=source)
+
+
+def column_map_json_schema() -> dict:
+    """JSON Schema of the column map format."""
+    return json_schema(ColumnMapFile, "damadics-bench column map")
 
 
 # -- reading -----------------------------------------------------------------------------------------------------

@@ -34,13 +34,17 @@ class Kind(str, Enum):
     scenario = "scenario"
     model = "model"
     sweep = "sweep"
+    map = "map"
 
 
 def schema(kind: Kind = typer.Option(Kind.scenario, "--kind", help="scenario (YAML scenario files), model "
-                                                                   "(calibrated model files) or sweep.")):
+                                                                   "(calibrated model files), sweep or map "
+                                                                   "(column maps of measured records).")):
     """Print the JSON Schema of a file format, for editors."""
     if kind is Kind.model:
         from ..effects.model_file import model_json_schema as json_schema
+    elif kind is Kind.map:
+        from ..calibrate.records import column_map_json_schema as json_schema
     elif kind is Kind.sweep:
         from ..scenario.suites import sweep_json_schema as json_schema
     else:

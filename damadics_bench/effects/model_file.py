@@ -14,23 +14,19 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Annotated, Any, Literal, Optional
+from typing import Any, Literal, Optional
 
 import yaml
-from pydantic import AllowInfNan, BaseModel, ConfigDict, Field, Strict, ValidationError
+from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from .._files import atomic_write_text
-from .._validation import format_errors
+from .._validation import Number, format_errors, json_schema
 from .._yaml import read_yaml_file
 from ..errors import ModelError
 from ..physics.parameters import MODEL_ID, ActuatorParams, get_model
 from .catalogue import with_effects
 
 MODEL_KIND = "damadics-model/1"
-
-#: A finite number; ints are accepted and stored as float, strings and booleans are not.
-_Number = Annotated[float, Strict(), AllowInfNan(False)]
-
 
 class ModelFile(BaseModel):
     """The format of a calibrated model file (validated on load; ``damadics schema --kind model``)."""
@@ -41,7 +37,7 @@ class ModelFile(BaseModel):
     id: Optional[str] = Field(None, description="model id (default: the file name)")
     base: str = Field(MODEL_ID, description="the registered model the effects are added to")
     description: str = ""
-    effects: dict[str, dict[str, _Number]] = Field(
+    effects: dict[str, dict[str, Number]] = Field(
         default_factory=dict, description="effect name -> its parameters (damadics_bench/effects/catalogue.py)")
     report: Any = Field(None, description="free-form: what the calibration found")
 
@@ -78,8 +74,7 @@ def load_model_file(path: str | Path) -> CalibratedModel:
 
 def model_json_schema() -> dict:
     """JSON Schema of the calibrated model file format."""
-    return {"$schema": "https://json-schema.org/draft/2020-12/schema", **ModelFile.model_json_schema(),
-            "title": "damadics-bench calibrated model"}
+    return json_schema(ModelFile, "damadics-bench calibrated model")
 
 
 def write_model_file(model: CalibratedModel, path: str | Path, *, description: str = "") -> Path:

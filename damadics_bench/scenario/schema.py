@@ -22,13 +22,11 @@ from typing import Annotated, Any, Literal, Optional
 import numpy as np
 from annotated_types import MinLen
 from pydantic import (
-    AllowInfNan,
     BaseModel,
     BeforeValidator,
     ConfigDict,
     Field,
     PrivateAttr,
-    Strict,
     StrictBool,
     StrictInt,
     ValidationError,
@@ -37,7 +35,7 @@ from pydantic import (
     model_validator,
 )
 
-from .._validation import describe, fail as _fail, format_errors, number as _num
+from .._validation import Number as Num, describe, fail as _fail, format_errors, json_schema, number as _num
 from ..errors import ModelError, ScenarioError
 from ..faults.catalogue import get_fault
 from ..physics.parameters import MODEL_ID, STEP_S, get_model
@@ -66,8 +64,6 @@ def _check_pair(value: Any) -> Any:
     raise _fail(f"must be a [time_s, value] pair, got {describe(value)}")
 
 
-#: A finite number; ints are accepted and stored as float, strings and booleans are not.
-Num = Annotated[float, Strict(), AllowInfNan(False)]
 Pair = Annotated[tuple[Num, Num], BeforeValidator(_check_pair)]
 Points = Annotated[list[Pair], MinLen(1)]
 
@@ -546,8 +542,7 @@ def scenario_from_dict(data: dict, source: str = "<scenario>", base_dir=None) ->
 
 def scenario_json_schema() -> dict:
     """JSON Schema of the scenario format, generated from the models above."""
-    schema = Scenario.model_json_schema()
-    return {"$schema": "https://json-schema.org/draft/2020-12/schema", **schema, "title": "damadics-bench scenario"}
+    return json_schema(Scenario, "damadics-bench scenario")
 
 
 __all__ = [

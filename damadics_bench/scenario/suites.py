@@ -32,7 +32,7 @@ from typing import Any, Optional, Union
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
 
-from .._validation import describe, fail, format_errors
+from .._validation import describe, fail, format_errors, json_schema
 from .._yaml import parse_yaml
 from ..errors import ScenarioError, did_you_mean
 from ..faults.catalogue import (
@@ -164,8 +164,7 @@ class Sweep(BaseModel):
 
 def sweep_json_schema() -> dict:
     """JSON Schema of the sweep file format."""
-    return {"$schema": "https://json-schema.org/draft/2020-12/schema", **Sweep.model_json_schema(),
-            "title": "damadics-bench sweep"}
+    return json_schema(Sweep, "damadics-bench sweep")
 
 
 def expand_sweep(data: dict, source: str, base_dir: Path) -> list[Scenario]:

@@ -165,13 +165,18 @@ def test_too_short_for_the_windows():
 @pytest.mark.parametrize("doc, message", [
     ({"kind": "damadics-column-map/1", "signals": {"CV": "a", "P1": "b", "P2": "c", "T1": "d", "X": "e"}},
      "signals: no column mapped for F"),
-    ({"kind": "damadics-column-map/1", "signal": {}}, r"unknown key 'signal' \(did you mean signals\?\)"),
+    ({"kind": "damadics-column-map/1", "signal": {}}, r"map.yaml: signal: unknown key \(did you mean 'signals'\?\)"),
     ({"kind": "scenario"}, "kind must be 'damadics-column-map/1'"),
-    ({"kind": "damadics-column-map/1", "actuator": 4}, "actuators 1, 2 and 3, not 4"),
+    ({"kind": "damadics-column-map/1", "actuator": 4}, "actuator must be 1, 2 or 3, got 4"),
     ({"kind": "damadics-column-map/1", "actuator": 3, "signals": {"Q": "x"}},
-     "unknown signal 'Q'"),
+     "signals.Q: unknown key; expected one of: CV, P1, P2, T1, X, F"),
     ({"kind": "damadics-column-map/1", "actuator": 3, "signals": {"F": {"column": "F74_00", "scale": 0}}},
-     "scale must be a non-zero number"),
+     "signals.F.scale must be a non-zero number, got 0"),
+    ({"kind": "damadics-column-map/1", "actuator": 3, "format": "csv"},
+     "actuator is only meaningful with format lublin-daily"),
+    ({"kind": "damadics-column-map/1", "actuator": 3, "signals": {"F": 3}, "gaps": {"settle_s": -1}},
+     r"signals.F must be a column name or \{column: NAME, scale: S, offset: O\}, got 3\n"
+     r".*gaps.settle_s must be >= 0, got -1"),
 ])
 def test_bad_maps(tmp_path, doc, message):
     path = tmp_path / "map.yaml"

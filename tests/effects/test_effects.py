@@ -172,5 +172,8 @@ def test_schema_of_each_file_format():
     assert scenario["title"] == "damadics-bench scenario" and "inputs" in scenario["properties"]
     sweep = json.loads(runner.invoke(app, ["schema", "--kind", "sweep"]).output)
     assert sweep["title"] == "damadics-bench sweep" and set(sweep["required"]) == {"id", "matrix", "template"}
-    res = runner.invoke(app, ["schema", "--kind", "map"])
+    cmap = json.loads(runner.invoke(app, ["schema", "--kind", "map"]).output)
+    assert cmap["title"] == "damadics-bench column map" and cmap["required"] == ["kind"]
+    assert set(cmap["$defs"]["SignalColumns"]["properties"]) == {"CV", "P1", "P2", "T1", "X", "F"}
+    res = runner.invoke(app, ["schema", "--kind", "trajectory"])
     assert res.exit_code == 2
