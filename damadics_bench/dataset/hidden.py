@@ -42,7 +42,7 @@ def write_key(key: dict, path: str | Path) -> str:
 
 
 def verify_key(key_path: str | Path, expected_sha256: str | None) -> dict:
-    """Read a key file after checking its SHA-256 against the one published in the dataset index."""
+    """The document of a key file, after checking its SHA-256 against the one published in the dataset index."""
     path = Path(key_path)
     try:
         data = path.read_bytes()
@@ -54,7 +54,4 @@ def verify_key(key_path: str | Path, expected_sha256: str | None) -> dict:
     if digest != expected_sha256:
         raise DatasetError(f"{path}: SHA-256 {digest[:16]}... does not match the dataset's published key hash "
                            f"{expected_sha256[:16]}...; this key does not belong to this dataset")
-    key = json.loads(data)
-    if key.get("schema") != KEY_SCHEMA:
-        raise DatasetError(f"{path}: key schema must be {KEY_SCHEMA!r}, found {key.get('schema')!r}")
-    return key
+    return json.loads(data)  # its format is checked by the reader (evaluate.data)

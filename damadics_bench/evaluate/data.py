@@ -12,34 +12,91 @@ import hashlib
 import os
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Literal, Optional
 
 import numpy as np
 import pandas as pd
 import pyarrow as pa
 import pyarrow.parquet as pq
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
 
+from .._validation import Number, fail, format_errors
 from ..dataset import INDEX_NAME, read_index, read_metadata
 from ..dataset.hidden import KEY_SCHEMA
 from ..errors import DatasetError, ScenarioError
 from ..faults import get_fault
 from ..signals import DETECTOR_COLUMNS, FAULT_STRENGTH, TIME
 
-__all__ = ["KEY_SCHEMA", "Dataset", "Run", "Truth", "load_dataset", "load_training", "read_frame",
+__all__ = ["KEY_SCHEMA", "Dataset", "Run", "Truth", "TrueFault", "load_dataset", "load_training", "read_frame",
            "read_scoring_inputs"]
+
+
+class TrueFault(BaseModel):
+    """A fault event as the scorer reads it back: from a run's provenance (the resolved scenario) or a key file.
+
+    Keys the scorer does not use are ignored; ``direction`` defaults to the fault's own.
+    """
+
+    model_config = ConfigDict(extra="ignore", frozen=True)
+
+    fault: str
+    start_s: Number
+    strength: Number = 1.0
+    development_s: Optional[Number] = None
+    direction: Optional[Literal[-1, 1]] = None
+    stop_s: Optional[Number] = None
+
+    @field_validator("fault")
+    @classmethod
+    def _known(cls, value: str) -> str:
+        try:
+            return get_fault(value).id
+        except ScenarioError as exc:
+            raise fail(str(exc)) from None
+
+    @property
+    def sign(self) -> int:
+        """The direction of the event: its own, or the fault's default."""
+        return self.direction or get_fault(self.fault).direction
+
+
+class _Zone(BaseModel):
+    model_config = ConfigDict(extra="ignore", frozen=True)
+
+    t_on_s: Optional[Number] = None
+    t_hor_s: Optional[Number] = None
+
+
+class _RunTruth(BaseModel):
+    """The part of a run's truth that is read back: its fault events and benchmark zone."""
+
+    model_config = ConfigDict(extra="ignore", frozen=True)
+
+    faults: list[TrueFault] = []
+    benchmark: _Zone = _Zone()
+
+
+class _KeyFile(BaseModel):
+    """The key file of a hidden dataset (what ``damadics generate --hidden`` writes)."""
+
+    model_config = ConfigDict(extra="ignore", frozen=True)
+
+    schema_: Literal[KEY_SCHEMA] = Field(alias="schema")
+    runs: dict[str, _RunTruth]
 
 
 @dataclass(frozen=True)
 class Truth:
     """What the scorer needs to know about a run: its fault events (in time order) and benchmark zone [s]."""
 
-    faults: tuple[dict, ...]
+    faults: tuple[TrueFault, ...]
     t_on_s: float | None
     t_hor_s: float | None
 
     @property
     def fault(self) -> str | None:
         """The (first) true fault id, None for a fault-free run."""
-        return self.faults[0]["fault"] if self.faults else None
+        return self.faults[0].fault if self.faults else None
 
 
 @dataclass(frozen=True)
@@ -119,22 +176,20 @@ def _run(directory: Path, rec: dict, hidden: bool, key_runs: dict | None, role: 
         raise DatasetError(f"{where} lacks the column(s) {', '.join(missing)}")
     if key_runs is not None:
         entry = key_runs[rec["run_id"]]
-        bench = entry.get("benchmark") or {}
-        truth = Truth(
-            faults=_faults(entry.get("faults") or [], f"key entry of run {rec['run_id']}"),
-            t_on_s=_first_number(bench.get("t_on_s"), rec.get("t_on_s")),
-            t_hor_s=_first_number(bench.get("t_hor_s"), rec.get("t_hor_s")),
-        )
+        truth = Truth(tuple(sorted(entry.faults, key=lambda e: e.start_s)),
+                      t_on_s=_first_number(entry.benchmark.t_on_s, rec.get("t_on_s")),
+                      t_hor_s=_first_number(entry.benchmark.t_hor_s, rec.get("t_hor_s")))
     elif hidden:
         truth = None
     else:
         scenario = meta.get("scenario") or {}
-        bench = scenario.get("benchmark") or {}
-        truth = Truth(
-            faults=_faults(scenario.get("faults") or [], where),
-            t_on_s=_first_number(rec.get("t_on_s"), bench.get("t_on_s")),
-            t_hor_s=_first_number(rec.get("t_hor_s"), bench.get("t_hor_s")),
-        )
+        try:
+            checked = _RunTruth.model_validate(scenario)
+        except ValidationError as exc:
+            raise DatasetError(format_errors(exc, "scenario in its metadata", _RunTruth, what=where)) from None
+        truth = Truth(tuple(sorted(checked.faults, key=lambda e: e.start_s)),
+                      t_on_s=_first_number(rec.get("t_on_s"), checked.benchmark.t_on_s),
+                      t_hor_s=_first_number(rec.get("t_hor_s"), checked.benchmark.t_hor_s))
     fault = rec.get("fault") or (truth.fault if truth is not None else None)
     return Run(str(rec["run_id"]), str(rec.get("scenario_id") or rec["run_id"]), fault, rec.get("mode"),
                rec.get("seed"), path, truth, key_runs is not None)
@@ -147,39 +202,19 @@ def _first_number(*values) -> float | None:
     return None
 
 
-def _faults(events: list, where: str) -> tuple[dict, ...]:
-    out = []
-    for i, ev in enumerate(events):
-        if not isinstance(ev, dict) or "fault" not in ev or not isinstance(ev.get("start_s"), (int, float)):
-            raise DatasetError(f"{where}: faults[{i}] must be a mapping with 'fault' and a numeric 'start_s'")
-        try:
-            fault = get_fault(ev["fault"])
-        except ScenarioError as exc:  # an unknown fault id
-            raise DatasetError(f"{where}: faults[{i}]: {exc}") from None
-        out.append({
-            "fault": fault.id,
-            "start_s": float(ev["start_s"]),
-            "strength": float(ev.get("strength", 1.0)),
-            "development_s": float(ev.get("development_s") or 0.0),
-            "direction": int(ev.get("direction") or fault.direction),
-            "stop_s": None if ev.get("stop_s") is None else float(ev["stop_s"]),
-        })
-    return tuple(sorted(out, key=lambda e: e["start_s"]))
-
-
-def _read_key(path: Path, index: dict, directory: Path) -> dict[str, dict]:
-    """The key's entry per run id, after checking its SHA-256 against the index (and its schema)."""
+def _read_key(path: Path, index: dict, directory: Path) -> dict[str, _RunTruth]:
+    """The key's entry per run id, after checking its SHA-256 against the index (and its format)."""
     from ..dataset.hidden import verify_key
 
     if not index.get("key_sha256"):
         raise DatasetError(f"dataset {directory} publishes no key_sha256 in its {INDEX_NAME}; --key is only for "
                            f"hidden datasets")
-    doc = verify_key(path, index["key_sha256"])
-    runs = doc.get("runs")
-    if not isinstance(runs, dict):
-        raise DatasetError(f"key file {path}: 'runs' must map run ids to their faults and benchmark zone")
+    try:
+        runs = _KeyFile.model_validate(verify_key(path, index["key_sha256"])).runs
+    except ValidationError as exc:
+        raise DatasetError(format_errors(exc, str(path), _KeyFile, what="key file")) from None
     for rec in index["runs"]:
-        if not isinstance(runs.get(rec["run_id"]), dict):
+        if rec["run_id"] not in runs:
             raise DatasetError(f"key file {path} has no entry for run {rec['run_id']!r} of dataset {directory}")
     return runs
 
@@ -206,7 +241,7 @@ def fault_strength(t: np.ndarray, faults) -> np.ndarray:
 
     fs = np.zeros(t.size)
     for ev in faults:
-        stop = FGEN_INFINITY if ev["stop_s"] is None else ev["stop_s"]
-        args = (ev["start_s"], ev["strength"], ev["development_s"], float(ev["direction"]), stop)
+        stop = FGEN_INFINITY if ev.stop_s is None else ev.stop_s
+        args = (ev.start_s, ev.strength, ev.development_s or 0.0, float(ev.sign), stop)
         fs += np.fromiter((fgen_strength(float(tk), *args) for tk in t), float, t.size)
     return fs

@@ -73,8 +73,8 @@ def score_run(t: np.ndarray, fault_strength: np.ndarray, decided: Mapping[str, n
         record["reasons"] = {}
     else:
         res = clean_indexes(t, fault_strength, dd, pid, cid, ffid, fv, t_on_s=t_on, t_hor_s=t_hor,
-                            t_from_s=first["start_s"] if first else None,
-                            t_to_s=first["stop_s"] if first else None)
+                            t_from_s=first.start_s if first else None,
+                            t_to_s=first.stop_s if first else None)
         record.update(res.values)
         record["reasons"] = dict(res.reasons)
     record.update(_events(t, dd, truth, t_on, t_hor))
@@ -86,7 +86,7 @@ def score_run(t: np.ndarray, fault_strength: np.ndarray, decided: Mapping[str, n
 def _events(t, dd, truth: Truth, t_on: float, t_hor: float) -> dict:
     episodes: list[list] = []
     for ev in truth.faults:
-        start, stop = ev["start_s"], ev["stop_s"]
+        start, stop = ev.start_s, ev.stop_s
         if not (t_on <= start < t_hor):
             continue
         if episodes and (episodes[-1][1] is None or start < episodes[-1][1]):
