@@ -8,7 +8,7 @@ from __future__ import annotations
 import types
 from typing import Annotated, Any, Union, get_args, get_origin
 
-from pydantic import AllowInfNan, BaseModel, Strict, ValidationError
+from pydantic import AllowInfNan, BaseModel, Strict, Tag, ValidationError
 from pydantic_core import PydanticCustomError
 
 from .errors import did_you_mean
@@ -53,6 +53,11 @@ def fail(msg: str, *field: str | int) -> PydanticCustomError:
     return PydanticCustomError("damadics", "{msg}", {"msg": msg, "field": tuple(field)})
 
 
+def unknown_key(key: str) -> PydanticCustomError:
+    """The error for a key that a validator finds unknown: rendered like pydantic's own, with a did-you-mean."""
+    return PydanticCustomError("extra_forbidden", "unknown key", {"field": (key,)})
+
+
 _EXPECTED = {
     "float_type": "must be a number",
     "float_parsing": "must be a number",
@@ -74,17 +79,26 @@ _BOUNDS = {"greater_than": ("gt", ">"), "greater_than_equal": ("ge", ">="), "les
 
 
 def _unwrap(tp):
+    """The type under Annotated and Optional (a union of several types is returned as it is)."""
     while True:
         origin = get_origin(tp)
         if origin is Annotated:
             tp = get_args(tp)[0]
         elif origin in (Union, types.UnionType):
             options = [a for a in get_args(tp) if a is not type(None) and get_args(a)[:1] != (None,)]
-            if not options:
-                return None
+            if len(options) != 1:
+                return tp if options else None
             tp = options[0]
         else:
             return tp
+
+
+def _tags(tp) -> dict[str, Any]:
+    """The members of a tagged union (pydantic ``Tag``) by tag; empty for any other type."""
+    if get_origin(tp) not in (Union, types.UnionType):
+        return {}
+    return {m.tag: get_args(option)[0] for option in get_args(tp) if get_origin(option) is Annotated
+            for m in get_args(option)[1:] if isinstance(m, Tag)}
 
 
 def _allowed_keys(root: type[BaseModel], loc: tuple) -> list[str]:
@@ -92,14 +106,28 @@ def _allowed_keys(root: type[BaseModel], loc: tuple) -> list[str]:
     tp = root
     for part in loc:
         tp = _unwrap(tp)
-        if isinstance(tp, type) and issubclass(tp, BaseModel) and isinstance(part, str) and part in tp.model_fields:
+        if isinstance(part, str) and part in _tags(tp):
+            tp = _tags(tp)[part]
+        elif isinstance(tp, type) and issubclass(tp, BaseModel) and isinstance(part, str) and part in tp.model_fields:
             tp = tp.model_fields[part].annotation
         elif get_origin(tp) in (list, tuple) and isinstance(part, int):
             tp = get_args(tp)[0]
         else:
             return []
     tp = _unwrap(tp)
+    if _tags(tp):  # a mapping named by its kind: the keys are the tags
+        return list(_tags(tp))
     return list(tp.model_fields) if isinstance(tp, type) and issubclass(tp, BaseModel) else []
+
+
+def _shown(loc: tuple) -> tuple:
+    """The location as the file reads: a tagged union puts its tag in the location, and the tag of a one-key
+    mapping named by its kind (``{sine: {...}}``) is the key that follows it, so it is shown once."""
+    out: list = []
+    for part in loc:
+        if not (out and isinstance(part, str) and part == out[-1]):
+            out.append(part)
+    return tuple(out)
 
 
 def _path(loc) -> str:
@@ -111,9 +139,10 @@ def _path(loc) -> str:
 
 def _message(err: dict, root: type[BaseModel]) -> tuple[tuple, str]:
     """(location, message) of one pydantic error."""
-    kind, loc, ctx, found = err["type"], tuple(err["loc"]), err.get("ctx") or {}, err.get("input")
+    kind, ctx, found = err["type"], err.get("ctx") or {}, err.get("input")
+    loc = tuple(err["loc"]) + tuple(ctx.get("field", ()))
     if kind == "damadics":
-        return loc + tuple(ctx.get("field", ())), ctx["msg"]
+        return loc, ctx["msg"]
     if kind == "missing":
         return loc, "is required"
     if kind == "extra_forbidden":
@@ -146,7 +175,7 @@ def format_errors(exc: ValidationError, source: str, root: type[BaseModel], what
     lines = []
     for err in errors:
         loc, msg = _message(err, root)
-        path = _path(loc)
+        path = _path(_shown(loc))
         sep = " " if msg.startswith(("must ", "is ")) else ": "
         line = f"{what} {source}: {path}{sep}{msg}" if path else f"{what} {source}: {msg}"
         if line not in lines:

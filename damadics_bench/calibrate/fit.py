@@ -59,6 +59,48 @@ class Problem:
     token: str = field(default_factory=lambda: uuid.uuid4().hex)  # identifies the problem in worker processes
 
 
+@dataclass(frozen=True)
+class Fit:
+    """Effect parameters fitted on the fit window."""
+
+    values: dict[str, dict[str, float]]  # effect -> parameter -> value (the held effects included)
+    objective: float  # J of the module docstring: 0 for the reference model, lower is better
+    mse_fit: dict[str, float]  # per signal, fit window [%^2]
+    evaluations: int  # model runs spent
+
+
+@dataclass(frozen=True)
+class Candidate(Fit):
+    """A fit judged on the held-out window."""
+
+    held: dict[str, dict] = field(default_factory=dict)  # per signal, error measures (residuals.error_stats)
+    ratio: float = 1.0  # held-out error ratio (held_ratio)
+    aic: float = math.nan
+    bic: float = math.nan
+    effect: str = ""  # the effect this candidate adds
+    time_s: float = 0.0  # time spent fitting and judging it
+    worker: int | None = None  # the process that did
+
+
+@dataclass(frozen=True)
+class Step:
+    """One decision of the greedy selection."""
+
+    effect: str
+    accepted: bool
+    reason: str
+    ratio: float | None = None
+    delta_bic: float | None = None
+    time_s: float | None = None
+
+
+@dataclass(frozen=True)
+class Selection:
+    values: dict[str, dict[str, float]]  # the chosen effects' parameters, in the order they were added
+    steps: tuple[Step, ...]
+    final: Candidate | None  # the chosen combination judged on the held-out window (None: nothing chosen)
+
+
 #: Nelder-Mead stops when the simplex spans less than 0.5 % of every parameter's range and the objective varies by
 #: less than 0.01 % of mean-square error across it.
 XATOL, FATOL = 5e-3, 1e-4
@@ -155,7 +197,7 @@ def held_ratio(stats: dict, ref_rms: dict) -> float:
     return float(math.exp(sum(logs) / len(logs)))
 
 
-def fit(ev: Evaluator, names, *, fixed=None, start=None, screen=True, step=0.2) -> dict:
+def fit(ev: Evaluator, names, *, fixed=None, start=None, screen=True, step=0.2) -> Fit:
     """Fit the parameters of effects ``names`` (others in ``fixed`` held) on the fit window.
 
     Parameters in :data:`ON_SAMPLE_GRID` are profiled: with ``screen`` every multiple of the record's sample time
@@ -202,8 +244,7 @@ def fit(ev: Evaluator, names, *, fixed=None, start=None, screen=True, step=0.2) 
         if j < best_j:
             best_u, best_j = u, j
     j, mse, _ = cache[tuple(np.round(np.clip(best_u, 0.0, 1.0), 6))]
-    values = {**fixed, **space.values(best_u)}
-    return {"values": values, "objective": j, "mse_fit": mse, "evaluations": len(cache)}
+    return Fit(values={**fixed, **space.values(best_u)}, objective=j, mse_fit=mse, evaluations=len(cache))
 
 
 def _search(f, r, base, free, *, screen, step):
@@ -245,41 +286,50 @@ def _search(f, r, base, free, *, screen, step):
     return full(best_v), best_j
 
 
-def evaluate_candidate(ev: Evaluator, names, fit_result: dict, k_total: int) -> dict:
-    stats, res, ratio = ev.held_out(fit_result["values"])
-    info = ev.information(fit_result["mse_fit"], k_total)
-    return {**fit_result, "held": stats, "ratio": ratio, **info, "residuals": res}
+def evaluate_candidate(ev: Evaluator, fitted: Fit, k_total: int, **labels) -> Candidate:
+    """``fitted`` judged on the held-out window, with AIC and BIC for ``k_total`` parameters."""
+    stats, _res, ratio = ev.held_out(fitted.values)
+    info = ev.information(fitted.mse_fit, k_total)
+    return Candidate(**vars(fitted), held=stats, ratio=ratio, aic=info["aic"], bic=info["bic"], **labels)
 
 
 # -- candidates in worker processes ------------------------------------------------------------------------------
 
-_WORKER: dict = {}
+_evaluator: Evaluator | None = None  # the worker process's evaluator, built by its initializer
 
 
-def _evaluator(problem: Problem) -> Evaluator:
-    """The worker's evaluator of ``problem`` (built once per problem and process)."""
-    if _WORKER.get("token") != problem.token:
-        _WORKER.update(token=problem.token, ev=Evaluator(problem))
-    return _WORKER["ev"]
+def _start_worker(problem: Problem) -> None:
+    """Executor initializer: build the worker's evaluator once (the record and its model terms)."""
+    global _evaluator
+    _evaluator = Evaluator(problem)
 
 
-def _fit_one(problem: Problem, name: str) -> dict:
-    ev = _evaluator(problem)
+def _worker_evaluator(problem: Problem) -> Evaluator:
+    """The evaluator of this process: the initializer's, or (run in the calling process) a new one."""
+    return _evaluator if _evaluator is not None and _evaluator.problem.token == problem.token else Evaluator(problem)
+
+
+def _fit_one(problem: Problem, name: str) -> Candidate:
+    return _fit_with(_worker_evaluator(problem), name)
+
+
+def _fit_with(ev: Evaluator, name: str) -> Candidate:
     t0 = time.perf_counter()
-    result = evaluate_candidate(ev, [name], fit(ev, [name]), len(get_effect(name).parameters))
-    result.pop("residuals")
-    result["effect"] = name
-    result["fit_time_s"] = time.perf_counter() - t0
-    result["worker"] = os.getpid()
-    return result
+    fitted = fit(ev, [name])
+    return evaluate_candidate(ev, fitted, len(get_effect(name).parameters), effect=name,
+                              time_s=time.perf_counter() - t0, worker=os.getpid())
 
 
-def worker_pool(jobs: int | None = None) -> ProcessPoolExecutor:
-    """Processes for the candidate fits, started with 'spawn' (safe with numba and threads); reusable."""
-    return ProcessPoolExecutor(max_workers=max(1, jobs or os.cpu_count() or 1), mp_context=get_context("spawn"))
+def worker_pool(jobs: int | None = None, problem: Problem | None = None) -> ProcessPoolExecutor:
+    """Processes for the candidate fits, started with 'spawn' (safe with numba and threads). With ``problem``, each
+    builds that problem's evaluator once, at its start; a pool without one (kept for several calibrations) builds
+    an evaluator per task."""
+    init = {"initializer": _start_worker, "initargs": (problem,)} if problem is not None else {}
+    return ProcessPoolExecutor(max_workers=max(1, jobs or os.cpu_count() or 1), mp_context=get_context("spawn"),
+                               **init)
 
 
-def fit_candidates(problem: Problem, names=None, jobs: int | None = None, executor=None) -> list[dict]:
+def fit_candidates(problem: Problem, names=None, jobs: int | None = None, executor=None) -> list[Candidate]:
     """Fit every candidate effect on its own, in ``jobs`` processes (or on ``executor``), and rank them."""
     names = list(names or [e.name for e in EFFECTS])
     # the costliest (most parameters) first, so the processes finish together
@@ -288,50 +338,51 @@ def fit_candidates(problem: Problem, names=None, jobs: int | None = None, execut
     if executor is not None:
         results = list(executor.map(_fit_one, [problem] * len(order), order))
     elif jobs == 1:
-        results = [_fit_one(problem, n) for n in order]
+        ev = Evaluator(problem)
+        results = [_fit_with(ev, n) for n in order]
     else:
-        with worker_pool(jobs) as pool:
+        with worker_pool(jobs, problem) as pool:
             results = list(pool.map(_fit_one, [problem] * len(order), order))
     return rank(results)
 
 
-def rank(results: list[dict]) -> list[dict]:
-    return sorted(results, key=lambda r: (r["ratio"], r["bic"]))
+def rank(results: list[Candidate]) -> list[Candidate]:
+    return sorted(results, key=lambda r: (r.ratio, r.bic))
 
 
-def improves(trial: dict, current: dict, margin: float = MARGIN) -> tuple[bool, str]:
+def improves(trial: Candidate, current: Candidate, margin: float = MARGIN) -> tuple[bool, str]:
     """Whether ``trial`` beats ``current`` by the selection's margins with physically plausible parameters, and
     the numbers that decided it. A fit that pushes a parameter onto a bound of its range (other than its off value)
     is not plausible: the data asked for more than the effect can give, so the effect would stand in for something
     else, and it is not selected however much it lowers the error."""
-    drop = max(current["held"][s]["rms"] - trial["held"][s]["rms"] for s in OUTPUT_SIGNALS)
-    pushed = [f"{name}.{p}" for name, values in trial["values"].items()
+    drop = max(current.held[s]["rms"] - trial.held[s]["rms"] for s in OUTPUT_SIGNALS)
+    pushed = [f"{name}.{p}" for name, values in trial.values.items()
               for p in get_effect(name).pushed_to_bound(values)]
-    ok = (trial["ratio"] <= current["ratio"] * (1.0 - margin) and drop >= ABS_MARGIN_PCT
-          and trial["bic"] < current["bic"] and not pushed)
-    why = (f"held-out ratio {current['ratio']:.3f} -> {trial['ratio']:.3f} (needs <= "
-           f"{current['ratio'] * (1 - margin):.3f}), largest RMS drop {drop:+.3f} % (needs >= "
-           f"{ABS_MARGIN_PCT:g}), BIC {trial['bic'] - current['bic']:+.1f}")
+    ok = (trial.ratio <= current.ratio * (1.0 - margin) and drop >= ABS_MARGIN_PCT
+          and trial.bic < current.bic and not pushed)
+    why = (f"held-out ratio {current.ratio:.3f} -> {trial.ratio:.3f} (needs <= "
+           f"{current.ratio * (1 - margin):.3f}), largest RMS drop {drop:+.3f} % (needs >= "
+           f"{ABS_MARGIN_PCT:g}), BIC {trial.bic - current.bic:+.1f}")
     if pushed:
         why += f"; {', '.join(pushed)} on a bound of its range (needs none)"
     return ok, why
 
 
-def _trial(problem: Problem, name: str, chosen: dict, start: dict) -> dict:
+def _trial(problem: Problem, name: str, chosen: dict, start: dict) -> Candidate:
     """Effect ``name`` fitted with the ``chosen`` effects held, judged on the held-out window (in a worker)."""
-    ev = _evaluator(problem)
+    return _trial_with(_worker_evaluator(problem), name, chosen, start)
+
+
+def _trial_with(ev: Evaluator, name: str, chosen: dict, start: dict) -> Candidate:
     t0 = time.perf_counter()
-    names = [*chosen, name]
-    k = sum(len(get_effect(n).parameters) for n in names)
-    result = evaluate_candidate(ev, names, fit(ev, [name], fixed=chosen, start={name: start}, screen=False,
-                                               step=0.1), k)
-    result.pop("residuals")
-    result["time_s"] = time.perf_counter() - t0
-    return result
+    k = sum(len(get_effect(n).parameters) for n in [*chosen, name])
+    fitted = fit(ev, [name], fixed=chosen, start={name: start}, screen=False, step=0.1)
+    return evaluate_candidate(ev, fitted, k, effect=name, time_s=time.perf_counter() - t0)
 
 
-def select(problem: Problem, ranking: list[dict], reference: dict, margin: float = MARGIN, executor=None) -> dict:
-    """Greedy combination of the ranked candidates; returns the chosen values, the steps and the final state.
+def select(problem: Problem, ranking: list[Candidate], reference: Candidate, margin: float = MARGIN,
+           executor=None) -> Selection:
+    """Greedy combination of the ranked candidates, measured against the ``reference`` model.
 
     Only candidates that improved on their own (by the margins of :func:`improves`) are tried. The best is kept
     and refitted (Gauss-Newton), so that a trial is never credited with what a better fit of the effects already
@@ -340,60 +391,63 @@ def select(problem: Problem, ranking: list[dict], reference: dict, margin: float
     error most is kept if it passes the margins, everything kept is refitted jointly, and the next round starts.
     """
     ev = Evaluator(problem)
-    steps = []
-    base = {"ratio": 1.0, "bic": reference["bic"], "held": reference["held"]}
+    steps: list[Step] = []
     useful = []
     for cand in ranking:
-        ok, why = improves(cand, base, margin)
+        ok, why = improves(cand, reference, margin)
         if ok:
             useful.append(cand)
         else:
-            steps.append({"effect": cand["effect"], "accepted": False, "reason": f"on its own: {why}"})
+            steps.append(Step(cand.effect, False, f"on its own: {why}"))
     if not useful:
-        return {"values": {}, "steps": steps, "final": {"ratio": 1.0, "values": {}}}
+        return Selection(values={}, steps=tuple(steps), final=None)
     t0 = time.perf_counter()
     first = useful[0]
-    current = _refit(ev, [first["effect"]], first["values"], first)
-    steps.append({"effect": first["effect"], "accepted": True, "ratio": current["ratio"],
-                  "delta_bic": current["bic"] - reference["bic"], "time_s": time.perf_counter() - t0,
-                  "reason": f"best candidate on its own: {improves(first, base, margin)[1]}; "
-                            f"refitted (Gauss-Newton): ratio {current['ratio']:.3f}"})
+    current = _refit(ev, [first.effect], first.values, first)
+    steps.append(Step(first.effect, True, f"best candidate on its own: {improves(first, reference, margin)[1]}; "
+                                          f"refitted (Gauss-Newton): ratio {current.ratio:.3f}",
+                      ratio=current.ratio, delta_bic=current.bic - reference.bic, time_s=time.perf_counter() - t0))
     pending = useful[1:]
     while pending:
-        chosen = current["values"]
-        args = ([problem] * len(pending), [c["effect"] for c in pending], [chosen] * len(pending),
-                [c["values"][c["effect"]] for c in pending])
-        trials = list(executor.map(_trial, *args)) if executor is not None else list(map(_trial, *args))
+        chosen = current.values
+        args = ([c.effect for c in pending], [chosen] * len(pending), [c.values[c.effect] for c in pending])
+        if executor is not None:
+            trials = list(executor.map(_trial, [problem] * len(pending), *args))
+        else:
+            trials = list(map(_trial_with, [ev] * len(pending), *args))
         verdicts = [improves(trial, current, margin) for trial in trials]
         passing = [i for i, (ok, _) in enumerate(verdicts) if ok]
-        best = min(passing, key=lambda i: trials[i]["ratio"]) if passing else None
+        best = min(passing, key=lambda i: trials[i].ratio) if passing else None
+        if best is not None:
+            t0 = time.perf_counter()
+            refitted = _refit(ev, list(trials[best].values), trials[best].values, trials[best])
+            refit_s = time.perf_counter() - t0
         for i, (cand, trial) in enumerate(zip(pending, trials)):
             ok, why = verdicts[i]
-            note = "" if i == best or not ok else f"; passes, but {pending[best]['effect']} does better"
-            steps.append({"effect": cand["effect"], "accepted": i == best, "ratio": trial["ratio"],
-                          "delta_bic": trial["bic"] - current["bic"], "time_s": trial["time_s"],
-                          "reason": f"added to {'+'.join(chosen)}: {why}{note}"})
+            reason = f"added to {'+'.join(chosen)}: {why}"
+            if i == best:
+                reason += f"; all refitted jointly: ratio {refitted.ratio:.3f}"
+            elif ok:
+                reason += f"; passes, but {pending[best].effect} does better"
+            steps.append(Step(cand.effect, i == best, reason, ratio=trial.ratio, delta_bic=trial.bic - current.bic,
+                              time_s=trial.time_s + (refit_s if i == best else 0.0)))
         if best is None:
             break
-        t0 = time.perf_counter()
-        current = _refit(ev, list(trials[best]["values"]), trials[best]["values"], trials[best])
-        step = next(st for st in reversed(steps) if st["effect"] == pending[best]["effect"])
-        step["reason"] += f"; all refitted jointly: ratio {current['ratio']:.3f}"
-        step["time_s"] += time.perf_counter() - t0
+        current = refitted
         pending = [c for i, c in enumerate(pending) if i != best]
-    return {"values": {n: dict(v) for n, v in current["values"].items()}, "steps": steps, "final": current}
+    return Selection(values={n: dict(v) for n, v in current.values.items()}, steps=tuple(steps), final=current)
 
 
-def _refit(ev: Evaluator, names, start, previous: dict) -> dict:
+def _refit(ev: Evaluator, names, start, previous: Candidate) -> Candidate:
     """Joint refit of ``names`` from ``start`` (Gauss-Newton); the previous state if it is not better."""
     k = sum(len(get_effect(n).parameters) for n in names)
     result = polish(ev, names, start)
-    if result["objective"] >= previous["objective"]:
+    if result.objective >= previous.objective:
         return previous
-    return evaluate_candidate(ev, names, result, k)
+    return evaluate_candidate(ev, result, k, effect=previous.effect)
 
 
-def polish(ev: Evaluator, names, start, *, iterations: int = 6) -> dict:
+def polish(ev: Evaluator, names, start, *, iterations: int = 6) -> Fit:
     """A few bounded Gauss-Newton steps (scipy least_squares, 'trf') from ``start`` on the fit-window residuals,
     each signal scaled by its RMS at the start, so that the sum of squares is the objective's local quadratic form.
     Long correlated valleys (kvs against the exponent, gain against supply) are where Nelder-Mead crawls."""
@@ -414,12 +468,11 @@ def polish(ev: Evaluator, names, start, *, iterations: int = 6) -> dict:
         seen[tuple(np.round(v, 9))] = mse
         return np.concatenate([e[s] * scale[s] for s in OUTPUT_SIGNALS])
 
-    best = {"values": space.values(u0), "mse_fit": mse0, "objective": ev.objective(mse0)}
+    values, mse = space.values(u0), mse0
     if free:
         sol = least_squares(fun, u0[free], bounds=(0.0, 1.0), method="trf", diff_step=2e-3, x_scale=1.0,
                             max_nfev=iterations)
-        mse = seen.get(tuple(np.round(sol.x, 9))) or ev.fit_mse(space.values(unit(sol.x)))
-        if ev.objective(mse) < best["objective"]:
-            best = {"values": space.values(unit(sol.x)), "mse_fit": mse, "objective": ev.objective(mse)}
-    best["evaluations"] = len(seen) + 1
-    return best
+        mse1 = seen.get(tuple(np.round(sol.x, 9))) or ev.fit_mse(space.values(unit(sol.x)))
+        if ev.objective(mse1) < ev.objective(mse):
+            values, mse = space.values(unit(sol.x)), mse1
+    return Fit(values=values, objective=ev.objective(mse), mse_fit=mse, evaluations=len(seen) + 1)

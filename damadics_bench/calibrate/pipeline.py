@@ -8,63 +8,75 @@ import time
 from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass, field
 
+import numpy as np
+
 from ..effects import EFFECTS, CalibratedModel, get_effect, with_effects
 from ..errors import DamadicsError, InputDataError
 from ..physics.parameters import get_model
 from .diagnose import diagnose
-from .fit import (
-    MARGIN,
-    Evaluator,
-    Problem,
-    fit_candidates,
-    select,
-    worker_pool,
-)
+from .fit import MARGIN, Candidate, Evaluator, Problem, Selection, fit_candidates, select, worker_pool
 from .records import OUTPUT_SIGNALS, Record
 from .residuals import Windows, residuals, simulate_record, split_windows, window_stats
 
 STARTUP_S = 60.0
 
 
-@dataclass
+@dataclass(frozen=True)
+class Assessment:
+    """One model against the record: its outputs, residuals, error measures and the diagnosis of its residuals."""
+
+    outputs: dict[str, np.ndarray]  # model X and F over the whole record (span units)
+    residuals: dict[str, np.ndarray]  # measured - model [% of span]
+    held: dict[str, dict]  # per signal, error measures on the held-out window (residuals.error_stats)
+    fit: dict[str, dict]  # ... on the fit window
+    diagnosis: dict  # of the residuals (diagnose.diagnose): reference model on the fit window, calibrated on the
+    # held-out window
+
+
+@dataclass(frozen=True)
 class Calibration:
     record: Record
     windows: Windows
     base: str
-    before: dict  # held-out window error measures of the reference model
-    after: dict  # ... of the calibrated model
-    before_fit: dict  # fit window
-    after_fit: dict
-    model_before: dict  # model outputs over the whole record (span units)
-    model_after: dict
-    res_before: dict  # residuals [% of span]
-    res_after: dict
-    diagnosis_before: dict  # fit window, reference model
-    diagnosis_after: dict  # held-out window, calibrated model
-    ranking: list
-    selection: dict
-    selected: list
-    parameters: dict
+    reference: Assessment  # the base model
+    calibrated: Assessment  # the base model with the selected effects
+    ranking: tuple[Candidate, ...]  # each effect fitted alone, best first
+    selection: Selection
     model: CalibratedModel
+    reference_fit: Candidate  # the base model's scores (BIC on the fit window)
     timing: dict = field(default_factory=dict)
     margin: float = MARGIN
-    reference_bic: float = float("nan")  # BIC of the reference model on the fit window
+
+    @property
+    def selected(self) -> list[str]:
+        """The selected effects, in the order the greedy selection added them."""
+        return list(self.model.effects)
 
     def residual_summary(self) -> dict:
         """What the calibrated model leaves on the held-out window: whiteness, spectral lines, unexplained parts."""
-        sig = self.diagnosis_after["signals"]
+        diagnosis = self.calibrated.diagnosis
+        sig = diagnosis["signals"]
         lb = {s: {k: sig[s]["whiteness"][k] for k in ("q", "lags", "p_value", "white")} for s in OUTPUT_SIGNALS}
         peaks = [{"signal": p["signal"], "frequency_hz": p["frequency_hz"], "rms": p["rms"],
                   "ratio": p["ratio"], "in_inputs": p.get("in_inputs", False)}
                  for s in OUTPUT_SIGNALS for p in sig[s]["peaks"]]
         peaks.sort(key=lambda p: -p["rms"])
-        found = {f["id"]: f for f in self.diagnosis_after["findings"]}
+        found = {f["id"]: f for f in diagnosis["findings"]}
         bands = [{"signal": s, **{k: sig[s]["band"][k] for k in ("frequency_hz", "from_hz", "to_hz", "rms", "share")}}
                  for s in OUTPUT_SIGNALS if sig[s]["band"] and found[f"{s}_band"]["significant"]]
-        unexplained = [f for f in self.diagnosis_after["findings"] if f["significant"] and f["id"] != "valve_alone"]
+        unexplained = [f for f in diagnosis["findings"] if f["significant"] and f["id"] != "valve_alone"]
         return {"window": "held-out", "white": all(lb[s]["white"] for s in OUTPUT_SIGNALS),
                 "statistic": {s: lb[s]["q"] for s in OUTPUT_SIGNALS}, "ljung_box": lb, "peaks": peaks,
                 "bands": bands, "unexplained": unexplained}
+
+
+def _assess(record: Record, windows: Windows, params, diagnosis_window: str, outputs=None) -> Assessment:
+    outputs = simulate_record(record, params) if outputs is None else outputs
+    res = residuals(record, outputs)
+    masks = {w: {s: windows.mask(record, w, s) for s in OUTPUT_SIGNALS} for w in ("fit", "held")}
+    stats = {w: {s: window_stats(res, masks[w][s])[s] for s in OUTPUT_SIGNALS} for w in masks}
+    return Assessment(outputs=outputs, residuals=res, held=stats["held"], fit=stats["fit"],
+                      diagnosis=diagnose(record, outputs, res, masks[diagnosis_window], params))
 
 
 def calibrate(record: Record, *, fit_fraction: float = 0.5, jobs: int | None = None, effects=None,
@@ -81,26 +93,21 @@ def calibrate(record: Record, *, fit_fraction: float = 0.5, jobs: int | None = N
         get_effect(name)
     windows = split_windows(record, fit_fraction, startup_s=startup_s)
     params0 = get_model(base)
-    model_before = simulate_record(record, params0)
-    res_before = residuals(record, model_before)
-    fit_mask = {s: windows.mask(record, "fit", s) for s in OUTPUT_SIGNALS}
-    held_mask = {s: windows.mask(record, "held", s) for s in OUTPUT_SIGNALS}
-    before = {s: window_stats(res_before, held_mask[s])[s] for s in OUTPUT_SIGNALS}
-    before_fit = {s: window_stats(res_before, fit_mask[s])[s] for s in OUTPUT_SIGNALS}
+    ref = _assess(record, windows, params0, "fit")
     for s in OUTPUT_SIGNALS:
-        if before[s]["rms"] == 0.0 or before_fit[s]["rms"] == 0.0:
+        if ref.held[s]["rms"] == 0.0 or ref.fit[s]["rms"] == 0.0:
             raise InputDataError(f"record {record.source}: measured {s} equals the model exactly; "
                                  f"there is nothing to calibrate")
     problem = Problem(record=record, windows=windows, base=base,
-                      ref_mse_fit={s: before_fit[s]["rms"] ** 2 for s in OUTPUT_SIGNALS},
-                      ref_rms_held={s: before[s]["rms"] for s in OUTPUT_SIGNALS})
-    ev = Evaluator(problem)
-    reference = {"bic": ev.information(problem.ref_mse_fit, 0)["bic"], "held": before}
-    diagnosis_before = diagnose(record, model_before, res_before, fit_mask, params0)
+                      ref_mse_fit={s: ref.fit[s]["rms"] ** 2 for s in OUTPUT_SIGNALS},
+                      ref_rms_held={s: ref.held[s]["rms"] for s in OUTPUT_SIGNALS})
+    info = Evaluator(problem).information(problem.ref_mse_fit, 0)
+    reference = Candidate(values={}, objective=0.0, mse_fit=problem.ref_mse_fit, evaluations=1, held=ref.held,
+                          ratio=1.0, aic=info["aic"], bic=info["bic"])
 
     t_fit = time.perf_counter()
     n_jobs = max(1, min(jobs or os.cpu_count() or 1, len(names)))
-    own_pool = worker_pool(n_jobs) if executor is None and n_jobs > 1 else None
+    own_pool = worker_pool(n_jobs, problem) if executor is None and n_jobs > 1 else None
     pool = executor if executor is not None else own_pool
     try:
         ranking = fit_candidates(problem, names, jobs=n_jobs, executor=pool)
@@ -115,24 +122,14 @@ def calibrate(record: Record, *, fit_fraction: float = 0.5, jobs: int | None = N
             own_pool.shutdown()
     t_done = time.perf_counter()
 
-    values = selection["values"]
-    selected = list(values)  # in the order the greedy selection added them
+    values = selection.values
     params1 = with_effects(params0, values)
-    model_after = simulate_record(record, params1) if values else model_before
-    res_after = residuals(record, model_after)
-    after = {s: window_stats(res_after, held_mask[s])[s] for s in OUTPUT_SIGNALS}
-    after_fit = {s: window_stats(res_after, fit_mask[s])[s] for s in OUTPUT_SIGNALS}
-    diagnosis_after = diagnose(record, model_after, res_after, held_mask, params1)
-    stem = model_id or f"{record.map_id}-calibrated"
-    model = CalibratedModel(id=stem, base=base, effects={n: dict(values[n]) for n in selected})
+    calibrated = _assess(record, windows, params1, "held", outputs=None if values else ref.outputs)
+    model = CalibratedModel(id=model_id or f"{record.map_id}-calibrated", base=base,
+                            effects={n: dict(v) for n, v in values.items()})
     timing = {"total_s": time.perf_counter() - t_start, "candidates_s": t_select - t_fit,
               "selection_s": t_done - t_select,
               "jobs": getattr(executor, "_max_workers", None) if executor is not None else n_jobs}
-    return Calibration(record=record, windows=windows, base=base, before=before, after=after,
-                       before_fit=before_fit, after_fit=after_fit, model_before=model_before,
-                       model_after=model_after, res_before=res_before, res_after=res_after,
-                       diagnosis_before=diagnosis_before, diagnosis_after=diagnosis_after, ranking=ranking,
-                       selection=selection, selected=selected, parameters={n: values[n] for n in selected},
-                       model=model, timing=timing, margin=margin,
-                       reference_bic=reference["bic"])
-
+    return Calibration(record=record, windows=windows, base=base, reference=ref, calibrated=calibrated,
+                       ranking=tuple(ranking), selection=selection, model=model, reference_fit=reference,
+                       timing=timing, margin=margin)

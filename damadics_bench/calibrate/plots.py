@@ -41,9 +41,9 @@ def plot_all(cal, out_dir: Path) -> dict[str, str]:
     for row, s in enumerate(OUTPUT_SIGNALS):
         for ax, part in ((axes[row, 0], slice(None)), (axes[row, 1], zoom)):
             ax.plot(t[part], cal.record.outputs[s][part], color="k", lw=0.7, label="measured")
-            ax.plot(t[part], cal.model_before[s][part], color="tab:red", lw=0.7, alpha=0.8,
+            ax.plot(t[part], cal.reference.outputs[s][part], color="tab:red", lw=0.7, alpha=0.8,
                     label=f"model before ({cal.base})")
-            ax.plot(t[part], cal.model_after[s][part], color="tab:blue", lw=0.7, alpha=0.8,
+            ax.plot(t[part], cal.calibrated.outputs[s][part], color="tab:blue", lw=0.7, alpha=0.8,
                     label="model after calibration")
         axes[row, 0].set_ylabel(_LABEL[s])
         _split(axes[row, 0], cal)
@@ -56,8 +56,8 @@ def plot_all(cal, out_dir: Path) -> dict[str, str]:
 
     fig, axes = plt.subplots(2, 1, figsize=(11, 6.5), sharex=True)
     for ax, s in zip(axes, OUTPUT_SIGNALS):
-        ax.plot(t, cal.res_before[s], color="tab:red", lw=0.6, label="before")
-        ax.plot(t, cal.res_after[s], color="tab:blue", lw=0.6, alpha=0.8, label="after")
+        ax.plot(t, cal.reference.residuals[s], color="tab:red", lw=0.6, label="before")
+        ax.plot(t, cal.calibrated.residuals[s], color="tab:blue", lw=0.6, alpha=0.8, label="after")
         ax.axhline(0, color="k", lw=0.5)
         ax.set_ylabel(f"{s} residual [% of span]")
         _split(ax, cal)
@@ -73,8 +73,8 @@ def plot_all(cal, out_dir: Path) -> dict[str, str]:
     cv = cal.record.inputs["CV"][seg]
     fig, axes = plt.subplots(1, 3, figsize=(13, 4.6), sharex=True, sharey=True)
     for ax, (x, color, title) in zip(axes, ((cal.record.outputs["X"], "k", "measured"),
-                                            (cal.model_before["X"], "tab:red", f"model before ({cal.base})"),
-                                            (cal.model_after["X"], "tab:blue", "model after calibration"))):
+                                            (cal.reference.outputs["X"], "tab:red", f"model before ({cal.base})"),
+                                            (cal.calibrated.outputs["X"], "tab:blue", "model after calibration"))):
         ax.plot(cv, x[seg], color=color, lw=0.7, marker=".", ms=2)
         lo, hi = float(np.nanmin(cv)), float(np.nanmax(cv))
         ax.plot([lo, hi], [lo, hi], color="0.5", lw=0.8, ls=":")
@@ -86,10 +86,10 @@ def plot_all(cal, out_dir: Path) -> dict[str, str]:
 
     fig, axes = plt.subplots(2, 1, figsize=(9, 6.5), sharex=True)
     for ax, s in zip(axes, OUTPUT_SIGNALS):
-        for res, color, label in ((cal.res_before, "tab:red", "before"), (cal.res_after, "tab:blue", "after")):
+        for res, color, label in ((cal.reference.residuals, "tab:red", "before"), (cal.calibrated.residuals, "tab:blue", "after")):
             f, p = spectrum(np.where(held, res[s], np.nan), cal.record.sample_time_s)
             ax.semilogy(f[1:], p[1:], color=color, lw=0.8, label=label)
-        for pk in cal.diagnosis_after["signals"][s]["peaks"]:
+        for pk in cal.calibrated.diagnosis["signals"][s]["peaks"]:
             ax.axvline(pk["frequency_hz"], color="tab:green", lw=0.8, ls="--")
         ax.set_ylabel(f"{s} residual PSD [%²/Hz]")
     axes[0].legend(fontsize=8)

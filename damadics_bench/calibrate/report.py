@@ -4,9 +4,10 @@ from __future__ import annotations
 
 import json
 import math
-import os
+from dataclasses import asdict
 from pathlib import Path
 
+from .._files import atomic_write_text
 from .._text import jsonable, markdown_table
 from ..effects import get_effect, write_model_file
 from ..errors import InputDataError
@@ -29,17 +30,18 @@ def report_dict(cal, model_file: str = "model.yaml", figures: dict | None = None
     rec, w = cal.record, cal.windows
     ranking = []
     for i, r in enumerate(cal.ranking, start=1):
-        params = r["values"][r["effect"]]
+        params = r.values[r.effect]
         ranking.append({
-            "rank": i, "effect": r["effect"], "parameters": params,
-            "rms_X": r["held"]["X"]["rms"], "rms_F": r["held"]["F"]["rms"],
-            "held_out_ratio": r["ratio"], "bic": r["bic"], "aic": r["aic"], "k": len(params),
-            "fit_rms_X": math.sqrt(r["mse_fit"]["X"]), "fit_rms_F": math.sqrt(r["mse_fit"]["F"]),
-            "evaluations": r["evaluations"], "fit_time_s": r["fit_time_s"],
-            "within_bounds": _within_bounds(r["effect"], params),
-            "at_bound": get_effect(r["effect"]).pushed_to_bound(params),
+            "rank": i, "effect": r.effect, "parameters": params,
+            "rms_X": r.held["X"]["rms"], "rms_F": r.held["F"]["rms"],
+            "held_out_ratio": r.ratio, "bic": r.bic, "aic": r.aic, "k": len(params),
+            "fit_rms_X": math.sqrt(r.mse_fit["X"]), "fit_rms_F": math.sqrt(r.mse_fit["F"]),
+            "evaluations": r.evaluations, "fit_time_s": r.time_s,
+            "within_bounds": _within_bounds(r.effect, params),
+            "at_bound": get_effect(r.effect).pushed_to_bound(params),
         })
-    reference_bic = cal.reference_bic
+    reference_bic = cal.reference_fit.bic
+    parameters = cal.model.effects
     for row in ranking:
         row["delta_bic"] = row["bic"] - reference_bic
     return jsonable({
@@ -52,23 +54,23 @@ def report_dict(cal, model_file: str = "model.yaml", figures: dict | None = None
                   "held_out_ratio": "geometric mean over X and F of held-out RMS / reference-model RMS"},
         "windows": {"startup_s": w.fit_s[0], "fit_s": list(w.fit_s), "held_out_s": list(w.held_s)},
         "base": cal.base,
-        "before": _stats(cal.before), "after": _stats(cal.after),
-        "before_fit_window": _stats(cal.before_fit), "after_fit_window": _stats(cal.after_fit),
+        "before": _stats(cal.reference.held), "after": _stats(cal.calibrated.held),
+        "before_fit_window": _stats(cal.reference.fit), "after_fit_window": _stats(cal.calibrated.fit),
         "ranking": ranking,
         "selection": {"margin": cal.margin, "abs_margin_pct": ABS_MARGIN_PCT, "reference_bic": reference_bic,
-                      "steps": cal.selection["steps"]},
+                      "steps": [asdict(step) for step in cal.selection.steps]},
         "selected": cal.selected,
-        "parameters": cal.parameters,
-        "selected_at_bound": {n: pushed for n in cal.selected
-                              if (pushed := get_effect(n).pushed_to_bound(cal.parameters[n]))},
+        "parameters": parameters,
+        "selected_at_bound": {n: pushed for n, values in parameters.items()
+                              if (pushed := get_effect(n).pushed_to_bound(values))},
         # candidates that would lower the error only with a parameter on a bound: what they would absorb stays
         # unexplained
         "refused_at_bound": [{k: r[k] for k in ("effect", "parameters", "at_bound", "held_out_ratio", "rms_X",
                                                 "rms_F")}
                              for r in ranking if r["at_bound"] and r["held_out_ratio"] < 1.0],
         "residual": cal.residual_summary(),
-        "diagnosis": {"before": {"window": "fit", **cal.diagnosis_before},
-                      "after": {"window": "held-out", **cal.diagnosis_after}},
+        "diagnosis": {"before": {"window": "fit", **cal.reference.diagnosis},
+                      "after": {"window": "held-out", **cal.calibrated.diagnosis}},
         "timing": cal.timing,
         "model": model_file,
         "figures": figures or {},
@@ -142,7 +144,7 @@ def markdown(doc: dict) -> str:
     lines += ["", title, ""]
     lines += _lines(("effect", "kept", "why", "time [s]"),
                     [(s["effect"], "yes" if s["accepted"] else "no", s["reason"],
-                      _num(s["time_s"], ".1f") if "time_s" in s else "–") for s in sel["steps"]])
+                      _num(s["time_s"], ".1f")) for s in sel["steps"]])
     chosen = ", ".join(f"`{n}` ({', '.join(f'{k} = {v:.4g}' for k, v in doc['parameters'][n].items())})"
                        for n in doc["selected"]) or "none: the reference model stands"
     lines += ["", f"Selected: {chosen}. Model file: `{doc['model']}`.", ""]
@@ -188,11 +190,12 @@ def write_report(cal, out_dir: str | Path, *, plots: bool = True) -> dict[str, P
     except OSError as exc:
         raise InputDataError(f"output directory {out_dir}: cannot create ({exc.strerror})") from None
     model_path = out_dir / "model.yaml"
-    summary = ", ".join(f"{n}" for n in cal.selected) or "no effect"
+    summary = ", ".join(cal.selected) or "no effect"
+    before, after = cal.reference.held, cal.calibrated.held
     write_model_file(cal.model, model_path,
                      description=f"calibrated against {cal.record.source} (map {cal.record.map_id}): {summary}; "
-                                 f"held-out RMS X {cal.before['X']['rms']:.2f} -> {cal.after['X']['rms']:.2f} %, "
-                                 f"F {cal.before['F']['rms']:.2f} -> {cal.after['F']['rms']:.2f} % of span")
+                                 f"held-out RMS X {before['X']['rms']:.2f} -> {after['X']['rms']:.2f} %, "
+                                 f"F {before['F']['rms']:.2f} -> {after['F']['rms']:.2f} % of span")
     figures = {}
     if plots:
         from .plots import plot_all
@@ -200,12 +203,6 @@ def write_report(cal, out_dir: str | Path, *, plots: bool = True) -> dict[str, P
         figures = plot_all(cal, out_dir)
     doc = report_dict(cal, model_file=model_path.name, figures=figures)
     paths = {"model": model_path, "json": out_dir / "report.json", "markdown": out_dir / "report.md"}
-    _atomic(paths["json"], json.dumps(doc, indent=2) + "\n")
-    _atomic(paths["markdown"], markdown(doc))
+    atomic_write_text(paths["json"], json.dumps(doc, indent=2) + "\n")
+    atomic_write_text(paths["markdown"], markdown(doc))
     return paths
-
-
-def _atomic(path: Path, text: str) -> None:
-    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
-    tmp.write_text(text)
-    tmp.replace(path)

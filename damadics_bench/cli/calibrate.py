@@ -37,10 +37,10 @@ def calibrate(
     cal = run_calibration(rec, fit_fraction=fit_fraction, jobs=jobs or None, effects=names, model_id=model_id)
     paths = write_report(cal, out_dir)
     for s in ("X", "F"):
-        b, a = cal.before[s], cal.after[s]
+        b, a = cal.reference.held[s], cal.calibrated.held[s]
         out.print(f"{s}: held-out RMS {b['rms']:.2f} -> {a['rms']:.2f} % of span, mean {b['mean']:+.2f} -> "
                   f"{a['mean']:+.2f} %, max {b['max']:.2f} -> {a['max']:.2f} %", highlight=False)
-    chosen = "; ".join(f"{n} (" + ", ".join(f"{k}={v:.4g}" for k, v in cal.parameters[n].items()) + ")"
+    chosen = "; ".join(f"{n} (" + ", ".join(f"{k}={v:.4g}" for k, v in cal.model.effects[n].items()) + ")"
                        for n in cal.selected) or "none (the reference model stands)"
     out.print(f"selected: {chosen}", highlight=False)
     peaks = cal.residual_summary()["peaks"]

@@ -329,9 +329,9 @@ def check_name(fn) -> str:
 
 def check_detector(detector: Detector, train: list[pd.DataFrame] | None = None,
                    probe: pd.DataFrame | None = None) -> list[CheckResult]:
-    """Run every check on ``detector`` (unfitted); default data: :func:`~damadics_bench.detect.probe.probe_data`."""
+    """Run every check on ``detector`` (unfitted); default data: :func:`~damadics_bench.scenario.probe.probe_data`."""
     if train is None or probe is None:
-        from .probe import probe_data
+        from ..scenario.probe import probe_data
 
         default_train, default_probe = probe_data()
         train = default_train if train is None else train

@@ -17,7 +17,7 @@ import math
 import os
 import re
 from pathlib import Path
-from typing import Annotated, Any, Literal, Optional
+from typing import Annotated, Any, Literal, Optional, Union
 
 import numpy as np
 from annotated_types import MinLen
@@ -25,17 +25,20 @@ from pydantic import (
     BaseModel,
     BeforeValidator,
     ConfigDict,
+    Discriminator,
     Field,
     PrivateAttr,
     StrictBool,
     StrictInt,
+    Tag,
+    TypeAdapter,
     ValidationError,
     ValidationInfo,
     field_validator,
     model_validator,
 )
 
-from .._validation import Number as Num, describe, fail as _fail, format_errors, json_schema, number as _num
+from .._validation import Number as Num, describe, fail as _fail, format_errors, json_schema, number as _num, unknown_key
 from ..errors import ModelError, ScenarioError
 from ..faults.catalogue import get_fault
 from ..physics.parameters import MODEL_ID, STEP_S, get_model
@@ -45,7 +48,6 @@ from ..simulate.grid import sample_count, steps_per_sample
 from .datafiles import load_column
 
 MODEL_FILE_SUFFIXES = (".yaml", ".yml")
-TRAJECTORY_KINDS = ("constant", "sine", "steps", "ramp", "piecewise_linear", "sum", "file")
 ID_PATTERN = r"^[A-Za-z0-9][A-Za-z0-9._-]*$"
 
 # ---------------------------------------------------------------------------------------------------------------
@@ -158,54 +160,50 @@ class FileSpec(_Model):
         return self._sha256
 
 
-def _one_kind_schema(schema: dict) -> None:
-    """Schema of a trajectory: exactly one of the kinds, none of them null (None only marks an absent kind)."""
-    for prop in schema.get("properties", {}).values():
-        prop.pop("default", None)
-        options = [o for o in prop.pop("anyOf", []) if o != {"type": "null"}]
-        if len(options) == 1:
-            prop.update(options[0])
-        elif options:
-            prop["anyOf"] = options
-    schema["minProperties"] = 1
-    schema["maxProperties"] = 1
+class TrajectoryKind(_Model):
+    """A trajectory of one kind: a mapping whose single key is the kind's name (``{"sine": {...}}``)."""
+
+    def walk(self, path: str):
+        """Yield ``(field path, trajectory)`` for this trajectory and, depth first, every one inside a sum."""
+        yield path, self
+
+    def terms(self) -> list[T.Term]:
+        """The flat list of primitive terms whose sum is this trajectory."""
+        raise NotImplementedError
+
+    def value(self, t) -> np.ndarray:
+        """Values at the times ``t`` [s], computed straight from the definition (the reference for ``terms``)."""
+        raise NotImplementedError
+
+    def resolved(self) -> dict:
+        """The trajectory with its defaults filled in, as JSON-ready data (for run provenance)."""
+        return self.model_dump(mode="json")
 
 
-class Trajectory(_Model):
-    """One input signal over time: a mapping with exactly one key, the trajectory kind."""
+class ConstantTrajectory(TrajectoryKind):
+    constant: Num = Field(description="the same value at all times")
 
-    model_config = ConfigDict(json_schema_extra=_one_kind_schema)
+    def terms(self):
+        return [T.Const(self.constant)]
 
-    constant: Num | None = Field(None, description="the same value at all times")
-    sine: SineSpec | None = None
-    steps: Points | None = Field(
-        None, description="[[time_s, value], ...]: 0 before the first time, each value from its time on"
-    )
-    ramp: RampSpec | None = None
-    piecewise_linear: PiecewiseLinearSpec | None = None
-    sum: Annotated[list["Trajectory"], MinLen(1)] | None = Field(
-        None, description="the sum of the listed trajectories"
-    )
-    file: FileSpec | None = None
+    def value(self, t):
+        return np.full(np.shape(t), self.constant)
 
-    @model_validator(mode="before")
-    @classmethod
-    def _exactly_one_kind(cls, data: Any) -> Any:
-        kinds = ", ".join(TRAJECTORY_KINDS)
-        if not isinstance(data, dict):
-            raise _fail(f"must be a mapping with one trajectory kind ({kinds}), got {describe(data)}")
-        if not data:
-            raise _fail(f"must name one trajectory kind ({kinds}), got an empty mapping")
-        known = [k for k in data if k in TRAJECTORY_KINDS]
-        if len(known) > 1:
-            raise _fail(
-                f"must have exactly one trajectory kind, got {' and '.join(map(repr, known))} "
-                "(to add trajectories, list them under 'sum')"
-            )
-        for key in known:
-            if data[key] is None:
-                raise _fail("must not be empty (null)", key)
-        return data  # unknown keys are reported by extra="forbid", with a did-you-mean
+
+class SineTrajectory(TrajectoryKind):
+    sine: SineSpec
+
+    def terms(self):
+        s = self.sine
+        return [T.Sine(s.mean, s.amplitude, s.frequency_hz, s.phase_rad)]
+
+    def value(self, t):
+        s = self.sine
+        return s.mean + s.amplitude * np.sin(2.0 * math.pi * s.frequency_hz * np.asarray(t, float) + s.phase_rad)
+
+
+class StepsTrajectory(TrajectoryKind):
+    steps: Points = Field(description="[[time_s, value], ...]: 0 before the first time, each value from its time on")
 
     @field_validator("steps")
     @classmethod
@@ -219,82 +217,116 @@ class Trajectory(_Model):
                 )
         return steps
 
-    @property
-    def kind(self) -> str:
-        return next(k for k in TRAJECTORY_KINDS if getattr(self, k) is not None)
+    def terms(self):
+        times = np.array([p[0] for p in self.steps])
+        values = np.array([p[1] for p in self.steps])
+        # knots (t0, 0), (t0, v0), (t1, v0), (t1, v1), ...: a jump at every step time
+        return [T.Table(np.repeat(times, 2), np.concatenate([[0.0], np.repeat(values, 2)[:-1]]))]
+
+    def value(self, t):
+        t = np.asarray(t, dtype=float)
+        out = np.zeros(t.shape)
+        for time, value in self.steps:
+            out[t >= time] = value
+        return out
+
+
+class RampTrajectory(TrajectoryKind):
+    ramp: RampSpec
+
+    def terms(self):
+        r = self.ramp
+        return [T.Ramp(r.start_s, r.slope, r.initial)]
+
+    def value(self, t):
+        r = self.ramp
+        return r.initial + r.slope * np.maximum(0.0, np.asarray(t, float) - r.start_s)
+
+
+class PiecewiseLinearTrajectory(TrajectoryKind):
+    piecewise_linear: PiecewiseLinearSpec
+
+    def terms(self):
+        pts = self.piecewise_linear.points
+        return [T.Table([p[0] for p in pts], [p[1] for p in pts])]
+
+    def value(self, t):
+        pts = self.piecewise_linear.points
+        return np.interp(np.asarray(t, float), [p[0] for p in pts], [p[1] for p in pts])
+
+
+class SumTrajectory(TrajectoryKind):
+    sum: Annotated[list["Trajectory"], MinLen(1)] = Field(description="the sum of the listed trajectories")
 
     def walk(self, path: str):
-        """Yield ``(field path, trajectory)`` for this trajectory and, depth first, every one inside a sum."""
         yield path, self
-        for i, child in enumerate(self.sum or ()):
+        for i, child in enumerate(self.sum):
             yield from child.walk(f"{path}.sum[{i}]")
 
-    def terms(self) -> list[T.Term]:
-        """The flat list of primitive terms whose sum is this trajectory."""
-        kind = self.kind
-        if kind == "constant":
-            return [T.Const(self.constant)]
-        if kind == "sine":
-            s = self.sine
-            return [T.Sine(s.mean, s.amplitude, s.frequency_hz, s.phase_rad)]
-        if kind == "steps":
-            times = np.array([p[0] for p in self.steps])
-            values = np.array([p[1] for p in self.steps])
-            # knots (t0, 0), (t0, v0), (t1, v0), (t1, v1), ...: a jump at every step time
-            return [T.Table(np.repeat(times, 2), np.concatenate([[0.0], np.repeat(values, 2)[:-1]]))]
-        if kind == "ramp":
-            r = self.ramp
-            return [T.Ramp(r.start_s, r.slope, r.initial)]
-        if kind == "piecewise_linear":
-            pts = self.piecewise_linear.points
-            return [T.Table([p[0] for p in pts], [p[1] for p in pts])]
-        if kind == "sum":
-            return [term for child in self.sum for term in child.terms()]
-        f = self.file
-        t, v = f.data()
-        return [T.Table(t, v * f.scale + f.offset)]
+    def terms(self):
+        return [term for child in self.sum for term in child.terms()]
 
-    def value(self, t) -> np.ndarray:
-        """Values at the times ``t`` [s], computed straight from the definition (the reference for ``terms``)."""
-        t = np.asarray(t, dtype=float)
-        kind = self.kind
-        if kind == "constant":
-            return np.full(t.shape, self.constant)
-        if kind == "sine":
-            s = self.sine
-            return s.mean + s.amplitude * np.sin(2.0 * math.pi * s.frequency_hz * t + s.phase_rad)
-        if kind == "steps":
-            out = np.zeros(t.shape)
-            for time, value in self.steps:
-                out[t >= time] = value
-            return out
-        if kind == "ramp":
-            r = self.ramp
-            return r.initial + r.slope * np.maximum(0.0, t - r.start_s)
-        if kind == "piecewise_linear":
-            pts = self.piecewise_linear.points
-            return np.interp(t, [p[0] for p in pts], [p[1] for p in pts])
-        if kind == "sum":
-            return np.sum([child.value(t) for child in self.sum], axis=0)
-        f = self.file
-        ft, fv = f.data()
-        return np.interp(t, ft, fv) * f.scale + f.offset
+    def value(self, t):
+        return np.sum([child.value(t) for child in self.sum], axis=0)
 
-    def resolved(self) -> dict:
-        kind = self.kind
-        if kind == "constant":
-            return {"constant": self.constant}
-        if kind == "steps":
-            return {"steps": [list(p) for p in self.steps]}
-        if kind == "sum":
-            return {"sum": [child.resolved() for child in self.sum]}
-        spec = getattr(self, kind).model_dump(mode="json")
-        if kind == "file":
-            spec["sha256"] = self.file.sha256
-        return {kind: spec}
+    def resolved(self):
+        return {"sum": [child.resolved() for child in self.sum]}
 
 
-Trajectory.model_rebuild()
+class FileTrajectory(TrajectoryKind):
+    file: FileSpec
+
+    def terms(self):
+        t, v = self.file.data()
+        return [T.Table(t, v * self.file.scale + self.file.offset)]
+
+    def value(self, t):
+        ft, fv = self.file.data()
+        return np.interp(np.asarray(t, float), ft, fv) * self.file.scale + self.file.offset
+
+    def resolved(self):
+        return {"file": {**self.file.model_dump(mode="json"), "sha256": self.file.sha256}}
+
+
+#: The trajectory kinds: the key that names each, and its class.
+TRAJECTORY_KINDS = {
+    "constant": ConstantTrajectory, "sine": SineTrajectory, "steps": StepsTrajectory, "ramp": RampTrajectory,
+    "piecewise_linear": PiecewiseLinearTrajectory, "sum": SumTrajectory, "file": FileTrajectory,
+}
+
+
+def _one_kind(data: Any) -> Any:
+    """A trajectory names exactly one kind, with a value; anything else gets its own message."""
+    kinds = ", ".join(TRAJECTORY_KINDS)
+    if not isinstance(data, dict):
+        raise _fail(f"must be a mapping with one trajectory kind ({kinds}), got {describe(data)}")
+    if not data:
+        raise _fail(f"must name one trajectory kind ({kinds}), got an empty mapping")
+    for key in data:
+        if key not in TRAJECTORY_KINDS:
+            raise unknown_key(str(key))
+    if len(data) > 1:
+        raise _fail(f"must have exactly one trajectory kind, got {' and '.join(map(repr, data))} "
+                    "(to add trajectories, list them under 'sum')")
+    key = next(iter(data))
+    if data[key] is None:
+        raise _fail("must not be empty (null)", key)
+    return data
+
+
+#: One input signal over time: a mapping with exactly one key, the trajectory kind, validated by that kind's class.
+Trajectory = Annotated[
+    Union[tuple(Annotated[cls, Tag(kind)] for kind, cls in TRAJECTORY_KINDS.items())],
+    Discriminator(lambda data: next(iter(data)) if isinstance(data, dict) and data else None),
+    BeforeValidator(_one_kind),
+]
+SumTrajectory.model_rebuild()
+_TRAJECTORY = TypeAdapter(Trajectory)
+
+
+def parse_trajectory(data: Any, base_dir: str | Path | None = None) -> TrajectoryKind:
+    """Validate one trajectory (relative file paths are taken from ``base_dir``, default the working folder)."""
+    return _TRAJECTORY.validate_python(data, context={"base_dir": base_dir})
 
 
 class Inputs(_Model):
@@ -484,7 +516,7 @@ class Scenario(_Model):
                 raise ScenarioError(f"scenario {self._source}: model: cannot read {self.model}: {exc}") from None
         for name, traj in self.inputs.items():
             for path, sub in traj.walk(f"inputs.{name}"):
-                if sub.file is not None:
+                if isinstance(sub, FileTrajectory):
                     sub.file.load(f"scenario {self._source}: {path}.file")
 
     def resolved(self) -> dict:
@@ -554,8 +586,11 @@ __all__ = [
     "RampSpec",
     "Scenario",
     "SineSpec",
+    "TRAJECTORY_KINDS",
     "Trajectory",
+    "TrajectoryKind",
     "format_errors",
+    "parse_trajectory",
     "scenario_from_dict",
     "scenario_json_schema",
 ]

@@ -42,23 +42,13 @@ def encode_inputs(terms_by_input: dict[str, Sequence[Any]]):
         count.append(len(terms))
         for term in terms:
             a, n = 0, 0
-            if isinstance(term, T.Const):
-                code, par = K.TERM_CONST, (term.value, 0.0, 0.0, 0.0)
-            elif isinstance(term, T.Sine):
-                code, par = K.TERM_SINE, (term.mean, term.amplitude, term.frequency_hz, term.phase_rad)
-            elif isinstance(term, T.Ramp):
-                code, par = K.TERM_RAMP, (term.start_s, term.slope, term.initial, 0.0)
-            elif isinstance(term, T.Table):
-                tt = np.asarray(term.t, dtype=np.float64)
-                vv = np.asarray(term.v, dtype=np.float64)
-                code, par, a, n = K.TERM_TABLE, (0.0, 0.0, 0.0, 0.0), n_tab, len(tt)
-                tab_t.append(tt)
-                tab_v.append(vv)
+            if term.code == T.TERM_TABLE:
+                a, n = n_tab, len(term.t)
+                tab_t.append(np.asarray(term.t, dtype=np.float64))
+                tab_v.append(np.asarray(term.v, dtype=np.float64))
                 n_tab += n
-            else:
-                raise TypeError(f"unknown input term {term!r}")
-            kinds.append(code)
-            pars.append(par)
+            kinds.append(term.code)
+            pars.append(term.row())
             t_first.append(a)
             t_len.append(n)
     cat = lambda parts: np.concatenate(parts) if parts else np.zeros(1)  # noqa: E731

@@ -56,6 +56,7 @@ from ..effects.physics import (
 from ..faults.catalogue import N_FAULTS
 from ..faults.profile import fgen_rate, fgen_value
 from ..physics._util import clip
+from .terms import TERM_CONST, TERM_RAMP, TERM_SINE
 from ..physics.backlash import motion_direction, play
 from ..physics.chamber import (
     air_flow,
@@ -108,8 +109,7 @@ GUARD_OK, GUARD_NOT_FINITE, GUARD_NO_AIR = range(3)
 # discrete memories
 PS_MEM, X_MEM, XBL_MEM, POS_MEM, DIR_STEM, S_MEM, SBL_MEM, DIR_FB, CVI_HOLD, FLAG_PREV = range(10)
 N_MEM = 10
-# input trajectory primitives
-TERM_CONST, TERM_SINE, TERM_RAMP, TERM_TABLE = range(4)
+# input trajectory primitives (their codes: simulate.terms)
 N_INPUTS = 4  # CV, P1, P2, T1
 # rows of the fault vector: fault fN is row N - 1 (faults.catalogue: Fault.index)
 F1, F2, F3, F4, F5, F6, F7, F8, F9, F10, F11, F12, F13, F14, F15, F16, F17, F18, F19 = range(N_FAULTS)

@@ -10,9 +10,12 @@ seconds [s]; values carry the unit of the input they drive.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Union
+from typing import ClassVar, Union
 
 import numpy as np
+
+#: The kernel's code for each term shape; with :meth:`row` (four parameters) this is how the kernel receives a term.
+TERM_CONST, TERM_SINE, TERM_RAMP, TERM_TABLE = range(4)
 
 
 def _as_times(t) -> np.ndarray:
@@ -24,9 +27,13 @@ class Const:
     """``value`` everywhere."""
 
     value: float
+    code: ClassVar[int] = TERM_CONST
 
     def __post_init__(self):
         object.__setattr__(self, "value", float(self.value))
+
+    def row(self) -> tuple[float, float, float, float]:
+        return (self.value, 0.0, 0.0, 0.0)
 
     def evaluate(self, t) -> np.ndarray:
         return np.full(np.shape(t), self.value)
@@ -40,10 +47,14 @@ class Sine:
     amplitude: float
     frequency_hz: float
     phase_rad: float = 0.0
+    code: ClassVar[int] = TERM_SINE
 
     def __post_init__(self):
         for name in ("mean", "amplitude", "frequency_hz", "phase_rad"):
             object.__setattr__(self, name, float(getattr(self, name)))
+
+    def row(self) -> tuple[float, float, float, float]:
+        return (self.mean, self.amplitude, self.frequency_hz, self.phase_rad)
 
     def evaluate(self, t) -> np.ndarray:
         t = _as_times(t)
@@ -57,10 +68,14 @@ class Ramp:
     start_s: float
     slope: float
     initial: float = 0.0
+    code: ClassVar[int] = TERM_RAMP
 
     def __post_init__(self):
         for name in ("start_s", "slope", "initial"):
             object.__setattr__(self, name, float(getattr(self, name)))
+
+    def row(self) -> tuple[float, float, float, float]:
+        return (self.start_s, self.slope, self.initial, 0.0)
 
     def evaluate(self, t) -> np.ndarray:
         t = _as_times(t)
@@ -78,6 +93,10 @@ class Table:
 
     t: np.ndarray
     v: np.ndarray
+    code: ClassVar[int] = TERM_TABLE
+
+    def row(self) -> tuple[float, float, float, float]:
+        return (0.0, 0.0, 0.0, 0.0)  # the knots go to the kernel's table arrays
 
     def __post_init__(self):
         t = np.array(self.t, dtype=float).reshape(-1)

@@ -49,14 +49,14 @@ def test_before_agrees_with_the_simulator_validation(calibrated, independent):
     # model-spec §9.2-2, t >= 60 s over the whole hour: X mean +0.36 %, RMS 1.96 %; F RMS 5.2 %. Tolerances are
     # half a unit of the printed last digit (0.005 for X, 0.05 for F), except for the X mean: the gas-law chamber
     # (README, "The model") moves it from +0.360 to +0.373 %, so 0.02
-    ex = cal.res_before["X"][full]
-    ef = cal.res_before["F"][full]
+    ex = cal.reference.residuals["X"][full]
+    ef = cal.reference.residuals["F"][full]
     assert ex.mean() == pytest.approx(0.36, abs=0.02)
     assert np.sqrt(np.mean(ex**2)) == pytest.approx(1.96, abs=0.005)
     assert np.sqrt(np.mean(ef**2)) == pytest.approx(5.2, abs=0.05)
     # the same residuals as the independent scenario run (file inputs, simulate()); 1e-9: float round-off
-    np.testing.assert_allclose(cal.res_before["X"], independent["X"], atol=1e-9)
-    np.testing.assert_allclose(cal.res_before["F"], independent["F"], atol=1e-9)
+    np.testing.assert_allclose(cal.reference.residuals["X"], independent["X"], atol=1e-9)
+    np.testing.assert_allclose(cal.reference.residuals["F"], independent["F"], atol=1e-9)
     # the report's "before" is the held-out half (t >= 1800 s) of that full-hour computation
     held = t >= 1800
     for s in ("X", "F"):

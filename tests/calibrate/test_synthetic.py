@@ -33,7 +33,7 @@ INJECTED = {
     "positioner_dead_zone": {"dead_zone": 0.02},
 }
 def _visible(cal):
-    return [s for s in ("X", "F") if cal.before[s]["rms"] > VISIBLE_PCT]
+    return [s for s in ("X", "F") if cal.reference.held[s]["rms"] > VISIBLE_PCT]
 
 
 #: Friction of a few hundred N is left out of INJECTED: with the chamber pressure from the gas law (README, "The
@@ -56,10 +56,10 @@ def test_an_undeclared_effect_is_found(name, pool):
     cal = calibrate(measured_record({name: INJECTED[name]}, duration_s=DURATION_S), executor=pool)
     visible = _visible(cal)
     assert visible, f"{name} at {INJECTED[name]} should change the record beyond the noise"
-    assert cal.ranking[0]["effect"] == name, [(r["effect"], round(r["ratio"], 3)) for r in cal.ranking[:3]]
+    assert cal.ranking[0].effect == name, [(r.effect, round(r.ratio, 3)) for r in cal.ranking[:3]]
     assert cal.selected == [name]
     for s in visible:  # the issue's criterion: the held-out RMS falls by at least half
-        assert cal.after[s]["rms"] <= 0.5 * cal.before[s]["rms"], s
+        assert cal.calibrated.held[s]["rms"] <= 0.5 * cal.reference.held[s]["rms"], s
 
 
 def test_two_effects_are_both_selected(pool):
@@ -67,7 +67,7 @@ def test_two_effects_are_both_selected(pool):
     cal = calibrate(measured_record(effects, duration_s=DURATION_S), executor=pool)
     assert sorted(cal.selected) == sorted(effects)
     for s in _visible(cal):
-        assert cal.after[s]["rms"] <= 0.5 * cal.before[s]["rms"], s
+        assert cal.calibrated.held[s]["rms"] <= 0.5 * cal.reference.held[s]["rms"], s
 
 
 def test_a_disturbance_outside_the_library_is_reported_not_attributed(pool):
@@ -94,5 +94,5 @@ def test_the_reference_model_itself_selects_nothing(pool):
     # what is left is the transducer noise: sigma 0.14 % of span (model-spec §8.26); 450 samples estimate it
     # to +-3.3 % (1/sqrt(2n)), 15 % leaves room for the CV noise the positioner passes on
     for s in ("X", "F"):
-        assert cal.after[s]["rms"] == pytest.approx(0.1414, rel=0.15)
+        assert cal.calibrated.held[s]["rms"] == pytest.approx(0.1414, rel=0.15)
     assert cal.residual_summary()["peaks"] == []

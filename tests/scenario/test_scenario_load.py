@@ -352,8 +352,13 @@ def test_json_schema_describes_the_format():
     assert schema["additionalProperties"] is False
     assert set(schema["required"]) >= {"id", "duration_s", "inputs"}
     assert schema["properties"]["model"]["default"] == "dablib-1.22"
-    trajectory = schema["$defs"]["Trajectory"]
-    assert trajectory["minProperties"] == trajectory["maxProperties"] == 1
+    # a trajectory is one of the kinds, each a mapping with exactly its own key
+    kinds = [ref["$ref"].rsplit("/", 1)[1] for ref in schema["$defs"]["Inputs"]["properties"]["CV"]["oneOf"]]
+    assert len(kinds) == 7
+    for name in kinds:
+        kind = schema["$defs"][name]
+        assert kind["additionalProperties"] is False and kind["required"] == list(kind["properties"])
+        assert len(kind["properties"]) == 1
 
 
 @pytest.mark.parametrize("duration, sample, n", [(1.0, 0.1, 10), (1.05, 0.1, 11), (0.5, 1.0, 1), (1725, 1.0, 1725)])

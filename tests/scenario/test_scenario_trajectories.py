@@ -11,15 +11,15 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from damadics_bench.errors import InputDataError
-from damadics_bench.scenario import Table, Trajectory, evaluate_terms, scenario_from_dict
+from damadics_bench.scenario import Table, TrajectoryKind, evaluate_terms, parse_trajectory, scenario_from_dict
 from damadics_bench.scenario import datafiles
 
 
-def traj(data, base_dir=None) -> Trajectory:
-    return Trajectory.model_validate(data, context={"base_dir": base_dir})
+def traj(data, base_dir=None) -> TrajectoryKind:
+    return parse_trajectory(data, base_dir)
 
 
-def check(tr: Trajectory, t, expected):
+def check(tr: TrajectoryKind, t, expected):
     t = np.asarray(t, dtype=float)
     np.testing.assert_allclose(tr.value(t), expected, rtol=0, atol=1e-12)
     # the kernel's terms must describe the same signal; both are a few float operations apart at most

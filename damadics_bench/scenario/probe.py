@@ -12,7 +12,7 @@ import functools
 import pandas as pd
 
 from ..signals import DETECTOR_COLUMNS
-from ..scenario.suites import DGEN_INPUTS
+from .suites import DGEN_INPUTS
 
 DURATION_S = 1000.0
 TRAIN_SEEDS = (101, 102)
@@ -39,8 +39,8 @@ def probe_scenario(seed: int, faults=()) -> dict:
 
 @functools.lru_cache(maxsize=1)
 def _simulated() -> tuple[tuple[pd.DataFrame, ...], pd.DataFrame]:
-    from ..scenario import scenario_from_dict
     from ..simulate import simulate
+    from .schema import scenario_from_dict
 
     def frame(sc: dict) -> pd.DataFrame:
         return simulate(scenario_from_dict(sc, source="checker probe")).to_pandas()[list(DETECTOR_COLUMNS)]
