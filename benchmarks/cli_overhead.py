@@ -1,6 +1,8 @@
 """What the command line costs on top of the library: ``damadics --help`` (targets <= 0.5 s with a warm file
 cache), and one simulated day (DGen, noise, f13) written by ``damadics simulate`` against the same run through the
-Python API, each as a whole fresh process (target: at most 1 s more). Best of 5 (help) and 3 (day) runs.
+Python API, each as a whole fresh process (target: at most 1 s more). Best of 5 (help) and 3 (day) runs, the CLI
+and API runs of the day interleaved so that both meet the same load; the CPU time of each process (user + system)
+is printed beside the wall time, as it depends less on what else the machine is doing.
 
 Usage: ``python benchmarks/cli_overhead.py``
 """
@@ -8,6 +10,7 @@ Usage: ``python benchmarks/cli_overhead.py``
 from __future__ import annotations
 
 import os
+import resource
 import subprocess
 import sys
 import tempfile
@@ -34,13 +37,18 @@ write_run(run_scenario(load_scenario(sys.argv[1])), sys.argv[2])
 """
 
 
+def timed(args: list[str]) -> tuple[float, float]:
+    """(wall time, CPU time) [s] of one run of ``args`` as a child process."""
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
+    t0 = time.perf_counter()
+    subprocess.run(args, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    wall = time.perf_counter() - t0
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return wall, (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+
+
 def best(args: list[str], repeat: int) -> float:
-    times = []
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        subprocess.run(args, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-        times.append(time.perf_counter() - t0)
-    return min(times)
+    return min(timed(args)[0] for _ in range(repeat))
 
 
 def main() -> None:
@@ -51,14 +59,21 @@ def main() -> None:
         scenario = Path(tmp) / "day.yaml"
         scenario.write_text(DAY)
         out = str(Path(tmp) / "day.parquet")
-        best(cli + ["simulate", str(scenario), "-o", out], 1)  # compile or load the kernel once
-        via_cli = best(cli + ["simulate", str(scenario), "-o", out], 3)
-        via_api = best([sys.executable, "-c", API, str(scenario), out], 3)
+        runs = {"cli": cli + ["simulate", str(scenario), "-o", out],
+                "api": [sys.executable, "-c", API, str(scenario), out]}
+        timed(runs["cli"])  # compile or load the kernel once
+        times = {"cli": [], "api": []}
+        for _ in range(3):
+            for name, args in runs.items():
+                times[name].append(timed(args))
+    wall = {k: min(w for w, _ in v) for k, v in times.items()}
+    cpu = {k: min(c for _, c in v) for k, v in times.items()}
     print(f"load average {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
     print(f"damadics --help                  {help_s:6.2f} s   (target <= 0.5 s)")
-    print(f"one simulated day, damadics CLI  {via_cli:6.2f} s")
-    print(f"one simulated day, Python API    {via_api:6.2f} s")
-    print(f"CLI overhead                     {via_cli - via_api:+6.2f} s   (target <= 1 s)")
+    print(f"one simulated day, damadics CLI  {wall['cli']:6.2f} s wall, {cpu['cli']:6.2f} s CPU")
+    print(f"one simulated day, Python API    {wall['api']:6.2f} s wall, {cpu['api']:6.2f} s CPU")
+    print(f"CLI overhead                     {wall['cli'] - wall['api']:+6.2f} s wall, "
+          f"{cpu['cli'] - cpu['api']:+6.2f} s CPU   (target <= 1 s)")
 
 
 if __name__ == "__main__":

@@ -1,4 +1,5 @@
-"""``damadics evaluate``, ``damadics check`` and ``damadics compare``: detectors run, checked and compared."""
+"""``damadics evaluate``, ``check``, ``compare`` and ``detectability``: detectors run, checked and compared, and
+what any detector could reach on a suite."""
 
 from __future__ import annotations
 
@@ -145,7 +146,35 @@ def compare(
     _gate(compare_results(read_results(old), read_results(new), Tolerances(tol_t_dt, tol_r_fd)), None)
 
 
+def detectability(
+    suites: List[str] = typer.Argument(None, help="Suite names, folders or files (default: step1)."),
+    out_dir: Path = typer.Option(..., "--out", "-o", help="Folder for detectability.md, .json and .png."),
+    jobs: int = typer.Option(0, "--jobs", "-j", min=0, help="Worker processes (0: one per CPU)."),
+    strengths: bool = typer.Option(True, "--strengths/--no-strengths",
+                                   help="Also find each fault's smallest detectable strength (19 bisections)."),
+    plot: bool = typer.Option(True, "--plot/--no-plot", help="Draw the heat map (needs matplotlib)."),
+):
+    """Each fault's signature on the measured signals, from twin runs with and without it (same seed, same
+    inputs): which scenarios any method could detect, and the finest partition into diagnoses it could reach."""
+    from ..evaluate.detectability import analyse, write_report
+    from ..faults.catalogue import FAULT_FREE_DIAGNOSIS as DGN0
+    from ..scenario.suites import load_suites
+
+    scenarios = load_suites(suites or ["step1"])
+    with progress(MofNCompleteColumn()) as bar:
+        task = bar.add_task("twin runs", total=None)
+        det = analyse(scenarios, jobs=jobs or None, strengths=strengths,
+                      progress=lambda done, total: bar.update(task, completed=done, total=total))
+    paths = write_report(det, out_dir, plot=plot)
+    lo, hi = det.ceiling()
+    out.print(f"{len(det.signatures)} faulty scenarios: {lo} detectable, {hi} with the marginal ones; "
+              f"{len(det.groups) - 1} groups of faults a pattern can tell apart, "
+              f"{len(det.groups[DGN0])} faults in {DGN0}", highlight=False)
+    out.print(", ".join(str(p) for p in paths.values()), highlight=False)
+
+
 def register(app: typer.Typer) -> None:
     app.command()(evaluate)
     app.command()(check)
     app.command()(compare)
+    app.command()(detectability)

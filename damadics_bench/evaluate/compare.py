@@ -23,7 +23,7 @@ from dataclasses import dataclass, field
 
 from .._text import markdown_table
 from ..errors import ScoreError
-from ..score import is_determined
+from ..score import is_determined, is_isolated
 from .defaults import DEFAULT_R_FD, DEFAULT_T_DT_S
 from .tables import NONE, fmt_rate, fmt_time
 
@@ -134,7 +134,7 @@ def _by_scenario(runs: list[dict]) -> dict[str, dict]:
             "detected": faulty and len(t_dt) == len(rs),
             "t_dt": statistics.median(t_dt) if t_dt else math.nan,
             "false_alarms": statistics.fmean(fa) if fa else math.nan,
-            "isolated": faulty and all(is_determined(r.get("t_it")) for r in rs),
+            "isolated": faulty and all(is_isolated(r) for r in rs),
         }
     return out
 
@@ -175,6 +175,9 @@ def _summary_changes(old: dict, new: dict, tol: Tolerances) -> list[Change]:
         if isinstance(a, int) and isinstance(b, int) and a != b:
             changes.append(Change(SUMMARY, None, f"scenarios {key}", f"{a}/{old.get('total')}",
                                   f"{b}/{new.get('total')}", b < a))
+    a, b = old.get("isolation_size_mean"), new.get("isolation_size_mean")
+    if is_determined(a) and is_determined(b) and abs(b - a) > 0.005:  # the table shows two decimals
+        changes.append(Change(SUMMARY, None, "mean isolation size", f"{a:.2f}", f"{b:.2f}", b > a))
     ma, mb = old.get("median_t_dt_by_mode") or {}, new.get("median_t_dt_by_mode") or {}
     for mode in ma:
         a, b = ma.get(mode), mb.get(mode)

@@ -27,7 +27,7 @@ from ..errors import ScoreError
 from ..score import confusion_table, suite_summary
 from .harness import STATUSES
 
-RESULTS_SCHEMA = "damadics-results/1"
+RESULTS_SCHEMA = "damadics-results/2"
 RESULTS_JSON, RESULTS_CSV, RESULTS_MD, DECISIONS = "results.json", "results.csv", "results.md", "decisions.parquet"
 #: Run fields in the order of the tables (indexes and event metrics follow).
 RUN_ID_FIELDS = ("run_id", "scenario_id", "fault", "mode", "seed", "status", "error", "elapsed_s", "scored")
@@ -123,8 +123,9 @@ def summarize(runs: list[dict], *, isolating: bool) -> dict:
     """Counts by status, scenarios detected / isolated out of ``total``, per-mode and per-group median t_dt,
     the mean false-alarm fraction of the fault-free runs, and (for an isolating detector) the confusion table."""
     scored = [r for r in runs if r.get("scored")]
-    records = [{"scenario": r["scenario_id"], "fault": r["fault"], "mode": r["mode"], "t_dt": r.get("t_dt"),
-                "t_it": r.get("t_it"), "declared": r.get("declared")} for r in scored]
+    records = [{"scenario": r["scenario_id"], "fault": r["fault"], "mode": r["mode"],
+                **{k: r.get(k) for k in ("t_dt", "t_it", "r_ti", "declared", "diagnosis", "diagnosis_size")}}
+               for r in scored]
     suite = suite_summary(records)
     statuses = Counter(r["status"] for r in runs)
     fa = [r["false_alarm_fraction"] for r in scored
@@ -136,6 +137,8 @@ def summarize(runs: list[dict], *, isolating: bool) -> dict:
         "total": suite["scenarios"],
         "detected": suite["detected"],
         "isolated": suite["isolated"] if isolating else None,
+        "isolation_size_mean": suite["isolation_size_mean"] if isolating else None,
+        "isolation_size_median": suite["isolation_size_median"] if isolating else None,
         "fault_free_runs": suite["fault_free_runs"],
         "median_t_dt_by_mode": suite["median_t_dt_by_mode"],
         "median_t_dt_by_group": suite["median_t_dt_by_group"],

@@ -27,7 +27,9 @@ from ..score import (
     declared_diagnosis,
     derive_isolation_signals,
     event_metrics,
+    is_isolated,
     picalc_indexes,
+    primary_diagnosis,
 )
 from .data import Truth
 
@@ -79,6 +81,8 @@ def score_run(t: np.ndarray, fault_strength: np.ndarray, decided: Mapping[str, n
         record["reasons"] = dict(res.reasons)
     record.update(_events(t, dd, truth, t_on, t_hor))
     record["declared"] = declared_diagnosis(t, indicated, t_hor_s=t_hor) if indicated is not None else None
+    record["diagnosis"], record["diagnosis_size"] = primary_diagnosis(diagnoses, truth.fault)
+    record["isolated"] = is_isolated(record)
     record["t_on_s"], record["t_hor_s"] = t_on, t_hor
     return record
 

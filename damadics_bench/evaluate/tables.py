@@ -30,13 +30,14 @@ def fmt_rate(x) -> str:
 
 def table_columns(isolating: bool) -> list[str]:
     """Column titles of the run table: times in s (delay: first alarm after the fault start), FA/h: false alarms
-    per hour of fault-free benchmark time."""
+    per hour of fault-free benchmark time; for an isolating detector, ``isolated`` shows the size of the diagnosis
+    that isolated the fault (faults it names), a dash when the run is not isolated."""
     cols = ["run", "fault", "mode", "status", "t_dt", "delay"]
     if isolating:
-        cols += ["t_it"]
+        cols += ["t_it", "r_ti"]
     cols += ["r_fd", "r_td", "FA/h"]
     if isolating:
-        cols += ["declared"]
+        cols += ["isolated", "declared"]
     return cols + ["note"]
 
 
@@ -48,10 +49,11 @@ def table_rows(results, *, note_width: int = 60) -> list[list[str]]:
         row = [r["run_id"], r["fault"] or "none", r["mode"] or NONE, r["status"], fmt_time(r.get("t_dt")),
                fmt_time(r.get("first_alarm_delay_s"))]
         if isolating:
-            row.append(fmt_time(r.get("t_it")))
+            row += [fmt_time(r.get("t_it")), fmt_rate(r.get("r_ti"))]
         row += [fmt_rate(r.get("r_fd")), fmt_rate(r.get("r_td")), fmt_rate(r.get("false_alarms_per_hour"))]
         if isolating:
-            row.append(r.get("declared") or NONE)
+            row += [f"{r.get('diagnosis')} ({r.get('diagnosis_size')})" if r.get("isolated") else NONE,
+                    r.get("declared") or NONE]
         row.append(_note(r)[:note_width])
         rows.append(row)
     return rows
@@ -71,6 +73,13 @@ def notes(results) -> list[tuple[str, str]]:
     return [(r["run_id"], _note(r)) for r in results.runs if r["status"] != "ok" or not r.get("scored")]
 
 
+def _size(summary: dict) -> str:
+    mean, median = summary.get("isolation_size_mean"), summary.get("isolation_size_median")
+    if mean is None or median is None or not (math.isfinite(mean) and math.isfinite(median)):
+        return ""
+    return f" (diagnosis size over the isolated runs: mean {mean:.2f}, median {median:g} faults)"
+
+
 def summary_lines(results) -> list[str]:
     """The summary in a few lines of plain text."""
     s = results.summary
@@ -79,7 +88,7 @@ def summary_lines(results) -> list[str]:
         f"runs: {s['runs']} ({st['ok']} ok, {st['error']} error, {st['timeout']} timeout); "
         f"scored: {s['scored_runs']}, fault-free: {s['fault_free_runs']}",
         f"detected: {s['detected']}/{s['total']} faulty scenarios"
-        + (f", isolated: {s['isolated']}/{s['total']}" if s.get("isolated") is not None else ""),
+        + (f", isolated: {s['isolated']}/{s['total']}{_size(s)}" if s.get("isolated") is not None else ""),
     ]
     medians = {k: v for k, v in (s.get("median_t_dt_by_mode") or {}).items() if k not in (None, "None")}
     if medians:

@@ -11,9 +11,15 @@ Pure functions over numpy arrays and lists of per-run records; no I/O and no pri
 
 from .clean import MOMENT_NAMES, REASONS, CleanIndexes, clean_indexes
 from .events import event_metrics
-from .isolation import IsolationSignals, declared_diagnosis, derive_isolation_signals, elementary_partition
+from .isolation import (
+    IsolationSignals,
+    declared_diagnosis,
+    derive_isolation_signals,
+    elementary_partition,
+    primary_diagnosis,
+)
 from .picalc import INDEX_NAMES, dacc_trace, picalc_indexes
-from .summary import STEP1_MODES, confusion_table, is_determined, seed_spread, suite_summary
+from .summary import STEP1_MODES, confusion_table, is_determined, is_isolated, seed_spread, suite_summary
 
 __all__ = [
     "INDEX_NAMES",
@@ -28,8 +34,10 @@ __all__ = [
     "declared_diagnosis",
     "derive_isolation_signals",
     "elementary_partition",
+    "primary_diagnosis",
     "event_metrics",
     "is_determined",
+    "is_isolated",
     "picalc_indexes",
     "seed_spread",
     "suite_summary",

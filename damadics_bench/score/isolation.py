@@ -71,6 +71,17 @@ def elementary_partition(diagnoses: Mapping[str, Iterable[str]], *, fault_free: 
     return partition
 
 
+def primary_diagnosis(diagnoses: Mapping[str, Iterable[str]], true_fault: str | None, *,
+                      fault_free: str = FAULT_FREE_DIAGNOSIS) -> tuple[str | None, int | None]:
+    """The elementary diagnosis holding ``true_fault`` and its size (the number of faults it names); (None, None)
+    for a fault-free run. A fault the method does not list is in the fault-free diagnosis."""
+    if true_fault is None:
+        return None, None
+    partition = elementary_partition(diagnoses, fault_free=fault_free)
+    name = next(n for n, members in partition.items() if true_fault in members)
+    return name, len(partition[name])
+
+
 def derive_isolation_signals(
     diagnoses: Mapping[str, Iterable[str]],
     indicated: Mapping[str, np.ndarray],

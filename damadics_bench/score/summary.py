@@ -6,7 +6,9 @@ Every function takes a list of per-run records (plain dicts). The keys read are:
 * ``fault`` -- true fault id (``"f13"``) or None for a fault-free run;
 * ``mode`` -- Step I mode (AS, AM, AB, IS, IM, IL) or any other label, optional;
 * ``declared`` -- the run's declared diagnosis (see :func:`~damadics_bench.score.declared_diagnosis`), optional;
-* index values such as ``t_dt`` and ``t_it``, from either scoring mode.
+* ``diagnosis`` and ``diagnosis_size`` -- the elementary diagnosis holding the true fault and the number of faults
+  it names (:func:`~damadics_bench.score.primary_diagnosis`), optional (absent: not isolated);
+* index values such as ``t_dt``, ``t_it`` and ``r_ti``, from either scoring mode.
 
 An index counts as determined when it is a finite number >= 0, so PICALC's -1, clean mode's NaN and a missing
 key (a run whose detector failed) all mean "not detected" / "not isolated".
@@ -23,7 +25,11 @@ import pandas as pd
 from .._text import natural_key
 from ..errors import ScoreError
 from ..faults import FAULTS, GROUPS
-from ..faults.catalogue import STEP1_MODES
+from ..faults.catalogue import FAULT_FREE_DIAGNOSIS, STEP1_MODES
+
+#: A run is isolated only when the true isolation rate r_ti (the share of the fault's zone time in which the
+#: diagnosis holding the true fault is indicated) exceeds this.
+ISOLATION_RATE = 0.5
 _FAULT_BY_ID = {f.id: f for f in FAULTS}
 _FAULT_ORDER = {f.id: f.number for f in FAULTS}
 
@@ -35,6 +41,16 @@ def is_determined(value) -> bool:
     except (TypeError, ValueError):
         return False
     return math.isfinite(x) and x >= 0
+
+
+def is_isolated(rec: Mapping, *, fault_free: str = FAULT_FREE_DIAGNOSIS) -> bool:
+    """Whether a run isolated its fault: the fault is detected (``t_dt`` determined), the diagnosis holding it is
+    not the fault-free one, and r_ti > :data:`ISOLATION_RATE`. A method that names no fault, or one diagnosis
+    with every fault it reacts to, then isolates nothing or isolates at a resolution that ``diagnosis_size``
+    shows."""
+    name = rec.get("diagnosis")
+    return (is_determined(rec.get("t_dt")) and name is not None and name != fault_free
+            and is_determined(rec.get("r_ti")) and float(rec["r_ti"]) > ISOLATION_RATE)
 
 
 def confusion_table(records: Iterable[Mapping]) -> pd.DataFrame:
@@ -59,10 +75,13 @@ def confusion_table(records: Iterable[Mapping]) -> pd.DataFrame:
 
 
 def suite_summary(records: Iterable[Mapping]) -> dict:
-    """Scenarios detected and isolated out of all, and the median t_dt per mode and per fault group.
+    """Scenarios detected and isolated out of all, the size of the isolating diagnoses, and the median t_dt per
+    mode and per fault group.
 
     Only runs with a fault are summarised (``fault_free_runs`` counts the others). A scenario counts as detected
-    (isolated) when every one of its runs has a determined t_dt (t_it). The median t_dt of a mode or group is
+    when every one of its runs has a determined t_dt, and as isolated when every one of its runs is
+    (:func:`is_isolated`); ``isolation_size_mean`` and ``_median`` are taken over the isolated runs (NaN when there
+    are none). The median t_dt of a mode or group is
     taken over its scenarios, each represented by the median of its determined t_dt over seeds; scenarios never
     detected are left out (NaN when none is left).
     """
@@ -89,7 +108,7 @@ def suite_summary(records: Iterable[Mapping]) -> dict:
             "fault": faults.pop(),
             "mode": modes.pop(),
             "detected": len(t_dt) == len(recs),
-            "isolated": all(is_determined(r.get("t_it")) for r in recs),
+            "isolated": all(is_isolated(r) for r in recs),
             "t_dt": float(np.median(t_dt)) if t_dt else math.nan,
         })
 
@@ -104,12 +123,15 @@ def suite_summary(records: Iterable[Mapping]) -> dict:
 
     for s in per_scenario:
         s["group"] = _FAULT_BY_ID[s["fault"]].group
+    sizes = [float(r["diagnosis_size"]) for _, r in runs if is_isolated(r)]
     return {
         "runs": len(runs),
         "fault_free_runs": len(records) - len(runs),
         "scenarios": len(per_scenario),
         "detected": sum(s["detected"] for s in per_scenario),
         "isolated": sum(s["isolated"] for s in per_scenario),
+        "isolation_size_mean": float(np.mean(sizes)) if sizes else math.nan,
+        "isolation_size_median": float(np.median(sizes)) if sizes else math.nan,
         "median_t_dt_by_mode": median_by("mode", STEP1_MODES),
         "median_t_dt_by_group": median_by("group", GROUPS),
     }

@@ -8,13 +8,15 @@ import pytest
 
 from damadics_bench.errors import ScoreError
 from damadics_bench.evaluate import DEFAULT_R_FD, DEFAULT_T_DT_S, Results, Tolerances, compare_results
+from damadics_bench.evaluate.compare import SUMMARY
 from damadics_bench.evaluate.results import summarize
 
 
-def run(sid, fault="f1", mode="AB", t_dt=10.0, t_it=None, r_fd=0.0, fa=0.0, status="ok"):
+def run(sid, fault="f1", mode="AB", t_dt=10.0, t_it=None, r_fd=0.0, fa=0.0, status="ok", r_ti=None, size=None):
     return {"run_id": sid, "scenario_id": sid, "fault": fault, "mode": mode, "status": status, "scored": True,
             "error": None if status == "ok" else "boom", "t_dt": t_dt, "t_it": t_it, "r_fd": r_fd,
-            "false_alarm_fraction": fa, "declared": None}
+            "false_alarm_fraction": fa, "declared": None, "r_ti": r_ti,
+            "diagnosis": None if size is None else "DGN1", "diagnosis_size": size}
 
 
 def results(runs, mode="clean", isolating=False) -> Results:
@@ -23,7 +25,7 @@ def results(runs, mode="clean", isolating=False) -> Results:
                    summary=summarize(runs, isolating=isolating))
 
 
-BASE = [run("S-f1", "f1", "AB", t_dt=10.0), run("S-f13", "f13", "IS", t_dt=300.0, t_it=320.0),
+BASE = [run("S-f1", "f1", "AB", t_dt=10.0), run("S-f13", "f13", "IS", t_dt=300.0, t_it=320.0, r_ti=0.9, size=2),
         run("S-ok", None, None, t_dt=None, r_fd=None, fa=0.0)]
 
 
@@ -86,9 +88,21 @@ def test_false_alarms_of_a_fault_free_run_count_too():
     assert changes[("S-ok", "false-alarm fraction")] is True
 
 
-def test_isolation_lost():
-    _, changes = changed(with_("S-f13", t_it=None))
+@pytest.mark.parametrize("fields", [
+    {"t_it": None, "r_ti": None},  # never isolated
+    {"r_ti": 0.4},  # the right diagnosis indicated less than half the fault time
+    {"diagnosis": "DGN0"},  # put in the fault-free diagnosis
+])
+def test_isolation_lost(fields):
+    _, changes = changed(with_("S-f13", **fields))
     assert changes[("S-f13", "isolation")] is True
+
+
+def test_a_coarser_isolation_is_a_regression_of_the_summary():
+    cmp = compare_results(results(BASE, isolating=True), results(with_("S-f13", diagnosis_size=5), isolating=True))
+    changes = {(c.scenario, c.what): c for c in cmp.changes}
+    size = changes[(SUMMARY, "mean isolation size")]
+    assert size.regression and (size.old, size.new) == ("2.00", "5.00") and ("S-f13", "isolation") not in changes
 
 
 def test_a_run_that_now_fails():

@@ -58,6 +58,11 @@ def test_the_residual_baseline_sees_the_stem_faults_only(residual):
     assert runs["nominal"]["reasons"]["t_dt"] == "no_fault"
     assert runs["nominal"]["false_alarm_fraction"] == 0.0
     assert results.summary["detected"] == 3 and results.summary["isolated"] == 3
+    # isolated by one diagnosis that names six faults: the resolution is in the summary and in each run
+    assert results.summary["isolation_size_mean"] == results.summary["isolation_size_median"] == 6
+    assert {rid for rid, r in runs.items() if r["isolated"]} == detected
+    assert all(r["diagnosis"] == "DGN1" and r["diagnosis_size"] == 6 for rid, r in runs.items() if rid in detected)
+    assert runs["f18-AB"]["diagnosis"] == "DGN0" and runs["nominal"]["diagnosis"] is None
 
 
 def test_a_record_equals_the_scorer_applied_to_the_written_decisions(residual):

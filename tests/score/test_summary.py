@@ -7,11 +7,23 @@ import math
 import pytest
 
 from damadics_bench.errors import ScoreError
-from damadics_bench.score import confusion_table, is_determined, seed_spread, suite_summary
+from damadics_bench.score import (
+    confusion_table,
+    is_determined,
+    is_isolated,
+    primary_diagnosis,
+    seed_spread,
+    suite_summary,
+)
 
 
 def rec(scenario, fault, mode=None, t_dt=math.nan, t_it=math.nan, **extra):
     return {"scenario": scenario, "fault": fault, "mode": mode, "t_dt": t_dt, "t_it": t_it, **extra}
+
+
+def named(size: int, r_ti: float = 0.9, name: str = "DGN1") -> dict:
+    """The isolation fields of a run whose fault is in diagnosis ``name`` of ``size`` faults."""
+    return {"diagnosis": name, "diagnosis_size": size, "r_ti": r_ti}
 
 
 class TestConfusionTable:
@@ -45,10 +57,10 @@ class TestConfusionTable:
 
 class TestSuiteSummary:
     RECORDS = [
-        rec("S1-f1-AS", "f1", "AS", t_dt=10.0, t_it=20.0),
-        rec("S1-f1-AB", "f1", "AB", t_dt=2.0, t_it=-1.0),  # PICALC's -1: not isolated
+        rec("S1-f1-AS", "f1", "AS", t_dt=10.0, t_it=20.0, **named(1)),
+        rec("S1-f1-AB", "f1", "AB", t_dt=2.0, t_it=-1.0, **named(1, r_ti=-1.0)),  # PICALC's -1: not isolated
         rec("S1-f13-AB", "f13", "AB", t_dt=4.0),
-        rec("S1-f13-IS", "f13", "IS", t_dt=300.0, t_it=400.0),
+        rec("S1-f13-IS", "f13", "IS", t_dt=300.0, t_it=400.0, **named(4)),
         rec("S1-f18-AS", "f18", "AS", t_dt=-1.0),  # not detected
         rec("S1-f18-AS-2", "f18", "AS", t_dt=math.nan),  # clean mode's NaN: not detected
         rec("S1-f14-AS", "f14", "AS", status="error"),  # a crashed run has no indexes
@@ -59,6 +71,7 @@ class TestSuiteSummary:
         s = suite_summary(self.RECORDS)
         assert (s["runs"], s["fault_free_runs"], s["scenarios"]) == (7, 1, 7)
         assert (s["detected"], s["isolated"]) == (4, 2)
+        assert (s["isolation_size_mean"], s["isolation_size_median"]) == (2.5, 2.5)  # diagnoses of 1 and 4
         assert s["median_t_dt_by_mode"] == {"AS": 10.0, "AB": 3.0, "IS": 300.0}  # Step I order
         assert s["median_t_dt_by_group"]["valve"] == 6.0  # f1 AS 10 and AB 2
         assert s["median_t_dt_by_group"]["positioner"] == 152.0  # f13 AB 4 and IS 300 (f14 never detected)
@@ -67,9 +80,9 @@ class TestSuiteSummary:
 
     def test_seeds_of_a_scenario_are_merged(self):
         records = [
-            rec("S1-f1-AS", "f1", "AS", t_dt=10.0, seed=0, t_it=1.0),
-            rec("S1-f1-AS", "f1", "AS", t_dt=30.0, seed=1, t_it=1.0),
-            rec("S1-f1-AS", "f1", "AS", t_dt=14.0, seed=2, t_it=1.0),
+            rec("S1-f1-AS", "f1", "AS", t_dt=10.0, seed=0, t_it=1.0, **named(2)),
+            rec("S1-f1-AS", "f1", "AS", t_dt=30.0, seed=1, t_it=1.0, **named(2)),
+            rec("S1-f1-AS", "f1", "AS", t_dt=14.0, seed=2, t_it=1.0, **named(2)),
             rec("S1-f7-AS", "f7", "AS", t_dt=100.0, seed=0),
             rec("S1-f7-AS", "f7", "AS", t_dt=-1.0, seed=1),
         ]
@@ -80,6 +93,10 @@ class TestSuiteSummary:
         # per-scenario medians 14 (f1) and 100 (f7, its one determined seed), then their median
         assert s["median_t_dt_by_mode"] == {"AS": 57.0}
 
+    def test_no_isolated_run_gives_no_size(self):
+        s = suite_summary([rec("S1-f1-AS", "f1", "AS", t_dt=10.0, t_it=20.0)])
+        assert s["isolated"] == 0 and math.isnan(s["isolation_size_mean"]) and math.isnan(s["isolation_size_median"])
+
     def test_runs_of_one_scenario_must_agree(self):
         with pytest.raises(ScoreError, match="scenario 'S1' has runs with different faults"):
             suite_summary([rec("S1", "f1", "AS"), rec("S1", "f2", "AS")])
@@ -87,6 +104,27 @@ class TestSuiteSummary:
     def test_records_need_a_scenario(self):
         with pytest.raises(ScoreError, match="run record 1 has no 'scenario' id"):
             suite_summary([rec("S1", "f1"), {"fault": "f1"}])
+
+
+@pytest.mark.parametrize("record, isolated", [
+    (rec("S", "f1", t_dt=10.0, **named(3)), True),
+    (rec("S", "f1", t_dt=10.0, **named(3, r_ti=0.5)), False),  # r_ti must exceed 0.5
+    (rec("S", "f1", t_dt=math.nan, **named(3)), False),  # not detected
+    (rec("S", "f1", t_dt=10.0, **named(19, name="DGN0")), False),  # the fault-free diagnosis isolates nothing
+    (rec("S", "f1", t_dt=10.0, diagnosis=None, r_ti=0.9), False),  # no diagnosis holds the fault
+    (rec("S", "f1", t_dt=10.0, diagnosis="DGN1", diagnosis_size=3, r_ti=None), False),
+])
+def test_is_isolated(record, isolated):
+    assert is_isolated(record) is isolated
+
+
+def test_primary_diagnosis_and_its_size():
+    diagnoses = {"DGN1": {"f1", "f7"}, "DGN2": {"f19"}}
+    assert primary_diagnosis(diagnoses, "f7") == ("DGN1", 2)
+    assert primary_diagnosis(diagnoses, "f19") == ("DGN2", 1)
+    assert primary_diagnosis(diagnoses, "f13") == ("DGN0", 16)  # unlisted: the fault-free diagnosis, 19 - 3
+    assert primary_diagnosis(diagnoses, None) == (None, None)
+    assert primary_diagnosis({}, "f2") == ("DGN0", 19)  # a detection-only method
 
 
 def test_seed_spread():

@@ -1,0 +1,115 @@
+"""Detectability and isolability from twin runs: the signature of a fault is the faulty run minus its fault-free
+twin; the tests check it against what the physics says for faults whose effect is known in closed form."""
+
+from __future__ import annotations
+
+import json
+import shutil
+
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+from damadics_bench.cli import app
+from damadics_bench.evaluate.detectability import (
+    BISECTIONS,
+    DETECTABLE_SIGMA,
+    NOISE_SIGMA,
+    SIGNALS,
+    STRENGTH_GRID,
+    Signature,
+    abrupt_scenario,
+    fault_free,
+    partition,
+    signature,
+    smallest_strength,
+)
+from damadics_bench.scenario.suites import shipped_root
+from damadics_bench.simulate import simulate
+
+STEP1 = shipped_root() / "step1"
+#: Four Step I scenarios: one fault no signal shows (f14), one on the flow sensor alone (f19), and two that move X,
+#: F and CV - X (f13 rod sensor, f16 supply pressure).
+FOUR = ("S1-f13-AS", "S1-f14-AB", "S1-f16-AM", "S1-f19-AS")
+
+
+@pytest.fixture(scope="module")
+def signatures():
+    from damadics_bench.scenario import load_scenario
+
+    return {sid: signature(load_scenario(STEP1 / f"{sid}.yaml")) for sid in FOUR}
+
+
+def test_the_twin_has_the_same_noise_and_no_fault():
+    sc = abrupt_scenario("f19", 0.5)
+    twin = simulate(fault_free(sc))
+    assert not fault_free(sc).faults and np.all(twin["fault_strength"] == 0)
+    before = twin["t_s"] < 900.0  # before the onset the two runs are the same samples, noise included
+    assert np.array_equal(simulate(sc)["F"][before], twin["F"][before])
+
+
+def test_a_fault_no_output_shows_is_undetectable(signatures):
+    f14 = signatures["S1-f14-AB"]
+    assert f14.largest == 0.0 and f14.verdict == "undetectable" and set(f14.pattern()) == {"0"}
+
+
+def test_the_flow_sensor_fault_moves_f_alone(signatures):
+    f19 = signatures["S1-f19-AS"]
+    assert f19.verdict == "detectable" and f19.pattern() == ("0", "+", "0", "0", "0", "0")
+
+
+def test_the_smallest_strength_of_the_flow_sensor_fault_is_where_f_times_strength_reaches_the_threshold():
+    # f19 scales the reading: F' = F (1 + s) for its benchmark direction -1, so the change is s F and the ideal
+    # residual reaches the threshold at s = DETECTABLE_SIGMA sigma / max F after the onset
+    twin = simulate(fault_free(abrupt_scenario("f19", 1.0)))
+    after = (twin["t_s"] >= 900.0) & (twin["t_s"] < 1500.0)
+    clean_f = simulate(fault_free(abrupt_scenario("f19", 1.0)).model_copy(update={"noise": False}))["F"]
+    expected = DETECTABLE_SIGMA * NOISE_SIGMA / np.max(clean_f[after])
+    found = smallest_strength("f19")
+    step = max(b - a for a, b in zip((0.0, *STRENGTH_GRID), STRENGTH_GRID) if a < found <= b)
+    assert expected <= found <= expected + step / 2**BISECTIONS + 1e-3  # bisection resolution; 1e-3: noise in max F
+
+
+def _sig(fault, strength, x, f, persists=True):
+    """A signature moving X by ``x`` and F by ``f`` sigma (persisting into the end window or not)."""
+    peak = {s: 0.0 for s in SIGNALS} | {"X": x, "F": f, "CV-X": -x}
+    end = {s: v if persists else 0.0 for s, v in peak.items()}
+    return Signature(f"S-{fault}-{strength}", fault, None, strength, 0.0, peak,
+                     {s: min(0.0, v) for s, v in end.items()}, {s: max(0.0, v) for s, v in end.items()})
+
+
+def test_the_pattern_says_which_signals_move_their_sign_and_whether_it_persists():
+    assert _sig("f1", 1, 10, 0).pattern() == ("+", "0", "-", "0", "0", "0")
+    assert _sig("f1", 1, 10, -4, persists=False).pattern() == ("t+", "t-", "t-", "0", "0", "0")
+    assert _sig("f1", 1, 2, 2).pattern() == ("0",) * 6 and _sig("f1", 1, 2, 2).verdict == "undetectable"
+    assert _sig("f1", 1, 4, 0).verdict == "marginal" and _sig("f1", 1, 5, 0).verdict == "detectable"
+
+
+def test_faults_with_one_pattern_share_a_group_and_the_undetectable_go_to_dgn0(signatures):
+    synthetic = [_sig("f1", 0.5, 20, -30), _sig("f7", 0.75, 8, -6), _sig("f7", 0.25, 1, 1),  # f7's strongest counts
+                 _sig("f10", 1.0, 20, 30), _sig("f12", 1.0, 2, 2)]
+    groups, patterns = partition([*signatures.values(), *synthetic])
+    assert patterns["f1"] == patterns["f7"] != patterns["f10"]
+    home = {f: name for name, members in groups.items() for f in members}
+    assert home["f1"] == home["f7"] != home["f10"] and home["f1"] != "DGN0"
+    assert home["f14"] == home["f12"] == "DGN0" and home["f19"] != "DGN0"
+    assert home["f2"] == "DGN0"  # not in the suite
+    assert sorted(home) == sorted(f"f{i}" for i in range(1, 20))
+
+
+def test_the_command_writes_the_tables_and_the_figure(tmp_path):
+    suite = tmp_path / "suite"
+    suite.mkdir()
+    for sid in FOUR:
+        shutil.copy(STEP1 / f"{sid}.yaml", suite)
+    out = tmp_path / "out"
+    res = CliRunner().invoke(app, ["detectability", str(suite), "--out", str(out), "--no-strengths", "--jobs", "1"])
+    assert res.exit_code == 0, res.output
+    assert "4 faulty scenarios: 3 detectable" in res.output
+    doc = json.loads((out / "detectability.json").read_text())
+    assert doc["ceiling"] == {"scenarios": 4, "detectable": 3, "with_marginal": 3}
+    assert [s["scenario"] for s in doc["scenarios"]] == list(FOUR)
+    text = (out / "detectability.md").read_text()
+    assert "**Ceiling: 3 of 4 scenarios are detectable" in text
+    assert "`S1-f14-AB` (undetectable): no measured signal changes at all" in text
+    assert (out / "detectability.png").stat().st_size > 0
