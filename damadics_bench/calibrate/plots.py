@@ -86,7 +86,8 @@ def plot_all(cal, out_dir: Path) -> dict[str, str]:
 
     fig, axes = plt.subplots(2, 1, figsize=(9, 6.5), sharex=True)
     for ax, s in zip(axes, OUTPUT_SIGNALS):
-        for res, color, label in ((cal.reference.residuals, "tab:red", "before"), (cal.calibrated.residuals, "tab:blue", "after")):
+        for res, color, label in ((cal.reference.residuals, "tab:red", "before"),
+                                  (cal.calibrated.residuals, "tab:blue", "after")):
             f, p = spectrum(np.where(held, res[s], np.nan), cal.record.sample_time_s)
             ax.semilogy(f[1:], p[1:], color=color, lw=0.8, label=label)
         for pk in cal.calibrated.diagnosis["signals"][s]["peaks"]:

@@ -21,6 +21,9 @@ def generate(
     secret: Optional[int] = typer.Option(None, "--secret-seed", help="Secret seed of --hidden (default: random)."),
     key: Optional[Path] = typer.Option(None, "--key", help="Key file of --hidden (default: OUT.key.json)."),
     duration: float = typer.Option(3600.0, "--duration", help="Run length of --hidden [s]."),
+    seeds: Optional[str] = typer.Option(
+        None, "--seeds", help="Noise seeds, comma-separated (e.g. 1,2,3): every scenario is run once per seed, as "
+                              "<id>-s<seed>, and scored as one scenario."),
 ):
     """Render every scenario of the suites to Parquet run files and an index; reruns resume.
 
@@ -50,11 +53,15 @@ def generate(
         raise typer.BadParameter("give at least one suite, folder or scenario file (or --hidden)")
     else:
         scenarios = load_suites(suites)
-    total_s = sum(sc.duration_s for sc in scenarios)
+    seed_list = _seeds(seeds) if seeds is not None else None
+    if seed_list and hidden:
+        raise typer.BadParameter("--hidden draws its own seeds; --seeds is for suites", param_hint="--seeds")
+    replicas = len(seed_list) if seed_list else 1
+    total_s = replicas * sum(sc.duration_s for sc in scenarios)
     start = time.perf_counter()
     counts = {"done": 0, "skipped": 0, "simulated": 0.0}
     with progress("{task.completed}/{task.total} runs", "{task.fields[speed]}") as bar:
-        task = bar.add_task("generate", total=len(scenarios), speed="")
+        task = bar.add_task("generate", total=replicas * len(scenarios), speed="")
 
         def on_run(item):
             counts["done"] += 1
@@ -65,14 +72,26 @@ def generate(
 
         try:
             render_all(scenarios, out_dir, jobs=jobs or None, executor=executor, scheduler=scheduler,
-                       on_run=on_run, **extra)
+                       on_run=on_run, seeds=seed_list, **extra)
         except KeyboardInterrupt:
-            err.print(f"interrupted: {counts['done']} of {len(scenarios)} runs are complete in {out_dir}; "
-                      f"run the same command again to finish the rest")
+            err.print(f"interrupted: {counts['done']} of {replicas * len(scenarios)} runs are complete in "
+                      f"{out_dir}; run the same command again to finish the rest")
             raise typer.Exit(130) from None
     wall = time.perf_counter() - start
-    out.print(f"{out_dir}: {len(scenarios)} runs ({counts['skipped']} already there), {total_s:,.0f} s of scenarios, "
+    out.print(f"{out_dir}: {replicas * len(scenarios)} runs ({counts['skipped']} already there), "
+              f"{total_s:,.0f} s of scenarios, "
               f"{counts['simulated']:,.0f} s simulated in {wall:.1f} s", highlight=False)
+
+
+def _seeds(text: str) -> list[int]:
+    try:
+        seeds = [int(part) for part in text.split(",") if part.strip()]
+    except ValueError:
+        raise typer.BadParameter(f"expected comma-separated non-negative integers, got {text!r}",
+                                 param_hint="--seeds") from None
+    if not seeds or min(seeds) < 0 or len(set(seeds)) != len(seeds):
+        raise typer.BadParameter(f"expected distinct non-negative integers, got {text!r}", param_hint="--seeds")
+    return seeds
 
 
 def register(app: typer.Typer) -> None:

@@ -29,11 +29,11 @@ class RunDone:
     error: str | None = None  # why the run failed (no file was written for it)
 
 
-def run_record(scenario, file: str, rows: int) -> dict:
+def run_record(scenario, file: str, rows: int, scenario_id: str | None = None) -> dict:
     bench = scenario.benchmark
     return {
         "run_id": scenario.id,
-        "scenario_id": scenario.id,
+        "scenario_id": scenario_id or scenario.id,
         "fault": scenario.faults[0].fault if scenario.faults else None,
         "mode": scenario.mode,
         "seed": scenario.seed,
@@ -50,10 +50,21 @@ def hidden_record(record: dict, digest: str) -> dict:
     return {**record, "fault": None, "mode": None, "seed": None, "scenario_sha256": digest}
 
 
-def render(scenario, out_dir: str, hidden_salt: bytes | None = None) -> RunDone:
+def replicate(scenarios, seeds) -> list[tuple]:
+    """(scenario, scenario id) pairs: each scenario once as it is (``seeds`` None), or once per noise seed, as a
+    copy with that seed and the id ``<id>-s<seed>`` that keeps the original id as its scenario id (the runs of
+    one scenario are scored together)."""
+    if not seeds:
+        return [(sc, sc.id) for sc in scenarios]
+    return [(sc.model_copy(update={"id": f"{sc.id}-s{seed}", "seed": int(seed)}), sc.id)
+            for sc in scenarios for seed in seeds]
+
+
+def render(scenario, out_dir: str, hidden_salt: bytes | None = None, scenario_id: str | None = None) -> RunDone:
     """Simulate one scenario into ``out_dir/<id>.parquet``, unless an identical run file is already there.
 
-    With ``hidden_salt`` the file keeps only the detector's columns and public metadata (Step II).
+    With ``hidden_salt`` the file keeps only the detector's columns and public metadata (Step II); ``scenario_id``
+    is the id the index files the run under (default: the scenario's own).
     """
     from ..simulate import simulate
     from ..simulate.driver import KERNEL_REVISION
@@ -63,7 +74,7 @@ def render(scenario, out_dir: str, hidden_salt: bytes | None = None) -> RunDone:
     digest = scenario.content_hash() if hidden_salt is None else public_digest(scenario, hidden_salt)
 
     def record(rows):
-        rec = run_record(scenario, name, rows)
+        rec = run_record(scenario, name, rows, scenario_id)
         return rec if hidden_salt is None else hidden_record(rec, digest)
 
     if path.is_file():
@@ -105,13 +116,13 @@ def prepare_output(out_dir: str | os.PathLike) -> Path:
     return out
 
 
-def _local(scenarios, out: str, jobs: int, salt) -> Iterable[RunDone]:
+def _local(runs, out: str, jobs: int, salt) -> Iterable[RunDone]:
     if jobs <= 1:
-        for sc in scenarios:
-            yield render(sc, out, salt)
+        for sc, sid in runs:
+            yield render(sc, out, salt, sid)
         return
     with ProcessPoolExecutor(max_workers=jobs, mp_context=get_context("spawn")) as pool:
-        futures = [pool.submit(render, sc, out, salt) for sc in scenarios]
+        futures = [pool.submit(render, sc, out, salt, sid) for sc, sid in runs]
         try:
             for fut in as_completed(futures):
                 yield fut.result()
@@ -120,7 +131,7 @@ def _local(scenarios, out: str, jobs: int, salt) -> Iterable[RunDone]:
             raise
 
 
-def _dask(scenarios, out: str, scheduler: str | None, salt) -> Iterable[RunDone]:
+def _dask(runs, out: str, scheduler: str | None, salt) -> Iterable[RunDone]:
     try:
         from distributed import Client, as_completed as dask_completed
     except ImportError:
@@ -132,7 +143,7 @@ def _dask(scenarios, out: str, scheduler: str | None, salt) -> Iterable[RunDone]
     except (OSError, TimeoutError) as exc:
         raise DamadicsError(f"cannot reach the Dask scheduler at {scheduler}: {exc}") from None
     try:
-        futures = [client.submit(render, sc, out, salt, pure=False, key=f"render-{sc.id}") for sc in scenarios]
+        futures = [client.submit(render, sc, out, salt, sid, pure=False, key=f"render-{sc.id}") for sc, sid in runs]
         for fut in dask_completed(futures):
             yield fut.result()
     finally:
@@ -149,15 +160,18 @@ def generate(
     on_run: Callable[[RunDone], None] | None = None,
     hidden_salt: bytes | None = None,
     key_sha256: str | None = None,
+    seeds=None,
 ) -> list[dict]:
     """Render ``scenarios`` into ``out_dir`` and write its index; returns the index records.
+
+    With ``seeds``, every scenario is run once per noise seed (:func:`replicate`).
 
     ``hidden_salt`` and ``key_sha256`` make a hidden (Step II) dataset, see :mod:`.hidden`. A run that leaves the
     physical range gets no file and no index record; the others are finished, then
     :class:`~damadics_bench.errors.SimulationError` names every failed run.
     """
     out = prepare_output(out_dir)
-    ordered = sorted(scenarios, key=lambda sc: -sc.duration_s)  # longest first balances the workers
+    ordered = sorted(replicate(scenarios, seeds), key=lambda run: -run[0].duration_s)  # longest first: balance
     jobs = jobs or os.cpu_count() or 1
     if executor == "local":
         done = _local(ordered, str(out), min(jobs, len(ordered)), hidden_salt)

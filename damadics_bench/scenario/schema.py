@@ -38,7 +38,8 @@ from pydantic import (
     model_validator,
 )
 
-from .._validation import Number as Num, describe, fail as _fail, format_errors, json_schema, number as _num, unknown_key
+from .._validation import Number as Num, describe, fail as _fail, format_errors, json_schema, unknown_key
+from .._validation import number as _num
 from ..errors import ModelError, ScenarioError
 from ..faults.catalogue import get_fault
 from ..physics.parameters import MODEL_ID, STEP_S, get_model

@@ -64,6 +64,33 @@ def test_parallel_equals_serial_and_resume(tmp_path):
         ("run-0", True), ("run-1", True), ("run-2", False), ("run-3", True)]
 
 
+def test_seeds_run_every_scenario_once_per_seed_under_one_scenario_id(tmp_path):
+    suite = small_suite(tmp_path / "suite", n=2)
+    res = runner.invoke(app, ["generate", str(suite), "--out", str(tmp_path / "out"), "--seeds", "7,8", "-j", "1"])
+    assert res.exit_code == 0, res.output
+    assert "4 runs (0 already there)" in res.output
+    runs = {r["run_id"]: r for r in read_index(tmp_path / "out")["runs"]}
+    assert sorted(runs) == ["run-0-s7", "run-0-s8", "run-1-s7", "run-1-s8"]
+    assert {(r["scenario_id"], r["seed"]) for r in runs.values()} == {
+        ("run-0", 7), ("run-0", 8), ("run-1", 7), ("run-1", 8)}
+    files = file_bytes(tmp_path / "out")
+    # seed 7 of the replicas is the scenario with seed 7: the same file bytes but for its id in the metadata
+    (suite / "s0.yaml").write_text(SCENARIO.format(id="run-0-s7", duration=200, seed=7))
+    generate(load_suite(suite / "s0.yaml"), tmp_path / "single", jobs=1)
+    import pyarrow.parquet as pq
+
+    same = pq.read_table(tmp_path / "single" / "run-0-s7.parquet")
+    replica = pq.read_table(tmp_path / "out" / "run-0-s7.parquet")
+    assert same.equals(replica) and files["run-0-s7.parquet"] != files["run-0-s8.parquet"]
+
+
+@pytest.mark.parametrize("seeds", ["1,x", "1,1", "-2", ""])
+def test_bad_seeds_are_a_usage_error(tmp_path, seeds):
+    res = runner.invoke(app, ["generate", str(small_suite(tmp_path / "suite", n=1)), "--out", str(tmp_path / "o"),
+                              "--seeds", seeds])
+    assert res.exit_code == 2 and "--seeds" in res.output
+
+
 def test_sweep_expands_a_matrix(tmp_path):
     sweep = tmp_path / "sweep.yaml"
     sweep.write_text(textwrap.dedent("""\
