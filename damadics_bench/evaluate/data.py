@@ -72,8 +72,16 @@ class _RunTruth(BaseModel):
 
     model_config = ConfigDict(extra="ignore", frozen=True)
 
-    faults: list[TrueFault] = []
-    benchmark: _Zone = _Zone()
+    faults: Optional[list[TrueFault]] = None  # null or absent: no fault
+    benchmark: Optional[_Zone] = None  # null or absent: no benchmark zone
+
+    @property
+    def events(self) -> tuple[TrueFault, ...]:
+        return tuple(sorted(self.faults or (), key=lambda e: e.start_s))
+
+    @property
+    def zone(self) -> _Zone:
+        return self.benchmark or _Zone()
 
 
 class _KeyFile(BaseModel):
@@ -176,9 +184,8 @@ def _run(directory: Path, rec: dict, hidden: bool, key_runs: dict | None, role: 
         raise DatasetError(f"{where} lacks the column(s) {', '.join(missing)}")
     if key_runs is not None:
         entry = key_runs[rec["run_id"]]
-        truth = Truth(tuple(sorted(entry.faults, key=lambda e: e.start_s)),
-                      t_on_s=_first_number(entry.benchmark.t_on_s, rec.get("t_on_s")),
-                      t_hor_s=_first_number(entry.benchmark.t_hor_s, rec.get("t_hor_s")))
+        truth = Truth(entry.events, t_on_s=_first_number(entry.zone.t_on_s, rec.get("t_on_s")),
+                      t_hor_s=_first_number(entry.zone.t_hor_s, rec.get("t_hor_s")))
     elif hidden:
         truth = None
     else:
@@ -187,9 +194,8 @@ def _run(directory: Path, rec: dict, hidden: bool, key_runs: dict | None, role: 
             checked = _RunTruth.model_validate(scenario)
         except ValidationError as exc:
             raise DatasetError(format_errors(exc, "scenario in its metadata", _RunTruth, what=where)) from None
-        truth = Truth(tuple(sorted(checked.faults, key=lambda e: e.start_s)),
-                      t_on_s=_first_number(rec.get("t_on_s"), checked.benchmark.t_on_s),
-                      t_hor_s=_first_number(rec.get("t_hor_s"), checked.benchmark.t_hor_s))
+        truth = Truth(checked.events, t_on_s=_first_number(rec.get("t_on_s"), checked.zone.t_on_s),
+                      t_hor_s=_first_number(rec.get("t_hor_s"), checked.zone.t_hor_s))
     fault = rec.get("fault") or (truth.fault if truth is not None else None)
     return Run(str(rec["run_id"]), str(rec.get("scenario_id") or rec["run_id"]), fault, rec.get("mode"),
                rec.get("seed"), path, truth, key_runs is not None)

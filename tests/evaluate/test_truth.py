@@ -38,6 +38,22 @@ def test_malformed_fault_events_in_a_run_file_name_the_run_and_field(datasets, t
     assert lines[1] == prefix + "start_s must be a number, got the string '600'"
 
 
+def test_a_run_without_faults_or_benchmark_zone_has_an_empty_truth(datasets, tmp_path):
+    data = shutil.copytree(datasets["data"], tmp_path / "data")
+
+    def edit(meta):
+        meta["scenario"].update(faults=None, benchmark=None)
+
+    _rewrite_metadata(data / "nominal.parquet", edit)
+    index = json.loads((data / "index.json").read_text())
+    for rec in index["runs"]:
+        if rec["run_id"] == "nominal":
+            rec.update(t_on_s=None, t_hor_s=None)
+    (data / "index.json").write_text(json.dumps(index))
+    run = next(r for r in load_dataset(data).runs if r.run_id == "nominal")
+    assert run.truth.faults == () and run.truth.t_on_s is None and run.truth.t_hor_s is None
+
+
 def test_a_key_with_a_bad_entry_is_refused_with_the_field(hidden, tmp_path):  # noqa: F811
     data = shutil.copytree(hidden["dir"], tmp_path / "data")
     doc = json.loads(hidden["key"].read_text())
