@@ -159,7 +159,8 @@ class ModelResidual(Detector):
         for s in RESIDUALS[2:]:
             v = self._smooth(frame[s].to_numpy(dtype=float))
             change = np.zeros(len(v))
-            change[start:] = v[start:] - v[start - back:len(v) - back]  # 0 until the reference window exists
+            if start < len(v):  # 0 until the reference window exists
+                change[start:] = v[start:] - v[start - back:len(v) - back]
             out[s] = change
         return out
 

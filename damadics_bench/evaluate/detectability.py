@@ -162,12 +162,29 @@ def smallest_strength(fault: str) -> float | None:
     return None
 
 
+def seed_variability(seeds=(7, 8)) -> dict[str, dict[str, float]]:
+    """How much the fault-free actuator differs from itself between two noise seeds (same inputs), per signal,
+    in noise sigma over the Step I zone: the noise a real residual meets, which the twin runs take out. The
+    positioner reads a noisy CV, so the stem itself wanders, not only its measurement."""
+    from ..simulate import simulate
+
+    a, b = (measured(simulate(fault_free(abrupt_scenario("f1", 0.0).model_copy(update={"seed": s}))))
+            for s in seeds)
+    zone = slice(round(STEP1_T_ON_S), round(ABRUPT_T_HOR_S))
+    out = {}
+    for s in SIGNALS:
+        d = (a[s] - b[s])[zone] / NOISE_SIGMA
+        out[s] = {"std": float(np.std(d)), "largest": float(np.max(np.abs(d)))}
+    return out
+
+
 @dataclass(frozen=True)
 class Detectability:
     signatures: tuple[Signature, ...]  # one per faulty scenario, in suite order
     smallest: dict[str, float | None]  # fault -> smallest detectable abrupt strength
     groups: dict[str, tuple[str, ...]]  # the finest partition: diagnosis name -> faults (DGN0: the undetectable)
     patterns: dict[str, tuple[str, ...]]  # fault -> qualitative signature of its strongest scenario
+    variability: dict[str, dict[str, float]] = field(default_factory=dict)  # seed_variability()
 
     def ceiling(self) -> tuple[int, int]:
         """(detectable, detectable + marginal) scenarios: the most any method can detect, without and with the
@@ -197,6 +214,7 @@ class Detectability:
             "smallest_detectable_strength": self.smallest,
             "patterns": {f: list(p) for f, p in self.patterns.items()},
             "groups": {name: list(members) for name, members in self.groups.items()},
+            "seed_variability": self.variability,
         }
 
 
@@ -252,7 +270,7 @@ def analyse(scenarios, *, jobs: int | None = None, progress: Callable[[int, int]
     signatures = tuple(results[:len(faulty)])
     smallest = dict(results[len(faulty):])
     groups, patterns = partition(signatures)
-    return Detectability(signatures, smallest, groups, patterns)
+    return Detectability(signatures, smallest, groups, patterns, seed_variability() if strengths else {})
 
 
 
@@ -297,6 +315,15 @@ def markdown(det: Detectability) -> str:
         lines += markdown_table(("fault", "description", "smallest strength"),
                                 [(f, get_fault(f).description, "not detectable" if v is None else f"{v:.3g}")
                                  for f, v in det.smallest.items()]).splitlines()
+    if det.variability:
+        v = det.variability
+        lines += ["", "## What a real residual meets", "",
+                  "The twin runs share their noise, so the signatures above are free of it. A method does not have "
+                  "the twin: the fault-free actuator run with two noise seeds differs by (std / largest, in sigma, "
+                  "over the Step I zone) " + ", ".join(f"{s} {v[s]['std']:.1f} / {v[s]['largest']:.1f}"
+                                                       for s in SIGNALS) + ". The positioner reads a noisy CV, so "
+                  "the stem itself wanders; changes of a few sigma on X are below what a residual on X can "
+                  "separate from that."]
     lines += ["", "## Isolability: the finest partition", "",
               "Faults whose strongest scenario moves the same signals with the same signs, persisting or not, "
               "cannot be told apart by such a pattern; each group is an elementary diagnosis no pattern-based "

@@ -6,6 +6,7 @@ plain value; :func:`child_main` sends it, or the error it raised, back through a
 
 from __future__ import annotations
 
+import os
 import pickle
 import time
 import traceback
@@ -35,7 +36,11 @@ def fit_job(source: DetectorSource, train_paths: list[str]) -> bytes:
 
 
 def detect_job(source: DetectorSource, fitted: bytes, path: str) -> dict:
-    """Run the fitted detector on one run file; the checked decisions as boolean arrays."""
+    """Run the fitted detector on one run file; the checked decisions as boolean arrays.
+
+    The worker runs OpenMP code (scikit-learn's, for one) on one thread unless OMP_NUM_THREADS says otherwise: the
+    harness already runs ``--jobs`` workers side by side, and more threads than cores slow every one of them."""
+    os.environ.setdefault("OMP_NUM_THREADS", "1")
     source.import_module()  # classes defined in a detector file must be importable to unpickle
     detector = pickle.loads(fitted)
     frame = _frame(path)

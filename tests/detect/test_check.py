@@ -23,13 +23,24 @@ def failed(results: dict) -> set:
     return {name for name, r in results.items() if r.status == "fail"}
 
 
-def test_there_are_two_baselines():
-    assert [p.name for p in BASELINES] == ["pca_t2_spe.py", "residual_threshold.py"]
+#: Parameters that keep a check of the learned isolator short (the checker fits it several times): a smaller
+#: classifier on fewer training rows; the contract does not depend on its size.
+QUICK = {"learned_isolator.py": {"max_iter": 10, "every": 25}}
+
+
+def test_there_are_four_baselines():
+    assert [p.name for p in BASELINES] == ["learned_isolator.py", "model_residual.py", "pca_t2_spe.py",
+                                           "residual_threshold.py"]
 
 
 @pytest.mark.parametrize("path", BASELINES, ids=[p.stem for p in BASELINES])
-def test_every_shipped_baseline_passes_every_check(path):
+def test_every_shipped_baseline_passes_every_check(path, tmp_path_factory, monkeypatch):
+    if path.name == "learned_isolator.py":
+        pytest.importorskip("sklearn", reason="the learned isolator needs scikit-learn (pip install -e '.[ml]')")
+        # its training runs are simulated into the cache folder on first use; keep them out of the home folder
+        monkeypatch.setenv("DAMADICS_CACHE", str(tmp_path_factory.mktemp("cache")))
     _, det = find_detector(str(path))
+    det = det.clone().set_params(**QUICK.get(path.name, {})) if path.name in QUICK else det
     results = check_detector(det)
     assert len(results) == len(CHECKS)
     assert [r for r in results if r.status != "pass"] == []
