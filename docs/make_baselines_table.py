@@ -1,22 +1,37 @@
-"""Regenerate the README's table of the shipped baselines on Step I.
+"""Regenerate the README's table of the shipped baselines on Step I, over three noise seeds.
 
-Generates (or resumes) the Step I and nominal datasets, evaluates each baseline with ``damadics evaluate``, and
-writes a compact Markdown summary between the ``<!-- baselines:start -->`` and ``<!-- baselines:end -->`` markers
-of README.md. Usage: ``python docs/make_baselines_table.py [WORK_DIR]`` (default: ./out/baselines).
+Generates (or resumes) Step I with noise seeds 1, 2 and 3 (132 runs), the nominal training suite, and the learned
+isolator's training sweep; evaluates every baseline with ``damadics evaluate``; and writes the table between the
+``<!-- baselines:start -->`` and ``<!-- baselines:end -->`` markers of README.md. A scenario counts as detected
+(isolated) when it is in all three seeds; a figure with a range gives the median over the scenarios and, in
+brackets, the lowest and highest of the three seeds taken alone.
+
+Usage: ``python docs/make_baselines_table.py [WORK_DIR]`` (default: ./out/baselines).
 """
 
 from __future__ import annotations
 
 import json
+import math
+import statistics
 import subprocess
 import sys
 from pathlib import Path
 
 from damadics_bench.faults.catalogue import STEP1_MODES
+from damadics_bench.score import is_determined, is_isolated, suite_summary
 
 REPO = Path(__file__).resolve().parents[1]
-BASELINES = {"residual_threshold.py": "ResidualThreshold (CV − X residual, debounce)", "pca_t2_spe.py": "PCA T²/SPE"}
-MODES = STEP1_MODES
+SEEDS = (1, 2, 3)
+BASELINES = {
+    "residual_threshold.py": ("ResidualThreshold (CV − X, debounce)", []),
+    "pca_t2_spe.py": ("PCA T²/SPE", []),
+    "model_residual.py": ("ModelResidual (neighbour regression, residual patterns)", []),
+    "learned_isolator.py": ("LearnedIsolator (gradient boosting)", ["training_data"]),
+}
+#: The published breadth reference (benchmark-spec §3, paper 2): a dynamic GMDH residual detector.
+PUBLISHED = ("| Dynamic GMDH, Mrugalski et al. 2003 (published, one run each) | 31/44 | none | – | – | – | – | – | – "
+             "| – |")
 
 
 def damadics(*args: str) -> None:
@@ -24,21 +39,75 @@ def damadics(*args: str) -> None:
                    stdout=subprocess.DEVNULL)
 
 
+def _fmt(x, spec=".0f") -> str:
+    return "–" if x is None or (isinstance(x, float) and math.isnan(x)) else format(x, spec)
+
+
+def _median(values) -> float:
+    values = [float(v) for v in values if is_determined(v)]
+    return statistics.median(values) if values else math.nan
+
+
+def _mean(values) -> float:
+    values = [float(v) for v in values if is_determined(v)]
+    return statistics.fmean(values) if values else math.nan
+
+
+def _records(runs) -> list[dict]:
+    return [{"scenario": r["scenario_id"], "fault": r["fault"], "mode": r["mode"], "seed": r["seed"],
+             **{k: r.get(k) for k in ("t_dt", "t_it", "r_ti", "r_fd", "r_td", "first_alarm_delay_s", "diagnosis",
+                                     "diagnosis_size")}} for r in runs if r.get("scored")]
+
+
+def row(title: str, doc: dict) -> tuple[str, dict]:
+    records = _records(doc["runs"])
+    per_seed = {s: suite_summary([r for r in records if r["seed"] == s]) for s in SEEDS}
+    total = suite_summary(records)
+
+    def spread(key):
+        values = [per_seed[s][key] for s in SEEDS]
+        return f"{total[key]} ({min(values)}–{max(values)})"
+
+    by_scenario: dict[str, list[dict]] = {}
+    for r in records:
+        by_scenario.setdefault(r["scenario"], []).append(r)
+    small = sum(all(is_isolated(r) and r["diagnosis_size"] <= 3 for r in rs)
+                for rs in by_scenario.values() if rs[0]["fault"])
+    isolating = bool(doc["detector"].get("isolates"))
+    delays = {m: _median(r["first_alarm_delay_s"] for r in records if r["mode"] == m) for m in STEP1_MODES}
+    cells = [
+        title,
+        spread("detected"),
+        spread("isolated") if isolating else "–",
+        str(small) if isolating else "–",
+        _fmt(total["isolation_size_mean"], ".2f") if isolating else "–",
+        " / ".join(_fmt(total["median_t_dt_by_mode"].get(m)) for m in STEP1_MODES),
+        " / ".join(_fmt(delays[m]) for m in STEP1_MODES),
+        f"{_mean(r['r_fd'] for r in records):.3f} / {_mean(r['r_td'] for r in records):.3f}",
+        (f"{_fmt(_median(r['t_it'] for r in records))} / {_mean(r['r_ti'] for r in records):.3f}"
+         if isolating else "–"),
+        f"{doc['timing']['fit_s']:.0f} / {doc['timing']['runs_s']:.0f}",
+    ]
+    return "| " + " | ".join(cells) + " |", total
+
+
 def main(work: Path) -> None:
-    data, train = work / "step1", work / "nominal"
-    damadics("generate", "step1", "--out", str(data))
+    data, train, learn = work / "step1-seeds", work / "nominal", work / "learned-training"
+    damadics("generate", "step1", "--seeds", ",".join(map(str, SEEDS)), "--out", str(data))
     damadics("generate", "nominal", "--out", str(train))
-    lines = ["| detector | detected | isolated " + " ".join(f"| median t_dt {m} [s]" for m in MODES) + " |",
-             "|---|---|---|" + "---|" * len(MODES)]
-    for file, title in BASELINES.items():
+    damadics("generate", str(REPO / "baselines" / "learned-training.yaml"), "--out", str(learn))
+    header = ("| detector | detected | isolated | isolated, ≤ 3 faults | mean isolation size | median t_dt "
+              f"{'/'.join(STEP1_MODES)} [s] | median first alarm {'/'.join(STEP1_MODES)} [s] | mean r_fd / r_td | "
+              "median t_it [s] / mean r_ti | fit / run time [s] |")
+    lines = [header, "|" + "---|" * 10]
+    for file, (title, needs) in BASELINES.items():
         out = work / Path(file).stem
+        params = ["-p", f"training_data={json.dumps(str(learn))}"] if "training_data" in needs else []
         damadics("evaluate", str(REPO / "baselines" / file), "--data", str(data), "--train", str(train),
-                 "--out", str(out))
-        summary = json.loads((out / "results.json").read_text())["summary"]
-        medians = summary.get("median_t_dt_by_mode", {})
-        cells = " | ".join(f"{medians[m]:.0f}" if medians.get(m) is not None else "–" for m in MODES)
-        isolated = "–" if summary["isolated"] is None else f"{summary['isolated']}/{summary['total']}"
-        lines.append(f"| {title} | {summary['detected']}/{summary['total']} | {isolated} | {cells} |")
+                 "--out", str(out), *params)
+        line, _ = row(title, json.loads((out / "results.json").read_text()))
+        lines.append(line)
+    lines.append(PUBLISHED)
     readme = REPO / "README.md"
     text = readme.read_text()
     start, end = "<!-- baselines:start -->", "<!-- baselines:end -->"

@@ -45,6 +45,7 @@ class Results:
     summary: dict
     decisions: pd.DataFrame | None = field(default=None, repr=False)
     source: str | None = None  # the file it was read from, if any
+    timing: dict = field(default_factory=dict)  # fit_s, runs_s: wall times of the fit and of all the runs [s]
 
     def to_dict(self) -> dict:
         return jsonable({
@@ -55,6 +56,7 @@ class Results:
             "train": self.train,
             "mode": self.mode,
             "settings": self.settings,
+            "timing": self.timing,
             "runs": self.runs,
             "summary": self.summary,
         })
@@ -116,7 +118,8 @@ def read_results(path: str | os.PathLike) -> Results:
     if missing or not isinstance(doc["runs"], list):
         raise ScoreError(f"{path}: incomplete results file (missing {', '.join(missing) or 'a runs list'})")
     return Results(doc["detector"], doc["dataset"], doc.get("train") or {}, doc["mode"], doc.get("settings") or {},
-                   doc.get("package_version", "?"), doc["runs"], doc["summary"], source=str(path))
+                   doc.get("package_version", "?"), doc["runs"], doc["summary"], source=str(path),
+                   timing=doc.get("timing") or {})
 
 
 def summarize(runs: list[dict], *, isolating: bool) -> dict:

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import math
 import os
+import time
 from collections.abc import Callable
 
 import numpy as np
@@ -55,10 +56,13 @@ def evaluate_detector(
     if mode not in MODES:
         raise DetectorError(f"unknown scoring mode {mode!r}; modes: {', '.join(MODES)}")
     user_file = source.location if source.kind == "file" else None
+    t0 = time.perf_counter()
     fitted = _fit(source, train, fit_timeout_s, memory_mb, user_file)
+    t1 = time.perf_counter()
     jobs = jobs or default_jobs(len(data.runs))
     outcomes = run_jobs([(detect_job, (source, fitted, str(run.path))) for run in data.runs],
                         workers=jobs, timeout_s=timeout_s, memory_mb=memory_mb, user_file=user_file, on_done=on_run)
+    timing = {"fit_s": round(t1 - t0, 3), "runs_s": round(time.perf_counter() - t1, 3)}
     diagnoses = {k: set(v) for k, v in (type(detector).diagnoses or {}).items()}
     runs, frames = [], []
     for run, outcome in zip(data.runs, outcomes):
@@ -78,6 +82,7 @@ def evaluate_detector(
         runs=runs,
         summary=summarize(runs, isolating=isolates(detector)),
         decisions=pd.concat(frames, ignore_index=True) if frames else None,
+        timing=timing,
     )
 
 
