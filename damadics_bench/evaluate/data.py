@@ -129,7 +129,8 @@ class Dataset:
 
     def describe(self) -> dict:
         return {"path": str(self.directory), "index_sha256": self.index_sha256, "hidden": self.hidden,
-                "key_sha256": self.key_sha256, "runs": len(self.runs)}
+                "key_sha256": self.key_sha256, "runs": len(self.runs),
+                "seeds": sorted({run.seed for run in self.runs if run.seed is not None})}
 
 
 def sha256_file(path: str | os.PathLike) -> str:

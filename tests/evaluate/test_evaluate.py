@@ -42,6 +42,8 @@ def test_results_json_holds_what_a_report_needs(residual, datasets):
     assert len(doc["runs"]) == 6
     for run in doc["runs"]:
         assert {"run_id", "scenario_id", "fault", "status", "error", *INDEX_NAMES, *MOMENT_NAMES} <= run.keys()
+    # the noise seeds of both datasets are recorded, so that a reader can see that training and test are apart
+    assert doc["dataset"]["seeds"] == [11, 12, 13, 14, 15, 16] and doc["train"]["seeds"] == [1, 2]
     assert doc["timing"]["fit_s"] > 0 and doc["timing"]["runs_s"] > 0  # wall times of the two phases
     summary = doc["summary"]
     assert summary["total"] == 5 and summary["runs"] == 6 and summary["fault_free_runs"] == 1
