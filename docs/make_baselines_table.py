@@ -6,7 +6,13 @@ isolator's training sweep; evaluates every baseline with ``damadics evaluate``; 
 (isolated) when it is in all three seeds; a figure with a range gives the median over the scenarios and, in
 brackets, the lowest and highest of the three seeds taken alone.
 
-Usage: ``python docs/make_baselines_table.py [WORK_DIR]`` (default: ./out/baselines).
+It also lists, from ``docs/detectability/detectability.json`` (``damadics detectability --out
+docs/detectability``), every scenario a baseline misses with what the twin runs say of it, and any scenario a
+baseline detects that the table calls undetectable (there should be none), between the ``<!-- misses:start -->``
+and ``<!-- misses:end -->`` markers.
+
+Usage: ``python docs/make_baselines_table.py [WORK_DIR] [--reuse]`` (default: ./out/baselines; ``--reuse`` keeps
+results already in WORK_DIR).
 """
 
 from __future__ import annotations
@@ -91,7 +97,34 @@ def row(title: str, doc: dict) -> tuple[str, dict]:
     return "| " + " | ".join(cells) + " |", total
 
 
-def main(work: Path) -> None:
+def misses(title: str, doc: dict, signatures: dict) -> str:
+    records = _records(doc["runs"])
+    by_scenario: dict[str, list[dict]] = {}
+    for r in records:
+        if r["fault"]:
+            by_scenario.setdefault(r["scenario"], []).append(r)
+    missed = [sc for sc, rs in by_scenario.items() if not all(is_determined(r["t_dt"]) for r in rs)]
+    claimed = [sc for sc, rs in by_scenario.items() if any(is_determined(r["t_dt"]) for r in rs)
+               and signatures.get(sc, {}).get("verdict") == "undetectable"]
+
+    def why(sc):
+        sig = signatures.get(sc)
+        return f"{sc} ({sig['verdict']}, {sig['largest']:.1f} σ)" if sig else sc
+
+    text = f"- **{title}** misses {len(missed)}: " + (", ".join(why(sc) for sc in missed) or "none") + "."
+    if claimed:
+        text += " It detects, in some seed, what the twin runs call undetectable: " + ", ".join(claimed) + "."
+    return text
+
+
+def _replace(text: str, name: str, lines: list[str]) -> str:
+    start, end = f"<!-- {name}:start -->", f"<!-- {name}:end -->"
+    head, rest = text.split(start)
+    _, tail = rest.split(end)
+    return head + start + "\n" + "\n".join(lines) + "\n" + end + tail
+
+
+def main(work: Path, reuse: bool = False) -> None:
     data, train, learn = work / "step1-seeds", work / "nominal", work / "learned-training"
     damadics("generate", "step1", "--seeds", ",".join(map(str, SEEDS)), "--out", str(data))
     damadics("generate", "nominal", "--out", str(train))
@@ -100,22 +133,24 @@ def main(work: Path) -> None:
               f"{'/'.join(STEP1_MODES)} [s] | median first alarm {'/'.join(STEP1_MODES)} [s] | mean r_fd / r_td | "
               "median t_it [s] / mean r_ti | fit / run time [s] |")
     lines = [header, "|" + "---|" * 10]
+    detectability = json.loads((REPO / "docs" / "detectability" / "detectability.json").read_text())
+    signatures = {s["scenario"]: s for s in detectability["scenarios"]}
+    missed = []
     for file, (title, needs) in BASELINES.items():
         out = work / Path(file).stem
         params = ["-p", f"training_data={json.dumps(str(learn))}"] if "training_data" in needs else []
-        damadics("evaluate", str(REPO / "baselines" / file), "--data", str(data), "--train", str(train),
-                 "--out", str(out), *params)
-        line, _ = row(title, json.loads((out / "results.json").read_text()))
-        lines.append(line)
+        if not (reuse and (out / "results.json").is_file()):
+            damadics("evaluate", str(REPO / "baselines" / file), "--data", str(data), "--train", str(train),
+                     "--out", str(out), *params)
+        doc = json.loads((out / "results.json").read_text())
+        lines.append(row(title, doc)[0])
+        missed.append(misses(title.split(" (")[0], doc, signatures))
     lines.append(PUBLISHED)
     readme = REPO / "README.md"
-    text = readme.read_text()
-    start, end = "<!-- baselines:start -->", "<!-- baselines:end -->"
-    head, rest = text.split(start)
-    _, tail = rest.split(end)
-    readme.write_text(head + start + "\n" + "\n".join(lines) + "\n" + end + tail)
-    print("\n".join(lines))
+    readme.write_text(_replace(_replace(readme.read_text(), "baselines", lines), "misses", missed))
+    print("\n".join(lines + [""] + missed))
 
 
 if __name__ == "__main__":
-    main(Path(sys.argv[1]) if len(sys.argv) > 1 else REPO / "out" / "baselines")
+    args = [a for a in sys.argv[1:] if a != "--reuse"]
+    main(Path(args[0]) if args else REPO / "out" / "baselines", reuse="--reuse" in sys.argv[1:])

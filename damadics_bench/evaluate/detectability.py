@@ -214,6 +214,7 @@ class Detectability:
             "smallest_detectable_strength": self.smallest,
             "patterns": {f: list(p) for f, p in self.patterns.items()},
             "groups": {name: list(members) for name, members in self.groups.items()},
+            "indistinguishable": self.indistinguishable(),
             "seed_variability": self.variability,
         }
 
@@ -333,6 +334,11 @@ def markdown(det: Detectability) -> str:
              " ".join(det.patterns[members[0]]) if members and name != FAULT_FREE_DIAGNOSIS else "–")
             for name, members in det.groups.items()]
     lines += markdown_table(("diagnosis", "faults", f"pattern ({', '.join(SIGNALS)})"), rows).splitlines()
+    faults = [f.id for f in FAULTS]
+    same = det.indistinguishable()
+    lines += ["", "Isolability matrix: `x` where the row's fault cannot be told from the column's.", ""]
+    lines += markdown_table(("", *faults), [(a, *("x" if b in same[a] else "" for b in faults))
+                                            for a in faults]).splitlines()
     return "\n".join(lines) + "\n"
 
 

@@ -109,6 +109,9 @@ def test_the_command_writes_the_tables_and_the_figure(tmp_path):
     doc = json.loads((out / "detectability.json").read_text())
     assert doc["ceiling"] == {"scenarios": 4, "detectable": 3, "with_marginal": 3}
     assert [s["scenario"] for s in doc["scenarios"]] == list(FOUR)
+    same = doc["indistinguishable"]  # the isolability matrix, row by row
+    assert "f2" in same["f14"] and "f19" not in same["f14"] and "f14" not in same["f19"]
+    assert "Isolability matrix" in (out / "detectability.md").read_text()
     text = (out / "detectability.md").read_text()
     assert "**Ceiling: 3 of 4 scenarios are detectable" in text
     assert "`S1-f14-AB` (undetectable): no measured signal changes at all" in text
