@@ -164,8 +164,8 @@ def smallest_strength(fault: str) -> float | None:
 
 def seed_variability(seeds=(7, 8)) -> dict[str, dict[str, float]]:
     """How much the fault-free actuator differs from itself between two noise seeds (same inputs), per signal,
-    in noise sigma over the Step I zone: the noise a real residual meets, which the twin runs take out. The
-    positioner reads a noisy CV, so the stem itself wanders, not only its measurement."""
+    in noise sigma over the Step I zone: what a residual against a perfect model meets, which the twin runs take
+    out."""
     from ..simulate import simulate
 
     a, b = (measured(simulate(fault_free(abrupt_scenario("f1", 0.0).model_copy(update={"seed": s}))))
@@ -322,9 +322,10 @@ def markdown(det: Detectability) -> str:
                   "The twin runs share their noise, so the signatures above are free of it. A method does not have "
                   "the twin: the fault-free actuator run with two noise seeds differs by (std / largest, in sigma, "
                   "over the Step I zone) " + ", ".join(f"{s} {v[s]['std']:.1f} / {v[s]['largest']:.1f}"
-                                                       for s in SIGNALS) + ". The positioner reads a noisy CV, so "
-                  "the stem itself wanders; changes of a few sigma on X are below what a residual on X can "
-                  "separate from that."]
+                                                       for s in SIGNALS) + ". That is the transducer noise of "
+                  "two runs (sqrt 2 = 1.4 sigma): the actuator itself repeats, and a residual against a perfect "
+                  "model meets the transducer noise alone. Its largest excursions over 20 minutes are why a "
+                  f"single-sample test needs {DETECTABLE_SIGMA:g} sigma."]
     lines += ["", "## Isolability: the finest partition", "",
               "Faults whose strongest scenario moves the same signals with the same signs, persisting or not, "
               "cannot be told apart by such a pattern; each group is an elementary diagnosis no pattern-based "
