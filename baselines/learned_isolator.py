@@ -103,6 +103,7 @@ class LearnedIsolator(Detector):
     """
 
     diagnoses = _diagnoses()
+    preload = ("sklearn.ensemble",)  # imported once for all run workers, not once per run
 
     def __init__(self, training_data=None, reference_s=(60.0, 300.0), smoothing_s=20.0, false_alarm_rate=1e-3,
                  margin=1.0, debounce_s=5.0, hold_s=150.0, every=5, predict_every_s=5.0, max_iter=100,

@@ -38,6 +38,9 @@ class Detector:
 
     #: Elementary diagnoses: name -> set of fault ids the method cannot tell apart. Empty: detection only.
     diagnoses: ClassVar[Mapping[str, frozenset[str] | set[str]]] = {}
+    #: Modules the evaluation harness imports once into the process its workers start from (a heavy library the
+    #: detector needs, e.g. "sklearn.ensemble"), so that each run does not import it again. Optional.
+    preload: ClassVar[tuple[str, ...]] = ()
 
     # -- parameters ---------------------------------------------------------------------------------------------
 

@@ -32,11 +32,13 @@ class JobResult:
     traceback: str | None = None
 
 
-def context():
-    """The multiprocessing context the workers use: forkserver (fast, clean children) or spawn."""
+def context(preload=()):
+    """The multiprocessing context the workers use: forkserver (fast, clean children) or spawn. ``preload`` names
+    modules the forkserver imports besides the worker's (effective when it starts, at the first job of a process;
+    a module that fails to import is skipped)."""
     if "forkserver" in mp.get_all_start_methods():
         ctx = mp.get_context("forkserver")
-        ctx.set_forkserver_preload(["damadics_bench.evaluate.worker"])
+        ctx.set_forkserver_preload(["damadics_bench.evaluate.worker", *preload])
         return ctx
     return mp.get_context("spawn")
 
@@ -49,14 +51,15 @@ def run_jobs(
     memory_mb: float | None = None,
     user_file: str | None = None,
     on_done: Callable[[int, JobResult], None] | None = None,
+    preload=(),
 ) -> list[JobResult]:
     """Run each ``(fn, args)`` in its own worker process; results in job order.
 
     ``fn`` must be importable by name (a module-level function). ``timeout_s`` bounds each job's wall time,
     ``memory_mb`` its address space (where the platform supports it); ``user_file`` is the detector file that error
-    messages point into; ``on_done(i, result)`` is called as each job finishes.
+    messages point into; ``on_done(i, result)`` is called as each job finishes; ``preload`` see :func:`context`.
     """
-    ctx = context()
+    ctx = context(preload)
     pending = deque(enumerate(jobs))
     running: dict[int, tuple] = {}
     results: list[JobResult | None] = [None] * len(jobs)

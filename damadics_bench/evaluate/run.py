@@ -56,12 +56,14 @@ def evaluate_detector(
     if mode not in MODES:
         raise DetectorError(f"unknown scoring mode {mode!r}; modes: {', '.join(MODES)}")
     user_file = source.location if source.kind == "file" else None
+    preload = tuple(getattr(type(detector), "preload", ()) or ())
     t0 = time.perf_counter()
-    fitted = _fit(source, train, fit_timeout_s, memory_mb, user_file)
+    fitted = _fit(source, train, fit_timeout_s, memory_mb, user_file, preload)
     t1 = time.perf_counter()
     jobs = jobs or default_jobs(len(data.runs))
     outcomes = run_jobs([(detect_job, (source, fitted, str(run.path))) for run in data.runs],
-                        workers=jobs, timeout_s=timeout_s, memory_mb=memory_mb, user_file=user_file, on_done=on_run)
+                        workers=jobs, timeout_s=timeout_s, memory_mb=memory_mb, user_file=user_file, on_done=on_run,
+                        preload=preload)
     timing = {"fit_s": round(t1 - t0, 3), "runs_s": round(time.perf_counter() - t1, 3)}
     diagnoses = {k: set(v) for k, v in (type(detector).diagnoses or {}).items()}
     runs, frames = [], []
@@ -86,9 +88,9 @@ def evaluate_detector(
     )
 
 
-def _fit(source, train: Dataset, timeout_s, memory_mb, user_file) -> bytes:
+def _fit(source, train: Dataset, timeout_s, memory_mb, user_file, preload=()) -> bytes:
     [result] = run_jobs([(fit_job, (source, [str(r.path) for r in train.runs]))], workers=1, timeout_s=timeout_s,
-                        memory_mb=memory_mb, user_file=user_file)
+                        memory_mb=memory_mb, user_file=user_file, preload=preload)
     if result.status == OK:
         return result.value
     if result.status == ERROR:

@@ -38,14 +38,26 @@ def fit_job(source: DetectorSource, train_paths: list[str]) -> bytes:
 def detect_job(source: DetectorSource, fitted: bytes, path: str) -> dict:
     """Run the fitted detector on one run file; the checked decisions as boolean arrays.
 
-    The worker runs OpenMP code (scikit-learn's, for one) on one thread unless OMP_NUM_THREADS says otherwise: the
-    harness already runs ``--jobs`` workers side by side, and more threads than cores slow every one of them."""
+    The worker runs OpenMP and BLAS code (scikit-learn's, for one) on one thread unless OMP_NUM_THREADS says
+    otherwise: the harness already runs ``--jobs`` workers side by side, and more threads than cores slow every one
+    of them. (threadpoolctl, where installed, also limits libraries a preload has already loaded.)"""
     os.environ.setdefault("OMP_NUM_THREADS", "1")
     source.import_module()  # classes defined in a detector file must be importable to unpickle
     detector = pickle.loads(fitted)
     frame = _frame(path)
-    out = detector.detect(frame.copy())
+    with _one_thread():
+        out = detector.detect(frame.copy())
     return decisions(out, frame, declared_names(detector))
+
+
+def _one_thread():
+    try:
+        from threadpoolctl import threadpool_limits
+    except ImportError:
+        import contextlib
+
+        return contextlib.nullcontext()
+    return threadpool_limits(int(os.environ.get("OMP_NUM_THREADS", "1")))
 
 
 def child_main(conn, fn, args, memory_mb: float | None, user_file: str | None) -> None:

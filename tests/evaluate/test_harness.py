@@ -86,3 +86,49 @@ def test_a_failing_fit_is_one_clear_error(tmp_path, harness_data, datasets, text
     with pytest.raises(DetectorError) as info:
         evaluate_detector(source, det, load_dataset(harness_data), load_training(datasets["train"]), timeout_s=60)
     assert needle in str(info.value)
+
+
+PRELOADED = '''
+import sys
+
+import pandas as pd
+
+from damadics_bench.detect import Detector
+
+
+class Preloading(Detector):
+    preload = ("preload_marker",)
+
+    def fit(self, runs):
+        return self
+
+    def detect(self, frame):
+        # the marker module is never imported here: it is in sys.modules only if the harness preloaded it
+        return pd.DataFrame({"detected": "preload_marker" in sys.modules}, index=frame.index)
+'''
+
+
+def test_a_detector_s_preload_is_imported_once_before_the_workers_start(tmp_path, datasets):
+    import json
+    import os
+    import subprocess
+    import sys
+
+    if "forkserver" not in __import__("multiprocessing").get_all_start_methods():
+        pytest.skip("preloading needs the forkserver start method")
+    (tmp_path / "preload_marker.py").write_text("")
+    det = tmp_path / "preloading.py"
+    det.write_text(PRELOADED)
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(tmp_path), os.environ.get("PYTHONPATH", "")])}
+    out = tmp_path / "out"
+    # a process of its own: the forkserver is started once per process, with the preload of its first evaluation
+    res = subprocess.run([sys.executable, "-m", "damadics_bench.cli", "evaluate", str(det), "--data",
+                          str(datasets["data"]), "--train", str(datasets["train"]), "--out", str(out)],
+                         capture_output=True, text=True, env=env)
+    assert res.returncode == 0, res.stderr
+    runs = json.loads((out / "results.json").read_text())["runs"]
+    assert all(r["status"] == "ok" for r in runs)
+    import pandas as pd
+
+    decisions = pd.read_parquet(out / "decisions.parquet")
+    assert len(decisions) and decisions["detected"].all()  # the marker was in every worker
