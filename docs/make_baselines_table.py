@@ -131,7 +131,7 @@ def main(work: Path, reuse: bool = False) -> None:
     damadics("generate", str(REPO / "baselines" / "learned-training.yaml"), "--out", str(learn))
     header = ("| detector | detected | isolated | isolated, ≤ 3 faults | mean isolation size | median t_dt "
               f"{'/'.join(STEP1_MODES)} [s] | median first alarm {'/'.join(STEP1_MODES)} [s] | mean r_fd / r_td | "
-              "median t_it [s] / mean r_ti | fit / run time [s] |")
+              "median t_it [s] / mean r_ti | fit / 132 runs, 2 jobs [s] |")
     lines = [header, "|" + "---|" * 10]
     detectability = json.loads((REPO / "docs" / "detectability" / "detectability.json").read_text())
     signatures = {s["scenario"]: s for s in detectability["scenarios"]}

@@ -126,8 +126,8 @@ def signature(scenario: Scenario) -> Signature:
     for s in SIGNALS:
         d = (faulty[s] - nominal[s]) / NOISE_SIGMA
         peak[s] = _largest(d[after])
-        low[s], high[s] = (min(0.0, float(d[last].min())), max(0.0, float(d[last].max()))) if last.any() else (0, 0)
-    return Signature(scenario.id, get_fault(event.fault).id, getattr(scenario, "mode", None), float(event.strength),
+        low[s], high[s] = (min(0.0, float(d[last].min())), max(0.0, float(d[last].max()))) if last.any() else (0.0, 0.0)
+    return Signature(scenario.id, get_fault(event.fault).id, scenario.mode, float(event.strength),
                      float(event.development_s), peak, low, high)
 
 

@@ -4,11 +4,12 @@ calibrated model file drives the simulator."""
 from __future__ import annotations
 
 import json
+from dataclasses import replace
 
 import numpy as np
 import pytest
 
-from damadics_bench.calibrate.fit import improves
+from damadics_bench.calibrate.fit import Candidate, improves
 from damadics_bench.effects import EFFECTS, CalibratedModel, get_effect, load_model_file, write_model_file
 from damadics_bench.effects.model_file import MODEL_KIND
 from damadics_bench.errors import ModelError, ScenarioError
@@ -130,14 +131,14 @@ def test_pushed_to_bound_names_parameters_on_a_bound_but_not_at_their_off_value(
 
 def test_selection_refuses_a_fit_pushed_onto_a_bound():
     held = {"X": {"rms": 2.0}, "F": {"rms": 5.0}}
-    current = {"ratio": 1.0, "bic": 0.0, "held": held}
+    current = Candidate(values={}, objective=0.0, mse_fit={}, evaluations=1, held=held, ratio=1.0, bic=0.0)
     better = {"X": {"rms": 1.6}, "F": {"rms": 4.0}}
     inside = {"positioner_parameters": {"gain": 80.0, "supply_pa": 650e3, "spring_preload_m": 0.012,
                                         "spring_n_per_m": 70e3}}
-    trial = {"ratio": 0.8, "bic": -100.0, "held": better, "values": inside}
+    trial = Candidate(values=inside, objective=-0.1, mse_fit={}, evaluations=1, held=better, ratio=0.8, bic=-100.0)
     assert improves(trial, current)[0]
     on_bound = {"positioner_parameters": {**inside["positioner_parameters"], "supply_pa": 700e3}}
-    ok, why = improves({**trial, "values": on_bound}, current)
+    ok, why = improves(replace(trial, values=on_bound), current)
     assert not ok and "positioner_parameters.supply_pa on a bound" in why
 
 
