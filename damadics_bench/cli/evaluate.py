@@ -156,11 +156,13 @@ def detectability(
 ):
     """Each fault's signature on the measured signals, from twin runs with and without it (same seed, same
     inputs): which scenarios any method could detect, and the finest partition into diagnoses it could reach."""
+    from ..dataset.generate import prepare_output
     from ..evaluate.detectability import analyse, write_report
     from ..faults.catalogue import FAULT_FREE_DIAGNOSIS as DGN0
     from ..scenario.suites import load_suites
 
     scenarios = load_suites(suites or ["step1"])
+    prepare_output(out_dir)  # a bad output folder is said before the minutes of simulation
     with progress(MofNCompleteColumn()) as bar:
         task = bar.add_task("twin runs", total=None)
         det = analyse(scenarios, jobs=jobs or None, strengths=strengths,

@@ -35,6 +35,9 @@ def generate(
     from ..dataset.generate import generate as render_all
     from ..scenario.suites import load_suites
 
+    seed_list = _seeds(seeds) if seeds is not None else None
+    if seed_list and hidden:
+        raise typer.BadParameter("--hidden draws its own seeds; --seeds is for suites", param_hint="--seeds")
     extra = {}
     if hidden:
         from ..dataset.hidden import draw_hidden, write_key
@@ -53,9 +56,6 @@ def generate(
         raise typer.BadParameter("give at least one suite, folder or scenario file (or --hidden)")
     else:
         scenarios = load_suites(suites)
-    seed_list = _seeds(seeds) if seeds is not None else None
-    if seed_list and hidden:
-        raise typer.BadParameter("--hidden draws its own seeds; --seeds is for suites", param_hint="--seeds")
     replicas = len(seed_list) if seed_list else 1
     total_s = replicas * sum(sc.duration_s for sc in scenarios)
     start = time.perf_counter()

@@ -36,6 +36,7 @@ import numpy as np
 
 from .._files import atomic_write_text
 from .._text import jsonable, markdown_table
+from ..errors import ScenarioError
 from ..faults import FAULTS, get_fault
 from ..faults.catalogue import ABRUPT_T_HOR_S, FAULT_FREE_DIAGNOSIS, STEP1_FAULT_START_S, STEP1_T_ON_S
 from ..physics.parameters import get_model
@@ -110,12 +111,14 @@ def fault_free(scenario: Scenario) -> Scenario:
     return scenario.model_copy(update={"faults": []})
 
 
-def signature(scenario: Scenario) -> Signature:
-    """The signature of the (first) fault of ``scenario`` from its twin runs."""
+def signature(scenario: Scenario, nominal: dict[str, np.ndarray] | None = None) -> Signature:
+    """The signature of the (first) fault of ``scenario`` from its twin runs; ``nominal`` is the fault-free twin's
+    :func:`measured` signals when already simulated."""
     from ..simulate import simulate
 
     event = scenario.faults[0]
-    faulty, nominal = measured(simulate(scenario)), measured(simulate(fault_free(scenario)))
+    faulty = measured(simulate(scenario))
+    nominal = measured(simulate(fault_free(scenario))) if nominal is None else nominal
     t = np.arange(len(faulty["X"])) * scenario.sample_time_s
     t_on = scenario.benchmark.t_on_s if scenario.benchmark else 0.0
     t_hor = scenario.benchmark.t_hor_s if scenario.benchmark else scenario.duration_s
@@ -126,7 +129,8 @@ def signature(scenario: Scenario) -> Signature:
     for s in SIGNALS:
         d = (faulty[s] - nominal[s]) / NOISE_SIGMA
         peak[s] = _largest(d[after])
-        low[s], high[s] = (min(0.0, float(d[last].min())), max(0.0, float(d[last].max()))) if last.any() else (0.0, 0.0)
+        window = d[last] if last.any() else np.zeros(1)
+        low[s], high[s] = min(0.0, float(window.min())), max(0.0, float(window.max()))
     return Signature(scenario.id, get_fault(event.fault).id, scenario.mode, float(event.strength),
                      float(event.development_s), peak, low, high)
 
@@ -150,13 +154,20 @@ def abrupt_scenario(fault: str, strength: float) -> Scenario:
 def smallest_strength(fault: str) -> float | None:
     """The smallest strength [0-1] at which an abrupt ``fault`` reaches :data:`DETECTABLE_SIGMA` on some signal
     (grid, then bisection to 1/64 of the last grid step); None when even strength 1 does not."""
+    from ..simulate import simulate
+
+    nominal = measured(simulate(fault_free(abrupt_scenario(fault, 0.0))))  # the same twin for every strength
+
+    def seen(strength: float) -> bool:
+        return signature(abrupt_scenario(fault, strength), nominal).largest >= DETECTABLE_SIGMA
+
     prev = 0.0
     for s in STRENGTH_GRID:
-        if signature(abrupt_scenario(fault, s)).largest >= DETECTABLE_SIGMA:
+        if seen(s):
             lo, hi = prev, s
             for _ in range(BISECTIONS):
                 mid = 0.5 * (lo + hi)
-                lo, hi = (lo, mid) if signature(abrupt_scenario(fault, mid)).largest >= DETECTABLE_SIGMA else (mid, hi)
+                lo, hi = (lo, mid) if seen(mid) else (mid, hi)
             return hi
         prev = s
     return None
@@ -244,36 +255,46 @@ def _smallest_job(fault: str) -> tuple[str, float | None]:
     return fault, smallest_strength(fault)
 
 
+def _run(tasks, jobs: int, progress) -> list:
+    """``fn(arg)`` of every task, in order, in ``jobs`` processes; an interruption (Ctrl-C, an error) stops the
+    workers and cancels what has not started."""
+    pool = ProcessPoolExecutor(max_workers=jobs, mp_context=get_context("spawn")) if jobs > 1 else None
+    outputs = ((fn(arg) for fn, arg in tasks) if pool is None else
+               (future.result() for future in [pool.submit(fn, arg) for fn, arg in tasks]))
+    results = []
+    try:
+        for value in outputs:
+            results.append(value)
+            if progress:
+                progress(len(results), len(tasks))
+    except BaseException:
+        if pool is not None:  # stop now: a twin pair of a day-long scenario takes a minute to finish
+            workers = list(pool._processes.values())  # noqa: SLF001 - the executor has no public way to kill
+            pool.shutdown(wait=False, cancel_futures=True)
+            for worker in workers:
+                worker.terminate()
+        raise
+    if pool is not None:
+        pool.shutdown()
+    return results
+
+
 def analyse(scenarios, *, jobs: int | None = None, progress: Callable[[int, int], None] | None = None,
             strengths: bool = True) -> Detectability:
     """Signatures of every faulty scenario of ``scenarios``, the smallest detectable strength of every fault of
     the catalogue (``strengths``), and the partition. Work runs in ``jobs`` processes (default: one per core)."""
     faulty = [sc for sc in scenarios if sc.faults]
+    if not faulty:
+        raise ScenarioError("the suite holds no scenario with a fault: detectability compares each faulty run with "
+                            "its fault-free twin (try step1)")
     tasks = [(signature, sc) for sc in faulty]
     if strengths:
         tasks += [(_smallest_job, f.id) for f in FAULTS]
-    jobs = max(1, min(jobs or os.cpu_count() or 1, len(tasks) or 1))
-    done, results = 0, []
-    if jobs == 1:
-        for fn, arg in tasks:
-            results.append(fn(arg))
-            done += 1
-            if progress:
-                progress(done, len(tasks))
-    else:
-        with ProcessPoolExecutor(max_workers=jobs, mp_context=get_context("spawn")) as pool:
-            futures = [pool.submit(fn, arg) for fn, arg in tasks]
-            for fut in futures:
-                results.append(fut.result())
-                done += 1
-                if progress:
-                    progress(done, len(tasks))
+    results = _run(tasks, max(1, min(jobs or os.cpu_count() or 1, len(tasks))), progress)
     signatures = tuple(results[:len(faulty)])
     smallest = dict(results[len(faulty):])
     groups, patterns = partition(signatures)
     return Detectability(signatures, smallest, groups, patterns, seed_variability() if strengths else {})
-
-
 
 
 # -- report ------------------------------------------------------------------------------------------------------

@@ -91,6 +91,12 @@ def test_bad_seeds_are_a_usage_error(tmp_path, seeds):
     assert res.exit_code == 2 and "--seeds" in res.output
 
 
+def test_hidden_with_seeds_is_refused_before_any_key_is_written(tmp_path):
+    res = runner.invoke(app, ["generate", "--hidden", "--out", str(tmp_path / "h"), "--seeds", "1,2"])
+    assert res.exit_code == 2 and "--hidden draws its own seeds" in " ".join(res.output.split())
+    assert not (tmp_path / "h.key.json").exists() and not (tmp_path / "h").exists()
+
+
 def test_sweep_expands_a_matrix(tmp_path):
     sweep = tmp_path / "sweep.yaml"
     sweep.write_text(textwrap.dedent("""\

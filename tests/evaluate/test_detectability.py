@@ -116,3 +116,13 @@ def test_the_command_writes_the_tables_and_the_figure(tmp_path):
     assert "**Ceiling: 3 of 4 scenarios are detectable" in text
     assert "`S1-f14-AB` (undetectable): no measured signal changes at all" in text
     assert (out / "detectability.png").stat().st_size > 0
+
+
+def test_bad_suites_and_outputs_are_one_message_before_any_simulation(tmp_path):
+    runner = CliRunner()
+    (tmp_path / "afile").write_text("")
+    res = runner.invoke(app, ["detectability", "step1", "--out", str(tmp_path / "afile")])
+    assert res.exit_code == 1 and "is a file" in res.output
+    res = runner.invoke(app, ["detectability", "nominal", "--out", str(tmp_path / "out")])
+    assert res.exit_code == 1 and "holds no scenario with a fault" in " ".join(res.output.split())
+
