@@ -8,10 +8,12 @@ import json
 
 import typer
 from rich.console import Console
+from rich.markup import escape
 from rich.progress import BarColumn, Progress, ProgressColumn, TextColumn, TimeElapsedColumn
 
-err = Console(stderr=True, soft_wrap=True)
-out = Console(soft_wrap=True)
+# Printed text is text: markup only where a call asks for it, so that "[s]" or a path like "runs[2]" stays as it is.
+err = Console(stderr=True, soft_wrap=True, markup=False)
+out = Console(soft_wrap=True, markup=False)
 _state = {"debug": False}
 
 
@@ -32,7 +34,7 @@ def guard(fn):
         except DamadicsError as exc:
             if _state["debug"]:
                 raise
-            err.print(f"[bold red]error:[/] {exc}", highlight=False, markup=True, soft_wrap=True)
+            err.print(f"[bold red]error:[/] {escape(str(exc))}", highlight=False, markup=True, soft_wrap=True)
             raise typer.Exit(exc.exit_code) from None
         except KeyboardInterrupt:
             err.print("interrupted")

@@ -9,6 +9,7 @@ from typing import List, Optional
 
 import typer
 from rich import box
+from rich.markup import escape
 from rich.progress import MofNCompleteColumn
 from rich.table import Table
 
@@ -127,7 +128,7 @@ def check(
     for res in results:
         mark = {"pass": "[green]PASS[/]", "fail": "[red]FAIL[/]", "skip": "[yellow]SKIP[/]"}[res.status]
         tail = f": {res.message}" if res.message else ""
-        out.print(f"{mark} {res.name}{tail}", highlight=False, soft_wrap=True)
+        out.print(f"{mark} {escape(res.name + tail)}", highlight=False, soft_wrap=True, markup=True)
     failed = [r for r in results if r.status == "fail"]
     if failed:
         raise DetectorError(f"{len(failed)} of {len(results)} checks failed: {', '.join(r.name for r in failed)}")

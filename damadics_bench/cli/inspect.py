@@ -5,6 +5,8 @@ from __future__ import annotations
 from pathlib import Path
 
 import typer
+from rich.markup import escape
+from rich.text import Text
 
 from ..errors import DamadicsError
 from ._common import err, out
@@ -49,7 +51,8 @@ def show(run_file: Path = typer.Argument(..., help="A run file (.parquet).")):
 
     frame, meta = read_run(run_file)
     sc = meta.get("scenario", {})
-    out.print(f"[bold]{run_file}[/]: {len(frame)} rows, t = {frame['t_s'].iloc[0]:g} .. {frame['t_s'].iloc[-1]:g} s")
+    out.print(f"[bold]{escape(str(run_file))}[/]: {len(frame)} rows, t = {frame['t_s'].iloc[0]:g} .. "
+              f"{frame['t_s'].iloc[-1]:g} s", markup=True)
     for key in ("scenario_id", "scenario_sha256", "model", "seed", "noise", "package_version"):
         if key in meta:
             out.print(f"  {key}: {meta[key]}", highlight=False)
@@ -69,12 +72,13 @@ def show(run_file: Path = typer.Argument(..., help="A run file (.parquet).")):
         finite = col[np.isfinite(col)]
         counts[name] = col.size - finite.size
         stats = (f"{finite.min():.6g}", f"{finite.mean():.6g}", f"{finite.max():.6g}") if finite.size else ("-",) * 3
-        table.add_row(name, *stats, f"[bold red]{counts[name]}[/]" if counts[name] else "0")
+        table.add_row(name, *stats, Text(str(counts[name]), style="bold red") if counts[name] else "0")
     out.print(table)
     bad = {name: n for name, n in counts.items() if n}
     if bad:
-        err.print(f"[bold red]warning:[/] {run_file} holds {sum(bad.values())} non-finite values in "
-                  f"{len(bad)} columns ({', '.join(bad)}); this package never writes such a file", highlight=False)
+        err.print(f"[bold red]warning:[/] {escape(str(run_file))} holds {sum(bad.values())} non-finite values in "
+                  f"{len(bad)} columns ({', '.join(bad)}); this package never writes such a file", highlight=False,
+                  markup=True)
 
 
 def plot(

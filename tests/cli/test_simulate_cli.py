@@ -125,3 +125,11 @@ def test_show_counts_non_finite_values(tmp_path):
     rows = {line.split()[1]: line.split() for line in res.output.splitlines() if line.count("│") >= 5}
     assert rows["X"][-2] == "3" and rows["F"][-2] == "1" and rows["P1"][-2] == "0"
     assert "holds 4 non-finite values in 2 columns (X, F)" in " ".join(res.output.split())
+
+
+def test_messages_are_printed_as_text_not_markup(tmp_path):
+    # "[s]" is rich's strike-through tag; a file name or a unit in a message must come out as it is
+    path = write(tmp_path, GOOD.replace("duration_s:", "durations_s:"), name="run[s].yaml")
+    res = runner.invoke(app, ["simulate", str(path), "-o", str(tmp_path / "out.parquet")])
+    assert res.exit_code == 1
+    assert f"scenario {path}: durations_s: unknown key" in " ".join(res.output.split())
