@@ -161,6 +161,9 @@ class LearnedIsolator(Detector):
     def fit(self, runs):
         from sklearn.ensemble import HistGradientBoostingClassifier
 
+        start, end = self.reference_s
+        if not 0 <= start < end:
+            raise ValueError(f"reference_s must be (start, end) with 0 <= start < end [s], got {self.reference_s!r}")
         steps = [np.diff(r["t_s"].to_numpy()) for r in runs if len(r) > 1]
         self.dt_ = float(np.median(np.concatenate(steps))) if steps else 1.0
         parts = [self._rows(r, r["fault_id"].to_numpy()) for r in self._training_runs()]

@@ -123,6 +123,10 @@ class ModelResidual(Detector):
     def fit(self, runs):
         from scipy.spatial import cKDTree
 
+        if int(self.neighbours) != self.neighbours or self.neighbours < 1:
+            raise ValueError(f"neighbours must be a whole number >= 1, got {self.neighbours!r}")
+        if min(self.window_s, self.reference_s, self.pattern_window_s) <= 0:
+            raise ValueError("window_s, reference_s and pattern_window_s must be > 0 [s]")
         runs = [r for r in runs if self._kept(r).sum() > 1]
         if len(runs) < 2:
             raise ValueError("ModelResidual needs at least two fault-free runs longer than warmup_s "
@@ -132,6 +136,8 @@ class ModelResidual(Detector):
         self.features_ = np.vstack([p[0] for p in parts])
         self.targets_ = np.vstack([p[1] for p in parts])
         self.tree_ = cKDTree(self.features_)
+        if any(len(p[0]) < self.neighbours for p in parts):
+            raise ValueError(f"neighbours = {self.neighbours} is more than a training run has samples after warmup_s")
         # thresholds from each training run predicted by the others (leave one run out)
         residuals = {s: [] for s in RESIDUALS}
         for i, run in enumerate(runs):
