@@ -135,3 +135,16 @@ def test_cut_points_follow_decision_changes():
     cuts = cut_points({"detected": d}, 1000)
     assert {250, 500, 750} <= set(cuts)  # the fixed fractions 1/4, 1/2, 3/4 of 1000 samples
     assert {401, 405, 451, 455} <= set(cuts)  # 1 and 5 samples after the rise at 400 and the fall at 450
+
+
+@pytest.mark.parametrize("file, params, message", [
+    ("model_residual.py", {"neighbours": 0}, "neighbours must be a whole number >= 1, got 0"),
+    ("model_residual.py", {"window_s": -1.0}, "must be > 0"),
+    ("learned_isolator.py", {"reference_s": (300.0, 60.0)}, "reference_s must be"),
+])
+def test_baselines_name_a_parameter_out_of_range(file, params, message):
+    from damadics_bench.scenario.probe import probe_data
+
+    _, det = find_detector(str(BASELINES[0].parent / file))
+    with pytest.raises(ValueError, match=message):
+        det.clone().set_params(**params).fit(probe_data()[0])
