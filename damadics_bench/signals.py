@@ -74,3 +74,18 @@ LOOP_TRUTH = (
     Signal("true_level_sp_m", "tank level set point", "m"),
 )
 LOOP_COLUMNS = tuple(s.name for s in LOOP_TRUTH)
+
+
+def _measurement_unit(s: Signal) -> str:
+    """A measurement's column unit: a fraction of the transducer span, and the span (CV is a fraction already)."""
+    return INPUT_UNITS["CV"] if s.name == "CV" else f"1 (of {s.span:g} {s.unit})"
+
+
+#: The unit of every column a run file can hold, as written into its Arrow field metadata.
+COLUMN_UNITS = {
+    TIME: "s",
+    **{s.name: _measurement_unit(s) for s in MEASUREMENTS},
+    FAULT_ID: "1..19 (0 = none)",
+    FAULT_STRENGTH: "1 (signed)",
+    **{s.name: s.unit for s in TRUTH + LOOP_TRUTH},
+}

@@ -18,6 +18,7 @@ app = typer.Typer(
     no_args_is_help=True,
     add_completion=False,
     pretty_exceptions_enable=False,
+    cls=_common.Group,
 )
 app.callback()(_common.options)
 
@@ -26,6 +27,7 @@ class _Guarded:
     """``app`` as the leaves see it: every command they register is guarded."""
 
     def command(self, *args, **kwargs):
+        kwargs.setdefault("cls", _common.Command)
         return lambda fn: app.command(*args, **kwargs)(_common.guard(fn))
 
 

@@ -7,6 +7,7 @@ import functools
 import json
 
 import typer
+from typer.core import TyperCommand, TyperGroup
 from rich.console import Console
 from rich.markup import escape
 from rich.progress import BarColumn, Progress, ProgressColumn, TextColumn, TimeElapsedColumn
@@ -17,9 +18,55 @@ out = Console(soft_wrap=True, markup=False)
 _state = {"debug": False}
 
 
-def options(debug: bool = typer.Option(False, "--debug", help="Show the full traceback on errors.")):
+def _print_version(value: bool) -> None:
+    if value:
+        from .. import __version__
+
+        out.print(f"damadics-bench {__version__}", highlight=False)
+        raise typer.Exit()
+
+
+def options(
+    debug: bool = typer.Option(False, "--debug", help="Show the full traceback on errors."),
+    version: bool = typer.Option(False, "--version", callback=_print_version, is_eager=True,
+                                 help="Print the version and exit."),
+):
     """DAMADICS actuator benchmark: simulate the DABLib v1.22 valve actuator and its 19 faults."""
     _state["debug"] = debug
+
+
+def _as_text(param) -> None:
+    """A parameter's help shown as written (rich would read "[s]" as a tag), and a flag shown without a value
+    type: it takes none."""
+    if param.help:
+        param.help = escape(param.help)
+    if getattr(param, "is_flag", False) and param.metavar is None:
+        param.metavar = ""
+
+
+class _TextHelp:
+    """Help pages as text: the command's and its parameters' help strings escaped for rich, flags without a type."""
+
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        if self.help:
+            self.help = escape(self.help)
+        for param in self.params:
+            _as_text(param)
+
+    def get_help_option(self, ctx):
+        option = super().get_help_option(ctx)
+        if option is not None:
+            option.metavar = ""  # --help is a flag too
+        return option
+
+
+class Command(_TextHelp, TyperCommand):
+    pass
+
+
+class Group(_TextHelp, TyperGroup):
+    pass
 
 
 def guard(fn):

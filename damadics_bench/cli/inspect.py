@@ -5,6 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import typer
+from rich import box
 from rich.markup import escape
 from rich.text import Text
 
@@ -20,9 +21,17 @@ def list_(what: str = typer.Argument("all", help="faults, suites, a suite name, 
     from ..scenario.suites import SHIPPED, load_suite
 
     if what in ("all", "faults"):
-        table = Table(title="faults")
-        for col in ("id", "group", "description", "nature", "limits", "direction", "Step I modes"):
-            table.add_column(col)
+        # fits 80 columns: only the description and the nature wrap, the short columns never do
+        table = Table(title="faults", box=box.SIMPLE_HEAD, padding=(0, 1, 0, 0), show_edge=False,
+                      caption="strength: allowed range; dir: the benchmark's direction; Step I: its modes",
+                      caption_justify="left")
+        table.add_column("id", no_wrap=True)
+        table.add_column("group", no_wrap=True)
+        table.add_column("description", ratio=1)
+        table.add_column("nature", max_width=10)
+        table.add_column("strength", no_wrap=True)
+        table.add_column("dir", no_wrap=True)
+        table.add_column("Step I", max_width=8)
         for f in FAULTS:
             table.add_row(f.id, f.group, f.description, f.nature, f"[{f.limits[0]:g}, {f.limits[1]:g}]",
                           f"{f.direction:+d}", " ".join(f.step1_modes))
@@ -34,7 +43,7 @@ def list_(what: str = typer.Argument("all", help="faults, suites, a suite name, 
         except DamadicsError as exc:
             err.print(f"suite {name}: {exc}", highlight=False)
             continue
-        table = Table(title=f"suite {name}: {len(scenarios)} scenarios")
+        table = Table(title=f"suite {name}: {len(scenarios)} scenarios", box=box.SIMPLE_HEAD, show_edge=False)
         for col in ("id", "fault", "mode", "duration [s]", "seed"):
             table.add_column(col)
         for sc in scenarios:

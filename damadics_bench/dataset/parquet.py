@@ -16,18 +16,15 @@ import pyarrow.parquet as pq
 
 from .._files import atomic_write
 from ..errors import DatasetError
-from ..signals import ALL_COLUMNS, BY_NAME, FAULT_ID, LOOP_TRUTH, TIME, TRUTH
+from ..signals import ALL_COLUMNS, COLUMN_UNITS, FAULT_ID
 
 METADATA_KEY = b"damadics"
-_UNITS = {TIME: "s", FAULT_ID: "1..19 (0 = none)", "fault_strength": "1 (signed)"}
-_UNITS.update({name: f"1 (of {s.span:g} {s.unit})" for name, s in BY_NAME.items()})
-_UNITS.update({s.name: s.unit for s in TRUTH + LOOP_TRUTH})
 
 
 def arrow_schema(columns=ALL_COLUMNS, metadata: dict | None = None) -> pa.Schema:
     fields = [
         pa.field(name, pa.int8() if name == FAULT_ID else pa.float64(), nullable=False,
-                 metadata={b"unit": _UNITS[name].encode()})
+                 metadata={b"unit": COLUMN_UNITS[name].encode()})
         for name in columns
     ]
     meta = {METADATA_KEY: json.dumps(metadata, sort_keys=True).encode()} if metadata is not None else None
