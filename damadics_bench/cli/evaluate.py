@@ -62,6 +62,21 @@ def _gate(comparison, out_dir: Optional[Path]) -> None:
         raise RegressionFound(f"{len(comparison.regressions)} regression(s){listed}")
 
 
+def _delay_figure(results, out_dir: Path) -> None:
+    """The suite's detection delays per fault and mode, as a figure beside the results (when matplotlib is
+    there)."""
+    from ..evaluate.figures import DELAY_FIGURE, write_delay_figure
+
+    try:
+        path = write_delay_figure(results, out_dir)
+    except ImportError:
+        out.print(f"no {DELAY_FIGURE}: drawing it needs matplotlib (pip install 'damadics-bench[plot]')",
+                  highlight=False)
+        return
+    out.print(f"wrote {path}" if path is not None else f"no {DELAY_FIGURE}: no faulty run was scored",
+              highlight=False)
+
+
 def evaluate(
     detector: str = DETECTOR_ARG,
     data: Path = typer.Option(..., "--data", help="Dataset directory to evaluate on."),
@@ -101,6 +116,7 @@ def evaluate(
     if out_dir is not None:
         for path in results.write(out_dir):
             out.print(f"wrote {path}", highlight=False)
+        _delay_figure(results, out_dir)
     if old is not None:
         _gate(compare_results(old, results, tolerances), out_dir)
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Optional
 
 import typer
 from rich import box
@@ -93,12 +94,28 @@ def show(run_file: Path = typer.Argument(..., help="A run file (.parquet).")):
 def plot(
     run_file: Path = typer.Argument(..., help="A run file (.parquet)."),
     output: Path = typer.Option(..., "-o", "--output", help="Image to write (.png, .svg, .pdf)."),
+    start: Optional[float] = typer.Option(None, "--start", help="Plot from this time on [s]."),
+    stop: Optional[float] = typer.Option(None, "--stop", help="Plot up to this time [s]."),
+    decisions: Optional[Path] = typer.Option(
+        None, "--decisions", help="Results folder of 'damadics evaluate --out': draw the detector's DD and "
+                                  "diagnoses on this run under the signals."),
+    residual: bool = typer.Option(True, "--residual/--no-residual",
+                                  help="Draw measured minus the fault-free twin (simulated again) when the file "
+                                       "holds the truth."),
 ):
-    """Plot CV, X, F, the pressures and the fault strength of a run over time."""
+    """Plot a run over time: CV and X, F, the pressures, the fault strength, the fault's effect against its
+    fault-free twin, and a detector's decisions; the fault and the benchmark zone are marked."""
     from ..dataset.plot import plot_run
 
-    plot_run(run_file, output)
-    out.print(f"{output}", highlight=False)
+    drawn = None
+    if decisions is not None:
+        from ..evaluate.figures import run_decisions
+
+        drawn = run_decisions(decisions, run_file)
+    path, notes = plot_run(run_file, output, start_s=start, stop_s=stop, residual=residual, decisions=drawn)
+    for note in notes:
+        err.print(f"note: {note}", highlight=False)
+    out.print(f"{path}", highlight=False)
 
 
 def register(app: typer.Typer) -> None:

@@ -51,6 +51,8 @@ def test_help_keeps_units_in_brackets():
     assert "Run length of --hidden [s]." in generate
     calibrate = flat(runner.invoke(app, ["calibrate", "--help"], env={"COLUMNS": "200"}).output)
     assert "Use the record from this time on [s, file time]." in calibrate
+    plot = flat(runner.invoke(app, ["plot", "--help"], env={"COLUMNS": "200"}).output)
+    assert "Plot from this time on [s]." in plot and "--no-residual" in plot
 
 
 def test_flags_still_take_no_value(tmp_path):
