@@ -23,6 +23,9 @@ from .parquet import read_run
 
 #: Colours of the fault markers and of the zone outside the benchmark zone.
 FAULT_COLOUR, ZONE_COLOUR = "tab:red", "0.85"
+#: Longest window [samples] drawn sample by sample; a longer one is drawn as the means and ranges of BINS bins,
+#: each then long enough (over 6000 s / 400 = 15 s) to span a good part of a benchmark sine's period.
+MAX_POINTS, BINS = 6000, 400
 #: The residual panel's band: an ideal single-sample test at 5 noise sigma (as the detectability report uses).
 RESIDUAL_SIGMA = 5.0
 
@@ -64,8 +67,8 @@ def fault_free_twin(meta: dict, *, until_s: float | None = None, where: str = "r
     doc = _scenario_input(meta.get("scenario") or {})
     scenario = scenario_from_dict(doc, source=f"{where} (its provenance)")
     if meta.get("scenario_sha256") and scenario.content_hash() != meta["scenario_sha256"]:
-        raise DamadicsError(f"{where}: the scenario in its provenance no longer hashes to its scenario_sha256 "
-                            f"(a data or model file it names has changed)")
+        raise DamadicsError(f"{where}: the scenario in its provenance does not hash to its scenario_sha256 (the "
+                            f"file was edited, or a data or model file the scenario names has changed)")
     update: dict = {"faults": []}
     if until_s is not None and until_s < scenario.duration_s:
         update["duration_s"] = until_s + scenario.sample_time_s  # the sample at until_s included
@@ -133,18 +136,18 @@ def run_figure(run_file, *, start_s: float | None = None, stop_s: float | None =
     fig, axes = plt.subplots(len(panels), 1, sharex=True, figsize=(11, 1.9 * sum(heights) + 0.9),
                              gridspec_kw={"height_ratios": heights}, constrained_layout=True, squeeze=False)
     axes = dict(zip(panels, axes[:, 0]))
-    width = 0.8 if t.size < 20000 else 0.5
+    bin_s = _bin_width(t)
 
     ax = axes["loop"]
-    ax.plot(t, view["CV"], label="CV", lw=width, color="tab:blue")
-    ax.plot(t, view["X"], label="X", lw=width, color="tab:orange")
+    _trace(ax, t, view["CV"], "CV", "tab:blue", bin_s)
+    _trace(ax, t, view["X"], "X", "tab:orange", bin_s)
     ax.set_ylabel("CV, X [span]")
     ax = axes["flow"]
-    ax.plot(t, view["F"], label="F", lw=width, color="tab:green")
+    _trace(ax, t, view["F"], "F", "tab:green", bin_s)
     ax.set_ylabel("F [span]")
     ax = axes["pressures"]
     for name, colour in (("P1", "tab:purple"), ("P2", "tab:brown"), ("T1", "tab:gray")):
-        ax.plot(t, view[name], label=name, lw=width, color=colour)
+        _trace(ax, t, view[name], name, colour, bin_s)
     ax.set_ylabel("P1, P2, T1 [span]")
     if "fault" in axes:
         ax = axes["fault"]
@@ -152,7 +155,7 @@ def run_figure(run_file, *, start_s: float | None = None, stop_s: float | None =
         ax.set_ylabel("fault strength")
         ax.axhline(0, color="0.5", lw=0.6)
     if residuals is not None:
-        _residual_panel(axes["residual"], t, residuals, meta)
+        _residual_panel(axes["residual"], t, residuals, meta, bin_s)
     if decisions is not None:
         _decision_panel(axes["decisions"], decisions, t[0], t[-1])
 
@@ -165,7 +168,7 @@ def run_figure(run_file, *, start_s: float | None = None, stop_s: float | None =
     last = axes[panels[-1]]
     last.set_xlabel("t [s]")
     last.set_xlim(t[0], t[-1] if t[-1] > t[0] else t[0] + 1.0)
-    fig.suptitle(_title(meta, run_file, faults, zone), fontsize=10)
+    fig.suptitle(_title(meta, run_file, faults, zone, bin_s), fontsize=10)
     return fig, notes
 
 
@@ -183,7 +186,7 @@ def plot_run(run_file, output, **options) -> tuple[Path, list[str]]:
     return output, notes
 
 
-def _title(meta: dict, run_file, faults: list, zone: dict) -> str:
+def _title(meta: dict, run_file, faults: list, zone: dict, bin_s: float | None) -> str:
     from ..faults import get_fault
 
     head = f"{meta.get('scenario_id', Path(run_file).stem)}"
@@ -205,16 +208,19 @@ def _title(meta: dict, run_file, faults: list, zone: dict) -> str:
         parts.insert(0, "fault-free")
     tail = "; ".join(parts)
     key = "measurements as fractions of the transducer spans"
+    if bin_s is not None:
+        key += f"; lines: means over {bin_s:g} s, bands: their min to max"
+    legend = []
     if faults:
-        marks = ["fault onset (solid)"]
+        lines = ["fault onset (solid)"]
         if any(ev.get("development_s") for ev in faults):
-            marks.append("full strength (dotted)")
+            lines.append("full strength (dotted)")
         if any(ev.get("stop_s") is not None for ev in faults):
-            marks.append("stop (dashed)")
-        key += "; red: " + ", ".join(marks)
+            lines.append("stop (dashed)")
+        legend.append("red: " + ", ".join(lines))
     if zone.get("t_on_s") is not None:
-        key += "; grey: outside the benchmark zone"
-    return f"{head}: {tail}\n{key}"
+        legend.append("grey: outside the benchmark zone")
+    return f"{head}: {tail}\n{key}" + ("\n" + "; ".join(legend) if legend else "")
 
 
 def _mark_zone(ax, zone: dict, t0: float, t1: float) -> None:
@@ -236,14 +242,14 @@ def _mark_faults(ax, faults: list) -> None:
             ax.axvline(ev["stop_s"], color=FAULT_COLOUR, lw=1.0, ls="--", zorder=3)
 
 
-def _residual_panel(ax, t, residuals: dict[str, np.ndarray], meta: dict) -> None:
+def _residual_panel(ax, t, residuals: dict[str, np.ndarray], meta: dict, bin_s: float | None) -> None:
     from ..physics.parameters import get_model
 
     moved = {name: r for name, r in residuals.items() if np.any(r != 0.0)}
     colours = {"CV": "tab:blue", "X": "tab:orange", "F": "tab:green", "P1": "tab:purple", "P2": "tab:brown",
                "T1": "tab:gray"}
     for name, r in moved.items():
-        ax.plot(t, r, label=f"{name}", lw=0.9, color=colours[name])
+        _trace(ax, t, r, name, colours[name], bin_s)
     if meta.get("noise", True):
         model = meta.get("model", "")
         sigma = get_model(model if not str(model).endswith((".yaml", ".yml")) else "dablib-1.22").noise_sigma
@@ -272,6 +278,30 @@ def _decision_panel(ax, dec: Decisions, t0: float, t1: float) -> None:
         ax.plot([dec.detected_at_s], [len(rows) - 1], marker="v", color="black", ms=7, zorder=4)
     title = dec.label + (f": {dec.note}" if dec.note else "")
     ax.set_title(title, fontsize=9, loc="left")
+
+
+def _bin_width(t: np.ndarray) -> float | None:
+    """Width [s] of the bins a long window is summarised in (None: every sample is drawn)."""
+    if t.size <= MAX_POINTS:
+        return None
+    step = float(t[1] - t[0])
+    return float(np.ceil(t.size / BINS)) * step
+
+
+def _trace(ax, t: np.ndarray, y, label: str, colour: str, bin_s: float | None) -> None:
+    """``y`` over ``t``; over a long window the mean of each bin as a line, its min to max as a band, so that
+    a slow change shows instead of a solid block of oscillations."""
+    y = np.asarray(y, dtype=float)
+    if bin_s is None:
+        ax.plot(t, y, label=label, lw=0.8, color=colour)
+        return
+    every = int(round(bin_s / float(t[1] - t[0])))
+    starts = np.arange(0, t.size, every)
+    counts = np.diff(np.append(starts, t.size))
+    centre = t[starts] + 0.5 * (counts - 1) * float(t[1] - t[0])
+    ax.fill_between(centre, np.minimum.reduceat(y, starts), np.maximum.reduceat(y, starts), color=colour,
+                    alpha=0.25, lw=0)
+    ax.plot(centre, np.add.reduceat(y, starts) / counts, label=label, lw=1.0, color=colour)
 
 
 def _runs(on: np.ndarray) -> list[tuple[int, int]]:

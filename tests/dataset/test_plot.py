@@ -113,3 +113,37 @@ def test_cli_plot_window_and_bad_window(run_file, tmp_path):
     res = runner.invoke(app, ["plot", str(run_file), "-o", str(out), "--start", "700", "--stop", "600"])
     assert res.exit_code == 1 and "--stop (600 s) must be after --start (700 s)" in res.output
     assert "Traceback" not in res.output
+
+
+def test_a_long_window_is_drawn_as_bin_means_and_ranges(tmp_path):
+    from damadics_bench.dataset.plot import BINS, MAX_POINTS
+
+    long = dict(scenario([]), id="long-run", duration_s=float(MAX_POINTS + 600))
+    path = tmp_path / "long.parquet"
+    write_run(simulate(scenario_from_dict(long)), path)
+    frame, _ = read_run(path)
+    fig, _ = run_figure(path)
+    assert len(fig.axes) == 3  # fault-free: no fault strength and no residual panel
+    ax = fig.axes[1]
+    [line] = [line for line in ax.lines if line.get_label() == "F"]
+    t, mean = (np.asarray(a, float) for a in line.get_data())
+    assert len(t) <= BINS + 1
+    every = int(round(t[1] - t[0]))  # bin width in samples (1 s sampling)
+    np.testing.assert_allclose(mean[0], frame["F"].to_numpy()[:every].mean(), rtol=1e-12)
+    assert ax.collections  # the min-to-max band
+    assert f"means over {every} s" in fig._suptitle.get_text()
+
+
+def test_a_twin_that_cannot_be_rebuilt_is_a_note_not_a_wrong_residual(run_file, tmp_path):
+    frame, meta = read_run(run_file)
+    meta["scenario"]["seed"] = 4  # no longer the scenario its hash stands for
+    result = simulate(scenario_from_dict(scenario([{"fault": "f16", "start_s": START, "strength": 0.75,
+                                                    "stop_s": STOP}])))
+    path = tmp_path / "edited.parquet"
+    write_run(result, path, metadata=meta)
+    fig, notes = run_figure(path)
+    assert len(fig.axes) == 4 and all(not ax.get_ylabel().startswith("measured") for ax in fig.axes)
+    assert notes == [f"no residual panel: {path}: the scenario in its provenance does not hash to its "
+                     f"scenario_sha256 (the file was edited, or a data or model file the scenario names has changed)"]
+    res = runner.invoke(app, ["plot", str(path), "-o", str(tmp_path / "e.png")])
+    assert res.exit_code == 0 and "note: no residual panel" in res.output
