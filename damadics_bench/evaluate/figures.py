@@ -3,7 +3,7 @@ detection delay per fault and mode over a suite (written beside the results)."""
 
 from __future__ import annotations
 
-import math
+import json
 import os
 from pathlib import Path
 
@@ -14,7 +14,7 @@ from .._text import natural_key
 from ..dataset.plot import Decisions
 from ..detect.base import DETECTED
 from ..errors import DatasetError, ScoreError
-from .results import DECISIONS, RESULTS_JSON, Results, read_results
+from .results import DECISIONS, RESULTS_JSON, Results, _finite, read_results
 
 DELAY_FIGURE = "delays.png"
 #: Step I's modes in the benchmark's order; other mode labels follow in natural order.
@@ -28,8 +28,6 @@ def run_id_of(run_file: str | os.PathLike) -> str:
     path = Path(run_file)
     index = path.parent / INDEX_NAME
     if index.is_file():
-        import json
-
         try:
             runs = json.loads(index.read_text()).get("runs") or []
         except (OSError, ValueError, AttributeError):
@@ -91,10 +89,6 @@ def _fault_start(record: dict, run_file) -> float | None:
 
     faults = (read_metadata(run_file).get("scenario") or {}).get("faults") or []
     return float(min(ev["start_s"] for ev in faults)) if faults else None
-
-
-def _finite(x) -> bool:
-    return isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x)
 
 
 def delay_table(results: Results) -> tuple[list[str], list[str], dict]:

@@ -55,7 +55,7 @@ def test_help_keeps_units_in_brackets():
     assert "Plot from this time on [s]." in plot and "--no-residual" in plot
 
 
-def test_flags_still_take_no_value(tmp_path):
+def test_flags_still_take_no_value():
     # --debug is a flag: the word after it is the command, not its value
     res = runner.invoke(app, ["--debug", "list", "faults"])
     assert res.exit_code == 0 and "f19" in res.output
