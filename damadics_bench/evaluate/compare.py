@@ -9,6 +9,10 @@ Per scenario (the runs of one scenario id, over noise seeds, taken together), a 
   false-alarm fraction (r_fd without PICALC's mask) of a fault-free one;
 * the fault was isolated in every run and no longer is (isolation lost).
 
+A t_dt of a scenario is the median over its runs, and the table says how many runs that is. When one side isolates
+faults and the other only detects them, isolation is not compared scenario by scenario: one summary change says so,
+a regression when the baseline isolated any scenario.
+
 In the summary, fewer scenarios detected or isolated, and a per-mode median t_dt worse by more than ``t_dt_s``, are
 regressions too. Changes the other way are listed as improvements. Default tolerances: 5 s is five samples of the
 benchmark's 1 s sampling (first alarms move by a few samples with the noise of a changed seed or platform); 0.01 is
@@ -25,7 +29,7 @@ from .._text import markdown_table
 from ..errors import ScoreError
 from ..score import is_determined, is_isolated
 from .defaults import DEFAULT_R_FD, DEFAULT_T_DT_S
-from .tables import NONE, fmt_rate, fmt_time
+from .tables import fmt_median, fmt_rate, t_dt_basis
 
 SUMMARY = "(summary)"  # the scenario column of a change in the summary
 
@@ -96,16 +100,38 @@ def compare_results(old, new, tolerances: Tolerances | None = None) -> Compariso
     if old_hash != new_hash:
         cmp.warnings.append(f"the datasets differ (index sha256 {str(old_hash)[:12]} vs {str(new_hash)[:12]}); "
                             f"scenarios are matched by id")
+    isolating = _isolates(old), _isolates(new)
+    same_kind = isolating[0] == isolating[1]
     before, after = _by_scenario(old.runs), _by_scenario(new.runs)
     for sid, a in before.items():
         if sid not in after:
             cmp.changes.append(Change(sid, a["fault"], "missing", f"{a['runs']} run(s)", "absent", True))
             continue
-        cmp.changes += _scenario_changes(sid, a, after[sid], tol)
+        cmp.changes += _scenario_changes(sid, a, after[sid], tol, isolation=same_kind)
     cmp.changes += [Change(sid, b["fault"], "new", "absent", f"{b['runs']} run(s)", False)
                     for sid, b in after.items() if sid not in before]
-    cmp.changes += _summary_changes(old.summary, new.summary, tol)
+    if not same_kind:
+        cmp.changes.append(_kind_change(old, new, isolating[0]))
+    cmp.changes += _summary_changes(old, new, tol, isolation=same_kind)
     return cmp
+
+
+def _isolates(results) -> bool:
+    """Whether the detector of ``results`` isolates faults (declares diagnoses), as its results record it."""
+    flag = results.detector.get("isolates")
+    return bool(flag) if flag is not None else results.summary.get("isolated") is not None
+
+
+def _kind_change(old, new, old_isolates: bool) -> Change:
+    """The one change that says an isolating detector is compared with a detection-only one."""
+    def isolating(results):
+        s = results.summary
+        return f"isolates faults ({s.get('isolated')}/{s.get('total')} scenarios isolated)"
+
+    if old_isolates:
+        return Change(SUMMARY, None, "isolation", isolating(old), "detection only: isolation not compared",
+                      bool(old.summary.get("isolated")))
+    return Change(SUMMARY, None, "isolation", "detection only", f"{isolating(new)}: isolation not compared", False)
 
 
 def _label(results) -> str:
@@ -129,6 +155,7 @@ def _by_scenario(runs: list[dict]) -> dict[str, dict]:
             "fault": rs[0].get("fault"),
             "faulty": faulty,
             "runs": len(rs),
+            "t_dt_runs": len(t_dt),
             "status": failed[0]["status"] if failed else "ok",
             "error": failed[0].get("error") if failed else None,
             "detected": faulty and len(t_dt) == len(rs),
@@ -139,7 +166,11 @@ def _by_scenario(runs: list[dict]) -> dict[str, dict]:
     return out
 
 
-def _scenario_changes(sid: str, a: dict, b: dict, tol: Tolerances) -> list[Change]:
+def _t_dt(s: dict) -> str:
+    return fmt_median(s["t_dt"], 1, s["t_dt_runs"])
+
+
+def _scenario_changes(sid: str, a: dict, b: dict, tol: Tolerances, *, isolation: bool = True) -> list[Change]:
     fault = a["fault"]
     changes = []
 
@@ -150,16 +181,16 @@ def _scenario_changes(sid: str, a: dict, b: dict, tol: Tolerances) -> list[Chang
         add("status", a["status"], b["status"] + (f": {b['error']}" if b["error"] else ""), b["status"] != "ok")
     if a["faulty"]:
         if a["detected"] and not b["detected"]:
-            add("detection", f"detected (t_dt {fmt_time(a['t_dt'])} s)", "missed", True)
+            add("detection", f"detected, t_dt {_t_dt(a)}", "missed", True)
         elif b["detected"] and not a["detected"]:
-            add("detection", "missed", f"detected (t_dt {fmt_time(b['t_dt'])} s)", False)
+            add("detection", "missed", f"detected, t_dt {_t_dt(b)}", False)
         elif a["detected"] and b["detected"]:
             delta = b["t_dt"] - a["t_dt"]
             if abs(delta) > tol.t_dt_s:
-                add("t_dt", f"{fmt_time(a['t_dt'])} s", f"{fmt_time(b['t_dt'])} s ({delta:+.1f} s)", delta > 0)
-        if a["isolated"] and not b["isolated"]:
+                add("t_dt", _t_dt(a), f"{_t_dt(b)}, {delta:+.1f} s", delta > 0)
+        if isolation and a["isolated"] and not b["isolated"]:
             add("isolation", "isolated", "lost", True)
-        elif b["isolated"] and not a["isolated"]:
+        elif isolation and b["isolated"] and not a["isolated"]:
             add("isolation", "not isolated", "isolated", False)
     fa_old, fa_new = a["false_alarms"], b["false_alarms"]
     if not (math.isnan(fa_old) or math.isnan(fa_new)) and abs(fa_new - fa_old) > tol.r_fd:
@@ -168,22 +199,24 @@ def _scenario_changes(sid: str, a: dict, b: dict, tol: Tolerances) -> list[Chang
     return changes
 
 
-def _summary_changes(old: dict, new: dict, tol: Tolerances) -> list[Change]:
+def _summary_changes(old_results, new_results, tol: Tolerances, *, isolation: bool = True) -> list[Change]:
+    old, new = old_results.summary, new_results.summary
     changes = []
-    for key in ("detected", "isolated"):
+    for key in ("detected", "isolated") if isolation else ("detected",):
         a, b = old.get(key), new.get(key)
         if isinstance(a, int) and isinstance(b, int) and a != b:
             changes.append(Change(SUMMARY, None, f"scenarios {key}", f"{a}/{old.get('total')}",
                                   f"{b}/{new.get('total')}", b < a))
     a, b = old.get("isolation_size_mean"), new.get("isolation_size_mean")
-    if is_determined(a) and is_determined(b) and abs(b - a) > 0.005:  # the table shows two decimals
+    if isolation and is_determined(a) and is_determined(b) and abs(b - a) > 0.005:  # the table shows 2 decimals
         changes.append(Change(SUMMARY, None, "mean isolation size", f"{a:.2f}", f"{b:.2f}", b > a))
     ma, mb = old.get("median_t_dt_by_mode") or {}, new.get("median_t_dt_by_mode") or {}
     for mode in ma:
         a, b = ma.get(mode), mb.get(mode)
+        shown_a = fmt_median(a, *t_dt_basis(old_results.runs, mode))
+        shown_b = fmt_median(b, *t_dt_basis(new_results.runs, mode))
         if is_determined(a) and is_determined(b) and abs(b - a) > tol.t_dt_s:
-            changes.append(Change(SUMMARY, None, f"median t_dt {mode}", f"{fmt_time(a)} s",
-                                  f"{fmt_time(b)} s ({b - a:+.1f} s)", b > a))
+            changes.append(Change(SUMMARY, None, f"median t_dt {mode}", shown_a, f"{shown_b}, {b - a:+.1f} s", b > a))
         elif is_determined(a) and not is_determined(b):
-            changes.append(Change(SUMMARY, None, f"median t_dt {mode}", f"{fmt_time(a)} s", NONE, True))
+            changes.append(Change(SUMMARY, None, f"median t_dt {mode}", shown_a, shown_b, True))
     return changes

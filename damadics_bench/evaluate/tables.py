@@ -6,6 +6,7 @@ import math
 
 from .._text import markdown_table
 from ..faults import FAULTS
+from ..score import is_determined
 
 NONE = "–"
 _FAULT_ORDER = {f.id: f.number for f in FAULTS}
@@ -93,7 +94,7 @@ def summary_lines(results) -> list[str]:
     medians = {k: v for k, v in (s.get("median_t_dt_by_mode") or {}).items() if k not in (None, "None")}
     if medians:
         lines.append("median t_dt by mode: " + ", ".join(
-            f"{k} {fmt_time(v)}" + (" s" if fmt_time(v) != NONE else "") for k, v in medians.items()))
+            f"{k} {fmt_median(v, *t_dt_basis(results.runs, k))}" for k, v in medians.items()))
     if s.get("mean_false_alarm_fraction") is not None:
         lines.append(f"mean false-alarm fraction of the fault-free runs: {s['mean_false_alarm_fraction']:.4f}")
     return lines
@@ -124,3 +125,29 @@ def results_markdown(results) -> str:
 
 def _col_key(name: str):
     return (name in ("OK", "unknown"), name == "unknown", name)
+
+
+def t_dt_basis(runs: list[dict], mode=None) -> tuple[int, int]:
+    """(scenarios, runs) that a suite's median t_dt is taken over (of Step I mode ``mode``, or of all modes when
+    None): the faulty scenarios with at least one determined t_dt, and their runs with one. (Each scenario enters
+    the median with the median over its runs.)"""
+    per_scenario: dict[str, int] = {}
+    for r in runs:
+        if r.get("fault") is not None and (mode is None or str(r.get("mode")) == str(mode)) \
+                and is_determined(r.get("t_dt")):
+            per_scenario[str(r["scenario_id"])] = per_scenario.get(str(r["scenario_id"]), 0) + 1
+    return len(per_scenario), sum(per_scenario.values())
+
+
+def fmt_median(x, scenarios: int, runs: int) -> str:
+    """A median t_dt [s] with what it is taken over: ``12 s (1 run)``, ``12 s (median of 3 runs)``, ``12 s (median
+    of 2 scenarios, 5 runs)``; a dash when no run was detected."""
+    if runs == 0 or fmt_time(x) == NONE:
+        return f"{NONE} (no run detected)"
+    if runs == 1:
+        basis = "1 run"
+    elif scenarios in (1, runs):
+        basis = f"median of {runs} runs"
+    else:
+        basis = f"median of {scenarios} scenarios, {runs} runs"
+    return f"{fmt_time(x)} s ({basis})"

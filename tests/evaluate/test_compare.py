@@ -134,7 +134,8 @@ def test_median_by_mode_in_the_summary():
 def test_markdown_lists_each_change():
     text = changed(with_("S-f1", t_dt=None))[0].to_markdown()
     assert text.startswith("## damadics compare: 3 regressions")  # the scenario, and the summary: count, AB median
-    assert "| S-f1 | f1 | detection | detected (t_dt 10 s) | missed | **regression** |" in text
+    assert "| S-f1 | f1 | detection | detected, t_dt 10 s (1 run) | missed | **regression** |" in text
+    assert "| (summary) |  | median t_dt AB | 10 s (1 run) | – (no run detected) | **regression** |" in text
 
 
 def test_results_of_different_modes_cannot_be_compared():
@@ -151,3 +152,83 @@ def test_different_datasets_are_flagged():
 def test_negative_tolerance_is_refused():
     with pytest.raises(ScoreError, match="t_dt_s must be a finite number >= 0"):
         Tolerances(t_dt_s=-1.0)
+
+
+# -- an isolating detector against a detection-only one ---------------------------------------------------------
+
+
+def isolating_suite(n=12):
+    """``n`` faulty scenarios, each detected and isolated (diagnosis of two faults), and one fault-free run."""
+    return [run(f"S{i}", "f1", "AB", t_dt=10.0, t_it=20.0, r_ti=0.9, size=2) for i in range(n)] + [BASE[-1]]
+
+
+def detection_only(runs):
+    return [{**r, "t_it": None, "r_ti": None, "diagnosis": None, "diagnosis_size": None} for r in runs]
+
+
+def test_isolating_against_detection_only_is_said_once():
+    runs = isolating_suite()
+    cmp = compare_results(results(runs, isolating=True), results(detection_only(runs)))
+    assert [(c.scenario, c.what, c.regression) for c in cmp.changes] == [(SUMMARY, "isolation", True)]
+    change = cmp.changes[0]
+    assert change.old == "isolates faults (12/12 scenarios isolated)"
+    assert change.new == "detection only: isolation not compared"
+    assert cmp.to_markdown().count("isolation not compared") == 1 and "| lost |" not in cmp.to_markdown()
+
+
+def test_detection_only_against_isolating_is_one_improvement():
+    runs = isolating_suite()
+    cmp = compare_results(results(detection_only(runs)), results(runs, isolating=True))
+    assert [(c.scenario, c.what, c.regression) for c in cmp.changes] == [(SUMMARY, "isolation", False)]
+    assert cmp.changes[0].new == "isolates faults (12/12 scenarios isolated): isolation not compared"
+
+
+def test_an_isolating_baseline_that_isolated_nothing_loses_nothing():
+    runs = detection_only(isolating_suite(3))
+    cmp = compare_results(results(runs, isolating=True), results(runs))
+    assert [(c.what, c.regression) for c in cmp.changes] == [("isolation", False)]
+
+
+def test_detection_changes_are_still_compared_across_kinds():
+    runs = isolating_suite(3)
+    new = detection_only(runs)
+    new[0]["t_dt"] = 30.0
+    cmp = compare_results(results(runs, isolating=True), results(new))
+    assert {(c.scenario, c.what) for c in cmp.changes} == {("S0", "t_dt"), (SUMMARY, "isolation")}
+
+
+# -- medians with the runs they are taken over --------------------------------------------------------------------
+
+
+def seeded(sid, fault, mode, t_dts):
+    return [{**run(f"{sid}-s{k}", fault, mode, t_dt=t), "scenario_id": sid} for k, t in enumerate(t_dts)]
+
+
+def test_a_scenario_s_t_dt_says_over_how_many_runs_it_is_the_median():
+    old = seeded("S-a", "f1", "AB", [10.0, 12.0, 14.0]) + seeded("S-b", "f2", "AB", [20.0])
+    new = seeded("S-a", "f1", "AB", [20.0, 22.0, 24.0]) + seeded("S-b", "f2", "AB", [40.0])
+    changes = {(c.scenario, c.what): c for c in compare_results(results(old), results(new)).changes}
+    t_dt = changes[("S-a", "t_dt")]
+    assert (t_dt.old, t_dt.new) == ("12 s (median of 3 runs)", "22 s (median of 3 runs), +10.0 s")
+    assert changes[("S-b", "t_dt")].old == "20 s (1 run)"
+    # the suite median of AB: of the two scenarios' medians (12 and 20 s, then 22 and 40 s), over four runs
+    median = changes[(SUMMARY, "median t_dt AB")]
+    assert (median.old, median.new) == ("16 s (median of 2 scenarios, 4 runs)",
+                                        "31 s (median of 2 scenarios, 4 runs), +15.0 s")
+
+
+def test_a_median_over_runs_that_were_not_all_detected_counts_the_detected_ones():
+    old = seeded("S-a", "f1", "AB", [10.0, 12.0, 14.0])
+    new = seeded("S-a", "f1", "AB", [None, 30.0, 34.0])  # one run missed: the scenario is no longer detected
+    changes = {(c.scenario, c.what): c for c in compare_results(results(old), results(new)).changes}
+    assert changes[("S-a", "detection")].old == "detected, t_dt 12 s (median of 3 runs)"
+    assert changes[(SUMMARY, "median t_dt AB")].new == "32 s (median of 2 runs), +20.0 s"
+
+
+def test_the_printed_summary_gives_the_runs_of_each_median():
+    from damadics_bench.evaluate.tables import summary_lines
+
+    runs = seeded("S-a", "f1", "AB", [10.0, 12.0, 14.0]) + seeded("S-b", "f2", "AB", [20.0]) + \
+        seeded("S-c", "f13", "IS", [300.0])
+    line = next(x for x in summary_lines(results(runs)) if x.startswith("median t_dt by mode"))
+    assert line == "median t_dt by mode: AB 16 s (median of 2 scenarios, 4 runs), IS 300 s (1 run)"
