@@ -21,7 +21,8 @@ from ..detect.discover import DetectorSource
 from ..errors import DamadicsError, DetectorError
 from .data import Dataset, read_scoring_inputs
 from .defaults import DEFAULT_FIT_TIMEOUT_S, DEFAULT_TIMEOUT_S
-from .harness import ERROR, OK, JobResult, run_jobs
+from .executors import Executor, LocalExecutor
+from .harness import ERROR, OK, JobResult
 from .results import Results, summarize
 from .scoring import EVENT_FIELDS, MODES, index_names, score_run
 from .worker import detect_job, fit_job
@@ -44,6 +45,7 @@ def evaluate_detector(
     fit_timeout_s: float | None = DEFAULT_FIT_TIMEOUT_S,
     memory_mb: float | None = None,
     on_run: Callable[[int, JobResult], None] | None = None,
+    executor: Executor | None = None,
 ) -> Results:
     """Fit the detector on ``train``, run it on every run of ``data`` and score each run.
 
@@ -51,20 +53,22 @@ def evaluate_detector(
     the detector again from ``source``, and the results report ``detector``'s parameters and diagnoses. ``jobs``
     worker processes run at a time (default: one per CPU, at most one per run); each run may take ``timeout_s``
     seconds and ``memory_mb`` of address space. A run whose worker fails becomes a record with status error or
-    timeout; a fit that fails raises :class:`~damadics_bench.errors.DetectorError`.
+    timeout; a fit that fails raises :class:`~damadics_bench.errors.DetectorError`. ``executor`` runs the fit and
+    the runs (default: worker processes on this machine; see :mod:`.executors`); it changes nothing but the times.
     """
     if mode not in MODES:
         raise DetectorError(f"unknown scoring mode {mode!r}; modes: {', '.join(MODES)}")
     user_file = source.location if source.kind == "file" else None
     preload = tuple(getattr(type(detector), "preload", ()) or ())
     t0 = time.perf_counter()
-    fitted = _fit(source, train, fit_timeout_s, memory_mb, user_file, preload)
+    executor = executor or LocalExecutor()
+    fitted = _fit(executor, source, train, fit_timeout_s, memory_mb, user_file, preload)
     t1 = time.perf_counter()
     jobs = jobs or default_jobs(len(data.runs))
-    outcomes = run_jobs([(detect_job, (source, fitted, str(run.path))) for run in data.runs],
-                        workers=jobs, timeout_s=timeout_s, memory_mb=memory_mb, user_file=user_file, on_done=on_run,
-                        preload=preload)
-    timing = {"fit_s": round(t1 - t0, 3), "runs_s": round(time.perf_counter() - t1, 3)}
+    outcomes = executor.run([(detect_job, (source, fitted, str(run.path))) for run in data.runs],
+                            workers=jobs, timeout_s=timeout_s, memory_mb=memory_mb, user_file=user_file,
+                            on_done=on_run, preload=preload)
+    timing = {"fit_s": round(t1 - t0, 3), "runs_s": round(time.perf_counter() - t1, 3), **executor.describe(jobs)}
     diagnoses = {k: set(v) for k, v in (type(detector).diagnoses or {}).items()}
     runs, frames = [], []
     for run, outcome in zip(data.runs, outcomes):
@@ -79,7 +83,7 @@ def evaluate_detector(
         dataset=data.describe(),
         train=train.describe(),
         mode=mode,
-        settings={"jobs": jobs, "timeout_s": timeout_s, "fit_timeout_s": fit_timeout_s, "memory_mb": memory_mb},
+        settings={"timeout_s": timeout_s, "fit_timeout_s": fit_timeout_s, "memory_mb": memory_mb},
         package_version=__version__,
         runs=runs,
         summary=summarize(runs, isolating=isolates(detector)),
@@ -88,9 +92,9 @@ def evaluate_detector(
     )
 
 
-def _fit(source, train: Dataset, timeout_s, memory_mb, user_file, preload=()) -> bytes:
-    [result] = run_jobs([(fit_job, (source, [str(r.path) for r in train.runs]))], workers=1, timeout_s=timeout_s,
-                        memory_mb=memory_mb, user_file=user_file, preload=preload)
+def _fit(executor, source, train: Dataset, timeout_s, memory_mb, user_file, preload=()) -> bytes:
+    [result] = executor.run([(fit_job, (source, [str(r.path) for r in train.runs]))], workers=1,
+                            timeout_s=timeout_s, memory_mb=memory_mb, user_file=user_file, preload=preload)
     if result.status == OK:
         return result.value
     if result.status == ERROR:

@@ -1,0 +1,110 @@
+"""Evaluation on a Dask cluster gives the results of the local executor, failures included: each Dask task runs its
+job in a worker process of its own, so a crash, a hang or a memory blow-up is the same status row."""
+
+from __future__ import annotations
+
+import json
+import os
+
+import pandas as pd
+import pytest
+
+from damadics_bench.detect import find_detector
+from damadics_bench.errors import DamadicsError
+from damadics_bench.evaluate import evaluate_detector, load_dataset, load_training
+from damadics_bench.evaluate.executors import DaskExecutor, LocalExecutor, make_executor
+
+from .conftest import BASELINES
+from .detectors import MISBEHAVING, write
+from .test_harness import MEMORY_MB
+
+distributed = pytest.importorskip("distributed")
+
+#: Per-run limit [s]: on a 2-core machine shared with other heavy jobs (load average 7), a well-behaved run of the
+#: misbehaving detector took more than 5 s from its process start to its result; 30 s leaves room, and the hanging
+#: run sleeps 300 s, far beyond it.
+TIMEOUT_S = 30.0
+
+
+@pytest.fixture(scope="module")
+def cluster():
+    """A Dask cluster of one worker process (a daemon under its nanny, as on a real cluster) with three threads."""
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=3, processes=True, dashboard_address=None) as lc, \
+            distributed.Client(lc) as client:
+        client.started_pids = client.run(os.getpid)  # {worker address: process id}
+        yield client
+
+
+def comparable(results) -> dict:
+    """results.json without what measures time: the timing section and each run's elapsed_s."""
+    doc = results.to_dict()
+    doc.pop("timing")
+    for run in doc["runs"]:
+        run.pop("elapsed_s")
+    return doc
+
+
+def both(cluster, path, data, train, **options):
+    source, det = find_detector(str(path))
+    data, train = load_dataset(data), load_training(train)
+    local = evaluate_detector(source, det, data, train, jobs=3, **options)
+    dask = evaluate_detector(source, det, data, train, executor=DaskExecutor(cluster), **options)
+    return local, dask
+
+
+@pytest.fixture(scope="module")
+def misbehaved(cluster, tmp_path_factory, harness_data, datasets):
+    path = write(tmp_path_factory.mktemp("det"), MISBEHAVING)
+    return both(cluster, path, harness_data, datasets["train"], timeout_s=TIMEOUT_S, memory_mb=MEMORY_MB)
+
+
+def test_a_crashing_and_hanging_detector_gives_the_same_rows_on_dask(misbehaved):
+    local, dask = misbehaved
+    assert comparable(dask) == comparable(local)
+    status = {r["run_id"]: (r["status"], r["error"]) for r in dask.runs}
+    assert status["ok-300"] == ("ok", None)
+    assert status["raise-400"][0] == "error" and status["raise-400"][1].startswith("ValueError: cannot handle 400")
+    assert status["sleep-500"] == ("timeout", f"timed out after {TIMEOUT_S:g} s")
+    assert status["exit-600"][0] == "error" and "exited with code 7" in status["exit-600"][1]
+    assert status["memory-700"][0] == "error" and "out of memory" in status["memory-700"][1]
+    assert status["sysexit-800"][0] == "error" and status["sysexit-800"][1].startswith("SystemExit: 5")
+
+
+def test_the_dask_worker_survives_its_jobs_crashes(misbehaved, cluster):
+    # os._exit and the memory blow-up ended the job's own process, not the Dask worker: it is still the same one
+    assert cluster.run(os.getpid) == cluster.started_pids
+    assert cluster.submit(sum, [1, 2], pure=False).result() == 3
+
+
+def test_timing_says_which_executor_ran(misbehaved, cluster):
+    local, dask = misbehaved
+    assert local.timing["executor"] == "local" and local.timing["jobs"] == 3
+    assert dask.timing["executor"] == "dask" and dask.timing["jobs"] == 3  # the cluster's threads
+    assert dask.timing["scheduler"] == cluster.scheduler.address
+    assert "jobs" not in dask.settings and dask.settings == local.settings
+
+
+def test_a_scored_evaluation_is_identical_with_its_decisions(cluster, datasets):
+    local, dask = both(cluster, BASELINES / "residual_threshold.py", datasets["data"], datasets["train"])
+    assert comparable(dask) == comparable(local)
+    assert json.dumps(comparable(dask), sort_keys=True) == json.dumps(comparable(local), sort_keys=True)
+    assert dask.summary["detected"] == 3  # the residual baseline sees f1, f15 and f16 (test_evaluate.py)
+    pd.testing.assert_frame_equal(dask.decisions, local.decisions)
+
+
+def test_progress_is_reported_once_per_run(cluster, datasets):
+    source, det = find_detector(str(BASELINES / "residual_threshold.py"))
+    seen = []
+    evaluate_detector(source, det, load_dataset(datasets["data"]), load_training(datasets["train"]),
+                      executor=DaskExecutor(cluster), on_run=lambda i, r: seen.append((i, r.status)))
+    assert sorted(seen) == [(i, "ok") for i in range(6)]
+
+
+def test_the_executor_names():
+    assert isinstance(make_executor("local"), LocalExecutor)
+    with pytest.raises(DamadicsError, match="--executor dask needs --scheduler ADDRESS"):
+        make_executor("dask")
+    with pytest.raises(DamadicsError, match="--scheduler is for --executor dask"):
+        make_executor("local", "tcp://127.0.0.1:8786")
+    with pytest.raises(DamadicsError, match="unknown executor 'ray'; use 'local' or 'dask'"):
+        make_executor("ray")
