@@ -23,7 +23,18 @@ class Mode(str, Enum):
     picalc = "picalc"
 
 
+class ExecutorName(str, Enum):
+    local = "local"
+    dask = "dask"
+
+
 DETECTOR_ARG = typer.Argument(..., help="Detector file (.py), or the name of a detector registered by a package.")
+DETECTORS_ARG = typer.Argument(
+    ..., help="Detector files (.py), names of detectors registered by a package, or detector lists: YAML files "
+              "such as 'detectors: [{detector: a.py}, {detector: a.py, label: a-strict, params: {threshold: 0.3}}, "
+              "{detector: b.py, name: Fast}]' (detector: a file relative to the list, or a registered name; name: "
+              "the class in the file; label: the table row and results folder, default the name or the file's "
+              "stem; params: as --param). Several detectors give one comparison table.")
 NAME_OPT = typer.Option(None, "--detector", "-d", help="Name of the detector class or instance in the file.")
 PARAM_OPT = typer.Option([], "--param", "-p", help="Set a detector parameter: NAME=VALUE (VALUE read as JSON).")
 TOL_T_DT = typer.Option(DEFAULT_T_DT_S, "--tol-t-dt", min=0,
@@ -63,15 +74,24 @@ def _gate(comparison, out_dir: Optional[Path]) -> None:
 
 
 def evaluate(
-    detector: str = DETECTOR_ARG,
+    detectors: List[str] = DETECTORS_ARG,
     data: Path = typer.Option(..., "--data", help="Dataset directory to evaluate on."),
     train: Path = typer.Option(..., "--train", help="Dataset directory of fault-free runs to fit on."),
-    out_dir: Optional[Path] = typer.Option(None, "--out", help="Folder for results.json/.csv/.md, decisions.parquet."),
+    out_dir: Optional[Path] = typer.Option(
+        None, "--out", help="Folder for results.json/.csv/.md, decisions.parquet (several detectors: each in "
+                            "OUT/LABEL, the table in OUT/detectors.md and .csv)."),
     name: Optional[str] = NAME_OPT,
     param: List[str] = PARAM_OPT,
     mode: Mode = typer.Option(Mode.clean, "--mode", help="clean (nominal fault times, NaN + reason) or picalc."),
     jobs: Optional[int] = typer.Option(None, "--jobs", "-j", min=1,
                                        help="Worker processes (default: one per CPU, at most one per run)."),
+    executor: ExecutorName = typer.Option(
+        ExecutorName.local, "--executor",
+        help="local (worker processes on this machine) or dask (tasks on the cluster of --scheduler, each run "
+             "still in a worker process of its own; the cluster must see the same files at the same paths)."),
+    scheduler: Optional[str] = typer.Option(None, "--scheduler",
+                                            help="Dask scheduler address (with --executor dask), e.g. "
+                                                 "tcp://HOST:8786."),
     timeout: float = typer.Option(DEFAULT_TIMEOUT_S, "--timeout", min=0.001,
                                   help="Wall-time limit per run, in seconds."),
     fit_timeout: float = typer.Option(DEFAULT_FIT_TIMEOUT_S, "--fit-timeout", min=0.001,
@@ -83,26 +103,82 @@ def evaluate(
     tol_t_dt: float = TOL_T_DT,
     tol_r_fd: float = TOL_R_FD,
 ):
-    """Fit a detector on nominal runs, run it on every run of a dataset, score and tabulate the results."""
-    from ..detect import find_detector
-    from ..evaluate import Tolerances, compare_results, evaluate_detector, load_dataset, load_training, read_results
+    """Fit a detector on nominal runs, run it on every run of a dataset, score and tabulate the results.
 
-    source, det = find_detector(detector, name, parse_params(param))
+    With several detectors, each is fitted and run in turn, and one table compares them."""
+    from ..evaluate import Tolerances, compare_results, evaluate_detector, load_dataset, load_training, read_results
+    from ..evaluate.executors import make_executor
+    from ..evaluate.lineup import find_detectors
+
+    contenders = find_detectors(detectors, name, parse_params(param))
+    if len(contenders) > 1 and baseline is not None:
+        raise typer.BadParameter("--baseline compares one detector; give one detector", param_hint="--baseline")
+    if executor is ExecutorName.dask and jobs is not None:
+        raise typer.BadParameter("--jobs is for the local executor; a Dask cluster runs as many runs at a time as "
+                                 "its workers have threads", param_hint="--jobs")
     tolerances = Tolerances(tol_t_dt, tol_r_fd)
     old = read_results(baseline) if baseline is not None else None
     dataset = load_dataset(data, key=key)
     training = load_training(train)
-    with progress(MofNCompleteColumn()) as bar:
-        task = bar.add_task("evaluating", total=len(dataset.runs))
-        results = evaluate_detector(source, det, dataset, training, mode=mode.value, jobs=jobs, timeout_s=timeout,
-                                    fit_timeout_s=fit_timeout, memory_mb=memory_mb,
-                                    on_run=lambda i, r: bar.advance(task))
+    options = dict(mode=mode.value, jobs=jobs, timeout_s=timeout, fit_timeout_s=fit_timeout, memory_mb=memory_mb)
+    with make_executor(executor.value, scheduler) as runner:
+        if len(contenders) > 1:
+            return _evaluate_several(contenders, dataset, training, out_dir, executor=runner, **options)
+        source, det = contenders[0].source, contenders[0].detector
+        with progress(MofNCompleteColumn()) as bar:
+            task = bar.add_task("evaluating", total=len(dataset.runs))
+            results = evaluate_detector(source, det, dataset, training, executor=runner,
+                                        on_run=lambda i, r: bar.advance(task), **options)
     _print_results(results)
     if out_dir is not None:
         for path in results.write(out_dir):
             out.print(f"wrote {path}", highlight=False)
     if old is not None:
         _gate(compare_results(old, results, tolerances), out_dir)
+
+
+def _evaluate_several(contenders, dataset, training, out_dir: Optional[Path], **options) -> None:
+    """Each detector in turn (a fit that fails is a row of the table, and the others go on), then the table."""
+    from ..evaluate import evaluate_detector
+    from ..evaluate.lineup import COLUMNS, LEGEND, Entry, comparison_notes, comparison_rows, comparison_title, \
+        write_comparison
+    from ..evaluate.tables import notes, summary_lines
+
+    entries = []
+    for c in contenders:
+        with progress(MofNCompleteColumn()) as bar:
+            task = bar.add_task(c.label, total=len(dataset.runs))
+            try:
+                results = evaluate_detector(c.source, c.detector, dataset, training,
+                                            on_run=lambda i, r: bar.advance(task), **options)
+            except DetectorError as exc:
+                entries.append(Entry(c, error=str(exc)))
+                out.print(f"{c.label}: not evaluated: {exc}", highlight=False)
+                continue
+        entries.append(Entry(c, results))
+        out.print(f"{c.label}: {results.detector['name']} ({results.detector['source']})", highlight=False)
+        for line in summary_lines(results):
+            out.print(f"  {line}", highlight=False)
+        for run_id, note in notes(results):
+            out.print(f"  {run_id}: {note}", highlight=False, soft_wrap=True)
+        if out_dir is not None:
+            paths = results.write(out_dir / c.label)
+            out.print(f"  wrote {out_dir / c.label}: {', '.join(p.name for p in paths)}", highlight=False)
+    table = Table(title=comparison_title(entries), box=box.SIMPLE_HEAD, padding=(0, 0), show_edge=False)
+    for col in COLUMNS:
+        table.add_column(col, no_wrap=True, min_width=len(col), justify="left" if col == "label" else "right")
+    for row in comparison_rows(entries):
+        table.add_row(*row)
+    out.print(table)
+    out.print(LEGEND, highlight=False, soft_wrap=True)
+    for label, note in comparison_notes(entries):
+        out.print(f"  {label}: {note}", highlight=False, soft_wrap=True)
+    if out_dir is not None:
+        for path in write_comparison(entries, out_dir):
+            out.print(f"wrote {path}", highlight=False)
+    failed = [e.contender.label for e in entries if e.results is None]
+    if failed:
+        raise DetectorError(f"{len(failed)} of {len(entries)} detectors could not be evaluated: {', '.join(failed)}")
 
 
 def check(

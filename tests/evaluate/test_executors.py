@@ -108,3 +108,53 @@ def test_the_executor_names():
         make_executor("local", "tcp://127.0.0.1:8786")
     with pytest.raises(DamadicsError, match="unknown executor 'ray'; use 'local' or 'dask'"):
         make_executor("ray")
+
+
+# -- the command line ---------------------------------------------------------------------------------------------
+
+
+def cli(*args):
+    from typer.testing import CliRunner
+
+    from damadics_bench.cli import app
+
+    return CliRunner().invoke(app, [str(a) for a in args])
+
+
+def test_evaluate_on_dask_from_the_command_line_writes_the_local_results(cluster, datasets, tmp_path):
+    common = [BASELINES / "residual_threshold.py", "--data", datasets["data"], "--train", datasets["train"]]
+    local = cli("evaluate", *common, "-j", 2, "--out", tmp_path / "local")
+    dask = cli("evaluate", *common, "--executor", "dask", "--scheduler", cluster.scheduler.address,
+               "--out", tmp_path / "dask")
+    assert local.exit_code == 0 and dask.exit_code == 0, dask.output
+    docs = [json.loads((tmp_path / name / "results.json").read_text()) for name in ("local", "dask")]
+    assert docs[1]["timing"]["executor"] == "dask"
+    for doc in docs:
+        doc.pop("timing")
+        for run in doc["runs"]:
+            run.pop("elapsed_s")
+    assert docs[0] == docs[1]
+    assert (tmp_path / "local" / "decisions.parquet").read_bytes() == \
+        (tmp_path / "dask" / "decisions.parquet").read_bytes()
+
+
+def test_several_detectors_on_dask(cluster, datasets, tmp_path):
+    res = cli("evaluate", BASELINES / "residual_threshold.py", BASELINES / "pca_t2_spe.py", "--data",
+              datasets["data"], "--train", datasets["train"], "--executor", "dask", "--scheduler",
+              cluster.scheduler.address, "--out", tmp_path)
+    assert res.exit_code == 0, res.output
+    for label in ("residual_threshold", "pca_t2_spe"):
+        assert json.loads((tmp_path / label / "results.json").read_text())["timing"]["executor"] == "dask"
+
+
+@pytest.mark.parametrize("extra,code,needle", [
+    (["--executor", "dask"], 1, "--executor dask needs --scheduler ADDRESS"),
+    (["--executor", "dask", "--scheduler", "tcp://127.0.0.1:8786", "-j", "2"], 2, "--jobs is for the local"),
+    (["--scheduler", "tcp://127.0.0.1:8786"], 1, "--scheduler is for --executor dask"),
+    (["--executor", "ray"], 2, "'ray' is not one of"),
+])
+def test_executor_options_misused(datasets, extra, code, needle):
+    res = cli("evaluate", BASELINES / "residual_threshold.py", "--data", datasets["data"], "--train",
+              datasets["train"], *extra)
+    assert res.exit_code == code, res.output
+    assert needle in res.output and "Traceback" not in res.output
