@@ -65,7 +65,7 @@ def evaluate_detector(
     fitted = _fit(executor, source, train, fit_timeout_s, memory_mb, user_file, preload)
     t1 = time.perf_counter()
     jobs = jobs or default_jobs(len(data.runs))
-    outcomes = executor.run([(detect_job, (source, fitted, str(run.path))) for run in data.runs],
+    outcomes = executor.run([(detect_job, (source, fitted, str(run.path.absolute()))) for run in data.runs],
                             workers=jobs, timeout_s=timeout_s, memory_mb=memory_mb, user_file=user_file,
                             on_done=on_run, preload=preload)
     timing = {"fit_s": round(t1 - t0, 3), "runs_s": round(time.perf_counter() - t1, 3), **executor.describe(jobs)}
@@ -93,7 +93,7 @@ def evaluate_detector(
 
 
 def _fit(executor, source, train: Dataset, timeout_s, memory_mb, user_file, preload=()) -> bytes:
-    [result] = executor.run([(fit_job, (source, [str(r.path) for r in train.runs]))], workers=1,
+    [result] = executor.run([(fit_job, (source, [str(r.path.absolute()) for r in train.runs]))], workers=1,
                             timeout_s=timeout_s, memory_mb=memory_mb, user_file=user_file, preload=preload)
     if result.status == OK:
         return result.value

@@ -138,6 +138,17 @@ def test_evaluate_on_dask_from_the_command_line_writes_the_local_results(cluster
         (tmp_path / "dask" / "decisions.parquet").read_bytes()
 
 
+def test_relative_dataset_paths_reach_the_dask_workers(cluster, datasets, tmp_path, monkeypatch):
+    # The Dask worker process started in the folder the tests started in; the evaluation runs from another one.
+    monkeypatch.chdir(datasets["data"].parent)
+    res = cli("evaluate", BASELINES / "residual_threshold.py", "--data", datasets["data"].name, "--train",
+              datasets["train"].name, "--executor", "dask", "--scheduler", cluster.scheduler.address,
+              "--out", tmp_path)
+    assert res.exit_code == 0, res.output
+    doc = json.loads((tmp_path / "results.json").read_text())
+    assert doc["dataset"]["path"] == datasets["data"].name and doc["summary"]["statuses"]["ok"] == 6
+
+
 def test_several_detectors_on_dask(cluster, datasets, tmp_path):
     res = cli("evaluate", BASELINES / "residual_threshold.py", BASELINES / "pca_t2_spe.py", "--data",
               datasets["data"], "--train", datasets["train"], "--executor", "dask", "--scheduler",
