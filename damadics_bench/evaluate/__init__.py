@@ -4,7 +4,9 @@ names below load their modules on first use.
 * :func:`load_dataset`, :func:`load_training` -- a dataset directory (and a hidden dataset's key) checked and read;
 * :func:`evaluate_detector` -- fit once, run in parallel with per-run timeouts, score: a :class:`Results`;
 * :meth:`Results.write`, :func:`read_results` -- results.json / .csv / .md and decisions.parquet;
-* :func:`compare_results` -- the regression gate against a stored results file (:class:`Tolerances`).
+* :func:`compare_results` -- the regression gate against a stored results file (:class:`Tolerances`);
+* :class:`LocalExecutor`, :class:`DaskExecutor` -- where the jobs run (``evaluate_detector(..., executor=...)``);
+* :func:`find_detectors`, :func:`read_detector_list` -- several detectors (files, names, YAML lists) to compare.
 """
 
 from .._lazy import lazy_exports
@@ -14,7 +16,9 @@ _EXPORTS = {
                                               "DEFAULT_T_DT_S")},
     **{name: (".compare", name) for name in ("Comparison", "Tolerances", "compare_results")},
     **{name: (".data", name) for name in ("KEY_SCHEMA", "Dataset", "Run", "Truth", "load_dataset", "load_training")},
+    **{name: (".executors", name) for name in ("DaskExecutor", "LocalExecutor", "make_executor")},
     **{name: (".harness", name) for name in ("JobResult", "run_jobs")},
+    **{name: (".lineup", name) for name in ("find_detectors", "read_detector_list")},
     **{name: (".results", name) for name in ("RESULTS_SCHEMA", "Results", "read_results")},
     "evaluate_detector": (".run", "evaluate_detector"),
 }

@@ -159,12 +159,12 @@ def _default_label(source: DetectorSource, name: str | None) -> str:
 
 #: Columns of the printed comparison table, narrow enough for 80 columns (the Markdown table also has the
 #: detector's class, the runs by status, the fit and run times apart, and a note).
-COLUMNS = ("label", "ok", "detected", "isolated", "t_dt [s]", "of runs", "FA", "time [s]")
+COLUMNS = ("label", "ok", "detected", "isolated", "t_dt [s]", "of runs", "r_fd", "time [s]")
 MARKDOWN_COLUMNS = ("label", "detector", "ok", "error", "timeout", "detected", "isolated", "median t_dt [s]",
-                    "of runs", "FA fraction", "fit [s]", "runs [s]", "note")
+                    "of runs", "mean r_fd", "FA fraction", "fit [s]", "runs [s]", "note")
 LEGEND = ("ok: runs that finished, of all. Detected, isolated: faulty scenarios detected (isolated) in every run. "
           "t_dt: the median over the faulty scenarios of each one's median t_dt; of runs: the detected runs it is "
-          "taken over. FA: the mean false-alarm fraction of the fault-free runs. Time: fit and runs, wall time.")
+          "taken over. r_fd: the mean false detection rate of the faulty runs. Time: fit and runs, wall time.")
 
 
 @dataclass
@@ -190,6 +190,12 @@ def overall_median_t_dt(runs: list[dict]) -> float:
     return statistics.median(medians) if medians else math.nan
 
 
+def mean_r_fd(runs: list[dict]) -> float:
+    """The mean false detection rate r_fd over the faulty runs where it is determined (NaN when none)."""
+    values = [float(r["r_fd"]) for r in runs if r.get("fault") is not None and is_determined(r.get("r_fd"))]
+    return statistics.fmean(values) if values else math.nan
+
+
 def _record(entry: Entry) -> dict:
     c, res = entry.contender, entry.results
     rec = {"label": c.label, "detector": type(c.detector).__name__, "source": c.source.label,
@@ -203,7 +209,7 @@ def _record(entry: Entry) -> dict:
         "timeouts": statuses.get("timeout"), "total": s.get("total"), "detected": s.get("detected"),
         "isolated": s.get("isolated"), "median_t_dt_s": overall_median_t_dt(res.runs),
         "median_t_dt_scenarios": scenarios, "median_t_dt_runs": runs,
-        "mean_false_alarm_fraction": s.get("mean_false_alarm_fraction"),
+        "mean_r_fd": mean_r_fd(res.runs), "mean_false_alarm_fraction": s.get("mean_false_alarm_fraction"),
         "fit_s": res.timing.get("fit_s"), "runs_s": res.timing.get("runs_s"),
     })
     return rec
@@ -229,10 +235,11 @@ def comparison_rows(entries: list[Entry], columns=COLUMNS) -> list[list[str]]:
                 "isolated": f"{r['isolated']}/{r['total']}" if r["isolated"] is not None else NONE,
                 "t_dt [s]": fmt_time(r["median_t_dt_s"]),
                 "of runs": _basis(r["median_t_dt_scenarios"], r["median_t_dt_runs"]),
-                "FA": fmt_rate(r["mean_false_alarm_fraction"]), "time [s]": fmt_time(_sum(r["fit_s"], r["runs_s"])),
+                "r_fd": fmt_rate(r["mean_r_fd"]), "FA fraction": fmt_rate(r["mean_false_alarm_fraction"]),
+                "time [s]": fmt_time(_sum(r["fit_s"], r["runs_s"])),
                 "fit [s]": fmt_time(r["fit_s"]), "runs [s]": fmt_time(r["runs_s"]), "note": "",
             }
-            cells["median t_dt [s]"], cells["FA fraction"] = cells["t_dt [s]"], cells["FA"]
+            cells["median t_dt [s]"], cells["mean r_fd"] = cells["t_dt [s]"], cells["r_fd"]
         rows.append([r["label"]] + [cells.get(col, NONE) for col in columns[1:]])
     return rows
 
@@ -257,8 +264,8 @@ def comparison_title(entries: list[Entry]) -> str:
 
 
 def comparison_markdown(entries: list[Entry]) -> str:
-    return "\n".join([f"# {comparison_title(entries)}", "", LEGEND + " Each detector's results are in the folder of "
-                      "its label.", "", markdown_table(MARKDOWN_COLUMNS, comparison_rows(entries, MARKDOWN_COLUMNS)),
+    return "\n".join([f"# {comparison_title(entries)}", "", LEGEND + " FA fraction: the mean false-alarm fraction "
+                      "of the fault-free runs. Each detector's results are in the folder of its label.", "", markdown_table(MARKDOWN_COLUMNS, comparison_rows(entries, MARKDOWN_COLUMNS)),
                       ""])
 
 

@@ -71,6 +71,9 @@ def test_the_table_holds_each_detector_s_summary(two_files):
     printed = next(line for line in text.splitlines() if line.startswith("residual_threshold "))
     assert printed.split()[1:4] == ["6/6", "3/5", "3/5"]
     assert max(len(line) for line in text.splitlines() if "─" in line) <= 80  # the table fits 80 columns
+    runs = json.loads((out / "pca_t2_spe" / "results.json").read_text())["runs"]
+    r_fd = [r["r_fd"] for r in runs if r["fault"] is not None]
+    assert table.loc["pca_t2_spe", "mean_r_fd"] == pytest.approx(sum(r_fd) / len(r_fd), rel=1e-12)  # float sums
     md = (out / "detectors.md").read_text()
     assert "| residual_threshold | ResidualThreshold | 6 | 0 | 0 | 3/5 | 3/5 |" in md
 
