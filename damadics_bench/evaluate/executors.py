@@ -107,8 +107,8 @@ class DaskExecutor(Executor):
                 i = position[fut.key]
                 try:
                     result = fut.result()
-                except Exception as exc:  # noqa: BLE001 - the task itself was lost (a Dask worker died, ...)
-                    result = JobResult(ERROR, error=f"the Dask task was lost: {type(exc).__name__}: {exc}")
+                except Exception as exc:  # noqa: BLE001 - the task itself failed (its Dask worker died, ...)
+                    result = JobResult(ERROR, error=f"the Dask task failed: {type(exc).__name__}: {exc}")
                 results[i] = result
                 if on_done is not None:
                     on_done(i, result)

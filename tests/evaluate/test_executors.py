@@ -100,6 +100,13 @@ def test_progress_is_reported_once_per_run(cluster, datasets):
     assert sorted(seen) == [(i, "ok") for i in range(6)]
 
 
+def test_a_task_that_fails_on_the_cluster_is_an_error_result(cluster):
+    # run_jobs refuses the unknown option inside the task, so the task itself raises on the Dask worker
+    [result] = DaskExecutor(cluster).run([(sum, ([1, 2],))], bogus=1)
+    assert result.status == "error" and result.error.startswith("the Dask task failed: TypeError")
+    assert "bogus" in result.error
+
+
 def test_the_executor_names():
     assert isinstance(make_executor("local"), LocalExecutor)
     with pytest.raises(DamadicsError, match="--executor dask needs --scheduler ADDRESS"):
