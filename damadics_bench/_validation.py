@@ -5,6 +5,7 @@ here."""
 
 from __future__ import annotations
 
+import re
 import types
 from typing import Annotated, Any, Union, get_args, get_origin
 
@@ -117,7 +118,9 @@ def _allowed_keys(root: type[BaseModel], loc: tuple) -> list[str]:
     tp = _unwrap(tp)
     if _tags(tp):  # a mapping named by its kind: the keys are the tags
         return list(_tags(tp))
-    return list(tp.model_fields) if isinstance(tp, type) and issubclass(tp, BaseModel) else []
+    if isinstance(tp, type) and issubclass(tp, BaseModel):
+        return [field.alias or name for name, field in tp.model_fields.items()]
+    return []
 
 
 def _shown(loc: tuple) -> tuple:
@@ -130,9 +133,14 @@ def _shown(loc: tuple) -> tuple:
     return tuple(out)
 
 
+_PLAIN_KEY = re.compile(r"[A-Za-z0-9_][A-Za-z0-9_.-]*")
+
+
 def _path(loc) -> str:
     text = ""
     for part in loc:
+        if not isinstance(part, int) and not _PLAIN_KEY.fullmatch(str(part)):
+            part = repr(str(part))[:40]  # a key with spaces, line breaks or nothing at all, quoted on one line
         text += f"[{part}]" if isinstance(part, int) else (f".{part}" if text else str(part))
     return text
 

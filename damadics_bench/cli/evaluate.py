@@ -101,8 +101,23 @@ def evaluate(
     if out_dir is not None:
         for path in results.write(out_dir):
             out.print(f"wrote {path}", highlight=False)
+    else:
+        out.print("no files written (give --out DIR to keep results.json, .csv, .md and decisions.parquet)",
+                  highlight=False)
+    _all_failed(results)
     if old is not None:
         _gate(compare_results(old, results, tolerances), out_dir)
+
+
+def _all_failed(results) -> None:
+    """DetectorError (exit 1) when no run ended well: a table of failures is no result."""
+    failed = [r for r in results.runs if r.get("status") != "ok"]
+    if results.runs and len(failed) == len(results.runs):
+        kinds = sorted({str(r.get("status")) for r in failed})
+        first = str(failed[0].get("error"))
+        first = first if len(first) <= 200 else first[:197] + "..."
+        raise DetectorError(f"every run failed ({len(failed)} of {len(results.runs)}: {', '.join(kinds)}); "
+                            f"the first, {failed[0].get('run_id')}: {first}")
 
 
 def check(

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import contextlib
+import signal
 from pathlib import Path
 from typing import Optional
 
@@ -32,7 +34,7 @@ def generate(
     """
     import time
 
-    from ..dataset.generate import generate as render_all
+    from ..dataset.generate import Interrupted, generate as render_all
     from ..scenario.suites import load_suites
 
     seed_list = _seeds(seeds) if seeds is not None else None
@@ -40,18 +42,18 @@ def generate(
         raise typer.BadParameter("--hidden draws its own seeds; --seeds is for suites", param_hint="--seeds")
     extra = {}
     if hidden:
-        from ..dataset.hidden import draw_hidden, write_key
-        from ..scenario.hidden import new_secret_seed
+        from ..dataset.hidden import guessable, open_hidden
 
         if suites:
             raise typer.BadParameter("--hidden draws its own scenarios; give no suites")
         key_path = key or out_dir.with_name(out_dir.name + ".key.json")
-        if key_path.resolve().parent == out_dir.resolve():
-            raise typer.BadParameter("the key file must not be inside the dataset directory")
-        scenarios, key_doc, salt = draw_hidden(new_secret_seed() if secret is None else secret, duration)
-        digest = write_key(key_doc, key_path)
+        scenarios, salt, digest, secret_seed, resumed = open_hidden(out_dir, key_path, secret, duration)
+        warning = guessable(secret_seed)
+        if warning:
+            err.print(f"warning: {warning}", highlight=False)
         extra = {"hidden_salt": salt, "key_sha256": digest}
-        out.print(f"key file {key_path}: sha256 {digest} (published in {out_dir}/index.json)", highlight=False)
+        how = "resuming with the existing key file" if resumed else "key file"
+        out.print(f"{how} {key_path}: sha256 {digest} (published in {out_dir}/index.json)", highlight=False)
     elif not suites:
         raise typer.BadParameter("give at least one suite, folder or scenario file (or --hidden)")
     else:
@@ -71,16 +73,37 @@ def generate(
             bar.update(task, advance=1, speed=f"{rate:,.0f} sim-s/s")
 
         try:
-            render_all(scenarios, out_dir, jobs=jobs or None, executor=executor, scheduler=scheduler,
-                       on_run=on_run, seeds=seed_list, **extra)
-        except KeyboardInterrupt:
-            err.print(f"interrupted: {counts['done']} of {replicas * len(scenarios)} runs are complete in "
-                      f"{out_dir}; run the same command again to finish the rest")
-            raise typer.Exit(130) from None
+            with _sigterm_as_interrupt() as caught:
+                render_all(scenarios, out_dir, jobs=jobs or None, executor=executor, scheduler=scheduler,
+                           on_run=on_run, seeds=seed_list, **extra)
+        except Interrupted as stop:
+            err.print(f"interrupted: {stop.complete} of {stop.total} runs are complete in {out_dir} (listed in its "
+                      f"index.json); run the same command again to finish the rest", highlight=False)
+            raise typer.Exit(128 + caught.get("signal", signal.SIGINT)) from None
     wall = time.perf_counter() - start
     out.print(f"{out_dir}: {replicas * len(scenarios)} runs ({counts['skipped']} already there), "
               f"{total_s:,.0f} s of scenarios, "
               f"{counts['simulated']:,.0f} s simulated in {wall:.1f} s", highlight=False)
+
+
+@contextlib.contextmanager
+def _sigterm_as_interrupt():
+    """SIGTERM handled as Ctrl-C while the runs are rendered; the dict yielded says which signal came."""
+    caught: dict = {}
+
+    def on_term(signum, frame):
+        caught["signal"] = signum
+        raise KeyboardInterrupt
+
+    try:
+        previous = signal.signal(signal.SIGTERM, on_term)
+    except ValueError:  # not the main thread: leave SIGTERM as it is
+        yield caught
+        return
+    try:
+        yield caught
+    finally:
+        signal.signal(signal.SIGTERM, previous)
 
 
 def _seeds(text: str) -> list[int]:

@@ -8,17 +8,16 @@ on its scenario, so serial, parallel and Dask runs give bit-identical files.
 from __future__ import annotations
 
 import os
-from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
-from multiprocessing import get_context
 from pathlib import Path
 from typing import Callable, Iterable
 
 from ..errors import DamadicsError, DatasetError, SimulationError
 from ..signals import DETECTOR_COLUMNS
 from .hidden import public_digest
-from .index import write_index
-from .parquet import read_metadata, write_run
+from ._workers import WorkerDied, run_tasks
+from .index import file_sha256, write_index
+from .parquet import overlapping_faults, read_metadata, write_run
 
 
 @dataclass(frozen=True)
@@ -34,7 +33,7 @@ def run_record(scenario, file: str, rows: int, scenario_id: str | None = None) -
     return {
         "run_id": scenario.id,
         "scenario_id": scenario_id or scenario.id,
-        "fault": scenario.faults[0].fault if scenario.faults else None,
+        "fault": min(scenario.faults, key=lambda ev: ev.start_s).fault if scenario.faults else None,  # the first
         "mode": scenario.mode,
         "seed": scenario.seed,
         "rows": rows,
@@ -60,6 +59,24 @@ def replicate(scenarios, seeds) -> list[tuple]:
             for sc in scenarios for seed in seeds]
 
 
+def _existing(scenario, path: Path, digest: str) -> bool:
+    """Whether ``path`` is already the complete run file of ``scenario`` (same content hash, same kernel)."""
+    from ..simulate.driver import KERNEL_REVISION
+
+    if not path.is_file():
+        return False
+    try:
+        meta = read_metadata(path)
+    except DatasetError:
+        return False  # unreadable or foreign: render again
+    return meta.get("scenario_sha256") == digest and meta.get("kernel_revision") == KERNEL_REVISION
+
+
+def _record(scenario, name: str, rows: int, scenario_id, hidden_salt, digest: str, sha256: str | None) -> dict:
+    rec = {**run_record(scenario, name, rows, scenario_id), "sha256": sha256}
+    return rec if hidden_salt is None else hidden_record(rec, digest)
+
+
 def render(scenario, out_dir: str, hidden_salt: bytes | None = None, scenario_id: str | None = None) -> RunDone:
     """Simulate one scenario into ``out_dir/<id>.parquet``, unless an identical run file is already there.
 
@@ -67,27 +84,18 @@ def render(scenario, out_dir: str, hidden_salt: bytes | None = None, scenario_id
     is the id the index files the run under (default: the scenario's own).
     """
     from ..simulate import simulate
-    from ..simulate.driver import KERNEL_REVISION
 
     name = f"{scenario.id}.parquet"
     path = Path(out_dir) / name
     digest = scenario.content_hash() if hidden_salt is None else public_digest(scenario, hidden_salt)
-
-    def record(rows):
-        rec = run_record(scenario, name, rows, scenario_id)
-        return rec if hidden_salt is None else hidden_record(rec, digest)
-
-    if path.is_file():
-        try:
-            meta = read_metadata(path)
-            if meta.get("scenario_sha256") == digest and meta.get("kernel_revision") == KERNEL_REVISION:
-                return RunDone(record(scenario.n_samples), 0.0, True)
-        except DatasetError:
-            pass  # unreadable or foreign: render again
+    if _existing(scenario, path, digest):
+        return RunDone(_record(scenario, name, scenario.n_samples, scenario_id, hidden_salt, digest,
+                               file_sha256(path)), 0.0, True)
     try:
         result = simulate(scenario)
     except SimulationError as exc:
-        return RunDone(record(0), 0.0, False, error=str(exc))
+        return RunDone(_record(scenario, name, 0, scenario_id, hidden_salt, digest, None), 0.0, False,
+                       error=str(exc))
     if hidden_salt is None:
         write_run(result, path)
     else:
@@ -96,7 +104,19 @@ def render(scenario, out_dir: str, hidden_salt: bytes | None = None, scenario_id
         meta.update(scenario_id=scenario.id, scenario_sha256=digest, hidden=True,
                     benchmark=scenario.benchmark.model_dump() if scenario.benchmark else None)
         write_run(result, path, columns=DETECTOR_COLUMNS, metadata=meta)
-    return RunDone(record(len(result)), scenario.duration_s, False)
+    return RunDone(_record(scenario, name, len(result), scenario_id, hidden_salt, digest, file_sha256(path)),
+                   scenario.duration_s, False)
+
+
+def _completed(runs, out: Path, salt) -> list[dict]:
+    """The index records of the ``runs`` whose complete file is on disk (after an interruption)."""
+    records = []
+    for sc, sid in runs:
+        name = f"{sc.id}.parquet"
+        digest = sc.content_hash() if salt is None else public_digest(sc, salt)
+        if _existing(sc, out / name, digest):
+            records.append(_record(sc, name, sc.n_samples, sid, salt, digest, file_sha256(out / name)))
+    return records
 
 
 def prepare_output(out_dir: str | os.PathLike) -> Path:
@@ -121,14 +141,18 @@ def _local(runs, out: str, jobs: int, salt) -> Iterable[RunDone]:
         for sc, sid in runs:
             yield render(sc, out, salt, sid)
         return
-    with ProcessPoolExecutor(max_workers=jobs, mp_context=get_context("spawn")) as pool:
-        futures = [pool.submit(render, sc, out, salt, sid) for sc, sid in runs]
-        try:
-            for fut in as_completed(futures):
-                yield fut.result()
-        except BaseException:
-            pool.shutdown(wait=False, cancel_futures=True)
-            raise
+    tasks = run_tasks(render, [(sc, out, salt, sid) for sc, sid in runs], jobs)
+    try:
+        for i, done in tasks:
+            if isinstance(done, WorkerDied):
+                sc, sid = runs[i]
+                how = f"was killed by signal {-done.exitcode}" if (done.exitcode or 0) < 0 else \
+                    f"exited with code {done.exitcode}"
+                done = RunDone(run_record(sc, f"{sc.id}.parquet", 0, sid), 0.0, False,
+                               error=f"scenario {sc.id}: the worker process {how}")
+            yield done
+    finally:
+        tasks.close()  # kills the workers
 
 
 def _dask(runs, out: str, scheduler: str | None, salt) -> Iterable[RunDone]:
@@ -142,12 +166,23 @@ def _dask(runs, out: str, scheduler: str | None, salt) -> Iterable[RunDone]:
         client = Client(scheduler, timeout="10s")
     except (OSError, TimeoutError) as exc:
         raise DamadicsError(f"cannot reach the Dask scheduler at {scheduler}: {exc}") from None
+    futures = []
     try:
         futures = [client.submit(render, sc, out, salt, sid, pure=False, key=f"render-{sc.id}") for sc, sid in runs]
         for fut in dask_completed(futures):
             yield fut.result()
     finally:
+        if futures:  # on an interruption: nothing queued is started (a run already rendering finishes there)
+            client.cancel(futures, force=True)
         client.close()
+
+
+class Interrupted(KeyboardInterrupt):
+    """A generation stopped by Ctrl-C (or SIGTERM): the workers are ended and the index lists the complete runs."""
+
+    def __init__(self, complete: int, total: int, directory: Path):
+        super().__init__(f"interrupted: {complete} of {total} runs are complete in {directory}")
+        self.complete, self.total, self.directory = complete, total, directory
 
 
 def generate(
@@ -164,12 +199,16 @@ def generate(
 ) -> list[dict]:
     """Render ``scenarios`` into ``out_dir`` and write its index; returns the index records.
 
-    With ``seeds``, every scenario is run once per noise seed (:func:`replicate`).
+    With ``seeds``, every scenario is run once per noise seed (:func:`replicate`). A scenario with two fault
+    events active at once is refused before anything is simulated.
 
     ``hidden_salt`` and ``key_sha256`` make a hidden (Step II) dataset, see :mod:`.hidden`. A run that leaves the
     physical range gets no file and no index record; the others are finished, then
-    :class:`~damadics_bench.errors.SimulationError` names every failed run.
+    :class:`~damadics_bench.errors.SimulationError` names every failed run. On KeyboardInterrupt the workers are
+    killed, the index of the runs complete on disk is written, and :class:`Interrupted` says how many they are.
     """
+    for sc in scenarios:
+        overlapping_faults(sc.faults, f"scenario {sc.source}")
     out = prepare_output(out_dir)
     ordered = sorted(replicate(scenarios, seeds), key=lambda run: -run[0].duration_s)  # longest first: balance
     jobs = jobs or os.cpu_count() or 1
@@ -180,13 +219,21 @@ def generate(
     else:
         raise DamadicsError(f"unknown executor {executor!r}; use 'local' or 'dask'")
     records, failed = [], []
-    for item in done:
-        if item.error is None:
-            records.append(item.record)
-        else:
-            failed.append(item.error)
-        if on_run is not None:
-            on_run(item)
+    try:
+        for item in done:
+            if item.error is None:
+                records.append(item.record)
+            else:
+                failed.append(item.error)
+            if on_run is not None:
+                on_run(item)
+    except KeyboardInterrupt:
+        done.close()  # ends the workers
+        for stale in out.glob(".*.tmp"):  # what a killed worker was writing
+            stale.unlink(missing_ok=True)
+        complete = _completed(ordered, out, hidden_salt)
+        write_index(out, complete, hidden=hidden_salt is not None, key_sha256=key_sha256)
+        raise Interrupted(len(complete), len(ordered), out) from None
     write_index(out, records, hidden=hidden_salt is not None, key_sha256=key_sha256)
     if failed:
         raise SimulationError(f"{out}: {len(failed)} of {len(ordered)} runs failed and were not written "

@@ -10,9 +10,14 @@ from __future__ import annotations
 import hashlib
 import hmac
 import json
+import os
+import tempfile
 from pathlib import Path
+from typing import Annotated, Literal
 
-from .._files import atomic_write
+from pydantic import BaseModel, ConfigDict, Field, StrictInt, ValidationError
+
+from .._validation import format_errors
 from ..errors import DatasetError
 from ..scenario.hidden import draw_hidden_suite
 
@@ -30,12 +35,40 @@ def public_digest(scenario, salt: bytes) -> str:
     return hmac.new(salt, scenario.content_hash().encode(), hashlib.sha256).hexdigest()
 
 
+def key_bytes(key: dict) -> bytes:
+    """The bytes of a key file (canonical JSON: the same key gives the same bytes and so the same SHA-256)."""
+    return (json.dumps(key, indent=1, sort_keys=True) + "\n").encode()
+
+
 def write_key(key: dict, path: str | Path) -> str:
-    """Write the key file and return the SHA-256 of its bytes."""
-    data = (json.dumps(key, indent=1, sort_keys=True) + "\n").encode()
+    """Write a new key file, readable by its owner only (0600), and return the SHA-256 of its bytes.
+
+    An existing file is never replaced (the key is the only copy of the truth): the file is written under a
+    temporary name and linked to ``path``, which fails when ``path`` exists."""
+    data = key_bytes(key)
     path = Path(path)
     try:
-        atomic_write(path, lambda fh: fh.write(data), mode=0o600)  # the key is more secret than the data
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+        try:
+            os.fchmod(fd, 0o600)
+            with os.fdopen(fd, "wb") as fh:
+                fh.write(data)
+                fh.flush()
+                os.fsync(fh.fileno())
+            try:
+                os.link(tmp, path)
+            except FileExistsError:
+                raise
+            except OSError:  # a file system without hard links: create the file exclusively instead
+                with open(os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600), "wb") as fh:
+                    fh.write(data)
+                    fh.flush()
+                    os.fsync(fh.fileno())
+        finally:
+            Path(tmp).unlink(missing_ok=True)
+    except FileExistsError:
+        raise DatasetError(f"key file {path} exists; a key file is never overwritten") from None
     except OSError as exc:
         raise DatasetError(f"cannot write the key file {path}: {exc.strerror or exc}") from None
     return hashlib.sha256(data).hexdigest()
@@ -54,4 +87,111 @@ def verify_key(key_path: str | Path, expected_sha256: str | None) -> dict:
     if digest != expected_sha256:
         raise DatasetError(f"{path}: SHA-256 {digest[:16]}... does not match the dataset's published key hash "
                            f"{expected_sha256[:16]}...; this key does not belong to this dataset")
-    return json.loads(data)  # its format is checked by the reader (evaluate.data)
+    return read_key_json(path, data)  # its format is checked by the reader (evaluate.data)
+
+
+#: A secret seed below this is guessable. The run ids in ``index.json`` come from the same random stream as the
+#: faults, so an attacker replays the stream of each candidate seed and compares: about 12 000 seeds/s on one core
+#: with numpy (benchmarks/secret_seed_search.py), so every seed below 2**32 in about 4 core-days, much less with
+#: compiled code or many cores; 2**64 seeds take some 5e7 core-years at that rate, a margin that survives code a
+#: thousand times faster. The default secret has 128 random bits.
+GUESSABLE_BELOW = 2**64
+
+
+def guessable(secret_seed: int) -> str | None:
+    """A warning when ``secret_seed`` could be found by trying seeds, else None."""
+    if secret_seed >= GUESSABLE_BELOW:
+        return None
+    return (f"the secret seed {secret_seed} is guessable: seeds below 2**64 can be found from the public run ids "
+            f"by trying each one (every seed below 2**32 in a few core-days with numpy alone); leave out "
+            f"--secret-seed for a random 128-bit secret")
+
+
+class _KeySecret(BaseModel):
+    """What resuming needs of a key file: its schema and secret seed."""
+
+    model_config = ConfigDict(extra="ignore")
+
+    schema_: Literal[KEY_SCHEMA] = Field(alias="schema")
+    secret_seed: Annotated[StrictInt, Field(ge=0)]
+
+
+def read_key_json(path: Path, data: bytes):
+    """The JSON document of a key file's bytes, or one clean error."""
+    try:
+        return json.loads(data)
+    except (ValueError, RecursionError) as exc:  # not UTF-8, not JSON, nested too deep
+        text = str(exc)
+        raise DatasetError(f"key file {path}: not a key file (not readable as JSON: "
+                           f"{text if len(text) <= 100 else text[:97] + '...'})") from None
+
+
+def _inside(path: Path, folder: Path) -> bool:
+    return path == folder or folder in path.parents
+
+
+def check_key_outside(key_path: Path, out_dir: Path) -> None:
+    """Refuse a key path anywhere inside the dataset directory, as written or with symbolic links resolved."""
+    key_forms = {Path(os.path.abspath(key_path)), key_path.resolve()}
+    out_forms = {Path(os.path.abspath(out_dir)), out_dir.resolve()}
+    if any(_inside(k, o) for k in key_forms for o in out_forms):
+        raise DatasetError(f"key file {key_path} lies inside the dataset directory {out_dir}, which is published; "
+                           f"keep the key outside it (default: {out_dir.name}.key.json beside it)")
+
+
+def _published_key(out_dir: Path) -> str | None:
+    """The key hash an existing index of ``out_dir`` publishes (None: no readable index, or none published)."""
+    try:
+        doc = json.loads((out_dir / "index.json").read_bytes())
+    except (OSError, ValueError, RecursionError):
+        return None
+    return doc.get("key_sha256") if isinstance(doc, dict) and isinstance(doc.get("key_sha256"), str) else None
+
+
+def open_hidden(out_dir: str | Path, key_path: str | Path, secret_seed: int | None, duration_s: float):
+    """(scenarios, salt, key SHA-256, secret seed, resumed) of a hidden dataset to generate into ``out_dir``.
+
+    A key file that exists is never replaced: the suite is drawn again from its secret seed, and must give the same
+    key (else the options differ from those it was made with, and nothing is done). Without a key file, a new
+    secret (``secret_seed``, or 128 random bits) is drawn and its key written, unless ``out_dir`` already holds a
+    hidden dataset or run files, which would be left without their key.
+    """
+    from ..scenario.hidden import new_secret_seed
+    from .generate import prepare_output
+
+    out, key = Path(out_dir), Path(key_path)
+    check_key_outside(key, out)
+    published = _published_key(out)
+    if key.exists():
+        try:
+            data = key.read_bytes()
+        except OSError as exc:
+            raise DatasetError(f"cannot read the key file {key}: {exc.strerror or exc}") from None
+        try:
+            secret = _KeySecret.model_validate(read_key_json(key, data)).secret_seed
+        except ValidationError as exc:
+            raise DatasetError(format_errors(exc, str(key), _KeySecret, what="key file")) from None
+        if secret_seed is not None and secret_seed != secret:
+            raise DatasetError(f"key file {key} exists and holds another secret seed; it is never overwritten: "
+                               f"leave out --secret-seed to resume with it, or give a new --key and --out")
+        scenarios, doc, salt = draw_hidden(secret, duration_s)
+        if key_bytes(doc) != data:
+            raise DatasetError(f"key file {key} is not the key its secret seed gives with --duration {duration_s:g} "
+                               f"(another --duration, another version, or an edited key); it is never overwritten: "
+                               f"rerun with the options it was made with, or give a new --key and --out")
+        digest = hashlib.sha256(data).hexdigest()
+        if published is not None and published != digest:
+            raise DatasetError(f"{out}/index.json publishes the key hash {published[:16]}..., but {key} hashes "
+                               f"{digest[:16]}...: this key does not belong to this dataset")
+        prepare_output(out)
+        return scenarios, salt, digest, secret, True
+    if published is not None:
+        raise DatasetError(f"{out} is a hidden dataset whose key (sha256 {published[:16]}...) is not at {key}; give "
+                           f"its --key to resume, or choose a new --out")
+    prepare_output(out)
+    if any(out.glob("*.parquet")):
+        raise DatasetError(f"{out} already holds run files, but {key} does not exist; a new hidden dataset needs a "
+                           f"folder without runs (or give the --key of the dataset to resume it)")
+    secret = new_secret_seed() if secret_seed is None else int(secret_seed)
+    scenarios, doc, salt = draw_hidden(secret, duration_s)
+    return scenarios, salt, write_key(doc, key), secret, False

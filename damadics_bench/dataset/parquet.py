@@ -46,9 +46,33 @@ def write_table_atomic(table: pa.Table, path: str | os.PathLike) -> Path:
         raise DatasetError(f"cannot write to {folder}: {exc.strerror or exc}") from None
 
 
+def overlapping_faults(events, label: str) -> None:
+    """Refuse fault events of which two are active at once: a run file labels one active fault per sample
+    (``fault_id``), so the truth of the other would be lost. ``events`` are objects or mappings with ``fault``,
+    ``start_s`` and ``stop_s`` (null: never stops); an event is active on (start_s, stop_s)."""
+    def get(ev, name):
+        return ev.get(name) if isinstance(ev, dict) else getattr(ev, name)
+
+    spans = []
+    for i, ev in enumerate(events or ()):
+        stop = get(ev, "stop_s")
+        spans.append((float(get(ev, "start_s")), float("inf") if stop is None else float(stop), i, get(ev, "fault")))
+    spans.sort()
+    for (a0, a1, i, fa), (b0, b1, j, fb) in zip(spans, spans[1:]):
+        if b0 < a1:
+            until = "never stopped" if a1 == float("inf") else f"{a0:g} s to {a1:g} s"
+            raise DatasetError(
+                f"{label}: faults[{i}] ({fa}, {until}) and faults[{j}] ({fb}, from {b0:g} s) are active at the "
+                f"same time; a run file labels one active fault per sample (fault_id), so give faults[{i}] a "
+                f"stop_s at or before {b0:g} s, or start faults[{j}] later"
+            )
+
+
 def write_run(result, path: str | os.PathLike, *, columns=None, metadata: dict | None = None) -> Path:
     """Write a :class:`~damadics_bench.simulate.SimulationResult` (all its columns, or ``columns``) with its
-    provenance."""
+    provenance. A run with two fault events active at once is refused (:func:`overlapping_faults`)."""
+    scenario = result.metadata.get("scenario") or {}
+    overlapping_faults(scenario.get("faults"), f"scenario {scenario.get('id', '?')}")
     meta = result.metadata if metadata is None else metadata
     columns = result.columns if columns is None else columns
     schema = arrow_schema(columns, meta)
@@ -64,7 +88,14 @@ def read_metadata(path: str | os.PathLike) -> dict:
         raise DatasetError(f"{path}: not a readable Parquet file ({exc})") from None
     if METADATA_KEY not in meta:
         raise DatasetError(f"{path}: not a damadics-bench run file (no '{METADATA_KEY.decode()}' metadata)")
-    return json.loads(meta[METADATA_KEY])
+    try:
+        doc = json.loads(meta[METADATA_KEY])
+    except (ValueError, RecursionError):
+        raise DatasetError(f"{path}: its '{METADATA_KEY.decode()}' metadata is not readable as JSON") from None
+    if not isinstance(doc, dict):
+        raise DatasetError(f"{path}: its '{METADATA_KEY.decode()}' metadata must be a mapping, got "
+                           f"{type(doc).__name__}")
+    return doc
 
 
 def read_run(path: str | os.PathLike) -> tuple[pd.DataFrame, dict]:

@@ -23,6 +23,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_valida
 from .._validation import Number, fail, format_errors
 from ..dataset import INDEX_NAME, read_index, read_metadata
 from ..dataset.hidden import KEY_SCHEMA
+from ..dataset.parquet import overlapping_faults
 from ..errors import DatasetError, ScenarioError
 from ..faults import get_fault
 from ..signals import DETECTOR_COLUMNS, FAULT_STRENGTH, TIME
@@ -170,36 +171,62 @@ def _run(directory: Path, rec: dict, hidden: bool, key_runs: dict | None, role: 
     path = directory / rec["file"]
     meta = read_metadata(path)
     where = f"{role} {directory}: run {rec['run_id']} ({rec['file']})"
-    if rec.get("scenario_sha256") and meta.get("scenario_sha256") not in (None, rec["scenario_sha256"]):
+    if meta.get("scenario_sha256") != rec["scenario_sha256"]:
+        found = meta.get("scenario_sha256")
         raise DatasetError(
-            f"{where} holds scenario {meta.get('scenario_id')!r} with hash {meta['scenario_sha256'][:12]}, but "
-            f"{INDEX_NAME} lists hash {rec['scenario_sha256'][:12]}; the files do not match the index (regenerate "
-            f"the dataset or its index)"
+            f"{where} holds scenario {meta.get('scenario_id')!r} with hash "
+            f"{found[:12] if isinstance(found, str) else found}, but {INDEX_NAME} lists hash "
+            f"{rec['scenario_sha256'][:12]}; the files do not match the index (regenerate the dataset or its index)"
         )
     try:
-        names = pq.read_schema(path).names
+        schema = pq.read_schema(path)
+        rows = pq.ParquetFile(path).metadata.num_rows
     except (OSError, pa.ArrowInvalid) as exc:
         raise DatasetError(f"{where}: unreadable ({exc})") from None
-    missing = [c for c in DETECTOR_COLUMNS if c not in names]
+    missing = [c for c in DETECTOR_COLUMNS if c not in schema.names]
     if missing:
         raise DatasetError(f"{where} lacks the column(s) {', '.join(missing)}")
+    if rows != rec["rows"]:
+        raise DatasetError(f"{where} has {rows} rows, but {INDEX_NAME} lists {rec['rows']}")
     if key_runs is not None:
         entry = key_runs[rec["run_id"]]
         truth = Truth(entry.events, t_on_s=_first_number(entry.zone.t_on_s, rec.get("t_on_s")),
                       t_hor_s=_first_number(entry.zone.t_hor_s, rec.get("t_hor_s")))
+        _labels(where, rec, {"t_on_s": _zone_of(meta, "t_on_s"), "t_hor_s": _zone_of(meta, "t_hor_s")})
     elif hidden:
         truth = None
+        _labels(where, rec, {"t_on_s": _zone_of(meta, "t_on_s"), "t_hor_s": _zone_of(meta, "t_hor_s")})
     else:
         scenario = meta.get("scenario") or {}
         try:
             checked = _RunTruth.model_validate(scenario)
         except ValidationError as exc:
             raise DatasetError(format_errors(exc, "scenario in its metadata", _RunTruth, what=where)) from None
-        truth = Truth(checked.events, t_on_s=_first_number(rec.get("t_on_s"), checked.zone.t_on_s),
-                      t_hor_s=_first_number(rec.get("t_hor_s"), checked.zone.t_hor_s))
-    fault = rec.get("fault") or (truth.fault if truth is not None else None)
+        truth = Truth(checked.events, t_on_s=checked.zone.t_on_s, t_hor_s=checked.zone.t_hor_s)
+        _labels(where, rec, {"fault": truth.fault, "mode": scenario.get("mode"), "seed": scenario.get("seed"),
+                             "t_on_s": truth.t_on_s, "t_hor_s": truth.t_hor_s})
+    if truth is not None:
+        overlapping_faults(truth.faults, where)
+    fault = truth.fault if truth is not None else None
     return Run(str(rec["run_id"]), str(rec.get("scenario_id") or rec["run_id"]), fault, rec.get("mode"),
                rec.get("seed"), path, truth, key_runs is not None)
+
+
+def _zone_of(meta: dict, name: str):
+    zone = meta.get("benchmark")
+    return zone.get(name) if isinstance(zone, dict) else None
+
+
+def _labels(where: str, rec: dict, own: dict) -> None:
+    """The index's labels of a run must be those of the run file's own truth."""
+    for name, value in own.items():
+        listed = rec.get(name)
+        same = (listed is None and value is None) or (
+            listed is not None and value is not None and (listed == value if name in ("fault", "mode", "seed")
+                                                          else float(listed) == float(value)))
+        if not same:
+            raise DatasetError(f"{where}: {INDEX_NAME} lists {name} {listed!r}, but the run file's own truth says "
+                               f"{value!r}; the files do not match the index (regenerate the dataset or its index)")
 
 
 def _first_number(*values) -> float | None:

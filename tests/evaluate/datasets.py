@@ -29,10 +29,11 @@ TEST_RUNS = (
 TRAIN_RUNS = (("train-1", [], None, 1), ("train-2", [], None, 2))
 
 
-def scenario(run_id: str, faults, seed: int, *, duration_s: float = DURATION_S) -> dict:
+def scenario(run_id: str, faults, seed: int, *, duration_s: float = DURATION_S, mode: str | None = None) -> dict:
     t_on, t_hor = (T_ON_S, T_HOR_S) if duration_s == DURATION_S else (0.0, duration_s)
     return {
         "id": run_id,
+        "mode": mode,
         "duration_s": duration_s,
         "sample_time_s": 1.0,
         "seed": seed,
@@ -47,7 +48,7 @@ def make_dataset(directory: Path, runs=TEST_RUNS, *, duration_s: dict | None = N
     directory.mkdir(parents=True, exist_ok=True)
     records = []
     for run_id, faults, mode, seed in runs:
-        sc_dict = scenario(run_id, faults, seed, duration_s=(duration_s or {}).get(run_id, DURATION_S))
+        sc_dict = scenario(run_id, faults, seed, duration_s=(duration_s or {}).get(run_id, DURATION_S), mode=mode)
         result = simulate(scenario_from_dict(sc_dict))
         write_run(result, directory / f"{run_id}.parquet")
         records.append({

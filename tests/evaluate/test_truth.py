@@ -21,6 +21,17 @@ def _rewrite_metadata(path, edit) -> None:
     edit(meta)
     pq.write_table(table.replace_schema_metadata({**table.schema.metadata, b"damadics": json.dumps(meta).encode()}),
                    path)
+    rehash(path)
+
+
+def rehash(path) -> None:
+    """Give the run file ``path`` its new SHA-256 in its dataset's index, as if the index were written with it."""
+    index_path = path.parent / "index.json"
+    index = json.loads(index_path.read_text())
+    for rec in index["runs"]:
+        if rec["file"] == path.name:
+            rec["sha256"] = hashlib.sha256(path.read_bytes()).hexdigest()
+    index_path.write_text(json.dumps(index))
 
 
 def test_malformed_fault_events_in_a_run_file_name_the_run_and_field(datasets, tmp_path):

@@ -1,0 +1,55 @@
+"""How fast a hidden dataset's secret seed is found from its public run ids: the search an attacker would run.
+
+The run ids of a hidden suite (``H-xxxxxxxx``, in ``index.json``) come from the same random stream as the faults.
+Replaying the stream of each candidate seed up to the first run id, with numpy alone, tells a candidate apart;
+this script replays it for a block of seeds, checks that it finds a known small seed, and prints the search rate
+(seeds per second on one core) and what that rate means for seeds below 2**32, 2**48 and 2**64. The threshold of
+``damadics_bench.dataset.hidden.GUESSABLE_BELOW`` rests on this figure.
+
+Usage: ``python benchmarks/secret_seed_search.py [SEEDS]`` (default 20000 seeds)
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+
+import numpy as np
+
+from damadics_bench.dataset.hidden import draw_hidden
+from damadics_bench.faults.catalogue import FAULTS, GROUPS
+from damadics_bench.scenario.hidden import _TOKEN_LETTERS
+
+
+def first_run_id(seed: int, duration_s: float = 3600.0) -> str:
+    """The first run id the hidden suite of ``seed`` draws (the order of draws of ``draw_hidden_suite``)."""
+    rng = np.random.default_rng(np.random.SeedSequence([seed, 0x5EC2E7]))
+    rng.bytes(32)
+    group = rng.permutation(GROUPS)[0]
+    candidates = [f for f in FAULTS if f.group == group and f.observable]
+    fault = candidates[int(rng.integers(len(candidates)))]
+    top = fault.limits[1] if fault.direction > 0 else -fault.limits[0]
+    rng.uniform(0.25, top)
+    development = 0.0 if rng.random() < 0.5 else round(float(rng.uniform(60.0, min(1800.0, 0.25 * duration_s))), 1)
+    rng.uniform(300.0 + 300.0, duration_s - development - 300.0)
+    if rng.random() < 0.3:
+        rng.uniform(300.0, 900.0)
+    return "H-" + "".join(rng.choice(_TOKEN_LETTERS, 8))
+
+
+def main(n: int) -> None:
+    secret = n // 2
+    public = {sc.id for sc in draw_hidden(secret, 3600.0)[0]}
+    t0 = time.perf_counter()
+    found = [s for s in range(n) if first_run_id(s) in public]
+    elapsed = time.perf_counter() - t0
+    assert secret in found, "the replay no longer follows draw_hidden_suite"
+    rate = n / elapsed
+    print(f"searched {n} seeds in {elapsed:.2f} s: {rate:,.0f} seeds/s on one core; found {found}")
+    for bits in (20, 32, 48, 64):
+        seconds = 2**bits / rate
+        print(f"  all seeds below 2**{bits}: {seconds:,.3g} core-s = {seconds / 3.156e7:,.3g} core-years")
+
+
+if __name__ == "__main__":
+    main(int(sys.argv[1]) if len(sys.argv) > 1 else 20000)
