@@ -1,0 +1,153 @@
+"""`damadics generate` stops when told: Ctrl-C and SIGTERM end the workers, write the index of the complete runs and
+print their true count; workers die with their parent; the same through the library and on Dask."""
+
+from __future__ import annotations
+
+import multiprocessing
+import os
+import re
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import psutil
+import pytest
+
+from damadics_bench.dataset import read_index
+from damadics_bench.dataset._workers import WorkerDied, run_tasks
+from damadics_bench.dataset.generate import Interrupted, generate
+from damadics_bench.scenario.suites import load_suite
+
+from .test_generate import small_suite
+
+REPO = Path(__file__).resolve().parents[2]
+N_RUNS = 40
+HANG_GUARD_S = 120  # only against a hang: how fast it stops is measured by benchmarks/generate_interrupt.py
+
+
+def _default_signals():
+    signal.signal(signal.SIGINT, signal.SIG_DFL)  # a test runner in the background may have ignored it
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+
+
+def start(suite: Path, out: Path, jobs: int = 2) -> subprocess.Popen:
+    env = {**os.environ, "PYTHONPATH": str(REPO)}
+    return subprocess.Popen([sys.executable, "-m", "damadics_bench.cli", "generate", str(suite), "--out", str(out),
+                             "--jobs", str(jobs)], cwd=REPO, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            preexec_fn=_default_signals, start_new_session=True)
+
+
+def wait_for_workers_and_a_file(proc, out: Path, workers: int) -> list[psutil.Process]:
+    """The worker processes of ``proc`` once it has written its first run file."""
+    deadline = time.time() + HANG_GUARD_S
+    while True:
+        assert proc.poll() is None, proc.communicate()[1].decode()
+        assert time.time() < deadline, "no run file appeared"
+        kids = [p for p in psutil.Process(proc.pid).children() if "damadics" in " ".join(_cmdline(p)) or
+                "multiprocessing" in " ".join(_cmdline(p))]
+        spawned = [p for p in kids if "spawn_main" in " ".join(_cmdline(p))]
+        if len(spawned) >= workers and list(out.glob("*.parquet")):
+            return spawned
+        time.sleep(0.05)
+
+
+def _cmdline(p: psutil.Process) -> list[str]:
+    try:
+        return p.cmdline()
+    except psutil.Error:
+        return []
+
+
+def assert_gone(processes: list[psutil.Process]) -> None:
+    _, alive = psutil.wait_procs(processes, timeout=HANG_GUARD_S)
+    assert alive == [], alive
+
+
+@pytest.fixture(scope="module")
+def suite(tmp_path_factory) -> Path:
+    return small_suite(tmp_path_factory.mktemp("stop") / "suite", n=N_RUNS, duration=6000)
+
+
+@pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM], ids=["ctrl-c", "sigterm"])
+def test_a_signal_ends_the_workers_writes_the_index_and_tells_the_true_count(suite, tmp_path, signum):
+    out = tmp_path / "out"
+    proc = start(suite, out)
+    workers = wait_for_workers_and_a_file(proc, out, 2)
+    if signum == signal.SIGINT:
+        os.killpg(proc.pid, signum)  # as a terminal's Ctrl-C: the whole process group
+    else:
+        os.kill(proc.pid, signum)  # as a service manager: the main process alone
+    _, stderr = proc.communicate(timeout=HANG_GUARD_S)
+    text = " ".join(stderr.decode().split())
+    assert proc.returncode == 128 + signum, text
+    assert "Traceback" not in text
+    assert_gone(workers)
+    found = re.search(rf"interrupted: (\d+) of {N_RUNS} runs are complete in {out} \(listed in its index.json\); "
+                      rf"run the same command again to finish the rest", text)
+    assert found, text
+    on_disk = sorted(p.name for p in out.glob("*.parquet"))
+    assert int(found.group(1)) == len(on_disk) < N_RUNS
+    assert sorted(r["file"] for r in read_index(out)["runs"]) == on_disk  # hashes checked by read_index
+    assert list(out.glob(".*.tmp")) == []
+
+
+def test_workers_die_with_their_parent(suite, tmp_path):
+    out = tmp_path / "out"
+    proc = start(suite, out)
+    workers = wait_for_workers_and_a_file(proc, out, 2)
+    os.kill(proc.pid, signal.SIGKILL)  # no handler runs: only the kernel can end the workers now
+    proc.communicate(timeout=HANG_GUARD_S)
+    assert_gone(workers)
+
+
+def test_an_interrupted_library_generation_raises_with_the_count_and_ends_its_workers(tmp_path):
+    suite = small_suite(tmp_path / "suite", n=6, duration=300)
+    out = tmp_path / "out"
+
+    def stop(item):
+        raise KeyboardInterrupt
+
+    with pytest.raises(Interrupted) as info:
+        generate(load_suite(suite), out, jobs=2, on_run=stop)
+    assert [p for p in multiprocessing.active_children() if p.name == "damadics-generate"] == []
+    on_disk = sorted(p.name for p in out.glob("*.parquet"))
+    assert info.value.complete == len(on_disk) < info.value.total == 6
+    assert sorted(r["file"] for r in read_index(out)["runs"]) == on_disk
+
+
+def test_an_interrupted_dask_generation_cancels_the_queue_and_writes_the_index(tmp_path):
+    import distributed
+
+    suite = small_suite(tmp_path / "suite", n=6, duration=300)
+    out = tmp_path / "out"
+
+    def stop(item):
+        raise KeyboardInterrupt
+
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=False,
+                                  dashboard_address=None) as cluster:
+        with pytest.raises(Interrupted) as info:
+            generate(load_suite(suite), out, executor="dask", scheduler=cluster.scheduler_address, on_run=stop)
+        listed = sorted(r["file"] for r in read_index(out)["runs"])
+    # a run that was rendering when the queue was cancelled may finish after the index was written
+    assert info.value.complete == len(listed) and set(listed) <= {p.name for p in out.glob("*.parquet")}
+    assert len(list(out.glob("*.parquet"))) < 6
+
+
+def _task(i):
+    if i == 1:
+        os._exit(9)
+    if i == 2:
+        raise ValueError("two")
+    return i * 10
+
+
+def test_run_tasks_reports_a_dead_worker_and_raises_what_a_task_raises():
+    results = []
+    with pytest.raises(ValueError, match="two"):
+        for i, value in run_tasks(_task, [(0,), (1,), (2,), (3,)], 1):
+            results.append((i, value.exitcode if isinstance(value, WorkerDied) else value))
+    assert results == [(0, 0), (1, 9)]
+    assert [p for p in multiprocessing.active_children() if p.name == "damadics-generate"] == []
