@@ -14,6 +14,9 @@ from pydantic_core import PydanticCustomError
 
 from .errors import did_you_mean
 
+#: A key shown as it is in a message; any other is quoted, so that a message stays on one line.
+_PLAIN_KEY = re.compile(r"[A-Za-z0-9_][A-Za-z0-9_.-]*")
+
 #: A finite number in a file: ints are accepted and stored as float; strings and booleans are refused.
 Number = Annotated[float, Strict(), AllowInfNan(False)]
 
@@ -42,7 +45,8 @@ def describe(value: Any) -> str:
         return f"the string {value!r}" if len(value) <= 40 else f"the string {value[:37] + '...'!r}"
     if isinstance(value, dict):
         text = repr(value)
-        return f"the mapping {text}" if len(text) <= 50 else f"a mapping with keys {', '.join(map(str, value))}"
+        keys = ", ".join(k if _PLAIN_KEY.fullmatch(k) else repr(k)[:40] for k in map(str, value))
+        return f"the mapping {text}" if len(text) <= 50 else f"a mapping with keys {keys}"
     if isinstance(value, (list, tuple)):
         text = repr(list(value))
         return f"the list {text}" if len(text) <= 50 else f"a list of {len(value)} items"
@@ -131,9 +135,6 @@ def _shown(loc: tuple) -> tuple:
         if not (out and isinstance(part, str) and part == out[-1]):
             out.append(part)
     return tuple(out)
-
-
-_PLAIN_KEY = re.compile(r"[A-Za-z0-9_][A-Za-z0-9_.-]*")
 
 
 def _path(loc) -> str:
