@@ -92,41 +92,60 @@ def run_tasks(fn: Callable, tasks: Iterable[tuple], workers: int) -> Iterator[tu
         proc.start()
         child.close()
         live[parent] = [proc, None]
+        return parent
 
-    def hand_out(conn):
-        if pending:
-            i, args = pending.popleft()
+    def hand_out(conn) -> int | None:
+        """Send the next task to the worker of ``conn``; the index of a task that could not be sent."""
+        live[conn][1] = None
+        if not pending:
+            return None
+        i, args = pending.popleft()
+        try:
             conn.send((i, args))
-            live[conn][1] = i
-        else:
-            live[conn][1] = None
+        except OSError:  # the worker is gone (or its pipe is): make sure, so that the next wait sees its end
+            live[conn][0].kill()
+            return i
+        live[conn][1] = i
+        return None
+
+    def died(conn) -> Iterator[tuple[int, object]]:
+        proc, held = live.pop(conn)
+        if proc.is_alive():
+            proc.kill()
+        proc.join(5.0)
+        conn.close()
+        if held is not None:
+            yield held, WorkerDied(held, proc.exitcode)
+        if pending:
+            lost = hand_out(start())
+            if lost is not None:
+                yield lost, WorkerDied(lost, None)
 
     try:
         for _ in range(min(workers, len(pending))):
             start()
         for conn in list(live):
-            hand_out(conn)
-        while any(held is not None for _, held in live.values()):
-            ready = wait([c for c, (_, held) in live.items() if held is not None]
-                         + [p.sentinel for c, (p, held) in live.items() if held is not None])
+            lost = hand_out(conn)
+            if lost is not None:
+                yield lost, WorkerDied(lost, None)
+        while pending or any(held is not None for _, held in live.values()):
+            ready = set(wait(list(live) + [proc.sentinel for proc, _ in live.values()]))
             for conn in [c for c in list(live) if c in ready or live[c][0].sentinel in ready]:
-                proc, held = live[conn]
                 try:
-                    i, ok, value = conn.recv()
+                    message = conn.recv() if conn.poll() else None
                 except (EOFError, OSError):
-                    proc.join(1.0)
-                    del live[conn]
-                    conn.close()
-                    if held is not None:
-                        yield held, WorkerDied(held, proc.exitcode)
-                    if pending:
-                        start()
-                        hand_out(list(live)[-1])
+                    message = None
+                if message is None:
+                    if not live[conn][0].is_alive() or conn in ready:
+                        yield from died(conn)
                     continue
-                hand_out(conn)
+                i, ok, value = message
+                lost = hand_out(conn)
                 if not ok:
                     raise value
                 yield i, value
+                if lost is not None:
+                    yield lost, WorkerDied(lost, None)
     finally:
         stop(live)
 

@@ -131,9 +131,14 @@ def prepare_output(out_dir: str | os.PathLike) -> Path:
         probe.unlink()
     except OSError as exc:
         raise DatasetError(f"output directory {out} is not writable ({exc.strerror or exc})") from None
+    _remove_partial(out)
+    return out
+
+
+def _remove_partial(out: Path) -> None:
+    """Remove the temporary files of run files that a killed or dead worker was writing."""
     for stale in out.glob(".*.tmp"):
         stale.unlink(missing_ok=True)
-    return out
 
 
 def _local(runs, out: str, jobs: int, salt) -> Iterable[RunDone]:
@@ -229,11 +234,11 @@ def generate(
                 on_run(item)
     except KeyboardInterrupt:
         done.close()  # ends the workers
-        for stale in out.glob(".*.tmp"):  # what a killed worker was writing
-            stale.unlink(missing_ok=True)
+        _remove_partial(out)
         complete = _completed(ordered, out, hidden_salt)
         write_index(out, complete, hidden=hidden_salt is not None, key_sha256=key_sha256)
         raise Interrupted(len(complete), len(ordered), out) from None
+    _remove_partial(out)
     write_index(out, records, hidden=hidden_salt is not None, key_sha256=key_sha256)
     if failed:
         raise SimulationError(f"{out}: {len(failed)} of {len(ordered)} runs failed and were not written "

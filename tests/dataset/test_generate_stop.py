@@ -151,3 +151,17 @@ def test_run_tasks_reports_a_dead_worker_and_raises_what_a_task_raises():
             results.append((i, value.exitcode if isinstance(value, WorkerDied) else value))
     assert results == [(0, 0), (1, 9)]
     assert [p for p in multiprocessing.active_children() if p.name == "damadics-generate"] == []
+
+
+def _exits_on_odd(i):
+    if i % 2:
+        os._exit(9)
+    return i
+
+
+def test_run_tasks_replaces_dead_workers_and_finishes_every_task():
+    seen = dict(run_tasks(_exits_on_odd, [(i,) for i in range(7)], 2))
+    assert sorted(seen) == list(range(7))
+    assert {i: v for i, v in seen.items() if not isinstance(v, WorkerDied)} == {0: 0, 2: 2, 4: 4, 6: 6}
+    assert {i: v.exitcode for i, v in seen.items() if isinstance(v, WorkerDied)} == {1: 9, 3: 9, 5: 9}
+    assert [p for p in multiprocessing.active_children() if p.name == "damadics-generate"] == []
