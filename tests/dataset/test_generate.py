@@ -148,9 +148,14 @@ def test_matrix_with_zero_scenarios_and_duplicate_ids(tmp_path):
     assert res.exit_code == 1 and "two scenarios have the id 'run-0'" in res.output
 
 
+def _default_sigint():
+    signal.signal(signal.SIGINT, signal.SIG_DFL)  # a test runner in the background may have ignored it
+
+
 def _start(args, out):
     return subprocess.Popen([sys.executable, "-m", "damadics_bench.cli", "generate", *args, "--out", str(out)],
-                            cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.PIPE, start_new_session=True)
+                            cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.PIPE, start_new_session=True,
+                            preexec_fn=_default_sigint)
 
 
 def _wait_for_files(out: Path, count: int, proc, timeout=120):
