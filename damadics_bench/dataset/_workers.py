@@ -122,7 +122,7 @@ def run_tasks(fn: Callable, tasks: Iterable[tuple], workers: int) -> Iterator[tu
                 yield lost, WorkerDied(lost, None)
 
     try:
-        for _ in range(min(workers, len(pending))):
+        for _ in range(min(max(1, workers), len(pending))):
             start()
         for conn in list(live):
             lost = hand_out(conn)

@@ -151,8 +151,12 @@ def _local(runs, out: str, jobs: int, salt) -> Iterable[RunDone]:
         for i, done in tasks:
             if isinstance(done, WorkerDied):
                 sc, sid = runs[i]
-                how = f"was killed by signal {-done.exitcode}" if (done.exitcode or 0) < 0 else \
-                    f"exited with code {done.exitcode}"
+                if done.exitcode is None:
+                    how = "ended before it took the run"
+                elif done.exitcode < 0:
+                    how = f"was killed by signal {-done.exitcode}"
+                else:
+                    how = f"exited with code {done.exitcode}"
                 done = RunDone(run_record(sc, f"{sc.id}.parquet", 0, sid), 0.0, False,
                                error=f"scenario {sc.id}: the worker process {how}")
             yield done
