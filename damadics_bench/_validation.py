@@ -5,6 +5,7 @@ here."""
 
 from __future__ import annotations
 
+import re
 import types
 from typing import Annotated, Any, Union, get_args, get_origin
 
@@ -12,6 +13,9 @@ from pydantic import AllowInfNan, BaseModel, Strict, Tag, ValidationError
 from pydantic_core import PydanticCustomError
 
 from .errors import did_you_mean
+
+#: A key shown as it is in a message; any other is quoted, so that a message stays on one line.
+_PLAIN_KEY = re.compile(r"[A-Za-z0-9_][A-Za-z0-9_.-]*")
 
 #: A finite number in a file: ints are accepted and stored as float; strings and booleans are refused.
 Number = Annotated[float, Strict(), AllowInfNan(False)]
@@ -41,7 +45,8 @@ def describe(value: Any) -> str:
         return f"the string {value!r}" if len(value) <= 40 else f"the string {value[:37] + '...'!r}"
     if isinstance(value, dict):
         text = repr(value)
-        return f"the mapping {text}" if len(text) <= 50 else f"a mapping with keys {', '.join(map(str, value))}"
+        keys = ", ".join(k if _PLAIN_KEY.fullmatch(k) else repr(k)[:40] for k in map(str, value))
+        return f"the mapping {text}" if len(text) <= 50 else f"a mapping with keys {keys}"
     if isinstance(value, (list, tuple)):
         text = repr(list(value))
         return f"the list {text}" if len(text) <= 50 else f"a list of {len(value)} items"
@@ -117,7 +122,9 @@ def _allowed_keys(root: type[BaseModel], loc: tuple) -> list[str]:
     tp = _unwrap(tp)
     if _tags(tp):  # a mapping named by its kind: the keys are the tags
         return list(_tags(tp))
-    return list(tp.model_fields) if isinstance(tp, type) and issubclass(tp, BaseModel) else []
+    if isinstance(tp, type) and issubclass(tp, BaseModel):
+        return [field.alias or name for name, field in tp.model_fields.items()]
+    return []
 
 
 def _shown(loc: tuple) -> tuple:
@@ -133,6 +140,8 @@ def _shown(loc: tuple) -> tuple:
 def _path(loc) -> str:
     text = ""
     for part in loc:
+        if not isinstance(part, int) and not _PLAIN_KEY.fullmatch(str(part)):
+            part = repr(str(part))[:40]  # a key with spaces, line breaks or nothing at all, quoted on one line
         text += f"[{part}]" if isinstance(part, int) else (f".{part}" if text else str(part))
     return text
 

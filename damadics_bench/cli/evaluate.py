@@ -149,6 +149,10 @@ def evaluate(
         for path in results.write(out_dir):
             out.print(f"wrote {path}", highlight=False)
         _delay_figure(results, out_dir)
+    else:
+        out.print("no files written (give --out DIR to keep results.json, .csv, .md and decisions.parquet)",
+                  highlight=False)
+    _all_failed(results)
     if old is not None:
         _gate(compare_results(old, results, tolerances), out_dir)
 
@@ -193,9 +197,24 @@ def _evaluate_several(contenders, dataset, training, out_dir: Optional[Path], **
     if out_dir is not None:
         for path in write_comparison(entries, out_dir):
             out.print(f"wrote {path}", highlight=False)
-    failed = [e.contender.label for e in entries if e.results is None]
+    failed = [e.contender.label for e in entries if e.results is None or _every_run_failed(e.results)]
     if failed:
         raise DetectorError(f"{len(failed)} of {len(entries)} detectors could not be evaluated: {', '.join(failed)}")
+
+
+def _every_run_failed(results) -> bool:
+    return bool(results.runs) and all(r.get("status") != "ok" for r in results.runs)
+
+
+def _all_failed(results) -> None:
+    """DetectorError (exit 1) when no run ended well: a table of failures is no result."""
+    if _every_run_failed(results):
+        failed = results.runs
+        kinds = sorted({str(r.get("status")) for r in failed})
+        first = str(failed[0].get("error"))
+        first = first if len(first) <= 200 else first[:197] + "..."
+        raise DetectorError(f"every run failed ({len(failed)} of {len(results.runs)}: {', '.join(kinds)}); "
+                            f"the first, {failed[0].get('run_id')}: {first}")
 
 
 def check(
