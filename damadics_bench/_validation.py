@@ -5,6 +5,7 @@ here."""
 
 from __future__ import annotations
 
+import reprlib
 import types
 from typing import Annotated, Any, Union, get_args, get_origin
 
@@ -29,22 +30,43 @@ def number(x: float) -> str:
     return repr(x)
 
 
+#: A bounded ``repr`` for messages: a few items per level, a few levels, so that quoting a value costs little however
+#: large it is (an expanded YAML alias can be millions of items).
+_SHORT = reprlib.Repr()
+_SHORT.maxlevel, _SHORT.maxdict, _SHORT.maxlist, _SHORT.maxtuple, _SHORT.maxset = 3, 4, 6, 6, 6
+_SHORT.maxstring = _SHORT.maxother = _SHORT.maxlong = 40
+#: Most characters a message quotes of a found value.
+MAX_QUOTE = 60
+
+
+def short_repr(value: Any, limit: int = MAX_QUOTE) -> str:
+    """``repr(value)``, abbreviated to at most ``limit`` characters at a cost independent of the value's size."""
+    text = _SHORT.repr(value)
+    return text if len(text) <= limit else text[: limit - 3] + "..."
+
+
 def describe(value: Any) -> str:
-    """Short description of a found value for an error message."""
+    """Short description of a found value for an error message (bounded in length and in the work it takes)."""
     if value is None:
         return "null"
     if isinstance(value, bool):
         return "true" if value else "false"
+    if isinstance(value, int) and abs(value) >= 10**40:
+        return f"an integer of about {int(value.bit_length() * 0.30103) + 1} digits"  # log10(2) digits per bit
     if isinstance(value, (int, float)):
         return number(value)
     if isinstance(value, str):
         return f"the string {value!r}" if len(value) <= 40 else f"the string {value[:37] + '...'!r}"
     if isinstance(value, dict):
-        text = repr(value)
-        return f"the mapping {text}" if len(text) <= 50 else f"a mapping with keys {', '.join(map(str, value))}"
+        text = _SHORT.repr(value)
+        if len(text) <= 50 and "..." not in text:
+            return f"the mapping {text}"
+        keys = ", ".join(short_repr(k, 20).strip("'") for k in list(value)[:8])
+        return f"a mapping with keys {keys}" + (f" and {len(value) - 8} more" if len(value) > 8 else "")
     if isinstance(value, (list, tuple)):
-        text = repr(list(value))
-        return f"the list {text}" if len(text) <= 50 else f"a list of {len(value)} items"
+        text = _SHORT.repr(list(value[:8]))
+        return f"the list {text}" if len(value) <= 8 and len(text) <= 50 and "..." not in text else \
+            f"a list of {len(value)} item{'s' * (len(value) != 1)}"
     return f"a {type(value).__name__}"
 
 

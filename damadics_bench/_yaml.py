@@ -4,16 +4,28 @@ messages.
 PyYAML follows YAML 1.1, where ``3.5e6`` and ``1e-3`` are strings. :class:`YamlLoader` is a safe loader that reads
 them (and ``.5``, ``1.``, ``-2.5E+3``) as floats, and rejects duplicate mapping keys instead of keeping the last
 one silently.
+
+A small file must not cost a lot to read. Before anything is built, one pass over the parser's events measures the
+document as it would be with every alias expanded: more than :data:`MAX_NODES` values, or collections nested deeper
+than :data:`MAX_DEPTH`, are refused with one message (an "alias bomb" of a few hundred bytes expands to billions of
+values, and deep nesting would exhaust Python's recursion limit). Only regular files are read: a FIFO or a device
+would block or never end.
 """
 
 from __future__ import annotations
 
 import re
+import stat
 from pathlib import Path
 
 import yaml
 
 from .errors import ScenarioError
+
+#: Most values (scalars and collections, aliases counted at their expanded size) a document may hold.
+MAX_NODES = 1_000_000
+#: Deepest nesting of mappings and lists a document may have (a scenario needs fewer than 10 levels).
+MAX_DEPTH = 64
 
 _FLOAT_TAG = "tag:yaml.org,2002:float"
 _FLOAT = re.compile(
@@ -57,11 +69,52 @@ YamlLoader.yaml_implicit_resolvers = {
 YamlLoader.add_implicit_resolver(_FLOAT_TAG, _FLOAT, list("-+0123456789."))
 
 
+def _check_size(text: str, source: str, what: str, error) -> None:
+    """Refuse a document whose expanded size or nesting exceeds :data:`MAX_NODES` or :data:`MAX_DEPTH`, from the
+    parser's events alone (linear in the text: an alias adds the size recorded for its anchor)."""
+    sizes: dict[str, tuple[int, int]] = {}  # anchor -> (values, depth) of what it names
+    open_: list[list] = []  # per open collection: [anchor, values in it (itself included), depth of its children]
+    total = 0
+
+    def grow(count: int, depth: int) -> None:
+        """Account for ``count`` values nested ``depth`` levels deep at the current position."""
+        nonlocal total
+        total += count
+        if total > MAX_NODES:
+            raise error(f"{what} {source}: the document holds more than {MAX_NODES:,} values once its aliases "
+                        "are expanded; refusing to read it")
+        if len(open_) + depth > MAX_DEPTH:
+            raise error(f"{what} {source}: mappings and lists are nested more than {MAX_DEPTH} levels deep")
+
+    def close(count: int, depth: int) -> None:
+        if open_:
+            open_[-1][1] += count
+            open_[-1][2] = max(open_[-1][2], depth)
+
+    for event in yaml.parse(text, Loader=YamlLoader):
+        if isinstance(event, (yaml.AliasEvent, yaml.ScalarEvent)):
+            count, depth = sizes.get(event.anchor, (1, 0)) if isinstance(event, yaml.AliasEvent) else (1, 0)
+            if isinstance(event, yaml.ScalarEvent) and event.anchor:
+                sizes[event.anchor] = (1, 0)
+            grow(count, depth)
+            close(count, depth)
+        elif isinstance(event, yaml.CollectionStartEvent):
+            grow(1, 1)
+            open_.append([event.anchor, 1, 0])
+        elif isinstance(event, yaml.CollectionEndEvent):
+            anchor, count, depth = open_.pop()
+            if anchor:
+                sizes[anchor] = (count, depth + 1)
+            close(count, depth + 1)
+
+
 def parse_yaml(text: str, source: str = "<scenario>", *, what: str = "scenario", error=ScenarioError):
-    """Parse YAML text with :class:`YamlLoader`; syntax errors name the source, line and column.
+    """Parse YAML text with :class:`YamlLoader`; syntax errors name the source, line and column; a document larger
+    than :data:`MAX_NODES` values (aliases expanded) or deeper than :data:`MAX_DEPTH` is refused.
 
     ``what`` names the kind of file in messages and ``error`` is the exception raised (a DamadicsError class)."""
     try:
+        _check_size(text, source, what, error)
         return yaml.load(text, Loader=YamlLoader)  # noqa: S506 - a SafeLoader subclass
     except yaml.MarkedYAMLError as exc:
         mark = exc.problem_mark or exc.context_mark
@@ -75,10 +128,28 @@ def parse_yaml(text: str, source: str = "<scenario>", *, what: str = "scenario",
 def read_yaml_file(path, *, what: str = "scenario", error=ScenarioError):
     """Read and parse a YAML file of the package (scenario, model file, column map) with one set of messages."""
     source = str(path)
+    return parse_yaml(read_text_file(path, what=what, error=error), source, what=what, error=error)
+
+
+def read_text_file(path, *, what: str = "scenario", error=ScenarioError) -> str:
+    """The UTF-8 text of a regular file; a missing, unreadable, binary or special file (FIFO, device, folder) is
+    one message naming it."""
+    source = str(path)
     try:
-        text = Path(path).read_text(encoding="utf-8")
+        mode = Path(path).stat().st_mode
     except FileNotFoundError:
         raise error(f"{what} {source}: file not found") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise error(f"{what} {source}: cannot read file: {exc}") from None
-    return parse_yaml(text, source, what=what, error=error)
+    except OSError as exc:
+        raise error(f"{what} {source}: cannot read file: {exc.strerror or exc}") from None
+    if not stat.S_ISREG(mode):
+        kind = "a folder" if stat.S_ISDIR(mode) else "not a regular file (a FIFO, socket or device)"
+        raise error(f"{what} {source}: {kind}; expected a YAML file")
+    try:
+        data = Path(path).read_bytes()
+    except OSError as exc:
+        raise error(f"{what} {source}: cannot read file: {exc.strerror or exc}") from None
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise error(f"{what} {source}: not a text file (byte {exc.start} is not UTF-8); expected a YAML file") \
+            from None
