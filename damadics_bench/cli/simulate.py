@@ -15,16 +15,26 @@ from ._common import out, progress
 def simulate(
     scenario: Path = typer.Argument(..., help="Scenario YAML file."),
     output: Path = typer.Option(..., "-o", "--output", help="Run file to write (.parquet)."),
+    memory_budget: str | None = typer.Option(
+        None, "--memory-budget", help="Most memory the run's output may take, e.g. 8G (default: "
+                                      "$DAMADICS_MEMORY_BUDGET, else the memory available now)."),
 ):
     """Simulate one scenario and write it as a Parquet run file."""
     from ..dataset import write_run
+    from ..errors import DatasetError
     from ..scenario import load_scenario
     from ..simulate import simulate as run_scenario
+    from ..simulate.driver import parse_size
 
+    budget = parse_size(memory_budget) if memory_budget is not None else None
+    if output.is_dir():
+        raise DatasetError(f"--output {output} is a directory; give the run file to write, e.g. {output / 'run.parquet'}")
+    if output.parent.exists() and not output.parent.is_dir():
+        raise DatasetError(f"--output {output}: {output.parent} is not a directory")
     sc = load_scenario(scenario)
     with progress("{task.completed:,.0f}/{task.total:,.0f} s simulated") as bar:
         task = bar.add_task(sc.id, total=sc.duration_s)
-        result = run_scenario(sc, progress=lambda t: bar.update(task, completed=t))
+        result = run_scenario(sc, progress=lambda t: bar.update(task, completed=t), memory_budget=budget)
     path = write_run(result, output)
     out.print(f"{path}: {len(result)} rows, {sc.duration_s:g} s simulated, scenario {sc.id} "
               f"(sha256 {result.metadata['scenario_sha256'][:12]})", highlight=False)

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import hashlib
 import io
+import stat as _stat
 from collections import OrderedDict
 from dataclasses import dataclass
 from pathlib import Path
@@ -55,6 +56,9 @@ def read_data_file(path: Path, where: str) -> DataFile:
         stat = path.stat()
     except OSError:
         raise InputDataError(f"{where}: data file {path} not found") from None
+    if not _stat.S_ISREG(stat.st_mode):  # a FIFO or a device would block or never end
+        kind = "a folder" if _stat.S_ISDIR(stat.st_mode) else "not a regular file (a FIFO, socket or device)"
+        raise InputDataError(f"{where}: data file {path} is {kind}; expected a CSV or Parquet file")
     key = (str(path), stat.st_mtime_ns, stat.st_size)
     if key in _cache:
         _cache.move_to_end(key)

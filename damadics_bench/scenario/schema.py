@@ -41,7 +41,7 @@ from pydantic import (
 from .._validation import Number as Num, describe, fail as _fail, format_errors, json_schema, unknown_key
 from .._validation import number as _num
 from ..errors import ModelError, ScenarioError
-from ..faults.catalogue import get_fault
+from ..faults.catalogue import FAULTS, get_fault
 from ..physics.parameters import MODEL_ID, STEP_S, get_model
 from ..signals import INPUTS
 from ..simulate import terms as T
@@ -50,6 +50,15 @@ from .datafiles import load_column
 
 MODEL_FILE_SUFFIXES = (".yaml", ".yml")
 ID_PATTERN = r"^[A-Za-z0-9][A-Za-z0-9._-]*$"
+#: Longest run and longest sample time a scenario may ask for [s] (about 32 years): beyond it the integration step
+#: counters leave exact integer arithmetic. What fits in memory is checked when a run is simulated (budget.py).
+MAX_DURATION_S = 1e9
+#: The controller output CV is a fraction of 100 % (in a closed loop: of the 2 m level span).
+CV_RANGE = (0.0, 1.0)
+#: Slack on the CV range for decimal rounding (sums of sines that touch 1).
+CV_SLACK = 1e-9
+#: Most time points at which a sum of trajectories is evaluated to find its range.
+_RANGE_POINTS = 200_001
 
 # ---------------------------------------------------------------------------------------------------------------
 # helpers
@@ -180,12 +189,34 @@ class TrajectoryKind(_Model):
         """The trajectory with its defaults filled in, as JSON-ready data (for run provenance)."""
         return self.model_dump(mode="json")
 
+    def extremes(self, duration_s: float) -> tuple[tuple[float, float], tuple[float, float]]:
+        """``((t_min, min), (t_max, max))``: the smallest and largest value over [0, duration_s] and a time at which
+        each is taken, from the definition (exact for every kind but a sum, which is sampled densely)."""
+        t = self._critical_times(duration_s)
+        t = np.unique(np.clip(np.asarray(t, dtype=float), 0.0, duration_s))
+        v = self.value(t)
+        lo, hi = int(np.argmin(v)), int(np.argmax(v))
+        return (float(t[lo]), float(v[lo])), (float(t[hi]), float(v[hi]))
+
+    def _critical_times(self, duration_s: float):
+        """Times at which the extremes over [0, duration_s] are taken (the ends, knots, turning points)."""
+        return np.linspace(0.0, duration_s, _RANGE_POINTS)
+
+
+def _knots(times, duration_s: float) -> list[float]:
+    """The ends of the run and the knot times inside it, with each knot approached from the left."""
+    inside = [float(t) for t in times if 0.0 <= t <= duration_s]
+    return [0.0, duration_s, *inside, *(np.nextafter(t, -np.inf) for t in inside if t > 0)]
+
 
 class ConstantTrajectory(TrajectoryKind):
     constant: Num = Field(description="the same value at all times")
 
     def terms(self):
         return [T.Const(self.constant)]
+
+    def _critical_times(self, duration_s):
+        return [0.0]
 
     def value(self, t):
         return np.full(np.shape(t), self.constant)
@@ -201,6 +232,17 @@ class SineTrajectory(TrajectoryKind):
     def value(self, t):
         s = self.sine
         return s.mean + s.amplitude * np.sin(2.0 * math.pi * s.frequency_hz * np.asarray(t, float) + s.phase_rad)
+
+    def _critical_times(self, duration_s):
+        s = self.sine
+        if s.frequency_hz == 0.0:
+            return [0.0]
+        # turning points: 2 pi f t + phase = pi/2 + k pi; a run longer than a period holds both
+        w = 2.0 * math.pi * s.frequency_hz
+        k0 = math.ceil((s.phase_rad - math.pi / 2) / math.pi)
+        turns = [(math.pi / 2 + k * math.pi - s.phase_rad) / w for k in range(k0, k0 + 3)]
+        period = 1.0 / s.frequency_hz
+        return [0.0, duration_s, *(t + n * period for t in turns for n in (0, 1) if t + n * period <= duration_s)]
 
 
 class StepsTrajectory(TrajectoryKind):
@@ -231,6 +273,9 @@ class StepsTrajectory(TrajectoryKind):
             out[t >= time] = value
         return out
 
+    def _critical_times(self, duration_s):
+        return _knots([p[0] for p in self.steps], duration_s)
+
 
 class RampTrajectory(TrajectoryKind):
     ramp: RampSpec
@@ -243,6 +288,9 @@ class RampTrajectory(TrajectoryKind):
         r = self.ramp
         return r.initial + r.slope * np.maximum(0.0, np.asarray(t, float) - r.start_s)
 
+    def _critical_times(self, duration_s):
+        return [0.0, duration_s]
+
 
 class PiecewiseLinearTrajectory(TrajectoryKind):
     piecewise_linear: PiecewiseLinearSpec
@@ -254,6 +302,9 @@ class PiecewiseLinearTrajectory(TrajectoryKind):
     def value(self, t):
         pts = self.piecewise_linear.points
         return np.interp(np.asarray(t, float), [p[0] for p in pts], [p[1] for p in pts])
+
+    def _critical_times(self, duration_s):
+        return _knots([p[0] for p in self.piecewise_linear.points], duration_s)
 
 
 class SumTrajectory(TrajectoryKind):
@@ -270,6 +321,10 @@ class SumTrajectory(TrajectoryKind):
     def value(self, t):
         return np.sum([child.value(t) for child in self.sum], axis=0)
 
+    def _critical_times(self, duration_s):
+        grid = np.linspace(0.0, duration_s, _RANGE_POINTS)
+        return np.concatenate([grid, *(np.asarray(c._critical_times(duration_s), float) for c in self.sum)])
+
     def resolved(self):
         return {"sum": [child.resolved() for child in self.sum]}
 
@@ -284,6 +339,9 @@ class FileTrajectory(TrajectoryKind):
     def value(self, t):
         ft, fv = self.file.data()
         return np.interp(np.asarray(t, float), ft, fv) * self.file.scale + self.file.offset
+
+    def _critical_times(self, duration_s):
+        return _knots(self.file.data()[0], duration_s)
 
     def resolved(self):
         return {"file": {**self.file.model_dump(mode="json"), "sha256": self.file.sha256}}
@@ -352,7 +410,7 @@ assert tuple(Inputs.model_fields) == INPUTS
 class FaultEvent(_Model):
     """One fault occurrence: the FGen profile from ``start_s``, reaching ``strength`` after ``development_s``."""
 
-    fault: str = Field(description="fault id, f1 to f19")
+    fault: str = Field(description="fault id, f1 to f19", json_schema_extra={"enum": [f.id for f in FAULTS]})
     start_s: Annotated[Num, Field(ge=0)]
     strength: Num = Field(description="maximum magnitude; the signed fault value is direction * strength")
     development_s: Annotated[Num, Field(ge=0)] = Field(0.0, description="time to full strength; 0 (default): abrupt")
@@ -393,7 +451,15 @@ class FaultEvent(_Model):
         top = hi if self.direction > 0 else -lo
         if not 0.0 <= self.strength <= top:
             which = "" if self.direction == fault.direction else f" with direction {self.direction:+d}"
-            raise _fail(f"must be in [0, {_num(top)}] for {fault.id}{which}, got {_num(self.strength)}", "strength")
+            hint = ""
+            if self.strength < 0 and fault.allows_direction(-self.direction):
+                # the magnitude is what a scenario gives; the sign is the direction (``damadics list`` shows the
+                # signed limits)
+                hint = (f" (strength is a magnitude: the signed value direction * strength spans [{_num(lo)}, "
+                        f"{_num(hi)}]; for {_num(self.strength)} write strength: {_num(-self.strength)} with "
+                        f"direction: {-self.direction:+d})")
+            raise _fail(f"must be in [0, {_num(top)}] for {fault.id}{which}, got {_num(self.strength)}{hint}",
+                        "strength")
         if self.stop_s is not None and not self.stop_s > self.start_s:
             raise _fail(f"must be > start_s ({_num(self.start_s)}), got {_num(self.stop_s)}", "stop_s")
         return self
@@ -438,8 +504,9 @@ class Scenario(_Model):
     version: Annotated[StrictInt, Field(ge=1)] = 1
     description: str = ""
     mode: Optional[str] = Field(None, description="benchmark mode label; Step I: AS, AM, AB, IS, IM, IL")
-    duration_s: Annotated[Num, Field(gt=0)] = Field(description="simulated time [s]")
-    sample_time_s: Annotated[Num, Field(gt=0)] = Field(1.0, description="output sample time [s], a multiple of 2.5 ms")
+    duration_s: Annotated[Num, Field(gt=0, le=MAX_DURATION_S)] = Field(description="simulated time [s]")
+    sample_time_s: Annotated[Num, Field(gt=0, le=MAX_DURATION_S)] = Field(
+        1.0, description="output sample time [s], a multiple of 2.5 ms")
     seed: Annotated[StrictInt, Field(ge=0)] = 0
     noise: StrictBool = Field(True, description="false: every transducer is noise-free")
     model: str = Field(MODEL_ID, description="a registered model id, or a calibrated model file (.yaml/.yml)")
@@ -477,6 +544,18 @@ class Scenario(_Model):
         except ModelError as exc:
             raise _fail(str(exc)) from None
         return value
+
+    @model_validator(mode="after")
+    def _inside_the_run(self):
+        """Every fault starts, and the benchmark zone ends, within the run."""
+        for i, ev in enumerate(self.faults):
+            if ev.start_s >= self.duration_s:
+                raise _fail(f"must be < duration_s ({_num(self.duration_s)}): the fault would not appear in the "
+                            f"run, got {_num(ev.start_s)}", "faults", i, "start_s")
+        if self.benchmark is not None and self.benchmark.t_hor_s > self.duration_s:
+            raise _fail(f"must be <= duration_s ({_num(self.duration_s)}): the zone would end after the run, got "
+                        f"{_num(self.benchmark.t_hor_s)}", "benchmark", "t_hor_s")
+        return self
 
     # -- derived quantities -------------------------------------------------------------------------------------
 
@@ -519,6 +598,19 @@ class Scenario(_Model):
             for path, sub in traj.walk(f"inputs.{name}"):
                 if isinstance(sub, FileTrajectory):
                     sub.file.load(f"scenario {self._source}: {path}.file")
+        self._check_cv()
+
+    def _check_cv(self) -> None:
+        """CV stays in [0, 1] over the run (a percentage or a set point in metres is a silent wrong result)."""
+        (t_lo, lo), (t_hi, hi) = self.inputs.CV.extremes(self.duration_s)
+        low, high = CV_RANGE
+        if lo < low - CV_SLACK or hi > high + CV_SLACK:
+            t, v = (t_hi, hi) if hi > high + CV_SLACK else (t_lo, lo)
+            what = "the level set point as a fraction of the 2 m span" if self.closed_loop else \
+                "the controller output as a fraction of 100 %"
+            hint = " (it looks like percent: scale it by 0.01)" if 1.5 < hi <= 100.0 + CV_SLACK and lo >= 0 else ""
+            raise ScenarioError(f"scenario {self._source}: inputs.CV must stay in [0, 1] ({what}), got "
+                                f"{v:.6g} at t = {t:g} s{hint}")
 
     def resolved(self) -> dict:
         """The scenario with every default filled in, as JSON-ready data (file inputs carry their sha256)."""

@@ -23,17 +23,20 @@ from __future__ import annotations
 
 import copy
 import itertools
+import math
+import os
 import re
+import string
 import sys
 from importlib import resources
 from pathlib import Path
-from typing import Any, Optional, Union
+from typing import Annotated, Any, Optional, Union
 
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
 
 from .._validation import describe, fail, format_errors, json_schema
-from .._yaml import parse_yaml
+from .._yaml import parse_yaml, read_text_file
 from ..errors import ScenarioError, did_you_mean
 from ..faults.catalogue import (
     ABRUPT_MODES,
@@ -47,6 +50,10 @@ from .yaml_io import load_scenario
 
 SHIPPED = ("step1", "nominal", "examples")
 _PLACEHOLDER = re.compile(r"^\{(\w+)\}$")
+#: Most scenarios a sweep may expand to, unless the sweep's ``max_scenarios`` or $DAMADICS_MAX_SCENARIOS (or the
+#: caller's ``max_scenarios``) raises it: a few lines of matrix can otherwise ask for millions of runs.
+MAX_SCENARIOS = 10_000
+MAX_SCENARIOS_ENV = "DAMADICS_MAX_SCENARIOS"
 
 #: DGen's excitation (model-spec §6.3): the inputs of every Step I scenario.
 DGEN_INPUTS = {
@@ -65,8 +72,9 @@ def _files(folder: Path) -> list[Path]:
     return sorted(p for p in folder.rglob("*") if p.suffix in (".yaml", ".yml") and p.is_file())
 
 
-def load_suite(spec: str | Path) -> list[Scenario]:
-    """Scenarios of a suite name, folder or file; errors for unknown names, empty suites and duplicate ids."""
+def load_suite(spec: str | Path, *, max_scenarios: int | None = None) -> list[Scenario]:
+    """Scenarios of a suite name, folder or file; errors for unknown names, empty suites and duplicate ids.
+    ``max_scenarios`` raises the limit of a sweep's expansion (:func:`scenario_limit`)."""
     text = str(spec)
     path = Path(text).expanduser()
     if text in SHIPPED:
@@ -78,15 +86,16 @@ def load_suite(spec: str | Path) -> list[Scenario]:
     else:
         hint = did_you_mean(text, SHIPPED)
         raise ScenarioError(f"suite {text!r}: no such suite or file{hint}; shipped suites: {', '.join(SHIPPED)}")
-    scenarios = [sc for f in files for sc in load_file(f, in_folder=len(files) > 1 or not path.is_file())]
+    scenarios = [sc for f in files
+                 for sc in load_file(f, in_folder=len(files) > 1 or not path.is_file(), max_scenarios=max_scenarios)]
     if not scenarios:
         raise ScenarioError(f"suite {text!r} holds no scenarios")
     return scenarios
 
 
-def load_suites(specs) -> list[Scenario]:
+def load_suites(specs, *, max_scenarios: int | None = None) -> list[Scenario]:
     """Scenarios of several suites, in order; two scenarios with one id are an error."""
-    scenarios = [sc for spec in specs for sc in load_suite(spec)]
+    scenarios = [sc for spec in specs for sc in load_suite(spec, max_scenarios=max_scenarios)]
     check_unique(scenarios)
     return scenarios
 
@@ -99,39 +108,60 @@ def check_unique(scenarios: list[Scenario]) -> None:
         seen[sc.id] = sc.source
 
 
-def load_file(path: Path, in_folder: bool = False) -> list[Scenario]:
+def load_file(path: Path, in_folder: bool = False, *, max_scenarios: int | None = None) -> list[Scenario]:
     """One scenario, or the expansion of a sweep file. Other YAML documents of the package (column maps, model
     files: they have a ``kind``) are skipped in a folder and an error when named directly."""
-    try:
-        text = path.read_text()
-    except OSError as exc:
-        raise ScenarioError(f"scenario {path}: cannot read ({exc.strerror})") from None
-    data = parse_yaml(text, str(path))
+    data = parse_yaml(read_text_file(path), str(path))
     if isinstance(data, dict) and "kind" in data:
         if in_folder:
             return []
         raise ScenarioError(f"scenario {path}: a {data['kind']} file, not a scenario or a sweep")
     if isinstance(data, dict) and "matrix" in data:
-        return expand_sweep(data, str(path), path.parent)
+        return expand_sweep(data, str(path), path.parent, max_scenarios)
     return [load_scenario(path)]
 
 
-def _substitute(node, values: dict):
+def _substitute(node, values: dict, where: str):
     if isinstance(node, dict):
-        return {k: _substitute(v, values) for k, v in node.items()}
+        return {k: _substitute(v, values, f"{where}.{k}") for k, v in node.items()}
     if isinstance(node, list):
-        return [_substitute(v, values) for v in node]
+        return [_substitute(v, values, f"{where}[{i}]") for i, v in enumerate(node)]
     if isinstance(node, str):
         m = _PLACEHOLDER.match(node)
         if m and m.group(1) in values:
             return values[m.group(1)]
-        return node.format_map(_Keep(values)) if "{" in node else node
+        return fill(node, values, where) if "{" in node or "}" in node else node
     return node
 
 
-class _Keep(dict):
-    def __missing__(self, key):
-        return "{" + key + "}"
+def fill(text: str, values: dict, where: str) -> str:
+    """``text`` with each ``{axis}`` (optionally ``{axis:spec}``, ``{axis!r}``) replaced by the axis value; other
+    names are kept as written. Positional fields, attribute or index access and bad specs are one message naming
+    ``where`` (e.g. ``sweep FILE: id``)."""
+    try:
+        parts = list(string.Formatter().parse(text))
+    except ValueError as exc:
+        raise ScenarioError(f"{where}: {exc} in {text!r} (write {{{{ and }}}} for literal braces)") from None
+    out = []
+    for literal, name, spec, conversion in parts:
+        out.append(literal)
+        if name is None:
+            continue
+        field_text = "{" + name + (f"!{conversion}" if conversion else "") + (f":{spec}" if spec else "") + "}"
+        if not re.fullmatch(r"[A-Za-z_]\w*", name):
+            axes = ", ".join(values) or "none"
+            raise ScenarioError(f"{where}: {field_text} in {text!r} is not an axis placeholder; write {{axis}} with "
+                                f"one of the axes ({axes}), or {{{{ and }}}} for literal braces")
+        if name not in values:
+            out.append(field_text)
+            continue
+        try:
+            out.append(string.Formatter().format_field(string.Formatter().convert_field(values[name], conversion),
+                                                       spec))
+        except (ValueError, TypeError) as exc:
+            raise ScenarioError(f"{where}: cannot format {field_text} in {text!r} with {name} = "
+                                f"{describe(values[name])}: {exc}") from None
+    return "".join(out)
 
 
 def _merge(base: dict, extra: dict) -> dict:
@@ -152,6 +182,8 @@ class Sweep(BaseModel):
     matrix: dict[str, Union[list[Any], dict[str, Any]]] = Field(
         description="axis name -> its values (a list), or named patches merged into the template (a mapping)")
     template: dict[str, Any] = Field(description='a scenario; "{axis}" as a whole value takes the axis value')
+    max_scenarios: Optional[Annotated[int, Field(ge=1)]] = Field(
+        None, description=f"most scenarios the matrix may expand to (default {MAX_SCENARIOS:,})")
 
     @field_validator("matrix", mode="before")
     @classmethod
@@ -159,6 +191,9 @@ class Sweep(BaseModel):
         for name, values in value.items() if isinstance(value, dict) else ():
             if not isinstance(values, (list, dict)):
                 raise fail(f"must be a list or a mapping, got {describe(values)}", name)
+            for key, patch in values.items() if isinstance(values, dict) else ():
+                if not isinstance(patch, dict):
+                    raise fail(f"must be a mapping merged into the template, got {describe(patch)}", name, key)
         return value
 
 
@@ -167,13 +202,37 @@ def sweep_json_schema() -> dict:
     return json_schema(Sweep, "damadics-bench sweep")
 
 
-def expand_sweep(data: dict, source: str, base_dir: Path) -> list[Scenario]:
-    """Scenarios of every combination of the matrix axes."""
+def scenario_limit(max_scenarios: int | None = None) -> int:
+    """The most scenarios a sweep may expand to: ``max_scenarios``, else $DAMADICS_MAX_SCENARIOS, else
+    :data:`MAX_SCENARIOS`."""
+    if max_scenarios is not None:
+        return int(max_scenarios)
+    text = os.environ.get(MAX_SCENARIOS_ENV)
+    if not text:
+        return MAX_SCENARIOS
+    try:
+        value = int(text)
+    except ValueError:
+        value = 0
+    if value < 1:
+        raise ScenarioError(f"{MAX_SCENARIOS_ENV} must be a whole number >= 1, got {text!r}")
+    return value
+
+
+def expand_sweep(data: dict, source: str, base_dir: Path, max_scenarios: int | None = None) -> list[Scenario]:
+    """Scenarios of every combination of the matrix axes; more than :func:`scenario_limit` (or the sweep's own
+    ``max_scenarios``, whichever is larger) are refused before any is built."""
     try:
         sweep = Sweep.model_validate(data)
     except ValidationError as exc:
         raise ScenarioError(format_errors(exc, source, Sweep, what="sweep")) from None
     matrix, template, id_format = sweep.matrix, sweep.template, sweep.id
+    limit = max(scenario_limit(max_scenarios), sweep.max_scenarios or 0)
+    count = math.prod(len(values) for values in matrix.values())
+    if count > limit:
+        sizes = " x ".join(f"{len(v)} {name}" for name, v in matrix.items())
+        raise ScenarioError(f"sweep {source}: the matrix expands to {count:,} scenarios ({sizes}), more than the "
+                            f"limit of {limit:,}; raise it with max_scenarios in the sweep or {MAX_SCENARIOS_ENV}")
     axes = [[(name, key, patch) for key, patch in values.items()] if isinstance(values, dict)
             else [(name, v, None) for v in values] for name, values in matrix.items()]
     scenarios = []
@@ -183,8 +242,8 @@ def expand_sweep(data: dict, source: str, base_dir: Path) -> list[Scenario]:
         for _, _, patch in combo:
             if patch is not None:
                 doc = _merge(doc, patch)
-        doc = _substitute(doc, values)
-        doc["id"] = id_format.format_map(_Keep(values))
+        doc = _substitute(doc, values, f"sweep {source}: template")
+        doc["id"] = fill(id_format, values, f"sweep {source}: id")
         scenarios.append(scenario_from_dict(doc, source=f"{source} [{doc['id']}]", base_dir=base_dir))
     if not scenarios:
         raise ScenarioError(f"sweep {source}: the matrix expands to zero scenarios (an axis is empty)")

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import os
+import re
 from dataclasses import dataclass, field
 from typing import Any, Callable, Iterable, Sequence
 
@@ -77,6 +79,61 @@ def encode_faults(events: Iterable[Any]):
     return np.asarray(idx, dtype=np.int64), np.asarray(par, dtype=np.float64).reshape(-1, 5)
 
 
+#: Environment variable holding the memory budget of one run's output (bytes, or with a K, M, G or T suffix).
+MEMORY_BUDGET_ENV = "DAMADICS_MEMORY_BUDGET"
+_SIZE = re.compile(r"^\s*([0-9]*\.?[0-9]+(?:[eE][-+]?[0-9]+)?)\s*([kKmMgGtT]?)i?[bB]?\s*$")
+
+
+def output_bytes(n_rows: int, n_columns: int) -> int:
+    """Memory a run of ``n_rows`` output rows and ``n_columns`` columns takes [bytes]: the kernel's output block,
+    the time column, and the column copies a run file is written from (float64 each)."""
+    return int(n_rows) * (K.N_OUT + 1 + int(n_columns)) * 8
+
+
+def parse_size(text: str) -> int:
+    """``"8G"``, ``"500M"``, ``"2e9"`` as bytes (powers of 1024 for the suffixes)."""
+    m = _SIZE.match(str(text))
+    if not m:
+        raise ScenarioError(f"memory budget must be a number of bytes, optionally with K, M, G or T, got {text!r}")
+    return int(float(m.group(1)) * 1024 ** " KMGT".index((m.group(2) or " ").upper()))
+
+
+def memory_budget(budget: int | str | None = None) -> int | None:
+    """The budget of one run's output [bytes]: ``budget`` if given, else ``$DAMADICS_MEMORY_BUDGET``, else the
+    memory the system reports as available now (None where it reports nothing)."""
+    if budget is None:
+        budget = os.environ.get(MEMORY_BUDGET_ENV) or None
+    if budget is not None:
+        return parse_size(budget) if isinstance(budget, str) else int(budget)
+    try:
+        with open("/proc/meminfo") as fh:
+            for line in fh:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except OSError:
+        pass
+    try:
+        return os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+    except (ValueError, OSError, AttributeError):
+        return None
+
+
+def check_memory(n_rows: int, n_columns: int, label: str, budget: int | str | None = None) -> None:
+    """Refuse, before anything is allocated, a run whose output does not fit the memory budget."""
+    need, have = output_bytes(n_rows, n_columns), memory_budget(budget)
+    if have is not None and need > have:
+        given = budget is not None or bool(os.environ.get(MEMORY_BUDGET_ENV))
+        source = "given" if given else "of the memory available now"
+        raise SimulationError(
+            f"{label}: {n_rows:,} output rows need about {_gib(need)} of memory, more than the budget {source} "
+            f"({_gib(have)}; --memory-budget or {MEMORY_BUDGET_ENV} sets it); shorten duration_s or raise "
+            "sample_time_s")
+
+
+def _gib(n: int) -> str:
+    return f"{n / 1024**3:.3g} GiB" if n >= 1024**3 else f"{n / 1024**2:.3g} MiB"
+
+
 def noise_generators(seed: int) -> dict[str, np.random.Generator]:
     """One generator per transducer, derived from the scenario seed and DABLib's transducer seed."""
     return {name: np.random.default_rng(np.random.SeedSequence([int(seed), s.seed])) for name, s in BY_NAME.items()}
@@ -125,6 +182,7 @@ def run(
     loop: LoopParams | None = None,
     progress: Callable[[float], None] | None = None,
     label: str = "run",
+    memory_budget: int | str | None = None,
 ) -> SimulationResult:
     """Simulate the actuator and return its output rows.
 
@@ -132,11 +190,13 @@ def run(
     events; ``loop`` puts the actuator in the level loop of DABLib Example IV (CV is then the level set point,
     P1 and P2 disturbances on the pipe pressures); ``progress`` is called with the simulated time [s] reached after
     each chunk. A run that leaves the physical range (a state or an output not finite, an empty chamber) raises
-    :class:`~damadics_bench.errors.SimulationError`, whose message begins with ``label``.
+    :class:`~damadics_bench.errors.SimulationError`, whose message begins with ``label``; so does a run whose output
+    would not fit ``memory_budget`` (:func:`memory_budget`), before anything is computed.
     """
-    ensure_fresh_cache()
     row_every = steps_per_row(sample_time_s)
     n_rows = sample_count(duration_s, sample_time_s)
+    check_memory(n_rows, len(ALL_COLUMNS) + (0 if loop is None else len(LOOP_COLUMNS)), label, memory_budget)
+    ensure_fresh_cache()
     n_steps = (n_rows - 1) * row_every + 1
     inputs = encode_inputs(terms_by_input)
     faults = encode_faults(events)
@@ -231,8 +291,10 @@ def provenance(scenario) -> dict:
     }
 
 
-def simulate(scenario, *, progress: Callable[[float], None] | None = None) -> SimulationResult:
-    """Simulate a :class:`~damadics_bench.scenario.Scenario` (from ``load_scenario`` or ``scenario_from_dict``)."""
+def simulate(scenario, *, progress: Callable[[float], None] | None = None,
+             memory_budget: int | str | None = None) -> SimulationResult:
+    """Simulate a :class:`~damadics_bench.scenario.Scenario` (from ``load_scenario`` or ``scenario_from_dict``);
+    ``memory_budget`` [bytes] bounds the run's output (:func:`memory_budget`)."""
     from ..physics.parameters import get_model
 
     params = get_model(scenario.model) if scenario.model_path is None else _calibrated(scenario.model_path)
@@ -247,6 +309,7 @@ def simulate(scenario, *, progress: Callable[[float], None] | None = None) -> Si
         loop=None if scenario.closed_loop is None else loop_params(scenario.closed_loop),
         progress=progress,
         label=f"scenario {scenario.id}",
+        memory_budget=memory_budget,
     )
     result.metadata = provenance(scenario)
     return result

@@ -12,4 +12,4 @@ inputs:
   T1: {constant: 43.0}
 faults:
   - {fault: f13, start_s: 900, strength: 1.0, development_s: 900}
-benchmark: {t_on_s: 300, t_hor_s: 2400}
+benchmark: {t_on_s: 300, t_hor_s: 1725}

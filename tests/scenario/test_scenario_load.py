@@ -35,7 +35,7 @@ inputs:
   T1: {constant: 43.0}
 faults:
   - {fault: f13, start_s: 900, strength: 1.0, development_s: 900}
-benchmark: {t_on_s: 300, t_hor_s: 2400}
+benchmark: {t_on_s: 300, t_hor_s: 1725}
 """
 
 
@@ -100,7 +100,7 @@ def test_example_resolves_to_json_with_every_default(tmp_path):
     assert resolved["inputs"]["T1"] == {"constant": 43.0}
     assert resolved["faults"] == [{"fault": "f13", "start_s": 900.0, "strength": 1.0, "development_s": 900.0,
                                    "direction": 1, "stop_s": None}]
-    assert resolved["benchmark"] == {"t_on_s": 300.0, "t_hor_s": 2400.0}
+    assert resolved["benchmark"] == {"t_on_s": 300.0, "t_hor_s": 1725.0}
     assert resolved["model"] == "dablib-1.22" and resolved["model_sha256"] is None
     minimal = with_("benchmark", DELETE)
     del minimal["faults"], minimal["version"], minimal["description"]
@@ -363,7 +363,8 @@ def test_json_schema_describes_the_format():
 
 @pytest.mark.parametrize("duration, sample, n", [(1.0, 0.1, 10), (1.05, 0.1, 11), (0.5, 1.0, 1), (1725, 1.0, 1725)])
 def test_sample_count_is_times_strictly_below_duration(duration, sample, n):
-    sc = scenario_from_dict({**base(), "duration_s": duration, "sample_time_s": sample})
+    data = {k: v for k, v in base().items() if k not in ("faults", "benchmark")}  # both lie beyond these runs
+    sc = scenario_from_dict({**data, "duration_s": duration, "sample_time_s": sample})
     assert sc.n_samples == n and sc.sample_times()[-1] < duration
 
 
