@@ -25,10 +25,18 @@ Gaps and NaN (the policy every record goes through):
   through it, but those samples and the ``settle_s`` after them are left out of every error measure;
 * outputs: samples with a NaN output are dropped from that output's error measures, never filled;
 * a signal with no value at all is an error. Every count is reported.
+
+Bounds (a small file must not ask for unbounded work, and a wrong unit must not pass silently):
+
+* the grid may hold at most :data:`MAX_GRID_FACTOR` times as many samples as the file has rows (a time jump to
+  1e9 s would otherwise ask for a billion missing rows);
+* every value, in model units, must lie within :data:`PLAUSIBLE` (about ten spans of its transducer); CV must lie
+  in [0, 1] within :data:`CV_SLACK`, and a CV that peaks between 1.5 and 100 is named as a percentage.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
@@ -65,6 +73,13 @@ LUBLIN_ACTUATORS = {
 }
 # kPa -> Pa, degC, % -> [0, 1], flow / 40 (t/h; actuators 1 and 2 log m3/h, taken at 1 t/m3)
 _LUBLIN_SCALES = {"P1": 1000.0, "P2": 1000.0, "T1": 1.0, "CV": 0.01, "X": 0.01, "F": 1.0 / 40.0}
+#: Most grid samples per row of the file (the rest are missing rows).
+MAX_GRID_FACTOR = 10
+#: Plausible values in model units: ten transducer spans either side (P in Pa, T1 in degC, X and F in spans).
+PLAUSIBLE = {"P1": (-4.0e7, 4.0e7), "P2": (-4.0e7, 4.0e7), "T1": (-273.15, 2000.0), "X": (-10.0, 10.0),
+             "F": (-10.0, 10.0)}
+#: Slack on the CV range [0, 1]: logged controller outputs overshoot by a little (1 % of the span).
+CV_SLACK = 0.01
 
 
 @dataclass(frozen=True)
@@ -91,8 +106,8 @@ class ColumnMap:
 
 def lublin_daily_map(actuator: int, **gaps) -> ColumnMap:
     """The column map of one actuator (1-3) of an official Lublin daily file."""
-    if actuator not in LUBLIN_ACTUATORS:
-        raise InputDataError(f"Lublin daily files hold actuators 1, 2 and 3, not {actuator!r}")
+    if isinstance(actuator, bool) or not isinstance(actuator, int) or actuator not in LUBLIN_ACTUATORS:
+        raise InputDataError(f"Lublin daily files hold actuators 1, 2 and 3, not {describe(actuator)}")
     tags = LUBLIN_ACTUATORS[actuator]
     signals = {s: ColumnSpec(tags[s], _LUBLIN_SCALES[s]) for s in SIGNALS}
     return ColumnMap(id=f"lublin-daily-actuator{actuator}", time=ColumnSpec("t"), signals=signals,
@@ -346,6 +361,13 @@ def _grid(t: np.ndarray, column: str, where: str) -> tuple[np.ndarray, float]:
         raise InputDataError(f"{where}: the sample time {step:g} s (median time step) must be a multiple of the "
                              f"{STEP_S * 1000:g} ms integration step")
     step = m * STEP_S
+    span = (t[-1] - t[0]) / step + 1
+    if span > MAX_GRID_FACTOR * len(t):
+        i = int(np.argmax(dt))
+        raise InputDataError(f"{where}: time column {column!r} jumps from {t[i]:g} s (data row {i + 1}) to "
+                             f"{t[i + 1]:g} s (data row {i + 2}): the {step:g} s grid would hold {span:,.0f} "
+                             f"samples for {len(t):,} rows (at most {MAX_GRID_FACTOR} per row); fix the time "
+                             "column or cut the record there")
     pos = (t - t[0]) / step
     idx = np.rint(pos).astype(np.int64)
     off = np.abs(pos - idx)
@@ -362,6 +384,29 @@ def _nan_runs(missing: np.ndarray) -> list[tuple[int, int]]:
     return list(zip(np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)))
 
 
+def _plausible(v: np.ndarray, idx: np.ndarray, name: str, spec: ColumnSpec, where: str) -> None:
+    """Refuse values outside the plausible range of ``name`` (model units), naming the first; a CV that looks
+    like a percentage says so."""
+    lo, hi = (-CV_SLACK, 1.0 + CV_SLACK) if name == "CV" else PLAUSIBLE[name]
+    with np.errstate(invalid="ignore"):
+        bad = np.flatnonzero(np.isinf(v) | (v < lo) | (v > hi))
+    if not bad.size:
+        return
+    k = int(bad[0])
+    row = int(np.searchsorted(idx, k)) + 1
+    unit = {"P1": " Pa", "P2": " Pa", "T1": " degC"}.get(name, "")
+    text = f"{where}: {name} (column {spec.column!r}, raw * {spec.scale:g} + {spec.offset:g}) is {v[k]:.6g}{unit} " \
+           f"in data row {row}, outside [{lo:g}, {hi:g}]"
+    finite = v[np.isfinite(v)]
+    peak = float(finite.max()) if finite.size else math.nan
+    if name == "CV" and 1.5 < peak <= 100.0 * (1 + CV_SLACK) and finite.min() >= -CV_SLACK * 100:
+        text += (f"; CV peaks at {peak:.4g}, which looks like a percentage: set scale: {spec.scale * 0.01:g} for CV "
+                 "in the column map")
+    else:
+        text += " (check the column's scale and offset in the map)"
+    raise InputDataError(text)
+
+
 def record_from_frame(frame: pd.DataFrame, cmap: ColumnMap, source: str = "<frame>") -> Record:
     """Apply a column map and the gap policy to a table of raw columns."""
     where = f"record {source} (map {cmap.id})"
@@ -372,7 +417,9 @@ def record_from_frame(frame: pd.DataFrame, cmap: ColumnMap, source: str = "<fram
     for name in SIGNALS:
         spec = cmap.signals[name]
         v = np.full(n, np.nan)
-        v[idx] = _numeric(frame, spec.column, name, where) * spec.scale + spec.offset
+        with np.errstate(over="ignore", invalid="ignore"):
+            v[idx] = _numeric(frame, spec.column, name, where) * spec.scale + spec.offset
+        _plausible(v, idx, name, spec, where)
         raw[name] = v
     t = np.arange(n) * step
     counts = {"rows": len(frame), "samples": n, "missing_rows": int(n - len(frame)), "sample_time_s": step,

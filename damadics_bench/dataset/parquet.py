@@ -1,7 +1,8 @@
 """Run files: one Parquet file per run with a fixed Arrow schema and the provenance in the file metadata.
 
 Files are written atomically (a temporary name in the same folder, then a rename), so a reader never sees a
-partial file. Any Parquet reader can open them: the provenance is plain JSON under the metadata key ``damadics``.
+partial file. Any Parquet reader can open them: the provenance is plain JSON under the metadata key ``damadics``, checked on
+reading against :class:`RunMetadata` (the fields the package reads back), so that a damaged file is one message.
 """
 
 from __future__ import annotations
@@ -9,12 +10,15 @@ from __future__ import annotations
 import json
 import os
 from pathlib import Path
+from typing import Any, Optional
 
 import pandas as pd
 import pyarrow as pa
 import pyarrow.parquet as pq
+from pydantic import BaseModel, ConfigDict, StrictBool, StrictInt, ValidationError
 
 from .._files import atomic_write
+from .._validation import Number, describe, format_errors
 from ..errors import DatasetError
 from ..signals import ALL_COLUMNS, BY_NAME, FAULT_ID, LOOP_TRUTH, TIME, TRUTH
 
@@ -56,15 +60,69 @@ def write_run(result, path: str | os.PathLike, *, columns=None, metadata: dict |
     return write_table_atomic(pa.Table.from_arrays(arrays, schema=schema), path)
 
 
+class _Open(BaseModel):
+    model_config = ConfigDict(extra="allow", frozen=True)
+
+
+class FaultRecord(_Open):
+    fault: str
+    start_s: Number
+    strength: Number
+    development_s: Number = 0.0
+    direction: StrictInt
+    stop_s: Optional[Number] = None
+
+
+class ZoneRecord(_Open):
+    t_on_s: Number
+    t_hor_s: Number
+
+
+class ScenarioRecord(_Open):
+    id: Optional[str] = None
+    faults: list[FaultRecord] = []
+    benchmark: Optional[ZoneRecord] = None
+
+
+class RunMetadata(_Open):
+    """The provenance of a run file, as far as the package reads it back (``show``, ``evaluate``, resuming)."""
+
+    scenario_id: str
+    scenario_sha256: str
+    scenario: Optional[ScenarioRecord] = None
+    benchmark: Optional[ZoneRecord] = None
+    seed: Optional[StrictInt] = None
+    model: Optional[str] = None
+    noise: Optional[StrictBool] = None
+    sample_time_s: Optional[Number] = None
+    kernel_revision: Optional[StrictInt] = None
+    hidden: Optional[StrictBool] = None
+    package_version: Optional[str] = None
+    integrator: Optional[dict[str, Any]] = None
+
+
 def read_metadata(path: str | os.PathLike) -> dict:
-    """The provenance stored in a run file."""
+    """The provenance stored in a run file, checked against :class:`RunMetadata`."""
     try:
         meta = pq.read_schema(path).metadata or {}
     except (OSError, pa.ArrowInvalid) as exc:
         raise DatasetError(f"{path}: not a readable Parquet file ({exc})") from None
     if METADATA_KEY not in meta:
         raise DatasetError(f"{path}: not a damadics-bench run file (no '{METADATA_KEY.decode()}' metadata)")
-    return json.loads(meta[METADATA_KEY])
+    try:
+        doc = json.loads(meta[METADATA_KEY])
+    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise DatasetError(f"run file {path}: its '{METADATA_KEY.decode()}' metadata is not JSON ({exc})") from None
+    except RecursionError:
+        raise DatasetError(f"run file {path}: its '{METADATA_KEY.decode()}' metadata is nested too deeply") from None
+    if not isinstance(doc, dict):
+        raise DatasetError(f"run file {path}: its '{METADATA_KEY.decode()}' metadata must be a JSON object, got "
+                           f"{describe(doc)}")
+    try:
+        RunMetadata.model_validate(doc)
+    except ValidationError as exc:
+        raise DatasetError(format_errors(exc, f"{path} metadata", RunMetadata, what="run file")) from None
+    return doc
 
 
 def read_run(path: str | os.PathLike) -> tuple[pd.DataFrame, dict]:

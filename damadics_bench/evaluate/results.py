@@ -4,7 +4,9 @@
 dataset (path, SHA-256 of its ``index.json``, hidden flag, key hash), the training set, the scoring mode, the
 settings, the package version, ``runs`` (one record per run: ids, fault, mode, status, error, every index by name,
 event metrics, declared diagnosis, clean-mode reasons) and ``summary``. NaN and infinite values are written as
-null. ``results.csv`` and ``results.md`` hold the same runs as a flat table; ``decisions.parquet`` the per-sample
+null. :func:`read_results` checks a file against :class:`ResultsFile` (the fields the package reads back, with their
+types; other fields pass through) so that a malformed or hand-edited file is one message naming the field, never a
+wrong comparison. ``results.csv`` and ``results.md`` hold the same runs as a flat table; ``decisions.parquet`` the per-sample
 decisions (run_id, t_s, detected, one column per diagnosis) of every run that finished.
 """
 
@@ -16,15 +18,18 @@ import os
 from collections import Counter
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any, Literal, Optional
 
 import numpy as np
 import pandas as pd
 import pyarrow as pa
+from pydantic import BaseModel, ConfigDict, Field, StrictBool, StrictInt, ValidationError, create_model, field_validator
 
 from .._files import atomic_write_text
 from .._text import jsonable
+from .._validation import Number, describe, fail, format_errors
 from ..errors import ScoreError
-from ..score import confusion_table, suite_summary
+from ..score import INDEX_NAMES, MOMENT_NAMES, confusion_table, suite_summary
 from .harness import STATUSES
 
 RESULTS_SCHEMA = "damadics-results/2"
@@ -99,24 +104,112 @@ def _write_text(path: Path, text: str) -> Path:
         raise ScoreError(f"cannot write {path}: {exc.strerror or exc}") from None
 
 
+# -- the results.json format as read back ------------------------------------------------------------------------
+
+OptNumber = Optional[Number]  # null stands for NaN (not determined)
+#: Run fields that hold numbers (or null): the indexes, the event metrics, the times of the zone, the sizes.
+RUN_NUMBER_FIELDS = (*INDEX_NAMES, *MOMENT_NAMES, "episodes", "episodes_detected", "first_alarm_delay_s",
+                     "false_alarm_episodes", "false_alarms_per_hour", "false_alarm_fraction", "diagnosis_size",
+                     "t_on_s", "t_hor_s", "elapsed_s")
+
+
+class _Open(BaseModel):
+    """A part of results.json: the listed fields are checked, any other passes through (later columns)."""
+
+    model_config = ConfigDict(extra="allow", frozen=True)
+
+
+class DetectorInfo(_Open):
+    name: str
+    isolates: Optional[StrictBool] = None
+
+
+class DatasetInfo(_Open):
+    path: Optional[str] = None
+    index_sha256: Optional[str] = None
+
+
+_RunNumbers = create_model("_RunNumbers", __base__=_Open, **{name: (OptNumber, None) for name in RUN_NUMBER_FIELDS})
+
+
+class RunRecord(_RunNumbers):
+    """One run of results.json."""
+
+    run_id: str
+    scenario_id: str
+    fault: Optional[str] = None
+    mode: Optional[str] = None
+    seed: Optional[StrictInt] = None
+    status: str
+    error: Optional[str] = None
+    scored: Optional[StrictBool] = None
+    declared: Optional[str] = None
+    diagnosis: Optional[str] = None
+    isolated: Optional[StrictBool] = None
+    reasons: Optional[dict[str, Any]] = None
+
+    @field_validator("status")
+    @classmethod
+    def _known(cls, value: str) -> str:
+        if value not in STATUSES:
+            raise fail(f"must be one of {', '.join(STATUSES)}, got {describe(value)}")
+        return value
+
+
+class Summary(_Open):
+    runs: Optional[StrictInt] = None
+    statuses: Optional[dict[str, StrictInt]] = None
+    scored_runs: Optional[StrictInt] = None
+    total: Optional[StrictInt] = None
+    detected: Optional[StrictInt] = None
+    isolated: Optional[StrictInt] = None
+    isolation_size_mean: OptNumber = None
+    isolation_size_median: OptNumber = None
+    fault_free_runs: Optional[StrictInt] = None
+    median_t_dt_by_mode: Optional[dict[str, OptNumber]] = None
+    median_t_dt_by_group: Optional[dict[str, OptNumber]] = None
+    mean_false_alarm_fraction: OptNumber = None
+
+
+class ResultsFile(_Open):
+    """The format of results.json as :func:`read_results` checks it."""
+
+    schema_: str = Field(alias="schema")
+    package_version: str = "?"
+    detector: DetectorInfo
+    dataset: DatasetInfo
+    train: Optional[dict[str, Any]] = None
+    mode: Literal["clean", "picalc"]
+    settings: Optional[dict[str, Any]] = None
+    timing: Optional[dict[str, Any]] = None
+    runs: list[RunRecord]
+    summary: Summary
+
+
 def read_results(path: str | os.PathLike) -> Results:
-    """A results.json file (or a folder holding one), checked for its schema."""
+    """A results.json file (or a folder holding one), checked for its schema and against :class:`ResultsFile`."""
     path = Path(path)
     if path.is_dir():
         path = path / RESULTS_JSON
     if not path.is_file():
         raise ScoreError(f"results file {path} not found")
     try:
-        doc = json.loads(path.read_text())
+        doc = json.loads(path.read_bytes())
     except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
         raise ScoreError(f"{path}: not a readable results file ({exc})") from None
+    except RecursionError:
+        raise ScoreError(f"{path}: not a results file (its JSON is nested too deeply to read)") from None
     schema = doc.get("schema") if isinstance(doc, dict) else None
     if schema != RESULTS_SCHEMA:
-        raise ScoreError(f"{path}: results schema must be {RESULTS_SCHEMA!r}, found {schema!r}; re-run the "
+        found = repr(schema) if isinstance(schema, str) or schema is None else describe(schema)
+        if not isinstance(doc, dict):
+            found = f"{describe(doc)} instead of a JSON object"
+        raise ScoreError(f"{path}: results schema must be {RESULTS_SCHEMA!r}, found {found}; re-run the "
                          f"evaluation with this version of damadics-bench to make a comparable baseline")
-    missing = [k for k in ("detector", "dataset", "mode", "runs", "summary") if k not in doc]
-    if missing or not isinstance(doc["runs"], list):
-        raise ScoreError(f"{path}: incomplete results file (missing {', '.join(missing) or 'a runs list'})")
+    try:
+        ResultsFile.model_validate(doc)
+    except ValidationError as exc:
+        raise ScoreError(format_errors(exc, str(path), ResultsFile, what="results file")) from None
     return Results(doc["detector"], doc["dataset"], doc.get("train") or {}, doc["mode"], doc.get("settings") or {},
                    doc.get("package_version", "?"), doc["runs"], doc["summary"], source=str(path),
                    timing=doc.get("timing") or {})

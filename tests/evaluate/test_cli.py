@@ -159,7 +159,7 @@ def bad(tmp_path, datasets):
         "faulty training set": (faulty_training, "fit on fault-free runs only"),
         "baseline of another schema": (other_schema,
                                        "results schema must be 'damadics-results/2', found 'damadics-results/0'"),
-        "compare non-results": (not_results, "results schema must be 'damadics-results/2', found None"),
+        "compare non-results": (not_results, "results schema must be 'damadics-results/2', found the list [1, 2] instead of a JSON object"),
         "compare missing": (lambda: ["compare", tmp_path / "a.json", tmp_path / "b.json"], "a.json not found"),
         "key for an open dataset": (lambda: ["evaluate", RESIDUAL, "--data", data, "--train", train,
                                              "--key", RESIDUAL], "publishes no key_sha256"),
