@@ -44,7 +44,15 @@ from typing import Annotated, Any, Literal, Optional
 
 import numpy as np
 import pandas as pd
-from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, ValidationError, field_validator, model_validator
+from pydantic import (
+    BaseModel,
+    BeforeValidator,
+    ConfigDict,
+    Field,
+    ValidationError,
+    field_validator,
+    model_validator,
+)
 
 from ..errors import InputDataError, did_you_mean
 from ..physics.parameters import STEP_S
@@ -190,6 +198,13 @@ class GapPolicy(BaseModel):
         60.0, description="samples left out of the error measures after a longer input gap [s]")
 
 
+def _whole(value: Any) -> Any:
+    """An actuator number as written: 1.0 or true is not 1."""
+    if isinstance(value, bool) or not isinstance(value, int):
+        raise fail(f"must be 1, 2 or 3, got {describe(value)}")
+    return value
+
+
 class ColumnMapFile(BaseModel):
     """The format of a column map (validated on load; ``damadics schema --kind map``)."""
 
@@ -201,7 +216,7 @@ class ColumnMapFile(BaseModel):
     format: Optional[Literal["csv", "parquet", "lublin-daily"]] = Field(
         None, description="file format (default: from the file suffix)")
     delimiter: Optional[str] = Field(None, description="CSV field separator (default: comma)")
-    actuator: Optional[Literal[1, 2, 3]] = Field(
+    actuator: Optional[Annotated[Literal[1, 2, 3], BeforeValidator(_whole)]] = Field(
         None, description="an actuator of an official Lublin daily file: its columns are the defaults")
     time: Optional[Column] = Field(None, description="the time column [s after scale and offset] (default: t_s)")
     signals: SignalColumns = SignalColumns()

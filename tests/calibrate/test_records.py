@@ -195,3 +195,77 @@ def test_a_window_of_a_daily_file(tmp_path, lublin):
     np.testing.assert_allclose(rec.outputs["X"], ref.outputs["X"][100:700], rtol=1e-12)
     with pytest.raises(InputDataError, match="no samples between 0 s and 100 s"):
         rec.window(0, 100)
+
+
+def _bad(frame) -> str:
+    with pytest.raises(InputDataError) as info:
+        record_from_frame(frame, load_column_map(MAP), source="rec.csv")
+    return str(info.value)
+
+
+def test_a_time_jump_that_would_blow_up_the_grid():
+    # before: a billion missing rows allocated (7.45 GiB per signal) for 1200 rows of file
+    msg = _bad(_frame(t_s=np.r_[np.arange(1199.0), 1e9]))
+    assert msg == ("record rec.csv (map lublin-actuator3): time column 't_s' jumps from 1198 s (data row 1199) to "
+                   "1e+09 s (data row 1200): the 1 s grid would hold 1,000,000,001 samples for 1,200 rows (at most "
+                   "10 per row); fix the time column or cut the record there")
+
+
+def test_missing_rows_within_the_bound_are_still_read():
+    frame = _frame().drop(index=range(100, 1000))  # 300 rows on a grid of 1200 samples: 4 per row
+    rec = record_from_frame(frame, load_column_map(MAP))
+    assert len(rec.t) == 1200 and rec.counts["missing_rows"] == 900
+
+
+@pytest.mark.parametrize("column, value, name", [("X_percent", 1e300, "X"), ("F_t_per_h", -1e300, "F"),
+                                                 ("P1_kPa", 1e300, "P1"), ("T1_degC", 1e6, "T1")])
+def test_implausible_values_are_refused(column, value, name):
+    values = np.full(1200, _frame()[column].iloc[0])
+    values[700] = value
+    msg = _bad(_frame(**{column: values}))
+    assert msg.startswith(f"record rec.csv (map lublin-actuator3): {name} (column {column!r}, raw * ")
+    assert "in data row 701, outside" in msg and msg.endswith("(check the column's scale and offset in the map)")
+
+
+def test_a_cv_in_percent_is_named():
+    doc = yaml.safe_load((load_column_map.__globals__["shipped_maps_dir"]() / f"{MAP}.yaml").read_text())
+    doc["signals"]["CV"] = {"column": "CV_percent"}  # the scale 0.01 forgotten
+    from damadics_bench.calibrate.records import column_map_from_dict
+
+    with pytest.raises(InputDataError) as info:
+        record_from_frame(_frame(CV_percent=np.linspace(20, 80, 1200)), column_map_from_dict(doc, "m.yaml"),
+                          source="rec.csv")
+    assert str(info.value) == ("record rec.csv (map lublin-actuator3): CV (column 'CV_percent', raw * 1 + 0) is 20 in data row 1, "
+                               "outside [-0.01, 1.01]; CV peaks at 80, which looks like a percentage: set scale: "
+                               "0.01 for CV in the column map")
+
+
+def test_cv_may_overshoot_by_a_little():
+    rec = record_from_frame(_frame(CV_percent=np.r_[np.full(600, 100.5), np.full(600, -0.5)]), load_column_map(MAP))
+    assert rec.inputs["CV"].max() == pytest.approx(1.005)
+
+
+@pytest.mark.parametrize("actuator", [[1], "1", 1.0, True, None])
+def test_a_lublin_actuator_must_be_1_2_or_3(tmp_path, actuator):
+    from damadics_bench.calibrate.records import lublin_daily_map
+
+    with pytest.raises(InputDataError, match="Lublin daily files hold actuators 1, 2 and 3, not"):
+        lublin_daily_map(actuator)
+    path = tmp_path / "map.yaml"
+    path.write_text(yaml.safe_dump({"kind": "damadics-column-map/1", "actuator": actuator}))
+    if actuator is not None:
+        with pytest.raises(InputDataError, match=r"map.yaml: actuator must be 1, 2 or 3, got"):
+            load_column_map(path)
+
+
+def test_calibrate_on_a_time_jump_is_one_line(tmp_path):
+    from typer.testing import CliRunner
+
+    from damadics_bench.cli import app
+
+    path = tmp_path / "rec.csv"
+    _frame(t_s=np.r_[np.arange(1199.0), 1e9]).to_csv(path, index=False)
+    res = CliRunner().invoke(app, ["calibrate", str(path), "--map", MAP, "--out", str(tmp_path / "out")])
+    assert res.exit_code == 1 and len(res.output.splitlines()) == 1
+    assert res.output.startswith(f"error: record {path} (map lublin-actuator3): time column 't_s' jumps from 1198 s")
+    assert not (tmp_path / "out").exists()

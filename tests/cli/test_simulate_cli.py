@@ -133,3 +133,52 @@ def test_messages_are_printed_as_text_not_markup(tmp_path):
     res = runner.invoke(app, ["simulate", str(path), "-o", str(tmp_path / "out.parquet")])
     assert res.exit_code == 1
     assert f"scenario {path}: durations_s: unknown key" in " ".join(res.output.split())
+
+
+def test_an_existing_folder_as_output_is_refused_before_simulating(tmp_path):
+    folder = tmp_path / "out"
+    folder.mkdir()
+    res = runner.invoke(app, ["simulate", str(write(tmp_path, GOOD)), "-o", str(folder)])
+    assert res.exit_code == 1
+    assert res.output == (f"error: --output {folder} is a directory; give the run file to write, e.g. "
+                          f"{folder / 'run.parquet'}\n")
+    assert list(folder.iterdir()) == []
+
+
+def test_a_run_that_cannot_fit_the_memory_budget_is_refused_up_front(tmp_path, monkeypatch):
+    from damadics_bench.simulate.driver import MEMORY_BUDGET_ENV, output_bytes
+    from damadics_bench.signals import ALL_COLUMNS
+
+    out = tmp_path / "r.parquet"
+    long = GOOD.replace("duration_s: 20", "duration_s: 1e8")  # 1e8 rows at 1 s
+    need = output_bytes(10**8, len(ALL_COLUMNS))
+    assert need == 10**8 * (23 + 1 + 22) * 8  # kernel block + time + the columns written: 34.3 GiB
+    res = runner.invoke(app, ["simulate", str(write(tmp_path, long)), "-o", str(out), "--memory-budget", "4G"])
+    assert res.exit_code == 1 and not out.exists()
+    assert res.output == ("error: scenario cli-example: 100,000,000 output rows need about 34.3 GiB of memory, more "
+                          f"than the budget given (4 GiB; --memory-budget or {MEMORY_BUDGET_ENV} sets it); shorten "
+                          "duration_s or raise sample_time_s\n")
+    monkeypatch.setenv(MEMORY_BUDGET_ENV, "1M")  # the environment sets it too: 20 rows need 7.2 KiB
+    assert runner.invoke(app, ["simulate", str(write(tmp_path, GOOD)), "-o", str(out)]).exit_code == 0
+    monkeypatch.setenv(MEMORY_BUDGET_ENV, "1K")
+    res = runner.invoke(app, ["simulate", str(write(tmp_path, GOOD)), "-o", str(tmp_path / "s.parquet")])
+    assert res.exit_code == 1 and "20 output rows need about" in res.output
+
+
+def test_the_default_budget_is_the_available_memory(monkeypatch):
+    from damadics_bench.errors import SimulationError
+    from damadics_bench.simulate.driver import MEMORY_BUDGET_ENV, check_memory, memory_budget
+
+    monkeypatch.delenv(MEMORY_BUDGET_ENV, raising=False)
+    available = memory_budget()
+    assert available is not None and available > 0
+    with pytest.raises(SimulationError, match="more than the budget of the memory available now"):
+        check_memory(10**9, 22, "scenario x")  # 1e9 s at 1 s: 343 GiB
+    assert memory_budget("1.5G") == int(1.5 * 1024**3) and memory_budget(1000) == 1000
+
+
+def test_a_bad_memory_budget_is_one_message(tmp_path):
+    res = runner.invoke(app, ["simulate", str(write(tmp_path, GOOD)), "-o", str(tmp_path / "r.parquet"),
+                              "--memory-budget", "lots"])
+    assert res.exit_code == 1
+    assert res.output == "error: memory budget must be a number of bytes, optionally with K, M, G or T, got 'lots'\n"
