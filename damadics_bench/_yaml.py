@@ -123,6 +123,9 @@ def parse_yaml(text: str, source: str = "<scenario>", *, what: str = "scenario",
         raise error(f"{what} {source}: invalid YAML{where}: {problem}") from None
     except yaml.YAMLError as exc:
         raise error(f"{what} {source}: invalid YAML: {exc}") from None
+    except (ValueError, OverflowError, TypeError) as exc:  # a scalar the constructors cannot build (2001-13-45,
+        # an integer of 5000 digits)
+        raise error(f"{what} {source}: invalid YAML: a value cannot be read ({str(exc)[:120]})") from None
 
 
 def read_yaml_file(path, *, what: str = "scenario", error=ScenarioError):

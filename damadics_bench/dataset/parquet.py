@@ -111,8 +111,9 @@ def read_metadata(path: str | os.PathLike) -> dict:
         raise DatasetError(f"{path}: not a damadics-bench run file (no '{METADATA_KEY.decode()}' metadata)")
     try:
         doc = json.loads(meta[METADATA_KEY])
-    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise DatasetError(f"run file {path}: its '{METADATA_KEY.decode()}' metadata is not JSON ({exc})") from None
+    except ValueError as exc:  # bad JSON, bad UTF-8, an integer of thousands of digits
+        raise DatasetError(f"run file {path}: its '{METADATA_KEY.decode()}' metadata is not JSON "
+                           f"({str(exc)[:200]})") from None
     except RecursionError:
         raise DatasetError(f"run file {path}: its '{METADATA_KEY.decode()}' metadata is nested too deeply") from None
     if not isinstance(doc, dict):

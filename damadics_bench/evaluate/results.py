@@ -195,7 +195,7 @@ def read_results(path: str | os.PathLike) -> Results:
         raise ScoreError(f"results file {path} not found")
     try:
         doc = json.loads(path.read_bytes())
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+    except (OSError, ValueError) as exc:  # ValueError: bad JSON, bad UTF-8, an integer of thousands of digits
         raise ScoreError(f"{path}: not a readable results file ({exc})") from None
     except RecursionError:
         raise ScoreError(f"{path}: not a results file (its JSON is nested too deeply to read)") from None

@@ -53,6 +53,8 @@ ID_PATTERN = r"^[A-Za-z0-9][A-Za-z0-9._-]*$"
 #: Longest run and longest sample time a scenario may ask for [s] (about 32 years): beyond it the integration step
 #: counters leave exact integer arithmetic. What fits in memory is checked when a run is simulated (budget.py).
 MAX_DURATION_S = 1e9
+#: Largest seed or version (64 bits): integers of any size would not survive a trip through JSON tools.
+MAX_INT = 2**64 - 1
 #: The controller output CV is a fraction of 100 % (in a closed loop: of the 2 m level span).
 CV_RANGE = (0.0, 1.0)
 #: Slack on the CV range for decimal rounding (sums of sines that touch 1).
@@ -501,13 +503,13 @@ class Scenario(_Model):
     """A complete simulation scenario; build it with ``load_scenario`` or ``scenario_from_dict``."""
 
     id: str = Field(pattern=ID_PATTERN, description="name: letters, digits, '.', '_', '-'")
-    version: Annotated[StrictInt, Field(ge=1)] = 1
+    version: Annotated[StrictInt, Field(ge=1, le=MAX_INT)] = 1
     description: str = ""
     mode: Optional[str] = Field(None, description="benchmark mode label; Step I: AS, AM, AB, IS, IM, IL")
     duration_s: Annotated[Num, Field(gt=0, le=MAX_DURATION_S)] = Field(description="simulated time [s]")
     sample_time_s: Annotated[Num, Field(gt=0, le=MAX_DURATION_S)] = Field(
         1.0, description="output sample time [s], a multiple of 2.5 ms")
-    seed: Annotated[StrictInt, Field(ge=0)] = 0
+    seed: Annotated[StrictInt, Field(ge=0, le=MAX_INT)] = 0
     noise: StrictBool = Field(True, description="false: every transducer is noise-free")
     model: str = Field(MODEL_ID, description="a registered model id, or a calibrated model file (.yaml/.yml)")
     inputs: Inputs

@@ -102,3 +102,10 @@ def test_compare_of_a_file_with_itself_has_no_change(tmp_path):
     path = write(tmp_path, results_doc())
     res = runner.invoke(app, ["compare", str(path), str(path)])
     assert res.exit_code == 0 and "no regression" in res.output
+
+
+def test_an_integer_of_thousands_of_digits_is_one_message(tmp_path):
+    text = json.dumps(results_doc()).replace('"seed": 1', '"seed": ' + "9" * 5000, 1)
+    path = write(tmp_path, text)
+    with pytest.raises(ScoreError, match=r"not a readable results file \(Exceeds the limit"):
+        read_results(path)

@@ -154,7 +154,9 @@ def mangled_text(draw, text: bytes):
     if kind == "truncate":
         return text[:at], f"truncated at {at}"
     junk = draw(st.binary(min_size=1, max_size=6) | st.sampled_from([b"{", b"[", b"&a ", b"*a", b"\x00", b"\xff\xfe",
-                                                                     b": :", b"- ", b"\t", b"!!python/object "]))
+                                                                     b": :", b"- ", b"\t", b"!!python/object ",
+                                                                     b" 2001-13-45", b" " + b"9" * 5000, b"!!float ",
+                                                                     b" 0x" + b"f" * 5000, b"<<: *a", b"9" * 5000]))
     if kind == "replace":
         return text[:at] + junk + text[at + len(junk):], f"replaced at {at} by {junk!r}"
     return text[:at] + junk + text[at:], f"inserted {junk!r} at {at}"
