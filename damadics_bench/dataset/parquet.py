@@ -68,7 +68,7 @@ class FaultRecord(_Open):
     fault: str
     start_s: Number
     strength: Number
-    development_s: Number = 0.0
+    development_s: Number
     direction: StrictInt
     stop_s: Optional[Number] = None
 
@@ -89,7 +89,7 @@ class RunMetadata(_Open):
 
     scenario_id: str
     scenario_sha256: str
-    scenario: Optional[ScenarioRecord] = None
+    scenario: ScenarioRecord = None  # absent from a hidden run's file; never null
     benchmark: Optional[ZoneRecord] = None
     seed: Optional[StrictInt] = None
     model: Optional[str] = None

@@ -32,6 +32,7 @@ CASES = [
     (b"[1, 2]", "its 'damadics' metadata must be a JSON object, got the list [1, 2]"),
     (b"[" * 100_000 + b"]" * 100_000, "its 'damadics' metadata is nested too deeply"),
     (with_(("scenario",), [1]), "metadata: scenario must be a mapping, got the list [1]"),
+    (with_(("scenario",), None), "metadata: scenario must be a mapping, got null"),
     (with_(("scenario", "faults", 0, "strength"), "strong"),
      "metadata: scenario.faults[0].strength must be a number, got the string 'strong'"),
     (with_(("scenario", "faults"), {"fault": "f1"}), "metadata: scenario.faults must be a list, got the mapping"),
@@ -57,3 +58,12 @@ def test_show_prints_sound_metadata(tmp_path):
     res = CliRunner().invoke(app, ["show", str(path)])
     assert res.exit_code == 0
     assert "fault f13: start 5 s, strength 0.5 (direction -1), development 5 s" in res.output
+
+
+def test_every_fault_field_show_prints_is_required(tmp_path):
+    doc = metadata_doc()
+    del doc["scenario"]["faults"][0]["development_s"]
+    path = tmp_path / "run.parquet"
+    write_run(path, doc)
+    with pytest.raises(DatasetError, match=r"scenario.faults\[0\].development_s is required"):
+        read_metadata(path)
