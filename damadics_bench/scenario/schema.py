@@ -202,7 +202,7 @@ class TrajectoryKind(_Model):
 
     def _critical_times(self, duration_s: float):
         """Times at which the extremes over [0, duration_s] are taken (the ends, knots, turning points)."""
-        return np.linspace(0.0, duration_s, _RANGE_POINTS)
+        raise NotImplementedError
 
 
 def _knots(times, duration_s: float) -> list[float]:
@@ -324,7 +324,8 @@ class SumTrajectory(TrajectoryKind):
         return np.sum([child.value(t) for child in self.sum], axis=0)
 
     def _critical_times(self, duration_s):
-        grid = np.linspace(0.0, duration_s, _RANGE_POINTS)
+        # the parts' own turning points and knots, and a grid of about 1 s (1001 to 200,001 points)
+        grid = np.linspace(0.0, duration_s, min(_RANGE_POINTS, max(1001, math.ceil(duration_s) + 1)))
         return np.concatenate([grid, *(np.asarray(c._critical_times(duration_s), float) for c in self.sum)])
 
     def resolved(self):
