@@ -50,8 +50,9 @@ from .datafiles import load_column
 
 MODEL_FILE_SUFFIXES = (".yaml", ".yml")
 ID_PATTERN = r"^[A-Za-z0-9][A-Za-z0-9._-]*$"
-#: Longest run and longest sample time a scenario may ask for [s] (about 32 years): beyond it the integration step
-#: counters leave exact integer arithmetic. What fits in memory is checked when a run is simulated (budget.py).
+#: Longest run and longest sample time a scenario may ask for [s]: about 32 years, far past any run of the benchmark,
+#: and 4e11 integration steps at most, counted exactly. Whether the output fits in memory is checked when the run is
+#: simulated (:func:`damadics_bench.simulate.driver.check_memory`).
 MAX_DURATION_S = 1e9
 #: Largest seed or version (64 bits): integers of any size would not survive a trip through JSON tools.
 MAX_INT = 2**64 - 1

@@ -130,7 +130,7 @@ def _substitute(node, values: dict, where: str):
         m = _PLACEHOLDER.match(node)
         if m and m.group(1) in values:
             return values[m.group(1)]
-        return fill(node, values, where) if "{" in node or "}" in node else node
+        return fill(node, values, where) if "{" in node else node
     return node
 
 
