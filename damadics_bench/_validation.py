@@ -37,6 +37,8 @@ _SHORT.maxlevel, _SHORT.maxdict, _SHORT.maxlist, _SHORT.maxtuple, _SHORT.maxset 
 _SHORT.maxstring = _SHORT.maxother = _SHORT.maxlong = 40
 #: Most characters a message quotes of a found value.
 MAX_QUOTE = 60
+#: Most problems a message lists, one per line (the rest are counted).
+MAX_LINES = 20
 
 
 def short_repr(value: Any, limit: int = MAX_QUOTE) -> str:
@@ -194,7 +196,7 @@ def format_errors(exc: ValidationError, source: str, root: type[BaseModel], what
     first (a misspelt key often explains the other errors)."""
     errors = exc.errors(include_url=False)
     errors.sort(key=lambda e: e["type"] != "extra_forbidden")
-    lines = []
+    lines: list[str] = []
     for err in errors:
         loc, msg = _message(err, root)
         path = _path(_shown(loc))
@@ -202,4 +204,6 @@ def format_errors(exc: ValidationError, source: str, root: type[BaseModel], what
         line = f"{what} {source}: {path}{sep}{msg}" if path else f"{what} {source}: {msg}"
         if line not in lines:
             lines.append(line)
+    if len(lines) > MAX_LINES:
+        lines = lines[:MAX_LINES] + [f"{what} {source}: ... and {len(lines) - MAX_LINES} more problem(s)"]
     return "\n".join(lines)

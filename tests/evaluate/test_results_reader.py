@@ -109,3 +109,15 @@ def test_an_integer_of_thousands_of_digits_is_one_message(tmp_path):
     path = write(tmp_path, text)
     with pytest.raises(ScoreError, match=r"not a readable results file \(Exceeds the limit"):
         read_results(path)
+
+
+def test_many_problems_are_listed_up_to_a_bound(tmp_path):
+    from damadics_bench._validation import MAX_LINES
+
+    doc = results_doc()
+    doc["runs"] = [dict(doc["runs"][0], run_id=f"r{i}", t_dt="late") for i in range(500)]
+    path = write(tmp_path, doc)
+    with pytest.raises(ScoreError) as info:
+        read_results(path)
+    lines = str(info.value).splitlines()
+    assert len(lines) == MAX_LINES + 1 and lines[-1] == f"results file {path}: ... and {500 - MAX_LINES} more problem(s)"
