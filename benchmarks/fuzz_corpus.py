@@ -97,6 +97,8 @@ def main(n: int) -> None:
         if kind not in ("valid", "clean") and len(failures[name]) < 5:
             failures[name].append(f"{kind}: {how}: {detail}")
 
+    for fmt in FORMATS.values():  # imports and first reads outside the timed cases
+        classify(fmt, fmt.base())
     t0 = time.perf_counter()
     for name, fmt in FORMATS.items():
         @run

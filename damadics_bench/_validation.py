@@ -27,12 +27,23 @@ def number(x: float) -> str:
     """A number as people write it: 1725 rather than 1725.0."""
     if isinstance(x, float) and x.is_integer() and abs(x) < 1e15:
         return str(int(x))
+    if isinstance(x, int) and x.bit_length() > 128:
+        return f"an integer of {_digits(x)} digits"
     return repr(x)
 
 
 #: A bounded ``repr`` for messages: a few items per level, a few levels, so that quoting a value costs little however
 #: large it is (an expanded YAML alias can be millions of items).
-_SHORT = reprlib.Repr()
+class _ShortRepr(reprlib.Repr):
+    def repr_int(self, x, level):  # repr() of an integer of thousands of digits is slow, or refused
+        return f"<{_digits(x)} digits>" if x.bit_length() > 128 else super().repr_int(x, level)
+
+
+def _digits(x: int) -> str:
+    return f"about {int(x.bit_length() * 0.30103) + 1}"  # log10(2) digits per bit
+
+
+_SHORT = _ShortRepr()
 _SHORT.maxlevel, _SHORT.maxdict, _SHORT.maxlist, _SHORT.maxtuple, _SHORT.maxset = 3, 4, 6, 6, 6
 _SHORT.maxstring = _SHORT.maxother = _SHORT.maxlong = 40
 #: Most characters a message quotes of a found value.
@@ -53,8 +64,8 @@ def describe(value: Any) -> str:
         return "null"
     if isinstance(value, bool):
         return "true" if value else "false"
-    if isinstance(value, int) and abs(value) >= 10**40:
-        return f"an integer of about {int(value.bit_length() * 0.30103) + 1} digits"  # log10(2) digits per bit
+    if isinstance(value, int) and not isinstance(value, bool) and value.bit_length() > 128:
+        return f"an integer of {_digits(value)} digits"
     if isinstance(value, (int, float)):
         return number(value)
     if isinstance(value, str):
@@ -157,6 +168,8 @@ def _shown(loc: tuple) -> tuple:
 def _path(loc) -> str:
     text = ""
     for part in loc:
+        if not isinstance(part, int):
+            part = str(part) if len(str(part)) <= 40 else str(part)[:37] + "..."  # a key of any length in a file
         text += f"[{part}]" if isinstance(part, int) else (f".{part}" if text else str(part))
     return text
 
@@ -171,7 +184,7 @@ def _message(err: dict, root: type[BaseModel]) -> tuple[tuple, str]:
         return loc, "is required"
     if kind == "extra_forbidden":
         allowed = _allowed_keys(root, loc[:-1])
-        hint = did_you_mean(loc[-1], allowed, quoted=True)
+        hint = did_you_mean(loc[-1], allowed, quoted=True) if len(str(loc[-1])) <= 40 else ""
         if hint:
             return loc, "unknown key" + hint
         return loc, "unknown key" + (f"; expected one of: {', '.join(allowed)}" if allowed else "")

@@ -17,10 +17,10 @@ from pathlib import Path
 from typing import Any, Literal, Optional
 
 import yaml
-from pydantic import BaseModel, ConfigDict, Field, ValidationError
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
 
 from .._files import atomic_write_text
-from .._validation import Number, format_errors, json_schema
+from .._validation import Number, describe, fail, format_errors, json_schema
 from .._yaml import read_yaml_file
 from ..errors import ModelError
 from ..physics.parameters import MODEL_ID, ActuatorParams, get_model
@@ -40,6 +40,22 @@ class ModelFile(BaseModel):
     effects: dict[str, dict[str, Number]] = Field(
         default_factory=dict, description="effect name -> its parameters (damadics_bench/effects/catalogue.py)")
     report: Any = Field(None, description="free-form: what the calibration found")
+
+    @field_validator("effects")
+    @classmethod
+    def _names(cls, effects: dict) -> dict:
+        for name, params in effects.items():
+            for key in (name, *params):
+                if len(key) > 60:  # no effect or parameter has such a name; quoting it would flood the message
+                    raise fail(f"must name an effect or a parameter, got {describe(key)}")
+        return effects
+
+    @field_validator("base")
+    @classmethod
+    def _registered(cls, value: str) -> str:
+        if len(value) > 100:
+            raise fail(f"must be a registered model id, got {describe(value)}")
+        return value
 
 
 @dataclass(frozen=True)

@@ -426,7 +426,8 @@ class FaultEvent(_Model):
     @field_validator("fault", mode="before")
     @classmethod
     def _canonical(cls, value: Any) -> str:
-        if isinstance(value, bool) or not isinstance(value, (str, int)):
+        if isinstance(value, bool) or not isinstance(value, (str, int)) or \
+                (isinstance(value, int) and not 0 < value < 100) or (isinstance(value, str) and len(value) > 20):
             raise _fail(f"must be a fault id such as 'f13', got {describe(value)}")
         try:
             return get_fault(value).id
@@ -543,6 +544,8 @@ class Scenario(_Model):
             if not path.is_file():
                 raise _fail(f"calibrated model file {path} not found")
             return str(path)
+        if len(value) > 100:
+            raise _fail(f"must be a registered model id or a model file (.yaml), got {describe(value)}")
         try:
             get_model(value)
         except ModelError as exc:

@@ -35,7 +35,7 @@ from typing import Annotated, Any, Optional, Union
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
 
-from .._validation import describe, fail, format_errors, json_schema
+from .._validation import describe, fail, format_errors, json_schema, short_repr
 from .._yaml import parse_yaml, read_text_file
 from ..errors import ScenarioError, did_you_mean
 from ..faults.catalogue import (
@@ -244,7 +244,8 @@ def expand_sweep(data: dict, source: str, base_dir: Path, max_scenarios: int | N
                 doc = _merge(doc, patch)
         doc = _substitute(doc, values, f"sweep {source}: template")
         doc["id"] = fill(id_format, values, f"sweep {source}: id")
-        scenarios.append(scenario_from_dict(doc, source=f"{source} [{doc['id']}]", base_dir=base_dir))
+        scenarios.append(scenario_from_dict(doc, source=f"{source} [{short_repr(doc['id'], 60)[1:-1]}]",
+                                            base_dir=base_dir))
     if not scenarios:
         raise ScenarioError(f"sweep {source}: the matrix expands to zero scenarios (an axis is empty)")
     check_unique(scenarios)

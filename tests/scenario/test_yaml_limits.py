@@ -105,3 +105,16 @@ def test_a_binary_suite_file_is_one_message(tmp_path):
 def test_scalars_the_constructors_cannot_build_are_one_message(text):
     with pytest.raises(ScenarioError, match=r"^scenario s.yaml: invalid YAML: a value cannot be read \("):
         parse_yaml(text, "s.yaml")
+
+
+def test_an_integer_of_thousands_of_hex_digits_is_described_not_printed(tmp_path):
+    # YAML reads 0x... of any length; quoting it in a message must neither hang nor fail
+    path = tmp_path / "hex.yaml"
+    path.write_text("id: x\nduration_s: 10\nseed: 0x" + "f" * 5000 + "\ninputs: {CV: {steps: [[0x" + "f" * 5000 +
+                    "]]}}\n")
+    with pytest.raises(ScenarioError) as info:
+        load_scenario(path)
+    lines = str(info.value).splitlines()
+    assert f"scenario {path}: inputs.CV.steps[0] must be a [time_s, value] pair, got the list [<about 6021 digits>]" \
+        in lines
+    assert f"scenario {path}: seed must be <= 18446744073709551615, got an integer of about 6021 digits" in lines
