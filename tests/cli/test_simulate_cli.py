@@ -182,3 +182,9 @@ def test_a_bad_memory_budget_is_one_message(tmp_path):
                               "--memory-budget", "lots"])
     assert res.exit_code == 1
     assert res.output == "error: memory budget must be a number of bytes, optionally with K, M, G or T, got 'lots'\n"
+
+
+def test_schema_lists_the_fault_ids_as_an_enum():
+    res = runner.invoke(app, ["schema"])
+    fault = json.loads(res.output)["$defs"]["FaultEvent"]["properties"]["fault"]
+    assert fault["type"] == "string" and fault["enum"] == [f"f{i}" for i in range(1, 20)]
