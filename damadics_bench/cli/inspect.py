@@ -49,14 +49,16 @@ def show(run_file: Path = typer.Argument(..., help="A run file (.parquet).")):
 
     from ..dataset import read_run
 
+    from ..dataset.parquet import fault_events
+
     frame, meta = read_run(run_file)
-    sc = meta.get("scenario", {})
+    events = fault_events(meta, run_file)
     out.print(f"[bold]{escape(str(run_file))}[/]: {len(frame)} rows, t = {frame['t_s'].iloc[0]:g} .. "
               f"{frame['t_s'].iloc[-1]:g} s", markup=True)
     for key in ("scenario_id", "scenario_sha256", "model", "seed", "noise", "package_version"):
         if key in meta:
             out.print(f"  {key}: {meta[key]}", highlight=False)
-    for ev in sc.get("faults", []):
+    for ev in events:
         stop = ev.get("stop_s")
         out.print(f"  fault {ev['fault']}: start {ev['start_s']:g} s, strength {ev['strength']:g} "
                   f"(direction {ev['direction']:+d}), development {ev['development_s']:g} s"

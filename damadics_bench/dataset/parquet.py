@@ -73,15 +73,21 @@ class FaultRecord(_Open):
     stop_s: Optional[Number] = None
 
 
-class ZoneRecord(_Open):
-    t_on_s: Number
-    t_hor_s: Number
-
-
 class ScenarioRecord(_Open):
+    """The resolved scenario of a run file; its fault events are checked by the reader that uses them (scoring
+    checks the fault ids too, :func:`fault_events` the fields that ``show`` prints)."""
+
     id: Optional[str] = None
-    faults: list[FaultRecord] = []
-    benchmark: Optional[ZoneRecord] = None
+    faults: Optional[list[Any]] = None
+    benchmark: Optional[dict[str, Any]] = None
+
+
+class _Faults(BaseModel):
+    faults: list[FaultRecord]
+
+
+class _ScenarioFaults(BaseModel):
+    scenario: _Faults
 
 
 class RunMetadata(_Open):
@@ -90,7 +96,7 @@ class RunMetadata(_Open):
     scenario_id: str
     scenario_sha256: str
     scenario: ScenarioRecord = None  # absent from a hidden run's file; never null
-    benchmark: Optional[ZoneRecord] = None
+    benchmark: Optional[dict[str, Any]] = None
     seed: Optional[StrictInt] = None
     model: Optional[str] = None
     noise: Optional[StrictBool] = None
@@ -124,6 +130,17 @@ def read_metadata(path: str | os.PathLike) -> dict:
     except ValidationError as exc:
         raise DatasetError(format_errors(exc, f"{path} metadata", RunMetadata, what="run file")) from None
     return doc
+
+
+def fault_events(meta: dict, path: str | os.PathLike) -> list[dict]:
+    """The fault events of a run file's scenario (none for a hidden run), each with fault, start_s, strength,
+    development_s and direction checked; a malformed event is one message naming the file and the field."""
+    faults = (meta.get("scenario") or {}).get("faults") or []
+    try:
+        _ScenarioFaults.model_validate({"scenario": {"faults": faults}})
+    except ValidationError as exc:
+        raise DatasetError(format_errors(exc, f"{path} metadata", _ScenarioFaults, what="run file")) from None
+    return faults
 
 
 def read_run(path: str | os.PathLike) -> tuple[pd.DataFrame, dict]:

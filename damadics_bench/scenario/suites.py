@@ -138,19 +138,21 @@ def fill(text: str, values: dict, where: str) -> str:
     """``text`` with each ``{axis}`` (optionally ``{axis:spec}``, ``{axis!r}``) replaced by the axis value; other
     names are kept as written. Positional fields, attribute or index access and bad specs are one message naming
     ``where`` (e.g. ``sweep FILE: id``)."""
+    quoted = short_repr(text)
     try:
         parts = list(string.Formatter().parse(text))
     except ValueError as exc:
-        raise ScenarioError(f"{where}: {exc} in {text!r} (write {{{{ and }}}} for literal braces)") from None
+        raise ScenarioError(f"{where}: {exc} in {quoted} (write {{{{ and }}}} for literal braces)") from None
     out = []
     for literal, name, spec, conversion in parts:
         out.append(literal)
         if name is None:
             continue
         field_text = "{" + name + (f"!{conversion}" if conversion else "") + (f":{spec}" if spec else "") + "}"
+        shown = field_text if len(field_text) <= 40 else field_text[:37] + "..."
         if not re.fullmatch(r"[A-Za-z_]\w*", name):
             axes = ", ".join(values) or "none"
-            raise ScenarioError(f"{where}: {field_text} in {text!r} is not an axis placeholder; write {{axis}} with "
+            raise ScenarioError(f"{where}: {shown} in {quoted} is not an axis placeholder; write {{axis}} with "
                                 f"one of the axes ({axes}), or {{{{ and }}}} for literal braces")
         if name not in values:
             out.append(field_text)
@@ -159,8 +161,8 @@ def fill(text: str, values: dict, where: str) -> str:
             out.append(string.Formatter().format_field(string.Formatter().convert_field(values[name], conversion),
                                                        spec))
         except (ValueError, TypeError) as exc:
-            raise ScenarioError(f"{where}: cannot format {field_text} in {text!r} with {name} = "
-                                f"{describe(values[name])}: {exc}") from None
+            raise ScenarioError(f"{where}: cannot format {shown} in {quoted} with {name} = "
+                                f"{describe(values[name])}: {str(exc)[:100]}") from None
     return "".join(out)
 
 

@@ -280,14 +280,17 @@ def _check_sweep(scenarios) -> str | None:
 
 def _read_metadata(path):
     from damadics_bench.dataset import read_metadata
+    from damadics_bench.dataset.parquet import fault_events
 
-    return read_metadata(path)
+    meta = read_metadata(path)
+    return meta, fault_events(meta, path)
 
 
-def _check_metadata(meta) -> str | None:
+def _check_metadata(loaded) -> str | None:
+    meta, events = loaded
     if not (isinstance(meta.get("scenario_id"), str) and isinstance(meta.get("scenario_sha256"), str)):
         return "scenario id or hash"
-    for ev in (meta.get("scenario") or {}).get("faults", []):
+    for ev in events:
         if not (_finite(ev["start_s"]) and _finite(ev["strength"]) and isinstance(ev["direction"], int)):
             return f"fault {ev}"
     return None
