@@ -6,6 +6,7 @@ here."""
 from __future__ import annotations
 
 import re
+import reprlib
 import types
 from typing import Annotated, Any, Union, get_args, get_origin
 
@@ -30,26 +31,59 @@ def number(x: float) -> str:
     """A number as people write it: 1725 rather than 1725.0."""
     if isinstance(x, float) and x.is_integer() and abs(x) < 1e15:
         return str(int(x))
+    if isinstance(x, int) and x.bit_length() > 128:
+        return f"an integer of {_digits(x)} digits"
     return repr(x)
 
 
+#: A bounded ``repr`` for messages: a few items per level, a few levels, so that quoting a value costs little however
+#: large it is (an expanded YAML alias can be millions of items).
+class _ShortRepr(reprlib.Repr):
+    def repr_int(self, x, level):  # repr() of an integer of thousands of digits is slow, or refused
+        return f"<{_digits(x)} digits>" if x.bit_length() > 128 else super().repr_int(x, level)
+
+
+def _digits(x: int) -> str:
+    return f"about {int(x.bit_length() * 0.30103) + 1}"  # log10(2) digits per bit
+
+
+_SHORT = _ShortRepr()
+_SHORT.maxlevel, _SHORT.maxdict, _SHORT.maxlist, _SHORT.maxtuple, _SHORT.maxset = 3, 4, 6, 6, 6
+_SHORT.maxstring = _SHORT.maxother = _SHORT.maxlong = 40
+#: Most characters a message quotes of a found value.
+MAX_QUOTE = 60
+#: Most problems a message lists, one per line (the rest are counted).
+MAX_LINES = 20
+
+
+def short_repr(value: Any, limit: int = MAX_QUOTE) -> str:
+    """``repr(value)``, abbreviated to at most ``limit`` characters at a cost independent of the value's size."""
+    text = _SHORT.repr(value)
+    return text if len(text) <= limit else text[: limit - 3] + "..."
+
+
 def describe(value: Any) -> str:
-    """Short description of a found value for an error message."""
+    """Short description of a found value for an error message (bounded in length and in the work it takes)."""
     if value is None:
         return "null"
     if isinstance(value, bool):
         return "true" if value else "false"
+    if isinstance(value, int) and not isinstance(value, bool) and value.bit_length() > 128:
+        return f"an integer of {_digits(value)} digits"
     if isinstance(value, (int, float)):
         return number(value)
     if isinstance(value, str):
         return f"the string {value!r}" if len(value) <= 40 else f"the string {value[:37] + '...'!r}"
     if isinstance(value, dict):
-        text = repr(value)
-        keys = ", ".join(k if _PLAIN_KEY.fullmatch(k) else repr(k)[:40] for k in map(str, value))
-        return f"the mapping {text}" if len(text) <= 50 else f"a mapping with keys {keys}"
+        text = _SHORT.repr(value)
+        if len(text) <= 50 and "..." not in text:
+            return f"the mapping {text}"
+        keys = ", ".join(k if _PLAIN_KEY.fullmatch(k) else short_repr(k, 20) for k in map(str, list(value)[:8]))
+        return f"a mapping with keys {keys}" + (f" and {len(value) - 8} more" if len(value) > 8 else "")
     if isinstance(value, (list, tuple)):
-        text = repr(list(value))
-        return f"the list {text}" if len(text) <= 50 else f"a list of {len(value)} items"
+        text = _SHORT.repr(list(value[:8]))
+        return f"the list {text}" if len(value) <= 8 and len(text) <= 50 and "..." not in text else \
+            f"a list of {len(value)} item{'s' * (len(value) != 1)}"
     return f"a {type(value).__name__}"
 
 
@@ -140,8 +174,12 @@ def _shown(loc: tuple) -> tuple:
 def _path(loc) -> str:
     text = ""
     for part in loc:
-        if not isinstance(part, int) and not _PLAIN_KEY.fullmatch(str(part)):
-            part = repr(str(part))[:40]  # a key with spaces, line breaks or nothing at all, quoted on one line
+        if not isinstance(part, int):
+            text_part = str(part)
+            if not _PLAIN_KEY.fullmatch(text_part):  # spaces, line breaks or nothing at all: quoted on one line
+                part = short_repr(text_part, 40)
+            elif len(text_part) > 40:  # a key of any length in a file
+                part = text_part[:37] + "..."
         text += f"[{part}]" if isinstance(part, int) else (f".{part}" if text else str(part))
     return text
 
@@ -156,7 +194,7 @@ def _message(err: dict, root: type[BaseModel]) -> tuple[tuple, str]:
         return loc, "is required"
     if kind == "extra_forbidden":
         allowed = _allowed_keys(root, loc[:-1])
-        hint = did_you_mean(loc[-1], allowed, quoted=True)
+        hint = did_you_mean(loc[-1], allowed, quoted=True) if len(str(loc[-1])) <= 40 else ""
         if hint:
             return loc, "unknown key" + hint
         return loc, "unknown key" + (f"; expected one of: {', '.join(allowed)}" if allowed else "")
@@ -181,7 +219,7 @@ def format_errors(exc: ValidationError, source: str, root: type[BaseModel], what
     first (a misspelt key often explains the other errors)."""
     errors = exc.errors(include_url=False)
     errors.sort(key=lambda e: e["type"] != "extra_forbidden")
-    lines = []
+    lines: list[str] = []
     for err in errors:
         loc, msg = _message(err, root)
         path = _path(_shown(loc))
@@ -189,4 +227,6 @@ def format_errors(exc: ValidationError, source: str, root: type[BaseModel], what
         line = f"{what} {source}: {path}{sep}{msg}" if path else f"{what} {source}: {msg}"
         if line not in lines:
             lines.append(line)
+    if len(lines) > MAX_LINES:
+        lines = lines[:MAX_LINES] + [f"{what} {source}: ... and {len(lines) - MAX_LINES} more problem(s)"]
     return "\n".join(lines)

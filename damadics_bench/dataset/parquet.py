@@ -1,7 +1,8 @@
 """Run files: one Parquet file per run with a fixed Arrow schema and the provenance in the file metadata.
 
 Files are written atomically (a temporary name in the same folder, then a rename), so a reader never sees a
-partial file. Any Parquet reader can open them: the provenance is plain JSON under the metadata key ``damadics``.
+partial file. Any Parquet reader can open them: the provenance is plain JSON under the metadata key ``damadics``,
+checked on reading against :class:`RunMetadata` (the fields the package reads back), so that a damaged file is one message.
 """
 
 from __future__ import annotations
@@ -9,12 +10,15 @@ from __future__ import annotations
 import json
 import os
 from pathlib import Path
+from typing import Any, Optional
 
 import pandas as pd
 import pyarrow as pa
 import pyarrow.parquet as pq
+from pydantic import BaseModel, ConfigDict, StrictBool, StrictInt, ValidationError
 
 from .._files import atomic_write
+from .._validation import Number, describe, format_errors
 from ..errors import DatasetError
 from ..signals import ALL_COLUMNS, COLUMN_UNITS, FAULT_ID
 
@@ -77,8 +81,55 @@ def write_run(result, path: str | os.PathLike, *, columns=None, metadata: dict |
     return write_table_atomic(pa.Table.from_arrays(arrays, schema=schema), path)
 
 
+class _Open(BaseModel):
+    model_config = ConfigDict(extra="allow", frozen=True)
+
+
+class FaultRecord(_Open):
+    fault: str
+    start_s: Number
+    strength: Number
+    development_s: Number
+    direction: StrictInt
+    stop_s: Optional[Number] = None
+
+
+class ScenarioRecord(_Open):
+    """The resolved scenario of a run file; its fault events are checked by the reader that uses them (scoring
+    checks the fault ids too, :func:`fault_events` the fields that ``show`` prints)."""
+
+    id: Optional[str] = None
+    faults: Optional[list[Any]] = None
+    benchmark: Optional[dict[str, Any]] = None
+
+
+class _Faults(BaseModel):
+    faults: list[FaultRecord]
+
+
+class _ScenarioFaults(BaseModel):
+    scenario: _Faults
+
+
+class RunMetadata(_Open):
+    """The provenance of a run file, as far as the package reads it back (``show``, ``evaluate``, resuming)."""
+
+    scenario_id: str
+    scenario_sha256: str
+    scenario: ScenarioRecord = None  # absent from a hidden run's file; never null
+    benchmark: Optional[dict[str, Any]] = None
+    seed: Optional[StrictInt] = None
+    model: Optional[str] = None
+    noise: Optional[StrictBool] = None
+    sample_time_s: Optional[Number] = None
+    kernel_revision: Optional[StrictInt] = None
+    hidden: Optional[StrictBool] = None
+    package_version: Optional[str] = None
+    integrator: Optional[dict[str, Any]] = None
+
+
 def read_metadata(path: str | os.PathLike) -> dict:
-    """The provenance stored in a run file."""
+    """The provenance stored in a run file, checked against :class:`RunMetadata`."""
     try:
         meta = pq.read_schema(path).metadata or {}
     except (OSError, pa.ArrowInvalid) as exc:
@@ -87,12 +138,30 @@ def read_metadata(path: str | os.PathLike) -> dict:
         raise DatasetError(f"{path}: not a damadics-bench run file (no '{METADATA_KEY.decode()}' metadata)")
     try:
         doc = json.loads(meta[METADATA_KEY])
-    except (ValueError, RecursionError):
-        raise DatasetError(f"{path}: its '{METADATA_KEY.decode()}' metadata is not readable as JSON") from None
+    except ValueError as exc:  # bad JSON, bad UTF-8, an integer of thousands of digits
+        raise DatasetError(f"run file {path}: its '{METADATA_KEY.decode()}' metadata is not JSON "
+                           f"({str(exc)[:200]})") from None
+    except RecursionError:
+        raise DatasetError(f"run file {path}: its '{METADATA_KEY.decode()}' metadata is nested too deeply") from None
     if not isinstance(doc, dict):
-        raise DatasetError(f"{path}: its '{METADATA_KEY.decode()}' metadata must be a mapping, got "
-                           f"{type(doc).__name__}")
+        raise DatasetError(f"run file {path}: its '{METADATA_KEY.decode()}' metadata must be a JSON object, got "
+                           f"{describe(doc)}")
+    try:
+        RunMetadata.model_validate(doc)
+    except ValidationError as exc:
+        raise DatasetError(format_errors(exc, f"{path} metadata", RunMetadata, what="run file")) from None
     return doc
+
+
+def fault_events(meta: dict, path: str | os.PathLike) -> list[dict]:
+    """The fault events of a run file's scenario (none for a hidden run), each with fault, start_s, strength,
+    development_s and direction checked; a malformed event is one message naming the file and the field."""
+    faults = (meta.get("scenario") or {}).get("faults") or []
+    try:
+        _ScenarioFaults.model_validate({"scenario": {"faults": faults}})
+    except ValidationError as exc:
+        raise DatasetError(format_errors(exc, f"{path} metadata", _ScenarioFaults, what="run file")) from None
+    return faults
 
 
 def read_run(path: str | os.PathLike) -> tuple[pd.DataFrame, dict]:
