@@ -85,7 +85,8 @@ def test_install_hint_keeps_its_extra(tmp_path, monkeypatch):
     assert res.exit_code == 1
     assert "pip install 'damadics-bench[plot]'" in res.output
     monkeypatch.setitem(sys.modules, "distributed", None)
-    suite = write(tmp_path, textwrap.dedent(GOOD).replace("duration_s: 20", "duration_s: 3"), name="short.yaml")
+    suite = write(tmp_path, textwrap.dedent(GOOD).replace("duration_s: 20", "duration_s: 12").replace("t_hor_s: 20",
+                                                                                          "t_hor_s: 12"), name="short.yaml")
     res = runner.invoke(app, ["generate", str(suite), "--out", str(tmp_path / "data"), "--executor", "dask",
                               "--scheduler", "tcp://127.0.0.1:1"])
     assert res.exit_code == 1
