@@ -20,6 +20,7 @@ averaged over a trailing ``smoothing_s``; a fault is detected when the
 probability of "no fault" falls below 1 - the threshold for ``debounce_s``, and the alarm holds ``hold_s``. The
 threshold is ``margin`` times the quantile ``1 - false_alarm_rate`` of the smoothed fault probability on the
 fault-free runs, and at least 0.5. The diagnosis indicated is the one whose faults' summed probability is highest.
+The ``score`` is the smoothed probability of a fault (0 before decisions start).
 
     damadics check baselines/learned_isolator.py       # needs scikit-learn: pip install -e ".[ml]"
 """
@@ -213,4 +214,5 @@ class LearnedIsolator(Detector):
         for i, name in enumerate(names):
             out[name] = detected & (best == i)
         out["DGN0"] = ~detected
+        out["score"] = np.where(ready, p_fault, 0.0)
         return pd.DataFrame(out, index=frame.index)

@@ -12,7 +12,8 @@ window of the same length ``reference_s`` earlier (the benchmark's inputs are st
 operation this stays at the noise). Each has its threshold: ``margin`` times the quantile
 ``1 - false_alarm_rate`` of its fault-free values (with each training run predicted from the others). A residual
 counts as beyond its threshold once it has stayed there for ``debounce_s``; a fault is detected while some residual
-is, and the alarm holds ``hold_s`` after.
+is, and the alarm holds ``hold_s`` after. The ``score`` is the largest of the residuals' magnitudes, each divided
+by its threshold (before the debounce).
 
 Isolation: over the trailing ``pattern_window_s``, each residual's symbol is ``+``, ``-``, ``+-`` (beyond its
 threshold upwards, downwards, both) or ``0``. The diagnosis indicated is the group of :data:`SIGNATURES` whose
@@ -182,6 +183,7 @@ class ModelResidual(Detector):
         raised = np.zeros(n, dtype=bool)
         for s in RESIDUALS:
             raised |= up[s] | down[s]
+        level = np.max([np.abs(res[s]) / self.threshold_[s] for s in RESIDUALS], axis=0)
         detected = _since(raised) <= round(self.hold_s / self.dt_)
         # each residual's symbol over the trailing pattern window
         w = round(self.pattern_window_s / self.dt_)
@@ -199,4 +201,5 @@ class ModelResidual(Detector):
         for i, name in enumerate(names):
             out[name] = detected & (best == i)
         out["DGN0"] = ~detected
+        out["score"] = level
         return pd.DataFrame(out, index=frame.index)

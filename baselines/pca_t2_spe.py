@@ -4,8 +4,9 @@ fit() standardises CV, P1, P2, T1, X and F over the fault-free runs, keeps the p
 ``variance`` of the variance, and sets the limits of T² (distance inside the model plane) and of the squared
 prediction error SPE (distance from the plane) at the ``quantile`` of their values on the training runs, times
 ``margin``. detect() computes both statistics sample by sample, optionally smooths them with a causal exponential
-filter of time constant ``smoothing_s``, and declares a fault when either exceeds its limit. Detection only: the
-method declares no diagnoses. numpy and scipy only.
+filter of time constant ``smoothing_s``, and declares a fault when either exceeds its limit. The ``score`` is the
+larger of the two statistics, each divided by its limit (above 1 exactly when a fault is declared). Detection only:
+the method declares no diagnoses. numpy and scipy only.
 
     damadics check baselines/pca_t2_spe.py
 """
@@ -94,4 +95,5 @@ class PcaT2Spe(Detector):
 
     def detect(self, frame):
         t2, spe = self._statistics(frame)
-        return pd.DataFrame({"detected": (t2 > self.t2_limit_) | (spe > self.spe_limit_)}, index=frame.index)
+        return pd.DataFrame({"detected": (t2 > self.t2_limit_) | (spe > self.spe_limit_),
+                             "score": np.maximum(t2 / self.t2_limit_, spe / self.spe_limit_)}, index=frame.index)

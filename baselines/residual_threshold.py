@@ -6,6 +6,7 @@ The positioner drives the stem position X to follow the controller output CV, so
 grow. The alarm rises when the residual, optionally averaged over a trailing window, has been above the threshold for
 ``debounce_s`` seconds in a row, and stays on for ``hold_s`` seconds after that last happened (a moving set point
 pushes the residual over the threshold only in part of each cycle). Everything uses past and present samples only.
+The ``score`` is the (smoothed) residual itself, for the threshold-free scores.
 
     damadics check baselines/residual_threshold.py
     damadics evaluate baselines/residual_threshold.py --data DIR --train NOMINAL_DIR --out results/
@@ -76,7 +77,8 @@ class ResidualThreshold(Detector):
         return residual.to_numpy()
 
     def detect(self, frame):
-        above = self._residual(frame) > self.threshold_
+        residual = self._residual(frame)
+        above = residual > self.threshold_
         index = np.arange(above.size)
         # Length of the current run of consecutive samples above the threshold, at every sample.
         streak = index - np.maximum.accumulate(np.where(~above, index, -1))
@@ -84,4 +86,5 @@ class ResidualThreshold(Detector):
         # Samples since the debounced condition last held (a large number before it ever did).
         since = index - np.maximum.accumulate(np.where(raised, index, -(10**12)))
         detected = since <= round(self.hold_s / self.dt_)
-        return pd.DataFrame({"detected": detected, "DGN1": detected, "DGN0": ~detected}, index=frame.index)
+        return pd.DataFrame({"detected": detected, "DGN1": detected, "DGN0": ~detected, "score": residual},
+                            index=frame.index)

@@ -6,19 +6,22 @@
 ...         return frame[[]].assign(detected=True)
 
 ``find_detector(path_or_name)`` locates a user's detector; ``check_detector(detector)`` runs the contract checks
-(the ``damadics check`` command); ``decisions(out, frame, declared)`` validates one ``detect()`` output.
+(the ``damadics check`` command); ``decisions(out, frame, declared)`` validates one ``detect()`` output
+(``outputs`` also returns its optional ``score``). ``adapters.from_estimator`` makes a detector of a scikit-learn
+or PyOD estimator.
 """
 
-from .base import DETECTED, FAULT_FREE, Detector, declared_names, isolates
+from .base import DETECTED, FAULT_FREE, SCORE, Detector, declared_names, isolates
 from .check import CHECKS, CheckResult, check_detector
 from .discover import ENTRY_POINT_GROUP, DetectorSource, find_detector, registered_detectors
-from .output import decisions
+from .output import decisions, outputs
 
 __all__ = [
     "CHECKS",
     "DETECTED",
     "ENTRY_POINT_GROUP",
     "FAULT_FREE",
+    "SCORE",
     "CheckResult",
     "Detector",
     "DetectorSource",
@@ -27,5 +30,6 @@ __all__ = [
     "decisions",
     "find_detector",
     "isolates",
+    "outputs",
     "registered_detectors",
 ]

@@ -7,6 +7,9 @@ A detector is a class with
 * ``fit(runs)``: learns from a list of fault-free runs (pandas DataFrames) and returns ``self``;
 * ``detect(frame)``: takes one run and returns a DataFrame on the same index with a boolean column ``detected``
   (the detection decision DD) and, for a method that isolates, one boolean column per declared elementary diagnosis.
+  It may also return a float column ``score`` (:data:`SCORE`): finite at every sample, higher meaning more likely
+  faulty, and causal like the decisions. The evaluation then scores it threshold-free as well (ROC-AUC, PR-AUC, the
+  range-aware PR-AUC and the first alarm at stated false-alarm rates), apart from the threshold the decisions use.
 
 The elementary diagnoses are declared once, on the class, as :attr:`Detector.diagnoses`: a mapping from a
 diagnosis name to the set of fault ids ("f1".."f19") the method cannot tell apart. Faults the method cannot detect
@@ -31,6 +34,8 @@ from ..faults.catalogue import FAULT_FREE_DIAGNOSIS
 FAULT_FREE = FAULT_FREE_DIAGNOSIS
 #: Name of the detection-decision column in a detector's output.
 DETECTED = "detected"
+#: Name of the optional score column in a detector's output (float, finite, higher = more likely faulty).
+SCORE = "score"
 
 
 class Detector:
@@ -103,7 +108,8 @@ class Detector:
         return self
 
     def detect(self, frame: pd.DataFrame) -> pd.DataFrame:
-        """Per-sample decisions for one run: ``detected`` and, optionally, one column per declared diagnosis."""
+        """Per-sample decisions for one run: ``detected``, optionally one column per declared diagnosis, and
+        optionally a float ``score`` (higher = more likely faulty)."""
         raise NotImplementedError(f"{type(self).__name__} must implement detect(frame)")
 
 

@@ -17,8 +17,8 @@ import pandas as pd
 
 from ..errors import DetectorError, ScoreError
 from ..signals import ALL_COLUMNS, DETECTOR_COLUMNS, TIME, TRUTH_PREFIX
-from .base import DETECTED, Detector, declared_names
-from .output import check_columns, check_shape, check_types, check_values, decisions
+from .base import DETECTED, SCORE, Detector, declared_names
+from .output import check_columns, check_score, check_shape, check_types, check_values, decisions
 
 #: Fixed fractions of the probe run at which the causality check cuts it, besides the cuts after decision changes.
 CUT_FRACTIONS = (0.25, 0.5, 0.75)
@@ -140,7 +140,7 @@ def check_diagnoses_valid(ctx: Context) -> None:
 
     diagnoses = type(ctx.detector).diagnoses or {}
     for name in diagnoses:
-        if not isinstance(name, str) or not name or name == DETECTED or name == TIME:
+        if not isinstance(name, str) or not name or name in (DETECTED, SCORE, TIME):
             raise CheckFailed(f"diagnosis name {name!r} is not usable as a column name")
     try:
         elementary_partition(diagnoses)
@@ -299,6 +299,55 @@ def check_picklable(ctx: Context) -> None:
         raise CheckFailed(f"the unpickled detector decides differently: {where}")
 
 
+#: Relative tolerance between a score on the whole probe run and on a cut one: summation order inside BLAS kernels
+#: may change with the number of rows and move the last bits (about 1e-16 relative); reading ahead moves a score by
+#: far more than 1e-9.
+SCORE_RTOL = 1e-9
+
+
+def check_score_values(ctx: Context) -> None:
+    """The optional 'score' column is a float, finite at every sample (on the input's index, as every column)."""
+    out = ctx.output()
+    if not isinstance(out, pd.DataFrame):
+        raise Skipped("the output is not a DataFrame")
+    _as_check(check_score, out)
+
+
+def check_score_causal(ctx: Context) -> None:
+    """The score up to time t does not change when the data after t is cut off (a quarter, half and three quarters
+    into the probe run, and just after the first alarm)."""
+    out = ctx.output()
+    if not isinstance(out, pd.DataFrame) or SCORE not in out.columns:
+        return
+    full_decisions = ctx.valid_output()
+    try:
+        full = check_score(out)
+    except DetectorError as exc:
+        raise Skipped(f"the score is invalid ({exc})") from None
+    fitted = ctx.fitted()
+    t = ctx.probe[TIME].to_numpy()
+    n = len(ctx.probe)
+    cuts = {int(n * f) for f in CUT_FRACTIONS}
+    rises = np.flatnonzero(full_decisions[DETECTED][1:] & ~full_decisions[DETECTED][:-1]) + 1
+    cuts.update(int(k) + 1 for k in rises[:1])
+    for k in sorted(c for c in cuts if 2 <= c < n):
+        part = ctx.probe.iloc[:k].copy()
+        try:
+            got = check_score(fitted.detect(part))
+        except Exception as exc:  # noqa: BLE001 - user code
+            raise CheckFailed(f"detect() on the run cut after t = {t[k - 1]:g} s fails: {_describe(exc)}") from None
+        if got is None:
+            raise CheckFailed(f"detect() returns no {SCORE!r} on the run cut after t = {t[k - 1]:g} s")
+        scale = float(np.max(np.abs(full[:k]))) if k else 0.0
+        diff = np.flatnonzero(np.abs(got - full[:k]) > SCORE_RTOL * max(scale, np.finfo(float).tiny))
+        if diff.size:
+            j = int(diff[0])
+            raise CheckFailed(
+                f"looks ahead: {SCORE!r} at t = {t[j]:g} s is {full[j]:.9g} on the whole run but {got[j]:.9g} when "
+                f"the data after t = {t[k - 1]:g} s is removed"
+            )
+
+
 def _as_check(fn, *args) -> None:
     try:
         fn(*args)
@@ -320,6 +369,8 @@ CHECKS: tuple[Callable[[Context], None], ...] = (
     check_deterministic,
     check_causal,
     check_picklable,
+    check_score_values,
+    check_score_causal,
 )
 
 

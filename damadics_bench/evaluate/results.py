@@ -3,9 +3,11 @@
 ``results.json`` (schema :data:`RESULTS_SCHEMA`) holds the detector (name, source, parameters, diagnoses), the
 dataset (path, SHA-256 of its ``index.json``, hidden flag, key hash), the training set, the scoring mode, the
 settings, the package version, ``runs`` (one record per run: ids, fault, mode, status, error, every index by name,
-event metrics, declared diagnosis, clean-mode reasons) and ``summary``. NaN and infinite values are written as
-null. ``results.csv`` and ``results.md`` hold the same runs as a flat table; ``decisions.parquet`` the per-sample
-decisions (run_id, t_s, detected, one column per diagnosis) of every run that finished.
+event metrics, declared diagnosis, clean-mode reasons, and the threshold-free scores of a detector that returns a
+``score``) and ``summary`` (its ``threshold_free`` part: see :mod:`damadics_bench.evaluate.scoring`). NaN and
+infinite values are written as null. ``results.csv`` and ``results.md`` hold the same runs as a flat table;
+``decisions.parquet`` the per-sample decisions (run_id, t_s, detected, one column per diagnosis, and ``score`` when
+the detector returns one) of every run that finished.
 """
 
 from __future__ import annotations

@@ -16,14 +16,14 @@ import pandas as pd
 
 from .. import __version__
 from .._text import jsonable
-from ..detect.base import DETECTED, FAULT_FREE, Detector, declared_names, isolates
+from ..detect.base import DETECTED, FAULT_FREE, SCORE, Detector, declared_names, isolates
 from ..detect.discover import DetectorSource
 from ..errors import DamadicsError, DetectorError
 from .data import Dataset, read_scoring_inputs
 from .defaults import DEFAULT_FIT_TIMEOUT_S, DEFAULT_TIMEOUT_S
 from .harness import ERROR, OK, JobResult, run_jobs
 from .results import Results, summarize
-from .scoring import EVENT_FIELDS, MODES, index_names, score_run
+from .scoring import EVENT_FIELDS, MODES, index_names, labelled, score_run, threshold_free_suite
 from .worker import detect_job, fit_job
 
 
@@ -66,12 +66,15 @@ def evaluate_detector(
                         preload=preload)
     timing = {"fit_s": round(t1 - t0, 3), "runs_s": round(time.perf_counter() - t1, 3)}
     diagnoses = {k: set(v) for k, v in (type(detector).diagnoses or {}).items()}
-    runs, frames = [], []
+    runs, frames, ranked = [], [], []
     for run, outcome in zip(data.runs, outcomes):
         record, decided = _score(run, outcome, diagnoses, mode)
         runs.append(record)
         if decided is not None:
             frames.append(_decision_frame(run.run_id, decided["t_s"], decided["columns"], declared_names(detector)))
+            if record["scored"] and SCORE in decided["columns"]:
+                ranked.append((record, labelled(decided["t_s"], decided["columns"][SCORE], run.truth)))
+    threshold_free = threshold_free_suite(runs, ranked)
     params = detector.get_params()
     return Results(
         detector={"name": type(detector).__name__, "source": source.label, "parameters": jsonable(params),
@@ -82,7 +85,7 @@ def evaluate_detector(
         settings={"jobs": jobs, "timeout_s": timeout_s, "fit_timeout_s": fit_timeout_s, "memory_mb": memory_mb},
         package_version=__version__,
         runs=runs,
-        summary=summarize(runs, isolating=isolates(detector)),
+        summary={**summarize(runs, isolating=isolates(detector)), "threshold_free": threshold_free},
         decisions=pd.concat(frames, ignore_index=True) if frames else None,
         timing=timing,
     )
@@ -141,4 +144,6 @@ def _decision_frame(run_id: str, t: np.ndarray, columns: dict, declared: tuple[s
     data = {"run_id": pd.Series([run_id] * t.size, dtype="string"), "t_s": t, DETECTED: columns[DETECTED]}
     for name in declared:
         data[name] = columns.get(name, ~columns[DETECTED] if name == FAULT_FREE else np.zeros(t.size, bool))
+    if SCORE in columns:
+        data[SCORE] = columns[SCORE]
     return pd.DataFrame(data)

@@ -9,6 +9,16 @@ Isolation inputs: a method that declares diagnoses is scored through
 :func:`~damadics_bench.score.derive_isolation_signals`; when it does not report the fault-free diagnosis DGN0
 itself, DGN0 is taken as indicated whenever ``detected`` is low. A detection-only method indicates no fault
 (PID and CID zero, an empty fault vector) and the fault-free diagnosis whenever ``detected`` is low.
+
+Threshold-free scores, for a detector that also returns a ``score`` (see :mod:`damadics_bench.score.ranking`): the
+samples ranked are those of the zone; a sample is *faulty* while a fault episode is active (nominal start to nominal
+stop) and *fault-free* otherwise. Per run: ROC-AUC and PR-AUC over the samples (scikit-learn) and the range-aware
+PR-AUC of TimeEval, each NaN for a run without both kinds of sample (a fault-free run). Per suite: the same
+ROC-AUC and PR-AUC over all the suite's zone samples pooled (one threshold for every run), the means of the
+per-run values over the runs with a fault, and, at each rate of :data:`FALSE_ALARM_RATES_PER_H`, the lowest
+threshold at which the suite's fault-free samples give at most that many false alarms per hour, and at that
+threshold the delay from each fault's onset to the first sample whose score is above it (a field per rate in each
+run record, :func:`delay_field`).
 """
 
 from __future__ import annotations
@@ -18,7 +28,8 @@ from collections.abc import Mapping
 
 import numpy as np
 
-from ..detect.base import DETECTED, FAULT_FREE
+from ..detect.base import DETECTED, FAULT_FREE, SCORE
+from ..errors import ScoreError
 from ..faults import N_FAULTS
 from ..score import (
     INDEX_NAMES,
@@ -27,15 +38,31 @@ from ..score import (
     declared_diagnosis,
     derive_isolation_signals,
     event_metrics,
+    false_alarm_threshold,
+    first_alarm_delay,
     is_isolated,
+    label_run,
     picalc_indexes,
+    point_aucs,
     primary_diagnosis,
+    range_pr_auc,
 )
 from .data import Truth
 
 MODES = ("clean", "picalc")
 EVENT_FIELDS = ("episodes", "episodes_detected", "first_alarm_delay_s", "false_alarm_episodes",
                 "false_alarms_per_hour", "false_alarm_fraction")
+#: False-alarm rates [1/h of fault-free zone time] at which the first-alarm delay of a score is reported.
+FALSE_ALARM_RATES_PER_H = (1.0, 0.1)
+
+
+def delay_field(rate_per_h: float) -> str:
+    """Name of a run's first-alarm delay [s] at a false-alarm rate, e.g. ``delay_s_at_1_fa_per_h``."""
+    return f"delay_s_at_{rate_per_h:g}_fa_per_h"
+
+
+#: Per-run fields of the threshold-free scores (None for a detector without a score).
+SCORE_FIELDS = ("roc_auc", "pr_auc", "range_pr_auc") + tuple(delay_field(r) for r in FALSE_ALARM_RATES_PER_H)
 
 
 def index_names(mode: str) -> tuple[str, ...]:
@@ -62,7 +89,7 @@ def score_run(t: np.ndarray, fault_strength: np.ndarray, decided: Mapping[str, n
     first = truth.faults[0] if truth.faults else None
     indicated = None
     if any(name != FAULT_FREE for name in diagnoses):
-        indicated = {name: np.asarray(v, dtype=bool) for name, v in decided.items() if name != DETECTED}
+        indicated = {name: np.asarray(v, dtype=bool) for name, v in decided.items() if name not in (DETECTED, SCORE)}
         indicated.setdefault(FAULT_FREE, ~dd)
         sig = derive_isolation_signals(diagnoses, indicated, truth.fault)
         pid, cid, ffid, fv = sig.pid, sig.cid, sig.ffid, sig.fault_vector
@@ -84,10 +111,13 @@ def score_run(t: np.ndarray, fault_strength: np.ndarray, decided: Mapping[str, n
     record["diagnosis"], record["diagnosis_size"] = primary_diagnosis(diagnoses, truth.fault)
     record["isolated"] = is_isolated(record)
     record["t_on_s"], record["t_hor_s"] = t_on, t_hor
+    if SCORE in decided:
+        record.update(_ranked(labelled(t, decided[SCORE], truth), record["reasons"], mode))
     return record
 
 
-def _events(t, dd, truth: Truth, t_on: float, t_hor: float) -> dict:
+def _episodes(truth: Truth, t_on: float, t_hor: float) -> list[tuple[float, float | None]]:
+    """The fault episodes that start inside the zone, overlapping ones merged into one."""
     episodes: list[list] = []
     for ev in truth.faults:
         start, stop = ev.start_s, ev.stop_s
@@ -98,7 +128,77 @@ def _events(t, dd, truth: Truth, t_on: float, t_hor: float) -> dict:
             prev[1] = None if prev[1] is None or stop is None else max(prev[1], stop)
         else:
             episodes.append([start, stop])
-    m = event_metrics(t, dd, faults=[tuple(e) for e in episodes], t_on_s=t_on, t_hor_s=t_hor)
+    return [tuple(e) for e in episodes]
+
+
+def labelled(t: np.ndarray, score: np.ndarray, truth: Truth):
+    """The zone's samples of a run with their fault labels, for the threshold-free scores."""
+    t_on, t_hor = zone(t, truth)
+    return label_run(t, score, faults=_episodes(truth, t_on, t_hor), t_on_s=t_on, t_hor_s=t_hor)
+
+
+def _ranked(run, reasons: dict, mode: str) -> dict:
+    why = None
+    try:
+        roc, pr = point_aucs(run.faulty, run.score)
+    except ScoreError:  # scikit-learn missing: the other scores stand, and the summary says what to install
+        roc, pr, why = math.nan, math.nan, "no_scikit_learn"
+    out = {"roc_auc": roc, "pr_auc": pr, "range_pr_auc": range_pr_auc(run.faulty, run.score)}
+    if not run.faulty.any() or run.faulty.all():
+        why = "no_fault" if not run.faulty.any() else "no_fault_free_samples"
+    if why and mode == "clean":
+        names = ("roc_auc", "pr_auc") if why == "no_scikit_learn" else ("roc_auc", "pr_auc", "range_pr_auc")
+        reasons.update({name: why for name in names})
+    return out
+
+
+def threshold_free_suite(records: list[dict], scored: list[tuple[dict, object]]) -> dict | None:
+    """Suite-level threshold-free scores; fills the per-run delay fields of the records in ``scored``.
+
+    ``records`` are all the run records (each gets every field of :data:`SCORE_FIELDS`, None where there is no
+    score); ``scored`` pairs the record of each scored run that returned a score with its :func:`labelled`
+    samples. None when no run has a score.
+    """
+    for record in records:
+        for name in SCORE_FIELDS:
+            record.setdefault(name, None)
+    if not scored:
+        return None
+    runs = [run for _, run in scored]
+    faulty = [(rec, run) for rec, run in scored if run.episodes]
+    summary: dict = {"runs": len(scored), "faulty_runs": len(faulty)}
+    try:
+        pooled = point_aucs(np.concatenate([r.faulty for r in runs]), np.concatenate([r.score for r in runs]))
+    except ScoreError as exc:
+        summary["error"] = str(exc)
+        pooled = (math.nan, math.nan)
+    summary["roc_auc_pooled"], summary["pr_auc_pooled"] = pooled
+    for name in ("roc_auc", "pr_auc", "range_pr_auc"):
+        values = [rec[name] for rec, _ in faulty if _finite(rec.get(name))]
+        summary[f"{name}_mean"] = float(np.mean(values)) if values else math.nan
+        summary[f"{name}_runs"] = len(values)
+    rates = []
+    for rate in FALSE_ALARM_RATES_PER_H:
+        found = false_alarm_threshold(runs, rate)
+        delays = []
+        for rec, run in faulty:
+            rec[delay_field(rate)] = first_alarm_delay(run, found["threshold"])
+            delays.append(rec[delay_field(rate)])
+        detected = [d for d in delays if not math.isnan(d)]
+        rates.append({"rate_per_h": rate, **found, "detected": len(detected), "faulty_runs": len(faulty),
+                      "median_delay_s": float(np.median(detected)) if detected else math.nan})
+    summary["fault_free_h"] = rates[0]["fault_free_h"] if rates else 0.0
+    summary["at_false_alarm_rate"] = rates
+    return summary
+
+
+def _finite(x) -> bool:
+    return isinstance(x, (int, float)) and math.isfinite(x)
+
+
+def _events(t, dd, truth: Truth, t_on: float, t_hor: float) -> dict:
+    episodes = _episodes(truth, t_on, t_hor)
+    m = event_metrics(t, dd, faults=episodes, t_on_s=t_on, t_hor_s=t_hor)
     eps = m["episodes"]
     return {
         "episodes": len(eps),

@@ -6,6 +6,7 @@ import math
 
 from .._text import markdown_table
 from ..faults import FAULTS
+from .scoring import FALSE_ALARM_RATES_PER_H, delay_field
 
 NONE = "–"
 _FAULT_ORDER = {f.id: f.number for f in FAULTS}
@@ -28,22 +29,32 @@ def fmt_rate(x) -> str:
     return f"{x:.3f}"
 
 
-def table_columns(isolating: bool) -> list[str]:
+def has_score(results) -> bool:
+    """Whether the detector returned a ``score``, so that the results hold threshold-free scores."""
+    return bool((results.summary or {}).get("threshold_free"))
+
+
+def table_columns(isolating: bool, scored: bool = False) -> list[str]:
     """Column titles of the run table: times in s (delay: first alarm after the fault start), FA/h: false alarms
     per hour of fault-free benchmark time; for an isolating detector, ``isolated`` shows the size of the diagnosis
-    that isolated the fault (faults it names), a dash when the run is not isolated."""
+    that isolated the fault (faults it names), a dash when the run is not isolated. For a detector with a score,
+    ROC-AUC and PR-AUC of the run's samples and the first alarm of the score at the suite's threshold for
+    1 false alarm per hour (``delay@1FA/h``)."""
     cols = ["run", "fault", "mode", "status", "t_dt", "delay"]
     if isolating:
         cols += ["t_it", "r_ti"]
     cols += ["r_fd", "r_td", "FA/h"]
     if isolating:
         cols += ["isolated", "declared"]
+    if scored:
+        cols += ["ROC-AUC", "PR-AUC", f"delay@{FALSE_ALARM_RATES_PER_H[0]:g}FA/h"]
     return cols + ["note"]
 
 
 def table_rows(results, *, note_width: int = 60) -> list[list[str]]:
     """One list of cell strings per run, matching :func:`table_columns`."""
     isolating = bool(results.detector.get("isolates"))
+    scored = has_score(results)
     rows = []
     for r in results.runs:
         row = [r["run_id"], r["fault"] or "none", r["mode"] or NONE, r["status"], fmt_time(r.get("t_dt")),
@@ -54,6 +65,9 @@ def table_rows(results, *, note_width: int = 60) -> list[list[str]]:
         if isolating:
             row += [f"{r.get('diagnosis')} ({r.get('diagnosis_size')})" if r.get("isolated") else NONE,
                     r.get("declared") or NONE]
+        if scored:
+            row += [fmt_rate(r.get("roc_auc")), fmt_rate(r.get("pr_auc")),
+                    fmt_time(r.get(delay_field(FALSE_ALARM_RATES_PER_H[0])))]
         row.append(_note(r)[:note_width])
         rows.append(row)
     return rows
@@ -96,6 +110,31 @@ def summary_lines(results) -> list[str]:
             f"{k} {fmt_time(v)}" + (" s" if fmt_time(v) != NONE else "") for k, v in medians.items()))
     if s.get("mean_false_alarm_fraction") is not None:
         lines.append(f"mean false-alarm fraction of the fault-free runs: {s['mean_false_alarm_fraction']:.4f}")
+    return lines + threshold_free_lines(s.get("threshold_free"))
+
+
+def _general(x) -> str:
+    return NONE if x is None or (isinstance(x, float) and math.isnan(x)) else f"{x:.4g}"
+
+
+def threshold_free_lines(tf: dict | None) -> list[str]:
+    """The threshold-free scores of a suite in a few lines (none for a detector without a score)."""
+    if not tf:
+        return []
+    lines = [
+        f"score, threshold-free over the {tf['faulty_runs']} runs with a fault: ROC-AUC {fmt_rate(tf['roc_auc_mean'])}, "
+        f"PR-AUC {fmt_rate(tf['pr_auc_mean'])}, range PR-AUC {fmt_rate(tf['range_pr_auc_mean'])} (means over the "
+        f"runs); all {tf['runs']} runs pooled: ROC-AUC {fmt_rate(tf['roc_auc_pooled'])}, PR-AUC "
+        f"{fmt_rate(tf['pr_auc_pooled'])}",
+    ]
+    for at in tf.get("at_false_alarm_rate") or []:
+        median = fmt_time(at["median_delay_s"])
+        lines.append(
+            f"score at {at['rate_per_h']:g} false alarm(s) per hour of the {at['fault_free_h']:.2f} fault-free hours "
+            f"(threshold {_general(at.get('threshold'))}, {at.get('false_alarms')} false alarm(s)): first alarm in "
+            f"{at['detected']}/{at['faulty_runs']} runs, median delay {median}" + (" s" if median != NONE else ""))
+    if tf.get("error"):
+        lines.append(f"note: {tf['error']}")
     return lines
 
 

@@ -17,7 +17,7 @@ import pyarrow.parquet as pq
 
 from ..detect.base import declared_names
 from ..detect.discover import DetectorSource
-from ..detect.output import decisions
+from ..detect.output import outputs
 from ..errors import DetectorError
 from ..signals import DETECTOR_COLUMNS
 
@@ -36,7 +36,8 @@ def fit_job(source: DetectorSource, train_paths: list[str]) -> bytes:
 
 
 def detect_job(source: DetectorSource, fitted: bytes, path: str) -> dict:
-    """Run the fitted detector on one run file; the checked decisions as boolean arrays.
+    """Run the fitted detector on one run file; the checked decisions as boolean arrays (and its score as a float64
+    array, when it returns one).
 
     The worker runs OpenMP and BLAS code (scikit-learn's, for one) on one thread unless OMP_NUM_THREADS says
     otherwise: the harness already runs ``--jobs`` workers side by side, and more threads than cores slow every one
@@ -47,7 +48,7 @@ def detect_job(source: DetectorSource, fitted: bytes, path: str) -> dict:
     frame = _frame(path)
     with _one_thread():
         out = detector.detect(frame.copy())
-    return decisions(out, frame, declared_names(detector))
+    return outputs(out, frame, declared_names(detector))
 
 
 def _one_thread():

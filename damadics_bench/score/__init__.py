@@ -6,6 +6,9 @@ Pure functions over numpy arrays and lists of per-run records; no I/O and no pri
 * :func:`clean_indexes` -- the same rules with nominal fault times, NaN plus a reason, |fs| and the moments;
 * :func:`derive_isolation_signals` -- PID, CID, FFID and the fault vector from indicated elementary diagnoses;
 * :func:`event_metrics` -- per-episode detection and first-alarm delay, false-alarm episodes per hour;
+* :func:`label_run`, :func:`point_aucs`, :func:`range_pr_auc`, :func:`false_alarm_threshold`,
+  :func:`first_alarm_delay` -- threshold-free scores of a per-sample score (ROC/PR-AUC, range PR-AUC, first alarm
+  at a stated false-alarm rate);
 * :func:`confusion_table`, :func:`suite_summary`, :func:`seed_spread` -- tables over many runs.
 """
 
@@ -18,6 +21,15 @@ from .isolation import (
     elementary_partition,
     primary_diagnosis,
 )
+from .ranking import (
+    Labelled,
+    false_alarm_threshold,
+    first_alarm_delay,
+    label_run,
+    point_aucs,
+    range_pr_auc,
+    range_precision_recall,
+)
 from .picalc import INDEX_NAMES, dacc_trace, picalc_indexes
 from .summary import STEP1_MODES, confusion_table, is_determined, is_isolated, seed_spread, suite_summary
 
@@ -28,6 +40,7 @@ __all__ = [
     "STEP1_MODES",
     "CleanIndexes",
     "IsolationSignals",
+    "Labelled",
     "clean_indexes",
     "confusion_table",
     "dacc_trace",
@@ -36,6 +49,12 @@ __all__ = [
     "elementary_partition",
     "primary_diagnosis",
     "event_metrics",
+    "false_alarm_threshold",
+    "first_alarm_delay",
+    "label_run",
+    "point_aucs",
+    "range_pr_auc",
+    "range_precision_recall",
     "is_determined",
     "is_isolated",
     "picalc_indexes",

@@ -35,6 +35,8 @@ REASONS = {
     "masked_no_detection": "voided because detection failed (t_dt undefined)",
     "masked_no_isolation": "voided because isolation failed (t_it undefined)",
     "nothing_indicated": "no fault and no fault-free diagnosis is indicated at the last sample (L = 0)",
+    "no_fault_free_samples": "the benchmark zone holds no fault-free sample for a score to be ranked against",
+    "no_scikit_learn": "ROC-AUC and PR-AUC need scikit-learn, which is not installed (pip install -e '.[ml]')",
 }
 
 

@@ -45,15 +45,12 @@ def event_metrics(
     t, dt = check_time(time_s)
     alarm = check_series("dd", dd, t.size) >= 0.5
     in_bz = check_zone(t, dt, t_on_s, t_hor_s)
-    episodes = _check_episodes(faults, t_on_s, t_hor_s)
+    episodes = check_episodes(faults, t_on_s, t_hor_s)
 
-    in_fault = np.zeros(t.size, dtype=bool)
+    in_fault = episode_mask(t, dt, episodes)
     results = []
     for start, stop in episodes:
-        during = at_or_after(t, start, dt)
-        if stop is not None:
-            during &= ~at_or_after(t, stop, dt)
-        in_fault |= during
+        during = episode_mask(t, dt, [(start, stop)])
         hits = np.flatnonzero(alarm & during & in_bz)
         detected = hits.size > 0
         results.append({
@@ -78,7 +75,20 @@ def event_metrics(
     }
 
 
-def _check_episodes(faults, t_on_s, t_hor_s) -> list[tuple[float, float | None]]:
+def episode_mask(t: np.ndarray, dt: float, episodes) -> np.ndarray:
+    """True at the samples inside any of the fault ``episodes`` [start, stop) (to the end when stop is None)."""
+    mask = np.zeros(t.size, dtype=bool)
+    for start, stop in episodes:
+        during = at_or_after(t, start, dt)
+        if stop is not None:
+            during &= ~at_or_after(t, stop, dt)
+        mask |= during
+    return mask
+
+
+def check_episodes(faults, t_on_s, t_hor_s) -> list[tuple[float, float | None]]:
+    """The fault episodes as (start, stop or None) floats; ScoreError unless each starts inside the zone, stops after
+    it starts, and they are in time order without overlapping."""
     out = []
     for i, episode in enumerate(faults):
         try:

@@ -86,8 +86,8 @@ def test_a_record_equals_the_scorer_applied_to_the_written_decisions(residual):
 def test_decisions_parquet_has_one_row_per_sample_and_a_column_per_diagnosis(residual):
     _, out = residual
     dec = pd.read_parquet(out / "decisions.parquet")
-    assert list(dec.columns) == ["run_id", "t_s", "detected", "DGN1", "DGN0"]
-    assert len(dec) == 6 * 1200 and dec["detected"].dtype == bool
+    assert list(dec.columns) == ["run_id", "t_s", "detected", "DGN1", "DGN0", "score"]
+    assert len(dec) == 6 * 1200 and dec["detected"].dtype == bool and dec["score"].dtype == np.float64
     assert (dec["DGN0"] == ~dec["detected"]).all()
 
 
