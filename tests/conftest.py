@@ -32,3 +32,15 @@ def shared_data(name: str) -> Path:
             pytest.fail(msg)
         pytest.skip(msg)
     return path
+
+
+def optional_module(name: str, extra: str = "ml"):
+    """Import an optional dependency (scikit-learn, PyOD, ...); skip (locally) or fail (CI) when it is missing."""
+    if os.environ.get("CI", "").lower() in ("1", "true", "yes"):
+        import importlib
+
+        try:
+            return importlib.import_module(name)
+        except ImportError as exc:
+            pytest.fail(f"{name} is missing in CI, where the [{extra}] extra is installed: {exc}")
+    return pytest.importorskip(name, reason=f"needs {name} (pip install -e '.[{extra}]')")
