@@ -4,7 +4,8 @@ Generates (or resumes) Step I with noise seeds 1, 2 and 3 (132 runs), the nomina
 isolator's training sweep; evaluates every baseline with ``damadics evaluate``; and writes the table between the
 ``<!-- baselines:start -->`` and ``<!-- baselines:end -->`` markers of README.md. A scenario counts as detected
 (isolated) when it is in all three seeds; a figure with a range gives the median over the scenarios and, in
-brackets, the lowest and highest of the three seeds taken alone.
+brackets, the lowest and highest of the three seeds taken alone. ROC-AUC and PR-AUC of the baselines' scores are
+the means over the 132 runs and, in brackets, over all their samples pooled; the range PR-AUC is a mean over the runs.
 
 It also lists, from ``docs/detectability/detectability.json`` (``damadics detectability --out
 docs/detectability``), every scenario a baseline misses with what the twin runs say of it, and any scenario a
@@ -37,7 +38,7 @@ BASELINES = {
 }
 #: The published breadth reference (benchmark-spec §3, paper 2): a dynamic GMDH residual detector.
 PUBLISHED = ("| Dynamic GMDH, Mrugalski et al. 2003 (published, one run each) | 31/44 | none | – | – | – | – | – | – "
-             "| – |")
+             "| – | – | – | – |")
 
 
 def damadics(*args: str) -> None:
@@ -63,6 +64,15 @@ def _records(runs) -> list[dict]:
     return [{"scenario": r["scenario_id"], "fault": r["fault"], "mode": r["mode"], "seed": r["seed"],
              **{k: r.get(k) for k in ("t_dt", "t_it", "r_ti", "r_fd", "r_td", "first_alarm_delay_s", "diagnosis",
                                      "diagnosis_size")}} for r in runs if r.get("scored")]
+
+
+def _threshold_free(tf: dict | None) -> list[str]:
+    """ROC-AUC and PR-AUC as "mean over the runs (all samples pooled)", and the mean range PR-AUC."""
+    if not tf:
+        return ["–"] * 3
+    return [f"{_fmt(tf['roc_auc_mean'], '.3f')} ({_fmt(tf['roc_auc_pooled'], '.3f')})",
+            f"{_fmt(tf['pr_auc_mean'], '.3f')} ({_fmt(tf['pr_auc_pooled'], '.3f')})",
+            _fmt(tf["range_pr_auc_mean"], ".3f")]
 
 
 def row(title: str, doc: dict) -> tuple[str, dict]:
@@ -92,6 +102,7 @@ def row(title: str, doc: dict) -> tuple[str, dict]:
         f"{_mean(r['r_fd'] for r in records):.3f} / {_mean(r['r_td'] for r in records):.3f}",
         (f"{_fmt(_median(r['t_it'] for r in records))} / {_mean(r['r_ti'] for r in records):.3f}"
          if isolating else "–"),
+        *_threshold_free(doc["summary"].get("threshold_free")),
         f"{doc['timing']['fit_s']:.0f} / {doc['timing']['runs_s']:.0f}",
     ]
     return "| " + " | ".join(cells) + " |", total
@@ -131,8 +142,9 @@ def main(work: Path, reuse: bool = False) -> None:
     damadics("generate", str(REPO / "baselines" / "learned-training.yaml"), "--out", str(learn))
     header = ("| detector | detected | isolated | isolated, ≤ 3 faults | mean isolation size | median t_dt "
               f"{'/'.join(STEP1_MODES)} [s] | median first alarm {'/'.join(STEP1_MODES)} [s] | mean r_fd / r_td | "
-              "median t_it [s] / mean r_ti | fit / 132 runs, 2 jobs [s] |")
-    lines = [header, "|" + "---|" * 10]
+              "median t_it [s] / mean r_ti | ROC-AUC, mean (pooled) | PR-AUC, mean (pooled) | range PR-AUC | "
+              "fit / 132 runs, 2 jobs [s] |")
+    lines = [header, "|" + "---|" * 13]
     detectability = json.loads((REPO / "docs" / "detectability" / "detectability.json").read_text())
     signatures = {s["scenario"]: s for s in detectability["scenarios"]}
     missed = []

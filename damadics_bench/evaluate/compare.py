@@ -9,8 +9,9 @@ Per scenario (the runs of one scenario id, over noise seeds, taken together), a 
   false-alarm fraction (r_fd without PICALC's mask) of a fault-free one;
 * the fault was isolated in every run and no longer is (isolation lost).
 
-In the summary, fewer scenarios detected or isolated, and a per-mode median t_dt worse by more than ``t_dt_s``, are
-regressions too. Changes the other way are listed as improvements. Default tolerances: 5 s is five samples of the
+In the summary, fewer scenarios detected or isolated, a per-mode median t_dt worse by more than ``t_dt_s``, and
+(for detectors that return a score) a mean ROC-AUC, PR-AUC or range PR-AUC lower by more than :data:`AUC_TOLERANCE`,
+are regressions too. Changes the other way are listed as improvements. Default tolerances: 5 s is five samples of the
 benchmark's 1 s sampling (first alarms move by a few samples with the noise of a changed seed or platform); 0.01 is
 one percentage point of the fault-free benchmark time.
 """
@@ -28,6 +29,11 @@ from .defaults import DEFAULT_R_FD, DEFAULT_T_DT_S
 from .tables import NONE, fmt_rate, fmt_time
 
 SUMMARY = "(summary)"  # the scenario column of a change in the summary
+#: Change of a mean threshold-free score beyond which compare lists it: 0.01 is well above the spread of a mean over
+#: 44 runs between noise seeds that leave every decision alike, and one unit of the tables' second decimal.
+AUC_TOLERANCE = 0.01
+#: The threshold-free means compared, and their names in the table.
+AUC_KEYS = {"roc_auc_mean": "mean ROC-AUC", "pr_auc_mean": "mean PR-AUC", "range_pr_auc_mean": "mean range PR-AUC"}
 
 
 @dataclass(frozen=True)
@@ -186,4 +192,16 @@ def _summary_changes(old: dict, new: dict, tol: Tolerances) -> list[Change]:
                                   f"{fmt_time(b)} s ({b - a:+.1f} s)", b > a))
         elif is_determined(a) and not is_determined(b):
             changes.append(Change(SUMMARY, None, f"median t_dt {mode}", f"{fmt_time(a)} s", NONE, True))
+    return changes + _score_changes(old.get("threshold_free") or {}, new.get("threshold_free") or {})
+
+
+def _score_changes(old: dict, new: dict) -> list[Change]:
+    """Changes of the mean threshold-free scores (a score that is gone counts as a regression)."""
+    changes = []
+    for key, label in AUC_KEYS.items():
+        a, b = old.get(key), new.get(key)
+        if is_determined(a) and is_determined(b) and abs(b - a) > AUC_TOLERANCE:
+            changes.append(Change(SUMMARY, None, label, fmt_rate(a), f"{fmt_rate(b)} ({b - a:+.3f})", b < a))
+        elif is_determined(a) and not is_determined(b):
+            changes.append(Change(SUMMARY, None, label, fmt_rate(a), NONE, True))
     return changes

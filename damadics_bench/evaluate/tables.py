@@ -150,7 +150,7 @@ def results_markdown(results) -> str:
         "",
         *[f"- {line}" for line in summary_lines(results)],
         "",
-        markdown_table(table_columns(isolating), table_rows(results, note_width=200)),
+        markdown_table(table_columns(isolating, has_score(results)), table_rows(results, note_width=200)),
         "",
     ]
     confusion = results.summary.get("confusion")
