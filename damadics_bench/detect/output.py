@@ -90,7 +90,7 @@ def check_score(out: pd.DataFrame) -> np.ndarray | None:
     if bad.any():
         k = int(np.argmax(bad))
         raise DetectorError(f"column {SCORE!r} holds {int(bad.sum())} value(s) that are NaN or infinite, the first "
-                            f"({values[k]!r}) at row {k}; every sample needs a finite score")
+                            f"({float(values[k])!r}) at row {k}; every sample needs a finite score")
     return values
 
 
