@@ -30,6 +30,10 @@ STATISTICS = ("mean", "std", "min", "max")
 #: How far apart the samples are that an estimator scoring a batch as a whole is called on, one sample per call,
 #: when ``score_every_s`` is None [s]: a day-long run of 1 s samples then takes 17 000 calls.
 BATCH_SCORING_EVERY_S = 5.0
+#: Training rows when ``max_train_samples`` is None: 10 000, or 2 000 for an estimator that scores a batch as a
+#: whole, since each of its calls ranks the row against every training row (ECOD: 3.7 ms of CPU a call on 2 000 rows
+#: of 20 features, 16.5 ms on 10 000; a day-long run then takes about a minute).
+TRAIN_SAMPLES, BATCH_SCORING_TRAIN_SAMPLES = 10_000, 2_000
 #: Rows compared when testing whether an estimator scores each row alone (the same rows scored as one batch and as
 #: two halves).
 PROBE_ROWS = 64
@@ -46,7 +50,7 @@ class EstimatorDetector(Detector):
 
     def __init__(self, estimator, signals=("CV", "X", "F"), lags=(0,), window_s=None, statistics=("mean", "std"),
                  cv_minus_x=True, false_alarms_per_h=1.0, calibration_share=0.25, debounce_s=3.0, hold_s=0.0,
-                 warmup_s=60.0, max_train_samples=10_000, score_every_s=None, higher_is_faulty=None, method=None,
+                 warmup_s=60.0, max_train_samples=None, score_every_s=None, higher_is_faulty=None, method=None,
                  random_state=None):
         self.estimator = estimator
         self.signals = signals
@@ -100,8 +104,9 @@ class EstimatorDetector(Detector):
             value = getattr(self, pname)
             if not (isinstance(value, (int, float)) and not isinstance(value, bool) and lo <= value <= hi):
                 raise DetectorError(f"from_estimator: {pname} must be a number in [{lo:g}, {hi:g}], got {value!r}")
-        if not (isinstance(self.max_train_samples, int) and self.max_train_samples >= 10):
-            raise DetectorError(f"from_estimator: max_train_samples must be a whole number >= 10, got "
+        if self.max_train_samples is not None and not (isinstance(self.max_train_samples, int)
+                                                       and self.max_train_samples >= 10):
+            raise DetectorError(f"from_estimator: max_train_samples must be a whole number >= 10 or None, got "
                                 f"{self.max_train_samples!r}")
         if self.score_every_s is not None and not (isinstance(self.score_every_s, (int, float))
                                                    and self.score_every_s > 0):
@@ -213,14 +218,11 @@ class EstimatorDetector(Detector):
             calib.append((x, t, cut if self.calibration_share > 0 else kept[0]))
         if not fit_rows or sum(len(f) for f in fit_rows) < 2:
             raise ValueError(f"every training run is shorter than warmup_s = {self.warmup_s} s")
-        train = np.vstack(fit_rows)
-        if len(train) > self.max_train_samples:
-            train = train[np.linspace(0, len(train) - 1, self.max_train_samples).round().astype(int)]
-        self.estimator_ = _fresh(self.estimator)
-        if self.random_state is not None and "random_state" in _params(self.estimator_):
-            self.estimator_.set_params(random_state=self.random_state)
-        self.estimator_.fit(train)
+        rows = np.vstack(fit_rows)
+        train = self._fit_estimator(rows, self.max_train_samples or TRAIN_SAMPLES)
         self.row_alone_ = _scores_rows_alone(self, train[: 2 * PROBE_ROWS])
+        if not self.row_alone_ and self.max_train_samples is None and len(train) > BATCH_SCORING_TRAIN_SAMPLES:
+            self._fit_estimator(rows, BATCH_SCORING_TRAIN_SAMPLES)
         every_s = self.score_every_s if self.score_every_s is not None else (
             None if self.row_alone_ else BATCH_SCORING_EVERY_S)
         self.step_ = 1 if every_s is None else max(1, round(every_s / self.dt_))
@@ -240,6 +242,16 @@ class EstimatorDetector(Detector):
         self.threshold_ = found["threshold"]
         self.calibration_h_ = found["fault_free_h"]
         return self
+
+    def _fit_estimator(self, rows: np.ndarray, most: int) -> np.ndarray:
+        """Fit a fresh copy of the estimator on at most ``most`` of ``rows``, evenly spaced; returns those rows."""
+        if len(rows) > most:
+            rows = rows[np.linspace(0, len(rows) - 1, most).round().astype(int)]
+        self.estimator_ = _fresh(self.estimator)
+        if self.random_state is not None and "random_state" in _params(self.estimator_):
+            self.estimator_.set_params(random_state=self.random_state)
+        self.estimator_.fit(rows)
+        return rows
 
     def detect(self, frame):
         x = self._features(frame)
@@ -287,7 +299,7 @@ def from_estimator(estimator, *, signals: Sequence[str] = ("CV", "X", "F"), lags
                    window_s: float | Sequence[float] | None = None, statistics: Sequence[str] = ("mean", "std"),
                    cv_minus_x: bool = True, false_alarms_per_h: float = 1.0, calibration_share: float = 0.25,
                    debounce_s: float = 3.0, hold_s: float = 0.0, warmup_s: float = 60.0,
-                   max_train_samples: int = 10_000, score_every_s: float | None = None,
+                   max_train_samples: int | None = None, score_every_s: float | None = None,
                    higher_is_faulty: bool | None = None, method: str | None = None,
                    random_state: int | None = None) -> EstimatorDetector:
     """A detector made of ``estimator``, an unsupervised model with scikit-learn's ``fit(X)`` and
@@ -303,7 +315,8 @@ def from_estimator(estimator, *, signals: Sequence[str] = ("CV", "X", "F"), lags
 
     ``fit(runs)`` drops the first ``warmup_s`` of each nominal run (its start-up), fits a fresh copy of the estimator
     (``sklearn.base.clone``) on the first ``1 - calibration_share`` of the rest of every run (at most
-    ``max_train_samples`` rows, evenly spaced), and keeps the last ``calibration_share`` of every run to set the
+    ``max_train_samples`` rows, evenly spaced; None: :data:`TRAIN_SAMPLES`, or :data:`BATCH_SCORING_TRAIN_SAMPLES` for
+    an estimator that scores a batch as a whole), and keeps the last ``calibration_share`` of every run to set the
     threshold: the lowest at which those samples give at most ``false_alarms_per_h`` false alarms per hour of the
     debounced alarm (with ``calibration_share = 0`` the fitted samples serve, at the price of optimism).
     ``random_state``, when given, is set on the estimator if it has that parameter.

@@ -98,6 +98,15 @@ def test_an_estimator_that_scores_a_batch_as_a_whole_is_scored_row_by_row():
     assert iforest().fit(TRAIN).row_alone_ is True
 
 
+def test_an_estimator_that_scores_a_batch_as_a_whole_fits_on_fewer_rows_by_default():
+    optional_module("pyod")
+    from pyod.models.ecod import ECOD
+
+    long = [frame(seed, n=1500) for seed in (1, 2, 3)]  # 3 x 1080 rows to fit on after warm-up and calibration
+    assert from_estimator(ECOD()).fit(long).estimator_.X_train.shape[0] == 2000
+    assert from_estimator(ECOD(), max_train_samples=3000).fit(long).estimator_.X_train.shape[0] == 3000
+
+
 def test_the_threshold_gives_no_false_alarm_on_its_own_samples_at_a_zero_target():
     # calibration_share 0: the threshold is set on the fitted samples themselves, so at a target of zero the
     # debounced alarm never rises on them after the warm-up
