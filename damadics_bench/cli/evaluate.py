@@ -33,10 +33,9 @@ TOL_R_FD = typer.Option(DEFAULT_R_FD, "--tol-r-fd", min=0,
 
 
 def _print_results(results) -> None:
-    from ..evaluate.tables import has_score, notes, summary_lines, table_columns, table_rows
+    from ..evaluate.tables import notes, summary_lines, table_columns, table_rows
 
-    # notes go below the table
-    columns = table_columns(bool(results.detector.get("isolates")), scored=has_score(results))[:-1]
+    columns = table_columns(bool(results.detector.get("isolates")))[:-1]  # notes go below the table
     table = Table(title=f"{results.detector['name']} on {results.dataset['path']} ({results.mode} mode; times in s)",
                   box=box.SIMPLE_HEAD, padding=(0, 0), show_edge=False)
     for col in columns:

@@ -37,9 +37,9 @@ def has_score(results) -> bool:
 def table_columns(isolating: bool, scored: bool = False) -> list[str]:
     """Column titles of the run table: times in s (delay: first alarm after the fault start), FA/h: false alarms
     per hour of fault-free benchmark time; for an isolating detector, ``isolated`` shows the size of the diagnosis
-    that isolated the fault (faults it names), a dash when the run is not isolated. For a detector with a score,
-    ROC-AUC and PR-AUC of the run's samples and the first alarm of the score at the suite's threshold for
-    1 false alarm per hour (``delay@1FA/h``)."""
+    that isolated the fault (faults it names), a dash when the run is not isolated. With ``scored`` (results.md of a
+    detector with a score), ROC-AUC and PR-AUC of the run's samples and the first alarm of the score at the suite's
+    threshold for 1 false alarm per hour (``delay@1FA/h``)."""
     cols = ["run", "fault", "mode", "status", "t_dt", "delay"]
     if isolating:
         cols += ["t_it", "r_ti"]
@@ -51,10 +51,11 @@ def table_columns(isolating: bool, scored: bool = False) -> list[str]:
     return cols + ["note"]
 
 
-def table_rows(results, *, note_width: int = 60) -> list[list[str]]:
-    """One list of cell strings per run, matching :func:`table_columns`."""
+def table_rows(results, *, note_width: int = 60, scored: bool = False) -> list[list[str]]:
+    """One list of cell strings per run, matching :func:`table_columns` (``scored``: with the score's columns, for
+    results that have them; the printed table leaves them to results.md, for width)."""
     isolating = bool(results.detector.get("isolates"))
-    scored = has_score(results)
+    scored = scored and has_score(results)
     rows = []
     for r in results.runs:
         row = [r["run_id"], r["fault"] or "none", r["mode"] or NONE, r["status"], fmt_time(r.get("t_dt")),
@@ -150,7 +151,8 @@ def results_markdown(results) -> str:
         "",
         *[f"- {line}" for line in summary_lines(results)],
         "",
-        markdown_table(table_columns(isolating, has_score(results)), table_rows(results, note_width=200)),
+        markdown_table(table_columns(isolating, has_score(results)),
+                       table_rows(results, note_width=200, scored=True)),
         "",
     ]
     confusion = results.summary.get("confusion")
