@@ -84,11 +84,12 @@ class EstimatorDetector(Detector):
         method = self._method_name()
         if method is None:
             raise DetectorError(f"from_estimator: estimator {name} has neither decision_function() nor score_samples()")
-        signals = list(self.signals) if not isinstance(self.signals, str) else [self.signals]
+        signals = [self.signals] if isinstance(self.signals, str) else list(self.signals)
         unknown = [s for s in signals if s not in MEASUREMENT_NAMES]
-        if unknown or not signals:
+        if unknown or not signals or isinstance(self.signals, str):
+            got = unknown[0] if unknown else self.signals if isinstance(self.signals, str) else "none"
             raise DetectorError(f"from_estimator: signals must be a non-empty list of {', '.join(MEASUREMENT_NAMES)}; "
-                                f"got {unknown[0] if unknown else 'none'!r}")
+                                f"got {got!r}")
         lags = list(self.lags)
         if not lags or any(not isinstance(k, (int, np.integer)) or isinstance(k, bool) or k < 0 for k in lags):
             raise DetectorError(f"from_estimator: lags must be a non-empty list of whole numbers of samples >= 0, "
@@ -334,7 +335,7 @@ def from_estimator(estimator, *, signals: Sequence[str] = ("CV", "X", "F"), lags
     :data:`BATCH_SCORING_EVERY_S`), each sample taking the latest score; others score every sample in one call.
     """
     return EstimatorDetector(
-        estimator=estimator, signals=list(signals), lags=list(lags),
+        estimator=estimator, signals=[signals] if isinstance(signals, str) else list(signals), lags=list(lags),
         window_s=list(window_s) if isinstance(window_s, Sequence) else window_s, statistics=list(statistics),
         cv_minus_x=cv_minus_x, false_alarms_per_h=false_alarms_per_h, calibration_share=calibration_share,
         debounce_s=debounce_s, hold_s=hold_s, warmup_s=warmup_s, max_train_samples=max_train_samples,
