@@ -32,7 +32,7 @@ STATISTICS = ("mean", "std", "min", "max")
 BATCH_SCORING_EVERY_S = 5.0
 #: Training rows when ``max_train_samples`` is None: 10 000, or 2 000 for an estimator that scores a batch as a
 #: whole, since each of its calls ranks the row against every training row (ECOD: 3.7 ms of CPU a call on 2 000 rows
-#: of 20 features, 16.5 ms on 10 000; a day-long run then takes about a minute).
+#: of 20 features, 16.5 ms on 10 000; a day-long run then takes 73 s, benchmarks/adapter_speed.py).
 TRAIN_SAMPLES, BATCH_SCORING_TRAIN_SAMPLES = 10_000, 2_000
 #: Rows compared when testing whether an estimator scores each row alone (the same rows scored as one batch and as
 #: two halves).
