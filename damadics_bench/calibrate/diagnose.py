@@ -10,11 +10,11 @@ import math
 
 import numpy as np
 from scipy import signal as sps
-from scipy.ndimage import median_filter
 from scipy.stats import chi2
 
 from ..physics import valve as V
 from ..physics.parameters import ActuatorParams
+from .disturbance import find_lines
 from .records import OUTPUT_SIGNALS, Record
 
 #: Lags of the Ljung-Box statistic [samples]: 20 s at 1 s sampling, past the positioner's slowest time constant.
@@ -23,12 +23,6 @@ LB_LAGS = 20
 LB_ALPHA = 0.01
 #: Lags searched for the best alignment of measured and model signals [samples].
 MAX_LAG = 30
-#: A spectral line must stand this many times above the running median of its spectrum: a Welch estimate of white
-#: noise from ~14 half-overlapping 256-sample segments (a half-hour window) has a relative spread of ~0.2, so its
-#: largest of 128 bins rarely exceeds 2x the median.
-PEAK_RATIO = 6.0
-#: ... and carry at least this RMS [% of span] (the transducer noise is 0.14 %).
-PEAK_MIN_RMS = 0.1
 #: Motion threshold of the direction-conditioned means [% of span per s], above the 0.1 % quantisation of X.
 MOTION_PCT_PER_S = 0.1
 #: Lags of the cross-correlations of a residual with its candidate regressors [samples].
@@ -146,35 +140,10 @@ def spectrum(e: np.ndarray, sample_time_s: float):
 
 def peaks(e: np.ndarray, sample_time_s: float, name: str, reference: np.ndarray | None = None,
           top: int = 5) -> list[dict]:
-    """Spectral lines of a residual: bins that stand PEAK_RATIO above the running median of the spectrum.
-
-    Each peak gives its frequency, the RMS it carries above the background [% of span], how far it stands out,
-    and whether ``reference`` (an input, e.g. CV) has a line at the same frequency.
-    """
-    f, p = spectrum(e, sample_time_s)
-    if len(f) < 8:
-        return []
-    df = f[1] - f[0]
-    background = np.maximum(median_filter(p, size=15, mode="nearest"), 1e-30)
-    ref_line = None
-    if reference is not None:
-        _fr, pr = spectrum(reference, sample_time_s)
-        ref_line = pr / np.maximum(median_filter(pr, size=15, mode="nearest"), 1e-30)
-    found, _ = sps.find_peaks(p / background, height=PEAK_RATIO)
-    out = []
-    for i in found:
-        if i == 0:
-            continue
-        lo, hi = max(1, i - 2), min(len(f), i + 3)
-        power = float(np.sum(np.maximum(p[lo:hi] - background[lo:hi], 0.0)) * df)
-        rms = math.sqrt(power)
-        if rms < PEAK_MIN_RMS:
-            continue
-        peak = {"signal": name, "frequency_hz": float(f[i]), "rms": rms, "ratio": float(p[i] / background[i])}
-        if ref_line is not None:
-            peak["in_inputs"] = bool(ref_line[max(0, i - 1):i + 2].max() >= PEAK_RATIO)
-        out.append(peak)
-    return sorted(out, key=lambda d: -d["rms"])[:top]
+    """Spectral lines of a residual at their true frequency, strongest first (:func:`.disturbance.find_lines`):
+    frequency, RMS [% of span], how far the line stands above the local background, and whether ``reference``
+    (an input, e.g. CV) has a line at the same frequency."""
+    return sorted(find_lines(e, sample_time_s, name, reference=reference)[0], key=lambda d: -d["rms"])[:top]
 
 
 def dominant_band(e: np.ndarray, sample_time_s: float, references: dict[str, np.ndarray]) -> dict:

@@ -14,6 +14,7 @@ from ..effects import EFFECTS, CalibratedModel, get_effect, with_effects
 from ..errors import DamadicsError, InputDataError
 from ..physics.parameters import get_model
 from .diagnose import diagnose
+from .disturbance import measure, replay
 from .fit import MARGIN, Candidate, Evaluator, Problem, Selection, fit_candidates, select, worker_pool
 from .records import OUTPUT_SIGNALS, Record
 from .residuals import Windows, residuals, simulate_record, split_windows, window_stats
@@ -46,6 +47,7 @@ class Calibration:
     reference_fit: Candidate  # the base model's scores (BIC on the fit window)
     timing: dict = field(default_factory=dict)
     margin: float = MARGIN
+    disturbance: dict = field(default_factory=dict)  # disturbance.measure on the held-out window, and its replay
 
     @property
     def selected(self) -> list[str]:
@@ -57,13 +59,8 @@ class Calibration:
         diagnosis = self.calibrated.diagnosis
         sig = diagnosis["signals"]
         lb = {s: {k: sig[s]["whiteness"][k] for k in ("q", "lags", "p_value", "white")} for s in OUTPUT_SIGNALS}
-        peaks = [{"signal": p["signal"], "frequency_hz": p["frequency_hz"], "rms": p["rms"],
-                  "ratio": p["ratio"], "in_inputs": p.get("in_inputs", False)}
-                 for s in OUTPUT_SIGNALS for p in sig[s]["peaks"]]
-        peaks.sort(key=lambda p: -p["rms"])
-        found = {f["id"]: f for f in diagnosis["findings"]}
-        bands = [{"signal": s, **{k: sig[s]["band"][k] for k in ("frequency_hz", "from_hz", "to_hz", "rms", "share")}}
-                 for s in OUTPUT_SIGNALS if sig[s]["band"] and found[f"{s}_band"]["significant"]]
+        peaks = sorted(self.disturbance.get("lines", []), key=lambda p: -p["rms"])
+        bands = sorted(self.disturbance.get("bands", []), key=lambda p: -p["rms"])
         unexplained = [f for f in diagnosis["findings"] if f["significant"] and f["id"] != "valve_alone"]
         return {"window": "held-out", "white": all(lb[s]["white"] for s in OUTPUT_SIGNALS),
                 "statistic": {s: lb[s]["q"] for s in OUTPUT_SIGNALS}, "ljung_box": lb, "peaks": peaks,
@@ -125,11 +122,17 @@ def calibrate(record: Record, *, fit_fraction: float = 0.5, jobs: int | None = N
     values = selection.values
     params1 = with_effects(params0, values)
     calibrated = _assess(record, windows, params1, "held", outputs=None if values else ref.outputs)
+    t_disturbance = time.perf_counter()
+    masks = {s: windows.mask(record, "held", s) for s in OUTPUT_SIGNALS}
+    inputs = {"CV": 100.0 * record.inputs["CV"], "P1-P2": record.inputs["P1"] - record.inputs["P2"]}
+    disturbance = measure(calibrated.residuals, masks, record.sample_time_s, windows.held_s, inputs)
+    disturbance["check"] = replay(record, params1, disturbance["model"], calibrated.outputs, masks,
+                                  disturbance["lines"] + disturbance["bands"])
     model = CalibratedModel(id=model_id or f"{record.map_id}-calibrated", base=base,
-                            effects={n: dict(v) for n, v in values.items()})
+                            effects={n: dict(v) for n, v in values.items()}, disturbance=disturbance["model"])
     timing = {"total_s": time.perf_counter() - t_start, "candidates_s": t_select - t_fit,
-              "selection_s": t_done - t_select,
+              "selection_s": t_done - t_select, "disturbance_s": time.perf_counter() - t_disturbance,
               "jobs": getattr(executor, "_max_workers", None) if executor is not None else n_jobs}
     return Calibration(record=record, windows=windows, base=base, reference=ref, calibrated=calibrated,
                        ranking=tuple(ranking), selection=selection, model=model, reference_fit=reference,
-                       timing=timing, margin=margin)
+                       timing=timing, margin=margin, disturbance=disturbance)

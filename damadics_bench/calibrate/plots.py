@@ -97,7 +97,44 @@ def plot_all(cal, out_dir: Path) -> dict[str, str]:
     axes[0].set_title("residual spectrum, held-out window (dashed: remaining lines)")
     axes[-1].set_xlabel("frequency [Hz]")
     files["spectrum"] = _save(fig, out_dir / "residual_spectrum.png", plt)
+    if cal.disturbance.get("check"):
+        files["disturbance"] = plot_disturbance(cal, out_dir, plt)
     return files
+
+
+def plot_disturbance(cal, out_dir: Path, plt) -> str:
+    """The measured residual's spectrum against the spectrum of simulations with the calibrated model and its
+    disturbance (held-out window), with the disturbance model's own density, its bands shaded and its lines
+    marked."""
+    check = cal.disturbance["check"]
+    fig, axes = plt.subplots(len(check["spectra"]), 1, figsize=(9.5, 6.8), sharex=True, squeeze=False)
+    for ax, (s, sp) in zip(axes[:, 0], check["spectra"].items()):
+        f = sp["f"]
+        ax.semilogy(f[1:], sp["measured"][1:], color="k", lw=1.0, label="measured residual")
+        ax.semilogy(f[1:], sp["simulated"][1:], color="tab:orange", lw=1.0,
+                    label=f"simulated: calibrated model + disturbance ({len(check['seeds'])} seeds)")
+        ax.semilogy(f[1:], sp["model"][1:], color="tab:blue", lw=1.0, ls="--", label="disturbance model")
+        for b in (d for d in cal.disturbance["bands"] if d["signal"] == s):
+            ax.axvspan(b["from_hz"], b["to_hz"], color="tab:blue", alpha=0.1, lw=0)
+            ax.text(b["frequency_hz"], ax.get_ylim()[1], f"{b['kind']} {b['rms']:.2f} %", ha="center",
+                    va="top", fontsize=7, color="tab:blue")
+        for li in (d for d in cal.disturbance["lines"] if d["signal"] == s):
+            ax.axvline(li["frequency_hz"], color="tab:green", lw=0.9, ls=":")
+        st = check["signals"][s]["rms"]
+        ax.set_ylabel(f"{s} residual PSD [%²/Hz]")
+        ax.set_title(f"{s}: residual RMS measured {st['measured']:.2f} %, simulated {st['simulated']:.2f} %",
+                     fontsize=9)
+    handles, labels = axes[0, 0].get_legend_handles_labels()
+    import matplotlib.patches as mpatches
+    from matplotlib.lines import Line2D
+
+    handles += [mpatches.Patch(color="tab:blue", alpha=0.2, label="bands of the model (half-power width)"),
+                Line2D([], [], color="tab:green", ls=":", label="lines of the model")]
+    axes[0, 0].legend(handles=handles, fontsize=7, loc="lower left")
+    axes[-1, 0].set_xlabel("frequency [Hz]")
+    fig.suptitle("disturbance model against the measured residual (held-out window, Welch, 256-s segments)",
+                 fontsize=10)
+    return _save(fig, out_dir / "disturbance_spectrum.png", plt)
 
 
 def _save(fig, path: Path, plt) -> str:

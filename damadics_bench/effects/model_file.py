@@ -7,6 +7,11 @@ base: dablib-1.22
 effects:
   stick_slip_friction: {static_n: 420.0, coulomb_n: 300.0}
   f_sensor_gain_bias: {gain: 1.04, bias: 0.01}
+disturbance:                # optional: what the model leaves in the residuals (.disturbance)
+  F:
+    white_rms: 2.9
+    components:
+      - {kind: band, frequency_hz: 0.18, width_hz: 0.04, rms: 3.1}
 ```
 """
 
@@ -25,6 +30,7 @@ from .._yaml import read_yaml_file
 from ..errors import ModelError
 from ..physics.parameters import MODEL_ID, ActuatorParams, get_model
 from .catalogue import with_effects
+from .disturbance import Disturbance, DisturbanceSpec
 
 MODEL_KIND = "damadics-model/1"
 
@@ -39,6 +45,10 @@ class ModelFile(BaseModel):
     description: str = ""
     effects: dict[str, dict[str, Number]] = Field(
         default_factory=dict, description="effect name -> its parameters (damadics_bench/effects/catalogue.py)")
+    disturbance: Optional[DisturbanceSpec] = Field(
+        None, description="what the model leaves in a record's residuals, per signal: white noise plus lines, "
+                          "bands and low-pass noise, replayed (seeded by the scenario) by every noisy simulation "
+                          "that names this model")
     report: Any = Field(None, description="free-form: what the calibration found")
 
 
@@ -47,13 +57,17 @@ class CalibratedModel:
     id: str
     base: str
     effects: dict[str, dict[str, float]] = field(default_factory=dict)
+    disturbance: Disturbance | None = None
 
     def params(self) -> ActuatorParams:
         return with_effects(get_model(self.base), self.effects)
 
     def to_dict(self) -> dict:
-        return {"kind": MODEL_KIND, "id": self.id, "base": self.base,
-                "effects": {k: dict(v) for k, v in self.effects.items()}}
+        doc = {"kind": MODEL_KIND, "id": self.id, "base": self.base,
+               "effects": {k: dict(v) for k, v in self.effects.items()}}
+        if self.disturbance is not None:
+            doc["disturbance"] = self.disturbance.to_dict()
+        return doc
 
 
 def load_model_file(path: str | Path) -> CalibratedModel:
@@ -64,7 +78,9 @@ def load_model_file(path: str | Path) -> CalibratedModel:
         checked = ModelFile.model_validate(doc)
     except ValidationError as exc:
         raise ModelError(format_errors(exc, str(path), ModelFile, what="model file")) from None
-    model = CalibratedModel(id=checked.id or path.stem, base=checked.base, effects=checked.effects)
+    model = CalibratedModel(id=checked.id or path.stem, base=checked.base, effects=checked.effects,
+                            disturbance=None if checked.disturbance is None
+                            else Disturbance.from_spec(checked.disturbance))
     try:
         model.params()
     except ModelError as exc:

@@ -9,7 +9,7 @@ import numpy as np
 import pandas as pd
 
 from .._jit import ensure_fresh_cache
-from ..errors import ScenarioError, SimulationError
+from ..errors import ModelError, ScenarioError, SimulationError
 from ..faults.catalogue import FAULTS, get_fault
 from ..faults.profile import FGEN_INFINITY, fgen_strength
 from ..physics.parameters import STEP_S, ActuatorParams
@@ -125,14 +125,17 @@ def run(
     loop: LoopParams | None = None,
     progress: Callable[[float], None] | None = None,
     label: str = "run",
+    disturbance=None,
 ) -> SimulationResult:
     """Simulate the actuator and return its output rows.
 
     ``terms_by_input`` maps CV, P1 [Pa], P2 [Pa], T1 [degC] to lists of primitive terms; ``events`` are fault
     events; ``loop`` puts the actuator in the level loop of DABLib Example IV (CV is then the level set point,
     P1 and P2 disturbances on the pipe pressures); ``progress`` is called with the simulated time [s] reached after
-    each chunk. A run that leaves the physical range (a state or an output not finite, an empty chamber) raises
-    :class:`~damadics_bench.errors.SimulationError`, whose message begins with ``label``.
+    each chunk; ``disturbance`` (:class:`~damadics_bench.effects.disturbance.Disturbance`, of a calibrated model)
+    is added to the X and F readings of a noisy run, seeded by ``seed``. A run that leaves the physical range (a
+    state or an output not finite, an empty chamber) raises :class:`~damadics_bench.errors.SimulationError`, whose
+    message begins with ``label``.
     """
     ensure_fresh_cache()
     row_every = steps_per_row(sample_time_s)
@@ -159,6 +162,7 @@ def run(
     columns = ALL_COLUMNS if loop is None else ALL_COLUMNS + LOOP_COLUMNS
     n_columns = len(columns)
     events = list(events)
+    extra = disturbance_samples(disturbance, n_rows, row_every * STEP_S, seed, sigma, label) if noise else {}
     for row0 in range(0, n_rows, rows_per_chunk):
         rows = min(rows_per_chunk, n_rows - row0)
         k0 = row0 * row_every
@@ -184,7 +188,23 @@ def run(
         if progress is not None:
             progress((k0 + steps - 1) * STEP_S)
     time_s = np.arange(n_rows) * (row_every * STEP_S)
+    if extra:
+        for name, d in extra.items():
+            c = columns.index(name) - 1
+            out[:, c] = np.clip(out[:, c] + d / 100.0, 0.0, 1.0)  # kept in the transducers' [0, 1] range
     return SimulationResult(time_s=time_s, values=out[:, : n_columns - 1], columns=columns)
+
+
+def disturbance_samples(disturbance, n_rows: int, sample_time_s: float, seed: int, sigma: float,
+                        label: str) -> dict[str, np.ndarray]:
+    """A calibrated model's disturbance of the X and F readings [% of span] for a run of ``n_rows`` rows; its
+    white part tops up the transducer noise ``sigma`` [span units] to the measured level."""
+    if disturbance is None or not disturbance.signals:
+        return {}
+    try:
+        return disturbance.sample(n_rows, sample_time_s, seed, own_noise_rms=100.0 * sigma)
+    except ModelError as exc:
+        raise ScenarioError(f"{label}: model {exc}") from None
 
 
 def _bad_state(state: np.ndarray, what: int) -> str:
@@ -235,7 +255,8 @@ def simulate(scenario, *, progress: Callable[[float], None] | None = None) -> Si
     """Simulate a :class:`~damadics_bench.scenario.Scenario` (from ``load_scenario`` or ``scenario_from_dict``)."""
     from ..physics.parameters import get_model
 
-    params = get_model(scenario.model) if scenario.model_path is None else _calibrated(scenario.model_path)
+    calibrated = None if scenario.model_path is None else _calibrated(scenario.model_path)
+    params = get_model(scenario.model) if calibrated is None else calibrated.params()
     result = run(
         params,
         scenario.input_terms(),
@@ -247,6 +268,7 @@ def simulate(scenario, *, progress: Callable[[float], None] | None = None) -> Si
         loop=None if scenario.closed_loop is None else loop_params(scenario.closed_loop),
         progress=progress,
         label=f"scenario {scenario.id}",
+        disturbance=None if calibrated is None else calibrated.disturbance,
     )
     result.metadata = provenance(scenario)
     return result
@@ -263,4 +285,4 @@ def loop_params(spec) -> LoopParams:
 def _calibrated(path):
     from ..effects import load_model_file
 
-    return load_model_file(path).params()
+    return load_model_file(path)

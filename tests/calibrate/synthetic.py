@@ -26,8 +26,10 @@ def params_with(effects: dict) -> object:
     return with_effects(DABLIB_1_22, effects)
 
 
-def measured_frame(effects: dict, duration_s: float = 1200.0, seed: int = 11, f_disturbance=None) -> pd.DataFrame:
-    """The Lublin inputs of the first ``duration_s`` and the simulated X, F of the model with ``effects`` on."""
+def measured_frame(effects: dict, duration_s: float = 1200.0, seed: int = 11, f_disturbance=None,
+                   x_disturbance=None) -> pd.DataFrame:
+    """The Lublin inputs of the first ``duration_s`` and the simulated X, F of the model with ``effects`` on;
+    ``x_disturbance``, ``f_disturbance`` (functions of time, span units) are added to the readings."""
     real = lublin_frame()
     n = int(duration_s)
     t = real["t_s"].to_numpy(float)
@@ -36,7 +38,7 @@ def measured_frame(effects: dict, duration_s: float = 1200.0, seed: int = 11, f_
     res = run(params_with(effects), {k: [Table(t, v)] for k, v in inputs.items()}, duration_s=duration_s,
               seed=seed, noise=True)
     frame = real.iloc[:n][["t_s", "P1_kPa", "P2_kPa", "T1_degC", "CV_percent"]].copy()
-    frame["X_percent"] = 100 * res["X"]
+    frame["X_percent"] = 100 * (res["X"] + (x_disturbance(res.time_s) if x_disturbance is not None else 0.0))
     f = res["F"] + (f_disturbance(res.time_s) if f_disturbance is not None else 0.0)
     frame["F_t_per_h"] = 40 * f
     return frame

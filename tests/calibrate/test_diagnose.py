@@ -59,9 +59,10 @@ def test_peaks_find_a_sine_in_noise():
     e = 0.14 * RNG.standard_normal(1800) + 2.0 * np.sin(2 * np.pi * 0.05 * t)
     found = peaks(e, 1.0, "F")
     assert len(found) == 1
-    # Welch resolution 1/256 Hz; a 2 % amplitude sine carries 2/sqrt(2) = 1.41 % RMS
-    assert found[0]["frequency_hz"] == pytest.approx(0.05, abs=1 / 256)
-    assert found[0]["rms"] == pytest.approx(np.sqrt(2), rel=0.1)
+    # within one frequency step of the 1800-s window; a 2 % amplitude sine carries 2/sqrt(2) = 1.41 % RMS, fitted
+    # by least squares in 0.14 % noise (scatter 0.14 * sqrt(2 / 1800) = 0.005 %)
+    assert found[0]["frequency_hz"] == pytest.approx(0.05, abs=1 / 1800)
+    assert found[0]["rms"] == pytest.approx(np.sqrt(2), rel=0.02)
     assert peaks(0.14 * RNG.standard_normal(1800), 1.0, "F") == []  # white noise has no line
 
 

@@ -80,9 +80,12 @@ def test_a_disturbance_outside_the_library_is_reported_not_attributed(pool):
     lines = [p for p in summary["peaks"] if p["signal"] == "F"]
     assert lines, summary["peaks"]
     top = lines[0]
-    # Welch resolution 1/256 Hz; the line carries 2 %/sqrt(2) = 1.41 % RMS (10 %: Welch leakage and noise)
-    assert top["frequency_hz"] == pytest.approx(0.05, abs=1 / 256)
-    assert top["rms"] == pytest.approx(2 / np.sqrt(2), rel=0.1)
+    # within one frequency step of the held-out window (1/T, T = 450 s); the line carries 2 %/sqrt(2) = 1.41 % RMS
+    # (least squares in 0.14 % noise over 450 samples: scatter 0.01 %; 5 % leaves room for what the selection's
+    # effects take up of the line)
+    step = 1 / (cal.windows.held_s[1] - cal.windows.held_s[0])
+    assert top["frequency_hz"] == pytest.approx(0.05, abs=step)
+    assert top["rms"] == pytest.approx(2 / np.sqrt(2), rel=0.05)
     assert not top["in_inputs"]
     assert not [p for p in summary["peaks"] if p["signal"] == "X"]
     assert any(f["id"] == "F_peak" and "not in the inputs" in f["text"] for f in summary["unexplained"])
@@ -96,3 +99,8 @@ def test_the_reference_model_itself_selects_nothing(pool):
     for s in ("X", "F"):
         assert cal.calibrated.held[s]["rms"] == pytest.approx(0.1414, rel=0.15)
     assert cal.residual_summary()["peaks"] == []
+    # and the disturbance model is white noise at the transducers' level, without a line or band
+    assert cal.residual_summary()["bands"] == []
+    for s in ("X", "F"):
+        d = cal.model.disturbance.signals[s]
+        assert d.components == () and d.white_rms == pytest.approx(0.1414, rel=0.15)

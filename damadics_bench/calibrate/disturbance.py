@@ -1,0 +1,421 @@
+"""What a calibrated model leaves in a record's residuals: spectral lines at their true frequency, bands, and the
+residual as a random process (white noise plus coloured components) that a simulation can replay.
+
+**Lines.** The periodogram of the whole window, Hann-tapered, is compared bin by bin with its running median. For
+noise, the ordinates are exponentially distributed about the local mean (median / ln 2), so one beyond
+``ln(N / LINE_ALPHA)`` times that mean, N the bins searched, is a line at family-wise level ``LINE_ALPHA``. The
+line's frequency is refined to the maximum of the tapered Fourier transform (searched between the bins, as a
+zero-padded transform would), its amplitude and phase fitted by least squares, and the sinusoid removed before the
+next line is sought. A peak the fitted sinusoid does not remove (less than ``LINE_CONCENTRATION`` of its excess
+power around it) is not a line but part of a band, and is left to the next step. Lines are sought from
+``MIN_PERIODS`` periods per window (a third of the window) up to the Nyquist frequency.
+
+**The process.** The line-free residual is white noise plus coloured components (low-pass noise, resonant bands;
+:mod:`damadics_bench.effects.disturbance`), fitted to its periodogram by the Whittle likelihood. Components are
+added one at a time while the BIC falls by more than ``BIC_MARGIN``; each must carry ``MIN_SHARE`` of the variance.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from scipy import optimize
+from scipy import signal as sps
+from scipy.fft import rfft, rfftfreq
+from scipy.ndimage import median_filter, uniform_filter1d
+
+from ..effects.disturbance import Component, Disturbance, SignalDisturbance
+
+#: Family-wise false-alarm level of the line test over the bins of one spectrum.
+LINE_ALPHA = 0.01
+#: Width of the running median that stands for the local background of the periodogram [bins]: wide enough that a
+#: line (4 bins under the Hann taper) does not lift it, narrow enough to follow a band 20 bins wide (a wider median
+#: sees the background beside such a band and takes its highest bins for lines).
+BACKGROUND_BINS = 21
+#: The excess power around a peak [bins either side] that a fitted sinusoid must remove to count as a line: a
+#: sinusoid in noise loses nearly all of it; the top bin of a band rarely holds 80 % of its neighbourhood (on 40
+#: draws each of a 0.02 Hz and a 0.05 Hz band over 1000 s, 4 false lines at 80 %, 25 at 50 %).
+LINE_BINS = 4
+LINE_CONCENTRATION = 0.8
+#: A line must carry at least this RMS [% of span]: below the transducer noise (0.14 %) a line is not worth naming.
+LINE_MIN_RMS = 0.1
+#: The slowest line sought: this many periods per window.
+MIN_PERIODS = 3.0
+#: Lines sought per signal at most, and peaks examined (lines and parts of bands).
+MAX_LINES, MAX_PEAKS = 8, 24
+#: Coloured components per signal at most; the BIC must fall by more than the margin for one to be added (a
+#: margin of 10 is "very strong" evidence on Kass and Raftery's scale), and it must carry this share of the variance.
+MAX_COMPONENTS, BIC_MARGIN, MIN_SHARE = 4, 10.0, 0.02
+#: Coherence above this says a band is driven by the reference signal (linear dependence).
+COHERENT = 0.5
+
+
+def _centred(e: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The residual with its mean removed and NaN set to 0, and the mask of its finite samples."""
+    ok = np.isfinite(e)
+    x = np.where(ok, e, 0.0)
+    if ok.any():
+        x = np.where(ok, x - x[ok].mean(), 0.0)
+    return x, ok
+
+
+def periodogram(e: np.ndarray, sample_time_s: float, taper: bool = False) -> tuple[np.ndarray, np.ndarray]:
+    """One-sided periodogram [%^2/Hz] of a residual over the whole window at the Fourier frequencies k/T, k >= 1
+    (mean removed, NaN samples as 0 with the power scaled up by the share missing); Hann-tapered on request."""
+    x, ok = _centred(e)
+    n = len(x)
+    w = sps.get_window("hann", n, fftbins=True) if taper else np.ones(n)
+    w = w / math.sqrt(np.mean(w * w))
+    p = 2.0 * sample_time_s * np.abs(rfft(w * x)) ** 2 / max(int(ok.sum()), 1)
+    f = rfftfreq(n, sample_time_s)
+    last = len(f) - 1 if n % 2 == 0 else len(f)  # the Nyquist bin of an even length has half the degrees of freedom
+    return f[1:last], p[1:last]
+
+
+def _background(p: np.ndarray) -> np.ndarray:
+    """The local mean of a noise periodogram: its running median over ln 2."""
+    return np.maximum(median_filter(p, size=BACKGROUND_BINS, mode="nearest") / math.log(2.0), 1e-30)
+
+
+def _line_threshold(bins: int) -> float:
+    return math.log(max(bins, 2) / LINE_ALPHA)
+
+
+def _tapered_power(y: np.ndarray, t: np.ndarray, f: float) -> float:
+    return float(np.abs(np.dot(y, np.exp(-2j * np.pi * f * t))) ** 2)
+
+
+def _sinusoid(x: np.ndarray, ok: np.ndarray, t: np.ndarray, f: float) -> tuple[np.ndarray, float]:
+    """The least-squares sinusoid at ``f`` over the finite samples (as a series over the whole window) and its RMS."""
+    basis = np.column_stack([np.cos(2 * np.pi * f * t), np.sin(2 * np.pi * f * t)])
+    coef = np.linalg.lstsq(basis[ok], x[ok], rcond=None)[0]
+    return basis @ coef, float(math.sqrt(0.5 * (coef[0] ** 2 + coef[1] ** 2)))
+
+
+def _is_line_in(reference: np.ndarray | None, sample_time_s: float, k: int) -> bool:
+    """Whether ``reference`` (an input) has a line within a bin of Fourier bin ``k`` (index into k >= 1)."""
+    if reference is None or np.isfinite(reference).sum() < 16:
+        return False
+    _f, p = periodogram(reference, sample_time_s, taper=True)
+    ratio = p / _background(p)
+    return bool(ratio[max(0, k - 1):k + 2].max() >= _line_threshold(len(p)))
+
+
+def find_lines(e: np.ndarray, sample_time_s: float, name: str, reference: np.ndarray | None = None
+               ) -> tuple[list[dict], np.ndarray]:
+    """The spectral lines of a residual (NaN where not usable) and the residual with them removed.
+
+    Each line: signal, kind "line", frequency_hz (refined between the Fourier bins), width_hz 0, from_hz = to_hz,
+    rms [% of span] (least squares), ratio (its bin over the local mean), in_inputs (``reference`` has a line
+    there too), and coherence {} (a line's link to an input is ``in_inputs``).
+    """
+    x, ok = _centred(e)
+    n = len(x)
+    if ok.sum() < 64:
+        return [], x
+    part = _span(ok)
+    if part != slice(0, n):  # the window is the span of the usable samples
+        inner, x_inner = find_lines(e[part], sample_time_s, name,
+                                    None if reference is None else reference[part])
+        x = np.zeros(n)
+        x[part] = x_inner
+        return inner, x
+    t = np.arange(n) * sample_time_s
+    span = n * sample_time_s
+    w = sps.get_window("hann", n, fftbins=True)
+    lines: list[dict] = []
+    masked = np.zeros(0, dtype=int)
+    for _ in range(MAX_PEAKS):
+        f, p = periodogram(np.where(ok, x, np.nan), sample_time_s, taper=True)
+        bg = _background(p)
+        ratio = p / bg
+        search = f >= MIN_PERIODS / span
+        search[masked[masked < len(f)]] = False
+        if not search.any():
+            break
+        k = int(np.flatnonzero(search)[np.argmax(ratio[search])])
+        if ratio[k] < _line_threshold(int((f >= MIN_PERIODS / span).sum())):
+            break
+        df = f[1] - f[0] if len(f) > 1 else 1.0 / span
+        best = optimize.minimize_scalar(lambda fr: -_tapered_power(w * x, t, fr), method="bounded",
+                                        bounds=(f[k] - df, f[k] + df), options={"xatol": 1e-4 * df})
+        fr = float(best.x)
+        fit, rms = _sinusoid(x, ok, t, fr)
+        near = slice(max(0, k - LINE_BINS), k + LINE_BINS + 1)
+        before = float(np.sum(np.maximum(p[near] - bg[near], 0.0)))
+        _f2, p2 = periodogram(np.where(ok, x - fit, np.nan), sample_time_s, taper=True)
+        after = float(np.sum(np.maximum(p2[near] - bg[near], 0.0)))
+        if before <= 0 or (before - after) / before < LINE_CONCENTRATION or rms < LINE_MIN_RMS:
+            masked = np.concatenate([masked, np.arange(near.start, near.stop)])  # part of a band, or too weak
+            continue
+        x = np.where(ok, x - fit, 0.0)
+        lines.append({"signal": name, "kind": "line", "frequency_hz": fr, "width_hz": 0.0, "from_hz": fr,
+                      "to_hz": fr, "rms": rms, "ratio": float(ratio[k]),
+                      "in_inputs": _is_line_in(reference, sample_time_s, k), "coherence": {}})
+        if len(lines) >= MAX_LINES:
+            break
+    lines.sort(key=lambda d: -d["rms"])
+    return lines, x
+
+
+# -- the coloured process ---------------------------------------------------------------------------------------
+
+
+def _components(theta: np.ndarray, kinds: list[str], nyquist: float) -> tuple[float, list[Component]]:
+    """White RMS and components from the optimiser's coordinates (logs; the band centre as a logit of f / Nyquist)."""
+    white = math.exp(0.5 * theta[0])
+    out, i = [], 1
+    for kind in kinds:
+        if kind == "low-pass":
+            out.append(Component("low-pass", 0.0, math.exp(theta[i]), math.exp(theta[i + 1])))
+            i += 2
+        else:
+            centre = nyquist / (1.0 + math.exp(-theta[i]))
+            out.append(Component("band", centre, math.exp(theta[i + 1]), math.exp(theta[i + 2])))
+            i += 3
+    return white, out
+
+
+def _coordinates(white: float, comps: list[Component], nyquist: float) -> list[float]:
+    theta = [2.0 * math.log(max(white, 1e-6))]
+    for c in comps:
+        if c.kind == "band":
+            u = min(max(c.frequency_hz / nyquist, 1e-4), 1 - 1e-4)
+            theta.append(math.log(u / (1 - u)))
+        theta += [math.log(c.width_hz), math.log(c.rms)]
+    return theta
+
+
+def _bounds(kinds: list[str], span: float, nyquist: float, total_rms: float) -> list[tuple[float, float]]:
+    rms = (math.log(1e-4), math.log(10 * total_rms + 1e-3))
+    width = (math.log(1.0 / span), math.log(2.0 * nyquist))
+    out = [(2 * math.log(1e-5), 2 * rms[1])]
+    for kind in kinds:
+        if kind == "band":
+            out.append((math.log(1e-4 / (1 - 1e-4)), math.log((1 - 1e-4) / 1e-4)))
+        out += [width, rms]
+    return out
+
+
+def _whittle(theta, kinds, f, p, sample_time_s, nyquist) -> float:
+    white, comps = _components(theta, kinds, nyquist)
+    s = SignalDisturbance(white, tuple(comps)).psd(f, sample_time_s)
+    return float(np.sum(np.log(s) + p / s))
+
+
+def _fit(kinds, start, f, p, sample_time_s, span, total_rms):
+    nyquist = 0.5 / sample_time_s
+    bounds = _bounds(kinds, span, nyquist, total_rms)
+    x0 = [min(max(v, lo), hi) for v, (lo, hi) in zip(start, bounds)]
+    res = optimize.minimize(_whittle, np.array(x0), args=(kinds, f, p, sample_time_s, nyquist),
+                            method="L-BFGS-B", bounds=bounds)
+    white, comps = _components(res.x, kinds, nyquist)
+    nll = float(res.fun)
+    k = 1 + sum(2 if kind == "low-pass" else 3 for kind in kinds)
+    return {"white": white, "components": comps, "theta": list(res.x), "nll": nll,
+            "bic": 2.0 * nll + k * math.log(len(f))}
+
+
+def _band_start(f, p, model, span) -> Component:
+    """Where the periodogram stands furthest above the current model: a band's centre, width and RMS to start from."""
+    ratio = uniform_filter1d(p / model, size=max(5, len(f) // 60), mode="nearest")
+    k = int(np.argmax(ratio))
+    half = 1.0 + 0.5 * (ratio[k] - 1.0)
+    lo, hi = k, k
+    while lo > 0 and ratio[lo - 1] >= half:
+        lo -= 1
+    while hi < len(f) - 1 and ratio[hi + 1] >= half:
+        hi += 1
+    df = f[1] - f[0]
+    power = float(np.sum(np.maximum(p[lo:hi + 1] - model[lo:hi + 1], 0.0)) * df)
+    return Component("band", float(f[k]), max(2.0 / span, float(f[hi] - f[lo])), math.sqrt(max(power, 1e-6)))
+
+
+def fit_process(x: np.ndarray, ok: np.ndarray, sample_time_s: float) -> SignalDisturbance:
+    """White noise plus coloured components fitted to a line-free residual (mean removed, 0 where not usable)."""
+    e = np.where(ok, x, np.nan)
+    f, p = periodogram(e, sample_time_s)
+    span = len(x) * sample_time_s
+    total = float(math.sqrt(np.mean(x[ok] ** 2))) if ok.any() else 0.0
+    if len(f) < 16 or total == 0.0:
+        return SignalDisturbance(total)
+    nyquist = 0.5 / sample_time_s
+    current = _fit([], [math.log(total**2)], f, p, sample_time_s, span, total)
+    kinds: list[str] = []
+    while len(kinds) < MAX_COMPONENTS:
+        model = SignalDisturbance(current["white"], tuple(current["components"])).psd(f, sample_time_s)
+        trials = []
+        band = _band_start(f, p, model, span)
+        trials.append((kinds + ["band"], current["theta"] + _coordinates(1.0, [band], nyquist)[1:]))
+        if "low-pass" not in kinds:
+            for width in (10.0 / span, 0.1 * nyquist, 0.5 * nyquist):
+                lp = Component("low-pass", 0.0, width, 0.5 * total)
+                trials.append((["low-pass"] + kinds, current["theta"][:1] + _coordinates(1.0, [lp], nyquist)[1:]
+                               + current["theta"][1:]))
+        fits = [(k, _fit(k, start, f, p, sample_time_s, span, total)) for k, start in trials]
+        new_kinds, best = min(fits, key=lambda kv: kv[1]["bic"])
+        variance = best["white"] ** 2 + sum(c.rms**2 for c in best["components"])
+        if best["bic"] > current["bic"] - BIC_MARGIN or \
+                min(c.rms**2 for c in best["components"]) < MIN_SHARE * variance:
+            break
+        kinds, current = new_kinds, best
+    comps = sorted(current["components"], key=lambda c: c.frequency_hz)
+    return SignalDisturbance(current["white"], tuple(comps))
+
+
+def _coherence(e: np.ndarray, references: dict[str, np.ndarray], lo: float, hi: float,
+               sample_time_s: float) -> dict[str, float]:
+    """Mean coherence of the residual with each reference over [lo, hi] Hz (Welch, 256-sample segments)."""
+    ok = np.isfinite(e)
+    for v in references.values():
+        ok &= np.isfinite(v)
+    if ok.sum() < 64:
+        return {}
+    nper = int(min(256, max(16, ok.sum() // 4)))
+    out = {}
+    for name, v in references.items():
+        fc, c = sps.coherence(e[ok], v[ok], fs=1.0 / sample_time_s, nperseg=nper)
+        sel = (fc >= lo) & (fc <= hi)
+        if not sel.any():
+            sel = np.abs(fc - 0.5 * (lo + hi)) == np.abs(fc - 0.5 * (lo + hi)).min()
+        out[name] = float(c[sel].mean())
+    return out
+
+
+def analyse(e: np.ndarray, sample_time_s: float, name: str, references: dict[str, np.ndarray] | None = None
+            ) -> tuple[SignalDisturbance, list[dict], list[dict]]:
+    """A residual (NaN where not usable) as a disturbance: the model, its lines and its bands.
+
+    Lines and bands share one structure: signal, kind ("line", "band", "low-pass"), frequency_hz (the centre),
+    width_hz (half-power width; 0 for a line), from_hz, to_hz (the half-power limits), rms [% of span; a band's
+    as a process, its tails included], share (of the residual's variance: a line's RMS squared over it; for a band
+    the part of the periodogram between its half-power limits), ratio (a line's bin over the local mean; the model's
+    density at a band's centre over its median density), in_inputs, coherence (a band's mean coherence with each reference over
+    its width).
+    """
+    references = references or {}
+    part = _span(np.isfinite(e))
+    e = e[part]
+    references = {k: v[part] for k, v in references.items()}
+    lines, x = find_lines(e, sample_time_s, name, reference=references.get("CV"))
+    ok = np.isfinite(e)
+    fitted = fit_process(x, ok, sample_time_s)
+    model = SignalDisturbance(_round(fitted.white_rms), tuple(
+        [Component("line", _round(d["frequency_hz"]), 0.0, _round(d["rms"])) for d in lines]
+        + [Component(c.kind, _round(c.frequency_hz), _round(c.width_hz), _round(c.rms)) for c in fitted.components]))
+    variance = float(np.nanvar(e)) or 1.0
+    for line, c in zip(lines, model.components):
+        line.update(frequency_hz=c.frequency_hz, from_hz=c.frequency_hz, to_hz=c.frequency_hz, rms=c.rms,
+                    share=c.rms**2 / variance)
+    f_all, _p = periodogram(e, sample_time_s)
+    level = float(np.median(model.psd(f_all, sample_time_s))) if len(f_all) else 1.0
+    bands = []
+    for c in model.components[len(lines):]:
+        lo, hi = max(0.0, c.frequency_hz - 0.5 * c.width_hz), c.frequency_hz + 0.5 * c.width_hz
+        peak = float(model.psd(np.array([c.frequency_hz]), sample_time_s)[0])
+        coherence = _coherence(np.where(ok, x, np.nan), references, lo, hi, sample_time_s)
+        bands.append({"signal": name, "kind": c.kind, "frequency_hz": c.frequency_hz, "width_hz": c.width_hz,
+                      "from_hz": lo, "to_hz": hi, "rms": c.rms,
+                      "ratio": peak / level,
+                      "in_inputs": any(v >= COHERENT for v in coherence.values()), "coherence": coherence})
+    for band, share in zip(bands, band_shares(e, sample_time_s, bands)):
+        band["share"] = share
+    return model, lines, bands
+
+
+def _round(v: float) -> float:
+    """Four significant digits: what a model file needs, and what the check replays."""
+    return float(f"{v:.4g}")
+
+
+def _span(mask: np.ndarray) -> slice:
+    """From the first to the last sample of ``mask``."""
+    idx = np.flatnonzero(mask)
+    return slice(int(idx[0]), int(idx[-1]) + 1) if idx.size else slice(0, 0)
+
+
+def measure(residuals: dict[str, np.ndarray], mask: dict[str, np.ndarray], sample_time_s: float,
+            window_s: tuple[float, float], references: dict[str, np.ndarray] | None = None) -> dict:
+    """The disturbance model of the residuals of each signal over ``mask`` (the samples outside it count as not
+    usable), with its lines and bands; ``references`` (inputs, same length) say whether a line or band is driven."""
+    signals, lines, bands = {}, [], []
+    for name, e in residuals.items():
+        m = mask[name][:len(e)]
+        refs = {k: np.where(m, v[:len(e)], np.nan) for k, v in (references or {}).items()}
+        model, li, ba = analyse(np.where(m, e, np.nan), sample_time_s, name, refs)
+        signals[name] = model
+        lines += li
+        bands += ba
+    return {"model": Disturbance(signals=signals, sample_time_s=sample_time_s, window_s=tuple(window_s)),
+            "lines": lines, "bands": bands}
+
+
+#: Seeds of the simulations that replay a measured disturbance to check it: the share of the variance in a band
+#: of B Hz, estimated from one window of T s, scatters by about 1 / sqrt(B T) (10 % for the 0.05 Hz band of the
+#: Lublin flow over 30 min), so the check pools CHECK_RUNS simulations (their scatter 1 / sqrt(CHECK_RUNS) of that).
+CHECK_SEED, CHECK_RUNS = 1, 8
+#: Parts of the residual with less than this share of its variance are not compared (their share is mostly the
+#: background under them).
+CHECK_MIN_SHARE = 0.02
+
+
+def band_shares(e: np.ndarray, sample_time_s: float, parts: list[dict]) -> list[float]:
+    """The share of the variance of ``e`` (NaN where not usable) in each part's [from_hz, to_hz] (a line: the bins
+    within one frequency step of it), from the periodogram of the whole window."""
+    f, p = periodogram(e, sample_time_s)
+    total = float(p.sum()) or 1.0
+    step = 1.0 / (len(e) * sample_time_s)
+    out = []
+    for d in parts:
+        lo, hi = (d["from_hz"] - step, d["to_hz"] + step) if d["kind"] == "line" else (d["from_hz"], d["to_hz"])
+        out.append(float(p[(f >= lo) & (f <= hi)].sum()) / total)
+    return out
+
+
+def welch(e: np.ndarray, sample_time_s: float) -> tuple[np.ndarray, np.ndarray]:
+    """Welch estimate [%^2/Hz] of a residual (NaN removed), 256-sample Hann segments: the smooth spectrum plots
+    show."""
+    x = e[np.isfinite(e)]
+    f, p = sps.welch(x, fs=1.0 / sample_time_s, nperseg=int(min(256, max(16, len(x) // 4))), detrend="constant")
+    return f, p
+
+
+def replay(record, params, disturbance: Disturbance, outputs: dict[str, np.ndarray], mask: dict[str, np.ndarray],
+           parts: list[dict], seeds=None) -> dict:
+    """Simulate the record's inputs with the model and its disturbance (noise on; one run per seed) and compare the
+    residual of those simulations (minus the noise-free model ``outputs``) with the measured one over ``mask``:
+    RMS and the share of the variance in each line and band (``parts``, from :func:`measure`), pooled over the
+    runs, with the range over single runs."""
+    from ..simulate.driver import run
+
+    seeds = list(range(CHECK_SEED, CHECK_SEED + CHECK_RUNS)) if seeds is None else list(seeds)
+    runs = [run(params, record.terms(), duration_s=record.duration_s, sample_time_s=record.sample_time_s,
+                seed=seed, noise=True, disturbance=disturbance, label=f"record {record.source}: disturbance check")
+            for seed in seeds]
+    dt = record.sample_time_s
+    out = {"seeds": seeds, "signals": {}, "spectra": {}}
+    for name in disturbance.signals:
+        m = mask[name][:len(outputs[name])]
+        part = _span(m)
+        measured = np.where(m, 100.0 * (record.outputs[name][:len(m)] - outputs[name]), np.nan)[part]
+        simulated = [np.where(m, 100.0 * (np.asarray(r[name])[:len(m)] - outputs[name]), np.nan)[part]
+                     for r in runs]
+        own = [d for d in parts if d["signal"] == name]
+        ms = [float(np.nanmean(v**2)) for v in simulated]
+        rms_m, rms_s = float(np.sqrt(np.nanmean(measured**2))), float(np.sqrt(np.mean(ms)))
+        share_m = band_shares(measured, dt, own)
+        share_s = np.array([band_shares(v, dt, own) for v in simulated]).reshape(len(simulated), len(own))
+        out["signals"][name] = {
+            "rms": {"measured": rms_m, "simulated": rms_s, "ratio": rms_s / rms_m if rms_m else float("nan"),
+                    "single_runs": [float(np.sqrt(min(ms))), float(np.sqrt(max(ms)))]},
+            "parts": [{"kind": d["kind"], "frequency_hz": d["frequency_hz"], "from_hz": d["from_hz"],
+                       "to_hz": d["to_hz"], "measured": a, "simulated": float(b.mean()),
+                       "ratio": float(b.mean()) / a if a else float("nan"),
+                       "single_runs": [float(b.min()), float(b.max())], "compared": a >= CHECK_MIN_SHARE}
+                      for d, a, b in zip(own, share_m, share_s.T)]}
+        f, pm = welch(measured, dt)
+        ps = np.mean([welch(v, dt)[1] for v in simulated], axis=0)
+        out["spectra"][name] = {"f": f, "measured": pm, "simulated": ps,
+                                "model": disturbance.signals[name].psd(f, dt)}
+    return out

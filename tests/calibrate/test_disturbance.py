@@ -1,0 +1,95 @@
+"""Lines at their true frequency and the measured disturbance model, on records made with the simulator: the
+reference model driven by the Lublin inputs (noise on), with a known disturbance added to a reading. The residuals
+are computed against the same model without noise and handed to the disturbance analysis of the held-out window,
+as the calibration does after its selection (the effect fits are not needed for these questions)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from damadics_bench.calibrate.diagnose import peaks
+from damadics_bench.calibrate.disturbance import measure
+from damadics_bench.calibrate.residuals import residuals, simulate_record, split_windows
+from damadics_bench.effects import Component, SignalDisturbance
+from damadics_bench.physics.parameters import DABLIB_1_22
+
+from .synthetic import measured_record
+
+#: 25 min: fit 60-500 s, held out 500-1500 s; the held-out window (T = 1000 s) holds 3.3 periods of a 300 s line,
+#: above the third of a window that lines are sought from.
+DURATION_S = 1500.0
+FIT_FRACTION = 1 / 3
+#: The transducer noise, sigma 0.14 % of span (model-spec §8.26).
+NOISE_PCT = 0.1414
+
+
+@pytest.fixture(scope="module")
+def reference_outputs():
+    """The noise-free reference model on the record's inputs (the same for every record below)."""
+    return simulate_record(measured_record({}, duration_s=DURATION_S), DABLIB_1_22)
+
+
+def _measure(record, outputs):
+    w = split_windows(record, FIT_FRACTION)
+    res = residuals(record, outputs)
+    masks = {s: w.mask(record, "held", s) for s in ("X", "F")}
+    cv = 100.0 * record.inputs["CV"]
+    return measure(res, masks, record.sample_time_s, w.held_s, {"CV": cv}), res, masks, w
+
+
+@pytest.mark.parametrize("period_s", [300.0, 4.0])
+def test_a_line_on_x_is_reported_at_its_frequency(period_s, reference_outputs):
+    amplitude = 0.015  # 1.5 % of span
+    rec = measured_record({}, duration_s=DURATION_S,
+                          x_disturbance=lambda t: amplitude * np.sin(2 * np.pi * t / period_s + 0.4))
+    found, res, masks, w = _measure(rec, reference_outputs)
+    step = 1.0 / (w.held_s[1] - w.held_s[0])  # one frequency step of the held-out window, 1/T
+    lines = [d for d in found["lines"] if d["signal"] == "X"]
+    assert len(lines) == 1, lines
+    assert lines[0]["frequency_hz"] == pytest.approx(1 / period_s, abs=step)
+    # RMS of the sine: 1.5 / sqrt(2) = 1.06 %; 5 %: the least-squares amplitude in 0.14 % noise over 1000 samples
+    # scatters by 0.14 * sqrt(2 / 1000) = 0.006 %, and the rounding to 4 digits is far below that
+    assert lines[0]["rms"] == pytest.approx(100 * amplitude / np.sqrt(2), rel=0.05)
+    assert not lines[0]["in_inputs"]
+    assert [d for d in found["lines"] if d["signal"] == "F"] == []
+    # the model file's component and the diagnosis say the same
+    assert found["model"].signals["X"].components == (
+        Component("line", lines[0]["frequency_hz"], 0.0, lines[0]["rms"]),)
+    top = peaks(np.where(masks["X"], res["X"], np.nan), 1.0, "X")[0]
+    assert top["frequency_hz"] == pytest.approx(lines[0]["frequency_hz"], rel=1e-3)
+
+
+def test_a_narrow_band_disturbance_is_recovered(reference_outputs):
+    # a resonance at 0.18 Hz, 0.02 Hz wide, 2 % RMS on the flow reading (a pulsating line, say), drawn once
+    band = SignalDisturbance(0.0, (Component("band", 0.18, 0.02, 2.0),))
+    drawn = band.sample(int(DURATION_S), 1.0, np.random.default_rng(5)) / 100.0
+    rec = measured_record({}, duration_s=DURATION_S, f_disturbance=lambda t: drawn[np.asarray(t, int)])
+    found, _res, _masks, w = _measure(rec, reference_outputs)
+    model = found["model"].signals["F"]
+    assert [c.kind for c in model.components] == ["band"], model
+    (c,) = model.components
+    held = slice(int(w.held_s[0]), int(w.held_s[1]))
+    drawn_rms = 100.0 * float(np.sqrt(np.mean((drawn[held] - drawn[held].mean()) ** 2)))
+    # the issue's criterion: centre and RMS within 10 % (of the band the record holds: the RMS of the draw over
+    # the held-out window, which scatters about the process's 2 % by 1 / sqrt(2 B T) ~ 16 %)
+    assert c.frequency_hz == pytest.approx(0.18, rel=0.1)
+    assert c.rms == pytest.approx(drawn_rms, rel=0.1)
+    assert 0.5 * 0.02 < c.width_hz < 2 * 0.02  # the width: the right order (20 bins of the window)
+    # the white part is at most the transducer noise: the resonance's tails (which fall as 1/f^2) carry part of
+    # the flat floor far from 0.18 Hz; nothing on X
+    assert model.white_rms < 1.3 * NOISE_PCT
+    assert found["model"].signals["X"].components == ()
+    assert [b["signal"] for b in found["bands"]] == ["F"] and found["lines"] == []
+
+
+def test_a_clean_record_gives_white_noise_only(reference_outputs):
+    rec = measured_record({}, duration_s=DURATION_S)
+    found, *_ = _measure(rec, reference_outputs)
+    assert found["lines"] == [] and found["bands"] == []
+    for s in ("X", "F"):
+        d = found["model"].signals[s]
+        assert d.components == ()
+        # 1000 samples estimate sigma to +-2.2 % (1/sqrt(2n)); 15 % leaves room for the CV noise the positioner
+        # passes on
+        assert d.white_rms == pytest.approx(NOISE_PCT, rel=0.15)
