@@ -11,6 +11,7 @@ from .._files import atomic_write_text
 from .._text import jsonable, markdown_table
 from ..effects import get_effect, write_model_file
 from ..errors import InputDataError
+from . import explain
 from .fit import ABS_MARGIN_PCT
 from .records import OUTPUT_SIGNALS
 
@@ -44,7 +45,8 @@ def report_dict(cal, model_file: str = "model.yaml", figures: dict | None = None
     parameters = cal.model.effects
     for row in ranking:
         row["delta_bic"] = row["bic"] - reference_bic
-    return jsonable({
+        row["reference_parameters"] = {p.name: p.off for p in get_effect(row["effect"]).parameters}
+    doc = jsonable({
         "kind": REPORT_KIND,
         "record": {"source": rec.source, "map": rec.map_id, "samples": len(rec.t),
                    "sample_time_s": rec.sample_time_s, "duration_s": rec.duration_s,
@@ -74,7 +76,14 @@ def report_dict(cal, model_file: str = "model.yaml", figures: dict | None = None
         "timing": cal.timing,
         "model": model_file,
         "figures": figures or {},
+        "terms": explain.TERMS,
+        "worse": explain.worse(cal),
+        "disturbance": ({"model": cal.model.disturbance.to_dict(),
+                         "check": explain.check_summary(cal.disturbance["check"])}
+                        if cal.model.disturbance is not None and cal.disturbance.get("check") else None),
     })
+    doc["reconciliation"] = explain.reconcile(doc)
+    return doc
 
 
 def _lines(header, rows) -> list[str]:
@@ -111,6 +120,8 @@ def markdown(doc: dict) -> str:
     fw = ", ".join(f"{s} RMS {doc['before_fit_window'][s]['rms']:.2f} → {doc['after_fit_window'][s]['rms']:.2f} %"
                    for s in OUTPUT_SIGNALS)
     lines += ["", f"Fit window: {fw}.", ""]
+    for note in doc.get("worse", []):
+        lines += [f"Worse after calibration: {note['text']}", ""]
     lines += ["![measured vs model](signals.png)", "", "![residuals](residuals.png)", "",
               "![X against CV](x_cv_loops.png)", "", "![residual spectrum](residual_spectrum.png)", ""]
     lines += ["## Diagnosis of the reference model's residuals (fit window)", ""]
@@ -130,7 +141,7 @@ def markdown(doc: dict) -> str:
         rows.append(cells)
     lines += _lines(("regressor", "X at 0", "X largest (lag)", "F at 0", "F largest (lag)"), rows)
     lines += ["", "## Candidates (each fitted alone on the fit window, judged on the held-out window)", ""]
-    rows = [(r["rank"], r["effect"], ", ".join(f"{k} = {v:.4g}" for k, v in r["parameters"].items())
+    rows = [(r["rank"], r["effect"], explain.with_reference(r["effect"], r["parameters"])
              + (f" (at bound: {', '.join(r['at_bound'])})" if r["at_bound"] else ""),
              _num(r["rms_X"]), _num(r["rms_F"]), _num(r["held_out_ratio"], ".3f"), _num(r["delta_bic"], "+.1f"),
              r["evaluations"], _num(r["fit_time_s"], ".1f"))
@@ -145,9 +156,11 @@ def markdown(doc: dict) -> str:
     lines += _lines(("effect", "kept", "why", "time [s]"),
                     [(s["effect"], "yes" if s["accepted"] else "no", s["reason"],
                       _num(s["time_s"], ".1f")) for s in sel["steps"]])
-    chosen = ", ".join(f"`{n}` ({', '.join(f'{k} = {v:.4g}' for k, v in doc['parameters'][n].items())})"
-                       for n in doc["selected"]) or "none: the reference model stands"
+    chosen = ", ".join(f"`{n}`" for n in doc["selected"]) or "none: the reference model stands"
     lines += ["", f"Selected: {chosen}. Model file: `{doc['model']}`.", ""]
+    if doc["selected"]:
+        lines += _lines(("effect", "parameter", "fitted", f"reference ({doc['base']})", "unit", "range"),
+                        explain.parameter_rows(doc["selected"], doc["parameters"])) + [""]
     for name, params in doc["selected_at_bound"].items():
         note = (f"Note: `{name}` has {', '.join(params)} on a bound of its range: the data asked for more than "
                 f"the effect allows, so it may stand in for something the library does not model.")
@@ -158,27 +171,30 @@ def markdown(doc: dict) -> str:
               + ", ".join(f"{s} Q = {res['ljung_box'][s]['q']:.0f}, p = {res['ljung_box'][s]['p_value']:.2g} "
                           f"({'white' if res['ljung_box'][s]['white'] else 'not white'})" for s in OUTPUT_SIGNALS)
               + ".", ""]
-    if res["peaks"]:
-        lines += _lines(("signal", "frequency [Hz]", "RMS [% of span]", "above background", "line in CV too"),
-                        [(p["signal"], f"{p['frequency_hz']:.4f}", f"{p['rms']:.2f}", f"{p['ratio']:.0f}x",
-                          "yes" if p["in_inputs"] else "no") for p in res["peaks"]])
-    else:
-        lines += ["No spectral line stands out of the residual spectra."]
-    for b in res["bands"]:
-        text = (f"{b['signal']}: {100 * b['share']:.0f} % of the residual variance ({b['rms']:.2f} % RMS) lies "
-                f"in {b['from_hz']:.3f}–{b['to_hz']:.3f} Hz (maximum at {b['frequency_hz']:.3f} Hz).")
-        lines += ["", text]
-    lines += [""] + [f"- {f['text']}" for f in res["unexplained"]] + [""]
+    lines += explain.components_table(res)
+    # the lines and bands are in the table above
+    lines += [""] + [f"- {f['text']}" for f in res["unexplained"] if not f["id"].endswith(("_band", "_peak"))]
+    lines += [""]
     for r in doc["refused_at_bound"]:
         values = ", ".join(f"{k} = {r['parameters'][k]:.4g}" for k in r["at_bound"])
         lines += [f"Refused: `{r['effect']}` lowers the held-out error on its own (ratio {r['held_out_ratio']:.3f}, "
                   f"X {r['rms_X']:.2f} %, F {r['rms_F']:.2f} %) only with {values} on a bound of its range. The data "
                   f"ask for more than that effect can physically give, so the part of the residual it would take "
                   f"up is left unexplained rather than given to it.", ""]
+    lines += explain.disturbance_lines(doc)
+    if doc.get("reconciliation"):
+        lines += ["## Findings and fits", "",
+                  "Each significant finding on the reference model's residuals, the effects it points to, what their "
+                  "fits gave, and what became of it:", ""]
+        for r in doc["reconciliation"]:
+            lines += [f"- **{r['finding']}** ({r['text']}): {r['verdict']}. " + "; ".join(r["fits"]) + "."]
+        lines += [""]
     t = doc["timing"]
     timing = (f"Time: {t['total_s']:.1f} s in all; candidate fits {t['candidates_s']:.1f} s "
-              f"({t['jobs']} processes), selection {t['selection_s']:.1f} s.")
-    lines += [timing, ""]
+              f"({t['jobs']} processes), selection {t['selection_s']:.1f} s"
+              + (f", disturbance model and its check {t['disturbance_s']:.1f} s" if "disturbance_s" in t else "")
+              + ".")
+    lines += [timing, ""] + explain.terms_lines()
     return "\n".join(lines)
 
 

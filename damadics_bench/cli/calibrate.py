@@ -47,6 +47,12 @@ def calibrate(
     if peaks:
         out.print("unexplained lines: " + ", ".join(f"{p['signal']} {p['frequency_hz']:.4f} Hz ({p['rms']:.2f} %)"
                                                      for p in peaks), highlight=False)
+    if cal.model.disturbance is not None:
+        for s, d in cal.model.disturbance.signals.items():
+            parts = [f"white {d.white_rms:.2f} %"] + [
+                f"{c.kind} {c.frequency_hz:.4g} Hz" + (f" ({c.width_hz:.3g} Hz wide)" if c.width_hz else "")
+                + f" {c.rms:.2f} %" for c in d.components]
+            out.print(f"disturbance {s}: {', '.join(parts)}", highlight=False)
     out.print(f"{paths['markdown']}, {paths['json']}, {paths['model']} ({cal.timing['total_s']:.1f} s)",
               highlight=False)
 
