@@ -60,22 +60,24 @@ def _centred(e: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return x, ok
 
 
-def periodogram(e: np.ndarray, sample_time_s: float, taper: bool = False) -> tuple[np.ndarray, np.ndarray]:
+def periodogram(e: np.ndarray, sample_time_s: float, taper: bool = False, nyquist: bool = False
+                ) -> tuple[np.ndarray, np.ndarray]:
     """One-sided periodogram [%^2/Hz] of a residual over the whole window at the Fourier frequencies k/T, k >= 1
-    (mean removed, NaN samples as 0 with the power scaled up by the share missing); Hann-tapered on request."""
+    (mean removed, NaN samples as 0 with the power scaled up by the share missing); Hann-tapered on request; the
+    Nyquist bin of an even length only on request (it has half the degrees of freedom of the others)."""
     x, ok = _centred(e)
     n = len(x)
     w = sps.get_window("hann", n, fftbins=True) if taper else np.ones(n)
     w = w / math.sqrt(np.mean(w * w))
     p = 2.0 * sample_time_s * np.abs(rfft(w * x)) ** 2 / max(int(ok.sum()), 1)
     f = rfftfreq(n, sample_time_s)
-    last = len(f) - 1 if n % 2 == 0 else len(f)  # the Nyquist bin of an even length has half the degrees of freedom
+    last = len(f) - 1 if n % 2 == 0 and not nyquist else len(f)
     return f[1:last], p[1:last]
 
 
 def _background(p: np.ndarray) -> np.ndarray:
     """The local mean of a noise periodogram: its running median over ln 2."""
-    return np.maximum(median_filter(p, size=BACKGROUND_BINS, mode="nearest") / math.log(2.0), 1e-30)
+    return np.maximum(median_filter(p, size=BACKGROUND_BINS, mode="mirror") / math.log(2.0), 1e-30)
 
 
 def _line_threshold(bins: int) -> float:
@@ -89,7 +91,7 @@ def _tapered_power(y: np.ndarray, t: np.ndarray, f: float) -> float:
 def _sinusoid(x: np.ndarray, ok: np.ndarray, t: np.ndarray, f: float) -> tuple[np.ndarray, float]:
     """The least-squares sinusoid at ``f`` over the finite samples (as a series over the whole window) and its RMS."""
     basis = np.column_stack([np.cos(2 * np.pi * f * t), np.sin(2 * np.pi * f * t)])
-    coef = np.linalg.lstsq(basis[ok], x[ok], rcond=None)[0]
+    coef = np.linalg.lstsq(basis[ok], x[ok], rcond=1e-8)[0]  # at the Nyquist frequency the sine column vanishes
     return basis @ coef, float(math.sqrt(0.5 * (coef[0] ** 2 + coef[1] ** 2)))
 
 
@@ -97,7 +99,7 @@ def _is_line_in(reference: np.ndarray | None, sample_time_s: float, k: int) -> b
     """Whether ``reference`` (an input) has a line within a bin of Fourier bin ``k`` (index into k >= 1)."""
     if reference is None or np.isfinite(reference).sum() < 16:
         return False
-    _f, p = periodogram(reference, sample_time_s, taper=True)
+    _f, p = periodogram(reference, sample_time_s, taper=True, nyquist=True)
     ratio = p / _background(p)
     return bool(ratio[max(0, k - 1):k + 2].max() >= _line_threshold(len(p)))
 
@@ -127,7 +129,7 @@ def find_lines(e: np.ndarray, sample_time_s: float, name: str, reference: np.nda
     lines: list[dict] = []
     masked = np.zeros(0, dtype=int)
     for _ in range(MAX_PEAKS):
-        f, p = periodogram(np.where(ok, x, np.nan), sample_time_s, taper=True)
+        f, p = periodogram(np.where(ok, x, np.nan), sample_time_s, taper=True, nyquist=True)
         bg = _background(p)
         ratio = p / bg
         search = f >= MIN_PERIODS / span
@@ -139,12 +141,15 @@ def find_lines(e: np.ndarray, sample_time_s: float, name: str, reference: np.nda
             break
         df = f[1] - f[0] if len(f) > 1 else 1.0 / span
         best = optimize.minimize_scalar(lambda fr: -_tapered_power(w * x, t, fr), method="bounded",
-                                        bounds=(f[k] - df, f[k] + df), options={"xatol": 1e-4 * df})
+                                        bounds=(f[k] - df, min(f[k] + df, 0.5 / sample_time_s)),
+                                        options={"xatol": 1e-4 * df})
         fr = float(best.x)
+        if 0.5 / sample_time_s - fr < 0.01 * df:  # a line at the Nyquist frequency: a sampled cosine
+            fr = 0.5 / sample_time_s
         fit, rms = _sinusoid(x, ok, t, fr)
         near = slice(max(0, k - LINE_BINS), k + LINE_BINS + 1)
         before = float(np.sum(np.maximum(p[near] - bg[near], 0.0)))
-        _f2, p2 = periodogram(np.where(ok, x - fit, np.nan), sample_time_s, taper=True)
+        _f2, p2 = periodogram(np.where(ok, x - fit, np.nan), sample_time_s, taper=True, nyquist=True)
         after = float(np.sum(np.maximum(p2[near] - bg[near], 0.0)))
         if before <= 0 or (before - after) / before < LINE_CONCENTRATION or rms < LINE_MIN_RMS:
             masked = np.concatenate([masked, np.arange(near.start, near.stop)])  # part of a band, or too weak
@@ -208,8 +213,10 @@ def _fit(kinds, start, f, p, sample_time_s, span, total_rms):
     nyquist = 0.5 / sample_time_s
     bounds = _bounds(kinds, span, nyquist, total_rms)
     x0 = [min(max(v, lo), hi) for v, (lo, hi) in zip(start, bounds)]
+    # SLSQP: the optimum L-BFGS-B finds on these few parameters, in a fraction of its time (whose vector
+    # operations go through threaded BLAS calls that cost more than they save here)
     res = optimize.minimize(_whittle, np.array(x0), args=(kinds, f, p, sample_time_s, nyquist),
-                            method="L-BFGS-B", bounds=bounds)
+                            method="SLSQP", bounds=bounds)
     white, comps = _components(res.x, kinds, nyquist)
     nll = float(res.fun)
     k = 1 + sum(2 if kind == "low-pass" else 3 for kind in kinds)

@@ -11,8 +11,8 @@ frequency, a width and an RMS:
   half-power width ``width_hz`` counted over negative and positive frequencies, as for a band).
 
 A component's process at a sample time ``dt`` follows from its continuous-time poles: radius ``exp(-pi width dt)``,
-angle ``2 pi frequency dt``, so the same model is replayed at any sample time whose Nyquist frequency lies above its
-components. ``white_rms`` is the RMS per sample of the white part as the record shows it, the transducers' own noise
+angle ``2 pi frequency dt``, so the same model is replayed at any sample time whose Nyquist frequency is not below
+its components. ``white_rms`` is the RMS per sample of the white part as the record shows it, the transducers' own noise
 included: a simulation with noise on adds ``sqrt(white_rms^2 - sigma^2)`` on top of its own transducer noise
 (sigma), so the reading's white level is the measured one.
 """
@@ -172,8 +172,8 @@ class SignalDisturbance:
         transducer adds itself (in quadrature)."""
         nyquist = 0.5 / sample_time_s
         for c in self.components:
-            if c.frequency_hz >= nyquist:
-                raise ModelError(f"disturbance: a {c.kind} at {c.frequency_hz:g} Hz lies at or above the Nyquist "
+            if c.frequency_hz > nyquist:
+                raise ModelError(f"disturbance: a {c.kind} at {c.frequency_hz:g} Hz lies above the Nyquist "
                                  f"frequency {nyquist:g} Hz of the sample time {sample_time_s:g} s; sample at "
                                  f"most every {0.5 / c.frequency_hz:.3g} s")
         white = math.sqrt(max(self.white_rms**2 - own_noise_rms**2, 0.0))

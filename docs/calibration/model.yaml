@@ -8,6 +8,33 @@ effects:
   cv_sample_timing:
     hold_s: 0.0
     shift_s: 0.19503117643569912
+disturbance:
+  sample_time_s: 1.0
+  window_s:
+  - 1800.0
+  - 3600.0
+  X:
+    white_rms: 0.005733
+    components:
+    - kind: band
+      frequency_hz: 0.1646
+      width_hz: 0.2353
+      rms: 1.793
+  F:
+    white_rms: 0.005885
+    components:
+    - kind: line
+      frequency_hz: 0.3664
+      width_hz: 0.0
+      rms: 0.1777
+    - kind: low-pass
+      frequency_hz: 0.0
+      width_hz: 0.3155
+      rms: 2.72
+    - kind: band
+      frequency_hz: 0.1832
+      width_hz: 0.04929
+      rms: 4.01
 description: 'calibrated against ../shared/data/lublin-actuator3-2001-10-11.csv (map
   lublin-actuator3): valve_characteristic, cv_sample_timing; held-out RMS X 1.94 ->
   1.82 %, F 5.25 -> 4.84 % of span'

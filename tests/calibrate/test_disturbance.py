@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from damadics_bench.calibrate.diagnose import peaks
-from damadics_bench.calibrate.disturbance import measure
+from damadics_bench.calibrate.disturbance import find_lines, measure
 from damadics_bench.calibrate.residuals import residuals, simulate_record, split_windows
 from damadics_bench.effects import Component, SignalDisturbance
 from damadics_bench.physics.parameters import DABLIB_1_22
@@ -58,6 +58,20 @@ def test_a_line_on_x_is_reported_at_its_frequency(period_s, reference_outputs):
         Component("line", lines[0]["frequency_hz"], 0.0, lines[0]["rms"]),)
     top = peaks(np.where(masks["X"], res["X"], np.nan), 1.0, "X")[0]
     assert top["frequency_hz"] == pytest.approx(lines[0]["frequency_hz"], rel=1e-3)
+
+
+@pytest.mark.parametrize("period_s", [2.0, 2.5, 4.0, 60.0, 300.0, 600.0])
+def test_lines_from_two_samples_to_a_third_of_the_window(period_s):
+    # the search range: from the Nyquist frequency (2 s at 1 s sampling) to 3 periods per window (600 s of 1800 s)
+    t = np.arange(1800.0)
+    rng = np.random.default_rng(int(period_s * 10))
+    phase = 0.7
+    e = NOISE_PCT * rng.standard_normal(len(t)) + 1.5 * np.sin(2 * np.pi * t / period_s + phase)
+    (line,) = find_lines(e, 1.0, "X")[0]
+    assert line["frequency_hz"] == pytest.approx(1 / period_s, abs=1 / 1800)
+    # at the Nyquist frequency the samples show only the cosine part of the phase: 1.5 sin(0.7) / sqrt(2)
+    rms = 1.5 * (abs(np.sin(phase)) if period_s == 2.0 else 1.0) / np.sqrt(2)
+    assert line["rms"] == pytest.approx(rms, rel=0.05)  # least squares in 0.14 % noise: scatter 0.005 %
 
 
 def test_a_narrow_band_disturbance_is_recovered(reference_outputs):

@@ -144,3 +144,49 @@ def test_findings_point_to_effects_of_the_catalogue(calibrated):
     pointed = {name for window in ("before", "after") for finding in doc["diagnosis"][window]["findings"]
                for name in finding["points_to"]}
     assert pointed and pointed <= names, sorted(pointed - names)
+
+
+def test_the_disturbance_model_replays_the_residual(calibrated):
+    cal, paths, doc = calibrated
+    model = load_model_file(paths["model"])
+    assert model.disturbance == cal.model.disturbance and set(model.disturbance.signals) == {"X", "F"}
+    # the flow band the diagnosis reports (0.16-0.21 Hz, coherent with no input) is a component of the model
+    assert any(c.kind == "band" and 0.16 <= c.frequency_hz <= 0.21
+               for c in model.disturbance.signals["F"].components)
+    check = doc["disturbance"]["check"]["signals"]
+    for s in ("X", "F"):
+        # the criterion: the RMS of the replayed residual within 10 % of the measured one
+        assert check[s]["rms"]["ratio"] == pytest.approx(1.0, abs=0.1), s
+    parts = [p for sig in check.values() for p in sig["parts"] if p["compared"]]
+    assert {p["kind"] for p in parts} >= {"band"}
+    for p in parts:
+        if p["kind"] == "band":  # ... and the share of the variance in each band within 10 %
+            assert p["ratio"] == pytest.approx(1.0, abs=0.1), p
+        else:
+            # the low-pass part of F misses that by a little (+13 %): the resonance's 1/f^2 tails put variance below
+            # 0.16 Hz where the measured band has already fallen; 20 % keeps the miss from growing unnoticed
+            assert p["ratio"] == pytest.approx(1.0, abs=0.2), p
+    text = paths["markdown"].read_text()
+    assert "](disturbance_spectrum.png)" in text
+    assert (paths["json"].parent / "disturbance_spectrum.png").stat().st_size > 10_000
+
+
+def test_the_report_reads(calibrated):
+    _cal, paths, doc = calibrated
+    text = paths["markdown"].read_text()
+    # fitted values beside the reference model's: the valve is a Kvs 120 m3/h in dablib-1.22
+    assert "kvs_m3_per_h = " in text and "(reference 120)" in text
+    assert "| valve_characteristic | kvs_m3_per_h |" in text
+    for term in doc["terms"]:
+        assert f"- **{term}**: " in text
+    # every error measure that gets worse has its reason
+    for s in ("X", "F"):
+        for stat in ("rms", "max", "share_over_7_5"):
+            if doc["after"][s][stat] > doc["before"][s][stat] + 0.005:
+                note = next(n for n in doc["worse"] if (n["signal"], n["statistic"]) == (s, stat))
+                assert f"Worse after calibration: {note['text']}" in text
+    # every significant finding that points to effects is squared with the fits of those effects
+    pointed = {f["id"] for f in doc["diagnosis"]["before"]["findings"] if f["significant"] and f["points_to"]}
+    assert pointed == {r["finding"] for r in doc["reconciliation"]}
+    for r in doc["reconciliation"]:
+        assert f"- **{r['finding']}**" in text and len(r["fits"]) == len(r["points_to"])

@@ -110,7 +110,7 @@ def test_noise_off_means_no_disturbance(model_files):
 
 def test_a_component_beyond_the_nyquist_frequency_is_refused(model_files):
     with_d, _ = model_files
-    with pytest.raises(ScenarioError, match=r"scenario replay: model disturbance: a band at 0.18 Hz lies at or "
+    with pytest.raises(ScenarioError, match=r"scenario replay: model disturbance: a band at 0.18 Hz lies "
                                             r"above the Nyquist frequency 0.1 Hz of the sample time 5 s"):
         _run(with_d, sample_time_s=5.0)
 
