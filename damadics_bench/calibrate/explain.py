@@ -214,7 +214,8 @@ def components_table(res: dict) -> list[str]:
             link = ("coherent with an input" if d["in_inputs"] else "coherent with no input") + \
                 (f" ({coh})" if coh else "")
         rows.append((d["signal"], d["kind"], f"{d['frequency_hz']:.4f}", f"{d['width_hz']:.4f}", limits,
-                     f"{d['rms']:.2f}", f"{100 * d['share']:.0f} %", f"{d['ratio']:.0f}x", link))
+                     f"{d['rms']:.2f}", f"{100 * d['share']:.{0 if d['share'] >= 0.1 else 1}f} %",
+                     f"{d['ratio']:.0f}x", link))
     return markdown_table(("signal", "kind", "centre [Hz]", "half-power width [Hz]", "where [Hz]",
                            "RMS [% of span]", "share of the variance", "stands out", "link to the inputs"),
                           rows).splitlines()
