@@ -51,8 +51,13 @@ def test_calibrate_writes_the_report(calibrated):
     assert set(doc["residual"]) >= {"white", "statistic", "peaks"}
     md = (out / "report.md").read_text()
     assert "## Before and after (held-out window)" in md and "fit time [s]" in md
-    for png in ("signals.png", "residuals.png", "x_cv_loops.png", "residual_spectrum.png"):
+    for png in ("signals.png", "residuals.png", "x_cv_loops.png", "residual_spectrum.png",
+                "disturbance_spectrum.png"):
         assert (out / png).read_bytes()[:4] == b"\x89PNG"
+    # the record's noise is all that remains: the model file's disturbance is white noise, and the CLI says so
+    model = yaml.safe_load((out / "model.yaml").read_text())["disturbance"]
+    assert model["X"]["components"] == [] and model["F"]["components"] == []
+    assert "disturbance X: white 0.1" in result.output
 
 
 def test_a_scenario_can_use_the_calibrated_model(calibrated, tmp_path):
