@@ -15,6 +15,8 @@ from ..errors import DamadicsError, InputDataError
 from ..physics.parameters import get_model
 from .diagnose import diagnose
 from .fit import MARGIN, Candidate, Evaluator, Problem, Selection, fit_candidates, select, worker_pool
+from .identify import Group, identify
+from .separate import Design, design, noise_sigma
 from .records import OUTPUT_SIGNALS, Record
 from .residuals import Windows, residuals, simulate_record, split_windows, window_stats
 
@@ -46,6 +48,8 @@ class Calibration:
     reference_fit: Candidate  # the base model's scores (BIC on the fit window)
     timing: dict = field(default_factory=dict)
     margin: float = MARGIN
+    confounded: tuple[Group, ...] = ()  # per selected effect, the rivals the data cannot tell from it
+    separating: tuple[Design, ...] = ()  # per confounded pair, the test run that tells them apart
 
     @property
     def selected(self) -> list[str]:
@@ -81,11 +85,14 @@ def _assess(record: Record, windows: Windows, params, diagnosis_window: str, out
 
 def calibrate(record: Record, *, fit_fraction: float = 0.5, jobs: int | None = None, effects=None,
               margin: float = MARGIN, base: str = "dablib-1.22", model_id: str | None = None,
-              startup_s: float = STARTUP_S, executor=None) -> Calibration:
+              startup_s: float = STARTUP_S, executor=None, identifiability: bool = True, separate: bool = True) -> Calibration:
     """Fit the candidate effects (default: every effect of the catalogue) to ``record`` and choose a model.
 
     The candidates are fitted in ``jobs`` processes (default: one per core), or on ``executor`` (e.g. a
-    :func:`~damadics_bench.calibrate.fit.worker_pool` kept for several calibrations).
+    :func:`~damadics_bench.calibrate.fit.worker_pool` kept for several calibrations). Each selected effect gets
+    its group of rivals the data cannot tell from it (:mod:`.identify`; skipped without ``identifiability``); with
+    ``separate``, each selected effect and rival of a group get the test run that tells them apart
+    (:mod:`.separate`).
     """
     t_start = time.perf_counter()
     names = list(effects) if effects else [e.name for e in EFFECTS]
@@ -113,6 +120,10 @@ def calibrate(record: Record, *, fit_fraction: float = 0.5, jobs: int | None = N
         ranking = fit_candidates(problem, names, jobs=n_jobs, executor=pool)
         t_select = time.perf_counter()
         selection = select(problem, ranking, reference, margin=margin, executor=pool)
+        t_identify = time.perf_counter()
+        groups = []
+        if identifiability:
+            selection, groups = identify(problem, ranking, reference, selection, margin=margin, executor=pool)
     except BrokenProcessPool as exc:
         raise DamadicsError(f"calibration: a worker process died ({exc}); it may have run out of memory or been "
                             f"killed, or the main module cannot be re-imported by 'spawn' (a script read from "
@@ -125,11 +136,21 @@ def calibrate(record: Record, *, fit_fraction: float = 0.5, jobs: int | None = N
     values = selection.values
     params1 = with_effects(params0, values)
     calibrated = _assess(record, windows, params1, "held", outputs=None if values else ref.outputs)
+    t_separate = time.perf_counter()
+    designs = []
+    if separate:
+        noise = noise_sigma(calibrated.held)
+        for g in groups:
+            for rival in g.effects[1:]:
+                designs.append(design(record, params0, values, g.readings[rival].candidate.values, noise,
+                                      g.effects[0], rival, fit_fraction=fit_fraction))
     model = CalibratedModel(id=model_id or f"{record.map_id}-calibrated", base=base,
                             effects={n: dict(v) for n, v in values.items()})
     timing = {"total_s": time.perf_counter() - t_start, "candidates_s": t_select - t_fit,
-              "selection_s": t_done - t_select,
+              "selection_s": t_identify - t_select, "identify_s": t_done - t_identify,
+              "separate_s": time.perf_counter() - t_separate,
               "jobs": getattr(executor, "_max_workers", None) if executor is not None else n_jobs}
     return Calibration(record=record, windows=windows, base=base, reference=ref, calibrated=calibrated,
                        ranking=tuple(ranking), selection=selection, model=model, reference_fit=reference,
-                       timing=timing, margin=margin)
+                       timing=timing, margin=margin, confounded=tuple(groups),
+                       separating=tuple(designs))

@@ -12,6 +12,8 @@ from .._text import jsonable, markdown_table
 from ..effects import get_effect, write_model_file
 from ..errors import InputDataError
 from .fit import ABS_MARGIN_PCT
+from .identify import markdown_lines as identify_markdown
+from .separate import write_design
 from .records import OUTPUT_SIGNALS
 
 REPORT_KIND = "damadics-calibration/1"
@@ -68,6 +70,8 @@ def report_dict(cal, model_file: str = "model.yaml", figures: dict | None = None
         "refused_at_bound": [{k: r[k] for k in ("effect", "parameters", "at_bound", "held_out_ratio", "rms_X",
                                                 "rms_F")}
                              for r in ranking if r["at_bound"] and r["held_out_ratio"] < 1.0],
+        "confounded": [g.to_dict() for g in cal.confounded],
+        "separating": [d.to_dict() for d in cal.separating],
         "residual": cal.residual_summary(),
         "diagnosis": {"before": {"window": "fit", **cal.reference.diagnosis},
                       "after": {"window": "held-out", **cal.calibrated.diagnosis}},
@@ -152,6 +156,7 @@ def markdown(doc: dict) -> str:
         note = (f"Note: `{name}` has {', '.join(params)} on a bound of its range: the data asked for more than "
                 f"the effect allows, so it may stand in for something the library does not model.")
         lines += [note, ""]
+    lines += identify_markdown(doc)
     res = doc["residual"]
     lines += ["## What stays unexplained (held-out window, calibrated model)", ""]
     lines += [f"Whiteness (Ljung–Box over {res['ljung_box']['X']['lags']} lags): "
@@ -190,19 +195,22 @@ def write_report(cal, out_dir: str | Path, *, plots: bool = True) -> dict[str, P
     except OSError as exc:
         raise InputDataError(f"output directory {out_dir}: cannot create ({exc.strerror})") from None
     model_path = out_dir / "model.yaml"
+    paths = {}
     summary = ", ".join(cal.selected) or "no effect"
     before, after = cal.reference.held, cal.calibrated.held
     write_model_file(cal.model, model_path,
                      description=f"calibrated against {cal.record.source} (map {cal.record.map_id}): {summary}; "
                                  f"held-out RMS X {before['X']['rms']:.2f} -> {after['X']['rms']:.2f} %, "
                                  f"F {before['F']['rms']:.2f} -> {after['F']['rms']:.2f} % of span")
+    for design in cal.separating:
+        paths[design.file_name] = write_design(design, out_dir, model_path.name)
     figures = {}
     if plots:
         from .plots import plot_all
 
         figures = plot_all(cal, out_dir)
     doc = report_dict(cal, model_file=model_path.name, figures=figures)
-    paths = {"model": model_path, "json": out_dir / "report.json", "markdown": out_dir / "report.md"}
+    paths.update({"model": model_path, "json": out_dir / "report.json", "markdown": out_dir / "report.md"})
     atomic_write_text(paths["json"], json.dumps(doc, indent=2) + "\n")
     atomic_write_text(paths["markdown"], markdown(doc))
     return paths

@@ -43,6 +43,13 @@ def calibrate(
     chosen = "; ".join(f"{n} (" + ", ".join(f"{k}={v:.4g}" for k, v in cal.model.effects[n].items()) + ")"
                        for n in cal.selected) or "none (the reference model stands)"
     out.print(f"selected: {chosen}", highlight=False)
+    for g in cal.confounded:
+        if len(g.effects) > 1:
+            out.print(f"confounded: {' ~ '.join(g.effects)} (p = {g.p_value:.2g}): the record cannot tell them apart",
+                      highlight=False)
+    for d in cal.separating:
+        out.print(f"separating run: {paths[d.file_name]} ({d.excitation.name}; predicted separation "
+                  f"{d.separation['sigma']:.1f} noise sigma RMS)", highlight=False)
     peaks = cal.residual_summary()["peaks"]
     if peaks:
         out.print("unexplained lines: " + ", ".join(f"{p['signal']} {p['frequency_hz']:.4f} Hz ({p['rms']:.2f} %)"

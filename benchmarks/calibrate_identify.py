@@ -1,0 +1,61 @@
+"""What the identifiability test and the separating run cost on the real Lublin hour.
+
+Calibrates the hour twice in one process on the same worker pool, every candidate effect included: without the
+identifiability test (the selection alone), then with it and the design of the separating runs. Prints both
+times, their ratio, the identifiability test's share and the time of each separating design, then the confounded
+groups and the separating runs. On a shared machine the absolute times move with the load; the ratio of the two
+runs made back to back is the figure that holds.
+
+Usage: ``python benchmarks/calibrate_identify.py [RECORD.csv] [--jobs N] [--out DIR]`` (default record:
+$DAMADICS_DATA or ../shared/data; with ``--out`` the report and the separating scenarios are written there).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import time
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[1]
+DEFAULT = Path(os.environ.get("DAMADICS_DATA", REPO.parent / "shared" / "data")) / "lublin-actuator3-2001-10-11.csv"
+
+
+def main() -> None:
+    from damadics_bench.calibrate import calibrate, read_record, write_report
+    from damadics_bench.calibrate.fit import worker_pool
+
+    ap = argparse.ArgumentParser()
+    ap.add_argument("record", nargs="?", type=Path, default=DEFAULT)
+    ap.add_argument("--jobs", type=int, default=2)
+    ap.add_argument("--out", type=Path, default=None)
+    args = ap.parse_args()
+    rec = read_record(args.record, "lublin-actuator3")
+    with worker_pool(args.jobs) as pool:
+        calibrate(rec.head(900), effects=["f_sensor_gain_bias"], executor=pool, identifiability=False)  # warm-up
+        t0 = time.perf_counter()
+        plain = calibrate(rec, executor=pool, identifiability=False)
+        t1 = time.perf_counter()
+        full = calibrate(rec, executor=pool)
+        t2 = time.perf_counter()
+    base, with_id = t1 - t0, t2 - t1
+    t = full.timing
+    print(f"{args.record.name}: {len(rec.t)} samples, {len(full.ranking)} candidates, {args.jobs} processes, "
+          f"load average {os.getloadavg()[0]:.1f} at the end")
+    print(f"calibration without the identifiability test: {base:7.1f} s (selected: {', '.join(plain.selected)})")
+    print(f"calibration with it and the separating runs:  {with_id:7.1f} s (ratio {with_id / base:.2f})")
+    print(f"  identifiability test (rival refits, Diebold-Mariano): {t['identify_s']:.1f} s "
+          f"({100 * t['identify_s'] / with_id:.0f} % of the run)")
+    print(f"  separating runs designed: {len(full.separating)} in {t['separate_s']:.1f} s")
+    for d in full.separating:
+        print(f"    {d.file_name}: {d.excitation.name}, {d.separation['sigma']:.2f} noise sigma RMS, "
+              f"{len(d.candidates)} excitations tried in {d.time_s:.1f} s")
+    for g in full.confounded:
+        print(f"  group {' ~ '.join(g.effects)}: statistic {g.statistic}, p {g.p_value}")
+    if args.out is not None:
+        paths = write_report(full, args.out)
+        print(f"written: {', '.join(str(p) for p in paths.values())}")
+
+
+if __name__ == "__main__":
+    main()
