@@ -1,10 +1,11 @@
 """What the identifiability test and the separating run cost on the real Lublin hour.
 
-Calibrates the hour twice in one process on the same worker pool, every candidate effect included: without the
-identifiability test (the selection alone), then with it and the design of the separating runs. Prints both
-times, their ratio, the identifiability test's share and the time of each separating design, then the confounded
-groups and the separating runs. On a shared machine the absolute times move with the load; the ratio of the two
-runs made back to back is the figure that holds.
+Calibrates the hour twice in one process, every candidate effect included, each on its own worker processes as
+``damadics calibrate`` does: without the identifiability test (the selection alone), then with it and the design
+of the separating runs. Prints both wall times, their ratio, and the CPU seconds of each (this process and its
+workers): on a machine shared with other work the wall time moves with the load, while the CPU time, halved, is
+what the run takes on two idle cores (when the two workers stay busy). Then the identifiability test's share, the
+time of each separating design, the confounded groups and the separating runs.
 
 Usage: ``python benchmarks/calibrate_identify.py [RECORD.csv] [--jobs N] [--out DIR]`` (default record:
 $DAMADICS_DATA or ../shared/data; with ``--out`` the report and the separating scenarios are written there).
@@ -14,6 +15,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import resource
 import time
 from pathlib import Path
 
@@ -31,19 +33,27 @@ def main() -> None:
     ap.add_argument("--out", type=Path, default=None)
     args = ap.parse_args()
     rec = read_record(args.record, "lublin-actuator3")
-    with worker_pool(args.jobs) as pool:
-        calibrate(rec.head(900), effects=["f_sensor_gain_bias"], executor=pool, identifiability=False)  # warm-up
+    with worker_pool(args.jobs) as pool:  # numba's cache loaded once, outside the measurements
+        calibrate(rec.head(900), effects=["f_sensor_gain_bias"], executor=pool, identifiability=False)
+
+    def measured(**kwargs):
+        cpu0 = time.process_time() + resource.getrusage(resource.RUSAGE_CHILDREN).ru_utime
         t0 = time.perf_counter()
-        plain = calibrate(rec, executor=pool, identifiability=False)
-        t1 = time.perf_counter()
-        full = calibrate(rec, executor=pool)
-        t2 = time.perf_counter()
-    base, with_id = t1 - t0, t2 - t1
+        cal = calibrate(rec, jobs=args.jobs, **kwargs)
+        wall = time.perf_counter() - t0
+        cpu = time.process_time() + resource.getrusage(resource.RUSAGE_CHILDREN).ru_utime - cpu0
+        return cal, wall, cpu
+
+    plain, base, base_cpu = measured(identifiability=False)
+    full, with_id, with_cpu = measured()
     t = full.timing
     print(f"{args.record.name}: {len(rec.t)} samples, {len(full.ranking)} candidates, {args.jobs} processes, "
           f"load average {os.getloadavg()[0]:.1f} at the end")
-    print(f"calibration without the identifiability test: {base:7.1f} s (selected: {', '.join(plain.selected)})")
-    print(f"calibration with it and the separating runs:  {with_id:7.1f} s (ratio {with_id / base:.2f})")
+    print(f"calibration without the identifiability test: {base:7.1f} s, {base_cpu:6.1f} CPU s "
+          f"(selected: {', '.join(plain.selected)})")
+    print(f"calibration with it and the separating runs:  {with_id:7.1f} s, {with_cpu:6.1f} CPU s "
+          f"(ratio {with_id / base:.2f} wall, {with_cpu / base_cpu:.2f} CPU)")
+    print(f"  on {args.jobs} idle cores: about {base_cpu / args.jobs:.0f} s without, {with_cpu / args.jobs:.0f} s with")
     print(f"  identifiability test (rival refits, Diebold-Mariano): {t['identify_s']:.1f} s "
           f"({100 * t['identify_s'] / with_id:.0f} % of the run)")
     print(f"  separating runs designed: {len(full.separating)} in {t['separate_s']:.1f} s")

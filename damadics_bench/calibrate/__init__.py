@@ -3,7 +3,9 @@
 Read a measured record through a column map (:mod:`.records`), drive the model with its measured inputs and take
 the residuals of X and F (:mod:`.residuals`), diagnose their structure (:mod:`.diagnose`), fit the candidate
 effects of :data:`damadics_bench.effects.EFFECTS` on a fit window and judge them on a held-out window
-(:mod:`.fit`), and write the report and the calibrated model file (:mod:`.report`).
+(:mod:`.fit`), name for each selected effect the candidates the data cannot tell from it (:mod:`.identify`) and the
+short test run that would separate them (:mod:`.separate`), and write the report and the calibrated model file
+(:mod:`.report`).
 
 >>> from damadics_bench.calibrate import read_record, calibrate, write_report      # doctest: +SKIP
 >>> cal = calibrate(read_record("lublin-actuator3-2001-10-11.csv", "lublin-actuator3"))  # doctest: +SKIP

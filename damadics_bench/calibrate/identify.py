@@ -257,8 +257,8 @@ def markdown_lines(doc: dict) -> list[str]:
                               f"{d['duration_s']:g} s at P1 {d['operating_point']['P1'] / 1e3:.0f} kPa, P2 "
                               f"{d['operating_point']['P2'] / 1e3:.0f} kPa, T1 {d['operating_point']['T1']:.0f} °C) "
                               f"tells `{a}` from `{b}`: their outputs are predicted to differ by "
-                              f"{s['sigma']:.1f} noise σ RMS (X {s['signals']['X']['rms']:.1f} σ, F "
-                              f"{s['signals']['F']['rms']:.1f} σ; σ = the held-out residual RMS, X "
+                              f"{s['sigma']:.2f} noise σ RMS (X {s['signals']['X']['rms']:.2f} σ, F "
+                              f"{s['signals']['F']['rms']:.2f} σ; σ = the held-out residual RMS, X "
                               f"{d['noise_pct']['X']:.2f} %, F {d['noise_pct']['F']:.2f} % of span)."]
     rows = [(g["effects"][0], t["effect"], _params(t["parameters"]), f"{t['rms_X']:.2f}", f"{t['rms_F']:.2f}",
              f"{t['held_out_ratio']:.3f}", f"{t['statistic']:+.2f}", f"{t['p_value']:.2g}",

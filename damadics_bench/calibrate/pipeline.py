@@ -1,5 +1,6 @@
 """Calibration of the model against one measured record: reference residuals, diagnosis, candidate fits, greedy
-selection, the calibrated model and the residuals it leaves."""
+selection, the readings the data leave open and the runs that separate them, the calibrated model and the
+residuals it leaves."""
 
 from __future__ import annotations
 

@@ -186,3 +186,19 @@ def test_a_clean_record_selects_nothing_and_has_no_group(pool, tmp_path):
     assert doc["confounded"] == [] and doc["separating"] == []
     assert not list(tmp_path.glob("separate-*.yaml"))
     assert "No effect was selected, so there is no reading to single out." in paths["markdown"].read_text()
+
+
+def test_a_rival_the_test_finds_better_replaces_the_selected_effect(pool):
+    # the valve law with 1 % noise on F over 20 min: ranked by their fits alone, the flow-meter gain comes first
+    # (held-out F RMS 1.030 against 1.106 %), but the valve law refitted in its place is better (1.004 %), and the
+    # 600 held-out samples tell the two apart, so the valve law replaces it
+    rng = np.random.default_rng(7)
+    rec = measured_record({VALVE: TRUTH[VALVE]}, duration_s=1200.0, seed=11,
+                          f_disturbance=lambda t: 0.01 * rng.standard_normal(len(t)))
+    cal = calibrate(rec, effects=CANDIDATES, executor=pool, separate=False)
+    assert cal.ranking[0].effect == GAIN
+    assert cal.selected == [VALVE]
+    replaced = [s for s in cal.selection.steps if s.reason.startswith("replaced by")]
+    assert [(s.effect, s.accepted) for s in replaced] == [(GAIN, False)]
+    (group,) = cal.confounded
+    assert group.effects == (VALVE,) and group.p_value < ALPHA
