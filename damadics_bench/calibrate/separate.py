@@ -2,7 +2,7 @@
 
 Two readings fitted to the same record agree on it: they differ where the record did not go. A short test run that
 drives the valve there tells them apart. The candidate excitations are the ones a valve engineer runs: steps
-between two openings, ramps, and the valve-signature sweep (CV slowly from 5 % to 95 % and back, and the same as a
+(up from the typical opening, down, and back), ramps, and the valve-signature sweep (CV slowly from 5 % to 95 % and back, and the same as a
 staircase). Each starts at the record's typical opening, held for the start-up time that calibration skips, and
 repeats its pattern to the end, so that both the fit and the held-out half of a calibration on the measured run
 see it. Every change of CV is a ramp between knots on the sample grid (a step takes ``SLEW_S``): a record logged

@@ -49,7 +49,7 @@ def calibrate(
                       highlight=False)
     for d in cal.separating:
         out.print(f"separating run: {paths[d.file_name]} ({d.excitation.name}; predicted separation "
-                  f"{d.separation['sigma']:.1f} noise sigma RMS)", highlight=False)
+                  f"{d.separation['sigma']:.2f} noise sigma RMS)", highlight=False)
     peaks = cal.residual_summary()["peaks"]
     if peaks:
         out.print("unexplained lines: " + ", ".join(f"{p['signal']} {p['frequency_hz']:.4f} Hz ({p['rms']:.2f} %)"

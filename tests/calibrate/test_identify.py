@@ -19,7 +19,7 @@ from damadics_bench.calibrate import calibrate, load_column_map, record_from_fra
 from damadics_bench.calibrate.identify import ALPHA, diebold_mariano, long_run_variance
 from damadics_bench.calibrate.separate import CV_HIGH, CV_LOW, DURATION_S, operating_point
 from damadics_bench.scenario import load_scenario
-from damadics_bench.simulate.driver import run
+from damadics_bench.simulate.driver import run, simulate
 
 from .synthetic import measured_record, params_with
 
@@ -129,6 +129,7 @@ def test_the_tool_writes_a_separating_run(on_lublin_inputs):
     sc = load_scenario(path)  # a scenario damadics simulate accepts, naming the calibrated model beside it
     assert sc.model_path == (paths["json"].parent / "model.yaml").resolve()
     assert sc.duration_s <= 15 * 60 and sc.noise
+    assert len(simulate(sc)) == round(sc.duration_s / sc.sample_time_s)
     t = sc.sample_times()
     cv = sc.inputs.CV.value(t)
     assert CV_LOW - 1e-9 <= cv.min() and cv.max() <= CV_HIGH + 1e-9
