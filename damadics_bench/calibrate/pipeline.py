@@ -86,7 +86,8 @@ def _assess(record: Record, windows: Windows, params, diagnosis_window: str, out
 
 def calibrate(record: Record, *, fit_fraction: float = 0.5, jobs: int | None = None, effects=None,
               margin: float = MARGIN, base: str = "dablib-1.22", model_id: str | None = None,
-              startup_s: float = STARTUP_S, executor=None, identifiability: bool = True, separate: bool = True) -> Calibration:
+              startup_s: float = STARTUP_S, executor=None, identifiability: bool = True,
+              separate: bool = True) -> Calibration:
     """Fit the candidate effects (default: every effect of the catalogue) to ``record`` and choose a model.
 
     The candidates are fitted in ``jobs`` processes (default: one per core), or on ``executor`` (e.g. a

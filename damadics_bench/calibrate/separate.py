@@ -1,12 +1,13 @@
 """The test run that separates two readings of a record that the record itself cannot tell apart.
 
 Two readings fitted to the same record agree on it: they differ where the record did not go. A short test run that
-drives the valve there tells them apart. The candidate excitations are the ones a valve engineer runs: steps
-(up from the typical opening, down, and back), ramps, and the valve-signature sweep (CV slowly from 5 % to 95 % and back, and the same as a
-staircase). Each starts at the record's typical opening, held for the start-up time that calibration skips, and
-repeats its pattern to the end, so that both the fit and the held-out half of a calibration on the measured run
-see it. Every change of CV is a ramp between knots on the sample grid (a step takes ``SLEW_S``): a record logged
-at the sample time then holds the input exactly. P1, P2 and T1 stay at the record's operating point (their medians).
+drives the valve there tells them apart. The candidate excitations are the ones a valve engineer runs: steps (up
+from the typical opening, down, and back), ramps, and the valve-signature sweep (CV slowly from 5 % to 95 % and
+back, and the same as a staircase). Each starts at the record's typical opening, held for the start-up time that
+calibration skips, and repeats its pattern to the end, so that both the fit and the held-out half of a calibration
+on the measured run see it. Every change of CV is a ramp between knots on the sample grid (a step takes
+``SLEW_S``): a record logged at the sample time then holds the input exactly. P1, P2 and T1 stay at the record's
+operating point (their medians).
 
 Both readings are simulated (noise off) with their fitted parameters over every candidate; the difference of
 their outputs, in units of the record's noise (the held-out residual RMS the calibrated model leaves, per signal),

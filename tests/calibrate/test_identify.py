@@ -128,7 +128,7 @@ def test_the_tool_writes_a_separating_run(on_lublin_inputs):
     path = paths["json"].parent / f"separate-{a}-{b}.yaml"
     sc = load_scenario(path)  # a scenario damadics simulate accepts, naming the calibrated model beside it
     assert sc.model_path == (paths["json"].parent / "model.yaml").resolve()
-    assert sc.duration_s <= 15 * 60 and sc.noise
+    assert sc.duration_s == DURATION_S <= 15 * 60 and sc.noise
     assert len(simulate(sc)) == round(sc.duration_s / sc.sample_time_s)
     t = sc.sample_times()
     cv = sc.inputs.CV.value(t)
