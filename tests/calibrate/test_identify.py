@@ -14,14 +14,16 @@ import json
 import numpy as np
 import pandas as pd
 import pytest
+from typer.testing import CliRunner
 
-from damadics_bench.calibrate import calibrate, load_column_map, record_from_frame, write_report
-from damadics_bench.calibrate.identify import ALPHA, diebold_mariano, long_run_variance
+from damadics_bench.calibrate import calibrate, load_column_map, read_record, record_from_frame, write_report
+from damadics_bench.calibrate.identify import ALPHA, andrews_bandwidth, diebold_mariano, long_run_variance
 from damadics_bench.calibrate.separate import CV_HIGH, CV_LOW, DURATION_S, operating_point
+from damadics_bench.cli import app
 from damadics_bench.scenario import load_scenario
 from damadics_bench.simulate.driver import run, simulate
 
-from .synthetic import measured_record, params_with
+from .synthetic import measured_frame, measured_record, params_with
 
 VALVE, GAIN = "valve_characteristic", "f_sensor_gain_bias"
 CANDIDATES = [VALVE, GAIN]
@@ -80,8 +82,6 @@ def test_long_run_variance_of_an_ar1_series():
     d[0] = e[0]
     for i in range(1, len(e)):
         d[i] = 0.8 * d[i - 1] + e[i]
-    from damadics_bench.calibrate.identify import andrews_bandwidth
-
     assert long_run_variance(d, andrews_bandwidth(d)) == pytest.approx(25.0, rel=0.15)
 
 
@@ -96,34 +96,39 @@ def test_a_real_difference_is_found_and_signed():
 
 # -- confounded effects on the Lublin inputs ---------------------------------------------------------------------
 
-def _calibrated(truth: str, pool, out, seed=1):
-    rec = measured_record({truth: TRUTH[truth]}, duration_s=RECORD_S, seed=11, f_disturbance=_noise(seed))
-    cal = calibrate(rec, effects=CANDIDATES, executor=pool)
-    paths = write_report(cal, out, plots=False)
-    return cal, paths, json.loads(paths["json"].read_text())
-
-
 @pytest.fixture(scope="module", params=[VALVE, GAIN])
-def on_lublin_inputs(request, pool, tmp_path_factory):
-    out = tmp_path_factory.mktemp(f"confounded-{request.param}")
-    return request.param, *_calibrated(request.param, pool, out)
+def on_lublin_inputs(request, tmp_path_factory):
+    """``damadics calibrate`` on the record of one effect: the effect, the command's output, the report files and
+    report.json."""
+    truth = request.param
+    folder = tmp_path_factory.mktemp(f"confounded-{truth}")
+    record = folder / "plant.csv"
+    measured_frame({truth: TRUTH[truth]}, duration_s=RECORD_S, seed=11, f_disturbance=_noise(1)).to_csv(record,
+                                                                                                       index=False)
+    out = folder / "calibration"
+    result = CliRunner().invoke(app, ["calibrate", str(record), "--map", "lublin-actuator3", "--out", str(out),
+                                      "--jobs", "2", "--effects", ",".join(CANDIDATES)])
+    assert result.exit_code == 0, result.output
+    paths = {"json": out / "report.json", "markdown": out / "report.md", "record": record}
+    return truth, result.output, paths, json.loads(paths["json"].read_text())
 
 
 def test_the_true_effect_and_the_other_stand_in_one_group(on_lublin_inputs):
-    truth, cal, paths, doc = on_lublin_inputs
-    assert len(cal.selected) == 1
+    truth, output, paths, doc = on_lublin_inputs
+    assert len(doc["selected"]) == 1
     (group,) = doc["confounded"]
-    assert group["effects"][0] == cal.selected[0]  # the selected effect first
+    assert group["effects"][0] == doc["selected"][0]  # the selected effect first
     assert sorted(group["effects"]) == sorted(CANDIDATES)  # either may come first
     assert group["p_value"] >= ALPHA
     (test,) = group["tests"]
     assert test["effect"] == group["effects"][1] and test["confounded"]
     text = paths["markdown"].read_text()
     assert "The data leave open whether the record shows" in text
+    assert f"confounded: {' ~ '.join(group['effects'])} (p = " in output
 
 
 def test_the_tool_writes_a_separating_run(on_lublin_inputs):
-    truth, cal, paths, doc = on_lublin_inputs
+    truth, output, paths, doc = on_lublin_inputs
     a, b = doc["confounded"][0]["effects"]
     path = paths["json"].parent / f"separate-{a}-{b}.yaml"
     sc = load_scenario(path)  # a scenario damadics simulate accepts, naming the calibrated model beside it
@@ -133,7 +138,7 @@ def test_the_tool_writes_a_separating_run(on_lublin_inputs):
     t = sc.sample_times()
     cv = sc.inputs.CV.value(t)
     assert CV_LOW - 1e-9 <= cv.min() and cv.max() <= CV_HIGH + 1e-9
-    point = operating_point(cal.record)
+    point = operating_point(read_record(paths["record"], "lublin-actuator3"))
     for name in ("P1", "P2", "T1"):
         values = getattr(sc.inputs, name).value(t)
         assert np.allclose(values, point[name], rtol=1e-4), name  # the record's operating point (rounded)
@@ -146,6 +151,7 @@ def test_the_tool_writes_a_separating_run(on_lublin_inputs):
     sep = design["separation"]
     assert 0 < sep["sigma"] <= sep["before_refit_sigma"]
     assert f"]({path.name})" in paths["markdown"].read_text()
+    assert f"separating run: {path} (" in output
 
 
 def _measured_on(path, truth: str, seed=2) -> pd.DataFrame:
@@ -162,7 +168,7 @@ def _measured_on(path, truth: str, seed=2) -> pd.DataFrame:
 
 @pytest.fixture(scope="module")
 def remeasured(on_lublin_inputs, pool):
-    truth, _cal, paths, doc = on_lublin_inputs
+    truth, _output, paths, doc = on_lublin_inputs
     a, b = doc["confounded"][0]["effects"]
     frame = _measured_on(paths["json"].parent / f"separate-{a}-{b}.yaml", truth)
     rec = record_from_frame(frame, load_column_map("lublin-actuator3"), source=f"separating run, {truth} true")
