@@ -259,7 +259,9 @@ def markdown_lines(doc: dict) -> list[str]:
                               f"tells `{a}` from `{b}`: their outputs are predicted to differ by "
                               f"{s['sigma']:.2f} noise σ RMS (X {s['signals']['X']['rms']:.2f} σ, F "
                               f"{s['signals']['F']['rms']:.2f} σ; σ = the held-out residual RMS, X "
-                              f"{d['noise_pct']['X']:.2f} %, F {d['noise_pct']['F']:.2f} % of span)."]
+                              f"{d['noise_pct']['X']:.2f} %, F {d['noise_pct']['F']:.2f} % of span). A "
+                              f"calibration on that run would find a test statistic near "
+                              f"{s['expected_statistic']:.1f} over its held-out half, were the noise white."]
     rows = [(g["effects"][0], t["effect"], _params(t["parameters"]), f"{t['rms_X']:.2f}", f"{t['rms_F']:.2f}",
              f"{t['held_out_ratio']:.3f}", f"{t['statistic']:+.2f}", f"{t['p_value']:.2g}",
              "cannot be told apart" if t["confounded"] else "told apart")

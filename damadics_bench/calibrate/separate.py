@@ -18,7 +18,10 @@ of the difference after either reading refits the parameters of its effect to th
 on the finite-difference sensitivities, the smaller of the two remainders). The excitation kept is the one with
 the largest separation in the weaker of the two halves. The separation is stated as the RMS over the samples
 after start-up of ``sqrt(sum_s (dy_s / sigma_s)^2)``: by how many noise sigma the two readings' outputs differ at
-a typical sample of the run.
+a typical sample of the run. With white noise, a calibration on the measured run would find the Diebold-Mariano
+statistic of the wrong reading near ``sqrt(n) * separation / 2`` over its ``n`` held-out samples (the wrong
+reading's loss exceeds the right one's by ``d = 2 e delta + delta^2``: mean ``delta^2``, sd ``2 sigma delta``);
+the design states it as ``expected_statistic``.
 """
 
 from __future__ import annotations
@@ -197,7 +200,7 @@ def _left_after_refit(d: np.ndarray, jacobian: np.ndarray) -> np.ndarray:
 def separation(d: np.ndarray, jacobians: list[np.ndarray], t: np.ndarray, split_s: float) -> dict:
     """How far apart two readings' outputs lie, in noise sigma, once either refits its own parameters to the
     other's outputs (the smaller of the two): overall (after ``HOLD_S``), per signal, and in the two halves
-    before and after ``split_s``. ``d``: the stacked output difference (:func:`_stacked`); ``jacobians``: each
+    before and after ``split_s``; and the test statistic that separation leads to over the second half. ``d``: the stacked output difference (:func:`_stacked`); ``jacobians``: each
     reading's sensitivities to its own parameters, stacked the same way."""
     keep = t >= HOLD_S
     n = int(keep.sum())
@@ -206,7 +209,9 @@ def separation(d: np.ndarray, jacobians: list[np.ndarray], t: np.ndarray, split_
     z2 = (per_signal**2).sum(axis=0)
     tk = t[keep]
     half = [float(np.sqrt(np.mean(z2[h]))) if h.any() else 0.0 for h in (tk < split_s, tk >= split_s)]
+    n_held = int((tk >= split_s).sum())
     return {"sigma": float(np.sqrt(np.mean(z2))),
+            "expected_statistic": half[1] * math.sqrt(n_held) / 2.0,
             "signals": {s: {"rms": float(np.sqrt(np.mean(r**2))), "max": float(np.abs(r).max())}
                         for s, r in zip(OUTPUT_SIGNALS, per_signal)},
             "halves": half, "weaker_half": min(half),

@@ -172,16 +172,20 @@ def remeasured(on_lublin_inputs, pool):
     a, b = doc["confounded"][0]["effects"]
     frame = _measured_on(paths["json"].parent / f"separate-{a}-{b}.yaml", truth)
     rec = record_from_frame(frame, load_column_map("lublin-actuator3"), source=f"separating run, {truth} true")
-    return truth, calibrate(rec, effects=CANDIDATES, executor=pool, separate=False)
+    return truth, calibrate(rec, effects=CANDIDATES, executor=pool, separate=False), doc["separating"][0]
 
 
 def test_the_separating_run_singles_out_the_true_effect(remeasured):
-    truth, cal = remeasured
+    truth, cal, expected = remeasured
     assert cal.selected == [truth]
     (group,) = cal.confounded
     assert group.effects == (truth,)
     (test,) = group.tests
     assert test["p_value"] < ALPHA and test["statistic"] < 0  # the rival is told apart, and it is worse
+    # as strongly as the design predicted: -3.5 against 3.3 (valve law), -3.0 against 2.4 (flow meter); the
+    # statistic has sd 1 around its expectation, so 2 of slack
+    predicted = expected["separation"]["expected_statistic"]
+    assert abs(-test["statistic"] - predicted) < 2.0
 
 
 def test_a_clean_record_selects_nothing_and_has_no_group(pool, tmp_path):
