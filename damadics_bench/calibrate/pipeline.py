@@ -1,5 +1,6 @@
 """Calibration of the model against one measured record: reference residuals, diagnosis, candidate fits, greedy
-selection, the calibrated model and the residuals it leaves."""
+selection, the readings the data leave open and the runs that separate them, the calibrated model and the
+residuals it leaves."""
 
 from __future__ import annotations
 
@@ -16,6 +17,8 @@ from ..physics.parameters import get_model
 from .diagnose import diagnose
 from .disturbance import measure, replay
 from .fit import MARGIN, Candidate, Evaluator, Problem, Selection, fit_candidates, select, worker_pool
+from .identify import Group, identify
+from .separate import Design, design, noise_sigma
 from .records import OUTPUT_SIGNALS, Record
 from .residuals import Windows, residuals, simulate_record, split_windows, window_stats
 
@@ -48,6 +51,8 @@ class Calibration:
     timing: dict = field(default_factory=dict)
     margin: float = MARGIN
     disturbance: dict = field(default_factory=dict)  # disturbance.measure on the held-out window, and its replay
+    confounded: tuple[Group, ...] = ()  # per selected effect, the rivals the data cannot tell from it
+    separating: tuple[Design, ...] = ()  # per confounded pair, the test run that tells them apart
 
     @property
     def selected(self) -> list[str]:
@@ -78,11 +83,15 @@ def _assess(record: Record, windows: Windows, params, diagnosis_window: str, out
 
 def calibrate(record: Record, *, fit_fraction: float = 0.5, jobs: int | None = None, effects=None,
               margin: float = MARGIN, base: str = "dablib-1.22", model_id: str | None = None,
-              startup_s: float = STARTUP_S, executor=None) -> Calibration:
+              startup_s: float = STARTUP_S, executor=None, identifiability: bool = True,
+              separate: bool = True) -> Calibration:
     """Fit the candidate effects (default: every effect of the catalogue) to ``record`` and choose a model.
 
     The candidates are fitted in ``jobs`` processes (default: one per core), or on ``executor`` (e.g. a
-    :func:`~damadics_bench.calibrate.fit.worker_pool` kept for several calibrations).
+    :func:`~damadics_bench.calibrate.fit.worker_pool` kept for several calibrations). Each selected effect gets
+    its group of rivals the data cannot tell from it (:mod:`.identify`; skipped without ``identifiability``); with
+    ``separate``, each selected effect and rival of a group get the test run that tells them apart
+    (:mod:`.separate`).
     """
     t_start = time.perf_counter()
     names = list(effects) if effects else [e.name for e in EFFECTS]
@@ -110,6 +119,10 @@ def calibrate(record: Record, *, fit_fraction: float = 0.5, jobs: int | None = N
         ranking = fit_candidates(problem, names, jobs=n_jobs, executor=pool)
         t_select = time.perf_counter()
         selection = select(problem, ranking, reference, margin=margin, executor=pool)
+        t_identify = time.perf_counter()
+        groups = []
+        if identifiability:
+            selection, groups = identify(problem, ranking, reference, selection, margin=margin, executor=pool)
     except BrokenProcessPool as exc:
         raise DamadicsError(f"calibration: a worker process died ({exc}); it may have run out of memory or been "
                             f"killed, or the main module cannot be re-imported by 'spawn' (a script read from "
@@ -128,11 +141,21 @@ def calibrate(record: Record, *, fit_fraction: float = 0.5, jobs: int | None = N
     disturbance = measure(calibrated.residuals, masks, record.sample_time_s, windows.held_s, inputs)
     disturbance["check"] = replay(record, params1, disturbance["model"], calibrated.outputs, masks,
                                   disturbance["lines"] + disturbance["bands"])
+    t_separate = time.perf_counter()
+    designs = []
+    if separate:
+        noise = noise_sigma(calibrated.held)
+        for g in groups:
+            for rival in g.effects[1:]:
+                designs.append(design(record, params0, values, g.readings[rival].candidate.values, noise,
+                                      g.effects[0], rival, fit_fraction=fit_fraction))
     model = CalibratedModel(id=model_id or f"{record.map_id}-calibrated", base=base,
                             effects={n: dict(v) for n, v in values.items()}, disturbance=disturbance["model"])
     timing = {"total_s": time.perf_counter() - t_start, "candidates_s": t_select - t_fit,
-              "selection_s": t_done - t_select, "disturbance_s": time.perf_counter() - t_disturbance,
+              "selection_s": t_identify - t_select, "identify_s": t_done - t_identify,
+              "disturbance_s": t_separate - t_disturbance, "separate_s": time.perf_counter() - t_separate,
               "jobs": getattr(executor, "_max_workers", None) if executor is not None else n_jobs}
     return Calibration(record=record, windows=windows, base=base, reference=ref, calibrated=calibrated,
                        ranking=tuple(ranking), selection=selection, model=model, reference_fit=reference,
-                       timing=timing, margin=margin, disturbance=disturbance)
+                       timing=timing, margin=margin, disturbance=disturbance, confounded=tuple(groups),
+                       separating=tuple(designs))
