@@ -48,7 +48,6 @@ def show(run_file: Path = typer.Argument(..., help="A run file (.parquet).")):
     from rich.table import Table
 
     from ..dataset import read_run
-
     from ..dataset.parquet import fault_events
 
     frame, meta = read_run(run_file)
