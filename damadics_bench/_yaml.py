@@ -20,7 +20,7 @@ from pathlib import Path
 
 import yaml
 
-from .errors import ScenarioError
+from .errors import DamadicsError, ScenarioError
 
 #: Most values (scalars and collections, aliases counted at their expanded size) a document may hold.
 MAX_NODES = 1_000_000
@@ -123,9 +123,12 @@ def parse_yaml(text: str, source: str = "<scenario>", *, what: str = "scenario",
         raise error(f"{what} {source}: invalid YAML{where}: {problem}") from None
     except yaml.YAMLError as exc:
         raise error(f"{what} {source}: invalid YAML: {exc}") from None
-    except (ValueError, OverflowError, TypeError) as exc:  # a scalar the constructors cannot build (2001-13-45,
-        # an integer of 5000 digits)
-        raise error(f"{what} {source}: invalid YAML: a value cannot be read ({str(exc)[:120]})") from None
+    except DamadicsError:
+        raise
+    except Exception as exc:  # noqa: BLE001 - a scalar the constructors cannot build: 2001-13-45, an integer of
+        # 5000 digits, an empty "!!float" (IndexError), "!!bool x" (KeyError)
+        raise error(f"{what} {source}: invalid YAML: a value cannot be read ({type(exc).__name__}: "
+                    f"{str(exc)[:120]})") from None
 
 
 def read_yaml_file(path, *, what: str = "scenario", error=ScenarioError):

@@ -27,7 +27,7 @@ from pydantic import BaseModel, ConfigDict, Field, StrictBool, StrictInt, Valida
 
 from .._files import atomic_write_text
 from .._text import jsonable
-from .._validation import Number, describe, fail, format_errors
+from .._validation import Number, describe, fail, format_errors, short_repr
 from ..errors import ScoreError
 from ..score import INDEX_NAMES, MOMENT_NAMES, confusion_table, suite_summary
 from .harness import STATUSES
@@ -201,7 +201,7 @@ def read_results(path: str | os.PathLike) -> Results:
         raise ScoreError(f"{path}: not a results file (its JSON is nested too deeply to read)") from None
     schema = doc.get("schema") if isinstance(doc, dict) else None
     if schema != RESULTS_SCHEMA:
-        found = repr(schema) if isinstance(schema, str) or schema is None else describe(schema)
+        found = short_repr(schema) if isinstance(schema, str) or schema is None else describe(schema)
         if not isinstance(doc, dict):
             found = f"{describe(doc)} instead of a JSON object"
         raise ScoreError(f"{path}: results schema must be {RESULTS_SCHEMA!r}, found {found}; re-run the "

@@ -121,3 +121,10 @@ def test_many_problems_are_listed_up_to_a_bound(tmp_path):
         read_results(path)
     lines = str(info.value).splitlines()
     assert len(lines) == MAX_LINES + 1 and lines[-1] == f"results file {path}: ... and {500 - MAX_LINES} more problem(s)"
+
+
+def test_a_long_schema_string_is_quoted_short(tmp_path):
+    path = write(tmp_path, dict(results_doc(), schema="damadics-results/2" + "9" * 5000))
+    with pytest.raises(ScoreError) as info:
+        read_results(path)
+    assert len(str(info.value)) < 300 and "found 'damadics-res" in str(info.value)  # cut in the middle

@@ -101,7 +101,9 @@ def test_a_binary_suite_file_is_one_message(tmp_path):
     assert str(info.value) == f"scenario {path}: not a text file (byte 0 is not UTF-8); expected a YAML file"
 
 
-@pytest.mark.parametrize("text", ["seed: " + "9" * 5000, "t: 2001-13-45"], ids=["5000 digits", "month 13"])
+@pytest.mark.parametrize("text", ["seed: " + "9" * 5000, "t: 2001-13-45", "a: !!float ", "a: !!bool x",
+                                  "a: !!timestamp x"],
+                         ids=["5000 digits", "month 13", "empty float", "bool x", "timestamp x"])
 def test_scalars_the_constructors_cannot_build_are_one_message(text):
     with pytest.raises(ScenarioError, match=r"^scenario s.yaml: invalid YAML: a value cannot be read \("):
         parse_yaml(text, "s.yaml")
