@@ -92,7 +92,8 @@ def test_a_hidden_run_has_no_empty_panel_and_no_warning(tmp_path):
     result = simulate(sc)
     path = tmp_path / "H-test.parquet"
     meta = {"hidden": True, "model": "dablib-1.22", "noise": True, "sample_time_s": 1.0,
-            "benchmark": {"t_on_s": T_ON, "t_hor_s": T_HOR}, "scenario_id": "H-test"}
+            "benchmark": {"t_on_s": T_ON, "t_hor_s": T_HOR}, "scenario_id": "H-test",
+            "scenario_sha256": "0" * 64}  # as generate --hidden writes it: a public digest, not the scenario's hash
     write_run(result, path, columns=DETECTOR_COLUMNS, metadata=meta)
     with warnings.catch_warnings():
         warnings.simplefilter("error")
