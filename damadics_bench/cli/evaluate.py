@@ -14,7 +14,8 @@ from rich.progress import MofNCompleteColumn
 from rich.table import Table
 
 from ..errors import DetectorError, RegressionFound
-from ..evaluate.defaults import DEFAULT_FIT_TIMEOUT_S, DEFAULT_R_FD, DEFAULT_T_DT_S, DEFAULT_TIMEOUT_S
+from ..evaluate.defaults import (DEFAULT_FIT_TIMEOUT_S, DEFAULT_PROBE_RUNS, DEFAULT_PROBE_SEED, DEFAULT_R_FD,
+                                 DEFAULT_T_DT_S, DEFAULT_TIMEOUT_S)
 from ._common import out, parse_params, progress
 
 
@@ -50,6 +51,19 @@ def _print_results(results) -> None:
         out.print(line, highlight=False)
 
 
+def _print_logs(results, out_dir: Optional[Path]) -> None:
+    """Where the detector's own output went (it is never printed here)."""
+    printed = [r for r in results.runs if r.get("log")]
+    if not printed and not results.fit_log:
+        return
+    what = f"{len(printed)} run(s)" + (" and the fit" if results.fit_log else "")
+    if out_dir is None:
+        out.print(f"the detector printed output in {what}; not kept (give --out to keep it in logs/)",
+                  highlight=False)
+    else:
+        out.print(f"the detector printed output in {what}: {out_dir / 'logs'}", highlight=False)
+
+
 def _gate(comparison, out_dir: Optional[Path]) -> None:
     """Print the Markdown diff (and keep it beside the results); RegressionFound (exit 3) on a regression."""
     text = comparison.to_markdown()
@@ -78,7 +92,14 @@ def evaluate(
                                       help="Wall-time limit of fit, in seconds."),
     memory_mb: Optional[float] = typer.Option(None, "--memory-mb", min=1,
                                               help="Address-space limit per worker process, in MB (Unix)."),
-    key: Optional[Path] = typer.Option(None, "--key", help="Key file of a hidden (Step II) dataset."),
+    key: Optional[Path] = typer.Option(None, "--key", help="Key file of a hidden (Step II) dataset, read only once "
+                                       "every detection has finished (or score later with 'damadics score')."),
+    probe_runs: int = typer.Option(DEFAULT_PROBE_RUNS, "--probe-runs", min=0,
+                                   help="Runs the causality probe runs again, each cut at two random points (one "
+                                        "extra job per probed run); a run whose decisions change before a cut gets "
+                                        "status non_causal. 0: no probe."),
+    probe_seed: int = typer.Option(DEFAULT_PROBE_SEED, "--probe-seed",
+                                   help="Seed of the probe's choice of runs and cut points."),
     baseline: Optional[Path] = typer.Option(None, "--baseline", help="Stored results.json to compare against."),
     tol_t_dt: float = TOL_T_DT,
     tol_r_fd: float = TOL_R_FD,
@@ -86,21 +107,26 @@ def evaluate(
     """Fit a detector on nominal runs, run it on every run of a dataset, score and tabulate the results."""
     from ..detect import find_detector
     from ..evaluate import Tolerances, compare_results, evaluate_detector, load_dataset, load_training, read_results
+    from ..evaluate.rescore import check_key_given
 
     source, det = find_detector(detector, name, parse_params(param))
     tolerances = Tolerances(tol_t_dt, tol_r_fd)
     old = read_results(baseline) if baseline is not None else None
-    dataset = load_dataset(data, key=key)
+    dataset = load_dataset(data)
+    if key is not None:
+        check_key_given(dataset, key)  # its content is read after the detections
     training = load_training(train)
     with progress(MofNCompleteColumn()) as bar:
         task = bar.add_task("evaluating", total=len(dataset.runs))
         results = evaluate_detector(source, det, dataset, training, mode=mode.value, jobs=jobs, timeout_s=timeout,
                                     fit_timeout_s=fit_timeout, memory_mb=memory_mb,
-                                    on_run=lambda i, r: bar.advance(task))
+                                    on_run=lambda i, r: bar.advance(task), key=key, probe_runs=probe_runs,
+                                    probe_seed=probe_seed)
     _print_results(results)
     if out_dir is not None:
         for path in results.write(out_dir):
             out.print(f"wrote {path}", highlight=False)
+    _print_logs(results, out_dir)
     if old is not None:
         _gate(compare_results(old, results, tolerances), out_dir)
 
@@ -133,6 +159,22 @@ def check(
     if failed:
         raise DetectorError(f"{len(failed)} of {len(results)} checks failed: {', '.join(r.name for r in failed)}")
     out.print(f"all {len(results)} checks passed", highlight=False)
+
+
+def score(
+    decisions: Path = typer.Argument(..., help="Results folder of 'damadics evaluate' on a hidden dataset (or its "
+                                     "decisions.parquet)."),
+    key: Path = typer.Option(..., "--key", help="Key file of the hidden dataset."),
+    out_dir: Optional[Path] = typer.Option(None, "--out", help="Folder for the scored results.json/.csv/.md."),
+):
+    """Score the decisions of an evaluation run without the key (the second phase: where the key is kept)."""
+    from ..evaluate.rescore import score_decisions
+
+    results = score_decisions(decisions, key)
+    _print_results(results)
+    if out_dir is not None:
+        for path in results.write(out_dir):
+            out.print(f"wrote {path}", highlight=False)
 
 
 def compare(
@@ -179,5 +221,6 @@ def detectability(
 def register(app: typer.Typer) -> None:
     app.command()(evaluate)
     app.command()(check)
+    app.command()(score)
     app.command()(compare)
     app.command()(detectability)

@@ -9,3 +9,7 @@ DEFAULT_FIT_TIMEOUT_S = 1800.0
 DEFAULT_T_DT_S = 5.0
 #: Growth of the false-alarm rate r_fd [-] beyond which it is a regression: one percentage point.
 DEFAULT_R_FD = 0.01
+#: Runs of an evaluation that the causality probe runs again, cut short at random points (one extra job each).
+DEFAULT_PROBE_RUNS = 2
+#: Seed of the probe's choice of runs and cut points: the same probe for every ``--jobs``.
+DEFAULT_PROBE_SEED = 0

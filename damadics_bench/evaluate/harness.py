@@ -1,35 +1,60 @@
-"""Running jobs in worker processes, so that nothing user code does can take the evaluation down.
+"""Running jobs in worker processes, so that nothing user code does can take the evaluation down or speak for it.
 
 Each job gets its own process (from the ``forkserver`` start method where the platform has it, else ``spawn``),
-at most ``workers`` at a time. A job that raises, calls ``os._exit``, is killed by the system or runs past
-``timeout_s`` becomes a :class:`JobResult` with status ``error`` or ``timeout`` and a message; the others go on.
+at most ``workers`` at a time; :mod:`.worker` describes how a worker starts. The evaluation reads two pipes per
+worker without ever blocking on them: the answer, in the fixed format of :mod:`.channel` (never unpickled, bounded
+in size), and the worker's stdout and stderr, of which the first :data:`OUTPUT_LIMIT_BYTES` are kept.
+
+A job ends when its worker process exits, is killed by the system or runs past ``timeout_s``; then its whole process
+group is killed (children it forked included, even those still holding its pipes) and its working directory
+removed. A job that raises, exits early, dies, times out or answers in a malformed way becomes a
+:class:`JobResult` with status ``error`` or ``timeout`` and a message; the others go on.
 """
 
 from __future__ import annotations
 
 import multiprocessing as mp
+import os
+import shutil
 import signal
+import tempfile
 import time
 from collections import deque
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from multiprocessing.connection import wait
 
-from . import worker
+from . import channel, worker
 
-OK, ERROR, TIMEOUT = "ok", "error", "timeout"
-STATUSES = (OK, ERROR, TIMEOUT)
-#: How long a worker that has sent its result may take to exit before it is killed [s].
-EXIT_GRACE_S = 5.0
+OK, ERROR, TIMEOUT, NON_CAUSAL = "ok", "error", "timeout", "non_causal"
+STATUSES = (OK, ERROR, TIMEOUT, NON_CAUSAL)
+#: Bytes of a job's stdout and stderr kept for its log; the rest is read and counted, not kept.
+OUTPUT_LIMIT_BYTES = 1 << 20
+#: Largest answer a job may send unless its :class:`Job` says otherwise [bytes] (a fitted detector's state).
+DEFAULT_MAX_ANSWER_BYTES = 4 << 30
+_CHUNK = 1 << 20
+
+
+@dataclass(frozen=True)
+class Job:
+    """``fn(*args)`` in a worker; ``args`` may be a function returning them, called when the job starts (so that
+    a run's frame is read only then); ``max_answer_bytes`` bounds what the job may send back."""
+
+    fn: Callable
+    args: tuple | Callable[[], tuple]
+    max_answer_bytes: int = DEFAULT_MAX_ANSWER_BYTES
 
 
 @dataclass(frozen=True)
 class JobResult:
     status: str
-    value: object = None
+    value: bytes | None = None  # the payload of the job's final message, unread
     error: str | None = None
     elapsed_s: float = 0.0
     traceback: str | None = None
+    parts: tuple[bytes, ...] = ()  # payloads the job emitted before its end, in order
+    output: bytes = b""  # the first OUTPUT_LIMIT_BYTES of what the job wrote to stdout and stderr
+    output_bytes: int = 0  # how much it wrote in all
 
 
 def context(preload=()):
@@ -43,8 +68,22 @@ def context(preload=()):
     return mp.get_context("spawn")
 
 
+@dataclass
+class _Running:
+    proc: object
+    result_fd: int | None
+    output_fd: int | None
+    start: float
+    workdir: str
+    max_answer_bytes: int
+    answer: bytearray = field(default_factory=bytearray)
+    output: bytearray = field(default_factory=bytearray)
+    output_bytes: int = 0
+    overflow: bool = False
+
+
 def run_jobs(
-    jobs: Sequence[tuple[Callable, tuple]],
+    jobs: Sequence[Job | tuple[Callable, tuple]],
     *,
     workers: int = 1,
     timeout_s: float | None = None,
@@ -53,24 +92,26 @@ def run_jobs(
     on_done: Callable[[int, JobResult], None] | None = None,
     preload=(),
 ) -> list[JobResult]:
-    """Run each ``(fn, args)`` in its own worker process; results in job order.
+    """Run each job in its own worker process; results in job order.
 
-    ``fn`` must be importable by name (a module-level function). ``timeout_s`` bounds each job's wall time,
-    ``memory_mb`` its address space (where the platform supports it); ``user_file`` is the detector file that error
-    messages point into; ``on_done(i, result)`` is called as each job finishes; ``preload`` see :func:`context`.
+    A job is a :class:`Job` or an ``(fn, args)`` pair; ``fn`` must be importable by name (a module-level function)
+    and return bytes. ``timeout_s`` bounds each job's wall time, ``memory_mb`` its address space (where the platform
+    supports it); ``user_file`` is the detector file that error messages point into; ``on_done(i, result)`` is
+    called as each job finishes; ``preload`` see :func:`context`.
     """
     ctx = context(preload)
-    pending = deque(enumerate(jobs))
-    running: dict[int, tuple] = {}
+    pending = deque((i, job if isinstance(job, Job) else Job(*job)) for i, job in enumerate(jobs))
+    running: dict[int, _Running] = {}
     results: list[JobResult | None] = [None] * len(jobs)
 
-    def finish(i: int, result: JobResult) -> None:
-        proc, conn, _ = running.pop(i)
-        conn.close()
-        proc.join(EXIT_GRACE_S)
-        if proc.is_alive():
-            proc.kill()
-            proc.join()
+    def finish(i: int, timed_out: bool = False) -> None:
+        r = running.pop(i)
+        _end(r)
+        if timed_out:
+            result = JobResult(TIMEOUT, error=f"timed out after {timeout_s:g} s", elapsed_s=time.monotonic() -
+                               r.start, output=bytes(r.output), output_bytes=r.output_bytes)
+        else:
+            result = _result(r)
         results[i] = result
         if on_done is not None:
             on_done(i, result)
@@ -78,47 +119,127 @@ def run_jobs(
     try:
         while pending or running:
             while pending and len(running) < max(1, workers):
-                i, (fn, args) = pending.popleft()
-                recv, send = ctx.Pipe(duplex=False)
-                proc = ctx.Process(target=worker.child_main, args=(send, fn, args, memory_mb, user_file),
-                                   name=f"damadics-job-{i}")
-                proc.start()
-                send.close()
-                running[i] = (proc, recv, time.monotonic())
-            now = time.monotonic()
+                i, job = pending.popleft()
+                running[i] = _start(ctx, job, memory_mb, user_file)
             wait_s = None
             if timeout_s is not None:
-                wait_s = max(0.0, min(start + timeout_s for _, _, start in running.values()) - now)
-            ready = wait([conn for _, conn, _ in running.values()], timeout=wait_s)
-            for i in [i for i, (_, conn, _) in running.items() if conn in ready]:
-                proc, conn, start = running[i]
-                finish(i, _receive(proc, conn, time.monotonic() - start))
+                now = time.monotonic()
+                wait_s = max(0.0, min(r.start + timeout_s for r in running.values()) - now)
+            handles = [h for r in running.values() for h in (r.result_fd, r.output_fd, r.proc.sentinel)
+                       if h is not None]
+            ready = set(wait(handles, timeout=wait_s))
+            for i, r in list(running.items()):
+                _drain(r)
+                if r.overflow:
+                    finish(i)
+                elif r.proc.sentinel in ready:
+                    finish(i)
             if timeout_s is not None:
                 now = time.monotonic()
-                for i in [i for i, (_, _, start) in running.items() if now - start >= timeout_s]:
-                    running[i][0].kill()
-                    finish(i, JobResult(TIMEOUT, error=f"timed out after {timeout_s:g} s", elapsed_s=now -
-                                        running[i][2]))
+                for i in [i for i, r in running.items() if now - r.start >= timeout_s]:
+                    finish(i, timed_out=True)
     finally:
-        for proc, conn, _ in running.values():
-            proc.kill()
-            proc.join()
-            conn.close()
+        for r in running.values():
+            _end(r)
     return results
 
 
-def _receive(proc, conn, elapsed_s: float) -> JobResult:
+def _start(ctx, job: Job, memory_mb, user_file) -> _Running:
+    args = job.args() if callable(job.args) else job.args
+    result_recv, result_send = ctx.Pipe(duplex=False)
+    output_recv, output_send = ctx.Pipe(duplex=False)
+    workdir = tempfile.mkdtemp(prefix="damadics-job-")
+    proc = ctx.Process(target=worker.child_main,
+                       args=(result_send, output_send, job.fn, args, memory_mb, user_file, workdir),
+                       name="damadics-job")
+    proc.start()
+    result_send.close()
+    output_send.close()
+    fds = []
+    for conn in (result_recv, output_recv):
+        fd = os.dup(conn.fileno())
+        conn.close()
+        os.set_blocking(fd, False)
+        fds.append(fd)
+    return _Running(proc, fds[0], fds[1], time.monotonic(), workdir, job.max_answer_bytes)
+
+
+def _drain(r: _Running) -> None:
+    """Read whatever both pipes hold now, without blocking; keep the answer (up to its bound) and the head of the
+    output; close a pipe at its end."""
+    while r.result_fd is not None and not r.overflow:
+        chunk = _read(r.result_fd)
+        if chunk is None:
+            break
+        if not chunk:
+            os.close(r.result_fd)
+            r.result_fd = None
+            break
+        r.answer += chunk
+        if len(r.answer) > r.max_answer_bytes:
+            r.overflow = True
+    while r.output_fd is not None:
+        chunk = _read(r.output_fd)
+        if chunk is None:
+            break
+        if not chunk:
+            os.close(r.output_fd)
+            r.output_fd = None
+            break
+        r.output_bytes += len(chunk)
+        room = OUTPUT_LIMIT_BYTES - len(r.output)
+        if room > 0:
+            r.output += chunk[:room]
+
+
+def _read(fd: int) -> bytes | None:
     try:
-        message = conn.recv()
-    except (EOFError, OSError):
-        proc.join(EXIT_GRACE_S)
-        return JobResult(ERROR, error=_exit_message(proc.exitcode), elapsed_s=elapsed_s)
-    except Exception as exc:  # noqa: BLE001 - a result that cannot be unpickled here
-        return JobResult(ERROR, error=f"cannot read the worker's result: {type(exc).__name__}: {exc}",
-                         elapsed_s=elapsed_s)
-    if message[0] == OK:
-        return JobResult(OK, value=message[1], elapsed_s=message[2])
-    return JobResult(ERROR, error=message[1], elapsed_s=message[2], traceback=message[3] or None)
+        return os.read(fd, _CHUNK)
+    except BlockingIOError:
+        return None
+
+
+def _end(r: _Running) -> None:
+    """Kill the job's process group and process, read what is left in its pipes, close them, remove its folder."""
+    _kill_group(r.proc)
+    r.proc.join()
+    _drain(r)
+    for name in ("result_fd", "output_fd"):
+        fd = getattr(r, name)
+        if fd is not None:
+            os.close(fd)
+            setattr(r, name, None)
+    shutil.rmtree(r.workdir, ignore_errors=True)
+
+
+def _kill_group(proc) -> None:
+    if proc.pid is not None and hasattr(os, "killpg"):
+        try:
+            os.killpg(proc.pid, signal.SIGKILL)  # the worker leads its own group (os.setsid)
+        except (ProcessLookupError, PermissionError):
+            pass  # no such group: the worker ended, with no child left, or never got as far as setsid
+    if proc.is_alive():
+        proc.kill()
+
+
+def _result(r: _Running) -> JobResult:
+    out = {"output": bytes(r.output), "output_bytes": r.output_bytes}
+    elapsed = time.monotonic() - r.start
+    if r.overflow:
+        return JobResult(ERROR, error=f"the worker sent more than {r.max_answer_bytes} bytes as its answer",
+                         elapsed_s=elapsed, **out)
+    try:
+        messages, complete = channel.decode(bytes(r.answer))
+    except channel.ChannelError as exc:
+        return JobResult(ERROR, error=f"malformed answer from the worker: {exc}", elapsed_s=elapsed, **out)
+    parts = tuple(m.payload for m in messages if m.kind == "part")
+    if not complete:
+        return JobResult(ERROR, error=_exit_message(r.proc.exitcode), elapsed_s=elapsed, parts=parts, **out)
+    last = messages[-1]
+    if last.kind == OK:
+        return JobResult(OK, value=last.payload, elapsed_s=last.elapsed_s, parts=parts, **out)
+    return JobResult(ERROR, error=last.error or "the job failed", elapsed_s=last.elapsed_s,
+                     traceback=last.traceback or None, parts=parts, **out)
 
 
 def _exit_message(code: int | None) -> str:

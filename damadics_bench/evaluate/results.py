@@ -5,7 +5,9 @@ dataset (path, SHA-256 of its ``index.json``, hidden flag, key hash), the traini
 settings, the package version, ``runs`` (one record per run: ids, fault, mode, status, error, every index by name,
 event metrics, declared diagnosis, clean-mode reasons) and ``summary``. NaN and infinite values are written as
 null. ``results.csv`` and ``results.md`` hold the same runs as a flat table; ``decisions.parquet`` the per-sample
-decisions (run_id, t_s, detected, one column per diagnosis) of every run that finished.
+decisions (run_id, t_s, detected, one column per diagnosis, and ``score`` when the detector gives one) of every
+run that finished; ``logs/`` what the detector printed, one file per run that printed anything (a run's record names
+its file as ``log``, with ``output_bytes`` printed in all; the first MB is kept), and ``fit.log``.
 """
 
 from __future__ import annotations
@@ -21,7 +23,7 @@ import numpy as np
 import pandas as pd
 import pyarrow as pa
 
-from .._files import atomic_write_text
+from .._files import atomic_write, atomic_write_text
 from .._text import jsonable
 from ..errors import ScoreError
 from ..score import confusion_table, suite_summary
@@ -29,6 +31,8 @@ from .harness import STATUSES
 
 RESULTS_SCHEMA = "damadics-results/2"
 RESULTS_JSON, RESULTS_CSV, RESULTS_MD, DECISIONS = "results.json", "results.csv", "results.md", "decisions.parquet"
+#: Folder of the detector's captured output, one file per run that printed anything (and fit.log).
+LOGS = "logs"
 #: Run fields in the order of the tables (indexes and event metrics follow).
 RUN_ID_FIELDS = ("run_id", "scenario_id", "fault", "mode", "seed", "status", "error", "elapsed_s", "scored")
 
@@ -46,6 +50,8 @@ class Results:
     decisions: pd.DataFrame | None = field(default=None, repr=False)
     source: str | None = None  # the file it was read from, if any
     timing: dict = field(default_factory=dict)  # fit_s, runs_s: wall times of the fit and of all the runs [s]
+    logs: dict = field(default_factory=dict, repr=False)  # relative path -> what the detector printed (bytes)
+    fit_log: str | None = None  # the log of the fit, relative to the results folder
 
     def to_dict(self) -> dict:
         return jsonable({
@@ -57,6 +63,7 @@ class Results:
             "mode": self.mode,
             "settings": self.settings,
             "timing": self.timing,
+            "fit_log": self.fit_log,
             "runs": self.runs,
             "summary": self.summary,
         })
@@ -88,6 +95,11 @@ class Results:
         if self.decisions is not None:
             paths.append(write_table_atomic(pa.Table.from_pandas(self.decisions, preserve_index=False),
                                             out / DECISIONS))
+        if self.logs:
+            (out / LOGS).mkdir(exist_ok=True)
+            for name, text in self.logs.items():
+                atomic_write(out / name, lambda fh, text=text: fh.write(text))
+            paths.append(out / LOGS)
         self.source = str(out / RESULTS_JSON)
         return paths
 
@@ -119,7 +131,7 @@ def read_results(path: str | os.PathLike) -> Results:
         raise ScoreError(f"{path}: incomplete results file (missing {', '.join(missing) or 'a runs list'})")
     return Results(doc["detector"], doc["dataset"], doc.get("train") or {}, doc["mode"], doc.get("settings") or {},
                    doc.get("package_version", "?"), doc["runs"], doc["summary"], source=str(path),
-                   timing=doc.get("timing") or {})
+                   timing=doc.get("timing") or {}, fit_log=doc.get("fit_log"))
 
 
 def summarize(runs: list[dict], *, isolating: bool) -> dict:

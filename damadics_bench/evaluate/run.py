@@ -1,13 +1,17 @@
 """The evaluation: fit once on a nominal dataset, run the detector on every run in worker processes, score.
 
 Fitting happens in a worker process too, so a detector that crashes its process while fitting is a clear error
-rather than a dead evaluation; the fitted detector travels to the run workers pickled.
+rather than a dead evaluation. The fitted detector travels to the run workers as opaque bytes that this process
+never unpickles; each run worker gets the run's frame, read here, and answers with decisions in a checked format
+(:mod:`.channel`). A stated sample of runs is probed for causality; a hidden dataset's key is read only after every
+detection has finished.
 """
 
 from __future__ import annotations
 
 import math
 import os
+import re
 import time
 from collections.abc import Callable
 
@@ -19,13 +23,19 @@ from .._text import jsonable
 from ..detect.base import DETECTED, FAULT_FREE, Detector, declared_names, isolates
 from ..detect.discover import DetectorSource
 from ..errors import DamadicsError, DetectorError
-from .data import Dataset, read_scoring_inputs
-from .defaults import DEFAULT_FIT_TIMEOUT_S, DEFAULT_TIMEOUT_S
-from .harness import ERROR, OK, JobResult, run_jobs
+from . import channel
+from .data import Dataset, read_frame, read_scoring_inputs
+from .defaults import DEFAULT_FIT_TIMEOUT_S, DEFAULT_PROBE_RUNS, DEFAULT_PROBE_SEED, DEFAULT_TIMEOUT_S
+from .harness import ERROR, NON_CAUSAL, OK, Job, JobResult, run_jobs
 from .results import Results, summarize
 from .scoring import EVENT_FIELDS, MODES, index_names, score_run
-from .worker import detect_job, fit_job
+from .worker import detect_job, fit_job, probe_job
 
+#: Cut points of the causality probe per probed run, drawn uniformly between these fractions of its length.
+PROBE_CUTS = 2
+PROBE_SPAN = (0.1, 0.9)
+#: Room for the Arrow IPC framing besides the decision columns' own bytes [bytes].
+ANSWER_OVERHEAD_BYTES = 1 << 20
 
 
 def default_jobs(n_runs: int) -> int:
@@ -44,6 +54,9 @@ def evaluate_detector(
     fit_timeout_s: float | None = DEFAULT_FIT_TIMEOUT_S,
     memory_mb: float | None = None,
     on_run: Callable[[int, JobResult], None] | None = None,
+    key=None,
+    probe_runs: int = DEFAULT_PROBE_RUNS,
+    probe_seed: int = DEFAULT_PROBE_SEED,
 ) -> Results:
     """Fit the detector on ``train``, run it on every run of ``data`` and score each run.
 
@@ -52,47 +65,134 @@ def evaluate_detector(
     worker processes run at a time (default: one per CPU, at most one per run); each run may take ``timeout_s``
     seconds and ``memory_mb`` of address space. A run whose worker fails becomes a record with status error or
     timeout; a fit that fails raises :class:`~damadics_bench.errors.DetectorError`.
+
+    ``probe_runs`` runs, drawn with ``probe_seed``, are run again cut at :data:`PROBE_CUTS` random points; a run
+    whose decisions before a cut change (or whose cut run fails) gets status ``non_causal``. ``key`` is the key file
+    of a hidden dataset, read once the detections are done (the dataset is loaded again with it).
     """
     if mode not in MODES:
         raise DetectorError(f"unknown scoring mode {mode!r}; modes: {', '.join(MODES)}")
     user_file = source.location if source.kind == "file" else None
     preload = tuple(getattr(type(detector), "preload", ()) or ())
+    declared = declared_names(detector)
     t0 = time.perf_counter()
-    fitted = _fit(source, train, fit_timeout_s, memory_mb, user_file, preload)
+    fitted, fit_out = _fit(source, train, fit_timeout_s, memory_mb, user_file, preload)
     t1 = time.perf_counter()
     jobs = jobs or default_jobs(len(data.runs))
-    outcomes = run_jobs([(detect_job, (source, fitted, str(run.path))) for run in data.runs],
-                        workers=jobs, timeout_s=timeout_s, memory_mb=memory_mb, user_file=user_file, on_done=on_run,
-                        preload=preload)
+    probes = probe_plan(data, probe_runs, probe_seed)
+    run_list = [Job(detect_job, _args(source, fitted, run), _answer_bound(run, declared)) for run in data.runs]
+    probe_list = [Job(probe_job, _args(source, fitted, data.runs[i], cuts), _answer_bound(data.runs[i], declared,
+                                                                                         sum(cuts)))
+                  for i, cuts in probes.items()]
+    n_runs = len(run_list)
+    outcomes = run_jobs(run_list + probe_list, workers=jobs, timeout_s=timeout_s, memory_mb=memory_mb,
+                        user_file=user_file, preload=preload,
+                        on_done=None if on_run is None else lambda i, r: on_run(i, r) if i < n_runs else None)
+    probe_outcomes = dict(zip(probes, outcomes[n_runs:]))
+    outcomes = outcomes[:n_runs]
     timing = {"fit_s": round(t1 - t0, 3), "runs_s": round(time.perf_counter() - t1, 3)}
+    if key is not None:  # only now: no detector process is left that could read it
+        from .data import load_dataset
+
+        keyed = load_dataset(data.directory, key=key)
+        if keyed.index_sha256 != data.index_sha256:
+            raise DetectorError(f"dataset {data.directory}: its index.json changed during the evaluation")
+        data = keyed
     diagnoses = {k: set(v) for k, v in (type(detector).diagnoses or {}).items()}
-    runs, frames = [], []
-    for run, outcome in zip(data.runs, outcomes):
-        record, decided = _score(run, outcome, diagnoses, mode)
+    runs, frames, logs = [], [], {}
+    for i, (run, outcome) in enumerate(zip(data.runs, outcomes)):
+        record, decided = _score(run, outcome, diagnoses, mode, declared, probes.get(i), probe_outcomes.get(i))
+        if outcome.output_bytes:
+            name = log_name(run.run_id)
+            logs[name] = outcome.output
+            record.update(log=name, output_bytes=outcome.output_bytes)
         runs.append(record)
         if decided is not None:
-            frames.append(_decision_frame(run.run_id, decided["t_s"], decided["columns"], declared_names(detector)))
+            frames.append(_decision_frame(run.run_id, decided["t_s"], decided["columns"], declared))
+    if fit_out.output_bytes:
+        logs[log_name("fit")] = fit_out.output
     params = detector.get_params()
+    summary = summarize(runs, isolating=isolates(detector))
+    summary["causality"] = {"probed_runs": [data.runs[i].run_id for i in probes], "cuts_per_run": PROBE_CUTS,
+                            "seed": probe_seed,
+                            "non_causal_runs": [r["run_id"] for r in runs if r["status"] == NON_CAUSAL]}
+    dataset = data.describe()
+    dataset["published_key_sha256"] = _published_key(data)
     return Results(
         detector={"name": type(detector).__name__, "source": source.label, "parameters": jsonable(params),
                   "diagnoses": jsonable(diagnoses), "isolates": isolates(detector)},
-        dataset=data.describe(),
+        dataset=dataset,
         train=train.describe(),
         mode=mode,
-        settings={"jobs": jobs, "timeout_s": timeout_s, "fit_timeout_s": fit_timeout_s, "memory_mb": memory_mb},
+        settings={"jobs": jobs, "timeout_s": timeout_s, "fit_timeout_s": fit_timeout_s, "memory_mb": memory_mb,
+                  "probe_runs": probe_runs, "probe_seed": probe_seed},
         package_version=__version__,
         runs=runs,
-        summary=summarize(runs, isolating=isolates(detector)),
+        summary=summary,
         decisions=pd.concat(frames, ignore_index=True) if frames else None,
         timing=timing,
+        logs=logs,
+        fit_log=log_name("fit") if fit_out.output_bytes else None,
     )
 
 
-def _fit(source, train: Dataset, timeout_s, memory_mb, user_file, preload=()) -> bytes:
-    [result] = run_jobs([(fit_job, (source, [str(r.path) for r in train.runs]))], workers=1, timeout_s=timeout_s,
-                        memory_mb=memory_mb, user_file=user_file, preload=preload)
+def log_name(run_id: str) -> str:
+    """The path of a run's log, relative to the results folder."""
+    return f"logs/{re.sub(r'[^A-Za-z0-9_.-]', '_', run_id)}.log"
+
+
+def _published_key(data: Dataset) -> str | None:
+    from ..dataset import read_index
+
+    return read_index(data.directory).get("key_sha256")
+
+
+def probe_plan(data: Dataset, probe_runs: int, seed: int) -> dict[int, list[int]]:
+    """Run position -> the prefix lengths the causality probe cuts it at: ``probe_runs`` runs drawn with ``seed``
+    (all of them when there are fewer), :data:`PROBE_CUTS` distinct cuts each, uniform in :data:`PROBE_SPAN` of the
+    run's length; the same for every ``--jobs``."""
+    rng = np.random.default_rng(seed)
+    n = len(data.runs)
+    chosen = sorted(rng.choice(n, size=min(probe_runs, n), replace=False).tolist()) if probe_runs > 0 else []
+    plan = {}
+    for i in chosen:
+        rows = _rows(data.runs[i])
+        lo, hi = max(1, int(rows * PROBE_SPAN[0])), max(2, int(rows * PROBE_SPAN[1]))
+        if rows < 3 or hi <= lo:
+            continue
+        cuts = rng.choice(np.arange(lo, hi), size=min(PROBE_CUTS, hi - lo), replace=False)
+        plan[i] = sorted(int(c) for c in cuts)
+    return plan
+
+
+def _rows(run) -> int:
+    import pyarrow.parquet as pq
+
+    return pq.read_metadata(run.path).num_rows
+
+
+def _args(source, fitted: bytes, run, cuts=None):
+    """The job's arguments, built when it starts: the frame is read then, not all at once."""
+    def build():
+        frame = channel.frame_bytes(read_frame(run))
+        return (source, fitted, frame) if cuts is None else (source, fitted, frame, cuts)
+
+    return build
+
+
+def _answer_bound(run, declared, rows: int | None = None) -> int:
+    rows = _rows(run) if rows is None else rows
+    return rows * (len(declared) + 1 + 8) + ANSWER_OVERHEAD_BYTES
+
+
+def _fit(source, train: Dataset, timeout_s, memory_mb, user_file, preload=()) -> tuple[bytes, JobResult]:
+    def args():
+        return source, [channel.frame_bytes(read_frame(r)) for r in train.runs]
+
+    [result] = run_jobs([Job(fit_job, args)], workers=1, timeout_s=timeout_s, memory_mb=memory_mb,
+                        user_file=user_file, preload=preload)
     if result.status == OK:
-        return result.value
+        return result.value, result
     if result.status == ERROR:
         raise DetectorError(f"fitting {source.label} on {train.directory} failed: {result.error}")
     raise DetectorError(f"fitting {source.label} on {train.directory} {result.error}")
@@ -112,33 +212,79 @@ def _blank(run, outcome: JobResult, mode: str) -> dict:
     return record
 
 
-def _score(run, outcome: JobResult, diagnoses, mode: str) -> tuple[dict, dict | None]:
+def _score(run, outcome: JobResult, diagnoses, mode: str, declared, cuts=None,
+           probe: JobResult | None = None) -> tuple[dict, dict | None]:
     record = _blank(run, outcome, mode)
     if outcome.status != OK:
         return record, None
-    columns = outcome.value
     try:
         t, fs = read_scoring_inputs(run)
     except (OSError, DamadicsError) as exc:
         record.update(status=ERROR, error=f"cannot read the run for scoring: {exc}")
         return record, None
-    decided = {"t_s": t, "columns": columns}
-    if run.truth is None:
-        return record, decided
     try:
-        record.update(score_run(t, fs, columns, run.truth, diagnoses=diagnoses, mode=mode))
+        columns = channel.read_decisions(outcome.value, t.size, declared)
+    except channel.ChannelError as exc:
+        record.update(status=ERROR, error=f"malformed decisions from the worker: {exc}")
+        return record, None
+    if cuts is not None:
+        reason = causality_breach(columns, cuts, probe, t, declared)
+        if reason is not None:
+            record.update(status=NON_CAUSAL, error=reason)
+            return record, None
+    if run.truth is not None:
+        score_record(record, t, fs, columns, run.truth, diagnoses, mode)
+    return record, {"t_s": t, "columns": columns}
+
+
+def score_record(record: dict, t, fs, columns, truth, diagnoses, mode: str) -> None:
+    """Fill a run's record with the indexes of its decisions (status error when the scorer refuses them)."""
+    try:
+        record.update(score_run(t, fs, columns, truth, diagnoses=diagnoses, mode=mode))
     except DamadicsError as exc:
         record.update(status=ERROR, error=f"scoring failed: {exc}")
-        return record, decided
+        return
     record["scored"] = True
     for name in index_names(mode):
         value = record[name]
         record[name] = None if value is None or not math.isfinite(value) else value
-    return record, decided
+
+
+#: Scores on a cut run may differ from the whole run's by rounding alone (sums taken over arrays of another length
+#: in another order, about 1e-15 relative); a look-ahead moves them by far more than these tolerances.
+SCORE_RTOL, SCORE_ATOL = 1e-9, 1e-12
+
+
+def causality_breach(full: dict, cuts: list[int], probe: JobResult | None, t: np.ndarray, declared) -> str | None:
+    """Why the probe shows the run's decisions to look ahead (or None): the decisions on each cut run must equal
+    the whole run's up to the cut."""
+    where = f"the run cut after t = {t[cuts[0] - 1]:g} s"
+    if probe is None or probe.status != OK:
+        return f"causality probe: detect() on {where} failed: {probe.error if probe else 'not run'}"
+    try:
+        got = channel.read_decisions(probe.value, sum(cuts), declared)
+    except channel.ChannelError as exc:
+        return f"causality probe: malformed decisions on {where}: {exc}"
+    if list(got) != list(full):
+        return f"causality probe: detect() on {where} returns the columns {list(got)}, not {list(full)}"
+    offset = 0
+    for k in cuts:
+        for name, values in full.items():
+            a, b = values[:k], got[name][offset:offset + k]
+            differ = (~np.isclose(a, b, rtol=SCORE_RTOL, atol=SCORE_ATOL)) if name == channel.SCORE else a != b
+            if differ.any():
+                j = int(np.argmax(differ))
+                shown = (lambda v: f"{v:.6g}") if name == channel.SCORE else bool
+                return (f"looks ahead: {name!r} at t = {t[j]:g} s is {shown(a[j])} on the whole run but "
+                        f"{shown(b[j])} when the data after t = {t[k - 1]:g} s is removed")
+        offset += k
+    return None
 
 
 def _decision_frame(run_id: str, t: np.ndarray, columns: dict, declared: tuple[str, ...]) -> pd.DataFrame:
     data = {"run_id": pd.Series([run_id] * t.size, dtype="string"), "t_s": t, DETECTED: columns[DETECTED]}
     for name in declared:
         data[name] = columns.get(name, ~columns[DETECTED] if name == FAULT_FREE else np.zeros(t.size, bool))
+    if channel.SCORE in columns:
+        data[channel.SCORE] = columns[channel.SCORE]
     return pd.DataFrame(data)

@@ -85,8 +85,9 @@ def summary_lines(results) -> list[str]:
     s = results.summary
     st = s["statuses"]
     lines = [
-        f"runs: {s['runs']} ({st['ok']} ok, {st['error']} error, {st['timeout']} timeout); "
-        f"scored: {s['scored_runs']}, fault-free: {s['fault_free_runs']}",
+        f"runs: {s['runs']} ({st['ok']} ok, {st['error']} error, {st['timeout']} timeout"
+        + (f", {st['non_causal']} non_causal" if st.get("non_causal") else "")
+        + f"); scored: {s['scored_runs']}, fault-free: {s['fault_free_runs']}",
         f"detected: {s['detected']}/{s['total']} faulty scenarios"
         + (f", isolated: {s['isolated']}/{s['total']}{_size(s)}" if s.get("isolated") is not None else ""),
     ]
@@ -96,7 +97,18 @@ def summary_lines(results) -> list[str]:
             f"{k} {fmt_time(v)}" + (" s" if fmt_time(v) != NONE else "") for k, v in medians.items()))
     if s.get("mean_false_alarm_fraction") is not None:
         lines.append(f"mean false-alarm fraction of the fault-free runs: {s['mean_false_alarm_fraction']:.4f}")
+    lines += causality_lines(s.get("causality"))
     return lines
+
+
+def causality_lines(probe) -> list[str]:
+    """What the causality probe ran and found, when it ran."""
+    if not isinstance(probe, dict) or not probe.get("probed_runs"):
+        return []
+    bad = probe.get("non_causal_runs") or []
+    found = f"NOT CAUSAL: {', '.join(bad)} (status non_causal)" if bad else "no look-ahead found"
+    return [f"causality probe: {len(probe['probed_runs'])} run(s) cut at {probe.get('cuts_per_run')} random points "
+            f"each (seed {probe.get('seed')}): {found}"]
 
 
 def results_markdown(results) -> str:

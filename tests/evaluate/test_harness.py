@@ -64,7 +64,7 @@ def test_sys_exit_is_an_error_row(misbehaved):
 def test_failed_runs_have_no_indexes_and_the_summary_counts_them(misbehaved):
     runs, results = misbehaved
     assert all(r["t_dt"] is None and not r["scored"] for r in runs.values() if r["status"] != "ok")
-    assert results.summary["statuses"] == {"ok": 1, "error": 4, "timeout": 1}
+    assert results.summary["statuses"] == {"ok": 1, "error": 4, "timeout": 1, "non_causal": 0}
     assert results.decisions["run_id"].unique().tolist() == ["ok-300"]
 
 
