@@ -14,7 +14,7 @@ from rich.progress import MofNCompleteColumn
 from rich.table import Table
 
 from ..errors import DetectorError, RegressionFound
-from ..evaluate.defaults import (DEFAULT_FIT_TIMEOUT_S, DEFAULT_PROBE_RUNS, DEFAULT_PROBE_SEED, DEFAULT_R_FD,
+from ..evaluate.defaults import (DEFAULT_CHECK_TIMEOUT_S, DEFAULT_FIT_TIMEOUT_S, DEFAULT_PROBE_RUNS, DEFAULT_PROBE_SEED, DEFAULT_R_FD,
                                  DEFAULT_T_DT_S, DEFAULT_TIMEOUT_S)
 from ._common import out, parse_params, progress
 
@@ -138,27 +138,70 @@ def check(
     train: Optional[Path] = typer.Option(None, "--train",
                                          help="Fault-free dataset to fit on (default: built-in simulated runs)."),
     data: Optional[Path] = typer.Option(None, "--data", help="Dataset whose first faulty run is the probe."),
+    timeout: float = typer.Option(DEFAULT_CHECK_TIMEOUT_S, "--timeout", min=0.001,
+                                  help="Wall-time limit of all the checks together, in seconds."),
 ):
-    """Check that a detector keeps the plug-in contract (one line per check; exit 1 when one fails)."""
-    from ..detect import check_detector, find_detector
+    """Check that a detector keeps the plug-in contract (one line per check; exit 1 when one fails). The detector
+    runs in a worker process with a time limit; what it prints is shown apart, after the checks."""
+    from ..evaluate.checking import check_in_worker
     from ..evaluate.data import load_dataset, load_training, read_frame
 
-    source, det = find_detector(detector, name, parse_params(param))
+    params = parse_params(param)
     train_frames = [read_frame(r) for r in load_training(train).runs] if train is not None else None
     probe = None
     if data is not None:
         runs = load_dataset(data).runs
         probe = read_frame(next((r for r in runs if r.fault), runs[0]))
-    results = check_detector(det, train_frames, probe)
-    out.print(f"checking {source.label}", highlight=False)
-    for res in results:
+    if train_frames is None or probe is None:
+        from ..scenario.probe import probe_data
+
+        default_train, default_probe = probe_data()
+        train_frames = default_train if train_frames is None else train_frames
+        probe = default_probe if probe is None else probe
+    out.print(_check_plan(detector, train_frames, probe, train, data, timeout), highlight=False, soft_wrap=True)
+    run = check_in_worker(detector, name, params, train_frames, probe, timeout_s=timeout)
+    out.print(f"checking {run.label}", highlight=False)
+    for res in run.results:
         mark = {"pass": "[green]PASS[/]", "fail": "[red]FAIL[/]", "skip": "[yellow]SKIP[/]"}[res.status]
         tail = f": {res.message}" if res.message else ""
         out.print(f"{mark} {escape(res.name + tail)}", highlight=False, soft_wrap=True, markup=True)
-    failed = [r for r in results if r.status == "fail"]
+    if run.output_bytes:
+        _print_detector_output(run.output, run.output_bytes)
+    failed = [r for r in run.results if r.status == "fail"]
     if failed:
-        raise DetectorError(f"{len(failed)} of {len(results)} checks failed: {', '.join(r.name for r in failed)}")
-    out.print(f"all {len(results)} checks passed", highlight=False)
+        raise DetectorError(f"{len(failed)} of {len(run.results)} checks failed: "
+                            f"{', '.join(r.name for r in failed)}")
+    out.print(f"all {len(run.results)} checks passed", highlight=False)
+
+
+#: Lines of the detector's own output that `check` shows (each behind a bar, so none reads as a checker line).
+SHOWN_OUTPUT_LINES = 20
+
+
+def _print_detector_output(text: bytes, total: int) -> None:
+    lines = text.decode("utf-8", "replace").splitlines()
+    out.print(f"the detector printed {total} bytes ({len(lines)} lines); the first ones:", highlight=False)
+    for line in lines[:SHOWN_OUTPUT_LINES]:
+        out.print(f"  | {line[:200]}", highlight=False, markup=False, soft_wrap=True)
+
+
+def _check_plan(detector: str, train, probe, train_dir, data_dir, timeout: float) -> str:
+    """What `check` runs, in one sentence."""
+    from ..detect.check import CHECKS, MAX_CUTS
+    from ..scenario import probe as builtin
+
+    def span(frame) -> str:
+        return f"{len(frame)} samples"
+
+    where_train = f"from {train_dir}" if train_dir is not None else "simulated (built in)"
+    if data_dir is not None:
+        where_probe = f"the first faulty run of {data_dir}"
+    else:
+        where_probe = "simulated, with " + " and ".join(
+            f"{f['fault']} from {f['start_s']:g} to {f['stop_s']:g} s" for f in builtin.PROBE_FAULTS)
+    return (f"running {len(CHECKS)} checks on {detector} in a worker process (time limit {timeout:g} s): fit twice "
+            f"on {len(train)} fault-free runs {where_train} ({', '.join(span(t) for t in train)}), detect on a probe "
+            f"run ({span(probe)}, {where_probe}) about 5 times in full and up to {MAX_CUTS} times cut short")
 
 
 def score(

@@ -3,7 +3,8 @@
 Each check is a function ``check_<name>(ctx)`` that returns None when the detector passes and raises
 :class:`CheckFailed` with the reason otherwise. :func:`check_detector` runs them in order and returns one
 :class:`CheckResult` per check; a check whose prerequisite failed (nothing to look at when ``fit`` raises) is
-reported as skipped. The checker runs the user's code in this process.
+reported as skipped. The checker runs the user's code in the calling process; ``damadics check`` calls it inside a
+worker process of its own, with a time limit, so that a detector that exits, hangs or crashes fails a check.
 """
 
 from __future__ import annotations
@@ -50,9 +51,16 @@ class CheckResult:
         return self.status == "pass"
 
 
+#: What user code may raise that a check reports: exceptions, and sys.exit() called inside fit or detect.
+USER_ERRORS = (Exception, SystemExit)
+
+
 @dataclass
 class Context:
-    """What the checks share: the unfitted detector, the data, and (once computed) the fitted one and its output."""
+    """What the checks share: the unfitted detector, the data, and (once computed) the fitted one and its output.
+
+    The one fit and the one detect call here serve several checks (fit returns self, the inputs are left unchanged,
+    no ground truth is read), so that a slow fit is paid twice in all (the determinism check fits a second time)."""
 
     detector: Detector
     train: list[pd.DataFrame]
@@ -60,22 +68,39 @@ class Context:
     _fitted: Detector | None = None
     _output: object = None
     _failed: set = field(default_factory=set)
+    _errors: dict = field(default_factory=dict)  # "fit" / "detect" -> the exception it raised
+    _given: dict = field(default_factory=dict)  # "fit" / "detect" -> the frames it was given, after the call
+    _fit_result: object = None
+    _fit_clone: Detector | None = None
 
     def fresh_train(self) -> list[pd.DataFrame]:
         return [t.copy() for t in self.train]
 
-    def fitted(self) -> Detector:
-        if self._fitted is None:
-            if "fit" in self._failed:
-                raise Skipped("fit() failed")
+    def fit_once(self) -> tuple[Detector, object]:
+        """(the clone fitted, what its fit() returned); Skipped when fit() raised."""
+        if "fit" in self._errors:
+            raise Skipped(f"fit() raised {_describe(self._errors['fit'])}")
+        if "fit" not in self._given:
+            det = self.detector.clone()
+            train = self.fresh_train()
             try:
-                self._fitted = self.detector.clone().fit(self.fresh_train())
-            except Exception as exc:  # noqa: BLE001 - user code
+                self._fit_result = det.fit(train)
+            except USER_ERRORS as exc:  # user code
+                self._errors["fit"] = exc
                 self._failed.add("fit")
                 raise Skipped(f"fit() raised {_describe(exc)}") from None
-            if not isinstance(self._fitted, Detector):
+            finally:
+                self._given["fit"] = train
+            self._fit_clone = det
+        return self._fit_clone, self._fit_result
+
+    def fitted(self) -> Detector:
+        if self._fitted is None:
+            det, result = self.fit_once()
+            if not isinstance(result, Detector):
                 self._failed.add("fit")
                 raise Skipped("fit() did not return the detector")
+            self._fitted = result
         return self._fitted
 
     def output(self):
@@ -83,11 +108,15 @@ class Context:
             fitted = self.fitted()
             if "detect" in self._failed:
                 raise Skipped("detect() failed")
+            probe = self.probe.copy()
             try:
-                self._output = fitted.detect(self.probe.copy())
-            except Exception as exc:  # noqa: BLE001 - user code
+                self._output = fitted.detect(probe)
+            except USER_ERRORS as exc:  # user code
+                self._errors["detect"] = exc
                 self._failed.add("detect")
                 raise Skipped(f"detect() raised {_describe(exc)}") from None
+            finally:
+                self._given["detect"] = probe
         return self._output
 
     def valid_output(self) -> dict[str, np.ndarray]:
@@ -124,7 +153,7 @@ def check_parameters_stored(ctx: Context) -> None:
         again = copy.get_params()
     except DetectorError as exc:
         raise CheckFailed(str(exc)) from None
-    except Exception as exc:  # noqa: BLE001 - user __init__
+    except USER_ERRORS as exc:  # user __init__
         raise CheckFailed(f"rebuilding the detector from get_params() raised {_describe(exc)}") from None
     changed = [k for k in params if repr(params[k]) != repr(again.get(k))]
     if changed:
@@ -151,25 +180,24 @@ def check_diagnoses_valid(ctx: Context) -> None:
 def check_no_ground_truth(ctx: Context) -> None:
     """fit() and detect() work on the measured columns alone (ground truth is absent from their input)."""
     try:
-        ctx.detector.clone().fit(ctx.fresh_train()).detect(ctx.probe.copy())
-    except KeyError as exc:
-        column = exc.args[0] if exc.args else None
+        ctx.output()
+    except Skipped:
+        pass  # other failures are reported by the checks that follow
+    for exc in ctx._errors.values():
+        column = exc.args[0] if isinstance(exc, KeyError) and exc.args else None
         if isinstance(column, str) and (column in ALL_COLUMNS or column.startswith(TRUTH_PREFIX)):
             raise CheckFailed(
                 f"reads the column {column!r}, which a detector never sees; its input holds only "
                 f"{', '.join(DETECTOR_COLUMNS)}"
-            ) from None
-    except Exception:  # noqa: BLE001 - other failures are reported by the checks that follow
-        pass
+            )
 
 
 def check_fit_returns_self(ctx: Context) -> None:
     """fit(runs) returns the detector itself."""
-    det = ctx.detector.clone()
     try:
-        result = det.fit(ctx.fresh_train())
-    except Exception as exc:  # noqa: BLE001 - user code
-        raise CheckFailed(f"fit() raised {_describe(exc)}") from None
+        det, result = ctx.fit_once()
+    except Skipped as exc:
+        raise CheckFailed(str(exc)) from None
     if result is not det:
         raise CheckFailed(f"fit() returned {type(result).__name__} {result!r:.60}, not self; end fit() with "
                           f"'return self'")
@@ -216,14 +244,12 @@ def check_diagnoses_declared(ctx: Context) -> None:
 
 def check_input_unchanged(ctx: Context) -> None:
     """fit() and detect() leave the frames they are given unchanged."""
-    train = ctx.fresh_train()
-    probe = ctx.probe.copy()
     try:
-        ctx.detector.clone().fit(train).detect(probe)
-    except Exception as exc:  # noqa: BLE001 - user code
-        raise Skipped(f"fit/detect raised {_describe(exc)}") from None
-    for label, given, kept in [("detect()", probe, ctx.probe)] + [
-        (f"fit() (run {i})", a, b) for i, (a, b) in enumerate(zip(train, ctx.train))
+        ctx.output()
+    except Skipped as exc:
+        raise Skipped(f"fit/detect failed ({exc})") from None
+    for label, given, kept in [("detect()", ctx._given["detect"], ctx.probe)] + [
+        (f"fit() (run {i})", a, b) for i, (a, b) in enumerate(zip(ctx._given["fit"], ctx.train))
     ]:
         if not given.equals(kept):
             raise CheckFailed(f"{label} modified the frame it was given; work on a copy")
@@ -232,23 +258,25 @@ def check_input_unchanged(ctx: Context) -> None:
 def check_deterministic(ctx: Context) -> None:
     """Two detectors with the same parameters (and a fixed random_state) fitted on the same data decide alike,
     and detect() gives the same decisions when called twice."""
-    ctx.valid_output()
+    first = ctx.valid_output()
     params = ctx.detector.get_params()
-    if "random_state" in params and params["random_state"] is None:
-        params["random_state"] = FIXED_RANDOM_STATE
     declared = declared_names(ctx.detector)
-    runs = []
-    for _ in range(2):
-        det = type(ctx.detector)(**params).fit(ctx.fresh_train())
-        runs.append(decisions(det.detect(ctx.probe.copy()), ctx.probe, declared))
-    runs.append(decisions(det.detect(ctx.probe.copy()), ctx.probe, declared))
     t = ctx.probe[TIME].to_numpy()
+    again = decisions(ctx.fitted().detect(ctx.probe.copy()), ctx.probe, declared)
+    where = _first_difference(first, again, t)
+    if where:
+        raise CheckFailed(f"detect() called twice on the same run gives different decisions: {where}")
+    if "random_state" in params and params["random_state"] is None:
+        # an unset seed is fixed for both fits, as a user would fix it to compare two runs
+        params["random_state"] = FIXED_RANDOM_STATE
+        runs = [decisions(type(ctx.detector)(**params).fit(ctx.fresh_train()).detect(ctx.probe.copy()),
+                          ctx.probe, declared) for _ in range(2)]
+    else:
+        runs = [first, decisions(type(ctx.detector)(**params).fit(ctx.fresh_train()).detect(ctx.probe.copy()),
+                                 ctx.probe, declared)]
     where = _first_difference(runs[0], runs[1], t)
     if where:
         raise CheckFailed(f"two fits with the same parameters give different decisions: {where}")
-    where = _first_difference(runs[1], runs[2], t)
-    if where:
-        raise CheckFailed(f"detect() called twice on the same run gives different decisions: {where}")
 
 
 def check_causal(ctx: Context) -> None:
@@ -261,7 +289,7 @@ def check_causal(ctx: Context) -> None:
         part = ctx.probe.iloc[:k].copy()
         try:
             got = decisions(fitted.detect(part), part, declared)
-        except Exception as exc:  # noqa: BLE001 - user code
+        except USER_ERRORS as exc:  # user code
             raise CheckFailed(f"detect() on the run cut after t = {t[k - 1]:g} s fails: {_describe(exc)}") from None
         for name, values in got.items():
             diff = np.flatnonzero(values != full[name][:k])
@@ -291,7 +319,7 @@ def check_picklable(ctx: Context) -> None:
     full = ctx.valid_output()
     try:
         copy = pickle.loads(pickle.dumps(fitted))
-    except Exception as exc:  # noqa: BLE001 - user objects
+    except USER_ERRORS as exc:  # user objects
         raise CheckFailed(f"the fitted detector cannot be pickled: {_describe(exc)}") from None
     got = decisions(copy.detect(ctx.probe.copy()), ctx.probe, declared_names(ctx.detector))
     where = _first_difference(full, got, ctx.probe[TIME].to_numpy())
@@ -328,8 +356,10 @@ def check_name(fn) -> str:
 
 
 def check_detector(detector: Detector, train: list[pd.DataFrame] | None = None,
-                   probe: pd.DataFrame | None = None) -> list[CheckResult]:
-    """Run every check on ``detector`` (unfitted); default data: :func:`~damadics_bench.scenario.probe.probe_data`."""
+                   probe: pd.DataFrame | None = None, *,
+                   on_result: Callable[[CheckResult], None] | None = None) -> list[CheckResult]:
+    """Run every check on ``detector`` (unfitted); default data: :func:`~damadics_bench.scenario.probe.probe_data`.
+    ``on_result`` is called with each result as soon as it is known."""
     if train is None or probe is None:
         from ..scenario.probe import probe_data
 
@@ -346,8 +376,10 @@ def check_detector(detector: Detector, train: list[pd.DataFrame] | None = None,
             results.append(CheckResult(check_name(fn), "fail", str(exc)))
         except Skipped as exc:
             results.append(CheckResult(check_name(fn), "skip", f"skipped: {exc}"))
-        except Exception as exc:  # noqa: BLE001 - user code failing inside a check
+        except USER_ERRORS as exc:  # user code failing inside a check
             results.append(CheckResult(check_name(fn), "fail", f"raised {_describe(exc)}"))
         else:
             results.append(CheckResult(check_name(fn), "pass"))
+        if on_result is not None:
+            on_result(results[-1])
     return results

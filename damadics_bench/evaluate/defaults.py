@@ -13,3 +13,5 @@ DEFAULT_R_FD = 0.01
 DEFAULT_PROBE_RUNS = 2
 #: Seed of the probe's choice of runs and cut points: the same probe for every ``--jobs``.
 DEFAULT_PROBE_SEED = 0
+#: Wall-time limit of all of `damadics check` together [s]: the checks fit twice and detect about 25 times.
+DEFAULT_CHECK_TIMEOUT_S = 300.0
