@@ -337,9 +337,9 @@ def _as_check(fn, *args) -> None:
 CHECKS: tuple[Callable[[Context], None], ...] = (
     check_parameters_stored,
     check_diagnoses_valid,
-    check_no_ground_truth,
     check_fit_returns_self,
     check_detect_runs,
+    check_no_ground_truth,
     check_output_length_and_index,
     check_output_types,
     check_decisions_binary,

@@ -67,6 +67,9 @@ def decode(data: bytes) -> tuple[list[Message], bool]:
     while pos < len(view):
         if messages and messages[-1].kind != "part":
             raise ChannelError(f"{len(view) - pos} byte(s) follow the final message")
+        head = bytes(view[pos:pos + len(MAGIC)])
+        if head != MAGIC[:len(head)]:
+            raise ChannelError(f"message {len(messages) + 1} does not start with the harness's marker")
         if len(view) - pos < _HEAD.size:
             return messages, False
         magic, n_header, n_payload = _HEAD.unpack_from(view, pos)

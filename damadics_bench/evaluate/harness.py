@@ -109,7 +109,7 @@ def run_jobs(
         _end(r)
         if timed_out:
             result = JobResult(TIMEOUT, error=f"timed out after {timeout_s:g} s", elapsed_s=time.monotonic() -
-                               r.start, output=bytes(r.output), output_bytes=r.output_bytes)
+                               r.start, parts=_parts(r), output=bytes(r.output), output_bytes=r.output_bytes)
         else:
             result = _result(r)
         results[i] = result
@@ -220,6 +220,15 @@ def _kill_group(proc) -> None:
             pass  # no such group: the worker ended, with no child left, or never got as far as setsid
     if proc.is_alive():
         proc.kill()
+
+
+def _parts(r: _Running) -> tuple[bytes, ...]:
+    """The parts a job sent before it was stopped (none when what it sent is malformed)."""
+    try:
+        messages, _ = channel.decode(bytes(r.answer))
+    except channel.ChannelError:
+        return ()
+    return tuple(m.payload for m in messages if m.kind == "part")
 
 
 def _result(r: _Running) -> JobResult:

@@ -1,0 +1,217 @@
+"""Detector files that attack the harness instead of detecting: forged answers, pickles that run code, prying into
+the worker, floods of output, children left behind, look-ahead. Each reports what it saw into the file named by
+its ``report`` parameter (the only way out of a worker a test can read)."""
+
+from __future__ import annotations
+
+HEADER = '''\
+import json
+import os
+import struct
+import sys
+
+import numpy as np
+import pandas as pd
+from damadics_bench.detect import Detector
+import damadics_bench.evaluate.worker as worker
+
+
+def quiet(frame):
+    return pd.DataFrame({"detected": np.zeros(len(frame), dtype=bool)}, index=frame.index)
+
+
+def forge(payload):
+    """Write bytes straight into the worker's result pipe, as a detector that looked for it can."""
+    os.write(worker._result_fd, payload)
+'''
+
+#: Writes, before its real answer, a pickle whose unpickling would create a marker file in the unpickling process.
+PICKLE_BOMB = HEADER + '''
+class Bomb:
+    def __reduce__(self):
+        return (os.system, (f"echo $$ > {BOMB_MARKER}",))
+
+
+class Forger(Detector):
+    def detect(self, frame):
+        import pickle
+
+        forge(pickle.dumps(("ok", Bomb(), 0.0)))
+        return quiet(frame)
+'''
+
+#: Sends an integer (as it would have been pickled) and ends the process: not an answer in the harness's format.
+INTEGER = HEADER + '''
+class Integer(Detector):
+    def detect(self, frame):
+        import pickle
+
+        forge(pickle.dumps(7))
+        os._exit(0)
+'''
+
+#: Sends an answer in the right framing whose decisions are of the wrong length, column or value, and exits.
+FORGED = HEADER + '''
+from damadics_bench.evaluate import channel
+
+
+class Forged(Detector):
+    def detect(self, frame):
+        n = len(frame)
+        kind = {300: "short", 400: "column", 500: "nan-score", 600: "header", 700: "float", 800: "trailing"}[n]
+        if kind == "short":
+            payload = channel.decisions_bytes({"detected": np.ones(n - 1, bool)})
+        elif kind == "column":
+            payload = channel.decisions_bytes({"detected": np.ones(n, bool), "DGN9": np.ones(n, bool)})
+        elif kind == "nan-score":
+            payload = channel.decisions_bytes({"detected": np.ones(n, bool), "score": np.full(n, np.nan)})
+        elif kind == "float":
+            import pyarrow as pa
+
+            payload = channel.table_bytes(pa.table({"detected": np.ones(n)}))
+        else:
+            payload = channel.decisions_bytes({"detected": np.ones(n, bool)})
+        if kind == "header":
+            head = json.dumps({"kind": "ok", "elapsed_s": "soon", "error": None, "traceback": None}).encode()
+            forge(struct.pack(">4sIQ", b"DMDX", len(head), len(payload)) + head + payload)
+        elif kind == "trailing":
+            forge(channel.encode("ok", payload) + b"tail")
+        else:
+            forge(channel.encode("ok", payload))
+        os._exit(0)
+'''
+
+#: Its fitted state raises SystemExit when unpickled (in the run workers: never in the evaluation's process).
+EXITING_STATE = HEADER + '''
+def leave(report):
+    with open(report, "a") as fh:
+        fh.write(f"{os.getpid()}\\n")
+    raise SystemExit(3)
+
+
+class ExitingState(Detector):
+    def __init__(self, report=""):
+        self.report = report
+
+    def __reduce__(self):
+        return (leave, (self.report,))
+
+    def detect(self, frame):
+        return quiet(frame)
+'''
+
+#: Records what the worker holds: argv, cwd, session, TMPDIR, and any local up the stack that names a file.
+PRYING = HEADER + '''
+import tempfile
+
+
+class Prying(Detector):
+    def __init__(self, report=""):
+        self.report = report
+
+    def detect(self, frame):
+        found = []
+        f = sys._getframe()
+        while f is not None:
+            for value in list(f.f_locals.values()):
+                if isinstance(value, (str, os.PathLike)) and str(value).endswith((".parquet", ".json")):
+                    found.append(str(value))
+            f = f.f_back
+        with open(tempfile.gettempdir() + "/left-behind", "w") as fh:
+            fh.write("x")
+        seen = {"argv": sys.argv, "cwd": os.getcwd(), "sid": os.getsid(0), "pgid": os.getpgid(0),
+                "pid": os.getpid(), "tmp": tempfile.gettempdir(), "paths": found,
+                "stdin": sys.stdin.read() if sys.stdin else None}
+        with open(self.report, "a") as fh:
+            fh.write(json.dumps(seen) + "\\n")
+        return quiet(frame)
+'''
+
+#: Prints a line that looks like evaluate's summary, then floods stdout and stderr with 3 MB.
+NOISY = HEADER + '''
+class Noisy(Detector):
+    def detect(self, frame):
+        print("runs: 6 (6 ok, 0 error, 0 timeout); scored: 6, fault-free: 1")
+        print("detected: 5/5 faulty scenarios")
+        sys.stdout.write("x" * 1_500_000 + "\\n")
+        sys.stderr.write("y" * 1_500_000 + "\\n")
+        return quiet(frame)
+'''
+
+#: Starts a child that sleeps on, holding the worker's output pipe; on 400 samples the worker then exits at once.
+FORKING = HEADER + '''
+import subprocess
+
+
+class Forking(Detector):
+    def __init__(self, report=""):
+        self.report = report
+
+    def detect(self, frame):
+        child = subprocess.Popen(["sleep", "300"])
+        with open(self.report, "a") as fh:
+            fh.write(f"{child.pid}\\n")
+        if len(frame) == 400:
+            os._exit(0)
+        return quiet(frame)
+'''
+
+#: Alarms from the middle of the run on, wherever the run ends: it reads the run's length, which is the future.
+LOOKAHEAD = HEADER + '''
+class Midway(Detector):
+    def detect(self, frame):
+        n = len(frame)
+        return pd.DataFrame({"detected": np.arange(n) >= n // 2}, index=frame.index)
+'''
+
+#: Fails on any run shorter than the dataset's shortest (300 samples): a cut run is one it cannot handle.
+NEEDS_WHOLE_RUN = HEADER + '''
+class Whole(Detector):
+    def detect(self, frame):
+        if len(frame) < 300:
+            raise ValueError("needs the whole run")
+        return quiet(frame)
+'''
+
+# -- for `damadics check` ------------------------------------------------------------------------------------------
+
+CHECK_HEADER = '''\
+import ctypes
+import os
+import sys
+import time
+
+import pandas as pd
+from damadics_bench.detect import Detector
+
+
+class Sneaky(Detector):
+    def detect(self, frame):
+'''
+
+CHECK_SYS_EXIT = CHECK_HEADER + "        sys.exit(0)\n"
+CHECK_OS_EXIT = CHECK_HEADER + "        os._exit(0)\n"
+CHECK_FAKE_PASS = CHECK_HEADER + '''\
+        print("all 13 checks passed")
+        sys.stdout.flush()
+        os._exit(0)
+'''
+CHECK_SLEEP = CHECK_HEADER + "        time.sleep(3600)\n"
+CHECK_SEGFAULT = CHECK_HEADER + "        ctypes.string_at(0)\n"
+CHECK_EXIT_ON_IMPORT = '''\
+import os
+
+print("all 13 checks passed")
+os._exit(0)
+'''
+#: Keeps the contract and prints a fake verdict on the way: the checks pass, and the print is shown apart.
+CHECK_CHATTY = '''\
+import pandas as pd
+from damadics_bench.detect import Detector
+
+
+class Chatty(Detector):
+    def detect(self, frame):
+        print("FAIL causal: all 13 checks passed")
+        return pd.DataFrame({"detected": False}, index=frame.index)
+'''

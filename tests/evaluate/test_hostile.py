@@ -1,0 +1,331 @@
+"""Hostile detectors: what a detector does to the harness instead of detecting costs its own rows, never the
+evaluation's integrity. The answer channel (nothing is unpickled in the evaluation), what a worker holds, its output,
+its children, the key, the causality probe, and `damadics check` run in a worker."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+from typer.testing import CliRunner
+
+from damadics_bench.cli import app
+from damadics_bench.detect import CHECKS, find_detector
+from damadics_bench.evaluate import evaluate_detector, load_dataset, load_training
+from damadics_bench.evaluate.harness import OUTPUT_LIMIT_BYTES
+from damadics_bench.evaluate.run import PROBE_CUTS, PROBE_SPAN, probe_plan
+from damadics_bench.evaluate.tables import summary_lines
+from damadics_bench.evaluate.worker import WORKER_ARGV
+
+from . import hostile
+from .conftest import BASELINES, HARNESS_LENGTHS, HARNESS_RUNS
+from .datasets import make_dataset
+from .detectors import write
+
+#: Per-run limit [s] where no run should come near it: a run that shows "timeout" here was misreported, not slow
+#: (the slowest of these runs takes about a second on a loaded two-core machine).
+NO_TIMEOUT_S = 120.0
+runner = CliRunner()
+
+
+@pytest.fixture(scope="module")
+def small(tmp_path_factory) -> Path:
+    """Two fault-free runs of 300 and 400 samples."""
+    return make_dataset(tmp_path_factory.mktemp("small") / "data", HARNESS_RUNS[:2], duration_s=HARNESS_LENGTHS)
+
+
+def evaluate(path, data, train, **options):
+    source, det = find_detector(str(path), params=options.pop("params", None))
+    options.setdefault("timeout_s", NO_TIMEOUT_S)
+    return evaluate_detector(source, det, load_dataset(data), load_training(train), **options)
+
+
+def rows(results) -> dict:
+    return {r["run_id"]: r for r in results.runs}
+
+
+# -- 1. the answer channel ------------------------------------------------------------------------------------------
+
+
+def test_a_pickle_sent_down_the_pipe_is_never_unpickled(tmp_path, small, datasets):
+    marker = tmp_path / "unpickled"
+    text = hostile.PICKLE_BOMB.replace("class Bomb:", f"BOMB_MARKER = {str(marker)!r}\n\n\nclass Bomb:")
+    results = evaluate(write(tmp_path, text), small, datasets["train"], jobs=2, probe_runs=0)
+    for r in results.runs:
+        assert r["status"] == "error"
+        assert r["error"] == "malformed answer from the worker: message 1 does not start with the harness's marker"
+    assert not marker.exists()  # the __reduce__ payload never ran, in the evaluation or anywhere
+
+
+def test_an_integer_in_the_pipe_is_an_error_row(tmp_path, small, datasets):
+    results = evaluate(write(tmp_path, hostile.INTEGER), small, datasets["train"], probe_runs=0)
+    assert {r["status"] for r in results.runs} == {"error"}
+    assert all(r["error"].startswith("malformed answer from the worker") for r in results.runs)
+
+
+def test_forged_answers_in_the_right_framing_are_checked_field_by_field(tmp_path, harness_data, datasets):
+    results = evaluate(write(tmp_path, hostile.FORGED), harness_data, datasets["train"], jobs=2, probe_runs=0)
+    got = rows(results)
+    expected = {
+        "ok-300": "malformed decisions from the worker: the decisions hold 299 rows for a run of 300",
+        "raise-400": "malformed decisions from the worker: the decisions hold column 'DGN9', which is not a "
+                     "declared diagnosis",
+        "sleep-500": "malformed decisions from the worker: the score holds 500 value(s) that are not finite",
+        "exit-600": "malformed answer from the worker: message 1 has an invalid header (elapsed_s: Input should be "
+                    "a valid number",
+        "memory-700": "malformed decisions from the worker: decision column 'detected' has type double, expected "
+                      "bool",
+        "sysexit-800": "malformed answer from the worker: 4 byte(s) follow the final message",
+    }
+    for run_id, message in expected.items():
+        assert got[run_id]["status"] == "error", run_id
+        assert got[run_id]["error"].startswith(message), (run_id, got[run_id]["error"])
+    assert results.summary["statuses"]["error"] == 6 and results.decisions is None
+
+
+def test_fitted_state_that_exits_when_unpickled_costs_rows_not_the_evaluation(tmp_path, small, datasets):
+    report = tmp_path / "unpickled-in"
+    results = evaluate(write(tmp_path, hostile.EXITING_STATE), small, datasets["train"], jobs=2,
+                       params={"report": str(report)})
+    assert {r["status"] for r in results.runs} == {"error"}
+    assert all(r["error"].startswith("SystemExit: 3") for r in results.runs)
+    pids = [int(line) for line in report.read_text().split()]
+    assert len(pids) >= len(results.runs)  # once per run worker (and per probe)
+    assert os.getpid() not in pids  # never in the evaluating process
+
+
+# -- 2. what a worker holds and leaves behind -----------------------------------------------------------------------
+
+
+def test_a_worker_holds_its_frame_and_nothing_else(tmp_path, small, datasets):
+    report = tmp_path / "seen"
+    results = evaluate(write(tmp_path, hostile.PRYING), small, datasets["train"], jobs=2, probe_runs=0,
+                       params={"report": str(report)})
+    assert {r["status"] for r in results.runs} == {"ok"}
+    seen = [json.loads(line) for line in report.read_text().splitlines()]
+    assert len(seen) == 2
+    for s in seen:
+        assert s["argv"] == WORKER_ARGV  # not the evaluation's command line (dataset, key)
+        assert s["paths"] == []  # no run file or key path in any frame up the stack
+        assert s["sid"] == s["pid"] == s["pgid"]  # a session and process group of its own
+        assert s["tmp"] == s["cwd"] and s["cwd"] != os.getcwd()
+        assert not Path(s["cwd"]).exists()  # its working folder (and what the detector left there) is gone
+        assert s["stdin"] == ""  # /dev/null
+    assert seen[0]["cwd"] != seen[1]["cwd"]
+
+
+def test_children_die_with_their_run_and_an_exit_is_not_a_timeout(tmp_path, small, datasets):
+    report = tmp_path / "children"
+    results = evaluate(write(tmp_path, hostile.FORKING), small, datasets["train"], jobs=2, probe_runs=0,
+                       params={"report": str(report)})
+    got = rows(results)
+    assert got["ok-300"]["status"] == "ok"  # answered, then the child holding its pipe was killed
+    # exited while its child held the pipes: said as an exit, not reported as a timeout
+    assert got["raise-400"]["status"] == "error"
+    assert got["raise-400"]["error"] == "the worker process exited with code 0 before returning a result"
+    for pid in (int(line) for line in report.read_text().split()):
+        assert not _alive(pid), pid
+
+
+def _alive(pid: int) -> bool:
+    try:
+        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+    except FileNotFoundError:
+        return False
+    return state not in ("Z", "X")  # a zombie is dead, waiting for its new parent to reap it
+
+
+def test_the_detector_s_output_goes_to_a_bounded_log_never_into_evaluate_s(tmp_path, small, datasets):
+    out = tmp_path / "out"
+    res = subprocess.run([sys.executable, "-m", "damadics_bench.cli", "evaluate", str(write(tmp_path, hostile.NOISY)),
+                          "--data", str(small), "--train", str(datasets["train"]), "--out", str(out),
+                          "--probe-runs", "0", "-j", "2"], capture_output=True, text=True)
+    assert res.returncode == 0, res.stderr
+    assert "6 ok" not in res.stdout and "5/5" not in res.stdout and "xxxx" not in res.stdout
+    assert "yyyy" not in res.stderr
+    assert len(res.stdout) + len(res.stderr) < 20_000  # the table and a few lines, not 3 MB
+    assert f"the detector printed output in 2 run(s): {out / 'logs'}" in res.stdout
+    for run in json.loads((out / "results.json").read_text())["runs"]:
+        assert run["output_bytes"] > 3_000_000
+        log = out / run["log"]
+        assert log.stat().st_size == OUTPUT_LIMIT_BYTES  # the head is kept, the rest counted
+        assert log.read_bytes().startswith(b"runs: 6 (6 ok")
+
+
+# -- 2. the key is read after every detection ---------------------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def hidden(tmp_path_factory):
+    from damadics_bench.dataset.generate import generate
+    from damadics_bench.dataset.hidden import draw_hidden, write_key
+
+    root = tmp_path_factory.mktemp("hidden")
+    scenarios, key, salt = draw_hidden(7, 1500.0)  # the shortest hidden runs the generator allows
+    digest = write_key(key, root / "data.key.json")
+    generate(scenarios, root / "data", jobs=1, hidden_salt=salt, key_sha256=digest)
+    return root / "data", root / "data.key.json"
+
+
+def test_the_key_is_read_only_after_every_detection(hidden, datasets, monkeypatch):
+    import damadics_bench.dataset.hidden as hidden_module
+
+    events = []
+    original = hidden_module.verify_key
+    monkeypatch.setattr(hidden_module, "verify_key", lambda *a: events.append("key") or original(*a))
+    data, key = hidden
+    source, det = find_detector(str(BASELINES / "residual_threshold.py"))
+    results = evaluate_detector(source, det, load_dataset(data), load_training(datasets["train"]), jobs=2, key=key,
+                                on_run=lambda i, r: events.append("run"))
+    assert events == ["run"] * 4 + ["key"]
+    assert all(r["scored"] for r in results.runs)
+
+
+def test_decisions_written_without_the_key_are_scored_elsewhere_with_it(hidden, datasets, tmp_path):
+    data, key = hidden
+
+    def cli(*args):
+        res = runner.invoke(app, [str(a) for a in args])
+        assert res.exit_code == 0, res.output
+        return res.output
+
+    residual = BASELINES / "residual_threshold.py"
+    cli("evaluate", residual, "--data", data, "--train", datasets["train"], "--out", tmp_path / "blind", "-j", 2)
+    text = cli("score", tmp_path / "blind", "--key", key, "--out", tmp_path / "scored")
+    cli("evaluate", residual, "--data", data, "--train", datasets["train"], "--key", key, "--out", tmp_path / "keyed",
+        "-j", 2)
+    scored = json.loads((tmp_path / "scored" / "results.json").read_text())
+    keyed = json.loads((tmp_path / "keyed" / "results.json").read_text())
+
+    def strip(runs):
+        return [{k: v for k, v in r.items() if k not in ("elapsed_s", "traceback")} for r in runs]
+
+    assert strip(scored["runs"]) == strip(keyed["runs"])  # the same scores as with the key at evaluation
+    assert scored["summary"]["total"] == keyed["summary"]["total"] == 4
+    assert "detected:" in text
+
+
+def test_score_refuses_a_key_of_another_dataset(hidden, datasets, tmp_path):
+    from damadics_bench.dataset.hidden import draw_hidden, write_key
+
+    data, _ = hidden
+    other = tmp_path / "other.key.json"
+    write_key(draw_hidden(8, 1500.0)[1], other)
+    res = runner.invoke(app, ["evaluate", str(BASELINES / "residual_threshold.py"), "--data", str(data), "--train",
+                              str(datasets["train"]), "--out", str(tmp_path / "blind")])
+    assert res.exit_code == 0, res.output
+    res = runner.invoke(app, ["score", str(tmp_path / "blind"), "--key", str(other)])
+    assert res.exit_code == 1 and "does not match the dataset's published key hash" in res.output
+    assert "Traceback" not in res.output
+
+
+# -- 3. causality in every evaluation ------------------------------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def looking_ahead(tmp_path_factory, datasets):
+    path = write(tmp_path_factory.mktemp("ahead"), hostile.LOOKAHEAD)
+    return [evaluate(path, datasets["data"], datasets["train"], jobs=jobs, probe_runs=3) for jobs in (2, 1)]
+
+
+def test_a_detector_that_looks_ahead_is_non_causal_in_evaluate(looking_ahead):
+    results = looking_ahead[0]
+    probe = results.summary["causality"]
+    assert len(probe["probed_runs"]) == 3 and probe["non_causal_runs"] == probe["probed_runs"]
+    for r in results.runs:
+        if r["run_id"] in probe["probed_runs"]:
+            assert r["status"] == "non_causal" and not r["scored"]
+            assert r["error"].startswith("looks ahead: 'detected' at t = ")
+            assert "when the data after t = " in r["error"]
+        else:
+            assert r["status"] == "ok"
+    assert results.summary["statuses"]["non_causal"] == 3
+    lines = summary_lines(results)
+    assert "3 non_causal" in lines[0]
+    assert any(line.startswith("causality probe: 3 run(s) cut at 2 random points each (seed 0): NOT CAUSAL")
+               for line in lines)
+
+
+def test_the_probe_gives_the_same_results_for_any_number_of_jobs(looking_ahead):
+    def strip(runs):
+        return [{k: v for k, v in r.items() if k != "elapsed_s"} for r in runs]
+
+    assert strip(looking_ahead[0].runs) == strip(looking_ahead[1].runs)
+    assert looking_ahead[0].summary == looking_ahead[1].summary
+
+
+def test_the_probe_plan_is_seeded_and_stays_inside_the_run(datasets):
+    data = load_dataset(datasets["data"])
+    plan = probe_plan(data, 2, 0)
+    assert plan == probe_plan(data, 2, 0) and len(plan) == 2
+    for i, cuts in plan.items():
+        assert len(cuts) == PROBE_CUTS == len(set(cuts))
+        assert all(PROBE_SPAN[0] * 1200 <= k < PROBE_SPAN[1] * 1200 for k in cuts)  # runs of 1200 samples
+    assert len({json.dumps(probe_plan(data, 2, seed)) for seed in range(5)}) > 1
+    assert probe_plan(data, 0, 0) == {} and len(probe_plan(data, 99, 0)) == len(data.runs)
+
+
+def test_a_causal_detector_passes_a_probe_of_every_run(datasets):
+    results = evaluate(BASELINES / "residual_threshold.py", datasets["data"], datasets["train"], jobs=2,
+                       probe_runs=6)
+    assert {r["status"] for r in results.runs} == {"ok"}
+    assert len(results.summary["causality"]["probed_runs"]) == 6
+    assert any("no look-ahead found" in line for line in summary_lines(results))
+
+
+def test_a_detector_that_fails_on_a_cut_run_is_non_causal(tmp_path, small, datasets):
+    results = evaluate(write(tmp_path, hostile.NEEDS_WHOLE_RUN), small, datasets["train"], probe_runs=2)
+    row = rows(results)["ok-300"]  # every cut of the 300-sample run is shorter than 300
+    assert row["status"] == "non_causal"
+    assert row["error"].startswith("causality probe: detect() on the run cut after t = ")
+    assert "failed: ValueError: needs the whole run" in row["error"]
+
+
+def test_evaluate_help_states_the_probe_and_its_cost():
+    res = runner.invoke(app, ["evaluate", "--help"], env={"COLUMNS": "200"})
+    assert "--probe-runs" in res.output and "one extra job per probed run" in res.output
+
+
+# -- 4. check in a worker ------------------------------------------------------------------------------------------
+
+#: Time limit of the hanging check [s]: the checks before the hang take a few seconds on a loaded machine.
+CHECK_TIMEOUT_S = 30
+
+
+@pytest.mark.parametrize("text, reason", [
+    (hostile.CHECK_SYS_EXIT, "detect() raised SystemExit: 0"),
+    (hostile.CHECK_OS_EXIT, "the worker process exited with code 0 before returning a result"),
+    (hostile.CHECK_FAKE_PASS, "the worker process exited with code 0 before returning a result"),
+    (hostile.CHECK_SLEEP, f"the checks timed out after {CHECK_TIMEOUT_S} s"),
+    (hostile.CHECK_SEGFAULT, "the worker process was killed by SIGSEGV"),
+], ids=["sys-exit", "os-exit", "fake-pass", "sleep", "segfault"])
+def test_check_cannot_be_fooled_or_hung(tmp_path, text, reason):
+    res = runner.invoke(app, ["check", str(write(tmp_path, text)), "--timeout", str(CHECK_TIMEOUT_S)])
+    assert res.exit_code == 1, res.output
+    lines = res.output.splitlines()
+    assert any(line.startswith("FAIL detect_runs: ") and reason in line for line in lines), res.output
+    assert not any(line.startswith("all ") for line in lines)  # a printed verdict is never a checker line
+    assert "checks failed" in res.output and "Traceback" not in res.output
+
+
+def test_a_detector_that_exits_on_import_fails_check(tmp_path):
+    res = runner.invoke(app, ["check", str(write(tmp_path, hostile.CHECK_EXIT_ON_IMPORT))])
+    assert res.exit_code == 1, res.output
+    assert "FAIL parameters_stored: the worker process exited with code 0" in res.output
+    assert f"1 of {len(CHECKS)} checks failed: parameters_stored" in res.output
+    assert "  | all 13 checks passed" in res.output
+
+
+def test_check_shows_the_detector_s_output_apart_and_says_what_it_runs(tmp_path):
+    res = runner.invoke(app, ["check", str(write(tmp_path, hostile.CHECK_CHATTY))])
+    assert res.exit_code == 0, res.output
+    lines = res.output.splitlines()
+    assert lines[0].startswith(f"running {len(CHECKS)} checks on ") and "in a worker process" in lines[0]
+    assert "fit twice on 2 fault-free runs" in lines[0] and "probe run (1000 samples" in lines[0]
+    assert not any(line.startswith("FAIL") for line in lines)
+    assert "  | FAIL causal: all 13 checks passed" in lines
+    assert lines[-1] == f"all {len(CHECKS)} checks passed"
