@@ -120,7 +120,16 @@ def run_jobs(
         while pending or running:
             while pending and len(running) < max(1, workers):
                 i, job = pending.popleft()
-                running[i] = _start(ctx, job, memory_mb, user_file)
+                try:
+                    args = job.args() if callable(job.args) else job.args
+                except Exception as exc:  # noqa: BLE001 - e.g. a run file that cannot be read any more
+                    results[i] = JobResult(ERROR, error=f"cannot prepare the job: {type(exc).__name__}: {exc}")
+                    if on_done is not None:
+                        on_done(i, results[i])
+                    continue
+                running[i] = _start(ctx, job, args, memory_mb, user_file)
+            if not running:
+                continue
             wait_s = None
             if timeout_s is not None:
                 now = time.monotonic()
@@ -144,8 +153,7 @@ def run_jobs(
     return results
 
 
-def _start(ctx, job: Job, memory_mb, user_file) -> _Running:
-    args = job.args() if callable(job.args) else job.args
+def _start(ctx, job: Job, args: tuple, memory_mb, user_file) -> _Running:
     result_recv, result_send = ctx.Pipe(duplex=False)
     output_recv, output_send = ctx.Pipe(duplex=False)
     workdir = tempfile.mkdtemp(prefix="damadics-job-")

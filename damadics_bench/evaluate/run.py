@@ -75,6 +75,7 @@ def evaluate_detector(
     user_file = source.location if source.kind == "file" else None
     preload = tuple(getattr(type(detector), "preload", ()) or ())
     declared = declared_names(detector)
+    published_key = _published_key(data)
     t0 = time.perf_counter()
     fitted, fit_out = _fit(source, train, fit_timeout_s, memory_mb, user_file, preload)
     t1 = time.perf_counter()
@@ -117,7 +118,7 @@ def evaluate_detector(
                             "seed": probe_seed,
                             "non_causal_runs": [r["run_id"] for r in runs if r["status"] == NON_CAUSAL]}
     dataset = data.describe()
-    dataset["published_key_sha256"] = _published_key(data)
+    dataset["published_key_sha256"] = published_key
     return Results(
         detector={"name": type(detector).__name__, "source": source.label, "parameters": jsonable(params),
                   "diagnoses": jsonable(diagnoses), "isolates": isolates(detector)},
@@ -166,9 +167,14 @@ def probe_plan(data: Dataset, probe_runs: int, seed: int) -> dict[int, list[int]
 
 
 def _rows(run) -> int:
+    """The run file's row count (0 when the file cannot be read now: its job then fails as it starts)."""
+    import pyarrow as pa
     import pyarrow.parquet as pq
 
-    return pq.read_metadata(run.path).num_rows
+    try:
+        return pq.read_metadata(run.path).num_rows
+    except (OSError, pa.ArrowException):
+        return 0
 
 
 def _args(source, fitted: bytes, run, cuts=None):

@@ -329,3 +329,22 @@ def test_check_shows_the_detector_s_output_apart_and_says_what_it_runs(tmp_path)
     assert not any(line.startswith("FAIL") for line in lines)
     assert "  | FAIL causal: all 13 checks passed" in lines
     assert lines[-1] == f"all {len(CHECKS)} checks passed"
+
+
+def test_a_run_file_unreadable_when_its_job_starts_is_an_error_row(small, datasets, monkeypatch):
+    import damadics_bench.evaluate.run as run_module
+
+    original = run_module.read_frame
+
+    def read_frame(run):
+        if run.run_id == "raise-400":
+            raise FileNotFoundError(f"{run.path} is gone")
+        return original(run)
+
+    monkeypatch.setattr(run_module, "read_frame", read_frame)
+    source, det = find_detector(str(BASELINES / "residual_threshold.py"))
+    results = evaluate_detector(source, det, load_dataset(small), load_training(datasets["train"]), probe_runs=0)
+    got = rows(results)
+    assert got["ok-300"]["status"] == "ok"
+    assert got["raise-400"]["status"] == "error"
+    assert got["raise-400"]["error"].startswith("cannot prepare the job: FileNotFoundError")
