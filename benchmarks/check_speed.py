@@ -38,6 +38,8 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("detector", nargs="?", default=str(REPO / "baselines" / "learned_isolator.py"))
     parser.add_argument("--repeat", type=int, default=1, help="check runs to time (the best is reported)")
+    parser.add_argument("--repo", default=str(REPO),
+                        help="checkout whose damadics runs the check (another version, to compare)")
     args = parser.parse_args()
 
     from damadics_bench.detect import find_detector
@@ -57,7 +59,7 @@ def main() -> None:
     for _ in range(args.repeat):
         cpu0, t0 = child_cpu_s(), time.perf_counter()
         res = subprocess.run([sys.executable, "-m", "damadics_bench.cli", "check", args.detector],
-                             capture_output=True, text=True, env={**os.environ, "PYTHONPATH": str(REPO)})
+                             capture_output=True, text=True, env={**os.environ, "PYTHONPATH": args.repo})
         wall, cpu = time.perf_counter() - t0, child_cpu_s() - cpu0
         verdict = res.stdout.strip().splitlines()[-1] if res.stdout.strip() else res.stderr.strip()[-200:]
         print(f"damadics check: {wall:.1f} s wall, {cpu:.1f} s CPU, exit {res.returncode} ({verdict})")

@@ -104,14 +104,15 @@ def evaluate_detector(
     for i, (run, outcome) in enumerate(zip(data.runs, outcomes)):
         record, decided = _score(run, outcome, diagnoses, mode, declared, probes.get(i), probe_outcomes.get(i))
         if outcome.output_bytes:
-            name = log_name(run.run_id)
+            name = log_name(run.run_id, taken=logs)
             logs[name] = outcome.output
             record.update(log=name, output_bytes=outcome.output_bytes)
         runs.append(record)
         if decided is not None:
             frames.append(_decision_frame(run.run_id, decided["t_s"], decided["columns"], declared))
-    if fit_out.output_bytes:
-        logs[log_name("fit")] = fit_out.output
+    fit_log = log_name("fit", taken=logs) if fit_out.output_bytes else None
+    if fit_log:
+        logs[fit_log] = fit_out.output
     params = detector.get_params()
     summary = summarize(runs, isolating=isolates(detector))
     summary["causality"] = {"probed_runs": [data.runs[i].run_id for i in probes], "cuts_per_run": PROBE_CUTS,
@@ -133,13 +134,19 @@ def evaluate_detector(
         decisions=pd.concat(frames, ignore_index=True) if frames else None,
         timing=timing,
         logs=logs,
-        fit_log=log_name("fit") if fit_out.output_bytes else None,
+        fit_log=fit_log,
     )
 
 
-def log_name(run_id: str) -> str:
-    """The path of a run's log, relative to the results folder."""
-    return f"logs/{re.sub(r'[^A-Za-z0-9_.-]', '_', run_id)}.log"
+def log_name(run_id: str, taken=()) -> str:
+    """The path of a run's log, relative to the results folder: the run id with other characters than letters,
+    digits, ``_``, ``.`` and ``-`` replaced, numbered when that name is ``taken``."""
+    stem = re.sub(r"[^A-Za-z0-9_.-]", "_", run_id).lstrip(".") or "run"
+    name, k = f"logs/{stem}.log", 1
+    while name in taken:
+        k += 1
+        name = f"logs/{stem}-{k}.log"
+    return name
 
 
 def _published_key(data: Dataset) -> str | None:
