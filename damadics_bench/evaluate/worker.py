@@ -123,7 +123,9 @@ def child_main(result_conn, output_conn, fn, args, memory_mb: float | None, user
     """Entry point of a worker process: set the process up (see the module docstring), run ``fn(*args)``, write
     ``ok`` with the bytes it returned or ``error`` with what it raised, and end the process at once."""
     global _result_fd
+    parent = os.getppid()
     os.setsid()
+    _die_with_parent(parent)
     sys.argv = list(WORKER_ARGV)
     _result_fd = os.dup(result_conn.fileno())
     result_conn.close()
@@ -165,6 +167,32 @@ def child_main(result_conn, output_conn, fn, args, memory_mb: float | None, user
         except Exception:  # noqa: BLE001 - a stream the detector replaced or closed
             pass
     os._exit(code)  # no atexit handlers, no waiting for threads the detector left running
+
+
+def _die_with_parent(parent: int) -> None:
+    """Be killed when the process that started this one ends (Linux): a worker outside the evaluation's process
+    group would otherwise outlive an evaluation that is killed. (The forkserver, the parent of a worker, ends with
+    the evaluation.)"""
+    try:  # the forkserver lives while any process holds this pipe: the worker must not
+        from multiprocessing import forkserver
+
+        alive = getattr(forkserver._forkserver, "_forkserver_alive_fd", None)
+        if alive is not None:
+            os.close(alive)
+            forkserver._forkserver._forkserver_alive_fd = None
+    except (ImportError, AttributeError, OSError):
+        pass
+    if not sys.platform.startswith("linux"):
+        return
+    try:
+        import ctypes
+        import signal
+
+        ctypes.CDLL(None, use_errno=True).prctl(1, int(signal.SIGKILL))  # 1: PR_SET_PDEATHSIG
+    except (OSError, AttributeError):
+        return
+    if os.getppid() != parent:  # the parent ended before the request was made
+        os._exit(1)
 
 
 def describe_error(exc: BaseException, user_file: str | None) -> str:

@@ -156,6 +156,22 @@ class Forking(Detector):
         return quiet(frame)
 '''
 
+#: Says where it is, then sleeps through its run.
+SLEEPER = HEADER + '''
+import time
+
+
+class Sleeper(Detector):
+    def __init__(self, report=""):
+        self.report = report
+
+    def detect(self, frame):
+        with open(self.report, "a") as fh:
+            fh.write(f"{os.getpid()}\\n")
+        time.sleep(300)
+        return quiet(frame)
+'''
+
 #: Alarms from the middle of the run on, wherever the run ends: it reads the run's length, which is the future.
 LOOKAHEAD = HEADER + '''
 class Midway(Detector):

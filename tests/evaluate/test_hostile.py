@@ -127,8 +127,8 @@ def test_children_die_with_their_run_and_an_exit_is_not_a_timeout(tmp_path, smal
     # exited while its child held the pipes: said as an exit, not reported as a timeout
     assert got["raise-400"]["status"] == "error"
     assert got["raise-400"]["error"] == "the worker process exited with code 0 before returning a result"
-    for pid in (int(line) for line in report.read_text().split()):
-        assert not _alive(pid), pid
+    pids = [int(line) for line in report.read_text().split()]
+    _wait_for(lambda: not any(_alive(p) for p in pids), "the children to die")  # SIGKILL lands asynchronously
 
 
 def _alive(pid: int) -> bool:
@@ -137,6 +137,34 @@ def _alive(pid: int) -> bool:
     except FileNotFoundError:
         return False
     return state not in ("Z", "X")  # a zombie is dead, waiting for its new parent to reap it
+
+
+def _wait_for(condition, what: str, bound_s: float = 120.0) -> None:
+    """Poll until ``condition()`` holds; the bound only keeps a broken harness from hanging the test run."""
+    import time
+
+    end = time.monotonic() + bound_s
+    while not condition():
+        if time.monotonic() > end:
+            raise AssertionError(f"still waiting for {what} after {bound_s:g} s")
+        time.sleep(0.1)
+
+
+def test_workers_die_with_a_killed_evaluation(tmp_path, small, datasets):
+    import signal
+
+    report = tmp_path / "sleeping"
+    proc = subprocess.Popen([sys.executable, "-m", "damadics_bench.cli", "evaluate",
+                             str(write(tmp_path, hostile.SLEEPER)), "--data", str(small), "--train",
+                             str(datasets["train"]), "-p", f"report={json.dumps(str(report))}", "-j", "2"],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        _wait_for(lambda: report.exists() and len(report.read_text().split()) == 2, "both workers to start")
+    finally:
+        proc.send_signal(signal.SIGKILL)
+        proc.wait()
+    pids = [int(p) for p in report.read_text().split()]
+    _wait_for(lambda: not any(_alive(p) for p in pids), "the workers to die")
 
 
 def test_the_detector_s_output_goes_to_a_bounded_log_never_into_evaluate_s(tmp_path, small, datasets):
