@@ -10,6 +10,7 @@ fit trains a HistGradientBoostingClassifier on its simulated training sweep). Th
    times on a 1000-sample probe, so the ratio stays near 2 plus a few seconds.
 
     python benchmarks/check_speed.py [DETECTOR.py] [--repeat N]
+    python benchmarks/check_speed.py --count [--repo OTHER_CHECKOUT]   # fits and detect calls of one check
 
 Figures on the shared two-core machine (load about 8, so wall times are noisy; CPU times are steadier):
 before the checker ran in a worker and shared its fits (six fits per check), the learned isolator took 114 s and
@@ -34,13 +35,58 @@ def child_cpu_s() -> float:
     return usage.ru_utime + usage.ru_stime
 
 
+COUNTING = """
+import os
+
+import pandas as pd
+from damadics_bench.detect import Detector
+
+
+class Counting(Detector):
+    def __init__(self, threshold=0.2):
+        self.threshold = threshold
+
+    def fit(self, runs):
+        with open(os.environ["DAMADICS_COUNT_FILE"], "a") as fh:
+            fh.write("fit\\n")
+        return self
+
+    def detect(self, frame):
+        with open(os.environ["DAMADICS_COUNT_FILE"], "a") as fh:
+            fh.write(f"detect {len(frame)}\\n")
+        return pd.DataFrame({"detected": (frame["CV"] - frame["X"]).abs() > self.threshold}, index=frame.index)
+"""
+
+
+def count_calls(repo: str) -> None:
+    """How many fits and detect calls (and detected samples) one `damadics check` makes, with the checkout
+    ``repo``: a figure that does not depend on the machine's load."""
+    import tempfile
+
+    with tempfile.TemporaryDirectory() as tmp:
+        det, count = Path(tmp) / "counting.py", Path(tmp) / "calls"
+        det.write_text(COUNTING)
+        env = {**os.environ, "PYTHONPATH": repo, "DAMADICS_COUNT_FILE": str(count)}
+        res = subprocess.run([sys.executable, "-m", "damadics_bench.cli", "check", str(det)], capture_output=True,
+                             cwd=repo, text=True, env=env)
+        calls = count.read_text().split("\n") if count.exists() else []
+    fits = sum(c == "fit" for c in calls)
+    detects = [int(c.split()[1]) for c in calls if c.startswith("detect")]
+    print(f"{repo}: check exit {res.returncode}; {fits} fits, {len(detects)} detect calls over {sum(detects)} samples")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("detector", nargs="?", default=str(REPO / "baselines" / "learned_isolator.py"))
     parser.add_argument("--repeat", type=int, default=1, help="check runs to time (the best is reported)")
     parser.add_argument("--repo", default=str(REPO),
                         help="checkout whose damadics runs the check (another version, to compare)")
+    parser.add_argument("--count", action="store_true",
+                        help="only count the fits and detect calls of one check (with --repo), and stop")
     args = parser.parse_args()
+    if args.count:
+        count_calls(args.repo)
+        return
 
     from damadics_bench.detect import find_detector
     from damadics_bench.scenario.probe import probe_data
@@ -50,21 +96,23 @@ def main() -> None:
     t0 = time.perf_counter()
     det.clone().fit([t.copy() for t in train])  # fills the detector's own caches (training runs), not counted
     warm = time.perf_counter() - t0
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     det.clone().fit([t.copy() for t in train])
-    fit_s = time.perf_counter() - t0
-    print(f"{Path(args.detector).name}: first fit {warm:.1f} s (caches), one fit {fit_s:.1f} s")
+    fit_s, fit_cpu = time.perf_counter() - t0, time.process_time() - c0
+    print(f"{Path(args.detector).name}: first fit {warm:.1f} s (caches), one fit {fit_s:.1f} s wall, "
+          f"{fit_cpu:.1f} s CPU")
 
-    best = None
+    best = best_cpu = None
     for _ in range(args.repeat):
         cpu0, t0 = child_cpu_s(), time.perf_counter()
         res = subprocess.run([sys.executable, "-m", "damadics_bench.cli", "check", args.detector],
-                             capture_output=True, text=True, env={**os.environ, "PYTHONPATH": args.repo})
+                             capture_output=True, text=True, env={**os.environ, "PYTHONPATH": args.repo}, cwd=args.repo)
         wall, cpu = time.perf_counter() - t0, child_cpu_s() - cpu0
         verdict = res.stdout.strip().splitlines()[-1] if res.stdout.strip() else res.stderr.strip()[-200:]
         print(f"damadics check: {wall:.1f} s wall, {cpu:.1f} s CPU, exit {res.returncode} ({verdict})")
         best = wall if best is None else min(best, wall)
-    print(f"check / fit: {best / fit_s:.1f} (wall)")
+        best_cpu = cpu if best_cpu is None else min(best_cpu, cpu)
+    print(f"check / fit: {best / fit_s:.1f} (wall), {best_cpu / fit_cpu:.1f} (CPU)")
 
 
 if __name__ == "__main__":

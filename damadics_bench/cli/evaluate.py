@@ -14,8 +14,8 @@ from rich.progress import MofNCompleteColumn
 from rich.table import Table
 
 from ..errors import DetectorError, RegressionFound
-from ..evaluate.defaults import (DEFAULT_CHECK_TIMEOUT_S, DEFAULT_FIT_TIMEOUT_S, DEFAULT_PROBE_RUNS, DEFAULT_PROBE_SEED, DEFAULT_R_FD,
-                                 DEFAULT_T_DT_S, DEFAULT_TIMEOUT_S)
+from ..evaluate.defaults import (DEFAULT_CHECK_TIMEOUT_S, DEFAULT_FIT_TIMEOUT_S, DEFAULT_PROBE_RUNS,
+                                 DEFAULT_PROBE_SEED, DEFAULT_R_FD, DEFAULT_T_DT_S, DEFAULT_TIMEOUT_S)
 from ._common import out, parse_params, progress
 
 
