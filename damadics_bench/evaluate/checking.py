@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import json
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Literal
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
@@ -52,7 +53,7 @@ def check_in_worker(target: str, name: str | None, params: dict, train=None, pro
         return (target, name, params, [channel.frame_bytes(f) for f in train] if train is not None else [],
                 channel.frame_bytes(probe) if probe is not None else None)
 
-    user_file = target if target.endswith(".py") else None
+    user_file = str(Path(target).expanduser().resolve()) if target.endswith(".py") else None
     [job] = run_jobs([Job(check_job, args, MAX_ANSWER_BYTES)], workers=1, timeout_s=timeout_s, user_file=user_file)
     label, results = target, []
     for part in job.parts:

@@ -231,3 +231,13 @@ class Chatty(Detector):
         print("FAIL causal: all 13 checks passed")
         return pd.DataFrame({"detected": False}, index=frame.index)
 '''
+CHECK_RAISES_IN_INIT_EXIT = '''\
+import sys
+
+from damadics_bench.detect import Detector
+
+
+class Quits(Detector):
+    def __init__(self):
+        sys.exit(4)
+'''

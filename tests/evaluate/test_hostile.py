@@ -348,6 +348,12 @@ def test_a_detector_that_exits_on_import_fails_check(tmp_path):
     assert "  | all 13 checks passed" in res.output
 
 
+def test_sys_exit_while_the_detector_is_built_fails_check_pointing_into_the_file(tmp_path):
+    res = runner.invoke(app, ["check", str(write(tmp_path, hostile.CHECK_RAISES_IN_INIT_EXIT))])
+    assert res.exit_code == 1, res.output
+    assert "FAIL parameters_stored: SystemExit: 4 (my_detector.py, line 8, in __init__)" in res.output
+
+
 def test_check_shows_the_detector_s_output_apart_and_says_what_it_runs(tmp_path):
     res = runner.invoke(app, ["check", str(write(tmp_path, hostile.CHECK_CHATTY))])
     assert res.exit_code == 0, res.output
