@@ -12,9 +12,9 @@ fit trains a HistGradientBoostingClassifier on its simulated training sweep). Th
     python benchmarks/check_speed.py [DETECTOR.py] [--repeat N]
     python benchmarks/check_speed.py --count [--repo OTHER_CHECKOUT]   # fits and detect calls of one check
 
-Figures on the shared two-core machine (load about 8, so wall times are noisy; CPU times are steadier):
-before the checker ran in a worker and shared its fits (six fits per check), the learned isolator took 114 s and
-more; see the numbers this script prints for the current ones.
+`--count` counts the calls instead, which does not depend on the machine's load: one check made 6 fits and 16
+calls of detect (10274 samples) before the checks shared their fit and detect call, and makes 2 fits and 13 calls
+(7274 samples) now. The learned isolator's check took 114 s where one of its fits took about 17 s.
 """
 
 from __future__ import annotations
