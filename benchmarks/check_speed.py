@@ -14,7 +14,8 @@ fit trains a HistGradientBoostingClassifier on its simulated training sweep). Th
 
 `--count` counts the calls instead, which does not depend on the machine's load: one check made 6 fits and 16
 calls of detect (10274 samples) before the checks shared their fit and detect call, and makes 2 fits and 13 calls
-(7274 samples) now. The learned isolator's check took 114 s where one of its fits took about 17 s.
+(7274 samples) now. Timings on a shared two-core machine under a load of 10 to 14 are only rough: there the old
+checker had not finished the learned isolator after 29 min of wall time (8.5 min of CPU time).
 """
 
 from __future__ import annotations
