@@ -4,7 +4,8 @@ names below load their modules on first use.
 * :func:`load_dataset`, :func:`load_training` -- a dataset directory (and a hidden dataset's key) checked and read;
 * :func:`evaluate_detector` -- fit once, run in parallel with per-run timeouts, score: a :class:`Results`;
 * :meth:`Results.write`, :func:`read_results` -- results.json / .csv / .md and decisions.parquet;
-* :func:`compare_results` -- the regression gate against a stored results file (:class:`Tolerances`).
+* :func:`compare_results` -- the regression gate against a stored results file (:class:`Tolerances`);
+* :func:`score_decisions` -- stored decisions of a hidden dataset scored against its key, where the key is kept.
 """
 
 from .._lazy import lazy_exports
@@ -17,6 +18,7 @@ _EXPORTS = {
     **{name: (".harness", name) for name in ("JobResult", "run_jobs")},
     **{name: (".results", name) for name in ("RESULTS_SCHEMA", "Results", "read_results")},
     "evaluate_detector": (".run", "evaluate_detector"),
+    "score_decisions": (".rescore", "score_decisions"),
 }
 __all__ = sorted(_EXPORTS)
 __getattr__, __dir__ = lazy_exports(__name__, _EXPORTS)
