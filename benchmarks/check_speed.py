@@ -5,7 +5,7 @@ fit trains a HistGradientBoostingClassifier on its simulated training sweep). Th
 
 1. fits it once in this process on the checker's built-in training runs (after a first fit that fills the cache of
    training runs, which is not counted), and prints that fit's wall time;
-2. runs `damadics check DETECTOR` as a command and prints its wall time and CPU time (the worker included);
+2. runs `damadics check DETECTOR` as a command and prints its wall time;
 3. prints the ratio: the checker fits twice (once more when `random_state` is None) and calls detect about 25
    times on a 1000-sample probe, so the ratio stays near 2 plus a few seconds.
 
@@ -14,26 +14,21 @@ fit trains a HistGradientBoostingClassifier on its simulated training sweep). Th
 
 `--count` counts the calls instead, which does not depend on the machine's load: one check made 6 fits and 16
 calls of detect (10274 samples) before the checks shared their fit and detect call, and makes 2 fits and 13 calls
-(7274 samples) now. Timings on a shared two-core machine under a load of 10 to 14 are only rough: there the old
-checker had not finished the learned isolator after 29 min of wall time (8.5 min of CPU time).
+(7274 samples) now. Timings on a shared two-core machine under a load of 8 to 14 are only rough: there the old
+checker had not finished the learned isolator after 29 min of wall time (8.5 min of CPU time); with the new one,
+one fit took 286 s of wall time (131 s of CPU time) and the check ran past a 300 s limit.
 """
 
 from __future__ import annotations
 
 import argparse
 import os
-import resource
 import subprocess
 import sys
 import time
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
-
-
-def child_cpu_s() -> float:
-    usage = resource.getrusage(resource.RUSAGE_CHILDREN)
-    return usage.ru_utime + usage.ru_stime
 
 
 COUNTING = """
@@ -103,17 +98,16 @@ def main() -> None:
     print(f"{Path(args.detector).name}: first fit {warm:.1f} s (caches), one fit {fit_s:.1f} s wall, "
           f"{fit_cpu:.1f} s CPU")
 
-    best = best_cpu = None
+    best = None
     for _ in range(args.repeat):
-        cpu0, t0 = child_cpu_s(), time.perf_counter()
+        t0 = time.perf_counter()
         res = subprocess.run([sys.executable, "-m", "damadics_bench.cli", "check", args.detector],
                              capture_output=True, text=True, env={**os.environ, "PYTHONPATH": args.repo}, cwd=args.repo)
-        wall, cpu = time.perf_counter() - t0, child_cpu_s() - cpu0
+        wall = time.perf_counter() - t0
         verdict = res.stdout.strip().splitlines()[-1] if res.stdout.strip() else res.stderr.strip()[-200:]
-        print(f"damadics check: {wall:.1f} s wall, {cpu:.1f} s CPU, exit {res.returncode} ({verdict})")
+        print(f"damadics check: {wall:.1f} s wall, exit {res.returncode} ({verdict})")
         best = wall if best is None else min(best, wall)
-        best_cpu = cpu if best_cpu is None else min(best_cpu, cpu)
-    print(f"check / fit: {best / fit_s:.1f} (wall), {best_cpu / fit_cpu:.1f} (CPU)")
+    print(f"check / fit: {best / fit_s:.1f} (wall)")
 
 
 if __name__ == "__main__":

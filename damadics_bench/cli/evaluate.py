@@ -201,7 +201,7 @@ def _check_plan(detector: str, train, probe, train_dir, data_dir, timeout: float
             f"{f['fault']} from {f['start_s']:g} to {f['stop_s']:g} s" for f in builtin.PROBE_FAULTS)
     return (f"running {len(CHECKS)} checks on {detector} in a worker process (time limit {timeout:g} s): fit twice "
             f"on {len(train)} fault-free runs {where_train} ({', '.join(span(t) for t in train)}), detect on a probe "
-            f"run ({span(probe)}, {where_probe}) about 5 times in full and up to {MAX_CUTS} times cut short")
+            f"run ({span(probe)}, {where_probe}) 4 or 5 times in full and up to {MAX_CUTS} times cut short")
 
 
 def score(

@@ -13,5 +13,6 @@ DEFAULT_R_FD = 0.01
 DEFAULT_PROBE_RUNS = 2
 #: Seed of the probe's choice of runs and cut points: the same probe for every ``--jobs``.
 DEFAULT_PROBE_SEED = 0
-#: Wall-time limit of all of `damadics check` together [s]: the checks fit twice and detect about 25 times.
-DEFAULT_CHECK_TIMEOUT_S = 300.0
+#: Wall-time limit of all of `damadics check` together [s]: the checks fit twice (or three times) and detect about
+#: 15 times, so twice the limit of one fit; a loaded machine may take minutes where an idle one takes seconds.
+DEFAULT_CHECK_TIMEOUT_S = 2 * DEFAULT_FIT_TIMEOUT_S
