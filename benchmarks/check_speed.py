@@ -77,6 +77,8 @@ def main() -> None:
     parser.add_argument("--repeat", type=int, default=1, help="check runs to time (the best is reported)")
     parser.add_argument("--repo", default=str(REPO),
                         help="checkout whose damadics runs the check (another version, to compare)")
+    parser.add_argument("-p", "--param", action="append", default=[],
+                        help="detector parameter NAME=VALUE (VALUE as JSON), for the fit and the check alike")
     parser.add_argument("--count", action="store_true",
                         help="only count the fits and detect calls of one check (with --repo), and stop")
     args = parser.parse_args()
@@ -87,7 +89,10 @@ def main() -> None:
     from damadics_bench.detect import find_detector
     from damadics_bench.scenario.probe import probe_data
 
-    _, det = find_detector(args.detector)
+    import json
+
+    params = {k: json.loads(v) for k, v in (p.split("=", 1) for p in args.param)}
+    _, det = find_detector(args.detector, params=params)
     train, _ = probe_data()
     t0 = time.perf_counter()
     det.clone().fit([t.copy() for t in train])  # fills the detector's own caches (training runs), not counted
@@ -101,7 +106,8 @@ def main() -> None:
     best = None
     for _ in range(args.repeat):
         t0 = time.perf_counter()
-        res = subprocess.run([sys.executable, "-m", "damadics_bench.cli", "check", args.detector],
+        flags = [x for p in args.param for x in ("-p", p)]
+        res = subprocess.run([sys.executable, "-m", "damadics_bench.cli", "check", args.detector, *flags],
                              capture_output=True, text=True, env={**os.environ, "PYTHONPATH": args.repo}, cwd=args.repo)
         wall = time.perf_counter() - t0
         verdict = res.stdout.strip().splitlines()[-1] if res.stdout.strip() else res.stderr.strip()[-200:]
