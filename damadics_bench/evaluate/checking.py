@@ -49,11 +49,15 @@ def check_in_worker(target: str, name: str | None, params: dict, train=None, pro
     """Run the contract checks on the detector ``target`` (a file or an entry-point name, with ``name`` and
     ``params`` as for :func:`~damadics_bench.detect.find_detector`) in a worker process; ``train`` and ``probe``
     are frames (default: the built-in probe data). A detector that cannot be found raises DetectorError."""
+    path = Path(target).expanduser()
+    if target.endswith(".py") or "/" in target or "\\" in target or path.exists():
+        target = str(path.resolve())  # the worker runs in a folder of its own: a relative path would miss
+
     def args():
         return (target, name, params, [channel.frame_bytes(f) for f in train] if train is not None else [],
                 channel.frame_bytes(probe) if probe is not None else None)
 
-    user_file = str(Path(target).expanduser().resolve()) if target.endswith(".py") else None
+    user_file = target if target.endswith(".py") else None
     [job] = run_jobs([Job(check_job, args, MAX_ANSWER_BYTES)], workers=1, timeout_s=timeout_s, user_file=user_file)
     label, results = target, []
     for part in job.parts:

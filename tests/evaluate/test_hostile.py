@@ -348,6 +348,14 @@ def test_a_detector_that_exits_on_import_fails_check(tmp_path):
     assert "  | all 13 checks passed" in res.output
 
 
+def test_check_finds_a_detector_given_by_a_relative_path(tmp_path, monkeypatch):
+    write(tmp_path, hostile.CHECK_CHATTY)
+    monkeypatch.chdir(tmp_path)  # the worker runs elsewhere, in a folder of its own
+    res = runner.invoke(app, ["check", "my_detector.py"])
+    assert res.exit_code == 0, res.output
+    assert f"checking {tmp_path.resolve() / 'my_detector.py'}:Chatty" in res.output
+
+
 def test_sys_exit_while_the_detector_is_built_fails_check_pointing_into_the_file(tmp_path):
     res = runner.invoke(app, ["check", str(write(tmp_path, hostile.CHECK_RAISES_IN_INIT_EXIT))])
     assert res.exit_code == 1, res.output
