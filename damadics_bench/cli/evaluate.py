@@ -14,7 +14,8 @@ from rich.progress import MofNCompleteColumn
 from rich.table import Table
 
 from ..errors import DetectorError, RegressionFound
-from ..evaluate.defaults import DEFAULT_FIT_TIMEOUT_S, DEFAULT_R_FD, DEFAULT_T_DT_S, DEFAULT_TIMEOUT_S
+from ..evaluate.defaults import (DEFAULT_CHECK_TIMEOUT_S, DEFAULT_FIT_TIMEOUT_S, DEFAULT_PROBE_RUNS,
+                                 DEFAULT_PROBE_SEED, DEFAULT_R_FD, DEFAULT_T_DT_S, DEFAULT_TIMEOUT_S)
 from ._common import out, parse_params, progress
 
 
@@ -59,6 +60,19 @@ def _print_results(results) -> None:
         out.print(f"  {run_id}: {note}", highlight=False, markup=False, soft_wrap=True)
     for line in summary_lines(results):
         out.print(line, highlight=False)
+
+
+def _print_logs(results, out_dir: Optional[Path]) -> None:
+    """Where the detector's own output went (it is never printed here)."""
+    printed = [r for r in results.runs if r.get("log")]
+    if not printed and not results.fit_log:
+        return
+    what = f"{len(printed)} run(s)" + (" and the fit" if results.fit_log else "")
+    if out_dir is None:
+        out.print(f"the detector printed output in {what}; not kept (give --out to keep it in logs/)",
+                  highlight=False)
+    else:
+        out.print(f"the detector printed output in {what}: {out_dir / 'logs'}", highlight=False)
 
 
 def _gate(comparison, out_dir: Optional[Path]) -> None:
@@ -113,7 +127,14 @@ def evaluate(
                                       help="Wall-time limit of fit, in seconds."),
     memory_mb: Optional[float] = typer.Option(None, "--memory-mb", min=1,
                                               help="Address-space limit per worker process, in MB (Unix)."),
-    key: Optional[Path] = typer.Option(None, "--key", help="Key file of a hidden (Step II) dataset."),
+    key: Optional[Path] = typer.Option(None, "--key", help="Key file of a hidden (Step II) dataset, read only once "
+                                       "every detection has finished (or score later with 'damadics score')."),
+    probe_runs: int = typer.Option(DEFAULT_PROBE_RUNS, "--probe-runs", min=0,
+                                   help="Runs the causality probe runs again, each cut at two random points (one "
+                                        "extra job per probed run); a run whose decisions change before a cut gets "
+                                        "status non_causal. 0: no probe."),
+    probe_seed: int = typer.Option(DEFAULT_PROBE_SEED, "--probe-seed",
+                                   help="Seed of the probe's choice of runs and cut points."),
     baseline: Optional[Path] = typer.Option(None, "--baseline", help="Stored results.json to compare against."),
     tol_t_dt: float = TOL_T_DT,
     tol_r_fd: float = TOL_R_FD,
@@ -124,6 +145,7 @@ def evaluate(
     from ..evaluate import Tolerances, compare_results, evaluate_detector, load_dataset, load_training, read_results
     from ..evaluate.executors import make_executor
     from ..evaluate.lineup import find_detectors
+    from ..evaluate.rescore import check_key_given
 
     contenders = find_detectors(detectors, name, parse_params(param))
     if len(contenders) > 1 and baseline is not None:
@@ -133,9 +155,12 @@ def evaluate(
                                  "its workers have threads", param_hint="--jobs")
     tolerances = Tolerances(tol_t_dt, tol_r_fd)
     old = read_results(baseline) if baseline is not None else None
-    dataset = load_dataset(data, key=key)
+    dataset = load_dataset(data)
+    if key is not None:
+        check_key_given(dataset, key)  # its content is read after the detections
     training = load_training(train)
-    options = dict(mode=mode.value, jobs=jobs, timeout_s=timeout, fit_timeout_s=fit_timeout, memory_mb=memory_mb)
+    options = dict(mode=mode.value, jobs=jobs, timeout_s=timeout, fit_timeout_s=fit_timeout, memory_mb=memory_mb,
+                   key=key, probe_runs=probe_runs, probe_seed=probe_seed)
     with make_executor(executor.value, scheduler) as runner:
         if len(contenders) > 1:
             return _evaluate_several(contenders, dataset, training, out_dir, executor=runner, **options)
@@ -152,6 +177,7 @@ def evaluate(
     else:
         out.print("no files written (give --out DIR to keep results.json, .csv, .md and decisions.parquet)",
                   highlight=False)
+    _print_logs(results, out_dir)
     _all_failed(results)
     if old is not None:
         _gate(compare_results(old, results, tolerances), out_dir)
@@ -224,27 +250,86 @@ def check(
     train: Optional[Path] = typer.Option(None, "--train",
                                          help="Fault-free dataset to fit on (default: built-in simulated runs)."),
     data: Optional[Path] = typer.Option(None, "--data", help="Dataset whose first faulty run is the probe."),
+    timeout: float = typer.Option(DEFAULT_CHECK_TIMEOUT_S, "--timeout", min=0.001,
+                                  help="Wall-time limit of all the checks together, in seconds."),
 ):
-    """Check that a detector keeps the plug-in contract (one line per check; exit 1 when one fails)."""
-    from ..detect import check_detector, find_detector
+    """Check that a detector keeps the plug-in contract (one line per check; exit 1 when one fails). The detector
+    runs in a worker process with a time limit; what it prints is shown apart, after the checks."""
+    from ..evaluate.checking import check_in_worker
     from ..evaluate.data import load_dataset, load_training, read_frame
 
-    source, det = find_detector(detector, name, parse_params(param))
+    params = parse_params(param)
     train_frames = [read_frame(r) for r in load_training(train).runs] if train is not None else None
     probe = None
     if data is not None:
         runs = load_dataset(data).runs
         probe = read_frame(next((r for r in runs if r.fault), runs[0]))
-    results = check_detector(det, train_frames, probe)
-    out.print(f"checking {source.label}", highlight=False)
-    for res in results:
+    if train_frames is None or probe is None:
+        from ..scenario.probe import probe_data
+
+        default_train, default_probe = probe_data()
+        train_frames = default_train if train_frames is None else train_frames
+        probe = default_probe if probe is None else probe
+    out.print(_check_plan(detector, train_frames, probe, train, data, timeout), highlight=False, soft_wrap=True)
+    run = check_in_worker(detector, name, params, train_frames, probe, timeout_s=timeout)
+    out.print(f"checking {run.label}", highlight=False)
+    for res in run.results:
         mark = {"pass": "[green]PASS[/]", "fail": "[red]FAIL[/]", "skip": "[yellow]SKIP[/]"}[res.status]
         tail = f": {res.message}" if res.message else ""
         out.print(f"{mark} {escape(res.name + tail)}", highlight=False, soft_wrap=True, markup=True)
-    failed = [r for r in results if r.status == "fail"]
+    if run.output_bytes:
+        _print_detector_output(run.output, run.output_bytes)
+    failed = [r for r in run.results if r.status == "fail"]
     if failed:
-        raise DetectorError(f"{len(failed)} of {len(results)} checks failed: {', '.join(r.name for r in failed)}")
-    out.print(f"all {len(results)} checks passed", highlight=False)
+        raise DetectorError(f"{len(failed)} of {len(run.results)} checks failed: "
+                            f"{', '.join(r.name for r in failed)}")
+    out.print(f"all {len(run.results)} checks passed", highlight=False)
+
+
+#: Lines of the detector's own output that `check` shows (each behind a bar, so none reads as a checker line).
+SHOWN_OUTPUT_LINES = 20
+
+
+def _print_detector_output(text: bytes, total: int) -> None:
+    lines = text.decode("utf-8", "replace").splitlines()
+    out.print(f"the detector printed {total} bytes ({len(lines)} lines); the first ones:", highlight=False)
+    for line in lines[:SHOWN_OUTPUT_LINES]:
+        out.print(f"  | {line[:200]}", highlight=False, markup=False, soft_wrap=True)
+
+
+def _check_plan(detector: str, train, probe, train_dir, data_dir, timeout: float) -> str:
+    """What `check` runs, in one sentence."""
+    from ..detect.check import CHECKS, MAX_CUTS
+    from ..scenario import probe as builtin
+
+    def span(frame) -> str:
+        return f"{len(frame)} samples"
+
+    where_train = f"from {train_dir}" if train_dir is not None else "simulated (built in)"
+    if data_dir is not None:
+        where_probe = f"the first faulty run of {data_dir}"
+    else:
+        where_probe = "simulated, with " + " and ".join(
+            f"{f['fault']} from {f['start_s']:g} to {f['stop_s']:g} s" for f in builtin.PROBE_FAULTS)
+    return (f"running {len(CHECKS)} checks on {detector} in a worker process (time limit {timeout:g} s): fit twice "
+            f"on {len(train)} fault-free runs {where_train} ({', '.join(span(t) for t in train)}), detect on a probe "
+            f"run ({span(probe)}, {where_probe}) 4 or 5 times in full and up to {MAX_CUTS} times cut short")
+
+
+def score(
+    decisions: Path = typer.Argument(..., help="Results folder of 'damadics evaluate' on a hidden dataset (or its "
+                                     "decisions.parquet)."),
+    key: Path = typer.Option(..., "--key", help="Key file of the hidden dataset."),
+    out_dir: Optional[Path] = typer.Option(None, "--out", help="Folder for the scored results.json/.csv/.md."),
+):
+    """Score the decisions of an evaluation run without the key (the second phase: where the key is kept)."""
+    from ..evaluate.rescore import score_decisions
+
+    results = score_decisions(decisions, key)
+    _print_results(results)
+    if out_dir is not None:
+        for path in results.write(out_dir):
+            out.print(f"wrote {path}", highlight=False)
 
 
 def compare(
@@ -291,5 +376,6 @@ def detectability(
 def register(app: typer.Typer) -> None:
     app.command()(evaluate)
     app.command()(check)
+    app.command()(score)
     app.command()(compare)
     app.command()(detectability)

@@ -7,6 +7,7 @@ names below load their modules on first use.
 * :func:`compare_results` -- the regression gate against a stored results file (:class:`Tolerances`);
 * :class:`LocalExecutor`, :class:`DaskExecutor` -- where the jobs run (``evaluate_detector(..., executor=...)``);
 * :func:`find_detectors`, :func:`read_detector_list` -- several detectors (files, names, YAML lists) to compare.
+* :func:`score_decisions` -- stored decisions of a hidden dataset scored against its key, where the key is kept.
 """
 
 from .._lazy import lazy_exports
@@ -21,6 +22,7 @@ _EXPORTS = {
     **{name: (".lineup", name) for name in ("find_detectors", "read_detector_list")},
     **{name: (".results", name) for name in ("RESULTS_SCHEMA", "Results", "read_results")},
     "evaluate_detector": (".run", "evaluate_detector"),
+    "score_decisions": (".rescore", "score_decisions"),
 }
 __all__ = sorted(_EXPORTS)
 __getattr__, __dir__ = lazy_exports(__name__, _EXPORTS)

@@ -9,7 +9,9 @@ infinite values are written as null. :func:`read_results` checks a file against 
 package reads back, with their types; other fields pass through) so that a malformed or hand-edited file is one
 message naming the field, never a wrong comparison. ``results.csv`` and ``results.md`` hold the same runs as a flat
 table; ``decisions.parquet`` the per-sample decisions (run_id, t_s, detected, one column per diagnosis, and ``score``
-when the detector returns one) of every run that finished.
+when the detector returns one) of every run that finished; ``logs/`` what the detector printed, one file per run
+that printed anything (a run's record names its file as ``log``, with ``output_bytes`` printed in all; the first MB
+is kept), and ``fit.log``.
 """
 
 from __future__ import annotations
@@ -27,7 +29,7 @@ import pandas as pd
 import pyarrow as pa
 from pydantic import BaseModel, ConfigDict, Field, StrictBool, StrictInt, ValidationError, create_model, field_validator
 
-from .._files import atomic_write_text
+from .._files import atomic_write, atomic_write_text
 from .._text import jsonable
 from .._validation import Number, describe, fail, format_errors, short_repr
 from ..errors import ScoreError
@@ -36,6 +38,8 @@ from .harness import STATUSES
 
 RESULTS_SCHEMA = "damadics-results/2"
 RESULTS_JSON, RESULTS_CSV, RESULTS_MD, DECISIONS = "results.json", "results.csv", "results.md", "decisions.parquet"
+#: Folder of the detector's captured output, one file per run that printed anything (and fit.log).
+LOGS = "logs"
 #: Run fields in the order of the tables (indexes and event metrics follow).
 RUN_ID_FIELDS = ("run_id", "scenario_id", "fault", "mode", "seed", "status", "error", "elapsed_s", "scored")
 
@@ -53,6 +57,8 @@ class Results:
     decisions: pd.DataFrame | None = field(default=None, repr=False)
     source: str | None = None  # the file it was read from, if any
     timing: dict = field(default_factory=dict)  # fit_s, runs_s: wall times of the fit and of all the runs [s]
+    logs: dict = field(default_factory=dict, repr=False)  # relative path -> what the detector printed (bytes)
+    fit_log: str | None = None  # the log of the fit, relative to the results folder
 
     def to_dict(self) -> dict:
         return jsonable({
@@ -64,6 +70,7 @@ class Results:
             "mode": self.mode,
             "settings": self.settings,
             "timing": self.timing,
+            "fit_log": self.fit_log,
             "runs": self.runs,
             "summary": self.summary,
         })
@@ -95,6 +102,11 @@ class Results:
         if self.decisions is not None:
             paths.append(write_table_atomic(pa.Table.from_pandas(self.decisions, preserve_index=False),
                                             out / DECISIONS))
+        if self.logs:
+            (out / LOGS).mkdir(exist_ok=True)
+            for name, text in self.logs.items():
+                atomic_write(out / name, lambda fh, text=text: fh.write(text))
+            paths.append(out / LOGS)
         self.source = str(out / RESULTS_JSON)
         return paths
 
@@ -214,7 +226,7 @@ def read_results(path: str | os.PathLike) -> Results:
         raise ScoreError(format_errors(exc, str(path), ResultsFile, what="results file")) from None
     return Results(doc["detector"], doc["dataset"], doc.get("train") or {}, doc["mode"], doc.get("settings") or {},
                    doc.get("package_version", "?"), doc["runs"], doc["summary"], source=str(path),
-                   timing=doc.get("timing") or {})
+                   timing=doc.get("timing") or {}, fit_log=doc.get("fit_log"))
 
 
 def summarize(runs: list[dict], *, isolating: bool) -> dict:

@@ -101,8 +101,9 @@ def summary_lines(results) -> list[str]:
     s = results.summary
     st = s["statuses"]
     lines = [
-        f"runs: {s['runs']} ({st['ok']} ok, {st['error']} error, {st['timeout']} timeout); "
-        f"scored: {s['scored_runs']}, fault-free: {s['fault_free_runs']}",
+        f"runs: {s['runs']} ({st['ok']} ok, {st['error']} error, {st['timeout']} timeout"
+        + (f", {st['non_causal']} non_causal" if st.get("non_causal") else "")
+        + f"); scored: {s['scored_runs']}, fault-free: {s['fault_free_runs']}",
         f"detected: {s['detected']}/{s['total']} faulty scenarios"
         + (f", isolated: {s['isolated']}/{s['total']}{_size(s)}" if s.get("isolated") is not None else ""),
     ]
@@ -112,6 +113,7 @@ def summary_lines(results) -> list[str]:
             f"{k} {fmt_median(v, *t_dt_basis(results.runs, k))}" for k, v in medians.items()))
     if s.get("mean_false_alarm_fraction") is not None:
         lines.append(f"mean false-alarm fraction of the fault-free runs: {s['mean_false_alarm_fraction']:.4f}")
+    lines += causality_lines(s.get("causality"))
     return lines + threshold_free_lines(s.get("threshold_free"))
 
 
@@ -138,6 +140,16 @@ def threshold_free_lines(tf: dict | None) -> list[str]:
     if tf.get("error"):
         lines.append(f"note: {tf['error']}")
     return lines
+
+
+def causality_lines(probe) -> list[str]:
+    """What the causality probe ran and found, when it ran."""
+    if not isinstance(probe, dict) or not probe.get("probed_runs"):
+        return []
+    bad = probe.get("non_causal_runs") or []
+    found = f"NOT CAUSAL: {', '.join(bad)} (status non_causal)" if bad else "no look-ahead found"
+    return [f"causality probe: {len(probe['probed_runs'])} run(s) cut at {probe.get('cuts_per_run')} random points "
+            f"each (seed {probe.get('seed')}): {found}"]
 
 
 def results_markdown(results) -> str:
