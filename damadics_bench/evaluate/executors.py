@@ -1,7 +1,7 @@
 """Where the jobs of an evaluation run: worker processes on this machine, or tasks on a Dask cluster.
 
-Both executors take the same jobs (``(fn, args)`` pairs, see :func:`~.harness.run_jobs`) and return one
-:class:`~.harness.JobResult` per job, in job order. On a Dask cluster every task starts the job in its own worker
+Both executors take the same jobs (each a :class:`~.harness.Job` or an ``(fn, args)`` pair, see
+:func:`~.harness.run_jobs`) and return one :class:`~.harness.JobResult` per job, in job order. On a Dask cluster every task starts the job in its own worker
 process on its Dask worker, through the same :func:`~.harness.run_jobs`, and waits for it: a detector that raises,
 exits, exhausts its memory or runs past its time limit ends its own process and becomes the same status row as on
 this machine, while the Dask worker carries on. Results are therefore identical whichever executor ran them; only
@@ -13,15 +13,15 @@ shared file system and the same environment), as for ``damadics generate --execu
 
 from __future__ import annotations
 
+import functools
 import multiprocessing as mp
 import uuid
 from collections.abc import Callable, Sequence
 
 from ..errors import DamadicsError
-from .harness import ERROR, JobResult, run_jobs
+from .harness import ERROR, Job, JobResult, run_jobs
 
 EXECUTORS = ("local", "dask")
-Job = tuple[Callable, tuple]
 OnDone = Callable[[int, JobResult], None]
 
 
@@ -95,11 +95,13 @@ class DaskExecutor(Executor):
 
         options.pop("workers", None)
         client = self.client
+        jobs = [_spread(j if isinstance(j, Job) else Job(*j)) for j in jobs]
         shared = self._share(client, jobs)
         batch = uuid.uuid4().hex[:8]
-        futures = [client.submit(isolated, fn, tuple(shared.get(id(a), a) for a in args), options, pure=False,
-                                 key=f"damadics-{getattr(fn, '__name__', 'job')}-{batch}-{i}")
-                   for i, (fn, args) in enumerate(jobs)]
+        futures = [client.submit(isolated, job.fn, build, tuple(shared.get(id(a), a) for a in args),
+                                 job.max_answer_bytes, options, pure=False,
+                                 key=f"damadics-{getattr(job.fn, '__name__', 'job')}-{batch}-{i}")
+                   for i, (job, build, args) in enumerate(jobs)]
         position = {fut.key: i for i, fut in enumerate(futures)}
         results: list[JobResult | None] = [None] * len(futures)
         try:
@@ -123,7 +125,7 @@ class DaskExecutor(Executor):
         if len(jobs) < 2:
             return {}
         seen: dict[int, list] = {}
-        for _, args in jobs:
+        for _, _, args in jobs:
             for a in args:
                 if not isinstance(a, (str, int, float, bool, type(None))):
                     seen.setdefault(id(a), [a, 0])[1] += 1
@@ -142,11 +144,22 @@ class DaskExecutor(Executor):
             self._client = None
 
 
-def isolated(fn: Callable, args: tuple, options: dict) -> JobResult:
-    """The Dask task: run one job in its own worker process on this Dask worker (``options`` as for
-    :func:`~.harness.run_jobs`)."""
+def _spread(job: Job) -> tuple[Job, Callable | None, tuple]:
+    """(job, builder, arguments): a job whose arguments are built when it starts (a ``functools.partial``) as its
+    builder and the builder's own arguments, so that those the jobs share travel to the cluster once."""
+    if isinstance(job.args, functools.partial) and not job.args.keywords:
+        return job, job.args.func, job.args.args
+    if callable(job.args):
+        return job, job.args, ()
+    return job, None, tuple(job.args)
+
+
+def isolated(fn: Callable, build: Callable | None, args: tuple, max_answer_bytes: int, options: dict) -> JobResult:
+    """The Dask task: run one job in its own worker process on this Dask worker (``build(*args)`` gives the job's
+    arguments when it starts, or ``args`` are them; ``options`` as for :func:`~.harness.run_jobs`)."""
     _allow_children()
-    [result] = run_jobs([(fn, args)], workers=1, **options)
+    job_args = args if build is None else functools.partial(build, *args)
+    [result] = run_jobs([Job(fn, job_args, max_answer_bytes)], workers=1, **options)
     return result
 
 
