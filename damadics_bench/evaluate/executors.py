@@ -1,11 +1,11 @@
 """Where the jobs of an evaluation run: worker processes on this machine, or tasks on a Dask cluster.
 
 Both executors take the same jobs (each a :class:`~.harness.Job` or an ``(fn, args)`` pair, see
-:func:`~.harness.run_jobs`) and return one :class:`~.harness.JobResult` per job, in job order. On a Dask cluster every task starts the job in its own worker
-process on its Dask worker, through the same :func:`~.harness.run_jobs`, and waits for it: a detector that raises,
-exits, exhausts its memory or runs past its time limit ends its own process and becomes the same status row as on
-this machine, while the Dask worker carries on. Results are therefore identical whichever executor ran them; only
-the wall times differ.
+:func:`~.harness.run_jobs`) and return one :class:`~.harness.JobResult` per job, in job order. On a Dask cluster
+every task starts the job in its own worker process on its Dask worker, through the same :func:`~.harness.run_jobs`,
+and waits for it: a detector that raises, exits, exhausts its memory or runs past its time limit ends its own process
+and becomes the same status row as on this machine, while the Dask worker carries on. Results are therefore identical
+whichever executor ran them; only the wall times differ.
 
 A Dask cluster must see the detector file, the datasets and damadics-bench at the same paths as this machine (a
 shared file system and the same environment), as for ``damadics generate --executor dask``.
