@@ -78,6 +78,7 @@ def check_job(target: str, name: str | None, params: dict, train_frames: list[by
 
     from ..detect import check_detector, find_detector
 
+    os.environ.setdefault("OMP_NUM_THREADS", "1")  # as in the run workers: steady on a busy machine
     try:
         source, det = find_detector(target, name, params)
     except DetectorError as exc:  # the file's own mistake: said as one line, as before any check
@@ -86,8 +87,9 @@ def check_job(target: str, name: str | None, params: dict, train_frames: list[by
     emit(json.dumps({"label": source.label}).encode())
     train = [channel.read_frame(f) for f in train_frames] if train_frames else None
     frame = channel.read_frame(probe) if probe is not None else None
-    check_detector(det, train, frame, on_result=lambda r: emit(json.dumps(
-        {"name": r.name, "status": r.status, "message": r.message}).encode()))
+    with _one_thread():
+        check_detector(det, train, frame, on_result=lambda r: emit(json.dumps(
+            {"name": r.name, "status": r.status, "message": r.message}).encode()))
     return b""
 
 
