@@ -16,9 +16,10 @@ fit trains a HistGradientBoostingClassifier on its simulated training sweep). Th
 calls of detect (10274 samples) before the checks shared their fit and detect call, and makes 2 fits and 13 calls
 (7274 samples) now. Timings on a shared two-core machine under a load of 8 to 14 are only rough: there the old
 checker had not finished the learned isolator after 29 min of wall time (8.5 min of CPU time); with the new one,
-one fit took 286 s of wall time (131 s of CPU time) and the check ran past a 300 s limit. At a load of about 4,
-`-p max_iter=10 -p every=25` (a smaller classifier): fits of 5.1 s and 28.5 s (the same fit, twice), checks of
-20.9 s and 26.5 s (`--repeat 2`), every check passed.
+one fit took 286 s of wall time (131 s of CPU time) and the check ran past a 300 s limit. With
+`-p max_iter=10 -p every=25` (a smaller classifier): the old checker took 162 s (load about 4); the new one 108 s
+with OpenMP on two threads and 20 s on one (load about 7), as its worker now runs. The default learned isolator
+(load about 6, one thread): one fit 15.9 s, the whole check 63.5 s, every check passed.
 """
 
 from __future__ import annotations
