@@ -9,6 +9,7 @@ detection has finished.
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import math
 import os
@@ -194,7 +195,12 @@ def _rows(run) -> int:
 def _args(source, fitted: bytes, run, cuts=None):
     """The job's arguments, built when it starts: the frame is read then, not all at once. (A partial of a
     module-level function, so that an executor can send it elsewhere and share the fitted detector's bytes.)"""
-    return functools.partial(_run_args, source, fitted, run, cuts)
+    return functools.partial(_run_args, source, fitted, _absolute(run), cuts)
+
+
+def _absolute(run):
+    """The run with an absolute path: its frame may be read in another working directory (a Dask worker's)."""
+    return dataclasses.replace(run, path=run.path.absolute())
 
 
 def _run_args(source, fitted: bytes, run, cuts):
@@ -213,7 +219,7 @@ def _fit_args(source, runs):
 
 def _fit(executor: Executor, source, train: Dataset, timeout_s, memory_mb, user_file,
          preload=()) -> tuple[bytes, JobResult]:
-    [result] = executor.run([Job(fit_job, functools.partial(_fit_args, source, train.runs))], workers=1,
+    [result] = executor.run([Job(fit_job, functools.partial(_fit_args, source, [_absolute(r) for r in train.runs]))], workers=1,
                             timeout_s=timeout_s, memory_mb=memory_mb, user_file=user_file, preload=preload)
     if result.status == OK:
         return result.value, result
