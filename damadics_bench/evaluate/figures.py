@@ -12,7 +12,7 @@ import pyarrow.parquet as pq
 
 from .._text import natural_key
 from ..dataset.plot import Decisions
-from ..detect.base import DETECTED
+from ..detect.base import DETECTED, SCORE
 from ..errors import DatasetError, ScoreError
 from .results import DECISIONS, RESULTS_JSON, Results, _finite, read_results
 
@@ -63,7 +63,7 @@ def run_decisions(results_dir: str | os.PathLike, run_file: str | os.PathLike) -
     frame = table.to_pandas()
     members = results.detector.get("diagnoses") or {}
     diagnoses = {_diagnosis_label(name, members.get(name)): frame[name].to_numpy(bool) for name in frame.columns
-                 if name not in ("run_id", "t_s", DETECTED)}
+                 if name not in ("run_id", "t_s", DETECTED, SCORE)}
     t_dt = record.get("t_dt")
     start = _fault_start(record, run_file)
     detected_at = start + t_dt if _finite(t_dt) and start is not None else None
