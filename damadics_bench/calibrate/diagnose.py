@@ -14,7 +14,7 @@ from scipy.stats import chi2
 
 from ..physics import valve as V
 from ..physics.parameters import ActuatorParams
-from .disturbance import find_lines
+from .disturbance import COHERENT, coherence_spectrum, find_lines
 from .records import OUTPUT_SIGNALS, Record
 
 #: Lags of the Ljung-Box statistic [samples]: 20 s at 1 s sampling, past the positioner's slowest time constant.
@@ -32,8 +32,6 @@ CORR_FINDING = 0.2
 #: A broad band counts as structure when its smoothed level stands this far above the spectrum's median and it
 #: carries this share of the residual's variance (white noise: ratio ~1, share = band width / Nyquist).
 BAND_RATIO, BAND_SHARE = 3.0, 0.25
-#: Coherence above this says a residual band is driven by the reference signal (linear dependence).
-COHERENT = 0.5
 
 
 def _finite(*arrays):
@@ -168,7 +166,7 @@ def dominant_band(e: np.ndarray, sample_time_s: float, references: dict[str, np.
     nper = int(min(256, max(16, ok.sum() // 4)))
     coherence = {}
     for name, v in references.items():
-        fc, c = sps.coherence(e[ok], v[ok], fs=1.0 / sample_time_s, nperseg=nper)
+        fc, c = coherence_spectrum(e[ok], v[ok], sample_time_s, nper)
         sel = (fc >= f[lo]) & (fc <= f[hi])
         coherence[name] = float(c[sel].mean()) if sel.any() else 0.0
     return {"frequency_hz": float(f[i]), "from_hz": float(f[lo]), "to_hz": float(f[hi]),

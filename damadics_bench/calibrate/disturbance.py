@@ -49,6 +49,9 @@ MAX_LINES, MAX_PEAKS = 8, 24
 MAX_COMPONENTS, BIC_MARGIN, MIN_SHARE = 4, 10.0, 0.02
 #: Coherence above this says a band is driven by the reference signal (linear dependence).
 COHERENT = 0.5
+#: A signal whose range is below this fraction of its magnitude is constant: what is left is floating-point
+#: round-off (a double carries 16 digits), not a variation a coherence could follow.
+CONSTANT_RTOL = 1e-12
 
 
 def _centred(e: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -271,6 +274,21 @@ def fit_process(x: np.ndarray, ok: np.ndarray, sample_time_s: float) -> SignalDi
     return SignalDisturbance(current["white"], tuple(comps))
 
 
+def coherence_spectrum(e: np.ndarray, v: np.ndarray, sample_time_s: float,
+                       nperseg: int) -> tuple[np.ndarray, np.ndarray]:
+    """Magnitude-squared coherence of a residual ``e`` with a reference ``v`` (Welch, Hann, ``nperseg``): its
+    frequencies [Hz] and values. A signal that does not vary (a constant P1 - P2 or T1, as in a test run held at
+    one operating point) is coherent with nothing: 0 at every frequency, where the ratio of the spectra would be
+    0 / 0; so is any frequency at which either has no power in any segment."""
+    e, v = np.asarray(e, float), np.asarray(v, float)
+    if any(np.ptp(x) <= CONSTANT_RTOL * max(float(np.max(np.abs(x))), np.finfo(float).tiny) for x in (e, v)):
+        f = rfftfreq(nperseg, sample_time_s)
+        return f, np.zeros_like(f)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        f, c = sps.coherence(e, v, fs=1.0 / sample_time_s, nperseg=nperseg)
+    return f, np.where(np.isfinite(c), c, 0.0)
+
+
 def _coherence(e: np.ndarray, references: dict[str, np.ndarray], lo: float, hi: float,
                sample_time_s: float) -> dict[str, float]:
     """Mean coherence of the residual with each reference over [lo, hi] Hz (Welch, 256-sample segments)."""
@@ -282,7 +300,7 @@ def _coherence(e: np.ndarray, references: dict[str, np.ndarray], lo: float, hi: 
     nper = int(min(256, max(16, ok.sum() // 4)))
     out = {}
     for name, v in references.items():
-        fc, c = sps.coherence(e[ok], v[ok], fs=1.0 / sample_time_s, nperseg=nper)
+        fc, c = coherence_spectrum(e[ok], v[ok], sample_time_s, nper)
         sel = (fc >= lo) & (fc <= hi)
         if not sel.any():
             sel = np.abs(fc - 0.5 * (lo + hi)) == np.abs(fc - 0.5 * (lo + hi)).min()

@@ -115,3 +115,28 @@ def test_dominant_band_and_its_coherence():
     assert band["coherence"]["unrelated"] < 0.2 and band["coherence"]["drive"] > 0.9
     white = dominant_band(rng.standard_normal(1800), 1.0, {})
     assert white["ratio"] < 3  # BAND_RATIO: the smoothed maximum of white noise stays near the median
+
+
+def test_a_constant_input_is_coherent_with_nothing():
+    """A test run held at one operating point has constant P1, P2 and T1: their coherence with the residual is a
+    defined 0 (no linear link), computed without a warning, where the ratio of the spectra would be 0 / 0."""
+    import warnings
+
+    from scipy import signal as sps
+
+    from damadics_bench.calibrate.diagnose import dominant_band
+    from damadics_bench.calibrate.disturbance import coherence_spectrum
+
+    rng = np.random.default_rng(11)
+    b, a = sps.butter(2, [0.15, 0.21], btype="bandpass", fs=1.0)
+    drive = rng.standard_normal(900)
+    e = 0.14 * rng.standard_normal(900) + 10 * sps.lfilter(b, a, drive)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        band = dominant_band(e, 1.0, {"drive": drive, "P1-P2": np.full(900, 940e3), "T1": np.full(900, 101.3)})
+        f, c = coherence_spectrum(e, np.full(900, 3558e3), 1.0, 128)
+        f_drive, c_drive = coherence_spectrum(e, drive, 1.0, 128)
+    assert band["coherence"]["P1-P2"] == 0.0 and band["coherence"]["T1"] == 0.0
+    assert np.array_equal(c, np.zeros_like(c)) and np.array_equal(f, f_drive)
+    # the varying input keeps its coherence (as in the test above): the constant case changes nothing else
+    assert band["coherence"]["drive"] > 0.9 and np.all(np.isfinite(c_drive))
