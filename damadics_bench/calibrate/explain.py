@@ -7,7 +7,9 @@ import numpy as np
 
 from .._text import markdown_table
 from ..effects import get_effect
+from .identify import ALPHA
 from .records import OUTPUT_SIGNALS
+from .separate import HOLD_S
 
 #: Every term of the report, defined once.
 TERMS = {
@@ -33,11 +35,38 @@ TERMS = {
     "low-pass": "noise that is flat below half its half-power width and falls above it (centred on 0 Hz)",
     "share": "the part of the residual's variance a line carries, or that lies between a band's half-power limits",
     "white RMS": "the RMS per sample of the disturbance's white part, the transducer noise included",
+    "coherence": "how much of the residual at a frequency follows an input linearly, 0 (not at all) to 1 "
+                 "(entirely); an input that stays constant over the window is coherent with nothing (0)",
+    "stands out": "how far a line or band rises above the residual spectrum's median level (density ratio)",
+    "rival": "another candidate that lowers the held-out error on its own by the selection's margins, put in a "
+             "selected effect's place and refitted with the other selected effects: another reading of the record",
+    "held-out loss": "at one held-out sample, the squared X and F errors, each divided by the reference model's "
+                     "held-out mean square",
+    "DM statistic": "the Diebold–Mariano statistic: the mean difference of two readings' held-out losses (selected "
+                    "minus rival) over its standard error; the error's variance is the Newey–West long-run "
+                    "variance (Bartlett kernel, Andrews' bandwidth), which allows for the residuals' "
+                    "autocorrelation; < 0: the selected reading has the lower loss",
+    "p (DM test)": "the chance of a difference at least this large (either sign) if the two readings were equally good, "
+         f"from the normal distribution; p ≥ {ALPHA:g}: the record cannot tell them apart (confounded)",
+    "confounded": "a selected effect and the rivals whose held-out loss the record cannot tell from its own; "
+                  "a group of one: the data single the effect out",
+    "noise σ": "per signal, the held-out residual RMS the calibrated model leaves: the noise a test run would "
+               "meet",
+    "separation [σ RMS]": "how far two readings' simulated outputs lie apart on a test run, after either refits "
+                          "its own parameters to the other's: at each sample the root sum over X and F of "
+                          f"(difference / noise σ)², then the RMS over the run after its first {HOLD_S:g} s",
+    "expected statistic": "the DM statistic a calibration on the test run would find over its held-out half "
+                          "if the noise were white: √n × separation / 2 for n held-out samples; autocorrelated "
+                          "noise gives less",
 }
 
 
 def _fmt(v: float) -> str:
     return f"{v:.4g}"
+
+
+def _params(values: dict) -> str:
+    return ", ".join(f"{k} = {_fmt(v)}" for k, v in values.items())
 
 
 def with_reference(effect: str, values: dict) -> str:
@@ -137,6 +166,11 @@ def reconcile(doc: dict) -> list[dict]:
     steps = {}
     for step in doc["selection"]["steps"]:
         steps.setdefault(step["effect"], step)  # the first verdict on each effect: on its own
+    open_with = {}  # rival -> (the selected effect it cannot be told from, its test)
+    for g in doc.get("confounded", []):
+        for t in g["tests"]:
+            if t["confounded"]:
+                open_with.setdefault(t["effect"], (g["effects"][0], t))
     rows = []
     seen = set()
     for f in doc["diagnosis"]["before"]["findings"]:
@@ -168,6 +202,12 @@ def reconcile(doc: dict) -> list[dict]:
             else:
                 parts.append(f"`{e}` fits {fitted}, held-out ratio {r['held_out_ratio']:.3f}, not kept"
                              + (f" ({why})" if why else ""))
+            if e in open_with:
+                sel, t = open_with[e]
+                parts[-1] += (f"; yet in `{sel}`'s place ({_params(t['parameters'])}) it explains the held-out "
+                              f"window as well (DM statistic {t['statistic']:+.2f}, p = {t['p_value']:.2g}): the "
+                              f"record cannot tell the two apart; the model file keeps `{sel}`, and the "
+                              f"separating run would decide (What the data leave open)")
         names = ", ".join(f"`{e}`" for e in taken)
         if taken and (later is None or not later["significant"]):
             verdict = f"taken up by {names}; {now}"

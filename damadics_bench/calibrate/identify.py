@@ -225,13 +225,10 @@ def markdown_lines(doc: dict) -> list[str]:
     lines = ["## What the data leave open (held-out window)", ""]
     if not doc["selected"]:
         return lines + ["No effect was selected, so there is no reading to single out.", ""]
-    lines += [f"Each selected effect is compared with every rival: another candidate that lowers the held-out error "
-              f"on its own by the selection's margins, put in the selected effect's place and refitted with the "
-              f"other selected effects. The held-out loss of a model at a sample is its squared X and F errors, "
-              f"each relative to the reference model's held-out mean square. The Diebold–Mariano test asks "
-              f"whether two models' mean losses differ; its variance (Newey–West, Bartlett kernel, Andrews' "
-              f"bandwidth) allows for the autocorrelation of the residuals. Two readings with p ≥ {ALPHA:g} "
-              f"cannot be told apart by this record.", ""]
+    lines += [f"Each selected effect is compared with every rival, refitted in its place; the Diebold–Mariano test "
+              f"on their held-out losses, whose variance allows for the residuals' autocorrelation, says whether "
+              f"this record can tell the two apart (p ≥ {ALPHA:g}: it cannot; the terms are defined at the end).",
+              ""]
     designs = {tuple(d["effects"]): d for d in doc.get("separating", [])}
     for g in doc["confounded"]:
         a, rest = g["effects"][0], g["effects"][1:]
@@ -239,14 +236,14 @@ def markdown_lines(doc: dict) -> list[str]:
         if not tests:
             lines += [f"- `{a}` has no rival: no other candidate lowers the held-out error on its own."]
         elif not rest:
-            worst = ", ".join(f"`{t['effect']}` (statistic {t['statistic']:+.2f}, p = {t['p_value']:.2g})"
+            worst = ", ".join(f"`{t['effect']}` (DM statistic {t['statistic']:+.2f}, p = {t['p_value']:.2g})"
                               for t in tests)
             lines += [f"- The data single out `{a}`: every rival is told apart from it: {worst}."]
         else:
             names = " or ".join(f"`{n}`" for n in g["effects"])
             lines += [f"- The data leave open whether the record shows {names}: in `{a}`'s place, "
                       + "; ".join(f"`{t['effect']}` ({_params(t['parameters'])}) gives held-out RMS X "
-                                  f"{t['rms_X']:.2f} %, F {t['rms_F']:.2f} % (statistic {t['statistic']:+.2f}, "
+                                  f"{t['rms_X']:.2f} %, F {t['rms_F']:.2f} % (DM statistic {t['statistic']:+.2f}, "
                                   f"p = {t['p_value']:.2g})" for t in tests if t["effect"] in rest)
                       + ". Over this record's operating range they explain the data equally well."]
             for b in rest:
@@ -256,11 +253,12 @@ def markdown_lines(doc: dict) -> list[str]:
                     lines += [f"  The test run [`{d['file']}`]({d['file']}) ({d['excitation']}, "
                               f"{d['duration_s']:g} s at P1 {d['operating_point']['P1'] / 1e3:.0f} kPa, P2 "
                               f"{d['operating_point']['P2'] / 1e3:.0f} kPa, T1 {d['operating_point']['T1']:.0f} °C) "
-                              f"tells `{a}` from `{b}`: their outputs are predicted to differ by "
+                              f"tells `{a}` from `{b}`: after either reading refits its own parameters, their outputs "
+                              f"are predicted to differ by "
                               f"{s['sigma']:.2f} noise σ RMS (X {s['signals']['X']['rms']:.2f} σ, F "
                               f"{s['signals']['F']['rms']:.2f} σ; σ = the held-out residual RMS, X "
                               f"{d['noise_pct']['X']:.2f} %, F {d['noise_pct']['F']:.2f} % of span). A "
-                              f"calibration on that run would find a test statistic near "
+                              f"calibration on that run would find a DM statistic near "
                               f"{s['expected_statistic']:.1f} over its held-out half, were the noise white."]
     rows = [(g["effects"][0], t["effect"], _params(t["parameters"]), f"{t['rms_X']:.2f}", f"{t['rms_F']:.2f}",
              f"{t['held_out_ratio']:.3f}", f"{t['statistic']:+.2f}", f"{t['p_value']:.2g}",
@@ -270,11 +268,6 @@ def markdown_lines(doc: dict) -> list[str]:
         from .._text import markdown_table
 
         lines += ["", *markdown_table(("selected", "rival", "rival refitted", "held-out RMS X [%]",
-                                        "held-out RMS F [%]", "held-out ratio", "statistic", "p", "verdict"),
+                                        "held-out RMS F [%]", "held-out ratio", "DM statistic", "p", "verdict"),
                                        rows).splitlines()]
-    t = doc.get("timing", {})
-    if "identify_s" in t:
-        lines += ["", f"Time: {t['identify_s']:.1f} s for the rivals' refits and the tests, "
-                      f"{t.get('separate_s', 0.0):.1f} s to design {len(designs)} separating run"
-                      f"{'s' * (len(designs) != 1)}."]
     return lines + [""]

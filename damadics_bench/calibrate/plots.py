@@ -44,9 +44,16 @@ def plot_all(cal, out_dir: Path) -> dict[str, str]:
             ax.plot(t[part], cal.calibrated.outputs[s][part], color="tab:blue", lw=0.7, alpha=0.8,
                     label="model after calibration")
         axes[row, 0].set_ylabel(_LABEL[s])
+        # the scale of the samples after the start-up, which the report judges (the model starts from rest)
+        after = t >= cal.windows.fit_s[0]
+        both = np.concatenate([cal.record.outputs[s][after], cal.reference.outputs[s][after],
+                               cal.calibrated.outputs[s][after]])
+        lo, hi = np.nanmin(both), np.nanmax(both)
+        axes[row, 0].set_ylim(lo - 0.05 * (hi - lo), hi + 0.35 * (hi - lo))  # room for the legend above
         _split(axes[row, 0], cal)
-    axes[0, 0].legend(loc="upper right", fontsize=8)
-    axes[0, 0].set_title("measured vs model (dashed: start of the held-out window)")
+    axes[0, 0].legend(loc="upper right", fontsize=8, ncol=3)
+    axes[0, 0].set_title(f"measured vs model (dashed: start of the held-out window; the scale is that after the "
+                         f"{cal.windows.fit_s[0]:g}-s start-up)", fontsize=10)
     axes[0, 1].set_title(f"the first {ZOOM_S:g} s of the held-out window")
     for ax in axes[-1]:
         ax.set_xlabel("t [s]")
@@ -82,15 +89,8 @@ def plot_all(cal, out_dir: Path) -> dict[str, str]:
                                   (cal.calibrated.residuals, "tab:blue", "after")):
             f, p = spectrum(np.where(held, res[s], np.nan), cal.record.sample_time_s)
             ax.semilogy(f[1:], p[1:], color=color, lw=0.8, label=label)
-        bands = sorted((d for d in cal.disturbance.get("bands", []) if d["signal"] == s),
-                       key=lambda d: d["from_hz"])
-        for k, b in enumerate(bands):
-            ax.axvspan(b["from_hz"], b["to_hz"], color="tab:purple", alpha=0.12, lw=0)
-            ax.annotate(f"{b['kind']} {b['from_hz']:.3f}-{b['to_hz']:.3f} Hz, {100 * b['share']:.0f} %",
-                        (0.5 * (b["from_hz"] + b["to_hz"]), 0.99 - 0.07 * (k % 2)),
-                        xycoords=("data", "axes fraction"), ha="center", va="top", fontsize=7, color="tab:purple")
-        for li in (d for d in cal.disturbance.get("lines", []) if d["signal"] == s):
-            ax.axvline(li["frequency_hz"], color="tab:green", lw=0.9, ls=":")
+        _mark(ax, cal.disturbance, s,
+              lambda b: f"{b['kind']} {b['from_hz']:.3f}-{b['to_hz']:.3f} Hz, {100 * b['share']:.0f} %")
         ax.set_ylabel(f"{s} residual PSD [%²/Hz]")
     _legend(axes[0])
     axes[0].set_title("residual spectrum, held-out window (Welch, 256-s segments)", fontsize=10)
@@ -99,6 +99,29 @@ def plot_all(cal, out_dir: Path) -> dict[str, str]:
     if cal.disturbance.get("check"):
         files["disturbance"] = plot_disturbance(cal, out_dir, plt)
     return files
+
+
+#: Shades of the bands named in the report, alternating so that adjacent bands stay apart.
+_BAND_SHADES = ("tab:purple", "tab:cyan")
+
+
+def _mark(ax, disturbance: dict, signal: str, band_label) -> None:
+    """Shade the bands and mark the lines of ``signal`` that the report names, each labelled in a strip the
+    y-axis leaves above the spectra (so that no label lies on a curve)."""
+    lo, hi = ax.get_ylim()
+    ax.set_ylim(lo, hi * (hi / lo) ** 0.3)  # log scale: the top quarter of the axes is free
+    bands = sorted((d for d in disturbance.get("bands", []) if d["signal"] == signal), key=lambda d: d["from_hz"])
+    for k, b in enumerate(bands):
+        shade = _BAND_SHADES[k % 2]
+        ax.axvspan(b["from_hz"], b["to_hz"], color=shade, alpha=0.13, lw=0)
+        ax.annotate(band_label(b), (0.5 * (b["from_hz"] + b["to_hz"]), 0.99 - 0.07 * (k % 2)),
+                    xycoords=("data", "axes fraction"), ha="center", va="top", fontsize=7,
+                    color="tab:purple" if shade == "tab:purple" else "teal")
+    for li in (d for d in disturbance.get("lines", []) if d["signal"] == signal):
+        ax.axvline(li["frequency_hz"], color="tab:green", lw=0.9, ls=":")
+        ax.annotate(f"line {li['frequency_hz']:.4f} Hz, {li['rms']:.2f} % RMS", (li["frequency_hz"], 0.85),
+                    xycoords=("data", "axes fraction"), ha="left", va="top", fontsize=7, color="tab:green",
+                    xytext=(3, 0), textcoords="offset points")
 
 
 def _legend(ax, **kwargs):
@@ -182,12 +205,7 @@ def plot_disturbance(cal, out_dir: Path, plt) -> str:
         ax.semilogy(f[1:], sp["simulated"][1:], color="tab:orange", lw=1.0,
                     label=f"simulated: calibrated model + disturbance ({len(check['seeds'])} seeds)")
         ax.semilogy(f[1:], sp["model"][1:], color="tab:blue", lw=1.0, ls="--", label="disturbance model")
-        for b in (d for d in cal.disturbance["bands"] if d["signal"] == s):
-            ax.axvspan(b["from_hz"], b["to_hz"], color="tab:purple", alpha=0.12, lw=0)
-            ax.annotate(f"{b['kind']}, {b['rms']:.2f} % RMS", (0.5 * (b["from_hz"] + b["to_hz"]), 1.0),
-                        xycoords=("data", "axes fraction"), ha="center", va="top", fontsize=7, color="tab:purple")
-        for li in (d for d in cal.disturbance["lines"] if d["signal"] == s):
-            ax.axvline(li["frequency_hz"], color="tab:green", lw=0.9, ls=":")
+        _mark(ax, cal.disturbance, s, lambda b: f"{b['kind']}, {b['rms']:.2f} % RMS")
         st = check["signals"][s]["rms"]
         ax.set_ylabel(f"{s} residual PSD [%²/Hz]")
         ax.set_title(f"{s}: residual RMS measured {st['measured']:.2f} %, simulated {st['simulated']:.2f} %",

@@ -197,8 +197,12 @@ def markdown(doc: dict) -> str:
     t = doc["timing"]
     timing = (f"Time: {t['total_s']:.1f} s in all; candidate fits {t['candidates_s']:.1f} s "
               f"({t['jobs']} processes), selection {t['selection_s']:.1f} s"
+              + (f", rivals' refits and their tests {t['identify_s']:.1f} s" if "identify_s" in t else "")
               + (f", disturbance model and its check {t['disturbance_s']:.1f} s" if "disturbance_s" in t else "")
-              + ".")
+              + (f", {len(doc['separating'])} separating run{'s' * (len(doc['separating']) != 1)} designed in "
+                 f"{t['separate_s']:.1f} s" if doc.get("separating") and "separate_s" in t else "")
+              + "; the rest: starting the worker processes, the reference and calibrated models' runs and "
+                 "their diagnoses.")
     lines += [timing, ""] + explain.terms_lines()
     return "\n".join(lines)
 
