@@ -18,13 +18,12 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from ..dataset import INDEX_NAME
-from ..detect.base import DETECTED, declared_names
+from ..detect.base import DETECTED, SCORE, declared_names
 from ..errors import DatasetError, ScoreError
-from . import channel
 from .data import Dataset, Truth, _read_key, fault_strength
 from .harness import OK
 from .results import DECISIONS, RESULTS_JSON, Results, read_results, summarize
-from .scoring import EVENT_FIELDS, index_names
+from .scoring import EVENT_FIELDS, index_names, labelled, threshold_free_suite
 
 
 def check_key_given(data: Dataset, key: str | os.PathLike) -> None:
@@ -58,7 +57,7 @@ def score_decisions(path: str | os.PathLike, key: str | os.PathLike) -> Results:
     declared = declared_names(SimpleNamespace(diagnoses=diagnoses))
     from .run import score_record
 
-    runs = []
+    runs, ranked = [], []
     for old in results.runs:
         record = _fresh(old, results.mode)
         entry = truth[record["run_id"]]
@@ -70,17 +69,21 @@ def score_decisions(path: str | os.PathLike, key: str | os.PathLike) -> Results:
                 record.update(status="error", error=f"no decisions for this run in {DECISIONS}")
             else:
                 t = columns.pop("t_s")
-                bad = [n for n in columns if n not in (DETECTED, channel.SCORE) and n not in declared]
+                bad = [n for n in columns if n not in (DETECTED, SCORE) and n not in declared]
                 if bad:
                     raise ScoreError(f"{DECISIONS}: column {bad[0]!r} is not a diagnosis the detector declares")
                 run_truth = Truth(events, entry.zone.t_on_s, entry.zone.t_hor_s)
                 score_record(record, t, fault_strength(t, events), columns, run_truth, diagnoses, results.mode)
+                if record["scored"] and SCORE in columns:
+                    ranked.append((record, labelled(t, columns[SCORE], run_truth)))
         runs.append(record)
+    threshold_free = threshold_free_suite(runs, ranked)
     dataset = dict(results.dataset)
     dataset["key_sha256"] = published
     return Results(detector=detector, dataset=dataset, train=results.train, mode=results.mode,
                    settings=results.settings, package_version=results.package_version, runs=runs,
                    summary={**summarize(runs, isolating=bool(detector.get("isolates"))),
+                            "threshold_free": threshold_free,
                             **({"causality": results.summary["causality"]}
                                if isinstance(results.summary, dict) and "causality" in results.summary else {})},
                    decisions=None, timing=results.timing, fit_log=results.fit_log)
@@ -111,7 +114,7 @@ def _read_decisions(path: Path) -> dict[str, dict[str, np.ndarray]]:
     for name in table.column_names:
         col = table.column(name)
         want = (pa.string(), pa.large_string()) if name == "run_id" else (
-            (pa.float64(),) if name in ("t_s", channel.SCORE) else (pa.bool_(),))
+            (pa.float64(),) if name in ("t_s", SCORE) else (pa.bool_(),))
         if col.type not in want:
             raise ScoreError(f"{path}: column {name!r} has type {col.type}, expected {want[0]}")
         if col.null_count:
@@ -123,7 +126,7 @@ def _read_decisions(path: Path) -> dict[str, dict[str, np.ndarray]]:
         t = cols["t_s"]
         if not (np.isfinite(t).all() and (t.size < 2 or (np.diff(t) > 0).all())):
             raise ScoreError(f"{path}: run {run_id}: t_s is not finite and increasing")
-        if channel.SCORE in cols and not np.isfinite(cols[channel.SCORE]).all():
+        if SCORE in cols and not np.isfinite(cols[SCORE]).all():
             raise ScoreError(f"{path}: run {run_id}: the score holds values that are not finite")
         out[str(run_id)] = cols
     return out

@@ -46,7 +46,7 @@ CASES = [
     ((("detector",), None), "detector must be a mapping, got null"),
     ((("detector",), [1, 2]), "detector must be a mapping, got the list [1, 2]"),
     ((("runs", 0, "status"), None), "runs[0].status must be a string, got null"),
-    ((("runs", 0, "status"), "fine"), "runs[0].status must be one of ok, error, timeout, got the string 'fine'"),
+    ((("runs", 0, "status"), "fine"), "runs[0].status must be one of ok, error, timeout, non_causal, got the string 'fine'"),
     ((("runs", 1, "scenario_id"), DELETE), "runs[1].scenario_id is required"),
     ((("runs",), [1, 2]), "runs[0] must be a mapping, got 1"),
     ((("runs", 0, "t_dt"), "12"), "runs[0].t_dt must be a number, got the string '12'"),
