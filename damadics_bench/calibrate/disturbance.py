@@ -13,6 +13,11 @@ power around it) is not a line but part of a band, and is left to the next step.
 **The process.** The line-free residual is white noise plus coloured components (low-pass noise, resonant bands;
 :mod:`damadics_bench.effects.disturbance`), fitted to its periodogram by the Whittle likelihood. Components are
 added one at a time while the BIC falls by more than ``BIC_MARGIN``; each must carry ``MIN_SHARE`` of the variance.
+The likelihood fixes the shapes (centres, widths, the low-pass corner) and the white level; the components'
+variances are then set so the model holds the periodogram's power in each component's half-power band and over
+the whole range. The spectra of independent components add, so those powers are linear in the variances: a
+non-negative least-squares problem. A shape that is only approximately the record's (a resonance whose tails fall
+more slowly than the measured band) thus still gives each band about the share of the variance the record shows.
 """
 
 from __future__ import annotations
@@ -271,7 +276,37 @@ def fit_process(x: np.ndarray, ok: np.ndarray, sample_time_s: float) -> SignalDi
             break
         kinds, current = new_kinds, best
     comps = sorted(current["components"], key=lambda c: c.frequency_hz)
-    return SignalDisturbance(current["white"], tuple(comps))
+    return _match_band_powers(f, p, SignalDisturbance(current["white"], tuple(comps)), sample_time_s)
+
+
+def half_power_band(c: Component) -> tuple[float, float]:
+    """A band's or low-pass component's half-power limits [Hz]."""
+    return max(0.0, c.frequency_hz - 0.5 * c.width_hz), c.frequency_hz + 0.5 * c.width_hz
+
+
+def _match_band_powers(f: np.ndarray, p: np.ndarray, fitted: SignalDisturbance,
+                       sample_time_s: float) -> SignalDisturbance:
+    """The fitted shapes and white level with the component variances that give the periodogram ``p``'s power
+    over the whole range and in each component's half-power band (least squares of the relative misses, variances
+    non-negative; a component left with none is dropped). The white level stays the likelihood's: it is the floor
+    far from the components, where a band's share of the power under a sampled window scatters (by about
+    1 / sqrt(B T)) and is not the white part's to make up."""
+    if not fitted.components:
+        return fitted
+    rows = [np.ones(len(f), dtype=bool)]
+    rows += [(f >= lo) & (f <= hi) for lo, hi in map(half_power_band, fitted.components)]
+    unit = [Component(c.kind, c.frequency_hz, c.width_hz, 1.0).psd(f, sample_time_s) for c in fitted.components]
+    white = 2.0 * sample_time_s * fitted.white_rms**2
+    a = np.array([[u[r].sum() for u in unit] for r in rows])
+    b = np.array([float(np.sum(p[r] - white)) for r in rows])
+    keep = b > 0
+    if not keep[0]:
+        return fitted
+    scale = 1.0 / b[keep]
+    v, _ = optimize.nnls(a[keep] * scale[:, None], b[keep] * scale)
+    comps = tuple(Component(c.kind, c.frequency_hz, c.width_hz, math.sqrt(x))
+                  for c, x in zip(fitted.components, v) if x > 0)
+    return SignalDisturbance(fitted.white_rms, comps)
 
 
 def coherence_spectrum(e: np.ndarray, v: np.ndarray, sample_time_s: float,
@@ -337,7 +372,7 @@ def analyse(e: np.ndarray, sample_time_s: float, name: str, references: dict[str
     level = float(np.median(model.psd(f_all, sample_time_s))) if len(f_all) else 1.0
     bands = []
     for c in model.components[len(lines):]:
-        lo, hi = max(0.0, c.frequency_hz - 0.5 * c.width_hz), c.frequency_hz + 0.5 * c.width_hz
+        lo, hi = half_power_band(c)
         peak = float(model.psd(np.array([c.frequency_hz]), sample_time_s)[0])
         coherence = _coherence(np.where(ok, x, np.nan), references, lo, hi, sample_time_s)
         bands.append({"signal": name, "kind": c.kind, "frequency_hz": c.frequency_hz, "width_hz": c.width_hz,

@@ -19,7 +19,7 @@ disturbance:
     - kind: band
       frequency_hz: 0.1646
       width_hz: 0.2353
-      rms: 1.793
+      rms: 1.79
   F:
     white_rms: 0.005885
     components:
@@ -30,11 +30,11 @@ disturbance:
     - kind: low-pass
       frequency_hz: 0.0
       width_hz: 0.3155
-      rms: 2.72
+      rms: 2.361
     - kind: band
       frequency_hz: 0.1832
       width_hz: 0.04929
-      rms: 4.01
+      rms: 4.179
 description: 'calibrated against ../shared/data/lublin-actuator3-2001-10-11.csv (map
   lublin-actuator3): valve_characteristic, cv_sample_timing; held-out RMS X 1.94 ->
   1.82 %, F 5.25 -> 4.84 % of span'

@@ -159,13 +159,8 @@ def test_the_disturbance_model_replays_the_residual(calibrated):
         assert check[s]["rms"]["ratio"] == pytest.approx(1.0, abs=0.1), s
     parts = [p for sig in check.values() for p in sig["parts"] if p["compared"]]
     assert {p["kind"] for p in parts} >= {"band"}
-    for p in parts:
-        if p["kind"] == "band":  # ... and the share of the variance in each band within 10 %
-            assert p["ratio"] == pytest.approx(1.0, abs=0.1), p
-        else:
-            # the low-pass part of F misses that by a little (+13 %): the resonance's 1/f^2 tails put variance below
-            # 0.16 Hz where the measured band has already fallen; 20 % keeps the miss from growing unnoticed
-            assert p["ratio"] == pytest.approx(1.0, abs=0.2), p
+    for p in parts:  # ... and the share of the variance in each line, band and low-pass part within 10 %
+        assert p["ratio"] == pytest.approx(1.0, abs=0.1), p
     text = paths["markdown"].read_text()
     assert "](disturbance_spectrum.png)" in text
     assert (paths["json"].parent / "disturbance_spectrum.png").stat().st_size > 10_000
