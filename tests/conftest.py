@@ -32,3 +32,24 @@ def shared_data(name: str) -> Path:
             pytest.fail(msg)
         pytest.skip(msg)
     return path
+
+
+#: Fixture scopes that hold one computation for several tests (a calibration, a simulated dataset, a cluster).
+_SHARED_SCOPES = ("module", "class", "package")
+
+
+@pytest.hookimpl(tryfirst=True)
+def pytest_collection_modifyitems(config, items):
+    """Keep the tests of one file that share a module- or class-scoped fixture on one pytest-xdist worker.
+
+    The suite runs with ``--dist loadgroup`` (pyproject.toml): a test in an ``xdist_group`` runs on the worker
+    that runs the rest of its group, every other test goes to whichever worker is free. Grouping by file each test
+    that uses such a fixture computes the fixture once, as in a single process, while independent tests (one
+    calibration each, say) still spread over the workers. A test that names its own group keeps it."""
+    for item in items:
+        if item.get_closest_marker("xdist_group") is not None:
+            continue
+        info = getattr(item, "_fixtureinfo", None)
+        defs = info.name2fixturedefs.values() if info is not None else ()
+        if any(d and d[-1].scope in _SHARED_SCOPES for d in defs):
+            item.add_marker(pytest.mark.xdist_group(item.nodeid.split("::")[0]))
