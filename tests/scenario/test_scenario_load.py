@@ -224,7 +224,9 @@ BAD = [
 ]
 
 
-@pytest.mark.parametrize("path, value, expected", BAD, ids=[f"{p}={v!r}"[:60] for p, v, _ in BAD])
+# DELETE's id is a word, not its repr: the repr holds a memory address, which differs between pytest-xdist workers
+@pytest.mark.parametrize("path, value, expected", BAD,
+                         ids=[f"{p}={'<deleted>' if v is DELETE else repr(v)}"[:60] for p, v, _ in BAD])
 def test_bad_content_names_file_and_field(path, value, expected):
     msg = error_of(with_(path, value))
     assert msg.splitlines()[0].startswith(f"scenario f13.yaml: {expected}"), msg
