@@ -129,6 +129,7 @@ def child_main(result_conn, output_conn, fn, args, memory_mb: float | None, user
     parent = os.getppid()
     os.setsid()
     _die_with_parent(parent)
+    _release_resource_tracker()
     sys.argv = list(WORKER_ARGV)
     _result_fd = os.dup(result_conn.fileno())
     result_conn.close()
@@ -170,6 +171,22 @@ def child_main(result_conn, output_conn, fn, args, memory_mb: float | None, user
         except Exception:  # noqa: BLE001 - a stream the detector replaced or closed
             pass
     os._exit(code)  # no atexit handlers, no waiting for threads the detector left running
+
+
+def _release_resource_tracker() -> None:
+    """Close the pipe to the evaluation's resource tracker, which every multiprocessing child inherits: it is not the
+    detector's to write to (garbage written there ends up as a traceback in the evaluation's output). A detector
+    that uses shared memory or semaphores gets a tracker of its own, started on first use."""
+    try:
+        from multiprocessing import resource_tracker
+
+        tracker = resource_tracker._resource_tracker
+        if getattr(tracker, "_fd", None) is not None:
+            os.close(tracker._fd)
+            tracker._fd = None
+            tracker._pid = None
+    except (ImportError, AttributeError, OSError):
+        pass
 
 
 def _die_with_parent(parent: int) -> None:

@@ -119,7 +119,22 @@ class Prying(Detector):
             f = f.f_back
         with open(tempfile.gettempdir() + "/left-behind", "w") as fh:
             fh.write("x")
+        pipes = set()
+        if os.path.isdir("/proc/self/fd"):
+            for fd in os.listdir("/proc/self/fd"):
+                try:
+                    target = os.readlink("/proc/self/fd/" + fd)
+                except OSError:  # the descriptor listdir itself used
+                    continue
+                try:
+                    with open("/proc/self/fdinfo/" + fd) as info:
+                        flags = int(next(l for l in info if l.startswith("flags:")).split()[1], 8)
+                except (OSError, StopIteration):
+                    continue
+                if target.startswith("pipe:") and flags & os.O_ACCMODE != os.O_RDONLY:  # pipes it can write to
+                    pipes.add(target)
         seen = {"argv": sys.argv, "cwd": os.getcwd(), "sid": os.getsid(0), "pgid": os.getpgid(0),
+                "pipes": sorted(pipes),
                 "pid": os.getpid(), "tmp": tempfile.gettempdir(), "paths": found,
                 "stdin": sys.stdin.read() if sys.stdin else None}
         with open(self.report, "a") as fh:

@@ -115,6 +115,8 @@ def test_a_worker_holds_its_frame_and_nothing_else(tmp_path, small, datasets):
         assert s["tmp"] == s["cwd"] and s["cwd"] != os.getcwd()
         assert not Path(s["cwd"]).exists()  # its working folder (and what the detector left there) is gone
         assert s["stdin"] == ""  # /dev/null
+        if sys.platform.startswith("linux"):  # it can write to its output (stdout, stderr) and its answer pipe only:
+            assert len(s["pipes"]) == 2, s["pipes"]  # not to the resource tracker's or any other of the evaluation's
     assert seen[0]["cwd"] != seen[1]["cwd"]
 
 
