@@ -68,8 +68,6 @@ def describe(value: Any) -> str:
         return "null"
     if isinstance(value, bool):
         return "true" if value else "false"
-    if isinstance(value, int) and not isinstance(value, bool) and value.bit_length() > 128:
-        return f"an integer of {_digits(value)} digits"
     if isinstance(value, (int, float)):
         return number(value)
     if isinstance(value, str):

@@ -68,7 +68,7 @@ class IndexRun(BaseModel):
     @classmethod
     def _relative(cls, value: str) -> str:
         path = PurePosixPath(value)
-        if path.is_absolute() or "\\" in value or ".." in path.parts or ":" in path.parts[0]:
+        if not path.parts or path.is_absolute() or "\\" in value or ".." in path.parts or ":" in path.parts[0]:
             raise fail(f"must be a path inside the dataset directory, got {describe(value)}")
         return value
 

@@ -80,7 +80,7 @@ def find_detector(target: str, name: str | None = None, params: dict | None = No
     """Locate a detector given a file path or an entry-point name; returns its source and a fresh instance."""
     params = dict(params or {})
     path = Path(target).expanduser()
-    if _looks_like_path(target, path):
+    if looks_like_path(target, path):
         if not path.exists():
             raise DetectorError(f"detector file {target} not found")
         if path.is_dir():
@@ -107,7 +107,8 @@ def registered_detectors() -> dict[str, str]:
 # -- files ------------------------------------------------------------------------------------------------------
 
 
-def _looks_like_path(target: str, path: Path) -> bool:
+def looks_like_path(target: str, path: Path) -> bool:
+    """Whether ``target`` names a detector file (rather than a registered detector's name)."""
     return target.endswith(".py") or "/" in target or "\\" in target or path.exists()
 
 

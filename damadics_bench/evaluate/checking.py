@@ -16,6 +16,7 @@ from typing import Literal
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from ..detect.check import CHECKS, CheckResult, check_name
+from ..detect.discover import looks_like_path
 from ..errors import DetectorError
 from . import channel
 from .defaults import DEFAULT_CHECK_TIMEOUT_S
@@ -50,7 +51,7 @@ def check_in_worker(target: str, name: str | None, params: dict, train=None, pro
     ``params`` as for :func:`~damadics_bench.detect.find_detector`) in a worker process; ``train`` and ``probe``
     are frames (default: the built-in probe data). A detector that cannot be found raises DetectorError."""
     path = Path(target).expanduser()
-    if target.endswith(".py") or "/" in target or "\\" in target or path.exists():
+    if looks_like_path(target, path):
         target = str(path.resolve())  # the worker runs in a folder of its own: a relative path would miss
 
     def args():

@@ -118,6 +118,7 @@ class Run:
     path: Path
     truth: Truth | None  # None: hidden dataset without its key
     truth_from_key: bool = False
+    rows: int = 0  # the file's row count, checked against the index
 
 
 @dataclass(frozen=True)
@@ -127,6 +128,7 @@ class Dataset:
     hidden: bool
     key_sha256: str | None  # the hash of the key that was checked and used, if any
     runs: tuple[Run, ...]
+    published_key_sha256: str | None = None  # what the index publishes of a hidden dataset's key
 
     def describe(self) -> dict:
         return {"path": str(self.directory), "index_sha256": self.index_sha256, "hidden": self.hidden,
@@ -150,7 +152,8 @@ def load_dataset(directory: str | os.PathLike, *, key: str | os.PathLike | None 
     key_runs = _read_key(Path(key), index, directory) if key is not None else None
     runs = tuple(_run(directory, rec, hidden, key_runs, role) for rec in index["runs"])
     return Dataset(directory, sha256_file(directory / INDEX_NAME), hidden,
-                   index.get("key_sha256") if key is not None else None, runs)
+                   index.get("key_sha256") if key is not None else None, runs,
+                   published_key_sha256=index.get("key_sha256"))
 
 
 def load_training(directory: str | os.PathLike) -> Dataset:
@@ -209,7 +212,7 @@ def _run(directory: Path, rec: dict, hidden: bool, key_runs: dict | None, role: 
         overlapping_faults(truth.faults, where)
     fault = truth.fault if truth is not None else None
     return Run(str(rec["run_id"]), str(rec.get("scenario_id") or rec["run_id"]), fault, rec.get("mode"),
-               rec.get("seed"), path, truth, key_runs is not None)
+               rec.get("seed"), path, truth, key_runs is not None, rows)
 
 
 def _zone_of(meta: dict, name: str):
@@ -236,13 +239,18 @@ def _first_number(*values) -> float | None:
     return None
 
 
+def require_published_key(published: str | None, directory: Path) -> None:
+    """A key is only for a dataset whose index publishes its hash."""
+    if not published:
+        raise DatasetError(f"dataset {directory} publishes no key_sha256 in its {INDEX_NAME}; --key is only for "
+                           f"hidden datasets")
+
+
 def _read_key(path: Path, index: dict, directory: Path) -> dict[str, _RunTruth]:
     """The key's entry per run id, after checking its SHA-256 against the index (and its format)."""
     from ..dataset.hidden import verify_key
 
-    if not index.get("key_sha256"):
-        raise DatasetError(f"dataset {directory} publishes no key_sha256 in its {INDEX_NAME}; --key is only for "
-                           f"hidden datasets")
+    require_published_key(index.get("key_sha256"), directory)
     try:
         runs = _KeyFile.model_validate(verify_key(path, index["key_sha256"])).runs
     except ValidationError as exc:

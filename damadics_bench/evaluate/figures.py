@@ -14,11 +14,10 @@ from .._text import natural_key
 from ..dataset.plot import Decisions
 from ..detect.base import DETECTED, SCORE
 from ..errors import DatasetError, ScoreError
+from ..faults.catalogue import STEP1_MODES
 from .results import DECISIONS, RESULTS_JSON, Results, _finite, read_results
 
 DELAY_FIGURE = "delays.png"
-#: Step I's modes in the benchmark's order; other mode labels follow in natural order.
-STEP1_MODES = ("AS", "AM", "AB", "IS", "IM", "IL")
 
 
 def run_id_of(run_file: str | os.PathLike) -> str:
@@ -102,6 +101,7 @@ def delay_table(results: Results) -> tuple[list[str], list[str], dict]:
         cells.setdefault(key, []).append(r.get("t_dt") if _finite(r.get("t_dt")) else None)
     faults = sorted({f for f, _ in cells}, key=natural_key)
     found = {m for _, m in cells}
+    # Step I's modes in the benchmark's order, then other mode labels in natural order
     modes = [m for m in STEP1_MODES if m in found] + sorted(found - set(STEP1_MODES), key=natural_key)
     return faults, modes, cells
 

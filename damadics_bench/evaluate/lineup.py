@@ -35,7 +35,7 @@ from .._text import markdown_table
 from .._validation import describe, fail, format_errors
 from .._yaml import read_yaml_file
 from ..detect.base import Detector
-from ..detect.discover import DetectorSource, find_detector
+from ..detect.discover import DetectorSource, find_detector, looks_like_path
 from ..errors import DetectorError, ScoreError
 from ..score import is_determined
 from .tables import NONE, fmt_rate, fmt_time, t_dt_basis
@@ -113,8 +113,7 @@ def read_detector_list(path: str | os.PathLike) -> list[DetectorEntry]:
 
 def _resolve(target: str, folder: Path) -> str:
     relative = Path(target).expanduser()
-    looks_like_file = target.endswith(".py") or "/" in target or "\\" in target or (folder / relative).exists()
-    if looks_like_file and not relative.is_absolute():
+    if looks_like_path(target, folder / relative) and not relative.is_absolute():
         return str(folder / relative)
     return target
 

@@ -20,7 +20,7 @@ import pyarrow.parquet as pq
 from ..dataset import INDEX_NAME
 from ..detect.base import DETECTED, SCORE, declared_names
 from ..errors import DatasetError, ScoreError
-from .data import Dataset, Truth, _read_key, fault_strength
+from .data import Dataset, Truth, _read_key, fault_strength, require_published_key
 from .harness import OK
 from .results import DECISIONS, RESULTS_JSON, Results, read_results, summarize
 from .scoring import EVENT_FIELDS, index_names, labelled, threshold_free_suite
@@ -29,11 +29,7 @@ from .scoring import EVENT_FIELDS, index_names, labelled, threshold_free_suite
 def check_key_given(data: Dataset, key: str | os.PathLike) -> None:
     """Before an evaluation: the key file exists and the dataset is one that publishes a key hash (its content is
     read only after the detections)."""
-    from ..dataset import read_index
-
-    if not read_index(data.directory).get("key_sha256"):
-        raise DatasetError(f"dataset {data.directory} publishes no key_sha256 in its {INDEX_NAME}; --key is only "
-                           f"for hidden datasets")
+    require_published_key(data.published_key_sha256, data.directory)
     if not Path(key).is_file():
         raise DatasetError(f"key file {key} not found")
 

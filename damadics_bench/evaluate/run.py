@@ -80,7 +80,6 @@ def evaluate_detector(
     user_file = source.location if source.kind == "file" else None
     preload = tuple(getattr(type(detector), "preload", ()) or ())
     declared = declared_names(detector)
-    published_key = _published_key(data)
     executor = executor or LocalExecutor()
     t0 = time.perf_counter()
     fitted, fit_out = _fit(executor, source, train, fit_timeout_s, memory_mb, user_file, preload)
@@ -127,7 +126,7 @@ def evaluate_detector(
                             "seed": probe_seed,
                             "non_causal_runs": [r["run_id"] for r in runs if r["status"] == NON_CAUSAL]}
     dataset = data.describe()
-    dataset["published_key_sha256"] = published_key
+    dataset["published_key_sha256"] = data.published_key_sha256
     return Results(
         detector={"name": type(detector).__name__, "source": source.label, "parameters": jsonable(params),
                   "diagnoses": jsonable(diagnoses), "isolates": isolates(detector)},
@@ -157,12 +156,6 @@ def log_name(run_id: str, taken=()) -> str:
     return name
 
 
-def _published_key(data: Dataset) -> str | None:
-    from ..dataset import read_index
-
-    return read_index(data.directory).get("key_sha256")
-
-
 def probe_plan(data: Dataset, probe_runs: int, seed: int) -> dict[int, list[int]]:
     """Run position -> the prefix lengths the causality probe cuts it at: ``probe_runs`` runs drawn with ``seed``
     (all of them when there are fewer), :data:`PROBE_CUTS` distinct cuts each, uniform in :data:`PROBE_SPAN` of the
@@ -172,24 +165,13 @@ def probe_plan(data: Dataset, probe_runs: int, seed: int) -> dict[int, list[int]
     chosen = sorted(rng.choice(n, size=min(probe_runs, n), replace=False).tolist()) if probe_runs > 0 else []
     plan = {}
     for i in chosen:
-        rows = _rows(data.runs[i])
+        rows = data.runs[i].rows
         lo, hi = max(1, int(rows * PROBE_SPAN[0])), max(2, int(rows * PROBE_SPAN[1]))
         if rows < 3 or hi <= lo:
             continue
         cuts = rng.choice(np.arange(lo, hi), size=min(PROBE_CUTS, hi - lo), replace=False)
         plan[i] = sorted(int(c) for c in cuts)
     return plan
-
-
-def _rows(run) -> int:
-    """The run file's row count (0 when the file cannot be read now: its job then fails as it starts)."""
-    import pyarrow as pa
-    import pyarrow.parquet as pq
-
-    try:
-        return pq.read_metadata(run.path).num_rows
-    except (OSError, pa.ArrowException):
-        return 0
 
 
 def _args(source, fitted: bytes, run, cuts=None):
@@ -209,7 +191,7 @@ def _run_args(source, fitted: bytes, run, cuts):
 
 
 def _answer_bound(run, declared, rows: int | None = None) -> int:
-    rows = _rows(run) if rows is None else rows
+    rows = run.rows if rows is None else rows
     return rows * (len(declared) + 1 + 8) + ANSWER_OVERHEAD_BYTES
 
 

@@ -182,12 +182,10 @@ def false_alarm_threshold(runs: Sequence[Labelled], rate_per_h: float) -> dict:
     worst_above = np.maximum.accumulate(counts[::-1])[::-1]
     ok = np.flatnonzero(worst_above <= allowed)
     below_all = int(np.count_nonzero(~np.isfinite(lo)))  # alarms starting at t_on when every sample alarms
-    if ok.size and ok[0] == 0 and below_all <= allowed:
-        threshold, count = -math.inf, below_all
-    elif ok.size:
+    if not ok.size or (ok[0] == 0 and below_all <= allowed):  # no fault-free sample can start an alarm, or any
+        threshold, count = -math.inf, below_all                  # threshold meets the rate
+    else:
         threshold, count = float(candidates[ok[0]]), int(counts[ok[0]])
-    else:  # cannot happen: above the highest score nothing alarms
-        threshold, count = float(candidates[-1]), 0
     return {"threshold": threshold, "false_alarms": count, "false_alarms_per_hour": count / hours,
             "fault_free_h": hours}
 

@@ -134,7 +134,7 @@ def test_a_file_whose_bytes_are_not_the_listed_ones_is_refused(copy_of):
     assert "runs[1].file 'run-1.parquet' has SHA-256" in msg and "the files do not match the index" in msg
 
 
-@pytest.mark.parametrize("name", ["../data/run-0.parquet", "/etc/passwd", "sub/../../run-0.parquet", "C:\\x"])
+@pytest.mark.parametrize("name", ["../data/run-0.parquet", "/etc/passwd", "sub/../../run-0.parquet", "C:\\x", ".", "./"])
 def test_a_path_outside_the_dataset_is_refused(copy_of, name):
     data = copy_of()
     path = edit_index(data, _set_run("file", name))

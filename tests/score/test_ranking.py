@@ -206,3 +206,11 @@ def test_no_fault_free_time_gives_no_threshold():
     assert math.isnan(found["threshold"]) and found["fault_free_h"] == 0.0
     with pytest.raises(ScoreError, match="false-alarm rate must be a finite number >= 0"):
         false_alarm_threshold([run], -1.0)
+
+
+def test_a_suite_whose_fault_free_time_cannot_start_an_alarm_gets_every_threshold():
+    # a constant score, the zone starting in the fault: after it ends no sample rises, so no false alarm can start
+    t = np.arange(0.0, 1500.0)
+    run = label_run(t, np.zeros(t.size), faults=[(300.0, 900.0)], t_on_s=300.0, t_hor_s=1500.0)
+    found = false_alarm_threshold([run], 1.0)
+    assert found["threshold"] == -math.inf and found["false_alarms"] == 0
