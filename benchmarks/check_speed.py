@@ -90,7 +90,7 @@ def main() -> None:
         return
 
     from damadics_bench.detect import find_detector
-    from damadics_bench.scenario.probe import probe_data
+    from damadics_bench.scenario.check_data import probe_data
 
     import json
 

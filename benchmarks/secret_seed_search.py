@@ -18,7 +18,7 @@ import numpy as np
 
 from damadics_bench.dataset.hidden import draw_hidden
 from damadics_bench.faults.catalogue import FAULTS, GROUPS
-from damadics_bench.scenario.hidden import _TOKEN_LETTERS
+from damadics_bench.scenario.hidden_suite import _TOKEN_LETTERS
 
 
 def first_run_id(seed: int, duration_s: float = 3600.0) -> str:

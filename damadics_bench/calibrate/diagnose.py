@@ -14,7 +14,7 @@ from scipy.stats import chi2
 
 from ..physics import valve as V
 from ..physics.parameters import ActuatorParams
-from .disturbance import COHERENT, coherence_spectrum, find_lines
+from .disturbance_fit import COHERENT, coherence_spectrum, find_lines
 from .records import OUTPUT_SIGNALS, Record
 
 #: Lags of the Ljung-Box statistic [samples]: 20 s at 1 s sampling, past the positioner's slowest time constant.

@@ -15,7 +15,7 @@ from ..effects import EFFECTS, CalibratedModel, get_effect, with_effects
 from ..errors import DamadicsError, InputDataError
 from ..physics.parameters import get_model
 from .diagnose import diagnose
-from .disturbance import measure, replay
+from .disturbance_fit import measure, replay
 from .fit import MARGIN, Candidate, Evaluator, Problem, Selection, fit_candidates, select, worker_pool
 from .identify import Group, identify
 from .separate import Design, design, noise_sigma

@@ -226,7 +226,7 @@ def write_report(cal, out_dir: str | Path, *, plots: bool = True) -> dict[str, P
         paths[design.file_name] = write_design(design, out_dir, model_path.name)
     figures = {}
     if plots:
-        from .plots import plot_all
+        from .figures import plot_all
 
         figures = plot_all(cal, out_dir)
     doc = report_dict(cal, model_file=model_path.name, figures=figures)

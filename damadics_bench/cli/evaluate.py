@@ -145,7 +145,7 @@ def evaluate(
     from ..evaluate import Tolerances, compare_results, evaluate_detector, load_dataset, load_training, read_results
     from ..evaluate.executors import make_executor
     from ..evaluate.lineup import find_detectors
-    from ..evaluate.rescore import check_key_given
+    from ..evaluate.submission import check_key_given
 
     contenders = find_detectors(detectors, name, parse_params(param))
     if len(contenders) > 1 and baseline is not None:
@@ -255,7 +255,7 @@ def check(
 ):
     """Check that a detector keeps the plug-in contract (one line per check; exit 1 when one fails). The detector
     runs in a worker process with a time limit; what it prints is shown apart, after the checks."""
-    from ..evaluate.checking import check_in_worker
+    from ..evaluate.check_worker import check_in_worker
     from ..evaluate.data import load_dataset, load_training, read_frame
 
     params = parse_params(param)
@@ -265,7 +265,7 @@ def check(
         runs = load_dataset(data).runs
         probe = read_frame(next((r for r in runs if r.fault), runs[0]))
     if train_frames is None or probe is None:
-        from ..scenario.probe import probe_data
+        from ..scenario.check_data import probe_data
 
         default_train, default_probe = probe_data()
         train_frames = default_train if train_frames is None else train_frames
@@ -300,7 +300,7 @@ def _print_detector_output(text: bytes, total: int) -> None:
 def _check_plan(detector: str, train, probe, train_dir, data_dir, timeout: float) -> str:
     """What `check` runs, in one sentence."""
     from ..detect.check import CHECKS, MAX_CUTS
-    from ..scenario import probe as builtin
+    from ..scenario import check_data as builtin
 
     def span(frame) -> str:
         return f"{len(frame)} samples"
@@ -323,7 +323,7 @@ def score(
     out_dir: Optional[Path] = typer.Option(None, "--out", help="Folder for the scored results.json/.csv/.md."),
 ):
     """Score the decisions of an evaluation run without the key (the second phase: where the key is kept)."""
-    from ..evaluate.rescore import score_decisions
+    from ..evaluate.submission import score_decisions
 
     results = score_decisions(decisions, key)
     _print_results(results)

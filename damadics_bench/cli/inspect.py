@@ -106,7 +106,7 @@ def plot(
 ):
     """Plot a run over time: CV and X, F, the pressures, the fault strength, the fault's effect against its
     fault-free twin, and a detector's decisions; the fault and the benchmark zone are marked."""
-    from ..dataset.plot import plot_run
+    from ..dataset.figures import plot_run
 
     drawn = None
     if decisions is not None:

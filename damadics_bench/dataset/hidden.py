@@ -1,6 +1,6 @@
 """Hidden-fault datasets (benchmark Step II): what is published and what is kept.
 
-The suite is drawn by :func:`damadics_bench.scenario.hidden.draw_hidden_suite`. The run files hold only the
+The suite is drawn by :func:`damadics_bench.scenario.hidden_suite.draw_hidden_suite`. The run files hold only the
 detector's columns and public metadata. The truth goes to a separate key file; its SHA-256 is stored in the dataset
 index when the data are published (commit), and checked when a result is scored (reveal).
 """
@@ -19,7 +19,7 @@ from pydantic import BaseModel, ConfigDict, Field, StrictInt, ValidationError
 
 from .._validation import format_errors
 from ..errors import DatasetError
-from ..scenario.hidden import draw_hidden_suite
+from ..scenario.hidden_suite import draw_hidden_suite
 
 KEY_SCHEMA = "damadics-key/1"
 
@@ -156,7 +156,7 @@ def open_hidden(out_dir: str | Path, key_path: str | Path, secret_seed: int | No
     secret (``secret_seed``, or 128 random bits) is drawn and its key written, unless ``out_dir`` already holds a
     hidden dataset or run files, which would be left without their key.
     """
-    from ..scenario.hidden import new_secret_seed
+    from ..scenario.hidden_suite import new_secret_seed
     from .generate import prepare_output
 
     out, key = Path(out_dir), Path(key_path)

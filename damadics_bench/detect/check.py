@@ -409,10 +409,10 @@ def check_name(fn) -> str:
 def check_detector(detector: Detector, train: list[pd.DataFrame] | None = None,
                    probe: pd.DataFrame | None = None, *,
                    on_result: Callable[[CheckResult], None] | None = None) -> list[CheckResult]:
-    """Run every check on ``detector`` (unfitted); default data: :func:`~damadics_bench.scenario.probe.probe_data`.
+    """Run every check on ``detector`` (unfitted); default data: :func:`~damadics_bench.scenario.check_data.probe_data`.
     ``on_result`` is called with each result as soon as it is known."""
     if train is None or probe is None:
-        from ..scenario.probe import probe_data
+        from ..scenario.check_data import probe_data
 
         default_train, default_probe = probe_data()
         train = default_train if train is None else train

@@ -7,7 +7,7 @@ id plus effect parameters, stored as YAML (:mod:`.model_file`) and usable as ``m
 disturbance the calibration measured (:mod:`.disturbance`), which noisy simulations replay.
 """
 
-from .catalogue import EFFECTS, Effect, EffectParameter, get_effect, with_effects
+from .library import EFFECTS, Effect, EffectParameter, get_effect, with_effects
 from .disturbance import Component, Disturbance, SignalDisturbance
 from .model_file import CalibratedModel, load_model_file, write_model_file
 

@@ -29,7 +29,7 @@ from .._validation import Number, describe, fail, format_errors, json_schema
 from .._yaml import read_yaml_file
 from ..errors import ModelError
 from ..physics.parameters import MODEL_ID, ActuatorParams, get_model
-from .catalogue import with_effects
+from .library import with_effects
 from .disturbance import Disturbance, DisturbanceSpec
 
 MODEL_KIND = "damadics-model/1"
@@ -44,7 +44,7 @@ class ModelFile(BaseModel):
     base: str = Field(MODEL_ID, description="the registered model the effects are added to")
     description: str = ""
     effects: dict[str, dict[str, Number]] = Field(
-        default_factory=dict, description="effect name -> its parameters (damadics_bench/effects/catalogue.py)")
+        default_factory=dict, description="effect name -> its parameters (damadics_bench/effects/library.py)")
     disturbance: Optional[DisturbanceSpec] = Field(
         None, description="what the model leaves in a record's residuals, per signal: white noise plus lines, "
                           "bands and low-pass noise, replayed (seeded by the scenario) by every noisy simulation "

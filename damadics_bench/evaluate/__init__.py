@@ -21,8 +21,8 @@ _EXPORTS = {
     **{name: (".harness", name) for name in ("JobResult", "run_jobs")},
     **{name: (".lineup", name) for name in ("find_detectors", "read_detector_list")},
     **{name: (".results", name) for name in ("RESULTS_SCHEMA", "Results", "read_results")},
-    "evaluate_detector": (".run", "evaluate_detector"),
-    "score_decisions": (".rescore", "score_decisions"),
+    "evaluate_detector": (".evaluation", "evaluate_detector"),
+    "score_decisions": (".submission", "score_decisions"),
 }
 __all__ = sorted(_EXPORTS)
 __getattr__, __dir__ = lazy_exports(__name__, _EXPORTS)

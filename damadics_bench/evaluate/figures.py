@@ -11,7 +11,7 @@ import numpy as np
 import pyarrow.parquet as pq
 
 from .._text import natural_key
-from ..dataset.plot import Decisions
+from ..dataset.figures import Decisions
 from ..detect.base import DETECTED, SCORE
 from ..errors import DatasetError, ScoreError
 from ..faults.catalogue import STEP1_MODES

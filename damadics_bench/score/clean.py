@@ -26,7 +26,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..errors import ScoreError
-from ._trace import BOUNDARY_TOL, REASONS, at_or_after, check_trace, check_zone, compute_indexes
+from .indexes import BOUNDARY_TOL, REASONS, at_or_after, check_trace, check_zone, compute_indexes
 from .picalc import INDEX_NAMES
 
 #: The four absolute-time twins of t_dt, t_drt, t_it, t_irt (BD's Step II/III indexes).

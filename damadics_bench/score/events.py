@@ -20,7 +20,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from ..errors import ScoreError
-from ._trace import at_or_after, check_series, check_time, check_zone
+from .indexes import at_or_after, check_series, check_time, check_zone
 
 
 def event_metrics(

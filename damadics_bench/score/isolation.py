@@ -22,7 +22,7 @@ import numpy as np
 from ..errors import ScoreError
 from ..faults import FAULTS, N_FAULTS
 from ..faults.catalogue import FAULT_FREE_DIAGNOSIS
-from ._trace import BOUNDARY_TOL, check_time
+from .indexes import BOUNDARY_TOL, check_time
 
 FAULT_IDS = tuple(f.id for f in FAULTS)
 _INDEX = {fid: i for i, fid in enumerate(FAULT_IDS)}

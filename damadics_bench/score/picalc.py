@@ -22,7 +22,7 @@ import numpy as np
 
 from ..errors import ScoreError
 from ..faults import N_FAULTS
-from ._trace import check_trace, check_zone, compute_indexes, falling, hold, rising
+from .indexes import check_trace, check_zone, compute_indexes, falling, hold, rising
 
 #: The PICALC outputs, in the calculator's order.
 INDEX_NAMES = ("t_dt", "t_drt", "r_fd", "r_td", "fs_d", "t_it", "t_irt", "r_fi", "r_ti", "r_mi", "fs_i", "dacc")

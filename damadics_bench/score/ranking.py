@@ -26,7 +26,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import ScoreError
-from ._trace import at_or_after, check_series, check_time, check_zone
+from .indexes import at_or_after, check_series, check_time, check_zone
 from .events import check_episodes, episode_mask
 
 #: Thresholds sampled along the range-based precision-recall curve, as TimeEval's ``RangePrecisionRangeRecallAUC``

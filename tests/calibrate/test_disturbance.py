@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from damadics_bench.calibrate.diagnose import peaks
-from damadics_bench.calibrate.disturbance import find_lines, measure
+from damadics_bench.calibrate.disturbance_fit import find_lines, measure
 from damadics_bench.calibrate.residuals import residuals, simulate_record, split_windows
 from damadics_bench.effects import Component, SignalDisturbance
 from damadics_bench.physics.parameters import DABLIB_1_22

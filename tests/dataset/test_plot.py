@@ -12,7 +12,7 @@ from typer.testing import CliRunner
 from damadics_bench import scenario_from_dict
 from damadics_bench.cli import app
 from damadics_bench.dataset import read_run, write_run
-from damadics_bench.dataset.plot import fault_free_twin, run_figure
+from damadics_bench.dataset.figures import fault_free_twin, run_figure
 from damadics_bench.scenario.suites import DGEN_INPUTS
 from damadics_bench.signals import DETECTOR_COLUMNS, MEASUREMENT_NAMES
 from damadics_bench.simulate import simulate
@@ -117,7 +117,7 @@ def test_cli_plot_window_and_bad_window(run_file, tmp_path):
 
 
 def test_a_long_window_is_drawn_as_bin_means_and_ranges(tmp_path):
-    from damadics_bench.dataset.plot import BINS, MAX_POINTS
+    from damadics_bench.dataset.figures import BINS, MAX_POINTS
 
     long = dict(scenario([]), id="long-run", duration_s=float(MAX_POINTS + 600))
     path = tmp_path / "long.parquet"

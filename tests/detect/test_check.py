@@ -143,7 +143,7 @@ def test_cut_points_follow_decision_changes():
     ("learned_isolator.py", {"reference_s": (300.0, 60.0)}, "reference_s must be"),
 ])
 def test_baselines_name_a_parameter_out_of_range(file, params, message):
-    from damadics_bench.scenario.probe import probe_data
+    from damadics_bench.scenario.check_data import probe_data
 
     _, det = find_detector(str(BASELINES[0].parent / file))
     with pytest.raises(ValueError, match=message):

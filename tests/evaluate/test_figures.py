@@ -12,7 +12,7 @@ from typer.testing import CliRunner
 
 from damadics_bench.cli import app
 from damadics_bench.cli.evaluate import _delay_figure
-from damadics_bench.dataset.plot import run_figure
+from damadics_bench.dataset.figures import run_figure
 from damadics_bench.evaluate import read_results
 from damadics_bench.evaluate.figures import delay_table, run_decisions, run_id_of
 

@@ -17,7 +17,7 @@ from damadics_bench.cli import app
 from damadics_bench.detect import CHECKS, find_detector
 from damadics_bench.evaluate import evaluate_detector, load_dataset, load_training
 from damadics_bench.evaluate.harness import OUTPUT_LIMIT_BYTES
-from damadics_bench.evaluate.run import PROBE_CUTS, PROBE_SPAN, probe_plan
+from damadics_bench.evaluate.evaluation import PROBE_CUTS, PROBE_SPAN, probe_plan
 from damadics_bench.evaluate.tables import summary_lines
 from damadics_bench.evaluate.worker import WORKER_ARGV
 
@@ -376,7 +376,7 @@ def test_check_shows_the_detector_s_output_apart_and_says_what_it_runs(tmp_path)
 
 
 def test_a_run_file_unreadable_when_its_job_starts_is_an_error_row(small, datasets, monkeypatch):
-    import damadics_bench.evaluate.run as run_module
+    import damadics_bench.evaluate.evaluation as run_module
 
     original = run_module.read_frame
 

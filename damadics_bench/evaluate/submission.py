@@ -51,7 +51,7 @@ def score_decisions(path: str | os.PathLike, key: str | os.PathLike) -> Results:
     detector = results.detector or {}
     diagnoses = {k: set(v) for k, v in (detector.get("diagnoses") or {}).items()}
     declared = declared_names(SimpleNamespace(diagnoses=diagnoses))
-    from .run import score_record
+    from .evaluation import score_record
 
     runs, ranked = [], []
     for old in results.runs:

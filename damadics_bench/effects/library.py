@@ -1,4 +1,4 @@
-"""The effect catalogue: data only; the physics of each effect is in the kernel and physics functions that read
+"""The effect library: data only; the physics of each effect is in the kernel and physics functions that read
 the parameter fields named here."""
 
 from __future__ import annotations
