@@ -138,6 +138,12 @@ def evaluate(
     baseline: Optional[Path] = typer.Option(None, "--baseline", help="Stored results.json to compare against."),
     tol_t_dt: float = TOL_T_DT,
     tol_r_fd: float = TOL_R_FD,
+    detectability: Optional[Path] = typer.Option(
+        None, "--detectability", help="detectability.json of the suite (damadics detectability --out); default: the "
+                                      "shipped Step I table. Detections of what it calls undetectable are named."),
+    twins: bool = typer.Option(True, "--twins/--no-twins",
+                               help="Score faulty runs against their fault-free twins when the dataset has them "
+                                    "(generate step1 --twins); --no-twins: DABLib's Step I scoring, each run alone."),
 ):
     """Fit a detector on nominal runs, run it on every run of a dataset, score and tabulate the results.
 
@@ -160,7 +166,7 @@ def evaluate(
         check_key_given(dataset, key)  # its content is read after the detections
     training = load_training(train)
     options = dict(mode=mode.value, jobs=jobs, timeout_s=timeout, fit_timeout_s=fit_timeout, memory_mb=memory_mb,
-                   key=key, probe_runs=probe_runs, probe_seed=probe_seed)
+                   key=key, probe_runs=probe_runs, probe_seed=probe_seed, detectability=detectability, twins=twins)
     with make_executor(executor.value, scheduler) as runner:
         if len(contenders) > 1:
             return _evaluate_several(contenders, dataset, training, out_dir, executor=runner, **options)

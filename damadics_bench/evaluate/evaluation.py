@@ -31,7 +31,9 @@ from .defaults import DEFAULT_FIT_TIMEOUT_S, DEFAULT_PROBE_RUNS, DEFAULT_PROBE_S
 from .executors import Executor, LocalExecutor
 from .harness import ERROR, NON_CAUSAL, OK, Job, JobResult
 from .results import Results, summarize
+from .ceiling import detectability_for
 from .scoring import EVENT_FIELDS, MODES, index_names, labelled, score_run, threshold_free_suite
+from .twins import apply_twins, pair_twins
 from .worker import detect_job, fit_job, probe_job
 
 #: Cut points of the causality probe per probed run, drawn uniformly between these fractions of its length.
@@ -61,6 +63,8 @@ def evaluate_detector(
     probe_runs: int = DEFAULT_PROBE_RUNS,
     probe_seed: int = DEFAULT_PROBE_SEED,
     executor: Executor | None = None,
+    detectability: str | os.PathLike | None = None,
+    twins: bool = True,
 ) -> Results:
     """Fit the detector on ``train``, run it on every run of ``data`` and score each run.
 
@@ -74,9 +78,14 @@ def evaluate_detector(
     ``probe_runs`` runs, drawn with ``probe_seed``, are run again cut at :data:`PROBE_CUTS` random points; a run
     whose decisions before a cut change (or whose cut run fails) gets status ``non_causal``. ``key`` is the key file
     of a hidden dataset, read once the detections are done (the dataset is loaded again with it).
+
+    ``detectability`` is a ``detectability.json`` of the suite (default: the shipped Step I table, applied to the
+    scenarios it describes): detections of scenarios it calls undetectable are named in the summary. With ``twins``,
+    faulty runs are scored against their fault-free twins when the dataset has them (:mod:`.twins`).
     """
     if mode not in MODES:
         raise DetectorError(f"unknown scoring mode {mode!r}; modes: {', '.join(MODES)}")
+    ceiling = detectability_for(data.runs, detectability)  # before any run: a bad file is an error now
     user_file = source.location if source.kind == "file" else None
     preload = tuple(getattr(type(detector), "preload", ()) or ())
     declared = declared_names(detector)
@@ -105,7 +114,7 @@ def evaluate_detector(
             raise DetectorError(f"dataset {data.directory}: its index.json changed during the evaluation")
         data = keyed
     diagnoses = {k: set(v) for k, v in (type(detector).diagnoses or {}).items()}
-    runs, frames, logs, ranked = [], [], {}, []
+    runs, frames, logs, ranked, decided_at = [], [], {}, [], {}
     for i, (run, outcome) in enumerate(zip(data.runs, outcomes)):
         record, decided = _score(run, outcome, diagnoses, mode, declared, probes.get(i), probe_outcomes.get(i))
         if outcome.output_bytes:
@@ -114,6 +123,7 @@ def evaluate_detector(
             record.update(log=name, output_bytes=outcome.output_bytes)
         runs.append(record)
         if decided is not None:
+            decided_at[i] = decided
             frames.append(_decision_frame(run.run_id, decided["t_s"], decided["columns"], declared))
             if record["scored"] and SCORE in decided["columns"]:
                 ranked.append((record, labelled(decided["t_s"], decided["columns"][SCORE], run.truth)))
@@ -121,7 +131,11 @@ def evaluate_detector(
     if fit_log:
         logs[fit_log] = fit_out.output
     params = detector.get_params()
-    summary = {**summarize(runs, isolating=isolates(detector)), "threshold_free": threshold_free_suite(runs, ranked)}
+    pairs, lonely = pair_twins(data.runs) if twins else ({}, [])
+    paired = apply_twins(data.runs, runs, decided_at, pairs)
+    summary = {**summarize(runs, isolating=isolates(detector), detectability=ceiling),
+               "threshold_free": threshold_free_suite(runs, ranked)}
+    summary["twins"] = {"pairs": paired, "unpaired_twins": lonely} if pairs or lonely else None
     summary["causality"] = {"probed_runs": [data.runs[i].run_id for i in probes], "cuts_per_run": PROBE_CUTS,
                             "seed": probe_seed,
                             "non_causal_runs": [r["run_id"] for r in runs if r["status"] == NON_CAUSAL]}
@@ -134,7 +148,8 @@ def evaluate_detector(
         train=train.describe(),
         mode=mode,
         settings={"timeout_s": timeout_s, "fit_timeout_s": fit_timeout_s, "memory_mb": memory_mb,
-                  "probe_runs": probe_runs, "probe_seed": probe_seed},
+                  "probe_runs": probe_runs, "probe_seed": probe_seed, "twins": twins,
+                  "detectability": ceiling["source"] if ceiling else None},
         package_version=__version__,
         runs=runs,
         summary=summary,

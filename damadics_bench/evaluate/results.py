@@ -33,7 +33,7 @@ from .._files import atomic_write, atomic_write_text
 from .._text import jsonable
 from .._validation import Number, describe, fail, format_errors, short_repr
 from ..errors import ScoreError
-from ..score import INDEX_NAMES, MOMENT_NAMES, confusion_table, suite_summary
+from ..score import BOUNDED_FAR_PER_H, INDEX_NAMES, MOMENT_NAMES, R_TD_FLOOR, confusion_table, suite_summary
 from .harness import STATUSES
 
 RESULTS_SCHEMA = "damadics-results/2"
@@ -123,7 +123,8 @@ def _write_text(path: Path, text: str) -> Path:
 OptNumber = Optional[Number]  # null stands for NaN (not determined)
 #: Run fields that hold numbers (or null): the indexes, the event metrics, the times of the zone, the sizes.
 RUN_NUMBER_FIELDS = (*INDEX_NAMES, *MOMENT_NAMES, "episodes", "episodes_detected", "first_alarm_delay_s",
-                     "false_alarm_episodes", "false_alarms_per_hour", "false_alarm_fraction", "diagnosis_size",
+                     "false_alarm_episodes", "false_alarms_per_hour", "false_alarm_fraction", "fault_free_s",
+                     "twin_false_alarm_episodes", "twin_fault_free_s", "diagnosis_size",
                      "t_on_s", "t_hor_s", "elapsed_s")
 
 
@@ -183,6 +184,10 @@ class Summary(_Open):
     median_t_dt_by_mode: Optional[dict[str, OptNumber]] = None
     median_t_dt_by_group: Optional[dict[str, OptNumber]] = None
     mean_false_alarm_fraction: OptNumber = None
+    detected_at_bounded_far: Optional[StrictInt] = None
+    detected_undetectable: Optional[list[str]] = None
+    false_alarms_per_hour: OptNumber = None
+    r_td_median: OptNumber = None
 
 
 class ResultsFile(_Open):
@@ -229,14 +234,23 @@ def read_results(path: str | os.PathLike) -> Results:
                    timing=doc.get("timing") or {}, fit_log=doc.get("fit_log"))
 
 
-def summarize(runs: list[dict], *, isolating: bool) -> dict:
+#: The run fields the suite summary reads.
+SUMMARY_RUN_FIELDS = ("t_dt", "t_it", "r_ti", "r_td", "declared", "diagnosis", "diagnosis_size",
+                      "false_alarm_episodes", "fault_free_s", "twin_false_alarm_episodes", "twin_fault_free_s",
+                      "twin_alarm_at_detection")
+
+
+def summarize(runs: list[dict], *, isolating: bool, detectability: dict | None = None) -> dict:
     """Counts by status, scenarios detected / isolated out of ``total``, per-mode and per-group median t_dt,
-    the mean false-alarm fraction of the fault-free runs, and (for an isolating detector) the confusion table."""
+    detection with its false alarms and r_td and at a bounded false-alarm rate, detections of scenarios that
+    ``detectability`` (see :mod:`.ceiling`) calls undetectable, the mean false-alarm fraction of the fault-free
+    runs, the warnings a cheat draws, and (for an isolating detector) the confusion table."""
     scored = [r for r in runs if r.get("scored")]
     records = [{"scenario": r["scenario_id"], "fault": r["fault"], "mode": r["mode"],
-                **{k: r.get(k) for k in ("t_dt", "t_it", "r_ti", "declared", "diagnosis", "diagnosis_size")}}
+                **{k: r.get(k) for k in SUMMARY_RUN_FIELDS}}
                for r in scored]
-    suite = suite_summary(records)
+    verdicts = (detectability or {}).get("verdicts") or {}
+    suite = suite_summary(records, verdicts=verdicts)
     statuses = Counter(r["status"] for r in runs)
     fa = [r["false_alarm_fraction"] for r in scored
           if r["fault"] is None and r["status"] == "ok" and _finite(r.get("false_alarm_fraction"))]
@@ -253,11 +267,47 @@ def summarize(runs: list[dict], *, isolating: bool) -> dict:
         "median_t_dt_by_mode": suite["median_t_dt_by_mode"],
         "median_t_dt_by_group": suite["median_t_dt_by_group"],
         "mean_false_alarm_fraction": float(np.mean(fa)) if fa else None,
+        "detected_at_bounded_far": suite["detected_at_bounded_far"],
+        "bounded_far": {"false_alarms_per_h": BOUNDED_FAR_PER_H, "r_td_floor": R_TD_FLOOR},
+        "false_alarms_per_hour": suite["false_alarms_per_hour"],
+        "r_td_median": suite["r_td_median"],
+        "detected_undetectable": suite["detected_undetectable"] if detectability else None,
+        "detectability": {k: v for k, v in detectability.items() if k != "verdicts"} if detectability else None,
+        "paired_runs": suite["paired_runs"],
     }
+    summary["warnings"] = detection_warnings(summary, fa)
     if isolating and records:
         table = confusion_table(records)
         summary["confusion"] = {row: {col: int(table.loc[row, col]) for col in table.columns} for row in table.index}
     return summary
+
+
+#: Detection without its false alarms draws a warning when fewer than this share of the detected scenarios hold at
+#: the bounded false-alarm rate: the headline then rewards alarming rather than detecting.
+BOUNDED_SHARE_WARNING = 0.5
+
+
+def detection_warnings(summary: dict, fault_free_fractions: list[float]) -> list[str]:
+    """Why the detection count of a summary says little of the detector, when it does."""
+    out = []
+    detected, bounded, total = summary["detected"], summary["detected_at_bounded_far"], summary["total"]
+    rate, r_td = summary.get("false_alarms_per_hour"), summary.get("r_td_median")
+    if detected and bounded < BOUNDED_SHARE_WARNING * detected:
+        out.append(f"{detected - bounded} of the {detected} detected scenarios raise more than "
+                   f"{BOUNDED_FAR_PER_H:g} false alarm per fault-free hour or hold the alarm for less than r_td "
+                   f"{R_TD_FLOOR:g} (false alarms {_rate(rate)} per hour, median r_td {_rate(r_td)}): a detector "
+                   f"that alarms everywhere, or blips, detects everything; at the bounded false-alarm rate it "
+                   f"detects {bounded}/{total}")
+    if fault_free_fractions and float(np.mean(fault_free_fractions)) > 0.5:
+        out.append(f"the alarm is up for {np.mean(fault_free_fractions):.0%} of the fault-free runs' time")
+    if summary.get("paired_runs") == 0 and summary.get("detected_undetectable"):
+        out.append("the detector finds faults the measurements do not show; score it against fault-free twins "
+                   "(damadics generate step1 --twins) to see whether it alarms without the fault as well")
+    return out
+
+
+def _rate(x) -> str:
+    return "–" if x is None or not math.isfinite(x) else f"{x:.3g}"
 
 
 def _finite(x) -> bool:

@@ -12,10 +12,12 @@ itself, DGN0 is taken as indicated whenever ``detected`` is low. A detection-onl
 
 Threshold-free scores, for a detector that also returns a ``score`` (see :mod:`damadics_bench.score.ranking`): the
 samples ranked are those of the zone; a sample is *faulty* while a fault episode is active (nominal start to nominal
-stop) and *fault-free* otherwise. Per run: ROC-AUC and PR-AUC over the samples (scikit-learn) and the range-aware
-PR-AUC of TimeEval, each NaN for a run without both kinds of sample (a fault-free run). Per suite: the same
-ROC-AUC and PR-AUC over all the suite's zone samples pooled (one threshold for every run), the means of the
-per-run values over the runs with a fault, and, at each rate of :data:`FALSE_ALARM_RATES_PER_H`, the lowest
+stop) and *fault-free* otherwise. Per run: ROC-AUC, average precision (AP) and TimeEval's PR-AUC over the samples
+(scikit-learn) and the range-aware PR-AUC of TimeEval, each NaN for a run without both kinds of sample (a fault-free
+run), each with its chance level (``*_chance``, :func:`~damadics_bench.score.chance_levels`), and whether the score
+is constant. Per suite: the same ROC-AUC, AP and PR-AUC over all the suite's zone samples pooled (one threshold for
+every run), the means of the per-run values and of their chance levels over the runs with a fault, warnings for a
+score that is constant or ranks no better than chance, and, at each rate of :data:`FALSE_ALARM_RATES_PER_H`, the lowest
 threshold at which the suite's fault-free samples give at most that many false alarms per hour, and at that
 threshold the delay from each fault's onset to the first sample whose score is above it (a field per rate in each
 run record, :func:`delay_field`).
@@ -40,6 +42,8 @@ from ..score import (
     event_metrics,
     false_alarm_threshold,
     first_alarm_delay,
+    chance_levels,
+    is_constant,
     is_isolated,
     label_run,
     picalc_indexes,
@@ -51,7 +55,7 @@ from .data import Truth
 
 MODES = ("clean", "picalc")
 EVENT_FIELDS = ("episodes", "episodes_detected", "first_alarm_delay_s", "false_alarm_episodes",
-                "false_alarms_per_hour", "false_alarm_fraction")
+                "false_alarms_per_hour", "false_alarm_fraction", "fault_free_s")
 #: False-alarm rates [1/h of fault-free zone time] at which the first-alarm delay of a score is reported.
 FALSE_ALARM_RATES_PER_H = (1.0, 0.1)
 
@@ -61,8 +65,14 @@ def delay_field(rate_per_h: float) -> str:
     return f"delay_s_at_{rate_per_h:g}_fa_per_h"
 
 
+#: The threshold-free scores of a run, each with a ``<name>_chance`` field beside it.
+AUC_NAMES = ("roc_auc", "average_precision", "pr_auc", "range_pr_auc")
 #: Per-run fields of the threshold-free scores (None for a detector without a score).
-SCORE_FIELDS = ("roc_auc", "pr_auc", "range_pr_auc") + tuple(delay_field(r) for r in FALSE_ALARM_RATES_PER_H)
+SCORE_FIELDS = (AUC_NAMES + tuple(f"{n}_chance" for n in AUC_NAMES) + ("score_constant",)
+                + tuple(delay_field(r) for r in FALSE_ALARM_RATES_PER_H))
+#: A mean AP of the runs with a fault at most this far above its chance level draws the warning that the score ranks
+#: the samples no better than chance: a random score's AP scatters by about 0.02 around the prevalence over 44 runs.
+CHANCE_MARGIN = 0.02
 
 
 def index_names(mode: str) -> tuple[str, ...]:
@@ -140,14 +150,18 @@ def labelled(t: np.ndarray, score: np.ndarray, truth: Truth):
 def _ranked(run, reasons: dict, mode: str) -> dict:
     why = None
     try:
-        roc, pr = point_aucs(run.faulty, run.score)
+        roc, ap, pr = point_aucs(run.faulty, run.score)
+        chance = chance_levels(run.faulty)
     except ScoreError:  # scikit-learn missing: the other scores stand, and the summary says what to install
-        roc, pr, why = math.nan, math.nan, "no_scikit_learn"
-    out = {"roc_auc": roc, "pr_auc": pr, "range_pr_auc": range_pr_auc(run.faulty, run.score)}
+        roc, ap, pr, why = math.nan, math.nan, math.nan, "no_scikit_learn"
+        chance = {name: math.nan for name in AUC_NAMES}
+    out = {"roc_auc": roc, "average_precision": ap, "pr_auc": pr,
+           "range_pr_auc": range_pr_auc(run.faulty, run.score),
+           **{f"{name}_chance": chance[name] for name in AUC_NAMES}, "score_constant": is_constant(run.score)}
     if not run.faulty.any() or run.faulty.all():
         why = "no_fault" if not run.faulty.any() else "no_fault_free_samples"
     if why and mode == "clean":
-        names = ("roc_auc", "pr_auc") if why == "no_scikit_learn" else ("roc_auc", "pr_auc", "range_pr_auc")
+        names = AUC_NAMES[:3] if why == "no_scikit_learn" else AUC_NAMES
         reasons.update({name: why for name in names})
     return out
 
@@ -167,16 +181,24 @@ def threshold_free_suite(records: list[dict], scored: list[tuple[dict, object]])
     runs = [run for _, run in scored]
     faulty = [(rec, run) for rec, run in scored if run.episodes]
     summary: dict = {"runs": len(scored), "faulty_runs": len(faulty)}
+    pooled_y = np.concatenate([r.faulty for r in runs])
     try:
-        pooled = point_aucs(np.concatenate([r.faulty for r in runs]), np.concatenate([r.score for r in runs]))
+        pooled = point_aucs(pooled_y, np.concatenate([r.score for r in runs]))
     except ScoreError as exc:
         summary["error"] = str(exc)
-        pooled = (math.nan, math.nan)
-    summary["roc_auc_pooled"], summary["pr_auc_pooled"] = pooled
-    for name in ("roc_auc", "pr_auc", "range_pr_auc"):
+        pooled = (math.nan, math.nan, math.nan)
+    summary["roc_auc_pooled"], summary["average_precision_pooled"], summary["pr_auc_pooled"] = pooled
+    both = pooled_y.any() and not pooled_y.all()
+    summary["roc_auc_pooled_chance"] = 0.5 if both else math.nan
+    summary["average_precision_pooled_chance"] = float(pooled_y.mean()) if both else math.nan
+    for name in AUC_NAMES:
         values = [rec[name] for rec, _ in faulty if _finite(rec.get(name))]
         summary[f"{name}_mean"] = float(np.mean(values)) if values else math.nan
         summary[f"{name}_runs"] = len(values)
+        chances = [rec[f"{name}_chance"] for rec, _ in faulty if _finite(rec.get(f"{name}_chance"))]
+        summary[f"{name}_chance"] = float(np.mean(chances)) if chances else math.nan
+    summary["constant_score_runs"] = [rec["run_id"] for rec, _ in scored if rec.get("score_constant")]
+    summary["warnings"] = score_warnings(summary)
     rates = []
     for rate in FALSE_ALARM_RATES_PER_H:
         found = false_alarm_threshold(runs, rate)
@@ -190,6 +212,21 @@ def threshold_free_suite(records: list[dict], scored: list[tuple[dict, object]])
     summary["fault_free_h"] = rates[0]["fault_free_h"] if rates else 0.0
     summary["at_false_alarm_rate"] = rates
     return summary
+
+
+def score_warnings(tf: dict) -> list[str]:
+    """Why the threshold-free scores of a suite say nothing of the detector, when they do not."""
+    out = []
+    constant = tf.get("constant_score_runs") or []
+    if constant:
+        out.append(f"the score is constant on {len(constant)} of {tf['runs']} run(s) ({', '.join(constant[:3])}"
+                   f"{', ...' if len(constant) > 3 else ''}): it ranks nothing; its AP is the prevalence (chance) and "
+                   f"TimeEval's PR-AUC and range PR-AUC are 0.0 there, as TimeEval returns them")
+    ap, chance = tf.get("average_precision_mean"), tf.get("average_precision_chance")
+    if _finite(ap) and _finite(chance) and ap <= chance + CHANCE_MARGIN:
+        out.append(f"the score ranks the samples no better than chance: mean AP {ap:.3f} against {chance:.3f} for a "
+                   f"score that knows nothing")
+    return out
 
 
 def _finite(x) -> bool:
@@ -207,4 +244,5 @@ def _events(t, dd, truth: Truth, t_on: float, t_hor: float) -> dict:
         "false_alarm_episodes": m["false_alarm_episodes"],
         "false_alarms_per_hour": m["false_alarms_per_hour"],
         "false_alarm_fraction": m["false_alarm_fraction"],
+        "fault_free_s": m["fault_free_s"],
     }

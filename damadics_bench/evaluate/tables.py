@@ -40,7 +40,8 @@ def table_columns(isolating: bool, scored: bool = False) -> list[str]:
     per hour of fault-free benchmark time; for an isolating detector, ``isolated`` shows the size of the diagnosis
     that isolated the fault (faults it names), a dash when the run is not isolated. With ``scored`` (results.md of a
     detector with a score), ROC-AUC and PR-AUC of the run's samples and the first alarm of the score at the suite's
-    threshold for 1 false alarm per hour (``delay@1FA/h``)."""
+    threshold for 1 false alarm per hour (``delay@1FA/h``); AP is the average precision, beside its chance level
+    (the share of faulty samples), and PR-AUC TimeEval's trapezoidal one."""
     cols = ["run", "fault", "mode", "status", "t_dt", "delay"]
     if isolating:
         cols += ["t_it", "r_ti"]
@@ -48,7 +49,7 @@ def table_columns(isolating: bool, scored: bool = False) -> list[str]:
     if isolating:
         cols += ["isolated", "declared"]
     if scored:
-        cols += ["ROC-AUC", "PR-AUC", f"delay@{FALSE_ALARM_RATES_PER_H[0]:g}FA/h"]
+        cols += ["ROC-AUC", "AP", "AP chance", "PR-AUC (TimeEval)", f"delay@{FALSE_ALARM_RATES_PER_H[0]:g}FA/h"]
     return cols + ["note"]
 
 
@@ -68,7 +69,8 @@ def table_rows(results, *, note_width: int = 60, scored: bool = False) -> list[l
             row += [f"{r.get('diagnosis')} ({r.get('diagnosis_size')})" if r.get("isolated") else NONE,
                     r.get("declared") or NONE]
         if scored:
-            row += [fmt_rate(r.get("roc_auc")), fmt_rate(r.get("pr_auc")),
+            row += [fmt_rate(r.get("roc_auc")), fmt_rate(r.get("average_precision")),
+                    fmt_rate(r.get("average_precision_chance")), fmt_rate(r.get("pr_auc")),
                     fmt_time(r.get(delay_field(FALSE_ALARM_RATES_PER_H[0])))]
         row.append(_note(r)[:note_width])
         rows.append(row)
@@ -104,9 +106,19 @@ def summary_lines(results) -> list[str]:
         f"runs: {s['runs']} ({st['ok']} ok, {st['error']} error, {st['timeout']} timeout"
         + (f", {st['non_causal']} non_causal" if st.get("non_causal") else "")
         + f"); scored: {s['scored_runs']}, fault-free: {s['fault_free_runs']}",
-        f"detected: {s['detected']}/{s['total']} faulty scenarios"
+        detection_line(s)
         + (f", isolated: {s['isolated']}/{s['total']}{_size(s)}" if s.get("isolated") is not None else ""),
     ]
+    if s.get("detected_at_bounded_far") is not None:
+        far = s.get("bounded_far") or {}
+        lines.append(f"detected at a bounded false-alarm rate (<= {far.get('false_alarms_per_h', 1):g} false alarm per "
+                     f"fault-free hour and r_td >= {far.get('r_td_floor', 0):g}): "
+                     f"{s['detected_at_bounded_far']}/{s['total']}")
+    twins = s.get("twins")
+    if twins:
+        lines.append(f"scored against fault-free twins: {twins['pairs']} pair(s); a detection while the twin alarms "
+                     f"too is a false alarm" + (f"; twins without their scenario: {', '.join(twins['unpaired_twins'])}"
+                                               if twins.get("unpaired_twins") else ""))
     medians = {k: v for k, v in (s.get("median_t_dt_by_mode") or {}).items() if k not in (None, "None")}
     if medians:
         lines.append("median t_dt by mode: " + ", ".join(
@@ -114,7 +126,23 @@ def summary_lines(results) -> list[str]:
     if s.get("mean_false_alarm_fraction") is not None:
         lines.append(f"mean false-alarm fraction of the fault-free runs: {s['mean_false_alarm_fraction']:.4f}")
     lines += causality_lines(s.get("causality"))
-    return lines + threshold_free_lines(s.get("threshold_free"))
+    lines += threshold_free_lines(s.get("threshold_free"))
+    warnings = list(s.get("warnings") or []) + list((s.get("threshold_free") or {}).get("warnings") or [])
+    return lines + [f"warning: {w}" for w in warnings]
+
+
+def detection_line(s: dict) -> str:
+    """``detected: 44/44 faulty scenarios (...)``, with the false alarms and r_td beside it, and the detections of
+    scenarios the suite's detectability calls undetectable counted apart."""
+    text = f"detected: {s['detected']}/{s['total']} faulty scenarios"
+    if "false_alarms_per_hour" in s:
+        text += (f" (false alarms {_general(s.get('false_alarms_per_hour'))} per fault-free hour, median r_td "
+                 f"{fmt_rate(s.get('r_td_median'))})")
+    undetectable = s.get("detected_undetectable")
+    if undetectable:
+        text += (f", of which {len(undetectable)} undetectable: the method reacts to something other than the "
+                 f"fault ({', '.join(undetectable)})")
+    return text
 
 
 def _general(x) -> str:
@@ -125,11 +153,15 @@ def threshold_free_lines(tf: dict | None) -> list[str]:
     """The threshold-free scores of a suite in a few lines (none for a detector without a score)."""
     if not tf:
         return []
+    def with_chance(name: str) -> str:
+        return f"{fmt_rate(tf.get(name + '_mean'))} (chance {fmt_rate(tf.get(name + '_chance'))})"
+
     lines = [
-        f"score, threshold-free over the {tf['faulty_runs']} runs with a fault: ROC-AUC {fmt_rate(tf['roc_auc_mean'])}, "
-        f"PR-AUC {fmt_rate(tf['pr_auc_mean'])}, range PR-AUC {fmt_rate(tf['range_pr_auc_mean'])} (means over the "
-        f"runs); all {tf['runs']} runs pooled: ROC-AUC {fmt_rate(tf['roc_auc_pooled'])}, PR-AUC "
-        f"{fmt_rate(tf['pr_auc_pooled'])}",
+        f"score, threshold-free over the {tf['faulty_runs']} runs with a fault (means over the runs): ROC-AUC "
+        f"{with_chance('roc_auc')}, AP {with_chance('average_precision')}; TimeEval's PR-AUC "
+        f"{with_chance('pr_auc')}, range PR-AUC {with_chance('range_pr_auc')}; all {tf['runs']} runs pooled: "
+        f"ROC-AUC {fmt_rate(tf['roc_auc_pooled'])}, AP {fmt_rate(tf.get('average_precision_pooled'))} (chance "
+        f"{fmt_rate(tf.get('average_precision_pooled_chance'))}), TimeEval's PR-AUC {fmt_rate(tf['pr_auc_pooled'])}",
     ]
     for at in tf.get("at_false_alarm_rate") or []:
         median = fmt_time(at["median_delay_s"])

@@ -6,13 +6,23 @@ not stop), and *fault-free* otherwise. Samples before t_on (the start-up) and fr
 incipient fault is faulty from its nominal start, when its strength is still small, as the benchmark's
 indexes count it.
 
-* :func:`point_aucs` -- ROC-AUC and PR-AUC over samples, with ``sklearn.metrics`` (PR-AUC as TimeEval computes
-  it: the trapezoidal area under the precision-recall curve);
+* :func:`point_aucs` -- ROC-AUC, average precision and TimeEval's PR-AUC over samples, with ``sklearn.metrics``;
 * :func:`range_pr_auc` -- the range-aware PR-AUC of TimeEval (``RANGE_PR_AUC``), on the range-based precision and
   recall of Tatbul et al. (2018);
+* :func:`chance_levels` -- what a score that knows nothing gets on the same labels;
 * :func:`false_alarm_threshold` and :func:`first_alarm_delay` -- the lowest threshold at which the fault-free
   samples of a suite give at most a stated number of false alarms per hour, and the first alarm after each fault's
   onset at that threshold.
+
+Which PR summary to read. Average precision (AP, ``sklearn.metrics.average_precision_score``) is the step-wise area
+under the precision-recall curve: an uninformative score gets the share of faulty samples (the prevalence), its
+chance level. TimeEval's PR-AUC is the trapezoidal area of the same curve, and its curve joins the point of the
+lowest threshold (recall 1, precision = prevalence) straight to (recall 0, precision 1). A constant score has only
+those two points, so the trapezoid gives (1 + prevalence) / 2: 0.65 on a trace with prevalence 0.3, where AP gives
+0.3. TimeEval guards the exact constant (0.0 and a warning, "Cannot compute metric for a constant value in
+y_score"), which :func:`point_aucs` and :func:`range_pr_auc` reproduce, but a score constant except for one sample
+already gets the trapezoid's reward in part. The PR-AUC and range PR-AUC are kept, as TimeEval computes them, for
+comparison with published numbers; AP is the summary, beside its chance level.
 
 scikit-learn is needed by :func:`point_aucs` only; it is imported when called.
 """
@@ -69,17 +79,30 @@ def _metrics():
     return metrics
 
 
-def point_aucs(faulty, score) -> tuple[float, float]:
-    """(ROC-AUC, PR-AUC) of ``score`` against the boolean labels ``faulty``, sample by sample; NaN for both when
-    the samples hold only one class. PR-AUC is the trapezoidal area under ``precision_recall_curve``, as TimeEval
-    reports it (``average_precision_score``, the step-wise area, is slightly lower)."""
+def is_constant(score) -> bool:
+    """Whether ``score`` takes one value only (TimeEval then refuses to compute a metric)."""
+    s = np.asarray(score, dtype=float)
+    return s.size > 0 and bool(np.all(s == s.flat[0]))
+
+
+def point_aucs(faulty, score) -> tuple[float, float, float]:
+    """(ROC-AUC, average precision, PR-AUC) of ``score`` against the boolean labels ``faulty``, sample by sample;
+    NaN for all three when the samples hold only one class.
+
+    ROC-AUC is scikit-learn's (0.5 for a constant score, its chance level). Average precision is
+    ``average_precision_score`` (the prevalence for a constant score). PR-AUC is TimeEval's ``PR_AUC``: the
+    trapezoidal area under ``precision_recall_curve``, and 0.0 for a constant score, as TimeEval returns it (see the
+    module docstring)."""
     y = np.asarray(faulty, dtype=bool)
     s = np.asarray(score, dtype=float)
     if y.all() or not y.any():
-        return math.nan, math.nan
+        return math.nan, math.nan, math.nan
     metrics = _metrics()
+    roc, ap = float(metrics.roc_auc_score(y, s)), float(metrics.average_precision_score(y, s))
+    if is_constant(s):
+        return roc, ap, 0.0
     precision, recall, _ = metrics.precision_recall_curve(y, s)
-    return float(metrics.roc_auc_score(y, s)), float(metrics.auc(recall, precision))
+    return roc, ap, float(metrics.auc(recall, precision))
 
 
 def ranges(mask: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -127,12 +150,15 @@ def range_pr_auc(faulty, score, *, max_thresholds: int = RANGE_THRESHOLDS,
     about ``max_thresholds`` evenly spaced in rank, always keeping the highest; a sample is predicted when its score
     is >= the threshold. The curve starts at (recall 1, precision = the share of faulty samples), runs through the
     thresholds' points in order of falling recall (ties: rising precision) and ends at (recall 0, precision 1); its
-    area is the trapezoidal rule's. NaN when the samples hold only one class.
+    area is the trapezoidal rule's. NaN when the samples hold only one class; 0.0 for a constant score, as TimeEval
+    returns it.
     """
     y = np.asarray(faulty, dtype=bool)
     s = np.asarray(score, dtype=float)
     if y.all() or not y.any():
         return math.nan
+    if is_constant(s):
+        return 0.0
     thresholds = np.unique(s)[1:]
     if thresholds.size > max_thresholds:
         every = thresholds.size // (max_thresholds - 1)
@@ -144,6 +170,32 @@ def range_pr_auc(faulty, score, *, max_thresholds: int = RANGE_THRESHOLDS,
     x = np.concatenate([[1.0], recall[order], [0.0]])
     p = np.concatenate([[y.mean()], precision[order], [1.0]])
     return float(np.sum((x[:-1] - x[1:]) * (p[:-1] + p[1:]) / 2.0))
+
+
+#: Uniform random scores drawn per run for the chance level of the PR-AUC and the range PR-AUC, which have no closed
+#: form; their mean over three draws moves by about 0.05 between seeds on a 20-minute Step I run and by less than
+#: 0.01 on the day-long ones (measured on the Step I labels).
+CHANCE_DRAWS = 3
+#: Seed of those draws: the chance level of a run depends on its labels only.
+CHANCE_SEED = 20260
+
+
+def chance_levels(faulty) -> dict[str, float]:
+    """What a score that knows nothing gets on the labels ``faulty``: ROC-AUC 0.5; average precision the share of
+    faulty samples (the prevalence, exactly what a constant score gets); TimeEval's PR-AUC and range PR-AUC the mean
+    over :data:`CHANCE_DRAWS` i.i.d. uniform scores (seeded, so the same labels always give the same levels). NaN
+    for all when the samples hold one class."""
+    y = np.asarray(faulty, dtype=bool)
+    if y.all() or not y.any():
+        return {"roc_auc": math.nan, "average_precision": math.nan, "pr_auc": math.nan, "range_pr_auc": math.nan}
+    rng = np.random.default_rng(CHANCE_SEED)
+    pr, rng_pr = [], []
+    for _ in range(CHANCE_DRAWS):
+        s = rng.random(y.size)
+        pr.append(point_aucs(y, s)[2])
+        rng_pr.append(range_pr_auc(y, s))
+    return {"roc_auc": 0.5, "average_precision": float(y.mean()), "pr_auc": float(np.mean(pr)),
+            "range_pr_auc": float(np.mean(rng_pr))}
 
 
 def _onsets(run: Labelled) -> tuple[np.ndarray, np.ndarray]:

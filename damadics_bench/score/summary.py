@@ -8,7 +8,10 @@ Every function takes a list of per-run records (plain dicts). The keys read are:
 * ``declared`` -- the run's declared diagnosis (see :func:`~damadics_bench.score.declared_diagnosis`), optional;
 * ``diagnosis`` and ``diagnosis_size`` -- the elementary diagnosis holding the true fault and the number of faults
   it names (:func:`~damadics_bench.score.primary_diagnosis`), optional (absent: not isolated);
-* index values such as ``t_dt``, ``t_it`` and ``r_ti``, from either scoring mode.
+* index values such as ``t_dt``, ``t_it``, ``r_ti`` and ``r_td``, from either scoring mode;
+* ``false_alarm_episodes`` and ``fault_free_s`` (the event metrics), optional;
+* ``twin_false_alarm_episodes``, ``twin_fault_free_s`` and ``twin_alarm_at_detection``, for a run scored against its
+  fault-free twin (:func:`paired_view`), optional.
 
 An index counts as determined when it is a finite number >= 0, so PICALC's -1, clean mode's NaN and a missing
 key (a run whose detector failed) all mean "not detected" / "not isolated".
@@ -27,6 +30,12 @@ from ..errors import ScoreError
 from ..faults import FAULTS, GROUPS
 from ..faults.catalogue import FAULT_FREE_DIAGNOSIS, STEP1_MODES
 
+#: Detection at a bounded false-alarm rate: a run counts only when its alarm raises at most this many false alarms per
+#: hour of fault-free benchmark time (its own and, with a twin, the twin's) ...
+BOUNDED_FAR_PER_H = 1.0
+#: ... and holds the alarm for at least this share of the fault's time in the zone (r_td). A blip of a few samples
+#: stays below it on every Step I run: 5 % is 30 s of the shortest fault zone (600 s) and 71 min of the day-long ones.
+R_TD_FLOOR = 0.05
 #: A run is isolated only when the true isolation rate r_ti (the share of the fault's zone time in which the
 #: diagnosis holding the true fault is indicated) exceeds this.
 ISOLATION_RATE = 0.5
@@ -53,6 +62,38 @@ def is_isolated(rec: Mapping, *, fault_free: str = FAULT_FREE_DIAGNOSIS) -> bool
             and is_determined(rec.get("r_ti")) and float(rec["r_ti"]) > ISOLATION_RATE)
 
 
+def _number(rec: Mapping, key: str) -> float:
+    value = rec.get(key)
+    try:
+        x = float(value)
+    except (TypeError, ValueError):
+        return 0.0
+    return x if math.isfinite(x) else 0.0
+
+
+def false_alarms(rec: Mapping) -> tuple[float, float]:
+    """(false-alarm episodes, fault-free hours) of a run, its twin's added when it was scored against one."""
+    count = _number(rec, "false_alarm_episodes") + _number(rec, "twin_false_alarm_episodes")
+    hours = (_number(rec, "fault_free_s") + _number(rec, "twin_fault_free_s")) / 3600.0
+    return count, hours
+
+
+def is_detected(rec: Mapping) -> bool:
+    """A determined t_dt, and (against a fault-free twin) no alarm on the twin at the moment of the detection: an
+    alarm the twin raises at the same time is what the detector does without the fault, a false alarm."""
+    return is_determined(rec.get("t_dt")) and not rec.get("twin_alarm_at_detection")
+
+
+def detected_at_bounded_far(rec: Mapping, *, rate_per_h: float = BOUNDED_FAR_PER_H,
+                            r_td_floor: float = R_TD_FLOOR) -> bool:
+    """Whether a run is detected (:func:`is_detected`) with at most ``rate_per_h`` false alarms per fault-free hour
+    (:func:`false_alarms`; a run without fault-free time must raise none) and r_td >= ``r_td_floor``."""
+    if not is_detected(rec) or not is_determined(rec.get("r_td")) or float(rec["r_td"]) < r_td_floor:
+        return False
+    count, hours = false_alarms(rec)
+    return count == 0 or (hours > 0 and count / hours <= rate_per_h)
+
+
 def confusion_table(records: Iterable[Mapping]) -> pd.DataFrame:
     """Counts of runs per true fault (rows) and declared diagnosis (columns).
 
@@ -74,9 +115,9 @@ def confusion_table(records: Iterable[Mapping]) -> pd.DataFrame:
     return table
 
 
-def suite_summary(records: Iterable[Mapping]) -> dict:
+def suite_summary(records: Iterable[Mapping], *, verdicts: Mapping[str, str] | None = None) -> dict:
     """Scenarios detected and isolated out of all, the size of the isolating diagnoses, and the median t_dt per
-    mode and per fault group.
+    mode and per fault group; detection with its false alarms and r_td, and at a bounded false-alarm rate.
 
     Only runs with a fault are summarised (``fault_free_runs`` counts the others). A scenario counts as detected
     when every one of its runs has a determined t_dt, and as isolated when every one of its runs is
@@ -84,6 +125,13 @@ def suite_summary(records: Iterable[Mapping]) -> dict:
     are none). The median t_dt of a mode or group is
     taken over its scenarios, each represented by the median of its determined t_dt over seeds; scenarios never
     detected are left out (NaN when none is left).
+
+    A scenario counts in ``detected_at_bounded_far`` when every one of its runs is :func:`detected_at_bounded_far`;
+    ``false_alarms_per_hour`` is the false-alarm episodes of all the faulty runs over their fault-free hours (twins'
+    included), ``r_td_median`` the median r_td over the detected runs. ``verdicts`` maps scenario ids to the
+    detectability verdict of ``damadics detectability`` (``detectable``, ``marginal``, ``undetectable``):
+    ``detected_undetectable`` lists the detected scenarios it calls undetectable. Against fault-free twins a run is
+    detected only as :func:`is_detected` says (``paired_runs`` counts the runs that had a twin).
     """
     records = list(records)
     runs = [(i, r) for i, r in enumerate(records) if _true_fault(r, i) is not None]
@@ -103,11 +151,13 @@ def suite_summary(records: Iterable[Mapping]) -> dict:
                 f"scenario {sid!r} has runs with different faults {sorted(map(str, faults))} or modes "
                 f"{sorted(map(str, modes))}; runs of one scenario must agree"
             )
-        t_dt = [float(r["t_dt"]) for r in recs if is_determined(r.get("t_dt"))]
+        t_dt = [float(r["t_dt"]) for r in recs if is_detected(r)]
         per_scenario.append({
+            "scenario": sid,
             "fault": faults.pop(),
             "mode": modes.pop(),
             "detected": len(t_dt) == len(recs),
+            "bounded": all(detected_at_bounded_far(r) for r in recs),
             "isolated": all(is_isolated(r) for r in recs),
             "t_dt": float(np.median(t_dt)) if t_dt else math.nan,
         })
@@ -124,12 +174,22 @@ def suite_summary(records: Iterable[Mapping]) -> dict:
     for s in per_scenario:
         s["group"] = _FAULT_BY_ID[s["fault"]].group
     sizes = [float(r["diagnosis_size"]) for _, r in runs if is_isolated(r)]
+    fa = [false_alarms(r) for _, r in runs]
+    fa_hours = sum(h for _, h in fa)
+    r_td = [float(r["r_td"]) for _, r in runs if is_detected(r) and is_determined(r.get("r_td"))]
+    verdicts = verdicts or {}
     return {
         "runs": len(runs),
         "fault_free_runs": len(records) - len(runs),
         "scenarios": len(per_scenario),
         "detected": sum(s["detected"] for s in per_scenario),
         "isolated": sum(s["isolated"] for s in per_scenario),
+        "detected_at_bounded_far": sum(s["bounded"] for s in per_scenario),
+        "detected_undetectable": [s["scenario"] for s in per_scenario
+                                  if s["detected"] and verdicts.get(s["scenario"]) == "undetectable"],
+        "false_alarms_per_hour": sum(c for c, _ in fa) / fa_hours if fa_hours > 0 else math.nan,
+        "r_td_median": float(np.median(r_td)) if r_td else math.nan,
+        "paired_runs": sum(1 for _, r in runs if r.get("twin_alarm_at_detection") is not None),
         "isolation_size_mean": float(np.mean(sizes)) if sizes else math.nan,
         "isolation_size_median": float(np.median(sizes)) if sizes else math.nan,
         "median_t_dt_by_mode": median_by("mode", STEP1_MODES),
