@@ -26,6 +26,10 @@ def generate(
     seeds: Optional[str] = typer.Option(
         None, "--seeds", help="Noise seeds, comma-separated (e.g. 1,2,3): every scenario is run once per seed, as "
                               "<id>-s<seed>, and scored as one scenario."),
+    twins: bool = typer.Option(
+        False, "--twins", help="Add each faulty scenario's fault-free twin (same inputs, noise and seed, no fault, id "
+                               "<id>-twin); evaluate then counts an alarm on the twin at the moment of a "
+                               "detection as a false alarm."),
 ):
     """Render every scenario of the suites to Parquet run files and an index; reruns resume.
 
@@ -40,6 +44,8 @@ def generate(
     seed_list = _seeds(seeds) if seeds is not None else None
     if seed_list and hidden:
         raise typer.BadParameter("--hidden draws its own seeds; --seeds is for suites", param_hint="--seeds")
+    if twins and hidden:
+        raise typer.BadParameter("--hidden draws its own fault-free runs; --twins is for suites", param_hint="--twins")
     extra = {}
     if hidden:
         from ..dataset.hidden import guessable, open_hidden
@@ -58,6 +64,10 @@ def generate(
         raise typer.BadParameter("give at least one suite, folder or scenario file (or --hidden)")
     else:
         scenarios = load_suites(suites)
+        if twins:
+            from ..scenario.suites import with_twins
+
+            scenarios = with_twins(scenarios)
     replicas = len(seed_list) if seed_list else 1
     total_s = replicas * sum(sc.duration_s for sc in scenarios)
     start = time.perf_counter()

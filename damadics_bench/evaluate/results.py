@@ -274,6 +274,7 @@ def summarize(runs: list[dict], *, isolating: bool, detectability: dict | None =
         "detected_undetectable": suite["detected_undetectable"] if detectability else None,
         "detectability": {k: v for k, v in detectability.items() if k != "verdicts"} if detectability else None,
         "paired_runs": suite["paired_runs"],
+        "voided_by_twin": suite["voided_by_twin"],
     }
     summary["warnings"] = detection_warnings(summary, fa)
     if isolating and records:
@@ -300,6 +301,11 @@ def detection_warnings(summary: dict, fault_free_fractions: list[float]) -> list
                    f"detects {bounded}/{total}")
     if fault_free_fractions and float(np.mean(fault_free_fractions)) > 0.5:
         out.append(f"the alarm is up for {np.mean(fault_free_fractions):.0%} of the fault-free runs' time")
+    voided = summary.get("voided_by_twin") or []
+    if voided:
+        out.append(f"{len(voided)} scenario(s) detected alone are not detections: on the fault-free twin the alarm is "
+                   f"up at the same moment ({', '.join(voided[:6])}{', ...' if len(voided) > 6 else ''}); "
+                   f"--no-twins gives DABLib's Step I scoring, which counts them")
     if summary.get("paired_runs") == 0 and summary.get("detected_undetectable"):
         out.append("the detector finds faults the measurements do not show; score it against fault-free twins "
                    "(damadics generate step1 --twins) to see whether it alarms without the fault as well")

@@ -27,8 +27,8 @@ import numpy as np
 from ..dataset import read_metadata
 from ..detect.base import DETECTED
 from ..errors import DatasetError
+from ..scenario.suites import TWIN_SUFFIX
 
-TWIN_SUFFIX = "-twin"
 #: Scenario fields a twin may differ in from its scenario (besides having no faults).
 _OWN = ("id", "description", "faults")
 

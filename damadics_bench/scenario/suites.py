@@ -281,6 +281,28 @@ def step1_documents() -> list[dict]:
     return docs
 
 
+#: Suffix of a fault-free twin's id (:func:`with_twins`); the evaluation pairs ``<id>-twin`` with ``<id>``.
+TWIN_SUFFIX = "-twin"
+
+
+def twin(scenario: Scenario) -> Scenario:
+    """The fault-free twin of ``scenario``: the same inputs, noise seed, model, duration and benchmark zone, no fault,
+    the id ``<id>-twin``. Its transducer noise is the scenario's, sample for sample (the same seed)."""
+    return scenario.model_copy(update={"id": scenario.id + TWIN_SUFFIX, "faults": [],
+                                       "description": f"fault-free twin of {scenario.id}"})
+
+
+def with_twins(scenarios: list[Scenario]) -> list[Scenario]:
+    """Each scenario with a fault followed by its fault-free :func:`twin` (fault-free scenarios stay alone)."""
+    out = []
+    for sc in scenarios:
+        out.append(sc)
+        if sc.faults:
+            out.append(twin(sc))
+    check_unique(out)
+    return out
+
+
 def write_step1(folder: Path) -> list[Path]:
     """Write the Step I suite files (maintenance: ``python -m damadics_bench.scenario.suites step1 DIR``)."""
     folder.mkdir(parents=True, exist_ok=True)
