@@ -19,7 +19,7 @@ from pydantic import BaseModel, ConfigDict, Field, StrictInt, ValidationError
 
 from .._validation import format_errors
 from ..errors import DatasetError
-from ..scenario.hidden_suite import draw_hidden_suite
+from ..scenario.hidden_suite import HIDDEN_SUITE, draw_hidden_suite
 
 KEY_SCHEMA = "damadics-key/1"
 
@@ -27,7 +27,7 @@ KEY_SCHEMA = "damadics-key/1"
 def draw_hidden(secret_seed: int, duration_s: float = 3600.0) -> tuple[list, dict, bytes]:
     """(scenarios, key document, salt) of a hidden suite drawn from ``secret_seed``."""
     scenarios, truth, salt = draw_hidden_suite(secret_seed, duration_s)
-    return scenarios, {"schema": KEY_SCHEMA, "secret_seed": int(secret_seed), "runs": truth}, salt
+    return scenarios, {"schema": KEY_SCHEMA, "suite": HIDDEN_SUITE, "secret_seed": int(secret_seed), "runs": truth}, salt
 
 
 def public_digest(scenario, salt: bytes) -> str:

@@ -254,6 +254,8 @@ def summarize(runs: list[dict], *, isolating: bool, detectability: dict | None =
     statuses = Counter(r["status"] for r in runs)
     fa = [r["false_alarm_fraction"] for r in scored
           if r["fault"] is None and r["status"] == "ok" and _finite(r.get("false_alarm_fraction"))]
+    free = [r for r in scored if r["fault"] is None and r["status"] == "ok"]
+    alarmed = sum(1 for r in free if (r.get("false_alarm_episodes") or 0) > 0)
     summary = {
         "runs": len(runs),
         "statuses": {s: statuses.get(s, 0) for s in STATUSES},
@@ -273,6 +275,10 @@ def summarize(runs: list[dict], *, isolating: bool, detectability: dict | None =
         "r_td_median": suite["r_td_median"],
         "detected_undetectable": suite["detected_undetectable"] if detectability else None,
         "detectability": {k: v for k, v in detectability.items() if k != "verdicts"} if detectability else None,
+        "fault_free_alarmed": alarmed if free else None,
+        "chance_detected": alarmed / len(free) * suite["scenarios"] if free else None,
+        "detected_above_chance": (suite["detected_at_bounded_far"] - alarmed / len(free) * suite["scenarios"]
+                                  if free else None),
         "paired_runs": suite["paired_runs"],
         "voided_by_twin": suite["voided_by_twin"],
     }

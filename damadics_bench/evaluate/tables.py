@@ -113,7 +113,7 @@ def summary_lines(results) -> list[str]:
         far = s.get("bounded_far") or {}
         lines.append(f"detected at a bounded false-alarm rate (<= {far.get('false_alarms_per_h', 1):g} false alarm per "
                      f"fault-free hour and r_td >= {far.get('r_td_floor', 0):g}): "
-                     f"{s['detected_at_bounded_far']}/{s['total']}")
+                     f"{s['detected_at_bounded_far']}/{s['total']}" + _chance(s))
     twins = s.get("twins")
     if twins:
         lines.append(f"scored against fault-free twins: {twins['pairs']} pair(s); a detection while the twin alarms "
@@ -129,6 +129,15 @@ def summary_lines(results) -> list[str]:
     lines += threshold_free_lines(s.get("threshold_free"))
     warnings = list(s.get("warnings") or []) + list((s.get("threshold_free") or {}).get("warnings") or [])
     return lines + [f"warning: {w}" for w in warnings]
+
+
+def _chance(s: dict) -> str:
+    """What a detector blind to the signals would detect, from its alarms on the fault-free runs."""
+    if s.get("chance_detected") is None:
+        return ""
+    free = s.get("fault_free_runs") or 0
+    return (f" (chance: {s['chance_detected']:.1f}, for a detector that alarms without a fault as often as it does: "
+            f"on {s['fault_free_alarmed']} of the {free} fault-free runs)")
 
 
 def detection_line(s: dict) -> str:

@@ -1,8 +1,21 @@
 """The hidden-fault suite of benchmark Step II, drawn from a secret seed.
 
-One run per fault group (valve, servomotor, positioner, external), each with one fault of that group at a random
-start, strength and development time, and sometimes an end inside the run; run names are random tokens. What is
-published and what is kept in the key file is :mod:`damadics_bench.dataset.hidden`.
+Version 2 (``hidden-v2``). The secret seed draws
+
+* one run per fault group (valve, servomotor, positioner, external), each with one fault of that group, its
+  strength, an abrupt or incipient development, sometimes an end inside the run;
+* between :data:`FAULT_FREE_RUNS` fault-free runs, alike in every other way: same length, zone and inputs, a noise
+  seed of their own;
+* the order of all the runs, and their names (random tokens).
+
+The onset of each fault is uniform over the run, from :data:`MIN_LEAD_S` after t_on to :data:`MIN_FAULT_S` before
+the end, so the fault-free lead-in is drawn too. A detector that raises its alarm at a fixed time, without reading
+a signal, then detects a faulty run only when the onset fell before that time, and alarms on every fault-free run:
+it detects at most the share of runs it alarms on without a fault, its share at chance
+(``benchmarks/hidden_clock.py`` measures it over many secret seeds). Version 1 drew no fault-free run and no onset
+in the first 300 s of the zone, which let a clock at 1200 s detect every fault of some draws.
+
+What is published and what is kept in the key file is :mod:`damadics_bench.dataset.hidden`.
 """
 
 from __future__ import annotations
@@ -16,39 +29,63 @@ from ..faults.catalogue import FAULTS, GROUPS, STEP1_T_ON_S
 from .schema import scenario_from_dict
 from .suites import DGEN_INPUTS
 
+#: The version of the draw: a change that moves the suite's numbers bumps it (and the key files say which it was).
+HIDDEN_SUITE_VERSION = 2
+HIDDEN_SUITE = f"hidden-v{HIDDEN_SUITE_VERSION}"
 #: Run names are random letters; no 'f', so a name can never read like a fault id.
 _TOKEN_LETTERS = list("abcdeghjkmnpqrstuvwxyz")
+#: Fewest and most fault-free runs in a suite (both included).
+FAULT_FREE_RUNS = (2, 4)
+#: Shortest fault-free lead-in between t_on and an onset [s], and shortest fault time before the end of the run [s].
+MIN_LEAD_S = 60.0
+MIN_FAULT_S = 300.0
+#: The shortest hidden run [s]: the set-up zone, the shortest lead-in and fault, and room for the onset to move.
+MIN_DURATION_S = 1500.0
+
+
+def _token(rng) -> str:
+    return "H-" + "".join(rng.choice(_TOKEN_LETTERS, 8))
+
+
+def _event(rng, group: str, t_on: float, duration_s: float) -> dict:
+    """One fault of ``group``: its strength, onset (uniform over the run), development time and end."""
+    candidates = [f for f in FAULTS if f.group == group and f.observable]
+    fault = candidates[int(rng.integers(len(candidates)))]
+    top = fault.limits[1] if fault.direction > 0 else -fault.limits[0]
+    strength = round(float(rng.uniform(0.25, top)), 3)
+    start = round(float(rng.uniform(t_on + MIN_LEAD_S, duration_s - MIN_FAULT_S)), 1)
+    room = duration_s - start - 60.0  # an incipient fault reaches its strength a minute before the end at the latest
+    longest = min(1800.0, 0.25 * duration_s, room)
+    development = 0.0 if rng.random() < 0.5 or longest <= 60.0 else round(float(rng.uniform(60.0, longest)), 1)
+    stop = None
+    if rng.random() < 0.3 and start + development + 300.0 < duration_s - 60.0:
+        stop = round(float(min(duration_s - 60.0, start + development + rng.uniform(300.0, 900.0))), 1)
+    return {"fault": fault.id, "start_s": start, "strength": strength, "development_s": development,
+            "direction": fault.direction, "stop_s": stop}
 
 
 def draw_hidden_suite(secret_seed: int, duration_s: float = 3600.0) -> tuple[list, dict, bytes]:
     """(scenarios, the truth of each run by run id, salt) of a hidden suite drawn from ``secret_seed``."""
-    if duration_s < 1500.0:
-        raise DatasetError(f"hidden runs need at least 1500 s (set-up zone and room for a fault), got {duration_s:g}")
-    rng = np.random.default_rng(np.random.SeedSequence([int(secret_seed), 0x5EC2E7]))
+    if duration_s < MIN_DURATION_S:
+        raise DatasetError(f"hidden runs need at least {MIN_DURATION_S:g} s (set-up zone and room for a fault), got "
+                           f"{duration_s:g}")
+    rng = np.random.default_rng(np.random.SeedSequence([int(secret_seed), 0x5EC2E7, HIDDEN_SUITE_VERSION]))
     salt = rng.bytes(32)
+    fault_free = int(rng.integers(FAULT_FREE_RUNS[0], FAULT_FREE_RUNS[1] + 1))
+    kinds = [*GROUPS, *([None] * fault_free)]
     scenarios, key_runs = [], {}
     t_on = STEP1_T_ON_S
-    for group in rng.permutation(GROUPS):
-        candidates = [f for f in FAULTS if f.group == group and f.observable]
-        fault = candidates[int(rng.integers(len(candidates)))]
-        top = fault.limits[1] if fault.direction > 0 else -fault.limits[0]
-        strength = round(float(rng.uniform(0.25, top)), 3)
-        longest = min(1800.0, 0.25 * duration_s)
-        development = 0.0 if rng.random() < 0.5 else round(float(rng.uniform(60.0, longest)), 1)
-        start = round(float(rng.uniform(t_on + 300.0, duration_s - development - 300.0)), 1)
-        stop = None
-        if rng.random() < 0.3:
-            stop = round(float(min(duration_s - 60.0, start + development + rng.uniform(300.0, 900.0))), 1)
-        run_id = "H-" + "".join(rng.choice(_TOKEN_LETTERS, 8))
-        event = {"fault": fault.id, "start_s": start, "strength": strength, "development_s": development,
-                 "direction": fault.direction, "stop_s": stop}
-        bench = {"t_on_s": t_on, "t_hor_s": duration_s}
+    bench = {"t_on_s": t_on, "t_hor_s": duration_s}
+    for k in rng.permutation(len(kinds)):
+        run_id = _token(rng)
+        seed = int(rng.integers(2**31))
+        group = kinds[int(k)]
+        events = [] if group is None else [_event(rng, group, t_on, duration_s)]
         scenarios.append(scenario_from_dict({
-            "id": run_id, "duration_s": duration_s, "sample_time_s": 1.0,
-            "seed": int(rng.integers(2**31)), "noise": True, "inputs": DGEN_INPUTS, "faults": [event],
-            "benchmark": bench,
+            "id": run_id, "duration_s": duration_s, "sample_time_s": 1.0, "seed": seed, "noise": True,
+            "inputs": DGEN_INPUTS, "faults": events, "benchmark": bench,
         }, source=f"hidden suite [{run_id}]"))
-        key_runs[run_id] = {"faults": [event], "benchmark": bench}
+        key_runs[run_id] = {"faults": events, "benchmark": bench}
     return scenarios, dict(sorted(key_runs.items())), salt
 
 
