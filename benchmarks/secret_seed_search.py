@@ -17,23 +17,17 @@ import time
 import numpy as np
 
 from damadics_bench.dataset.hidden import draw_hidden
-from damadics_bench.faults.catalogue import FAULTS, GROUPS
-from damadics_bench.scenario.hidden_suite import _TOKEN_LETTERS
+from damadics_bench.faults.catalogue import GROUPS
+from damadics_bench.scenario.hidden_suite import FAULT_FREE_RUNS, HIDDEN_SUITE_VERSION, _TOKEN_LETTERS
 
 
 def first_run_id(seed: int, duration_s: float = 3600.0) -> str:
-    """The first run id the hidden suite of ``seed`` draws (the order of draws of ``draw_hidden_suite``)."""
-    rng = np.random.default_rng(np.random.SeedSequence([seed, 0x5EC2E7]))
+    """The first run id the hidden suite of ``seed`` draws (the order of draws of ``draw_hidden_suite``: the salt,
+    the number of fault-free runs, the order of the runs, then the first run's name)."""
+    rng = np.random.default_rng(np.random.SeedSequence([seed, 0x5EC2E7, HIDDEN_SUITE_VERSION]))
     rng.bytes(32)
-    group = rng.permutation(GROUPS)[0]
-    candidates = [f for f in FAULTS if f.group == group and f.observable]
-    fault = candidates[int(rng.integers(len(candidates)))]
-    top = fault.limits[1] if fault.direction > 0 else -fault.limits[0]
-    rng.uniform(0.25, top)
-    development = 0.0 if rng.random() < 0.5 else round(float(rng.uniform(60.0, min(1800.0, 0.25 * duration_s))), 1)
-    rng.uniform(300.0 + 300.0, duration_s - development - 300.0)
-    if rng.random() < 0.3:
-        rng.uniform(300.0, 900.0)
+    fault_free = int(rng.integers(FAULT_FREE_RUNS[0], FAULT_FREE_RUNS[1] + 1))
+    rng.permutation(len(GROUPS) + fault_free)
     return "H-" + "".join(rng.choice(_TOKEN_LETTERS, 8))
 
 

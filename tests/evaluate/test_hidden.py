@@ -42,9 +42,13 @@ def test_with_its_key_every_run_is_scored_against_the_key(hidden, datasets):
     for run in results.runs:
         truth = hidden["doc"]["runs"][run["run_id"]]
         assert run["status"] == "ok" and run["scored"]
-        assert run["fault"] == truth["faults"][0]["fault"]
+        assert run["fault"] == (truth["faults"][0]["fault"] if truth["faults"] else None)
         assert run["t_on_s"] == truth["benchmark"]["t_on_s"] and run["t_hor_s"] == truth["benchmark"]["t_hor_s"]
-    assert results.summary["total"] == 4  # one fault per group
+    s = results.summary
+    assert s["total"] == 4  # one fault per group
+    free = len(results.runs) - 4
+    assert s["fault_free_runs"] == free and 2 <= free <= 4  # drawn by the secret seed (hidden-v2)
+    assert s["chance_detected"] == pytest.approx(s["fault_free_alarmed"] / free * 4)
 
 
 def test_the_fault_strength_rebuilt_from_the_key_is_the_simulated_one(hidden):
@@ -57,7 +61,7 @@ def test_the_fault_strength_rebuilt_from_the_key_is_the_simulated_one(hidden):
 def test_without_the_key_runs_are_run_but_not_scored(hidden, datasets):
     results = evaluate(hidden, datasets, None)
     assert all(r["status"] == "ok" and not r["scored"] and r["t_dt"] is None for r in results.runs)
-    assert results.summary["total"] == 0 and len(results.decisions) == 4 * DURATION_S
+    assert results.summary["total"] == 0 and len(results.decisions) == len(hidden["scenarios"]) * DURATION_S
 
 
 def test_a_key_of_another_dataset_is_refused(hidden, tmp_path):
@@ -69,7 +73,7 @@ def test_a_key_of_another_dataset_is_refused(hidden, tmp_path):
 
 def test_an_edited_key_is_refused(hidden, tmp_path):
     doc = json.loads(hidden["key"].read_text())
-    first = next(iter(doc["runs"]))
+    first = next(r for r in doc["runs"] if doc["runs"][r]["faults"])
     doc["runs"][first]["faults"][0]["start_s"] += 1.0
     edited = tmp_path / "edited.key.json"
     edited.write_text(json.dumps(doc, indent=1, sort_keys=True) + "\n")

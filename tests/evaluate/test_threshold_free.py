@@ -57,8 +57,10 @@ def test_each_record_holds_the_scores_of_its_written_score_column(residual):
             assert record["roc_auc"] is None or math.isnan(record["roc_auc"])
             assert record["reasons"]["roc_auc"] == "no_fault"
             continue
-        roc, pr = point_aucs(y, s)
+        roc, ap, pr = point_aucs(y, s)
         assert record["roc_auc"] == pytest.approx(roc, abs=EXACT)
+        assert record["average_precision"] == pytest.approx(ap, abs=EXACT)
+        assert record["average_precision_chance"] == pytest.approx(y.mean(), abs=EXACT)
         assert record["pr_auc"] == pytest.approx(pr, abs=EXACT)
         assert record["range_pr_auc"] == pytest.approx(range_pr_auc(y, s), abs=EXACT)
 
@@ -70,7 +72,9 @@ def test_the_summary_pools_the_suite_and_sets_the_threshold_on_its_fault_free_sa
     samples = labelled_scores(out)
     y = np.concatenate([v[0] for v in samples.values()])
     s = np.concatenate([v[1] for v in samples.values()])
-    assert (tf["roc_auc_pooled"], tf["pr_auc_pooled"]) == pytest.approx(point_aucs(y, s), abs=EXACT)
+    assert (tf["roc_auc_pooled"], tf["average_precision_pooled"], tf["pr_auc_pooled"]) == pytest.approx(
+        point_aucs(y, s), abs=EXACT)
+    assert tf["average_precision_pooled_chance"] == pytest.approx(y.mean(), abs=EXACT)
     faulty = [r for r in results.runs if r["fault"]]
     assert tf["faulty_runs"] == len(faulty) == 5 and tf["runs"] == 6
     assert tf["roc_auc_mean"] == pytest.approx(np.mean([r["roc_auc"] for r in faulty]), abs=EXACT)
@@ -96,8 +100,9 @@ def test_the_files_carry_the_scores(residual):
     csv = pd.read_csv(out / "results.csv")
     assert set(SCORE_FIELDS) <= set(csv.columns)
     md = (out / "results.md").read_text()
-    assert "| ROC-AUC | PR-AUC | delay@1FA/h |" in md
-    assert re.search(r"score, threshold-free over the 5 runs with a fault: ROC-AUC \d\.\d{3}", md)
+    assert "| ROC-AUC | AP | AP chance | PR-AUC (TimeEval) | delay@1FA/h |" in md
+    assert re.search(r"score, threshold-free over the 5 runs with a fault \(means over the runs\): ROC-AUC "
+                     r"\d\.\d{3} \(chance 0\.500\), AP \d\.\d{3} \(chance \d\.\d{3}\)", md)
     assert "score at 0.1 false alarm(s) per hour of the 0.83 fault-free hours" in md
     again = read_results(out)
     assert again.summary["threshold_free"] == doc["summary"]["threshold_free"]

@@ -11,9 +11,11 @@ import pytest
 
 from damadics_bench.errors import ScoreError
 from damadics_bench.score import (
+    chance_levels,
     event_metrics,
     false_alarm_threshold,
     first_alarm_delay,
+    is_constant,
     label_run,
     point_aucs,
     range_pr_auc,
@@ -50,13 +52,44 @@ def test_a_score_that_is_not_finite_in_the_zone_is_refused():
 def test_point_aucs_of_a_perfect_a_reversed_and_a_one_class_ranking():
     optional_module("sklearn")
     y = np.array([0, 0, 0, 1, 1], dtype=bool)
-    assert point_aucs(y, np.arange(5.0)) == (1.0, 1.0)
-    roc, pr = point_aucs(y, -np.arange(5.0))
+    assert point_aucs(y, np.arange(5.0)) == (1.0, 1.0, 1.0)
+    roc, ap, pr = point_aucs(y, -np.arange(5.0))
     assert roc == 0.0
+    # average precision: the precision at each positive's rank (4th: 1/4, 5th: 2/5), weighted by recall steps
+    assert ap == pytest.approx(0.5 * 0.25 + 0.5 * 0.4, abs=EXACT)
     # reversed: the three negatives rank first, so precision is 0 at recall 0, 1/4 at recall 0.5 and 2/5 at 1;
     # the trapezoids between those points
     assert pr == pytest.approx(0.5 * (0.25 + 0.4) / 2 + 0.5 * (0.0 + 0.25) / 2, abs=EXACT)
     assert all(math.isnan(v) for v in point_aucs(np.zeros(5, bool), np.arange(5.0)))
+
+
+def test_a_constant_score_is_at_chance_in_ap_and_gets_timeevals_zero_in_its_pr_aucs():
+    optional_module("sklearn")
+    y = np.zeros(100, bool)
+    y[70:] = True  # prevalence 0.3
+    roc, ap, pr = point_aucs(y, np.zeros(100))
+    assert roc == 0.5 and ap == pytest.approx(0.3, abs=EXACT)
+    assert pr == 0.0 and range_pr_auc(y, np.zeros(100)) == 0.0  # TimeEval: "Cannot compute metric for a constant"
+    assert is_constant(np.zeros(100)) and not is_constant(np.arange(3.0))
+    # the trapezoid's reward of a constant, (1 + prevalence) / 2, is what the rule above takes away
+    nearly = np.zeros(100)
+    nearly[0] = 1.0  # constant but for one fault-free sample
+    assert point_aucs(y, nearly)[1] == pytest.approx(0.3, abs=0.01)  # AP stays at chance (one sample of 100)
+
+
+def test_chance_levels_are_what_random_scores_get():
+    optional_module("sklearn")
+    y = np.zeros(1200, bool)
+    y[400:] = True
+    chance = chance_levels(y)
+    assert chance["roc_auc"] == 0.5 and chance["average_precision"] == pytest.approx(2 / 3, abs=EXACT)
+    assert chance == chance_levels(y)  # seeded: the same labels give the same levels
+    rng = np.random.default_rng(11)
+    draws = [point_aucs(y, rng.random(y.size))[2] for _ in range(20)]
+    # TimeEval's PR-AUC of a random score is the prevalence up to a few 0.01 on 1200 samples (20 draws here)
+    assert chance["pr_auc"] == pytest.approx(np.mean(draws), abs=0.05)
+    assert 0.0 < chance["range_pr_auc"] <= 1.0
+    assert all(math.isnan(v) for v in chance_levels(np.zeros(10, bool)).values())
 
 
 def test_roc_auc_is_the_share_of_correctly_ordered_pairs():
