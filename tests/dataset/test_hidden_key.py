@@ -61,7 +61,8 @@ def test_a_rerun_resumes_with_the_existing_key(made):
     res = runner.invoke(app, hidden_args(made["out"]))  # no --secret-seed: the key's own
     assert res.exit_code == 0, res.output
     assert f"resuming with the existing key file {made['key']}" in flat(res.output)
-    assert "4 runs (4 already there)" in flat(res.output)
+    runs = len(json.loads(made["key_bytes"])["runs"])  # four faulty runs and the fault-free ones the secret drew
+    assert f"{runs} runs ({runs} already there)" in flat(res.output)
     assert unchanged(made)
 
 
@@ -74,7 +75,8 @@ def test_a_rerun_that_would_change_the_key_is_refused(made, extra, message):
     res = runner.invoke(app, hidden_args(made["out"]) + [str(e) for e in extra])
     assert res.exit_code == 1 and "Traceback" not in res.output
     assert f"key file {made['key']} {message}" in flat(res.output)
-    assert unchanged(made) and sorted(p.name for p in made["out"].glob("*.parquet")).__len__() == 4
+    runs = len(json.loads(made["key_bytes"])["runs"])
+    assert unchanged(made) and len(list(made["out"].glob("*.parquet"))) == runs
 
 
 def test_a_hidden_dataset_without_its_key_is_not_given_a_new_one(made, tmp_path):
@@ -158,7 +160,7 @@ def with_key(made, tmp_path, data: bytes) -> tuple[Path, Path]:
 
 def _runs_edit(edit):
     def apply(doc):
-        first = next(iter(doc["runs"]))
+        first = next(r for r in doc["runs"] if doc["runs"][r]["faults"])  # a run with a fault
         edit(doc["runs"][first])
         return doc
     return apply

@@ -102,7 +102,9 @@ def test_hidden_suite_reveals_nothing_and_key_verifies(tmp_path):
     index = read_index(out)
     assert index["hidden"] is True and index["key_sha256"] in res.output.replace("\n", "")
     key_doc = verify_key(key, index["key_sha256"])
-    assert len(key_doc["runs"]) == 4
+    faulty = [r for r in key_doc["runs"].values() if r["faults"]]
+    assert len(faulty) == 4 and 2 <= len(key_doc["runs"]) - 4 <= 4  # and 2-4 fault-free runs (hidden-v2)
+    assert key_doc["suite"] == "hidden-v2"
     faults = {e["fault"] for r in key_doc["runs"].values() for e in r["faults"]}
     from damadics_bench.faults import get_fault
 
@@ -129,5 +131,5 @@ def test_hidden_rerun_resumes_with_the_same_secret(tmp_path):
     files = {p.name: p.read_bytes() for p in (tmp_path / "h").glob("*.parquet")}
     second = runner.invoke(app, args)
     assert first.exit_code == second.exit_code == 0
-    assert "4 already there" in second.output.replace("\n", " ")
+    assert f"{len(files)} already there" in second.output.replace("\n", " ") and len(files) >= 6
     assert files == {p.name: p.read_bytes() for p in (tmp_path / "h").glob("*.parquet")}

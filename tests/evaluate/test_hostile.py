@@ -211,7 +211,7 @@ def test_the_key_is_read_only_after_every_detection(hidden, datasets, monkeypatc
     source, det = find_detector(str(BASELINES / "residual_threshold.py"))
     results = evaluate_detector(source, det, load_dataset(data), load_training(datasets["train"]), jobs=2, key=key,
                                 on_run=lambda i, r: events.append("run"))
-    assert events == ["run"] * 4 + ["key"]
+    assert events == ["run"] * len(results.runs) + ["key"]
     assert all(r["scored"] for r in results.runs)
 
 
