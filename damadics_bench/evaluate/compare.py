@@ -13,9 +13,10 @@ A t_dt of a scenario is the median over its runs, and the table says how many ru
 faults and the other only detects them, isolation is not compared scenario by scenario: one summary change says so,
 a regression when the baseline isolated any scenario.
 
-In the summary, fewer scenarios detected or isolated, a per-mode median t_dt worse by more than ``t_dt_s``, and
-(for detectors that return a score) a mean ROC-AUC, PR-AUC or range PR-AUC lower by more than :data:`AUC_TOLERANCE`,
-are regressions too. Changes the other way are listed as improvements. Default tolerances: 5 s is five samples of the
+In the summary, fewer scenarios detected, detected at the bounded false-alarm rate or isolated, more detections of
+scenarios the suite's detectability calls undetectable (the method reacts to something other than the fault), a
+per-mode median t_dt worse by more than ``t_dt_s``, and (for detectors that return a score) a mean ROC-AUC, average
+precision, PR-AUC or range PR-AUC lower by more than :data:`AUC_TOLERANCE`, are regressions too. Changes the other way are listed as improvements. Default tolerances: 5 s is five samples of the
 benchmark's 1 s sampling (first alarms move by a few samples with the noise of a changed seed or platform); 0.01 is
 one percentage point of the fault-free benchmark time.
 """
@@ -37,7 +38,8 @@ SUMMARY = "(summary)"  # the scenario column of a change in the summary
 #: 44 runs between noise seeds that leave every decision alike, and one unit of the tables' second decimal.
 AUC_TOLERANCE = 0.01
 #: The threshold-free means compared, and their names in the table.
-AUC_KEYS = {"roc_auc_mean": "mean ROC-AUC", "pr_auc_mean": "mean PR-AUC", "range_pr_auc_mean": "mean range PR-AUC"}
+AUC_KEYS = {"roc_auc_mean": "mean ROC-AUC", "average_precision_mean": "mean AP",
+            "pr_auc_mean": "mean PR-AUC (TimeEval)", "range_pr_auc_mean": "mean range PR-AUC (TimeEval)"}
 
 
 @dataclass(frozen=True)
@@ -208,11 +210,17 @@ def _scenario_changes(sid: str, a: dict, b: dict, tol: Tolerances, *, isolation:
 def _summary_changes(old_results, new_results, tol: Tolerances, *, isolation: bool = True) -> list[Change]:
     old, new = old_results.summary, new_results.summary
     changes = []
-    for key in ("detected", "isolated") if isolation else ("detected",):
+    keys = ("detected", "detected_at_bounded_far") + (("isolated",) if isolation else ())
+    for key in keys:
         a, b = old.get(key), new.get(key)
         if isinstance(a, int) and isinstance(b, int) and a != b:
-            changes.append(Change(SUMMARY, None, f"scenarios {key}", f"{a}/{old.get('total')}",
-                                  f"{b}/{new.get('total')}", b < a))
+            what = ("scenarios detected at the bounded false-alarm rate" if key == "detected_at_bounded_far"
+                    else f"scenarios {key}")
+            changes.append(Change(SUMMARY, None, what, f"{a}/{old.get('total')}", f"{b}/{new.get('total')}", b < a))
+    a, b = old.get("detected_undetectable"), new.get("detected_undetectable")
+    if isinstance(b, list) and len(b) != len(a or []):
+        changes.append(Change(SUMMARY, None, "detections of undetectable scenarios",
+                              _listed(a or []), _listed(b), len(b) > len(a or [])))
     a, b = old.get("isolation_size_mean"), new.get("isolation_size_mean")
     if isolation and is_determined(a) and is_determined(b) and abs(b - a) > 0.005:  # the table shows 2 decimals
         changes.append(Change(SUMMARY, None, "mean isolation size", f"{a:.2f}", f"{b:.2f}", b > a))
@@ -226,6 +234,10 @@ def _summary_changes(old_results, new_results, tol: Tolerances, *, isolation: bo
         elif is_determined(a) and not is_determined(b):
             changes.append(Change(SUMMARY, None, f"median t_dt {mode}", shown_a, shown_b, True))
     return changes + _score_changes(old.get("threshold_free") or {}, new.get("threshold_free") or {})
+
+
+def _listed(ids: list) -> str:
+    return f"{len(ids)}" + (f" ({', '.join(map(str, ids))})" if ids else "")
 
 
 def _score_changes(old: dict, new: dict) -> list[Change]:

@@ -8,7 +8,11 @@ import pytest
 
 from damadics_bench.errors import ScoreError
 from damadics_bench.score import (
+    BOUNDED_FAR_PER_H,
+    R_TD_FLOOR,
     confusion_table,
+    detected_at_bounded_far,
+    false_alarms,
     is_determined,
     is_isolated,
     primary_diagnosis,
@@ -144,3 +148,50 @@ def test_seed_spread():
                                                  (math.inf, False), (None, False), ("x", False)])
 def test_is_determined(value, expected):
     assert is_determined(value) is expected
+
+
+class TestBoundedFalseAlarmRate:
+    """Detection at a bounded false-alarm rate: <= BOUNDED_FAR_PER_H false alarms per fault-free hour, r_td >=
+    R_TD_FLOOR; against a twin, an alarm the twin raises at the moment of the detection voids it."""
+
+    def run(self, **extra):
+        # half an hour of fault-free zone time, detected and holding the alarm over 90 % of the fault
+        fields = {"scenario": "S", "fault": "f1", "t_dt": 5.0, "r_td": 0.9, "false_alarm_episodes": 0,
+                  "fault_free_s": 1800.0}
+        return {**fields, **extra}
+
+    def test_the_limits_are_one_per_hour_and_five_percent(self):
+        assert (BOUNDED_FAR_PER_H, R_TD_FLOOR) == (1.0, 0.05)
+
+    def test_a_clean_detection_counts(self):
+        assert detected_at_bounded_far(self.run())
+
+    @pytest.mark.parametrize("extra", [{"false_alarm_episodes": 1}, {"r_td": 0.04}, {"t_dt": math.nan},
+                                       {"twin_alarm_at_detection": True}, {"r_td": None}])
+    def test_a_false_alarm_a_blip_a_miss_or_a_twin_alarm_does_not(self, extra):
+        # one false alarm in half an hour is 2 per hour
+        assert not detected_at_bounded_far(self.run(**extra))
+
+    def test_the_twins_hours_dilute_and_its_false_alarms_add(self):
+        assert detected_at_bounded_far(self.run(false_alarm_episodes=1, twin_false_alarm_episodes=0,
+                                                twin_fault_free_s=7200.0))  # 1 in 2.5 h
+        assert not detected_at_bounded_far(self.run(twin_false_alarm_episodes=3, twin_fault_free_s=7200.0))
+        assert false_alarms(self.run(false_alarm_episodes=1, twin_false_alarm_episodes=2,
+                                     twin_fault_free_s=1800.0)) == (3.0, 1.0)
+
+    def test_without_fault_free_time_no_false_alarm_is_allowed(self):
+        assert detected_at_bounded_far(self.run(fault_free_s=0.0))
+        assert not detected_at_bounded_far(self.run(fault_free_s=0.0, false_alarm_episodes=1))
+
+    def test_the_summary_counts_them_and_names_the_undetectable_detections(self):
+        records = [self.run(scenario="A"), self.run(scenario="B", false_alarm_episodes=9),
+                   self.run(scenario="C"), self.run(scenario="D", t_dt=math.nan),
+                   self.run(scenario="E", twin_alarm_at_detection=True)]
+        s = suite_summary(records, verdicts={"A": "detectable", "C": "undetectable", "D": "undetectable",
+                                             "E": "undetectable"})
+        assert s["detected"] == 3 and s["detected_at_bounded_far"] == 2
+        assert s["detected_undetectable"] == ["C"]  # D is missed, E's detection is void
+        assert s["voided_by_twin"] == ["E"] and s["paired_runs"] == 1
+        assert s["false_alarms_per_hour"] == pytest.approx(9 / 2.5)  # 9 false alarms in 5 x 0.5 h
+        assert s["r_td_median"] == pytest.approx(0.9)
+        assert suite_summary(records)["detected_undetectable"] == []  # no table: nothing judged
