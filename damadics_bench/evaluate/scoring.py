@@ -71,7 +71,8 @@ AUC_NAMES = ("roc_auc", "average_precision", "pr_auc", "range_pr_auc")
 SCORE_FIELDS = (AUC_NAMES + tuple(f"{n}_chance" for n in AUC_NAMES) + ("score_constant",)
                 + tuple(delay_field(r) for r in FALSE_ALARM_RATES_PER_H))
 #: A mean AP of the runs with a fault at most this far above its chance level draws the warning that the score ranks
-#: the samples no better than chance: a random score's AP scatters by about 0.02 around the prevalence over 44 runs.
+#: the samples no better than chance: a random score's mean AP stays within 0.006 of the prevalence on Step I (44
+#: runs, 10 draws) and within 0.02 in 99 % of draws on three runs of 1000 samples.
 CHANCE_MARGIN = 0.02
 
 
