@@ -157,8 +157,8 @@ def main(work: Path, reuse: bool = False) -> None:
     damadics("generate", "step1", "--twins", "--seeds", ",".join(map(str, SEEDS)), "--out", str(data))
     damadics("generate", "nominal", "--out", str(train))
     damadics("generate", str(REPO / "baselines" / "learned-training.yaml"), "--out", str(learn))
-    header = ("| detector | detected (DABLib) | detected vs twins | at ≤ 1 FA/h, r_td ≥ 0.05 | undetectable detected | "
-              "isolated | isolated, ≤ 3 faults | mean isolation size | median t_dt "
+    header = ("| detector | detected (DABLib) | detected vs twins | at ≤ 1 FA/h, r_td ≥ 0.05 | "
+              "undetectable detected | isolated | isolated, ≤ 3 faults | mean isolation size | median t_dt "
               f"{'/'.join(STEP1_MODES)} [s] | median first alarm {'/'.join(STEP1_MODES)} [s] | mean r_fd / r_td | "
               "median t_it [s] / mean r_ti | ROC-AUC, mean (pooled) | AP, mean (chance) | PR-AUC (TimeEval), mean "
               "(pooled) | range PR-AUC (TimeEval), mean (chance) | fit / 264 runs, 2 jobs [s] |")

@@ -27,7 +27,8 @@ KEY_SCHEMA = "damadics-key/1"
 def draw_hidden(secret_seed: int, duration_s: float = 3600.0) -> tuple[list, dict, bytes]:
     """(scenarios, key document, salt) of a hidden suite drawn from ``secret_seed``."""
     scenarios, truth, salt = draw_hidden_suite(secret_seed, duration_s)
-    return scenarios, {"schema": KEY_SCHEMA, "suite": HIDDEN_SUITE, "secret_seed": int(secret_seed), "runs": truth}, salt
+    key = {"schema": KEY_SCHEMA, "suite": HIDDEN_SUITE, "secret_seed": int(secret_seed), "runs": truth}
+    return scenarios, key, salt
 
 
 def public_digest(scenario, salt: bytes) -> str:

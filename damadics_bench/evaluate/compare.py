@@ -16,9 +16,10 @@ a regression when the baseline isolated any scenario.
 In the summary, fewer scenarios detected, detected at the bounded false-alarm rate or isolated, more detections of
 scenarios the suite's detectability calls undetectable (the method reacts to something other than the fault), a
 per-mode median t_dt worse by more than ``t_dt_s``, and (for detectors that return a score) a mean ROC-AUC, average
-precision, PR-AUC or range PR-AUC lower by more than :data:`AUC_TOLERANCE`, are regressions too. Changes the other way are listed as improvements. Default tolerances: 5 s is five samples of the
-benchmark's 1 s sampling (first alarms move by a few samples with the noise of a changed seed or platform); 0.01 is
-one percentage point of the fault-free benchmark time.
+precision, PR-AUC or range PR-AUC lower by more than :data:`AUC_TOLERANCE`, are regressions too. Changes the other
+way are listed as improvements. Default tolerances: 5 s is five samples of the benchmark's 1 s sampling (first alarms
+move by a few samples with the noise of a changed seed or platform); 0.01 is one percentage point of the fault-free
+benchmark time.
 """
 
 from __future__ import annotations

@@ -137,7 +137,8 @@ def _chance(s: dict) -> str:
         return ""
     free = s.get("fault_free_runs") or 0
     return (f" (chance: {s['chance_detected']:.1f}, for a detector that alarms without a fault as often as it does: "
-            f"on {s['fault_free_alarmed']} of the {free} fault-free runs)")
+            f"on {s['fault_free_alarmed']} of the {free} fault-free runs; above chance: "
+            f"{s['detected_above_chance']:+.1f})")
 
 
 def detection_line(s: dict) -> str:
