@@ -4,6 +4,7 @@ one clear message (exit 1, no traceback) for each kind of bad input."""
 from __future__ import annotations
 
 import json
+import re
 import shutil
 
 import pytest
@@ -41,7 +42,11 @@ def test_evaluate_prints_the_table_and_writes_the_files(stored):
     out, text = stored
     assert "ResidualThreshold on" in text and "clean mode" in text
     assert all(rid in text for rid in ("nominal", "f1-AM", "f15-AB", "f16-IS", "f18-AB", "f19-AB"))
-    assert "detected: 3/5 faulty scenarios, isolated: 3/5" in text
+    flat = " ".join(text.split())
+    assert re.search(r"detected: 3/5 faulty scenarios \(false alarms [\d.e+-]+ per fault-free hour, median r_td "
+                     r"\d\.\d{3}\), isolated: 3/5", flat)
+    assert re.search(r"detected at a bounded false-alarm rate \(<= 1 false alarm per fault-free hour and r_td >= "
+                     r"0\.05\): \d/5", flat)
     names = {"results.json", "results.csv", "results.md", "decisions.parquet"}
     assert names <= {p.name for p in out.iterdir()}
     assert all(f"wrote {out / n}" in text for n in names)
