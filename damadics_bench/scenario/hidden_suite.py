@@ -1,6 +1,6 @@
 """The hidden-fault suite of benchmark Step II, drawn from a secret seed.
 
-Version 2 (``hidden-v2``). The secret seed draws
+Version 3 (``hidden-v3``). The secret seed draws
 
 * one run per fault group (valve, servomotor, positioner, external), each with one fault of that group, its
   strength, an abrupt or incipient development, sometimes an end inside the run;
@@ -12,8 +12,9 @@ The onset of each fault is uniform over the run, from :data:`MIN_LEAD_S` after t
 the end, so the fault-free lead-in is drawn too. A detector that raises its alarm at a fixed time, without reading
 a signal, then detects a faulty run only when the onset fell before that time, and alarms on every fault-free run:
 it detects at most the share of runs it alarms on without a fault, its share at chance
-(``benchmarks/hidden_clock.py`` measures it over many secret seeds). Version 1 drew no fault-free run and no onset
-in the first 300 s of the zone, which let a clock at 1200 s detect every fault of some draws.
+(``benchmarks/hidden_clock.py`` measures it over many secret seeds). Versions 1 and 2 (the same draw on two kernel
+revisions) drew no fault-free run and no onset in the first 300 s of the zone, which let a clock at 1200 s detect
+every fault of some draws.
 
 What is published and what is kept in the key file is :mod:`damadics_bench.dataset.hidden`.
 """
@@ -29,8 +30,9 @@ from ..faults.catalogue import FAULTS, GROUPS, STEP1_T_ON_S
 from .schema import scenario_from_dict
 from .suites import DGEN_INPUTS
 
-#: The version of the draw: a change that moves the suite's numbers bumps it (and the key files say which it was).
-HIDDEN_SUITE_VERSION = 2
+#: The version of the suite: a change that moves its numbers bumps it (and the key files say which it was). Version 2
+#: was the draw of version 1 on kernel revision 2 (the chamber pressure from the gas law).
+HIDDEN_SUITE_VERSION = 3
 HIDDEN_SUITE = f"hidden-v{HIDDEN_SUITE_VERSION}"
 #: Run names are random letters; no 'f', so a name can never read like a fault id.
 _TOKEN_LETTERS = list("abcdeghjkmnpqrstuvwxyz")

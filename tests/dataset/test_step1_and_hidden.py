@@ -103,8 +103,8 @@ def test_hidden_suite_reveals_nothing_and_key_verifies(tmp_path):
     assert index["hidden"] is True and index["key_sha256"] in res.output.replace("\n", "")
     key_doc = verify_key(key, index["key_sha256"])
     faulty = [r for r in key_doc["runs"].values() if r["faults"]]
-    assert len(faulty) == 4 and 2 <= len(key_doc["runs"]) - 4 <= 4  # and 2-4 fault-free runs (hidden-v2)
-    assert key_doc["suite"] == "hidden-v2"
+    assert len(faulty) == 4 and 2 <= len(key_doc["runs"]) - 4 <= 4  # and 2-4 fault-free runs (hidden-v3)
+    assert key_doc["suite"] == "hidden-v3"
     faults = {e["fault"] for r in key_doc["runs"].values() for e in r["faults"]}
     from damadics_bench.faults import get_fault
 

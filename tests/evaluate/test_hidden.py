@@ -47,7 +47,7 @@ def test_with_its_key_every_run_is_scored_against_the_key(hidden, datasets):
     s = results.summary
     assert s["total"] == 4  # one fault per group
     free = len(results.runs) - 4
-    assert s["fault_free_runs"] == free and 2 <= free <= 4  # drawn by the secret seed (hidden-v2)
+    assert s["fault_free_runs"] == free and 2 <= free <= 4  # drawn by the secret seed (hidden-v3)
     assert s["chance_detected"] == pytest.approx(s["fault_free_alarmed"] / free * 4)
 
 
