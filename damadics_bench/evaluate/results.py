@@ -305,6 +305,12 @@ def detection_warnings(summary: dict, fault_free_fractions: list[float]) -> list
                    f"{R_TD_FLOOR:g} (false alarms {_rate(rate)} per hour, median r_td {_rate(r_td)}): a detector "
                    f"that alarms everywhere, or blips, detects everything; at the bounded false-alarm rate it "
                    f"detects {bounded}/{total}")
+    above = summary.get("detected_above_chance")
+    if above is not None and above <= 0 and detected:
+        out.append(f"it detects no more than a detector blind to the signals would: it alarms on "
+                   f"{summary['fault_free_alarmed']} of the {summary['fault_free_runs']} fault-free runs, so chance "
+                   f"alone accounts for {summary['chance_detected']:.1f} of {total} detections, and it detects "
+                   f"{bounded} at the bounded false-alarm rate")
     if fault_free_fractions and float(np.mean(fault_free_fractions)) > 0.5:
         out.append(f"the alarm is up for {np.mean(fault_free_fractions):.0%} of the fault-free runs' time")
     voided = summary.get("voided_by_twin") or []

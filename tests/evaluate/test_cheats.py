@@ -103,6 +103,7 @@ def test_a_blind_clock_scores_zero_against_the_twins_and_its_undetectable_detect
     assert paired["chance_detected"] == 3.0  # it alarms on every fault-free run
     assert paired["detected_above_chance"] <= 0
     assert "not detections: on the fault-free twin the alarm is up at the same moment" in warnings(paired)
+    assert "no more than a detector blind to the signals" in warnings(alone)  # 3 of 3 next to chance 3.0
 
 
 @pytest.mark.parametrize("name", ["toggle", "always", "after_t_on"])
