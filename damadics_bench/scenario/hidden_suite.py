@@ -13,8 +13,8 @@ the end, so the fault-free lead-in is drawn too. A detector that raises its alar
 a signal, then detects a faulty run only when the onset fell before that time, and alarms on every fault-free run:
 it detects at most the share of runs it alarms on without a fault, its share at chance
 (``benchmarks/hidden_clock.py`` measures it over many secret seeds). Versions 1 and 2 (the same draw on two kernel
-revisions) drew no fault-free run and no onset in the first 300 s of the zone, which let a clock at 1200 s detect
-every fault of some draws.
+revisions) drew no fault-free run and no onset in the first 300 s of the zone: on 1500 s runs a clock at 1200 s
+detected all four faults in 27 of 30 draws, and nothing showed that for chance.
 
 What is published and what is kept in the key file is :mod:`damadics_bench.dataset.hidden`.
 """
