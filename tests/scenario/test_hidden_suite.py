@@ -1,0 +1,75 @@
+"""The hidden suite (hidden-v3): what the secret seed draws, and that a clock wins nothing there."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from damadics_bench.evaluate.data import TrueFault, Truth, fault_strength
+from damadics_bench.evaluate.results import summarize
+from damadics_bench.evaluate.scoring import score_run
+from damadics_bench.faults import get_fault
+from damadics_bench.faults.catalogue import GROUPS, STEP1_T_ON_S
+from damadics_bench.scenario.hidden_suite import (
+    FAULT_FREE_RUNS,
+    HIDDEN_SUITE,
+    MIN_FAULT_S,
+    MIN_LEAD_S,
+    draw_hidden_suite,
+)
+
+DURATION_S = 1500.0  # the shortest hidden run: the least room for the onsets, the best case for a clock
+
+
+def test_each_draw_has_one_fault_per_group_and_fault_free_runs_and_repeats():
+    counts = set()
+    for seed in range(30):
+        scenarios, truth, salt = draw_hidden_suite(seed, DURATION_S)
+        faulty = [sc for sc in scenarios if sc.faults]
+        assert sorted(get_fault(sc.faults[0].fault).group for sc in faulty) == sorted(GROUPS)
+        free = len(scenarios) - len(faulty)
+        assert FAULT_FREE_RUNS[0] <= free <= FAULT_FREE_RUNS[1]
+        counts.add(free)
+        for sc in faulty:
+            ev = sc.faults[0]
+            assert STEP1_T_ON_S + MIN_LEAD_S <= ev.start_s <= DURATION_S - MIN_FAULT_S
+            assert ev.stop_s is None or ev.stop_s <= DURATION_S - 60.0
+        assert set(truth) == {sc.id for sc in scenarios}
+        again = draw_hidden_suite(seed, DURATION_S)
+        assert [sc.content_hash() for sc in again[0]] == [sc.content_hash() for sc in scenarios] and again[2] == salt
+    assert counts == set(range(FAULT_FREE_RUNS[0], FAULT_FREE_RUNS[1] + 1))  # the secret decides how many
+    assert HIDDEN_SUITE == "hidden-v3"
+
+
+def test_onsets_spread_over_the_run_lead_in_included():
+    starts = np.array([sc.faults[0].start_s for seed in range(60) for sc in draw_hidden_suite(seed, 3600.0)[0]
+                       if sc.faults])
+    lo, hi = STEP1_T_ON_S + MIN_LEAD_S, 3600.0 - MIN_FAULT_S
+    # uniform over [lo, hi]: each quarter holds a quarter of the 240 onsets, give or take 4 standard deviations
+    # of a binomial(240, 1/4) count (about 27)
+    quarters = np.histogram(starts, bins=4, range=(lo, hi))[0]
+    assert all(abs(q - 60) <= 27 for q in quarters), quarters
+    assert (starts < STEP1_T_ON_S + 300.0).any()  # onsets in the zone's first 300 s, which version 1 never drew
+
+
+def clock_summary(truth: dict, t_alarm_s: float) -> dict:
+    t = np.arange(0.0, DURATION_S, 1.0)
+    records = []
+    for run_id, entry in truth.items():
+        events = tuple(TrueFault.model_validate(e) for e in entry["faults"])
+        tr = Truth(events, entry["benchmark"]["t_on_s"], entry["benchmark"]["t_hor_s"])
+        record = {"run_id": run_id, "scenario_id": run_id, "fault": tr.fault, "mode": None, "status": "ok",
+                  "scored": True}
+        record.update(score_run(t, fault_strength(t, events), {"detected": t >= t_alarm_s}, tr, diagnoses={}))
+        records.append(record)
+    return summarize(records, isolating=False)
+
+
+def test_a_clock_at_any_fixed_time_detects_at_most_its_share_at_chance():
+    for seed in range(8):
+        truth = draw_hidden_suite(seed, DURATION_S)[1]
+        for t_alarm in (0.0, 400.0, 800.0, 1200.0, 1440.0, DURATION_S):
+            s = clock_summary(truth, t_alarm)
+            assert s["detected_at_bounded_far"] <= s["chance_detected"], (seed, t_alarm)
+            assert s["detected_above_chance"] <= 0
+            if s["detected"]:
+                assert any("no more than a detector blind to the signals" in w for w in s["warnings"])
