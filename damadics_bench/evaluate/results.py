@@ -281,6 +281,7 @@ def summarize(runs: list[dict], *, isolating: bool, detectability: dict | None =
                                   if free else None),
         "paired_runs": suite["paired_runs"],
         "voided_by_twin": suite["voided_by_twin"],
+        "detected_blips": suite["detected_blips"],
     }
     summary["warnings"] = detection_warnings(summary, fa)
     if isolating and records:
@@ -300,11 +301,12 @@ def detection_warnings(summary: dict, fault_free_fractions: list[float]) -> list
     detected, bounded, total = summary["detected"], summary["detected_at_bounded_far"], summary["total"]
     rate, r_td = summary.get("false_alarms_per_hour"), summary.get("r_td_median")
     if detected and bounded < BOUNDED_SHARE_WARNING * detected:
-        out.append(f"{detected - bounded} of the {detected} detected scenarios raise more than "
-                   f"{BOUNDED_FAR_PER_H:g} false alarm per fault-free hour or hold the alarm for less than r_td "
-                   f"{R_TD_FLOOR:g} (false alarms {_rate(rate)} per hour, median r_td {_rate(r_td)}): a detector "
-                   f"that alarms everywhere, or blips, detects everything; at the bounded false-alarm rate it "
-                   f"detects {bounded}/{total}")
+        blips = len(summary.get("detected_blips") or [])
+        out.append(f"{detected - bounded} of the {detected} detected scenarios do not hold at the bounded false-alarm "
+                   f"rate ({blips} of them blips, an alarm up for less than r_td {R_TD_FLOOR:g} of the fault's time; "
+                   f"the others more than {BOUNDED_FAR_PER_H:g} false alarm per fault-free hour; false alarms "
+                   f"{_rate(rate)} per hour, median r_td {_rate(r_td)}): a detector that alarms everywhere, or "
+                   f"blips, detects everything; at the bounded false-alarm rate it detects {bounded}/{total}")
     above = summary.get("detected_above_chance")
     if above is not None and above <= 0 and detected:
         out.append(f"it detects no more than a detector blind to the signals would: it alarms on "

@@ -132,7 +132,8 @@ def suite_summary(records: Iterable[Mapping], *, verdicts: Mapping[str, str] | N
     detectability verdict of ``damadics detectability`` (``detectable``, ``marginal``, ``undetectable``):
     ``detected_undetectable`` lists the detected scenarios it calls undetectable. Against fault-free twins a run is
     detected only as :func:`is_detected` says (``paired_runs`` counts the runs that had a twin; ``voided_by_twin``
-    lists the scenarios with a run detected alone whose twin alarmed at the same moment).
+    lists the scenarios with a run detected alone whose twin alarmed at the same moment; ``detected_blips`` the
+    detected scenarios with a run whose alarm is up for less than :data:`R_TD_FLOOR` of the fault's time).
     """
     records = list(records)
     runs = [(i, r) for i, r in enumerate(records) if _true_fault(r, i) is not None]
@@ -159,6 +160,8 @@ def suite_summary(records: Iterable[Mapping], *, verdicts: Mapping[str, str] | N
             "mode": modes.pop(),
             "detected": len(t_dt) == len(recs),
             "bounded": all(detected_at_bounded_far(r) for r in recs),
+            "blip": any(is_detected(r) and not (is_determined(r.get("r_td")) and float(r["r_td"]) >= R_TD_FLOOR)
+                        for r in recs),
             "voided": any(is_determined(r.get("t_dt")) and r.get("twin_alarm_at_detection") for r in recs),
             "isolated": all(is_isolated(r) for r in recs),
             "t_dt": float(np.median(t_dt)) if t_dt else math.nan,
@@ -192,6 +195,7 @@ def suite_summary(records: Iterable[Mapping], *, verdicts: Mapping[str, str] | N
         "false_alarms_per_hour": sum(c for c, _ in fa) / fa_hours if fa_hours > 0 else math.nan,
         "r_td_median": float(np.median(r_td)) if r_td else math.nan,
         "voided_by_twin": [s["scenario"] for s in per_scenario if s["voided"]],
+        "detected_blips": [s["scenario"] for s in per_scenario if s["detected"] and s["blip"]],
         "paired_runs": sum(1 for _, r in runs if r.get("twin_alarm_at_detection") is not None),
         "isolation_size_mean": float(np.mean(sizes)) if sizes else math.nan,
         "isolation_size_median": float(np.median(sizes)) if sizes else math.nan,

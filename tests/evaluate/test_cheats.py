@@ -113,6 +113,9 @@ def test_alarming_everywhere_detects_nothing_at_the_bounded_false_alarm_rate(gal
     assert s["false_alarms_per_hour"] > 1
     if s["detected"]:  # toggling "detects" every scenario, f14 too
         assert "a detector that alarms everywhere, or blips, detects everything" in warnings(s)
+        assert s["detected_blips"] == []  # toggling holds the alarm half the time: false alarms, not blips
+    else:  # an alarm that never falls has no rising edge in the fault: nothing detected, and the alarm stays up
+        assert "of the fault-free runs' time" in warnings(s)
 
 
 def test_toggling_detects_every_scenario_only_without_the_false_alarm_bound(gallery):

@@ -192,6 +192,8 @@ class TestBoundedFalseAlarmRate:
         assert s["detected"] == 3 and s["detected_at_bounded_far"] == 2
         assert s["detected_undetectable"] == ["C"]  # D is missed, E's detection is void
         assert s["voided_by_twin"] == ["E"] and s["paired_runs"] == 1
+        assert s["detected_blips"] == []
+        assert suite_summary([self.run(r_td=0.01)])["detected_blips"] == ["S"]
         assert s["false_alarms_per_hour"] == pytest.approx(9 / 2.5)  # 9 false alarms in 5 x 0.5 h
         assert s["r_td_median"] == pytest.approx(0.9)
         assert suite_summary(records)["detected_undetectable"] == []  # no table: nothing judged
