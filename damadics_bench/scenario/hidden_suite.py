@@ -71,8 +71,7 @@ def draw_hidden_suite(secret_seed: int, duration_s: float = 3600.0) -> tuple[lis
     if duration_s < MIN_DURATION_S:
         raise DatasetError(f"hidden runs need at least {MIN_DURATION_S:g} s (set-up zone and room for a fault), got "
                            f"{duration_s:g}")
-    rng = np.random.default_rng(np.random.SeedSequence([int(secret_seed), 0x5EC2E7, HIDDEN_SUITE_VERSION]))
-    salt = rng.bytes(32)
+    rng, salt = _stream(secret_seed)
     fault_free = int(rng.integers(FAULT_FREE_RUNS[0], FAULT_FREE_RUNS[1] + 1))
     kinds = [*GROUPS, *([None] * fault_free)]
     scenarios, key_runs = [], {}
@@ -89,6 +88,18 @@ def draw_hidden_suite(secret_seed: int, duration_s: float = 3600.0) -> tuple[lis
         }, source=f"hidden suite [{run_id}]"))
         key_runs[run_id] = {"faults": events, "benchmark": bench}
     return scenarios, dict(sorted(key_runs.items())), salt
+
+
+def _stream(secret_seed: int):
+    """The random stream of a hidden suite and its secret salt, its first 32 bytes (the version is part of the seed:
+    another version draws another suite from the same secret)."""
+    rng = np.random.default_rng(np.random.SeedSequence([int(secret_seed), 0x5EC2E7, HIDDEN_SUITE_VERSION]))
+    return rng, rng.bytes(32)
+
+
+def suite_salt(secret_seed: int) -> bytes:
+    """The secret salt of the suite drawn from ``secret_seed`` (keyed digests of its runs are made with it)."""
+    return _stream(secret_seed)[1]
 
 
 def new_secret_seed() -> int:
