@@ -377,6 +377,8 @@ def detectability(
               f"{len(det.groups) - 1} groups of faults a pattern can tell apart, "
               f"{len(det.groups[DGN0])} faults in {DGN0}", highlight=False)
     out.print(", ".join(str(p) for p in paths.values()), highlight=False)
+    out.print(f"evaluate --detectability {paths['json']} names every detection of what it calls undetectable",
+              highlight=False)
 
 
 def register(app: typer.Typer) -> None:

@@ -106,6 +106,7 @@ def test_the_command_writes_the_tables_and_the_figure(tmp_path):
     res = CliRunner().invoke(app, ["detectability", str(suite), "--out", str(out), "--no-strengths", "--jobs", "1"])
     assert res.exit_code == 0, res.output
     assert "4 faulty scenarios: 3 detectable" in res.output
+    assert "evaluate --detectability" in " ".join(res.output.split())  # how the table is used
     doc = json.loads((out / "detectability.json").read_text())
     assert doc["ceiling"] == {"scenarios": 4, "detectable": 3, "with_marginal": 3}
     assert [s["scenario"] for s in doc["scenarios"]] == list(FOUR)
