@@ -64,16 +64,20 @@ def pair_twins(runs) -> tuple[dict[int, int], list[str]]:
     return pairs, lonely
 
 
-def detection_moment(record: dict, truth) -> float:
-    """Absolute time [s] of the edge behind t_dt: clean mode's t_dm, else the fault's start plus t_dt; NaN when
-    not detected."""
+def detection_moment(record: dict, truth, t: np.ndarray, dd: np.ndarray) -> float:
+    """Absolute time [s] of the edge behind t_dt: clean mode's t_dm; in PICALC mode (whose fault start is where the
+    fault strength leaves zero, a sample after the nominal start) the last rising edge of the run's decision at or
+    after the fault's nominal start and before t_hor, the edge t_dt is measured to; NaN when not detected."""
     t_dm = record.get("t_dm")
     if isinstance(t_dm, (int, float)) and math.isfinite(t_dm):
         return float(t_dm)
     t_dt = record.get("t_dt")
-    if isinstance(t_dt, (int, float)) and math.isfinite(t_dt) and t_dt >= 0 and truth.faults:
-        return float(truth.faults[0].start_s) + float(t_dt)
-    return math.nan
+    if not (isinstance(t_dt, (int, float)) and math.isfinite(t_dt) and t_dt >= 0 and truth.faults):
+        return math.nan
+    rising = dd & ~np.concatenate([[False], dd[:-1]])
+    t_hor = truth.t_hor_s if truth.t_hor_s is not None else np.inf
+    k = np.flatnonzero(rising & (t >= truth.faults[0].start_s) & (t < t_hor))
+    return float(t[k[-1]]) if k.size else math.nan
 
 
 def apply_twins(runs, records: list[dict], decided: dict[int, dict], pairs: dict[int, int]) -> int:
@@ -85,7 +89,8 @@ def apply_twins(runs, records: list[dict], decided: dict[int, dict], pairs: dict
         if not (rec.get("scored") and twin.get("scored")) or i not in decided or j not in decided:
             continue
         t, dd = decided[j]["t_s"], np.asarray(decided[j]["columns"][DETECTED], dtype=bool)
-        moment = detection_moment(rec, runs[i].truth)
+        moment = detection_moment(rec, runs[i].truth, decided[i]["t_s"],
+                                  np.asarray(decided[i]["columns"][DETECTED], dtype=bool))
         at = False
         if not math.isnan(moment) and t.size:
             k = int(np.argmin(np.abs(t - moment)))

@@ -163,3 +163,10 @@ def test_a_baseline_fitted_on_too_little_data_loses_what_its_twin_detects_too(ga
     s = run(gallery, BASELINES / "pca_t2_spe.py").summary
     assert s["voided_by_twin"] == ["g-f14"] and s["detected_undetectable"] == []
     assert s["detected_at_bounded_far"] < s["detected"]
+
+
+def test_the_twins_void_the_clock_in_picalc_mode_too(gallery):
+    # PICALC's fault starts a sample after the nominal start (where the strength leaves zero): the moment of the
+    # detection is the rising edge t_dt is measured to, not the nominal start plus t_dt
+    s = run(gallery, gallery["files"]["clock"], mode="picalc").summary
+    assert s["detected"] == 0 and s["voided_by_twin"] == ["g-f01", "g-f14", "g-f18"]

@@ -101,3 +101,14 @@ def test_generate_twins_writes_pairs_that_evaluate_pairs_and_refuses_a_false_twi
     assert sorted(lonely) == ["other-twin-s1", "other-twin-s2"]  # no scenario "other" to be the twin of
     bad = runner.invoke(app, ["generate", "--hidden", "--twins", "--out", str(tmp_path / "h")])
     assert bad.exit_code == 2 and "is for suites" in " ".join(bad.output.split())
+
+
+def test_the_moment_of_a_detection_is_the_edge_t_dt_is_measured_to():
+    from damadics_bench.evaluate.twins import detection_moment
+
+    truth = Truth((TrueFault(fault="f1", start_s=10.0),), 0.0, 30.0)
+    t = np.arange(30.0)
+    dd = (t >= 12) & (t < 15) | (t >= 20)  # rises at 12, falls, rises again at 20: t_dt = 10 s (the last edge)
+    assert detection_moment({"t_dt": 10.0}, truth, t, dd) == 20.0  # PICALC mode: from the decisions
+    assert detection_moment({"t_dt": 10.0, "t_dm": 20.0}, truth, t, dd) == 20.0  # clean mode: its t_dm
+    assert np.isnan(detection_moment({"t_dt": None}, truth, t, dd))
