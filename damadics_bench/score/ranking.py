@@ -29,6 +29,7 @@ scikit-learn is needed by :func:`point_aucs` only; it is imported when called.
 
 from __future__ import annotations
 
+import hashlib
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -184,18 +185,28 @@ def chance_levels(faulty) -> dict[str, float]:
     """What a score that knows nothing gets on the labels ``faulty``: ROC-AUC 0.5; average precision the share of
     faulty samples (the prevalence, exactly what a constant score gets); TimeEval's PR-AUC and range PR-AUC the mean
     over :data:`CHANCE_DRAWS` i.i.d. uniform scores (seeded, so the same labels always give the same levels). NaN
-    for all when the samples hold one class."""
+    for all when the samples hold one class. The levels of labels already seen are remembered (the runs of a suite
+    share their labels: every Step I run of one mode has the same)."""
     y = np.asarray(faulty, dtype=bool)
     if y.all() or not y.any():
         return {"roc_auc": math.nan, "average_precision": math.nan, "pr_auc": math.nan, "range_pr_auc": math.nan}
-    rng = np.random.default_rng(CHANCE_SEED)
-    pr, rng_pr = [], []
-    for _ in range(CHANCE_DRAWS):
-        s = rng.random(y.size)
-        pr.append(point_aucs(y, s)[2])
-        rng_pr.append(range_pr_auc(y, s))
-    return {"roc_auc": 0.5, "average_precision": float(y.mean()), "pr_auc": float(np.mean(pr)),
-            "range_pr_auc": float(np.mean(rng_pr))}
+    key = hashlib.sha256(np.packbits(y).tobytes() + y.size.to_bytes(8, "little")).hexdigest()
+    if key not in _CHANCE:
+        rng = np.random.default_rng(CHANCE_SEED)
+        pr, rng_pr = [], []
+        for _ in range(CHANCE_DRAWS):
+            s = rng.random(y.size)
+            pr.append(point_aucs(y, s)[2])
+            rng_pr.append(range_pr_auc(y, s))
+        if len(_CHANCE) >= _CHANCE_KEPT:
+            _CHANCE.pop(next(iter(_CHANCE)))
+        _CHANCE[key] = {"roc_auc": 0.5, "average_precision": float(y.mean()), "pr_auc": float(np.mean(pr)),
+                        "range_pr_auc": float(np.mean(rng_pr))}
+    return dict(_CHANCE[key])
+
+
+_CHANCE: dict[str, dict[str, float]] = {}
+_CHANCE_KEPT = 256  # label sets remembered (a few floats each)
 
 
 def _onsets(run: Labelled) -> tuple[np.ndarray, np.ndarray]:
