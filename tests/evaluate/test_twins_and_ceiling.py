@@ -112,3 +112,12 @@ def test_the_moment_of_a_detection_is_the_edge_t_dt_is_measured_to():
     assert detection_moment({"t_dt": 10.0}, truth, t, dd) == 20.0  # PICALC mode: from the decisions
     assert detection_moment({"t_dt": 10.0, "t_dm": 20.0}, truth, t, dd) == 20.0  # clean mode: its t_dm
     assert np.isnan(detection_moment({"t_dt": None}, truth, t, dd))
+
+
+def test_evaluate_refuses_a_damaged_detectability_file_before_running_anything(datasets, tmp_path):
+    bad = tmp_path / "detectability.json"
+    bad.write_text('{"kind": "something else"}')
+    res = runner.invoke(app, ["evaluate", str(REPO / "baselines" / "residual_threshold.py"), "--data",
+                              str(datasets["data"]), "--train", str(datasets["train"]), "--detectability", str(bad)])
+    assert res.exit_code == 1 and "Traceback" not in res.output
+    assert "kind must be 'damadics-detectability/1'" in " ".join(res.output.split())
