@@ -87,13 +87,14 @@ def _gate(comparison, out_dir: Optional[Path]) -> None:
         raise RegressionFound(f"{len(comparison.regressions)} regression(s){listed}")
 
 
-def _delay_figure(results, out_dir: Path) -> None:
+def _delay_figure(results, out_dir: Path, shown: Optional[Path] = None) -> None:
     """The suite's detection delays per fault and mode, as a figure beside the results (when matplotlib is
-    there)."""
+    there); ``shown``: the folder named in the message (``out_dir`` may be the temporary one being written)."""
     from ..evaluate.figures import DELAY_FIGURE, write_delay_figure
 
     try:
         path = write_delay_figure(results, out_dir)
+        path = (shown or out_dir) / path.name if path is not None else None
     except ImportError:
         out.print(f"no {DELAY_FIGURE}: drawing it needs matplotlib (pip install 'damadics-bench[plot]')",
                   highlight=False)
@@ -171,9 +172,8 @@ def evaluate(
                                         on_run=lambda i, r: bar.advance(task), **options)
     _print_results(results)
     if out_dir is not None:
-        for path in results.write(out_dir):
+        for path in results.write(out_dir, also=[lambda folder: _delay_figure(results, folder, out_dir)]):
             out.print(f"wrote {path}", highlight=False)
-        _delay_figure(results, out_dir)
     else:
         out.print("no files written (give --out DIR to keep results.json, .csv, .md and decisions.parquet)",
                   highlight=False)
@@ -208,9 +208,9 @@ def _evaluate_several(contenders, dataset, training, out_dir: Optional[Path], **
         for run_id, note in notes(results):
             out.print(f"  {run_id}: {note}", highlight=False, soft_wrap=True)
         if out_dir is not None:
-            paths = results.write(out_dir / c.label)
+            paths = results.write(out_dir / c.label,
+                                  also=[lambda folder: _delay_figure(results, folder, out_dir / c.label)])
             out.print(f"  wrote {out_dir / c.label}: {', '.join(p.name for p in paths)}", highlight=False)
-            _delay_figure(results, out_dir / c.label)
     table = Table(title=comparison_title(entries), box=box.SIMPLE_HEAD, padding=(0, 0), show_edge=False)
     for col in COLUMNS:
         table.add_column(col, no_wrap=True, min_width=len(col), justify="left" if col == "label" else "right")
@@ -256,7 +256,7 @@ def check(
     """Check that a detector keeps the plug-in contract (one line per check; exit 1 when one fails). The detector
     runs in a worker process with a time limit; what it prints is shown apart, after the checks."""
     from ..evaluate.check_worker import check_in_worker
-    from ..evaluate.data import load_dataset, load_training, read_frame
+    from ..dataset.load import load_dataset, load_training, read_frame
 
     params = parse_params(param)
     train_frames = [read_frame(r) for r in load_training(train).runs] if train is not None else None
@@ -320,12 +320,14 @@ def score(
     decisions: Path = typer.Argument(..., help="Results folder of 'damadics evaluate' on a hidden dataset (or its "
                                      "decisions.parquet)."),
     key: Path = typer.Option(..., "--key", help="Key file of the hidden dataset."),
+    data: Path = typer.Option(..., "--data", help="The hidden dataset the decisions were made on: the submission "
+                              "is checked against it (every run once, each on its run file's time grid)."),
     out_dir: Optional[Path] = typer.Option(None, "--out", help="Folder for the scored results.json/.csv/.md."),
 ):
     """Score the decisions of an evaluation run without the key (the second phase: where the key is kept)."""
     from ..evaluate.submission import score_decisions
 
-    results = score_decisions(decisions, key)
+    results = score_decisions(decisions, key, data)
     _print_results(results)
     if out_dir is not None:
         for path in results.write(out_dir):

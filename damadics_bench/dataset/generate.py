@@ -1,8 +1,10 @@
 """Dataset generation: every scenario of a suite rendered to one Parquet file, in parallel, resumable.
 
-A run file is written atomically, so an interrupted generation leaves complete files only; a rerun skips every run
-whose file exists with the same scenario content hash and kernel revision and redoes the rest. Each run depends only
-on its scenario, so serial, parallel and Dask runs give bit-identical files.
+A run file is written atomically, so an interrupted generation leaves complete files only; a rerun keeps every run
+file whose bytes hash to what the previous index (or the journal of a generation killed outright) lists for it and
+whose scenario content hash and kernel revision are the same, and renders the rest again: a damaged file is rendered
+again, never blessed. One generation at a time writes into a folder (:func:`~.folder.output_lock`). Each run
+depends only on its scenario, so serial, parallel and Dask runs give bit-identical files.
 """
 
 from __future__ import annotations
@@ -12,12 +14,18 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable, Iterable
 
+import pyarrow as pa
+import pyarrow.parquet as pq
+
+from .._files import sha256
 from ..errors import DamadicsError, DatasetError, SimulationError
+from ..scenario.truth import run_truth
 from ..signals import DETECTOR_COLUMNS
-from .hidden import public_digest
+from .folder import output_lock, prepare_output, read_known_hashes, remove_journal, remove_partial, write_journal
+from .hidden import public_digest, run_digest
 from ._workers import WorkerDied, run_tasks
-from .index import file_sha256, write_index
-from .parquet import overlapping_faults, read_metadata, write_run
+from .index import INDEX_NAME, write_index
+from .parquet import metadata_of, run_table, table_bytes, write_file
 
 
 @dataclass(frozen=True)
@@ -59,17 +67,27 @@ def replicate(scenarios, seeds) -> list[tuple]:
             for sc in scenarios for seed in seeds]
 
 
-def _existing(scenario, path: Path, digest: str) -> bool:
-    """Whether ``path`` is already the complete run file of ``scenario`` (same content hash, same kernel)."""
+def _existing(path: Path, digest: str, known_sha256: str | None) -> str | None:
+    """The SHA-256 of ``path`` when it is already the complete run file of the scenario whose content hash is
+    ``digest``: its bytes hash to ``known_sha256`` (what the previous index or the journal lists), and it holds the
+    same scenario hash and kernel revision. None (render it again) otherwise, or when nothing lists it."""
     from ..simulate.driver import KERNEL_REVISION
 
-    if not path.is_file():
-        return False
+    if known_sha256 is None or not path.is_file():
+        return None
     try:
-        meta = read_metadata(path)
-    except DatasetError:
-        return False  # unreadable or foreign: render again
-    return meta.get("scenario_sha256") == digest and meta.get("kernel_revision") == KERNEL_REVISION
+        data = path.read_bytes()
+    except OSError:
+        return None
+    found = sha256(data)
+    if found != known_sha256:
+        return None  # damaged, or not the file that was listed: render it again
+    try:
+        meta = metadata_of(pq.ParquetFile(pa.BufferReader(data)).schema_arrow, path)
+    except (DatasetError, OSError, pa.ArrowException):
+        return None  # unreadable or foreign: render again
+    same = meta.get("scenario_sha256") == digest and meta.get("kernel_revision") == KERNEL_REVISION
+    return found if same else None
 
 
 def _record(scenario, name: str, rows: int, scenario_id, hidden_salt, digest: str, sha256: str | None) -> dict:
@@ -77,76 +95,61 @@ def _record(scenario, name: str, rows: int, scenario_id, hidden_salt, digest: st
     return rec if hidden_salt is None else hidden_record(rec, digest)
 
 
-def render(scenario, out_dir: str, hidden_salt: bytes | None = None, scenario_id: str | None = None) -> RunDone:
-    """Simulate one scenario into ``out_dir/<id>.parquet``, unless an identical run file is already there.
+def render(scenario, out_dir: str, hidden_salt: bytes | None = None, scenario_id: str | None = None,
+           known_sha256: str | None = None) -> RunDone:
+    """Simulate one scenario into ``out_dir/<id>.parquet``, unless the file there is already that run's
+    (:func:`_existing`, given the SHA-256 ``known_sha256`` a previous index lists for it).
 
-    With ``hidden_salt`` the file keeps only the detector's columns and public metadata (Step II); ``scenario_id``
-    is the id the index files the run under (default: the scenario's own).
+    With ``hidden_salt`` the file keeps only the detector's columns and public metadata, and the keyed digest that
+    binds it to its run id (Step II); ``scenario_id`` is the id the index files the run under (default: the
+    scenario's own).
     """
     from ..simulate import simulate
 
     name = f"{scenario.id}.parquet"
     path = Path(out_dir) / name
     digest = scenario.content_hash() if hidden_salt is None else public_digest(scenario, hidden_salt)
-    if _existing(scenario, path, digest):
-        return RunDone(_record(scenario, name, scenario.n_samples, scenario_id, hidden_salt, digest,
-                               file_sha256(path)), 0.0, True)
+    kept = _existing(path, digest, known_sha256)
+    if kept is not None:
+        return RunDone(_record(scenario, name, scenario.n_samples, scenario_id, hidden_salt, digest, kept), 0.0, True)
     try:
         result = simulate(scenario)
     except SimulationError as exc:
         return RunDone(_record(scenario, name, 0, scenario_id, hidden_salt, digest, None), 0.0, False,
                        error=str(exc))
     if hidden_salt is None:
-        write_run(result, path)
+        table = run_table(result)
     else:
         meta = {k: result.metadata[k] for k in ("model", "noise", "sample_time_s", "integrator", "kernel_revision",
                                                 "package", "package_version")}
         meta.update(scenario_id=scenario.id, scenario_sha256=digest, hidden=True,
-                    benchmark=scenario.benchmark.model_dump() if scenario.benchmark else None)
-        write_run(result, path, columns=DETECTOR_COLUMNS, metadata=meta)
-    return RunDone(_record(scenario, name, len(result), scenario_id, hidden_salt, digest, file_sha256(path)),
+                    benchmark=scenario.benchmark.model_dump() if scenario.benchmark else None,
+                    run_digest=run_digest(hidden_salt, scenario.id, {c: result[c] for c in DETECTOR_COLUMNS}))
+        table = run_table(result, columns=DETECTOR_COLUMNS, metadata=meta)
+    data = table_bytes(table)
+    write_file(data, path)
+    return RunDone(_record(scenario, name, len(result), scenario_id, hidden_salt, digest, sha256(data)),
                    scenario.duration_s, False)
 
 
-def _completed(runs, out: Path, salt) -> list[dict]:
+def _completed(runs, out: Path, salt, known: dict[str, str]) -> list[dict]:
     """The index records of the ``runs`` whose complete file is on disk (after an interruption)."""
     records = []
     for sc, sid in runs:
         name = f"{sc.id}.parquet"
         digest = sc.content_hash() if salt is None else public_digest(sc, salt)
-        if _existing(sc, out / name, digest):
-            records.append(_record(sc, name, sc.n_samples, sid, salt, digest, file_sha256(out / name)))
+        kept = _existing(out / name, digest, known.get(name))
+        if kept is not None:
+            records.append(_record(sc, name, sc.n_samples, sid, salt, digest, kept))
     return records
 
 
-def prepare_output(out_dir: str | os.PathLike) -> Path:
-    """Create the output directory (or check it), and remove temporary files an interrupted run left behind."""
-    out = Path(out_dir)
-    if out.exists() and not out.is_dir():
-        raise DatasetError(f"output directory {out} is a file")
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-        probe = out / ".write-test"
-        probe.write_bytes(b"")
-        probe.unlink()
-    except OSError as exc:
-        raise DatasetError(f"output directory {out} is not writable ({exc.strerror or exc})") from None
-    _remove_partial(out)
-    return out
-
-
-def _remove_partial(out: Path) -> None:
-    """Remove the temporary files of run files that a killed or dead worker was writing."""
-    for stale in out.glob(".*.tmp"):
-        stale.unlink(missing_ok=True)
-
-
-def _local(runs, out: str, jobs: int, salt) -> Iterable[RunDone]:
+def _local(runs, out: str, jobs: int, salt, known: dict[str, str]) -> Iterable[RunDone]:
     if jobs <= 1:
         for sc, sid in runs:
-            yield render(sc, out, salt, sid)
+            yield render(sc, out, salt, sid, known.get(f"{sc.id}.parquet"))
         return
-    tasks = run_tasks(render, [(sc, out, salt, sid) for sc, sid in runs], jobs)
+    tasks = run_tasks(render, [(sc, out, salt, sid, known.get(f"{sc.id}.parquet")) for sc, sid in runs], jobs)
     try:
         for i, done in tasks:
             if isinstance(done, WorkerDied):
@@ -164,7 +167,7 @@ def _local(runs, out: str, jobs: int, salt) -> Iterable[RunDone]:
         tasks.close()  # kills the workers
 
 
-def _dask(runs, out: str, scheduler: str | None, salt) -> Iterable[RunDone]:
+def _dask(runs, out: str, scheduler: str | None, salt, known: dict[str, str]) -> Iterable[RunDone]:
     try:
         from distributed import Client, as_completed as dask_completed
     except ImportError:
@@ -177,7 +180,7 @@ def _dask(runs, out: str, scheduler: str | None, salt) -> Iterable[RunDone]:
         raise DamadicsError(f"cannot reach the Dask scheduler at {scheduler}: {exc}") from None
     futures = []
     try:
-        futures = [client.submit(render, sc, out, salt, sid, pure=False, key=f"render-{sc.id}") for sc, sid in runs]
+        futures = [client.submit(render, sc, out, salt, sid, known.get(f"{sc.id}.parquet"), pure=False, key=f"render-{sc.id}") for sc, sid in runs]
         for fut in dask_completed(futures):
             yield fut.result()
     finally:
@@ -217,33 +220,46 @@ def generate(
     killed, the index of the runs complete on disk is written, and :class:`Interrupted` says how many they are.
     """
     for sc in scenarios:
-        overlapping_faults(sc.faults, f"scenario {sc.source}")
+        run_truth({"faults": sc.faults, "benchmark": sc.benchmark}, sc.source, what="scenario")
     out = prepare_output(out_dir)
+    with output_lock(out):
+        return _generate(scenarios, out, jobs=jobs, executor=executor, scheduler=scheduler, on_run=on_run,
+                         hidden_salt=hidden_salt, key_sha256=key_sha256, seeds=seeds)
+
+
+def _generate(scenarios, out: Path, *, jobs, executor, scheduler, on_run, hidden_salt, key_sha256, seeds):
+    known = read_known_hashes(out, INDEX_NAME)
+    remove_partial(out)
     ordered = sorted(replicate(scenarios, seeds), key=lambda run: -run[0].duration_s)  # longest first: balance
     jobs = jobs or os.cpu_count() or 1
     if executor == "local":
-        done = _local(ordered, str(out), min(jobs, len(ordered)), hidden_salt)
+        done = _local(ordered, str(out), min(jobs, len(ordered)), hidden_salt, known)
     elif executor == "dask":
-        done = _dask(ordered, str(out), scheduler, hidden_salt)
+        done = _dask(ordered, str(out), scheduler, hidden_salt, known)
     else:
         raise DamadicsError(f"unknown executor {executor!r}; use 'local' or 'dask'")
     records, failed = [], []
+    finished = {}  # file -> SHA-256 of every run file complete so far (the journal)
     try:
         for item in done:
             if item.error is None:
                 records.append(item.record)
+                finished[item.record["file"]] = item.record["sha256"]
+                write_journal(out, finished)
             else:
                 failed.append(item.error)
             if on_run is not None:
                 on_run(item)
     except KeyboardInterrupt:
         done.close()  # ends the workers
-        _remove_partial(out)
-        complete = _completed(ordered, out, hidden_salt)
+        remove_partial(out)
+        complete = _completed(ordered, out, hidden_salt, {**known, **finished})
         write_index(out, complete, hidden=hidden_salt is not None, key_sha256=key_sha256)
+        remove_journal(out)
         raise Interrupted(len(complete), len(ordered), out) from None
-    _remove_partial(out)
+    remove_partial(out)
     write_index(out, records, hidden=hidden_salt is not None, key_sha256=key_sha256)
+    remove_journal(out)
     if failed:
         raise SimulationError(f"{out}: {len(failed)} of {len(ordered)} runs failed and were not written "
                               f"(the other {len(records)} are complete):\n  " + "\n  ".join(sorted(failed)))

@@ -11,14 +11,15 @@ import hashlib
 import hmac
 import json
 import os
-import tempfile
 from pathlib import Path
 from typing import Annotated, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, StrictInt, ValidationError
 
+from .._files import atomic_write_bytes, sha256
 from .._validation import format_errors
 from ..errors import DatasetError
+from .folder import output_lock, prepare_output
 from ..scenario.hidden_suite import draw_hidden_suite
 
 KEY_SCHEMA = "damadics-key/1"
@@ -43,35 +44,39 @@ def key_bytes(key: dict) -> bytes:
 def write_key(key: dict, path: str | Path) -> str:
     """Write a new key file, readable by its owner only (0600), and return the SHA-256 of its bytes.
 
-    An existing file is never replaced (the key is the only copy of the truth): the file is written under a
-    temporary name and linked to ``path``, which fails when ``path`` exists."""
+    An existing file is never replaced (the key is the only copy of the truth): the file is written exclusively
+    (:func:`~damadics_bench._files.atomic_write` with ``exclusive``), which fails when ``path`` exists."""
     data = key_bytes(key)
     path = Path(path)
     try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-        try:
-            os.fchmod(fd, 0o600)
-            with os.fdopen(fd, "wb") as fh:
-                fh.write(data)
-                fh.flush()
-                os.fsync(fh.fileno())
-            try:
-                os.link(tmp, path)
-            except FileExistsError:
-                raise
-            except OSError:  # a file system without hard links: create the file exclusively instead
-                with open(os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600), "wb") as fh:
-                    fh.write(data)
-                    fh.flush()
-                    os.fsync(fh.fileno())
-        finally:
-            Path(tmp).unlink(missing_ok=True)
+        atomic_write_bytes(path, data, mode=0o600, exclusive=True)
     except FileExistsError:
         raise DatasetError(f"key file {path} exists; a key file is never overwritten") from None
     except OSError as exc:
         raise DatasetError(f"cannot write the key file {path}: {exc.strerror or exc}") from None
-    return hashlib.sha256(data).hexdigest()
+    return sha256(data)
+
+
+def run_digest(salt: bytes, run_id: str, table) -> str:
+    """The keyed digest that binds a hidden run's file to its run id: an HMAC (keyed by the suite's secret salt) of
+    the run id and the bytes of every detector column of ``table`` (an Arrow table or a mapping of arrays). Without
+    the secret it can be neither made for other data nor moved to another run."""
+    import numpy as np
+
+    from ..signals import DETECTOR_COLUMNS
+
+    mac = hmac.new(salt, b"damadics-run/1\0" + run_id.encode() + b"\0", hashlib.sha256)
+    for name in DETECTOR_COLUMNS:
+        column = table.column(name).to_numpy() if hasattr(table, "column") else table[name]
+        mac.update(name.encode() + b"\0" + np.ascontiguousarray(column, dtype="<f8").tobytes())
+    return mac.hexdigest()
+
+
+def hidden_salt(secret_seed: int) -> bytes:
+    """The secret salt of the hidden suite drawn from ``secret_seed``."""
+    from ..scenario.hidden_suite import suite_salt
+
+    return suite_salt(secret_seed)
 
 
 def verify_key(key_path: str | Path, expected_sha256: str | None) -> dict:
@@ -83,11 +88,11 @@ def verify_key(key_path: str | Path, expected_sha256: str | None) -> dict:
         raise DatasetError(f"cannot read the key file {path}: {exc.strerror or exc}") from None
     if expected_sha256 is None:
         raise DatasetError(f"{path}: the dataset index publishes no key hash (not a hidden dataset)")
-    digest = hashlib.sha256(data).hexdigest()
+    digest = sha256(data)
     if digest != expected_sha256:
         raise DatasetError(f"{path}: SHA-256 {digest[:16]}... does not match the dataset's published key hash "
                            f"{expected_sha256[:16]}...; this key does not belong to this dataset")
-    return read_key_json(path, data)  # its format is checked by the reader (evaluate.data)
+    return read_key_json(path, data)  # its format is checked by the reader (dataset.load)
 
 
 #: A secret seed below this is guessable. The run ids in ``index.json`` come from the same random stream as the
@@ -157,10 +162,14 @@ def open_hidden(out_dir: str | Path, key_path: str | Path, secret_seed: int | No
     hidden dataset or run files, which would be left without their key.
     """
     from ..scenario.hidden_suite import new_secret_seed
-    from .generate import prepare_output
 
     out, key = Path(out_dir), Path(key_path)
     check_key_outside(key, out)
+    with output_lock(prepare_output(out)):  # refused at once while another generation writes there
+        return _open_hidden(out, key, secret_seed, duration_s, new_secret_seed)
+
+
+def _open_hidden(out: Path, key: Path, secret_seed, duration_s, new_secret_seed):
     published = _published_key(out)
     if key.exists():
         try:
@@ -179,16 +188,14 @@ def open_hidden(out_dir: str | Path, key_path: str | Path, secret_seed: int | No
             raise DatasetError(f"key file {key} is not the key its secret seed gives with --duration {duration_s:g} "
                                f"(another --duration, another version, or an edited key); it is never overwritten: "
                                f"rerun with the options it was made with, or give a new --key and --out")
-        digest = hashlib.sha256(data).hexdigest()
+        digest = sha256(data)
         if published is not None and published != digest:
             raise DatasetError(f"{out}/index.json publishes the key hash {published[:16]}..., but {key} hashes "
                                f"{digest[:16]}...: this key does not belong to this dataset")
-        prepare_output(out)
         return scenarios, salt, digest, secret, True
     if published is not None:
         raise DatasetError(f"{out} is a hidden dataset whose key (sha256 {published[:16]}...) is not at {key}; give "
                            f"its --key to resume, or choose a new --out")
-    prepare_output(out)
     if any(out.glob("*.parquet")):
         raise DatasetError(f"{out} already holds run files, but {key} does not exist; a new hidden dataset needs a "
                            f"folder without runs (or give the --key of the dataset to resume it)")

@@ -13,7 +13,6 @@ file lies inside the directory (symbolic links resolved) and has the bytes whose
 
 from __future__ import annotations
 
-import hashlib
 import json
 import os
 from pathlib import Path, PurePosixPath
@@ -22,7 +21,7 @@ from typing import Annotated, Literal, Optional
 from pydantic import BaseModel, ConfigDict, Field, StrictBool, StrictInt, ValidationError, field_validator, \
     model_validator
 
-from .._files import atomic_write_text
+from .._files import atomic_write_text, sha256
 from .._validation import Number, describe, fail, format_errors
 from ..errors import DatasetError, ScenarioError
 from ..faults import get_fault
@@ -102,15 +101,6 @@ class DatasetIndex(BaseModel):
         return self
 
 
-def file_sha256(path: str | os.PathLike) -> str:
-    """The SHA-256 (hex) of a file's bytes, read in blocks."""
-    h = hashlib.sha256()
-    with open(path, "rb") as fh:
-        for block in iter(lambda: fh.read(1 << 20), b""):
-            h.update(block)
-    return h.hexdigest()
-
-
 def write_index(directory: str | os.PathLike, runs: list[dict], *, hidden: bool = False,
                 key_sha256: str | None = None) -> Path:
     """Write ``DIR/index.json`` atomically (runs sorted by run id); a record without ``sha256`` gets the hash of
@@ -120,7 +110,7 @@ def write_index(directory: str | os.PathLike, runs: list[dict], *, hidden: bool 
     for r in runs:
         rec = {k: r.get(k) for k in RUN_FIELDS}
         if rec["sha256"] is None:
-            rec["sha256"] = file_sha256(directory / rec["file"])
+            rec["sha256"] = sha256(directory / rec["file"])
         records.append(rec)
     doc = {"schema": INDEX_SCHEMA, "hidden": hidden, "key_sha256": key_sha256,
            "runs": sorted(records, key=lambda r: r["run_id"])}
@@ -130,16 +120,18 @@ def write_index(directory: str | os.PathLike, runs: list[dict], *, hidden: bool 
         raise DatasetError(f"cannot write {directory / INDEX_NAME}: {exc.strerror or exc}") from None
 
 
-def read_index(directory: str | os.PathLike) -> dict:
-    """The index of a dataset directory, validated and checked against the run files it lists."""
+def read_index(directory: str | os.PathLike, *, check_hashes: bool = True, content: bytes | None = None) -> dict:
+    """The index of a dataset directory, validated and checked against the run files it lists: each inside the
+    directory and present, and (``check_hashes``) with the bytes whose SHA-256 the index lists. ``content``: the
+    bytes of ``index.json`` when the caller has read them already (to hash the same bytes it parses)."""
     directory = Path(directory)
     path = directory / INDEX_NAME
     if not directory.is_dir():
         raise DatasetError(f"{directory}: not a dataset directory")
-    if not path.is_file():
+    if content is None and not path.is_file():
         raise DatasetError(f"{directory}: no {INDEX_NAME} (not a dataset written by 'damadics generate')")
     try:
-        doc = json.loads(path.read_bytes())
+        doc = json.loads(path.read_bytes() if content is None else content)
     except (OSError, ValueError, RecursionError) as exc:
         raise DatasetError(f"dataset index {path}: unreadable ({_reason(exc)})") from None
     if not isinstance(doc, dict):
@@ -154,7 +146,7 @@ def read_index(directory: str | os.PathLike) -> dict:
         index = DatasetIndex.model_validate(doc)
     except ValidationError as exc:
         raise DatasetError(format_errors(exc, str(path), DatasetIndex, what="dataset index")) from None
-    _check_files(directory, path, index)
+    _check_files(directory, path, index, check_hashes)
     return index.model_dump(by_alias=True)
 
 
@@ -163,13 +155,20 @@ def _reason(exc: Exception) -> str:
     return text if len(text) <= 120 else text[:117] + "..."
 
 
-def _check_files(directory: Path, path: Path, index: DatasetIndex) -> None:
+def _resolved(path: Path, where: str) -> Path:
+    try:
+        return path.resolve()
+    except (OSError, RuntimeError) as exc:  # a loop of symbolic links (RuntimeError before Python 3.13)
+        raise DatasetError(f"{where}: cannot follow {path} ({getattr(exc, 'strerror', None) or exc})") from None
+
+
+def _check_files(directory: Path, path: Path, index: DatasetIndex, check_hashes: bool = True) -> None:
     """Every listed file inside the directory (links resolved), present, listed once, with the listed bytes."""
-    root = directory.resolve()
+    root = _resolved(directory, f"dataset {directory}")
     seen: dict[Path, int] = {}
     for i, run in enumerate(index.runs):
         where = f"dataset index {path}: runs[{i}].file"
-        target = (directory / run.file).resolve()
+        target = _resolved(directory / run.file, f"{where} {run.file!r}")
         if not target.is_relative_to(root):
             raise DatasetError(f"{where} {run.file!r} leads outside the dataset directory (to {target})")
         if target in seen:
@@ -178,7 +177,9 @@ def _check_files(directory: Path, path: Path, index: DatasetIndex) -> None:
         if not target.is_file():
             missing = sum(not (directory / r.file).is_file() for r in index.runs)
             raise DatasetError(f"dataset index {path}: {missing} listed run file(s) missing, e.g. {run.file}")
-        digest = file_sha256(target)
+        if not check_hashes:
+            continue
+        digest = sha256(target)
         if digest != run.sha256:
             raise DatasetError(
                 f"{where} {run.file!r} has SHA-256 {digest[:12]}..., but the index lists {run.sha256[:12]}... for "

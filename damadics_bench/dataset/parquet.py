@@ -7,6 +7,7 @@ checked on reading against :class:`RunMetadata` (the fields the package reads ba
 
 from __future__ import annotations
 
+import io
 import json
 import os
 from pathlib import Path
@@ -17,9 +18,10 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 from pydantic import BaseModel, ConfigDict, StrictBool, StrictInt, ValidationError
 
-from .._files import atomic_write
+from .._files import atomic_write_bytes
 from .._validation import Number, describe, format_errors
 from ..errors import DatasetError
+from ..scenario.truth import RunTruth, run_truth
 from ..signals import ALL_COLUMNS, COLUMN_UNITS, FAULT_ID
 
 METADATA_KEY = b"damadics"
@@ -35,80 +37,60 @@ def arrow_schema(columns=ALL_COLUMNS, metadata: dict | None = None) -> pa.Schema
     return pa.schema(fields, metadata=meta)
 
 
-def write_table_atomic(table: pa.Table, path: str | os.PathLike) -> Path:
-    """Write ``table`` to ``path`` through a temporary file in the same folder and a rename."""
+def table_bytes(table: pa.Table) -> bytes:
+    """The bytes of a run file holding ``table`` (zstd-compressed Parquet)."""
+    sink = pa.BufferOutputStream()
+    pq.write_table(table, sink, compression="zstd")
+    return sink.getvalue().to_pybytes()
+
+
+def write_file(data: bytes, path: str | os.PathLike) -> Path:
+    """Write a run file's bytes to ``path`` through a temporary file in the same folder and a rename."""
     path = Path(path)
     folder = path.parent if str(path.parent) else Path(".")
     if folder.exists() and not folder.is_dir():
         raise DatasetError(f"{folder} is not a directory")
     try:
-        return atomic_write(path, lambda fh: pq.write_table(table, fh, compression="zstd"))
+        return atomic_write_bytes(path, data)
     except OSError as exc:
         raise DatasetError(f"cannot write to {folder}: {exc.strerror or exc}") from None
 
 
-def overlapping_faults(events, label: str) -> None:
-    """Refuse fault events of which two are active at once: a run file labels one active fault per sample
-    (``fault_id``), so the truth of the other would be lost. ``events`` are objects or mappings with ``fault``,
-    ``start_s`` and ``stop_s`` (null: never stops); an event is active on (start_s, stop_s)."""
-    def get(ev, name):
-        return ev.get(name) if isinstance(ev, dict) else getattr(ev, name)
-
-    spans = []
-    for i, ev in enumerate(events or ()):
-        stop = get(ev, "stop_s")
-        spans.append((float(get(ev, "start_s")), float("inf") if stop is None else float(stop), i, get(ev, "fault")))
-    spans.sort()
-    for (a0, a1, i, fa), (b0, b1, j, fb) in zip(spans, spans[1:]):
-        if b0 < a1:
-            until = "never stopped" if a1 == float("inf") else f"{a0:g} s to {a1:g} s"
-            raise DatasetError(
-                f"{label}: faults[{i}] ({fa}, {until}) and faults[{j}] ({fb}, from {b0:g} s) are active at the "
-                f"same time; a run file labels one active fault per sample (fault_id), so give faults[{i}] a "
-                f"stop_s at or before {b0:g} s, or start faults[{j}] later"
-            )
+def write_table_atomic(table: pa.Table, path: str | os.PathLike) -> Path:
+    """Write ``table`` to ``path`` through a temporary file in the same folder and a rename."""
+    return write_file(table_bytes(table), path)
 
 
-def write_run(result, path: str | os.PathLike, *, columns=None, metadata: dict | None = None) -> Path:
-    """Write a :class:`~damadics_bench.simulate.SimulationResult` (all its columns, or ``columns``) with its
-    provenance. A run with two fault events active at once is refused (:func:`overlapping_faults`)."""
+def run_table(result, *, columns=None, metadata: dict | None = None) -> pa.Table:
+    """The Arrow table of a :class:`~damadics_bench.simulate.SimulationResult` (all its columns, or ``columns``)
+    with its provenance. A run with two fault events active at once is refused
+    (:class:`~damadics_bench.scenario.truth.RunTruth`)."""
     scenario = result.metadata.get("scenario") or {}
-    overlapping_faults(scenario.get("faults"), f"scenario {scenario.get('id', '?')}")
+    run_truth(scenario, str(scenario.get("id", "?")), what="scenario")
     meta = result.metadata if metadata is None else metadata
     columns = result.columns if columns is None else columns
     schema = arrow_schema(columns, meta)
     arrays = [pa.array(result[name], type=schema.field(name).type) for name in columns]
-    return write_table_atomic(pa.Table.from_arrays(arrays, schema=schema), path)
+    return pa.Table.from_arrays(arrays, schema=schema)
+
+
+def write_run(result, path: str | os.PathLike, *, columns=None, metadata: dict | None = None) -> Path:
+    """Write a :class:`~damadics_bench.simulate.SimulationResult` (all its columns, or ``columns``) with its
+    provenance (:func:`run_table`)."""
+    return write_table_atomic(run_table(result, columns=columns, metadata=metadata), path)
 
 
 class _Open(BaseModel):
     model_config = ConfigDict(extra="allow", frozen=True)
 
 
-class FaultRecord(_Open):
-    fault: str
-    start_s: Number
-    strength: Number
-    development_s: Number
-    direction: StrictInt
-    stop_s: Optional[Number] = None
-
-
 class ScenarioRecord(_Open):
-    """The resolved scenario of a run file; its fault events are checked by the reader that uses them (scoring
-    checks the fault ids too, :func:`fault_events` the fields that ``show`` prints)."""
+    """The resolved scenario of a run file; its truth (fault events, zone) is checked by
+    :class:`~damadics_bench.scenario.truth.RunTruth` where it is used."""
 
     id: Optional[str] = None
     faults: Optional[list[Any]] = None
     benchmark: Optional[dict[str, Any]] = None
-
-
-class _Faults(BaseModel):
-    faults: list[FaultRecord]
-
-
-class _ScenarioFaults(BaseModel):
-    scenario: _Faults
 
 
 class RunMetadata(_Open):
@@ -126,14 +108,22 @@ class RunMetadata(_Open):
     hidden: Optional[StrictBool] = None
     package_version: Optional[str] = None
     integrator: Optional[dict[str, Any]] = None
+    run_digest: Optional[str] = None  # a hidden run's keyed digest of its run id and data (dataset.hidden)
 
 
 def read_metadata(path: str | os.PathLike) -> dict:
     """The provenance stored in a run file, checked against :class:`RunMetadata`."""
     try:
-        meta = pq.read_schema(path).metadata or {}
+        schema = pq.read_schema(path)
     except (OSError, pa.ArrowInvalid) as exc:
         raise DatasetError(f"{path}: not a readable Parquet file ({exc})") from None
+    return metadata_of(schema, path)
+
+
+def metadata_of(schema: pa.Schema, path: str | os.PathLike) -> dict:
+    """The provenance in the Arrow schema of the run file ``path`` (named in messages), checked against
+    :class:`RunMetadata`."""
+    meta = schema.metadata or {}
     if METADATA_KEY not in meta:
         raise DatasetError(f"{path}: not a damadics-bench run file (no '{METADATA_KEY.decode()}' metadata)")
     try:
@@ -154,17 +144,27 @@ def read_metadata(path: str | os.PathLike) -> dict:
 
 
 def fault_events(meta: dict, path: str | os.PathLike) -> list[dict]:
-    """The fault events of a run file's scenario (none for a hidden run), each with fault, start_s, strength,
-    development_s and direction checked; a malformed event is one message naming the file and the field."""
-    faults = (meta.get("scenario") or {}).get("faults") or []
+    """The fault events of a run file's scenario (none for a hidden run), checked as a run's truth
+    (:class:`~damadics_bench.scenario.truth.RunTruth`); a malformed event is one message naming the file and the
+    field."""
+    scenario = meta.get("scenario") or {}
     try:
-        _ScenarioFaults.model_validate({"scenario": {"faults": faults}})
+        truth = _InScenario.model_validate({"scenario": {"faults": scenario.get("faults")}}).scenario
     except ValidationError as exc:
-        raise DatasetError(format_errors(exc, f"{path} metadata", _ScenarioFaults, what="run file")) from None
-    return faults
+        raise DatasetError(format_errors(exc, f"{path} metadata", _InScenario, what="run file")) from None
+    return [ev.model_dump(mode="json") for ev in truth.faults]
+
+
+class _InScenario(BaseModel):
+    """A run file's truth where the file keeps it (under ``scenario``), for messages that name the field."""
+
+    scenario: RunTruth
 
 
 def read_run(path: str | os.PathLike) -> tuple[pd.DataFrame, dict]:
-    """(data, provenance) of a run file."""
-    meta = read_metadata(path)
-    return pq.read_table(path).to_pandas(), meta
+    """(data, provenance) of a run file, from one read of its bytes."""
+    try:
+        table = pq.read_table(io.BytesIO(Path(path).read_bytes()))
+    except (OSError, pa.ArrowException) as exc:
+        raise DatasetError(f"{path}: not a readable Parquet file ({exc})") from None
+    return table.to_pandas(), metadata_of(table.schema, path)

@@ -26,7 +26,7 @@ from ..detect.base import DETECTED, FAULT_FREE, SCORE, Detector, declared_names,
 from ..detect.discover import DetectorSource
 from ..errors import DamadicsError, DetectorError
 from . import channel
-from .data import Dataset, read_frame, read_scoring_inputs
+from ..dataset.load import Dataset, read_frame, read_scoring_inputs
 from .defaults import DEFAULT_FIT_TIMEOUT_S, DEFAULT_PROBE_RUNS, DEFAULT_PROBE_SEED, DEFAULT_TIMEOUT_S
 from .executors import Executor, LocalExecutor
 from .harness import ERROR, NON_CAUSAL, OK, Job, JobResult
@@ -98,12 +98,7 @@ def evaluate_detector(
     outcomes = outcomes[:n_runs]
     timing = {"fit_s": round(t1 - t0, 3), "runs_s": round(time.perf_counter() - t1, 3), **executor.describe(jobs)}
     if key is not None:  # only now: no detector process is left that could read it
-        from .data import load_dataset
-
-        keyed = load_dataset(data.directory, key=key)
-        if keyed.index_sha256 != data.index_sha256:
-            raise DetectorError(f"dataset {data.directory}: its index.json changed during the evaluation")
-        data = keyed
+        data = data.with_key(key)  # the truth from the key, checked against the run bytes read at the start
     diagnoses = {k: set(v) for k, v in (type(detector).diagnoses or {}).items()}
     runs, frames, logs, ranked = [], [], {}, []
     for i, (run, outcome) in enumerate(zip(data.runs, outcomes)):

@@ -3,7 +3,6 @@ detection delay per fault and mode over a suite (written beside the results)."""
 
 from __future__ import annotations
 
-import json
 import os
 from pathlib import Path
 
@@ -22,17 +21,16 @@ DELAY_FIGURE = "delays.png"
 
 def run_id_of(run_file: str | os.PathLike) -> str:
     """The run id of a run file: as its dataset's index lists it, else the file name without its suffix."""
-    from ..dataset import INDEX_NAME
+    from ..dataset import INDEX_NAME, read_index
 
     path = Path(run_file)
-    index = path.parent / INDEX_NAME
-    if index.is_file():
+    if (path.parent / INDEX_NAME).is_file():
         try:
-            runs = json.loads(index.read_text()).get("runs") or []
-        except (OSError, ValueError, AttributeError):
+            runs = read_index(path.parent, check_hashes=False)["runs"]
+        except DatasetError:
             runs = []
         for rec in runs:
-            if isinstance(rec, dict) and rec.get("file") == path.name and rec.get("run_id"):
+            if rec["file"] == path.name:
                 return str(rec["run_id"])
     return path.stem
 
@@ -85,8 +83,9 @@ def _diagnosis_label(name: str, faults) -> str:
 def _fault_start(record: dict, run_file) -> float | None:
     """The first fault's start [s], from the run file's provenance (None for a hidden or fault-free run)."""
     from ..dataset import read_metadata
+    from ..dataset.parquet import fault_events
 
-    faults = (read_metadata(run_file).get("scenario") or {}).get("faults") or []
+    faults = fault_events(read_metadata(run_file), run_file)
     return float(min(ev["start_s"] for ev in faults)) if faults else None
 
 

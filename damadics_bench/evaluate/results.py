@@ -22,14 +22,14 @@ import os
 from collections import Counter
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Literal, Optional
+from typing import Any, Callable, Iterable, Literal, Optional
 
 import numpy as np
 import pandas as pd
 import pyarrow as pa
 from pydantic import BaseModel, ConfigDict, Field, StrictBool, StrictInt, ValidationError, create_model, field_validator
 
-from .._files import atomic_write, atomic_write_text
+from .._files import atomic_folder, atomic_write, atomic_write_text
 from .._text import jsonable
 from .._validation import Number, describe, fail, format_errors, short_repr
 from ..errors import ScoreError
@@ -84,38 +84,52 @@ class Results:
             rows.append(row)
         return pd.DataFrame(rows)
 
-    def write(self, out_dir: str | os.PathLike) -> list[Path]:
-        """Write results.json, results.csv, results.md and decisions.parquet into ``out_dir``."""
-        from ..dataset.parquet import write_table_atomic
+    def write(self, out_dir: str | os.PathLike, *, also: Iterable[Callable[[Path], object]] = ()) -> list[Path]:
+        """Write results.json, results.csv, results.md, decisions.parquet and logs/ into ``out_dir``, whole or not
+        at all: into a temporary sibling folder, renamed into place at the end (:func:`~damadics_bench._files.
+        atomic_folder`). Each of ``also`` is called with the temporary folder to add a file (a figure) to it. A
+        failed write leaves the previous ``out_dir`` as it was; a folder holding anything but results is never
+        replaced."""
+        from ..dataset.parquet import table_bytes
         from .tables import results_markdown
 
         out = Path(out_dir)
+        names = [RESULTS_JSON, RESULTS_CSV, RESULTS_MD]
         try:
-            out.mkdir(parents=True, exist_ok=True)
+            with atomic_folder(out, replaceable=_only_results) as tmp:
+                atomic_write_text(tmp / RESULTS_JSON, json.dumps(self.to_dict(), indent=1, allow_nan=False) + "\n")
+                atomic_write_text(tmp / RESULTS_CSV, self.to_pandas().to_csv(index=False))
+                atomic_write_text(tmp / RESULTS_MD, results_markdown(self))
+                if self.decisions is not None:
+                    table = pa.Table.from_pandas(self.decisions, preserve_index=False)
+                    atomic_write(tmp / DECISIONS, lambda fh: fh.write(table_bytes(table)))
+                    names.append(DECISIONS)
+                if self.logs:
+                    (tmp / LOGS).mkdir()
+                    for name, text in self.logs.items():
+                        atomic_write(tmp / name, lambda fh, text=text: fh.write(text))
+                    names.append(LOGS)
+                for add in also:
+                    add(tmp)
+        except FileExistsError:
+            foreign = sorted(p.name for p in out.iterdir() if p.name not in RESULTS_ENTRIES)
+            raise ScoreError(f"cannot write the results folder {out}: it holds files that are not results of an "
+                             f"evaluation ({', '.join(foreign[:3])}{' ...' if len(foreign) > 3 else ''}), which would "
+                             f"be replaced; give --out a new folder, or one that holds results only") from None
         except OSError as exc:
-            raise ScoreError(f"cannot create the results folder {out}: {exc.strerror or exc}") from None
-        paths = [
-            _write_text(out / RESULTS_JSON, json.dumps(self.to_dict(), indent=1, allow_nan=False) + "\n"),
-            _write_text(out / RESULTS_CSV, self.to_pandas().to_csv(index=False)),
-            _write_text(out / RESULTS_MD, results_markdown(self)),
-        ]
-        if self.decisions is not None:
-            paths.append(write_table_atomic(pa.Table.from_pandas(self.decisions, preserve_index=False),
-                                            out / DECISIONS))
-        if self.logs:
-            (out / LOGS).mkdir(exist_ok=True)
-            for name, text in self.logs.items():
-                atomic_write(out / name, lambda fh, text=text: fh.write(text))
-            paths.append(out / LOGS)
+            left = "the previous results there are left as they were" if out.is_dir() else "nothing was written"
+            raise ScoreError(f"cannot write the results folder {out}: {exc.strerror or exc}; {left}") from None
         self.source = str(out / RESULTS_JSON)
-        return paths
+        return [out / name for name in names]
 
 
-def _write_text(path: Path, text: str) -> Path:
-    try:
-        return atomic_write_text(path, text)
-    except OSError as exc:
-        raise ScoreError(f"cannot write {path}: {exc.strerror or exc}") from None
+#: What a results folder may hold (what the evaluation writes into it): only such a folder is ever replaced.
+RESULTS_ENTRIES = frozenset({RESULTS_JSON, RESULTS_CSV, RESULTS_MD, DECISIONS, LOGS, "delays.png",
+                             "comparison.md"})
+
+
+def _only_results(folder: Path) -> bool:
+    return all(p.name in RESULTS_ENTRIES for p in folder.iterdir())
 
 
 # -- the results.json format as read back ------------------------------------------------------------------------

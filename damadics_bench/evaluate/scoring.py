@@ -3,7 +3,7 @@
 The zone [t_on, t_hor) is the run's benchmark zone, or the whole run when the scenario has none. The true fault is
 the first fault event of the run; clean mode takes its nominal start and stop as t_from and t_to, PICALC mode reads
 them from the fault strength as the calculator does. Event metrics (first-alarm delay, false alarms per hour) cover
-every fault episode; overlapping episodes count as one.
+every fault episode (a run's truth never holds two at once: :class:`~damadics_bench.scenario.truth.RunTruth`).
 
 Isolation inputs: a method that declares diagnoses is scored through
 :func:`~damadics_bench.score.derive_isolation_signals`; when it does not report the fault-free diagnosis DGN0
@@ -47,7 +47,7 @@ from ..score import (
     primary_diagnosis,
     range_pr_auc,
 )
-from .data import Truth
+from ..scenario.truth import RunTruth
 
 MODES = ("clean", "picalc")
 EVENT_FIELDS = ("episodes", "episodes_detected", "first_alarm_delay_s", "false_alarm_episodes",
@@ -70,7 +70,7 @@ def index_names(mode: str) -> tuple[str, ...]:
     return INDEX_NAMES + MOMENT_NAMES if mode == "clean" else INDEX_NAMES
 
 
-def zone(t: np.ndarray, truth: Truth) -> tuple[float, float]:
+def zone(t: np.ndarray, truth: RunTruth) -> tuple[float, float]:
     """(t_on, t_hor) [s] of a run: its benchmark zone, or the whole sampled run when it has none."""
     dt = float(t[1] - t[0]) if t.size > 1 else 1.0
     t_on = truth.t_on_s if truth.t_on_s is not None else float(t[0])
@@ -78,7 +78,7 @@ def zone(t: np.ndarray, truth: Truth) -> tuple[float, float]:
     return t_on, t_hor
 
 
-def score_run(t: np.ndarray, fault_strength: np.ndarray, decided: Mapping[str, np.ndarray], truth: Truth, *,
+def score_run(t: np.ndarray, fault_strength: np.ndarray, decided: Mapping[str, np.ndarray], truth: RunTruth, *,
               diagnoses: Mapping[str, set], mode: str = "clean") -> dict:
     """Indexes, reasons (clean mode), event metrics and the declared diagnosis of one run."""
     if mode not in MODES:
@@ -86,7 +86,7 @@ def score_run(t: np.ndarray, fault_strength: np.ndarray, decided: Mapping[str, n
     dd = np.asarray(decided[DETECTED], dtype=bool)
     n = dd.size
     t_on, t_hor = zone(t, truth)
-    first = truth.faults[0] if truth.faults else None
+    first = truth.events[0] if truth.faults else None
     indicated = None
     if any(name != FAULT_FREE for name in diagnoses):
         indicated = {name: np.asarray(v, dtype=bool) for name, v in decided.items() if name not in (DETECTED, SCORE)}
@@ -116,22 +116,12 @@ def score_run(t: np.ndarray, fault_strength: np.ndarray, decided: Mapping[str, n
     return record
 
 
-def _episodes(truth: Truth, t_on: float, t_hor: float) -> list[tuple[float, float | None]]:
-    """The fault episodes that start inside the zone, overlapping ones merged into one."""
-    episodes: list[list] = []
-    for ev in truth.faults:
-        start, stop = ev.start_s, ev.stop_s
-        if not (t_on <= start < t_hor):
-            continue
-        if episodes and (episodes[-1][1] is None or start < episodes[-1][1]):
-            prev = episodes[-1]
-            prev[1] = None if prev[1] is None or stop is None else max(prev[1], stop)
-        else:
-            episodes.append([start, stop])
-    return [tuple(e) for e in episodes]
+def _episodes(truth: RunTruth, t_on: float, t_hor: float) -> list[tuple[float, float | None]]:
+    """The fault episodes (start, stop) that start inside the zone, in time order."""
+    return [(ev.start_s, ev.stop_s) for ev in truth.events if t_on <= ev.start_s < t_hor]
 
 
-def labelled(t: np.ndarray, score: np.ndarray, truth: Truth):
+def labelled(t: np.ndarray, score: np.ndarray, truth: RunTruth):
     """The zone's samples of a run with their fault labels, for the threshold-free scores."""
     t_on, t_hor = zone(t, truth)
     return label_run(t, score, faults=_episodes(truth, t_on, t_hor), t_on_s=t_on, t_hor_s=t_hor)
@@ -196,7 +186,7 @@ def _finite(x) -> bool:
     return isinstance(x, (int, float)) and math.isfinite(x)
 
 
-def _events(t, dd, truth: Truth, t_on: float, t_hor: float) -> dict:
+def _events(t, dd, truth: RunTruth, t_on: float, t_hor: float) -> dict:
     episodes = _episodes(truth, t_on, t_hor)
     m = event_metrics(t, dd, faults=episodes, t_on_s=t_on, t_hor_s=t_hor)
     eps = m["episodes"]

@@ -1,15 +1,18 @@
 """Scoring stored decisions against a hidden dataset's key: the second phase of the two-phase protocol.
 
 ``damadics evaluate`` on a hidden dataset without ``--key`` writes the decisions and results that say which runs
-finished; the holder of the key scores them elsewhere, on a machine the detector never ran on. The key must hash
-to the one the dataset published (recorded in results.json); the decisions are read as plain Parquet columns and
-checked (one row per sample, increasing finite times, boolean decisions, a finite score) before any is scored.
+finished; the holder of the key scores them elsewhere, on a machine the detector never ran on, with the dataset
+beside the key. Everything the submission says is checked against the dataset before any run is scored: the results
+name the dataset's index and key hash, list every run of the dataset exactly once, and the decisions of every run
+that finished lie on exactly the time grid of its run file (one row per sample, boolean decisions, a finite score).
+A submission that departs from this is refused with one message; nothing of it is scored.
 """
 
 from __future__ import annotations
 
 import copy
 import os
+from collections import Counter
 from pathlib import Path
 from types import SimpleNamespace
 
@@ -17,10 +20,9 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from ..dataset import INDEX_NAME
+from ..dataset.load import Dataset, load_dataset, read_scoring_inputs, require_published_key
 from ..detect.base import DETECTED, SCORE, declared_names
 from ..errors import DatasetError, ScoreError
-from .data import Dataset, Truth, _read_key, fault_strength, require_published_key
 from .harness import OK
 from .results import DECISIONS, RESULTS_JSON, Results, read_results, summarize
 from .scoring import EVENT_FIELDS, index_names, labelled, threshold_free_suite
@@ -34,9 +36,10 @@ def check_key_given(data: Dataset, key: str | os.PathLike) -> None:
         raise DatasetError(f"key file {key} not found")
 
 
-def score_decisions(path: str | os.PathLike, key: str | os.PathLike) -> Results:
+def score_decisions(path: str | os.PathLike, key: str | os.PathLike, data: str | os.PathLike) -> Results:
     """The results of ``path`` (a results folder, its results.json or its decisions.parquet) scored against
-    ``key``: every run that finished is scored from its stored decisions; the other runs keep their status."""
+    ``key``, with the hidden dataset ``data`` they were made on: every run that finished is scored from its stored
+    decisions; the other runs keep their status. ScoreError when the submission does not fit the dataset."""
     path = Path(path)
     folder = path if path.is_dir() else path.parent
     results = read_results(folder / RESULTS_JSON)
@@ -44,45 +47,107 @@ def score_decisions(path: str | os.PathLike, key: str | os.PathLike) -> Results:
     if not published:
         raise ScoreError(f"{results.source}: the results do not record a published key hash (not a hidden dataset, "
                          f"or written by an older version); score with 'damadics evaluate --key' instead")
-    run_ids = [str(r.get("run_id")) for r in results.runs]
-    truth = _read_key(Path(key), {"key_sha256": published, "runs": [{"run_id": r} for r in run_ids]},
-                      Path(str(results.dataset.get("path"))))
+    dataset = load_dataset(data, key=key)
+    _same_dataset(results, dataset)
+    runs_by_id = _one_record_per_run(results, dataset)
     decisions = _read_decisions(folder / DECISIONS if path.is_dir() or path.name == RESULTS_JSON else path)
     detector = results.detector or {}
     diagnoses = {k: set(v) for k, v in (detector.get("diagnoses") or {}).items()}
     declared = declared_names(SimpleNamespace(diagnoses=diagnoses))
+    _decisions_fit(decisions, runs_by_id, dataset, declared)
     from .evaluation import score_record
 
     runs, ranked = [], []
     for old in results.runs:
         record = _fresh(old, results.mode)
-        entry = truth[record["run_id"]]
-        events = entry.events
-        record["fault"] = events[0].fault if events else None
+        run = runs_by_id[record["run_id"]][1]
+        record["fault"] = run.truth.fault
         if record["status"] == OK:
-            columns = decisions.get(record["run_id"])
-            if columns is None:
-                record.update(status="error", error=f"no decisions for this run in {DECISIONS}")
-            else:
-                t = columns.pop("t_s")
-                bad = [n for n in columns if n not in (DETECTED, SCORE) and n not in declared]
-                if bad:
-                    raise ScoreError(f"{DECISIONS}: column {bad[0]!r} is not a diagnosis the detector declares")
-                run_truth = Truth(events, entry.zone.t_on_s, entry.zone.t_hor_s)
-                score_record(record, t, fault_strength(t, events), columns, run_truth, diagnoses, results.mode)
-                if record["scored"] and SCORE in columns:
-                    ranked.append((record, labelled(t, columns[SCORE], run_truth)))
+            columns = dict(decisions[record["run_id"]])
+            columns.pop("t_s")
+            t, fs = read_scoring_inputs(run)
+            score_record(record, t, fs, columns, run.truth, diagnoses, results.mode)
+            if record["scored"] and SCORE in columns:
+                ranked.append((record, labelled(t, columns[SCORE], run.truth)))
         runs.append(record)
     threshold_free = threshold_free_suite(runs, ranked)
-    dataset = dict(results.dataset)
-    dataset["key_sha256"] = published
-    return Results(detector=detector, dataset=dataset, train=results.train, mode=results.mode,
+    described = dict(results.dataset)
+    described["key_sha256"] = published
+    return Results(detector=detector, dataset=described, train=results.train, mode=results.mode,
                    settings=results.settings, package_version=results.package_version, runs=runs,
                    summary={**summarize(runs, isolating=bool(detector.get("isolates"))),
                             "threshold_free": threshold_free,
                             **({"causality": results.summary["causality"]}
                                if isinstance(results.summary, dict) and "causality" in results.summary else {})},
                    decisions=None, timing=results.timing, fit_log=results.fit_log)
+
+
+def _same_dataset(results: Results, dataset: Dataset) -> None:
+    """The results were made on ``dataset``: its index (SHA-256) and its published key hash."""
+    where = results.source
+    made_on = results.dataset.get("index_sha256")
+    if made_on != dataset.index_sha256:
+        shown = made_on[:12] + "..." if isinstance(made_on, str) else repr(made_on)
+        raise ScoreError(f"{where}: the results were made on a dataset whose index.json has SHA-256 {shown}, but "
+                         f"{dataset.directory}/index.json has {dataset.index_sha256[:12]}...; score them with the "
+                         f"dataset they were made on")
+    if results.dataset.get("published_key_sha256") != dataset.published_key_sha256:
+        raise ScoreError(f"{where}: the results record another published key hash than {dataset.directory} "
+                         f"publishes")
+
+
+def _one_record_per_run(results: Results, dataset: Dataset) -> dict:
+    """run id -> (its record in the results, the dataset's run): every run of the dataset exactly once."""
+    where = results.source
+    counts = Counter(str(r.get("run_id")) for r in results.runs)
+    twice = sorted(run_id for run_id, n in counts.items() if n > 1)
+    if twice:
+        raise ScoreError(f"{where}: run {twice[0]!r} is listed {counts[twice[0]]} times"
+                         + (f" ({len(twice)} runs are listed more than once)" if len(twice) > 1 else "")
+                         + "; a submission lists every run of the dataset once")
+    runs = {run.run_id: run for run in dataset.runs}
+    foreign = sorted(set(counts) - set(runs))
+    if foreign:
+        raise ScoreError(f"{where}: run {foreign[0]!r} is not a run of the dataset {dataset.directory}"
+                         + (f" ({len(foreign)} such runs)" if len(foreign) > 1 else ""))
+    missing = sorted(set(runs) - set(counts))
+    if missing:
+        raise ScoreError(f"{where}: {len(missing)} of the {len(runs)} runs of the dataset {dataset.directory} are "
+                         f"missing, e.g. {missing[0]!r}; a submission lists every run of the dataset once")
+    return {str(r.get("run_id")): (r, runs[str(r.get("run_id"))]) for r in results.runs}
+
+
+def _decisions_fit(decisions: dict, runs_by_id: dict, dataset: Dataset, declared) -> None:
+    """Decisions for exactly the runs that finished, each on the exact time grid of its run file, with columns
+    the detector declares."""
+    for run_id in decisions:
+        if run_id not in runs_by_id:
+            raise ScoreError(f"{DECISIONS}: decisions for run {run_id!r}, which is not a run of the dataset "
+                             f"{dataset.directory}")
+    for run_id, (record, run) in runs_by_id.items():
+        columns = decisions.get(run_id)
+        if record.get("status") != OK:
+            if columns is not None:
+                raise ScoreError(f"{DECISIONS}: decisions for run {run_id!r}, whose status is "
+                                 f"{record.get('status')}; only a run that finished has decisions")
+            continue
+        if columns is None:
+            raise ScoreError(f"{DECISIONS}: no decisions for run {run_id!r}, whose status is ok")
+        bad = [n for n in columns if n not in ("t_s", DETECTED, SCORE) and n not in declared]
+        if bad:
+            raise ScoreError(f"{DECISIONS}: column {bad[0]!r} is not a diagnosis the detector declares")
+        t = columns["t_s"]
+        grid, _ = read_scoring_inputs(run)
+        if t.size != grid.size or not np.array_equal(t, grid):
+            raise ScoreError(f"{DECISIONS}: run {run_id!r}: {_grid(t)}, but its run file {run.path.name} has "
+                             f"{_grid(grid)}; the decisions must lie on exactly the run file's time grid")
+
+
+def _grid(t: np.ndarray) -> str:
+    if t.size == 0:
+        return "no samples"
+    step = f", every {float(np.median(np.diff(t))):g} s" if t.size > 1 else ""
+    return f"{t.size} samples from {t[0]:g} s to {t[-1]:g} s{step}"
 
 
 def _fresh(old: dict, mode: str) -> dict:

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import numpy as np
+
 from .._jit import njit
 
 #: FGen's stand-in for an infinite rate or time.
@@ -34,3 +36,13 @@ def fgen_value(t, start_s, strength, rate, direction, stop_s):
     if ramp > strength:
         ramp = strength
     return direction * ramp
+
+
+@njit
+def fgen_series(t, start_s, strength, development_s, direction, stop_s):
+    """:func:`fgen_strength` at every time of the array ``t`` [s] (the values the kernel gives at those times)."""
+    out = np.empty(t.size)
+    rate = fgen_rate(strength, development_s)
+    for k in range(t.size):
+        out[k] = fgen_value(t[k], start_s, strength, rate, direction, stop_s)
+    return out

@@ -24,8 +24,7 @@ def draw_hidden_suite(secret_seed: int, duration_s: float = 3600.0) -> tuple[lis
     """(scenarios, the truth of each run by run id, salt) of a hidden suite drawn from ``secret_seed``."""
     if duration_s < 1500.0:
         raise DatasetError(f"hidden runs need at least 1500 s (set-up zone and room for a fault), got {duration_s:g}")
-    rng = np.random.default_rng(np.random.SeedSequence([int(secret_seed), 0x5EC2E7]))
-    salt = rng.bytes(32)
+    rng, salt = _stream(secret_seed)
     scenarios, key_runs = [], {}
     t_on = STEP1_T_ON_S
     for group in rng.permutation(GROUPS):
@@ -50,6 +49,17 @@ def draw_hidden_suite(secret_seed: int, duration_s: float = 3600.0) -> tuple[lis
         }, source=f"hidden suite [{run_id}]"))
         key_runs[run_id] = {"faults": [event], "benchmark": bench}
     return scenarios, dict(sorted(key_runs.items())), salt
+
+
+def _stream(secret_seed: int):
+    """The random stream of a hidden suite and its secret salt, its first 32 bytes."""
+    rng = np.random.default_rng(np.random.SeedSequence([int(secret_seed), 0x5EC2E7]))
+    return rng, rng.bytes(32)
+
+
+def suite_salt(secret_seed: int) -> bytes:
+    """The secret salt of the suite drawn from ``secret_seed`` (keyed digests of its runs are made with it)."""
+    return _stream(secret_seed)[1]
 
 
 def new_secret_seed() -> int:

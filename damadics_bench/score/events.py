@@ -86,9 +86,21 @@ def episode_mask(t: np.ndarray, dt: float, episodes) -> np.ndarray:
     return mask
 
 
+def first_overlap(spans) -> tuple[int, int] | None:
+    """The rule of one active fault at a time: the first pair ``(i, j)`` of ``spans`` (each ``(start [s], stop [s]
+    or None: never stops)``, active on [start, stop)) that are active at once, ``i`` the one that starts first;
+    None when no two overlap. Every reader of a run's truth applies it through this function."""
+    order = sorted(range(len(spans)), key=lambda k: (spans[k][0], math.inf if spans[k][1] is None else spans[k][1], k))
+    for a, b in zip(order, order[1:]):
+        stop = spans[a][1]
+        if stop is None or spans[b][0] < stop:
+            return a, b
+    return None
+
+
 def check_episodes(faults, t_on_s, t_hor_s) -> list[tuple[float, float | None]]:
     """The fault episodes as (start, stop or None) floats; ScoreError unless each starts inside the zone, stops after
-    it starts, and they are in time order without overlapping."""
+    it starts, and they are in time order without overlapping (:func:`first_overlap`)."""
     out = []
     for i, episode in enumerate(faults):
         try:
@@ -101,12 +113,13 @@ def check_episodes(faults, t_on_s, t_hor_s) -> list[tuple[float, float | None]]:
             )
         if stop is not None and not stop > start:
             raise ScoreError(f"faults[{i}] stops at {stop} s, not after its start at {start} s")
-        if out:
-            prev_start, prev_stop = out[-1]
-            if prev_stop is None or start < prev_stop:
-                raise ScoreError(
-                    f"faults[{i}] starts at {start} s, before faults[{i - 1}] (from {prev_start} s) has ended; "
-                    f"episodes must be in time order and must not overlap"
-                )
+        if out and start < out[-1][0]:
+            raise ScoreError(f"faults[{i}] starts at {start} s, before faults[{i - 1}] (from {out[-1][0]} s); "
+                             f"episodes must be in time order and must not overlap")
         out.append((float(start), None if stop is None else float(stop)))
+    pair = first_overlap(out)
+    if pair is not None:
+        i, j = pair
+        raise ScoreError(f"faults[{j}] starts at {out[j][0]} s, before faults[{i}] (from {out[i][0]} s) has ended; "
+                         f"episodes must be in time order and must not overlap")
     return out

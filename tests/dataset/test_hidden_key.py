@@ -213,5 +213,5 @@ def test_fuzzed_key_gives_one_clean_message_or_a_valid_truth(fuzz_key, data):
     else:  # a truth that loads is the key's: the same fault events, in time order
         for run in loaded.runs:
             events = sorted(doc["runs"][run.run_id].get("faults") or [], key=lambda e: e["start_s"])
-            assert [e.start_s for e in run.truth.faults] == [e["start_s"] for e in events]
-            assert [e.fault for e in run.truth.faults] == [str(e["fault"]).strip().lower() for e in events]
+            assert [e.start_s for e in run.truth.events] == [e["start_s"] for e in events]
+            assert [e.fault for e in run.truth.events] == [str(e["fault"]).strip().lower() for e in events]

@@ -131,7 +131,7 @@ def test_a_file_whose_bytes_are_not_the_listed_ones_is_refused(copy_of):
     data = copy_of()
     shutil.copy(data / "run-0.parquet", data / "run-1.parquet")
     msg = refused(data)
-    assert "runs[1].file 'run-1.parquet' has SHA-256" in msg and "the files do not match the index" in msg
+    assert "run run-1 (run-1.parquet) has SHA-256" in msg and "the files do not match the index" in msg
 
 
 @pytest.mark.parametrize("name", ["../data/run-0.parquet", "/etc/passwd", "sub/../../run-0.parquet", "C:\\x", ".", "./"])

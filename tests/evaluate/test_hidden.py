@@ -12,7 +12,8 @@ from damadics_bench.dataset.hidden import draw_hidden, write_key
 from damadics_bench.detect import find_detector
 from damadics_bench.errors import DatasetError
 from damadics_bench.evaluate import evaluate_detector, load_dataset, load_training
-from damadics_bench.evaluate.data import TrueFault, fault_strength
+from damadics_bench.dataset.load import fault_strength
+from damadics_bench.scenario.truth import FaultEvent
 from damadics_bench.simulate import simulate
 
 from .conftest import BASELINES
@@ -50,7 +51,7 @@ def test_with_its_key_every_run_is_scored_against_the_key(hidden, datasets):
 def test_the_fault_strength_rebuilt_from_the_key_is_the_simulated_one(hidden):
     sc = hidden["scenarios"][0]
     result = simulate(sc)
-    events = [TrueFault.model_validate(e) for e in hidden["doc"]["runs"][sc.id]["faults"]]
+    events = [FaultEvent.model_validate(e) for e in hidden["doc"]["runs"][sc.id]["faults"]]
     assert np.array_equal(fault_strength(result["t_s"], events), result["fault_strength"])
 
 

@@ -75,6 +75,6 @@ def test_a_key_with_a_bad_entry_is_refused_with_the_field(hidden, tmp_path):  # 
     index = json.loads((data / "index.json").read_text())
     index["key_sha256"] = hashlib.sha256(key.read_bytes()).hexdigest()  # a key that matches its index
     (data / "index.json").write_text(json.dumps(index))
-    with pytest.raises(DatasetError, match=rf"^key file {key}: runs.{first}.faults\[0\].direction must be -1 or 1, "
+    with pytest.raises(DatasetError, match=rf"^key file {key}: runs.{first}.faults\[0\].direction must be \+1 or -1, "
                                            rf"got 2$"):
         load_dataset(data, key=key)
