@@ -32,7 +32,8 @@ from .._validation import format_errors
 from ..errors import DatasetError
 from ..scenario.truth import RunTruth, run_truth, zone_of
 from ..signals import DETECTOR_COLUMNS, FAULT_STRENGTH, TIME
-from .hidden import KEY_SCHEMA, hidden_salt, run_digest, verify_key
+from . import hidden as hidden_files
+from .hidden import KEY_SCHEMA, hidden_salt, run_digest
 from .index import INDEX_NAME, read_index
 from .parquet import metadata_of
 
@@ -229,7 +230,7 @@ def _read_key(path: Path, published: str | None, directory: Path, run_ids) -> _K
     for every run of ``run_ids``."""
     require_published_key(published, directory)
     try:
-        key = _KeyFile.model_validate(verify_key(path, published))
+        key = _KeyFile.model_validate(hidden_files.verify_key(path, published))
     except ValidationError as exc:
         raise DatasetError(format_errors(exc, str(path), _KeyFile, what="key file")) from None
     for run_id in run_ids:

@@ -50,11 +50,12 @@ def score_decisions(path: str | os.PathLike, key: str | os.PathLike, data: str |
     dataset = load_dataset(data, key=key)
     _same_dataset(results, dataset)
     runs_by_id = _one_record_per_run(results, dataset)
-    decisions = _read_decisions(folder / DECISIONS if path.is_dir() or path.name == RESULTS_JSON else path)
+    decisions_path = folder / DECISIONS if path.is_dir() or path.name == RESULTS_JSON else path
+    decisions = _read_decisions(decisions_path)
     detector = results.detector or {}
     diagnoses = {k: set(v) for k, v in (detector.get("diagnoses") or {}).items()}
     declared = declared_names(SimpleNamespace(diagnoses=diagnoses))
-    _decisions_fit(decisions, runs_by_id, dataset, declared)
+    _decisions_fit(decisions, decisions_path, runs_by_id, dataset, declared)
     from .evaluation import score_record
 
     runs, ranked = [], []
@@ -117,29 +118,29 @@ def _one_record_per_run(results: Results, dataset: Dataset) -> dict:
     return {str(r.get("run_id")): (r, runs[str(r.get("run_id"))]) for r in results.runs}
 
 
-def _decisions_fit(decisions: dict, runs_by_id: dict, dataset: Dataset, declared) -> None:
+def _decisions_fit(decisions: dict, path: Path, runs_by_id: dict, dataset: Dataset, declared) -> None:
     """Decisions for exactly the runs that finished, each on the exact time grid of its run file, with columns
     the detector declares."""
     for run_id in decisions:
         if run_id not in runs_by_id:
-            raise ScoreError(f"{DECISIONS}: decisions for run {run_id!r}, which is not a run of the dataset "
+            raise ScoreError(f"{path}: decisions for run {run_id!r}, which is not a run of the dataset "
                              f"{dataset.directory}")
     for run_id, (record, run) in runs_by_id.items():
         columns = decisions.get(run_id)
         if record.get("status") != OK:
             if columns is not None:
-                raise ScoreError(f"{DECISIONS}: decisions for run {run_id!r}, whose status is "
+                raise ScoreError(f"{path}: decisions for run {run_id!r}, whose status is "
                                  f"{record.get('status')}; only a run that finished has decisions")
             continue
         if columns is None:
-            raise ScoreError(f"{DECISIONS}: no decisions for run {run_id!r}, whose status is ok")
+            raise ScoreError(f"{path}: no decisions for run {run_id!r}, whose status is ok")
         bad = [n for n in columns if n not in ("t_s", DETECTED, SCORE) and n not in declared]
         if bad:
-            raise ScoreError(f"{DECISIONS}: column {bad[0]!r} is not a diagnosis the detector declares")
+            raise ScoreError(f"{path}: column {bad[0]!r} is not a diagnosis the detector declares")
         t = columns["t_s"]
         grid, _ = read_scoring_inputs(run)
         if t.size != grid.size or not np.array_equal(t, grid):
-            raise ScoreError(f"{DECISIONS}: run {run_id!r}: {_grid(t)}, but its run file {run.path.name} has "
+            raise ScoreError(f"{path}: run {run_id!r}: {_grid(t)}, but its run file {run.path.name} has "
                              f"{_grid(grid)}; the decisions must lie on exactly the run file's time grid")
 
 

@@ -225,7 +225,7 @@ def test_decisions_written_without_the_key_are_scored_elsewhere_with_it(hidden, 
 
     residual = BASELINES / "residual_threshold.py"
     cli("evaluate", residual, "--data", data, "--train", datasets["train"], "--out", tmp_path / "blind", "-j", 2)
-    text = cli("score", tmp_path / "blind", "--key", key, "--out", tmp_path / "scored")
+    text = cli("score", tmp_path / "blind", "--key", key, "--data", data, "--out", tmp_path / "scored")
     cli("evaluate", residual, "--data", data, "--train", datasets["train"], "--key", key, "--out", tmp_path / "keyed",
         "-j", 2)
     scored = json.loads((tmp_path / "scored" / "results.json").read_text())
@@ -248,7 +248,7 @@ def test_score_refuses_a_key_of_another_dataset(hidden, datasets, tmp_path):
     res = runner.invoke(app, ["evaluate", str(BASELINES / "residual_threshold.py"), "--data", str(data), "--train",
                               str(datasets["train"]), "--out", str(tmp_path / "blind")])
     assert res.exit_code == 0, res.output
-    res = runner.invoke(app, ["score", str(tmp_path / "blind"), "--key", str(other)])
+    res = runner.invoke(app, ["score", str(tmp_path / "blind"), "--key", str(other), "--data", str(data)])
     assert res.exit_code == 1 and "does not match the dataset's published key hash" in res.output
     assert "Traceback" not in res.output
 

@@ -1,0 +1,189 @@
+"""A damaged run file is never blessed: resume re-hashes every file it keeps against the previous index (or the
+journal of a generation killed outright); a second writer into the same folder is refused by a lock; each run's
+file is bound to its run id (and, in a hidden dataset, by a keyed digest of its run id and data)."""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pyarrow as pa
+import pyarrow.parquet as pq
+import pytest
+from typer.testing import CliRunner
+
+from damadics_bench._files import atomic_write_bytes, sha256
+from damadics_bench.cli import app
+from damadics_bench.dataset.folder import JOURNAL_NAME, LOCK_NAME, output_lock, write_journal
+from damadics_bench.dataset.generate import generate
+from damadics_bench.dataset.hidden import draw_hidden, write_key
+from damadics_bench.errors import DatasetError
+from damadics_bench.evaluate import load_dataset
+from damadics_bench.scenario.suites import load_suite
+
+from .test_generate import file_bytes, small_suite
+
+runner = CliRunner()
+
+
+def flat(text: str) -> str:
+    return " ".join(text.split())
+
+
+@pytest.fixture(scope="module")
+def made(tmp_path_factory) -> dict:
+    """Two runs of 100 and 150 s, as `damadics generate` writes them, and their bytes."""
+    root = tmp_path_factory.mktemp("integrity")
+    suite = small_suite(root / "suite", n=2, duration=100)
+    generate(load_suite(suite), root / "data", jobs=1)
+    return {"suite": suite, "data": root / "data", "bytes": file_bytes(root / "data")}
+
+
+def flip_a_byte_of(path: Path, column: str) -> int:
+    """Flip one bit of ``column``'s data in the run file ``path`` such that the file still reads and exactly one
+    value of the column changes (the damage the issue measured); returns the changed sample."""
+    original = path.read_bytes()
+    meta = pq.ParquetFile(path).metadata
+    names = [meta.schema.column(i).name for i in range(meta.num_columns)]
+    chunk = meta.row_group(0).column(names.index(column))
+    before = pq.read_table(path).column(column).to_numpy()
+    for pos in range(chunk.data_page_offset + chunk.total_compressed_size - 1, chunk.data_page_offset, -1):
+        damaged = bytearray(original)
+        damaged[pos] ^= 0x01
+        try:
+            after = pq.read_table(pa.BufferReader(bytes(damaged))).column(column).to_numpy()
+        except (OSError, pa.ArrowException):
+            continue
+        changed = np.flatnonzero(after != before)
+        if changed.size == 1:
+            path.write_bytes(bytes(damaged))
+            return int(changed[0])
+    raise AssertionError(f"no single-value damage found in {path}")
+
+
+def test_a_damaged_run_file_is_rendered_again_never_blessed(made, tmp_path):
+    data = Path(shutil.copytree(made["data"], tmp_path / "data"))
+    flip_a_byte_of(data / "run-0.parquet", "X")
+    with pytest.raises(DatasetError, match="run run-0 .* has SHA-256 .* the files do not match the index"):
+        load_dataset(data)
+    res = runner.invoke(app, ["generate", str(made["suite"]), "--out", str(data), "--jobs", "1"])
+    assert res.exit_code == 0, res.output
+    assert "2 runs (1 already there)" in flat(res.output)  # the damaged one is rendered again
+    assert file_bytes(data) == made["bytes"]
+    load_dataset(data)  # and the dataset is whole again
+
+
+def test_a_file_no_index_lists_is_rendered_again_and_the_journal_keeps_finished_runs(made, tmp_path):
+    data = Path(shutil.copytree(made["data"], tmp_path / "data"))
+    (data / "index.json").unlink()  # as after kill -9: no index, only files
+    skipped = {}
+    generate(load_suite(made["suite"]), data, jobs=1, on_run=lambda d: skipped.update({d.record["run_id"]: d.skipped}))
+    assert skipped == {"run-0": False, "run-1": False}  # nothing vouches for the files: both rendered again
+    assert file_bytes(data) == made["bytes"] and not (data / JOURNAL_NAME).exists()
+
+    (data / "index.json").unlink()
+    write_journal(data, {"run-0.parquet": sha256(data / "run-0.parquet")})  # what a killed generation left
+    skipped.clear()
+    generate(load_suite(made["suite"]), data, jobs=1, on_run=lambda d: skipped.update({d.record["run_id"]: d.skipped}))
+    assert skipped == {"run-0": True, "run-1": False}
+    assert file_bytes(data) == made["bytes"] and not (data / JOURNAL_NAME).exists()
+
+
+def test_a_journal_entry_does_not_vouch_for_a_damaged_file(made, tmp_path):
+    data = Path(shutil.copytree(made["data"], tmp_path / "data"))
+    (data / "index.json").unlink()
+    write_journal(data, {"run-0.parquet": sha256(data / "run-0.parquet")})
+    flip_a_byte_of(data / "run-0.parquet", "F")
+    skipped = {}
+    generate(load_suite(made["suite"]), data, jobs=1, on_run=lambda d: skipped.update({d.record["run_id"]: d.skipped}))
+    assert skipped["run-0"] is False and file_bytes(data) == made["bytes"]
+
+
+def test_a_second_generate_into_the_same_folder_is_refused_and_touches_nothing(made, tmp_path):
+    data = Path(shutil.copytree(made["data"], tmp_path / "data"))
+    partial = data / ".run-0.parquet.abc123.tmp"  # the first writer's file in progress
+    partial.write_bytes(b"half a file")
+    with output_lock(data):
+        res = runner.invoke(app, ["generate", str(made["suite"]), "--out", str(data), "--jobs", "1"])
+        assert res.exit_code == 1 and "Traceback" not in res.output
+        assert (f"output directory {data} is being written by another 'damadics generate' (process {os.getpid()}); "
+                f"wait until it ends, or write to another folder") in flat(res.output)
+        assert partial.read_bytes() == b"half a file"  # not removed under the first writer's feet
+        res = runner.invoke(app, ["generate", "--hidden", "--duration", "1500", "--out", str(data), "--key",
+                                  str(tmp_path / "k.json")])
+        assert res.exit_code == 1 and "being written by another 'damadics generate'" in flat(res.output)
+        assert not (tmp_path / "k.json").exists()
+    res = runner.invoke(app, ["generate", str(made["suite"]), "--out", str(data), "--jobs", "1"])
+    assert res.exit_code == 0, res.output  # the lock ends with its holder
+    assert not partial.exists() and (data / LOCK_NAME).is_file()
+
+
+def test_one_atomic_writer_never_replaces_in_exclusive_mode(tmp_path):
+    path = tmp_path / "key.json"
+    atomic_write_bytes(path, b"first", mode=0o600, exclusive=True)
+    with pytest.raises(FileExistsError):
+        atomic_write_bytes(path, b"second", exclusive=True)
+    assert path.read_bytes() == b"first" and (path.stat().st_mode & 0o777) == 0o600
+    assert list(tmp_path.iterdir()) == [path]  # no temporary file left
+    atomic_write_bytes(path, b"second")
+    assert path.read_bytes() == b"second" and sha256(path) == sha256(b"second")
+
+
+def test_a_symbolic_link_loop_as_a_run_file_is_one_message(made, tmp_path):
+    data = Path(shutil.copytree(made["data"], tmp_path / "data"))
+    (data / "run-0.parquet").unlink()
+    os.symlink("run-0.parquet", data / "run-0.parquet")
+    with pytest.raises(DatasetError, match=r"runs\[0\]\.file 'run-0.parquet': cannot follow"):
+        load_dataset(data)
+
+
+# -- hidden datasets: a keyed digest binds each file to its run -------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def hidden(tmp_path_factory) -> dict:
+    root = tmp_path_factory.mktemp("hidden-binding")
+    scenarios, key, salt = draw_hidden(11, 1500.0)
+    digest = write_key(key, root / "data.key.json")
+    generate(scenarios, root / "data", jobs=1, hidden_salt=salt, key_sha256=digest)
+    return {"data": root / "data", "key": root / "data.key.json"}
+
+
+def _swap_in_index(data: Path) -> tuple[str, str]:
+    path = data / "index.json"
+    doc = json.loads(path.read_text())
+    a, b = doc["runs"][0], doc["runs"][1]
+    for name in ("file", "sha256", "scenario_sha256"):
+        a[name], b[name] = b[name], a[name]
+    path.write_text(json.dumps(doc))
+    return a["run_id"], b["run_id"]
+
+
+def test_files_swapped_between_two_runs_are_refused(hidden, tmp_path):
+    data = Path(shutil.copytree(hidden["data"], tmp_path / "data"))
+    first, second = _swap_in_index(data)
+    with pytest.raises(DatasetError, match=rf"run {first} \({second}.parquet\) is the file of run '{second}', not of "
+                                           rf"'{first}'; a run's file is bound to its run id"):
+        load_dataset(data)
+
+
+def test_a_swap_that_also_rewrites_the_files_run_ids_is_refused_by_the_keyed_digest(hidden, tmp_path):
+    data = Path(shutil.copytree(hidden["data"], tmp_path / "data"))
+    first, second = _swap_in_index(data)
+    doc = json.loads((data / "index.json").read_text())
+    for rec in doc["runs"][:2]:  # each file now says it is the run the index files it under
+        path = data / rec["file"]
+        table = pq.read_table(path)
+        meta = json.loads(table.schema.metadata[b"damadics"])
+        meta["scenario_id"] = rec["run_id"]
+        pq.write_table(table.replace_schema_metadata({b"damadics": json.dumps(meta).encode()}), path)
+        rec["sha256"] = sha256(path)
+    (data / "index.json").write_text(json.dumps(doc))
+    load_dataset(data)  # without the key nothing can tell...
+    with pytest.raises(DatasetError, match=rf"run {first} \({second}.parquet\): its keyed digest is not the one of "
+                                           rf"run '{first}' and its data"):
+        load_dataset(data, key=hidden["key"])  # ...the key can
+    assert len(load_dataset(hidden["data"], key=hidden["key"]).runs) == 4  # the untouched dataset is scored
