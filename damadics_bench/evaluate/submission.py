@@ -47,8 +47,9 @@ def score_decisions(path: str | os.PathLike, key: str | os.PathLike, data: str |
     if not published:
         raise ScoreError(f"{results.source}: the results do not record a published key hash (not a hidden dataset, "
                          f"or written by an older version); score with 'damadics evaluate --key' instead")
-    dataset = load_dataset(data, key=key)
+    dataset = load_dataset(data)
     _same_dataset(results, dataset)
+    dataset = dataset.with_key(key)
     runs_by_id = _one_record_per_run(results, dataset)
     decisions_path = folder / DECISIONS if path.is_dir() or path.name == RESULTS_JSON else path
     decisions = _read_decisions(decisions_path)
