@@ -7,14 +7,14 @@ import os
 from pathlib import Path
 
 import numpy as np
-import pyarrow.parquet as pq
+import pandas as pd
 
 from .._text import natural_key
 from ..dataset.figures import Decisions
 from ..detect.base import DETECTED, SCORE
 from ..errors import DatasetError, ScoreError
 from ..faults.catalogue import STEP1_MODES
-from .results import DECISIONS, RESULTS_JSON, Results, _finite, read_results
+from .results import DECISIONS, RESULTS_JSON, Results, _finite, read_decisions, read_results
 
 DELAY_FIGURE = "delays.png"
 
@@ -49,15 +49,12 @@ def run_decisions(results_dir: str | os.PathLike, run_file: str | os.PathLike) -
     path = folder / DECISIONS
     if not path.is_file():
         raise ScoreError(f"{folder} holds no {DECISIONS}: no run of that evaluation finished")
-    try:
-        table = pq.read_table(path, filters=[("run_id", "=", run_id)])
-    except (OSError, ValueError) as exc:
-        raise DatasetError(f"{path}: unreadable ({exc})") from None
-    if table.num_rows == 0:
+    columns = read_decisions(path).get(run_id)
+    if columns is None:
         status = record.get("status")
         why = f" ({record.get('error')})" if record.get("error") else ""
         raise ScoreError(f"{path} holds no decisions for run {run_id!r}: its status is {status}{why}")
-    frame = table.to_pandas()
+    frame = pd.DataFrame(columns)
     members = results.detector.get("diagnoses") or {}
     diagnoses = {_diagnosis_label(name, members.get(name)): frame[name].to_numpy(bool) for name in frame.columns
                  if name not in ("run_id", "t_s", DETECTED, SCORE)}

@@ -27,6 +27,7 @@ from typing import Any, Callable, Iterable, Literal, Optional
 import numpy as np
 import pandas as pd
 import pyarrow as pa
+import pyarrow.parquet as pq
 from pydantic import BaseModel, ConfigDict, Field, StrictBool, StrictInt, ValidationError, create_model, field_validator
 
 from .._files import atomic_folder, atomic_write, atomic_write_text
@@ -34,6 +35,7 @@ from .._text import jsonable
 from .._validation import Number, describe, fail, format_errors, short_repr
 from ..errors import ScoreError
 from ..score import INDEX_NAMES, MOMENT_NAMES, confusion_table, suite_summary
+from ..detect.base import DETECTED, SCORE
 from .harness import STATUSES
 
 RESULTS_SCHEMA = "damadics-results/2"
@@ -278,3 +280,35 @@ def _finite(x) -> bool:
     return isinstance(x, (int, float)) and math.isfinite(x)
 
 
+def read_decisions(path: Path) -> dict[str, dict[str, np.ndarray]]:
+    """run id -> {"t_s": ..., "detected": ..., diagnoses..., "score"?} from a decisions.parquet, checked: the columns
+    and their types, no missing value, finite increasing times and a finite score per run (the one reader of the
+    file)."""
+    if not path.is_file():
+        raise ScoreError(f"decisions file {path} not found")
+    try:
+        table = pq.read_table(path)
+    except (OSError, pa.ArrowException) as exc:
+        raise ScoreError(f"{path}: not a readable decisions file ({exc})") from None
+    for name in ("run_id", "t_s", DETECTED):
+        if name not in table.column_names:
+            raise ScoreError(f"{path}: no column {name!r}")
+    for name in table.column_names:
+        col = table.column(name)
+        want = (pa.string(), pa.large_string()) if name == "run_id" else (
+            (pa.float64(),) if name in ("t_s", SCORE) else (pa.bool_(),))
+        if col.type not in want:
+            raise ScoreError(f"{path}: column {name!r} has type {col.type}, expected {want[0]}")
+        if col.null_count:
+            raise ScoreError(f"{path}: column {name!r} holds {col.null_count} missing value(s)")
+    frame = table.to_pandas()
+    out = {}
+    for run_id, part in frame.groupby("run_id", sort=False):
+        cols = {n: part[n].to_numpy() for n in table.column_names if n != "run_id"}
+        t = cols["t_s"]
+        if not (np.isfinite(t).all() and (t.size < 2 or (np.diff(t) > 0).all())):
+            raise ScoreError(f"{path}: run {run_id}: t_s is not finite and increasing")
+        if SCORE in cols and not np.isfinite(cols[SCORE]).all():
+            raise ScoreError(f"{path}: run {run_id}: the score holds values that are not finite")
+        out[str(run_id)] = cols
+    return out

@@ -17,14 +17,12 @@ from pathlib import Path
 from types import SimpleNamespace
 
 import numpy as np
-import pyarrow as pa
-import pyarrow.parquet as pq
 
 from ..dataset.load import Dataset, load_dataset, read_scoring_inputs, require_published_key
 from ..detect.base import DETECTED, SCORE, declared_names
 from ..errors import DatasetError, ScoreError
 from .harness import OK
-from .results import DECISIONS, RESULTS_JSON, Results, read_results, summarize
+from .results import DECISIONS, RESULTS_JSON, Results, read_decisions, read_results, summarize
 from .scoring import EVENT_FIELDS, index_names, labelled, threshold_free_suite
 
 
@@ -52,7 +50,7 @@ def score_decisions(path: str | os.PathLike, key: str | os.PathLike, data: str |
     dataset = dataset.with_key(key)
     runs_by_id = _one_record_per_run(results, dataset)
     decisions_path = folder / DECISIONS if path.is_dir() or path.name == RESULTS_JSON else path
-    decisions = _read_decisions(decisions_path)
+    decisions = read_decisions(decisions_path)
     detector = results.detector or {}
     diagnoses = {k: set(v) for k, v in (detector.get("diagnoses") or {}).items()}
     declared = declared_names(SimpleNamespace(diagnoses=diagnoses))
@@ -161,35 +159,3 @@ def _fresh(old: dict, mode: str) -> dict:
     record.update({name: None for name in EVENT_FIELDS})
     record.update({"declared": None, "reasons": {}})
     return record
-
-
-def _read_decisions(path: Path) -> dict[str, dict[str, np.ndarray]]:
-    """run id -> {"t_s": ..., "detected": ..., diagnoses..., "score"?} from a decisions.parquet."""
-    if not path.is_file():
-        raise ScoreError(f"decisions file {path} not found")
-    try:
-        table = pq.read_table(path)
-    except (OSError, pa.ArrowException) as exc:
-        raise ScoreError(f"{path}: not a readable decisions file ({exc})") from None
-    for name in ("run_id", "t_s", DETECTED):
-        if name not in table.column_names:
-            raise ScoreError(f"{path}: no column {name!r}")
-    for name in table.column_names:
-        col = table.column(name)
-        want = (pa.string(), pa.large_string()) if name == "run_id" else (
-            (pa.float64(),) if name in ("t_s", SCORE) else (pa.bool_(),))
-        if col.type not in want:
-            raise ScoreError(f"{path}: column {name!r} has type {col.type}, expected {want[0]}")
-        if col.null_count:
-            raise ScoreError(f"{path}: column {name!r} holds {col.null_count} missing value(s)")
-    frame = table.to_pandas()
-    out = {}
-    for run_id, part in frame.groupby("run_id", sort=False):
-        cols = {n: part[n].to_numpy() for n in table.column_names if n != "run_id"}
-        t = cols["t_s"]
-        if not (np.isfinite(t).all() and (t.size < 2 or (np.diff(t) > 0).all())):
-            raise ScoreError(f"{path}: run {run_id}: t_s is not finite and increasing")
-        if SCORE in cols and not np.isfinite(cols[SCORE]).all():
-            raise ScoreError(f"{path}: run {run_id}: the score holds values that are not finite")
-        out[str(run_id)] = cols
-    return out
