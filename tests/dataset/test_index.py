@@ -216,7 +216,8 @@ def test_a_run_file_whose_truth_has_overlapping_faults_is_refused(copy_of):
     path = data / "run-0.parquet"
     table = pq.read_table(path)
     meta = json.loads(table.schema.metadata[b"damadics"])
-    meta["scenario"]["faults"].append({"fault": "f1", "start_s": 60.0, "strength": 0.5})
+    meta["scenario"]["faults"].append({"fault": "f1", "start_s": 60.0, "strength": 0.5, "development_s": 0.0,
+                                       "direction": 1, "stop_s": None})  # complete, as a file states every field
     pq.write_table(table.replace_schema_metadata({b"damadics": json.dumps(meta).encode()}), path)
     edit_index(data, lambda doc: doc["runs"][0].update(sha256=hashlib.sha256(path.read_bytes()).hexdigest()))
     assert "faults[0] (f18, never stopped) and faults[1] (f1, from 60 s) are active at the same time" in refused(data)
