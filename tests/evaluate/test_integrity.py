@@ -8,6 +8,8 @@ import dataclasses
 import errno
 import json
 import shutil
+import subprocess
+import sys
 from pathlib import Path
 
 import pandas as pd
@@ -143,6 +145,20 @@ def test_evaluate_on_a_full_disk_is_one_line_and_keeps_the_previous_folder(made,
                               str(datasets["train"]), "--out", str(out), "--probe-runs", "0", "-j", "1"])
     assert res.exit_code == 1 and "Traceback" not in res.output
     assert "cannot write the results folder" in flat(res.output) and tree(out) == before
+
+
+@pytest.mark.slow
+def test_a_file_size_limit_while_writing_results_is_one_line_and_leaves_no_folder(made, datasets, tmp_path):
+    """``ulimit -f`` (Python ignores SIGXFSZ, so a write past the limit fails with EFBIG): 8 blocks of 512 bytes
+    hold no results.json of three runs."""
+    out = tmp_path / "results"
+    command = (f"ulimit -f 8; exec {sys.executable} -m damadics_bench.cli evaluate {RESIDUAL} --data {made['data']} "
+               f"--train {datasets['train']} --out {out} --probe-runs 0 -j 1")
+    proc = subprocess.run(["bash", "-c", command], capture_output=True, text=True, cwd=BASELINES.parent)
+    assert proc.returncode == 1, proc.stdout + proc.stderr
+    said = flat(proc.stdout + proc.stderr)
+    assert f"error: cannot write the results folder {out}: File too large; nothing was written" in said
+    assert "Traceback" not in said and list(tmp_path.iterdir()) == []
 
 
 # -- damadics score checks the submission against the dataset --------------------------------------------------
