@@ -187,3 +187,27 @@ def test_a_swap_that_also_rewrites_the_files_run_ids_is_refused_by_the_keyed_dig
                                            rf"run '{first}' and its data"):
         load_dataset(data, key=hidden["key"])  # ...the key can
     assert len(load_dataset(hidden["data"], key=hidden["key"]).runs) == 4  # the untouched dataset is scored
+
+
+@pytest.mark.slow
+def test_two_generates_at_once_one_is_refused_the_other_finishes(tmp_path):
+    import subprocess
+    import sys
+    import time
+
+    suite = small_suite(tmp_path / "suite", n=2, duration=60_000)  # a few seconds of simulation: time to collide
+    out = tmp_path / "data"
+    first = subprocess.Popen([sys.executable, "-m", "damadics_bench.cli", "generate", str(suite), "--out", str(out),
+                              "--jobs", "1"], cwd=Path(__file__).resolve().parents[2], stdout=subprocess.PIPE,
+                             stderr=subprocess.STDOUT, text=True)
+    try:
+        deadline = time.monotonic() + 120  # the first must have taken the lock long before this
+        while not ((out / LOCK_NAME).is_file() and (out / LOCK_NAME).read_text().strip() == str(first.pid)):
+            assert first.poll() is None and time.monotonic() < deadline, first.communicate()[0]
+            time.sleep(0.05)
+        res = runner.invoke(app, ["generate", str(suite), "--out", str(out), "--jobs", "1"])
+        assert res.exit_code == 1 and f"(process {first.pid})" in flat(res.output), res.output
+    finally:
+        said, _ = first.communicate(timeout=600)
+    assert first.returncode == 0, said
+    assert "2 runs (0 already there)" in flat(said) and len(load_dataset(out).runs) == 2
