@@ -87,20 +87,23 @@ def _gate(comparison, out_dir: Optional[Path]) -> None:
         raise RegressionFound(f"{len(comparison.regressions)} regression(s){listed}")
 
 
-def _delay_figure(results, out_dir: Path, shown: Optional[Path] = None) -> None:
+def _delay_figure(results, out_dir: Path, shown: Optional[Path] = None, said: Optional[list] = None) -> None:
     """The suite's detection delays per fault and mode, as a figure beside the results (when matplotlib is
-    there); ``shown``: the folder named in the message (``out_dir`` may be the temporary one being written)."""
+    there); ``shown``: the folder named in the message (``out_dir`` may be the temporary one being written);
+    ``said``: a list to keep the message in, to print it after the results' (default: printed now)."""
     from ..evaluate.figures import DELAY_FIGURE, write_delay_figure
 
     try:
         path = write_delay_figure(results, out_dir)
         path = (shown or out_dir) / path.name if path is not None else None
     except ImportError:
-        out.print(f"no {DELAY_FIGURE}: drawing it needs matplotlib (pip install 'damadics-bench[plot]')",
-                  highlight=False)
-        return
-    out.print(f"wrote {path}" if path is not None else f"no {DELAY_FIGURE}: no faulty run was scored",
-              highlight=False)
+        message = f"no {DELAY_FIGURE}: drawing it needs matplotlib (pip install 'damadics-bench[plot]')"
+    else:
+        message = f"wrote {path}" if path is not None else f"no {DELAY_FIGURE}: no faulty run was scored"
+    if said is None:
+        out.print(message, highlight=False)
+    else:
+        said.append(message)
 
 
 def evaluate(
@@ -172,8 +175,11 @@ def evaluate(
                                         on_run=lambda i, r: bar.advance(task), **options)
     _print_results(results)
     if out_dir is not None:
-        for path in results.write(out_dir, also=[lambda folder: _delay_figure(results, folder, out_dir)]):
+        figure: list = []
+        for path in results.write(out_dir, also=[lambda folder: _delay_figure(results, folder, out_dir, figure)]):
             out.print(f"wrote {path}", highlight=False)
+        for line in figure:
+            out.print(line, highlight=False)
     else:
         out.print("no files written (give --out DIR to keep results.json, .csv, .md and decisions.parquet)",
                   highlight=False)
@@ -208,9 +214,12 @@ def _evaluate_several(contenders, dataset, training, out_dir: Optional[Path], **
         for run_id, note in notes(results):
             out.print(f"  {run_id}: {note}", highlight=False, soft_wrap=True)
         if out_dir is not None:
+            figure: list = []
             paths = results.write(out_dir / c.label,
-                                  also=[lambda folder: _delay_figure(results, folder, out_dir / c.label)])
+                                  also=[lambda folder: _delay_figure(results, folder, out_dir / c.label, figure)])
             out.print(f"  wrote {out_dir / c.label}: {', '.join(p.name for p in paths)}", highlight=False)
+            for line in figure:
+                out.print(line, highlight=False)
     table = Table(title=comparison_title(entries), box=box.SIMPLE_HEAD, padding=(0, 0), show_edge=False)
     for col in COLUMNS:
         table.add_column(col, no_wrap=True, min_width=len(col), justify="left" if col == "label" else "right")
