@@ -19,7 +19,7 @@ import pyarrow.parquet as pq
 
 from .._files import sha256
 from ..errors import DamadicsError, DatasetError, SimulationError
-from ..scenario.truth import run_truth
+from ..scenario.truth import truth_of
 from ..signals import DETECTOR_COLUMNS
 from .folder import output_lock, prepare_output, read_known_hashes, remove_journal, remove_partial, write_journal
 from .hidden import public_digest, run_digest
@@ -41,7 +41,7 @@ def run_record(scenario, file: str, rows: int, scenario_id: str | None = None) -
     return {
         "run_id": scenario.id,
         "scenario_id": scenario_id or scenario.id,
-        "fault": min(scenario.faults, key=lambda ev: ev.start_s).fault if scenario.faults else None,  # the first
+        "fault": truth_of(scenario).fault,  # the first
         "mode": scenario.mode,
         "seed": scenario.seed,
         "rows": rows,
@@ -220,7 +220,7 @@ def generate(
     killed, the index of the runs complete on disk is written, and :class:`Interrupted` says how many they are.
     """
     for sc in scenarios:
-        run_truth({"faults": sc.faults, "benchmark": sc.benchmark}, sc.source, what="scenario")
+        truth_of(sc)
     out = prepare_output(out_dir)
     with output_lock(out):
         return _generate(scenarios, out, jobs=jobs, executor=executor, scheduler=scheduler, on_run=on_run,

@@ -21,6 +21,7 @@ from .._validation import format_errors
 from ..errors import DatasetError
 from .folder import output_lock, prepare_output
 from ..scenario.hidden_suite import draw_hidden_suite
+from ..scenario.truth import RunTruth
 
 KEY_SCHEMA = "damadics-key/1"
 
@@ -112,13 +113,15 @@ def guessable(secret_seed: int) -> str | None:
             f"--secret-seed for a random 128-bit secret")
 
 
-class _KeySecret(BaseModel):
-    """What resuming needs of a key file: its schema and secret seed."""
+class KeyFile(BaseModel):
+    """The key file of a hidden dataset: its schema, its secret seed (from which the suite, its salt and the keyed
+    digests of its runs are drawn again) and the truth of each run."""
 
-    model_config = ConfigDict(extra="ignore")
+    model_config = ConfigDict(extra="ignore", frozen=True)
 
     schema_: Literal[KEY_SCHEMA] = Field(alias="schema")
     secret_seed: Annotated[StrictInt, Field(ge=0)]
+    runs: dict[str, RunTruth]
 
 
 def read_key_json(path: Path, data: bytes):
@@ -177,9 +180,9 @@ def _open_hidden(out: Path, key: Path, secret_seed, duration_s, new_secret_seed)
         except OSError as exc:
             raise DatasetError(f"cannot read the key file {key}: {exc.strerror or exc}") from None
         try:
-            secret = _KeySecret.model_validate(read_key_json(key, data)).secret_seed
+            secret = KeyFile.model_validate(read_key_json(key, data)).secret_seed
         except ValidationError as exc:
-            raise DatasetError(format_errors(exc, str(key), _KeySecret, what="key file")) from None
+            raise DatasetError(format_errors(exc, str(key), KeyFile, what="key file")) from None
         if secret_seed is not None and secret_seed != secret:
             raise DatasetError(f"key file {key} exists and holds another secret seed; it is never overwritten: "
                                f"leave out --secret-seed to resume with it, or give a new --key and --out")

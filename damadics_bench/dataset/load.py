@@ -19,13 +19,12 @@ import io
 import os
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Annotated, Literal, Optional
 
 import numpy as np
 import pandas as pd
 import pyarrow as pa
 import pyarrow.parquet as pq
-from pydantic import BaseModel, ConfigDict, Field, StrictInt, ValidationError
+from pydantic import ValidationError
 
 from .._files import sha256
 from .._validation import format_errors
@@ -33,22 +32,12 @@ from ..errors import DatasetError
 from ..scenario.truth import RunTruth, run_truth, zone_of
 from ..signals import DETECTOR_COLUMNS, FAULT_STRENGTH, TIME
 from . import hidden as hidden_files
-from .hidden import KEY_SCHEMA, hidden_salt, run_digest
+from .hidden import KEY_SCHEMA, KeyFile, hidden_salt, run_digest
 from .index import INDEX_NAME, read_index
 from .parquet import metadata_of
 
 __all__ = ["KEY_SCHEMA", "Dataset", "Run", "RunTruth", "fault_strength", "load_dataset", "load_training",
            "read_frame", "read_scoring_inputs"]
-
-
-class _KeyFile(BaseModel):
-    """The key file of a hidden dataset (what ``damadics generate --hidden`` writes)."""
-
-    model_config = ConfigDict(extra="ignore", frozen=True)
-
-    schema_: Literal[KEY_SCHEMA] = Field(alias="schema")
-    secret_seed: Annotated[StrictInt, Field(ge=0)]
-    runs: dict[str, RunTruth]
 
 
 @dataclass(frozen=True)
@@ -225,14 +214,14 @@ def require_published_key(published: str | None, directory: Path) -> None:
                            f"hidden datasets")
 
 
-def _read_key(path: Path, published: str | None, directory: Path, run_ids) -> _KeyFile:
+def _read_key(path: Path, published: str | None, directory: Path, run_ids) -> KeyFile:
     """The key file, after checking its SHA-256 against the published one, its format, and that it has an entry
     for every run of ``run_ids``."""
     require_published_key(published, directory)
     try:
-        key = _KeyFile.model_validate(hidden_files.verify_key(path, published))
+        key = KeyFile.model_validate(hidden_files.verify_key(path, published))
     except ValidationError as exc:
-        raise DatasetError(format_errors(exc, str(path), _KeyFile, what="key file")) from None
+        raise DatasetError(format_errors(exc, str(path), KeyFile, what="key file")) from None
     for run_id in run_ids:
         if run_id not in key.runs:
             raise DatasetError(f"key file {path} has no entry for run {run_id!r} of dataset {directory}")

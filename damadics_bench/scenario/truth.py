@@ -18,7 +18,7 @@ from ..errors import DatasetError
 from ..score.events import first_overlap
 from .schema import Benchmark, FaultEvent
 
-__all__ = ["Benchmark", "FaultEvent", "RunTruth", "run_truth"]
+__all__ = ["Benchmark", "FaultEvent", "RunTruth", "run_truth", "truth_of", "zone_of"]
 
 
 class RunTruth(BaseModel):
@@ -89,6 +89,12 @@ def run_truth(doc: Any, where: str, what: str = "run") -> RunTruth:
         return RunTruth.model_validate(doc)
     except ValidationError as exc:
         raise DatasetError(format_errors(exc, where, RunTruth, what=what)) from None
+
+
+def truth_of(scenario) -> RunTruth:
+    """The truth of a :class:`~damadics_bench.scenario.schema.Scenario` (its faults and zone); a
+    :class:`~damadics_bench.errors.DatasetError` when a run file could not label it (two faults at once)."""
+    return run_truth({"faults": scenario.faults, "benchmark": scenario.benchmark}, scenario.source, what="scenario")
 
 
 def zone_of(t_on_s, t_hor_s) -> Benchmark | None:
