@@ -101,6 +101,8 @@ def load_dataset(directory: str | os.PathLike, *, key: str | os.PathLike | None 
     except OSError:
         index_bytes = None  # read_index says what is wrong
     index = read_index(directory, check_hashes=False, content=index_bytes)
+    if index_bytes is None:  # unreadable a moment ago, readable now: hash what was parsed
+        raise DatasetError(f"{role} {directory}: {INDEX_NAME} could not be read; try again")
     if not index.get("runs"):
         raise DatasetError(f"{role} {directory}: {INDEX_NAME} lists no runs")
     hidden = bool(index.get("hidden"))
