@@ -16,6 +16,7 @@ from typer.testing import CliRunner
 
 from damadics_bench.cli import app
 from damadics_bench.dataset import read_index
+from damadics_bench.dataset.folder import JOURNAL_NAME
 from damadics_bench.dataset.generate import generate
 from damadics_bench.physics.parameters import DABLIB_1_22, MODELS
 from damadics_bench.scenario.suites import load_suite
@@ -180,9 +181,12 @@ def test_sigkill_leaves_complete_files_and_rerun_completes(tmp_path):
     for path in done:  # every file that has the final name is complete
         assert path.read_bytes() == (reference / path.name).read_bytes()
     assert not (out / "index.json").exists()
+    journal = json.loads((out / JOURNAL_NAME).read_text())["runs"]  # the finished runs, with their hashes
+    assert journal and set(journal) <= {p.name for p in done}
     res = runner.invoke(app, ["generate", str(suite), "--out", str(out), "--jobs", "1"])
     assert res.exit_code == 0, res.output
-    assert file_bytes(out) == file_bytes(reference)
+    assert f"6 runs ({len(journal)} already there)" in " ".join(res.output.split())  # kept: what the journal vouches
+    assert file_bytes(out) == file_bytes(reference) and not (out / JOURNAL_NAME).exists()
     assert list(out.glob(".*.tmp")) == []
     assert json.loads((out / "index.json").read_text()) == json.loads((reference / "index.json").read_text())
 
