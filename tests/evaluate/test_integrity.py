@@ -16,6 +16,8 @@ import pandas as pd
 import pyarrow as pa
 import pyarrow.parquet as pq
 import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 from typer.testing import CliRunner
 
 from damadics_bench.cli import app
@@ -225,3 +227,36 @@ def test_an_untouched_submission_is_scored_and_score_needs_the_dataset(blind, tm
 def test_a_submission_made_on_another_dataset_is_refused(blind, made):
     with pytest.raises(ScoreError, match="the results were made on a dataset whose index.json has SHA-256"):
         score_decisions(blind["blind"], blind["key"], made["data"])
+
+
+@settings(max_examples=15, deadline=None, suppress_health_check=[HealthCheck.too_slow,
+                                                                 HealthCheck.function_scoped_fixture])
+@given(data=st.data())
+def test_fuzzed_decisions_are_scored_only_on_the_exact_grid(blind, tmp_path_factory, data):
+    """Rows dropped, repeated or moved in time in one run's decisions: refused with one message, unless nothing
+    changed (then the scores are the untouched submission's)."""
+    folder = tmp_path_factory.mktemp("fuzzed") / "results"
+    table = pq.read_table(blind["blind"] / "decisions.parquet").to_pandas()
+    run_ids = list(dict.fromkeys(table["run_id"]))
+    victim = data.draw(st.sampled_from(run_ids))
+    part = table[table["run_id"] == victim]
+    how = data.draw(st.sampled_from(["drop", "repeat", "shift"]))
+    rows = data.draw(st.lists(st.integers(0, len(part) - 1), min_size=0, max_size=5, unique=True))
+    if how == "drop":
+        part = part.drop(part.index[rows])
+    elif how == "repeat":
+        part = pd.concat([part, part.iloc[rows]]).sort_values("t_s", kind="stable")
+    else:
+        part = part.copy()
+        part.loc[part.index[rows], "t_s"] += data.draw(st.sampled_from([1e-9, 0.5, -0.5]))
+    edited = pd.concat([table[table["run_id"] != victim], part])
+    _tampered(blind, folder, None, None)
+    pq.write_table(pa.Table.from_pandas(edited, preserve_index=False), folder / "decisions.parquet")
+    try:
+        results = score_decisions(folder, blind["key"], blind["data"])
+    except ScoreError as exc:
+        assert rows, "an untouched submission was refused"
+        assert "\n" not in str(exc) and len(str(exc)) < 400
+    else:
+        assert not rows  # only an untouched run's decisions are scored
+        assert comparable(results) == comparable(score_decisions(blind["blind"], blind["key"], blind["data"]))
