@@ -32,12 +32,12 @@ def timed(fn):
 
 def day_run() -> pd.DataFrame:
     from damadics_bench import scenario_from_dict
-    from damadics_bench.simulate import simulate
+    from damadics_bench.simulate import run
     from damadics_bench.scenario.suites import DGEN_INPUTS
 
     sc = {"id": "day-f5", "duration_s": 85500.0, "sample_time_s": 1.0, "seed": 5, "inputs": DGEN_INPUTS,
           "faults": [{"fault": "f5", "start_s": 900.0, "strength": 1.0, "development_s": 86400.0}]}
-    return simulate(scenario_from_dict(sc)).to_pandas()[list(DETECTOR_COLUMNS)]
+    return run(scenario_from_dict(sc).spec()).to_pandas()[list(DETECTOR_COLUMNS)]
 
 
 def main(nominal: Path, run_file: Path | None) -> None:

@@ -31,9 +31,9 @@ faults: [{fault: f13, start_s: 900, strength: 1.0, development_s: 900}]
 
 API = """\
 import sys
-from damadics_bench import load_scenario, run_scenario
+from damadics_bench import load_scenario, run
 from damadics_bench.dataset import write_run
-write_run(run_scenario(load_scenario(sys.argv[1])), sys.argv[2])
+write_run(run(load_scenario(sys.argv[1]).spec()), sys.argv[2])
 """
 
 

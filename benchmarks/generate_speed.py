@@ -20,7 +20,7 @@ from damadics_bench.dataset import write_run
 from damadics_bench.scenario.suites import load_suite
 sim = write = 0.0
 for sc in load_suite("step1"):
-    t0 = time.perf_counter(); r = db.run_scenario(sc); t1 = time.perf_counter()
+    t0 = time.perf_counter(); r = db.run(sc.spec()); t1 = time.perf_counter()
     write_run(r, sys.argv[1] + "/" + sc.id + ".parquet"); t2 = time.perf_counter()
     sim += t1 - t0; write += t2 - t1
 print(f"{sim:.2f} {write:.2f}")

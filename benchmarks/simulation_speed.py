@@ -45,13 +45,13 @@ def scenario(duration_s: float):
 
 
 def best_wall(duration_s: float, repeat: int) -> float:
-    from damadics_bench.simulate import simulate
+    from damadics_bench.simulate import run
 
     sc = scenario(duration_s)
     best = float("inf")
     for _ in range(repeat):
         t0 = time.perf_counter()
-        simulate(sc)
+        run(sc.spec())
         best = min(best, time.perf_counter() - t0)
     return best
 
@@ -61,36 +61,36 @@ def best_wall(duration_s: float, repeat: int) -> float:
 def worker_start() -> dict:
     """Import the package and simulate 5 s: with an empty cache this compiles, with a warm one it loads."""
     t0 = time.perf_counter()
-    from damadics_bench.simulate import simulate
+    from damadics_bench.simulate import run
 
-    simulate(scenario(WINDOW))
+    run(scenario(WINDOW).spec())
     return {"start_s": time.perf_counter() - t0}
 
 
 def worker_speed(repeat: int) -> dict:
-    from damadics_bench.simulate import simulate
+    from damadics_bench.simulate import run
 
-    simulate(scenario(WINDOW))  # load the compiled functions
+    run(scenario(WINDOW).spec())  # load the compiled functions
     return {"window_s": best_wall(WINDOW, 5 * repeat), "hour_s": best_wall(HOUR, repeat),
             "day_s": best_wall(DAY, max(1, repeat // 2))}
 
 
 def worker_memory() -> dict:
-    from damadics_bench.simulate import simulate
+    from damadics_bench.simulate import run
 
-    simulate(scenario(WINDOW))
+    run(scenario(WINDOW).spec())
     rss_before = _rss_mb()
     t0 = time.perf_counter()
-    simulate(scenario(DAY))
+    run(scenario(DAY).spec())
     wall = time.perf_counter() - t0
     return {"rss_before_mb": rss_before, "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
             "day_s": wall}
 
 
 def worker_nojit(repeat: int) -> dict:
-    from damadics_bench.simulate import simulate
+    from damadics_bench.simulate import run
 
-    simulate(scenario(1.0))  # first-call costs of the Python path
+    run(scenario(1.0).spec())  # first-call costs of the Python path
     return {"window_s": best_wall(WINDOW, max(1, repeat // 2))}
 
 

@@ -24,7 +24,7 @@ def main(record: Path) -> None:
     os.environ["DAMADICS_DATA"] = str(record.parent)
     scenario = db.load_scenario(REPO / "scenarios" / "examples" / "example2-lublin.yaml")
     measured = pd.read_csv(record)
-    model = db.run_scenario(scenario).to_pandas()
+    model = db.run(scenario.spec()).to_pandas()
     keep = measured["t_s"].to_numpy() >= 60
     rows = []
     for name, ref, criteria in (

@@ -7,8 +7,11 @@ The pipeline, one sub-package per stage::
     measured data -> calibrate (residuals -> effects -> calibrated model)
 
 >>> import damadics_bench as db
->>> result = db.run_scenario(db.load_scenario("scenarios/examples/example3-f13-incipient.yaml"))  # doctest: +SKIP
->>> frame = result.to_pandas()                                                             # doctest: +SKIP
+>>> spec = db.load_scenario("scenarios/examples/example3-f13-incipient.yaml").spec()  # doctest: +SKIP
+>>> frame = db.run(spec).to_pandas()                                                  # doctest: +SKIP
+
+A scenario compiles to a plain :class:`RunSpec` (model parameters, input terms, faults, grid, seed); :func:`run`
+runs a spec, whoever built it (a scenario, or calibration from a measured record).
 
 ``physics`` holds the DABLib v1.22 model as plain functions, ``faults`` the 19-fault catalogue, ``signals`` the
 column names and spans. The names below load their sub-package on first use (PEP 562), so that importing the
@@ -27,8 +30,9 @@ _EXPORTS = {
     "get_fault": (".faults.catalogue", "get_fault"),
     "load_scenario": (".scenario", "load_scenario"),
     "scenario_from_dict": (".scenario", "scenario_from_dict"),
+    "RunSpec": (".simulate.spec", "RunSpec"),
     "SimulationResult": (".simulate.driver", "SimulationResult"),
-    "run_scenario": (".simulate.driver", "simulate"),
+    "run": (".simulate.driver", "run"),
 }
 __all__ = sorted(_EXPORTS)
 __getattr__, __dir__ = lazy_exports(__name__, _EXPORTS)

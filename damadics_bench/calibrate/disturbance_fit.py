@@ -447,12 +447,12 @@ def replay(record, params, disturbance: Disturbance, outputs: dict[str, np.ndarr
     residual of those simulations (minus the noise-free model ``outputs``) with the measured one over ``mask``:
     RMS and the share of the variance in each line and band (``parts``, from :func:`measure`), pooled over the
     runs, with the range over single runs."""
-    from ..simulate.driver import run
+    from ..simulate import run
 
     seeds = list(range(CHECK_SEED, CHECK_SEED + CHECK_RUNS)) if seeds is None else list(seeds)
-    runs = [run(params, record.terms(), duration_s=record.duration_s, sample_time_s=record.sample_time_s,
-                seed=seed, noise=True, disturbance=disturbance, label=f"record {record.source}: disturbance check")
-            for seed in seeds]
+    spec = record.spec(params, noise=True, disturbance=disturbance,
+                       label=f"record {record.source}: disturbance check")
+    runs = [run(spec.replace(seed=seed)) for seed in seeds]
     dt = record.sample_time_s
     out = {"seeds": seeds, "signals": {}, "spectra": {}}
     for name in disturbance.signals:

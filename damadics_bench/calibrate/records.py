@@ -57,6 +57,7 @@ from pydantic import (
 from ..errors import InputDataError, did_you_mean
 from ..physics.parameters import STEP_S
 from ..simulate.grid import steps_per_sample
+from ..simulate.spec import RunSpec
 from ..simulate.terms import Table
 from .._validation import Number, describe, fail, format_errors, json_schema
 from .._yaml import read_yaml_file
@@ -290,6 +291,13 @@ class Record:
     def terms(self) -> dict[str, list]:
         """The inputs as scenario terms (tables interpolated linearly in time)."""
         return {name: [Table(self.t, self.inputs[name])] for name in INPUT_SIGNALS}
+
+    def spec(self, params, *, noise: bool = False, seed: int = 0, disturbance=None, label: str | None = None):
+        """A :class:`~damadics_bench.simulate.spec.RunSpec` that drives the model ``params`` with the record's inputs
+        over its whole grid (noise off unless asked)."""
+        return RunSpec(params, self.terms(), duration_s=self.duration_s, sample_time_s=self.sample_time_s,
+                       seed=seed, noise=noise, disturbance=disturbance,
+                       label=label or f"record {self.source}")
 
     def window(self, start_s: float | None = None, stop_s: float | None = None) -> Record:
         """The samples with file time in [start_s, stop_s) as a record of its own (its time from 0 again), e.g. one

@@ -13,7 +13,7 @@ import numpy as np
 
 from ..errors import InputDataError
 from ..physics.parameters import ActuatorParams
-from ..simulate.driver import run
+from ..simulate import run
 from .records import OUTPUT_SIGNALS, Record
 
 PCT = 100.0
@@ -62,9 +62,12 @@ def split_windows(record: Record, fit_fraction: float = 0.5, *, startup_s: float
 def simulate_record(record: Record, params: ActuatorParams, duration_s: float | None = None,
                     terms: dict | None = None) -> dict[str, np.ndarray]:
     """Model outputs X' and F' (span units) on the record's grid, noise off; ``duration_s`` cuts the run short."""
-    duration = record.duration_s if duration_s is None else duration_s
-    res = run(params, terms if terms is not None else record.terms(), duration_s=duration,
-              sample_time_s=record.sample_time_s, noise=False)
+    spec = record.spec(params, noise=False)
+    if terms is not None:
+        spec = spec.replace(inputs=terms)
+    if duration_s is not None:
+        spec = spec.replace(duration_s=duration_s)
+    res = run(spec)
     return {name: np.asarray(res[name]) for name in OUTPUT_SIGNALS}
 
 

@@ -37,7 +37,7 @@ import yaml
 from .._files import atomic_write_text
 from ..effects import get_effect, with_effects
 from ..scenario import load_scenario, scenario_from_dict
-from ..simulate.driver import run
+from ..simulate import run
 from .records import OUTPUT_SIGNALS, Record
 from .residuals import PCT
 
@@ -234,8 +234,8 @@ def design(record: Record, base, values_a: dict, values_b: dict, noise_pct: dict
     for exc in candidate_excitations(point["CV"], duration_s, dt):
         doc = scenario_doc(exc, point, dt, a, b, duration_s)
         sc = scenario_from_dict(doc, source=f"separating run {exc.name}")
-        terms = sc.input_terms()
-        sim = lambda p: run(p, terms, duration_s=duration_s, sample_time_s=dt, noise=False, label=sc.id)
+        spec = sc.spec().replace(noise=False, label=sc.id)
+        sim = lambda p: run(spec.replace(params=p))
         first = sim(models[0])
         t = first.time_s
         keep = t >= HOLD_S

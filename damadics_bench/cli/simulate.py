@@ -23,7 +23,7 @@ def simulate(
     from ..dataset import write_run
     from ..errors import DatasetError
     from ..scenario import load_scenario
-    from ..simulate import simulate as run_scenario
+    from ..simulate import run
     from ..simulate.driver import parse_size
 
     budget = parse_size(memory_budget) if memory_budget is not None else None
@@ -34,7 +34,7 @@ def simulate(
     sc = load_scenario(scenario)
     with progress("{task.completed:,.0f}/{task.total:,.0f} s simulated") as bar:
         task = bar.add_task(sc.id, total=sc.duration_s)
-        result = run_scenario(sc, progress=lambda t: bar.update(task, completed=t), memory_budget=budget)
+        result = run(sc.spec(), progress=lambda t: bar.update(task, completed=t), memory_budget=budget)
     path = write_run(result, output)
     out.print(f"{path}: {len(result)} rows, {sc.duration_s:g} s simulated, scenario {sc.id} "
               f"(sha256 {result.metadata['scenario_sha256'][:12]})", highlight=False)

@@ -62,7 +62,7 @@ def fault_free_twin(meta: dict, *, until_s: float | None = None, where: str = "r
     by default; the samples before it are the same either way, since the simulation is causal and the noise is
     drawn in time order). Raises DamadicsError when the file's scenario cannot be rebuilt as it was."""
     from ..scenario import scenario_from_dict
-    from ..simulate import simulate
+    from ..simulate import run
 
     doc = _scenario_input(meta.get("scenario") or {})
     scenario = scenario_from_dict(doc, source=f"{where} (its provenance)")
@@ -72,7 +72,7 @@ def fault_free_twin(meta: dict, *, until_s: float | None = None, where: str = "r
     update: dict = {"faults": []}
     if until_s is not None and until_s < scenario.duration_s:
         update["duration_s"] = until_s + scenario.sample_time_s  # the sample at until_s included
-    return simulate(scenario.model_copy(update=update)).to_pandas()
+    return run(scenario.model_copy(update=update).spec()).to_pandas()
 
 
 def _scenario_input(node):

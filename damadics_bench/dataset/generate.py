@@ -83,7 +83,7 @@ def render(scenario, out_dir: str, hidden_salt: bytes | None = None, scenario_id
     With ``hidden_salt`` the file keeps only the detector's columns and public metadata (Step II); ``scenario_id``
     is the id the index files the run under (default: the scenario's own).
     """
-    from ..simulate import simulate
+    from ..simulate import run
 
     name = f"{scenario.id}.parquet"
     path = Path(out_dir) / name
@@ -92,7 +92,7 @@ def render(scenario, out_dir: str, hidden_salt: bytes | None = None, scenario_id
         return RunDone(_record(scenario, name, scenario.n_samples, scenario_id, hidden_salt, digest,
                                file_sha256(path)), 0.0, True)
     try:
-        result = simulate(scenario)
+        result = run(scenario.spec())
     except SimulationError as exc:
         return RunDone(_record(scenario, name, 0, scenario_id, hidden_salt, digest, None), 0.0, False,
                        error=str(exc))

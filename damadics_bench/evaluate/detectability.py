@@ -114,11 +114,11 @@ def fault_free(scenario: Scenario) -> Scenario:
 def signature(scenario: Scenario, nominal: dict[str, np.ndarray] | None = None) -> Signature:
     """The signature of the (first) fault of ``scenario`` from its twin runs; ``nominal`` is the fault-free twin's
     :func:`measured` signals when already simulated."""
-    from ..simulate import simulate
+    from ..simulate import run
 
     event = scenario.faults[0]
-    faulty = measured(simulate(scenario))
-    nominal = measured(simulate(fault_free(scenario))) if nominal is None else nominal
+    faulty = measured(run(scenario.spec()))
+    nominal = measured(run(fault_free(scenario).spec())) if nominal is None else nominal
     t = np.arange(len(faulty["X"])) * scenario.sample_time_s
     t_on = scenario.benchmark.t_on_s if scenario.benchmark else 0.0
     t_hor = scenario.benchmark.t_hor_s if scenario.benchmark else scenario.duration_s
@@ -154,9 +154,9 @@ def abrupt_scenario(fault: str, strength: float) -> Scenario:
 def smallest_strength(fault: str) -> float | None:
     """The smallest strength [0-1] at which an abrupt ``fault`` reaches :data:`DETECTABLE_SIGMA` on some signal
     (grid, then bisection to 1/64 of the last grid step); None when even strength 1 does not."""
-    from ..simulate import simulate
+    from ..simulate import run
 
-    nominal = measured(simulate(fault_free(abrupt_scenario(fault, 0.0))))  # the same twin for every strength
+    nominal = measured(run(fault_free(abrupt_scenario(fault, 0.0)).spec()))  # the same twin for every strength
 
     def seen(strength: float) -> bool:
         return signature(abrupt_scenario(fault, strength), nominal).largest >= DETECTABLE_SIGMA
@@ -177,9 +177,9 @@ def seed_variability(seeds=(7, 8)) -> dict[str, dict[str, float]]:
     """How much the fault-free actuator differs from itself between two noise seeds (same inputs), per signal,
     in noise sigma over the Step I zone: what a residual against a perfect model meets, which the twin runs take
     out."""
-    from ..simulate import simulate
+    from ..simulate import run
 
-    a, b = (measured(simulate(fault_free(abrupt_scenario("f1", 0.0).model_copy(update={"seed": s}))))
+    a, b = (measured(run(fault_free(abrupt_scenario("f1", 0.0).model_copy(update={"seed": s})).spec()))
             for s in seeds)
     zone = slice(round(STEP1_T_ON_S), round(ABRUPT_T_HOR_S))
     out = {}

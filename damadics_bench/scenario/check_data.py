@@ -39,11 +39,11 @@ def probe_scenario(seed: int, faults=()) -> dict:
 
 @functools.lru_cache(maxsize=1)
 def _simulated() -> tuple[tuple[pd.DataFrame, ...], pd.DataFrame]:
-    from ..simulate import simulate
+    from ..simulate import run
     from .schema import scenario_from_dict
 
     def frame(sc: dict) -> pd.DataFrame:
-        return simulate(scenario_from_dict(sc, source="checker probe")).to_pandas()[list(DETECTOR_COLUMNS)]
+        return run(scenario_from_dict(sc, source="checker probe").spec()).to_pandas()[list(DETECTOR_COLUMNS)]
 
     train = tuple(frame(probe_scenario(seed)) for seed in TRAIN_SEEDS)
     return train, frame(probe_scenario(PROBE_SEED, PROBE_FAULTS))

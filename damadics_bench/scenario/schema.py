@@ -46,6 +46,7 @@ from ..physics.parameters import MODEL_ID, STEP_S, get_model
 from ..signals import INPUTS
 from ..simulate import terms as T
 from ..simulate.grid import sample_count, steps_per_sample
+from ..simulate.spec import RunSpec
 from .datafiles import load_column
 
 MODEL_FILE_SUFFIXES = (".yaml", ".yml")
@@ -497,6 +498,15 @@ class ClosedLoop(_Model):
     outflow_coefficient: Annotated[Num, Field(ge=0)] = Field(0.0013, description="outflow = c sqrt(2 g h) [m3/s]")
     level0_m: Annotated[Num, Field(ge=0, le=2)] = 0.9
 
+    def loop_params(self):
+        """The kernel's parameters of this loop (:class:`~damadics_bench.physics.process.LoopParams`)."""
+        from ..physics.process import LoopParams  # compiled with numba: loaded when a run is built
+
+        return LoopParams(gain=self.gain, lag_s=self.lag_s,
+                          integral_time_s=self.integral_time_s if self.controller == "PI" else 0.0,
+                          tank_area_m2=self.tank_area_m2, outflow_coefficient=self.outflow_coefficient,
+                          level0_m=self.level0_m)
+
 
 # ---------------------------------------------------------------------------------------------------------------
 # the scenario
@@ -522,6 +532,7 @@ class Scenario(_Model):
 
     _source: str = PrivateAttr(default="<scenario>")
     _model_sha256: Optional[str] = PrivateAttr(default=None)
+    _calibrated: Any = PrivateAttr(default=None)  # the calibrated model file, read and checked on load
 
     @field_validator("sample_time_s")
     @classmethod
@@ -594,13 +605,35 @@ class Scenario(_Model):
         """Primitive terms of each input, keyed CV, P1, P2, T1."""
         return {name: traj.terms() for name, traj in self.inputs.items()}
 
+    @property
+    def calibrated_model(self):
+        """The calibrated model file (:class:`~damadics_bench.effects.CalibratedModel`), or None for a registered
+        model id; read and checked when the scenario loads."""
+        if self.model_path is not None and self._calibrated is None:
+            self._load_model()
+        return self._calibrated
+
+    def _load_model(self) -> None:
+        """Read, check and hash the calibrated model file: a bad one is refused on load, naming file and field."""
+        from ..effects.model_file import load_model_file
+
+        try:
+            data = self.model_path.read_bytes()
+        except OSError as exc:
+            raise ScenarioError(f"scenario {self._source}: model: cannot read {self.model}: "
+                                f"{exc.strerror or exc}") from None
+        try:
+            self._calibrated = load_model_file(self.model_path)
+        except ModelError as exc:
+            raise ScenarioError("\n".join(f"scenario {self._source}: model: {line}"
+                                          for line in str(exc).splitlines())) from None
+        self._model_sha256 = hashlib.sha256(data).hexdigest()
+
     def _load_data(self) -> None:
-        """Read every data file the scenario names (and hash a calibrated model file) while the paths are fresh."""
+        """Read every data file the scenario names (and check and hash a calibrated model file) while the paths are
+        fresh."""
         if self.model_path is not None:
-            try:
-                self._model_sha256 = hashlib.sha256(self.model_path.read_bytes()).hexdigest()
-            except OSError as exc:
-                raise ScenarioError(f"scenario {self._source}: model: cannot read {self.model}: {exc}") from None
+            self._load_model()
         for name, traj in self.inputs.items():
             for path, sub in traj.walk(f"inputs.{name}"):
                 if isinstance(sub, FileTrajectory):
@@ -618,6 +651,37 @@ class Scenario(_Model):
             hint = " (it looks like percent: scale it by 0.01)" if 1.5 < hi <= 100.0 + CV_SLACK and lo >= 0 else ""
             raise ScenarioError(f"scenario {self._source}: inputs.CV must stay in [0, 1] ({what}), got "
                                 f"{v:.6g} at t = {t:g} s{hint}")
+
+    def spec(self) -> RunSpec:
+        """The scenario compiled to a plain :class:`~damadics_bench.simulate.spec.RunSpec`, which
+        :func:`damadics_bench.simulate.run` runs: model parameters (with a calibrated model's effects and
+        disturbance), input terms, faults, grid, seed and noise, the loop, and the provenance a run file records."""
+        calibrated = self.calibrated_model
+        return RunSpec(
+            params=get_model(self.model) if calibrated is None else calibrated.params(),
+            inputs=self.input_terms(),
+            faults=tuple(self.faults),
+            duration_s=self.duration_s,
+            sample_time_s=self.sample_time_s,
+            seed=self.seed,
+            noise=self.noise,
+            loop=None if self.closed_loop is None else self.closed_loop.loop_params(),
+            disturbance=None if calibrated is None else calibrated.disturbance,
+            label=f"scenario {self.id}",
+            provenance=self.provenance(),
+        )
+
+    def provenance(self) -> dict:
+        """What a run file records about its scenario: id, resolved form and its hash, seed, model, noise, grid."""
+        return {
+            "scenario_id": self.id,
+            "scenario": self.resolved(),
+            "scenario_sha256": self.content_hash(),
+            "seed": self.seed,
+            "model": self.model,
+            "noise": self.noise,
+            "sample_time_s": self.sample_time_s,
+        }
 
     def resolved(self) -> dict:
         """The scenario with every default filled in, as JSON-ready data (file inputs carry their sha256)."""

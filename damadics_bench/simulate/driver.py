@@ -14,12 +14,13 @@ from .._jit import ensure_fresh_cache
 from ..errors import ModelError, ScenarioError, SimulationError
 from ..faults.catalogue import FAULTS, get_fault
 from ..faults.profile import FGEN_INFINITY, fgen_strength
-from ..physics.parameters import STEP_S, ActuatorParams
+from ..physics.parameters import STEP_S
 from ..physics.process import LoopParams
 from ..signals import ALL_COLUMNS, BY_NAME, FAULT_ID, INPUTS, LOOP_COLUMNS, TIME
 from . import kernel as K
 from . import terms as T
 from .grid import sample_count, steps_per_sample
+from .spec import RunSpec
 
 #: Revision of the simulator's numbers: raised by every change that can alter a run (revision 2: the chamber
 #: pressure from the gas law). Run files record it, and a resumed generation redoes the runs of another revision.
@@ -170,32 +171,20 @@ class SimulationResult:
         return df
 
 
-def run(
-    params: ActuatorParams,
-    terms_by_input: dict[str, Sequence[Any]],
-    events: Iterable[Any] = (),
-    *,
-    duration_s: float,
-    sample_time_s: float = 1.0,
-    seed: int = 0,
-    noise: bool = True,
-    loop: LoopParams | None = None,
-    progress: Callable[[float], None] | None = None,
-    label: str = "run",
-    memory_budget: int | str | None = None,
-    disturbance=None,
-) -> SimulationResult:
-    """Simulate the actuator and return its output rows.
+def run(spec: RunSpec, *, progress: Callable[[float], None] | None = None,
+        memory_budget: int | str | None = None) -> SimulationResult:
+    """Simulate the actuator as ``spec`` (:class:`~damadics_bench.simulate.spec.RunSpec`) says and return its output
+    rows; the one way to run the simulator. A scenario gives its spec with ``Scenario.spec()``.
 
-    ``terms_by_input`` maps CV, P1 [Pa], P2 [Pa], T1 [degC] to lists of primitive terms; ``events`` are fault
-    events; ``loop`` puts the actuator in the level loop of DABLib Example IV (CV is then the level set point,
-    P1 and P2 disturbances on the pipe pressures); ``progress`` is called with the simulated time [s] reached after
-    each chunk; ``disturbance`` (:class:`~damadics_bench.effects.disturbance.Disturbance`, of a calibrated model)
-    is added to the X and F readings of a noisy run, seeded by ``seed``. A run that leaves the physical range (a
-    state or an output not finite, an empty chamber) raises :class:`~damadics_bench.errors.SimulationError`, whose
-    message begins with ``label``; so does a run whose output would not fit ``memory_budget``
-    (:func:`memory_budget`), before anything is computed.
+    ``progress`` is called with the simulated time [s] reached after each chunk. A run that leaves the physical
+    range (a state or an output not finite, an empty chamber) raises :class:`~damadics_bench.errors.SimulationError`,
+    whose message begins with the spec's ``label``; so does a run whose output would not fit ``memory_budget``
+    (:func:`memory_budget`), before anything is computed. The result's ``metadata`` is the spec's provenance
+    followed by the simulator's (:func:`engine_provenance`).
     """
+    params, terms_by_input, events = spec.params, spec.inputs, spec.faults
+    duration_s, sample_time_s, seed, noise = spec.duration_s, spec.sample_time_s, spec.seed, spec.noise
+    loop, label, disturbance = spec.loop, spec.label, spec.disturbance
     row_every = steps_per_row(sample_time_s)
     n_rows = sample_count(duration_s, sample_time_s)
     check_memory(n_rows, len(ALL_COLUMNS) + (0 if loop is None else len(LOOP_COLUMNS)), label, memory_budget)
@@ -252,7 +241,8 @@ def run(
         for name, d in extra.items():
             c = columns.index(name) - 1
             out[:, c] = np.clip(out[:, c] + d / 100.0, 0.0, 1.0)  # kept in the transducers' [0, 1] range
-    return SimulationResult(time_s=time_s, values=out[:, : n_columns - 1], columns=columns)
+    return SimulationResult(time_s=time_s, values=out[:, : n_columns - 1], columns=columns,
+                            metadata={**spec.provenance, **engine_provenance()})
 
 
 def disturbance_samples(disturbance, n_rows: int, sample_time_s: float, seed: int, sigma: float,
@@ -288,20 +278,13 @@ def _left_range(label: str, t_s: float, events, state: str) -> str:
             "no output was written for this run")
 
 
-def provenance(scenario) -> dict:
-    """What a run file records about how it was made: the resolved scenario, its hash, seed, model, versions."""
+def engine_provenance() -> dict:
+    """What a run's result records about the simulator that made it: integrator, kernel revision, versions."""
     import numba
 
     from .. import __version__
 
     return {
-        "scenario_id": scenario.id,
-        "scenario": scenario.resolved(),
-        "scenario_sha256": scenario.content_hash(),
-        "seed": scenario.seed,
-        "model": scenario.model,
-        "noise": scenario.noise,
-        "sample_time_s": scenario.sample_time_s,
         "integrator": {"method": "rk4", "step_s": STEP_S},
         "kernel_revision": KERNEL_REVISION,
         "package": "damadics-bench",
@@ -309,43 +292,3 @@ def provenance(scenario) -> dict:
         "numpy_version": np.__version__,
         "numba_version": numba.__version__,
     }
-
-
-def simulate(scenario, *, progress: Callable[[float], None] | None = None,
-             memory_budget: int | str | None = None) -> SimulationResult:
-    """Simulate a :class:`~damadics_bench.scenario.Scenario` (from ``load_scenario`` or ``scenario_from_dict``);
-    ``memory_budget`` [bytes] bounds the run's output (:func:`memory_budget`)."""
-    from ..physics.parameters import get_model
-
-    calibrated = None if scenario.model_path is None else _calibrated(scenario.model_path)
-    params = get_model(scenario.model) if calibrated is None else calibrated.params()
-    result = run(
-        params,
-        scenario.input_terms(),
-        scenario.faults,
-        duration_s=scenario.duration_s,
-        sample_time_s=scenario.sample_time_s,
-        seed=scenario.seed,
-        noise=scenario.noise,
-        loop=None if scenario.closed_loop is None else loop_params(scenario.closed_loop),
-        progress=progress,
-        label=f"scenario {scenario.id}",
-        memory_budget=memory_budget,
-        disturbance=None if calibrated is None else calibrated.disturbance,
-    )
-    result.metadata = provenance(scenario)
-    return result
-
-
-def loop_params(spec) -> LoopParams:
-    """Kernel parameters of a scenario's ``closed_loop`` section."""
-    return LoopParams(gain=spec.gain, lag_s=spec.lag_s,
-                      integral_time_s=spec.integral_time_s if spec.controller == "PI" else 0.0,
-                      tank_area_m2=spec.tank_area_m2, outflow_coefficient=spec.outflow_coefficient,
-                      level0_m=spec.level0_m)
-
-
-def _calibrated(path):
-    from ..effects import load_model_file
-
-    return load_model_file(path)

@@ -12,7 +12,7 @@ from damadics_bench.calibrate import load_column_map, record_from_frame
 from damadics_bench.effects import with_effects
 from damadics_bench.physics.parameters import DABLIB_1_22
 from damadics_bench.simulate.terms import Table
-from damadics_bench.simulate.driver import run
+from damadics_bench.simulate import RunSpec, run
 from tests.conftest import shared_data
 
 LUBLIN = "lublin-actuator3-2001-10-11.csv"
@@ -35,8 +35,8 @@ def measured_frame(effects: dict, duration_s: float = 1200.0, seed: int = 11, f_
     t = real["t_s"].to_numpy(float)
     inputs = {"CV": real["CV_percent"].to_numpy() / 100, "P1": real["P1_kPa"].to_numpy() * 1000,
               "P2": real["P2_kPa"].to_numpy() * 1000, "T1": real["T1_degC"].to_numpy()}
-    res = run(params_with(effects), {k: [Table(t, v)] for k, v in inputs.items()}, duration_s=duration_s,
-              seed=seed, noise=True)
+    res = run(RunSpec(params_with(effects), {k: [Table(t, v)] for k, v in inputs.items()}, duration_s=duration_s,
+                      seed=seed, noise=True))
     frame = real.iloc[:n][["t_s", "P1_kPa", "P2_kPa", "T1_degC", "CV_percent"]].copy()
     frame["X_percent"] = 100 * (res["X"] + (x_disturbance(res.time_s) if x_disturbance is not None else 0.0))
     f = res["F"] + (f_disturbance(res.time_s) if f_disturbance is not None else 0.0)

@@ -12,7 +12,7 @@ import yaml
 from typer.testing import CliRunner
 
 from damadics_bench import scenario_from_dict
-from damadics_bench.simulate import simulate
+from damadics_bench.simulate import run
 from damadics_bench.calibrate import load_column_map
 from damadics_bench.cli import app
 
@@ -68,9 +68,9 @@ def test_a_scenario_can_use_the_calibrated_model(calibrated, tmp_path):
     inputs = {"CV": {"sine": {"mean": 0.6, "amplitude": 0.1, "frequency_hz": 0.01}}, "P1": {"constant": 3.55e6},
               "P2": {"constant": 2.62e6}, "T1": {"constant": 100.7}}
     base = {"id": "calibrated-use", "duration_s": 200, "noise": False, "inputs": inputs}
-    calibrated_run = simulate(scenario_from_dict({**base, "model": "calibration/model.yaml"},
-                                                 base_dir=out.parent)).to_pandas()
-    reference_run = simulate(scenario_from_dict(base)).to_pandas()
+    calibrated_run = run(scenario_from_dict({**base, "model": "calibration/model.yaml"},
+                                                 base_dir=out.parent).spec()).to_pandas()
+    reference_run = run(scenario_from_dict(base).spec()).to_pandas()
     np.testing.assert_array_equal(calibrated_run["X"], reference_run["X"])  # the valve law does not move the stem
     assert np.abs(calibrated_run["F"] - reference_run["F"]).max() > 0.02  # kvs 100 vs 120: ~1/6 less flow
 
@@ -89,7 +89,7 @@ def test_a_generated_run_calibrates_back_to_its_model(calibrated, tmp_path):
                                           ("P2", "P2_kPa", 1000.0), ("T1", "T1_degC", 1.0))}
     sc = scenario_from_dict({"id": "rendered", "duration_s": 900, "noise": True, "seed": 4, "inputs": inputs,
                              "model": str(out / "model.yaml")})
-    run_file = write_run(simulate(sc), tmp_path / "rendered.parquet")
+    run_file = write_run(run(sc.spec()), tmp_path / "rendered.parquet")
     again = runner.invoke(app, ["calibrate", str(run_file), "--map", "damadics-run", "--out", str(tmp_path / "c"),
                                 "--effects", CANDIDATES, "--jobs", "2"])
     assert again.exit_code == 0, again.output

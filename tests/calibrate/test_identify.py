@@ -21,7 +21,7 @@ from damadics_bench.calibrate.identify import ALPHA, andrews_bandwidth, diebold_
 from damadics_bench.calibrate.separate import CV_HIGH, CV_LOW, DURATION_S, operating_point
 from damadics_bench.cli import app
 from damadics_bench.scenario import load_scenario
-from damadics_bench.simulate.driver import run, simulate
+from damadics_bench.simulate import RunSpec, run
 
 from .synthetic import measured_frame, measured_record, params_with
 
@@ -134,7 +134,7 @@ def test_the_tool_writes_a_separating_run(on_lublin_inputs):
     sc = load_scenario(path)  # a scenario damadics simulate accepts, naming the calibrated model beside it
     assert sc.model_path == (paths["json"].parent / "model.yaml").resolve()
     assert sc.duration_s == DURATION_S <= 15 * 60 and sc.noise
-    assert len(simulate(sc)) == round(sc.duration_s / sc.sample_time_s)
+    assert len(run(sc.spec())) == round(sc.duration_s / sc.sample_time_s)
     t = sc.sample_times()
     cv = sc.inputs.CV.value(t)
     assert CV_LOW - 1e-9 <= cv.min() and cv.max() <= CV_HIGH + 1e-9
@@ -157,8 +157,8 @@ def test_the_tool_writes_a_separating_run(on_lublin_inputs):
 def _measured_on(path, truth: str, seed=2) -> pd.DataFrame:
     """The separating run 'measured': simulated with the true model, noise on, 3 % noise added to F."""
     sc = load_scenario(path)
-    res = run(params_with({truth: TRUTH[truth]}), sc.input_terms(), duration_s=sc.duration_s,
-              sample_time_s=sc.sample_time_s, seed=sc.seed, noise=True)
+    res = run(RunSpec(params_with({truth: TRUTH[truth]}), sc.input_terms(), duration_s=sc.duration_s,
+                      sample_time_s=sc.sample_time_s, seed=sc.seed, noise=True))
     t = res.time_s
     return pd.DataFrame({"t_s": t, "P1_kPa": sc.inputs.P1.value(t) / 1e3,
                          "P2_kPa": sc.inputs.P2.value(t) / 1e3, "T1_degC": sc.inputs.T1.value(t),

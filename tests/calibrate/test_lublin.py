@@ -12,7 +12,7 @@ import pandas as pd
 import pytest
 
 from damadics_bench import scenario_from_dict
-from damadics_bench.simulate import simulate
+from damadics_bench.simulate import run
 from damadics_bench.calibrate import calibrate, read_record, write_report
 from damadics_bench.effects import EFFECTS, get_effect, load_model_file
 from tests.conftest import shared_data
@@ -36,10 +36,10 @@ def independent():
     sc = scenario_from_dict({"id": "lublin-independent", "duration_s": 3600, "sample_time_s": 1.0, "noise": False,
                              "inputs": {"CV": col("CV_percent", 0.01), "P1": col("P1_kPa", 1000.0),
                                         "P2": col("P2_kPa", 1000.0), "T1": col("T1_degC")}})
-    run = simulate(sc).to_pandas()
+    model = run(sc.spec()).to_pandas()
     real = pd.read_csv(path)
-    return {"t": real["t_s"].to_numpy(), "X": 100 * (real["X_percent"] / 100 - run["X"]).to_numpy(),
-            "F": 100 * (real["F_t_per_h"] / 40 - run["F"]).to_numpy()}
+    return {"t": real["t_s"].to_numpy(), "X": 100 * (real["X_percent"] / 100 - model["X"]).to_numpy(),
+            "F": 100 * (real["F_t_per_h"] / 40 - model["F"]).to_numpy()}
 
 
 def test_before_agrees_with_the_simulator_validation(calibrated, independent):
@@ -54,7 +54,7 @@ def test_before_agrees_with_the_simulator_validation(calibrated, independent):
     assert ex.mean() == pytest.approx(0.36, abs=0.02)
     assert np.sqrt(np.mean(ex**2)) == pytest.approx(1.96, abs=0.005)
     assert np.sqrt(np.mean(ef**2)) == pytest.approx(5.2, abs=0.05)
-    # the same residuals as the independent scenario run (file inputs, simulate()); 1e-9: float round-off
+    # the same residuals as the independent scenario run (file inputs, the scenario's run spec); 1e-9: float round-off
     np.testing.assert_allclose(cal.reference.residuals["X"], independent["X"], atol=1e-9)
     np.testing.assert_allclose(cal.reference.residuals["F"], independent["F"], atol=1e-9)
     # the report's "before" is the held-out half (t >= 1800 s) of that full-hour computation

@@ -15,7 +15,7 @@ from damadics_bench.dataset import read_run, write_run
 from damadics_bench.dataset.figures import fault_free_twin, run_figure
 from damadics_bench.scenario.suites import DGEN_INPUTS
 from damadics_bench.signals import DETECTOR_COLUMNS, MEASUREMENT_NAMES
-from damadics_bench.simulate import simulate
+from damadics_bench.simulate import run
 
 pytest.importorskip("matplotlib")
 runner = CliRunner()
@@ -33,7 +33,7 @@ def run_file(tmp_path_factory):
     """f16 abrupt at 600 s, stopping at 900 s: the supply pressure drop moves X and F."""
     path = tmp_path_factory.mktemp("plot") / "plot-run.parquet"
     sc = scenario_from_dict(scenario([{"fault": "f16", "start_s": START, "strength": 0.75, "stop_s": STOP}]))
-    write_run(simulate(sc), path)
+    write_run(run(sc.spec()), path)
     return path
 
 
@@ -89,7 +89,7 @@ def test_start_and_stop_window_the_plot(run_file):
 
 def test_a_hidden_run_has_no_empty_panel_and_no_warning(tmp_path):
     sc = scenario_from_dict(scenario([{"fault": "f1", "start_s": START, "strength": 0.5}]))
-    result = simulate(sc)
+    result = run(sc.spec())
     path = tmp_path / "H-test.parquet"
     meta = {"hidden": True, "model": "dablib-1.22", "noise": True, "sample_time_s": 1.0,
             "benchmark": {"t_on_s": T_ON, "t_hor_s": T_HOR}, "scenario_id": "H-test",
@@ -121,7 +121,7 @@ def test_a_long_window_is_drawn_as_bin_means_and_ranges(tmp_path):
 
     long = dict(scenario([]), id="long-run", duration_s=float(MAX_POINTS + 600))
     path = tmp_path / "long.parquet"
-    write_run(simulate(scenario_from_dict(long)), path)
+    write_run(run(scenario_from_dict(long).spec()), path)
     frame, _ = read_run(path)
     fig, _ = run_figure(path)
     assert len(fig.axes) == 3  # fault-free: no fault strength and no residual panel
@@ -138,8 +138,8 @@ def test_a_long_window_is_drawn_as_bin_means_and_ranges(tmp_path):
 def test_a_twin_that_cannot_be_rebuilt_is_a_note_not_a_wrong_residual(run_file, tmp_path):
     frame, meta = read_run(run_file)
     meta["scenario"]["seed"] = 4  # no longer the scenario its hash stands for
-    result = simulate(scenario_from_dict(scenario([{"fault": "f16", "start_s": START, "strength": 0.75,
-                                                    "stop_s": STOP}])))
+    result = run(scenario_from_dict(scenario([{"fault": "f16", "start_s": START, "strength": 0.75,
+                                                    "stop_s": STOP}])).spec())
     path = tmp_path / "edited.parquet"
     write_run(result, path, metadata=meta)
     fig, notes = run_figure(path)

@@ -13,7 +13,7 @@ from damadics_bench.effects import CalibratedModel, Component, Disturbance, Sign
 from damadics_bench.effects import write_model_file
 from damadics_bench.errors import ModelError, ScenarioError
 from damadics_bench.scenario import scenario_from_dict
-from damadics_bench.simulate import simulate
+from damadics_bench.simulate import run
 from tests.simulate.helpers import DGEN_INPUTS
 
 BAND = Component("band", 0.18, 0.02, 2.0)
@@ -79,7 +79,7 @@ def model_files(tmp_path):
 def _run(model, seed=7, noise=True, sample_time_s=1.0):
     sc = scenario_from_dict({"id": "replay", "duration_s": 600, "sample_time_s": sample_time_s, "seed": seed,
                              "noise": noise, "model": str(model), "inputs": DGEN_INPUTS})
-    return simulate(sc).to_pandas()
+    return run(sc.spec()).to_pandas()
 
 
 def test_a_scenario_replays_the_disturbance(model_files):

@@ -15,8 +15,7 @@ from damadics_bench.effects.model_file import MODEL_KIND
 from damadics_bench.errors import ModelError, ScenarioError
 from damadics_bench.physics.parameters import DABLIB_1_22
 from damadics_bench.scenario import scenario_from_dict
-from damadics_bench.simulate import simulate
-from damadics_bench.simulate.driver import run
+from damadics_bench.simulate import RunSpec, run
 from tests.simulate.helpers import DGEN_INPUTS
 
 TERMS = scenario_from_dict({"id": "e", "duration_s": 1, "inputs": DGEN_INPUTS}).input_terms()
@@ -38,7 +37,7 @@ STRENGTH = {
 
 
 def simulate_params(params, duration_s=400.0):
-    return run(params, TERMS, duration_s=duration_s, noise=True, seed=3)
+    return run(RunSpec(params, TERMS, duration_s=duration_s, noise=True, seed=3))
 
 
 @pytest.fixture(scope="module")
@@ -75,8 +74,8 @@ def test_each_effect_changes_the_measurements(reference, name):
 
 def test_transmitter_delay_shifts_the_reading():
     params = DABLIB_1_22._replace(f_delay_s=3.0)
-    noiseless = run(params, TERMS, duration_s=300, noise=False)
-    base = run(DABLIB_1_22, TERMS, duration_s=300, noise=False)
+    noiseless = run(RunSpec(params, TERMS, duration_s=300, noise=False))
+    base = run(RunSpec(DABLIB_1_22, TERMS, duration_s=300, noise=False))
     np.testing.assert_allclose(noiseless["F"][103:], base["F"][100:-3], atol=1e-12)
 
 
@@ -94,7 +93,7 @@ def test_model_file_round_trip_and_scenario_use(tmp_path, reference):
     assert load_model_file(path) == model
     sc = scenario_from_dict({"id": "c", "duration_s": 400, "seed": 3, "inputs": DGEN_INPUTS, "model": "model.yaml"},
                             source=str(tmp_path / "s.yaml"), base_dir=tmp_path)
-    result = simulate(sc)
+    result = run(sc.spec())
     assert np.array_equal(result["true_X_m"], reference["true_X_m"])
     assert not np.array_equal(result["F"], reference["F"])
     assert result.metadata["scenario"]["model_sha256"]

@@ -45,5 +45,5 @@ def test_a_scenario_naming_a_malformed_model_file_is_one_line(tmp_path):
                         "3.5e6}, P2: {constant: 2.6e6}, T1: {constant: 20}}\n")
     res = CliRunner().invoke(app, ["simulate", str(scenario), "-o", str(tmp_path / "r.parquet")])
     assert res.exit_code == 1 and not (tmp_path / "r.parquet").exists()
-    assert res.output == (f"error: model file {path}: effects.f_sensor_gain_bias.gain must be a number, got the "
-                          "string '1.04'\n")
+    assert res.output == (f"error: scenario {scenario}: model: model file {path}: effects.f_sensor_gain_bias.gain "
+                          "must be a number, got the string '1.04'\n")

@@ -10,7 +10,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from damadics_bench import scenario_from_dict
-from damadics_bench.simulate import simulate
+from damadics_bench.simulate import run
 from damadics_bench.dataset import write_index, write_run
 from damadics_bench.scenario.suites import DGEN_INPUTS
 
@@ -49,7 +49,7 @@ def make_dataset(directory: Path, runs=TEST_RUNS, *, duration_s: dict | None = N
     records = []
     for run_id, faults, mode, seed in runs:
         sc_dict = scenario(run_id, faults, seed, duration_s=(duration_s or {}).get(run_id, DURATION_S), mode=mode)
-        result = simulate(scenario_from_dict(sc_dict))
+        result = run(scenario_from_dict(sc_dict).spec())
         write_run(result, directory / f"{run_id}.parquet")
         records.append({
             "run_id": run_id, "scenario_id": run_id, "fault": faults[0]["fault"] if faults else None, "mode": mode,

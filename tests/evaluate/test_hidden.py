@@ -13,7 +13,7 @@ from damadics_bench.detect import find_detector
 from damadics_bench.errors import DatasetError
 from damadics_bench.evaluate import evaluate_detector, load_dataset, load_training
 from damadics_bench.evaluate.data import TrueFault, fault_strength
-from damadics_bench.simulate import simulate
+from damadics_bench.simulate import run
 
 from .conftest import BASELINES
 
@@ -49,7 +49,7 @@ def test_with_its_key_every_run_is_scored_against_the_key(hidden, datasets):
 
 def test_the_fault_strength_rebuilt_from_the_key_is_the_simulated_one(hidden):
     sc = hidden["scenarios"][0]
-    result = simulate(sc)
+    result = run(sc.spec())
     events = [TrueFault.model_validate(e) for e in hidden["doc"]["runs"][sc.id]["faults"]]
     assert np.array_equal(fault_strength(result["t_s"], events), result["fault_strength"])
 

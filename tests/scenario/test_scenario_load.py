@@ -270,20 +270,43 @@ def test_errors_from_a_file_name_it(tmp_path):
 # -- paths: calibrated model files and data files -------------------------------------------------------------------
 
 
+#: The smallest valid calibrated model file: the reference model under another id.
+PLANT = "kind: damadics-model/1\nid: plant\n"
+
+
 def test_model_file_is_resolved_relative_to_the_scenario(tmp_path):
     (tmp_path / "models").mkdir()
-    (tmp_path / "models" / "plant.yaml").write_text("name: plant\n")
+    (tmp_path / "models" / "plant.yaml").write_text(PLANT)
     path = write(tmp_path, EXAMPLE.replace("model: dablib-1.22", "model: models/plant.yaml"))
     sc = load_scenario(path)
     assert sc.model == str((tmp_path / "models" / "plant.yaml").resolve())
     assert sc.model_path == tmp_path / "models" / "plant.yaml"
     resolved = sc.resolved()
-    assert resolved["model_sha256"] == hashlib.sha256(b"name: plant\n").hexdigest()
+    assert resolved["model_sha256"] == hashlib.sha256(PLANT.encode()).hexdigest()
 
 
 def test_missing_model_file_names_the_resolved_path(tmp_path):
     msg = error_of(with_("model", "plant.yml"), base_dir=tmp_path)
     assert msg == f"scenario f13.yaml: model: calibrated model file {(tmp_path / 'plant.yml').resolve()} not found"
+
+
+@pytest.mark.parametrize("text, problem", [
+    ("kind: damadics-model/1\neffects: {f_sensor_gain_bias: {gain: '1.04'}}\n",
+     "effects.f_sensor_gain_bias.gain must be a number, got the string '1.04'"),
+    ("kind: damadics-model/1\nbase: no-such-model\n", "no-such-model"),
+    ("name: plant\n", "name: unknown key"),
+    ("kind: damadics-model/1\neffects: [\n", "model file"),
+])
+def test_a_bad_model_file_is_refused_when_the_scenario_loads(tmp_path, text, problem):
+    # checked on load, not first in the worker that simulates: one message naming the scenario, the model file
+    # and its field
+    (tmp_path / "plant.yaml").write_text(text)
+    path = write(tmp_path, EXAMPLE.replace("model: dablib-1.22", "model: plant.yaml"))
+    with pytest.raises(ScenarioError) as info:
+        load_scenario(path)
+    first = str(info.value).splitlines()[0]
+    assert first.startswith(f"scenario {path}: model: model file {tmp_path / 'plant.yaml'}")
+    assert problem in str(info.value)
 
 
 def test_resolved_file_input_carries_path_and_sha256(tmp_path):
@@ -337,12 +360,12 @@ def test_content_hash_follows_the_data_not_where_it_lies(tmp_path):
                 .replace("model: dablib-1.22", "model: plant.yaml"))
         return load_scenario(write(d, text))
 
-    here = folder("here", [0.2, 0.4], "name: plant\n")
-    moved = folder("moved", [0.2, 0.4], "name: plant\n")
+    here = folder("here", [0.2, 0.4], PLANT)
+    moved = folder("moved", [0.2, 0.4], PLANT)
     assert here.resolved()["inputs"]["CV"]["file"]["path"] != moved.resolved()["inputs"]["CV"]["file"]["path"]
     assert here.content_hash() == moved.content_hash()
-    assert folder("other_record", [0.2, 0.5], "name: plant\n").content_hash() != here.content_hash()
-    assert folder("other_model", [0.2, 0.4], "name: other\n").content_hash() != here.content_hash()
+    assert folder("other_record", [0.2, 0.5], PLANT).content_hash() != here.content_hash()
+    assert folder("other_model", [0.2, 0.4], PLANT.replace("id: plant", "id: other")).content_hash() != here.content_hash()
 
 
 def test_json_schema_describes_the_format():

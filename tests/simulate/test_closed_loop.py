@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from damadics_bench.simulate import simulate
+from damadics_bench.simulate import run
 
 from .helpers import scenario
 
@@ -16,7 +16,7 @@ SET_POINT = {"CV": {"constant": 0.5}, "P1": {"constant": 0.0}, "P2": {"constant"
 def loop_run(controller="PI", faults=(), duration_s=1800):
     sc = scenario(inputs=SET_POINT, faults=list(faults), duration_s=duration_s, noise=True,
                   closed_loop={"controller": controller})
-    return simulate(sc).to_pandas()
+    return run(sc.spec()).to_pandas()
 
 
 @pytest.fixture(scope="module")

@@ -6,7 +6,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from damadics_bench.simulate import simulate
+from damadics_bench.simulate import run
 from tests.conftest import shared_data
 
 from .helpers import scenario
@@ -25,7 +25,7 @@ def trace():
 
 @pytest.fixture(scope="module")
 def f13_clean():
-    return simulate(scenario(faults=F13, duration_s=1725, noise=False)).to_pandas()
+    return run(scenario(faults=F13, duration_s=1725, noise=False).spec()).to_pandas()
 
 
 def test_f13_trace_rms(trace, f13_clean):
@@ -52,7 +52,7 @@ def test_f13_fault_signal_and_inputs(trace, f13_clean):
 
 def test_noise_level_matches_trace(trace):
     # §9.2-1: with noise on, the std of T1' (constant input) within 10 % of the trace's
-    noisy = simulate(scenario(faults=F13, duration_s=1725, noise=True)).to_pandas()
+    noisy = run(scenario(faults=F13, duration_s=1725, noise=True).spec()).to_pandas()
     ours, ref = noisy["T1"].std(), trace["T1n"].std()
     assert abs(ours / ref - 1) <= 0.10
 
@@ -67,10 +67,10 @@ def lublin_scenario():
 
 def lublin_errors():
     record = pd.read_csv(shared_data("lublin-actuator3-2001-10-11.csv"))
-    run = simulate(lublin_scenario()).to_pandas()
+    model = run(lublin_scenario().spec()).to_pandas()
     keep = record["t_s"].to_numpy() >= 60
-    ex = (record["X_percent"] / 100 - run["X"])[keep]
-    ef = (record["F_t_per_h"] / 40 - run["F"])[keep]
+    ex = (record["X_percent"] / 100 - model["X"])[keep]
+    ef = (record["F_t_per_h"] / 40 - model["F"])[keep]
     return ex.to_numpy(), ef.to_numpy()
 
 

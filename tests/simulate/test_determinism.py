@@ -10,7 +10,7 @@ import sys
 import numpy as np
 import pyarrow.parquet as pq
 
-from damadics_bench.simulate import simulate
+from damadics_bench.simulate import run
 from damadics_bench.dataset import write_run
 from damadics_bench.physics.parameters import DABLIB_1_22
 from damadics_bench.simulate import driver as run_module
@@ -23,15 +23,15 @@ FAULT = [{"fault": "f10", "start_s": 20, "strength": 0.5, "development_s": 10}]
 
 def test_same_seed_gives_identical_files(tmp_path):
     sc = scenario(faults=FAULT, duration_s=200, noise=True, seed=3)
-    a = write_run(simulate(sc), tmp_path / "a.parquet")
-    b = write_run(simulate(sc), tmp_path / "b.parquet")
+    a = write_run(run(sc.spec()), tmp_path / "a.parquet")
+    b = write_run(run(sc.spec()), tmp_path / "b.parquet")
     assert a.read_bytes() == b.read_bytes()
     assert pq.read_schema(a).metadata == pq.read_schema(b).metadata
 
 
 def test_other_seed_other_noise_with_stated_sigma():
-    a = simulate(scenario(inputs={**DGEN_INPUTS, "CV": {"constant": 0.5}}, duration_s=2000, noise=True, seed=1))
-    b = simulate(scenario(inputs={**DGEN_INPUTS, "CV": {"constant": 0.5}}, duration_s=2000, noise=True, seed=2))
+    a = run(scenario(inputs={**DGEN_INPUTS, "CV": {"constant": 0.5}}, duration_s=2000, noise=True, seed=1).spec())
+    b = run(scenario(inputs={**DGEN_INPUTS, "CV": {"constant": 0.5}}, duration_s=2000, noise=True, seed=2).spec())
     assert not np.array_equal(a["T1"], b["T1"])
     # T1 is constant, so T1' minus its clean value is the transducer noise (the 50 Hz term is 0 at whole seconds)
     for r in (a, b):
@@ -43,20 +43,20 @@ def test_other_seed_other_noise_with_stated_sigma():
 
 def test_chunk_size_does_not_change_results(monkeypatch):
     sc = scenario(faults=FAULT, duration_s=60, noise=True, sample_time_s=0.5)
-    whole = simulate(sc)
+    whole = run(sc.spec())
     monkeypatch.setattr(run_module, "CHUNK_STEPS", 1000)  # 1000 steps: not a multiple of the 14-step ZOH
-    chunked = simulate(sc)
+    chunked = run(sc.spec())
     assert np.array_equal(whole.values, chunked.values)
 
 
 _SCRIPT = """
 import sys, numpy as np
 from tests.simulate.helpers import scenario
-from damadics_bench.simulate import simulate
+from damadics_bench.simulate import run
 sc = scenario(faults=[{"fault": "f13", "start_s": 2, "strength": 0.5, "development_s": 3},
                       {"fault": "f4", "start_s": 1, "strength": 0.1, "development_s": 0}],
               duration_s=8, noise=True, seed=5, sample_time_s=0.0025)
-np.save(sys.argv[1], simulate(sc).values)
+np.save(sys.argv[1], run(sc.spec()).values)
 """
 
 

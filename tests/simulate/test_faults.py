@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from damadics_bench import FAULTS
-from damadics_bench.simulate import simulate
+from damadics_bench.simulate import run
 from damadics_bench.physics.parameters import DABLIB_1_22 as P
 
 from .helpers import DGEN_INPUTS, STEADY_INPUTS, scenario
@@ -17,7 +17,7 @@ STROKE = P.stroke_m
 
 def steady(fault=None, strength=0.0, **event):
     faults = [] if fault is None else [{"fault": fault, "start_s": 30, "strength": strength, "development_s": 0, **event}]
-    return simulate(scenario(inputs=STEADY_INPUTS, faults=faults, duration_s=91)).to_pandas().iloc[90]
+    return run(scenario(inputs=STEADY_INPUTS, faults=faults, duration_s=91).spec()).to_pandas().iloc[90]
 
 
 @pytest.fixture(scope="module")
@@ -110,7 +110,7 @@ def test_f16_below_minimum_supply_stops_closing():
 
 def dgen(faults=(), duration_s=400.0, noise=False):
     faults = [{"development_s": 0, **f} for f in faults]
-    return simulate(scenario(inputs=DGEN_INPUTS, faults=faults, duration_s=duration_s, noise=noise)).to_pandas()
+    return run(scenario(inputs=DGEN_INPUTS, faults=faults, duration_s=duration_s, noise=noise).spec()).to_pandas()
 
 
 MEASURED = ["CV", "P1", "P2", "T1", "X", "F"]

@@ -20,7 +20,7 @@ import numpy as np
 import pytest
 
 from damadics_bench import FAULTS
-from damadics_bench.simulate import simulate
+from damadics_bench.simulate import run
 from damadics_bench.dataset import read_run
 from damadics_bench.dataset.generate import generate
 from damadics_bench.dataset.hidden import draw_hidden
@@ -70,7 +70,7 @@ def physical_problems(frame) -> list[str]:
 
 
 def problems_of_run(sc) -> list[str]:
-    return physical_problems(simulate(sc).to_pandas())
+    return physical_problems(run(sc.spec()).to_pandas())
 
 
 @pytest.fixture(scope="module")
@@ -134,7 +134,7 @@ def test_hidden_draws_are_physical(pool):
 
 def test_the_gas_law_check_can_fail():
     # the check above can fail: a pressure that does not belong to the air mass is caught
-    frame = simulate(run_of(STEADY_INPUTS, [], noise=False)).to_pandas()
+    frame = run(run_of(STEADY_INPUTS, [], noise=False).spec()).to_pandas()
     frame["true_Ps_Pa"] *= 1.001
     assert any("gas law" in p for p in physical_problems(frame))
 
@@ -144,7 +144,7 @@ def test_guard_stops_a_run_that_leaves_the_physical_range():
     leaky = P._replace(leak_gain=P.leak_gain * 1e6)
     sc = run_of(STEADY_INPUTS, [{"fault": "f9", "start_s": 100, "strength": 1.0}], noise=False)
     with pytest.raises(SimulationError) as info:
-        driver.run(leaky, sc.input_terms(), sc.faults, duration_s=sc.duration_s, label="scenario leaky")
+        driver.run(sc.spec().replace(params=leaky, label="scenario leaky"))
     message = str(info.value)
     assert message.startswith("scenario leaky: the simulation left the physical range at t = 100.")
     assert "f9 at strength +1" in message and "chamber air mass" in message

@@ -18,7 +18,8 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from damadics_bench import FAULTS
-from damadics_bench.simulate import simulate
+from damadics_bench.simulate import run
+from damadics_bench.simulate.spec import RunSpec
 from damadics_bench.errors import SimulationError
 from damadics_bench.physics.parameters import DABLIB_1_22 as P
 from damadics_bench.physics.parameters import STEP_S
@@ -66,18 +67,18 @@ TOL = 100 * MEASURED_WORST
 
 def both(params=P, *, inputs=BUSY_INPUTS, faults=(), duration_s=7.0, sample_time_s=STEP_S, noise=False, seed=7,
          closed_loop=None, via_scenario=False):
-    """(kernel, reference) output rows of one scenario, the kernel via driver.run (or simulate)."""
+    """(kernel, reference) output rows of one scenario, the kernel via driver.run of a spec built here (or of the scenario's own spec)."""
     extra = {} if closed_loop is None else {"closed_loop": closed_loop}
     sc = scenario(inputs=inputs, faults=list(faults), duration_s=duration_s, sample_time_s=sample_time_s,
                   noise=noise, seed=seed, **extra)
-    loop = None if sc.closed_loop is None else driver.loop_params(sc.closed_loop)
+    loop = None if sc.closed_loop is None else sc.closed_loop.loop_params()
     kw = dict(duration_s=sc.duration_s, sample_time_s=sc.sample_time_s, seed=sc.seed, noise=sc.noise, loop=loop)
     assert (sc.n_samples - 1) * sc.steps_per_sample < driver.CHUNK_STEPS  # one chunk of noise
     if via_scenario:
         assert params is P
-        fast = simulate(sc).values
+        fast = run(sc.spec()).values
     else:
-        fast = driver.run(params, sc.input_terms(), sc.faults, **kw).values
+        fast = driver.run(RunSpec(params, sc.input_terms(), faults=sc.faults, **kw)).values
     slow = reference_run(params, sc.input_terms(), sc.faults, **kw)
     return fast, slow
 
@@ -159,7 +160,7 @@ def test_kernel_matches_reference_with_each_effect(fields, changed):
     fast, slow = both(params)
     assert_agree(fast, slow)
     sc = scenario(inputs=BUSY_INPUTS, duration_s=7.0, sample_time_s=STEP_S)
-    without = driver.run(P, sc.input_terms(), duration_s=7.0, sample_time_s=STEP_S, noise=False).values  # kernel only
+    without = driver.run(RunSpec(P, sc.input_terms(), duration_s=7.0, sample_time_s=STEP_S, noise=False)).values  # kernel only
     effect = np.max(np.abs(column(fast, changed) - column(without, changed))) / np.max(np.abs(column(without, changed)))
     assert effect > 1e-3  # the effect is on in this run, not a no-op compared twice
 
@@ -214,7 +215,7 @@ def test_guard_stops_kernel_and_reference_at_the_same_step_and_state(fields, fau
         what = f"{kernel.STATE_NAMES[bad]} = {state[bad]}"
     where = f"at t = {(stop.value.k + 1) * STEP_S:.4f} s"
     with pytest.raises(SimulationError, match=re.escape(where) + ".*" + re.escape(what)):
-        driver.run(params, sc.input_terms(), sc.faults, **kw)
+        driver.run(RunSpec(params, sc.input_terms(), faults=sc.faults, **kw))
 
 
 def test_compiled_and_plain_physics_give_the_same_bits():
@@ -252,7 +253,7 @@ CONVERGENCE_ROW_S = 0.1
 def step_runs():
     sc = scenario(inputs=BUSY_INPUTS, duration_s=CONVERGENCE_S, sample_time_s=CONVERGENCE_ROW_S)
     kw = dict(duration_s=CONVERGENCE_S, sample_time_s=CONVERGENCE_ROW_S, noise=False)
-    runs = {1: driver.run(P, sc.input_terms(), **kw).values}
+    runs = {1: driver.run(RunSpec(P, sc.input_terms(), **kw)).values}
     for d in (2, 4):
         runs[d] = reference_run(P, sc.input_terms(), h=STEP_S / d, **kw)
     return runs
