@@ -54,7 +54,7 @@ def schema(kind: Kind = typer.Option(Kind.scenario, "--kind", help="scenario (YA
     if kind is Kind.model:
         from ..effects.model_file import model_json_schema as json_schema
     elif kind is Kind.map:
-        from ..calibrate.records import column_map_json_schema as json_schema
+        from ..measured import column_map_json_schema as json_schema
     elif kind is Kind.sweep:
         from ..scenario.suites import sweep_json_schema as json_schema
     else:

@@ -80,7 +80,7 @@ def _scenario_input(node):
     :meth:`~damadics_bench.scenario.Scenario.resolved` adds beside a file's path and a calibrated model."""
     if isinstance(node, dict):
         return {k: _scenario_input(v) for k, v in node.items()
-                if not (k == "sha256" and "path" in node) and k != "model_sha256"}
+                if not (k == "sha256" and "path" in node) and k not in ("model_sha256", "map_sha256")}
     if isinstance(node, list):
         return [_scenario_input(v) for v in node]
     return node

@@ -40,14 +40,15 @@ from pydantic import (
 
 from .._validation import Number as Num, describe, fail as _fail, format_errors, json_schema, unknown_key
 from .._validation import number as _num
-from ..errors import ModelError, ScenarioError
+from ..errors import InputDataError, ModelError, ScenarioError
 from ..faults.catalogue import FAULTS, get_fault
 from ..physics.parameters import MODEL_ID, STEP_S, get_model
 from ..signals import INPUTS
 from ..simulate import terms as T
 from ..simulate.grid import sample_count, steps_per_sample
 from ..simulate.spec import RunSpec
-from .datafiles import load_column
+from ..measured.files import load_column, read_table
+from ..measured.records import load_column_map, read_record
 
 MODEL_FILE_SUFFIXES = (".yaml", ".yml")
 ID_PATTERN = r"^[A-Za-z0-9][A-Za-z0-9._-]*$"
@@ -172,6 +173,66 @@ class FileSpec(_Model):
     def sha256(self) -> str:
         self.load()
         return self._sha256
+
+
+class RecordSpec(_Model):
+    """One input of a measured record, replayed through the record's column map: the map says which column holds
+    the signal and how it converts to model units, and the record's gap policy fills its missing samples
+    (:mod:`damadics_bench.measured.records`). Times are the record's, from its first sample (or from ``start_s``).
+
+    ``path`` is taken as a ``file`` path is (relative to the scenario's folder, environment variables expanded);
+    ``map`` names a shipped column map (``lublin-actuator3``) or a map file (relative to the scenario's folder).
+    ``signal`` is the record's signal (CV, P1, P2, T1); under ``inputs.<name>`` it defaults to that input.
+    """
+
+    path: str
+    map: str = Field(description="a shipped column map name, or a column map file (.yaml)")
+    signal: Literal["CV", "P1", "P2", "T1"] = Field(description="which of the record's inputs (default: this input)")
+    start_s: Optional[Num] = Field(None, description="replay the record from this file time on [s]")
+    stop_s: Optional[Num] = Field(None, description="... and before this file time [s]")
+
+    _t: Optional[np.ndarray] = PrivateAttr(default=None)
+    _v: Optional[np.ndarray] = PrivateAttr(default=None)
+    _sha256: Optional[str] = PrivateAttr(default=None)
+    _map_sha256: Optional[str] = PrivateAttr(default=None)
+
+    _resolve_path = field_validator("path")(FileSpec._resolve.__func__)
+
+    @field_validator("map")
+    @classmethod
+    def _resolve_map(cls, value: str, info: ValidationInfo) -> str:
+        if not value.strip():
+            raise _fail("must be a column map name or file, got an empty string")
+        path = Path(os.path.expandvars(value)).expanduser()
+        if value.lower().endswith((".yaml", ".yml")):
+            return str((path if path.is_absolute() else _base_dir(info) / path).resolve())
+        return value
+
+    @model_validator(mode="after")
+    def _window(self):
+        if self.start_s is not None and self.stop_s is not None and not self.stop_s > self.start_s:
+            raise _fail(f"must be > start_s ({_num(self.start_s)}), got {_num(self.stop_s)}", "stop_s")
+        return self
+
+    def load(self, where: str | None = None) -> None:
+        """Read the record through its map (once); ``where`` prefixes error messages."""
+        if self._t is None:
+            where = where or f"record input {self.path}"
+            try:
+                cmap = load_column_map(self.map)
+                record = read_record(self.path, cmap)
+                if self.start_s is not None or self.stop_s is not None:
+                    record = record.window(self.start_s, self.stop_s)
+            except InputDataError as exc:
+                raise InputDataError(f"{where}: {exc}") from None
+            self._t, self._v = record.t, record.inputs[self.signal]
+            self._sha256 = read_table(self.path, where, fmt=cmap.format, delimiter=cmap.delimiter).sha256
+            self._map_sha256 = cmap.sha256
+
+    def data(self) -> tuple[np.ndarray, np.ndarray]:
+        """``(t [s], values in model units)`` of the signal."""
+        self.load()
+        return self._t, self._v
 
 
 class TrajectoryKind(_Model):
@@ -352,10 +413,31 @@ class FileTrajectory(TrajectoryKind):
         return {"file": {**self.file.model_dump(mode="json"), "sha256": self.file.sha256}}
 
 
+class RecordTrajectory(TrajectoryKind):
+    record: RecordSpec
+
+    def terms(self):
+        t, v = self.record.data()
+        return [T.Table(t, v)]
+
+    def value(self, t):
+        rt, rv = self.record.data()
+        return np.interp(np.asarray(t, float), rt, rv)
+
+    def _critical_times(self, duration_s):
+        return _knots(self.record.data()[0], duration_s)
+
+    def resolved(self):
+        self.record.load()
+        return {"record": {**self.record.model_dump(mode="json"), "sha256": self.record._sha256,
+                           "map_sha256": self.record._map_sha256}}
+
+
 #: The trajectory kinds: the key that names each, and its class.
 TRAJECTORY_KINDS = {
     "constant": ConstantTrajectory, "sine": SineTrajectory, "steps": StepsTrajectory, "ramp": RampTrajectory,
     "piecewise_linear": PiecewiseLinearTrajectory, "sum": SumTrajectory, "file": FileTrajectory,
+    "record": RecordTrajectory,
 }
 
 
@@ -393,13 +475,52 @@ def parse_trajectory(data: Any, base_dir: str | Path | None = None) -> Trajector
     return _TRAJECTORY.validate_python(data, context={"base_dir": base_dir})
 
 
+def _replayed(data: Any) -> Any:
+    """``inputs: {record: {path, map}}`` replays the four inputs of a measured record through its column map; an
+    input also given on its own overrides the record's. A ``record`` trajectory of an input is that input's signal
+    unless it names another."""
+    if not isinstance(data, dict):
+        return data
+    data = dict(data)
+    whole = data.pop("record", None)
+    if whole is not None:
+        if not isinstance(whole, dict):
+            raise _fail(f"must be a mapping {{path: FILE, map: MAP}}, got {describe(whole)}", "record")
+        if "signal" in whole:
+            raise _fail("is not for inputs.record, which replays CV, P1, P2 and T1 (give one input as "
+                        "inputs.<name>: {record: {...}})", "record", "signal")
+        for name in INPUTS:
+            data.setdefault(name, {"record": {**whole, "signal": name}})
+    for name in INPUTS:
+        traj = data.get(name)
+        if isinstance(traj, dict) and isinstance(traj.get("record"), dict) and "signal" not in traj["record"]:
+            data[name] = {**traj, "record": {**traj["record"], "signal": name}}
+    return data
+
+
+def _inputs_schema(schema: dict) -> None:
+    """The JSON Schema of ``inputs`` names ``record`` too: with it, the four inputs are optional."""
+    required = schema.pop("required", list(INPUTS))
+    schema["properties"]["record"] = {
+        "type": "object", "additionalProperties": False, "required": ["path", "map"],
+        "description": "replay CV, P1, P2 and T1 from a measured record through its column map",
+        "properties": {"path": {"type": "string"}, "map": {"type": "string"}, "start_s": {"type": "number"},
+                       "stop_s": {"type": "number"}}}
+    schema["anyOf"] = [{"required": required}, {"required": ["record"]}]
+
+
 class Inputs(_Model):
-    """The four physical inputs: CV [0..1], P1 [Pa], P2 [Pa], T1 [degC]."""
+    """The four physical inputs: CV [0..1], P1 [Pa], P2 [Pa], T1 [degC]; ``record: {path, map}`` replays them from a
+    measured record through its column map (an input given on its own overrides the record's)."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True, json_schema_extra=_inputs_schema)
 
     CV: Trajectory = Field(description="controller output, 0..1 (of 100 %)")
     P1: Trajectory = Field(description="valve inlet pressure [Pa]")
     P2: Trajectory = Field(description="valve outlet pressure [Pa]")
     T1: Trajectory = Field(description="medium temperature [degC]")
+
+    _expand = model_validator(mode="before")(_replayed)
 
     def items(self):
         return [(name, getattr(self, name)) for name in INPUTS]
@@ -638,6 +759,8 @@ class Scenario(_Model):
             for path, sub in traj.walk(f"inputs.{name}"):
                 if isinstance(sub, FileTrajectory):
                     sub.file.load(f"scenario {self._source}: {path}.file")
+                elif isinstance(sub, RecordTrajectory):
+                    sub.record.load(f"scenario {self._source}: {path}.record")
         self._check_cv()
 
     def _check_cv(self) -> None:
@@ -708,7 +831,8 @@ class Scenario(_Model):
 def _without_paths(node):
     """A copy of resolved scenario data without the ``path`` of file inputs (which carry their ``sha256``)."""
     if isinstance(node, dict):
-        return {k: _without_paths(v) for k, v in node.items() if not (k == "path" and "sha256" in node)}
+        return {k: _without_paths(v) for k, v in node.items()
+                if not (k == "path" and "sha256" in node) and not (k == "map" and "map_sha256" in node)}
     if isinstance(node, list):
         return [_without_paths(v) for v in node]
     return node
@@ -748,6 +872,7 @@ __all__ = [
     "Inputs",
     "PiecewiseLinearSpec",
     "RampSpec",
+    "RecordSpec",
     "Scenario",
     "SineSpec",
     "TRAJECTORY_KINDS",

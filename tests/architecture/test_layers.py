@@ -19,7 +19,8 @@ LAYERS = [
     {"__init__"},  # the package face: lazy names only (and __version__, which any module may read)
     {"physics", "faults"},  # the model as functions, the fault catalogue
     {"effects", "score"},  # optional model extensions; the benchmark indexes (pure functions)
-    {"simulate"},  # the kernel, its input terms and time grid, the run driver
+    {"simulate"},  # the kernel, its input terms and time grid, the run spec and its driver
+    {"measured"},  # the one reader of measured files, column maps, records and their sanity checks
     {"scenario"},  # the YAML format and its validation, suites
     {"dataset", "detect"},  # run files and suites; the detector contract and its checker
     {"evaluate", "calibrate"},  # the harness; closing the loop with measured data

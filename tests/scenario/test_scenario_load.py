@@ -379,7 +379,8 @@ def test_json_schema_describes_the_format():
     assert schema["properties"]["model"]["default"] == "dablib-1.22"
     # a trajectory is one of the kinds, each a mapping with exactly its own key
     kinds = [ref["$ref"].rsplit("/", 1)[1] for ref in schema["$defs"]["Inputs"]["properties"]["CV"]["oneOf"]]
-    assert len(kinds) == 7
+    assert len(kinds) == 8
+    assert schema["$defs"]["Inputs"]["properties"]["record"]["required"] == ["path", "map"]
     for name in kinds:
         kind = schema["$defs"][name]
         assert kind["additionalProperties"] is False and kind["required"] == list(kind["properties"])

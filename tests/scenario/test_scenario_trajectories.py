@@ -12,7 +12,7 @@ from hypothesis import strategies as st
 
 from damadics_bench.errors import InputDataError
 from damadics_bench.scenario import Table, TrajectoryKind, evaluate_terms, parse_trajectory, scenario_from_dict
-from damadics_bench.scenario import datafiles
+from damadics_bench.measured import files as datafiles
 
 
 def traj(data, base_dir=None) -> TrajectoryKind:
@@ -178,7 +178,7 @@ def test_one_file_for_four_inputs_is_read_once(tmp_path, monkeypatch):
         .to_csv(tmp_path / "all.csv", index=False)
     parses = []
     real_parse = datafiles._parse
-    monkeypatch.setattr(datafiles, "_parse", lambda data, path: parses.append(path) or real_parse(data, path))
+    monkeypatch.setattr(datafiles, "_parse", lambda data, path, *args: parses.append(path) or real_parse(data, path, *args))
     datafiles.clear_cache()
     inputs = {name: {"file": {"path": "all.csv", "column": name}} for name in ("CV", "P1", "P2", "T1")}
     sc = scenario_from_dict(scenario_with_cv(inputs.pop("CV"), **inputs), source="rec.yaml", base_dir=tmp_path)
