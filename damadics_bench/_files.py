@@ -4,16 +4,22 @@ says otherwise (the secret key of a hidden dataset is written 0600)."""
 
 from __future__ import annotations
 
+import contextlib
 import os
+import shutil
 import tempfile
 from pathlib import Path
-from typing import BinaryIO, Callable
+from typing import BinaryIO, Callable, Iterator
+
+
+def _current_umask() -> int:
+    mask = os.umask(0o022)  # reading the umask means setting it; it is put back at once
+    os.umask(mask)
+    return mask
 
 
 def _umask_mode() -> int:
-    mask = os.umask(0o022)  # reading the umask means setting it; it is put back at once
-    os.umask(mask)
-    return 0o666 & ~mask
+    return 0o666 & ~_current_umask()
 
 
 def atomic_write(path: str | os.PathLike, write: Callable[[BinaryIO], None], *, mode: int | None = None) -> Path:
@@ -39,3 +45,42 @@ def atomic_write(path: str | os.PathLike, write: Callable[[BinaryIO], None], *, 
 def atomic_write_text(path: str | os.PathLike, text: str, *, mode: int | None = None) -> Path:
     """:func:`atomic_write` of a UTF-8 text."""
     return atomic_write(path, lambda fh: fh.write(text.encode("utf-8")), mode=mode)
+
+
+@contextlib.contextmanager
+def atomic_folder(path: str | os.PathLike, *, replaceable: Callable[[Path], bool] = lambda p: True
+                  ) -> Iterator[Path]:
+    """A folder written whole or not at all: the body writes into the folder yielded (a temporary sibling of
+    ``path``), which replaces ``path`` when the body ends without an error. On an error the temporary folder is
+    removed and ``path`` is left as it was.
+
+    An existing ``path`` is replaced only when ``replaceable(path)`` says so (else FileExistsError, before
+    anything is written). The replacement is two renames (the old folder aside, the new one into place), so for
+    an instant there is no folder at ``path``, never a mixed one; the old folder is removed afterwards."""
+    path = Path(path)
+    parent = path.parent if str(path.parent) else Path(".")
+    if path.exists() and not path.is_dir():
+        raise NotADirectoryError(20, "Not a directory", str(path))
+    if path.is_dir() and not replaceable(path):
+        raise FileExistsError(17, "File exists", str(path))
+    parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{path.name}.", suffix=".tmp", dir=parent))
+    try:
+        os.chmod(tmp, 0o777 & ~_current_umask())
+        yield tmp
+        old = None
+        if path.is_dir():
+            old = Path(tempfile.mkdtemp(prefix=f".{path.name}.", suffix=".old", dir=parent))
+            os.rmdir(old)
+            os.rename(path, old)
+        try:
+            os.rename(tmp, path)
+        except BaseException:
+            if old is not None:
+                os.rename(old, path)
+            raise
+        if old is not None:
+            shutil.rmtree(old, ignore_errors=True)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise

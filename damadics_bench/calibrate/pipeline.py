@@ -13,6 +13,7 @@ import numpy as np
 
 from ..effects import EFFECTS, CalibratedModel, get_effect, with_effects
 from ..errors import DamadicsError, InputDataError
+from ..measured.sanity import check_record
 from ..physics.parameters import get_model
 from .diagnose import diagnose
 from .disturbance_fit import measure, replay
@@ -72,6 +73,22 @@ class Calibration:
                 "bands": bands, "unexplained": unexplained}
 
 
+#: The stages a calibration reports to its ``progress`` callback, in order.
+STAGES = ("reference model", "fitting", "selecting", "identifiability", "disturbance", "separating runs")
+
+
+def _stages(progress):
+    """A function that reports the next stage to ``progress`` (stage name, stages done, all stages)."""
+    done = [0]
+
+    def step(name: str) -> None:
+        if progress is not None:
+            progress(name, done[0], len(STAGES))
+        done[0] += 1
+
+    return step
+
+
 def _assess(record: Record, windows: Windows, params, diagnosis_window: str, outputs=None) -> Assessment:
     outputs = simulate_record(record, params) if outputs is None else outputs
     res = residuals(record, outputs)
@@ -84,7 +101,7 @@ def _assess(record: Record, windows: Windows, params, diagnosis_window: str, out
 def calibrate(record: Record, *, fit_fraction: float = 0.5, jobs: int | None = None, effects=None,
               margin: float = MARGIN, base: str = "dablib-1.22", model_id: str | None = None,
               startup_s: float = STARTUP_S, executor=None, identifiability: bool = True,
-              separate: bool = True) -> Calibration:
+              separate: bool = True, checks: bool = True, progress=None) -> Calibration:
     """Fit the candidate effects (default: every effect of the catalogue) to ``record`` and choose a model.
 
     The candidates are fitted in ``jobs`` processes (default: one per core), or on ``executor`` (e.g. a
@@ -92,13 +109,21 @@ def calibrate(record: Record, *, fit_fraction: float = 0.5, jobs: int | None = N
     its group of rivals the data cannot tell from it (:mod:`.identify`; skipped without ``identifiability``); with
     ``separate``, each selected effect and rival of a group get the test run that tells them apart
     (:mod:`.separate`).
+
+    With ``checks`` (the default) the record is first checked for wrong units, swapped or constant signals and a
+    size beyond what calibration works on (:func:`damadics_bench.measured.sanity.check_record`), before any fit.
+    ``progress(stage, done, total)`` is called as each of the :data:`STAGES` starts.
     """
     t_start = time.perf_counter()
+    step = _stages(progress)
     names = list(effects) if effects else [e.name for e in EFFECTS]
     for name in names:
         get_effect(name)
+    if checks:
+        check_record(record)
     windows = split_windows(record, fit_fraction, startup_s=startup_s)
     params0 = get_model(base)
+    step("reference model")
     ref = _assess(record, windows, params0, "fit")
     for s in OUTPUT_SIGNALS:
         if ref.held[s]["rms"] == 0.0 or ref.fit[s]["rms"] == 0.0:
@@ -116,11 +141,14 @@ def calibrate(record: Record, *, fit_fraction: float = 0.5, jobs: int | None = N
     own_pool = worker_pool(n_jobs, problem) if executor is None and n_jobs > 1 else None
     pool = executor if executor is not None else own_pool
     try:
+        step(f"fitting {len(names)} candidate effect{'s' * (len(names) != 1)}")
         ranking = fit_candidates(problem, names, jobs=n_jobs, executor=pool)
         t_select = time.perf_counter()
+        step("selecting")
         selection = select(problem, ranking, reference, margin=margin, executor=pool)
         t_identify = time.perf_counter()
         groups = []
+        step("identifiability")
         if identifiability:
             selection, groups = identify(problem, ranking, reference, selection, margin=margin, executor=pool)
     except BrokenProcessPool as exc:
@@ -133,6 +161,7 @@ def calibrate(record: Record, *, fit_fraction: float = 0.5, jobs: int | None = N
     t_done = time.perf_counter()
 
     values = selection.values
+    step("disturbance")
     params1 = with_effects(params0, values)
     calibrated = _assess(record, windows, params1, "held", outputs=None if values else ref.outputs)
     t_disturbance = time.perf_counter()
@@ -143,6 +172,7 @@ def calibrate(record: Record, *, fit_fraction: float = 0.5, jobs: int | None = N
                                   disturbance["lines"] + disturbance["bands"])
     t_separate = time.perf_counter()
     designs = []
+    step("separating runs")
     if separate:
         noise = noise_sigma(calibrated.held)
         for g in groups:

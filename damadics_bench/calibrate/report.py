@@ -7,7 +7,7 @@ import math
 from dataclasses import asdict
 from pathlib import Path
 
-from .._files import atomic_write_text
+from .._files import atomic_folder, atomic_write_text
 from .._text import jsonable, markdown_table
 from ..effects import get_effect, write_model_file
 from ..errors import InputDataError
@@ -208,12 +208,44 @@ def markdown(doc: dict) -> str:
 
 
 def write_report(cal, out_dir: str | Path, *, plots: bool = True) -> dict[str, Path]:
-    """Write report.json, report.md, model.yaml and the figures into ``out_dir`` (created)."""
+    """Write report.json, report.md, model.yaml and the figures into ``out_dir``, whole or not at all: into a
+    temporary sibling folder first, which then replaces ``out_dir`` (:func:`~damadics_bench._files.atomic_folder`).
+    An existing ``out_dir`` is replaced only when it is empty or holds an earlier calibration (its report.json);
+    a failed write (a full disk) leaves it as it was."""
     out_dir = Path(out_dir)
+    check_out_dir(out_dir)
     try:
-        out_dir.mkdir(parents=True, exist_ok=True)
+        with atomic_folder(out_dir, replaceable=_replaceable) as tmp:
+            paths = _write_into(cal, tmp, plots)
     except OSError as exc:
-        raise InputDataError(f"output directory {out_dir}: cannot create ({exc.strerror})") from None
+        raise InputDataError(f"output directory {out_dir}: cannot write the calibration "
+                             f"({exc.strerror or exc}); nothing was written") from None
+    return {k: out_dir / p.name for k, p in paths.items()}
+
+
+def check_out_dir(out_dir: str | Path) -> None:
+    """Refuse, before a calibration starts, an output folder its report could not replace: a file, or a folder
+    holding files that are not an earlier calibration's."""
+    out_dir = Path(out_dir)
+    if out_dir.exists() and not out_dir.is_dir():
+        raise InputDataError(f"output directory {out_dir}: is a file; give a folder")
+    if out_dir.is_dir() and not _replaceable(out_dir):
+        raise InputDataError(f"output directory {out_dir}: holds files that are not a calibration's (no "
+                             f"{REPORT_KIND} report.json), which a new calibration would replace; give a new or "
+                             "an empty folder")
+
+
+def _replaceable(folder: Path) -> bool:
+    """Whether ``folder`` may be replaced by a new calibration: empty, or an earlier calibration's output."""
+    if not any(folder.iterdir()):
+        return True
+    try:
+        return json.loads((folder / "report.json").read_text()).get("kind") == REPORT_KIND
+    except (OSError, ValueError, AttributeError):
+        return False
+
+
+def _write_into(cal, out_dir: Path, plots: bool) -> dict[str, Path]:
     model_path = out_dir / "model.yaml"
     paths = {}
     summary = ", ".join(cal.selected) or "no effect"

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import typer
 
-from ._common import err, out
+from ._common import err, out, progress
 
 
 def calibrate(
@@ -23,19 +23,40 @@ def calibrate(
     stop: float | None = typer.Option(None, "--stop", help="... and before this time [s, file time]."),
     model_id: str | None = typer.Option(None, "--model-id",
                                         help="Id of the calibrated model (default: MAP-calibrated)."),
+    checks: bool = typer.Option(True, "--checks/--no-checks",
+                                help="Check the record's units, ranges and size before any fit (default: on)."),
 ):
-    """Calibrate the model against a measured record: residuals, diagnosis, effect fits, report and model file."""
+    """Calibrate the model against a measured record: residuals, diagnosis, effect fits, report and model file.
+
+    The record is checked first (each signal in its physical range, P1 above P2, CV, X and F as fractions of
+    their spans and moving, samples at most 10 s apart, at most one day and 500,000 samples): a record that
+    fails gives one message naming the column and the likely fix in the map, and nothing is written. The output
+    folder is written whole or not at all.
+    """
     from ..calibrate import calibrate as run_calibration
     from ..calibrate import read_record, write_report
+    from ..calibrate.report import check_out_dir
+    from ..measured.sanity import check_record
 
+    check_out_dir(out_dir)
     rec = read_record(record, column_map)
     if start is not None or stop is not None:
         rec = rec.window(start, stop)
+    if checks:
+        check_record(rec)
     names = [n.strip() for n in effects.split(",") if n.strip()] if effects else None
     what = "every candidate effect" if not names else f"{len(names)} candidate effect{'s' * (len(names) != 1)}"
     err.print(f"{record}: {len(rec.t)} samples at {rec.sample_time_s:g} s; fitting {what}...", highlight=False)
-    cal = run_calibration(rec, fit_fraction=fit_fraction, jobs=jobs or None, effects=names, model_id=model_id)
-    paths = write_report(cal, out_dir)
+    with progress("{task.completed}/{task.total} stages") as bar:
+        task = bar.add_task("calibrating", total=1)
+
+        def stage(name: str, done: int, total: int) -> None:
+            bar.update(task, description=name, completed=done, total=total)
+
+        cal = run_calibration(rec, fit_fraction=fit_fraction, jobs=jobs or None, effects=names, model_id=model_id,
+                              checks=False, progress=stage)
+        bar.update(task, description="writing the report", completed=bar.tasks[0].total)
+        paths = write_report(cal, out_dir)
     for s in ("X", "F"):
         b, a = cal.reference.held[s], cal.calibrated.held[s]
         out.print(f"{s}: held-out RMS {b['rms']:.2f} -> {a['rms']:.2f} % of span, mean {b['mean']:+.2f} -> "

@@ -82,6 +82,26 @@ MAX_GRID_FACTOR = 10
 #: Plausible values in model units: ten transducer spans either side (P in Pa, T1 in degC, X and F in spans).
 PLAUSIBLE = {"P1": (-4.0e7, 4.0e7), "P2": (-4.0e7, 4.0e7), "T1": (-273.15, 2000.0), "X": (-10.0, 10.0),
              "F": (-10.0, 10.0)}
+#: Where the median of a pressure of this actuator lies [Pa] (transducer span 4 MPa; the Lublin hour: P1 3.6 MPa,
+#: P2 2.6 MPa).
+PRESSURE_RANGE_PA = (1.0e5, 6.0e6)
+#: Pressure units a column may be in, with their factor to Pa.
+PRESSURE_UNITS = {"Pa": 1.0, "kPa": 1.0e3, "bar": 1.0e5, "MPa": 1.0e6, "psi": 6894.757}
+
+
+def pressure_unit_hint(name: str, raw: float, spec: ColumnSpec) -> str:
+    """The units in which the raw pressure ``raw`` (as in the file) would lie in :data:`PRESSURE_RANGE_PA`, the
+    likeliest (nearest half the 4 MPa transducer span, on a log scale) first, as a hint for the map."""
+    lo, hi = PRESSURE_RANGE_PA
+    middle = 2.0e6
+    fits = [(abs(math.log((raw * f + spec.offset) / middle)), unit, f) for unit, f in PRESSURE_UNITS.items()
+            if lo <= raw * f + spec.offset <= hi]
+    if not fits:
+        return "; check the column and its scale and offset in the map"
+    return "; the column looks like " + " or ".join(f"{unit} (set scale: {f:g} for {name})"
+                                                    for _, unit, f in sorted(fits))
+
+
 #: Slack on the CV range [0, 1]: logged controller outputs overshoot by a little (1 % of the span).
 CV_SLACK = 0.01
 
@@ -287,6 +307,7 @@ class Record:
     usable: dict[str, np.ndarray]
     t_offset_s: float = 0.0
     counts: dict = field(default_factory=dict)
+    column_map: ColumnMap | None = None  # the map it was read through (names the columns in messages)
 
     @property
     def duration_s(self) -> float:
@@ -319,13 +340,13 @@ class Record:
         part = lambda d: {k: v[idx].copy() for k, v in d.items()}
         return Record(self.source, self.map_id, self.t[idx] - self.t[idx[0]], self.sample_time_s,
                       part(self.inputs), part(self.outputs), part(self.usable), float(t_file[idx[0]]),
-                      {**self.counts, "window_s": [start_s, stop_s], "samples": len(idx)})
+                      {**self.counts, "window_s": [start_s, stop_s], "samples": len(idx)}, self.column_map)
 
     def head(self, n: int) -> Record:
         """The first ``n`` samples as a record of its own."""
         cut = lambda d: {k: v[:n].copy() for k, v in d.items()}
         return Record(self.source, self.map_id, self.t[:n].copy(), self.sample_time_s, cut(self.inputs),
-                      cut(self.outputs), cut(self.usable), self.t_offset_s, dict(self.counts))
+                      cut(self.outputs), cut(self.usable), self.t_offset_s, dict(self.counts), self.column_map)
 
 
 def _read_frame(path: Path, cmap: ColumnMap) -> pd.DataFrame:
@@ -366,8 +387,11 @@ def _grid(t: np.ndarray, column: str, where: str) -> tuple[np.ndarray, float]:
     step = float(np.median(dt))
     m = steps_per_sample(step, rtol=1e-6)  # a median of logged times: looser than for decimal input
     if m is None:
+        hint = ""
+        if steps_per_sample(step * 60.0, rtol=1e-6) is not None:
+            hint = f"; if time column {column!r} is in minutes, set its scale to 60 in the column map"
         raise InputDataError(f"{where}: the sample time {step:g} s (median time step) must be a multiple of the "
-                             f"{STEP_S * 1000:g} ms integration step")
+                             f"{STEP_S * 1000:g} ms integration step{hint}")
     step = m * STEP_S
     span = (t[-1] - t[0]) / step + 1
     if span > MAX_GRID_FACTOR * len(t):
@@ -407,9 +431,11 @@ def _plausible(v: np.ndarray, idx: np.ndarray, name: str, spec: ColumnSpec, wher
            f"in data row {row}, outside [{lo:g}, {hi:g}]"
     finite = v[np.isfinite(v)]
     peak = float(finite.max()) if finite.size else math.nan
-    if name == "CV" and 1.5 < peak <= 100.0 * (1 + CV_SLACK) and finite.min() >= -CV_SLACK * 100:
-        text += (f"; CV peaks at {peak:.4g}, which looks like a percentage: set scale: {spec.scale * 0.01:g} for CV "
-                 "in the column map")
+    if name in ("CV", "X", "F") and 1.5 < peak <= 100.0 * (1 + CV_SLACK) and finite.min() >= -CV_SLACK * 100:
+        text += (f"; {name} peaks at {peak:.4g}, which looks like a percentage: set scale: {spec.scale * 0.01:g} "
+                 f"for {name} in the column map")
+    elif name in ("P1", "P2") and math.isfinite(v[k]):
+        text += pressure_unit_hint(name, (v[k] - spec.offset) / spec.scale, spec)
     else:
         text += " (check the column's scale and offset in the map)"
     raise InputDataError(text)
@@ -418,6 +444,8 @@ def _plausible(v: np.ndarray, idx: np.ndarray, name: str, spec: ColumnSpec, wher
 def record_from_frame(frame: pd.DataFrame, cmap: ColumnMap, source: str = "<frame>") -> Record:
     """Apply a column map and the gap policy to a table of raw columns."""
     where = f"record {source} (map {cmap.id})"
+    if len(frame) == 0:
+        raise InputDataError(f"{where}: the file has no data rows (a header at most); nothing to read")
     t_raw = _numeric(frame, cmap.time.column, "time", where) * cmap.time.scale + cmap.time.offset
     idx, step = _grid(t_raw, cmap.time.column, where)
     n = int(idx[-1]) + 1
@@ -457,7 +485,7 @@ def record_from_frame(frame: pd.DataFrame, cmap: ColumnMap, source: str = "<fram
         counts[name] = {"nan": int(miss.sum()), "dropped": int((~usable[name]).sum())}
     counts["excluded_by_input_gaps"] = int(excluded.sum())
     return Record(source=source, map_id=cmap.id, t=t, sample_time_s=step, inputs=inputs, outputs=outputs,
-                  usable=usable, t_offset_s=float(t_raw[0]), counts=counts)
+                  usable=usable, t_offset_s=float(t_raw[0]), counts=counts, column_map=cmap)
 
 
 def read_record(path: str | Path, column_map: ColumnMap | str | Path) -> Record:

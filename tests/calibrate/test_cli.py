@@ -165,7 +165,7 @@ def test_start_and_stop_cut_the_record(tmp_path, good_frame):
 def test_missing_record(tmp_path):
     result = runner.invoke(app, ["calibrate", str(tmp_path / "nope.csv"), "--map", "lublin-actuator3",
                                  "--out", str(tmp_path / "o")])
-    assert result.exit_code == 1 and "no such file" in result.output
+    assert result.exit_code == 1 and "nope.csv not found" in result.output
 
 
 def test_parquet_record(tmp_path, good_frame):
