@@ -91,13 +91,13 @@ PRESSURE_UNITS = {"Pa": 1.0, "kPa": 1.0e3, "bar": 1.0e5, "MPa": 1.0e6, "psi": 68
 
 def pressure_unit_hint(name: str, raw: float, spec: ColumnSpec) -> str:
     """The units in which the raw pressure ``raw`` (as in the file) would lie in :data:`PRESSURE_RANGE_PA`, the
-    likeliest (nearest half the 4 MPa transducer span, on a log scale) first, as a hint for the map."""
+    likeliest (nearest half the 4 MPa transducer span, on a log scale) first, as a hint for the map ("" if none)."""
     lo, hi = PRESSURE_RANGE_PA
     middle = 2.0e6
     fits = [(abs(math.log((raw * f + spec.offset) / middle)), unit, f) for unit, f in PRESSURE_UNITS.items()
             if lo <= raw * f + spec.offset <= hi]
     if not fits:
-        return "; check the column and its scale and offset in the map"
+        return ""
     return "; the column looks like " + " or ".join(f"{unit} (set scale: {f:g} for {name})"
                                                     for _, unit, f in sorted(fits))
 
@@ -434,7 +434,8 @@ def _plausible(v: np.ndarray, idx: np.ndarray, name: str, spec: ColumnSpec, wher
     if name in ("CV", "X", "F") and 1.5 < peak <= 100.0 * (1 + CV_SLACK) and finite.min() >= -CV_SLACK * 100:
         text += (f"; {name} peaks at {peak:.4g}, which looks like a percentage: set scale: {spec.scale * 0.01:g} "
                  f"for {name} in the column map")
-    elif name in ("P1", "P2") and math.isfinite(v[k]):
+    elif name in ("P1", "P2") and math.isfinite(v[k]) and pressure_unit_hint(name, (v[k] - spec.offset) / spec.scale,
+                                                                            spec):
         text += pressure_unit_hint(name, (v[k] - spec.offset) / spec.scale, spec)
     else:
         text += " (check the column's scale and offset in the map)"

@@ -107,7 +107,8 @@ def _check_pressure(record: Record, name: str, v: np.ndarray, where: str) -> Non
     median = float(np.median(v))
     if lo <= median <= hi:
         return
-    hint = pressure_unit_hint(name, _raw(record, name, median), _spec(record, name) or ColumnSpec(name))
+    hint = pressure_unit_hint(name, _raw(record, name, median), _spec(record, name) or ColumnSpec(name)) or \
+        "; check the column and its scale and offset in the map"
     raise InputDataError(f"{where}: {_named(record, name)} has a median of {median:.4g} Pa, outside the "
                          f"{lo / 1e6:g} to {hi / 1e6:g} MPa this actuator works at (transducer span 4 MPa){hint}")
 
