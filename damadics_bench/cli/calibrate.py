@@ -33,17 +33,19 @@ def calibrate(
     fails gives one message naming the column and the likely fix in the map, and nothing is written. The output
     folder is written whole or not at all.
     """
-    from ..calibrate import calibrate as run_calibration
-    from ..calibrate import read_record, write_report
-    from ..calibrate.report import check_out_dir
+    from ..measured import read_record
     from ..measured.sanity import check_record
 
-    check_out_dir(out_dir)
-    rec = read_record(record, column_map)
+    rec = read_record(record, column_map)  # before the calibration's imports: a bad record is refused at once
     if start is not None or stop is not None:
         rec = rec.window(start, stop)
     if checks:
         check_record(rec)
+    from ..calibrate import calibrate as run_calibration
+    from ..calibrate import write_report
+    from ..calibrate.report import check_out_dir
+
+    check_out_dir(out_dir)
     names = [n.strip() for n in effects.split(",") if n.strip()] if effects else None
     what = "every candidate effect" if not names else f"{len(names)} candidate effect{'s' * (len(names) != 1)}"
     err.print(f"{record}: {len(rec.t)} samples at {rec.sample_time_s:g} s; fitting {what}...", highlight=False)

@@ -83,14 +83,19 @@ def test_the_hash_follows_the_data_and_the_map_not_where_they_lie(tmp_path):
     assert resolved["signal"] == "P1" and len(resolved["sha256"]) == 64 and len(resolved["map_sha256"]) == 64
 
 
-def test_a_spec_runs_the_replay(tmp_path):
+def test_a_spec_runs_the_replay_as_calibration_runs_the_record(tmp_path):
+    from damadics_bench.physics.parameters import DABLIB_1_22
     from damadics_bench.simulate import run
 
     folder = record_folder(tmp_path)
-    sc = load_scenario(scenario_file(folder, {"record": {"path": "rec.csv", "map": "plant-map.yaml"}}))
+    sc = load_scenario(scenario_file(folder, {"record": {"path": "rec.csv", "map": "plant-map.yaml"}}, 60))
     result = run(sc.spec())
-    assert len(result) == 50 and np.isfinite(result["X"]).all()
+    assert len(result) == 60 and np.isfinite(result["X"]).all()
     assert result.metadata["scenario"]["inputs"]["CV"]["record"]["map"] == str((folder / "plant-map.yaml").resolve())
+    # the spec calibration builds from the same record gives the same run, bit for bit
+    rec = read_record(folder / "rec.csv", load_column_map(folder / "plant-map.yaml"))
+    from_record = run(rec.spec(DABLIB_1_22, noise=False))
+    np.testing.assert_array_equal(from_record.values, result.values)
 
 
 @pytest.mark.parametrize("record, expected", [
