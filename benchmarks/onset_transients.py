@@ -38,10 +38,14 @@ _CHILD = r"""
 import json, sys
 import numpy as np
 from damadics_bench.scenario import load_scenario
-from damadics_bench.simulate import driver
+try:
+    from damadics_bench.simulate import RunSpec, run
+    simulate = lambda scenario: run(scenario.spec())
+except ImportError:  # a tree from before the run spec
+    from damadics_bench.simulate.driver import simulate
 cases = json.loads(sys.argv[1]); out = {}
 for name, path in cases.items():
-    res = driver.simulate(load_scenario(path))
+    res = simulate(load_scenario(path))
     out[name] = {c: np.asarray(res[c]).tolist() for c in ("t_s", "X", "F")}
 json.dump(out, open(sys.argv[2], "w"))
 """
