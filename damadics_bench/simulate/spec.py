@@ -10,6 +10,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field, replace
 from typing import TYPE_CHECKING, Any, Mapping, Optional, Sequence
 
+from ..errors import SimulationError
 from ..physics.parameters import ActuatorParams
 from ..signals import INPUTS
 
@@ -47,7 +48,7 @@ class RunSpec:
     def __post_init__(self):
         missing = [name for name in INPUTS if name not in self.inputs]
         if missing:
-            raise ValueError(f"{self.label}: the run spec has no terms for {', '.join(missing)}")
+            raise SimulationError(f"{self.label}: the run spec has no terms for {', '.join(missing)}")
         object.__setattr__(self, "faults", tuple(self.faults))
 
     def replace(self, **changes) -> "RunSpec":

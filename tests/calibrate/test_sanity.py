@@ -102,6 +102,12 @@ def test_the_record_size_is_bounded():
     assert "20 s apart" in text and "at most 10 s apart" in text
 
 
+def test_a_time_column_in_minutes_is_named():
+    frame = plant().assign(t_s=lambda f: f.t_s / 60)
+    with pytest.raises(InputDataError, match=r"if time column 't_s' is in minutes, set its scale to 60"):
+        record_from_frame(frame, MAP, source="rec.csv")
+
+
 def test_an_empty_record():
     with pytest.raises(InputDataError, match="the file has no data rows"):
         record_from_frame(plant().iloc[:0], MAP, source="rec.csv")
