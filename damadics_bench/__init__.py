@@ -4,7 +4,7 @@ The pipeline, one sub-package per stage::
 
     scenario (YAML) -> simulate -> dataset (Parquet) -> detect (user plug-in) -> score (tables)
                           ^
-    measured data -> calibrate (residuals -> effects -> calibrated model)
+    measured data (measured: files, column maps, records) -> calibrate (residuals -> effects -> calibrated model)
 
 >>> import damadics_bench as db
 >>> spec = db.load_scenario("scenarios/examples/example3-f13-incipient.yaml").spec()  # doctest: +SKIP
