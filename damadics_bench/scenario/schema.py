@@ -6,7 +6,9 @@ are strict: ``"3.5e6"`` (a string) or ``true`` is not accepted where a number is
 
 Validation never lets a pydantic error escape: :func:`scenario_from_dict` turns it into a :class:`ScenarioError`
 listing every problem, one per line, each naming the scenario source and the field path. Data files named by
-``file`` inputs are read after the structure is valid; their problems raise :class:`InputDataError`.
+``file`` inputs, and records replayed by ``record`` inputs (through their column maps), are read after the
+structure is valid; their problems raise :class:`InputDataError`. A calibrated model file named by ``model`` is read
+and checked then too. :meth:`Scenario.spec` compiles a scenario to the plain run spec the simulator runs.
 """
 
 from __future__ import annotations
