@@ -89,6 +89,22 @@ def _stages(progress):
     return step
 
 
+class _Counting:
+    """An executor whose ``map`` reports each result as it arrives (``tick(results so far)``), for the progress
+    of the candidate fits; everything else is the wrapped executor's."""
+
+    def __init__(self, executor, tick):
+        self._executor, self._tick = executor, tick
+
+    def map(self, fn, *iterables):
+        for k, result in enumerate(self._executor.map(fn, *iterables), start=1):
+            self._tick(k)
+            yield result
+
+    def __getattr__(self, name):
+        return getattr(self._executor, name)
+
+
 def _assess(record: Record, windows: Windows, params, diagnosis_window: str, outputs=None) -> Assessment:
     outputs = simulate_record(record, params) if outputs is None else outputs
     res = residuals(record, outputs)
@@ -141,8 +157,11 @@ def calibrate(record: Record, *, fit_fraction: float = 0.5, jobs: int | None = N
     own_pool = worker_pool(n_jobs, problem) if executor is None and n_jobs > 1 else None
     pool = executor if executor is not None else own_pool
     try:
-        step(f"fitting {len(names)} candidate effect{'s' * (len(names) != 1)}")
-        ranking = fit_candidates(problem, names, jobs=n_jobs, executor=pool)
+        fitting = f"fitting {len(names)} candidate effect{'s' * (len(names) != 1)}"
+        step(fitting)
+        counted = pool if pool is None or progress is None else _Counting(
+            pool, lambda k: progress(f"{fitting} ({k} done)", STAGES.index("fitting"), len(STAGES)))
+        ranking = fit_candidates(problem, names, jobs=n_jobs, executor=counted)
         t_select = time.perf_counter()
         step("selecting")
         selection = select(problem, ranking, reference, margin=margin, executor=pool)

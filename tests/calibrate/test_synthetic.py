@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from damadics_bench.calibrate import calibrate
+from damadics_bench.effects import EFFECTS
 
 from .synthetic import measured_frame, measured_record
 
@@ -96,9 +97,10 @@ def test_the_reference_model_itself_selects_nothing(pool):
     cal = calibrate(measured_record({}, duration_s=DURATION_S), executor=pool,
                     progress=lambda name, done, total: stages.append((name.split()[0], done, total)))
     assert cal.selected == [] and cal.model.effects == {}
-    # each stage is reported as it starts, in order, for a progress bar
-    assert [(n, d) for n, d, _ in stages] == [("reference", 0), ("fitting", 1), ("selecting", 2),
-                                             ("identifiability", 3), ("disturbance", 4), ("separating", 5)]
+    # each stage is reported as it starts, in order, for a progress bar; each candidate fit as it ends
+    count = len(EFFECTS)
+    assert [(n, d) for n, d, _ in stages] == [("reference", 0)] + [("fitting", 1)] * (1 + count) + [
+        ("selecting", 2), ("identifiability", 3), ("disturbance", 4), ("separating", 5)]
     assert {t for _, _, t in stages} == {6}
     # what is left is the transducer noise: sigma 0.14 % of span (model-spec §8.26); 450 samples estimate it
     # to +-3.3 % (1/sqrt(2n)), 15 % leaves room for the CV noise the positioner passes on
