@@ -28,10 +28,9 @@ def calibrate(
 ):
     """Calibrate the model against a measured record: residuals, diagnosis, effect fits, report and model file.
 
-    The record is checked first (each signal in its physical range, P1 above P2, CV, X and F as fractions of
-    their spans and moving, samples at most 10 s apart, at most one day and 500,000 samples): a record that
-    fails gives one message naming the column and the likely fix in the map, and nothing is written. The output
-    folder is written whole or not at all.
+    The record is checked before any fit: units and ranges, P1 above P2, CV, X and F moving, its size.
+    A record that fails gives one message naming the column and the likely fix, and nothing is written.
+    The output folder is written whole or not at all.
     """
     from ..measured import read_record
     from ..measured.sanity import check_record
