@@ -34,6 +34,9 @@ TEMPERATURE_RANGE_DEGC = (-20.0, 250.0)
 SMALLEST_PEAK = 0.02
 #: ... and one whose peak exceeds this many spans looks like a percentage (or a physical unit) read as a fraction.
 LARGEST_PEAK = 1.5
+#: Least range of CV over the record [fraction of 1]: below it the valve is barely excited (the transducer noise
+#: alone spans about 1 % over an hour: 7 sigma of 0.14 %), and any fitted effect would be fitted to noise.
+MIN_CV_RANGE = 0.02
 #: Share of the samples with P1 <= P2 above which P1 and P2 are taken for swapped.
 SWAPPED_SHARE = 0.5
 _UNITS = {"P1": "Pa", "P2": "Pa", "T1": "degC", "CV": "of 1", "X": "of the 38.1 mm span", "F": "of the 40 t/h span"}
@@ -62,6 +65,12 @@ def check_record(record: Record) -> None:
             raise InputDataError(f"{where}: {_named(record, name)} is constant ({_raw(record, name, v[0]):g} in the "
                                  f"file) over the whole record: {what}; calibrate on a record in which CV, X and F "
                                  "move")
+    cv = values["CV"]
+    if float(cv.max() - cv.min()) < MIN_CV_RANGE:
+        raise InputDataError(f"{where}: {_named(record, 'CV')} moves over only {100 * float(cv.max() - cv.min()):.2g} % "
+                             f"of its range (at least {100 * MIN_CV_RANGE:g} % is needed): the record barely excites "
+                             "the actuator, so a fitted effect would fit the noise; calibrate on a record in which the "
+                             "valve moves")
 
 
 def _check_extent(record: Record, where: str) -> None:

@@ -71,6 +71,8 @@ CASES = {
                                            ["X (column 'X_percent'", "percentage"]),
     "constant CV": (with_(CV_percent=lambda f: 0 * f.CV_percent + 60),
                     ["CV (column 'CV_percent', raw * 0.01 + 0) is constant (60 in the file)"]),
+    "CV barely moving": (with_(CV_percent=lambda f: 60 + 0.01 * (f.CV_percent - 60)),
+                         ["CV (column 'CV_percent'", "moves over only 0.2 % of its range", "barely excites"]),
     "constant X": (with_(X_percent=lambda f: 0 * f.X_percent + 60), ["X (column 'X_percent'", "is constant"]),
     "time in ms": (with_(t_s=lambda f: f.t_s * 1000),
                    ["1000 s apart", "if the time column is in milliseconds, set time: {column: t_s, scale: 0.001}"]),
