@@ -7,6 +7,8 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from typer.testing import CliRunner
 
 from damadics_bench.cli import app
@@ -176,3 +178,30 @@ def test_a_folder_of_other_files_is_refused_before_any_fit(tmp_path):
     result = runner.invoke(app, ["calibrate", str(path), "--map", "lublin-actuator3", "-o", str(out)])
     assert result.exit_code == 1 and "holds files that are not a calibration's" in " ".join(result.output.split())
     assert "fitting" not in result.output and [p.name for p in out.iterdir()] == ["notes.txt"]
+
+
+# -- every wrong unit of the main signals is caught --------------------------------------------------------------
+
+FACTORS = st.sampled_from([1e-3, 1e-2, 1.0, 1.0, 1.0, 1e2, 1e3])
+
+
+@settings(max_examples=60, deadline=None)
+@given(p=FACTORS, cv=FACTORS, x=FACTORS, f=FACTORS, swap=st.booleans())
+def test_any_wrong_factor_on_a_main_signal_is_refused(p, cv, x, f, swap):
+    # a column in the wrong unit by a factor of 10^k (k in -3..3, not 0), or P1 and P2 swapped, never reaches a fit;
+    # the right units pass
+    frame = plant(n=400)
+    frame["P1_kPa"], frame["P2_kPa"] = frame["P1_kPa"] * p, frame["P2_kPa"] * p
+    if swap:
+        frame["P1_kPa"], frame["P2_kPa"] = frame["P2_kPa"].copy(), frame["P1_kPa"].copy()
+    frame["CV_percent"] *= cv
+    frame["X_percent"] *= x
+    frame["F_t_per_h"] *= f
+    wrong = swap or (p, cv, x, f) != (1.0, 1.0, 1.0, 1.0)
+    try:
+        check_record(record_from_frame(frame, MAP, source="rec.csv"))
+    except InputDataError as exc:
+        assert wrong, str(exc)
+        assert "\n" not in str(exc)
+    else:
+        assert not wrong
