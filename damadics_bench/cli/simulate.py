@@ -23,7 +23,7 @@ def simulate(
     from ..dataset import write_run
     from ..errors import DatasetError
     from ..scenario import load_scenario
-    from ..simulate import simulate as run_scenario
+    from ..simulate import run
     from ..simulate.driver import parse_size
 
     budget = parse_size(memory_budget) if memory_budget is not None else None
@@ -34,7 +34,7 @@ def simulate(
     sc = load_scenario(scenario)
     with progress("{task.completed:,.0f}/{task.total:,.0f} s simulated") as bar:
         task = bar.add_task(sc.id, total=sc.duration_s)
-        result = run_scenario(sc, progress=lambda t: bar.update(task, completed=t), memory_budget=budget)
+        result = run(sc.spec(), progress=lambda t: bar.update(task, completed=t), memory_budget=budget)
     path = write_run(result, output)
     out.print(f"{path}: {len(result)} rows, {sc.duration_s:g} s simulated, scenario {sc.id} "
               f"(sha256 {result.metadata['scenario_sha256'][:12]})", highlight=False)
@@ -54,7 +54,7 @@ def schema(kind: Kind = typer.Option(Kind.scenario, "--kind", help="scenario (YA
     if kind is Kind.model:
         from ..effects.model_file import model_json_schema as json_schema
     elif kind is Kind.map:
-        from ..calibrate.records import column_map_json_schema as json_schema
+        from ..measured import column_map_json_schema as json_schema
     elif kind is Kind.sweep:
         from ..scenario.suites import sweep_json_schema as json_schema
     else:
