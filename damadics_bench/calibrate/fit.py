@@ -25,14 +25,13 @@ import math
 import os
 import time
 import uuid
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
-from multiprocessing import get_context
 
 import numpy as np
 from scipy.optimize import least_squares, minimize
 from scipy.stats import qmc
 
+from .._pool import Pool
 from ..effects import EFFECTS, get_effect, with_effects
 from ..physics.parameters import get_model
 from .records import OUTPUT_SIGNALS, Record
@@ -320,13 +319,12 @@ def _fit_with(ev: Evaluator, name: str) -> Candidate:
                               time_s=time.perf_counter() - t0, worker=os.getpid())
 
 
-def worker_pool(jobs: int | None = None, problem: Problem | None = None) -> ProcessPoolExecutor:
-    """Processes for the candidate fits, started with 'spawn' (safe with numba and threads). With ``problem``, each
-    builds that problem's evaluator once, at its start; a pool without one (kept for several calibrations) builds
-    an evaluator per task."""
+def worker_pool(jobs: int | None = None, problem: Problem | None = None) -> Pool:
+    """Processes for the candidate fits (the package's :class:`~damadics_bench._pool.Pool`: spawned, safe with numba
+    and threads, killed on an interruption). With ``problem``, each builds that problem's evaluator once, at its
+    start; a pool without one (kept for several calibrations) builds an evaluator per task."""
     init = {"initializer": _start_worker, "initargs": (problem,)} if problem is not None else {}
-    return ProcessPoolExecutor(max_workers=max(1, jobs or os.cpu_count() or 1), mp_context=get_context("spawn"),
-                               **init)
+    return Pool(max(1, jobs or os.cpu_count() or 1), name="damadics-calibrate", **init)
 
 
 def fit_candidates(problem: Problem, names=None, jobs: int | None = None, executor=None) -> list[Candidate]:

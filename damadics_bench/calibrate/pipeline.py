@@ -11,6 +11,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .._pool import PoolError
 from ..effects import EFFECTS, CalibratedModel, get_effect, with_effects
 from ..errors import DamadicsError, InputDataError
 from ..physics.parameters import get_model
@@ -123,13 +124,13 @@ def calibrate(record: Record, *, fit_fraction: float = 0.5, jobs: int | None = N
         groups = []
         if identifiability:
             selection, groups = identify(problem, ranking, reference, selection, margin=margin, executor=pool)
-    except BrokenProcessPool as exc:
+    except (BrokenProcessPool, PoolError) as exc:
         raise DamadicsError(f"calibration: a worker process died ({exc}); it may have run out of memory or been "
                             f"killed, or the main module cannot be re-imported by 'spawn' (a script read from "
                             f"stdin); run with jobs=1 (--jobs 1)") from None
     finally:
         if own_pool is not None:
-            own_pool.shutdown()
+            own_pool.close()
     t_done = time.perf_counter()
 
     values = selection.values
@@ -154,7 +155,8 @@ def calibrate(record: Record, *, fit_fraction: float = 0.5, jobs: int | None = N
     timing = {"total_s": time.perf_counter() - t_start, "candidates_s": t_select - t_fit,
               "selection_s": t_identify - t_select, "identify_s": t_done - t_identify,
               "disturbance_s": t_separate - t_disturbance, "separate_s": time.perf_counter() - t_separate,
-              "jobs": getattr(executor, "_max_workers", None) if executor is not None else n_jobs}
+              "jobs": getattr(executor, "workers", getattr(executor, "_max_workers", None)) if executor is not None
+              else n_jobs}
     return Calibration(record=record, windows=windows, base=base, reference=ref, calibrated=calibrated,
                        ranking=tuple(ranking), selection=selection, model=model, reference_fit=reference,
                        timing=timing, margin=margin, disturbance=disturbance, confounded=tuple(groups),

@@ -12,10 +12,10 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable, Iterable
 
+from .._pool import WorkerDied, open_dask_client, run_tasks
 from ..errors import DamadicsError, DatasetError, SimulationError
 from ..signals import DETECTOR_COLUMNS
 from .hidden import public_digest
-from ._workers import WorkerDied, run_tasks
 from .index import file_sha256, write_index
 from .parquet import overlapping_faults, read_metadata, write_run
 
@@ -146,35 +146,22 @@ def _local(runs, out: str, jobs: int, salt) -> Iterable[RunDone]:
         for sc, sid in runs:
             yield render(sc, out, salt, sid)
         return
-    tasks = run_tasks(render, [(sc, out, salt, sid) for sc, sid in runs], jobs)
+    tasks = run_tasks(render, [(sc, out, salt, sid) for sc, sid in runs], jobs, name="damadics-generate")
     try:
         for i, done in tasks:
             if isinstance(done, WorkerDied):
                 sc, sid = runs[i]
-                if done.exitcode is None:
-                    how = "ended before it took the run"
-                elif done.exitcode < 0:
-                    how = f"was killed by signal {-done.exitcode}"
-                else:
-                    how = f"exited with code {done.exitcode}"
                 done = RunDone(run_record(sc, f"{sc.id}.parquet", 0, sid), 0.0, False,
-                               error=f"scenario {sc.id}: the worker process {how}")
+                               error=f"scenario {sc.id}: the worker process {done.how()}")
             yield done
     finally:
         tasks.close()  # kills the workers
 
 
 def _dask(runs, out: str, scheduler: str | None, salt) -> Iterable[RunDone]:
-    try:
-        from distributed import Client, as_completed as dask_completed
-    except ImportError:
-        raise DamadicsError("the dask executor needs dask.distributed: pip install 'damadics-bench[dask]'") from None
-    if not scheduler:
-        raise DamadicsError("--executor dask needs --scheduler ADDRESS (e.g. tcp://127.0.0.1:8786)")
-    try:
-        client = Client(scheduler, timeout="10s")
-    except (OSError, TimeoutError) as exc:
-        raise DamadicsError(f"cannot reach the Dask scheduler at {scheduler}: {exc}") from None
+    client = open_dask_client(scheduler)
+    from distributed import as_completed as dask_completed
+
     futures = []
     try:
         futures = [client.submit(render, sc, out, salt, sid, pure=False, key=f"render-{sc.id}") for sc, sid in runs]

@@ -26,15 +26,14 @@ from __future__ import annotations
 
 import json
 import os
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import asdict, dataclass, field
-from multiprocessing import get_context
 from pathlib import Path
 from typing import Callable
 
 import numpy as np
 
 from .._files import atomic_write_text
+from .._pool import WorkerDied, run_tasks
 from .._text import jsonable, markdown_table
 from ..errors import ScenarioError
 from ..faults import FAULTS, get_fault
@@ -255,27 +254,28 @@ def _smallest_job(fault: str) -> tuple[str, float | None]:
     return fault, smallest_strength(fault)
 
 
+def _call(fn, arg):
+    return fn(arg)
+
+
 def _run(tasks, jobs: int, progress) -> list:
-    """``fn(arg)`` of every task, in order, in ``jobs`` processes; an interruption (Ctrl-C, an error) stops the
-    workers and cancels what has not started."""
-    pool = ProcessPoolExecutor(max_workers=jobs, mp_context=get_context("spawn")) if jobs > 1 else None
-    outputs = ((fn(arg) for fn, arg in tasks) if pool is None else
-               (future.result() for future in [pool.submit(fn, arg) for fn, arg in tasks]))
-    results = []
-    try:
-        for value in outputs:
-            results.append(value)
+    """``fn(arg)`` of every task, in order, in ``jobs`` processes of the package's pool; an interruption (Ctrl-C,
+    an error) kills the workers at once (a twin pair of a day-long scenario takes a minute to finish)."""
+    results: list = [None] * len(tasks)
+    if jobs <= 1:
+        for i, (fn, arg) in enumerate(tasks):
+            results[i] = fn(arg)
             if progress:
-                progress(len(results), len(tasks))
-    except BaseException:
-        if pool is not None:  # stop now: a twin pair of a day-long scenario takes a minute to finish
-            workers = list(pool._processes.values())  # noqa: SLF001 - the executor has no public way to kill
-            pool.shutdown(wait=False, cancel_futures=True)
-            for worker in workers:
-                worker.terminate()
-        raise
-    if pool is not None:
-        pool.shutdown()
+                progress(i + 1, len(tasks))
+        return results
+    for done, (i, value) in enumerate(run_tasks(_call, tasks, jobs), start=1):
+        if isinstance(value, WorkerDied):
+            fn, arg = tasks[i]
+            what = getattr(arg, "id", arg)
+            raise ScenarioError(f"detectability of {what}: the worker process {value.how()}")
+        results[i] = value
+        if progress:
+            progress(done, len(tasks))
     return results
 
 

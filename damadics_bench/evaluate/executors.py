@@ -18,6 +18,7 @@ import multiprocessing as mp
 import uuid
 from collections.abc import Callable, Sequence
 
+from .._pool import open_dask_client
 from ..errors import DamadicsError
 from .harness import ERROR, Job, JobResult, run_jobs
 
@@ -82,12 +83,7 @@ class DaskExecutor(Executor):
     @property
     def client(self):
         if self._client is None:
-            from distributed import Client
-
-            try:
-                self._client = Client(self.address, timeout="10s")
-            except (OSError, TimeoutError) as exc:
-                raise DamadicsError(f"cannot reach the Dask scheduler at {self.address}: {exc}") from None
+            self._client = open_dask_client(self.address)
         return self._client
 
     def run(self, jobs: Sequence[Job], *, on_done: OnDone | None = None, **options) -> list[JobResult]:

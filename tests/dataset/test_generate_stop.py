@@ -16,7 +16,7 @@ import psutil
 import pytest
 
 from damadics_bench.dataset import read_index
-from damadics_bench.dataset._workers import WorkerDied, run_tasks
+from damadics_bench._pool import WorkerDied, run_tasks
 from damadics_bench.dataset.generate import Interrupted, generate
 from damadics_bench.scenario.suites import load_suite
 
@@ -150,7 +150,7 @@ def test_run_tasks_reports_a_dead_worker_and_raises_what_a_task_raises():
         for i, value in run_tasks(_task, [(0,), (1,), (2,), (3,)], 1):
             results.append((i, value.exitcode if isinstance(value, WorkerDied) else value))
     assert results == [(0, 0), (1, 9)]
-    assert [p for p in multiprocessing.active_children() if p.name == "damadics-generate"] == []
+    assert [p for p in multiprocessing.active_children() if p.name == "damadics-worker"] == []
 
 
 def _exits_on_odd(i):
@@ -164,4 +164,29 @@ def test_run_tasks_replaces_dead_workers_and_finishes_every_task():
     assert sorted(seen) == list(range(7))
     assert {i: v for i, v in seen.items() if not isinstance(v, WorkerDied)} == {0: 0, 2: 2, 4: 4, 6: 6}
     assert {i: v.exitcode for i, v in seen.items() if isinstance(v, WorkerDied)} == {1: 9, 3: 9, 5: 9}
-    assert [p for p in multiprocessing.active_children() if p.name == "damadics-generate"] == []
+    assert [p for p in multiprocessing.active_children() if p.name == "damadics-worker"] == []
+
+
+def _square_plus_offset(x):
+    return x * x + _OFFSET[0]
+
+
+_OFFSET = [0]
+
+
+def _set_offset(offset):
+    _OFFSET[0] = offset
+
+
+def test_a_pool_keeps_its_workers_and_their_initializer_across_maps_and_keeps_order():
+    from damadics_bench._pool import Pool, PoolError
+
+    with Pool(2, initializer=_set_offset, initargs=(100,)) as pool:
+        assert pool.map(_square_plus_offset, range(6)) == [100 + i * i for i in range(6)]
+        first = {p.pid for p in multiprocessing.active_children() if p.name == "damadics-worker"}
+        assert pool.map(_square_plus_offset, [7]) == [149]
+        assert {p.pid for p in multiprocessing.active_children() if p.name == "damadics-worker"} == first
+        with pytest.raises(PoolError, match="exited with code 9"):
+            pool.map(_exits_on_odd, [1])
+        assert pool.map(_exits_on_odd, [2, 4]) == [2, 4]  # the dead worker was replaced
+    assert [p for p in multiprocessing.active_children() if p.name == "damadics-worker"] == []

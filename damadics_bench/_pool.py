@@ -1,0 +1,250 @@
+"""The one process layer for trusted work: a pool of worker processes, dying with their parent, and the Dask client.
+
+Trusted work is the package's own (rendering runs, twin runs, fitting calibration candidates); a user's detector
+never runs here but in the harness of :mod:`damadics_bench.evaluate.harness`, which contains each job's whole
+process tree. Both use :func:`die_with_parent`.
+
+A :class:`Pool` worker is a spawned process that reads one task at a time from its own pipe and sends the result
+back. The parent hands out the next task when a result arrives, so nothing is queued inside a worker: stopping the
+pool kills the workers (SIGKILL) and nothing more is computed. A worker ignores SIGINT (a Ctrl-C at a terminal
+reaches the whole process group; the parent decides what stops), and dies with its parent: on Linux through
+``prctl(PR_SET_PDEATHSIG, SIGKILL)``, elsewhere through a thread that watches the parent's process id; an idle
+worker also ends when its pipe closes. A worker that dies is replaced (its initializer runs again).
+"""
+
+from __future__ import annotations
+
+import ctypes
+import ctypes.util
+import os
+import signal
+import sys
+import threading
+import time
+from collections import deque
+from multiprocessing import get_context
+from multiprocessing.connection import wait
+from typing import Callable, Iterable, Iterator
+
+from .errors import DamadicsError
+
+PR_SET_PDEATHSIG = 1  # from <linux/prctl.h>
+WATCH_PERIOD_S = 0.5  # how often the fallback watchdog looks at the parent's process id
+
+
+def libc():
+    """The C library, for the Linux calls Python does not wrap (prctl, unshare)."""
+    return ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6", use_errno=True)
+
+
+def die_with_parent(parent_pid: int, signum: int = signal.SIGKILL) -> bool:
+    """Have this process sent ``signum`` when its parent (the process ``parent_pid``) ends; True when the kernel
+    does it (Linux), False when a watchdog thread does (it ends the process with ``os._exit(1)``). A process whose
+    parent has already ended exits at once."""
+    armed = False
+    if sys.platform.startswith("linux"):
+        try:
+            armed = libc().prctl(PR_SET_PDEATHSIG, int(signum), 0, 0, 0) == 0
+        except (OSError, AttributeError):
+            armed = False
+    if os.getppid() != parent_pid:  # the parent ended before the signal was armed
+        os._exit(1)
+    if not armed:
+        def watch():
+            while os.getppid() == parent_pid:
+                time.sleep(WATCH_PERIOD_S)
+            os._exit(1)
+
+        threading.Thread(target=watch, daemon=True, name="parent-watch").start()
+    return armed
+
+
+def open_dask_client(scheduler):
+    """A ``distributed.Client`` connected to ``scheduler`` (an address such as ``tcp://HOST:8786``); one clear
+    error when dask.distributed is missing, no address is given, or the scheduler cannot be reached."""
+    try:
+        from distributed import Client
+    except ImportError:
+        raise DamadicsError("the dask executor needs dask.distributed: pip install 'damadics-bench[dask]'") from None
+    if not scheduler:
+        raise DamadicsError("--executor dask needs --scheduler ADDRESS (e.g. tcp://127.0.0.1:8786)")
+    try:
+        return Client(scheduler, timeout="10s")
+    except (OSError, TimeoutError) as exc:
+        raise DamadicsError(f"cannot reach the Dask scheduler at {scheduler}: {exc}") from None
+
+
+class WorkerDied(Exception):
+    """A worker process ended while it held a task (``exitcode`` None: it ended before it took the task)."""
+
+    def __init__(self, index: int, exitcode: int | None):
+        super().__init__(index, exitcode)
+        self.index, self.exitcode = index, exitcode
+
+    def how(self) -> str:
+        if self.exitcode is None:
+            return "ended before it took the task"
+        if self.exitcode < 0:
+            try:
+                name = signal.Signals(-self.exitcode).name
+            except ValueError:
+                name = f"signal {-self.exitcode}"
+            return f"was killed by {name}" + (" (out of memory?)" if -self.exitcode == signal.SIGKILL else "")
+        return f"exited with code {self.exitcode}"
+
+
+class PoolError(DamadicsError):
+    """A task of :meth:`Pool.map` was lost with its worker process."""
+
+
+def _serve(conn, parent_pid: int, initializer, initargs) -> None:
+    die_with_parent(parent_pid)
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    if initializer is not None:
+        initializer(*initargs)
+    while True:
+        try:
+            task = conn.recv()
+        except (EOFError, OSError):
+            return
+        if task is None:
+            return
+        i, fn, args = task
+        try:
+            reply = (i, True, fn(*args))
+        except Exception as exc:  # noqa: BLE001 - the parent re-raises it
+            reply = (i, False, exc)
+        try:
+            conn.send(reply)
+        except Exception as exc:  # noqa: BLE001 - an exception that does not pickle
+            conn.send((i, False, RuntimeError(f"{type(exc).__name__}: {exc}")))
+
+
+class Pool:
+    """``workers`` spawned processes (started when first needed, kept until :meth:`close`); ``initializer(*initargs)``
+    runs once in each at its start. Use as a context manager, or call :meth:`close`."""
+
+    def __init__(self, workers: int, initializer: Callable | None = None, initargs: tuple = (),
+                 name: str = "damadics-worker"):
+        self.workers = max(1, int(workers))
+        self._init = (initializer, tuple(initargs))
+        self._name = name
+        self._ctx = get_context("spawn")
+        self._live: dict = {}  # connection -> [process, index of the task it holds or None]
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    def _start(self):
+        parent, child = self._ctx.Pipe()
+        proc = self._ctx.Process(target=_serve, args=(child, os.getpid(), *self._init), daemon=True,
+                                 name=self._name)
+        proc.start()
+        child.close()
+        self._live[parent] = [proc, None]
+        return parent
+
+    def imap_unordered(self, fn: Callable, tasks: Iterable[tuple]) -> Iterator[tuple[int, object]]:
+        """``(i, fn(*tasks[i]))`` in the order they finish. An exception raised by ``fn`` is raised here; a worker
+        that dies yields ``(i, WorkerDied(i, exitcode))`` and is replaced. When the caller stops iterating early (or
+        an exception passes through), the workers still holding a task are killed before this generator returns."""
+        live = self._live
+        pending = deque(enumerate(tasks))
+
+        def hand_out(conn) -> int | None:
+            """Send the next task to the worker of ``conn``; the index of a task that could not be sent."""
+            live[conn][1] = None
+            if not pending:
+                return None
+            i, args = pending.popleft()
+            try:
+                conn.send((i, fn, args))
+            except OSError:  # the worker is gone (or its pipe is): make sure, so that the next wait sees its end
+                live[conn][0].kill()
+                return i
+            live[conn][1] = i
+            return None
+
+        def died(conn) -> Iterator[tuple[int, object]]:
+            proc, held = live.pop(conn)
+            if proc.is_alive():
+                proc.kill()
+            proc.join(5.0)
+            conn.close()
+            if held is not None:
+                yield held, WorkerDied(held, proc.exitcode)
+            if pending and len(live) < self.workers:
+                lost = hand_out(self._start())
+                if lost is not None:
+                    yield lost, WorkerDied(lost, None)
+
+        finished = False
+        try:
+            while len(live) < min(self.workers, len(pending)):
+                self._start()
+            for conn in [c for c, (_, held) in live.items() if held is None]:
+                lost = hand_out(conn)
+                if lost is not None:
+                    yield lost, WorkerDied(lost, None)
+            while any(held is not None for _, held in live.values()) or (pending and live):
+                ready = set(wait(list(live) + [proc.sentinel for proc, _ in live.values()]))
+                for conn in [c for c in list(live) if c in ready or live[c][0].sentinel in ready]:
+                    try:
+                        message = conn.recv() if conn.poll() else None
+                    except (EOFError, OSError):
+                        message = None
+                    if message is None:
+                        if not live[conn][0].is_alive() or conn in ready:
+                            yield from died(conn)
+                        continue
+                    i, ok, value = message
+                    lost = hand_out(conn)
+                    if not ok:
+                        raise value
+                    yield i, value
+                    if lost is not None:
+                        yield lost, WorkerDied(lost, None)
+                if pending and not live:  # every worker died and none could be started
+                    lost = hand_out(self._start())
+                    if lost is not None:
+                        yield lost, WorkerDied(lost, None)
+            finished = True
+        finally:
+            if not finished:
+                self._kill([c for c, (_, held) in live.items() if held is not None])
+
+    def map(self, fn: Callable, *iterables) -> list:
+        """``[fn(*args) for args in zip(*iterables)]``, computed in the workers; a task lost with its worker raises
+        :class:`PoolError`."""
+        tasks = list(zip(*iterables))
+        results: list = [None] * len(tasks)
+        for i, value in self.imap_unordered(fn, tasks):
+            if isinstance(value, WorkerDied):
+                raise PoolError(f"a worker process {value.how()} while it computed {getattr(fn, '__name__', fn)}"
+                                f"{tasks[i]!r:.200}")
+            results[i] = value
+        return results
+
+    def _kill(self, conns) -> None:
+        for conn in conns:
+            proc, _ = self._live.pop(conn)
+            if proc.is_alive():
+                proc.kill()
+            proc.join(5.0)
+            conn.close()
+
+    def close(self) -> None:
+        """Kill every worker and wait for it (each dies at once from SIGKILL)."""
+        self._kill(list(self._live))
+
+
+def run_tasks(fn: Callable, tasks: Iterable[tuple], workers: int, name: str = "damadics-worker",
+              ) -> Iterator[tuple[int, object]]:
+    """``(i, fn(*tasks[i]))`` in the order they finish, from ``workers`` processes of a pool of their own (see
+    :meth:`Pool.imap_unordered`); every worker is killed before this generator returns."""
+    tasks = list(tasks)
+    with Pool(min(max(1, workers), max(1, len(tasks))), name=name) as pool:
+        yield from pool.imap_unordered(fn, tasks)
