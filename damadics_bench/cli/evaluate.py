@@ -3,6 +3,7 @@ what any detector could reach on a suite."""
 
 from __future__ import annotations
 
+import functools
 from enum import Enum
 from pathlib import Path
 from typing import List, Optional
@@ -144,10 +145,13 @@ def evaluate(
     With several detectors, each is fitted and run in turn, and one table compares them."""
     from ..evaluate import Tolerances, compare_results, evaluate_detector, load_dataset, load_training, read_results
     from ..evaluate.executors import make_executor
+    from ..evaluate.finding import find_in_worker
     from ..evaluate.lineup import find_detectors
     from ..evaluate.submission import check_key_given
 
-    contenders = find_detectors(detectors, name, parse_params(param))
+    # found in a worker, under the fit's limits: nothing of the detector's is imported in this process
+    contenders = find_detectors(detectors, name, parse_params(param),
+                                find=functools.partial(find_in_worker, timeout_s=fit_timeout, memory_mb=memory_mb))
     if len(contenders) > 1 and baseline is not None:
         raise typer.BadParameter("--baseline compares one detector; give one detector", param_hint="--baseline")
     if executor is ExecutorName.dask and jobs is not None:

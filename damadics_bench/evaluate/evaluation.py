@@ -22,13 +22,14 @@ import pandas as pd
 
 from .. import __version__
 from .._text import jsonable
-from ..detect.base import DETECTED, FAULT_FREE, SCORE, Detector, declared_names, isolates
+from ..detect.base import DETECTED, FAULT_FREE, SCORE, Detector
 from ..detect.discover import DetectorSource
 from ..errors import DamadicsError, DetectorError
 from . import channel
 from .data import Dataset, read_frame, read_scoring_inputs
 from .defaults import DEFAULT_FIT_TIMEOUT_S, DEFAULT_PROBE_RUNS, DEFAULT_PROBE_SEED, DEFAULT_TIMEOUT_S
 from .executors import Executor, LocalExecutor
+from .finding import DetectorFacts
 from .harness import ERROR, NON_CAUSAL, OK, Job, JobResult
 from .results import Results, summarize
 from .scoring import EVENT_FIELDS, MODES, index_names, labelled, score_run, threshold_free_suite
@@ -47,7 +48,7 @@ def default_jobs(n_runs: int) -> int:
 
 def evaluate_detector(
     source: DetectorSource,
-    detector: Detector,
+    detector: Detector | DetectorFacts,
     data: Dataset,
     train: Dataset,
     *,
@@ -64,7 +65,8 @@ def evaluate_detector(
 ) -> Results:
     """Fit the detector on ``train``, run it on every run of ``data`` and score each run.
 
-    ``source`` and ``detector`` are what :func:`~damadics_bench.detect.find_detector` returned: the workers load
+    ``source`` and ``detector`` are what :func:`~.finding.find_in_worker` returned (the detector's facts: nothing of
+    the user's is imported here), or what :func:`~damadics_bench.detect.find_detector` returned: the workers load
     the detector again from ``source``, and the results report ``detector``'s parameters and diagnoses. ``jobs``
     worker processes run at a time (default: one per CPU, at most one per run); each run may take ``timeout_s``
     seconds and ``memory_mb`` of address space. A run whose worker fails becomes a record with status error or
@@ -78,8 +80,9 @@ def evaluate_detector(
     if mode not in MODES:
         raise DetectorError(f"unknown scoring mode {mode!r}; modes: {', '.join(MODES)}")
     user_file = source.location if source.kind == "file" else None
-    preload = tuple(getattr(type(detector), "preload", ()) or ())
-    declared = declared_names(detector)
+    facts = DetectorFacts.of(detector)
+    preload = facts.preload
+    declared = facts.declared
     executor = executor or LocalExecutor()
     t0 = time.perf_counter()
     fitted, fit_out = _fit(executor, source, train, fit_timeout_s, memory_mb, user_file, preload)
@@ -104,7 +107,7 @@ def evaluate_detector(
         if keyed.index_sha256 != data.index_sha256:
             raise DetectorError(f"dataset {data.directory}: its index.json changed during the evaluation")
         data = keyed
-    diagnoses = {k: set(v) for k, v in (type(detector).diagnoses or {}).items()}
+    diagnoses = {k: set(v) for k, v in facts.diagnoses.items()}
     runs, frames, logs, ranked = [], [], {}, []
     for i, (run, outcome) in enumerate(zip(data.runs, outcomes)):
         record, decided = _score(run, outcome, diagnoses, mode, declared, probes.get(i), probe_outcomes.get(i))
@@ -117,24 +120,24 @@ def evaluate_detector(
             frames.append(_decision_frame(run.run_id, decided["t_s"], decided["columns"], declared))
             if record["scored"] and SCORE in decided["columns"]:
                 ranked.append((record, labelled(decided["t_s"], decided["columns"][SCORE], run.truth)))
-    fit_log = log_name("fit", taken=logs) if fit_out.output_bytes else None
-    if fit_log:
-        logs[fit_log] = fit_out.output
-    params = detector.get_params()
-    summary = {**summarize(runs, isolating=isolates(detector)), "threshold_free": threshold_free_suite(runs, ranked)}
+    fit_log = log_name("fit", taken=logs) if fit_out.output_bytes or facts.output_bytes else None
+    if fit_log:  # what it printed when it was found (imported), then while it was fitted
+        logs[fit_log] = facts.output + fit_out.output
+    params = facts.get_params()
+    summary = {**summarize(runs, isolating=facts.isolates), "threshold_free": threshold_free_suite(runs, ranked)}
     summary["causality"] = {"probed_runs": [data.runs[i].run_id for i in probes], "cuts_per_run": PROBE_CUTS,
                             "seed": probe_seed,
                             "non_causal_runs": [r["run_id"] for r in runs if r["status"] == NON_CAUSAL]}
     dataset = data.describe()
     dataset["published_key_sha256"] = data.published_key_sha256
     return Results(
-        detector={"name": type(detector).__name__, "source": source.label, "parameters": jsonable(params),
-                  "diagnoses": jsonable(diagnoses), "isolates": isolates(detector)},
+        detector={"name": facts.class_name, "source": source.label, "parameters": jsonable(params),
+                  "diagnoses": jsonable(diagnoses), "isolates": facts.isolates},
         dataset=dataset,
         train=train.describe(),
         mode=mode,
         settings={"timeout_s": timeout_s, "fit_timeout_s": fit_timeout_s, "memory_mb": memory_mb,
-                  "probe_runs": probe_runs, "probe_seed": probe_seed},
+                  "probe_runs": probe_runs, "probe_seed": probe_seed, "containment": executor.containment()},
         package_version=__version__,
         runs=runs,
         summary=summary,

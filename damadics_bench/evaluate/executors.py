@@ -20,7 +20,7 @@ from collections.abc import Callable, Sequence
 
 from .._pool import open_dask_client
 from ..errors import DamadicsError
-from .harness import ERROR, Job, JobResult, run_jobs
+from .harness import ERROR, Job, JobResult, containment_record, run_jobs
 
 EXECUTORS = ("local", "dask")
 OnDone = Callable[[int, JobResult], None]
@@ -39,6 +39,10 @@ class Executor:
     def describe(self, workers: int) -> dict:
         """How the runs were executed (for the results' ``timing``); ``workers`` is the ``workers`` option."""
         return {"executor": self.name, "jobs": workers}
+
+    def containment(self) -> dict:
+        """How the workers' processes are contained (for the results' ``settings``), see :mod:`.containment`."""
+        return containment_record()
 
     def close(self) -> None:
         pass
@@ -133,6 +137,12 @@ class DaskExecutor(Executor):
         except Exception:  # noqa: BLE001 - only a description
             threads = None
         return {"executor": self.name, "scheduler": self.address, "jobs": threads}
+
+    def containment(self) -> dict:
+        try:
+            return self.client.submit(containment_record, pure=False).result()
+        except Exception as exc:  # noqa: BLE001 - only a description
+            return {"mode": "unknown", "meaning": f"the Dask worker did not say: {type(exc).__name__}"}
 
     def close(self) -> None:
         if self._client is not None and not self._given:

@@ -24,7 +24,7 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from multiprocessing.connection import wait
 
-from . import channel, worker
+from . import channel, containment, worker
 
 OK, ERROR, TIMEOUT, NON_CAUSAL = "ok", "error", "timeout", "non_causal"
 STATUSES = (OK, ERROR, TIMEOUT, NON_CAUSAL)
@@ -33,6 +33,9 @@ OUTPUT_LIMIT_BYTES = 1 << 20
 #: Largest answer a job may send unless its :class:`Job` says otherwise [bytes] (a fitted detector's state).
 DEFAULT_MAX_ANSWER_BYTES = 4 << 30
 _CHUNK = 1 << 20
+#: How long a worker's keeper may take to kill its job's processes before it is killed itself [s]: it needs a few
+#: milliseconds, a loaded machine a little more.
+STOP_GRACE_S = 10.0
 
 
 @dataclass(frozen=True)
@@ -63,9 +66,24 @@ def context(preload=()):
     a module that fails to import is skipped)."""
     if "forkserver" in mp.get_all_start_methods():
         ctx = mp.get_context("forkserver")
-        ctx.set_forkserver_preload(["damadics_bench.evaluate.worker", *preload])
+        ctx.set_forkserver_preload(["damadics_bench.evaluate._forkserver", "damadics_bench.evaluate.worker", *preload])
         return ctx
     return mp.get_context("spawn")
+
+
+def containment_record() -> dict:
+    """How this machine's workers are contained (:mod:`.containment`), and whether the forkserver that forks them
+    is out of the evaluation's session (known once it has started)."""
+    apart = None
+    try:
+        from multiprocessing import forkserver
+
+        pid = getattr(forkserver._forkserver, "_forkserver_pid", None)
+        if pid is not None:
+            apart = os.getsid(pid) != os.getsid(0)
+    except (ImportError, AttributeError, OSError):
+        pass
+    return containment.describe(containment.available(), apart)
 
 
 @dataclass
@@ -100,6 +118,7 @@ def run_jobs(
     called as each job finishes; ``preload`` see :func:`context`.
     """
     ctx = context(preload)
+    wanted = containment.available()
     pending = deque((i, job if isinstance(job, Job) else Job(*job)) for i, job in enumerate(jobs))
     running: dict[int, _Running] = {}
     results: list[JobResult | None] = [None] * len(jobs)
@@ -127,7 +146,7 @@ def run_jobs(
                     if on_done is not None:
                         on_done(i, results[i])
                     continue
-                running[i] = _start(ctx, job, args, memory_mb, user_file)
+                running[i] = _start(ctx, job, args, memory_mb, user_file, wanted)
             if not running:
                 continue
             wait_s = None
@@ -153,12 +172,12 @@ def run_jobs(
     return results
 
 
-def _start(ctx, job: Job, args: tuple, memory_mb, user_file) -> _Running:
+def _start(ctx, job: Job, args: tuple, memory_mb, user_file, wanted: str) -> _Running:
     result_recv, result_send = ctx.Pipe(duplex=False)
     output_recv, output_send = ctx.Pipe(duplex=False)
     workdir = tempfile.mkdtemp(prefix="damadics-job-")
     proc = ctx.Process(target=worker.child_main,
-                       args=(result_send, output_send, job.fn, args, memory_mb, user_file, workdir),
+                       args=(result_send, output_send, job.fn, args, memory_mb, user_file, workdir, wanted),
                        name="damadics-job")
     proc.start()
     result_send.close()
@@ -208,8 +227,9 @@ def _read(fd: int) -> bytes | None:
 
 
 def _end(r: _Running) -> None:
-    """Kill the job's process group and process, read what is left in its pipes, close them, remove its folder."""
-    _kill_group(r.proc)
+    """End the worker (its keeper kills the job's whole process tree), read what is left in its pipes, close them,
+    remove its folder."""
+    _stop(r.proc)
     r.proc.join()
     _drain(r)
     for name in ("result_fd", "output_fd"):
@@ -220,7 +240,15 @@ def _end(r: _Running) -> None:
     shutil.rmtree(r.workdir, ignore_errors=True)
 
 
-def _kill_group(proc) -> None:
+def _stop(proc) -> None:
+    """Ask the keeper to end its job (SIGTERM: it kills the job's processes, then exits); kill it and its process
+    group if it has not ended after :data:`STOP_GRACE_S`."""
+    if proc.pid is not None and proc.is_alive():
+        try:
+            os.kill(proc.pid, signal.SIGTERM)
+        except (ProcessLookupError, PermissionError):
+            pass
+        proc.join(STOP_GRACE_S)
     if proc.pid is not None and hasattr(os, "killpg"):
         try:
             os.killpg(proc.pid, signal.SIGKILL)  # the worker leads its own group (os.setsid)

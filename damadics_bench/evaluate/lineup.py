@@ -38,6 +38,7 @@ from ..detect.base import Detector
 from ..detect.discover import DetectorSource, find_detector, looks_like_path
 from ..errors import DetectorError, ScoreError
 from ..score import is_determined
+from .finding import DetectorFacts
 from .tables import NONE, fmt_rate, fmt_time, t_dt_basis
 
 LIST_SUFFIXES = (".yaml", ".yml")
@@ -87,7 +88,7 @@ class Contender:
 
     label: str
     source: DetectorSource
-    detector: Detector
+    detector: Detector | DetectorFacts  # facts only, when it was found in a worker
 
 
 def is_detector_list(target: str) -> bool:
@@ -118,9 +119,11 @@ def _resolve(target: str, folder: Path) -> str:
     return target
 
 
-def find_detectors(targets: list[str], name: str | None = None, params: dict | None = None) -> list[Contender]:
+def find_detectors(targets: list[str], name: str | None = None, params: dict | None = None, *,
+                   find=find_detector) -> list[Contender]:
     """Every detector that ``targets`` name (detector files, registered names, detector lists), each found and
-    instantiated; ``name`` and ``params`` apply to a single detector given directly."""
+    instantiated by ``find`` (:func:`~damadics_bench.detect.find_detector` in this process, or
+    :func:`~.finding.find_in_worker`); ``name`` and ``params`` apply to a single detector given directly."""
     if not targets:
         raise DetectorError("give at least one detector file, registered detector or detector list")
     single = len(targets) == 1 and not is_detector_list(targets[0])
@@ -130,13 +133,13 @@ def find_detectors(targets: list[str], name: str | None = None, params: dict | N
     found: list[tuple[Contender, str]] = []
     for target in targets:
         if not is_detector_list(target):
-            source, det = find_detector(target, name, params)
+            source, det = find(target, name, params)
             found.append((Contender(_default_label(source, name), source, det), target))
             continue
         for i, entry in enumerate(read_detector_list(target)):
             where = f"{WHAT} {target}: detectors[{i}] ({entry.detector})"
             try:
-                source, det = find_detector(entry.detector, entry.name, entry.params)
+                source, det = find(entry.detector, entry.name, entry.params)
             except DetectorError as exc:
                 raise DetectorError(f"{where}: {exc}") from None
             found.append((Contender(entry.label or _default_label(source, entry.name), source, det), where))
@@ -197,7 +200,7 @@ def mean_r_fd(runs: list[dict]) -> float:
 
 def _record(entry: Entry) -> dict:
     c, res = entry.contender, entry.results
-    rec = {"label": c.label, "detector": type(c.detector).__name__, "source": c.source.label,
+    rec = {"label": c.label, "detector": DetectorFacts.of(c.detector).class_name, "source": c.source.label,
            "results": f"{entry.folder}/" if res is not None else None, "error": entry.error}
     if res is None:
         return rec

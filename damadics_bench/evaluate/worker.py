@@ -1,19 +1,22 @@
 """What runs inside a worker process: fitting the detector, running it on one run's frame, the contract checks.
 
 Kept light to import (the forkserver preloads it): numpy, pandas and pyarrow, no simulator. A job is a module-level
-function that returns bytes (and may :func:`emit` parts before that); :func:`child_main` frames its answer in the
+function that returns bytes (and may :func:`emit` parts before that); the job's process frames its answer in the
 fixed format of :mod:`.channel` and writes it to the result pipe. Nothing a job returns is pickled.
 
-A worker holds only what its job needs: the detector's source, the fitted state as opaque bytes, the run's frame
-(never the run file's path). It starts in a session and process group of its own, with a clean ``sys.argv``, a fresh
-empty working directory (also its ``TMPDIR``), stdin from ``/dev/null``, and stdout and stderr going to a pipe that
-the evaluation reads into a bounded log.
+A worker is a keeper process (:func:`child_main`) that runs no user code: in a session of its own, dying with its
+parent, it contains the job as :mod:`.containment` describes, forks it, and kills what it leaves when it ends. The
+job's process holds only what its job needs: the detector's source, the fitted state as opaque bytes, the run's
+frame (never the run file's path). It starts in a session and process group of its own, with a clean ``sys.argv``,
+a fresh empty working directory (also its ``TMPDIR``), stdin from ``/dev/null``, and stdout and stderr going to a
+pipe that the evaluation reads into a bounded log.
 """
 
 from __future__ import annotations
 
 import os
 import pickle
+import signal
 import sys
 import tempfile
 import time
@@ -22,11 +25,12 @@ from pathlib import Path
 
 import numpy as np
 
+from .._pool import die_with_parent
 from ..detect.base import declared_names
 from ..detect.discover import DetectorSource
 from ..detect.output import outputs
 from ..errors import DetectorError
-from . import channel
+from . import channel, containment
 
 #: The whole ``sys.argv`` of a worker: the evaluation's own command line (dataset, key) is not its business.
 WORKER_ARGV = ["damadics-worker"]
@@ -70,6 +74,21 @@ def probe_job(source: DetectorSource, fitted: bytes, frame: bytes, cuts: list[in
     if any(list(p) != names for p in parts):
         raise DetectorError("detect() returns other columns on a shorter run")
     return channel.decisions_bytes({n: np.concatenate([p[n] for p in parts]) for n in names})
+
+
+def find_job(target: str, name: str | None, params: dict) -> bytes:
+    """Find the detector (import its file, build it) and describe it as JSON (:mod:`.finding`); a DetectorError is
+    sent back as ``{"error": message}``."""
+    import json
+
+    from ..detect import find_detector
+    from .finding import facts_json
+
+    try:
+        source, det = find_detector(target, name, params)
+    except DetectorError as exc:
+        return json.dumps({"error": str(exc)}).encode()
+    return facts_json(source, det)
 
 
 def check_job(target: str, name: str | None, params: dict, train_frames: list[bytes], probe: bytes | None) -> bytes:
@@ -121,24 +140,152 @@ def _write(data: bytes) -> None:
         view = view[os.write(_result_fd, view):]
 
 
+class _Stop(Exception):
+    """The keeper was told to stop (SIGTERM: its run is over, or its parent ended)."""
+
+
+def _stop(*_):
+    raise _Stop
+
+
 def child_main(result_conn, output_conn, fn, args, memory_mb: float | None, user_file: str | None,
-               workdir: str) -> None:
-    """Entry point of a worker process: set the process up (see the module docstring), run ``fn(*args)``, write
-    ``ok`` with the bytes it returned or ``error`` with what it raised, and end the process at once."""
-    global _result_fd
+               workdir: str, wanted: str = containment.PROCESS_GROUP) -> None:
+    """Entry point of a worker process, the *keeper* of its job (no user code runs in it): set the process up (see
+    the module docstring), contain the job as ``wanted`` (see :mod:`.containment`), fork it, wait for it, kill
+    whatever it left, and end the way the job ended (its exit code, or the signal that killed it)."""
     parent = os.getppid()
     os.setsid()
-    _die_with_parent(parent)
+    _close_forkserver_pipe()
     _release_resource_tracker()
+    status, pid, mode = None, None, containment.PROCESS_GROUP
+    try:
+        signal.signal(signal.SIGTERM, _stop)
+        die_with_parent(parent, signal.SIGTERM)
+        devnull = os.open(os.devnull, os.O_RDONLY)
+        os.dup2(devnull, 0)
+        os.close(devnull)
+        for fd in (1, 2):  # the keeper's own words, if any, and the job's output go to the run's log
+            os.dup2(output_conn.fileno(), fd)
+        output_conn.close()
+        mode = containment.enter(wanted)
+        status_r, status_w = os.pipe()  # the init tells the keeper how the job ended
+        keeper_r, keeper_w = os.pipe()  # held by the keeper alone: its end tells the init that the keeper is gone
+        pid = os.fork()
+        if pid == 0:
+            try:
+                signal.signal(signal.SIGTERM, signal.SIG_DFL)
+                os.close(status_r)
+                os.close(keeper_w)
+                if mode == containment.PID_NAMESPACE:
+                    _init(status_w, keeper_r, lambda: _job(result_conn, fn, args, memory_mb, user_file, workdir))
+                os.close(status_w)
+                os.close(keeper_r)
+                _job(result_conn, fn, args, memory_mb, user_file, workdir)
+            finally:
+                os._exit(1)
+        result_conn.close()
+        os.close(status_w)
+        os.close(keeper_r)
+        _, status = os.waitpid(pid, 0)
+        if mode == containment.PID_NAMESPACE:
+            got = _read_all(status_r)
+            status = int.from_bytes(got, "little", signed=True) if len(got) == 4 else None
+    except _Stop:
+        pass
+    _end_job(mode, pid)
+    _end_like(status)
+
+
+def _read_all(fd: int) -> bytes:
+    data = b""
+    while True:
+        try:
+            chunk = os.read(fd, 64)
+        except InterruptedError:
+            continue
+        if not chunk:
+            return data
+        data += chunk
+
+
+def _init(status_w: int, keeper_r: int, job) -> None:
+    """PID 1 of the job's namespace: fork the job, reap every process orphaned in the namespace, and when the job
+    ends send its wait status to the keeper and exit (the kernel then kills what is left in the namespace)."""
+    die_with_parent(os.getppid())  # the keeper lies outside the namespace: its pid reads as 0 here
+    import select
+
+    if select.select([keeper_r], [], [], 0)[0]:  # EOF: the keeper ended before the signal was armed
+        os._exit(1)
+    child = os.fork()
+    if child == 0:
+        try:
+            os.close(status_w)
+            os.close(keeper_r)
+            job()
+        finally:
+            os._exit(1)
+    while True:
+        try:
+            pid, status = os.waitpid(-1, 0)
+        except ChildProcessError:
+            os._exit(1)
+        if pid == child:
+            os.write(status_w, int(status).to_bytes(4, "little", signed=True))
+            os._exit(0)
+
+
+def _end_job(mode: str, pid: int | None) -> None:
+    """Kill what the job left running (all of it), in the keeper."""
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)  # cleaning up: a second request changes nothing
+    if pid is None:
+        return
+    if mode == containment.PID_NAMESPACE:
+        try:
+            os.kill(pid, signal.SIGKILL)  # the init: the kernel kills the namespace with it
+        except OSError:
+            pass
+    elif mode == containment.SUBREAPER:
+        containment.kill_below(os.getpid())
+    else:
+        try:
+            os.killpg(pid, signal.SIGKILL)  # the job leads its own group
+        except OSError:
+            pass
+        try:
+            os.kill(pid, signal.SIGKILL)
+        except OSError:
+            pass
+    containment.reap()
+
+
+def _end_like(status: int | None) -> None:
+    """End the keeper as the job ended: with its exit code, or killed by its signal (no core file); killed by
+    SIGTERM when the job was stopped before it ended (``status`` None)."""
+    if status is None or os.WIFSIGNALED(status):
+        sig = signal.SIGTERM if status is None else os.WTERMSIG(status)
+        try:
+            import resource
+
+            resource.setrlimit(resource.RLIMIT_CORE, (0, 0))
+        except (ImportError, ValueError, OSError):
+            pass
+        signal.signal(sig, signal.SIG_DFL)
+        signal.pthread_sigmask(signal.SIG_UNBLOCK, [sig])
+        os.kill(os.getpid(), sig)
+        time.sleep(1)
+        os._exit(128 + sig)
+    os._exit(os.waitstatus_to_exitcode(status) if os.WIFEXITED(status) else 1)
+
+
+def _job(result_conn, fn, args, memory_mb: float | None, user_file: str | None, workdir: str) -> None:
+    """The job's process: a session of its own, a clean ``sys.argv``, the run's folder; run ``fn(*args)``, write
+    ``ok`` with the bytes it returned or ``error`` with what it raised, and end the process at once."""
+    global _result_fd
+    os.setsid()
+    die_with_parent(os.getppid())
     sys.argv = list(WORKER_ARGV)
     _result_fd = os.dup(result_conn.fileno())
     result_conn.close()
-    devnull = os.open(os.devnull, os.O_RDONLY)
-    os.dup2(devnull, 0)
-    os.close(devnull)
-    for fd in (1, 2):
-        os.dup2(output_conn.fileno(), fd)
-    output_conn.close()
     for stream in (sys.stdout, sys.stderr):
         if stream is not None:
             try:
@@ -189,11 +336,10 @@ def _release_resource_tracker() -> None:
         pass
 
 
-def _die_with_parent(parent: int) -> None:
-    """Be killed when the process that started this one ends (Linux): a worker outside the evaluation's process
-    group would otherwise outlive an evaluation that is killed. (The forkserver, the parent of a worker, ends with
-    the evaluation.)"""
-    try:  # the forkserver lives while any process holds this pipe: the worker must not
+def _close_forkserver_pipe() -> None:
+    """The forkserver lives while any process holds its "alive" pipe; a worker must not, so that the forkserver
+    ends with the evaluation (and every keeper with it, see :func:`die_with_parent`)."""
+    try:
         from multiprocessing import forkserver
 
         alive = getattr(forkserver._forkserver, "_forkserver_alive_fd", None)
@@ -202,17 +348,6 @@ def _die_with_parent(parent: int) -> None:
             forkserver._forkserver._forkserver_alive_fd = None
     except (ImportError, AttributeError, OSError):
         pass
-    if not sys.platform.startswith("linux"):
-        return
-    try:
-        import ctypes
-        import signal
-
-        ctypes.CDLL(None, use_errno=True).prctl(1, int(signal.SIGKILL))  # 1: PR_SET_PDEATHSIG
-    except (OSError, AttributeError):
-        return
-    if os.getppid() != parent:  # the parent ended before the request was made
-        os._exit(1)
 
 
 def describe_error(exc: BaseException, user_file: str | None) -> str:
