@@ -126,8 +126,9 @@ def evaluate(
                                   help="Wall-time limit per run, in seconds."),
     fit_timeout: float = typer.Option(DEFAULT_FIT_TIMEOUT_S, "--fit-timeout", min=0.001,
                                       help="Wall-time limit of fit, in seconds."),
-    memory_mb: Optional[float] = typer.Option(None, "--memory-mb", min=1,
-                                              help="Address-space limit per worker process, in MB (Unix)."),
+    memory_mb: Optional[float] = typer.Option(
+        None, "--memory-mb", min=1, help="Memory a detector may take in each worker process, in MB (Unix): address "
+                                         "space on top of what the worker holds when the detector starts."),
     key: Optional[Path] = typer.Option(None, "--key", help="Key file of a hidden (Step II) dataset, read only once "
                                        "every detection has finished (or score later with 'damadics score')."),
     probe_runs: int = typer.Option(DEFAULT_PROBE_RUNS, "--probe-runs", min=0,

@@ -60,11 +60,11 @@ class JobResult:
     output_bytes: int = 0  # how much it wrote in all
 
 
-def context(preload=()):
-    """The multiprocessing context the workers use: forkserver (fast, clean children) or spawn. ``preload`` names
-    modules the forkserver imports besides the worker's (effective when it starts, at the first job of a process;
-    a module that fails to import is skipped)."""
-    if "forkserver" in mp.get_all_start_methods():
+def context(preload=(), spawn: bool = False):
+    """The multiprocessing context the workers use: forkserver (fast, clean children) or spawn (always with
+    ``spawn``). ``preload`` names modules the forkserver imports besides the worker's (effective when it starts, at
+    the first job of a process that does not ``spawn``; a module that fails to import is skipped)."""
+    if not spawn and "forkserver" in mp.get_all_start_methods():
         ctx = mp.get_context("forkserver")
         ctx.set_forkserver_preload(["damadics_bench.evaluate._forkserver", "damadics_bench.evaluate.worker", *preload])
         return ctx
@@ -109,15 +109,18 @@ def run_jobs(
     user_file: str | None = None,
     on_done: Callable[[int, JobResult], None] | None = None,
     preload=(),
+    spawn: bool = False,
 ) -> list[JobResult]:
     """Run each job in its own worker process; results in job order.
 
     A job is a :class:`Job` or an ``(fn, args)`` pair; ``fn`` must be importable by name (a module-level function)
     and return bytes. ``timeout_s`` bounds each job's wall time, ``memory_mb`` its address space (where the platform
     supports it); ``user_file`` is the detector file that error messages point into; ``on_done(i, result)`` is
-    called as each job finishes; ``preload`` see :func:`context`.
+    called as each job finishes; ``preload`` and ``spawn`` see :func:`context` (a job that runs before the
+    detector's preload list is known, such as finding the detector, spawns, so as not to start the forkserver
+    without it).
     """
-    ctx = context(preload)
+    ctx = context(preload, spawn)
     wanted = containment.available()
     pending = deque((i, job if isinstance(job, Job) else Job(*job)) for i, job in enumerate(jobs))
     running: dict[int, _Running] = {}
@@ -279,12 +282,36 @@ def _result(r: _Running) -> JobResult:
         return JobResult(ERROR, error=f"malformed answer from the worker: {exc}", elapsed_s=elapsed, **out)
     parts = tuple(m.payload for m in messages if m.kind == "part")
     if not complete:
-        return JobResult(ERROR, error=_exit_message(r.proc.exitcode), elapsed_s=elapsed, parts=parts, **out)
+        code = r.proc.exitcode
+        error = FORKSERVER_DIED if code == FORKSERVER_LOST_CODE and _forkserver_gone() else _exit_message(code)
+        return JobResult(ERROR, error=error, elapsed_s=elapsed, parts=parts, **out)
     last = messages[-1]
     if last.kind == OK:
         return JobResult(OK, value=last.payload, elapsed_s=last.elapsed_s, parts=parts, **out)
     return JobResult(ERROR, error=last.error or "the job failed", elapsed_s=last.elapsed_s,
                      traceback=last.traceback or None, parts=parts, **out)
+
+
+#: What multiprocessing reports as the exit code of a process whose forkserver ended before it.
+FORKSERVER_LOST_CODE = 255
+FORKSERVER_DIED = ("the forkserver that starts the worker processes was killed while the run went on (a detector "
+                   "that signals processes outside its own?); the run's processes were ended with it")
+
+
+def _forkserver_gone() -> bool:
+    """Whether the forkserver the workers come from has ended (looked at without reaping it: multiprocessing does
+    that when it starts the next one)."""
+    try:
+        from multiprocessing import forkserver
+
+        pid = getattr(forkserver._forkserver, "_forkserver_pid", None)
+        if pid is None:
+            return False
+        return os.waitid(os.P_PID, pid, os.WEXITED | os.WNOHANG | os.WNOWAIT) is not None
+    except (ImportError, AttributeError, ChildProcessError):
+        return True
+    except OSError:
+        return False
 
 
 def _exit_message(code: int | None) -> str:

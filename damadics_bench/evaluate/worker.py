@@ -35,6 +35,7 @@ from . import channel, containment
 #: The whole ``sys.argv`` of a worker: the evaluation's own command line (dataset, key) is not its business.
 WORKER_ARGV = ["damadics-worker"]
 _result_fd: int | None = None
+_memory_limit_mb: float | None = None  # the job's memory limit, once set
 
 
 def fit_job(source: DetectorSource, train_frames: list[bytes]) -> bytes:
@@ -360,7 +361,8 @@ def describe_error(exc: BaseException, user_file: str | None) -> str:
         frames = [f for f in frames if Path(f.filename) == Path(user_file)]
     text = f"{type(exc).__name__}: {exc}" if str(exc) else type(exc).__name__
     if isinstance(exc, MemoryError):
-        text += " (out of memory)"
+        text += (f" (out of memory: the detector used up the {_memory_limit_mb:g} MB of --memory-mb)"
+                 if _memory_limit_mb else " (out of memory)")
     if frames:
         f = frames[-1]
         text += f" ({Path(f.filename).name}, line {f.lineno}, in {f.name})"
@@ -368,12 +370,27 @@ def describe_error(exc: BaseException, user_file: str | None) -> str:
 
 
 def _limit_memory(memory_mb: float) -> None:
+    """Let the job add at most ``memory_mb`` of address space to what its process holds as it starts (the
+    interpreter, numpy, pandas and pyarrow, the run's frame: about 1.5 GB of address space on Linux, most of it
+    reserved rather than used), so that the limit is the detector's own. Where the start cannot be read (no
+    /proc), the limit is on the whole process."""
+    global _memory_limit_mb
     try:
         import resource
     except ImportError:  # not on this platform (Windows): no limit
         return
-    limit = int(memory_mb * 1024 * 1024)
+    limit = _address_space_bytes() + int(memory_mb * 1024 * 1024)
     _, hard = resource.getrlimit(resource.RLIMIT_AS)
     if hard != resource.RLIM_INFINITY:
         limit = min(limit, hard)
     resource.setrlimit(resource.RLIMIT_AS, (limit, hard))
+    _memory_limit_mb = memory_mb
+
+
+def _address_space_bytes() -> int:
+    """This process's address space now [bytes] (0 where /proc does not say)."""
+    try:
+        with open("/proc/self/statm") as fh:
+            return int(fh.read().split()[0]) * os.sysconf("SC_PAGE_SIZE")
+    except (OSError, ValueError, IndexError):
+        return 0

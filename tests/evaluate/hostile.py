@@ -20,6 +20,20 @@ def quiet(frame):
     return pd.DataFrame({"detected": np.zeros(len(frame), dtype=bool)}, index=frame.index)
 
 
+def host_pid():
+    """This process's id outside any PID namespace the worker put it in (/proc is the host's)."""
+    return int(os.readlink("/proc/self"))
+
+
+def host_children():
+    """The ids of this process's children, as the host sees them."""
+    found = []
+    for task in os.listdir("/proc/self/task"):
+        with open(f"/proc/self/task/{task}/children") as fh:
+            found += [int(p) for p in fh.read().split()]
+    return found
+
+
 def forge(payload):
     """Write bytes straight into the worker's result pipe, as a detector that looked for it can."""
     os.write(worker._result_fd, payload)
@@ -163,9 +177,9 @@ class Forking(Detector):
         self.report = report
 
     def detect(self, frame):
-        child = subprocess.Popen(["sleep", "300"])
+        subprocess.Popen(["sleep", "300"])
         with open(self.report, "a") as fh:
-            fh.write(f"{child.pid}\\n")
+            fh.write("".join(f"{pid}\\n" for pid in host_children()))
         if len(frame) == 400:
             os._exit(0)
         return quiet(frame)
@@ -182,7 +196,7 @@ class Sleeper(Detector):
 
     def detect(self, frame):
         with open(self.report, "a") as fh:
-            fh.write(f"{os.getpid()}\\n")
+            fh.write(f"{host_pid()}\\n")
         time.sleep(300)
         return quiet(frame)
 '''
@@ -256,3 +270,102 @@ class Quits(Detector):
     def __init__(self):
         sys.exit(4)
 '''
+
+# -- containment: processes that leave their run, signals, import ----------------------------------------------
+
+#: Leaves, in fit and in every run, a grandchild that calls setsid, a double-forked daemon and a plain child, each a
+#: sleeping Python whose command line carries the ``tag`` parameter (so that a test can count the survivors).
+DAEMONISING = HEADER + '''
+import subprocess
+
+
+def leave_behind(tag):
+    sleep = "import time; time.sleep(300)"
+    subprocess.Popen(["setsid", sys.executable, "-c", sleep, tag + "-setsid"])
+    pid = os.fork()
+    if pid == 0:
+        os.setsid()
+        if os.fork() == 0:
+            os.execv(sys.executable, [sys.executable, "-c", sleep, tag + "-daemon"])
+        os._exit(0)
+    os.waitpid(pid, 0)
+    subprocess.Popen([sys.executable, "-c", sleep, tag + "-plain"])
+
+
+class Daemonising(Detector):
+    def __init__(self, tag=""):
+        self.tag = tag
+
+    def fit(self, runs):
+        leave_behind(self.tag)
+        return self
+
+    def detect(self, frame):
+        leave_behind(self.tag)
+        return quiet(frame)
+'''
+
+#: Starts a plain child and a child that calls setsid, says so in ``report``, then sleeps through its run.
+SLEEPING_PARENT = HEADER + '''
+import subprocess
+import time
+
+
+class SleepingParent(Detector):
+    def __init__(self, tag="", report=""):
+        self.tag, self.report = tag, report
+
+    def detect(self, frame):
+        sleep = "import time; time.sleep(300)"
+        subprocess.Popen([sys.executable, "-c", sleep, self.tag + "-plain"])
+        subprocess.Popen(["setsid", sys.executable, "-c", sleep, self.tag + "-setsid"])
+        with open(self.report, "a") as fh:
+            fh.write("started\\n")
+        time.sleep(300)
+        return quiet(frame)
+'''
+
+#: Sends SIGTERM to its parent's process group (the evaluation's, were the worker's parent in it).
+SIGNALS_PARENT_GROUP = HEADER + '''
+import signal
+
+
+class SignalsParentGroup(Detector):
+    def detect(self, frame):
+        os.killpg(os.getpgid(os.getppid()), signal.SIGTERM)
+        return quiet(frame)
+'''
+
+#: Kills the forkserver that started its worker (its parent's parent), where it can see it.
+KILLS_FORKSERVER = HEADER + '''
+import signal
+
+
+def parent_of(pid):
+    with open(f"/proc/{pid}/stat") as fh:
+        return int(fh.read().rsplit(")", 1)[1].split()[1])
+
+
+class KillsForkserver(Detector):
+    def detect(self, frame):
+        keeper = os.getppid()
+        if keeper > 1:
+            os.kill(parent_of(keeper), signal.SIGKILL)
+        return quiet(frame)
+'''
+
+#: Prints a fake summary as the file is imported, then behaves.
+PRINTS_ON_IMPORT = HEADER + '''
+print("runs: 4 (4 ok, 0 error, 0 timeout); scored: 4, fault-free: 1")
+print("detected: 4/4 faulty scenarios")
+
+
+class PrintsOnImport(Detector):
+    def detect(self, frame):
+        return quiet(frame)
+'''
+
+#: Module bodies that end or hang the process importing them.
+IMPORT_OS_EXIT = "import os\nprint('detected: 4/4 faulty scenarios')\nos._exit(0)\n"
+IMPORT_SIGSEGV = "import os, signal\nos.kill(os.getpid(), signal.SIGSEGV)\n"
+IMPORT_SLEEP = "import time\ntime.sleep(3600)\n"

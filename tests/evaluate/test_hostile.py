@@ -392,3 +392,145 @@ def test_a_run_file_unreadable_when_its_job_starts_is_an_error_row(small, datase
     assert got["ok-300"]["status"] == "ok"
     assert got["raise-400"]["status"] == "error"
     assert got["raise-400"]["error"].startswith("cannot prepare the job: FileNotFoundError")
+
+
+# -- 5. containment: a detector's processes end with its run, and cannot end the evaluation -------------------------
+
+import signal  # noqa: E402
+import uuid  # noqa: E402
+
+import psutil  # noqa: E402
+
+from damadics_bench.evaluate import containment  # noqa: E402
+from damadics_bench.evaluate.check_worker import check_in_worker  # noqa: E402
+from damadics_bench.evaluate.harness import FORKSERVER_DIED  # noqa: E402
+
+
+def _tag() -> str:
+    return f"damadics-hostile-{uuid.uuid4().hex[:12]}"
+
+
+def _survivors(tag: str) -> int:
+    """How many live processes carry ``tag`` in their command line; they are killed, so as not to outlive the test."""
+    found = []
+    for p in psutil.process_iter(["cmdline", "status"]):
+        if p.info["status"] != psutil.STATUS_ZOMBIE and any(tag in part for part in p.info["cmdline"] or ()):
+            found.append(p)
+    for p in found:
+        try:
+            p.kill()
+        except psutil.Error:
+            pass
+    return len(found)
+
+
+def _contained(mode: str, monkeypatch) -> None:
+    """Have the workers use ``mode``, or skip when the machine cannot give it."""
+    if containment.MODES.index(mode) < containment.MODES.index(containment.available()):
+        pytest.skip(f"{mode} is not available here (only {containment.available()})")
+    monkeypatch.setenv(containment.ENV_VAR, mode)
+
+
+STRONG_MODES = [containment.PID_NAMESPACE, containment.SUBREAPER]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("mode", STRONG_MODES)
+def test_processes_that_daemonise_end_with_their_run(mode, tmp_path, small, datasets, monkeypatch):
+    _contained(mode, monkeypatch)
+    tag = _tag()
+    results = evaluate(write(tmp_path, hostile.DAEMONISING), small, datasets["train"], jobs=2, probe_runs=1,
+                       params={"tag": tag})
+    assert {r["status"] for r in results.runs} == {"ok"}
+    assert results.settings["containment"]["mode"] == mode
+    assert results.settings["containment"]["evaluation_session_apart"] is True
+    assert _survivors(tag) == 0  # fit, two runs and a probe each left three processes behind
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("mode", STRONG_MODES)
+def test_processes_that_daemonise_end_with_the_checks(mode, tmp_path, monkeypatch):
+    _contained(mode, monkeypatch)
+    tag = _tag()
+    run = check_in_worker(str(write(tmp_path, hostile.DAEMONISING)), None, {"tag": tag})
+    assert {r.status for r in run.results} == {"pass"}
+    assert _survivors(tag) == 0
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("signum", [signal.SIGKILL, signal.SIGTERM])
+@pytest.mark.parametrize("mode", STRONG_MODES)
+def test_children_die_with_an_evaluation_ended_by_any_signal(mode, signum, tmp_path, small, datasets, monkeypatch):
+    _contained(mode, monkeypatch)
+    tag, report = _tag(), tmp_path / "started"
+    params = f"tag={json.dumps(tag)}", f"report={json.dumps(str(report))}"
+    proc = subprocess.Popen([sys.executable, "-m", "damadics_bench.cli", "evaluate",
+                             str(write(tmp_path, hostile.SLEEPING_PARENT)), "--data", str(small), "--train",
+                             str(datasets["train"]), "-p", params[0], "-p", params[1], "-j", "2", "--probe-runs", "0"],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+    try:
+        _wait_for(lambda: report.exists() and len(report.read_text().split()) == 2, "both workers to start")
+    finally:
+        proc.send_signal(signum)
+        proc.wait()
+    _wait_for(lambda: _survivors(tag) == 0, "the workers' children to die")  # they sleep for 300 s
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("mode", STRONG_MODES)
+def test_a_detector_cannot_signal_the_evaluation(mode, tmp_path, small, datasets, monkeypatch):
+    _contained(mode, monkeypatch)
+    out = tmp_path / "out"
+    res = subprocess.run([sys.executable, "-m", "damadics_bench.cli", "evaluate",
+                          str(write(tmp_path, hostile.SIGNALS_PARENT_GROUP)), "--data", str(small), "--train",
+                          str(datasets["train"]), "--out", str(out), "--probe-runs", "0", "-j", "2"],
+                         capture_output=True, text=True, start_new_session=True)
+    assert res.returncode in (0, 1), res.returncode  # not 143: the evaluation lived on and wrote its results
+    assert (out / "results.json").is_file()
+    assert {r["status"] for r in json.loads((out / "results.json").read_text())["runs"]} <= {"ok", "error"}
+
+
+@pytest.mark.slow
+def test_a_detector_that_kills_its_forkserver_is_told_so(tmp_path, small, datasets, monkeypatch):
+    _contained(containment.SUBREAPER, monkeypatch)  # in a PID namespace the forkserver cannot be seen
+    results = evaluate(write(tmp_path, hostile.KILLS_FORKSERVER), small, datasets["train"], jobs=1, probe_runs=0)
+    assert [r["error"] for r in results.runs] == [FORKSERVER_DIED] * 2
+
+
+@pytest.mark.slow
+def test_import_output_goes_to_the_fit_log_never_into_evaluate_s(tmp_path, small, datasets):
+    out = tmp_path / "out"
+    res = subprocess.run([sys.executable, "-m", "damadics_bench.cli", "evaluate",
+                          str(write(tmp_path, hostile.PRINTS_ON_IMPORT)), "--data", str(small), "--train",
+                          str(datasets["train"]), "--out", str(out), "--probe-runs", "0", "-j", "2"],
+                         capture_output=True, text=True)
+    assert res.returncode == 0, res.stderr
+    assert "4/4" not in res.stdout + res.stderr
+    assert res.stdout.startswith("PrintsOnImport on ")  # the table comes first
+    assert (out / "logs" / "fit.log").read_text().startswith("runs: 4 (4 ok")
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("body, says", [
+    (hostile.IMPORT_OS_EXIT, "exited with code 0 before returning a result"),
+    (hostile.IMPORT_SIGSEGV, "killed by SIGSEGV"),
+    (hostile.IMPORT_SLEEP, "timed out after 5 s (the fit's time limit, --fit-timeout)"),
+])
+def test_a_detector_that_ends_or_hangs_its_import_is_one_error(body, says, tmp_path, small, datasets):
+    res = subprocess.run([sys.executable, "-m", "damadics_bench.cli", "evaluate", str(write(tmp_path, body)),
+                          "--data", str(small), "--train", str(datasets["train"]), "--out", str(tmp_path / "out"),
+                          "--timeout", "5", "--fit-timeout", "5"], capture_output=True, text=True)
+    assert res.returncode == 1
+    lines = (res.stdout + res.stderr).strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("error: ") and "finding the detector" in lines[0], lines
+    assert says in lines[0]
+    assert not (tmp_path / "out").exists()
+
+
+@pytest.mark.slow
+def test_a_memory_limit_is_the_detector_s_own(small, datasets):
+    # 300 MB is far below a worker's address space at start (about 1.5 GB with pyarrow loaded), far above what the
+    # shipped residual detector adds on two short runs
+    results = evaluate(BASELINES / "residual_threshold.py", small, datasets["train"], jobs=2, probe_runs=0,
+                       memory_mb=300)
+    assert {r["status"] for r in results.runs} == {"ok"}
