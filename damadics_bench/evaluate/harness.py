@@ -298,16 +298,22 @@ FORKSERVER_DIED = ("the forkserver that starts the worker processes was killed w
                    "that signals processes outside its own?); the run's processes were ended with it")
 
 
-def _forkserver_gone() -> bool:
-    """Whether the forkserver the workers come from has ended (looked at without reaping it: multiprocessing does
-    that when it starts the next one)."""
+def _forkserver_gone(wait_s: float = 2.0) -> bool:
+    """Whether the forkserver the workers come from has ended, waiting up to ``wait_s`` for a forkserver that has
+    closed its pipes to finish dying (looked at without reaping it: multiprocessing does that when it starts the
+    next one)."""
     try:
         from multiprocessing import forkserver
 
         pid = getattr(forkserver._forkserver, "_forkserver_pid", None)
         if pid is None:
             return False
-        return os.waitid(os.P_PID, pid, os.WEXITED | os.WNOHANG | os.WNOWAIT) is not None
+        end = time.monotonic() + wait_s
+        while os.waitid(os.P_PID, pid, os.WEXITED | os.WNOHANG | os.WNOWAIT) is None:
+            if time.monotonic() > end:
+                return False
+            time.sleep(0.01)
+        return True
     except (ImportError, AttributeError, ChildProcessError):
         return True
     except OSError:

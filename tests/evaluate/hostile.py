@@ -336,9 +336,10 @@ class SignalsParentGroup(Detector):
         return quiet(frame)
 '''
 
-#: Kills the forkserver that started its worker (its parent's parent), where it can see it.
+#: Kills the forkserver that started its worker (its parent's parent), where it can see it, and sleeps on.
 KILLS_FORKSERVER = HEADER + '''
 import signal
+import time
 
 
 def parent_of(pid):
@@ -351,6 +352,7 @@ class KillsForkserver(Detector):
         keeper = os.getppid()
         if keeper > 1:
             os.kill(parent_of(keeper), signal.SIGKILL)
+        time.sleep(300)
         return quiet(frame)
 '''
 
