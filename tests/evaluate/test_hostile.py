@@ -458,18 +458,21 @@ def test_processes_that_daemonise_end_with_the_checks(mode, tmp_path, monkeypatc
 
 
 @pytest.mark.slow
+@pytest.mark.parametrize("command", ["evaluate", "check"])
 @pytest.mark.parametrize("signum", [signal.SIGKILL, signal.SIGTERM])
 @pytest.mark.parametrize("mode", STRONG_MODES)
-def test_children_die_with_an_evaluation_ended_by_any_signal(mode, signum, tmp_path, small, datasets, monkeypatch):
+def test_children_die_with_an_evaluation_ended_by_any_signal(mode, signum, command, tmp_path, small, datasets,
+                                                             monkeypatch):
     _contained(mode, monkeypatch)
     tag, report = _tag(), tmp_path / "started"
-    params = f"tag={json.dumps(tag)}", f"report={json.dumps(str(report))}"
-    proc = subprocess.Popen([sys.executable, "-m", "damadics_bench.cli", "evaluate",
-                             str(write(tmp_path, hostile.SLEEPING_PARENT)), "--data", str(small), "--train",
-                             str(datasets["train"]), "-p", params[0], "-p", params[1], "-j", "2", "--probe-runs", "0"],
+    params = ["-p", f"tag={json.dumps(tag)}", "-p", f"report={json.dumps(str(report))}"]
+    args, workers = ([str(write(tmp_path, hostile.SLEEPING_PARENT)), "--data", str(small), "--train",
+                      str(datasets["train"]), "-j", "2", "--probe-runs", "0"], 2) if command == "evaluate" else \
+        ([str(write(tmp_path, hostile.SLEEPING_PARENT))], 1)
+    proc = subprocess.Popen([sys.executable, "-m", "damadics_bench.cli", command, *args, *params],
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
     try:
-        _wait_for(lambda: report.exists() and len(report.read_text().split()) == 2, "both workers to start")
+        _wait_for(lambda: report.exists() and len(report.read_text().split()) == workers, "the workers to start")
     finally:
         proc.send_signal(signum)
         proc.wait()
