@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import ctypes
 import ctypes.util
+import functools
 import os
 import signal
 import sys
@@ -32,8 +33,10 @@ PR_SET_PDEATHSIG = 1  # from <linux/prctl.h>
 WATCH_PERIOD_S = 0.5  # how often the fallback watchdog looks at the parent's process id
 
 
+@functools.lru_cache(maxsize=1)
 def libc():
-    """The C library, for the Linux calls Python does not wrap (prctl, unshare)."""
+    """The C library, for the Linux calls Python does not wrap (prctl, unshare); found once per process (finding it
+    may start a subprocess, which a forked child must not)."""
     return ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6", use_errno=True)
 
 

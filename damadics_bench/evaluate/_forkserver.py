@@ -1,8 +1,9 @@
 """The first module the harness's forkserver imports: it moves the forkserver into a session of its own.
 
 The forkserver forks every worker. Left in the evaluation's session and process group, it would hand a detector the
-evaluation's process group one ``getppid()`` away (``os.killpg(os.getpgid(os.getppid()), SIGTERM)``). Importing this
-module does nothing in any process but a forkserver that is starting.
+evaluation's process group one ``getppid()`` away (``os.killpg(os.getpgid(os.getppid()), SIGTERM)``). It also loads
+the C library the workers call. Importing this module does nothing in any process but a forkserver that is
+starting.
 """
 
 from __future__ import annotations
@@ -23,5 +24,12 @@ def _in_forkserver() -> bool:
     return False
 
 
-if _in_forkserver() and os.getsid(0) != os.getpid():
-    os.setsid()
+if _in_forkserver():
+    if os.getsid(0) != os.getpid():
+        os.setsid()
+    try:  # found once here, so that the workers it forks do not each look for it
+        from .._pool import libc
+
+        libc()
+    except OSError:
+        pass

@@ -96,6 +96,10 @@ def _strongest() -> str:
     """The strongest containment this machine allows (found once, in a short-lived child process)."""
     if not sys.platform.startswith("linux"):
         return PROCESS_GROUP
+    try:
+        libc()  # loaded here: the child below only calls it
+    except OSError:
+        return PROCESS_GROUP
     pid = os.fork()
     if pid == 0:  # the child only calls the kernel and exits
         code = 3
