@@ -7,6 +7,7 @@ names below load their modules on first use.
 * :func:`compare_results` -- the regression gate against a stored results file (:class:`Tolerances`);
 * :class:`LocalExecutor`, :class:`DaskExecutor` -- where the jobs run (``evaluate_detector(..., executor=...)``);
 * :func:`find_detectors`, :func:`read_detector_list` -- several detectors (files, names, YAML lists) to compare.
+* :func:`find_in_worker` -- a detector found (its file imported) in a worker, under time and memory limits.
 * :func:`score_decisions` -- stored decisions of a hidden dataset scored against its key, where the key is kept.
 """
 
@@ -22,6 +23,7 @@ _EXPORTS = {
     **{name: (".lineup", name) for name in ("find_detectors", "read_detector_list")},
     **{name: (".results", name) for name in ("RESULTS_SCHEMA", "Results", "read_results")},
     "evaluate_detector": (".evaluation", "evaluate_detector"),
+    "find_in_worker": (".finding", "find_in_worker"),
     "score_decisions": (".submission", "score_decisions"),
 }
 __all__ = sorted(_EXPORTS)

@@ -158,7 +158,7 @@ def child_main(result_conn, output_conn, fn, args, memory_mb: float | None, user
     os.setsid()
     _close_forkserver_pipe()
     _release_resource_tracker()
-    status, pid, mode = None, None, containment.PROCESS_GROUP
+    status, pid, group, mode = None, None, None, containment.PROCESS_GROUP
     try:
         signal.signal(signal.SIGTERM, _stop)
         die_with_parent(parent, signal.SIGTERM)
@@ -171,7 +171,7 @@ def child_main(result_conn, output_conn, fn, args, memory_mb: float | None, user
         mode = containment.enter(wanted)
         status_r, status_w = os.pipe()  # the init tells the keeper how the job ended
         keeper_r, keeper_w = os.pipe()  # held by the keeper alone: its end tells the init that the keeper is gone
-        pid = os.fork()
+        pid = group = os.fork()
         if pid == 0:
             try:
                 signal.signal(signal.SIGTERM, signal.SIG_DFL)
@@ -188,12 +188,13 @@ def child_main(result_conn, output_conn, fn, args, memory_mb: float | None, user
         os.close(status_w)
         os.close(keeper_r)
         _, status = os.waitpid(pid, 0)
+        pid = None  # reaped: its number may belong to another process by now
         if mode == containment.PID_NAMESPACE:
             got = _read_all(status_r)
             status = int.from_bytes(got, "little", signed=True) if len(got) == 4 else None
     except _Stop:
         pass
-    _end_job(mode, pid)
+    _end_job(mode, pid, group)
     _end_like(status)
 
 
@@ -235,27 +236,31 @@ def _init(status_w: int, keeper_r: int, job) -> None:
             os._exit(0)
 
 
-def _end_job(mode: str, pid: int | None) -> None:
-    """Kill what the job left running (all of it), in the keeper."""
+def _end_job(mode: str, pid: int | None, group: int | None) -> None:
+    """Kill what the job left running (all of it), in the keeper; ``pid`` is the keeper's child (the init or the
+    job) while it has not been reaped, ``group`` the job's process group (a number not reused while the group has
+    a member)."""
     signal.signal(signal.SIGTERM, signal.SIG_IGN)  # cleaning up: a second request changes nothing
-    if pid is None:
-        return
     if mode == containment.PID_NAMESPACE:
-        try:
-            os.kill(pid, signal.SIGKILL)  # the init: the kernel kills the namespace with it
+        if pid is None:
+            return  # the init ended: the kernel has emptied the namespace before it could be reaped
+        try:  # the init: the kernel kills the namespace with it, and it is reaped once the namespace is empty
+            os.kill(pid, signal.SIGKILL)
+            os.waitpid(pid, 0)
         except OSError:
             pass
     elif mode == containment.SUBREAPER:
         containment.kill_below(os.getpid())
-    else:
+    elif group is not None:
         try:
-            os.killpg(pid, signal.SIGKILL)  # the job leads its own group
+            os.killpg(group, signal.SIGKILL)  # the job leads its own group
         except OSError:
             pass
-        try:
-            os.kill(pid, signal.SIGKILL)
-        except OSError:
-            pass
+        if pid is not None:
+            try:
+                os.kill(pid, signal.SIGKILL)
+            except OSError:
+                pass
     containment.reap()
 
 
