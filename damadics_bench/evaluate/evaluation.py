@@ -29,7 +29,7 @@ from . import channel
 from .data import Dataset, read_frame, read_scoring_inputs
 from .defaults import DEFAULT_FIT_TIMEOUT_S, DEFAULT_PROBE_RUNS, DEFAULT_PROBE_SEED, DEFAULT_TIMEOUT_S
 from .executors import Executor, LocalExecutor
-from .finding import DetectorFacts
+from .facts import DetectorFacts
 from .harness import ERROR, NON_CAUSAL, OK, Job, JobResult
 from .results import Results, summarize
 from .scoring import EVENT_FIELDS, MODES, index_names, labelled, score_run, threshold_free_suite

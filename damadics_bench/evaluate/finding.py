@@ -5,65 +5,23 @@ A detector file runs code as it is imported. Imported in the evaluation's own pr
 evaluation past every time limit, and ``os._exit`` or a crash would end it with no message. So the evaluation
 imports nothing of the user's: a worker finds the detector (under the fit's time limit and memory limit, its output
 going to the fit's log) and sends back what the evaluation needs to know about it, as JSON: its class, parameters,
-diagnoses and preload list (:class:`DetectorFacts`).
+diagnoses and preload list (:class:`~.facts.DetectorFacts`).
 """
 
 from __future__ import annotations
 
 import json
-from dataclasses import dataclass, field
 from pathlib import Path
 
-from .._text import jsonable
-from ..detect.base import declared_names, isolates
 from ..detect.discover import DetectorSource, looks_like_path
 from ..errors import DetectorError
 from .defaults import DEFAULT_FIT_TIMEOUT_S
+from .facts import DetectorFacts
 from .harness import OK, TIMEOUT, Job, run_jobs
+from .worker import find_job
 
 #: Largest answer of the finding worker [bytes]: a detector's class, parameters and diagnoses.
 MAX_ANSWER_BYTES = 1 << 20
-
-
-@dataclass(frozen=True)
-class DetectorFacts:
-    """What the evaluation knows of a detector it has not imported: enough to report it and check its output.
-    ``output`` is what it printed while it was found (imported and built), for the fit's log."""
-
-    class_name: str
-    parameters: dict
-    diagnoses: dict = field(default_factory=dict)
-    preload: tuple[str, ...] = ()
-    output: bytes = b""
-    output_bytes: int = 0
-
-    @classmethod
-    def of(cls, detector) -> "DetectorFacts":
-        """The facts of a detector object (one built in this process, or facts already)."""
-        if isinstance(detector, DetectorFacts):
-            return detector
-        diagnoses = {str(k): sorted(map(str, v)) for k, v in (type(detector).diagnoses or {}).items()}
-        return cls(type(detector).__name__, jsonable(detector.get_params()), diagnoses,
-                   tuple(str(m) for m in getattr(type(detector), "preload", ()) or ()))
-
-    def get_params(self) -> dict:
-        return dict(self.parameters)
-
-    @property
-    def declared(self) -> tuple[str, ...]:
-        return declared_names(self)
-
-    @property
-    def isolates(self) -> bool:
-        return isolates(self)
-
-
-def facts_json(source: DetectorSource, detector) -> bytes:
-    """The answer of the finding job (see :func:`~.worker.find_job`)."""
-    facts = DetectorFacts.of(detector)
-    return json.dumps({"source": {"kind": source.kind, "location": source.location, "name": source.name},
-                       "class_name": facts.class_name, "parameters": facts.parameters,
-                       "diagnoses": facts.diagnoses, "preload": list(facts.preload)}).encode()
 
 
 def find_in_worker(target: str, name: str | None = None, params: dict | None = None, *,
@@ -72,8 +30,6 @@ def find_in_worker(target: str, name: str | None = None, params: dict | None = N
     """:func:`~damadics_bench.detect.find_detector` run in a worker process, under ``timeout_s`` and ``memory_mb``:
     the detector's source and its facts. A detector that cannot be found, or whose import or construction
     raises, exits, crashes or hangs, raises DetectorError (one line)."""
-    from .worker import find_job
-
     params = dict(params or {})
     path = Path(target).expanduser()
     if looks_like_path(target, path):

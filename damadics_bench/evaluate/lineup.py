@@ -38,7 +38,7 @@ from ..detect.base import Detector
 from ..detect.discover import DetectorSource, find_detector, looks_like_path
 from ..errors import DetectorError, ScoreError
 from ..score import is_determined
-from .finding import DetectorFacts
+from .facts import DetectorFacts
 from .tables import NONE, fmt_rate, fmt_time, t_dt_basis
 
 LIST_SUFFIXES = (".yaml", ".yml")

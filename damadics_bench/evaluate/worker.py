@@ -31,6 +31,7 @@ from ..detect.discover import DetectorSource
 from ..detect.output import outputs
 from ..errors import DetectorError
 from . import channel, containment
+from .facts import facts_json
 
 #: The whole ``sys.argv`` of a worker: the evaluation's own command line (dataset, key) is not its business.
 WORKER_ARGV = ["damadics-worker"]
@@ -83,7 +84,6 @@ def find_job(target: str, name: str | None, params: dict) -> bytes:
     import json
 
     from ..detect import find_detector
-    from .finding import facts_json
 
     try:
         source, det = find_detector(target, name, params)
