@@ -5,9 +5,9 @@ at most ``workers`` at a time; :mod:`.worker` describes how a worker starts. The
 worker without ever blocking on them: the answer, in the fixed format of :mod:`.channel` (never unpickled, bounded
 in size), and the worker's stdout and stderr, of which the first :data:`OUTPUT_LIMIT_BYTES` are kept.
 
-A job ends when its worker process exits, is killed by the system or runs past ``timeout_s``; then its whole process
-group is killed (children it forked included, even those still holding its pipes) and its working directory
-removed. A job that raises, exits early, dies, times out or answers in a malformed way becomes a
+A job ends when its worker process exits, is killed by the system or runs past ``timeout_s``; then every process
+it started is killed (children it forked included, even those still holding its pipes or that left its session, as
+:mod:`.containment` describes) and its working directory removed. A job that raises, exits early, dies, times out or answers in a malformed way becomes a
 :class:`JobResult` with status ``error`` or ``timeout`` and a message; the others go on.
 """
 

@@ -169,6 +169,8 @@ def child_main(result_conn, output_conn, fn, args, memory_mb: float | None, user
             os.dup2(output_conn.fileno(), fd)
         output_conn.close()
         mode = containment.enter(wanted)
+        if mode != wanted:  # said in the run's log: the results record what the machine allowed at the start
+            os.write(2, f"damadics: this worker's containment is {mode}, not {wanted}\n".encode())
         status_r, status_w = os.pipe()  # the init tells the keeper how the job ended
         keeper_r, keeper_w = os.pipe()  # held by the keeper alone: its end tells the init that the keeper is gone
         pid = group = os.fork()

@@ -126,3 +126,16 @@ def test_bad_suites_and_outputs_are_one_message_before_any_simulation(tmp_path):
     res = runner.invoke(app, ["detectability", "nominal", "--out", str(tmp_path / "out")])
     assert res.exit_code == 1 and "holds no scenario with a fault" in " ".join(res.output.split())
 
+
+
+@pytest.mark.slow
+def test_two_workers_give_the_signatures_of_one_in_the_same_order(signatures):
+    from damadics_bench.evaluate.detectability import analyse
+    from damadics_bench.scenario import load_scenario
+
+    scenarios = [load_scenario(STEP1 / f"{sid}.yaml") for sid in FOUR]
+    seen = []
+    result = analyse(scenarios, jobs=2, strengths=False, progress=lambda done, total: seen.append((done, total)))
+    assert [s.scenario for s in result.signatures] == list(FOUR)
+    assert result.signatures == tuple(signatures[sid] for sid in FOUR)  # computed in this process
+    assert seen == [(i, 4) for i in range(1, 5)]
