@@ -122,6 +122,9 @@ def _completed(runs, out: Path, salt) -> list[dict]:
 def prepare_output(out_dir: str | os.PathLike) -> Path:
     """Create the output directory (or check it), and remove temporary files an interrupted run left behind."""
     out = Path(out_dir)
+    if out.is_symlink() and not out.exists():  # mkdir would say "File exists"
+        raise DatasetError(f"output directory {out} is a symbolic link that leads nowhere (a loop, or a target that "
+                           f"does not exist: {os.readlink(out)})")
     if out.exists() and not out.is_dir():
         raise DatasetError(f"output directory {out} is a file")
     try:

@@ -135,6 +135,11 @@ def test_output_directory_is_a_file_or_unwritable(tmp_path):
     assert res.exit_code == 1 and "is a file" in res.output
     res = runner.invoke(app, ["generate", str(suite), "--out", "/proc/self/damadics-out"])
     assert res.exit_code == 1 and "not writable" in res.output
+    (tmp_path / "loop-a").symlink_to(tmp_path / "loop-b")
+    (tmp_path / "loop-b").symlink_to(tmp_path / "loop-a")
+    res = runner.invoke(app, ["generate", str(suite), "--out", str(tmp_path / "loop-a")])
+    assert res.exit_code == 1 and "symbolic link that leads nowhere" in res.output, res.output
+    assert "File exists" not in res.output
 
 
 def test_matrix_with_zero_scenarios_and_duplicate_ids(tmp_path):
