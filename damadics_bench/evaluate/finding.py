@@ -40,7 +40,7 @@ def find_in_worker(target: str, name: str | None = None, params: dict | None = N
         target = str(path.resolve())  # the worker runs in a folder of its own: a relative path would miss
     user_file = target if target.endswith(".py") else None
     [job] = run_jobs([Job(find_job, (target, name, params), MAX_ANSWER_BYTES)], workers=1, timeout_s=timeout_s,
-                     memory_mb=memory_mb, user_file=user_file, spawn=True)
+                     memory_mb=memory_mb, user_file=user_file)
     shown = target if len(target) < 200 else target[:200] + "..."
     if job.status == TIMEOUT:
         raise DetectorError(f"{shown}: finding the detector (importing the file and building the detector) "

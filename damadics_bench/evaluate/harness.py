@@ -18,6 +18,7 @@ import os
 import shutil
 import signal
 import tempfile
+import threading
 import time
 from collections import deque
 from collections.abc import Callable, Sequence
@@ -60,15 +61,48 @@ class JobResult:
     output_bytes: int = 0  # how much it wrote in all
 
 
-def context(preload=(), spawn: bool = False):
-    """The multiprocessing context the workers use: forkserver (fast, clean children) or spawn (always with
-    ``spawn``). ``preload`` names modules the forkserver imports besides the worker's (effective when it starts, at
-    the first job of a process that does not ``spawn``; a module that fails to import is skipped)."""
-    if not spawn and "forkserver" in mp.get_all_start_methods():
-        ctx = mp.get_context("forkserver")
-        ctx.set_forkserver_preload(["damadics_bench.evaluate._forkserver", "damadics_bench.evaluate.worker", *preload])
-        return ctx
-    return mp.get_context("spawn")
+#: Modules every forkserver of the harness imports as it starts (see :mod:`._forkserver`).
+FORKSERVER_MODULES = ("damadics_bench.evaluate._forkserver", "damadics_bench.evaluate.worker")
+_served: dict = {}  # pid of the running forkserver -> the modules it was started with
+_context_lock = threading.Lock()
+
+
+def context(preload=()):
+    """The multiprocessing context the workers use: forkserver (fast, clean children) or spawn. ``preload`` names
+    modules the forkserver imports besides the worker's, as it starts (a module that fails to import is skipped):
+    a forkserver started without one of them (by an earlier evaluation of another detector in this process, or by
+    finding the detector) is stopped, between jobs, and the next job starts one that has them."""
+    if "forkserver" not in mp.get_all_start_methods():
+        return mp.get_context("spawn")
+    from multiprocessing import forkserver
+
+    ctx = mp.get_context("forkserver")
+    server = forkserver._forkserver
+    modules = (*FORKSERVER_MODULES, *preload)
+    with _context_lock:
+        pid = getattr(server, "_forkserver_pid", None)
+        started = _served.get(pid, getattr(server, "_preload_modules", ()))
+        if pid is not None and not set(modules) <= set(started):
+            try:
+                server._stop()  # it ends as its "alive" pipe closes
+            except (AttributeError, OSError):
+                pass
+            _served.pop(pid, None)
+        ctx.set_forkserver_preload(list(dict.fromkeys(modules)))
+    return ctx
+
+
+def _note_forkserver() -> None:
+    """Remember which modules the running forkserver was started with (called once a job has started)."""
+    try:
+        from multiprocessing import forkserver
+
+        server = forkserver._forkserver
+        if server._forkserver_pid is not None and server._forkserver_pid not in _served:
+            _served.clear()
+            _served[server._forkserver_pid] = tuple(server._preload_modules)
+    except (ImportError, AttributeError):
+        pass
 
 
 def containment_record() -> dict:
@@ -109,18 +143,15 @@ def run_jobs(
     user_file: str | None = None,
     on_done: Callable[[int, JobResult], None] | None = None,
     preload=(),
-    spawn: bool = False,
 ) -> list[JobResult]:
     """Run each job in its own worker process; results in job order.
 
     A job is a :class:`Job` or an ``(fn, args)`` pair; ``fn`` must be importable by name (a module-level function)
     and return bytes. ``timeout_s`` bounds each job's wall time, ``memory_mb`` its address space (where the platform
     supports it); ``user_file`` is the detector file that error messages point into; ``on_done(i, result)`` is
-    called as each job finishes; ``preload`` and ``spawn`` see :func:`context` (a job that runs before the
-    detector's preload list is known, such as finding the detector, spawns, so as not to start the forkserver
-    without it).
+    called as each job finishes; ``preload`` see :func:`context`.
     """
-    ctx = context(preload, spawn)
+    ctx = context(preload)
     wanted = containment.available()
     pending = deque((i, job if isinstance(job, Job) else Job(*job)) for i, job in enumerate(jobs))
     running: dict[int, _Running] = {}
@@ -150,6 +181,7 @@ def run_jobs(
                         on_done(i, results[i])
                     continue
                 running[i] = _start(ctx, job, args, memory_mb, user_file, wanted)
+                _note_forkserver()
             if not running:
                 continue
             wait_s = None
