@@ -537,3 +537,17 @@ def test_a_memory_limit_is_the_detector_s_own(small, datasets):
     results = evaluate(BASELINES / "residual_threshold.py", small, datasets["train"], jobs=2, probe_runs=0,
                        memory_mb=300)
     assert {r["status"] for r in results.runs} == {"ok"}
+
+
+@pytest.mark.slow
+def test_a_detector_found_in_a_worker_is_evaluated_as_one_found_here(tmp_path, small, datasets):
+    from damadics_bench.evaluate import find_in_worker
+
+    path = BASELINES / "residual_threshold.py"
+    here = evaluate(path, small, datasets["train"], jobs=2, probe_runs=0, params={"threshold": 4.5})
+    source, facts = find_in_worker(str(path), None, {"threshold": 4.5})
+    there = evaluate_detector(source, facts, load_dataset(small), load_training(datasets["train"]), jobs=2,
+                              probe_runs=0, timeout_s=NO_TIMEOUT_S)
+    assert there.detector == here.detector  # class, source, parameters, diagnoses
+    assert [{k: v for k, v in r.items() if k != "elapsed_s"} for r in there.runs] == \
+        [{k: v for k, v in r.items() if k != "elapsed_s"} for r in here.runs]
