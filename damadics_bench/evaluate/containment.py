@@ -153,6 +153,11 @@ def _children_map() -> dict[int, list[int]]:
     return tree
 
 
+def children(parent: int) -> list[int]:
+    """Live children of ``parent``."""
+    return _children_map().get(parent, [])
+
+
 def descendants(root: int) -> list[int]:
     """Live processes below ``root``."""
     tree, found, todo = _children_map(), [], [root]

@@ -7,8 +7,9 @@ in size), and the worker's stdout and stderr, of which the first :data:`OUTPUT_L
 
 A job ends when its worker process exits, is killed by the system or runs past ``timeout_s``; then every process
 it started is killed (children it forked included, even those still holding its pipes or that left its session, as
-:mod:`.containment` describes) and its working directory removed. A job that raises, exits early, dies, times out or answers in a malformed way becomes a
-:class:`JobResult` with status ``error`` or ``timeout`` and a message; the others go on.
+:mod:`.containment` describes) and its working directory removed. A job that raises, exits early, dies, times
+out or answers in a malformed way becomes a :class:`JobResult` with status ``error`` or ``timeout`` and a message;
+the others go on.
 """
 
 from __future__ import annotations
@@ -128,6 +129,7 @@ class _Running:
     start: float
     workdir: str
     max_answer_bytes: int
+    mode: str = containment.PROCESS_GROUP  # the containment asked for
     answer: bytearray = field(default_factory=bytearray)
     output: bytearray = field(default_factory=bytearray)
     output_bytes: int = 0
@@ -214,7 +216,9 @@ def _start(ctx, job: Job, args: tuple, memory_mb, user_file, wanted: str) -> _Ru
     proc = ctx.Process(target=worker.child_main,
                        args=(result_send, output_send, job.fn, args, memory_mb, user_file, workdir, wanted),
                        name="damadics-job")
-    proc.start()
+    with _keepers_lock:  # registered before a sweep can look (see _sweep)
+        proc.start()
+        _keepers.add(proc.pid)
     result_send.close()
     output_send.close()
     fds = []
@@ -223,7 +227,7 @@ def _start(ctx, job: Job, args: tuple, memory_mb, user_file, wanted: str) -> _Ru
         conn.close()
         os.set_blocking(fd, False)
         fds.append(fd)
-    return _Running(proc, fds[0], fds[1], time.monotonic(), workdir, job.max_answer_bytes)
+    return _Running(proc, fds[0], fds[1], time.monotonic(), workdir, job.max_answer_bytes, wanted)
 
 
 def _drain(r: _Running) -> None:
@@ -266,6 +270,10 @@ def _end(r: _Running) -> None:
     remove its folder."""
     _stop(r.proc)
     r.proc.join()
+    with _keepers_lock:
+        _keepers.discard(r.proc.pid)
+        if r.mode == containment.SUBREAPER:
+            _sweep()
     _drain(r)
     for name in ("result_fd", "output_fd"):
         fd = getattr(r, name)
@@ -273,6 +281,31 @@ def _end(r: _Running) -> None:
             os.close(fd)
             setattr(r, name, None)
     shutil.rmtree(r.workdir, ignore_errors=True)
+
+
+_keepers: set[int] = set()  # process ids of the live keepers of every run_jobs of this process
+_keepers_lock = threading.Lock()
+
+
+def _sweep() -> None:
+    """Kill what a keeper killed before its time left behind: without a PID namespace, its orphans go to the
+    forkserver (a child subreaper, see :mod:`._forkserver`); every child of the forkserver that is not a live keeper
+    is one, and is killed with every process below it. (Call with ``_keepers_lock`` held.)"""
+    try:
+        from multiprocessing import forkserver
+
+        server = getattr(forkserver._forkserver, "_forkserver_pid", None)
+    except (ImportError, AttributeError):
+        return
+    if server is None:
+        return
+    orphans = [pid for pid in containment.children(server) if pid not in _keepers]
+    for pid in orphans:
+        for below in [pid, *containment.descendants(pid)]:
+            try:
+                os.kill(below, signal.SIGKILL)
+            except OSError:
+                pass
 
 
 def _stop(proc) -> None:

@@ -551,3 +551,14 @@ def test_a_detector_found_in_a_worker_is_evaluated_as_one_found_here(tmp_path, s
     assert there.detector == here.detector  # class, source, parameters, diagnoses
     assert [{k: v for k, v in r.items() if k != "elapsed_s"} for r in there.runs] == \
         [{k: v for k, v in r.items() if k != "elapsed_s"} for r in here.runs]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("mode", STRONG_MODES)
+def test_a_detector_that_kills_its_keeper_leaves_nothing_behind(mode, tmp_path, small, datasets, monkeypatch):
+    _contained(mode, monkeypatch)
+    tag = _tag()
+    results = evaluate(write(tmp_path, hostile.KILLS_ITS_KEEPER), small, datasets["train"], jobs=2, probe_runs=0,
+                       params={"tag": tag}, timeout_s=30.0)  # in a PID namespace the runs sleep to their timeout
+    assert {r["status"] for r in results.runs} <= {"error", "timeout"}
+    assert _survivors(tag) == 0
