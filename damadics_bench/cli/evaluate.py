@@ -3,6 +3,7 @@ what any detector could reach on a suite."""
 
 from __future__ import annotations
 
+import functools
 from enum import Enum
 from pathlib import Path
 from typing import List, Optional
@@ -129,8 +130,9 @@ def evaluate(
                                   help="Wall-time limit per run, in seconds."),
     fit_timeout: float = typer.Option(DEFAULT_FIT_TIMEOUT_S, "--fit-timeout", min=0.001,
                                       help="Wall-time limit of fit, in seconds."),
-    memory_mb: Optional[float] = typer.Option(None, "--memory-mb", min=1,
-                                              help="Address-space limit per worker process, in MB (Unix)."),
+    memory_mb: Optional[float] = typer.Option(
+        None, "--memory-mb", min=1, help="Memory a detector may take in each worker process, in MB (Unix): address "
+                                         "space on top of what the worker holds when the detector starts."),
     key: Optional[Path] = typer.Option(None, "--key", help="Key file of a hidden (Step II) dataset, read only once "
                                        "every detection has finished (or score later with 'damadics score')."),
     probe_runs: int = typer.Option(DEFAULT_PROBE_RUNS, "--probe-runs", min=0,
@@ -148,10 +150,13 @@ def evaluate(
     With several detectors, each is fitted and run in turn, and one table compares them."""
     from ..evaluate import Tolerances, compare_results, evaluate_detector, load_dataset, load_training, read_results
     from ..evaluate.executors import make_executor
+    from ..evaluate.finding import find_in_worker
     from ..evaluate.lineup import find_detectors
     from ..evaluate.submission import check_key_given
 
-    contenders = find_detectors(detectors, name, parse_params(param))
+    # found in a worker, under the fit's limits: nothing of the detector's is imported in this process
+    contenders = find_detectors(detectors, name, parse_params(param),
+                                find=functools.partial(find_in_worker, timeout_s=fit_timeout, memory_mb=memory_mb))
     if len(contenders) > 1 and baseline is not None:
         raise typer.BadParameter("--baseline compares one detector; give one detector", param_hint="--baseline")
     if executor is ExecutorName.dask and jobs is not None:

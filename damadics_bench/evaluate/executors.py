@@ -18,8 +18,9 @@ import multiprocessing as mp
 import uuid
 from collections.abc import Callable, Sequence
 
+from .._pool import open_dask_client
 from ..errors import DamadicsError
-from .harness import ERROR, Job, JobResult, run_jobs
+from .harness import ERROR, Job, JobResult, containment_record, run_jobs
 
 EXECUTORS = ("local", "dask")
 OnDone = Callable[[int, JobResult], None]
@@ -38,6 +39,10 @@ class Executor:
     def describe(self, workers: int) -> dict:
         """How the runs were executed (for the results' ``timing``); ``workers`` is the ``workers`` option."""
         return {"executor": self.name, "jobs": workers}
+
+    def containment(self) -> dict:
+        """How the workers' processes are contained (for the results' ``settings``), see :mod:`.containment`."""
+        return containment_record()
 
     def close(self) -> None:
         pass
@@ -82,12 +87,7 @@ class DaskExecutor(Executor):
     @property
     def client(self):
         if self._client is None:
-            from distributed import Client
-
-            try:
-                self._client = Client(self.address, timeout="10s")
-            except (OSError, TimeoutError) as exc:
-                raise DamadicsError(f"cannot reach the Dask scheduler at {self.address}: {exc}") from None
+            self._client = open_dask_client(self.address)
         return self._client
 
     def run(self, jobs: Sequence[Job], *, on_done: OnDone | None = None, **options) -> list[JobResult]:
@@ -137,6 +137,12 @@ class DaskExecutor(Executor):
         except Exception:  # noqa: BLE001 - only a description
             threads = None
         return {"executor": self.name, "scheduler": self.address, "jobs": threads}
+
+    def containment(self) -> dict:
+        try:
+            return self.client.submit(containment_record, pure=False).result()
+        except Exception as exc:  # noqa: BLE001 - only a description
+            return {"mode": "unknown", "meaning": f"the Dask worker did not say: {type(exc).__name__}"}
 
     def close(self) -> None:
         if self._client is not None and not self._given:
