@@ -23,6 +23,7 @@ import pandas as pd
 from ..errors import DetectorError
 from ..signals import MEASUREMENT_NAMES, TIME
 from .base import DETECTED, SCORE, Detector
+from .causality import scores_differ
 
 #: The derived signal the features may include besides the measurements: the positioner's tracking error.
 CV_MINUS_X = "CV-X"
@@ -37,12 +38,6 @@ TRAIN_SAMPLES, BATCH_SCORING_TRAIN_SAMPLES = 10_000, 2_000
 #: Rows compared when testing whether an estimator scores each row alone (the same rows scored as one batch and as
 #: two halves).
 PROBE_ROWS = 64
-#: Relative tolerance of that comparison: BLAS kernels may sum in another order for another number of rows (last
-#: bits, about 1e-16 relative); an estimator that ranks a batch against itself (ECOD, COPOD) moves scores by about
-#: the batch's share of the training rows, 1e-3 and more.
-PROBE_RTOL = 1e-9
-
-
 class EstimatorDetector(Detector):
     """A detector made of an unsupervised estimator on causal features (see :func:`from_estimator`)."""
 
@@ -286,14 +281,14 @@ def _fresh(estimator):
 
 def _scores_rows_alone(det: EstimatorDetector, rows: np.ndarray) -> bool:
     """Whether the fitted estimator scores each row on its own: the same rows scored as one batch and as two
-    halves agree (ECOD and COPOD rank a batch against itself and the training rows, so they do not)."""
+    halves agree, to :data:`~damadics_bench.detect.causality.SCORE_RTOL` (ECOD and COPOD rank a batch against itself
+    and the training rows, so they do not)."""
     if len(rows) < 4:
         return False
     half = len(rows) // 2
     whole = det._call(rows)
     parts = np.concatenate([det._call(rows[:half]), det._call(rows[half:])])
-    scale = max(float(np.max(np.abs(whole[np.isfinite(whole)]), initial=0.0)), np.finfo(float).tiny)
-    return bool(np.allclose(whole, parts, rtol=PROBE_RTOL, atol=PROBE_RTOL * scale, equal_nan=True))
+    return not scores_differ(whole, parts).any()  # the causality probe's comparator and tolerance
 
 
 def from_estimator(estimator, *, signals: Sequence[str] = ("CV", "X", "F"), lags: Sequence[int] = (0,),

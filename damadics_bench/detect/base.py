@@ -28,6 +28,7 @@ from typing import ClassVar
 import pandas as pd
 
 from ..errors import DetectorError, did_you_mean
+from ..faults import N_FAULTS
 from ..faults.catalogue import FAULT_FREE_DIAGNOSIS
 
 #: Name of the fault-free diagnosis: "no fault" plus every fault the method cannot detect.
@@ -36,6 +37,11 @@ FAULT_FREE = FAULT_FREE_DIAGNOSIS
 DETECTED = "detected"
 #: Name of the optional score column in a detector's output (float, finite, higher = more likely faulty).
 SCORE = "score"
+#: Most diagnoses a class may declare: elementary diagnoses are disjoint sets of the fault ids, so one per fault and
+#: the fault-free one are the most a partition can hold.
+MAX_DIAGNOSES = N_FAULTS + 1
+#: Most members of one diagnosis (every fault id, and "ok" in the fault-free one) and longest diagnosis name [chars].
+MAX_DIAGNOSIS_SIZE, MAX_DIAGNOSIS_NAME = N_FAULTS + 1, 64
 
 
 class Detector:
@@ -66,8 +72,9 @@ class Detector:
             names.append(p.name)
         return names
 
-    def get_params(self) -> dict:
-        """The keyword parameters of ``__init__`` and their current values."""
+    def get_params(self, deep: bool = True) -> dict:
+        """The keyword parameters of ``__init__`` and their current values; with ``deep``, as in scikit-learn, also
+        the parameters of every parameter that has ``get_params`` (an adapter's estimator), as ``name__sub``."""
         params = {}
         for name in self._param_names():
             if not hasattr(self, name):
@@ -75,28 +82,51 @@ class Detector:
                     f"{type(self).__name__}.__init__ takes the parameter {name!r} but does not store it as "
                     f"self.{name}; store every parameter unchanged so that get_params() can read it back"
                 )
-            params[name] = getattr(self, name)
+            value = params[name] = getattr(self, name)
+            if deep and not isinstance(value, type) and callable(getattr(value, "get_params", None)):
+                try:
+                    inner = value.get_params(deep=True)
+                except TypeError:  # a get_params without the deep argument
+                    inner = value.get_params()
+                params.update({f"{name}__{k}": v for k, v in dict(inner).items()})
         return params
 
     def set_params(self, **params) -> "Detector":
-        """Set parameters by name (unknown names raise DetectorError); returns ``self``."""
+        """Set parameters by name (unknown names raise DetectorError); ``name__sub`` sets the parameter ``sub`` of
+        the parameter ``name`` (an adapter's estimator), as in scikit-learn; returns ``self``."""
         known = self._param_names()
-        for name, value in params.items():
+        nested: dict[str, dict] = {}
+        for key, value in params.items():
+            name, sep, sub = key.partition("__")
             if name not in known:
-                
                 hint = did_you_mean(name, known, quoted=True)
                 listed = ", ".join(known) if known else "none"
                 raise DetectorError(f"{type(self).__name__} has no parameter {name!r}{hint}; parameters: {listed}")
-            setattr(self, name, value)
+            if sep:
+                nested.setdefault(name, {})[sub] = value
+            else:
+                setattr(self, name, value)
+        for name, sub in nested.items():
+            inner = getattr(self, name, None)
+            if not callable(getattr(inner, "set_params", None)) or isinstance(inner, type):
+                raise DetectorError(f"{type(self).__name__}: parameter {name!r} is a {type(inner).__name__}, which "
+                                    f"has no parameters to set ({', '.join(f'{name}__{k}' for k in sub)})")
+            try:
+                inner.set_params(**sub)
+            except DetectorError:
+                raise
+            except (ValueError, TypeError) as exc:  # scikit-learn's "Invalid parameter ..."
+                raise DetectorError(f"{type(self).__name__}: cannot set {', '.join(f'{name}__{k}' for k in sub)}: "
+                                    f"{exc}") from None
         return self
 
     def clone(self) -> "Detector":
         """A new, unfitted detector with the same parameters."""
-        return type(self)(**self.get_params())
+        return type(self)(**self.get_params(deep=False))
 
     def __repr__(self) -> str:
         try:
-            params = self.get_params()
+            params = self.get_params(deep=False)
         except DetectorError:
             return f"{type(self).__name__}(<parameters not stored>)"
         return f"{type(self).__name__}({', '.join(f'{k}={v!r}' for k, v in params.items())})"
@@ -114,7 +144,9 @@ class Detector:
 
 
 def declared_names(detector_or_class) -> tuple[str, ...]:
-    """Output columns a detector may return besides ``detected``: its diagnoses and the fault-free one."""
+    """Output columns a detector may return besides ``detected``: its diagnoses and the fault-free one
+    (DetectorError for a declaration :func:`check_declaration` refuses)."""
+    check_declaration(detector_or_class)
     names = list(getattr(detector_or_class, "diagnoses", {}) or {})
     if names and FAULT_FREE not in names:
         names.append(FAULT_FREE)
@@ -124,3 +156,32 @@ def declared_names(detector_or_class) -> tuple[str, ...]:
 def isolates(detector_or_class) -> bool:
     """True when the detector declares at least one elementary diagnosis besides the fault-free one."""
     return any(name != FAULT_FREE for name in (getattr(detector_or_class, "diagnoses", {}) or {}))
+
+
+def check_declaration(detector_or_class) -> None:
+    """DetectorError unless the class's :attr:`Detector.diagnoses` is a mapping of at most :data:`MAX_DIAGNOSES`
+    names (strings of at most :data:`MAX_DIAGNOSIS_NAME` characters) to collections of at most
+    :data:`MAX_DIAGNOSIS_SIZE` members. Sizes are read before any member is: a declaration too large to score is
+    refused before anything is built from it. (Whether the members are fault ids that do not overlap is
+    :func:`~damadics_bench.score.elementary_partition`'s to say.)"""
+    cls = detector_or_class if isinstance(detector_or_class, type) else type(detector_or_class)
+    diagnoses = getattr(cls, "diagnoses", None) or {}
+    if not isinstance(diagnoses, Mapping):
+        raise DetectorError(f"{cls.__name__}.diagnoses must be a mapping of diagnosis names to sets of fault ids, "
+                            f"got a {type(diagnoses).__name__}")
+    if len(diagnoses) > MAX_DIAGNOSES:
+        raise DetectorError(f"{cls.__name__} declares {len(diagnoses)} diagnoses; at most {MAX_DIAGNOSES} (one per "
+                            f"fault and {FAULT_FREE}): elementary diagnoses are disjoint sets of fault ids")
+    for name, members in diagnoses.items():
+        if not isinstance(name, str) or len(name) > MAX_DIAGNOSIS_NAME:
+            shown = f"{name!r:.80}"
+            raise DetectorError(f"{cls.__name__} declares a diagnosis named {shown}; a name is a string of at most "
+                                f"{MAX_DIAGNOSIS_NAME} characters")
+        try:
+            size = len(members)
+        except TypeError:
+            raise DetectorError(f"{cls.__name__}: diagnosis {name!r} must be a set of fault ids, got a "
+                                f"{type(members).__name__}") from None
+        if size > MAX_DIAGNOSIS_SIZE:
+            raise DetectorError(f"{cls.__name__}: diagnosis {name!r} lists {size} members; at most "
+                                f"{MAX_DIAGNOSIS_SIZE} (the fault ids f1 to f19)")

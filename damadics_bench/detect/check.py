@@ -4,7 +4,9 @@ Each check is a function ``check_<name>(ctx)`` that returns None when the detect
 :class:`CheckFailed` with the reason otherwise. :func:`check_detector` runs them in order and returns one
 :class:`CheckResult` per check; a check whose prerequisite failed (nothing to look at when ``fit`` raises) is
 reported as skipped. The checker runs the user's code in the calling process; ``damadics check`` calls it inside a
-worker process of its own, with a time limit, so that a detector that exits, hangs or crashes fails a check.
+worker process of its own, with a time limit, so that a detector that exits, hangs or crashes fails a check, and
+before that fits the detector in one fresh process and runs it in another, as the evaluation does: what that gives
+is ``fresh``, compared by :func:`check_fresh_processes` with what the checker's own fit gives.
 """
 
 from __future__ import annotations
@@ -19,17 +21,16 @@ import pandas as pd
 from ..errors import DetectorError, ScoreError
 from ..signals import ALL_COLUMNS, DETECTOR_COLUMNS, TIME, TRUTH_PREFIX
 from .base import DETECTED, SCORE, Detector, declared_names
+from .causality import CUT_AFTER_CHANGE, cut_points, describe_change, first_change, looks_ahead
 from .output import check_columns, check_score, check_shape, check_types, check_values, decisions
 
-#: Fixed fractions of the probe run at which the causality check cuts it, besides the cuts after decision changes.
-CUT_FRACTIONS = (0.25, 0.5, 0.75)
-#: Samples kept after a decision change when cutting there (1: the change is the last sample kept).
-CUT_AFTER_CHANGE = (1, 5)
-#: How many of each decision's changes the causality check cuts after.
-CHANGES_CUT = 3
-MAX_CUTS = 20
+#: Most cuts of the probe run, and of the long probe run, in the causality checks (see :mod:`.causality`).
+MAX_CUTS, LONG_CUTS = 20, 6
 #: The value given to a ``random_state`` parameter left at None, for the determinism check.
 FIXED_RANDOM_STATE = 0
+#: Why the fresh-process check is skipped when the caller has not run the detector in fresh processes.
+NO_FRESH = ("needs the detector fitted in one fresh process and run in another (damadics check, "
+            "damadics_bench.evaluate.check_in_worker or damadics_bench.evaluate.testing.parametrize_with_checks do it)")
 
 
 class CheckFailed(Exception):
@@ -65,6 +66,8 @@ class Context:
     detector: Detector
     train: list[pd.DataFrame]
     probe: pd.DataFrame
+    long: pd.DataFrame | None = None  # the long probe run, cut again by the causality checks
+    fresh: object = None  # the outputs on ``probe`` fitted and run in fresh processes (a dict), why not (a str), or None
     _fitted: Detector | None = None
     _output: object = None
     _failed: set = field(default_factory=set)
@@ -72,6 +75,25 @@ class Context:
     _given: dict = field(default_factory=dict)  # "fit" / "detect" -> the frames it was given, after the call
     _fit_result: object = None
     _fit_clone: Detector | None = None
+    _runs: dict = field(default_factory=dict)  # ("probe" | "long", k) -> what detect() returned on the first k samples
+
+    def frame(self, which: str) -> pd.DataFrame:
+        return self.probe if which == "probe" else self.long
+
+    def run(self, which: str, k: int | None = None):
+        """What the fitted detector returns on the first ``k`` samples (all: None) of the probe or long probe run,
+        computed once; the exception when it raised."""
+        frame = self.frame(which)
+        k = len(frame) if k is None else k
+        if which == "probe" and k == len(frame):
+            return self.output()
+        if (which, k) not in self._runs:
+            fitted = self.fitted()
+            try:
+                self._runs[which, k] = fitted.detect(frame.iloc[:k].copy())
+            except USER_ERRORS as exc:  # user code
+                self._runs[which, k] = exc
+        return self._runs[which, k]
 
     def fresh_train(self) -> list[pd.DataFrame]:
         return [t.copy() for t in self.train]
@@ -134,12 +156,11 @@ def _first_difference(a: dict[str, np.ndarray], b: dict[str, np.ndarray], t: np.
     """Where two sets of decisions differ first, in words, or None when they are equal."""
     if list(a) != list(b):
         return f"the columns differ: {list(a)} and {list(b)}"
-    for name in a:
-        diff = np.flatnonzero(a[name] != b[name])
-        if diff.size:
-            k = int(diff[0])
-            return f"{name!r} at t = {t[k]:g} s is {bool(a[name][k])} in one and {bool(b[name][k])} in the other"
-    return None
+    found = first_change(a, b)
+    if found is None:
+        return None
+    name, k = found
+    return describe_change(name, k, a, b, t, "in one", "in the other")
 
 
 # -- the checks --------------------------------------------------------------------------------------------------
@@ -148,9 +169,9 @@ def _first_difference(a: dict[str, np.ndarray], b: dict[str, np.ndarray], t: np.
 def check_parameters_stored(ctx: Context) -> None:
     """__init__ stores its keyword parameters; get_params() reads them back and clone() rebuilds the detector."""
     try:
-        params = ctx.detector.get_params()
+        params = ctx.detector.get_params(deep=False)
         copy = ctx.detector.clone()
-        again = copy.get_params()
+        again = copy.get_params(deep=False)
     except DetectorError as exc:
         raise CheckFailed(str(exc)) from None
     except USER_ERRORS as exc:  # user __init__
@@ -259,7 +280,7 @@ def check_deterministic(ctx: Context) -> None:
     """Two detectors with the same parameters (and a fixed random_state) fitted on the same data decide alike,
     and detect() gives the same decisions when called twice."""
     first = ctx.valid_output()
-    params = ctx.detector.get_params()
+    params = ctx.detector.get_params(deep=False)
     declared = declared_names(ctx.detector)
     t = ctx.probe[TIME].to_numpy()
     again = decisions(ctx.fitted().detect(ctx.probe.copy()), ctx.probe, declared)
@@ -280,37 +301,50 @@ def check_deterministic(ctx: Context) -> None:
 
 
 def check_causal(ctx: Context) -> None:
-    """Decisions up to time t do not change when the data after t is cut off (several cut points)."""
-    full = ctx.valid_output()
-    fitted = ctx.fitted()
-    t = ctx.probe[TIME].to_numpy()
+    """Decisions up to time t do not change when the data after t is cut off: the probe run cut at up to
+    :data:`MAX_CUTS` points, the long probe run at up to :data:`LONG_CUTS` (just after decision changes, at fixed
+    fractions of the run and late in it)."""
+    _causality(ctx, ctx.valid_output(), decisions_only=True)
+
+
+def _causality(ctx: Context, full: dict[str, np.ndarray], *, decisions_only: bool) -> None:
+    """CheckFailed at the first cut of the probe run, then of the long probe run, whose output departs from the
+    whole run's (decisions, or the score)."""
     declared = declared_names(ctx.detector)
-    for k in cut_points(full, len(ctx.probe)):
-        part = ctx.probe.iloc[:k].copy()
-        try:
-            got = decisions(fitted.detect(part), part, declared)
-        except USER_ERRORS as exc:  # user code
-            raise CheckFailed(f"detect() on the run cut after t = {t[k - 1]:g} s fails: {_describe(exc)}") from None
-        for name, values in got.items():
-            diff = np.flatnonzero(values != full[name][:k])
-            if diff.size:
-                j = int(diff[0])
-                raise CheckFailed(
-                    f"looks ahead: {name!r} at t = {t[j]:g} s is {bool(full[name][j])} on the whole run but "
-                    f"{bool(values[j])} when the data after t = {t[k - 1]:g} s is removed"
-                )
+    what = "decisions" if decisions_only else SCORE
+    runs = [("probe", full, MAX_CUTS, CUT_AFTER_CHANGE)]
+    if ctx.long is not None:
+        runs.append(("long", None, LONG_CUTS, (1,)))
+    for which, whole, most, after in runs:
+        frame = ctx.frame(which)
+        where = "" if which == "probe" else f" on the long probe run ({len(frame)} samples)"
+        t = frame[TIME].to_numpy()
+        if whole is None:
+            whole = _valid(ctx.run(which), frame, declared, decisions_only, f"{where.strip()}, the whole run")
+            if not decisions_only and SCORE not in whole:
+                raise CheckFailed(f"detect() returns no {SCORE!r}{where}")
+        decided = {n: v for n, v in whole.items() if n != SCORE}
+        for k in cut_points(len(frame), decided, most=most, after_change=after):
+            got = _valid(ctx.run(which, k), frame.iloc[:k], declared, decisions_only,
+                         f"{where.strip()} cut after t = {t[k - 1]:g} s".strip())
+            reason = looks_ahead(whole, got, k, t, names=[n for n in whole if (n == SCORE) != decisions_only])
+            if reason:
+                raise CheckFailed(reason.replace("looks ahead:", f"looks ahead{where}:", 1))
 
 
-def cut_points(full: dict[str, np.ndarray], n: int) -> list[int]:
-    """Prefix lengths to cut at: fixed fractions of the run, and just after changes of each decision."""
-    cuts = {int(n * f) for f in CUT_FRACTIONS}
-    for values in full.values():
-        changes = np.flatnonzero(values[1:] != values[:-1]) + 1
-        if changes.size:
-            # The first, the middle and the last change: spread over the run, not bunched at its start.
-            for c in changes[np.unique(np.linspace(0, changes.size - 1, CHANGES_CUT).round().astype(int))]:
-                cuts.update(int(c) + after for after in CUT_AFTER_CHANGE)
-    return sorted(c for c in cuts if 2 <= c < n)[:MAX_CUTS]
+def _valid(out, frame: pd.DataFrame, declared, decisions_only: bool, where: str) -> dict[str, np.ndarray]:
+    """The checked decisions (or score) of one output; CheckFailed naming ``where`` when detect() raised or the
+    output is invalid."""
+    if isinstance(out, BaseException):
+        raise CheckFailed(f"detect() on the run {where} fails: {_describe(out)}")
+    try:
+        if decisions_only:
+            return decisions(out, frame, declared)
+        check_shape(out, frame)
+        score = check_score(out)
+        return {} if score is None else {SCORE: score}
+    except DetectorError as exc:
+        raise CheckFailed(f"detect() on the run {where}: {exc}") from None
 
 
 def check_picklable(ctx: Context) -> None:
@@ -327,12 +361,6 @@ def check_picklable(ctx: Context) -> None:
         raise CheckFailed(f"the unpickled detector decides differently: {where}")
 
 
-#: Relative tolerance between a score on the whole probe run and on a cut one: summation order inside BLAS kernels
-#: may change with the number of rows and move the last bits (about 1e-16 relative); reading ahead moves a score by
-#: far more than 1e-9.
-SCORE_RTOL = 1e-9
-
-
 def check_score_values(ctx: Context) -> None:
     """The optional 'score' column is a float, finite at every sample (on the input's index, as every column)."""
     out = ctx.output()
@@ -342,38 +370,49 @@ def check_score_values(ctx: Context) -> None:
 
 
 def check_score_causal(ctx: Context) -> None:
-    """The score up to time t does not change when the data after t is cut off (a quarter, half and three quarters
-    into the probe run, and just after the first alarm)."""
+    """The score up to time t does not change when the data after t is cut off (the cuts of :func:`check_causal`;
+    scores compared to :data:`~damadics_bench.detect.causality.SCORE_RTOL`)."""
     out = ctx.output()
-    if not isinstance(out, pd.DataFrame) or SCORE not in out.columns:
+    if not isinstance(out, pd.DataFrame):
+        raise Skipped("the output is not a DataFrame")
+    if SCORE not in out.columns:
         return
     full_decisions = ctx.valid_output()
     try:
         full = check_score(out)
     except DetectorError as exc:
         raise Skipped(f"the score is invalid ({exc})") from None
-    fitted = ctx.fitted()
-    t = ctx.probe[TIME].to_numpy()
-    n = len(ctx.probe)
-    cuts = {int(n * f) for f in CUT_FRACTIONS}
-    rises = np.flatnonzero(full_decisions[DETECTED][1:] & ~full_decisions[DETECTED][:-1]) + 1
-    cuts.update(int(k) + 1 for k in rises[:1])
-    for k in sorted(c for c in cuts if 2 <= c < n):
-        part = ctx.probe.iloc[:k].copy()
-        try:
-            got = check_score(fitted.detect(part))
-        except Exception as exc:  # noqa: BLE001 - user code
-            raise CheckFailed(f"detect() on the run cut after t = {t[k - 1]:g} s fails: {_describe(exc)}") from None
-        if got is None:
-            raise CheckFailed(f"detect() returns no {SCORE!r} on the run cut after t = {t[k - 1]:g} s")
-        scale = float(np.max(np.abs(full[:k]))) if k else 0.0
-        diff = np.flatnonzero(np.abs(got - full[:k]) > SCORE_RTOL * max(scale, np.finfo(float).tiny))
-        if diff.size:
-            j = int(diff[0])
-            raise CheckFailed(
-                f"looks ahead: {SCORE!r} at t = {t[j]:g} s is {full[j]:.9g} on the whole run but {got[j]:.9g} when "
-                f"the data after t = {t[k - 1]:g} s is removed"
-            )
+    # cut where the decisions change, as check_causal does (the same detect() calls serve both checks)
+    _causality(ctx, {**full_decisions, SCORE: full}, decisions_only=False)
+
+
+def check_fresh_processes(ctx: Context) -> None:
+    """Fitted in one fresh process and run in another, as the evaluation runs it, the detector decides as when it
+    is fitted and run in one process: its fitted state lives in the instance, not in a module global or a class
+    attribute (which a fresh process does not have)."""
+    local = ctx.valid_output()
+    if ctx.fresh is None:
+        raise Skipped(NO_FRESH)
+    if isinstance(ctx.fresh, str):
+        raise CheckFailed(f"fitted in one fresh process and run in another, as the evaluation runs it: {ctx.fresh}")
+    out = ctx.output()
+    try:
+        score = check_score(out)
+    except DetectorError:
+        score = None
+    here = {**local, **({SCORE: score} if score is not None else {})}
+    found = first_change(here, ctx.fresh)
+    if found is None and list(ctx.fresh) != list(here):
+        found = next(n for n in ctx.fresh if n not in here), 0
+    if found is not None:
+        name, j = found
+        t = ctx.probe[TIME].to_numpy()
+        raise CheckFailed(
+            "decides otherwise when fitted in one fresh process and run in another, as the evaluation runs it: "
+            + describe_change(name, j, here, ctx.fresh, t, "when fitted and run in one process",
+                              "when fitted and run in fresh processes")
+            + "; keep what fit() learns on the instance (self.name_ = ...), not in a module global or a class "
+              "attribute")
 
 
 def _as_check(fn, *args) -> None:
@@ -397,6 +436,7 @@ CHECKS: tuple[Callable[[Context], None], ...] = (
     check_deterministic,
     check_causal,
     check_picklable,
+    check_fresh_processes,
     check_score_values,
     check_score_causal,
 )
@@ -408,17 +448,23 @@ def check_name(fn) -> str:
 
 def check_detector(detector: Detector, train: list[pd.DataFrame] | None = None,
                    probe: pd.DataFrame | None = None, *,
-                   on_result: Callable[[CheckResult], None] | None = None) -> list[CheckResult]:
-    """Run every check on ``detector`` (unfitted); default data: :func:`~damadics_bench.scenario.check_data.probe_data`.
-    ``on_result`` is called with each result as soon as it is known."""
-    if train is None or probe is None:
-        from ..scenario.check_data import probe_data
+                   on_result: Callable[[CheckResult], None] | None = None, long: pd.DataFrame | None = None,
+                   fresh: dict[str, np.ndarray] | str | None = None) -> list[CheckResult]:
+    """Run every check on ``detector`` (unfitted); default data: :func:`~damadics_bench.scenario.check_data.probe_data`
+    and, for the causality checks, :func:`~damadics_bench.scenario.check_data.long_probe`. ``on_result`` is called
+    with each result as soon as it is known. ``fresh`` is what the detector fitted in one fresh process and run in
+    another returned on ``probe`` (decisions and score as arrays; :func:`damadics_bench.evaluate.check_worker.fresh_outputs`
+    makes it), or why that failed; without it, the fresh-process check is skipped."""
+    from ..scenario import check_data
 
-        default_train, default_probe = probe_data()
+    if train is None or probe is None:
+        default_train, default_probe = check_data.probe_data()
         train = default_train if train is None else train
         probe = default_probe if probe is None else probe
+    long = check_data.long_probe() if long is None else long
     columns = list(DETECTOR_COLUMNS)
-    ctx = Context(detector, [t[columns].reset_index(drop=True) for t in train], probe[columns].reset_index(drop=True))
+    ctx = Context(detector, [t[columns].reset_index(drop=True) for t in train], probe[columns].reset_index(drop=True),
+                  long=long[columns].reset_index(drop=True), fresh=fresh)
     results = []
     for fn in CHECKS:
         try:

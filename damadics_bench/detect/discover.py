@@ -26,11 +26,13 @@ from pathlib import Path
 from types import ModuleType
 
 from ..errors import DetectorError, did_you_mean
-from .base import Detector
+from .base import Detector, check_declaration
 
 ENTRY_POINT_GROUP = "damadics_bench.detectors"
 CONVENTIONAL_NAME = "detector"
 NAME_ATTRIBUTE = "__detector__"
+#: Start of the module names detector files are imported under.
+USER_MODULE_PREFIX = "_damadics_user_"
 
 
 @dataclass(frozen=True)
@@ -71,6 +73,7 @@ class DetectorSource:
             det = _pick_from_module(self.import_module(), Path(self.location), self.name)[1]
         else:
             det = _from_entry_point(self.location)
+        check_declaration(det)
         if self.params:
             det.set_params(**self.params)
         return det
@@ -94,6 +97,7 @@ def find_detector(target: str, name: str | None = None, params: dict | None = No
             raise DetectorError(f"--detector {name} applies to a detector file, but {target!r} is an entry point")
         det = _from_entry_point(target)
         source = DetectorSource("entry_point", target, None, params)
+    check_declaration(det)
     if params:
         det.set_params(**params)
     return source, det
@@ -115,7 +119,7 @@ def looks_like_path(target: str, path: Path) -> bool:
 def _module_name(path: Path) -> str:
     stem = re.sub(r"\W", "_", path.stem) or "detector"
     digest = hashlib.sha1(str(path).encode()).hexdigest()[:10]
-    return f"_damadics_user_{stem}_{digest}"
+    return f"{USER_MODULE_PREFIX}{stem}_{digest}"
 
 
 def import_file(path: Path) -> ModuleType:

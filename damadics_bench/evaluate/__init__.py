@@ -8,6 +8,8 @@ names below load their modules on first use.
 * :class:`LocalExecutor`, :class:`DaskExecutor` -- where the jobs run (``evaluate_detector(..., executor=...)``);
 * :func:`find_detectors`, :func:`read_detector_list` -- several detectors (files, names, YAML lists) to compare.
 * :func:`score_decisions` -- stored decisions of a hidden dataset scored against its key, where the key is kept.
+* :func:`check_in_worker` -- the contract checks of ``damadics check`` (in a worker process, after a fit and a
+  detect in fresh processes); :mod:`.testing` runs them as pytest tests.
 """
 
 from .._lazy import lazy_exports
@@ -21,6 +23,7 @@ _EXPORTS = {
     **{name: (".harness", name) for name in ("JobResult", "run_jobs")},
     **{name: (".lineup", name) for name in ("find_detectors", "read_detector_list")},
     **{name: (".results", name) for name in ("RESULTS_SCHEMA", "Results", "read_results")},
+    "check_in_worker": (".check_worker", "check_in_worker"),
     "evaluate_detector": (".evaluation", "evaluate_detector"),
     "score_decisions": (".submission", "score_decisions"),
 }

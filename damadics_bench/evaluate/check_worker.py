@@ -1,5 +1,9 @@
 """``damadics check`` in a worker process: the detector is found, fitted and run there, never in the caller.
 
+Before the checks, the detector is fitted in one fresh worker and run on the probe in another, as the evaluation
+runs it (:func:`fresh_outputs`); the check worker compares that with what its own fit gives, so that fitted state
+kept outside the instance (a module global, a class attribute) fails the check.
+
 The worker sends each check's result as soon as it is known (JSON in the fixed format of :mod:`.channel`); what
 the detector prints goes to the worker's captured output, apart from the checker's lines. A detector that calls
 ``sys.exit``, ends its process, crashes or runs past the time limit fails the check that was running, and the checks
@@ -9,6 +13,7 @@ after it are skipped: it can never make the checker pass.
 from __future__ import annotations
 
 import json
+import time
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Literal
@@ -16,15 +21,17 @@ from typing import Literal
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from ..detect.check import CHECKS, CheckResult, check_name
-from ..detect.discover import looks_like_path
+from ..detect.discover import DetectorSource, looks_like_path
 from ..errors import DetectorError
 from . import channel
 from .defaults import DEFAULT_CHECK_TIMEOUT_S
 from .harness import OK, TIMEOUT, Job, run_jobs
-from .worker import check_job
+from .worker import check_job, detect_job, fit_job
 
 #: Largest answer of the check worker [bytes]: one short JSON line per check.
 MAX_ANSWER_BYTES = 1 << 20
+#: Room for the decisions of the probe run besides 9 bytes a sample (a flag, a score) [bytes]: Arrow's framing.
+FRESH_OVERHEAD_BYTES = 1 << 20
 
 
 class _Result(BaseModel):
@@ -51,15 +58,27 @@ def check_in_worker(target: str, name: str | None, params: dict, train=None, pro
     ``params`` as for :func:`~damadics_bench.detect.find_detector`) in a worker process; ``train`` and ``probe``
     are frames (default: the built-in probe data). A detector that cannot be found raises DetectorError."""
     path = Path(target).expanduser()
-    if looks_like_path(target, path):
+    is_file = looks_like_path(target, path)
+    if is_file:
         target = str(path.resolve())  # the worker runs in a folder of its own: a relative path would miss
+    if train is None or probe is None:
+        from ..scenario.check_data import probe_data
+
+        default_train, default_probe = probe_data()
+        train = default_train if train is None else train
+        probe = default_probe if probe is None else probe
+    train_bytes = [channel.frame_bytes(f) for f in train]
+    probe_bytes = channel.frame_bytes(probe)
+    deadline = None if timeout_s is None else time.monotonic() + timeout_s
+    source = DetectorSource("file" if is_file else "entry_point", target, name if is_file else None, dict(params))
+    fresh = fresh_outputs(source, train_bytes, probe_bytes, len(probe), deadline=deadline)
 
     def args():
-        return (target, name, params, [channel.frame_bytes(f) for f in train] if train is not None else [],
-                channel.frame_bytes(probe) if probe is not None else None)
+        return (target, name, params, train_bytes, probe_bytes, fresh)
 
     user_file = target if target.endswith(".py") else None
-    [job] = run_jobs([Job(check_job, args, MAX_ANSWER_BYTES)], workers=1, timeout_s=timeout_s, user_file=user_file)
+    [job] = run_jobs([Job(check_job, args, MAX_ANSWER_BYTES)], workers=1, timeout_s=_left(deadline),
+                     user_file=user_file)
     label, results = target, []
     for part in job.parts:
         try:
@@ -91,3 +110,65 @@ def check_in_worker(target: str, name: str | None, params: dict, train=None, pro
         else:
             results.append(CheckResult("answer", "fail", why))
     return CheckRun(label, results, job.output, job.output_bytes)
+
+
+def _left(deadline: float | None) -> float | None:
+    return None if deadline is None else max(0.001, deadline - time.monotonic())
+
+
+@dataclass(frozen=True)
+class PickledSource:
+    """A detector object, pickled unfitted, as the fresh-process jobs load it (in the place of a
+    :class:`~damadics_bench.detect.DetectorSource`): its class is imported by name, or from ``module_file`` for a
+    class defined in a detector file."""
+
+    blob: bytes
+    module_file: str | None = None
+    kind: str = "object"
+
+    @property
+    def location(self) -> str | None:
+        return self.module_file
+
+    def import_module(self):
+        if self.module_file is not None:
+            from ..detect.discover import import_file
+
+            return import_file(Path(self.module_file))
+        return None
+
+    def load(self):
+        import pickle
+
+        self.import_module()
+        return pickle.loads(self.blob)
+
+
+def pickled_source(detector) -> PickledSource:
+    """The :class:`PickledSource` of an unfitted copy of ``detector`` (pickle's errors pass through)."""
+    import pickle
+    import sys
+
+    from ..detect.discover import USER_MODULE_PREFIX
+
+    module = sys.modules.get(type(detector).__module__)
+    user_file = getattr(module, "__file__", None) if type(detector).__module__.startswith(USER_MODULE_PREFIX) else None
+    return PickledSource(pickle.dumps(detector.clone()), user_file)
+
+
+def fresh_outputs(source, train: list[bytes], probe: bytes, rows: int, *,
+                  deadline: float | None = None) -> bytes | str:
+    """The detector fitted on ``train`` in one fresh worker process and run on ``probe`` in another, by the
+    evaluation's own jobs (:func:`~.worker.fit_job`, :func:`~.worker.detect_job`): its checked decisions (and score)
+    as the run workers send them, or a line saying why a job failed. ``rows`` is the probe's length; ``deadline``
+    (``time.monotonic()``) bounds both jobs together. ``source`` is a :class:`~damadics_bench.detect.DetectorSource`
+    or a :class:`PickledSource`."""
+    user_file = source.location if source.kind in ("file", "object") else None
+    [fit] = run_jobs([Job(fit_job, (source, train))], workers=1, timeout_s=_left(deadline), user_file=user_file)
+    if fit.status != OK:
+        return f"fit() in a fresh process failed: {fit.error}"
+    [run] = run_jobs([Job(detect_job, (source, fit.value, probe), rows * 9 + FRESH_OVERHEAD_BYTES)], workers=1,
+                     timeout_s=_left(deadline), user_file=user_file)
+    if run.status != OK:
+        return f"detect() in a fresh process failed: {run.error}"
+    return run.value

@@ -3,8 +3,8 @@
 Fitting happens in a worker process too, so a detector that crashes its process while fitting is a clear error
 rather than a dead evaluation. The fitted detector travels to the run workers as opaque bytes that this process
 never unpickles; each run worker gets the run's frame, read here, and answers with decisions in a checked format
-(:mod:`.channel`). A stated sample of runs is probed for causality; a hidden dataset's key is read only after every
-detection has finished.
+(:mod:`.channel`). A stated sample of runs is probed for causality once every run has been detected (the cuts follow
+each probed run's decisions); a hidden dataset's key is read only after every detection has finished.
 """
 
 from __future__ import annotations
@@ -23,6 +23,7 @@ import pandas as pd
 from .. import __version__
 from .._text import jsonable
 from ..detect.base import DETECTED, FAULT_FREE, SCORE, Detector, declared_names, isolates
+from ..detect.causality import cut_points, looks_ahead
 from ..detect.discover import DetectorSource
 from ..errors import DamadicsError, DetectorError
 from . import channel
@@ -34,9 +35,12 @@ from .results import Results, summarize
 from .scoring import EVENT_FIELDS, MODES, index_names, labelled, score_run, threshold_free_suite
 from .worker import detect_job, fit_job, probe_job
 
-#: Cut points of the causality probe per probed run, drawn uniformly between these fractions of its length.
-PROBE_CUTS = 2
-PROBE_SPAN = (0.1, 0.9)
+#: Most cut points of the causality probe per probed run: just after the first and the last change of each decision
+#: (see :func:`~damadics_bench.detect.causality.cut_points`), one at random, and late in the run.
+PROBE_CUTS = 3
+#: How many changes of each decision the probe cuts after (the first and the last), and the fixed fraction of a run
+#: it cuts at when its decisions change less often than that.
+PROBE_CHANGES, PROBE_LATE = 2, 0.95
 #: Room for the Arrow IPC framing besides the decision columns' own bytes [bytes].
 ANSWER_OVERHEAD_BYTES = 1 << 20
 
@@ -71,8 +75,9 @@ def evaluate_detector(
     timeout; a fit that fails raises :class:`~damadics_bench.errors.DetectorError`. ``executor`` runs the fit and
     the runs (default: worker processes on this machine; see :mod:`.executors`); it changes nothing but the times.
 
-    ``probe_runs`` runs, drawn with ``probe_seed``, are run again cut at :data:`PROBE_CUTS` random points; a run
-    whose decisions before a cut change (or whose cut run fails) gets status ``non_causal``. ``key`` is the key file
+    Once every run is detected, ``probe_runs`` runs, drawn with ``probe_seed`` (first among those whose decisions
+    change), are run again cut at up to :data:`PROBE_CUTS` points each (:func:`probe_plan`); a run whose decisions or
+    score before a cut change (or whose cut run fails) gets status ``non_causal``. ``key`` is the key file
     of a hidden dataset, read once the detections are done (the dataset is loaded again with it).
     """
     if mode not in MODES:
@@ -85,18 +90,17 @@ def evaluate_detector(
     fitted, fit_out = _fit(executor, source, train, fit_timeout_s, memory_mb, user_file, preload)
     t1 = time.perf_counter()
     jobs = jobs or default_jobs(len(data.runs))
-    probes = probe_plan(data, probe_runs, probe_seed)
     run_list = [Job(detect_job, _args(source, fitted, run), _answer_bound(run, declared)) for run in data.runs]
+    options = dict(workers=jobs, timeout_s=timeout_s, memory_mb=memory_mb, user_file=user_file, preload=preload)
+    outcomes = executor.run(run_list, on_done=on_run, **options)
+    t2 = time.perf_counter()
+    probes = probe_plan(data, probe_runs, probe_seed, _decided(data, outcomes, declared))
     probe_list = [Job(probe_job, _args(source, fitted, data.runs[i], cuts), _answer_bound(data.runs[i], declared,
                                                                                          sum(cuts)))
                   for i, cuts in probes.items()]
-    n_runs = len(run_list)
-    outcomes = executor.run(run_list + probe_list, workers=jobs, timeout_s=timeout_s, memory_mb=memory_mb,
-                            user_file=user_file, preload=preload,
-                            on_done=None if on_run is None else lambda i, r: on_run(i, r) if i < n_runs else None)
-    probe_outcomes = dict(zip(probes, outcomes[n_runs:]))
-    outcomes = outcomes[:n_runs]
-    timing = {"fit_s": round(t1 - t0, 3), "runs_s": round(time.perf_counter() - t1, 3), **executor.describe(jobs)}
+    probe_outcomes = dict(zip(probes, executor.run(probe_list, **options) if probe_list else []))
+    timing = {"fit_s": round(t1 - t0, 3), "runs_s": round(t2 - t1, 3), "probe_s": round(time.perf_counter() - t2, 3),
+              **executor.describe(jobs)}
     if key is not None:  # only now: no detector process is left that could read it
         from .data import load_dataset
 
@@ -123,7 +127,7 @@ def evaluate_detector(
     params = detector.get_params()
     summary = {**summarize(runs, isolating=isolates(detector)), "threshold_free": threshold_free_suite(runs, ranked)}
     summary["causality"] = {"probed_runs": [data.runs[i].run_id for i in probes], "cuts_per_run": PROBE_CUTS,
-                            "seed": probe_seed,
+                            "cuts": {data.runs[i].run_id: cuts for i, cuts in probes.items()}, "seed": probe_seed,
                             "non_causal_runs": [r["run_id"] for r in runs if r["status"] == NON_CAUSAL]}
     dataset = data.describe()
     dataset["published_key_sha256"] = data.published_key_sha256
@@ -156,22 +160,47 @@ def log_name(run_id: str, taken=()) -> str:
     return name
 
 
-def probe_plan(data: Dataset, probe_runs: int, seed: int) -> dict[int, list[int]]:
-    """Run position -> the prefix lengths the causality probe cuts it at: ``probe_runs`` runs drawn with ``seed``
-    (all of them when there are fewer), :data:`PROBE_CUTS` distinct cuts each, uniform in :data:`PROBE_SPAN` of the
-    run's length; the same for every ``--jobs``."""
+def probe_plan(data: Dataset, probe_runs: int, seed: int,
+               decided: dict[int, dict[str, np.ndarray]] | None = None) -> dict[int, list[int]]:
+    """Run position -> the prefix lengths the causality probe cuts it at, from ``decided`` (run position -> its
+    decisions, for the runs detected without error; default: every run, no decisions known).
+
+    ``probe_runs`` runs are drawn with ``seed``: first among the runs whose decisions change (a look-ahead shows
+    where they change), then among the others. Each is cut at up to :data:`PROBE_CUTS` points
+    (:func:`~damadics_bench.detect.causality.cut_points`): just after the first and the last change of each decision,
+    at a random point, and at :data:`PROBE_LATE` of the run. The same for every ``--jobs``, since the decisions are
+    (the checker's determinism check)."""
     rng = np.random.default_rng(seed)
-    n = len(data.runs)
-    chosen = sorted(rng.choice(n, size=min(probe_runs, n), replace=False).tolist()) if probe_runs > 0 else []
+    if decided is None:
+        decided = {i: {} for i in range(len(data.runs))}
+    usable = [i for i in sorted(decided) if data.runs[i].rows >= 3]
+    changing = [i for i in usable if any(np.any(v[1:] != v[:-1]) for n, v in decided[i].items() if n != SCORE)]
+    steady = [i for i in usable if i not in changing]
+    chosen: list[int] = []
+    for pool in (changing, steady):
+        take = min(max(0, probe_runs - len(chosen)), len(pool))
+        if take:
+            chosen += rng.choice(pool, size=take, replace=False).tolist()
     plan = {}
-    for i in chosen:
-        rows = data.runs[i].rows
-        lo, hi = max(1, int(rows * PROBE_SPAN[0])), max(2, int(rows * PROBE_SPAN[1]))
-        if rows < 3 or hi <= lo:
-            continue
-        cuts = rng.choice(np.arange(lo, hi), size=min(PROBE_CUTS, hi - lo), replace=False)
-        plan[i] = sorted(int(c) for c in cuts)
+    for i in sorted(int(i) for i in chosen):
+        cuts = cut_points(data.runs[i].rows, decided[i], most=PROBE_CUTS, changes=PROBE_CHANGES, after_change=(1,),
+                          fractions=(PROBE_LATE,), rng=rng, random_cuts=1)
+        if cuts:
+            plan[i] = cuts
     return plan
+
+
+def _decided(data: Dataset, outcomes, declared) -> dict[int, dict[str, np.ndarray]]:
+    """Run position -> its decisions, for the runs whose worker answered with well-formed ones."""
+    decided = {}
+    for i, (run, outcome) in enumerate(zip(data.runs, outcomes)):
+        if outcome.status != OK:
+            continue
+        try:
+            decided[i] = channel.read_decisions(outcome.value, run.rows, declared)
+        except channel.ChannelError:
+            continue  # an error row when the run is scored
+    return decided
 
 
 def _args(source, fitted: bytes, run, cuts=None):
@@ -262,14 +291,9 @@ def score_record(record: dict, t, fs, columns, truth, diagnoses, mode: str) -> N
         record[name] = None if value is None or not math.isfinite(value) else value
 
 
-#: Scores on a cut run may differ from the whole run's by rounding alone (sums taken over arrays of another length
-#: in another order, about 1e-15 relative); a look-ahead moves them by far more than these tolerances.
-SCORE_RTOL, SCORE_ATOL = 1e-9, 1e-12
-
-
 def causality_breach(full: dict, cuts: list[int], probe: JobResult | None, t: np.ndarray, declared) -> str | None:
-    """Why the probe shows the run's decisions to look ahead (or None): the decisions on each cut run must equal
-    the whole run's up to the cut."""
+    """Why the probe shows the run's decisions to look ahead (or None): the decisions and score on each cut run must
+    equal the whole run's up to the cut (:func:`~damadics_bench.detect.causality.looks_ahead`)."""
     where = f"the run cut after t = {t[cuts[0] - 1]:g} s"
     if probe is None or probe.status != OK:
         return f"causality probe: detect() on {where} failed: {probe.error if probe else 'not run'}"
@@ -281,14 +305,9 @@ def causality_breach(full: dict, cuts: list[int], probe: JobResult | None, t: np
         return f"causality probe: detect() on {where} returns the columns {list(got)}, not {list(full)}"
     offset = 0
     for k in cuts:
-        for name, values in full.items():
-            a, b = values[:k], got[name][offset:offset + k]
-            differ = (~np.isclose(a, b, rtol=SCORE_RTOL, atol=SCORE_ATOL)) if name == SCORE else a != b
-            if differ.any():
-                j = int(np.argmax(differ))
-                shown = (lambda v: f"{v:.6g}") if name == SCORE else bool
-                return (f"looks ahead: {name!r} at t = {t[j]:g} s is {shown(a[j])} on the whole run but "
-                        f"{shown(b[j])} when the data after t = {t[k - 1]:g} s is removed")
+        reason = looks_ahead(full, {name: values[offset:offset + k] for name, values in got.items()}, k, t)
+        if reason:
+            return reason
         offset += k
     return None
 

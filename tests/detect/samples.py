@@ -146,6 +146,70 @@ class Forgets(Detector):
         return pd.DataFrame({"detected": (frame["CV"] - frame["X"]).abs() > self.limit}, index=frame.index)
 """
 
+# Reads 120 s ahead, but only on runs longer than 1700 samples (the short probe run of 1000 never shows it).
+LATE_LOOKAHEAD = HEADER + """
+class LateAhead(Detector):
+    def detect(self, frame):
+        r = (frame["CV"] - frame["X"]).abs()
+        if len(frame) > 1700:
+            r = r.shift(-120).fillna(r)
+        t = frame["t_s"].to_numpy()
+        return pd.DataFrame({"detected": (r > 0.2) & (t >= t[0] + 60)}, index=frame.index)
+"""
+
+# Averages over a centred window of 61 samples: each decision reads 30 samples ahead.
+CENTRED_WINDOW = HEADER + """
+class Centred(Detector):
+    def detect(self, frame):
+        r = (frame["CV"] - frame["X"]).abs().rolling(61, center=True, min_periods=1).mean()
+        t = frame["t_s"].to_numpy()
+        return pd.DataFrame({"detected": (r > 0.15) & (t >= t[0] + 60)}, index=frame.index)
+"""
+
+# Keeps what fit() learns in a module global: a fresh process running detect() has the default, 0, and alarms.
+GLOBAL_STATE = HEADER + """
+LEVEL = 0.0
+
+
+class Global(Detector):
+    def fit(self, runs):
+        global LEVEL
+        LEVEL = 1.5 * max(float((r["CV"] - r["X"]).abs().max()) for r in runs)
+        return self
+
+    def detect(self, frame):
+        return pd.DataFrame({"detected": (frame["CV"] - frame["X"]).abs() > LEVEL}, index=frame.index)
+"""
+
+# The same in a class attribute.
+CLASS_STATE = HEADER + """
+class ClassState(Detector):
+    level = 0.0
+
+    def fit(self, runs):
+        type(self).level = 1.5 * max(float((r["CV"] - r["X"]).abs().max()) for r in runs)
+        return self
+
+    def detect(self, frame):
+        return pd.DataFrame({"detected": (frame["CV"] - frame["X"]).abs() > type(self).level}, index=frame.index)
+"""
+
+# Declares COUNT diagnoses (empty ones, which no partition rule refuses).
+MANY_DIAGNOSES = HEADER + """
+class Many(Detector):
+    diagnoses = {f"D{i}": set() for i in range(COUNT)}
+
+    def detect(self, frame):
+        return pd.DataFrame({"detected": (frame["CV"] - frame["X"]).abs() > 0.2}, index=frame.index)
+"""
+
+# Returns the decisions as a numpy array, not a DataFrame.
+NDARRAY = HEADER + """
+class Bare(Detector):
+    def detect(self, frame):
+        return ((frame["CV"] - frame["X"]).abs() > 0.2).to_numpy()
+"""
+
 
 def write(folder: Path, text: str, name: str = "my_detector.py") -> Path:
     path = folder / name

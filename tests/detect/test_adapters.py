@@ -159,4 +159,5 @@ def test_the_documented_examples_are_found_in_a_file_and_pass_every_check(tmp_pa
     source, det = find_detector(str(path))
     assert source.name == "detector"
     results = check_detector(det)
-    assert [r for r in results if r.status != "pass"] == []
+    assert [r for r in results if r.status != "pass"] == [r for r in results if r.name == "fresh_processes"]
+    assert {r.status for r in results if r.name == "fresh_processes"} == {"skip"}  # run by the slow tests

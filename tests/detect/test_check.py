@@ -1,4 +1,7 @@
-"""The contract checker: every shipped baseline passes, and each broken detector fails the check meant for it."""
+"""The contract checker: every shipped baseline passes, and each broken detector fails the check meant for it.
+
+Checks run in the test's process here (fast), where the fresh-process check is skipped; the slow tests at the end
+run it (tests/evaluate/test_check_testing.py runs the pytest helper)."""
 
 from __future__ import annotations
 
@@ -7,7 +10,10 @@ from pathlib import Path
 import pytest
 
 from damadics_bench.detect import CHECKS, check_detector, find_detector
-from damadics_bench.detect.check import cut_points
+from damadics_bench.detect.base import MAX_DIAGNOSES
+from damadics_bench.detect.causality import cut_points
+from damadics_bench.detect.check import MAX_CUTS, NO_FRESH
+from damadics_bench.errors import DetectorError
 
 from . import samples
 
@@ -21,6 +27,13 @@ def run_checks(tmp_path, text) -> dict:
 
 def failed(results: dict) -> set:
     return {name for name, r in results.items() if r.status == "fail"}
+
+
+def not_passed(results) -> list:
+    """The results other than a pass, leaving out the fresh-process check skipped in the test's own process."""
+    results = results.values() if isinstance(results, dict) else results
+    return [r for r in results if r.status != "pass" and not (r.name == "fresh_processes" and r.status == "skip"
+                                                              and NO_FRESH in r.message)]
 
 
 #: Parameters that keep a check of the learned isolator short (the checker fits it several times): a smaller
@@ -43,13 +56,14 @@ def test_every_shipped_baseline_passes_every_check(path, tmp_path_factory, monke
     det = det.clone().set_params(**QUICK.get(path.name, {})) if path.name in QUICK else det
     results = check_detector(det)
     assert len(results) == len(CHECKS)
-    assert [r for r in results if r.status != "pass"] == []
+    assert not_passed(results) == []
 
 
 @pytest.mark.parametrize("text", [samples.GOOD, samples.ISOLATING], ids=["detection-only", "isolating"])
 def test_a_detector_that_keeps_the_contract_passes(tmp_path, text):
     results = run_checks(tmp_path, text)
-    assert {r.status for r in results.values()} == {"pass"}
+    assert not_passed(results) == []
+    assert results["fresh_processes"].status == "skip"  # in this process: nothing to compare with
 
 
 def test_looking_ahead_fails_causality(tmp_path):
@@ -132,9 +146,66 @@ def test_cut_points_follow_decision_changes():
 
     d = np.zeros(1000, dtype=bool)
     d[400:450] = True
-    cuts = cut_points({"detected": d}, 1000)
-    assert {250, 500, 750} <= set(cuts)  # the fixed fractions 1/4, 1/2, 3/4 of 1000 samples
+    cuts = cut_points(1000, {"detected": d}, most=MAX_CUTS)
+    assert {250, 500, 750, 950} <= set(cuts)  # the fixed fractions 1/4, 1/2, 3/4 and 0.95 of 1000 samples
     assert {401, 405, 451, 455} <= set(cuts)  # 1 and 5 samples after the rise at 400 and the fall at 450
+
+
+def test_when_cuts_are_capped_the_changes_and_the_late_cuts_stay():
+    import numpy as np
+
+    d = np.zeros(4000, dtype=bool)
+    d[[100, 2000, 3500]] = True  # three blips: six changes, the first at 100, the middle ones, the last at 3501
+    cuts = cut_points(4000, {"detected": d}, most=4, after_change=(1,))
+    assert cuts == [101, 2001, 3502, 3800]  # after the first, the middle and the last change; then 0.95 of the run
+    assert cut_points(4000, None, most=2) == [3000, 3800]  # no decisions: the latest fixed fractions
+
+
+def test_a_look_ahead_on_long_runs_only_fails_causality_on_the_long_probe(tmp_path):
+    results = run_checks(tmp_path, samples.LATE_LOOKAHEAD)
+    assert failed(results) == {"causal"}
+    assert results["causal"].message.startswith("looks ahead on the long probe run (4000 samples): 'detected' at t = ")
+
+
+def test_a_centred_window_fails_causality(tmp_path):
+    results = run_checks(tmp_path, samples.CENTRED_WINDOW)
+    assert failed(results) == {"causal"}
+    assert results["causal"].message.startswith("looks ahead: 'detected' at t = ")
+
+
+def test_an_array_output_fails_the_shape_check_and_skips_the_score_checks(tmp_path):
+    results = run_checks(tmp_path, samples.NDARRAY)
+    assert failed(results) == {"output_length_and_index"}
+    assert "must return a pandas DataFrame, got ndarray" in results["output_length_and_index"].message
+    assert results["score_causal"].status == "skip" and results["score_values"].status == "skip"
+    assert [r.name for r in results.values() if r.status == "pass"] == ["parameters_stored", "diagnoses_valid",
+                                                                        "fit_returns_self", "detect_runs",
+                                                                        "no_ground_truth", "input_unchanged"]
+
+
+@pytest.mark.parametrize("count", [MAX_DIAGNOSES + 1, 10**4])
+def test_too_many_diagnoses_are_refused_when_the_detector_is_found(tmp_path, count):
+    path = samples.write(tmp_path, samples.MANY_DIAGNOSES.replace("COUNT", str(count)))
+    with pytest.raises(DetectorError, match=f"Many declares {count} diagnoses; at most {MAX_DIAGNOSES} "):
+        find_detector(str(path))
+
+
+def test_as_many_diagnoses_as_a_partition_can_hold_are_accepted(tmp_path):
+    path = samples.write(tmp_path, samples.MANY_DIAGNOSES.replace("COUNT", str(MAX_DIAGNOSES)))
+    _, det = find_detector(str(path))
+    assert len(type(det).diagnoses) == MAX_DIAGNOSES
+
+
+@pytest.mark.parametrize("diagnoses, message", [
+    ('{"D1": set(f"f{i}" for i in range(1, 20)) | {"ok", "f1 "}}', "diagnosis 'D1' lists 21 members; at most 20"),
+    ('{"D" * 65: {"f1"}}', "a name is a string of at most 64 characters"),
+    ('{"D1": 7}', "diagnosis 'D1' must be a set of fault ids, got a int"),
+    ('[("D1", {"f1"})]', "diagnoses must be a mapping"),
+], ids=["huge-set", "long-name", "not-a-set", "not-a-mapping"])
+def test_a_declaration_too_large_or_malformed_is_refused(tmp_path, diagnoses, message):
+    text = samples.MANY_DIAGNOSES.replace('{f"D{i}": set() for i in range(COUNT)}', diagnoses)
+    with pytest.raises(DetectorError, match=message):
+        find_detector(str(samples.write(tmp_path, text)))
 
 
 @pytest.mark.parametrize("file, params, message", [

@@ -17,4 +17,5 @@ def test_the_documented_example_passes_the_checker(tmp_path):
     path.write_text(example)
     _, det = find_detector(str(path))
     results = check_detector(det)
-    assert [r for r in results if r.status != "pass"] == []
+    assert [r for r in results if r.status != "pass"] == [r for r in results if r.name == "fresh_processes"]
+    assert {r.status for r in results if r.name == "fresh_processes"} == {"skip"}  # run by the slow tests
