@@ -148,8 +148,8 @@ def causality_lines(probe) -> list[str]:
         return []
     bad = probe.get("non_causal_runs") or []
     found = f"NOT CAUSAL: {', '.join(bad)} (status non_causal)" if bad else "no look-ahead found"
-    return [f"causality probe: {len(probe['probed_runs'])} run(s) cut at {probe.get('cuts_per_run')} random points "
-            f"each (seed {probe.get('seed')}): {found}"]
+    return [f"causality probe: {len(probe['probed_runs'])} run(s) cut at up to {probe.get('cuts_per_run')} points "
+            f"each, after decision changes, at random and late (seed {probe.get('seed')}): {found}"]
 
 
 def results_markdown(results) -> str:

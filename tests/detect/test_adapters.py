@@ -161,3 +161,32 @@ def test_the_documented_examples_are_found_in_a_file_and_pass_every_check(tmp_pa
     results = check_detector(det)
     assert [r for r in results if r.status != "pass"] == [r for r in results if r.name == "fresh_processes"]
     assert {r.status for r in results if r.name == "fresh_processes"} == {"skip"}  # run by the slow tests
+
+
+def test_deep_parameters_reach_the_estimator_as_in_scikit_learn():
+    ensemble = optional_module("sklearn.ensemble")
+    det = from_estimator(ensemble.IsolationForest(n_estimators=50, random_state=0))
+    deep = det.get_params()
+    assert deep["estimator__n_estimators"] == 50 and deep["estimator"] is det.estimator
+    assert set(det.get_params(deep=False)) == set(deep) - {k for k in deep if "__" in k}
+    det.set_params(estimator__n_estimators=200, warmup_s=30.0)
+    assert det.estimator.n_estimators == 200 and det.warmup_s == 30.0
+    assert det.clone().get_params()["estimator__n_estimators"] == 200  # clone rebuilds from the shallow ones
+    with pytest.raises(DetectorError, match="cannot set estimator__n_estimatorz: Invalid parameter"):
+        det.set_params(estimator__n_estimatorz=3)
+    with pytest.raises(DetectorError, match="parameter 'lags' is a list, which has no parameters to set"):
+        det.set_params(lags__x=3)
+    with pytest.raises(DetectorError, match="has no parameter 'estimater'"):
+        det.set_params(estimater__n_estimators=3)
+
+
+def test_a_nested_parameter_from_the_command_line_reaches_the_estimator(tmp_path):
+    optional_module("sklearn.ensemble")
+    from damadics_bench.cli._common import parse_params
+
+    path = tmp_path / "iso.py"
+    path.write_text("from sklearn.ensemble import IsolationForest\nfrom damadics_bench.detect.adapters import "
+                    "from_estimator\ndetector = from_estimator(IsolationForest(n_estimators=50))\n")
+    source, det = find_detector(str(path), params=parse_params(["estimator__n_estimators=200"]))
+    assert det.estimator.n_estimators == 200
+    assert source.load().estimator.n_estimators == 200  # as the evaluation's workers load it

@@ -204,6 +204,36 @@ class Whole(Detector):
         return quiet(frame)
 '''
 
+#: Reads 120 s ahead, but only on runs longer than 1700 samples, after a 60 s warm-up; decisions change only where a
+#: fault moves |CV - X|, so cuts at random points rarely land where the look-ahead shows.
+LATE_LOOKAHEAD = HEADER + '''
+class LateAhead(Detector):
+    def detect(self, frame):
+        r = (frame["CV"] - frame["X"]).abs()
+        if len(frame) > 1700:
+            r = r.shift(-120).fillna(r)
+        t = frame["t_s"].to_numpy()
+        return pd.DataFrame({"detected": (r > 0.2) & (t >= t[0] + 60)}, index=frame.index)
+'''
+
+#: Averages |CV - X| over a centred window of 61 samples (30 ahead), after a 60 s warm-up.
+CENTRED_WINDOW = HEADER + '''
+class Centred(Detector):
+    def detect(self, frame):
+        r = (frame["CV"] - frame["X"]).abs().rolling(61, center=True, min_periods=1).mean()
+        t = frame["t_s"].to_numpy()
+        return pd.DataFrame({"detected": (r > 0.15) & (t >= t[0] + 60)}, index=frame.index)
+'''
+
+#: Declares 100 000 (empty) diagnoses: each would be a decision column of every run.
+MANY_DIAGNOSES = HEADER + '''
+class Many(Detector):
+    diagnoses = {f"D{i}": () for i in range(10**5)}
+
+    def detect(self, frame):
+        return quiet(frame)
+'''
+
 # -- for `damadics check` ------------------------------------------------------------------------------------------
 
 CHECK_HEADER = '''\

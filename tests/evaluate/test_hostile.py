@@ -17,9 +17,10 @@ from damadics_bench.cli import app
 from damadics_bench.detect import CHECKS, find_detector
 from damadics_bench.evaluate import evaluate_detector, load_dataset, load_training
 from damadics_bench.evaluate.harness import OUTPUT_LIMIT_BYTES
-from damadics_bench.evaluate.evaluation import PROBE_CUTS, PROBE_SPAN, probe_plan
+from damadics_bench.evaluate.evaluation import PROBE_CUTS, PROBE_LATE, probe_plan
 from damadics_bench.evaluate.tables import summary_lines
 from damadics_bench.evaluate.worker import WORKER_ARGV
+from damadics_bench.errors import DetectorError
 
 from . import hostile
 from .conftest import BASELINES, HARNESS_LENGTHS, HARNESS_RUNS
@@ -276,8 +277,8 @@ def test_a_detector_that_looks_ahead_is_non_causal_in_evaluate(looking_ahead):
     assert results.summary["statuses"]["non_causal"] == 3
     lines = summary_lines(results)
     assert "3 non_causal" in lines[0]
-    assert any(line.startswith("causality probe: 3 run(s) cut at 2 random points each (seed 0): NOT CAUSAL")
-               for line in lines)
+    assert any(line.startswith(f"causality probe: 3 run(s) cut at up to {PROBE_CUTS} points each, after decision "
+                               f"changes, at random and late (seed 0): NOT CAUSAL") for line in lines)
 
 
 def test_the_probe_gives_the_same_results_for_any_number_of_jobs(looking_ahead):
@@ -292,11 +293,27 @@ def test_the_probe_plan_is_seeded_and_stays_inside_the_run(datasets):
     data = load_dataset(datasets["data"])
     plan = probe_plan(data, 2, 0)
     assert plan == probe_plan(data, 2, 0) and len(plan) == 2
-    for i, cuts in plan.items():
-        assert len(cuts) == PROBE_CUTS == len(set(cuts))
-        assert all(PROBE_SPAN[0] * 1200 <= k < PROBE_SPAN[1] * 1200 for k in cuts)  # runs of 1200 samples
+    for i, cuts in plan.items():  # no decisions known: one random cut and one late
+        assert len(cuts) == 2 == len(set(cuts)) and int(PROBE_LATE * 1200) in cuts  # runs of 1200 samples
+        assert all(2 <= k < 1200 for k in cuts)
     assert len({json.dumps(probe_plan(data, 2, seed)) for seed in range(5)}) > 1
     assert probe_plan(data, 0, 0) == {} and len(probe_plan(data, 99, 0)) == len(data.runs)
+
+
+def test_the_probe_cuts_after_decision_changes_and_prefers_runs_whose_decisions_change(datasets):
+    import numpy as np
+
+    data = load_dataset(datasets["data"])
+    steady = {"detected": np.zeros(1200, bool)}
+    blip = np.zeros(1200, bool)
+    blip[[300, 700, 900]] = True
+    decided = {i: steady for i in range(len(data.runs))} | {4: {"detected": blip}}
+    for seed in range(5):
+        plan = probe_plan(data, 1, seed, decided)
+        assert list(plan) == [4]  # the one run whose decisions change, whatever the seed
+        assert {301, 902} <= set(plan[4]) and len(plan[4]) == PROBE_CUTS  # after the first and the last change
+    assert set(probe_plan(data, 3, 0, decided)) >= {4}
+    assert probe_plan(data, 2, 0, {}) == {}  # no run was detected without error: none is probed
 
 
 def test_a_causal_detector_passes_a_probe_of_every_run(datasets):
@@ -305,6 +322,56 @@ def test_a_causal_detector_passes_a_probe_of_every_run(datasets):
     assert {r["status"] for r in results.runs} == {"ok"}
     assert len(results.summary["causality"]["probed_runs"]) == 6
     assert any("no look-ahead found" in line for line in summary_lines(results))
+
+
+@pytest.fixture(scope="module")
+def long_runs(tmp_path_factory) -> Path:
+    """Runs of 2400 samples (longer than 1700) with faults from 1900 s, and one fault-free."""
+    runs = (("long-nominal", [], None, 31), ("long-f1", [{"fault": "f1", "start_s": 1900.0, "strength": 0.5}], None, 32),
+            ("long-f16", [{"fault": "f16", "start_s": 1900.0, "strength": 1.0}], None, 33))
+    return make_dataset(tmp_path_factory.mktemp("long") / "data", runs, duration_s={r[0]: 2400.0 for r in runs})
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_a_look_ahead_on_long_runs_only_is_non_causal_in_evaluate(tmp_path, long_runs, datasets, seed):
+    # before the probe followed the decisions, seeds 0 and 2 found nothing here (two random cuts per run)
+    results = evaluate(write(tmp_path, hostile.LATE_LOOKAHEAD), long_runs, datasets["train"], jobs=2,
+                       probe_runs=2, probe_seed=seed)
+    bad = results.summary["causality"]["non_causal_runs"]
+    assert bad and set(bad) <= {"long-f1", "long-f16"}
+    assert all(rows(results)[b]["error"].startswith("looks ahead: 'detected' at t = ") for b in bad)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_a_centred_window_is_non_causal_in_evaluate(tmp_path, datasets, seed):
+    # before the probe followed the decisions, no run was found with any of these seeds
+    results = evaluate(write(tmp_path, hostile.CENTRED_WINDOW), datasets["data"], datasets["train"], jobs=2,
+                       probe_runs=2, probe_seed=seed)
+    probe = results.summary["causality"]
+    assert probe["non_causal_runs"] == probe["probed_runs"] and len(probe["probed_runs"]) == 2
+
+
+def test_a_hundred_thousand_diagnoses_are_refused_before_anything_runs(tmp_path, small, datasets):
+    path = write(tmp_path, hostile.MANY_DIAGNOSES)
+    with pytest.raises(DetectorError, match="Many declares 100000 diagnoses; at most 20"):
+        find_detector(str(path))
+    res = runner.invoke(app, ["evaluate", str(path), "--data", str(small), "--train", str(datasets["train"]),
+                              "--out", str(tmp_path / "out")])
+    assert res.exit_code == 1 and "Many declares 100000 diagnoses; at most 20" in res.output
+    assert "Traceback" not in res.output and not (tmp_path / "out").exists()
+
+
+def test_evaluate_refuses_a_detector_object_declaring_too_many_diagnoses(small, datasets):
+    from damadics_bench.detect import Detector
+    from damadics_bench.detect.discover import DetectorSource
+
+    class Many(Detector):
+        diagnoses = {f"D{i}": () for i in range(21)}
+
+    with pytest.raises(DetectorError, match="Many declares 21 diagnoses"):  # before any worker starts
+        evaluate_detector(DetectorSource("file", "unused.py"), Many(), load_dataset(small), load_training(datasets["train"]))
 
 
 def test_a_detector_that_fails_on_a_cut_run_is_non_causal(tmp_path, small, datasets):
