@@ -299,7 +299,7 @@ def _print_detector_output(text: bytes, total: int) -> None:
 
 def _check_plan(detector: str, train, probe, train_dir, data_dir, timeout: float) -> str:
     """What `check` runs, in one sentence."""
-    from ..detect.check import CHECKS, MAX_CUTS
+    from ..detect.check import CHECKS, LONG_CUTS, MAX_CUTS
     from ..scenario import check_data as builtin
 
     def span(frame) -> str:
@@ -311,9 +311,11 @@ def _check_plan(detector: str, train, probe, train_dir, data_dir, timeout: float
     else:
         where_probe = "simulated, with " + " and ".join(
             f"{f['fault']} from {f['start_s']:g} to {f['stop_s']:g} s" for f in builtin.PROBE_FAULTS)
-    return (f"running {len(CHECKS)} checks on {detector} in a worker process (time limit {timeout:g} s): fit twice "
-            f"on {len(train)} fault-free runs {where_train} ({', '.join(span(t) for t in train)}), detect on a probe "
-            f"run ({span(probe)}, {where_probe}) 4 or 5 times in full and up to {MAX_CUTS} times cut short")
+    return (f"running {len(CHECKS)} checks on {detector} (time limit {timeout:g} s): fit on {len(train)} fault-free "
+            f"runs {where_train} ({', '.join(span(t) for t in train)}) in a fresh process and detect on a probe run "
+            f"({span(probe)}, {where_probe}) in another; then in a worker process fit twice more, detect on the probe "
+            f"run 4 or 5 times in full and up to {MAX_CUTS} times cut short, and on a long probe run "
+            f"({builtin.LONG_DURATION_S:g} samples, simulated) in full and up to {LONG_CUTS} times cut short")
 
 
 def score(

@@ -30,6 +30,8 @@ from .worker import check_job, detect_job, fit_job
 
 #: Largest answer of the check worker [bytes]: one short JSON line per check.
 MAX_ANSWER_BYTES = 1 << 20
+#: Share of the time limit of ``damadics check`` that the fit and detect in fresh processes may take.
+FRESH_SHARE = 0.5
 #: Room for the decisions of the probe run besides 9 bytes a sample (a flag, a score) [bytes]: Arrow's framing.
 FRESH_OVERHEAD_BYTES = 1 << 20
 
@@ -69,9 +71,12 @@ def check_in_worker(target: str, name: str | None, params: dict, train=None, pro
         probe = default_probe if probe is None else probe
     train_bytes = [channel.frame_bytes(f) for f in train]
     probe_bytes = channel.frame_bytes(probe)
-    deadline = None if timeout_s is None else time.monotonic() + timeout_s
+    start = time.monotonic()
+    deadline = None if timeout_s is None else start + timeout_s
     source = DetectorSource("file" if is_file else "entry_point", target, name if is_file else None, dict(params))
-    fresh = fresh_outputs(source, train_bytes, probe_bytes, len(probe), deadline=deadline)
+    # the fresh processes may take half the time: a detector that hangs there still leaves the checks their time
+    fresh = fresh_outputs(source, train_bytes, probe_bytes, len(probe),
+                          deadline=None if timeout_s is None else start + FRESH_SHARE * timeout_s)
 
     def args():
         return (target, name, params, train_bytes, probe_bytes, fresh)
@@ -101,7 +106,7 @@ def check_in_worker(target: str, name: str | None, params: dict, train=None, pro
     if job.status != OK or [r.name for r in results] != names:
         why = job.error if job.status != OK else "the worker ended without reporting every check"
         if job.status == TIMEOUT:
-            why = f"the checks {why} (a detector that sleeps or hangs)"
+            why = f"the checks timed out after {timeout_s:g} s (a detector that sleeps or hangs)"
         results = [r for r in results if r.name in names]
         missing = [n for n in names if n not in done]
         if missing:

@@ -436,7 +436,8 @@ def test_check_shows_the_detector_s_output_apart_and_says_what_it_runs(tmp_path)
     assert res.exit_code == 0, res.output
     lines = res.output.splitlines()
     assert lines[0].startswith(f"running {len(CHECKS)} checks on ") and "in a worker process" in lines[0]
-    assert "fit twice on 2 fault-free runs" in lines[0] and "probe run (1000 samples" in lines[0]
+    assert "fit on 2 fault-free runs" in lines[0] and "probe run (1000 samples" in lines[0]
+    assert "in a fresh process" in lines[0] and "long probe run (4000 samples" in lines[0]
     assert not any(line.startswith("FAIL") for line in lines)
     assert "  | FAIL causal: all 13 checks passed" in lines
     assert lines[-1] == f"all {len(CHECKS)} checks passed"
