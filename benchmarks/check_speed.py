@@ -13,8 +13,9 @@ fit trains a HistGradientBoostingClassifier on its simulated training sweep). Th
     python benchmarks/check_speed.py --count [--repo OTHER_CHECKOUT]   # fits and detect calls of one check
 
 `--count` counts the calls instead, which does not depend on the machine's load: one check made 6 fits and 16
-calls of detect (10274 samples) before the checks shared their fit and detect call, and makes 2 fits and 13 calls
-(7274 samples) now. Timings on a shared two-core machine under a load of 8 to 14 are only rough: there the old
+calls of detect (10274 samples) before the checks shared their fit and detect call, then 2 fits and 13 calls
+(7274 samples), and 3 fits and 20 calls (22854 samples) since a fit and a detect run in fresh processes as well and
+the causality check cuts a 4000-sample long probe run too. Timings on a shared two-core machine under a load of 8 to 14 are only rough: there the old
 checker had not finished the learned isolator after 29 min of wall time (8.5 min of CPU time); with the new one,
 one fit took 286 s of wall time (131 s of CPU time) and the check ran past a 300 s limit. With
 `-p max_iter=10 -p every=25` (a smaller classifier): the old checker took 162 s (load about 4); the new one 108 s

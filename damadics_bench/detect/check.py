@@ -25,7 +25,7 @@ from .causality import CUT_AFTER_CHANGE, cut_points, describe_change, first_chan
 from .output import check_columns, check_score, check_shape, check_types, check_values, decisions
 
 #: Most cuts of the probe run, and of the long probe run, in the causality checks (see :mod:`.causality`).
-MAX_CUTS, LONG_CUTS = 20, 6
+MAX_CUTS, LONG_CUTS = 20, 4
 #: The value given to a ``random_state`` parameter left at None, for the determinism check.
 FIXED_RANDOM_STATE = 0
 #: Why the fresh-process check is skipped when the caller has not run the detector in fresh processes.
