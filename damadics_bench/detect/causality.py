@@ -93,13 +93,14 @@ def looks_ahead(full: Mapping[str, np.ndarray], part: Mapping[str, np.ndarray], 
 
 def cut_points(n: int, full: Mapping[str, np.ndarray] | None = None, *, most: int,
                fractions=CUT_FRACTIONS, after_change=CUT_AFTER_CHANGE, changes: int = CHANGES_CUT,
-               rng: np.random.Generator | None = None, random_cuts: int = 0) -> list[int]:
+               most_after_changes: int | None = None, rng: np.random.Generator | None = None,
+               random_cuts: int = 0) -> list[int]:
     """At most ``most`` prefix lengths (each in [2, n)) to cut a run of ``n`` samples at, sorted: just after
     ``changes`` changes of each decision in ``full`` spread over the run (3: the first, the middle and the last; 2:
     the first and the last), with ``after_change`` samples kept after each, then
     ``random_cuts`` drawn by ``rng`` in :data:`RANDOM_SPAN`, then the ``fractions`` of the run. When there are more
-    than ``most``, the cuts after changes are kept first (a look-ahead shows there), and of the fixed fractions the
-    late ones."""
+    than ``most``, the cuts after changes are kept first (a look-ahead shows there; at most ``most_after_changes`` of
+    them, ``detected``'s first), and of the fixed fractions the late ones."""
     ranked: list[int] = []
     for name, values in (full or {}).items():
         if name == SCORE:
@@ -110,6 +111,7 @@ def cut_points(n: int, full: Mapping[str, np.ndarray] | None = None, *, most: in
             picked = where[np.unique(np.linspace(0, where.size - 1, changes).round().astype(int))]
             for after in after_change:
                 ranked += [int(c) + after for c in picked]
+    ranked = [c for i, c in enumerate(ranked) if 2 <= c < n and c not in ranked[:i]][:most_after_changes]
     if rng is not None and random_cuts > 0:
         lo, hi = max(2, int(n * RANDOM_SPAN[0])), min(n, int(n * RANDOM_SPAN[1]))
         if hi > lo:

@@ -35,11 +35,11 @@ from .results import Results, summarize
 from .scoring import EVENT_FIELDS, MODES, index_names, labelled, score_run, threshold_free_suite
 from .worker import detect_job, fit_job, probe_job
 
-#: Most cut points of the causality probe per probed run: just after the first and the last change of each decision
-#: (see :func:`~damadics_bench.detect.causality.cut_points`), one at random, and late in the run.
-PROBE_CUTS = 3
-#: How many changes of each decision the probe cuts after (the first and the last), and the fixed fraction of a run
-#: it cuts at when its decisions change less often than that.
+#: Most cut points of the causality probe per probed run: just after the first and the last change of the decisions
+#: (see :func:`~damadics_bench.detect.causality.cut_points`), one at random, and one late in the run.
+PROBE_CUTS = 4
+#: How many changes of each decision the probe cuts after (the first and the last; of them, at most PROBE_CUTS - 2
+#: cuts), and the fixed fraction of a run it also cuts at.
 PROBE_CHANGES, PROBE_LATE = 2, 0.95
 #: Room for the Arrow IPC framing besides the decision columns' own bytes [bytes].
 ANSWER_OVERHEAD_BYTES = 1 << 20
@@ -167,8 +167,8 @@ def probe_plan(data: Dataset, probe_runs: int, seed: int,
 
     ``probe_runs`` runs are drawn with ``seed``: first among the runs whose decisions change (a look-ahead shows
     where they change), then among the others. Each is cut at up to :data:`PROBE_CUTS` points
-    (:func:`~damadics_bench.detect.causality.cut_points`): just after the first and the last change of each decision,
-    at a random point, and at :data:`PROBE_LATE` of the run. The same for every ``--jobs``, since the decisions are
+    (:func:`~damadics_bench.detect.causality.cut_points`): just after the first and the last change of the decisions
+    (``detected``'s first), at a random point, and at :data:`PROBE_LATE` of the run. The same for every ``--jobs``, since the decisions are
     (the checker's determinism check)."""
     rng = np.random.default_rng(seed)
     if decided is None:
@@ -184,7 +184,7 @@ def probe_plan(data: Dataset, probe_runs: int, seed: int,
     plan = {}
     for i in sorted(int(i) for i in chosen):
         cuts = cut_points(data.runs[i].rows, decided[i], most=PROBE_CUTS, changes=PROBE_CHANGES, after_change=(1,),
-                          fractions=(PROBE_LATE,), rng=rng, random_cuts=1)
+                          most_after_changes=PROBE_CUTS - 2, fractions=(PROBE_LATE,), rng=rng, random_cuts=1)
         if cuts:
             plan[i] = cuts
     return plan

@@ -311,7 +311,7 @@ def test_the_probe_cuts_after_decision_changes_and_prefers_runs_whose_decisions_
     for seed in range(5):
         plan = probe_plan(data, 1, seed, decided)
         assert list(plan) == [4]  # the one run whose decisions change, whatever the seed
-        assert {301, 902} <= set(plan[4]) and len(plan[4]) == PROBE_CUTS  # after the first and the last change
+        assert {301, 902, int(PROBE_LATE * 1200)} <= set(plan[4]) and len(plan[4]) == PROBE_CUTS  # and one at random
     assert set(probe_plan(data, 3, 0, decided)) >= {4}
     assert probe_plan(data, 2, 0, {}) == {}  # no run was detected without error: none is probed
 
