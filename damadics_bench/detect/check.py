@@ -394,6 +394,10 @@ def check_fresh_processes(ctx: Context) -> None:
     if ctx.fresh is None:
         raise Skipped(NO_FRESH)
     if isinstance(ctx.fresh, str):
+        try:
+            pickle.dumps(ctx.fitted())
+        except USER_ERRORS:  # user objects: the picklable check has said so
+            raise Skipped("the fitted detector cannot be pickled (see picklable)") from None
         raise CheckFailed(f"fitted in one fresh process and run in another, as the evaluation runs it: {ctx.fresh}")
     out = ctx.output()
     try:

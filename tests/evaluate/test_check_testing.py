@@ -133,3 +133,11 @@ def test_a_fit_that_fails_only_in_a_fresh_process_is_named():
     other = {r.name: r for r in check_detector(Residual(), train, probe, fresh={"detected": np.ones(len(probe), bool)})}
     assert re.search(r"'detected' at t = \d+ s is False when fitted and run in one process but True when fitted and "
                      r"run in fresh processes", other["fresh_processes"].message)
+
+
+@pytest.mark.slow
+def test_an_unpicklable_detector_fails_picklable_only(tmp_path):
+    run = check_in_worker(str(samples.write(tmp_path, samples.UNPICKLABLE)), None, {})
+    got = {r.name: r for r in run.results}
+    assert [n for n, r in got.items() if r.status == "fail"] == ["picklable"]
+    assert got["fresh_processes"].message == "skipped: the fitted detector cannot be pickled (see picklable)"
