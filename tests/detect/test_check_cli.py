@@ -53,3 +53,18 @@ def test_a_bad_parameter_is_a_usage_error(tmp_path):
 def test_an_unknown_parameter_is_bad_input(tmp_path):
     res = runner.invoke(app, ["check", str(samples.write(tmp_path, samples.GOOD)), "-p", "treshold=1"])
     assert res.exit_code == 1 and "did you mean 'threshold'" in res.output
+
+
+@pytest.mark.slow
+def test_a_nested_estimator_parameter_reaches_the_estimator_through_the_command_line(tmp_path):
+    from ..conftest import optional_module
+
+    optional_module("sklearn.ensemble")
+    path = tmp_path / "iso.py"
+    path.write_text("from sklearn.ensemble import IsolationForest\nfrom damadics_bench.detect.adapters import "
+                    "from_estimator\ndetector = from_estimator(IsolationForest(n_estimators=5, random_state=0))\n")
+    res = runner.invoke(app, ["check", str(path), "-p", "estimator__n_estimatorz=3"])
+    assert res.exit_code == 1 and "cannot set estimator__n_estimatorz: Invalid parameter 'n_estimatorz'" in res.output
+    assert "Traceback" not in res.output
+    res = runner.invoke(app, ["check", str(path), "-p", "estimator__n_estimators=7"])
+    assert res.exit_code == 0, res.output
