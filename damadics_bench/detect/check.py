@@ -319,10 +319,13 @@ def _causality(ctx: Context, full: dict[str, np.ndarray], *, decisions_only: boo
         frame = ctx.frame(which)
         where = "" if which == "probe" else f" on the long probe run ({len(frame)} samples)"
         t = frame[TIME].to_numpy()
-        if whole is None:
-            whole = _valid(ctx.run(which), frame, declared, decisions_only, f"{where.strip()}, the whole run")
-            if not decisions_only and SCORE not in whole:
-                raise CheckFailed(f"detect() returns no {SCORE!r}{where}")
+        if whole is None:  # the decisions place the cuts, for the score too (the same detect() calls serve both)
+            label = f"{where.strip()}, the whole run"
+            whole = _valid(ctx.run(which), frame, declared, True, label)
+            if not decisions_only:
+                whole.update(_valid(ctx.run(which), frame, declared, False, label))
+                if SCORE not in whole:
+                    raise CheckFailed(f"detect() returns no {SCORE!r}{where}")
         decided = {n: v for n, v in whole.items() if n != SCORE}
         for k in cut_points(len(frame), decided, most=most, after_change=after):
             got = _valid(ctx.run(which, k), frame.iloc[:k], declared, decisions_only,
