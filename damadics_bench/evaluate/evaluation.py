@@ -124,7 +124,7 @@ def evaluate_detector(
     fit_log = log_name("fit", taken=logs) if fit_out.output_bytes else None
     if fit_log:
         logs[fit_log] = fit_out.output
-    params = detector.get_params()
+    params = detector.get_params(deep=False)
     summary = {**summarize(runs, isolating=isolates(detector)), "threshold_free": threshold_free_suite(runs, ranked)}
     summary["causality"] = {"probed_runs": [data.runs[i].run_id for i in probes], "cuts_per_run": PROBE_CUTS,
                             "cuts": {data.runs[i].run_id: cuts for i, cuts in probes.items()}, "seed": probe_seed,
