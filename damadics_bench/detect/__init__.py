@@ -8,7 +8,8 @@
 ``find_detector(path_or_name)`` locates a user's detector; ``check_detector(detector)`` runs the contract checks
 (the ``damadics check`` command); ``decisions(out, frame, declared)`` validates one ``detect()`` output
 (``outputs`` also returns its optional ``score``). ``adapters.from_estimator`` makes a detector of a scikit-learn
-or PyOD estimator.
+or PyOD estimator. :mod:`.causality` holds the causality probe (where to cut a run, and the one comparator of a
+changed decision or score) that the checker and the evaluation share.
 """
 
 from .base import DETECTED, FAULT_FREE, SCORE, Detector, declared_names, isolates
