@@ -9,6 +9,8 @@ names below load their modules on first use.
 * :func:`find_detectors`, :func:`read_detector_list` -- several detectors (files, names, YAML lists) to compare.
 * :func:`find_in_worker` -- a detector found (its file imported) in a worker, under time and memory limits.
 * :func:`score_decisions` -- stored decisions of a hidden dataset scored against its key, where the key is kept.
+* :func:`check_in_worker` -- the contract checks of ``damadics check`` (in a worker process, after a fit and a
+  detect in fresh processes); :mod:`.testing` runs them as pytest tests.
 """
 
 from .._lazy import lazy_exports
@@ -23,6 +25,7 @@ _EXPORTS = {
     **{name: (".harness", name) for name in ("JobResult", "run_jobs")},
     **{name: (".lineup", name) for name in ("find_detectors", "read_detector_list")},
     **{name: (".results", name) for name in ("RESULTS_SCHEMA", "Results", "read_results")},
+    "check_in_worker": (".check_worker", "check_in_worker"),
     "evaluate_detector": (".evaluation", "evaluate_detector"),
     "find_in_worker": (".finding", "find_in_worker"),
     "score_decisions": (".submission", "score_decisions"),
