@@ -1,6 +1,6 @@
 """Suites: named or on-disk collections of scenarios, and sweeps that expand a matrix into scenarios.
 
-A suite argument is a shipped suite name (``step1``, ``nominal``, ``examples``), a folder (every ``*.yaml`` in it,
+A suite argument is a shipped suite name (``step1``, ``nominal``, ``nominal-test``, ``examples``), a folder (every ``*.yaml`` in it,
 recursively, in name order) or a YAML file. A YAML file is a scenario, or a sweep when it has a ``matrix`` key::
 
     sweep: my-sweep                     # a name for messages
@@ -48,7 +48,7 @@ from ..faults.catalogue import (
 from .schema import Scenario, scenario_from_dict
 from .yaml_io import load_scenario
 
-SHIPPED = ("step1", "nominal", "examples")
+SHIPPED = ("step1", "nominal", "nominal-test", "examples")
 _PLACEHOLDER = re.compile(r"^\{(\w+)\}$")
 #: Most scenarios a sweep may expand to, unless the sweep's ``max_scenarios`` or $DAMADICS_MAX_SCENARIOS (or the
 #: caller's ``max_scenarios``) raises it: a few lines of matrix can otherwise ask for millions of runs.

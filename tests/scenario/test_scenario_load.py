@@ -374,3 +374,16 @@ def test_scenario_is_immutable():
     sc = scenario_from_dict(base())
     with pytest.raises(ValidationError):
         sc.seed = 3
+
+
+def test_the_fault_free_test_suite_is_twelve_hours_apart_from_the_training_suite():
+    from damadics_bench.scenario.suites import load_suite
+
+    test, train = load_suite("nominal-test"), load_suite("nominal")
+    assert len(test) == 12 and sum(sc.duration_s for sc in test) == 12 * 3600
+    assert all(not sc.faults for sc in test)
+    # no test run shares a seed or an operating point (its inputs) with a training run
+    assert {sc.seed for sc in test}.isdisjoint({sc.seed for sc in train})
+    key = lambda sc: sc.inputs.model_dump_json()
+    assert {key(sc) for sc in test}.isdisjoint({key(sc) for sc in train})
+    assert len({sc.id for sc in test}) == 12
