@@ -131,7 +131,7 @@ def test_a_file_whose_bytes_are_not_the_listed_ones_is_refused(copy_of):
     data = copy_of()
     shutil.copy(data / "run-0.parquet", data / "run-1.parquet")
     msg = refused(data)
-    assert "runs[1].file 'run-1.parquet' has SHA-256" in msg and "the files do not match the index" in msg
+    assert "run run-1 (run-1.parquet) has SHA-256" in msg and "the files do not match the index" in msg
 
 
 @pytest.mark.parametrize("name", ["../data/run-0.parquet", "/etc/passwd", "sub/../../run-0.parquet", "C:\\x", ".", "./"])
@@ -216,7 +216,8 @@ def test_a_run_file_whose_truth_has_overlapping_faults_is_refused(copy_of):
     path = data / "run-0.parquet"
     table = pq.read_table(path)
     meta = json.loads(table.schema.metadata[b"damadics"])
-    meta["scenario"]["faults"].append({"fault": "f1", "start_s": 60.0, "strength": 0.5})
+    meta["scenario"]["faults"].append({"fault": "f1", "start_s": 60.0, "strength": 0.5, "development_s": 0.0,
+                                       "direction": 1, "stop_s": None})  # complete, as a file states every field
     pq.write_table(table.replace_schema_metadata({b"damadics": json.dumps(meta).encode()}), path)
     edit_index(data, lambda doc: doc["runs"][0].update(sha256=hashlib.sha256(path.read_bytes()).hexdigest()))
     assert "faults[0] (f18, never stopped) and faults[1] (f1, from 60 s) are active at the same time" in refused(data)
