@@ -25,6 +25,7 @@ _EXPORTS = {
     "DamadicsError": (".errors", "DamadicsError"),
     "FAULTS": (".faults.catalogue", "FAULTS"),
     "get_fault": (".faults.catalogue", "get_fault"),
+    "load_dataset": (".dataset.load", "load_dataset"),
     "load_scenario": (".scenario", "load_scenario"),
     "scenario_from_dict": (".scenario", "scenario_from_dict"),
     "SimulationResult": (".simulate.driver", "SimulationResult"),

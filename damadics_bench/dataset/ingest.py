@@ -32,6 +32,7 @@ from ..errors import DatasetError, InputDataError, ScenarioError
 from ..faults.catalogue import get_fault
 from ..scenario.truth import run_truth
 from ..signals import BY_NAME, DETECTOR_COLUMNS, FAULT_ID, FAULT_STRENGTH, MEASUREMENT_NAMES, TIME
+from .arrays import fault_ids
 from .index import write_index
 from .load import fault_strength
 from .parquet import arrow_schema, write_table_atomic
@@ -134,14 +135,6 @@ def _events(rows: list[LogRow], date: str, actuator: int, t0: float, duration: f
     return events
 
 
-def _fault_ids(t: np.ndarray, events) -> np.ndarray:
-    """``fault_id`` per sample: the fault whose FGen value is not zero there (the scorer's notion of active)."""
-    ids = np.zeros(t.size, dtype=np.int8)
-    for ev in events:
-        ids[fault_strength(t, [ev]) != 0] = get_fault(ev.fault).number
-    return ids
-
-
 @dataclass(frozen=True)
 class Ingested:
     directory: Path
@@ -187,7 +180,7 @@ def ingest(record: _Record, out_dir: str | Path, *, run_id: str, fault_log: str 
                 "benchmark": {"t_on_s": 0.0, "t_hor_s": duration}, "measured": True}
     truth = run_truth(scenario, f"record {record.source}", what="record")
     events_checked = [ev.model_dump(mode="json") for ev in truth.events]
-    columns[FAULT_ID] = _fault_ids(t, truth.events)
+    columns[FAULT_ID] = fault_ids(t, truth.events)
     columns[FAULT_STRENGTH] = fault_strength(t, truth.events)
     scenario_sha = hashlib.sha256(json.dumps(scenario, sort_keys=True).encode()).hexdigest()
     meta = {"scenario_id": run_id, "scenario_sha256": scenario_sha, "scenario": scenario,

@@ -31,7 +31,7 @@ from .._files import sha256
 from .._validation import format_errors
 from ..errors import DatasetError
 from ..scenario.truth import RunTruth, run_truth, zone_of
-from ..signals import DETECTOR_COLUMNS, FAULT_STRENGTH, TIME
+from ..signals import DETECTOR_COLUMNS, FAULT_STRENGTH, MEASUREMENT_NAMES, TIME
 from . import hidden as hidden_files
 from .hidden import KEY_SCHEMA, hidden_salt, run_digest
 from .index import INDEX_NAME, read_index
@@ -81,6 +81,18 @@ class Dataset:
         return {"path": str(self.directory), "index_sha256": self.index_sha256, "hidden": self.hidden,
                 "key_sha256": self.key_sha256, "runs": len(self.runs),
                 "seeds": sorted({run.seed for run in self.runs if run.seed is not None})}
+
+    def to_arrays(self, *, signals=MEASUREMENT_NAMES, window_s=None, lags: int = 0):
+        """``(X, y, groups)`` for scikit-learn or PyOD (:func:`~damadics_bench.dataset.arrays.to_arrays`)."""
+        from .arrays import to_arrays
+
+        return to_arrays(self, signals=signals, window_s=window_s, lags=lags)
+
+    def to_pandas(self, *, signals=MEASUREMENT_NAMES, window_s=None) -> pd.DataFrame:
+        """Every run in one frame (:func:`~damadics_bench.dataset.arrays.to_pandas`)."""
+        from .arrays import to_pandas
+
+        return to_pandas(self, signals=signals, window_s=window_s)
 
     def with_key(self, key: str | os.PathLike) -> "Dataset":
         """This hidden dataset with the truth of its ``key`` file, from the run bytes already read; the index must
