@@ -14,6 +14,7 @@ the share of samples with ``detected`` high. Usage:
 
 from __future__ import annotations
 
+import os
 import sys
 from pathlib import Path
 
@@ -25,7 +26,7 @@ from damadics_bench.detect import find_detector
 from damadics_bench.signals import BY_NAME, DETECTOR_COLUMNS
 
 REPO = Path(__file__).resolve().parents[1]
-RECORD = REPO.parent / "shared" / "data" / "lublin-actuator3-2001-10-11.csv"
+RECORD = Path(os.environ.get("DAMADICS_DATA", REPO.parent / "shared" / "data")) / "lublin-actuator3-2001-10-11.csv"
 BASELINES = ("residual_threshold.py", "pca_t2_spe.py", "model_residual.py", "learned_isolator.py")
 
 

@@ -127,9 +127,12 @@ def read_index(directory: str | os.PathLike, *, check_hashes: bool = True, conte
     directory = Path(directory)
     path = directory / INDEX_NAME
     if not directory.is_dir():
-        raise DatasetError(f"{directory}: not a dataset directory")
+        what = "does not exist" if not directory.exists() else "is not a folder"
+        raise DatasetError(f"{directory} {what}; a dataset is a folder with an {INDEX_NAME} and its run files, as "
+                           f"'damadics generate SUITE --out {directory}' writes it")
     if content is None and not path.is_file():
-        raise DatasetError(f"{directory}: no {INDEX_NAME} (not a dataset written by 'damadics generate')")
+        raise DatasetError(f"{directory}: no {INDEX_NAME}, so it is not a dataset; 'damadics generate SUITE --out "
+                           f"{directory}' writes the run files and their {INDEX_NAME}")
     try:
         doc = json.loads(path.read_bytes() if content is None else content)
     except (OSError, ValueError, RecursionError) as exc:

@@ -286,3 +286,12 @@ def test_fuzzed_index_gives_one_clean_message_or_a_valid_dataset(fuzz_copy, data
     else:  # what loads is what the files hold
         assert {r.path.name for r in loaded.runs} <= {"run-0.parquet", "run-1.parquet"}
         assert all(r.fault == "f18" for r in loaded.runs)
+
+
+def test_a_folder_without_an_index_says_what_is_missing_and_how_to_make_it(tmp_path):
+    from damadics_bench.dataset.index import read_index
+
+    with pytest.raises(DatasetError, match=r"no index.json, so it is not a dataset; 'damadics generate SUITE --out"):
+        read_index(tmp_path)
+    with pytest.raises(DatasetError, match=r"does not exist; a dataset is a folder with an index.json"):
+        read_index(tmp_path / "nowhere")
