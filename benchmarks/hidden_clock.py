@@ -24,18 +24,18 @@ import time
 import numpy as np
 
 from damadics_bench.dataset.hidden import draw_hidden
-from damadics_bench.evaluate.data import Truth, TrueFault, fault_strength
+from damadics_bench.dataset.load import fault_strength
 from damadics_bench.evaluate.results import summarize
 from damadics_bench.evaluate.scoring import score_run
+from damadics_bench.scenario.truth import RunTruth, run_truth
 
 
-def truths(key: dict, t: np.ndarray) -> list[tuple[str, Truth, np.ndarray]]:
+def truths(key: dict, t: np.ndarray) -> list[tuple[str, RunTruth, np.ndarray]]:
     """(run id, truth, fault strength on ``t``) of every run of a hidden key."""
     out = []
-    for run_id, truth in key["runs"].items():
-        events = tuple(TrueFault.model_validate(e) for e in truth["faults"])
-        zone = truth["benchmark"]
-        out.append((run_id, Truth(events, zone["t_on_s"], zone["t_hor_s"]), fault_strength(t, events)))
+    for run_id, entry in key["runs"].items():
+        truth = run_truth(entry, f"key run {run_id}")
+        out.append((run_id, truth, fault_strength(t, truth.events)))
     return out
 
 

@@ -75,7 +75,7 @@ def verdicts_for(runs, table: dict[str, dict]) -> dict[str, str]:
         row = table.get(run.scenario_id)
         if row is None or run.truth is None or not run.truth.faults:
             continue
-        event = run.truth.faults[0]
+        event = run.truth.events[0]
         if event.fault == row["fault"] and _same(float(event.strength), row["strength"]) \
                 and _same(float(event.development_s or 0.0), row["development_s"]):
             out[run.scenario_id] = row["verdict"]

@@ -3,8 +3,8 @@
 Fitting happens in a worker process too, so a detector that crashes its process while fitting is a clear error
 rather than a dead evaluation. The fitted detector travels to the run workers as opaque bytes that this process
 never unpickles; each run worker gets the run's frame, read here, and answers with decisions in a checked format
-(:mod:`.channel`). A stated sample of runs is probed for causality; a hidden dataset's key is read only after every
-detection has finished.
+(:mod:`.channel`). A stated sample of runs is probed for causality once every run has been detected (the cuts follow
+each probed run's decisions); a hidden dataset's key is read only after every detection has finished.
 """
 
 from __future__ import annotations
@@ -22,13 +22,15 @@ import pandas as pd
 
 from .. import __version__
 from .._text import jsonable
-from ..detect.base import DETECTED, FAULT_FREE, SCORE, Detector, declared_names, isolates
+from ..detect.base import DETECTED, FAULT_FREE, SCORE, Detector
+from ..detect.causality import cut_points, looks_ahead
 from ..detect.discover import DetectorSource
 from ..errors import DamadicsError, DetectorError
 from . import channel
-from .data import Dataset, read_frame, read_scoring_inputs
+from ..dataset.load import Dataset, read_frame, read_scoring_inputs
 from .defaults import DEFAULT_FIT_TIMEOUT_S, DEFAULT_PROBE_RUNS, DEFAULT_PROBE_SEED, DEFAULT_TIMEOUT_S
 from .executors import Executor, LocalExecutor
+from .facts import DetectorFacts
 from .harness import ERROR, NON_CAUSAL, OK, Job, JobResult
 from .results import Results, summarize
 from .ceiling import detectability_for
@@ -36,9 +38,12 @@ from .scoring import EVENT_FIELDS, MODES, index_names, labelled, score_run, thre
 from .twins import apply_twins, pair_twins
 from .worker import detect_job, fit_job, probe_job
 
-#: Cut points of the causality probe per probed run, drawn uniformly between these fractions of its length.
-PROBE_CUTS = 2
-PROBE_SPAN = (0.1, 0.9)
+#: Most cut points of the causality probe per probed run: just after the first and the last change of the decisions
+#: (see :func:`~damadics_bench.detect.causality.cut_points`), one at random, and one late in the run.
+PROBE_CUTS = 4
+#: How many changes of each decision the probe cuts after (the first and the last; of them, at most PROBE_CUTS - 2
+#: cuts), and the fixed fraction of a run it also cuts at.
+PROBE_CHANGES, PROBE_LATE = 2, 0.95
 #: Room for the Arrow IPC framing besides the decision columns' own bytes [bytes].
 ANSWER_OVERHEAD_BYTES = 1 << 20
 
@@ -49,7 +54,7 @@ def default_jobs(n_runs: int) -> int:
 
 def evaluate_detector(
     source: DetectorSource,
-    detector: Detector,
+    detector: Detector | DetectorFacts,
     data: Dataset,
     train: Dataset,
     *,
@@ -68,15 +73,17 @@ def evaluate_detector(
 ) -> Results:
     """Fit the detector on ``train``, run it on every run of ``data`` and score each run.
 
-    ``source`` and ``detector`` are what :func:`~damadics_bench.detect.find_detector` returned: the workers load
+    ``source`` and ``detector`` are what :func:`~.finding.find_in_worker` returned (the detector's facts: nothing of
+    the user's is imported here), or what :func:`~damadics_bench.detect.find_detector` returned: the workers load
     the detector again from ``source``, and the results report ``detector``'s parameters and diagnoses. ``jobs``
     worker processes run at a time (default: one per CPU, at most one per run); each run may take ``timeout_s``
     seconds and ``memory_mb`` of address space. A run whose worker fails becomes a record with status error or
     timeout; a fit that fails raises :class:`~damadics_bench.errors.DetectorError`. ``executor`` runs the fit and
     the runs (default: worker processes on this machine; see :mod:`.executors`); it changes nothing but the times.
 
-    ``probe_runs`` runs, drawn with ``probe_seed``, are run again cut at :data:`PROBE_CUTS` random points; a run
-    whose decisions before a cut change (or whose cut run fails) gets status ``non_causal``. ``key`` is the key file
+    Once every run is detected, ``probe_runs`` runs, drawn with ``probe_seed`` (first among those whose decisions
+    change), are run again cut at up to :data:`PROBE_CUTS` points each (:func:`probe_plan`); a run whose decisions or
+    score before a cut change (or whose cut run fails) gets status ``non_causal``. ``key`` is the key file
     of a hidden dataset, read once the detections are done (the dataset is loaded again with it).
 
     ``detectability`` is a ``detectability.json`` of the suite (default: the shipped Step I table, applied to the
@@ -87,33 +94,28 @@ def evaluate_detector(
         raise DetectorError(f"unknown scoring mode {mode!r}; modes: {', '.join(MODES)}")
     ceiling = detectability_for(data.runs, detectability)  # before any run: a bad file is an error now
     user_file = source.location if source.kind == "file" else None
-    preload = tuple(getattr(type(detector), "preload", ()) or ())
-    declared = declared_names(detector)
+    facts = DetectorFacts.of(detector)
+    preload = facts.preload
+    declared = facts.declared
     executor = executor or LocalExecutor()
     t0 = time.perf_counter()
     fitted, fit_out = _fit(executor, source, train, fit_timeout_s, memory_mb, user_file, preload)
     t1 = time.perf_counter()
     jobs = jobs or default_jobs(len(data.runs))
-    probes = probe_plan(data, probe_runs, probe_seed)
     run_list = [Job(detect_job, _args(source, fitted, run), _answer_bound(run, declared)) for run in data.runs]
+    options = dict(workers=jobs, timeout_s=timeout_s, memory_mb=memory_mb, user_file=user_file, preload=preload)
+    outcomes = executor.run(run_list, on_done=on_run, **options)
+    t2 = time.perf_counter()
+    probes = probe_plan(data, probe_runs, probe_seed, _decided(data, outcomes, declared))
     probe_list = [Job(probe_job, _args(source, fitted, data.runs[i], cuts), _answer_bound(data.runs[i], declared,
                                                                                          sum(cuts)))
                   for i, cuts in probes.items()]
-    n_runs = len(run_list)
-    outcomes = executor.run(run_list + probe_list, workers=jobs, timeout_s=timeout_s, memory_mb=memory_mb,
-                            user_file=user_file, preload=preload,
-                            on_done=None if on_run is None else lambda i, r: on_run(i, r) if i < n_runs else None)
-    probe_outcomes = dict(zip(probes, outcomes[n_runs:]))
-    outcomes = outcomes[:n_runs]
-    timing = {"fit_s": round(t1 - t0, 3), "runs_s": round(time.perf_counter() - t1, 3), **executor.describe(jobs)}
+    probe_outcomes = dict(zip(probes, executor.run(probe_list, **options) if probe_list else []))
+    timing = {"fit_s": round(t1 - t0, 3), "runs_s": round(t2 - t1, 3), "probe_s": round(time.perf_counter() - t2, 3),
+              **executor.describe(jobs)}
     if key is not None:  # only now: no detector process is left that could read it
-        from .data import load_dataset
-
-        keyed = load_dataset(data.directory, key=key)
-        if keyed.index_sha256 != data.index_sha256:
-            raise DetectorError(f"dataset {data.directory}: its index.json changed during the evaluation")
-        data = keyed
-    diagnoses = {k: set(v) for k, v in (type(detector).diagnoses or {}).items()}
+        data = data.with_key(key)  # the truth from the key, checked against the run bytes read at the start
+    diagnoses = {k: set(v) for k, v in facts.diagnoses.items()}
     runs, frames, logs, ranked, decided_at = [], [], {}, [], {}
     for i, (run, outcome) in enumerate(zip(data.runs, outcomes)):
         record, decided = _score(run, outcome, diagnoses, mode, declared, probes.get(i), probe_outcomes.get(i))
@@ -127,29 +129,29 @@ def evaluate_detector(
             frames.append(_decision_frame(run.run_id, decided["t_s"], decided["columns"], declared))
             if record["scored"] and SCORE in decided["columns"]:
                 ranked.append((record, labelled(decided["t_s"], decided["columns"][SCORE], run.truth)))
-    fit_log = log_name("fit", taken=logs) if fit_out.output_bytes else None
-    if fit_log:
-        logs[fit_log] = fit_out.output
-    params = detector.get_params()
+    fit_log = log_name("fit", taken=logs) if fit_out.output_bytes or facts.output_bytes else None
+    if fit_log:  # what it printed when it was found (imported), then while it was fitted
+        logs[fit_log] = facts.output + fit_out.output
+    params = facts.get_params()
     pairs, lonely = pair_twins(data.runs) if twins else ({}, [])
     paired = apply_twins(data.runs, runs, decided_at, pairs)
-    summary = {**summarize(runs, isolating=isolates(detector), detectability=ceiling),
+    summary = {**summarize(runs, isolating=facts.isolates, detectability=ceiling),
                "threshold_free": threshold_free_suite(runs, ranked)}
     summary["twins"] = {"pairs": paired, "unpaired_twins": lonely} if pairs or lonely else None
     summary["causality"] = {"probed_runs": [data.runs[i].run_id for i in probes], "cuts_per_run": PROBE_CUTS,
-                            "seed": probe_seed,
+                            "cuts": {data.runs[i].run_id: cuts for i, cuts in probes.items()}, "seed": probe_seed,
                             "non_causal_runs": [r["run_id"] for r in runs if r["status"] == NON_CAUSAL]}
     dataset = data.describe()
     dataset["published_key_sha256"] = data.published_key_sha256
     return Results(
-        detector={"name": type(detector).__name__, "source": source.label, "parameters": jsonable(params),
-                  "diagnoses": jsonable(diagnoses), "isolates": isolates(detector)},
+        detector={"name": facts.class_name, "source": source.label, "parameters": jsonable(params),
+                  "diagnoses": jsonable(diagnoses), "isolates": facts.isolates},
         dataset=dataset,
         train=train.describe(),
         mode=mode,
         settings={"timeout_s": timeout_s, "fit_timeout_s": fit_timeout_s, "memory_mb": memory_mb,
-                  "probe_runs": probe_runs, "probe_seed": probe_seed, "twins": twins,
-                  "detectability": ceiling["source"] if ceiling else None},
+                  "probe_runs": probe_runs, "probe_seed": probe_seed, "containment": executor.containment(),
+                  "twins": twins, "detectability": ceiling["source"] if ceiling else None},
         package_version=__version__,
         runs=runs,
         summary=summary,
@@ -171,22 +173,47 @@ def log_name(run_id: str, taken=()) -> str:
     return name
 
 
-def probe_plan(data: Dataset, probe_runs: int, seed: int) -> dict[int, list[int]]:
-    """Run position -> the prefix lengths the causality probe cuts it at: ``probe_runs`` runs drawn with ``seed``
-    (all of them when there are fewer), :data:`PROBE_CUTS` distinct cuts each, uniform in :data:`PROBE_SPAN` of the
-    run's length; the same for every ``--jobs``."""
+def probe_plan(data: Dataset, probe_runs: int, seed: int,
+               decided: dict[int, dict[str, np.ndarray]] | None = None) -> dict[int, list[int]]:
+    """Run position -> the prefix lengths the causality probe cuts it at, from ``decided`` (run position -> its
+    decisions, for the runs detected without error; default: every run, no decisions known).
+
+    ``probe_runs`` runs are drawn with ``seed``: first among the runs whose decisions change (a look-ahead shows
+    where they change), then among the others. Each is cut at up to :data:`PROBE_CUTS` points
+    (:func:`~damadics_bench.detect.causality.cut_points`): just after the first and the last change of the decisions
+    (``detected``'s first), at a random point, and at :data:`PROBE_LATE` of the run. The same for every ``--jobs``, since the decisions are
+    (the checker's determinism check)."""
     rng = np.random.default_rng(seed)
-    n = len(data.runs)
-    chosen = sorted(rng.choice(n, size=min(probe_runs, n), replace=False).tolist()) if probe_runs > 0 else []
+    if decided is None:
+        decided = {i: {} for i in range(len(data.runs))}
+    usable = [i for i in sorted(decided) if data.runs[i].rows >= 3]
+    changing = [i for i in usable if any(np.any(v[1:] != v[:-1]) for n, v in decided[i].items() if n != SCORE)]
+    steady = [i for i in usable if i not in changing]
+    chosen: list[int] = []
+    for pool in (changing, steady):
+        take = min(max(0, probe_runs - len(chosen)), len(pool))
+        if take:
+            chosen += rng.choice(pool, size=take, replace=False).tolist()
     plan = {}
-    for i in chosen:
-        rows = data.runs[i].rows
-        lo, hi = max(1, int(rows * PROBE_SPAN[0])), max(2, int(rows * PROBE_SPAN[1]))
-        if rows < 3 or hi <= lo:
-            continue
-        cuts = rng.choice(np.arange(lo, hi), size=min(PROBE_CUTS, hi - lo), replace=False)
-        plan[i] = sorted(int(c) for c in cuts)
+    for i in sorted(int(i) for i in chosen):
+        cuts = cut_points(data.runs[i].rows, decided[i], most=PROBE_CUTS, changes=PROBE_CHANGES, after_change=(1,),
+                          most_after_changes=PROBE_CUTS - 2, fractions=(PROBE_LATE,), rng=rng, random_cuts=1)
+        if cuts:
+            plan[i] = cuts
     return plan
+
+
+def _decided(data: Dataset, outcomes, declared) -> dict[int, dict[str, np.ndarray]]:
+    """Run position -> its decisions, for the runs whose worker answered with well-formed ones."""
+    decided = {}
+    for i, (run, outcome) in enumerate(zip(data.runs, outcomes)):
+        if outcome.status != OK:
+            continue
+        try:
+            decided[i] = channel.read_decisions(outcome.value, run.rows, declared)
+        except channel.ChannelError:
+            continue  # an error row when the run is scored
+    return decided
 
 
 def _args(source, fitted: bytes, run, cuts=None):
@@ -277,14 +304,9 @@ def score_record(record: dict, t, fs, columns, truth, diagnoses, mode: str) -> N
         record[name] = None if value is None or not math.isfinite(value) else value
 
 
-#: Scores on a cut run may differ from the whole run's by rounding alone (sums taken over arrays of another length
-#: in another order, about 1e-15 relative); a look-ahead moves them by far more than these tolerances.
-SCORE_RTOL, SCORE_ATOL = 1e-9, 1e-12
-
-
 def causality_breach(full: dict, cuts: list[int], probe: JobResult | None, t: np.ndarray, declared) -> str | None:
-    """Why the probe shows the run's decisions to look ahead (or None): the decisions on each cut run must equal
-    the whole run's up to the cut."""
+    """Why the probe shows the run's decisions to look ahead (or None): the decisions and score on each cut run must
+    equal the whole run's up to the cut (:func:`~damadics_bench.detect.causality.looks_ahead`)."""
     where = f"the run cut after t = {t[cuts[0] - 1]:g} s"
     if probe is None or probe.status != OK:
         return f"causality probe: detect() on {where} failed: {probe.error if probe else 'not run'}"
@@ -296,14 +318,9 @@ def causality_breach(full: dict, cuts: list[int], probe: JobResult | None, t: np
         return f"causality probe: detect() on {where} returns the columns {list(got)}, not {list(full)}"
     offset = 0
     for k in cuts:
-        for name, values in full.items():
-            a, b = values[:k], got[name][offset:offset + k]
-            differ = (~np.isclose(a, b, rtol=SCORE_RTOL, atol=SCORE_ATOL)) if name == SCORE else a != b
-            if differ.any():
-                j = int(np.argmax(differ))
-                shown = (lambda v: f"{v:.6g}") if name == SCORE else bool
-                return (f"looks ahead: {name!r} at t = {t[j]:g} s is {shown(a[j])} on the whole run but "
-                        f"{shown(b[j])} when the data after t = {t[k - 1]:g} s is removed")
+        reason = looks_ahead(full, {name: values[offset:offset + k] for name, values in got.items()}, k, t)
+        if reason:
+            return reason
         offset += k
     return None
 

@@ -3,36 +3,34 @@ detection delay per fault and mode over a suite (written beside the results)."""
 
 from __future__ import annotations
 
-import json
 import os
 from pathlib import Path
 
 import numpy as np
-import pyarrow.parquet as pq
+import pandas as pd
 
 from .._text import natural_key
 from ..dataset.figures import Decisions
 from ..detect.base import DETECTED, SCORE
 from ..errors import DatasetError, ScoreError
 from ..faults.catalogue import STEP1_MODES
-from .results import DECISIONS, RESULTS_JSON, Results, _finite, read_results
+from .results import DECISIONS, RESULTS_JSON, Results, _finite, read_decisions, read_results
 
 DELAY_FIGURE = "delays.png"
 
 
 def run_id_of(run_file: str | os.PathLike) -> str:
     """The run id of a run file: as its dataset's index lists it, else the file name without its suffix."""
-    from ..dataset import INDEX_NAME
+    from ..dataset import INDEX_NAME, read_index
 
     path = Path(run_file)
-    index = path.parent / INDEX_NAME
-    if index.is_file():
+    if (path.parent / INDEX_NAME).is_file():
         try:
-            runs = json.loads(index.read_text()).get("runs") or []
-        except (OSError, ValueError, AttributeError):
+            runs = read_index(path.parent, check_hashes=False)["runs"]
+        except DatasetError:
             runs = []
         for rec in runs:
-            if isinstance(rec, dict) and rec.get("file") == path.name and rec.get("run_id"):
+            if rec["file"] == path.name:
                 return str(rec["run_id"])
     return path.stem
 
@@ -51,15 +49,12 @@ def run_decisions(results_dir: str | os.PathLike, run_file: str | os.PathLike) -
     path = folder / DECISIONS
     if not path.is_file():
         raise ScoreError(f"{folder} holds no {DECISIONS}: no run of that evaluation finished")
-    try:
-        table = pq.read_table(path, filters=[("run_id", "=", run_id)])
-    except (OSError, ValueError) as exc:
-        raise DatasetError(f"{path}: unreadable ({exc})") from None
-    if table.num_rows == 0:
+    columns = read_decisions(path).get(run_id)
+    if columns is None:
         status = record.get("status")
         why = f" ({record.get('error')})" if record.get("error") else ""
         raise ScoreError(f"{path} holds no decisions for run {run_id!r}: its status is {status}{why}")
-    frame = table.to_pandas()
+    frame = pd.DataFrame(columns)
     members = results.detector.get("diagnoses") or {}
     diagnoses = {_diagnosis_label(name, members.get(name)): frame[name].to_numpy(bool) for name in frame.columns
                  if name not in ("run_id", "t_s", DETECTED, SCORE)}
@@ -85,8 +80,9 @@ def _diagnosis_label(name: str, faults) -> str:
 def _fault_start(record: dict, run_file) -> float | None:
     """The first fault's start [s], from the run file's provenance (None for a hidden or fault-free run)."""
     from ..dataset import read_metadata
+    from ..dataset.parquet import fault_events
 
-    faults = (read_metadata(run_file).get("scenario") or {}).get("faults") or []
+    faults = fault_events(read_metadata(run_file), run_file)
     return float(min(ev["start_s"] for ev in faults)) if faults else None
 
 

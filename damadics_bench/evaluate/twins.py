@@ -23,8 +23,11 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import pyarrow as pa
+import pyarrow.parquet as pq
 
 from ..dataset import read_metadata
+from ..dataset.parquet import metadata_of
 from ..detect.base import DETECTED
 from ..errors import DatasetError
 from ..scenario.suites import TWIN_SUFFIX
@@ -34,9 +37,14 @@ _OWN = ("id", "description", "faults")
 
 
 def _doc(run) -> dict:
+    """The resolved scenario a run file records, from the bytes checked when the dataset was loaded (never read
+    again from disk)."""
     try:
-        scenario = read_metadata(run.path).get("scenario")
-    except DatasetError:
+        if run.content:
+            scenario = metadata_of(pq.ParquetFile(pa.BufferReader(run.content)).schema_arrow, run.path).get("scenario")
+        else:
+            scenario = read_metadata(run.path).get("scenario")
+    except (DatasetError, OSError, pa.ArrowInvalid):
         return {}
     return scenario if isinstance(scenario, dict) else {}
 
@@ -76,7 +84,7 @@ def detection_moment(record: dict, truth, t: np.ndarray, dd: np.ndarray) -> floa
         return math.nan
     rising = dd & ~np.concatenate([[False], dd[:-1]])
     t_hor = truth.t_hor_s if truth.t_hor_s is not None else np.inf
-    k = np.flatnonzero(rising & (t >= truth.faults[0].start_s) & (t < t_hor))
+    k = np.flatnonzero(rising & (t >= truth.events[0].start_s) & (t < t_hor))
     return float(t[k[-1]]) if k.size else math.nan
 
 

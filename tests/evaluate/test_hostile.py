@@ -17,9 +17,10 @@ from damadics_bench.cli import app
 from damadics_bench.detect import CHECKS, find_detector
 from damadics_bench.evaluate import evaluate_detector, load_dataset, load_training
 from damadics_bench.evaluate.harness import OUTPUT_LIMIT_BYTES
-from damadics_bench.evaluate.evaluation import PROBE_CUTS, PROBE_SPAN, probe_plan
+from damadics_bench.evaluate.evaluation import PROBE_CUTS, PROBE_LATE, probe_plan
 from damadics_bench.evaluate.tables import summary_lines
 from damadics_bench.evaluate.worker import WORKER_ARGV
+from damadics_bench.errors import DetectorError
 
 from . import hostile
 from .conftest import BASELINES, HARNESS_LENGTHS, HARNESS_RUNS
@@ -225,7 +226,7 @@ def test_decisions_written_without_the_key_are_scored_elsewhere_with_it(hidden, 
 
     residual = BASELINES / "residual_threshold.py"
     cli("evaluate", residual, "--data", data, "--train", datasets["train"], "--out", tmp_path / "blind", "-j", 2)
-    text = cli("score", tmp_path / "blind", "--key", key, "--out", tmp_path / "scored")
+    text = cli("score", tmp_path / "blind", "--key", key, "--data", data, "--out", tmp_path / "scored")
     cli("evaluate", residual, "--data", data, "--train", datasets["train"], "--key", key, "--out", tmp_path / "keyed",
         "-j", 2)
     scored = json.loads((tmp_path / "scored" / "results.json").read_text())
@@ -248,7 +249,7 @@ def test_score_refuses_a_key_of_another_dataset(hidden, datasets, tmp_path):
     res = runner.invoke(app, ["evaluate", str(BASELINES / "residual_threshold.py"), "--data", str(data), "--train",
                               str(datasets["train"]), "--out", str(tmp_path / "blind")])
     assert res.exit_code == 0, res.output
-    res = runner.invoke(app, ["score", str(tmp_path / "blind"), "--key", str(other)])
+    res = runner.invoke(app, ["score", str(tmp_path / "blind"), "--key", str(other), "--data", str(data)])
     assert res.exit_code == 1 and "does not match the dataset's published key hash" in res.output
     assert "Traceback" not in res.output
 
@@ -276,8 +277,8 @@ def test_a_detector_that_looks_ahead_is_non_causal_in_evaluate(looking_ahead):
     assert results.summary["statuses"]["non_causal"] == 3
     lines = summary_lines(results)
     assert "3 non_causal" in lines[0]
-    assert any(line.startswith("causality probe: 3 run(s) cut at 2 random points each (seed 0): NOT CAUSAL")
-               for line in lines)
+    assert any(line.startswith(f"causality probe: 3 run(s) cut at up to {PROBE_CUTS} points each, after decision "
+                               f"changes, at random and late (seed 0): NOT CAUSAL") for line in lines)
 
 
 def test_the_probe_gives_the_same_results_for_any_number_of_jobs(looking_ahead):
@@ -292,11 +293,27 @@ def test_the_probe_plan_is_seeded_and_stays_inside_the_run(datasets):
     data = load_dataset(datasets["data"])
     plan = probe_plan(data, 2, 0)
     assert plan == probe_plan(data, 2, 0) and len(plan) == 2
-    for i, cuts in plan.items():
-        assert len(cuts) == PROBE_CUTS == len(set(cuts))
-        assert all(PROBE_SPAN[0] * 1200 <= k < PROBE_SPAN[1] * 1200 for k in cuts)  # runs of 1200 samples
+    for i, cuts in plan.items():  # no decisions known: one random cut and one late
+        assert len(cuts) == 2 == len(set(cuts)) and int(PROBE_LATE * 1200) in cuts  # runs of 1200 samples
+        assert all(2 <= k < 1200 for k in cuts)
     assert len({json.dumps(probe_plan(data, 2, seed)) for seed in range(5)}) > 1
     assert probe_plan(data, 0, 0) == {} and len(probe_plan(data, 99, 0)) == len(data.runs)
+
+
+def test_the_probe_cuts_after_decision_changes_and_prefers_runs_whose_decisions_change(datasets):
+    import numpy as np
+
+    data = load_dataset(datasets["data"])
+    steady = {"detected": np.zeros(1200, bool)}
+    blip = np.zeros(1200, bool)
+    blip[[300, 700, 900]] = True
+    decided = {i: steady for i in range(len(data.runs))} | {4: {"detected": blip}}
+    for seed in range(5):
+        plan = probe_plan(data, 1, seed, decided)
+        assert list(plan) == [4]  # the one run whose decisions change, whatever the seed
+        assert {301, 902, int(PROBE_LATE * 1200)} <= set(plan[4]) and len(plan[4]) == PROBE_CUTS  # and one at random
+    assert set(probe_plan(data, 3, 0, decided)) >= {4}
+    assert probe_plan(data, 2, 0, {}) == {}  # no run was detected without error: none is probed
 
 
 def test_a_causal_detector_passes_a_probe_of_every_run(datasets):
@@ -305,6 +322,56 @@ def test_a_causal_detector_passes_a_probe_of_every_run(datasets):
     assert {r["status"] for r in results.runs} == {"ok"}
     assert len(results.summary["causality"]["probed_runs"]) == 6
     assert any("no look-ahead found" in line for line in summary_lines(results))
+
+
+@pytest.fixture(scope="module")
+def long_runs(tmp_path_factory) -> Path:
+    """Runs of 2400 samples (longer than 1700) with faults from 1900 s, and one fault-free."""
+    runs = (("long-nominal", [], None, 31), ("long-f1", [{"fault": "f1", "start_s": 1900.0, "strength": 0.5}], None, 32),
+            ("long-f16", [{"fault": "f16", "start_s": 1900.0, "strength": 1.0}], None, 33))
+    return make_dataset(tmp_path_factory.mktemp("long") / "data", runs, duration_s={r[0]: 2400.0 for r in runs})
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_a_look_ahead_on_long_runs_only_is_non_causal_in_evaluate(tmp_path, long_runs, datasets, seed):
+    # before the probe followed the decisions, seeds 0 and 2 found nothing here (two random cuts per run)
+    results = evaluate(write(tmp_path, hostile.LATE_LOOKAHEAD), long_runs, datasets["train"], jobs=2,
+                       probe_runs=2, probe_seed=seed)
+    bad = results.summary["causality"]["non_causal_runs"]
+    assert bad and set(bad) <= {"long-f1", "long-f16"}
+    assert all(rows(results)[b]["error"].startswith("looks ahead: 'detected' at t = ") for b in bad)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_a_centred_window_is_non_causal_in_evaluate(tmp_path, datasets, seed):
+    # before the probe followed the decisions, no run was found with any of these seeds
+    results = evaluate(write(tmp_path, hostile.CENTRED_WINDOW), datasets["data"], datasets["train"], jobs=2,
+                       probe_runs=2, probe_seed=seed)
+    probe = results.summary["causality"]
+    assert probe["non_causal_runs"] == probe["probed_runs"] and len(probe["probed_runs"]) == 2
+
+
+def test_a_hundred_thousand_diagnoses_are_refused_before_anything_runs(tmp_path, small, datasets):
+    path = write(tmp_path, hostile.MANY_DIAGNOSES)
+    with pytest.raises(DetectorError, match="Many declares 100000 diagnoses; at most 20"):
+        find_detector(str(path))
+    res = runner.invoke(app, ["evaluate", str(path), "--data", str(small), "--train", str(datasets["train"]),
+                              "--out", str(tmp_path / "out")])
+    assert res.exit_code == 1 and "Many declares 100000 diagnoses; at most 20" in res.output
+    assert "Traceback" not in res.output and not (tmp_path / "out").exists()
+
+
+def test_evaluate_refuses_a_detector_object_declaring_too_many_diagnoses(small, datasets):
+    from damadics_bench.detect import Detector
+    from damadics_bench.detect.discover import DetectorSource
+
+    class Many(Detector):
+        diagnoses = {f"D{i}": () for i in range(21)}
+
+    with pytest.raises(DetectorError, match="Many declares 21 diagnoses"):  # before any worker starts
+        evaluate_detector(DetectorSource("file", "unused.py"), Many(), load_dataset(small), load_training(datasets["train"]))
 
 
 def test_a_detector_that_fails_on_a_cut_run_is_non_causal(tmp_path, small, datasets):
@@ -369,7 +436,8 @@ def test_check_shows_the_detector_s_output_apart_and_says_what_it_runs(tmp_path)
     assert res.exit_code == 0, res.output
     lines = res.output.splitlines()
     assert lines[0].startswith(f"running {len(CHECKS)} checks on ") and "in a worker process" in lines[0]
-    assert "fit twice on 2 fault-free runs" in lines[0] and "probe run (1000 samples" in lines[0]
+    assert "fit on 2 fault-free runs" in lines[0] and "probe run (1000 samples" in lines[0]
+    assert "in a fresh process" in lines[0] and "long probe run (4000 samples" in lines[0]
     assert not any(line.startswith("FAIL") for line in lines)
     assert "  | FAIL causal: all 13 checks passed" in lines
     assert lines[-1] == f"all {len(CHECKS)} checks passed"
@@ -392,3 +460,173 @@ def test_a_run_file_unreadable_when_its_job_starts_is_an_error_row(small, datase
     assert got["ok-300"]["status"] == "ok"
     assert got["raise-400"]["status"] == "error"
     assert got["raise-400"]["error"].startswith("cannot prepare the job: FileNotFoundError")
+
+
+# -- 5. containment: a detector's processes end with its run, and cannot end the evaluation -------------------------
+
+import signal  # noqa: E402
+import uuid  # noqa: E402
+
+import psutil  # noqa: E402
+
+from damadics_bench.evaluate import containment  # noqa: E402
+from damadics_bench.evaluate.check_worker import check_in_worker  # noqa: E402
+from damadics_bench.evaluate.harness import FORKSERVER_DIED  # noqa: E402
+
+
+def _tag() -> str:
+    return f"damadics-hostile-{uuid.uuid4().hex[:12]}"
+
+
+def _survivors(tag: str) -> int:
+    """How many live processes carry ``tag`` in their command line; they are killed, so as not to outlive the test."""
+    found = []
+    for p in psutil.process_iter(["cmdline", "status"]):
+        if p.info["status"] != psutil.STATUS_ZOMBIE and any(tag in part for part in p.info["cmdline"] or ()):
+            found.append(p)
+    for p in found:
+        try:
+            p.kill()
+        except psutil.Error:
+            pass
+    return len(found)
+
+
+def _contained(mode: str, monkeypatch) -> None:
+    """Have the workers use ``mode``, or skip when the machine cannot give it."""
+    if containment.MODES.index(mode) < containment.MODES.index(containment.available()):
+        pytest.skip(f"{mode} is not available here (only {containment.available()})")
+    monkeypatch.setenv(containment.ENV_VAR, mode)
+
+
+STRONG_MODES = [containment.PID_NAMESPACE, containment.SUBREAPER]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("mode", STRONG_MODES)
+def test_processes_that_daemonise_end_with_their_run(mode, tmp_path, small, datasets, monkeypatch):
+    _contained(mode, monkeypatch)
+    tag = _tag()
+    results = evaluate(write(tmp_path, hostile.DAEMONISING), small, datasets["train"], jobs=2, probe_runs=1,
+                       params={"tag": tag})
+    assert {r["status"] for r in results.runs} == {"ok"}
+    assert results.settings["containment"]["mode"] == mode
+    assert results.settings["containment"]["evaluation_session_apart"] is True
+    assert _survivors(tag) == 0  # fit, two runs and a probe each left three processes behind
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("mode", STRONG_MODES)
+def test_processes_that_daemonise_end_with_the_checks(mode, tmp_path, monkeypatch):
+    _contained(mode, monkeypatch)
+    tag = _tag()
+    run = check_in_worker(str(write(tmp_path, hostile.DAEMONISING)), None, {"tag": tag})
+    assert {r.status for r in run.results} == {"pass"}
+    assert _survivors(tag) == 0
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("command", ["evaluate", "check"])
+@pytest.mark.parametrize("signum", [signal.SIGKILL, signal.SIGTERM])
+@pytest.mark.parametrize("mode", STRONG_MODES)
+def test_children_die_with_an_evaluation_ended_by_any_signal(mode, signum, command, tmp_path, small, datasets,
+                                                             monkeypatch):
+    _contained(mode, monkeypatch)
+    tag, report = _tag(), tmp_path / "started"
+    params = ["-p", f"tag={json.dumps(tag)}", "-p", f"report={json.dumps(str(report))}"]
+    args, workers = ([str(write(tmp_path, hostile.SLEEPING_PARENT)), "--data", str(small), "--train",
+                      str(datasets["train"]), "-j", "2", "--probe-runs", "0"], 2) if command == "evaluate" else \
+        ([str(write(tmp_path, hostile.SLEEPING_PARENT))], 1)
+    proc = subprocess.Popen([sys.executable, "-m", "damadics_bench.cli", command, *args, *params],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+    try:
+        _wait_for(lambda: report.exists() and len(report.read_text().split()) == workers, "the workers to start")
+    finally:
+        proc.send_signal(signum)
+        proc.wait()
+    _wait_for(lambda: _survivors(tag) == 0, "the workers' children to die")  # they sleep for 300 s
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("mode", STRONG_MODES)
+def test_a_detector_cannot_signal_the_evaluation(mode, tmp_path, small, datasets, monkeypatch):
+    _contained(mode, monkeypatch)
+    out = tmp_path / "out"
+    res = subprocess.run([sys.executable, "-m", "damadics_bench.cli", "evaluate",
+                          str(write(tmp_path, hostile.SIGNALS_PARENT_GROUP)), "--data", str(small), "--train",
+                          str(datasets["train"]), "--out", str(out), "--probe-runs", "0", "-j", "2"],
+                         capture_output=True, text=True, start_new_session=True)
+    assert res.returncode in (0, 1), res.returncode  # not 143: the evaluation lived on and wrote its results
+    assert (out / "results.json").is_file()
+    assert {r["status"] for r in json.loads((out / "results.json").read_text())["runs"]} <= {"ok", "error"}
+
+
+@pytest.mark.slow
+def test_a_detector_that_kills_its_forkserver_is_told_so(tmp_path, small, datasets, monkeypatch):
+    _contained(containment.SUBREAPER, monkeypatch)  # in a PID namespace the forkserver cannot be seen
+    results = evaluate(write(tmp_path, hostile.KILLS_FORKSERVER), small, datasets["train"], jobs=1, probe_runs=0)
+    assert [r["error"] for r in results.runs] == [FORKSERVER_DIED] * 2
+
+
+@pytest.mark.slow
+def test_import_output_goes_to_the_fit_log_never_into_evaluate_s(tmp_path, small, datasets):
+    out = tmp_path / "out"
+    res = subprocess.run([sys.executable, "-m", "damadics_bench.cli", "evaluate",
+                          str(write(tmp_path, hostile.PRINTS_ON_IMPORT)), "--data", str(small), "--train",
+                          str(datasets["train"]), "--out", str(out), "--probe-runs", "0", "-j", "2"],
+                         capture_output=True, text=True)
+    assert res.returncode == 0, res.stderr
+    assert "4/4" not in res.stdout + res.stderr
+    assert res.stdout.startswith("PrintsOnImport on ")  # the table comes first
+    assert (out / "logs" / "fit.log").read_text().startswith("runs: 4 (4 ok")
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("body, says", [
+    (hostile.IMPORT_OS_EXIT, "exited with code 0 before returning a result"),
+    (hostile.IMPORT_SIGSEGV, "killed by SIGSEGV"),
+    (hostile.IMPORT_SLEEP, "timed out after 5 s (the fit's time limit, --fit-timeout)"),
+])
+def test_a_detector_that_ends_or_hangs_its_import_is_one_error(body, says, tmp_path, small, datasets):
+    res = subprocess.run([sys.executable, "-m", "damadics_bench.cli", "evaluate", str(write(tmp_path, body)),
+                          "--data", str(small), "--train", str(datasets["train"]), "--out", str(tmp_path / "out"),
+                          "--timeout", "5", "--fit-timeout", "5"], capture_output=True, text=True)
+    assert res.returncode == 1
+    lines = (res.stdout + res.stderr).strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("error: ") and "finding the detector" in lines[0], lines
+    assert says in lines[0]
+    assert not (tmp_path / "out").exists()
+
+
+@pytest.mark.slow
+def test_a_memory_limit_is_the_detector_s_own(small, datasets):
+    # 300 MB is far below a worker's address space at start (about 1.5 GB with pyarrow loaded), far above what the
+    # shipped residual detector adds on two short runs
+    results = evaluate(BASELINES / "residual_threshold.py", small, datasets["train"], jobs=2, probe_runs=0,
+                       memory_mb=300)
+    assert {r["status"] for r in results.runs} == {"ok"}
+
+
+@pytest.mark.slow
+def test_a_detector_found_in_a_worker_is_evaluated_as_one_found_here(tmp_path, small, datasets):
+    from damadics_bench.evaluate import find_in_worker
+
+    path = BASELINES / "residual_threshold.py"
+    here = evaluate(path, small, datasets["train"], jobs=2, probe_runs=0, params={"threshold": 4.5})
+    source, facts = find_in_worker(str(path), None, {"threshold": 4.5})
+    there = evaluate_detector(source, facts, load_dataset(small), load_training(datasets["train"]), jobs=2,
+                              probe_runs=0, timeout_s=NO_TIMEOUT_S)
+    assert there.detector == here.detector  # class, source, parameters, diagnoses
+    assert [{k: v for k, v in r.items() if k != "elapsed_s"} for r in there.runs] == \
+        [{k: v for k, v in r.items() if k != "elapsed_s"} for r in here.runs]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("mode", STRONG_MODES)
+def test_a_detector_that_kills_its_keeper_leaves_nothing_behind(mode, tmp_path, small, datasets, monkeypatch):
+    _contained(mode, monkeypatch)
+    tag = _tag()
+    results = evaluate(write(tmp_path, hostile.KILLS_ITS_KEEPER), small, datasets["train"], jobs=2, probe_runs=0,
+                       params={"tag": tag}, timeout_s=30.0)  # in a PID namespace the runs sleep to their timeout
+    assert {r["status"] for r in results.runs} <= {"error", "timeout"}
+    assert _survivors(tag) == 0

@@ -16,9 +16,9 @@ from damadics_bench.dataset import read_index
 from damadics_bench.errors import DatasetError
 from damadics_bench.evaluate import load_dataset
 from damadics_bench.evaluate.ceiling import detectability_for, read_detectability, verdicts_for
-from damadics_bench.evaluate.data import TrueFault, Truth
 from damadics_bench.evaluate.twins import pair_twins
 from damadics_bench.scenario.suites import step1_documents, twin, with_twins
+from damadics_bench.scenario.truth import Benchmark, FaultEvent, RunTruth
 from damadics_bench.simulate import simulate
 
 from .conftest import REPO
@@ -41,8 +41,9 @@ def test_the_shipped_table_describes_the_shipped_step1_suite():
 
 
 def fake_run(sid, fault, strength, development=0.0):
-    event = TrueFault(fault=fault, start_s=900.0, strength=strength, development_s=development)
-    return SimpleNamespace(scenario_id=sid, truth=Truth((event,), 300.0, 1500.0))
+    event = FaultEvent(fault=fault, start_s=900.0, strength=strength, development_s=development)
+    return SimpleNamespace(scenario_id=sid, truth=RunTruth(faults=(event,), benchmark=Benchmark(t_on_s=300.0,
+                                                                                               t_hor_s=1500.0)))
 
 
 def test_a_verdict_applies_only_to_the_scenario_the_table_describes():
@@ -106,7 +107,8 @@ def test_generate_twins_writes_pairs_that_evaluate_pairs_and_refuses_a_false_twi
 def test_the_moment_of_a_detection_is_the_edge_t_dt_is_measured_to():
     from damadics_bench.evaluate.twins import detection_moment
 
-    truth = Truth((TrueFault(fault="f1", start_s=10.0),), 0.0, 30.0)
+    truth = RunTruth(faults=(FaultEvent(fault="f1", start_s=10.0, strength=1.0),),
+                     benchmark=Benchmark(t_on_s=0.0, t_hor_s=30.0))
     t = np.arange(30.0)
     dd = (t >= 12) & (t < 15) | (t >= 20)  # rises at 12, falls, rises again at 20: t_dt = 10 s (the last edge)
     assert detection_moment({"t_dt": 10.0}, truth, t, dd) == 20.0  # PICALC mode: from the decisions

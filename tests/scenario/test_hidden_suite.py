@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from damadics_bench.evaluate.data import TrueFault, Truth, fault_strength
+from damadics_bench.dataset.load import fault_strength
 from damadics_bench.evaluate.results import summarize
 from damadics_bench.evaluate.scoring import score_run
 from damadics_bench.faults import get_fault
@@ -16,6 +16,7 @@ from damadics_bench.scenario.hidden_suite import (
     MIN_LEAD_S,
     draw_hidden_suite,
 )
+from damadics_bench.scenario.truth import run_truth
 
 DURATION_S = 1500.0  # the shortest hidden run: the least room for the onsets, the best case for a clock
 
@@ -55,11 +56,10 @@ def clock_summary(truth: dict, t_alarm_s: float) -> dict:
     t = np.arange(0.0, DURATION_S, 1.0)
     records = []
     for run_id, entry in truth.items():
-        events = tuple(TrueFault.model_validate(e) for e in entry["faults"])
-        tr = Truth(events, entry["benchmark"]["t_on_s"], entry["benchmark"]["t_hor_s"])
+        tr = run_truth(entry, f"key run {run_id}")
         record = {"run_id": run_id, "scenario_id": run_id, "fault": tr.fault, "mode": None, "status": "ok",
                   "scored": True}
-        record.update(score_run(t, fault_strength(t, events), {"detected": t >= t_alarm_s}, tr, diagnoses={}))
+        record.update(score_run(t, fault_strength(t, tr.events), {"detected": t >= t_alarm_s}, tr, diagnoses={}))
         records.append(record)
     return summarize(records, isolating=False)
 
