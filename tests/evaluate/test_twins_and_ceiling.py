@@ -19,7 +19,7 @@ from damadics_bench.evaluate.ceiling import detectability_for, read_detectabilit
 from damadics_bench.evaluate.twins import pair_twins
 from damadics_bench.scenario.suites import step1_documents, twin, with_twins
 from damadics_bench.scenario.truth import Benchmark, FaultEvent, RunTruth
-from damadics_bench.simulate import simulate
+from damadics_bench.simulate import run
 
 from .conftest import REPO
 from .datasets import scenario
@@ -76,7 +76,7 @@ def test_a_twin_is_its_scenario_without_the_fault_noise_and_all():
     sc = scenario_from_dict(scenario("tw", [{"fault": "f1", "start_s": 600.0, "strength": 0.5}], 41))
     tw = twin(sc)
     assert tw.id == "tw-twin" and tw.faults == [] and tw.seed == sc.seed and tw.inputs == sc.inputs
-    a, b = simulate(sc), simulate(tw)
+    a, b = run(sc.spec()), run(tw.spec())
     before = a["t_s"] < 600.0
     assert np.array_equal(a["X"][before], b["X"][before])  # the same transducer noise, sample for sample
     assert not np.array_equal(a["X"], b["X"])
