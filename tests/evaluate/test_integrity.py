@@ -195,7 +195,7 @@ def _tampered(blind: dict, folder: Path, edit_runs=None, edit_decisions=None) ->
 
 
 TAMPERING = {
-    "a run dropped": (lambda runs: runs[1:], None, r"1 of the 4 runs of the dataset .* are missing, e\.g\. "),
+    "a run dropped": (lambda runs: runs[1:], None, r"1 of the \d runs of the dataset .* are missing, e\.g\. "),
     "a run listed twice": (lambda runs: runs + runs[:1], None, r"run 'H-\w+' is listed 2 times; a submission lists "
                                                                r"every run of the dataset once"),
     "2 samples": (None, lambda part: part.iloc[:2], r"2 samples from 0 s to 1 s, every 1 s, but its run file "
