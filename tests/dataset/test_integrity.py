@@ -186,7 +186,8 @@ def test_a_swap_that_also_rewrites_the_files_run_ids_is_refused_by_the_keyed_dig
     with pytest.raises(DatasetError, match=rf"run {first} \({second}.parquet\): its keyed digest is not the one of "
                                            rf"run '{first}' and its data"):
         load_dataset(data, key=hidden["key"])  # ...the key can
-    assert len(load_dataset(hidden["data"], key=hidden["key"]).runs) == 4  # the untouched dataset is scored
+    runs = len(json.loads(hidden["key"].read_text())["runs"])  # four faulty runs and the fault-free ones drawn
+    assert len(load_dataset(hidden["data"], key=hidden["key"]).runs) == runs  # the untouched dataset is scored
 
 
 @pytest.mark.slow
