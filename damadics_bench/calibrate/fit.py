@@ -4,7 +4,10 @@ Each candidate's parameters are fitted on the fit window, in coordinates normali
 bounds: a scrambled Sobol design of 4-16 points (plus the switched-off point) picks the start, a few Gauss-Newton
 steps (scipy least_squares, fast where the error surface is smooth) and bounded Nelder-Mead (derivative-free, for
 the kinks that backlash, dead zones and friction put in the surface) refine it.
-Scan periods are profiled over multiples of the record's sample time (:data:`ON_SAMPLE_GRID`).
+Scan periods are profiled over multiples of the record's sample time (:data:`ON_SAMPLE_GRID`), quantisation steps on
+the lattice the record's readings lie on (:data:`FROM_LATTICE`); saturation limits start at the record's extreme
+readings (:data:`FROM_EXTREMES`). The reading effects (drift, quantisation, saturation) act on the kernel's outputs,
+so the kernel is not re-run while only they change (:meth:`Evaluator.model`).
 
 The objective is the Gaussian log-likelihood of the fit-window residuals with one variance per signal, written
 relative to the reference model: ``J = sum_s (n_s / N) ln(MSE_s / MSE_s,ref)`` (0 for the reference model, -0.1
@@ -34,7 +37,9 @@ from scipy.optimize import least_squares, minimize
 from scipy.stats import qmc
 
 from ..effects import EFFECTS, get_effect, with_effects
-from ..physics.parameters import get_model
+from ..effects.physics import reading, without_readings
+from ..physics.parameters import STEP_S, get_model
+from ..simulate.driver import steps_per_row
 from .records import OUTPUT_SIGNALS, Record
 from .residuals import Windows, error_stats, residuals, simulate_record
 
@@ -115,6 +120,47 @@ SCREEN_PER_PARAMETER = 4
 #: period (cv_sample_timing injected with a 2 s hold: J = -7.9 at 2.0 s, -1.1 at 1.9 s and 2.1 s) that no
 #: continuous search finds.
 ON_SAMPLE_GRID = frozenset({"cv_hold_s"})
+#: ActuatorParams fields of quantisation steps and the reading each belongs to: profiled on the step of the
+#: record's own lattice (:func:`lattice_step`) and 0. A step a hair off the true one moves most lattice points by
+#: whole steps, so the error surface is a needle there too.
+FROM_LATTICE = {"x_quantum": "X", "f_quantum": "F"}
+#: Fields profiled (not searched continuously, not moved by the joint refits).
+PROFILED = ON_SAMPLE_GRID | frozenset(FROM_LATTICE)
+#: Saturation limits and the reading each belongs to: a search starts with them at the record's extreme readings
+#: where at least SATURATED_SHARE of the samples sit there (within LEVEL_TOLERANCE); the others stay off.
+FROM_EXTREMES = {"x_sat_low": ("X", np.min), "x_sat_high": ("X", np.max), "f_sat_low": ("F", np.min),
+                 "f_sat_high": ("F", np.max)}
+SATURATED_SHARE = 0.01
+#: Two readings closer than this [span units] sit on the same level: far below the transducer noise (1.4e-3) and
+#: far above the rounding of a logged percentage (1e-12).
+LEVEL_TOLERANCE = 1e-9
+
+
+def lattice_step(y: np.ndarray, max_levels_share: float = 0.25) -> float | None:
+    """The step [span units] of the lattice a reading ``y`` lies on (every value a whole multiple of it), or None
+    when it lies on none: fewer distinct levels than ``max_levels_share`` of the samples, each a multiple of the
+    smallest gap between them."""
+    y = np.asarray(y, dtype=float)
+    y = y[np.isfinite(y)]
+    if len(y) < 20:
+        return None
+    levels = np.unique(np.round(y / LEVEL_TOLERANCE) * LEVEL_TOLERANCE)
+    if len(levels) < 2 or len(levels) > max_levels_share * len(y):
+        return None
+    step = float(np.min(np.diff(levels)))
+    on = np.abs(levels / step - np.round(levels / step)) * step
+    return step if float(on.max()) <= 10 * LEVEL_TOLERANCE else None
+
+
+def saturation_start(y: np.ndarray, field: str) -> float | None:
+    """Where a saturation limit ``field`` (of FROM_EXTREMES) starts on a reading ``y``: its extreme, when at least
+    SATURATED_SHARE of the samples sit there; else None (the limit starts off)."""
+    y = np.asarray(y, dtype=float)
+    y = y[np.isfinite(y)]
+    if not len(y):
+        return None
+    level = float(FROM_EXTREMES[field][1](y))
+    return level if np.mean(np.abs(y - level) <= LEVEL_TOLERANCE) >= SATURATED_SHARE else None
 
 
 class Space:
@@ -160,11 +206,28 @@ class Evaluator:
         self.n_fit = n
         self.weights = {s: n[s] / sum(n.values()) for s in OUTPUT_SIGNALS}
         self.evaluations = 0
+        self._kernel: dict = {}  # duration -> (kernel parameters, their outputs)
+
+    def model(self, values, duration_s: float | None = None) -> dict[str, np.ndarray]:
+        """The model's X and F (span units, noise off) with the effects ``values``, over the first ``duration_s``.
+
+        The kernel runs for the effects that act inside it; the reading effects (drift, quantisation, saturation)
+        are applied to its outputs, as the run driver applies them, so a fit that moves only those re-runs
+        nothing (the last kernel outputs of each duration are kept)."""
+        params = with_effects(self.base, values)
+        kernel = without_readings(params)
+        held = self._kernel.get(duration_s)
+        if held is None or held[0] != kernel:
+            held = (kernel, simulate_record(self.record, kernel, duration_s, self.terms))
+            self._kernel[duration_s] = held
+        out = held[1]
+        t = np.arange(len(out["X"])) * (steps_per_row(self.record.sample_time_s) * STEP_S)  # as the driver's
+        return {s: reading(out[s], t, params, s) for s in OUTPUT_SIGNALS}
 
     def fit_residuals(self, values) -> tuple[dict[str, np.ndarray], dict[str, float]]:
         """Residuals [% of span] of the usable fit-window samples, per signal, and their mean squares."""
         self.evaluations += 1
-        model = simulate_record(self.record, with_effects(self.base, values), self.fit_stop, self.terms)
+        model = self.model(values, self.fit_stop)
         res = residuals(self.record, model)
         e = {s: res[s][self.fit_mask[s]] for s in OUTPUT_SIGNALS}
         return e, {s: float(np.mean(e[s] ** 2)) for s in OUTPUT_SIGNALS}
@@ -184,7 +247,7 @@ class Evaluator:
 
     def held_out(self, values) -> tuple[dict, dict, float]:
         """Held-out error measures, the full-record residuals, and the held-out error ratio."""
-        model = simulate_record(self.record, with_effects(self.base, values), None, self.terms)
+        model = self.model(values)
         res = residuals(self.record, model)
         stats = {s: error_stats(res[s][self.held_mask[s]]) for s in OUTPUT_SIGNALS}
         ratio = held_ratio(stats, self.problem.ref_rms_held)
@@ -200,8 +263,10 @@ def held_ratio(stats: dict, ref_rms: dict) -> float:
 def fit(ev: Evaluator, names, *, fixed=None, start=None, screen=True, step=0.2) -> Fit:
     """Fit the parameters of effects ``names`` (others in ``fixed`` held) on the fit window.
 
-    Parameters in :data:`ON_SAMPLE_GRID` are profiled: with ``screen`` every multiple of the record's sample time
-    within their bounds is tried (the others fitted for each), without it they stay at their ``start`` values.
+    Parameters in :data:`PROFILED` are profiled: with ``screen`` every multiple of the record's sample time within
+    their bounds is tried for a scan period, 0 and the record's own lattice step for a quantisation step (the
+    others fitted for each); without it they stay at their ``start`` values. Without ``start`` the search starts
+    where the record points (:func:`data_start`).
     """
     fixed = fixed or {}
     space = Space(names)
@@ -223,8 +288,8 @@ def fit(ev: Evaluator, names, *, fixed=None, start=None, screen=True, step=0.2) 
     def r(u):
         return run(u)[2]
 
-    u0 = space.unit(start)
-    grid = [i for i, (_, p) in enumerate(space.params) if p.field in ON_SAMPLE_GRID]
+    u0 = space.unit(start if start is not None else data_start(ev.record, names))
+    grid = [i for i, (_, p) in enumerate(space.params) if p.field in PROFILED]
     free = [i for i in range(len(space)) if i not in grid]
     combos = [()]
     if grid and screen:
@@ -232,7 +297,12 @@ def fit(ev: Evaluator, names, *, fixed=None, start=None, screen=True, step=0.2) 
         levels = []
         for i in grid:
             lo, hi = space.lower[i], space.lower[i] + space.width[i]
-            values = dt * np.arange(math.ceil(lo / dt - 1e-9), math.floor(hi / dt + 1e-9) + 1)
+            field_ = space.params[i][1].field
+            if field_ in FROM_LATTICE:
+                step_ = lattice_step(ev.record.outputs[FROM_LATTICE[field_]])
+                values = np.array([0.0] + ([step_] if step_ is not None and lo < step_ <= hi else []))
+            else:
+                values = dt * np.arange(math.ceil(lo / dt - 1e-9), math.floor(hi / dt + 1e-9) + 1)
             levels.append((values - lo) / space.width[i])
         combos = list(itertools.product(*levels))
     best_u, best_j = None, math.inf
@@ -245,6 +315,19 @@ def fit(ev: Evaluator, names, *, fixed=None, start=None, screen=True, step=0.2) 
             best_u, best_j = u, j
     j, mse, _ = cache[tuple(np.round(np.clip(best_u, 0.0, 1.0), 6))]
     return Fit(values={**fixed, **space.values(best_u)}, objective=j, mse_fit=mse, evaluations=len(cache))
+
+
+def data_start(record: Record, names) -> dict[str, dict[str, float]]:
+    """Where the fit of effects ``names`` starts, read off the record: saturation limits at its extreme readings
+    where it sits there (:func:`saturation_start`); every other parameter off."""
+    out: dict[str, dict[str, float]] = {}
+    for name in names:
+        for p in get_effect(name).parameters:
+            if p.field in FROM_EXTREMES:
+                level = saturation_start(record.outputs[FROM_EXTREMES[p.field][0]], p.field)
+                if level is not None and p.lower <= level <= p.upper:
+                    out.setdefault(name, {})[p.name] = level
+    return out
 
 
 def _search(f, r, base, free, *, screen, step):
@@ -453,7 +536,7 @@ def polish(ev: Evaluator, names, start, *, iterations: int = 6) -> Fit:
     Long correlated valleys (kvs against the exponent, gain against supply) are where Nelder-Mead crawls."""
     space = Space(names)
     u0 = space.unit(start)
-    free = [i for i, (_, p) in enumerate(space.params) if p.field not in ON_SAMPLE_GRID]
+    free = [i for i, (_, p) in enumerate(space.params) if p.field not in PROFILED]
     _e0, mse0 = ev.fit_residuals(space.values(u0))
     scale = {s: 1.0 / math.sqrt(max(mse0[s], 1e-12)) for s in OUTPUT_SIGNALS}
     seen: dict[tuple, dict] = {}

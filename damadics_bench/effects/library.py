@@ -3,6 +3,7 @@ the parameter fields named here."""
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 from ..errors import ModelError, did_you_mean
@@ -23,6 +24,8 @@ class EffectParameter:
     lower: float  # fitting bounds, physical units
     upper: float
     unit: str
+    periodic: bool = False  # an angle: its range is one turn, and its ends are no physical limit
+    active_with: str = ""  # the parameter (of the same effect) without which this one does nothing
 
     @property
     def off(self) -> float:
@@ -50,9 +53,16 @@ class Effect:
         """The parameters fitted onto a bound of their range (within 0.5 % of it) other than their switched-off
         value: the data asked for more than the effect can physically give."""
         out = []
+        known = {p.name: p for p in self.parameters}
         for p in self.parameters:
             tol = BOUND_TOLERANCE * (p.upper - p.lower)
             v = values[p.name]
+            if p.periodic:
+                continue
+            if p.active_with:
+                q = known[p.active_with]
+                if abs(values[q.name] - q.off) <= BOUND_TOLERANCE * (q.upper - q.lower):
+                    continue  # without it this one does nothing: where it sits says nothing
             if min(v - p.lower, p.upper - v) <= tol and abs(v - p.off) > tol:
                 out.append(p.name)
         return out
@@ -74,8 +84,37 @@ class Effect:
         return out
 
 
-def _p(name, field, lower, upper, unit):
-    return EffectParameter(name, field, lower, upper, unit)
+def _p(name, field, lower, upper, unit, **kw):
+    return EffectParameter(name, field, lower, upper, unit, **kw)
+
+
+def _saturation(s: str, what: str) -> Effect:
+    # the limits' ranges meet at 40 % of span, so a lower limit never lies above an upper one
+    return Effect(f"{s}_saturation",
+                  f"The {what} reading saturates: it is held within [low, high] (span units), as a transmitter or "
+                  "an input card whose range ends inside the transducer's span.",
+                  (_p("low", f"{s}_sat_low", 0.0, 0.4, "1"), _p("high", f"{s}_sat_high", 0.4, 1.0, "1")),
+                  explains=("saturation",), signals=(s.upper(),))
+
+
+def _quantisation(s: str, what: str) -> Effect:
+    return Effect(f"{s}_quantisation",
+                  f"The {what} reading is quantised: it lies on the lattice of whole multiples of a step (span "
+                  "units), as the output of a converter of few bits or a logger that rounds.",
+                  (_p("step", f"{s}_quantum", 0.0, 0.05, "1"),),
+                  explains=("quantisation",), signals=(s.upper(),))
+
+
+def _drift(s: str, what: str) -> Effect:
+    return Effect(f"{s}_sensor_drift",
+                  f"The zero of the {what} reading drifts slowly from the start of the run: at a steady rate, plus "
+                  "a slow oscillation (the daily or thermal cycle of the transmitter's surroundings).",
+                  (_p("rate_per_h", f"{s}_drift_rate", -0.1, 0.1, "1/h"),
+                   _p("amplitude", f"{s}_drift_amplitude", 0.0, 0.1, "1"),
+                   _p("period_s", f"{s}_drift_period_s", 600.0, 86400.0, "s", active_with="amplitude"),
+                   _p("phase_rad", f"{s}_drift_phase_rad", -math.pi, math.pi, "rad", periodic=True,
+                      active_with="amplitude")),
+                  explains=("drift",), signals=(s.upper(),))
 
 
 EFFECTS: tuple[Effect, ...] = (
@@ -120,6 +159,23 @@ EFFECTS: tuple[Effect, ...] = (
     Effect("positioner_dead_zone",
            "A dead zone on the positioner's control error: errors smaller than it give no correction.",
            (_p("dead_zone", "controller_dead_zone", 0.0, 0.05, "1"),),
+           explains=("hysteresis", "dependence"), signals=("X", "F")),
+    _saturation("x", "stem-position"),
+    _saturation("f", "flow"),
+    _quantisation("x", "stem-position"),
+    _quantisation("f", "flow"),
+    _drift("x", "stem-position"),
+    _drift("f", "flow"),
+    Effect("seat_leakage",
+           "The closed seat lets water through: a standing internal leakage, fault f6's law held at a constant "
+           "strength (the flow coefficient rises by 0.1 Kvs per unit), so the flow grows with the square root of "
+           "the pressure drop P1 - P2 at every travel.",
+           (_p("strength", "seat_leak_f6", 0.0, 1.0, "1"),),
+           explains=("dependence",), signals=("F",)),
+    Effect("thermal_stem_play",
+           "The stem play (DABLib's 1 % of stroke at 20 degC) widens with the medium temperature T1, as packing "
+           "and bushing clearances grow with heat: a fraction of the stroke per degC above 20 degC.",
+           (_p("per_c", "play_per_c", -1e-4, 2e-3, "1/degC"),),
            explains=("hysteresis", "dependence"), signals=("X", "F")),
 )
 

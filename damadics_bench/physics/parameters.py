@@ -104,6 +104,22 @@ class ActuatorParams(NamedTuple):
     f_bias: float = 0.0
     cv_hold_s: float = 0.0  # the controller output reaches the positioner held on this grid [s] ...
     cv_shift_s: float = 0.0  # ... and this much later than logged [s]
+    seat_leak_f6: float = 0.0  # standing internal (seat) leakage, as the strength of fault f6 that gives it [-]
+    play_per_c: float = 0.0  # stem play added per degC of the medium above 20 degC [fraction of stroke / degC]
+    x_sat_low: float = 0.0  # X reading held within [low, high] [-]
+    x_sat_high: float = 1.0
+    f_sat_low: float = 0.0  # F reading held within [low, high] [-]
+    f_sat_high: float = 1.0
+    x_quantum: float = 0.0  # X reading on the lattice of multiples of this step (0: continuous) [-]
+    f_quantum: float = 0.0  # F reading ... [-]
+    x_drift_rate: float = 0.0  # X reading drift: rate [span / h] ...
+    x_drift_amplitude: float = 0.0  # ... plus a slow oscillation of this amplitude [-] ...
+    x_drift_period_s: float = 3600.0  # ... period [s] ...
+    x_drift_phase_rad: float = 0.0  # ... and phase at t = 0 [rad]
+    f_drift_rate: float = 0.0  # F reading drift, as for X
+    f_drift_amplitude: float = 0.0
+    f_drift_period_s: float = 3600.0
+    f_drift_phase_rad: float = 0.0
 
 
 DABLIB_1_22 = ActuatorParams(

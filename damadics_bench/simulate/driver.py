@@ -11,6 +11,7 @@ import numpy as np
 import pandas as pd
 
 from .._jit import ensure_fresh_cache
+from ..effects.physics import reading, readings_on
 from ..errors import ModelError, ScenarioError, SimulationError
 from ..faults.catalogue import FAULTS, get_fault
 from ..faults.profile import FGEN_INFINITY, fgen_strength
@@ -252,6 +253,10 @@ def run(
         for name, d in extra.items():
             c = columns.index(name) - 1
             out[:, c] = np.clip(out[:, c] + d / 100.0, 0.0, 1.0)  # kept in the transducers' [0, 1] range
+    for name in ("X", "F"):  # the reading effects (drift, quantisation, saturation) act on what a detector sees
+        if readings_on(params, name):
+            c = columns.index(name) - 1
+            out[:, c] = reading(out[:, c], time_s, params, name)
     return SimulationResult(time_s=time_s, values=out[:, : n_columns - 1], columns=columns)
 
 

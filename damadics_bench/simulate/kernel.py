@@ -50,6 +50,8 @@ from ..effects.physics import (
     lag_coefficient,
     logged_time,
     sensor_gain_bias,
+    standing_seat_leak,
+    thermal_play,
     transmitter,
     with_friction,
 )
@@ -275,6 +277,13 @@ def fault_vectors(tau, m, faults, f):
 
 
 @njit(inline="always")
+def stem_play_term(f4, t1f, p):
+    """The f4 term of the stem backlash width at medium temperature ``t1f`` [degC]: f4 itself, or with the effect
+    thermal_stem_play its temperature-dependent play added (effects.physics.thermal_play)."""
+    return f4 if p.play_per_c == 0.0 else thermal_play(f4, t1f, p.play_per_c)
+
+
+@njit(inline="always")
 def time_functions(tau, m, p, inputs, faults, noise_on, half0, mains, period, u, ex, f, t1f_known, pv_known,
                    tau_pos, rot, anchor):
     """Everything that depends on time alone, at the times ``tau[:m]``: the fault vectors ``f[:, q]`` and the
@@ -305,7 +314,7 @@ def time_functions(tau, m, p, inputs, faults, noise_on, half0, mains, period, u,
         ex[EX_PV, q] = pv_known
     for q in range(m):  # travel bound and stem backlash (the latter as it is without f8, see advance)
         ex[EX_HB, q] = upper_bound(f[F1, q], f[F2, q], f[F3, q], p)
-        ex[EX_DB, q] = backlash_width(f[F4, q], 0.0, 0.0, p)
+        ex[EX_DB, q] = backlash_width(stem_play_term(f[F4, q], ex[EX_T1F, q], p), 0.0, 0.0, p)
     for q in range(m):
         ex[EX_PZF, q] = supply_pressure(f[F16, q], p)
         ex[EX_PZ_EFF, q] = effective_supply(ex[EX_PZF, q], p)
@@ -501,7 +510,8 @@ def advance(state, mem, k0, n_steps, h, row_every, p, inputs, faults, cv_noise, 
 
             # -- 2. block outputs at t_k
             hb = ex[EX_HB, q]
-            db = ex[EX_DB, q] if f[F8, q] == 0.0 else backlash_width(f[F4, q], f[F8, q], x_mem, p)
+            db = ex[EX_DB, q] if f[F8, q] == 0.0 else backlash_width(stem_play_term(f[F4, q], ex[EX_T1F, q], p),
+                                                                     f[F8, q], x_mem, p)
             dir_stem = motion_direction(pos - pos_mem, dir_stem)
             xbl = play(pos, db, xbl_mem, dir_stem)
             x = displacement(xbl, hb)
@@ -542,8 +552,9 @@ def advance(state, mem, k0, n_steps, h, row_every, p, inputs, faults, cv_noise, 
                 p1f, p2f = (p1l, p2l) if loop_on else (ex[EX_P1F, q], ex[EX_P2F, q])
                 t1f, pv = ex[EX_T1F, q], ex[EX_PV, q]
                 xf = plug_travel(x * (1.0 / p.stroke_m), f[F2, q], f[F3, q])
+                f6 = f[F6, q] if p.seat_leak_f6 == 0.0 else standing_seat_leak(f[F6, q], p.seat_leak_f6)
                 fv = external_leakage(valve_flow(xf, inlet_pressure(p1f, pv), p2f, t1f, pv, f[F2, q], f[F3, q],
-                                                 f[F6, q], p), f[F5, q])
+                                                 f6, p), f[F5, q])
                 fb = bypass_flow(f[F18, q], p1f, p2f, pv, p)
                 flow = fv + fb
                 f_read = sensor_gain_bias(flow, p.f_gain, p.f_bias, p.span_f_t_h)

@@ -34,6 +34,14 @@ STRENGTH = {
     "f_sensor_gain_bias": {"gain": 0.9, "bias": 0.03},
     "cv_sample_timing": {"hold_s": 1.0, "shift_s": 1.0},
     "positioner_dead_zone": {"dead_zone": 0.02},
+    "x_saturation": {"low": 0.2, "high": 0.6},
+    "f_saturation": {"high": 0.6},
+    "x_quantisation": {"step": 0.02},
+    "f_quantisation": {"step": 0.02},
+    "x_sensor_drift": {"rate_per_h": 0.1},
+    "f_sensor_drift": {"amplitude": 0.02, "period_s": 600.0},
+    "seat_leakage": {"strength": 0.3},
+    "thermal_stem_play": {"per_c": 1e-3},
 }
 
 

@@ -66,7 +66,8 @@ _FUNCTIONS = {
     valve: ("vapour_pressure", "plug_travel", "pressure_recovery", "inlet_pressure", "plug_force", "valve_flow",
             "external_leakage", "bypass_flow"),
     process: ("pipe_pressures", "tank_derivative", "controller_derivatives", "controller_output"),
-    effects: ("dead_zone", "is_stuck", "with_friction", "sensor_gain_bias", "logged_time"),
+    effects: ("dead_zone", "is_stuck", "with_friction", "sensor_gain_bias", "logged_time", "standing_seat_leak",
+              "thermal_play"),
     profile: ("fgen_strength",),
 }
 
@@ -224,7 +225,8 @@ def reference_run(params, terms_by_input, events=(), *, duration_s, sample_time_
 
         # -- 2. block outputs from the states at t_k (memories: step k-1)
         hb = ph.upper_bound(f[0], f[1], f[2], p)
-        db = ph.backlash_width(f[3], f[7], x_mem, p)
+        t1f = ph.medium_temperature(t1_in, f[6], p)
+        db = ph.backlash_width(ph.thermal_play(f[3], t1f, p.play_per_c), f[7], x_mem, p)
         dir_stem = ph.motion_direction(pos - pos_mem, dir_stem)
         xbl = ph.play(pos, db, xbl_mem, dir_stem)
         x = ph.displacement(xbl, hb)
@@ -257,8 +259,8 @@ def reference_run(params, terms_by_input, events=(), *, duration_s, sample_time_
         else:
             p1f, p2f = ph.valve_pressures(p1_in, p2_in, f[16], p)
         xf = ph.plug_travel(x / p.stroke_m, f[1], f[2])
-        fv = ph.external_leakage(ph.valve_flow(xf, ph.inlet_pressure(p1f, pv), p2f, t1f, pv, f[1], f[2], f[5], p),
-                                 f[4])
+        fv = ph.external_leakage(ph.valve_flow(xf, ph.inlet_pressure(p1f, pv), p2f, t1f, pv, f[1], f[2],
+                                               ph.standing_seat_leak(f[5], p.seat_leak_f6), p), f[4])
         fb = ph.bypass_flow(f[17], p1f, p2f, pv, p)
         flow = fv + fb
         f_read = ph.sensor_gain_bias(flow, p.f_gain, p.f_bias, p.span_f_t_h)

@@ -150,6 +150,8 @@ EFFECT_CASES = [
     ("x_transmitter_dynamics+x_sensor_gain_bias", dict(x_lag_s=0.5, x_delay_s=0.3, x_gain=1.1, x_bias=-0.02), "X"),
     ("f_transmitter_dynamics+f_sensor_gain_bias", dict(f_lag_s=0.4, f_delay_s=0.2, f_gain=0.9, f_bias=0.05), "F"),
     ("cv_sample_timing", dict(cv_hold_s=0.25, cv_shift_s=0.3), "true_SP"),
+    ("seat_leakage", dict(seat_leak_f6=0.4), "true_F_t_per_h"),
+    ("thermal_stem_play", dict(play_per_c=1e-3), "true_X_m"),
 ]
 
 
