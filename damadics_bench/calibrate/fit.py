@@ -134,6 +134,22 @@ SATURATED_SHARE = 0.01
 #: Two readings closer than this [span units] sit on the same level: far below the transducer noise (1.4e-3) and
 #: far above the rounding of a logged percentage (1e-12).
 LEVEL_TOLERANCE = 1e-9
+#: A quantisation is selected when at least this share of the held-out readings lie on its lattice. Under squared
+#: error it cannot win: where the noise is not far below the step, the best prediction of a rounded noisy reading
+#: is the unrounded value (rounding the model's noise-free output raises the error: 0.333 -> 0.335 % for a 1 %
+#: step in 0.14 % noise). Its evidence is the likelihood: a continuous reading lands on a lattice with probability
+#: 0, so readings that all lie on one are explained only by a model that puts them there. One reading in a
+#: thousand off the lattice is allowed for a value the logger wrote otherwise.
+LATTICE_SHARE = 0.999
+
+
+def on_lattice(y: np.ndarray, step: float) -> float:
+    """The share of the finite readings ``y`` [span units] that lie on the lattice of multiples of ``step``."""
+    y = np.asarray(y, dtype=float)
+    y = y[np.isfinite(y)]
+    if not len(y) or step <= 0:
+        return 0.0
+    return float(np.mean(np.abs(y / step - np.round(y / step)) * step <= 10 * LEVEL_TOLERANCE))
 
 
 def lattice_step(y: np.ndarray, max_levels_share: float = 0.25) -> float | None:
@@ -250,6 +266,11 @@ class Evaluator:
         model = self.model(values)
         res = residuals(self.record, model)
         stats = {s: error_stats(res[s][self.held_mask[s]]) for s in OUTPUT_SIGNALS}
+        params = with_effects(self.base, values)
+        for s in OUTPUT_SIGNALS:
+            step = getattr(params, f"{s.lower()}_quantum")
+            if step > 0:
+                stats[s]["on_lattice"] = on_lattice(self.record.outputs[s][self.held_mask[s]], step)
         ratio = held_ratio(stats, self.problem.ref_rms_held)
         return stats, res, ratio
 
@@ -288,7 +309,7 @@ def fit(ev: Evaluator, names, *, fixed=None, start=None, screen=True, step=0.2) 
     def r(u):
         return run(u)[2]
 
-    u0 = space.unit(start if start is not None else data_start(ev.record, names))
+    u0 = space.unit(start if start is not None else data_start(ev, names, fixed))
     grid = [i for i, (_, p) in enumerate(space.params) if p.field in PROFILED]
     free = [i for i in range(len(space)) if i not in grid]
     combos = [()]
@@ -300,7 +321,8 @@ def fit(ev: Evaluator, names, *, fixed=None, start=None, screen=True, step=0.2) 
             field_ = space.params[i][1].field
             if field_ in FROM_LATTICE:
                 step_ = lattice_step(ev.record.outputs[FROM_LATTICE[field_]])
-                values = np.array([0.0] + ([step_] if step_ is not None and lo < step_ <= hi else []))
+                # the record's own step where it has one (the likelihood's choice, see LATTICE_SHARE), else off
+                values = np.array([step_] if step_ is not None and lo < step_ <= hi else [0.0])
             else:
                 values = dt * np.arange(math.ceil(lo / dt - 1e-9), math.floor(hi / dt + 1e-9) + 1)
             levels.append((values - lo) / space.width[i])
@@ -317,14 +339,47 @@ def fit(ev: Evaluator, names, *, fixed=None, start=None, screen=True, step=0.2) 
     return Fit(values={**fixed, **space.values(best_u)}, objective=j, mse_fit=mse, evaluations=len(cache))
 
 
-def data_start(record: Record, names) -> dict[str, dict[str, float]]:
+#: Periods [s] a drift's oscillation is screened on (log-spaced over the effect's range): for each, the drift is
+#: linear in its rate and the oscillation's two quadratures, a least-squares fit to the residual.
+DRIFT_PERIODS = 32
+
+
+def drift_start(ev: Evaluator, name: str, fixed: dict) -> dict[str, float]:
+    """Rate, amplitude, period and phase of a reading's drift (effect ``name``) fitted by least squares to what the
+    model with the ``fixed`` effects leaves in that reading on the fit window, the best of DRIFT_PERIODS periods;
+    the drift surface has a local minimum at every period, so a search needs a start near the right one."""
+    effect = get_effect(name)
+    signal = effect.signals[0]
+    e, _mse = ev.fit_residuals(fixed)
+    mask = ev.fit_mask[signal]
+    t = (np.arange(len(mask)) * (steps_per_row(ev.record.sample_time_s) * STEP_S))[mask]
+    y = e[signal] / 100.0  # span units
+    period = {p.name: p for p in effect.parameters}["period_s"]
+    best = (math.inf, {})
+    for tp in np.geomspace(period.lower, period.upper, DRIFT_PERIODS):
+        w = 2.0 * math.pi / tp
+        basis = np.column_stack([t / 3600.0, np.sin(w * t), np.cos(w * t)])  # a drift is 0 at t = 0
+        coef, *_ = np.linalg.lstsq(basis, y, rcond=None)
+        sse = float(np.sum((y - basis @ coef) ** 2))
+        if sse < best[0]:
+            amplitude = math.hypot(coef[1], coef[2])
+            best = (sse, {"rate_per_h": float(coef[0]), "amplitude": amplitude, "period_s": float(tp),
+                          "phase_rad": math.atan2(coef[2], coef[1])})
+    bounds = {p.name: (p.lower, p.upper) for p in effect.parameters}
+    return {k: min(max(v, bounds[k][0]), bounds[k][1]) for k, v in best[1].items()}
+
+
+def data_start(ev: Evaluator, names, fixed: dict | None = None) -> dict[str, dict[str, float]]:
     """Where the fit of effects ``names`` starts, read off the record: saturation limits at its extreme readings
-    where it sits there (:func:`saturation_start`); every other parameter off."""
+    where it sits there (:func:`saturation_start`), a drift from a least-squares screen of the residual
+    (:func:`drift_start`); every other parameter off."""
     out: dict[str, dict[str, float]] = {}
     for name in names:
+        if name.endswith("_sensor_drift"):
+            out[name] = drift_start(ev, name, fixed or {})
         for p in get_effect(name).parameters:
             if p.field in FROM_EXTREMES:
-                level = saturation_start(record.outputs[FROM_EXTREMES[p.field][0]], p.field)
+                level = saturation_start(ev.record.outputs[FROM_EXTREMES[p.field][0]], p.field)
                 if level is not None and p.lower <= level <= p.upper:
                     out.setdefault(name, {})[p.name] = level
     return out
@@ -441,6 +496,16 @@ def improves(trial: Candidate, current: Candidate, margin: float = MARGIN) -> tu
     drop = max(current.held[s]["rms"] - trial.held[s]["rms"] for s in OUTPUT_SIGNALS)
     pushed = [f"{name}.{p}" for name, values in trial.values.items()
               for p in get_effect(name).pushed_to_bound(values)]
+    lattice = [s for s in OUTPUT_SIGNALS if "on_lattice" in trial.held[s] and "on_lattice" not in current.held[s]]
+    if lattice:  # a quantisation added: judged by the likelihood of the readings (LATTICE_SHARE)
+        share = min(trial.held[s]["on_lattice"] for s in lattice)
+        ok = share >= LATTICE_SHARE and not pushed
+        why = (f"{100 * share:.1f} % of the held-out {' and '.join(lattice)} readings lie on its lattice (needs >= "
+               f"{100 * LATTICE_SHARE:g} %: a continuous reading lands on a lattice with probability 0), held-out "
+               f"ratio {current.ratio:.3f} -> {trial.ratio:.3f}")
+        if pushed:
+            why += f"; {', '.join(pushed)} on a bound of its range (needs none)"
+        return ok, why
     ok = (trial.ratio <= current.ratio * (1.0 - margin) and drop >= ABS_MARGIN_PCT
           and trial.bic < current.bic and not pushed)
     why = (f"held-out ratio {current.ratio:.3f} -> {trial.ratio:.3f} (needs <= "

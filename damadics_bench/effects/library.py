@@ -111,7 +111,7 @@ def _drift(s: str, what: str) -> Effect:
                   "a slow oscillation (the daily or thermal cycle of the transmitter's surroundings).",
                   (_p("rate_per_h", f"{s}_drift_rate", -0.1, 0.1, "1/h"),
                    _p("amplitude", f"{s}_drift_amplitude", 0.0, 0.1, "1"),
-                   _p("period_s", f"{s}_drift_period_s", 600.0, 86400.0, "s", active_with="amplitude"),
+                   _p("period_s", f"{s}_drift_period_s", 600.0, 14400.0, "s", active_with="amplitude"),
                    _p("phase_rad", f"{s}_drift_phase_rad", -math.pi, math.pi, "rad", periodic=True,
                       active_with="amplitude")),
                   explains=("drift",), signals=(s.upper(),))

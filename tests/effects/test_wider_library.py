@@ -169,7 +169,7 @@ def test_reading_effects_leave_the_kernel_alone():
     ({"x_saturation": {"high": 1.5}}, r"effect x_saturation: high must be in \[0.4, 1\] 1, got 1.5"),
     ({"f_quantisation": {"step": -0.01}}, r"effect f_quantisation: step must be in \[0, 0.05\] 1, got -0.01"),
     ({"seat_leakage": {"strength": 2}}, r"effect seat_leakage: strength must be in \[0, 1\] 1, got 2"),
-    ({"f_sensor_drift": {"period_s": 10}}, r"effect f_sensor_drift: period_s must be in \[600, 86400\] s, got 10"),
+    ({"f_sensor_drift": {"period_s": 10}}, r"effect f_sensor_drift: period_s must be in \[600, 14400\] s, got 10"),
     ({"thermal_stem_play": {"per_c": 0.01}}, r"effect thermal_stem_play: per_c must be in \[-0.0001, 0.002\]"),
     ({"x_saturation": {"lo": 0.1}}, r"effect x_saturation: unknown parameter 'lo' \(did you mean low\?\)"),
 ])
