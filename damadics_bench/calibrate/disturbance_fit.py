@@ -29,8 +29,11 @@ from scipy import optimize
 from scipy import signal as sps
 from scipy.fft import rfft, rfftfreq
 from scipy.ndimage import median_filter, uniform_filter1d
+from scipy.linalg import solve_toeplitz
+from scipy.stats import norm
+from scipy.stats import t as student_t
 
-from ..effects.disturbance import Component, Disturbance, SignalDisturbance
+from ..effects.disturbance import NORMAL, Component, Disturbance, Innovations, SignalDisturbance
 
 #: Family-wise false-alarm level of the line test over the bins of one spectrum.
 LINE_ALPHA = 0.01
@@ -279,6 +282,205 @@ def fit_process(x: np.ndarray, ok: np.ndarray, sample_time_s: float) -> SignalDi
     return _match_band_powers(f, p, SignalDisturbance(current["white"], tuple(comps)), sample_time_s)
 
 
+# -- spikes and tails ------------------------------------------------------------------------------------------
+
+#: Family-wise false-alarm level of the spike test over the samples of one residual (as for lines).
+SPIKE_ALPHA = 0.01
+#: Width of the running median a spike stands out of [samples]: the spike and two neighbours either side.
+SPIKE_BASELINE = 5
+#: The longest run of outlying samples taken for spikes (a longer one is an excursion of the process, not a glitch);
+#: the replay draws single-sample spikes at the rate of the samples found.
+MAX_SPIKE_SAMPLES = 2
+#: Spikes taken as a component at least (fewer are no rate), and what the held-out likelihood must gain [nats]
+#: for spikes or heavy tails to be kept: a likelihood ratio of e^3 = 20 over the held-out half, "strong" evidence on
+#: Kass and Raftery's scale, which an estimate's scatter over a few hundred samples does not reach by chance.
+MIN_SPIKES, TAIL_MARGIN_NATS = 3, 3.0
+#: Order of the autoregression that whitens the residual before its innovations' tails are judged.
+WHITENING_ORDER = 20
+
+
+def _halves(ok: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Masks of the first and the second half of the usable samples."""
+    idx = np.flatnonzero(ok)
+    first = np.zeros(len(ok), dtype=bool)
+    first[idx[: len(idx) // 2]] = True
+    return first, ok & ~first
+
+
+def _normal_loglik(x: np.ndarray, var: float) -> float:
+    return float(np.sum(-0.5 * (math.log(2 * math.pi * var) + x * x / var)))
+
+
+def _contaminated_loglik(x: np.ndarray, var: float, share: float, size_var: float) -> float:
+    """Log-likelihood of ``x`` where a share of the samples carries a spike of variance ``size_var`` on top."""
+    a = (1.0 - share) * np.exp(-0.5 * x * x / var) / math.sqrt(2 * math.pi * var)
+    v2 = var + size_var
+    b = share * np.exp(-0.5 * x * x / v2) / math.sqrt(2 * math.pi * v2)
+    return float(np.sum(np.log(np.maximum(a + b, 1e-300))))
+
+
+def find_spikes(x: np.ndarray, ok: np.ndarray, sample_time_s: float) -> tuple[dict, np.ndarray]:
+    """Isolated single-sample outliers of a residual (mean removed, 0 where not usable) and the residual without
+    them (each replaced by its running median).
+
+    A sample is a spike when it stands out of the running median of SPIKE_BASELINE samples by more than the
+    normal quantile at family-wise level SPIKE_ALPHA over the samples, in units of the robust sigma (1.4826 MAD) of
+    those departures, in a run of at most MAX_SPIKE_SAMPLES such samples. The spikes are kept as a component
+    (rate, RMS size, normal or Laplace sizes by their likelihood) when there are at least MIN_SPIKES and, fitted on
+    the first half of the window (the spikes' share and size, the variance of the other samples), a contaminated
+    normal gives the departures of the second half a log-likelihood TAIL_MARGIN_NATS above a normal's (fitted to
+    all the samples of the first half). Returns ``{"component": Component or None, "count", "rate_hz", "rms", "held_out_gain", "times"}``
+    and the residual.
+    """
+    n = int(ok.sum())
+    none = {"component": None, "count": 0, "rate_hz": 0.0, "rms": 0.0, "held_out_gain": None, "times": []}
+    if n < 64:
+        return none, x
+    base = median_filter(np.where(ok, x, 0.0), size=SPIKE_BASELINE, mode="nearest")
+    d = np.where(ok, x - base, 0.0)
+    sigma = 1.4826 * float(np.median(np.abs(d[ok])))
+    if sigma <= 0.0:
+        return none, x
+    out = (np.abs(d) > sigma * float(norm.isf(SPIKE_ALPHA / (2.0 * n)))) & ok
+    lone = np.zeros_like(out)
+    edges = np.flatnonzero(np.diff(np.concatenate([[0], out.astype(np.int8), [0]])))
+    for start, stop in zip(edges[::2], edges[1::2]):  # runs of outlying samples
+        if stop - start <= MAX_SPIKE_SAMPLES:
+            lone[start:stop] = True
+    count = int(lone.sum())
+    info = dict(none, count=count, times=[float(i * sample_time_s) for i in np.flatnonzero(lone)])
+    if count < MIN_SPIKES:
+        return info, x
+    first, second = _halves(ok)
+    in_first = lone & first
+    k1 = int(in_first.sum())
+    gain = None
+    if k1 >= 1:
+        share = k1 / int(first.sum())
+        bulk = float(np.mean(d[first & ~lone] ** 2))
+        size_var = max(float(np.mean(d[in_first] ** 2)) - bulk, bulk)
+        var_all = float(np.mean(d[first] ** 2))
+        gain = (_contaminated_loglik(d[second], bulk, share, size_var)
+                - _normal_loglik(d[second], var_all))
+    info["held_out_gain"] = gain
+    if gain is None or gain < TAIL_MARGIN_NATS:
+        return info, x
+    sizes = d[lone]
+    rms = float(math.sqrt(np.mean(sizes**2)))
+    b = float(np.mean(np.abs(sizes)))
+    laplace = float(np.sum(-np.log(2 * b) - np.abs(sizes) / b))
+    kind = "laplace" if laplace > _normal_loglik(sizes, rms**2) else "normal"
+    rate = count / (n * sample_time_s)
+    info.update(rate_hz=rate, rms=rms, sizes=kind)
+    comp = Component("spikes", 0.0, 0.0, _round(rms), _round(rate), kind)
+    return dict(info, component=comp), np.where(lone, base, x)
+
+
+def _yule_walker(x: np.ndarray, order: int) -> np.ndarray:
+    """Autoregressive polynomial [1, -phi_1, ..., -phi_p] of ``x`` (Yule-Walker, biased autocovariances)."""
+    n = len(x)
+    r = np.array([np.dot(x[: n - k], x[k:]) / n for k in range(order + 1)])
+    if r[0] <= 0:
+        return np.array([1.0])
+    phi = solve_toeplitz(r[:-1], r[1:])
+    return np.concatenate([[1.0], -phi])
+
+
+def _t_loglik(z: np.ndarray, dof: float) -> float:
+    """Log-likelihood of ``z`` under the Student-t of ``dof`` degrees of freedom scaled to unit variance."""
+    return float(np.sum(student_t.logpdf(z, dof, scale=math.sqrt((dof - 2.0) / dof))))
+
+
+def _mixture_loglik(z: np.ndarray, weight: float, scale: float) -> float:
+    """... under the mixture of unit variance whose share ``weight`` of draws is ``scale`` times wider."""
+    narrow = 1.0 / math.sqrt(1.0 - weight + weight * scale**2)
+    return _contaminated_loglik(z, narrow**2, weight, (scale**2 - 1.0) * narrow**2)
+
+
+def _spells_loglik(z: np.ndarray, weight: float, scale: float, duration: float) -> float:
+    """... under the mixture whose wide draws come in spells of ``duration`` samples on average (a two-state Markov
+    chain, :func:`~damadics_bench.effects.disturbance.spells`): the forward algorithm, scaled at every sample."""
+    narrow = 1.0 / math.sqrt(1.0 - weight + weight * scale**2)
+    s0, s1 = narrow, scale * narrow
+    leave1 = 1.0 / duration
+    leave0 = min(1.0, leave1 * weight / (1.0 - weight))
+    d0 = np.exp(-0.5 * (z / s0) ** 2) / (s0 * math.sqrt(2 * math.pi))
+    d1 = np.exp(-0.5 * (z / s1) ** 2) / (s1 * math.sqrt(2 * math.pi))
+    a0, a1, ll = 1.0 - weight, weight, 0.0
+    for b0, b1 in zip(d0.tolist(), d1.tolist()):
+        p0 = (a0 * (1.0 - leave0) + a1 * leave1) * b0
+        p1 = (a0 * leave0 + a1 * (1.0 - leave1)) * b1
+        c = p0 + p1
+        if c <= 0.0:
+            return -math.inf
+        ll += math.log(c)
+        a0, a1 = p0 / c, p1 / c
+    return ll
+
+
+def fit_innovations(x: np.ndarray, ok: np.ndarray, sample_time_s: float = 1.0) -> dict:
+    """The distribution of a residual's innovations (line- and spike-free, mean removed, 0 where not usable),
+    chosen by the held-out likelihood.
+
+    The residual is whitened by an autoregression of order WHITENING_ORDER fitted on the first half of its usable
+    samples; the innovations of both halves are scaled by the first half's RMS. A Student-t (degrees of freedom),
+    a two-normal scale mixture (share and width ratio) and the same mixture with its wide draws in spells (their
+    mean length too), all of unit variance, are fitted to the first half by maximum likelihood; the candidate whose
+    log-likelihood of the second half is highest is kept if it beats the normal's by TAIL_MARGIN_NATS. Returns ``{"innovations": Innovations, "kind", "held_out_loglik": {...},
+    "excess_kurtosis": of the first half's innovations, "n"}``.
+    """
+    idx = np.flatnonzero(ok)
+    out = {"innovations": NORMAL, "kind": "normal", "held_out_loglik": {}, "excess_kurtosis": None,
+           "n": len(idx)}
+    p = WHITENING_ORDER
+    if len(idx) < 20 * p:
+        return out
+    part = slice(int(idx[0]), int(idx[-1]) + 1)
+    y, m = x[part], ok[part]
+    inside = np.flatnonzero(m)
+    half = int(inside[len(inside) // 2])
+    a = _yule_walker(np.where(m[:half], y[:half], 0.0), p)
+    eps = sps.lfilter(a, [1.0], np.where(m, y, 0.0))
+    valid = m.copy()
+    for k in range(1, len(a)):  # an innovation needs its p predecessors usable
+        valid[k:] &= m[:-k]
+    valid[: len(a) - 1] = False
+    fit_part, held_part = valid.copy(), valid.copy()
+    fit_part[half:] = False
+    held_part[:half] = False
+    if fit_part.sum() < 10 * p or held_part.sum() < 10 * p:
+        return out
+    sd = float(np.sqrt(np.mean(eps[fit_part] ** 2)))
+    if sd <= 0:
+        return out
+    z1, z2 = eps[fit_part] / sd, eps[held_part] / sd
+    out["excess_kurtosis"] = float(np.mean(z1**4) - 3.0)
+    dof = float(optimize.minimize_scalar(lambda v: -_t_loglik(z1, v), bounds=(2.05, 200.0), method="bounded").x)
+    mix = optimize.minimize(lambda v: -_mixture_loglik(z1, 1 / (1 + math.exp(-v[0])), 1 + math.exp(v[1])),
+                            x0=[math.log(0.1 / 0.9), math.log(2.0)], method="Nelder-Mead",
+                            options={"xatol": 1e-3, "fatol": 1e-3})
+    weight, scale = 1 / (1 + math.exp(-mix.x[0])), 1 + math.exp(mix.x[1])
+    cands = {"normal": (NORMAL, _normal_loglik(z2, 1.0)),
+             "student-t": (Innovations("student-t", dof=_round(dof)), _t_loglik(z2, _round(dof)))}
+    if 1e-4 < weight < 1 - 1e-4 and scale < 100:
+        w, k = _round(weight), _round(scale)
+        cands["mixture"] = (Innovations("mixture", weight=w, scale=k), _mixture_loglik(z2, w, k))
+        burst = optimize.minimize(
+            lambda v: -_spells_loglik(z1, 1 / (1 + math.exp(-v[0])), 1 + math.exp(v[1]), 1 + math.exp(v[2])),
+            x0=[math.log(max(weight, 0.02) / (1 - max(weight, 0.02))), math.log(scale - 1 + 1e-3), math.log(9.0)],
+            method="Nelder-Mead", options={"xatol": 1e-3, "fatol": 1e-2, "maxfev": 400})
+        wb, kb, db = 1 / (1 + math.exp(-burst.x[0])), 1 + math.exp(burst.x[1]), 1 + math.exp(burst.x[2])
+        if 1e-4 < wb < 1 - 1e-4 and kb < 100:
+            wb, kb, ds = _round(wb), _round(kb), _round(db * sample_time_s)
+            cands["mixture in spells"] = (Innovations("mixture", weight=wb, scale=kb, duration_s=ds),
+                                          _spells_loglik(z2, wb, kb, ds / sample_time_s))
+    out["held_out_loglik"] = {k: v[1] for k, v in cands.items()}
+    best = max(cands, key=lambda k: cands[k][1])
+    if best != "normal" and cands[best][1] - cands["normal"][1] >= TAIL_MARGIN_NATS:
+        out.update(innovations=cands[best][0], kind=best)
+    return out
+
+
 def half_power_band(c: Component) -> tuple[float, float]:
     """A band's or low-pass component's half-power limits [Hz]."""
     return max(0.0, c.frequency_hz - 0.5 * c.width_hz), c.frequency_hz + 0.5 * c.width_hz
@@ -343,8 +545,8 @@ def _coherence(e: np.ndarray, references: dict[str, np.ndarray], lo: float, hi: 
     return out
 
 
-def analyse(e: np.ndarray, sample_time_s: float, name: str, references: dict[str, np.ndarray] | None = None
-            ) -> tuple[SignalDisturbance, list[dict], list[dict]]:
+def analyse(e: np.ndarray, sample_time_s: float, name: str, references: dict[str, np.ndarray] | None = None,
+            extra: dict | None = None) -> tuple[SignalDisturbance, list[dict], list[dict]]:
     """A residual (NaN where not usable) as a disturbance: the model, its lines and its bands.
 
     Lines and bands share one structure: signal, kind ("line", "band", "low-pass"), frequency_hz (the centre),
@@ -352,7 +554,9 @@ def analyse(e: np.ndarray, sample_time_s: float, name: str, references: dict[str
     as a process, its tails included], share (of the residual's variance: a line's RMS squared over it; for a band
     the part of the periodogram between its half-power limits), ratio (a line's bin over the local mean; the model's
     density at a band's centre over its median density), in_inputs, coherence (a band's mean coherence with each reference over
-    its width).
+    its width). Spikes (:func:`find_spikes`) are taken out before the process is fitted, and the tails of its
+    innovations chosen after (:func:`fit_innovations`); ``extra`` receives what each decided (``spikes``,
+    ``tails``).
     """
     references = references or {}
     part = _span(np.isfinite(e))
@@ -360,10 +564,16 @@ def analyse(e: np.ndarray, sample_time_s: float, name: str, references: dict[str
     references = {k: v[part] for k, v in references.items()}
     lines, x = find_lines(e, sample_time_s, name, reference=references.get("CV"))
     ok = np.isfinite(e)
+    spikes, x = find_spikes(x, ok, sample_time_s)
     fitted = fit_process(x, ok, sample_time_s)
+    tails = fit_innovations(x, ok, sample_time_s)
     model = SignalDisturbance(_round(fitted.white_rms), tuple(
         [Component("line", _round(d["frequency_hz"]), 0.0, _round(d["rms"])) for d in lines]
-        + [Component(c.kind, _round(c.frequency_hz), _round(c.width_hz), _round(c.rms)) for c in fitted.components]))
+        + [Component(c.kind, _round(c.frequency_hz), _round(c.width_hz), _round(c.rms)) for c in fitted.components]
+        + ([] if spikes["component"] is None else [spikes["component"]])), innovations=tails["innovations"])
+    if extra is not None:
+        extra["spikes"] = {k: v for k, v in spikes.items() if k != "component"}
+        extra["tails"] = {k: v for k, v in tails.items() if k != "innovations"}
     variance = float(np.nanvar(e)) or 1.0
     for line, c in zip(lines, model.components):
         line.update(frequency_hz=c.frequency_hz, from_hz=c.frequency_hz, to_hz=c.frequency_hz, rms=c.rms,
@@ -399,16 +609,18 @@ def measure(residuals: dict[str, np.ndarray], mask: dict[str, np.ndarray], sampl
             window_s: tuple[float, float], references: dict[str, np.ndarray] | None = None) -> dict:
     """The disturbance model of the residuals of each signal over ``mask`` (the samples outside it count as not
     usable), with its lines and bands; ``references`` (inputs, same length) say whether a line or band is driven."""
-    signals, lines, bands = {}, [], []
+    signals, lines, bands, spikes, tails = {}, [], [], {}, {}
     for name, e in residuals.items():
         m = mask[name][:len(e)]
         refs = {k: np.where(m, v[:len(e)], np.nan) for k, v in (references or {}).items()}
-        model, li, ba = analyse(np.where(m, e, np.nan), sample_time_s, name, refs)
+        extra: dict = {}
+        model, li, ba = analyse(np.where(m, e, np.nan), sample_time_s, name, refs, extra=extra)
         signals[name] = model
         lines += li
         bands += ba
+        spikes[name], tails[name] = extra["spikes"], extra["tails"]
     return {"model": Disturbance(signals=signals, sample_time_s=sample_time_s, window_s=tuple(window_s)),
-            "lines": lines, "bands": bands}
+            "lines": lines, "bands": bands, "spikes": spikes, "tails": tails}
 
 
 #: Seeds of the simulations that replay a measured disturbance to check it: the share of the variance in a band
@@ -441,6 +653,31 @@ def welch(e: np.ndarray, sample_time_s: float) -> tuple[np.ndarray, np.ndarray]:
     return f, p
 
 
+#: The quantile of |e| the tail check compares: one sample in a thousand beyond it.
+TAIL_QUANTILE = 0.999
+
+
+def tail_measures(e: np.ndarray) -> dict[str, float]:
+    """Excess kurtosis of a residual (NaN ignored, mean removed) and the TAIL_QUANTILE quantile of its |e - mean|
+    [% of span]."""
+    x = e[np.isfinite(e)]
+    x = x - x.mean() if len(x) else x
+    if len(x) < 4 or not np.any(x):
+        return {"excess_kurtosis": float("nan"), "q999_abs": float("nan")}
+    return {"excess_kurtosis": float(np.mean(x**4) / np.mean(x**2) ** 2 - 3.0),
+            "q999_abs": float(np.quantile(np.abs(x), TAIL_QUANTILE))}
+
+
+def tail_check(measured: np.ndarray, simulated: list[np.ndarray]) -> dict:
+    """The tails of the measured residual against those of the simulations (pooled over the runs, and the range
+    over single runs): excess kurtosis and the TAIL_QUANTILE quantile of |e|."""
+    m = tail_measures(measured)
+    pooled = tail_measures(np.concatenate([v[np.isfinite(v)] - np.nanmean(v) for v in simulated]))
+    single = [tail_measures(v) for v in simulated]
+    return {k: {"measured": m[k], "simulated": pooled[k],
+                "single_runs": [min(s[k] for s in single), max(s[k] for s in single)]} for k in m}
+
+
 def replay(record, params, disturbance: Disturbance, outputs: dict[str, np.ndarray], mask: dict[str, np.ndarray],
            parts: list[dict], seeds=None) -> dict:
     """Simulate the record's inputs with the model and its disturbance (noise on; one run per seed) and compare the
@@ -469,6 +706,7 @@ def replay(record, params, disturbance: Disturbance, outputs: dict[str, np.ndarr
         out["signals"][name] = {
             "rms": {"measured": rms_m, "simulated": rms_s, "ratio": rms_s / rms_m if rms_m else float("nan"),
                     "single_runs": [float(np.sqrt(min(ms))), float(np.sqrt(max(ms)))]},
+            "tails": tail_check(measured, simulated),
             "parts": [{"kind": d["kind"], "frequency_hz": d["frequency_hz"], "from_hz": d["from_hz"],
                        "to_hz": d["to_hz"], "measured": a, "simulated": float(b.mean()),
                        "ratio": float(b.mean()) / a if a else float("nan"),

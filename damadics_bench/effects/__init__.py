@@ -8,8 +8,8 @@ disturbance the calibration measured (:mod:`.disturbance`), which noisy simulati
 """
 
 from .library import EFFECTS, Effect, EffectParameter, get_effect, with_effects
-from .disturbance import Component, Disturbance, SignalDisturbance
+from .disturbance import Component, Disturbance, Innovations, SignalDisturbance
 from .model_file import CalibratedModel, load_model_file, write_model_file
 
-__all__ = ["EFFECTS", "CalibratedModel", "Component", "Disturbance", "Effect", "EffectParameter",
+__all__ = ["EFFECTS", "CalibratedModel", "Component", "Disturbance", "Effect", "EffectParameter", "Innovations",
            "SignalDisturbance", "get_effect", "load_model_file", "with_effects", "write_model_file"]

@@ -121,5 +121,6 @@ def test_the_schema_documents_the_section():
     schema = model_json_schema()
     assert "disturbance" in schema["properties"]
     component = schema["$defs"]["ComponentSpec"]
-    assert component["properties"]["kind"]["enum"] == ["line", "band", "low-pass"]
-    assert {"frequency_hz", "width_hz", "rms"} <= set(component["properties"])
+    assert component["properties"]["kind"]["enum"] == ["line", "band", "low-pass", "spikes"]
+    assert {"frequency_hz", "width_hz", "rms", "rate_hz", "sizes"} <= set(component["properties"])
+    assert schema["$defs"]["InnovationsSpec"]["properties"]["kind"]["enum"] == ["normal", "student-t", "mixture"]
