@@ -30,7 +30,7 @@ from scipy import signal as sps
 from scipy.fft import rfft, rfftfreq
 from scipy.ndimage import median_filter, uniform_filter1d
 from scipy.linalg import solve_toeplitz
-from scipy.stats import norm
+from scipy.stats import chi2
 from scipy.stats import t as student_t
 
 from ..effects.disturbance import NORMAL, Component, Disturbance, Innovations, SignalDisturbance
@@ -286,8 +286,6 @@ def fit_process(x: np.ndarray, ok: np.ndarray, sample_time_s: float) -> SignalDi
 
 #: Family-wise false-alarm level of the spike test over the samples of one residual (as for lines).
 SPIKE_ALPHA = 0.01
-#: Width of the running median a spike stands out of [samples]: the spike and two neighbours either side.
-SPIKE_BASELINE = 5
 #: The longest run of outlying samples taken for spikes (a longer one is an excursion of the process, not a glitch);
 #: the replay draws single-sample spikes at the rate of the samples found.
 MAX_SPIKE_SAMPLES = 2
@@ -319,13 +317,49 @@ def _contaminated_loglik(x: np.ndarray, var: float, share: float, size_var: floa
     return float(np.sum(np.log(np.maximum(a + b, 1e-300))))
 
 
+def additive_outliers(x: np.ndarray, ok: np.ndarray, order: int = 20) -> tuple[np.ndarray, np.ndarray]:
+    """Samples of ``x`` that carry an additive outlier (one that does not propagate through the process), alone or
+    in a pair, and the estimated size at every sample (the interpolation error elsewhere).
+
+    With the autoregression ``a`` of ``x`` (:func:`_yule_walker`), its innovations ``u = a(B) x`` (robust sigma
+    1.4826 MAD) and ``g = a(F) u``, the least-squares size of an outlier at t is ``g_t / r0`` (r0 = sum a^2:
+    ``x_t`` minus its interpolation from both sides) and it removes ``g_t^2 / r0`` from the innovations' sum of
+    squares; a pair at (t, t+1) has sizes ``M^-1 (g_t, g_t+1)``, M = [[r0, r1], [r1, r0]], r1 = sum a_j a_j+1,
+    and removes ``g' M^-1 g`` (Fox's test of additive outliers, 1972). An outlier is where that reduction exceeds
+    the chi-square quantile at family-wise level SPIKE_ALPHA over the samples (1 degree of freedom alone, 2 for a
+    pair, whose second sample must then add the 1-degree quantile at level SPIKE_ALPHA)."""
+    a = _yule_walker(np.where(ok, x, 0.0), order)
+    u = sps.lfilter(a, [1.0], np.where(ok, x, 0.0))
+    g = sps.lfilter(a, [1.0], u[::-1])[::-1]
+    r0, r1 = float(np.dot(a, a)), float(np.dot(a[:-1], a[1:]))
+    sigma2 = (1.4826 * float(np.median(np.abs(u[ok])))) ** 2
+    size = g / r0
+    flag = np.zeros(len(x), dtype=bool)
+    if sigma2 <= 0.0:
+        return flag, size
+    n = int(ok.sum())
+    one = float(chi2.isf(SPIKE_ALPHA / n, 1))
+    two = float(chi2.isf(SPIKE_ALPHA / n, 2))
+    second = float(chi2.isf(SPIKE_ALPHA, 1))  # the pair found, its second sample tested alone
+    single = g * g / (r0 * sigma2)
+    det = r0 * r0 - r1 * r1
+    ga, gb = g[:-1], g[1:]
+    pair = (r0 * ga * ga - 2 * r1 * ga * gb + r0 * gb * gb) / (det * sigma2)
+    best_single = np.maximum(single[:-1], single[1:])
+    for t in np.flatnonzero((pair > two) & (pair - best_single > second) & ok[:-1] & ok[1:]):
+        flag[t:t + 2] = True
+        size[t] = (r0 * ga[t] - r1 * gb[t]) / det
+        size[t + 1] = (r0 * gb[t] - r1 * ga[t]) / det
+    flag |= (single > one) & ok
+    return flag, size
+
+
 def find_spikes(x: np.ndarray, ok: np.ndarray, sample_time_s: float) -> tuple[dict, np.ndarray]:
     """Isolated single-sample outliers of a residual (mean removed, 0 where not usable) and the residual without
-    them (each replaced by its running median).
+    them (each replaced by its interpolation from the samples around it).
 
-    A sample is a spike when it stands out of the running median of SPIKE_BASELINE samples by more than the
-    normal quantile at family-wise level SPIKE_ALPHA over the samples, in units of the robust sigma (1.4826 MAD) of
-    those departures, in a run of at most MAX_SPIKE_SAMPLES such samples. The spikes are kept as a component
+    A sample is a spike when it carries an additive outlier (:func:`additive_outliers`), in a run of at most
+    MAX_SPIKE_SAMPLES such samples. The spikes are kept as a component
     (rate, RMS size, normal or Laplace sizes by their likelihood) when there are at least MIN_SPIKES and, fitted on
     the first half of the window (the spikes' share and size, the variance of the other samples), a contaminated
     normal gives the departures of the second half a log-likelihood TAIL_MARGIN_NATS above a normal's (fitted to
@@ -336,12 +370,9 @@ def find_spikes(x: np.ndarray, ok: np.ndarray, sample_time_s: float) -> tuple[di
     none = {"component": None, "count": 0, "rate_hz": 0.0, "rms": 0.0, "held_out_gain": None, "times": []}
     if n < 64:
         return none, x
-    base = median_filter(np.where(ok, x, 0.0), size=SPIKE_BASELINE, mode="nearest")
-    d = np.where(ok, x - base, 0.0)
-    sigma = 1.4826 * float(np.median(np.abs(d[ok])))
-    if sigma <= 0.0:
-        return none, x
-    out = (np.abs(d) > sigma * float(norm.isf(SPIKE_ALPHA / (2.0 * n)))) & ok
+    out, d = additive_outliers(x, ok, WHITENING_ORDER)
+    d = np.where(ok, d, 0.0)
+    base = x - d
     lone = np.zeros_like(out)
     edges = np.flatnonzero(np.diff(np.concatenate([[0], out.astype(np.int8), [0]])))
     for start, stop in zip(edges[::2], edges[1::2]):  # runs of outlying samples
