@@ -328,15 +328,47 @@ def additive_outliers(x: np.ndarray, ok: np.ndarray, order: int = 20) -> tuple[n
     and removes ``g' M^-1 g`` (Fox's test of additive outliers, 1972). An outlier is where that reduction exceeds
     the chi-square quantile at family-wise level SPIKE_ALPHA over the samples (1 degree of freedom alone, 2 for a
     pair, whose second sample must then add the 1-degree quantile at level SPIKE_ALPHA)."""
-    a = _yule_walker(np.where(ok, x, 0.0), order)
-    u = sps.lfilter(a, [1.0], np.where(ok, x, 0.0))
-    g = sps.lfilter(a, [1.0], u[::-1])[::-1]
+    y = np.where(ok, x, 0.0)
+    a = _yule_walker(y, order)
     r0, r1 = float(np.dot(a, a)), float(np.dot(a[:-1], a[1:]))
+    det = r0 * r0 - r1 * r1
+    u = sps.lfilter(a, [1.0], y)
     sigma2 = (1.4826 * float(np.median(np.abs(u[ok])))) ** 2
-    size = g / r0
     flag = np.zeros(len(x), dtype=bool)
+    found = np.zeros(len(x))
+    n = int(ok.sum())
     if sigma2 <= 0.0:
-        return flag, size
+        return flag, sps.lfilter(a, [1.0], u[::-1])[::-1] / r0
+    one = float(chi2.isf(SPIKE_ALPHA / n, 1))
+    two = float(chi2.isf(SPIKE_ALPHA / n, 2))
+    second = float(chi2.isf(SPIKE_ALPHA, 1))  # the pair found, its second sample tested alone
+    both = ok[:-1] & ok[1:]
+    for _ in range(max(1, n // 20)):  # the strongest outlier first, taken out, then the next (spikes interact)
+        u = sps.lfilter(a, [1.0], y)
+        g = sps.lfilter(a, [1.0], u[::-1])[::-1]
+        single = np.where(ok & ~flag, g * g / (r0 * sigma2), 0.0)
+        ga, gb = g[:-1], g[1:]
+        pair = np.where(both & ~flag[:-1] & ~flag[1:],
+                        (r0 * ga * ga - 2 * r1 * ga * gb + r0 * gb * gb) / (det * sigma2), 0.0)
+        pair = np.where(pair - np.maximum(single[:-1], single[1:]) > second, pair, 0.0)
+        t1, t2 = int(np.argmax(single)), int(np.argmax(pair))
+        # the better of the two by its chi-square tail (a pair spends a degree of freedom more)
+        p1, p2 = chi2.sf(single[t1], 1), chi2.sf(pair[t2], 2)
+        if single[t1] > one and (p1 <= p2 or pair[t2] <= two):
+            s1 = g[t1] / r0
+            found[t1], flag[t1] = s1, True
+            y[t1] -= s1
+        elif pair[t2] > two:
+            sa, sb = (r0 * ga[t2] - r1 * gb[t2]) / det, (r0 * gb[t2] - r1 * ga[t2]) / det
+            found[t2], found[t2 + 1] = sa, sb
+            flag[t2:t2 + 2] = True
+            y[t2] -= sa
+            y[t2 + 1] -= sb
+        else:
+            break
+    u = sps.lfilter(a, [1.0], y)
+    size = np.where(flag, found, sps.lfilter(a, [1.0], u[::-1])[::-1] / r0)
+    return flag, size
     n = int(ok.sum())
     one = float(chi2.isf(SPIKE_ALPHA / n, 1))
     two = float(chi2.isf(SPIKE_ALPHA / n, 2))
