@@ -537,6 +537,7 @@ def fit_innovations(x: np.ndarray, ok: np.ndarray, sample_time_s: float = 1.0) -
             wb, kb, ds = _round(wb), _round(kb), _round(db * sample_time_s)
             cands["mixture in spells"] = (Innovations("mixture", weight=wb, scale=kb, duration_s=ds),
                                           _spells_loglik(z2, wb, kb, ds / sample_time_s))
+    cands = {k: v for k, v in cands.items() if math.isfinite(v[1])}  # a fit that gives a sample no chance: out
     out["held_out_loglik"] = {k: v[1] for k, v in cands.items()}
     best = max(cands, key=lambda k: cands[k][1])
     if best != "normal" and cands[best][1] - cands["normal"][1] >= TAIL_MARGIN_NATS:

@@ -277,7 +277,13 @@ def disturbance_lines(doc: dict) -> list[str]:
             continue
         rows.append((s, "white", "", "", f"{model[s]['white_rms']:.3f}"))
         for c in model[s]["components"]:
+            if c["kind"] == "spikes":  # a rate and a size, not a band
+                rows.append((s, f"spikes, {c['rate_hz']:.3g} /s, {c['sizes']} sizes", "", "", f"{c['rms']:.3f}"))
+                continue
             rows.append((s, c["kind"], f"{c['frequency_hz']:.4g}", f"{c['width_hz']:.4g}", f"{c['rms']:.3f}"))
+        if "innovations" in model[s]:
+            rows.append((s, "innovations: " + ", ".join(f"{k} {v:g}" if not isinstance(v, str) else v
+                                                        for k, v in model[s]["innovations"].items()), "", "", ""))
     lines += markdown_table(("signal", "component", "centre [Hz]", "half-power width [Hz]", "RMS [% of span]"),
                             rows).splitlines()
     lines += ["", (f"Check: the record's inputs simulated with the calibrated model and its disturbance "
@@ -289,6 +295,11 @@ def disturbance_lines(doc: dict) -> list[str]:
         r = sig["rms"]
         rows.append((s, "RMS [% of span]", f"{r['measured']:.2f}", f"{r['simulated']:.2f} "
                      f"({r['single_runs'][0]:.2f}–{r['single_runs'][1]:.2f})", f"{100 * (r['ratio'] - 1):+.0f} %"))
+        for key, label in (("excess_kurtosis", "excess kurtosis"), ("q999_abs", "99.9 % quantile of |e| [% of span]")):
+            t = sig.get("tails", {}).get(key)
+            if t is not None:
+                rows.append((s, label, f"{t['measured']:.2f}", f"{t['simulated']:.2f} ({t['single_runs'][0]:.2f}–"
+                             f"{t['single_runs'][1]:.2f})", ""))
         for p in sig["parts"]:
             where = (f"{p['frequency_hz']:.4f} Hz" if p["kind"] == "line"
                      else f"{p['from_hz']:.3f}–{p['to_hz']:.3f} Hz")

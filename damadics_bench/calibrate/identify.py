@@ -7,7 +7,8 @@ jointly with the other selected effects (Gauss-Newton from the candidate's fit a
 it keeps).
 Rivals are the candidates that the selection would accept on their own (:func:`~.fit.improves` against the
 reference model): an effect that explains nothing, or only with a parameter on a bound of its range, is no reading
-of the data.
+of the data; and a rival stands in for a selected effect only where the two explain a kind of structure in common
+(:func:`could_stand_for`).
 
 The test is Diebold and Mariano's (1995) of equal expected loss. The loss of a reading at sample t is
 ``L(t) = sum_s e_s(t)^2 / MSE_s,ref`` over X and F (each signal's squared error relative to the reference model's
@@ -137,6 +138,13 @@ def rivals(ranking, reference: Candidate, selected, margin: float) -> list[Candi
     return [c for c in ranking if c.effect not in selected and improves(c, reference, margin)[0]]
 
 
+def could_stand_for(rival: str, effect: str) -> bool:
+    """Whether ``rival`` is a reading of the structure ``effect`` explains: they share a kind of structure
+    (``Effect.explains``). A quantisation, say, explains a lattice that no other effect makes, and a valve law no
+    lattice, so the one is never tried in the other's place."""
+    return bool(set(get_effect(rival).explains) & set(get_effect(effect).explains))
+
+
 def _replacement(problem: Problem, others: dict, name: str, start: dict) -> tuple[Candidate, dict]:
     """Effect ``name`` in place of a selected one: refitted jointly with the ``others`` (Gauss-Newton, as the
     selection refits what it keeps) from their selected values and its own fit alone (``start``), and judged on
@@ -181,7 +189,8 @@ def _groups(problem: Problem, ranking, reference: Candidate, selection: Selectio
     _stats, res_sel, _ratio = ev.held_out(selection.values)
     loss_sel = held_loss(res_sel, ev.held_mask, ref_mse)
     open_ = rivals(ranking, reference, selected, margin)
-    jobs = [({n: v for n, v in selection.values.items() if n != a}, a, c) for a in selected for c in open_]
+    jobs = [({n: v for n, v in selection.values.items() if n != a}, a, c) for a in selected for c in open_
+            if could_stand_for(c.effect, a)]
     args = ([problem] * len(jobs), [o for o, _, _ in jobs], [c.effect for *_, c in jobs],
             [c.values[c.effect] for *_, c in jobs])
     if executor is not None and jobs:
@@ -234,7 +243,8 @@ def markdown_lines(doc: dict) -> list[str]:
         a, rest = g["effects"][0], g["effects"][1:]
         tests = g["tests"]
         if not tests:
-            lines += [f"- `{a}` has no rival: no other candidate lowers the held-out error on its own."]
+            lines += [f"- `{a}` has no rival: no other candidate that explains the same kind of structure lowers "
+                      f"the held-out error on its own."]
         elif not rest:
             worst = ", ".join(f"`{t['effect']}` (DM statistic {t['statistic']:+.2f}, p = {t['p_value']:.2g})"
                               for t in tests)

@@ -83,7 +83,8 @@ def report_dict(cal, model_file: str = "model.yaml", figures: dict | None = None
         "terms": explain.TERMS,
         "worse": explain.worse(cal),
         "disturbance": ({"model": cal.model.disturbance.to_dict(),
-                         "check": explain.check_summary(cal.disturbance["check"])}
+                         "check": explain.check_summary(cal.disturbance["check"]),
+                         "spikes": cal.disturbance.get("spikes"), "tails": cal.disturbance.get("tails")}
                         if cal.model.disturbance is not None and cal.disturbance.get("check") else None),
     })
     doc["reconciliation"] = explain.reconcile(doc)
