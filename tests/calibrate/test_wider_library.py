@@ -69,3 +69,12 @@ def test_a_saturation_starts_where_the_reading_sits():
     y = np.clip(np.linspace(0.1, 0.9, 1000), 0.0, 0.7)
     assert saturation_start(y, "x_sat_high") == pytest.approx(0.7)
     assert saturation_start(y, "x_sat_low") is None  # one sample at the minimum is no limit
+
+
+def test_a_rival_must_explain_the_same_kind_of_structure():
+    from damadics_bench.calibrate.identify import could_stand_for
+
+    assert could_stand_for("f_sensor_gain_bias", "valve_characteristic")  # both a dependence of F
+    assert could_stand_for("seat_leakage", "valve_characteristic")
+    assert not could_stand_for("x_quantisation", "valve_characteristic")  # a lattice is no valve law
+    assert not could_stand_for("f_saturation", "f_sensor_drift")
