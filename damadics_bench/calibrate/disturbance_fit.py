@@ -646,6 +646,8 @@ def analyse(e: np.ndarray, sample_time_s: float, name: str, references: dict[str
     level = float(np.median(model.psd(f_all, sample_time_s))) if len(f_all) else 1.0
     bands = []
     for c in model.components[len(lines):]:
+        if c.kind == "spikes":  # no band: a rate and a size (extra["spikes"])
+            continue
         lo, hi = half_power_band(c)
         peak = float(model.psd(np.array([c.frequency_hz]), sample_time_s)[0])
         coherence = _coherence(np.where(ok, x, np.nan), references, lo, hi, sample_time_s)

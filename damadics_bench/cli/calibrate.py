@@ -57,8 +57,11 @@ def calibrate(
     if cal.model.disturbance is not None:
         for s, d in cal.model.disturbance.signals.items():
             parts = [f"white {d.white_rms:.2f} %"] + [
-                f"{c.kind} {c.frequency_hz:.4g} Hz" + (f" ({c.width_hz:.3g} Hz wide)" if c.width_hz else "")
-                + f" {c.rms:.2f} %" for c in d.components]
+                (f"spikes {c.rate_hz:.3g} /s of {c.rms:.2f} %" if c.kind == "spikes" else
+                 f"{c.kind} {c.frequency_hz:.4g} Hz" + (f" ({c.width_hz:.3g} Hz wide)" if c.width_hz else "")
+                 + f" {c.rms:.2f} %") for c in d.components]
+            if d.innovations.kind != "normal":
+                parts.append(f"{d.innovations.kind} innovations")
             out.print(f"disturbance {s}: {', '.join(parts)}", highlight=False)
     out.print(f"{paths['markdown']}, {paths['json']}, {paths['model']} ({cal.timing['total_s']:.1f} s)",
               highlight=False)

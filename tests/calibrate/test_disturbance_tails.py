@@ -50,6 +50,7 @@ def test_spikes_are_found_and_kept():
     # taken out, they leave the band to the process fit
     (b,) = [c for c in found["model"].signals["X"].components if c.kind == "band"]
     assert b.frequency_hz == pytest.approx(0.18, rel=0.1)
+    assert [d["kind"] for d in found["bands"]] == ["band"]  # spikes are no band of the spectrum
 
 
 def test_a_pair_of_outlying_samples_is_one_spike_each():

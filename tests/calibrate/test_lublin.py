@@ -91,7 +91,8 @@ def test_selected_effects_are_plausible(calibrated):
         for p in effect.parameters:
             assert p.lower <= values[p.name] <= p.upper, (name, p.name)
         row = next(r for r in doc["ranking"] if r["effect"] == name)
-        assert row["within_bounds"] and row["held_out_ratio"] < 1.0
+        # a quantisation is selected by the lattice its readings lie on, not by the squared error (fit.LATTICE_SHARE)
+        assert row["within_bounds"] and (row["held_out_ratio"] < 1.0 or "quantisation" in effect.explains)
         # and none is pushed onto a bound of its range: the selection refuses such fits
         tol = 0.005 * np.array([p.upper - p.lower for p in effect.parameters])
         v = np.array([values[p.name] for p in effect.parameters])
