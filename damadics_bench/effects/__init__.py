@@ -4,7 +4,9 @@ An effect is a named group of parameters of :class:`~damadics_bench.physics.para
 value that switches it off (the DABLib value or a neutral one), physical bounds for fitting, and its physics in
 one paragraph. ``dablib-1.22`` is the model with every effect off, bit for bit. A calibrated model is a base model
 id plus effect parameters, stored as YAML (:mod:`.model_file`) and usable as ``model:`` in any scenario, with the
-disturbance the calibration measured (:mod:`.disturbance`), which noisy simulations replay.
+disturbance the calibration measured (:mod:`.disturbance`: white noise, lines, bands, low-pass noise, spikes, and
+heavy-tailed innovations), which noisy simulations replay. Each effect names the kinds of residual structure it
+explains (``Effect.explains``; :func:`~.library.explained_by` goes the other way).
 """
 
 from .library import EFFECTS, Effect, EffectParameter, get_effect, with_effects
