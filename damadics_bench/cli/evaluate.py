@@ -3,6 +3,7 @@ what any detector could reach on a suite."""
 
 from __future__ import annotations
 
+import functools
 from enum import Enum
 from pathlib import Path
 from typing import List, Optional
@@ -87,19 +88,23 @@ def _gate(comparison, out_dir: Optional[Path]) -> None:
         raise RegressionFound(f"{len(comparison.regressions)} regression(s){listed}")
 
 
-def _delay_figure(results, out_dir: Path) -> None:
+def _delay_figure(results, out_dir: Path, shown: Optional[Path] = None, said: Optional[list] = None) -> None:
     """The suite's detection delays per fault and mode, as a figure beside the results (when matplotlib is
-    there)."""
+    there); ``shown``: the folder named in the message (``out_dir`` may be the temporary one being written);
+    ``said``: a list to keep the message in, to print it after the results' (default: printed now)."""
     from ..evaluate.figures import DELAY_FIGURE, write_delay_figure
 
     try:
         path = write_delay_figure(results, out_dir)
+        path = (shown or out_dir) / path.name if path is not None else None
     except ImportError:
-        out.print(f"no {DELAY_FIGURE}: drawing it needs matplotlib (pip install 'damadics-bench[plot]')",
-                  highlight=False)
-        return
-    out.print(f"wrote {path}" if path is not None else f"no {DELAY_FIGURE}: no faulty run was scored",
-              highlight=False)
+        message = f"no {DELAY_FIGURE}: drawing it needs matplotlib (pip install 'damadics-bench[plot]')"
+    else:
+        message = f"wrote {path}" if path is not None else f"no {DELAY_FIGURE}: no faulty run was scored"
+    if said is None:
+        out.print(message, highlight=False)
+    else:
+        said.append(message)
 
 
 def evaluate(
@@ -125,8 +130,9 @@ def evaluate(
                                   help="Wall-time limit per run, in seconds."),
     fit_timeout: float = typer.Option(DEFAULT_FIT_TIMEOUT_S, "--fit-timeout", min=0.001,
                                       help="Wall-time limit of fit, in seconds."),
-    memory_mb: Optional[float] = typer.Option(None, "--memory-mb", min=1,
-                                              help="Address-space limit per worker process, in MB (Unix)."),
+    memory_mb: Optional[float] = typer.Option(
+        None, "--memory-mb", min=1, help="Memory a detector may take in each worker process, in MB (Unix): address "
+                                         "space on top of what the worker holds when the detector starts."),
     key: Optional[Path] = typer.Option(None, "--key", help="Key file of a hidden (Step II) dataset, read only once "
                                        "every detection has finished (or score later with 'damadics score')."),
     probe_runs: int = typer.Option(DEFAULT_PROBE_RUNS, "--probe-runs", min=0,
@@ -144,10 +150,13 @@ def evaluate(
     With several detectors, each is fitted and run in turn, and one table compares them."""
     from ..evaluate import Tolerances, compare_results, evaluate_detector, load_dataset, load_training, read_results
     from ..evaluate.executors import make_executor
+    from ..evaluate.finding import find_in_worker
     from ..evaluate.lineup import find_detectors
     from ..evaluate.submission import check_key_given
 
-    contenders = find_detectors(detectors, name, parse_params(param))
+    # found in a worker, under the fit's limits: nothing of the detector's is imported in this process
+    contenders = find_detectors(detectors, name, parse_params(param),
+                                find=functools.partial(find_in_worker, timeout_s=fit_timeout, memory_mb=memory_mb))
     if len(contenders) > 1 and baseline is not None:
         raise typer.BadParameter("--baseline compares one detector; give one detector", param_hint="--baseline")
     if executor is ExecutorName.dask and jobs is not None:
@@ -171,9 +180,11 @@ def evaluate(
                                         on_run=lambda i, r: bar.advance(task), **options)
     _print_results(results)
     if out_dir is not None:
-        for path in results.write(out_dir):
+        figure: list = []
+        for path in results.write(out_dir, also=[lambda folder: _delay_figure(results, folder, out_dir, figure)]):
             out.print(f"wrote {path}", highlight=False)
-        _delay_figure(results, out_dir)
+        for line in figure:
+            out.print(line, highlight=False)
     else:
         out.print("no files written (give --out DIR to keep results.json, .csv, .md and decisions.parquet)",
                   highlight=False)
@@ -208,9 +219,12 @@ def _evaluate_several(contenders, dataset, training, out_dir: Optional[Path], **
         for run_id, note in notes(results):
             out.print(f"  {run_id}: {note}", highlight=False, soft_wrap=True)
         if out_dir is not None:
-            paths = results.write(out_dir / c.label)
+            figure: list = []
+            paths = results.write(out_dir / c.label,
+                                  also=[lambda folder: _delay_figure(results, folder, out_dir / c.label, figure)])
             out.print(f"  wrote {out_dir / c.label}: {', '.join(p.name for p in paths)}", highlight=False)
-            _delay_figure(results, out_dir / c.label)
+            for line in figure:
+                out.print(line, highlight=False)
     table = Table(title=comparison_title(entries), box=box.SIMPLE_HEAD, padding=(0, 0), show_edge=False)
     for col in COLUMNS:
         table.add_column(col, no_wrap=True, min_width=len(col), justify="left" if col == "label" else "right")
@@ -256,7 +270,7 @@ def check(
     """Check that a detector keeps the plug-in contract (one line per check; exit 1 when one fails). The detector
     runs in a worker process with a time limit; what it prints is shown apart, after the checks."""
     from ..evaluate.check_worker import check_in_worker
-    from ..evaluate.data import load_dataset, load_training, read_frame
+    from ..dataset.load import load_dataset, load_training, read_frame
 
     params = parse_params(param)
     train_frames = [read_frame(r) for r in load_training(train).runs] if train is not None else None
@@ -299,7 +313,7 @@ def _print_detector_output(text: bytes, total: int) -> None:
 
 def _check_plan(detector: str, train, probe, train_dir, data_dir, timeout: float) -> str:
     """What `check` runs, in one sentence."""
-    from ..detect.check import CHECKS, MAX_CUTS
+    from ..detect.check import CHECKS, LONG_CUTS, MAX_CUTS
     from ..scenario import check_data as builtin
 
     def span(frame) -> str:
@@ -311,21 +325,25 @@ def _check_plan(detector: str, train, probe, train_dir, data_dir, timeout: float
     else:
         where_probe = "simulated, with " + " and ".join(
             f"{f['fault']} from {f['start_s']:g} to {f['stop_s']:g} s" for f in builtin.PROBE_FAULTS)
-    return (f"running {len(CHECKS)} checks on {detector} in a worker process (time limit {timeout:g} s): fit twice "
-            f"on {len(train)} fault-free runs {where_train} ({', '.join(span(t) for t in train)}), detect on a probe "
-            f"run ({span(probe)}, {where_probe}) 4 or 5 times in full and up to {MAX_CUTS} times cut short")
+    return (f"running {len(CHECKS)} checks on {detector} (time limit {timeout:g} s): fit on {len(train)} fault-free "
+            f"runs {where_train} ({', '.join(span(t) for t in train)}) in a fresh process and detect on a probe run "
+            f"({span(probe)}, {where_probe}) in another; then in a worker process fit twice more, detect on the probe "
+            f"run 4 or 5 times in full and up to {MAX_CUTS} times cut short, and on a long probe run "
+            f"({builtin.LONG_DURATION_S:g} samples, simulated) in full and up to {LONG_CUTS} times cut short")
 
 
 def score(
     decisions: Path = typer.Argument(..., help="Results folder of 'damadics evaluate' on a hidden dataset (or its "
                                      "decisions.parquet)."),
     key: Path = typer.Option(..., "--key", help="Key file of the hidden dataset."),
+    data: Path = typer.Option(..., "--data", help="The hidden dataset the decisions were made on: the submission "
+                              "is checked against it (every run once, each on its run file's time grid)."),
     out_dir: Optional[Path] = typer.Option(None, "--out", help="Folder for the scored results.json/.csv/.md."),
 ):
     """Score the decisions of an evaluation run without the key (the second phase: where the key is kept)."""
     from ..evaluate.submission import score_decisions
 
-    results = score_decisions(decisions, key)
+    results = score_decisions(decisions, key, data)
     _print_results(results)
     if out_dir is not None:
         for path in results.write(out_dir):

@@ -7,7 +7,10 @@ names below load their modules on first use.
 * :func:`compare_results` -- the regression gate against a stored results file (:class:`Tolerances`);
 * :class:`LocalExecutor`, :class:`DaskExecutor` -- where the jobs run (``evaluate_detector(..., executor=...)``);
 * :func:`find_detectors`, :func:`read_detector_list` -- several detectors (files, names, YAML lists) to compare.
+* :func:`find_in_worker` -- a detector found (its file imported) in a worker, under time and memory limits.
 * :func:`score_decisions` -- stored decisions of a hidden dataset scored against its key, where the key is kept.
+* :func:`check_in_worker` -- the contract checks of ``damadics check`` (in a worker process, after a fit and a
+  detect in fresh processes); :mod:`.testing` runs them as pytest tests.
 """
 
 from .._lazy import lazy_exports
@@ -16,12 +19,15 @@ _EXPORTS = {
     **{name: (".defaults", name) for name in ("DEFAULT_FIT_TIMEOUT_S", "DEFAULT_R_FD", "DEFAULT_TIMEOUT_S",
                                               "DEFAULT_T_DT_S")},
     **{name: (".compare", name) for name in ("Comparison", "Tolerances", "compare_results")},
-    **{name: (".data", name) for name in ("KEY_SCHEMA", "Dataset", "Run", "Truth", "load_dataset", "load_training")},
+    **{name: ("..dataset.load", name) for name in ("KEY_SCHEMA", "Dataset", "Run", "RunTruth", "load_dataset",
+                                                   "load_training")},
     **{name: (".executors", name) for name in ("DaskExecutor", "LocalExecutor", "make_executor")},
     **{name: (".harness", name) for name in ("JobResult", "run_jobs")},
     **{name: (".lineup", name) for name in ("find_detectors", "read_detector_list")},
     **{name: (".results", name) for name in ("RESULTS_SCHEMA", "Results", "read_results")},
+    "check_in_worker": (".check_worker", "check_in_worker"),
     "evaluate_detector": (".evaluation", "evaluate_detector"),
+    "find_in_worker": (".finding", "find_in_worker"),
     "score_decisions": (".submission", "score_decisions"),
 }
 __all__ = sorted(_EXPORTS)

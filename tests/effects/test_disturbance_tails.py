@@ -13,8 +13,13 @@ from damadics_bench.effects import Component, Innovations, SignalDisturbance, lo
 from damadics_bench.effects.disturbance import spells
 from damadics_bench.errors import ModelError
 from damadics_bench.scenario import scenario_from_dict
-from damadics_bench.simulate import simulate
+from damadics_bench.simulate import run as run_spec
 from tests.simulate.helpers import STEADY_INPUTS
+
+
+def simulate_doc(doc):
+    """Run a scenario given as a dict, as `damadics simulate` runs a file."""
+    return run_spec(scenario_from_dict(doc).spec())
 
 
 def kurtosis(x):
@@ -31,7 +36,7 @@ def write_model(tmp_path, disturbance, name="m"):
 def replay(tmp_path, disturbance, name="m", duration_s=4000.0):
     doc = {"id": "tails", "duration_s": duration_s, "noise": True, "seed": 9, "inputs": STEADY_INPUTS,
            "model": str(write_model(tmp_path, disturbance, name))}
-    return simulate(scenario_from_dict(doc))
+    return simulate_doc(doc)
 
 
 BAND = {"kind": "band", "frequency_hz": 0.1, "width_hz": 0.05, "rms": 1.0}

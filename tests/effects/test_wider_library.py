@@ -15,10 +15,19 @@ from damadics_bench.effects.physics import PLAY_REFERENCE_C, drift, reading, wit
 from damadics_bench.errors import ModelError
 from damadics_bench.physics.parameters import DABLIB_1_22
 from damadics_bench.scenario import scenario_from_dict
-from damadics_bench.simulate import simulate
-from damadics_bench.simulate.driver import run
+from damadics_bench.simulate import RunSpec
+from damadics_bench.simulate import run as run_spec
 from damadics_bench.simulate.terms import Const, Sine
 from tests.simulate.helpers import DGEN_INPUTS
+
+
+def simulate_doc(doc):
+    """Run a scenario given as a dict, as `damadics simulate` runs a file."""
+    return run_spec(scenario_from_dict(doc).spec())
+
+
+def run(params, inputs, events=(), **kwargs):
+    return run_spec(RunSpec(params, inputs, faults=events, **kwargs))
 
 
 def model_file(tmp_path, effects, name="m"):
@@ -31,7 +40,7 @@ def replay(tmp_path, effects, *, duration_s=300.0, noise=True, inputs=DGEN_INPUT
     """The scenario a user writes: the benchmark inputs, ``model:`` the calibrated model file."""
     doc = {"id": "wide", "duration_s": duration_s, "sample_time_s": sample_time_s, "noise": noise, "seed": 5,
            "inputs": inputs, "model": str(model_file(tmp_path, effects))}
-    return simulate(scenario_from_dict(doc))
+    return simulate_doc(doc)
 
 
 def test_every_effect_names_what_it_explains():
@@ -53,8 +62,7 @@ def test_the_new_effects_switched_off_leave_the_reference_model(tmp_path):
     off = {n: {p.name: p.off for p in get_effect(n).parameters} for n in new}
     assert load_model_file(model_file(tmp_path, off)).params() == DABLIB_1_22
     a = replay(tmp_path, off)
-    b = simulate(scenario_from_dict({"id": "wide", "duration_s": 300.0, "noise": True, "seed": 5,
-                                     "inputs": DGEN_INPUTS}))
+    b = simulate_doc({"id": "wide", "duration_s": 300.0, "noise": True, "seed": 5, "inputs": DGEN_INPUTS})
     assert a.values.tobytes() == b.values.tobytes()
 
 
@@ -123,8 +131,6 @@ def test_the_seat_leak_flow_grows_with_the_square_root_of_the_pressure_drop():
 
 
 def test_the_standing_leak_is_fault_f6_held_on():
-    from damadics_bench.simulate.driver import encode_faults  # noqa: F401  (the fault path the leak reuses)
-
     class Ev:
         fault, start_s, strength, development_s, direction, stop_s = "f6", 0.0, 0.3, 0.0, None, None
 
