@@ -11,7 +11,7 @@ from typing import Optional
 
 import typer
 
-from . import _common, calibrate, evaluate, generate, inspect, simulate
+from . import _common, calibrate, evaluate, generate, inspect, plant, simulate
 
 app = typer.Typer(
     help="DAMADICS actuator benchmark: simulate the DABLib v1.22 valve actuator and its 19 faults.",
@@ -31,8 +31,9 @@ class _Guarded:
         return lambda fn: app.command(*args, **kwargs)(_common.guard(fn))
 
 
-for _leaf in (simulate, generate, inspect, evaluate, calibrate):
+for _leaf in (simulate, generate, inspect, evaluate, calibrate, plant):
     _leaf.register(_Guarded())
+app.add_typer(plant.suite_app, name="suite")
 
 
 def main(argv: Optional[list[str]] = None):

@@ -26,6 +26,9 @@ def generate(
     seeds: Optional[str] = typer.Option(
         None, "--seeds", help="Noise seeds, comma-separated (e.g. 1,2,3): every scenario is run once per seed, as "
                               "<id>-s<seed>, and scored as one scenario."),
+    model: Optional[str] = typer.Option(
+        None, "--model", help="Run every scenario under this model: a calibrated model file (model.yaml of damadics "
+                              "calibrate) or a model id, instead of the scenario's own."),
 ):
     """Render every scenario of the suites to Parquet run files and an index; reruns resume.
 
@@ -35,7 +38,7 @@ def generate(
     import time
 
     from ..dataset.generate import Interrupted, generate as render_all
-    from ..scenario.suites import load_suites
+    from ..scenario.suites import load_suites, with_model
 
     seed_list = _seeds(seeds) if seeds is not None else None
     if seed_list and hidden:
@@ -58,6 +61,8 @@ def generate(
         raise typer.BadParameter("give at least one suite, folder or scenario file (or --hidden)")
     else:
         scenarios = load_suites(suites)
+    if model is not None:
+        scenarios = with_model(scenarios, model)
     replicas = len(seed_list) if seed_list else 1
     total_s = replicas * sum(sc.duration_s for sc in scenarios)
     start = time.perf_counter()

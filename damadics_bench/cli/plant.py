@@ -8,9 +8,10 @@ from pathlib import Path
 
 import typer
 
-from ._common import out, progress
+from ._common import Command, Group, guard, out, progress
 
-suite_app = typer.Typer(help="Make suites of scenarios.", no_args_is_help=True, add_completion=False)
+suite_app = typer.Typer(help="Make suites of scenarios: plant-like suites from a measured record.",
+                        no_args_is_help=True, add_completion=False, cls=Group)
 
 _RANGE_HELP = "Part of the record to use, as START:STOP in seconds of the file's time (either may be left out)."
 
@@ -72,7 +73,6 @@ def ingest(
     out.print(f"{done.directory}: run {done.run_id}, {done.rows} samples, {what}", highlight=False)
 
 
-@suite_app.command("from-record")
 def from_record(
     record: Path = typer.Argument(..., help="Measured record: CSV, Parquet, or a Lublin daily file."),
     column_map: str = typer.Option(..., "--map", "-m", help="Column map: a YAML file or a shipped map name."),
@@ -96,6 +96,9 @@ def from_record(
                                   progress=lambda done, total: bar.update(task, completed=done, total=total))
     out.print(f"{suite.folder}: {len(suite.scenario_files)} scenarios, {suite.hours:.2f} simulated hours; "
               f"make the runs with: damadics generate {suite.folder} --out DATA", highlight=False)
+
+
+suite_app.command("from-record", cls=Command)(guard(from_record))
 
 
 def register(app) -> None:

@@ -93,6 +93,25 @@ def load_suite(spec: str | Path, *, max_scenarios: int | None = None) -> list[Sc
     return scenarios
 
 
+def with_model(scenarios: list[Scenario], model: str | Path) -> list[Scenario]:
+    """The scenarios run under ``model`` instead of their own: a registered model id or a calibrated model file
+    (checked here, once per scenario as a scenario's ``model:`` is). Ids are kept; the scenario hashes change, so a
+    run file made under another model is rendered again."""
+    value = str(Path(model).expanduser().resolve()) if str(model).lower().endswith((".yaml", ".yml")) else str(model)
+    changed = []
+    for sc in scenarios:
+        source = f"{sc.source} (with --model {model})"
+        try:  # the scenario's own fields (already checked) with the model replaced, and checked
+            new = type(sc).model_validate({**dict(sc), "model": value}, context={"base_dir": Path.cwd(),
+                                                                                "source": source})
+        except ValidationError as exc:
+            raise ScenarioError(format_errors(exc, source, type(sc))) from None
+        new._source = sc.source
+        new._load_data()
+        changed.append(new)
+    return changed
+
+
 def load_suites(specs, *, max_scenarios: int | None = None) -> list[Scenario]:
     """Scenarios of several suites, in order; two scenarios with one id are an error."""
     scenarios = [sc for spec in specs for sc in load_suite(spec, max_scenarios=max_scenarios)]
