@@ -80,7 +80,8 @@ def from_record(
     out_dir: Path = typer.Option(..., "--out", "-o", help="New suite folder."),
     span: str | None = typer.Option(None, "--range", help=_RANGE_HELP),
     hours: float = typer.Option(1.0, "--hours", min=0.0, help="Fault-free hours to cover (with --faults none)."),
-    faults: str = typer.Option("none", "--faults", help="none: fault-free runs; step1: one run per Step I scenario."),
+    faults: str = typer.Option("none", "--faults", help="none: fault-free runs; step1: one run per Step I scenario; training: every fault at "
+                                               "three strengths in 20-minute runs (to train a learned isolator)."),
     seed: int = typer.Option(0, "--seed", min=0, help="Seed of the surrogate inputs and the runs' noise."),
 ):
     """Write a plant-like suite: runs on surrogate inputs with the record's statistics, under a calibrated model."""

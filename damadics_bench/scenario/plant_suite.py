@@ -42,7 +42,11 @@ PLANT_SUITE_FORMAT = "damadics-plant-suite/1"
 NOMINAL_RUN_S = 3600.0
 #: at most this fraction of the range is trimmed at either end to make its two ends meet (see end_mismatch)
 MAX_TRIM = 0.1
-FAULT_CHOICES = ("none", "step1")
+FAULT_CHOICES = ("none", "step1", "training")
+#: ``--faults training``: every fault at these strengths, abrupt at TRAINING_ONSET_S in runs of TRAINING_RUN_S, twice
+#: (two surrogates), as the learned isolator's own training sweep has it on DGen inputs
+TRAINING_STRENGTHS = (0.2, 0.45, 0.8)
+TRAINING_RUN_S, TRAINING_ONSET_S, TRAINING_REPLICAS = 1200.0, 400.0, 2
 
 
 class _Record(Protocol):
@@ -93,7 +97,8 @@ def plant_documents(record: _Record, *, model_file: str, faults: str = "none", h
     ``faults="none"``: equal fault-free runs, each at most ``NOMINAL_RUN_S`` and the record's length, that add up to
     ``hours``.
     ``faults="step1"``: one run per Step I scenario, with its fault, strength, development time, duration and
-    benchmark zone; ``hours`` is then not used. Every run gets its own surrogate, drawn from ``seed``."""
+    benchmark zone; ``faults="training"``: every fault at each of TRAINING_STRENGTHS, abrupt, in short runs (a
+    training sweep for a learned isolator); ``hours`` is then not used. Every run gets its own surrogate, drawn from ``seed``."""
     if faults not in FAULT_CHOICES:
         raise InputDataError(f"--faults must be one of {', '.join(FAULT_CHOICES)}, got {faults!r}")
     dt = float(record.sample_time_s)
@@ -116,6 +121,17 @@ def plant_documents(record: _Record, *, model_file: str, faults: str = "none", h
             # the start-up from rest is left out of the zone, as in Step I
             "benchmark": {"t_on_s": min(STEP1_T_ON_S, run_s / 4), "t_hor_s": run_s},
         } for k in range(runs)]
+    elif faults == "training":
+        from ..faults.catalogue import FAULTS
+
+        plans = [{
+            "id": f"plant-learn-{fault.id}-{strength:g}-{rep + 1}",
+            "description": f"plant-like training run: {fault.description} at {strength:g}",
+            "duration_s": TRAINING_RUN_S,
+            "faults": [{"fault": fault.id, "start_s": TRAINING_ONSET_S, "strength": strength, "development_s": 0.0,
+                        "direction": fault.direction}],
+            "benchmark": {"t_on_s": 0.0, "t_hor_s": TRAINING_RUN_S},
+        } for fault in FAULTS for strength in TRAINING_STRENGTHS for rep in range(TRAINING_REPLICAS)]
     else:
         plans = []
         for doc in _step1_faults():

@@ -84,3 +84,12 @@ def test_bad_options_are_refused():
         next(plant_documents(_record(), model_file="m.yaml", hours=0))
     with pytest.raises(InputDataError, match="at least 64"):
         next(plant_documents(_record(n=30), model_file="m.yaml"))
+
+
+def test_a_training_sweep_holds_every_fault_at_three_strengths():
+    docs = [doc for doc, _ in plant_documents(_record(), model_file="m.yaml", faults="training", seed=1,
+                                              iterations=2)]
+    assert len(docs) == 19 * 3 * 2
+    assert {d["faults"][0]["fault"] for d in docs} == {f"f{i}" for i in range(1, 20)}
+    assert {d["faults"][0]["strength"] for d in docs} == {0.2, 0.45, 0.8}
+    assert all(d["duration_s"] == 1200.0 and d["faults"][0]["start_s"] == 400.0 for d in docs)
