@@ -1,0 +1,129 @@
+"""Regenerate the README's sim-to-real table: the shipped baselines on DABLib's Step I, on a plant-like Step I, and
+on the real, fault-free second half of the Lublin hour.
+
+The split is honest: the calibration, the plant-like suites and every training run see only the first half of the
+hour (t < 1800 s); false alarms are counted on the second half (1800-3600 s), which nothing was fitted to.
+
+Steps, each a ``damadics`` command as a user would type it (the work folder keeps every output):
+
+1. ``calibrate`` on the first half -> ``cal/model.yaml``;
+2. ``suite from-record`` on the first half: 8 fault-free plant hours, a plant-like Step I (``--faults step1``) and
+   a plant-like training sweep for the learned isolator (``--faults training``), each with its own seed;
+3. ``generate`` them, and the shipped ``step1``, ``nominal`` and learned-isolator training suites;
+4. ``ingest`` the second half as a fault-free dataset;
+5. ``detectability`` of the plant-like Step I: which of its scenarios any method could detect under the plant's
+   disturbance;
+6. ``evaluate`` every baseline: on Step I and the real half fitted on the shipped nominal suite, and on the
+   plant-like Step I and the real half fitted on the plant-like nominal runs.
+
+The table goes between the ``<!-- sim-to-real:start -->`` and ``<!-- sim-to-real:end -->`` markers of README.md.
+
+Usage: ``python docs/make_sim_to_real.py [WORK_DIR] [--reuse]`` (default ./out/sim-to-real; ``--reuse`` keeps what
+WORK_DIR already holds). The record is read from $DAMADICS_DATA (default ../shared/data).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[1]
+RECORD = Path(os.environ.get("DAMADICS_DATA", REPO.parent / "shared" / "data")) / "lublin-actuator3-2001-10-11.csv"
+MAP = "lublin-actuator3"
+FIRST, SECOND = "0:1800", "1800:3600"
+BASELINES = {
+    "residual_threshold.py": "ResidualThreshold",
+    "pca_t2_spe.py": "PCA T²/SPE",
+    "model_residual.py": "ModelResidual",
+    "learned_isolator.py": "LearnedIsolator",
+}
+
+
+def damadics(*args, reuse_if: Path | None = None) -> None:
+    if reuse_if is not None and reuse_if.exists():
+        return
+    t0 = time.perf_counter()
+    subprocess.run([sys.executable, "-m", "damadics_bench.cli", *map(str, args)], check=True, cwd=REPO,
+                   stdout=subprocess.DEVNULL)
+    print(f"  {' '.join(map(str, args[:2]))} ... {time.perf_counter() - t0:.0f} s", file=sys.stderr)
+
+
+def evaluate(work: Path, baseline: str, data: Path, train: Path, name: str, training_faults: Path) -> dict:
+    out = work / "results" / f"{Path(baseline).stem}-{name}"
+    params = ["-p", f"training_data={training_faults}"] if baseline == "learned_isolator.py" else []
+    damadics("evaluate", REPO / "baselines" / baseline, "--data", data, "--train", train, "--out", out, *params,
+             reuse_if=out / "results.json")
+    return json.loads((out / "results.json").read_text())
+
+
+def detectable(path: Path) -> set[str]:
+    """The scenarios the twin runs call detectable."""
+    return {r["scenario"] for r in json.loads(path.read_text())["scenarios"] if r["verdict"] == "detectable"}
+
+
+def detected_ids(res: dict) -> set[str]:
+    """The faulty scenarios a result detected (a determined detection time)."""
+    from damadics_bench.score import is_determined
+
+    return {r["scenario_id"] for r in res["runs"] if r.get("fault") and is_determined(r.get("t_dt"))}
+
+
+def main() -> None:
+    args = [a for a in sys.argv[1:] if not a.startswith("--")]
+    work = Path(args[0] if args else "out/sim-to-real").resolve()
+    reuse = "--reuse" in sys.argv
+    work.mkdir(parents=True, exist_ok=True)
+    data = work / "data"
+    keep = (lambda p: p) if reuse else (lambda p: None)
+    damadics("calibrate", RECORD, "--map", MAP, "--stop", "1800", "--out", work / "cal",
+             reuse_if=keep(work / "cal" / "model.yaml"))
+    model = work / "cal" / "model.yaml"
+    for name, extra in (("plant-nominal", ["--hours", "8", "--seed", "11"]),
+                        ("plant-step1", ["--faults", "step1", "--seed", "12"]),
+                        ("plant-training", ["--faults", "training", "--seed", "13"])):
+        damadics("suite", "from-record", RECORD, "--map", MAP, "--model", model, "--range", FIRST,
+                 "--out", work / name, *extra, reuse_if=keep(work / name / "suite.json"))
+    for suite, out in ((work / "plant-nominal", "plant-nominal"), (work / "plant-step1", "plant-step1"),
+                       (work / "plant-training", "plant-training"), ("step1", "step1"), ("nominal", "nominal"),
+                       (REPO / "baselines" / "learned-training.yaml", "learned-training")):
+        damadics("generate", suite, "--out", data / out)  # resumes what is there
+    damadics("ingest", RECORD, "--map", MAP, "--range", SECOND, "--out", data / "real-second-half",
+             reuse_if=data / "real-second-half" / "index.json")
+    damadics("detectability", work / "plant-step1", "--out", work / "detect-plant", "--no-strengths",
+             reuse_if=keep(work / "detect-plant" / "detectability.json"))
+    ceiling = detectable(work / "detect-plant" / "detectability.json")
+    rows = []
+    for baseline, label in BASELINES.items():
+        dab = evaluate(work, baseline, data / "step1", data / "nominal", "step1", data / "learned-training")
+        real_a = evaluate(work, baseline, data / "real-second-half", data / "nominal", "real-dablib",
+                          data / "learned-training")
+        plant = evaluate(work, baseline, data / "plant-step1", data / "plant-nominal", "plant-step1",
+                         data / "plant-training")
+        real_b = evaluate(work, baseline, data / "real-second-half", data / "plant-nominal", "real-plant",
+                          data / "plant-training")
+        hit = detected_ids(plant)
+        rows.append(f"| {label} | {dab['summary']['detected']}/{dab['summary']['total']} "
+                    f"| {plant['summary']['detected']}/{plant['summary']['total']} "
+                    f"| {len(hit & ceiling)}/{len(ceiling)} "
+                    f"| {real_a['summary']['mean_false_alarm_fraction']:.3f} "
+                    f"| {real_b['summary']['mean_false_alarm_fraction']:.3f} |")
+    table = "\n".join([
+        "| baseline | Step I (DABLib) detected | plant-like Step I detected | of its detectable | false-alarm "
+        "fraction, real 2nd half, fitted on `nominal` | ... fitted on plant-like nominal |",
+        "|---|---|---|---|---|---|", *rows])
+    readme = REPO / "README.md"
+    text = readme.read_text()
+    start, end = "<!-- sim-to-real:start -->", "<!-- sim-to-real:end -->"
+    if start in text and end in text:
+        head, rest = text.split(start, 1)
+        text = head + start + "\n" + table + "\n" + end + rest.split(end, 1)[1]
+        readme.write_text(text)
+    print(table)
+
+
+if __name__ == "__main__":
+    main()
