@@ -30,6 +30,9 @@ def generate(
         False, "--twins", help="Add each faulty scenario's fault-free twin (same inputs, noise and seed, no fault, id "
                                "<id>-twin); evaluate then counts an alarm on the twin at the moment of a "
                                "detection as a false alarm."),
+    model: Optional[str] = typer.Option(
+        None, "--model", help="Run every scenario under this model: a calibrated model file (model.yaml of damadics "
+                              "calibrate) or a model id, instead of the scenario's own."),
 ):
     """Render every scenario of the suites to Parquet run files and an index; reruns resume.
 
@@ -39,7 +42,7 @@ def generate(
     import time
 
     from ..dataset.generate import Interrupted, generate as render_all
-    from ..scenario.suites import load_suites
+    from ..scenario.suites import load_suites, with_model
 
     seed_list = _seeds(seeds) if seeds is not None else None
     if seed_list and hidden:
@@ -68,6 +71,8 @@ def generate(
             from ..scenario.suites import with_twins
 
             scenarios = with_twins(scenarios)
+    if model is not None:
+        scenarios = with_model(scenarios, model)
     replicas = len(seed_list) if seed_list else 1
     total_s = replicas * sum(sc.duration_s for sc in scenarios)
     start = time.perf_counter()
