@@ -11,6 +11,10 @@ from ..physics.parameters import DABLIB_1_22
 #: A fitted value this close to a bound, as a fraction of the parameter's range, counts as on the bound.
 BOUND_TOLERANCE = 0.005
 
+#: The kinds of structure a residual can show (the adequacy tests of the calibration name what remains by these);
+#: each effect and disturbance component says which of them it explains (:attr:`Effect.explains`).
+STRUCTURE_KINDS = ("dependence", "hysteresis", "saturation", "quantisation", "outliers", "drift", "line", "band")
+
 
 @dataclass(frozen=True)
 class EffectParameter:
@@ -31,6 +35,16 @@ class Effect:
     name: str
     physics: str
     parameters: tuple[EffectParameter, ...]
+    #: the kinds of residual structure (STRUCTURE_KINDS) the effect explains, the most typical first: what a
+    #: calibration that finds such structure left over should try
+    explains: tuple[str, ...] = ()
+    #: the readings it changes directly (X, F, or both)
+    signals: tuple[str, ...] = ("X", "F")
+
+    def __post_init__(self):
+        unknown = [k for k in self.explains if k not in STRUCTURE_KINDS]
+        if unknown or not self.explains:
+            raise ValueError(f"effect {self.name}: explains must name kinds of {STRUCTURE_KINDS}, got {self.explains}")
 
     def pushed_to_bound(self, values: dict[str, float]) -> list[str]:
         """The parameters fitted onto a bound of their range (within 0.5 % of it) other than their switched-off
@@ -69,35 +83,44 @@ EFFECTS: tuple[Effect, ...] = (
            "Static and Coulomb friction on the stem (Karnopp): at rest the stem stays put until the net force "
            "exceeds the breakaway force; moving, a constant friction force opposes the velocity.",
            (_p("static_n", "static_friction_n", 0.0, 2000.0, "N"),
-            _p("coulomb_n", "coulomb_friction_n", 0.0, 2000.0, "N"))),
+            _p("coulomb_n", "coulomb_friction_n", 0.0, 2000.0, "N")),
+           explains=("hysteresis", "dependence"), signals=("X", "F")),
     Effect("positioner_parameters",
            "The positioner's P gain, its air supply pressure, and the spring's bench set (preload and stiffness).",
            (_p("gain", "controller_gain", 10.0, 300.0, "1"),
             _p("supply_pa", "supply_pa", 140e3, 700e3, "Pa"),  # positioners take 1.4-7 bar
             _p("spring_preload_m", "spring_preload_m", 0.0, 0.03, "m"),
-            _p("spring_n_per_m", "spring_n_per_m", 20e3, 150e3, "N/m"))),
+            _p("spring_n_per_m", "spring_n_per_m", 20e3, 150e3, "N/m")),
+           explains=("dependence",), signals=("X", "F")),
     Effect("valve_characteristic",
            "The valve's flow coefficient Kvs and the exponent of its equal-percentage characteristic.",
            (_p("kvs_m3_per_h", "kvs_m3_per_h", 40.0, 250.0, "m3/h"),
-            _p("exponent", "kv_exponent", 2.0, 8.0, "1"))),
+            _p("exponent", "kv_exponent", 2.0, 8.0, "1")),
+           explains=("dependence",), signals=("F",)),
     Effect("x_transmitter_dynamics",
            "The stem-position transmitter as a first-order lag followed by a pure delay.",
-           (_p("lag_s", "x_lag_s", 0.0, 30.0, "s"), _p("delay_s", "x_delay_s", 0.0, 10.0, "s"))),
+           (_p("lag_s", "x_lag_s", 0.0, 30.0, "s"), _p("delay_s", "x_delay_s", 0.0, 10.0, "s")),
+           explains=("dependence", "hysteresis"), signals=("X",)),
     Effect("f_transmitter_dynamics",
            "The flow transmitter as a first-order lag followed by a pure delay.",
-           (_p("lag_s", "f_lag_s", 0.0, 30.0, "s"), _p("delay_s", "f_delay_s", 0.0, 10.0, "s"))),
+           (_p("lag_s", "f_lag_s", 0.0, 30.0, "s"), _p("delay_s", "f_delay_s", 0.0, 10.0, "s")),
+           explains=("dependence", "hysteresis"), signals=("F",)),
     Effect("x_sensor_gain_bias",
            "A linear calibration error of the stem-position reading: gain * X' + bias (span units).",
-           (_p("gain", "x_gain", 0.8, 1.2, "1"), _p("bias", "x_bias", -0.1, 0.1, "1"))),
+           (_p("gain", "x_gain", 0.8, 1.2, "1"), _p("bias", "x_bias", -0.1, 0.1, "1")),
+           explains=("dependence",), signals=("X",)),
     Effect("f_sensor_gain_bias",
            "A linear calibration error of the flow reading: gain * F' + bias (span units).",
-           (_p("gain", "f_gain", 0.5, 1.5, "1"), _p("bias", "f_bias", -0.2, 0.2, "1"))),
+           (_p("gain", "f_gain", 0.5, 1.5, "1"), _p("bias", "f_bias", -0.2, 0.2, "1")),
+           explains=("dependence",), signals=("F",)),
     Effect("cv_sample_timing",
            "The logged controller output reaches the positioner held on a coarser grid and later than logged.",
-           (_p("hold_s", "cv_hold_s", 0.0, 5.0, "s"), _p("shift_s", "cv_shift_s", -5.0, 5.0, "s"))),
+           (_p("hold_s", "cv_hold_s", 0.0, 5.0, "s"), _p("shift_s", "cv_shift_s", -5.0, 5.0, "s")),
+           explains=("dependence", "hysteresis"), signals=("X", "F")),
     Effect("positioner_dead_zone",
            "A dead zone on the positioner's control error: errors smaller than it give no correction.",
-           (_p("dead_zone", "controller_dead_zone", 0.0, 0.05, "1"),)),
+           (_p("dead_zone", "controller_dead_zone", 0.0, 0.05, "1"),),
+           explains=("hysteresis", "dependence"), signals=("X", "F")),
 )
 
 _BY_NAME = {e.name: e for e in EFFECTS}
@@ -117,3 +140,13 @@ def with_effects(base, effects: dict):
     for name, values in effects.items():
         overrides.update(get_effect(name).overrides(values))
     return base._replace(**overrides)
+
+
+def explained_by(kind: str) -> list[str]:
+    """The effects that explain structure of ``kind`` (one of STRUCTURE_KINDS), those for which it is the most
+    typical first."""
+    if kind not in STRUCTURE_KINDS:
+        raise ModelError(f"unknown kind of structure {kind!r}{did_you_mean(kind, list(STRUCTURE_KINDS))}; "
+                         f"kinds: {', '.join(STRUCTURE_KINDS)}")
+    found = [e for e in EFFECTS if kind in e.explains]
+    return [e.name for e in sorted(found, key=lambda e: e.explains.index(kind))]
