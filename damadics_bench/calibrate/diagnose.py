@@ -9,13 +9,13 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from scipy import signal as sps
 from scipy.stats import chi2
 
 from ..physics import valve as V
 from ..physics.parameters import ActuatorParams
-from .disturbance_fit import COHERENT, coherence_spectrum, find_lines
+from .disturbance_fit import COHERENT, find_lines
 from .records import OUTPUT_SIGNALS, Record
+from .spectra import band_coherence, peak_band, smoothed, welch
 
 #: Lags of the Ljung-Box statistic [samples]: 20 s at 1 s sampling, past the positioner's slowest time constant.
 LB_LAGS = 20
@@ -128,14 +128,6 @@ def direction_means(e: np.ndarray, motion: np.ndarray) -> dict:
             "n_falling": int(down.sum())}
 
 
-def spectrum(e: np.ndarray, sample_time_s: float):
-    """Welch power spectral density [%^2/Hz] of a residual (NaN samples removed, constant detrended)."""
-    x = e[np.isfinite(e)]
-    nper = int(min(256, max(16, len(x) // 4)))
-    f, p = sps.welch(x, fs=1.0 / sample_time_s, nperseg=nper, detrend="constant", window="hann")
-    return f, p
-
-
 def peaks(e: np.ndarray, sample_time_s: float, name: str, reference: np.ndarray | None = None,
           top: int = 5) -> list[dict]:
     """Spectral lines of a residual at their true frequency, strongest first (:func:`.disturbance.find_lines`):
@@ -150,25 +142,15 @@ def dominant_band(e: np.ndarray, sample_time_s: float, references: dict[str, np.
     ok = np.isfinite(e)
     for v in references.values():
         ok &= np.isfinite(v)
-    f, p = spectrum(np.where(ok, e, np.nan), sample_time_s)
+    f, p = welch(np.where(ok, e, np.nan), sample_time_s)
     if len(f) < 8:
         return {}
-    smooth = np.convolve(p, np.ones(5) / 5, mode="same")
-    i = 1 + int(np.argmax(smooth[1:]))
-    lo, hi = i, i
-    while lo > 1 and smooth[lo - 1] >= 0.5 * smooth[i]:
-        lo -= 1
-    while hi < len(f) - 1 and smooth[hi + 1] >= 0.5 * smooth[i]:
-        hi += 1
+    i, lo, hi = peak_band(p, 5, first=1)
+    smooth = smoothed(p, 5)
     df = f[1] - f[0]
     power = float(np.sum(p[lo:hi + 1]) * df)
     total = float(np.sum(p[1:]) * df) or 1.0
-    nper = int(min(256, max(16, ok.sum() // 4)))
-    coherence = {}
-    for name, v in references.items():
-        fc, c = coherence_spectrum(e[ok], v[ok], sample_time_s, nper)
-        sel = (fc >= f[lo]) & (fc <= f[hi])
-        coherence[name] = float(c[sel].mean()) if sel.any() else 0.0
+    coherence = band_coherence(np.where(ok, e, np.nan), references, float(f[lo]), float(f[hi]), sample_time_s)
     return {"frequency_hz": float(f[i]), "from_hz": float(f[lo]), "to_hz": float(f[hi]),
             "ratio": float(smooth[i] / max(np.median(p[1:]), 1e-30)), "rms": math.sqrt(power),
             "share": power / total, "coherence": coherence}

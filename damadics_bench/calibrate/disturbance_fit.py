@@ -27,17 +27,13 @@ import math
 import numpy as np
 from scipy import optimize
 from scipy import signal as sps
-from scipy.fft import rfft, rfftfreq
-from scipy.ndimage import median_filter, uniform_filter1d
 
 from ..effects.disturbance import Component, Disturbance, SignalDisturbance
+from .spectra import background as _background
+from .spectra import band_coherence, band_shares, centred, peak_band, periodogram, welch
 
 #: Family-wise false-alarm level of the line test over the bins of one spectrum.
 LINE_ALPHA = 0.01
-#: Width of the running median that stands for the local background of the periodogram [bins]: wide enough that a
-#: line (4 bins under the Hann taper) does not lift it, narrow enough to follow a band 20 bins wide (a wider median
-#: sees the background beside such a band and takes its highest bins for lines).
-BACKGROUND_BINS = 21
 #: The excess power around a peak [bins either side] that a fitted sinusoid must remove to count as a line: a
 #: sinusoid in noise loses nearly all of it; the top bin of a band rarely holds 80 % of its neighbourhood (on 40
 #: draws each of a 0.02 Hz and a 0.05 Hz band over 1000 s, 4 false lines at 80 %, 25 at 50 %).
@@ -54,38 +50,6 @@ MAX_LINES, MAX_PEAKS = 8, 24
 MAX_COMPONENTS, BIC_MARGIN, MIN_SHARE = 4, 10.0, 0.02
 #: Coherence above this says a band is driven by the reference signal (linear dependence).
 COHERENT = 0.5
-#: A signal whose range is below this fraction of its magnitude is constant: what is left is floating-point
-#: round-off (a double carries 16 digits), not a variation a coherence could follow.
-CONSTANT_RTOL = 1e-12
-
-
-def _centred(e: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """The residual with its mean removed and NaN set to 0, and the mask of its finite samples."""
-    ok = np.isfinite(e)
-    x = np.where(ok, e, 0.0)
-    if ok.any():
-        x = np.where(ok, x - x[ok].mean(), 0.0)
-    return x, ok
-
-
-def periodogram(e: np.ndarray, sample_time_s: float, taper: bool = False, nyquist: bool = False
-                ) -> tuple[np.ndarray, np.ndarray]:
-    """One-sided periodogram [%^2/Hz] of a residual over the whole window at the Fourier frequencies k/T, k >= 1
-    (mean removed, NaN samples as 0 with the power scaled up by the share missing); Hann-tapered on request; the
-    Nyquist bin of an even length only on request (it has half the degrees of freedom of the others)."""
-    x, ok = _centred(e)
-    n = len(x)
-    w = sps.get_window("hann", n, fftbins=True) if taper else np.ones(n)
-    w = w / math.sqrt(np.mean(w * w))
-    p = 2.0 * sample_time_s * np.abs(rfft(w * x)) ** 2 / max(int(ok.sum()), 1)
-    f = rfftfreq(n, sample_time_s)
-    last = len(f) - 1 if n % 2 == 0 and not nyquist else len(f)
-    return f[1:last], p[1:last]
-
-
-def _background(p: np.ndarray) -> np.ndarray:
-    """The local mean of a noise periodogram: its running median over ln 2."""
-    return np.maximum(median_filter(p, size=BACKGROUND_BINS, mode="mirror") / math.log(2.0), 1e-30)
 
 
 def _line_threshold(bins: int) -> float:
@@ -120,7 +84,7 @@ def find_lines(e: np.ndarray, sample_time_s: float, name: str, reference: np.nda
     rms [% of span] (least squares), ratio (its bin over the local mean), in_inputs (``reference`` has a line
     there too), and coherence {} (a line's link to an input is ``in_inputs``).
     """
-    x, ok = _centred(e)
+    x, ok = centred(e)
     n = len(x)
     if ok.sum() < 64:
         return [], x
@@ -234,14 +198,7 @@ def _fit(kinds, start, f, p, sample_time_s, span, total_rms):
 
 def _band_start(f, p, model, span) -> Component:
     """Where the periodogram stands furthest above the current model: a band's centre, width and RMS to start from."""
-    ratio = uniform_filter1d(p / model, size=max(5, len(f) // 60), mode="nearest")
-    k = int(np.argmax(ratio))
-    half = 1.0 + 0.5 * (ratio[k] - 1.0)
-    lo, hi = k, k
-    while lo > 0 and ratio[lo - 1] >= half:
-        lo -= 1
-    while hi < len(f) - 1 and ratio[hi + 1] >= half:
-        hi += 1
+    k, lo, hi = peak_band(p / model, max(5, len(f) // 60), floor=1.0)
     df = f[1] - f[0]
     power = float(np.sum(np.maximum(p[lo:hi + 1] - model[lo:hi + 1], 0.0)) * df)
     return Component("band", float(f[k]), max(2.0 / span, float(f[hi] - f[lo])), math.sqrt(max(power, 1e-6)))
@@ -309,40 +266,6 @@ def _match_band_powers(f: np.ndarray, p: np.ndarray, fitted: SignalDisturbance,
     return SignalDisturbance(fitted.white_rms, comps)
 
 
-def coherence_spectrum(e: np.ndarray, v: np.ndarray, sample_time_s: float,
-                       nperseg: int) -> tuple[np.ndarray, np.ndarray]:
-    """Magnitude-squared coherence of a residual ``e`` with a reference ``v`` (Welch, Hann, ``nperseg``): its
-    frequencies [Hz] and values. A signal that does not vary (a constant P1 - P2 or T1, as in a test run held at
-    one operating point) is coherent with nothing: 0 at every frequency, where the ratio of the spectra would be
-    0 / 0; so is any frequency at which either has no power in any segment."""
-    e, v = np.asarray(e, float), np.asarray(v, float)
-    if any(np.ptp(x) <= CONSTANT_RTOL * max(float(np.max(np.abs(x))), np.finfo(float).tiny) for x in (e, v)):
-        f = rfftfreq(nperseg, sample_time_s)
-        return f, np.zeros_like(f)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        f, c = sps.coherence(e, v, fs=1.0 / sample_time_s, nperseg=nperseg)
-    return f, np.where(np.isfinite(c), c, 0.0)
-
-
-def _coherence(e: np.ndarray, references: dict[str, np.ndarray], lo: float, hi: float,
-               sample_time_s: float) -> dict[str, float]:
-    """Mean coherence of the residual with each reference over [lo, hi] Hz (Welch, 256-sample segments)."""
-    ok = np.isfinite(e)
-    for v in references.values():
-        ok &= np.isfinite(v)
-    if ok.sum() < 64:
-        return {}
-    nper = int(min(256, max(16, ok.sum() // 4)))
-    out = {}
-    for name, v in references.items():
-        fc, c = coherence_spectrum(e[ok], v[ok], sample_time_s, nper)
-        sel = (fc >= lo) & (fc <= hi)
-        if not sel.any():
-            sel = np.abs(fc - 0.5 * (lo + hi)) == np.abs(fc - 0.5 * (lo + hi)).min()
-        out[name] = float(c[sel].mean())
-    return out
-
-
 def analyse(e: np.ndarray, sample_time_s: float, name: str, references: dict[str, np.ndarray] | None = None
             ) -> tuple[SignalDisturbance, list[dict], list[dict]]:
     """A residual (NaN where not usable) as a disturbance: the model, its lines and its bands.
@@ -374,7 +297,7 @@ def analyse(e: np.ndarray, sample_time_s: float, name: str, references: dict[str
     for c in model.components[len(lines):]:
         lo, hi = half_power_band(c)
         peak = float(model.psd(np.array([c.frequency_hz]), sample_time_s)[0])
-        coherence = _coherence(np.where(ok, x, np.nan), references, lo, hi, sample_time_s)
+        coherence = band_coherence(np.where(ok, x, np.nan), references, lo, hi, sample_time_s)
         bands.append({"signal": name, "kind": c.kind, "frequency_hz": c.frequency_hz, "width_hz": c.width_hz,
                       "from_hz": lo, "to_hz": hi, "rms": c.rms,
                       "ratio": peak / level,
@@ -418,27 +341,6 @@ CHECK_SEED, CHECK_RUNS = 1, 8
 #: Parts of the residual with less than this share of its variance are not compared (their share is mostly the
 #: background under them).
 CHECK_MIN_SHARE = 0.02
-
-
-def band_shares(e: np.ndarray, sample_time_s: float, parts: list[dict]) -> list[float]:
-    """The share of the variance of ``e`` (NaN where not usable) in each part's [from_hz, to_hz] (a line: the bins
-    within one frequency step of it), from the periodogram of the whole window."""
-    f, p = periodogram(e, sample_time_s)
-    total = float(p.sum()) or 1.0
-    step = 1.0 / (len(e) * sample_time_s)
-    out = []
-    for d in parts:
-        lo, hi = (d["from_hz"] - step, d["to_hz"] + step) if d["kind"] == "line" else (d["from_hz"], d["to_hz"])
-        out.append(float(p[(f >= lo) & (f <= hi)].sum()) / total)
-    return out
-
-
-def welch(e: np.ndarray, sample_time_s: float) -> tuple[np.ndarray, np.ndarray]:
-    """Welch estimate [%^2/Hz] of a residual (NaN removed), 256-sample Hann segments: the smooth spectrum plots
-    show."""
-    x = e[np.isfinite(e)]
-    f, p = sps.welch(x, fs=1.0 / sample_time_s, nperseg=int(min(256, max(16, len(x) // 4))), detrend="constant")
-    return f, p
 
 
 def replay(record, params, disturbance: Disturbance, outputs: dict[str, np.ndarray], mask: dict[str, np.ndarray],

@@ -6,8 +6,9 @@ from pathlib import Path
 
 import numpy as np
 
-from .diagnose import MOTION_PCT_PER_S, spectrum
+from .diagnose import MOTION_PCT_PER_S
 from .records import OUTPUT_SIGNALS
+from .spectra import welch
 
 #: Length of the zoomed stretch of the signal figure [s].
 ZOOM_S = 300.0
@@ -87,7 +88,7 @@ def plot_all(cal, out_dir: Path) -> dict[str, str]:
     for ax, s in zip(axes, OUTPUT_SIGNALS):
         for res, color, label in ((cal.reference.residuals, "tab:red", "before"),
                                   (cal.calibrated.residuals, "tab:blue", "after")):
-            f, p = spectrum(np.where(held, res[s], np.nan), cal.record.sample_time_s)
+            f, p = welch(np.where(held, res[s], np.nan), cal.record.sample_time_s)
             ax.semilogy(f[1:], p[1:], color=color, lw=0.8, label=label)
         _mark(ax, cal.disturbance, s,
               lambda b: f"{b['kind']} {b['from_hz']:.3f}-{b['to_hz']:.3f} Hz, {100 * b['share']:.0f} %")

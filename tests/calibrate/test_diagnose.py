@@ -125,7 +125,7 @@ def test_a_constant_input_is_coherent_with_nothing():
     from scipy import signal as sps
 
     from damadics_bench.calibrate.diagnose import dominant_band
-    from damadics_bench.calibrate.disturbance_fit import coherence_spectrum
+    from damadics_bench.calibrate.spectra import coherence as coherence_spectrum
 
     rng = np.random.default_rng(11)
     b, a = sps.butter(2, [0.15, 0.21], btype="bandpass", fs=1.0)
