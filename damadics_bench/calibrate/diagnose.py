@@ -32,6 +32,11 @@ CORR_FINDING = 0.2
 #: A broad band counts as structure when its smoothed level stands this far above the spectrum's median and it
 #: carries this share of the residual's variance (white noise: ratio ~1, share = band width / Nyquist).
 BAND_RATIO, BAND_SHARE = 3.0, 0.25
+#: The valve law fed with the measured X locates an F error only where the whole model leaves more than this on F
+#: [% of span]: 3x the transducer noise (0.14 %) and the 0.25 % step of a flow logged to 0.1 t/h.
+VALVE_ALONE_MIN_PCT = 0.5
+#: ... in the valve or the flow reading when it leaves more than this share of the model's F error.
+VALVE_ALONE_SHARE = 0.6
 
 
 def _finite(*arrays):
@@ -273,12 +278,23 @@ def findings(d: dict) -> list[dict]:
             out.append(_f(f"{s}_peak", s, pk["frequency_hz"], "Hz", True, [],
                           f"{s} residual has a spectral line at {pk['frequency_hz']:.4f} Hz carrying "
                           f"{pk['rms']:.2f} % RMS ({origin})"))
+    # Where the F error comes from, if there is one to locate: the valve law fed with the measured X takes the
+    # positioner out of the model. When that leaves as much of the F error as the whole model (share near 1 or
+    # above), the error is in the valve or the flow reading; when it leaves much less, it came with the stem
+    # position. A model whose F residual is at the noise level has no error to locate: the measured X then only
+    # carries its own noise through the valve law (the valve alone leaves more than the model, share > 1).
     share = va["rms"] / va["model_rms"] if va["model_rms"] > 0 else 1.0
-    out.append(_f("valve_alone", "F", va["rms"], "% of span", True,
-                  ["valve_characteristic", "f_sensor_gain_bias"] if share > 0.6 else ["positioner_parameters"],
+    locatable = va["model_rms"] > VALVE_ALONE_MIN_PCT
+    if not locatable:
+        where = (f"the whole model's F residual is at the noise level (below {VALVE_ALONE_MIN_PCT:g} %), so "
+                 f"there is no F error to locate")
+        points = []
+    elif share > VALVE_ALONE_SHARE:
+        where, points = "most of the F error is in the valve or the flow reading", ["valve_characteristic",
+                                                                                 "f_sensor_gain_bias"]
+    else:
+        where, points = "most of the F error comes from the stem position", ["positioner_parameters"]
+    out.append(_f("valve_alone", "F", va["rms"], "% of span", locatable, points,
                   f"the valve law fed with the measured X leaves {va['rms']:.2f} % RMS of F (the whole model "
-                  f"{va['model_rms']:.2f} %): "
-                  + ("most of the F error is in the valve or the flow reading" if share > 0.6
-                     else "most of the F error comes from the stem position")
-                  + f"; measured F = {va['gain']:.3f} x valve law {va['bias']:+.2f} %"))
+                  f"{va['model_rms']:.2f} %): {where}; measured F = {va['gain']:.3f} x valve law {va['bias']:+.2f} %"))
     return out

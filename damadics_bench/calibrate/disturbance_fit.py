@@ -164,10 +164,12 @@ def _coordinates(white: float, comps: list[Component], nyquist: float) -> list[f
     return theta
 
 
-def _bounds(kinds: list[str], span: float, nyquist: float, total_rms: float) -> list[tuple[float, float]]:
+def _bounds(kinds: list[str], span: float, nyquist: float, total_rms: float,
+            white_floor: float = 0.0) -> list[tuple[float, float]]:
     rms = (math.log(1e-4), math.log(10 * total_rms + 1e-3))
     width = (math.log(1.0 / span), math.log(2.0 * nyquist))
-    out = [(2 * math.log(1e-5), 2 * rms[1])]
+    low = 2 * math.log(max(1e-5, white_floor))
+    out = [(low, max(2 * rms[1], low + 1e-9))]
     for kind in kinds:
         if kind == "band":
             out.append((math.log(1e-4 / (1 - 1e-4)), math.log((1 - 1e-4) / 1e-4)))
@@ -181,9 +183,9 @@ def _whittle(theta, kinds, f, p, sample_time_s, nyquist) -> float:
     return float(np.sum(np.log(s) + p / s))
 
 
-def _fit(kinds, start, f, p, sample_time_s, span, total_rms):
+def _fit(kinds, start, f, p, sample_time_s, span, total_rms, white_floor=0.0):
     nyquist = 0.5 / sample_time_s
-    bounds = _bounds(kinds, span, nyquist, total_rms)
+    bounds = _bounds(kinds, span, nyquist, total_rms, white_floor)
     x0 = [min(max(v, lo), hi) for v, (lo, hi) in zip(start, bounds)]
     # SLSQP: the optimum L-BFGS-B finds on these few parameters, in a fraction of its time (whose vector
     # operations go through threaded BLAS calls that cost more than they save here)
@@ -204,16 +206,18 @@ def _band_start(f, p, model, span) -> Component:
     return Component("band", float(f[k]), max(2.0 / span, float(f[hi] - f[lo])), math.sqrt(max(power, 1e-6)))
 
 
-def fit_process(x: np.ndarray, ok: np.ndarray, sample_time_s: float) -> SignalDisturbance:
-    """White noise plus coloured components fitted to a line-free residual (mean removed, 0 where not usable)."""
+def fit_process(x: np.ndarray, ok: np.ndarray, sample_time_s: float, white_floor: float = 0.0) -> SignalDisturbance:
+    """White noise plus coloured components fitted to a line-free residual (mean removed, 0 where not usable). The
+    white part is at least ``white_floor`` [% of span]: the transducer noise, which every noisy simulation has, so
+    a model with less white noise would not be what the simulation replays."""
     e = np.where(ok, x, np.nan)
     f, p = periodogram(e, sample_time_s)
     span = len(x) * sample_time_s
     total = float(math.sqrt(np.mean(x[ok] ** 2))) if ok.any() else 0.0
     if len(f) < 16 or total == 0.0:
-        return SignalDisturbance(total)
+        return SignalDisturbance(max(total, white_floor))
     nyquist = 0.5 / sample_time_s
-    current = _fit([], [math.log(total**2)], f, p, sample_time_s, span, total)
+    current = _fit([], [math.log(total**2)], f, p, sample_time_s, span, total, white_floor)
     kinds: list[str] = []
     while len(kinds) < MAX_COMPONENTS:
         model = SignalDisturbance(current["white"], tuple(current["components"])).psd(f, sample_time_s)
@@ -225,7 +229,7 @@ def fit_process(x: np.ndarray, ok: np.ndarray, sample_time_s: float) -> SignalDi
                 lp = Component("low-pass", 0.0, width, 0.5 * total)
                 trials.append((["low-pass"] + kinds, current["theta"][:1] + _coordinates(1.0, [lp], nyquist)[1:]
                                + current["theta"][1:]))
-        fits = [(k, _fit(k, start, f, p, sample_time_s, span, total)) for k, start in trials]
+        fits = [(k, _fit(k, start, f, p, sample_time_s, span, total, white_floor)) for k, start in trials]
         new_kinds, best = min(fits, key=lambda kv: kv[1]["bic"])
         variance = best["white"] ** 2 + sum(c.rms**2 for c in best["components"])
         if best["bic"] > current["bic"] - BIC_MARGIN or \
@@ -266,8 +270,8 @@ def _match_band_powers(f: np.ndarray, p: np.ndarray, fitted: SignalDisturbance,
     return SignalDisturbance(fitted.white_rms, comps)
 
 
-def analyse(e: np.ndarray, sample_time_s: float, name: str, references: dict[str, np.ndarray] | None = None
-            ) -> tuple[SignalDisturbance, list[dict], list[dict]]:
+def analyse(e: np.ndarray, sample_time_s: float, name: str, references: dict[str, np.ndarray] | None = None,
+            white_floor: float = 0.0) -> tuple[SignalDisturbance, list[dict], list[dict]]:
     """A residual (NaN where not usable) as a disturbance: the model, its lines and its bands.
 
     Lines and bands share one structure: signal, kind ("line", "band", "low-pass"), frequency_hz (the centre),
@@ -283,7 +287,7 @@ def analyse(e: np.ndarray, sample_time_s: float, name: str, references: dict[str
     references = {k: v[part] for k, v in references.items()}
     lines, x = find_lines(e, sample_time_s, name, reference=references.get("CV"))
     ok = np.isfinite(e)
-    fitted = fit_process(x, ok, sample_time_s)
+    fitted = fit_process(x, ok, sample_time_s, white_floor)
     model = SignalDisturbance(_round(fitted.white_rms), tuple(
         [Component("line", _round(d["frequency_hz"]), 0.0, _round(d["rms"])) for d in lines]
         + [Component(c.kind, _round(c.frequency_hz), _round(c.width_hz), _round(c.rms)) for c in fitted.components]))
@@ -319,14 +323,16 @@ def _span(mask: np.ndarray) -> slice:
 
 
 def measure(residuals: dict[str, np.ndarray], mask: dict[str, np.ndarray], sample_time_s: float,
-            window_s: tuple[float, float], references: dict[str, np.ndarray] | None = None) -> dict:
+            window_s: tuple[float, float], references: dict[str, np.ndarray] | None = None,
+            white_floor: float = 0.0) -> dict:
     """The disturbance model of the residuals of each signal over ``mask`` (the samples outside it count as not
-    usable), with its lines and bands; ``references`` (inputs, same length) say whether a line or band is driven."""
+    usable), with its lines and bands; ``references`` (inputs, same length) say whether a line or band is driven;
+    ``white_floor`` [% of span] is the transducer noise, the least white noise a simulation replays."""
     signals, lines, bands = {}, [], []
     for name, e in residuals.items():
         m = mask[name][:len(e)]
         refs = {k: np.where(m, v[:len(e)], np.nan) for k, v in (references or {}).items()}
-        model, li, ba = analyse(np.where(m, e, np.nan), sample_time_s, name, refs)
+        model, li, ba = analyse(np.where(m, e, np.nan), sample_time_s, name, refs, white_floor=white_floor)
         signals[name] = model
         lines += li
         bands += ba
@@ -338,6 +344,9 @@ def measure(residuals: dict[str, np.ndarray], mask: dict[str, np.ndarray], sampl
 #: of B Hz, estimated from one window of T s, scatters by about 1 / sqrt(B T) (10 % for the 0.05 Hz band of the
 #: Lublin flow over 30 min), so the check pools CHECK_RUNS simulations (their scatter 1 / sqrt(CHECK_RUNS) of that).
 CHECK_SEED, CHECK_RUNS = 1, 8
+#: The replayed RMS may miss the measured one by this fraction before the check warns: twice the 10 % scatter of a
+#: band's share above, and more than the pooled runs' own scatter of the RMS (4 % on the Lublin hour).
+REPLAY_TOLERANCE = 0.2
 #: Parts of the residual with less than this share of its variance are not compared (their share is mostly the
 #: background under them).
 CHECK_MIN_SHARE = 0.02
@@ -356,7 +365,7 @@ def replay(record, params, disturbance: Disturbance, outputs: dict[str, np.ndarr
                 seed=seed, noise=True, disturbance=disturbance, label=f"record {record.source}: disturbance check")
             for seed in seeds]
     dt = record.sample_time_s
-    out = {"seeds": seeds, "signals": {}, "spectra": {}}
+    out = {"seeds": seeds, "signals": {}, "spectra": {}, "warnings": []}
     for name in disturbance.signals:
         m = mask[name][:len(outputs[name])]
         part = _span(m)
@@ -376,6 +385,16 @@ def replay(record, params, disturbance: Disturbance, outputs: dict[str, np.ndarr
                        "ratio": float(b.mean()) / a if a else float("nan"),
                        "single_runs": [float(b.min()), float(b.max())], "compared": a >= CHECK_MIN_SHARE}
                       for d, a, b in zip(own, share_m, share_s.T)]}
+        ratio = rms_s / rms_m if rms_m else float("nan")
+        if not math.isfinite(ratio) or abs(ratio - 1.0) > REPLAY_TOLERANCE:
+            out["warnings"].append({
+                "signal": name, "measured": rms_m, "simulated": rms_s, "ratio": ratio,
+                "text": f"the disturbance model replays {name} at {rms_s:.2f} % RMS against {rms_m:.2f} % measured "
+                        + (f"({100 * (ratio - 1):+.0f} %, beyond ±{100 * REPLAY_TOLERANCE:g} %)"
+                           if math.isfinite(ratio) else "")
+                        + ": simulations with this model file do not meet the record's disturbance; a component "
+                          "slower than the window, or a residual that is not a stationary process (a drift, "
+                          "outliers, a clipped reading), is the usual cause"})
         f, pm = welch(measured, dt)
         ps = np.mean([welch(v, dt)[1] for v in simulated], axis=0)
         out["spectra"][name] = {"f": f, "measured": pm, "simulated": ps,

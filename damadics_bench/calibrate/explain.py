@@ -49,7 +49,17 @@ TERMS = {
     "p (DM test)": "the chance of a difference at least this large (either sign) if the two readings were equally good, "
          f"from the normal distribution; p ≥ {ALPHA:g}: the record cannot tell them apart (confounded)",
     "confounded": "a selected effect and the rivals whose held-out loss the record cannot tell from its own; "
-                  "a group of one: the data single the effect out",
+                  "a group of one: the data tell the effect from every rival, which says only that it is the best "
+                  "of the candidates, not that it explains the record (that is what adequate says)",
+    "adequate": "the calibrated model leaves, on the held-out window, nothing the adequacy tests find: no "
+                "dependence on CV, X, the F level, P1 − P2 or T1, no hysteresis, saturation, quantisation, outliers "
+                "or drift, no line or band (damadics_bench/calibrate/adequacy.py states each test and threshold)",
+    "share (of what remains)": "a structure's part of the calibrated model's mean-square residual on the held-out "
+                               "window",
+    "discovered term": "a sparse regression (orthogonal matching pursuit) of the residual on readable terms of the "
+                       "inputs and states, fitted on the fit window; a lead for what the library lacks, never "
+                       "added to the model",
+    "held-out gain": "the share of the held-out mean-square residual that a discovered term removes",
     "noise σ": "per signal, the held-out residual RMS the calibrated model leaves: the noise a test run would "
                "meet",
     "separation [σ RMS]": "how far two readings' simulated outputs lie apart on a test run, after either refits "
@@ -61,8 +71,21 @@ TERMS = {
 }
 
 
+def num(v, spec: str = ".2f", missing: str = "–") -> str:
+    """``v`` formatted with ``spec``; ``missing`` for a value that is not there (None, NaN: report.json holds
+    NaN as null)."""
+    if v is None or (isinstance(v, float) and not np.isfinite(v)):
+        return missing
+    return format(v, spec)
+
+
+def change(ratio) -> str:
+    """A ratio as a signed percentage change ("+12 %"); "–" where the ratio is not there."""
+    return "–" if ratio is None or not np.isfinite(ratio) else f"{100 * (ratio - 1):+.0f} %"
+
+
 def _fmt(v: float) -> str:
-    return f"{v:.4g}"
+    return num(v, ".4g")
 
 
 def _params(values: dict) -> str:
@@ -179,9 +202,11 @@ def reconcile(doc: dict) -> list[dict]:
         seen.add(f["id"])
         later = after.get(f["id"])
         now = ("gone after calibration" if later is not None and not later["significant"]
-               else f"still there after calibration ({f['value']:.3g} → {later['value']:.3g} {later['unit']})"
+               else f"still there after calibration ({num(f['value'], '.3g')} → {num(later['value'], '.3g')} "
+                    f"{later['unit']})"
                if later is not None else "not measured after calibration")
         flips = (later is not None and later["significant"] and f["unit"] == "% of span"
+                 and later["value"] is not None and f["value"] is not None
                  and np.sign(later["value"]) != np.sign(f["value"]))
         taken = [e for e in f["points_to"] if e in doc["selected"]]
         parts = []
@@ -200,7 +225,7 @@ def reconcile(doc: dict) -> list[dict]:
             if off:
                 parts.append(f"`{e}` fits at its switched-off values ({fitted}): the data ask for none of it")
             else:
-                parts.append(f"`{e}` fits {fitted}, held-out ratio {r['held_out_ratio']:.3f}, not kept"
+                parts.append(f"`{e}` fits {fitted}, held-out ratio {num(r['held_out_ratio'], '.3f')}, not kept"
                              + (f" ({why})" if why else ""))
             if e in open_with:
                 sel, t = open_with[e]
@@ -211,7 +236,7 @@ def reconcile(doc: dict) -> list[dict]:
         names = ", ".join(f"`{e}`" for e in taken)
         if taken and (later is None or not later["significant"]):
             verdict = f"taken up by {names}; {now}"
-        elif taken and abs(later["value"]) < abs(f["value"]):
+        elif taken and later["value"] is not None and f["value"] is not None and abs(later["value"]) < abs(f["value"]):
             verdict = f"partly taken up by {names}; {now}"
         elif taken:
             verdict = (f"not taken up: {names} was selected for what else it explains, and this finding is as "
@@ -223,8 +248,8 @@ def reconcile(doc: dict) -> list[dict]:
             verdict = (f"none of the effects it points to explains it, and it is {now}: the mechanism behind it "
                        f"is not one of these effects in the form the library gives them")
         if flips:
-            verdict += (f"; its sign flips between the reference model on the fit window ({f['value']:+.3g}) and the "
-                        f"calibrated model on the held-out window ({later['value']:+.3g}), so it is no steady "
+            verdict += (f"; its sign flips between the reference model on the fit window ({num(f['value'], '+.3g')}) and "
+                        f"the calibrated model on the held-out window ({num(later['value'], '+.3g')}), so it is no steady "
                         f"property of the valve (friction or a dead zone would keep their sign)")
         rows.append({"finding": f["id"], "signal": f["signal"], "text": f["text"], "points_to": f["points_to"],
                      "fits": parts, "verdict": verdict})
@@ -245,17 +270,18 @@ def components_table(res: dict) -> list[str]:
         return ["No line or band stands out of the residual spectra: what is left is white noise."]
     rows = []
     for d in parts:
-        limits = (f"{d['frequency_hz']:.4f}" if d["kind"] == "line"
-                  else f"{d['from_hz']:.3f}–{d['to_hz']:.3f}")
+        limits = (num(d["frequency_hz"], ".4f") if d["kind"] == "line"
+                  else f"{num(d['from_hz'], '.3f')}–{num(d['to_hz'], '.3f')}")
         if d["kind"] == "line":
             link = "CV has a line there too" if d["in_inputs"] else "none"
         else:
-            coh = ", ".join(f"{k} {v:.2f}" for k, v in d["coherence"].items())
+            coh = ", ".join(f"{k} {num(v)}" for k, v in (d.get("coherence") or {}).items())
             link = ("coherent with an input" if d["in_inputs"] else "coherent with no input") + \
                 (f" ({coh})" if coh else "")
-        rows.append((d["signal"], d["kind"], f"{d['frequency_hz']:.4f}", f"{d['width_hz']:.4f}", limits,
-                     f"{d['rms']:.2f}", f"{100 * d['share']:.{0 if d['share'] >= 0.1 else 1}f} %",
-                     f"{d['ratio']:.0f}x", link))
+        share = d.get("share")
+        rows.append((d["signal"], d["kind"], num(d["frequency_hz"], ".4f"), num(d["width_hz"], ".4f"), limits,
+                     num(d["rms"]), "–" if share is None else f"{100 * share:.{0 if share >= 0.1 else 1}f} %",
+                     num(d.get("ratio"), ".0f") + "x", link))
     return markdown_table(("signal", "kind", "centre [Hz]", "half-power width [Hz]", "where [Hz]",
                            "RMS [% of span]", "share of the variance", "stands out", "link to the inputs"),
                           rows).splitlines()
@@ -267,17 +293,21 @@ def disturbance_lines(doc: dict) -> list[str]:
         return []
     model, check = d["model"], d["check"]
     lines = ["## Disturbance model (the `disturbance:` section of the model file)", "",
-             (f"What the calibrated model leaves on the held-out window ({model['window_s'][0]:g}–"
-              f"{model['window_s'][1]:g} s), as a random process per signal: white noise plus the lines and bands "
+             (f"What the calibrated model leaves on the held-out window ({num(model['window_s'][0], 'g')}–"
+              f"{num(model['window_s'][1], 'g')} s), as a random process per signal: white noise plus the lines and bands "
               f"above. Every noisy simulation of a scenario that names the model file replays it, seeded by the "
               f"scenario's seed."), ""]
     rows = []
+    floor = d.get("white_floor_pct")
     for s in OUTPUT_SIGNALS:
         if s not in model:
             continue
-        rows.append((s, "white", "", "", f"{model[s]['white_rms']:.3f}"))
+        white = model[s]["white_rms"]
+        at_floor = floor is not None and white is not None and white <= floor * (1 + 1e-3)
+        rows.append((s, "white" + (" (the transducer noise: the record's white part is no larger)" if at_floor
+                                   else ""), "", "", num(white, ".3f")))
         for c in model[s]["components"]:
-            rows.append((s, c["kind"], f"{c['frequency_hz']:.4g}", f"{c['width_hz']:.4g}", f"{c['rms']:.3f}"))
+            rows.append((s, c["kind"], num(c["frequency_hz"], ".4g"), num(c["width_hz"], ".4g"), num(c["rms"], ".3f")))
     lines += markdown_table(("signal", "component", "centre [Hz]", "half-power width [Hz]", "RMS [% of span]"),
                             rows).splitlines()
     lines += ["", (f"Check: the record's inputs simulated with the calibrated model and its disturbance "
@@ -287,21 +317,109 @@ def disturbance_lines(doc: dict) -> list[str]:
     rows = []
     for s, sig in check["signals"].items():
         r = sig["rms"]
-        rows.append((s, "RMS [% of span]", f"{r['measured']:.2f}", f"{r['simulated']:.2f} "
-                     f"({r['single_runs'][0]:.2f}–{r['single_runs'][1]:.2f})", f"{100 * (r['ratio'] - 1):+.0f} %"))
+        rows.append((s, "RMS [% of span]", num(r["measured"]), f"{num(r['simulated'])} "
+                     f"({num(r['single_runs'][0])}–{num(r['single_runs'][1])})", change(r["ratio"])))
         for p in sig["parts"]:
-            where = (f"{p['frequency_hz']:.4f} Hz" if p["kind"] == "line"
-                     else f"{p['from_hz']:.3f}–{p['to_hz']:.3f} Hz")
+            where = (f"{num(p['frequency_hz'], '.4f')} Hz" if p["kind"] == "line"
+                     else f"{num(p['from_hz'], '.3f')}–{num(p['to_hz'], '.3f')} Hz")
+            pct = (lambda v: "–" if v is None else f"{100 * v:.1f} %")
             rows.append((s, f"share in the {p['kind']} {where}" + ("" if p["compared"] else " (too small to "
                                                                                             "compare)"),
-                         f"{100 * p['measured']:.1f} %",
-                         f"{100 * p['simulated']:.1f} % ({100 * p['single_runs'][0]:.1f}–"
-                         f"{100 * p['single_runs'][1]:.1f})", f"{100 * (p['ratio'] - 1):+.0f} %"))
+                         pct(p["measured"]),
+                         f"{pct(p['simulated'])} ({pct(p['single_runs'][0])}–{pct(p['single_runs'][1])})",
+                         change(p["ratio"])))
     lines += markdown_table(("signal", "quantity", "measured", "simulated", "difference"), rows).splitlines()
+    for w in check.get("warnings", []):
+        lines += ["", f"**Warning:** {w['text']}."]
     lines += ["", "![disturbance model against the measured residual](disturbance_spectrum.png)", ""]
     return lines
 
 
 def check_summary(check: dict) -> dict:
     """The replay check without its spectra (for report.json)."""
-    return {"seeds": check["seeds"], "signals": check["signals"]}
+    return {"seeds": check["seeds"], "signals": check["signals"], "warnings": check.get("warnings", [])}
+
+
+# -- adequacy ---------------------------------------------------------------------------------------------------
+
+#: Each kind of structure in plain words: what it is, and the kind of effect it points to.
+KIND_WORDS = {
+    "dependence": ("the residual changes with an input or a state",
+                   "a static map the model lacks or gets wrong: a valve law, a sensor's calibration, a leak"),
+    "hysteresis": ("the residual depends on the direction of motion",
+                   "friction, play or a dead zone the model lacks"),
+    "saturation": ("the reading stays at a limit the model goes past",
+                   "a transmitter at the end of its range, or a clipped signal"),
+    "quantisation": ("the reading moves in coarse steps",
+                     "a coarse converter or logging resolution"),
+    "outliers": ("samples far from their neighbours",
+                 "spikes of the measurement: interference, a loose contact, logging errors"),
+    "drift": ("a slow change over the window",
+              "a sensor drifting, or an operating condition the inputs do not carry"),
+    "line": ("a periodic component", "a pump, a pulsation or an oscillating loop"),
+    "band": ("coloured noise, power in a band of frequencies",
+             "a flow-line or meter pulsation, turbulence, or dynamics the model lacks"),
+}
+
+
+def _effects_note(f: dict, doc: dict) -> str:
+    """Whether the library holds an effect of the finding's kind (for its signal), and what became of it."""
+    names = f.get("points_to") or []
+    if not names:
+        return "no effect of the library produces it"
+    tried = {r["effect"] for r in doc.get("ranking", [])}
+    parts = []
+    for n in names:
+        if n in doc.get("selected", []):
+            parts.append(f"`{n}` (selected, yet this remains)")
+        elif n in tried:
+            parts.append(f"`{n}` (fitted, not kept)")
+        else:
+            parts.append(f"`{n}` (not among the candidates)")
+    return "the library's effects of this kind: " + ", ".join(parts)
+
+
+def adequacy_lines(doc: dict) -> list[str]:
+    """The section that says whether the calibrated model explains the record, and what remains."""
+    lines = ["## Is the calibrated model adequate? (held-out window)", ""]
+    selected = ", ".join(f"`{n}`" for n in doc["selected"]) or "none"
+    if doc.get("adequate"):
+        lines += [("**Adequate.** What the calibrated model leaves on the held-out window is white noise that "
+                   "depends on none of CV, X, the F level, P1 − P2, T1 or the direction of motion, with no "
+                   "saturation, quantisation, outliers, drift, line or band beyond the noise "
+                   f"(selected effects: {selected})."), ""]
+        return lines
+    found = doc.get("unexplained", [])
+    lines += [(f"**Not adequate.** The selected effects ({selected}) are the best of the library's candidates, "
+               f"but they do not explain the record: what they leave still shows {len(found)} "
+               f"structure{'s' * (len(found) != 1)} the tests look at (share: of the residual's mean square on the "
+               f"held-out window):"), ""]
+    for f in found:
+        what, points = KIND_WORDS[f["kind"]]
+        lines += [f"- **{f['signal']}, {f['kind']}** ({100 * f['share']:.0f} %, {num(f['rms'])} % of span RMS): "
+                  f"{what}. {f['evidence'][0].upper() + f['evidence'][1:]}. It points to {points}; "
+                  f"{_effects_note(f, doc)}."]
+    lines += [""]
+    disc = doc.get("discovered") or {}
+    lines += discovered_lines(disc)
+    return lines
+
+
+def discovered_lines(disc: dict) -> list[str]:
+    if not disc:
+        return []
+    if not disc.get("available"):
+        return [f"Discovered term: {disc.get('note')}.", ""]
+    lines = []
+    for s, d in disc.get("signals", {}).items():
+        if d.get("found"):
+            gain = d["held_out_gain"]
+            lines += [f"Discovered term for {s} (a sparse regression of the residual on readable terms, fitted on "
+                      f"the fit window; reported, not added to the model): {d['formula']}. On the held-out window "
+                      f"it removes {100 * gain:.0f} % of the mean square (RMS {num(d['held_out_rms']['before'])} → "
+                      f"{num(d['held_out_rms']['after'])} %): {d['reading']}"]
+        elif d.get("formula"):
+            lines += [f"Discovered term for {s}: {d['formula']} fits the fit window, but {d['why']}."]
+        else:
+            lines += [f"Discovered term for {s}: none ({d.get('why')})."]
+    return lines + [""]

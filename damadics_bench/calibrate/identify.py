@@ -238,7 +238,12 @@ def markdown_lines(doc: dict) -> list[str]:
         elif not rest:
             worst = ", ".join(f"`{t['effect']}` (DM statistic {t['statistic']:+.2f}, p = {t['p_value']:.2g})"
                               for t in tests)
-            lines += [f"- The data single out `{a}`: every rival is told apart from it: {worst}."]
+            if doc.get("adequate", True):
+                lines += [f"- The data single out `{a}`: every rival is told apart from it: {worst}."]
+            else:  # best of the candidates, yet the residual still shows structure (report.json: unexplained)
+                kinds = ", ".join(sorted({f"{u['signal']} {u['kind']}" for u in doc.get("unexplained", [])}))
+                lines += [f"- `{a}` is the best of the candidates: every rival is told apart from it: {worst}. "
+                          f"It does not explain the record, though: its residual still shows {kinds} (above)."]
         else:
             names = " or ".join(f"`{n}`" for n in g["effects"])
             lines += [f"- The data leave open whether the record shows {names}: in `{a}`'s place, "

@@ -14,7 +14,9 @@ import numpy as np
 from ..effects import EFFECTS, CalibratedModel, get_effect, with_effects
 from ..errors import DamadicsError, InputDataError
 from ..physics.parameters import get_model
+from .adequacy import assess
 from .diagnose import diagnose
+from .discover import discover
 from .disturbance_fit import measure, replay
 from .fit import MARGIN, Candidate, Evaluator, Problem, Selection, fit_candidates, select, worker_pool
 from .identify import Group, identify
@@ -53,6 +55,15 @@ class Calibration:
     disturbance: dict = field(default_factory=dict)  # disturbance.measure on the held-out window, and its replay
     confounded: tuple[Group, ...] = ()  # per selected effect, the rivals the data cannot tell from it
     separating: tuple[Design, ...] = ()  # per confounded pair, the test run that tells them apart
+    adequacy: dict = field(default_factory=dict)  # adequacy.assess: adequate, unexplained, the tests' numbers
+    discovered: dict = field(default_factory=dict)  # discover.discover: a sparse term for what remains
+
+    noise_sigma: float = 0.0  # the transducer noise of the calibrated model [span units]
+
+    @property
+    def adequate(self) -> bool:
+        """Whether the calibrated model leaves nothing the adequacy tests find (:mod:`.adequacy`)."""
+        return bool(self.adequacy.get("adequate", False))
 
     @property
     def selected(self) -> list[str]:
@@ -66,10 +77,10 @@ class Calibration:
         lb = {s: {k: sig[s]["whiteness"][k] for k in ("q", "lags", "p_value", "white")} for s in OUTPUT_SIGNALS}
         peaks = sorted(self.disturbance.get("lines", []), key=lambda p: -p["rms"])
         bands = sorted(self.disturbance.get("bands", []), key=lambda p: -p["rms"])
-        unexplained = [f for f in diagnosis["findings"] if f["significant"] and f["id"] != "valve_alone"]
+        significant = [f for f in diagnosis["findings"] if f["significant"] and f["id"] != "valve_alone"]
         return {"window": "held-out", "white": all(lb[s]["white"] for s in OUTPUT_SIGNALS),
                 "statistic": {s: lb[s]["q"] for s in OUTPUT_SIGNALS}, "ljung_box": lb, "peaks": peaks,
-                "bands": bands, "unexplained": unexplained}
+                "bands": bands, "findings": significant}
 
 
 def _assess(record: Record, windows: Windows, params, diagnosis_window: str, outputs=None) -> Assessment:
@@ -138,9 +149,14 @@ def calibrate(record: Record, *, fit_fraction: float = 0.5, jobs: int | None = N
     t_disturbance = time.perf_counter()
     masks = {s: windows.mask(record, "held", s) for s in OUTPUT_SIGNALS}
     inputs = {"CV": 100.0 * record.inputs["CV"], "P1-P2": record.inputs["P1"] - record.inputs["P2"]}
-    disturbance = measure(calibrated.residuals, masks, record.sample_time_s, windows.held_s, inputs)
+    disturbance = measure(calibrated.residuals, masks, record.sample_time_s, windows.held_s, inputs,
+                          white_floor=100.0 * params1.noise_sigma)
     disturbance["check"] = replay(record, params1, disturbance["model"], calibrated.outputs, masks,
                                   disturbance["lines"] + disturbance["bands"])
+    t_adequacy = time.perf_counter()
+    adequacy = assess(record, windows, calibrated.outputs, calibrated.residuals, disturbance, calibrated.diagnosis,
+                      100.0 * params1.noise_sigma)
+    discovered = discover(record, windows, calibrated.outputs, calibrated.residuals)
     t_separate = time.perf_counter()
     designs = []
     if separate:
@@ -153,9 +169,11 @@ def calibrate(record: Record, *, fit_fraction: float = 0.5, jobs: int | None = N
                             effects={n: dict(v) for n, v in values.items()}, disturbance=disturbance["model"])
     timing = {"total_s": time.perf_counter() - t_start, "candidates_s": t_select - t_fit,
               "selection_s": t_identify - t_select, "identify_s": t_done - t_identify,
-              "disturbance_s": t_separate - t_disturbance, "separate_s": time.perf_counter() - t_separate,
+              "disturbance_s": t_adequacy - t_disturbance, "adequacy_s": t_separate - t_adequacy,
+              "separate_s": time.perf_counter() - t_separate,
               "jobs": getattr(executor, "_max_workers", None) if executor is not None else n_jobs}
     return Calibration(record=record, windows=windows, base=base, reference=ref, calibrated=calibrated,
                        ranking=tuple(ranking), selection=selection, model=model, reference_fit=reference,
                        timing=timing, margin=margin, disturbance=disturbance, confounded=tuple(groups),
-                       separating=tuple(designs))
+                       separating=tuple(designs), adequacy=adequacy, discovered=discovered,
+                       noise_sigma=float(params1.noise_sigma))

@@ -4,6 +4,9 @@ from __future__ import annotations
 
 import json
 import math
+import os
+import shutil
+import tempfile
 from dataclasses import asdict
 from pathlib import Path
 
@@ -74,6 +77,11 @@ def report_dict(cal, model_file: str = "model.yaml", figures: dict | None = None
                              for r in ranking if r["at_bound"] and r["held_out_ratio"] < 1.0],
         "confounded": [g.to_dict() for g in cal.confounded],
         "separating": [d.to_dict() for d in cal.separating],
+        "adequate": cal.adequate,
+        # what remains on the held-out window, largest share first: {signal, kind, evidence, share, rms, ...}
+        "unexplained": cal.adequacy.get("unexplained", []),
+        "adequacy": {k: v for k, v in cal.adequacy.items() if k not in ("adequate", "unexplained")},
+        "discovered": cal.discovered,
         "residual": cal.residual_summary(),
         "diagnosis": {"before": {"window": "fit", **cal.reference.diagnosis},
                       "after": {"window": "held-out", **cal.calibrated.diagnosis}},
@@ -83,7 +91,8 @@ def report_dict(cal, model_file: str = "model.yaml", figures: dict | None = None
         "terms": explain.TERMS,
         "worse": explain.worse(cal),
         "disturbance": ({"model": cal.model.disturbance.to_dict(),
-                         "check": explain.check_summary(cal.disturbance["check"])}
+                         "check": explain.check_summary(cal.disturbance["check"]),
+                         "white_floor_pct": 100.0 * cal.noise_sigma}
                         if cal.model.disturbance is not None and cal.disturbance.get("check") else None),
     })
     doc["reconciliation"] = explain.reconcile(doc)
@@ -126,6 +135,9 @@ def markdown(doc: dict) -> str:
     lines += ["", f"Fit window: {fw}.", ""]
     for note in doc.get("worse", []):
         lines += [f"Worse after calibration: {note['text']}", ""]
+    lines += explain.adequacy_lines(doc)
+    for w in (doc.get("disturbance") or {}).get("check", {}).get("warnings", []):
+        lines += [f"**Warning:** {w['text']} (Disturbance model, below).", ""]
     lines += ["![measured vs model](signals.png)", "", "![residuals](residuals.png)", "",
               "![X against CV](x_cv_loops.png)", "", "![residual spectrum](residual_spectrum.png)", ""]
     lines += ["## Diagnosis of the reference model's residuals (fit window)", ""]
@@ -178,7 +190,7 @@ def markdown(doc: dict) -> str:
               + ".", ""]
     lines += explain.components_table(res)
     # the lines and bands are in the table above
-    lines += [""] + [f"- {f['text']}" for f in res["unexplained"] if not f["id"].endswith(("_band", "_peak"))]
+    lines += [""] + [f"- {f['text']}" for f in res["findings"] if not f["id"].endswith(("_band", "_peak"))]
     lines += [""]
     for r in doc["refused_at_bound"]:
         values = ", ".join(f"{k} = {r['parameters'][k]:.4g}" for k in r["at_bound"])
@@ -199,6 +211,7 @@ def markdown(doc: dict) -> str:
               f"({t['jobs']} processes), selection {t['selection_s']:.1f} s"
               + (f", rivals' refits and their tests {t['identify_s']:.1f} s" if "identify_s" in t else "")
               + (f", disturbance model and its check {t['disturbance_s']:.1f} s" if "disturbance_s" in t else "")
+              + (f", adequacy tests and the discovered term {t['adequacy_s']:.1f} s" if "adequacy_s" in t else "")
               + (f", {len(doc['separating'])} separating run{'s' * (len(doc['separating']) != 1)} designed in "
                  f"{t['separate_s']:.1f} s" if doc.get("separating") and "separate_s" in t else "")
               + "; the rest: starting the worker processes, the reference and calibrated models' runs and "
@@ -208,12 +221,32 @@ def markdown(doc: dict) -> str:
 
 
 def write_report(cal, out_dir: str | Path, *, plots: bool = True) -> dict[str, Path]:
-    """Write report.json, report.md, model.yaml and the figures into ``out_dir`` (created)."""
+    """Write report.json, report.md, model.yaml, the separating runs and the figures into ``out_dir`` (created).
+
+    Everything is written into a temporary folder beside the files first and moved into ``out_dir`` only once all
+    of it is there: a failure leaves ``out_dir`` as it was, with nothing half-written."""
     out_dir = Path(out_dir)
     try:
         out_dir.mkdir(parents=True, exist_ok=True)
+        stage = Path(tempfile.mkdtemp(prefix=".calibration-", dir=out_dir))
     except OSError as exc:
         raise InputDataError(f"output directory {out_dir}: cannot create ({exc.strerror})") from None
+    try:
+        staged = _write_all(cal, stage, plots=plots)
+        paths = {}
+        for key, path in staged.items():
+            target = out_dir / path.name
+            os.replace(path, target)
+            paths[key] = target
+        return paths
+    except OSError as exc:
+        raise InputDataError(f"output directory {out_dir}: cannot write the report ({exc.strerror or exc}); "
+                             f"nothing was written") from None
+    finally:
+        shutil.rmtree(stage, ignore_errors=True)
+
+
+def _write_all(cal, out_dir: Path, *, plots: bool) -> dict[str, Path]:
     model_path = out_dir / "model.yaml"
     paths = {}
     summary = ", ".join(cal.selected) or "no effect"
@@ -230,7 +263,10 @@ def write_report(cal, out_dir: str | Path, *, plots: bool = True) -> dict[str, P
 
         figures = plot_all(cal, out_dir)
     doc = report_dict(cal, model_file=model_path.name, figures=figures)
+    text = markdown(doc)
+    for key, value in figures.items():
+        paths[f"figure:{key}"] = out_dir / Path(value).name
     paths.update({"model": model_path, "json": out_dir / "report.json", "markdown": out_dir / "report.md"})
     atomic_write_text(paths["json"], json.dumps(doc, indent=2) + "\n")
-    atomic_write_text(paths["markdown"], markdown(doc))
+    atomic_write_text(paths["markdown"], text)
     return paths

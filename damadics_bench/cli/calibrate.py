@@ -54,6 +54,19 @@ def calibrate(
     if peaks:
         out.print("unexplained lines: " + ", ".join(f"{p['signal']} {p['frequency_hz']:.4f} Hz ({p['rms']:.2f} %)"
                                                      for p in peaks), highlight=False)
+    if cal.adequate:
+        out.print("adequate: yes (what the model leaves is white and depends on nothing the tests look at)",
+                  highlight=False)
+    else:
+        out.print("adequate: no; the residual still shows " + "; ".join(
+            f"{u['signal']} {u['kind']} ({100 * u['share']:.0f} %)" for u in cal.adequacy["unexplained"]),
+            highlight=False)
+    for s, d in cal.discovered.get("signals", {}).items():
+        if d.get("found"):
+            out.print(f"discovered: {d['formula']} (held-out gain {100 * d['held_out_gain']:.0f} %; not added to "
+                      f"the model)", highlight=False)
+    for w in cal.disturbance.get("check", {}).get("warnings", []):
+        err.print(f"warning: {w['text']}", highlight=False)
     if cal.model.disturbance is not None:
         for s, d in cal.model.disturbance.signals.items():
             parts = [f"white {d.white_rms:.2f} %"] + [

@@ -6,6 +6,7 @@ it, and the calibration is told nothing about how it was made.
 
 from __future__ import annotations
 
+import numpy as np
 import pandas as pd
 
 from damadics_bench.calibrate import load_column_map, record_from_frame
@@ -47,3 +48,99 @@ def measured_frame(effects: dict, duration_s: float = 1200.0, seed: int = 11, f_
 def measured_record(effects: dict, **kwargs):
     return record_from_frame(measured_frame(effects, **kwargs), load_column_map("lublin-actuator3"),
                              source=f"synthetic {'+'.join(effects) or 'reference'}")
+
+
+# -- the adequacy corpus: effects added with numpy to the reference model's readings --------------------------------
+
+def _delay(v: np.ndarray, k: int) -> np.ndarray:
+    return np.concatenate([np.full(k, v[0]), v[:-k]])
+
+
+def _play(v: np.ndarray, width: np.ndarray) -> np.ndarray:
+    """A backlash of ``width`` (same unit as ``v``, per sample) between the stem and its reading."""
+    out = np.empty_like(v)
+    out[0] = v[0]
+    for i in range(1, len(v)):
+        h = 0.5 * width[i]
+        out[i] = min(max(out[i - 1], v[i] - h), v[i] + h)
+    return out
+
+
+def _spikes(v: np.ndarray, count: int, seed: int = 2022) -> np.ndarray:
+    """``count`` single-sample spikes of 8-20 % of span and random sign (F in t/h: 3.2-8 t/h)."""
+    rng = np.random.default_rng(seed)
+    out = v.copy()
+    idx = rng.choice(np.arange(5, len(v) - 5), count, replace=False)
+    out[idx] += rng.choice([-1.0, 1.0], count) * rng.uniform(0.08, 0.2, count) * 40.0
+    return out
+
+
+def _f_clip(frame):
+    frame["F_t_per_h"] = np.minimum(frame["F_t_per_h"], 20.0)  # 50 % of the 40 t/h span
+
+
+def _x_quantised(frame):
+    frame["X_percent"] = np.round(frame["X_percent"])  # 1 % steps
+
+
+def _f_leak(frame):
+    dp = frame["P1_kPa"] - frame["P2_kPa"]
+    frame["F_t_per_h"] += 40 * 0.05 * np.sqrt(dp / dp.mean())
+
+
+def _f_spikes(frame):
+    frame["F_t_per_h"] = _spikes(frame["F_t_per_h"].to_numpy(), 45)
+
+
+def _x_play_with_t1(frame):
+    t1 = frame["T1_degC"].to_numpy()
+    width = 1.0 + 2.0 * (t1 - t1.min()) / max(np.ptp(t1), 1e-9)  # 1-3 % of span, wider when hotter
+    frame["X_percent"] = _play(frame["X_percent"].to_numpy(), width)
+
+
+def _f_drift(frame):
+    frame["F_t_per_h"] += 40 * 0.03 * np.sin(2 * np.pi * frame["t_s"] / 2400.0)  # 3 % of span, 40-min period
+
+
+def _f_delay(frame):
+    frame["F_t_per_h"] = _delay(frame["F_t_per_h"].to_numpy(), 3)
+
+
+def _x_lag(frame):
+    x = frame["X_percent"].to_numpy()
+    a = np.exp(-1.0 / 5.0)
+    out = x.copy()
+    for i in range(1, len(x)):
+        out[i] = a * out[i - 1] + (1 - a) * x[i]
+    frame["X_percent"] = out
+
+
+def _f_gain_bias(frame):
+    frame["F_t_per_h"] = 0.9 * frame["F_t_per_h"] + 40 * 0.03
+
+
+#: name -> (library effects simulated, numpy edits of the readings, the kinds of structure added from outside the
+#: library): the corpus of tests/calibrate/test_adequacy.py
+CORPUS = {
+    "clean": ({}, [], ()),
+    "f_delay_3s": ({}, [_f_delay], ()),
+    "x_lag_5s": ({}, [_x_lag], ()),
+    "f_gain_bias": ({}, [_f_gain_bias], ()),
+    "cv_late_2s": ({"cv_sample_timing": {"hold_s": 0.0, "shift_s": 2.0}}, [], ()),
+    "f_clipped_at_50pct": ({}, [_f_clip], ("saturation",)),
+    "f_leak_sqrt_dp": ({}, [_f_leak], ("dependence",)),
+    "f_45_spikes": ({}, [_f_spikes], ("outliers",)),
+    "x_quantised_1pct": ({}, [_x_quantised], ("quantisation",)),
+    "x_play_growing_with_t1": ({}, [_x_play_with_t1], ("hysteresis",)),
+    "f_drift_40min": ({}, [_f_drift], ("drift",)),
+    "f_clipped_and_x_quantised": ({}, [_f_clip, _x_quantised], ("saturation", "quantisation")),
+    "f_delay_and_spikes": ({}, [_f_delay, _f_spikes], ("outliers",)),
+}
+
+
+def corpus_record(name: str, duration_s: float):
+    effects, edits, _kinds = CORPUS[name]
+    frame = measured_frame(effects, duration_s=duration_s)
+    for edit in edits:
+        edit(frame)
+    return record_from_frame(frame, load_column_map("lublin-actuator3"), source=f"synthetic {name}")

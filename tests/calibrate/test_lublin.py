@@ -119,7 +119,7 @@ def test_what_stays_unexplained_is_reported(calibrated):
     assert set(res["statistic"]) == {"X", "F"} and all(q > 0 for q in res["statistic"].values())
     for p in res["peaks"]:
         assert set(p) >= {"signal", "frequency_hz", "rms"}
-    assert any(f["id"].endswith("whiteness") for f in res["unexplained"])
+    assert any(f["id"].endswith("whiteness") for f in res["findings"])
     text = paths["markdown"].read_text()
     assert "What stays unexplained" in text and "not white" in text
     # a candidate that helps only with a parameter on a bound is refused, and said so

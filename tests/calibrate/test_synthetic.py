@@ -88,7 +88,7 @@ def test_a_disturbance_outside_the_library_is_reported_not_attributed(pool):
     assert top["rms"] == pytest.approx(2 / np.sqrt(2), rel=0.05)
     assert not top["in_inputs"]
     assert not [p for p in summary["peaks"] if p["signal"] == "X"]
-    assert any(f["id"] == "F_peak" and "not in the inputs" in f["text"] for f in summary["unexplained"])
+    assert any(f["id"] == "F_peak" and "not in the inputs" in f["text"] for f in summary["findings"])
 
 
 def test_the_reference_model_itself_selects_nothing(pool):
