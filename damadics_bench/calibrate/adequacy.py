@@ -5,7 +5,7 @@ each other. After it, this module tests what the calibrated model leaves on the 
 for each kind of structure an effect outside the library would leave (the kinds of
 :data:`damadics_bench.effects.library.STRUCTURE_KINDS`):
 
-- **dependence**: the residual's mean (and its spread) in quantile bins of CV, X, the F level, P1 - P2 and T1 (X and
+- **dependence**: the residual's mean (and its robust spread) in quantile bins of CV, X, the F level, P1 - P2 and T1 (X and
   F are the calibrated model's noise-free outputs: the measured readings carry the residual's own noise). The bin
   means are tested against the overall mean with the residual's long-run variance (Newey-West, as the
   Diebold-Mariano test of :mod:`.identify`), which allows for its autocorrelation; a spread that changes from bin
@@ -59,6 +59,9 @@ SPREAD_RATIO = 2.0
 #: Outliers: departures from the median of the neighbours beyond this many robust standard deviations, isolated
 #: (neither neighbour beyond it too); at least OUTLIER_MIN of them (Gaussian noise gives one beyond 6 sigma in ~5e8).
 OUTLIER_K, OUTLIER_MIN = 6.0, 3
+#: Fewer than OUTLIER_MIN isolated samples count when they carry this share of the mean square (a single 6-sigma
+#: sample of Gaussian noise carries 36 / n of it: 2 % over 30 min).
+FEW_OUTLIERS_SHARE = 0.1
 #: Moors' octile kurtosis of a Gaussian; a residual beyond OUTLIER_MOORS has tails heavier than a Laplace (1.59).
 MOORS_GAUSSIAN, OUTLIER_MOORS = 1.233, 1.6
 #: Saturation: the reading at its extreme value for this share of the samples, in a run of this many samples at
@@ -100,6 +103,12 @@ def _lrv(e: np.ndarray) -> float:
     return max(long_run_variance(x, andrews_bandwidth(x)), 0.1 * float(np.var(x)), 1e-30)
 
 
+def _robust_sd(x: np.ndarray) -> float:
+    """1.4826 x the median absolute deviation: the standard deviation of a Gaussian, unmoved by a few outliers
+    (those are the outlier test's)."""
+    return float(1.4826 * np.median(np.abs(x - np.median(x))))
+
+
 # -- dependence ----------------------------------------------------------------------------------------------------
 
 
@@ -119,7 +128,7 @@ def binned(e: np.ndarray, by: np.ndarray, lrv: float, ms: float) -> dict | None:
         sel = idx == i
         if sel.sum() >= MIN_BIN:
             rows.append({"from": float(edges[i]), "to": float(edges[i + 1]), "n": int(sel.sum()),
-                         "mean": float(e[sel].mean()), "spread": float(e[sel].std())})
+                         "mean": float(e[sel].mean()), "spread": _robust_sd(e[sel])})
     if len(rows) < 2:
         return None
     stat = sum(r["n"] * (r["mean"] - mean) ** 2 for r in rows) / lrv
@@ -329,7 +338,7 @@ def outliers(signal: str, e: np.ndarray, ms: float, floor: float) -> tuple[dict,
              "moors_kurtosis": kurt, "share": share}
     found = []
     rms = math.sqrt(share * ms)
-    if n >= OUTLIER_MIN and share >= MIN_SHARE and rms >= MATERIAL_PCT:
+    if n and (share >= MIN_SHARE if n >= OUTLIER_MIN else share >= FEW_OUTLIERS_SHARE) and rms >= MATERIAL_PCT:
         found.append(_finding(
             signal, "outliers",
             f"{n} isolated samples of the {signal} residual lie beyond {OUTLIER_K:g} robust standard deviations "

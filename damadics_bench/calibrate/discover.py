@@ -111,7 +111,8 @@ def _omp():
 
 
 def _formula(signal: str, chosen: list[tuple[str, float]], intercept: float) -> str:
-    parts = [f"{c:+.3g}·{name}" for name, c in chosen]
+    parts = [f"{c:+.3g}·" + (f"({name})" if " − " in name and not name.startswith(("max(", "min(", "(")) else name)
+             for name, c in chosen]
     return f"{signal} residual ≈ " + " ".join(parts) + f" {intercept:+.3g} [% of span]"
 
 

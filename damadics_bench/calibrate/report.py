@@ -10,7 +10,13 @@ import tempfile
 from dataclasses import asdict
 from pathlib import Path
 
+from typing import Literal, Optional
+
+from pydantic import BaseModel, ConfigDict, Field
+
 from .._files import atomic_write_text
+from .._validation import json_schema
+from ..effects.library import STRUCTURE_KINDS
 from .._text import jsonable, markdown_table
 from ..effects import get_effect, write_model_file
 from ..errors import InputDataError
@@ -21,6 +27,63 @@ from .separate import write_design
 from .records import OUTPUT_SIGNALS
 
 REPORT_KIND = "damadics-calibration/1"
+
+
+class Unexplained(BaseModel):
+    """One structure the calibrated model leaves on the held-out window (``report.json: unexplained``)."""
+
+    model_config = ConfigDict(extra="allow")
+
+    signal: Literal["X", "F"] = Field(description="the reading whose residual shows it")
+    kind: Literal[STRUCTURE_KINDS] = Field(  # type: ignore[valid-type]
+        description="dependence (on CV, X, the F level, P1 - P2 or T1), hysteresis (on the direction of motion), "
+                    "saturation, quantisation, outliers, drift, line or band")
+    evidence: str = Field(description="the test's numbers in words")
+    share: float = Field(ge=0, description="the finding's share of the residual's mean square on the held-out window")
+    rms: float = Field(ge=0, description="its RMS [% of span]")
+    points_to: list[str] = Field(description="the library's effects of this kind for this signal (may be empty)")
+
+
+class DiscoveredTerm(BaseModel):
+    """The sparse term fitted to one signal's residual (``report.json: discovered.signals.X|F``)."""
+
+    model_config = ConfigDict(extra="allow")
+
+    signal: Literal["X", "F"]
+    found: bool = Field(description="a term with a held-out gain of at least the threshold")
+    formula: Optional[str] = Field(None, description="the term as an engineer reads it [% of span]")
+    held_out_gain: Optional[float] = Field(None, description="share of the held-out mean square it removes")
+    reading: Optional[str] = Field(None, description="what kind of effect its leading term suggests")
+    why: Optional[str] = Field(None, description="why no term is reported")
+
+
+class Discovered(BaseModel):
+    model_config = ConfigDict(extra="allow")
+
+    method: str
+    available: bool = Field(description="false without scikit-learn (the [ml] extra)")
+    note: Optional[str] = None
+    signals: dict[str, DiscoveredTerm] = Field(default_factory=dict)
+
+
+class ReportFile(BaseModel):
+    """``report.json`` of ``damadics calibrate``: the verdict fields in full; the other sections (before, after,
+    ranking, selection, confounded, diagnosis, disturbance, ...) are described in the README."""
+
+    model_config = ConfigDict(extra="allow")
+
+    kind: Literal["damadics-calibration/1"]
+    selected: list[str] = Field(description="the selected effects, in the order the selection added them")
+    adequate: bool = Field(description="true only when the calibrated model's held-out residual is white and shows "
+                                       "none of the structures the adequacy tests look for")
+    unexplained: list[Unexplained] = Field(description="what remains, largest share first (empty when adequate)")
+    discovered: Discovered = Field(description="a sparse regression of what remains on readable terms; reported, "
+                                               "never added to the model")
+
+
+def report_json_schema() -> dict:
+    """JSON Schema of ``report.json`` (``damadics schema --kind report``)."""
+    return json_schema(ReportFile, "damadics-bench calibration report (report.json)")
 _STATS = ("mean", "rms", "max", "share_over_7_5", "n")
 
 

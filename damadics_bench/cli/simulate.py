@@ -45,16 +45,20 @@ class Kind(str, Enum):
     model = "model"
     sweep = "sweep"
     map = "map"
+    report = "report"
 
 
 def schema(kind: Kind = typer.Option(Kind.scenario, "--kind", help="scenario (YAML scenario files), model "
-                                                                   "(calibrated model files), sweep or map "
-                                                                   "(column maps of measured records).")):
+                                                                   "(calibrated model files), sweep, map "
+                                                                   "(column maps of measured records) or report "
+                                                                   "(report.json of damadics calibrate).")):
     """Print the JSON Schema of a file format, for editors."""
     if kind is Kind.model:
         from ..effects.model_file import model_json_schema as json_schema
     elif kind is Kind.map:
         from ..calibrate.records import column_map_json_schema as json_schema
+    elif kind is Kind.report:
+        from ..calibrate.report import report_json_schema as json_schema
     elif kind is Kind.sweep:
         from ..scenario.suites import sweep_json_schema as json_schema
     else:

@@ -52,10 +52,6 @@ def measured_record(effects: dict, **kwargs):
 
 # -- the adequacy corpus: effects added with numpy to the reference model's readings --------------------------------
 
-def _delay(v: np.ndarray, k: int) -> np.ndarray:
-    return np.concatenate([np.full(k, v[0]), v[:-k]])
-
-
 def _play(v: np.ndarray, width: np.ndarray) -> np.ndarray:
     """A backlash of ``width`` (same unit as ``v``, per sample) between the stem and its reading."""
     out = np.empty_like(v)
@@ -102,30 +98,14 @@ def _f_drift(frame):
     frame["F_t_per_h"] += 40 * 0.03 * np.sin(2 * np.pi * frame["t_s"] / 2400.0)  # 3 % of span, 40-min period
 
 
-def _f_delay(frame):
-    frame["F_t_per_h"] = _delay(frame["F_t_per_h"].to_numpy(), 3)
-
-
-def _x_lag(frame):
-    x = frame["X_percent"].to_numpy()
-    a = np.exp(-1.0 / 5.0)
-    out = x.copy()
-    for i in range(1, len(x)):
-        out[i] = a * out[i - 1] + (1 - a) * x[i]
-    frame["X_percent"] = out
-
-
-def _f_gain_bias(frame):
-    frame["F_t_per_h"] = 0.9 * frame["F_t_per_h"] + 40 * 0.03
-
-
 #: name -> (library effects simulated, numpy edits of the readings, the kinds of structure added from outside the
-#: library): the corpus of tests/calibrate/test_adequacy.py
+#: library): the corpus of tests/calibrate/test_adequacy.py. The effects in the library are the simulator's own, so a
+#: calibration that finds them leaves only the transducer noise.
 CORPUS = {
     "clean": ({}, [], ()),
-    "f_delay_3s": ({}, [_f_delay], ()),
-    "x_lag_5s": ({}, [_x_lag], ()),
-    "f_gain_bias": ({}, [_f_gain_bias], ()),
+    "f_delay_3s": ({"f_transmitter_dynamics": {"lag_s": 0.0, "delay_s": 3.0}}, [], ()),
+    "x_lag_5s": ({"x_transmitter_dynamics": {"lag_s": 5.0, "delay_s": 0.0}}, [], ()),
+    "f_gain_bias": ({"f_sensor_gain_bias": {"gain": 0.9, "bias": 0.03}}, [], ()),
     "cv_late_2s": ({"cv_sample_timing": {"hold_s": 0.0, "shift_s": 2.0}}, [], ()),
     "f_clipped_at_50pct": ({}, [_f_clip], ("saturation",)),
     "f_leak_sqrt_dp": ({}, [_f_leak], ("dependence",)),
@@ -134,7 +114,7 @@ CORPUS = {
     "x_play_growing_with_t1": ({}, [_x_play_with_t1], ("hysteresis",)),
     "f_drift_40min": ({}, [_f_drift], ("drift",)),
     "f_clipped_and_x_quantised": ({}, [_f_clip, _x_quantised], ("saturation", "quantisation")),
-    "f_delay_and_spikes": ({}, [_f_delay, _f_spikes], ("outliers",)),
+    "f_delay_and_spikes": ({"f_transmitter_dynamics": {"lag_s": 0.0, "delay_s": 3.0}}, [_f_spikes], ("outliers",)),
 }
 
 

@@ -3,12 +3,14 @@ simulator (the Lublin inputs, noise on) with effects inside the library, outside
 
 from __future__ import annotations
 
+import json
+
 import numpy as np
 import pytest
 
 from damadics_bench.calibrate import calibrate
 from damadics_bench.calibrate import adequacy as A
-from damadics_bench.calibrate.report import markdown, report_dict
+from damadics_bench.calibrate.report import ReportFile, markdown, report_dict
 from damadics_bench.effects import EFFECTS
 from damadics_bench.effects.disturbance import SignalDisturbance
 from damadics_bench.effects.library import STRUCTURE_KINDS
@@ -147,6 +149,7 @@ def test_the_clean_record_is_adequate_and_selects_nothing(corpus):
     doc = report_dict(cal)
     assert doc["adequate"] is True and doc["unexplained"] == []
     assert "**Adequate.**" in markdown(doc)
+    ReportFile.model_validate(json.loads(json.dumps(doc)))  # what `damadics schema --kind report` describes
 
 
 @pytest.mark.slow
@@ -165,8 +168,10 @@ def test_an_effect_outside_the_library_is_never_called_adequate(corpus, name):
     if not doc["adequate"]:
         assert "the data single out" not in text.lower()
         assert "**Not adequate.**" in text
+    ReportFile.model_validate(json.loads(json.dumps(doc)))
     for u in doc["unexplained"]:
         assert set(u) >= {"signal", "kind", "evidence", "share"} and u["signal"] in ("X", "F")
+        # a share of the mean square; a band's share is of the periodogram's variance, a little above at most
         assert u["kind"] in STRUCTURE_KINDS and 0.0 < u["share"] <= 1.5
 
 
