@@ -5,8 +5,8 @@ each other. After it, this module tests what the calibrated model leaves on the 
 for each kind of structure an effect outside the library would leave (the kinds of
 :data:`damadics_bench.effects.library.STRUCTURE_KINDS`):
 
-- **dependence**: the residual's mean (and its robust spread) in quantile bins of CV, X, the F level, P1 - P2 and T1 (X and
-  F are the calibrated model's noise-free outputs: the measured readings carry the residual's own noise). The bin
+- **dependence**: the residual's mean (and its robust spread) in quantile bins of CV, X, the F level, P1 - P2 and
+  T1 (X and F are the calibrated model's noise-free outputs: the measured readings carry the residual's own noise). The bin
   means are tested against the overall mean with the residual's long-run variance (Newey-West, as the
   Diebold-Mariano test of :mod:`.identify`), which allows for its autocorrelation; a spread that changes from bin
   to bin (a variance ratio beyond :data:`SPREAD_RATIO`) counts too.
@@ -176,9 +176,19 @@ def dependence(signal: str, e: np.ndarray, regs: dict[str, np.ndarray], lrv: flo
                     f"for {name} in {small['from']:.4g}–{small['to']:.4g}, {big['spread']:.2f} % in "
                     f"{big['from']:.4g}–{big['to']:.4g} (p = {b['spread_p_value']:.2g})", extra / ms,
                     math.sqrt(extra), on=name, p_value=b["spread_p_value"]))
-    # the strongest dependence of each signal first; one finding per input
-    found.sort(key=lambda d: -d["share"])
-    return tests, found
+    # the inputs move together (X follows CV, F follows X): one finding for the mean and one for the spread, on the
+    # input that carries most, naming the others
+    out = []
+    for what in ("mean", "spread"):
+        group = sorted((d for d in found if f"residual's {what}" in d["evidence"]), key=lambda d: -d["share"])
+        if group:
+            first = dict(group[0])
+            if len(group) > 1:
+                first["evidence"] += "; also with " + ", ".join(
+                    f"{d['on']} ({100 * d['share']:.0f} %)" for d in group[1:])
+                first["also"] = [d["on"] for d in group[1:]]
+            out.append(first)
+    return tests, out
 
 
 # -- hysteresis ----------------------------------------------------------------------------------------------------
@@ -324,7 +334,8 @@ _NEIGHBOURS = np.array([1, 1, 0, 1, 1], dtype=bool)
 
 def outliers(signal: str, e: np.ndarray, ms: float, floor: float) -> tuple[dict, list[dict]]:
     """Isolated samples of ``e`` (no NaN) beyond OUTLIER_K robust standard deviations of its departure from the
-    median of its neighbours, that deviation at least ``floor`` [% of span] (a quantised reading's departures are mostly 0)."""
+    median of its neighbours, that deviation at least ``floor`` [% of span] (a quantised reading's departures are
+    mostly 0)."""
     d = e - median_filter(e, footprint=_NEIGHBOURS, mode="nearest")
     sigma = max(1.4826 * float(np.median(np.abs(d - np.median(d)))), floor, 1e-6)
     big = np.abs(d) > OUTLIER_K * sigma
@@ -342,7 +353,8 @@ def outliers(signal: str, e: np.ndarray, ms: float, floor: float) -> tuple[dict,
         found.append(_finding(
             signal, "outliers",
             f"{n} isolated samples of the {signal} residual lie beyond {OUTLIER_K:g} robust standard deviations "
-            f"({OUTLIER_K * sigma:.2f} % of span) of the median of their neighbours, the largest {tests['largest']:.2f} %; "
+            f"({OUTLIER_K * sigma:.2f} % of span) of the median of their neighbours, the largest "
+            f"{tests['largest']:.2f} %; "
             f"robust (Moors) kurtosis {kurt:.2f} (a Gaussian's: {MOORS_GAUSSIAN})", share, rms, count=n))
     elif math.isfinite(kurt) and kurt >= OUTLIER_MOORS:
         centre = float(np.median(e))
@@ -428,8 +440,9 @@ def lines_and_bands(signal: str, disturbance: dict, whiteness: dict, band: dict,
             found.append(_finding(signal, "line", f"a line at {d['frequency_hz']:.4f} Hz carrying {d['rms']:.2f} % "
                                                   f"RMS ({link})", d.get("share") or d["rms"] ** 2 / ms, d["rms"],
                                   frequency_hz=d["frequency_hz"]))
-    for d in disturbance.get("bands", []):
-        if d["signal"] != signal or d["rms"] < MATERIAL_PCT:
+    components = [d for d in disturbance.get("bands", []) if d["signal"] == signal]
+    for d in components:
+        if d["rms"] < MATERIAL_PCT:
             continue
         if d["width_hz"] < DRIFT_RESOLVED * step and d["frequency_hz"] < DRIFT_RESOLVED * step:
             continue  # slower than the window: the drift test's
@@ -444,7 +457,7 @@ def lines_and_bands(signal: str, disturbance: dict, whiteness: dict, band: dict,
                                               + ("an input" if d.get("in_inputs") else "no input")
                                               + (f" ({coh})" if coh else ""), share, d["rms"],
                               frequency_hz=d["frequency_hz"], width_hz=d["width_hz"], component=d["kind"]))
-    if not whiteness.get("white", True) and not found and band:
+    if not whiteness.get("white", True) and not found and not components and band:
         share = float(band.get("share", 0.0))
         if band.get("rms", 0.0) >= MATERIAL_PCT and share >= MIN_SHARE:
             found.append(_finding(signal, "band", f"not white (Ljung–Box Q = {whiteness['q']:.0f}, p = "

@@ -248,8 +248,9 @@ def reconcile(doc: dict) -> list[dict]:
             verdict = (f"none of the effects it points to explains it, and it is {now}: the mechanism behind it "
                        f"is not one of these effects in the form the library gives them")
         if flips:
-            verdict += (f"; its sign flips between the reference model on the fit window ({num(f['value'], '+.3g')}) and "
-                        f"the calibrated model on the held-out window ({num(later['value'], '+.3g')}), so it is no steady "
+            verdict += (f"; its sign flips between the reference model on the fit window "
+                        f"({num(f['value'], '+.3g')}) and the calibrated model on the held-out window "
+                        f"({num(later['value'], '+.3g')}), so it is no steady "
                         f"property of the valve (friction or a dead zone would keep their sign)")
         rows.append({"finding": f["id"], "signal": f["signal"], "text": f["text"], "points_to": f["points_to"],
                      "fits": parts, "verdict": verdict})
@@ -294,7 +295,8 @@ def disturbance_lines(doc: dict) -> list[str]:
     model, check = d["model"], d["check"]
     lines = ["## Disturbance model (the `disturbance:` section of the model file)", "",
              (f"What the calibrated model leaves on the held-out window ({num(model['window_s'][0], 'g')}–"
-              f"{num(model['window_s'][1], 'g')} s), as a random process per signal: white noise plus the lines and bands "
+              f"{num(model['window_s'][1], 'g')} s), as a random process per signal: white noise plus the lines and "
+              f"bands "
               f"above. Every noisy simulation of a scenario that names the model file replays it, seeded by the "
               f"scenario's seed."), ""]
     rows = []

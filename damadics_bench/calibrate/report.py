@@ -167,7 +167,7 @@ def _lines(header, rows) -> list[str]:
 
 
 def _num(v, fmt=".2f"):
-    return "–" if v is None else format(v, fmt)
+    return explain.num(v, fmt)
 
 
 def markdown(doc: dict) -> str:
@@ -193,7 +193,7 @@ def markdown(doc: dict) -> str:
                          _num(st["share_over_7_5"]), st["n"]))
     lines += _lines(("signal", "model", "mean [%]", "RMS [%]", "max abs [%]", "> 7.5 % [% of samples]", "samples"),
                     rows)
-    fw = ", ".join(f"{s} RMS {doc['before_fit_window'][s]['rms']:.2f} → {doc['after_fit_window'][s]['rms']:.2f} %"
+    fw = ", ".join(f"{s} RMS {_num(doc['before_fit_window'][s]['rms'])} → {_num(doc['after_fit_window'][s]['rms'])} %"
                    for s in OUTPUT_SIGNALS)
     lines += ["", f"Fit window: {fw}.", ""]
     for note in doc.get("worse", []):
@@ -248,7 +248,8 @@ def markdown(doc: dict) -> str:
     res = doc["residual"]
     lines += ["## What stays unexplained (held-out window, calibrated model)", ""]
     lines += [f"Whiteness (Ljung–Box over {res['ljung_box']['X']['lags']} lags): "
-              + ", ".join(f"{s} Q = {res['ljung_box'][s]['q']:.0f}, p = {res['ljung_box'][s]['p_value']:.2g} "
+              + ", ".join(f"{s} Q = {_num(res['ljung_box'][s]['q'], '.0f')}, p = "
+                          f"{_num(res['ljung_box'][s]['p_value'], '.2g')} "
                           f"({'white' if res['ljung_box'][s]['white'] else 'not white'})" for s in OUTPUT_SIGNALS)
               + ".", ""]
     lines += explain.components_table(res)
@@ -256,10 +257,11 @@ def markdown(doc: dict) -> str:
     lines += [""] + [f"- {f['text']}" for f in res["findings"] if not f["id"].endswith(("_band", "_peak"))]
     lines += [""]
     for r in doc["refused_at_bound"]:
-        values = ", ".join(f"{k} = {r['parameters'][k]:.4g}" for k in r["at_bound"])
-        lines += [f"Refused: `{r['effect']}` lowers the held-out error on its own (ratio {r['held_out_ratio']:.3f}, "
-                  f"X {r['rms_X']:.2f} %, F {r['rms_F']:.2f} %) only with {values} on a bound of its range. The data "
-                  f"ask for more than that effect can physically give, so the part of the residual it would take "
+        values = ", ".join(f"{k} = {_num(r['parameters'][k], '.4g')}" for k in r["at_bound"])
+        lines += [f"Refused: `{r['effect']}` lowers the held-out error on its own (ratio "
+                  f"{_num(r['held_out_ratio'], '.3f')}, X {_num(r['rms_X'])} %, F {_num(r['rms_F'])} %) only with "
+                  f"{values} on a bound of its range. The data ask for more than that effect can physically give, so "
+                  f"the part of the residual it would take "
                   f"up is left unexplained rather than given to it.", ""]
     lines += explain.disturbance_lines(doc)
     if doc.get("reconciliation"):

@@ -191,3 +191,88 @@ def test_the_leak_is_discovered_as_a_pressure_term(corpus):
         assert any("P1−P2" in t["term"] for t in d["terms"]), d["formula"]
     # never added to the model
     assert all("discover" not in n for n in cal.selected)
+
+
+# -- the discovered term ---------------------------------------------------------------------------------------------
+
+
+def test_a_leak_is_discovered_as_the_square_root_of_the_pressure_drop():
+    pytest.importorskip("sklearn")
+    from damadics_bench.calibrate.discover import discover_signal
+
+    n = 1800
+    rng = np.random.default_rng(5)
+    dp = 1.0 + 0.1 * np.sin(np.arange(n) / 97.0) + 0.02 * rng.normal(size=n)
+    x = 60 + 8 * np.sin(np.arange(n) / 41.0)
+    library = {"X": (x, "level"), "(P1−P2)/mean": (dp, "pressure"), "√((P1−P2)/mean)": (np.sqrt(dp), "pressure"),
+               "sign of motion": (np.sign(np.gradient(x)), "motion")}
+    e = 5.0 * np.sqrt(dp) - 5.0 + rng.normal(0, SIGMA, n)
+    fit = np.arange(n) < n // 2
+    d = discover_signal("F", e, library, fit, ~fit)
+    assert d["found"] and d["held_out_gain"] > 0.5
+    assert d["lead"] in ("√((P1−P2)/mean)", "(P1−P2)/mean") and "pressure drop" in d["reading"]
+    # noise alone: nothing to report
+    d = discover_signal("F", rng.normal(0, SIGMA, n), library, fit, ~fit)
+    assert not d["found"]
+
+
+def test_without_scikit_learn_the_term_is_not_sought_and_says_why(monkeypatch):
+    from damadics_bench.calibrate import discover as D
+
+    monkeypatch.setattr(D, "_omp", lambda: None)
+    out = D.discover(None, None, {}, {})
+    assert out["available"] is False and "scikit-learn" in out["note"] and out["signals"] == {}
+    from damadics_bench.calibrate.explain import discovered_lines
+
+    assert "not sought: scikit-learn is not installed" in discovered_lines(out)[0]
+
+
+# -- fixes -------------------------------------------------------------------------------------------------------------
+
+
+def test_a_component_slower_than_the_window_still_has_a_share():
+    from damadics_bench.calibrate.spectra import band_shares
+
+    t = np.arange(1800.0)
+    e = 3.0 * np.sin(2 * np.pi * t / 2400.0) + _white(1800)
+    # a low-pass component 0.00056 Hz wide: its half-power band (0-0.00028 Hz) holds no Fourier bin (k / 1800 s)
+    share = band_shares(e, 1.0, [{"kind": "low-pass", "from_hz": 0.0, "to_hz": 0.00028}])[0]
+    assert share > 0.5
+
+
+def test_the_disturbance_section_reads_with_missing_ratios():
+    from damadics_bench.calibrate.explain import disturbance_lines
+
+    doc = {"disturbance": {
+        "model": {"window_s": [1800.0, 3600.0], "X": {"white_rms": 0.14, "components": []},
+                  "F": {"white_rms": 0.1414, "components": [{"kind": "low-pass", "frequency_hz": 0.0,
+                                                              "width_hz": 0.00056, "rms": 2.9}]}},
+        "white_floor_pct": 0.1414,
+        "check": {"seeds": [1], "warnings": [{"text": "the disturbance model replays F at 2.90 % RMS against 2.01 %"}],
+                  "signals": {"F": {"rms": {"measured": 2.01, "simulated": 2.9, "ratio": None,
+                                            "single_runs": [2.8, None]},
+                                    "parts": [{"kind": "low-pass", "frequency_hz": 0.0, "from_hz": 0.0,
+                                               "to_hz": 0.00028, "measured": None, "simulated": 0.5, "ratio": None,
+                                               "single_runs": [0.4, 0.6], "compared": False}]}}}}}
+    text = "\n".join(disturbance_lines(doc))
+    assert "| F | RMS [% of span] | 2.01 | 2.90 (2.80––) | – |" in text
+    assert "**Warning:** the disturbance model replays F" in text
+    assert "the transducer noise" in text  # a white part at the floor says what it is
+
+
+def test_valve_alone_locates_nothing_when_f_is_at_the_noise_level():
+    from damadics_bench.calibrate.diagnose import findings
+
+    sig = {"mean": 0.0, "rms": 0.14, "map_X": {"spread": 0.0, "slope": 0.0}, "alignment": {"lag": 0, "corr": 1.0,
+                                                                                             "corr_at_0": 1.0},
+           "correlations": {"dX/dt": 0.0, "P1-P2": 0.0, "T1": 0.0, "time": 0.0},
+           "direction": {"difference": 0.0, "rising": 0.0, "falling": 0.0},
+           "whiteness": {"q": 20.0, "lags": 20, "p_value": 0.5, "white": True}, "band": {}, "peaks": []}
+    d = {"signals": {"X": sig, "F": sig}, "valve_alone": {"rms": 0.34, "model_rms": 0.14, "gain": 1.0, "bias": 0.0}}
+    va = next(f for f in findings(d) if f["id"] == "valve_alone")
+    assert not va["significant"] and va["points_to"] == []
+    assert "most of the F error" not in va["text"]
+    d["valve_alone"] = {"rms": 4.9, "model_rms": 5.25, "gain": 0.9, "bias": 1.0}
+    d["signals"]["F"] = {**sig, "rms": 5.25}
+    va = next(f for f in findings(d) if f["id"] == "valve_alone")
+    assert va["significant"] and "in the valve or the flow reading" in va["text"]
