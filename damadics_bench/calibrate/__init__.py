@@ -5,8 +5,10 @@ the residuals of X and F (:mod:`.residuals`), diagnose their structure (:mod:`.d
 effects of :data:`damadics_bench.effects.EFFECTS` on a fit window and judge them on a held-out window
 (:mod:`.fit`), name for each selected effect the candidates the data cannot tell from it (:mod:`.identify`) and the
 short test run that would separate them (:mod:`.separate`), measure what the chosen model leaves as a disturbance
-the simulator can replay (:mod:`.disturbance_fit`), and write the report (:mod:`.report`, its words in :mod:`.explain`)
-and the calibrated model file.
+the simulator can replay (:mod:`.disturbance_fit`, its spectra in :mod:`.spectra`), test whether the chosen model
+explains the record or only beats the other candidates (:mod:`.adequacy`), propose a readable term for what the
+library lacks (:mod:`.discover`), and write the report (:mod:`.report`, its words in :mod:`.explain`) and the
+calibrated model file.
 
 >>> from damadics_bench.calibrate import read_record, calibrate, write_report      # doctest: +SKIP
 >>> cal = calibrate(read_record("lublin-actuator3-2001-10-11.csv", "lublin-actuator3"))  # doctest: +SKIP

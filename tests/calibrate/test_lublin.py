@@ -185,3 +185,15 @@ def test_the_report_reads(calibrated):
     assert pointed == {r["finding"] for r in doc["reconciliation"]}
     for r in doc["reconciliation"]:
         assert f"- **{r['finding']}**" in text and len(r["fits"]) == len(r["points_to"])
+
+
+@pytest.mark.slow
+def test_the_real_hour_is_not_called_adequate(calibrated):
+    _cal, paths, doc = calibrated
+    # the flow band at 0.18 Hz that no input drives (above) is structure no library effect explains
+    assert doc["adequate"] is False
+    assert any(u["signal"] == "F" and u["kind"] == "band" for u in doc["unexplained"])
+    for u in doc["unexplained"]:
+        assert 0.0 < u["share"] and u["evidence"]
+    text = paths["markdown"].read_text()
+    assert "**Not adequate.**" in text and "the data single out" not in text.lower()
