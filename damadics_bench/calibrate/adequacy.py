@@ -74,6 +74,8 @@ QUANT_LEVELS_SHARE, QUANT_ON_LATTICE = 0.5, 0.99
 #: Drift: Legendre polynomials of degree 0..DRIFT_DEGREE; a disturbance component narrower than DRIFT_RESOLVED
 #: frequency steps (1/T) is slower than the window can describe.
 DRIFT_DEGREE, DRIFT_RESOLVED = 3, 2.0
+#: The disturbance components that are coloured noise, whose spectrum the band and drift tests read.
+COLOURED = ("band", "low-pass")
 
 
 def kinds_of(effect: str) -> tuple[str, ...]:
@@ -391,7 +393,9 @@ def drift(signal: str, e: np.ndarray, t: np.ndarray, sample_time_s: float, distu
 
         white = disturbance.white_rms
         for c in disturbance.components:
-            if c.kind != "line" and c.width_hz < DRIFT_RESOLVED * step and c.frequency_hz < DRIFT_RESOLVED * step:
+            if c.kind not in COLOURED:
+                resolved.append(c)  # a line, or a component of another shape (not a process of the spectrum)
+            elif c.width_hz < DRIFT_RESOLVED * step and c.frequency_hz < DRIFT_RESOLVED * step:
                 unresolved.append(c)
             else:
                 resolved.append(c)
@@ -440,7 +444,7 @@ def lines_and_bands(signal: str, disturbance: dict, whiteness: dict, band: dict,
             found.append(_finding(signal, "line", f"a line at {d['frequency_hz']:.4f} Hz carrying {d['rms']:.2f} % "
                                                   f"RMS ({link})", d.get("share") or d["rms"] ** 2 / ms, d["rms"],
                                   frequency_hz=d["frequency_hz"]))
-    components = [d for d in disturbance.get("bands", []) if d["signal"] == signal]
+    components = [d for d in disturbance.get("bands", []) if d["signal"] == signal and d["kind"] in COLOURED]
     for d in components:
         if d["rms"] < MATERIAL_PCT:
             continue
