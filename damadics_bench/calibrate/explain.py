@@ -364,21 +364,25 @@ KIND_WORDS = {
 }
 
 
+#: The library effects named per finding in report.md (report.json lists them all).
+EFFECTS_NAMED = 4
+
+
 def _effects_note(f: dict, doc: dict) -> str:
     """Whether the library holds an effect of the finding's kind (for its signal), and what became of it."""
     names = f.get("points_to") or []
     if not names:
         return "no effect of the library produces it"
     tried = {r["effect"] for r in doc.get("ranking", [])}
-    parts = []
-    for n in names:
-        if n in doc.get("selected", []):
-            parts.append(f"`{n}` (selected, yet this remains)")
-        elif n in tried:
-            parts.append(f"`{n}` (fitted, not kept)")
-        else:
-            parts.append(f"`{n}` (not among the candidates)")
-    return "the library's effects of this kind: " + ", ".join(parts)
+    selected = [n for n in names if n in doc.get("selected", [])]
+    fitted = [n for n in names if n in tried and n not in selected]
+    untried = [n for n in names if n not in tried]
+    parts = ([f"`{n}` (selected, yet this remains)" for n in selected] + [f"`{n}` (fitted, not kept)" for n in fitted]
+             + [f"`{n}` (not among the candidates)" for n in untried])
+    shown = parts[:EFFECTS_NAMED]
+    more = len(parts) - len(shown)
+    return ("the library's effects of this kind: " + ", ".join(shown)
+            + (f" and {more} more (report.json: unexplained[].points_to)" if more else ""))
 
 
 def adequacy_lines(doc: dict) -> list[str]:

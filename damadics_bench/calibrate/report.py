@@ -76,7 +76,8 @@ class ReportFile(BaseModel):
     selected: list[str] = Field(description="the selected effects, in the order the selection added them")
     adequate: bool = Field(description="true only when the calibrated model's held-out residual is white and shows "
                                        "none of the structures the adequacy tests look for")
-    unexplained: list[Unexplained] = Field(description="what remains, largest share first (empty when adequate)")
+    unexplained: list[Unexplained] = Field(description="what remains (empty when adequate): the structures that name "
+                                                       "a cause first, then dependence and bands, each by share")
     discovered: Discovered = Field(description="a sparse regression of what remains on readable terms; reported, "
                                                "never added to the model")
 
@@ -141,7 +142,7 @@ def report_dict(cal, model_file: str = "model.yaml", figures: dict | None = None
         "confounded": [g.to_dict() for g in cal.confounded],
         "separating": [d.to_dict() for d in cal.separating],
         "adequate": cal.adequate,
-        # what remains on the held-out window, largest share first: {signal, kind, evidence, share, rms, ...}
+        # what remains on the held-out window: {signal, kind, evidence, share, rms, points_to, ...}
         "unexplained": cal.adequacy.get("unexplained", []),
         "adequacy": {k: v for k, v in cal.adequacy.items() if k not in ("adequate", "unexplained")},
         "discovered": cal.discovered,
