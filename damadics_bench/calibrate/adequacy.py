@@ -76,8 +76,6 @@ QUANT_LEVELS_SHARE, QUANT_ON_LATTICE = 0.5, 0.99
 DRIFT_DEGREE, DRIFT_RESOLVED = 3, 2.0
 #: The disturbance components that are coloured noise, whose spectrum the band and drift tests read.
 COLOURED = ("band", "low-pass")
-#: Kinds that many causes leave behind (listed after the others in ``unexplained``).
-GENERAL = ("dependence", "band")
 
 
 def kinds_of(effect: str) -> tuple[str, ...]:
@@ -478,8 +476,8 @@ def lines_and_bands(signal: str, disturbance: dict, whiteness: dict, band: dict,
 
 def assess(record, windows, outputs: dict[str, np.ndarray], res: dict[str, np.ndarray], disturbance: dict,
            diagnosis: dict, noise_sigma_pct: float) -> dict:
-    """The adequacy verdict of the calibrated model: ``adequate``, the ``unexplained`` findings (those that name a
-    cause first, then dependence and bands; each group by share) and every test's numbers per signal.
+    """The adequacy verdict of the calibrated model: ``adequate``, the ``unexplained`` findings (largest share
+    first) and every test's numbers per signal.
 
     ``outputs`` are the calibrated model's outputs (span units), ``res`` its residuals [% of span] over the record,
     ``disturbance`` the disturbance measurement on the held-out window (its model, lines and bands),
@@ -531,9 +529,7 @@ def assess(record, windows, outputs: dict[str, np.ndarray], res: dict[str, np.nd
         found += lines_and_bands(s, disturbance, sig["whiteness"], sig.get("band") or {}, ms, window_s)
         signals[s] = tests
         unexplained += found
-    # the structures that name a cause first (a clipped reading also leaves a dependence on the level and a broad
-    # band), each group by share
-    unexplained.sort(key=lambda d: (d["kind"] in GENERAL, -d["share"]))
+    unexplained.sort(key=lambda d: -d["share"])
     return {"adequate": not unexplained, "unexplained": unexplained, "signals": signals,
             "window": "held-out", "thresholds": {"alpha": ALPHA, "min_share": MIN_SHARE,
                                                   "material_pct": MATERIAL_PCT}}

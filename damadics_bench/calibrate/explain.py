@@ -79,6 +79,13 @@ def num(v, spec: str = ".2f", missing: str = "–") -> str:
     return format(v, spec)
 
 
+def share_pct(share) -> str:
+    """A share as a percentage: whole numbers from 1 %, one decimal below."""
+    if share is None:
+        return "–"
+    return f"{100 * share:.0f} %" if share >= 0.01 else f"{100 * share:.1f} %"
+
+
 def change(ratio) -> str:
     """A ratio as a signed percentage change ("+12 %"); "–" where the ratio is not there."""
     return "–" if ratio is None or not np.isfinite(ratio) else f"{100 * (ratio - 1):+.0f} %"
@@ -402,7 +409,7 @@ def adequacy_lines(doc: dict) -> list[str]:
                f"held-out window):"), ""]
     for f in found:
         what, points = KIND_WORDS[f["kind"]]
-        lines += [f"- **{f['signal']}, {f['kind']}** ({100 * f['share']:.0f} %, {num(f['rms'])} % of span RMS): "
+        lines += [f"- **{f['signal']}, {f['kind']}** ({share_pct(f['share'])}, {num(f['rms'])} % of span RMS): "
                   f"{what}. {f['evidence'][0].upper() + f['evidence'][1:]}. It points to {points}; "
                   f"{_effects_note(f, doc)}."]
     lines += [""]

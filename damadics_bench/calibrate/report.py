@@ -76,8 +76,7 @@ class ReportFile(BaseModel):
     selected: list[str] = Field(description="the selected effects, in the order the selection added them")
     adequate: bool = Field(description="true only when the calibrated model's held-out residual is white and shows "
                                        "none of the structures the adequacy tests look for")
-    unexplained: list[Unexplained] = Field(description="what remains (empty when adequate): the structures that name "
-                                                       "a cause first, then dependence and bands, each by share")
+    unexplained: list[Unexplained] = Field(description="what remains, largest share first (empty when adequate)")
     discovered: Discovered = Field(description="a sparse regression of what remains on readable terms; reported, "
                                                "never added to the model")
 

@@ -27,6 +27,7 @@ def calibrate(
     """Calibrate the model against a measured record: residuals, diagnosis, effect fits, report and model file."""
     from ..calibrate import calibrate as run_calibration
     from ..calibrate import read_record, write_report
+    from ..calibrate.explain import share_pct
 
     rec = read_record(record, column_map)
     if start is not None or stop is not None:
@@ -59,7 +60,7 @@ def calibrate(
                   highlight=False)
     else:
         out.print("adequate: no; the residual still shows " + "; ".join(
-            f"{u['signal']} {u['kind']} ({100 * u['share']:.0f} %)" for u in cal.adequacy["unexplained"]),
+            f"{u['signal']} {u['kind']} ({share_pct(u['share'])})" for u in cal.adequacy["unexplained"]),
             highlight=False)
     for s, d in cal.discovered.get("signals", {}).items():
         if d.get("found"):
