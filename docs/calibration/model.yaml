@@ -14,14 +14,14 @@ disturbance:
   - 1800.0
   - 3600.0
   X:
-    white_rms: 0.005733
+    white_rms: 0.1414
     components:
     - kind: band
-      frequency_hz: 0.1646
-      width_hz: 0.2353
-      rms: 1.79
+      frequency_hz: 0.1645
+      width_hz: 0.2331
+      rms: 1.786
   F:
-    white_rms: 0.005885
+    white_rms: 0.1414
     components:
     - kind: line
       frequency_hz: 0.3664
@@ -29,12 +29,12 @@ disturbance:
       rms: 0.1777
     - kind: low-pass
       frequency_hz: 0.0
-      width_hz: 0.3155
-      rms: 2.361
+      width_hz: 0.3147
+      rms: 2.355
     - kind: band
       frequency_hz: 0.1832
-      width_hz: 0.04929
-      rms: 4.179
+      width_hz: 0.04932
+      rms: 4.18
 description: 'calibrated against ../shared/data/lublin-actuator3-2001-10-11.csv (map
   lublin-actuator3): valve_characteristic, cv_sample_timing; held-out RMS X 1.94 ->
   1.82 %, F 5.25 -> 4.84 % of span'
