@@ -44,7 +44,14 @@ LAGS = (1, 3)
 #: Clip levels: these quantiles of X and F over the record (above: the upper ones, below: the lower ones).
 CLIP_UPPER, CLIP_LOWER = (0.6, 0.75, 0.9), (0.1, 0.25)
 
-#: What a term's kind points to, in an engineer's words.
+#: What a term's kind points to, in an engineer's words (per signal where the two differ).
+READINGS_X = {
+    "pressure": "a stem position that depends on the pressure drop: the flow's unbalanced force on the plug, which "
+                "the positioner does not fully correct?",
+    "clip": "a reading that stops at a level: a transmitter at the end of its range, or the travel stops?",
+    "level": "a gain error or a static nonlinearity: the position sensor's calibration or the positioner's "
+             "parameters?",
+}
 READINGS = {
     "pressure": "a flow that grows with the pressure drop: a seat leak, or a valve law that misses the pressure "
                 "dependence?",
@@ -154,10 +161,11 @@ def discover_signal(signal: str, e: np.ndarray, library: dict, fit: np.ndarray, 
     chosen = [(names[i], float(c)) for i, c in zip(idx, coefs)]
     lead = max(chosen, key=lambda nc: abs(nc[1]) * sd[names.index(nc[0])])[0]
     kind = library[lead][1]
+    reading = (READINGS_X.get(kind) if signal == "X" else None) or READINGS[kind]
     return {"signal": signal, "found": gain >= MIN_GAIN, "terms": [{"term": n, "coefficient": c} for n, c in chosen],
             "intercept": intercept, "formula": _formula(signal, chosen, intercept), "fit_share": explained,
             "held_out_gain": gain, "held_out_rms": {"before": before ** 0.5, "after": after ** 0.5},
-            "lead": lead, "reading": READINGS[kind],
+            "lead": lead, "lead_kind": kind, "reading": reading,
             "why": None if gain >= MIN_GAIN else f"its held-out gain ({100 * gain:.1f} %) is below "
                                                  f"{100 * MIN_GAIN:g} %: it does not carry over to unseen data"}
 

@@ -430,9 +430,9 @@ def discovered_lines(disc: dict) -> list[str]:
             lines += [f"Discovered term for {s} (a sparse regression of the residual on readable terms, fitted on "
                       f"the fit window; reported, not added to the model): {d['formula']}. On the held-out window "
                       f"it removes {100 * gain:.0f} % of the mean square (RMS {num(d['held_out_rms']['before'])} → "
-                      f"{num(d['held_out_rms']['after'])} %): {d['reading']}"]
+                      f"{num(d['held_out_rms']['after'])} %): {d['reading']}", ""]
         elif d.get("formula"):
-            lines += [f"Discovered term for {s}: {d['formula']} fits the fit window, but {d['why']}."]
+            lines += [f"Discovered term for {s}: {d['formula']} fits the fit window, but {d['why']}.", ""]
         else:
-            lines += [f"Discovered term for {s}: none ({d.get('why')})."]
-    return lines + [""]
+            lines += [f"Discovered term for {s}: none ({d.get('why')}).", ""]
+    return lines
