@@ -27,6 +27,7 @@ why.
 from __future__ import annotations
 
 import itertools
+import warnings
 
 import numpy as np
 
@@ -140,10 +141,14 @@ def discover_signal(signal: str, e: np.ndarray, library: dict, fit: np.ndarray, 
     z = (a - mu) / sd
     y = e[fit]
     ybar = float(y.mean())
-    ms_fit = float(np.mean((y - ybar) ** 2)) or 1e-30
+    ms_fit = float(np.mean((y - ybar) ** 2))
+    if ms_fit <= 1e-12 or not names:
+        return {"signal": signal, "found": False, "why": "the residual does not vary on the fit window"}
     best, explained = None, 0.0
     for k in range(1, min(MAX_TERMS, len(names)) + 1):
-        model = omp(n_nonzero_coefs=k, fit_intercept=False).fit(z[fit], y - ybar)
+        with warnings.catch_warnings():  # OMP stops early, and says so, when the terms left are dependent
+            warnings.simplefilter("ignore")
+            model = omp(n_nonzero_coefs=k, fit_intercept=False).fit(z[fit], y - ybar)
         share = 1.0 - float(np.mean((y - ybar - model.predict(z[fit])) ** 2)) / ms_fit
         if share - explained < MIN_STEP:
             break
