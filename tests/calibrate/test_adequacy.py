@@ -276,3 +276,16 @@ def test_valve_alone_locates_nothing_when_f_is_at_the_noise_level():
     d["signals"]["F"] = {**sig, "rms": 5.25}
     va = next(f for f in findings(d) if f["id"] == "valve_alone")
     assert va["significant"] and "in the valve or the flow reading" in va["text"]
+
+
+def test_the_report_schema_names_the_verdict_fields():
+    from typer.testing import CliRunner
+
+    from damadics_bench.cli import app
+
+    result = CliRunner().invoke(app, ["schema", "--kind", "report"])
+    assert result.exit_code == 0, result.output
+    schema = json.loads(result.output)
+    assert {"adequate", "unexplained", "discovered"} <= set(schema["required"])
+    kind = schema["$defs"]["Unexplained"]["properties"]["kind"]
+    assert kind["enum"] == list(STRUCTURE_KINDS)
