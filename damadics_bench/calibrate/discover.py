@@ -17,7 +17,8 @@ of the record's signals with lags among the terms; its sparse solvers would brin
 
 Terms are added on the fit window while each raises the explained share of the residual's mean square by
 ``MIN_STEP``, up to ``MAX_TERMS``; the result is judged on the held-out window (its **held-out gain**: the share of
-the held-out mean square it removes) and reported only with a gain of ``MIN_GAIN`` at least. It is never added to
+the held-out mean square it removes) and reported only with a gain of ``MIN_GAIN`` at least that takes
+:data:`~.adequacy.MATERIAL_PCT` of RMS or more out of the residual. It is never added to
 the model: it is a lead for the engineer, not an effect with physics and bounds.
 
 scikit-learn is an optional dependency (the ``[ml]`` extra). Without it, :func:`discover` returns no term and says
@@ -27,10 +28,12 @@ why.
 from __future__ import annotations
 
 import itertools
+import math
 import warnings
 
 import numpy as np
 
+from .adequacy import MATERIAL_PCT
 from .diagnose import MOTION_PCT_PER_S
 from .records import OUTPUT_SIGNALS
 
@@ -163,16 +166,21 @@ def discover_signal(signal: str, e: np.ndarray, library: dict, fit: np.ndarray, 
     before = float(np.mean(eh**2))
     after = float(np.mean((eh - pred[held]) ** 2))
     gain = 1.0 - after / before if before > 0 else 0.0
+    removed = math.sqrt(max(before - after, 0.0))  # the RMS [% of span] the term takes out of the held-out window
+    found = gain >= MIN_GAIN and removed >= MATERIAL_PCT
     chosen = [(names[i], float(c)) for i, c in zip(idx, coefs)]
     lead = max(chosen, key=lambda nc: abs(nc[1]) * sd[names.index(nc[0])])[0]
     kind = library[lead][1]
     reading = (READINGS_X.get(kind) if signal == "X" else None) or READINGS[kind]
-    return {"signal": signal, "found": gain >= MIN_GAIN, "terms": [{"term": n, "coefficient": c} for n, c in chosen],
+    return {"signal": signal, "found": found, "terms": [{"term": n, "coefficient": c} for n, c in chosen],
             "intercept": intercept, "formula": _formula(signal, chosen, intercept), "fit_share": explained,
             "held_out_gain": gain, "held_out_rms": {"before": before ** 0.5, "after": after ** 0.5},
             "lead": lead, "lead_kind": kind, "reading": reading,
-            "why": None if gain >= MIN_GAIN else f"its held-out gain ({100 * gain:.1f} %) is below "
-                                                 f"{100 * MIN_GAIN:g} %: it does not carry over to unseen data"}
+            "why": None if found else
+            f"its held-out gain ({100 * gain:.1f} %) is below {100 * MIN_GAIN:g} %: it does not carry over to unseen "
+            f"data" if gain < MIN_GAIN else
+            f"it takes {removed:.3f} % of span RMS out of the held-out residual, less than {MATERIAL_PCT:g} % (half "
+            f"the transducer noise)"}
 
 
 def discover(record, windows, outputs: dict[str, np.ndarray], res: dict[str, np.ndarray]) -> dict:
