@@ -26,15 +26,14 @@ from __future__ import annotations
 
 import json
 import os
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import asdict, dataclass, field
-from multiprocessing import get_context
 from pathlib import Path
 from typing import Callable
 
 import numpy as np
 
 from .._files import atomic_write_text
+from .._pool import WorkerDied, run_tasks
 from .._text import jsonable, markdown_table
 from ..errors import ScenarioError
 from ..faults import FAULTS, get_fault
@@ -114,11 +113,11 @@ def fault_free(scenario: Scenario) -> Scenario:
 def signature(scenario: Scenario, nominal: dict[str, np.ndarray] | None = None) -> Signature:
     """The signature of the (first) fault of ``scenario`` from its twin runs; ``nominal`` is the fault-free twin's
     :func:`measured` signals when already simulated."""
-    from ..simulate import simulate
+    from ..simulate import run
 
     event = scenario.faults[0]
-    faulty = measured(simulate(scenario))
-    nominal = measured(simulate(fault_free(scenario))) if nominal is None else nominal
+    faulty = measured(run(scenario.spec()))
+    nominal = measured(run(fault_free(scenario).spec())) if nominal is None else nominal
     t = np.arange(len(faulty["X"])) * scenario.sample_time_s
     t_on = scenario.benchmark.t_on_s if scenario.benchmark else 0.0
     t_hor = scenario.benchmark.t_hor_s if scenario.benchmark else scenario.duration_s
@@ -154,9 +153,9 @@ def abrupt_scenario(fault: str, strength: float) -> Scenario:
 def smallest_strength(fault: str) -> float | None:
     """The smallest strength [0-1] at which an abrupt ``fault`` reaches :data:`DETECTABLE_SIGMA` on some signal
     (grid, then bisection to 1/64 of the last grid step); None when even strength 1 does not."""
-    from ..simulate import simulate
+    from ..simulate import run
 
-    nominal = measured(simulate(fault_free(abrupt_scenario(fault, 0.0))))  # the same twin for every strength
+    nominal = measured(run(fault_free(abrupt_scenario(fault, 0.0)).spec()))  # the same twin for every strength
 
     def seen(strength: float) -> bool:
         return signature(abrupt_scenario(fault, strength), nominal).largest >= DETECTABLE_SIGMA
@@ -177,9 +176,9 @@ def seed_variability(seeds=(7, 8)) -> dict[str, dict[str, float]]:
     """How much the fault-free actuator differs from itself between two noise seeds (same inputs), per signal,
     in noise sigma over the Step I zone: what a residual against a perfect model meets, which the twin runs take
     out."""
-    from ..simulate import simulate
+    from ..simulate import run
 
-    a, b = (measured(simulate(fault_free(abrupt_scenario("f1", 0.0).model_copy(update={"seed": s}))))
+    a, b = (measured(run(fault_free(abrupt_scenario("f1", 0.0).model_copy(update={"seed": s})).spec()))
             for s in seeds)
     zone = slice(round(STEP1_T_ON_S), round(ABRUPT_T_HOR_S))
     out = {}
@@ -255,27 +254,28 @@ def _smallest_job(fault: str) -> tuple[str, float | None]:
     return fault, smallest_strength(fault)
 
 
+def _call(fn, arg):
+    return fn(arg)
+
+
 def _run(tasks, jobs: int, progress) -> list:
-    """``fn(arg)`` of every task, in order, in ``jobs`` processes; an interruption (Ctrl-C, an error) stops the
-    workers and cancels what has not started."""
-    pool = ProcessPoolExecutor(max_workers=jobs, mp_context=get_context("spawn")) if jobs > 1 else None
-    outputs = ((fn(arg) for fn, arg in tasks) if pool is None else
-               (future.result() for future in [pool.submit(fn, arg) for fn, arg in tasks]))
-    results = []
-    try:
-        for value in outputs:
-            results.append(value)
+    """``fn(arg)`` of every task, in order, in ``jobs`` processes of the package's pool; an interruption (Ctrl-C,
+    an error) kills the workers at once (a twin pair of a day-long scenario takes a minute to finish)."""
+    results: list = [None] * len(tasks)
+    if jobs <= 1:
+        for i, (fn, arg) in enumerate(tasks):
+            results[i] = fn(arg)
             if progress:
-                progress(len(results), len(tasks))
-    except BaseException:
-        if pool is not None:  # stop now: a twin pair of a day-long scenario takes a minute to finish
-            workers = list(pool._processes.values())  # noqa: SLF001 - the executor has no public way to kill
-            pool.shutdown(wait=False, cancel_futures=True)
-            for worker in workers:
-                worker.terminate()
-        raise
-    if pool is not None:
-        pool.shutdown()
+                progress(i + 1, len(tasks))
+        return results
+    for done, (i, value) in enumerate(run_tasks(_call, tasks, jobs), start=1):
+        if isinstance(value, WorkerDied):
+            fn, arg = tasks[i]
+            what = getattr(arg, "id", arg)
+            raise ScenarioError(f"detectability of {what}: the worker process {value.how()}")
+        results[i] = value
+        if progress:
+            progress(done, len(tasks))
     return results
 
 

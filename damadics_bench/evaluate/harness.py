@@ -5,10 +5,11 @@ at most ``workers`` at a time; :mod:`.worker` describes how a worker starts. The
 worker without ever blocking on them: the answer, in the fixed format of :mod:`.channel` (never unpickled, bounded
 in size), and the worker's stdout and stderr, of which the first :data:`OUTPUT_LIMIT_BYTES` are kept.
 
-A job ends when its worker process exits, is killed by the system or runs past ``timeout_s``; then its whole process
-group is killed (children it forked included, even those still holding its pipes) and its working directory
-removed. A job that raises, exits early, dies, times out or answers in a malformed way becomes a
-:class:`JobResult` with status ``error`` or ``timeout`` and a message; the others go on.
+A job ends when its worker process exits, is killed by the system or runs past ``timeout_s``; then every process
+it started is killed (children it forked included, even those still holding its pipes or that left its session, as
+:mod:`.containment` describes) and its working directory removed. A job that raises, exits early, dies, times
+out or answers in a malformed way becomes a :class:`JobResult` with status ``error`` or ``timeout`` and a message;
+the others go on.
 """
 
 from __future__ import annotations
@@ -18,13 +19,14 @@ import os
 import shutil
 import signal
 import tempfile
+import threading
 import time
 from collections import deque
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from multiprocessing.connection import wait
 
-from . import channel, worker
+from . import channel, containment, worker
 
 OK, ERROR, TIMEOUT, NON_CAUSAL = "ok", "error", "timeout", "non_causal"
 STATUSES = (OK, ERROR, TIMEOUT, NON_CAUSAL)
@@ -33,6 +35,9 @@ OUTPUT_LIMIT_BYTES = 1 << 20
 #: Largest answer a job may send unless its :class:`Job` says otherwise [bytes] (a fitted detector's state).
 DEFAULT_MAX_ANSWER_BYTES = 4 << 30
 _CHUNK = 1 << 20
+#: How long a worker's keeper may take to kill its job's processes before it is killed itself [s]: it needs a few
+#: milliseconds, a loaded machine a little more.
+STOP_GRACE_S = 10.0
 
 
 @dataclass(frozen=True)
@@ -57,15 +62,63 @@ class JobResult:
     output_bytes: int = 0  # how much it wrote in all
 
 
+#: Modules every forkserver of the harness imports as it starts (see :mod:`._forkserver`).
+FORKSERVER_MODULES = ("damadics_bench.evaluate._forkserver", "damadics_bench.evaluate.worker")
+_served: dict = {}  # pid of the running forkserver -> the modules it was started with
+_context_lock = threading.Lock()
+
+
 def context(preload=()):
     """The multiprocessing context the workers use: forkserver (fast, clean children) or spawn. ``preload`` names
-    modules the forkserver imports besides the worker's (effective when it starts, at the first job of a process;
-    a module that fails to import is skipped)."""
-    if "forkserver" in mp.get_all_start_methods():
-        ctx = mp.get_context("forkserver")
-        ctx.set_forkserver_preload(["damadics_bench.evaluate.worker", *preload])
-        return ctx
-    return mp.get_context("spawn")
+    modules the forkserver imports besides the worker's, as it starts (a module that fails to import is skipped):
+    a forkserver started without one of them (by an earlier evaluation of another detector in this process, or by
+    finding the detector) is stopped, between jobs, and the next job starts one that has them."""
+    if "forkserver" not in mp.get_all_start_methods():
+        return mp.get_context("spawn")
+    from multiprocessing import forkserver
+
+    ctx = mp.get_context("forkserver")
+    server = forkserver._forkserver
+    modules = (*FORKSERVER_MODULES, *preload)
+    with _context_lock:
+        pid = getattr(server, "_forkserver_pid", None)
+        started = _served.get(pid, getattr(server, "_preload_modules", ()))
+        if pid is not None and not set(modules) <= set(started):
+            try:
+                server._stop()  # it ends as its "alive" pipe closes
+            except (AttributeError, OSError):
+                pass
+            _served.pop(pid, None)
+        ctx.set_forkserver_preload(list(dict.fromkeys(modules)))
+    return ctx
+
+
+def _note_forkserver() -> None:
+    """Remember which modules the running forkserver was started with (called once a job has started)."""
+    try:
+        from multiprocessing import forkserver
+
+        server = forkserver._forkserver
+        if server._forkserver_pid is not None and server._forkserver_pid not in _served:
+            _served.clear()
+            _served[server._forkserver_pid] = tuple(server._preload_modules)
+    except (ImportError, AttributeError):
+        pass
+
+
+def containment_record() -> dict:
+    """How this machine's workers are contained (:mod:`.containment`), and whether the forkserver that forks them
+    is out of the evaluation's session (known once it has started)."""
+    apart = None
+    try:
+        from multiprocessing import forkserver
+
+        pid = getattr(forkserver._forkserver, "_forkserver_pid", None)
+        if pid is not None:
+            apart = os.getsid(pid) != os.getsid(0)
+    except (ImportError, AttributeError, OSError):
+        pass
+    return containment.describe(containment.available(), apart)
 
 
 @dataclass
@@ -76,6 +129,7 @@ class _Running:
     start: float
     workdir: str
     max_answer_bytes: int
+    mode: str = containment.PROCESS_GROUP  # the containment asked for
     answer: bytearray = field(default_factory=bytearray)
     output: bytearray = field(default_factory=bytearray)
     output_bytes: int = 0
@@ -100,6 +154,7 @@ def run_jobs(
     called as each job finishes; ``preload`` see :func:`context`.
     """
     ctx = context(preload)
+    wanted = containment.available()
     pending = deque((i, job if isinstance(job, Job) else Job(*job)) for i, job in enumerate(jobs))
     running: dict[int, _Running] = {}
     results: list[JobResult | None] = [None] * len(jobs)
@@ -127,7 +182,8 @@ def run_jobs(
                     if on_done is not None:
                         on_done(i, results[i])
                     continue
-                running[i] = _start(ctx, job, args, memory_mb, user_file)
+                running[i] = _start(ctx, job, args, memory_mb, user_file, wanted)
+                _note_forkserver()
             if not running:
                 continue
             wait_s = None
@@ -153,14 +209,16 @@ def run_jobs(
     return results
 
 
-def _start(ctx, job: Job, args: tuple, memory_mb, user_file) -> _Running:
+def _start(ctx, job: Job, args: tuple, memory_mb, user_file, wanted: str) -> _Running:
     result_recv, result_send = ctx.Pipe(duplex=False)
     output_recv, output_send = ctx.Pipe(duplex=False)
     workdir = tempfile.mkdtemp(prefix="damadics-job-")
     proc = ctx.Process(target=worker.child_main,
-                       args=(result_send, output_send, job.fn, args, memory_mb, user_file, workdir),
+                       args=(result_send, output_send, job.fn, args, memory_mb, user_file, workdir, wanted),
                        name="damadics-job")
-    proc.start()
+    with _keepers_lock:  # registered before a sweep can look (see _sweep)
+        proc.start()
+        _keepers.add(proc.pid)
     result_send.close()
     output_send.close()
     fds = []
@@ -169,7 +227,7 @@ def _start(ctx, job: Job, args: tuple, memory_mb, user_file) -> _Running:
         conn.close()
         os.set_blocking(fd, False)
         fds.append(fd)
-    return _Running(proc, fds[0], fds[1], time.monotonic(), workdir, job.max_answer_bytes)
+    return _Running(proc, fds[0], fds[1], time.monotonic(), workdir, job.max_answer_bytes, wanted)
 
 
 def _drain(r: _Running) -> None:
@@ -208,9 +266,14 @@ def _read(fd: int) -> bytes | None:
 
 
 def _end(r: _Running) -> None:
-    """Kill the job's process group and process, read what is left in its pipes, close them, remove its folder."""
-    _kill_group(r.proc)
+    """End the worker (its keeper kills the job's whole process tree), read what is left in its pipes, close them,
+    remove its folder."""
+    _stop(r.proc)
     r.proc.join()
+    with _keepers_lock:
+        _keepers.discard(r.proc.pid)
+        if r.mode == containment.SUBREAPER:
+            _sweep()
     _drain(r)
     for name in ("result_fd", "output_fd"):
         fd = getattr(r, name)
@@ -220,7 +283,40 @@ def _end(r: _Running) -> None:
     shutil.rmtree(r.workdir, ignore_errors=True)
 
 
-def _kill_group(proc) -> None:
+_keepers: set[int] = set()  # process ids of the live keepers of every run_jobs of this process
+_keepers_lock = threading.Lock()
+
+
+def _sweep() -> None:
+    """Kill what a keeper killed before its time left behind: without a PID namespace, its orphans go to the
+    forkserver (a child subreaper, see :mod:`._forkserver`); every child of the forkserver that is not a live keeper
+    is one, and is killed with every process below it. (Call with ``_keepers_lock`` held.)"""
+    try:
+        from multiprocessing import forkserver
+
+        server = getattr(forkserver._forkserver, "_forkserver_pid", None)
+    except (ImportError, AttributeError):
+        return
+    if server is None:
+        return
+    orphans = [pid for pid in containment.children(server) if pid not in _keepers]
+    for pid in orphans:
+        for below in [pid, *containment.descendants(pid)]:
+            try:
+                os.kill(below, signal.SIGKILL)
+            except OSError:
+                pass
+
+
+def _stop(proc) -> None:
+    """Ask the keeper to end its job (SIGTERM: it kills the job's processes, then exits); kill it and its process
+    group if it has not ended after :data:`STOP_GRACE_S`."""
+    if proc.pid is not None and proc.is_alive():
+        try:
+            os.kill(proc.pid, signal.SIGTERM)
+        except (ProcessLookupError, PermissionError):
+            pass
+        proc.join(STOP_GRACE_S)
     if proc.pid is not None and hasattr(os, "killpg"):
         try:
             os.killpg(proc.pid, signal.SIGKILL)  # the worker leads its own group (os.setsid)
@@ -251,12 +347,42 @@ def _result(r: _Running) -> JobResult:
         return JobResult(ERROR, error=f"malformed answer from the worker: {exc}", elapsed_s=elapsed, **out)
     parts = tuple(m.payload for m in messages if m.kind == "part")
     if not complete:
-        return JobResult(ERROR, error=_exit_message(r.proc.exitcode), elapsed_s=elapsed, parts=parts, **out)
+        code = r.proc.exitcode
+        error = FORKSERVER_DIED if code == FORKSERVER_LOST_CODE and _forkserver_gone() else _exit_message(code)
+        return JobResult(ERROR, error=error, elapsed_s=elapsed, parts=parts, **out)
     last = messages[-1]
     if last.kind == OK:
         return JobResult(OK, value=last.payload, elapsed_s=last.elapsed_s, parts=parts, **out)
     return JobResult(ERROR, error=last.error or "the job failed", elapsed_s=last.elapsed_s,
                      traceback=last.traceback or None, parts=parts, **out)
+
+
+#: What multiprocessing reports as the exit code of a process whose forkserver ended before it.
+FORKSERVER_LOST_CODE = 255
+FORKSERVER_DIED = ("the forkserver that starts the worker processes was killed while the run went on (a detector "
+                   "that signals processes outside its own?); the run's processes were ended with it")
+
+
+def _forkserver_gone(wait_s: float = 2.0) -> bool:
+    """Whether the forkserver the workers come from has ended, waiting up to ``wait_s`` for a forkserver that has
+    closed its pipes to finish dying (looked at without reaping it: multiprocessing does that when it starts the
+    next one)."""
+    try:
+        from multiprocessing import forkserver
+
+        pid = getattr(forkserver._forkserver, "_forkserver_pid", None)
+        if pid is None:
+            return False
+        end = time.monotonic() + wait_s
+        while os.waitid(os.P_PID, pid, os.WEXITED | os.WNOHANG | os.WNOWAIT) is None:
+            if time.monotonic() > end:
+                return False
+            time.sleep(0.01)
+        return True
+    except (ImportError, AttributeError, ChildProcessError):
+        return True
+    except OSError:
+        return False
 
 
 def _exit_message(code: int | None) -> str:
