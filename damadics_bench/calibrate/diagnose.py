@@ -9,13 +9,13 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from scipy import signal as sps
 from scipy.stats import chi2
 
 from ..physics import valve as V
 from ..physics.parameters import ActuatorParams
-from .disturbance_fit import COHERENT, coherence_spectrum, find_lines
+from .disturbance_fit import COHERENT, find_lines
 from .records import OUTPUT_SIGNALS, Record
+from .spectra import band_coherence, peak_band, smoothed, welch
 
 #: Lags of the Ljung-Box statistic [samples]: 20 s at 1 s sampling, past the positioner's slowest time constant.
 LB_LAGS = 20
@@ -32,6 +32,11 @@ CORR_FINDING = 0.2
 #: A broad band counts as structure when its smoothed level stands this far above the spectrum's median and it
 #: carries this share of the residual's variance (white noise: ratio ~1, share = band width / Nyquist).
 BAND_RATIO, BAND_SHARE = 3.0, 0.25
+#: The valve law fed with the measured X locates an F error only where the whole model leaves more than this on F
+#: [% of span]: 3x the transducer noise (0.14 %) and the 0.25 % step of a flow logged to 0.1 t/h.
+VALVE_ALONE_MIN_PCT = 0.5
+#: ... in the valve or the flow reading when it leaves more than this share of the model's F error.
+VALVE_ALONE_SHARE = 0.6
 
 
 def _finite(*arrays):
@@ -128,14 +133,6 @@ def direction_means(e: np.ndarray, motion: np.ndarray) -> dict:
             "n_falling": int(down.sum())}
 
 
-def spectrum(e: np.ndarray, sample_time_s: float):
-    """Welch power spectral density [%^2/Hz] of a residual (NaN samples removed, constant detrended)."""
-    x = e[np.isfinite(e)]
-    nper = int(min(256, max(16, len(x) // 4)))
-    f, p = sps.welch(x, fs=1.0 / sample_time_s, nperseg=nper, detrend="constant", window="hann")
-    return f, p
-
-
 def peaks(e: np.ndarray, sample_time_s: float, name: str, reference: np.ndarray | None = None,
           top: int = 5) -> list[dict]:
     """Spectral lines of a residual at their true frequency, strongest first (:func:`.disturbance.find_lines`):
@@ -150,25 +147,15 @@ def dominant_band(e: np.ndarray, sample_time_s: float, references: dict[str, np.
     ok = np.isfinite(e)
     for v in references.values():
         ok &= np.isfinite(v)
-    f, p = spectrum(np.where(ok, e, np.nan), sample_time_s)
+    f, p = welch(np.where(ok, e, np.nan), sample_time_s)
     if len(f) < 8:
         return {}
-    smooth = np.convolve(p, np.ones(5) / 5, mode="same")
-    i = 1 + int(np.argmax(smooth[1:]))
-    lo, hi = i, i
-    while lo > 1 and smooth[lo - 1] >= 0.5 * smooth[i]:
-        lo -= 1
-    while hi < len(f) - 1 and smooth[hi + 1] >= 0.5 * smooth[i]:
-        hi += 1
+    i, lo, hi = peak_band(p, 5, first=1)
+    smooth = smoothed(p, 5)
     df = f[1] - f[0]
     power = float(np.sum(p[lo:hi + 1]) * df)
     total = float(np.sum(p[1:]) * df) or 1.0
-    nper = int(min(256, max(16, ok.sum() // 4)))
-    coherence = {}
-    for name, v in references.items():
-        fc, c = coherence_spectrum(e[ok], v[ok], sample_time_s, nper)
-        sel = (fc >= f[lo]) & (fc <= f[hi])
-        coherence[name] = float(c[sel].mean()) if sel.any() else 0.0
+    coherence = band_coherence(np.where(ok, e, np.nan), references, float(f[lo]), float(f[hi]), sample_time_s)
     return {"frequency_hz": float(f[i]), "from_hz": float(f[lo]), "to_hz": float(f[hi]),
             "ratio": float(smooth[i] / max(np.median(p[1:]), 1e-30)), "rms": math.sqrt(power),
             "share": power / total, "coherence": coherence}
@@ -291,12 +278,23 @@ def findings(d: dict) -> list[dict]:
             out.append(_f(f"{s}_peak", s, pk["frequency_hz"], "Hz", True, [],
                           f"{s} residual has a spectral line at {pk['frequency_hz']:.4f} Hz carrying "
                           f"{pk['rms']:.2f} % RMS ({origin})"))
+    # Where the F error comes from, if there is one to locate: the valve law fed with the measured X takes the
+    # positioner out of the model. When that leaves as much of the F error as the whole model (share near 1 or
+    # above), the error is in the valve or the flow reading; when it leaves much less, it came with the stem
+    # position. A model whose F residual is at the noise level has no error to locate: the measured X then only
+    # carries its own noise through the valve law (the valve alone leaves more than the model, share > 1).
     share = va["rms"] / va["model_rms"] if va["model_rms"] > 0 else 1.0
-    out.append(_f("valve_alone", "F", va["rms"], "% of span", True,
-                  ["valve_characteristic", "f_sensor_gain_bias"] if share > 0.6 else ["positioner_parameters"],
+    locatable = va["model_rms"] > VALVE_ALONE_MIN_PCT
+    if not locatable:
+        where = (f"the whole model's F residual is at the noise level (below {VALVE_ALONE_MIN_PCT:g} %), so "
+                 f"there is no F error to locate")
+        points = []
+    elif share > VALVE_ALONE_SHARE:
+        where, points = "most of the F error is in the valve or the flow reading", ["valve_characteristic",
+                                                                                 "f_sensor_gain_bias"]
+    else:
+        where, points = "most of the F error comes from the stem position", ["positioner_parameters"]
+    out.append(_f("valve_alone", "F", va["rms"], "% of span", locatable, points,
                   f"the valve law fed with the measured X leaves {va['rms']:.2f} % RMS of F (the whole model "
-                  f"{va['model_rms']:.2f} %): "
-                  + ("most of the F error is in the valve or the flow reading" if share > 0.6
-                     else "most of the F error comes from the stem position")
-                  + f"; measured F = {va['gain']:.3f} x valve law {va['bias']:+.2f} %"))
+                  f"{va['model_rms']:.2f} %): {where}; measured F = {va['gain']:.3f} x valve law {va['bias']:+.2f} %"))
     return out

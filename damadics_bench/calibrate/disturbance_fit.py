@@ -27,20 +27,16 @@ import math
 import numpy as np
 from scipy import optimize
 from scipy import signal as sps
-from scipy.fft import rfft, rfftfreq
-from scipy.ndimage import median_filter, uniform_filter1d
 from scipy.linalg import solve_toeplitz
 from scipy.stats import chi2
 from scipy.stats import t as student_t
 
 from ..effects.disturbance import NORMAL, Component, Disturbance, Innovations, SignalDisturbance
+from .spectra import background as _background
+from .spectra import band_coherence, band_shares, centred, peak_band, periodogram, welch
 
 #: Family-wise false-alarm level of the line test over the bins of one spectrum.
 LINE_ALPHA = 0.01
-#: Width of the running median that stands for the local background of the periodogram [bins]: wide enough that a
-#: line (4 bins under the Hann taper) does not lift it, narrow enough to follow a band 20 bins wide (a wider median
-#: sees the background beside such a band and takes its highest bins for lines).
-BACKGROUND_BINS = 21
 #: The excess power around a peak [bins either side] that a fitted sinusoid must remove to count as a line: a
 #: sinusoid in noise loses nearly all of it; the top bin of a band rarely holds 80 % of its neighbourhood (on 40
 #: draws each of a 0.02 Hz and a 0.05 Hz band over 1000 s, 4 false lines at 80 %, 25 at 50 %).
@@ -57,38 +53,6 @@ MAX_LINES, MAX_PEAKS = 8, 24
 MAX_COMPONENTS, BIC_MARGIN, MIN_SHARE = 4, 10.0, 0.02
 #: Coherence above this says a band is driven by the reference signal (linear dependence).
 COHERENT = 0.5
-#: A signal whose range is below this fraction of its magnitude is constant: what is left is floating-point
-#: round-off (a double carries 16 digits), not a variation a coherence could follow.
-CONSTANT_RTOL = 1e-12
-
-
-def _centred(e: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """The residual with its mean removed and NaN set to 0, and the mask of its finite samples."""
-    ok = np.isfinite(e)
-    x = np.where(ok, e, 0.0)
-    if ok.any():
-        x = np.where(ok, x - x[ok].mean(), 0.0)
-    return x, ok
-
-
-def periodogram(e: np.ndarray, sample_time_s: float, taper: bool = False, nyquist: bool = False
-                ) -> tuple[np.ndarray, np.ndarray]:
-    """One-sided periodogram [%^2/Hz] of a residual over the whole window at the Fourier frequencies k/T, k >= 1
-    (mean removed, NaN samples as 0 with the power scaled up by the share missing); Hann-tapered on request; the
-    Nyquist bin of an even length only on request (it has half the degrees of freedom of the others)."""
-    x, ok = _centred(e)
-    n = len(x)
-    w = sps.get_window("hann", n, fftbins=True) if taper else np.ones(n)
-    w = w / math.sqrt(np.mean(w * w))
-    p = 2.0 * sample_time_s * np.abs(rfft(w * x)) ** 2 / max(int(ok.sum()), 1)
-    f = rfftfreq(n, sample_time_s)
-    last = len(f) - 1 if n % 2 == 0 and not nyquist else len(f)
-    return f[1:last], p[1:last]
-
-
-def _background(p: np.ndarray) -> np.ndarray:
-    """The local mean of a noise periodogram: its running median over ln 2."""
-    return np.maximum(median_filter(p, size=BACKGROUND_BINS, mode="mirror") / math.log(2.0), 1e-30)
 
 
 def _line_threshold(bins: int) -> float:
@@ -123,7 +87,7 @@ def find_lines(e: np.ndarray, sample_time_s: float, name: str, reference: np.nda
     rms [% of span] (least squares), ratio (its bin over the local mean), in_inputs (``reference`` has a line
     there too), and coherence {} (a line's link to an input is ``in_inputs``).
     """
-    x, ok = _centred(e)
+    x, ok = centred(e)
     n = len(x)
     if ok.sum() < 64:
         return [], x
@@ -203,10 +167,12 @@ def _coordinates(white: float, comps: list[Component], nyquist: float) -> list[f
     return theta
 
 
-def _bounds(kinds: list[str], span: float, nyquist: float, total_rms: float) -> list[tuple[float, float]]:
+def _bounds(kinds: list[str], span: float, nyquist: float, total_rms: float,
+            white_floor: float = 0.0) -> list[tuple[float, float]]:
     rms = (math.log(1e-4), math.log(10 * total_rms + 1e-3))
     width = (math.log(1.0 / span), math.log(2.0 * nyquist))
-    out = [(2 * math.log(1e-5), 2 * rms[1])]
+    low = 2 * math.log(max(1e-5, white_floor))
+    out = [(low, max(2 * rms[1], low + 1e-9))]
     for kind in kinds:
         if kind == "band":
             out.append((math.log(1e-4 / (1 - 1e-4)), math.log((1 - 1e-4) / 1e-4)))
@@ -220,9 +186,9 @@ def _whittle(theta, kinds, f, p, sample_time_s, nyquist) -> float:
     return float(np.sum(np.log(s) + p / s))
 
 
-def _fit(kinds, start, f, p, sample_time_s, span, total_rms):
+def _fit(kinds, start, f, p, sample_time_s, span, total_rms, white_floor=0.0):
     nyquist = 0.5 / sample_time_s
-    bounds = _bounds(kinds, span, nyquist, total_rms)
+    bounds = _bounds(kinds, span, nyquist, total_rms, white_floor)
     x0 = [min(max(v, lo), hi) for v, (lo, hi) in zip(start, bounds)]
     # SLSQP: the optimum L-BFGS-B finds on these few parameters, in a fraction of its time (whose vector
     # operations go through threaded BLAS calls that cost more than they save here)
@@ -237,29 +203,24 @@ def _fit(kinds, start, f, p, sample_time_s, span, total_rms):
 
 def _band_start(f, p, model, span) -> Component:
     """Where the periodogram stands furthest above the current model: a band's centre, width and RMS to start from."""
-    ratio = uniform_filter1d(p / model, size=max(5, len(f) // 60), mode="nearest")
-    k = int(np.argmax(ratio))
-    half = 1.0 + 0.5 * (ratio[k] - 1.0)
-    lo, hi = k, k
-    while lo > 0 and ratio[lo - 1] >= half:
-        lo -= 1
-    while hi < len(f) - 1 and ratio[hi + 1] >= half:
-        hi += 1
+    k, lo, hi = peak_band(p / model, max(5, len(f) // 60), floor=1.0)
     df = f[1] - f[0]
     power = float(np.sum(np.maximum(p[lo:hi + 1] - model[lo:hi + 1], 0.0)) * df)
     return Component("band", float(f[k]), max(2.0 / span, float(f[hi] - f[lo])), math.sqrt(max(power, 1e-6)))
 
 
-def fit_process(x: np.ndarray, ok: np.ndarray, sample_time_s: float) -> SignalDisturbance:
-    """White noise plus coloured components fitted to a line-free residual (mean removed, 0 where not usable)."""
+def fit_process(x: np.ndarray, ok: np.ndarray, sample_time_s: float, white_floor: float = 0.0) -> SignalDisturbance:
+    """White noise plus coloured components fitted to a line-free residual (mean removed, 0 where not usable). The
+    white part is at least ``white_floor`` [% of span]: the transducer noise, which every noisy simulation has, so
+    a model with less white noise would not be what the simulation replays."""
     e = np.where(ok, x, np.nan)
     f, p = periodogram(e, sample_time_s)
     span = len(x) * sample_time_s
     total = float(math.sqrt(np.mean(x[ok] ** 2))) if ok.any() else 0.0
     if len(f) < 16 or total == 0.0:
-        return SignalDisturbance(total)
+        return SignalDisturbance(max(total, white_floor))
     nyquist = 0.5 / sample_time_s
-    current = _fit([], [math.log(total**2)], f, p, sample_time_s, span, total)
+    current = _fit([], [math.log(total**2)], f, p, sample_time_s, span, total, white_floor)
     kinds: list[str] = []
     while len(kinds) < MAX_COMPONENTS:
         model = SignalDisturbance(current["white"], tuple(current["components"])).psd(f, sample_time_s)
@@ -271,7 +232,7 @@ def fit_process(x: np.ndarray, ok: np.ndarray, sample_time_s: float) -> SignalDi
                 lp = Component("low-pass", 0.0, width, 0.5 * total)
                 trials.append((["low-pass"] + kinds, current["theta"][:1] + _coordinates(1.0, [lp], nyquist)[1:]
                                + current["theta"][1:]))
-        fits = [(k, _fit(k, start, f, p, sample_time_s, span, total)) for k, start in trials]
+        fits = [(k, _fit(k, start, f, p, sample_time_s, span, total, white_floor)) for k, start in trials]
         new_kinds, best = min(fits, key=lambda kv: kv[1]["bic"])
         variance = best["white"] ** 2 + sum(c.rms**2 for c in best["components"])
         if best["bic"] > current["bic"] - BIC_MARGIN or \
@@ -575,42 +536,8 @@ def _match_band_powers(f: np.ndarray, p: np.ndarray, fitted: SignalDisturbance,
     return SignalDisturbance(fitted.white_rms, comps)
 
 
-def coherence_spectrum(e: np.ndarray, v: np.ndarray, sample_time_s: float,
-                       nperseg: int) -> tuple[np.ndarray, np.ndarray]:
-    """Magnitude-squared coherence of a residual ``e`` with a reference ``v`` (Welch, Hann, ``nperseg``): its
-    frequencies [Hz] and values. A signal that does not vary (a constant P1 - P2 or T1, as in a test run held at
-    one operating point) is coherent with nothing: 0 at every frequency, where the ratio of the spectra would be
-    0 / 0; so is any frequency at which either has no power in any segment."""
-    e, v = np.asarray(e, float), np.asarray(v, float)
-    if any(np.ptp(x) <= CONSTANT_RTOL * max(float(np.max(np.abs(x))), np.finfo(float).tiny) for x in (e, v)):
-        f = rfftfreq(nperseg, sample_time_s)
-        return f, np.zeros_like(f)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        f, c = sps.coherence(e, v, fs=1.0 / sample_time_s, nperseg=nperseg)
-    return f, np.where(np.isfinite(c), c, 0.0)
-
-
-def _coherence(e: np.ndarray, references: dict[str, np.ndarray], lo: float, hi: float,
-               sample_time_s: float) -> dict[str, float]:
-    """Mean coherence of the residual with each reference over [lo, hi] Hz (Welch, 256-sample segments)."""
-    ok = np.isfinite(e)
-    for v in references.values():
-        ok &= np.isfinite(v)
-    if ok.sum() < 64:
-        return {}
-    nper = int(min(256, max(16, ok.sum() // 4)))
-    out = {}
-    for name, v in references.items():
-        fc, c = coherence_spectrum(e[ok], v[ok], sample_time_s, nper)
-        sel = (fc >= lo) & (fc <= hi)
-        if not sel.any():
-            sel = np.abs(fc - 0.5 * (lo + hi)) == np.abs(fc - 0.5 * (lo + hi)).min()
-        out[name] = float(c[sel].mean())
-    return out
-
-
 def analyse(e: np.ndarray, sample_time_s: float, name: str, references: dict[str, np.ndarray] | None = None,
-            extra: dict | None = None) -> tuple[SignalDisturbance, list[dict], list[dict]]:
+            white_floor: float = 0.0, extra: dict | None = None) -> tuple[SignalDisturbance, list[dict], list[dict]]:
     """A residual (NaN where not usable) as a disturbance: the model, its lines and its bands.
 
     Lines and bands share one structure: signal, kind ("line", "band", "low-pass"), frequency_hz (the centre),
@@ -629,7 +556,7 @@ def analyse(e: np.ndarray, sample_time_s: float, name: str, references: dict[str
     lines, x = find_lines(e, sample_time_s, name, reference=references.get("CV"))
     ok = np.isfinite(e)
     spikes, x = find_spikes(x, ok, sample_time_s)
-    fitted = fit_process(x, ok, sample_time_s)
+    fitted = fit_process(x, ok, sample_time_s, white_floor)
     tails = fit_innovations(x, ok, sample_time_s)
     model = SignalDisturbance(_round(fitted.white_rms), tuple(
         [Component("line", _round(d["frequency_hz"]), 0.0, _round(d["rms"])) for d in lines]
@@ -650,7 +577,7 @@ def analyse(e: np.ndarray, sample_time_s: float, name: str, references: dict[str
             continue
         lo, hi = half_power_band(c)
         peak = float(model.psd(np.array([c.frequency_hz]), sample_time_s)[0])
-        coherence = _coherence(np.where(ok, x, np.nan), references, lo, hi, sample_time_s)
+        coherence = band_coherence(np.where(ok, x, np.nan), references, lo, hi, sample_time_s)
         bands.append({"signal": name, "kind": c.kind, "frequency_hz": c.frequency_hz, "width_hz": c.width_hz,
                       "from_hz": lo, "to_hz": hi, "rms": c.rms,
                       "ratio": peak / level,
@@ -672,15 +599,17 @@ def _span(mask: np.ndarray) -> slice:
 
 
 def measure(residuals: dict[str, np.ndarray], mask: dict[str, np.ndarray], sample_time_s: float,
-            window_s: tuple[float, float], references: dict[str, np.ndarray] | None = None) -> dict:
+            window_s: tuple[float, float], references: dict[str, np.ndarray] | None = None,
+            white_floor: float = 0.0) -> dict:
     """The disturbance model of the residuals of each signal over ``mask`` (the samples outside it count as not
-    usable), with its lines and bands; ``references`` (inputs, same length) say whether a line or band is driven."""
+    usable), with its lines and bands; ``references`` (inputs, same length) say whether a line or band is driven;
+    ``white_floor`` [% of span] is the transducer noise, the least white noise a simulation replays."""
     signals, lines, bands, spikes, tails = {}, [], [], {}, {}
     for name, e in residuals.items():
         m = mask[name][:len(e)]
         refs = {k: np.where(m, v[:len(e)], np.nan) for k, v in (references or {}).items()}
         extra: dict = {}
-        model, li, ba = analyse(np.where(m, e, np.nan), sample_time_s, name, refs, extra=extra)
+        model, li, ba = analyse(np.where(m, e, np.nan), sample_time_s, name, refs, white_floor=white_floor, extra=extra)
         signals[name] = model
         lines += li
         bands += ba
@@ -693,30 +622,12 @@ def measure(residuals: dict[str, np.ndarray], mask: dict[str, np.ndarray], sampl
 #: of B Hz, estimated from one window of T s, scatters by about 1 / sqrt(B T) (10 % for the 0.05 Hz band of the
 #: Lublin flow over 30 min), so the check pools CHECK_RUNS simulations (their scatter 1 / sqrt(CHECK_RUNS) of that).
 CHECK_SEED, CHECK_RUNS = 1, 8
+#: The replayed RMS may miss the measured one by this fraction before the check warns: twice the 10 % scatter of a
+#: band's share above, and more than the pooled runs' own scatter of the RMS (4 % on the Lublin hour).
+REPLAY_TOLERANCE = 0.2
 #: Parts of the residual with less than this share of its variance are not compared (their share is mostly the
 #: background under them).
 CHECK_MIN_SHARE = 0.02
-
-
-def band_shares(e: np.ndarray, sample_time_s: float, parts: list[dict]) -> list[float]:
-    """The share of the variance of ``e`` (NaN where not usable) in each part's [from_hz, to_hz] (a line: the bins
-    within one frequency step of it), from the periodogram of the whole window."""
-    f, p = periodogram(e, sample_time_s)
-    total = float(p.sum()) or 1.0
-    step = 1.0 / (len(e) * sample_time_s)
-    out = []
-    for d in parts:
-        lo, hi = (d["from_hz"] - step, d["to_hz"] + step) if d["kind"] == "line" else (d["from_hz"], d["to_hz"])
-        out.append(float(p[(f >= lo) & (f <= hi)].sum()) / total)
-    return out
-
-
-def welch(e: np.ndarray, sample_time_s: float) -> tuple[np.ndarray, np.ndarray]:
-    """Welch estimate [%^2/Hz] of a residual (NaN removed), 256-sample Hann segments: the smooth spectrum plots
-    show."""
-    x = e[np.isfinite(e)]
-    f, p = sps.welch(x, fs=1.0 / sample_time_s, nperseg=int(min(256, max(16, len(x) // 4))), detrend="constant")
-    return f, p
 
 
 #: The quantile of |e| the tail check compares: one sample in a thousand beyond it.
@@ -757,7 +668,7 @@ def replay(record, params, disturbance: Disturbance, outputs: dict[str, np.ndarr
                        label=f"record {record.source}: disturbance check")
     runs = [run(spec.replace(seed=seed)) for seed in seeds]
     dt = record.sample_time_s
-    out = {"seeds": seeds, "signals": {}, "spectra": {}}
+    out = {"seeds": seeds, "signals": {}, "spectra": {}, "warnings": []}
     for name in disturbance.signals:
         m = mask[name][:len(outputs[name])]
         part = _span(m)
@@ -778,6 +689,16 @@ def replay(record, params, disturbance: Disturbance, outputs: dict[str, np.ndarr
                        "ratio": float(b.mean()) / a if a else float("nan"),
                        "single_runs": [float(b.min()), float(b.max())], "compared": a >= CHECK_MIN_SHARE}
                       for d, a, b in zip(own, share_m, share_s.T)]}
+        ratio = rms_s / rms_m if rms_m else float("nan")
+        if not math.isfinite(ratio) or abs(ratio - 1.0) > REPLAY_TOLERANCE:
+            out["warnings"].append({
+                "signal": name, "measured": rms_m, "simulated": rms_s, "ratio": ratio,
+                "text": f"the disturbance model replays {name} at {rms_s:.2f} % RMS against {rms_m:.2f} % measured "
+                        + (f"({100 * (ratio - 1):+.0f} %, beyond ±{100 * REPLAY_TOLERANCE:g} %)"
+                           if math.isfinite(ratio) else "")
+                        + ": simulations with this model file do not meet the record's disturbance; a component "
+                          "slower than the window, or a residual that is not a stationary process (a drift, "
+                          "outliers, a clipped reading), is the usual cause"})
         f, pm = welch(measured, dt)
         ps = np.mean([welch(v, dt)[1] for v in simulated], axis=0)
         out["spectra"][name] = {"f": f, "measured": pm, "simulated": ps,

@@ -7,7 +7,13 @@ import math
 from dataclasses import asdict
 from pathlib import Path
 
+from typing import Literal, Optional
+
+from pydantic import BaseModel, ConfigDict, Field
+
 from .._files import atomic_folder, atomic_write_text
+from .._validation import json_schema
+from ..effects.library import STRUCTURE_KINDS
 from .._text import jsonable, markdown_table
 from ..effects import get_effect, write_model_file
 from ..errors import InputDataError
@@ -18,6 +24,63 @@ from .separate import write_design
 from .records import OUTPUT_SIGNALS
 
 REPORT_KIND = "damadics-calibration/1"
+
+
+class Unexplained(BaseModel):
+    """One structure the calibrated model leaves on the held-out window (``report.json: unexplained``)."""
+
+    model_config = ConfigDict(extra="allow")
+
+    signal: Literal["X", "F"] = Field(description="the reading whose residual shows it")
+    kind: Literal[STRUCTURE_KINDS] = Field(  # type: ignore[valid-type]
+        description="dependence (on CV, X, the F level, P1 - P2 or T1), hysteresis (on the direction of motion), "
+                    "saturation, quantisation, outliers, drift, line or band")
+    evidence: str = Field(description="the test's numbers in words")
+    share: float = Field(ge=0, description="the finding's share of the residual's mean square on the held-out window")
+    rms: float = Field(ge=0, description="its RMS [% of span]")
+    points_to: list[str] = Field(description="the library's effects of this kind for this signal (may be empty)")
+
+
+class DiscoveredTerm(BaseModel):
+    """The sparse term fitted to one signal's residual (``report.json: discovered.signals.X|F``)."""
+
+    model_config = ConfigDict(extra="allow")
+
+    signal: Literal["X", "F"]
+    found: bool = Field(description="a term with a held-out gain of at least the threshold")
+    formula: Optional[str] = Field(None, description="the term as an engineer reads it [% of span]")
+    held_out_gain: Optional[float] = Field(None, description="share of the held-out mean square it removes")
+    reading: Optional[str] = Field(None, description="what kind of effect its leading term suggests")
+    why: Optional[str] = Field(None, description="why no term is reported")
+
+
+class Discovered(BaseModel):
+    model_config = ConfigDict(extra="allow")
+
+    method: str
+    available: bool = Field(description="false without scikit-learn (the [ml] extra)")
+    note: Optional[str] = None
+    signals: dict[str, DiscoveredTerm] = Field(default_factory=dict)
+
+
+class ReportFile(BaseModel):
+    """``report.json`` of ``damadics calibrate``: the verdict fields in full; the other sections (before, after,
+    ranking, selection, confounded, diagnosis, disturbance, ...) are described in the README."""
+
+    model_config = ConfigDict(extra="allow")
+
+    kind: Literal["damadics-calibration/1"]
+    selected: list[str] = Field(description="the selected effects, in the order the selection added them")
+    adequate: bool = Field(description="true only when the calibrated model's held-out residual is white and shows "
+                                       "none of the structures the adequacy tests look for")
+    unexplained: list[Unexplained] = Field(description="what remains, largest share first (empty when adequate)")
+    discovered: Discovered = Field(description="a sparse regression of what remains on readable terms; reported, "
+                                               "never added to the model")
+
+
+def report_json_schema() -> dict:
+    """JSON Schema of ``report.json`` (``damadics schema --kind report``)."""
+    return json_schema(ReportFile, "damadics-bench calibration report (report.json)")
 _STATS = ("mean", "rms", "max", "share_over_7_5", "n")
 
 
@@ -74,6 +137,11 @@ def report_dict(cal, model_file: str = "model.yaml", figures: dict | None = None
                              for r in ranking if r["at_bound"] and r["held_out_ratio"] < 1.0],
         "confounded": [g.to_dict() for g in cal.confounded],
         "separating": [d.to_dict() for d in cal.separating],
+        "adequate": cal.adequate,
+        # what remains on the held-out window: {signal, kind, evidence, share, rms, points_to, ...}
+        "unexplained": cal.adequacy.get("unexplained", []),
+        "adequacy": {k: v for k, v in cal.adequacy.items() if k not in ("adequate", "unexplained")},
+        "discovered": cal.discovered,
         "residual": cal.residual_summary(),
         "diagnosis": {"before": {"window": "fit", **cal.reference.diagnosis},
                       "after": {"window": "held-out", **cal.calibrated.diagnosis}},
@@ -84,7 +152,8 @@ def report_dict(cal, model_file: str = "model.yaml", figures: dict | None = None
         "worse": explain.worse(cal),
         "disturbance": ({"model": cal.model.disturbance.to_dict(),
                          "check": explain.check_summary(cal.disturbance["check"]),
-                         "spikes": cal.disturbance.get("spikes"), "tails": cal.disturbance.get("tails")}
+                         "spikes": cal.disturbance.get("spikes"), "tails": cal.disturbance.get("tails"),
+                         "white_floor_pct": 100.0 * cal.noise_sigma}
                         if cal.model.disturbance is not None and cal.disturbance.get("check") else None),
     })
     doc["reconciliation"] = explain.reconcile(doc)
@@ -96,7 +165,7 @@ def _lines(header, rows) -> list[str]:
 
 
 def _num(v, fmt=".2f"):
-    return "–" if v is None else format(v, fmt)
+    return explain.num(v, fmt)
 
 
 def markdown(doc: dict) -> str:
@@ -122,11 +191,14 @@ def markdown(doc: dict) -> str:
                          _num(st["share_over_7_5"]), st["n"]))
     lines += _lines(("signal", "model", "mean [%]", "RMS [%]", "max abs [%]", "> 7.5 % [% of samples]", "samples"),
                     rows)
-    fw = ", ".join(f"{s} RMS {doc['before_fit_window'][s]['rms']:.2f} → {doc['after_fit_window'][s]['rms']:.2f} %"
+    fw = ", ".join(f"{s} RMS {_num(doc['before_fit_window'][s]['rms'])} → {_num(doc['after_fit_window'][s]['rms'])} %"
                    for s in OUTPUT_SIGNALS)
     lines += ["", f"Fit window: {fw}.", ""]
     for note in doc.get("worse", []):
         lines += [f"Worse after calibration: {note['text']}", ""]
+    lines += explain.adequacy_lines(doc)
+    for w in (doc.get("disturbance") or {}).get("check", {}).get("warnings", []):
+        lines += [f"**Warning:** {w['text']} (Disturbance model, below).", ""]
     lines += ["![measured vs model](signals.png)", "", "![residuals](residuals.png)", "",
               "![X against CV](x_cv_loops.png)", "", "![residual spectrum](residual_spectrum.png)", ""]
     lines += ["## Diagnosis of the reference model's residuals (fit window)", ""]
@@ -174,18 +246,20 @@ def markdown(doc: dict) -> str:
     res = doc["residual"]
     lines += ["## What stays unexplained (held-out window, calibrated model)", ""]
     lines += [f"Whiteness (Ljung–Box over {res['ljung_box']['X']['lags']} lags): "
-              + ", ".join(f"{s} Q = {res['ljung_box'][s]['q']:.0f}, p = {res['ljung_box'][s]['p_value']:.2g} "
+              + ", ".join(f"{s} Q = {_num(res['ljung_box'][s]['q'], '.0f')}, p = "
+                          f"{_num(res['ljung_box'][s]['p_value'], '.2g')} "
                           f"({'white' if res['ljung_box'][s]['white'] else 'not white'})" for s in OUTPUT_SIGNALS)
               + ".", ""]
     lines += explain.components_table(res)
     # the lines and bands are in the table above
-    lines += [""] + [f"- {f['text']}" for f in res["unexplained"] if not f["id"].endswith(("_band", "_peak"))]
+    lines += [""] + [f"- {f['text']}" for f in res["findings"] if not f["id"].endswith(("_band", "_peak"))]
     lines += [""]
     for r in doc["refused_at_bound"]:
-        values = ", ".join(f"{k} = {r['parameters'][k]:.4g}" for k in r["at_bound"])
-        lines += [f"Refused: `{r['effect']}` lowers the held-out error on its own (ratio {r['held_out_ratio']:.3f}, "
-                  f"X {r['rms_X']:.2f} %, F {r['rms_F']:.2f} %) only with {values} on a bound of its range. The data "
-                  f"ask for more than that effect can physically give, so the part of the residual it would take "
+        values = ", ".join(f"{k} = {_num(r['parameters'][k], '.4g')}" for k in r["at_bound"])
+        lines += [f"Refused: `{r['effect']}` lowers the held-out error on its own (ratio "
+                  f"{_num(r['held_out_ratio'], '.3f')}, X {_num(r['rms_X'])} %, F {_num(r['rms_F'])} %) only with "
+                  f"{values} on a bound of its range. The data ask for more than that effect can physically give, so "
+                  f"the part of the residual it would take "
                   f"up is left unexplained rather than given to it.", ""]
     lines += explain.disturbance_lines(doc)
     if doc.get("reconciliation"):
@@ -200,6 +274,7 @@ def markdown(doc: dict) -> str:
               f"({t['jobs']} processes), selection {t['selection_s']:.1f} s"
               + (f", rivals' refits and their tests {t['identify_s']:.1f} s" if "identify_s" in t else "")
               + (f", disturbance model and its check {t['disturbance_s']:.1f} s" if "disturbance_s" in t else "")
+              + (f", adequacy tests and the discovered term {t['adequacy_s']:.1f} s" if "adequacy_s" in t else "")
               + (f", {len(doc['separating'])} separating run{'s' * (len(doc['separating']) != 1)} designed in "
                  f"{t['separate_s']:.1f} s" if doc.get("separating") and "separate_s" in t else "")
               + "; the rest: starting the worker processes, the reference and calibrated models' runs and "
@@ -263,7 +338,10 @@ def _write_into(cal, out_dir: Path, plots: bool) -> dict[str, Path]:
 
         figures = plot_all(cal, out_dir)
     doc = report_dict(cal, model_file=model_path.name, figures=figures)
+    text = markdown(doc)
+    for key, value in figures.items():
+        paths[f"figure:{key}"] = out_dir / Path(value).name
     paths.update({"model": model_path, "json": out_dir / "report.json", "markdown": out_dir / "report.md"})
     atomic_write_text(paths["json"], json.dumps(doc, indent=2) + "\n")
-    atomic_write_text(paths["markdown"], markdown(doc))
+    atomic_write_text(paths["markdown"], text)
     return paths

@@ -120,7 +120,7 @@ def test_what_stays_unexplained_is_reported(calibrated):
     assert set(res["statistic"]) == {"X", "F"} and all(q > 0 for q in res["statistic"].values())
     for p in res["peaks"]:
         assert set(p) >= {"signal", "frequency_hz", "rms"}
-    assert any(f["id"].endswith("whiteness") for f in res["unexplained"])
+    assert any(f["id"].endswith("whiteness") for f in res["findings"])
     text = paths["markdown"].read_text()
     assert "What stays unexplained" in text and "not white" in text
     # a candidate that helps only with a parameter on a bound is refused, and said so
@@ -186,3 +186,15 @@ def test_the_report_reads(calibrated):
     assert pointed == {r["finding"] for r in doc["reconciliation"]}
     for r in doc["reconciliation"]:
         assert f"- **{r['finding']}**" in text and len(r["fits"]) == len(r["points_to"])
+
+
+@pytest.mark.slow
+def test_the_real_hour_is_not_called_adequate(calibrated):
+    _cal, paths, doc = calibrated
+    # the flow band at 0.18 Hz that no input drives (above) is structure no library effect explains
+    assert doc["adequate"] is False
+    assert any(u["signal"] == "F" and u["kind"] == "band" for u in doc["unexplained"])
+    for u in doc["unexplained"]:
+        assert 0.0 < u["share"] and u["evidence"]
+    text = paths["markdown"].read_text()
+    assert "**Not adequate.**" in text and "the data single out" not in text.lower()
