@@ -132,6 +132,11 @@ def render(scenario, out_dir: str, hidden_salt: bytes | None = None, scenario_id
                    scenario.duration_s, False)
 
 
+def _stamp(path: Path) -> tuple:
+    st = path.stat()
+    return st.st_ino, st.st_mtime_ns, st.st_size
+
+
 def _completed(runs, out: Path, salt, known: dict[str, str]) -> list[dict]:
     """The index records of the ``runs`` whose complete file is on disk (after an interruption)."""
     records = []
@@ -217,6 +222,7 @@ def generate(
 def _generate(scenarios, out: Path, *, jobs, executor, scheduler, on_run, hidden_salt, key_sha256, seeds):
     known = read_known_hashes(out, INDEX_NAME)
     remove_partial(out)
+    before = {p.name: _stamp(p) for p in out.glob("*.parquet")}
     ordered = sorted(replicate(scenarios, seeds), key=lambda run: -run[0].duration_s)  # longest first: balance
     jobs = jobs or os.cpu_count() or 1
     if executor == "local":
@@ -240,7 +246,11 @@ def _generate(scenarios, out: Path, *, jobs, executor, scheduler, on_run, hidden
     except KeyboardInterrupt:
         done.close()  # ends the workers
         remove_partial(out)
-        complete = _completed(ordered, out, hidden_salt, {**known, **finished})
+        # a file that appeared (or was replaced) since the start was renamed into place by a worker of this
+        # generation, under its lock, before the worker was ended: its bytes are this generation's own
+        fresh = {p.name: sha256(p) for p in out.glob("*.parquet")
+                 if p.name not in finished and before.get(p.name) != _stamp(p)}
+        complete = _completed(ordered, out, hidden_salt, {**known, **fresh, **finished})
         write_index(out, complete, hidden=hidden_salt is not None, key_sha256=key_sha256)
         remove_journal(out)
         raise Interrupted(len(complete), len(ordered), out) from None
