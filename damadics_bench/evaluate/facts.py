@@ -6,7 +6,7 @@ import json
 from dataclasses import dataclass, field
 
 from .._text import jsonable
-from ..detect.base import declared_names, isolates
+from ..detect.base import check_declaration, declared_names, isolates
 from ..detect.discover import DetectorSource
 
 
@@ -27,6 +27,7 @@ class DetectorFacts:
         """The facts of a detector object (one built in this process, or facts already)."""
         if isinstance(detector, DetectorFacts):
             return detector
+        check_declaration(detector)  # bounded before anything is built from it
         diagnoses = {str(k): sorted(map(str, v)) for k, v in (type(detector).diagnoses or {}).items()}
         return cls(type(detector).__name__, jsonable(detector.get_params()), diagnoses,
                    tuple(str(m) for m in getattr(type(detector), "preload", ()) or ()))
@@ -36,7 +37,9 @@ class DetectorFacts:
 
     @property
     def declared(self) -> tuple[str, ...]:
-        return declared_names(self)
+        """As :func:`~damadics_bench.detect.base.declared_names` of the detector (its bounds checked again: the
+        facts may come from a worker)."""
+        return declared_names(type(self.class_name, (), {"diagnoses": self.diagnoses}))
 
     @property
     def isolates(self) -> bool:
