@@ -241,6 +241,10 @@ def _generate(scenarios, out: Path, *, jobs, executor, scheduler, on_run, hidden
         done.close()  # ends the workers
         remove_partial(out)
         complete = _completed(ordered, out, hidden_salt, {**known, **finished})
+        listed = {r["file"] for r in complete}
+        for sc, _ in ordered:  # written by a worker stopped before it reported the file: not vouched for, removed
+            if f"{sc.id}.parquet" not in listed:
+                (out / f"{sc.id}.parquet").unlink(missing_ok=True)
         write_index(out, complete, hidden=hidden_salt is not None, key_sha256=key_sha256)
         remove_journal(out)
         raise Interrupted(len(complete), len(ordered), out) from None
