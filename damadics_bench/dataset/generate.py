@@ -7,6 +7,8 @@ on its scenario, so serial, parallel and Dask runs give bit-identical files.
 
 from __future__ import annotations
 
+import hashlib
+import hmac
 import os
 from dataclasses import dataclass
 from pathlib import Path
@@ -14,7 +16,6 @@ from typing import Callable, Iterable
 
 from ..errors import DamadicsError, DatasetError, SimulationError
 from ..signals import DETECTOR_COLUMNS
-from .hidden import public_digest
 from ._workers import WorkerDied, run_tasks
 from .index import file_sha256, write_index
 from .parquet import overlapping_faults, read_metadata, write_run
@@ -42,6 +43,11 @@ def run_record(scenario, file: str, rows: int, scenario_id: str | None = None) -
         "t_on_s": bench.t_on_s if bench else None,
         "t_hor_s": bench.t_hor_s if bench else None,
     }
+
+
+def public_digest(scenario, salt: bytes) -> str:
+    """A hidden run's keyed scenario hash, for resume: stable for the same secret, useless without it."""
+    return hmac.new(salt, scenario.content_hash().encode(), hashlib.sha256).hexdigest()
 
 
 def hidden_record(record: dict, digest: str) -> dict:

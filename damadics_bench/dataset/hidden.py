@@ -8,7 +8,6 @@ index when the data are published (commit), and checked when a result is scored 
 from __future__ import annotations
 
 import hashlib
-import hmac
 import json
 import os
 import tempfile
@@ -20,6 +19,7 @@ from pydantic import BaseModel, ConfigDict, Field, StrictInt, ValidationError
 from .._validation import format_errors
 from ..errors import DatasetError
 from ..scenario.hidden_suite import draw_hidden_suite
+from .generate import generate, prepare_output, public_digest  # noqa: F401 - public_digest: the hidden runs' hash
 
 KEY_SCHEMA = "damadics-key/1"
 
@@ -28,11 +28,6 @@ def draw_hidden(secret_seed: int, duration_s: float = 3600.0) -> tuple[list, dic
     """(scenarios, key document, salt) of a hidden suite drawn from ``secret_seed``."""
     scenarios, truth, salt = draw_hidden_suite(secret_seed, duration_s)
     return scenarios, {"schema": KEY_SCHEMA, "secret_seed": int(secret_seed), "runs": truth}, salt
-
-
-def public_digest(scenario, salt: bytes) -> str:
-    """A keyed hash of the scenario for resume: stable for the same secret, useless without it."""
-    return hmac.new(salt, scenario.content_hash().encode(), hashlib.sha256).hexdigest()
 
 
 def key_bytes(key: dict) -> bytes:
@@ -157,7 +152,6 @@ def open_hidden(out_dir: str | Path, key_path: str | Path, secret_seed: int | No
     hidden dataset or run files, which would be left without their key.
     """
     from ..scenario.hidden_suite import new_secret_seed
-    from .generate import prepare_output
 
     out, key = Path(out_dir), Path(key_path)
     check_key_outside(key, out)

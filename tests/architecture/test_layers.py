@@ -85,19 +85,26 @@ def test_imports_go_down_the_layers():
     assert not wrong, "\n".join(wrong)
 
 
-def test_no_import_cycle():
-    known = {dotted for dotted, _, _ in modules()}
+def import_graph(mods) -> dict[str, set[str]]:
+    """Module -> the package modules it imports, at module level or inside a function alike."""
+    mods = list(mods)
+    known = {dotted for dotted, _, _ in mods}
     graph = {}
-    for dotted, _, path in modules():
+    for dotted, _, path in mods:
         targets = set()
-        for target, _, at_top in imported(dotted, path):
+        for target, _, _at_top in imported(dotted, path):
             while target not in known and "." in target:
                 target = target.rpartition(".")[0]  # `from pkg import name` names an attribute, not a module
-            if at_top and target in known and target != dotted:
+            if target in known and target != dotted:
                 targets.add(target)
         graph[dotted] = targets
-    # a package imports its own modules from __init__; those importing the package back is not a cycle of code
-    state, cycle = {}, []
+    return graph
+
+
+def find_cycles(graph: dict[str, set[str]]) -> list[list[str]]:
+    """Import cycles of ``graph``, each as the trail of modules that closes it. A package imports its own modules
+    from ``__init__``; those importing the package back is not a cycle of code."""
+    state, cycles = {}, []
 
     def visit(node, trail):
         state[node] = "open"
@@ -105,7 +112,7 @@ def test_no_import_cycle():
             if nxt.startswith(node + ".") or node.startswith(nxt + "."):
                 continue
             if state.get(nxt) == "open":
-                cycle.append(trail[trail.index(nxt):] + [nxt] if nxt in trail else trail + [nxt])
+                cycles.append(trail[trail.index(nxt):] + [nxt] if nxt in trail else trail + [nxt])
             elif nxt not in state:
                 visit(nxt, trail + [nxt])
         state[node] = "done"
@@ -113,7 +120,22 @@ def test_no_import_cycle():
     for node in sorted(graph):
         if node not in state:
             visit(node, [node])
-    assert not cycle, cycle
+    return cycles
+
+
+def test_no_import_cycle():
+    assert not find_cycles(import_graph(modules())), find_cycles(import_graph(modules()))
+
+
+def test_a_function_level_import_closes_a_cycle(tmp_path):
+    """The cycle test sees an import inside a function: two modules that import each other, one of them only when
+    a function runs, are a cycle."""
+    (tmp_path / "a.py").write_text("from damadics_bench.b import g\n\ndef f():\n    return g()\n")
+    (tmp_path / "b.py").write_text("def g():\n    from damadics_bench.a import f\n    return f\n")
+    mods = [("damadics_bench.a", "a", tmp_path / "a.py"), ("damadics_bench.b", "b", tmp_path / "b.py")]
+    assert find_cycles(import_graph(mods)) == [["damadics_bench.a", "damadics_bench.b", "damadics_bench.a"]]
+    (tmp_path / "b.py").write_text("def g():\n    return 1\n")
+    assert find_cycles(import_graph(mods)) == []
 
 
 @pytest.mark.parametrize("module", ["damadics_bench", "damadics_bench.detect", "damadics_bench.cli"])
