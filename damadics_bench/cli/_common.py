@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import functools
 import json
+from enum import Enum
 
 import typer
 from typer.core import TyperCommand, TyperGroup
@@ -98,8 +99,46 @@ def progress(*columns: ProgressColumn | str) -> Progress:
                     transient=True, disable=not err.is_terminal)
 
 
+class ExecutorName(str, Enum):
+    """Where the work runs: ``--executor``."""
+
+    local = "local"
+    dask = "dask"
+
+
+#: The help of every ``--jobs``: 0 is all cores, in every command.
+JOBS_HELP = "Worker processes (0: one per CPU core)."
+
+
+def out_option(help: str, required: bool = True):
+    """The ``--out``/``-o`` option of every command that writes."""
+    return typer.Option(... if required else None, "--out", "-o", help=help)
+
+
+def print_table(table, console: Console | None = None) -> None:
+    """Print a rich table whole: at the console's width when it fits, else as wide as it needs (a terminal wraps
+    the long lines; a pipe or a log gets them as they are), so that no cell is cut short. Off a terminal rich
+    assumes 80 columns (or $COLUMNS); a cell may wrap at a space, never lose characters."""
+    from rich.measure import Measurement
+
+    console = console or out
+    for column in table.columns:
+        column.overflow = "fold"
+    need = Measurement.get(console, console.options.update_width(1 << 16), table).minimum
+    width = console.width
+    if need <= width:
+        console.print(table)
+        return
+    console.width = need
+    try:
+        console.print(table)
+    finally:
+        console.width = width
+
+
 def parse_params(pairs: list[str]) -> dict:
-    """``NAME=VALUE`` pairs as a dict, each VALUE read as JSON where it is JSON, else kept as text."""
+    """``NAME=VALUE`` pairs as a dict, each VALUE read as JSON where it is JSON (numbers, true, null, lists,
+    quoted strings), else kept as text (so a path needs no quotes)."""
     params = {}
     for pair in pairs:
         name, sep, text = pair.partition("=")

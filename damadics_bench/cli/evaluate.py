@@ -16,17 +16,12 @@ from rich.table import Table
 from ..errors import DetectorError, RegressionFound
 from ..evaluate.defaults import (DEFAULT_CHECK_TIMEOUT_S, DEFAULT_FIT_TIMEOUT_S, DEFAULT_PROBE_RUNS,
                                  DEFAULT_PROBE_SEED, DEFAULT_R_FD, DEFAULT_T_DT_S, DEFAULT_TIMEOUT_S)
-from ._common import out, parse_params, progress
+from ._common import JOBS_HELP, ExecutorName, out, out_option, parse_params, print_table, progress
 
 
 class Mode(str, Enum):
     clean = "clean"
     picalc = "picalc"
-
-
-class ExecutorName(str, Enum):
-    local = "local"
-    dask = "dask"
 
 
 DETECTOR_ARG = typer.Argument(..., help="Detector file (.py), or the name of a detector registered by a package.")
@@ -37,11 +32,17 @@ DETECTORS_ARG = typer.Argument(
               "the class in the file; label: the table row and results folder, default the name or the file's "
               "stem; params: as --param). Several detectors give one comparison table.")
 NAME_OPT = typer.Option(None, "--detector", "-d", help="Name of the detector class or instance in the file.")
-PARAM_OPT = typer.Option([], "--param", "-p", help="Set a detector parameter: NAME=VALUE (VALUE read as JSON).")
+PARAM_OPT = typer.Option([], "--param", "-p", help="Set a detector parameter: NAME=VALUE, VALUE read as JSON where "
+                                                   "it is JSON (0.3, true, [60, 300]), else as text; a relative "
+                                                   "path is taken from the working directory (-p "
+                                                   "training_data=data/train-faults).")
 TOL_T_DT = typer.Option(DEFAULT_T_DT_S, "--tol-t-dt", min=0,
                         help="Allowed growth of t_dt, in seconds, before it is a regression.")
 TOL_R_FD = typer.Option(DEFAULT_R_FD, "--tol-r-fd", min=0,
                         help="Allowed growth of the false-alarm rate (r_fd, a fraction) before it is a regression.")
+ACROSS_VERSIONS = typer.Option(False, "--across-versions",
+                               help="Compare results scored on different versions of a suite (e.g. step1-v1 and "
+                                    "step1-v2), whose numbers differ for reasons other than the detector.")
 
 
 def _print_results(results) -> None:
@@ -55,7 +56,7 @@ def _print_results(results) -> None:
                          justify="left" if col in ("run", "fault", "mode", "status", "declared") else "right")
     for row in table_rows(results):
         table.add_row(*row[:-1])
-    out.print(table)
+    print_table(table)
     for run_id, note in notes(results):
         out.print(f"  {run_id}: {note}", highlight=False, markup=False, soft_wrap=True)
     for line in summary_lines(results):
@@ -106,14 +107,14 @@ def evaluate(
     detectors: List[str] = DETECTORS_ARG,
     data: Path = typer.Option(..., "--data", help="Dataset directory to evaluate on."),
     train: Path = typer.Option(..., "--train", help="Dataset directory of fault-free runs to fit on."),
-    out_dir: Optional[Path] = typer.Option(
-        None, "--out", help="Folder for results.json/.csv/.md, decisions.parquet (several detectors: each in "
-                            "OUT/LABEL, the table in OUT/detectors.md and .csv)."),
+    out_dir: Optional[Path] = out_option(
+        "Folder for results.json/.csv/.md, decisions.parquet (several detectors: each in OUT/LABEL, the table in "
+        "OUT/detectors.md and .csv).", required=False),
     name: Optional[str] = NAME_OPT,
     param: List[str] = PARAM_OPT,
     mode: Mode = typer.Option(Mode.clean, "--mode", help="clean (nominal fault times, NaN + reason) or picalc."),
-    jobs: Optional[int] = typer.Option(None, "--jobs", "-j", min=1,
-                                       help="Worker processes (default: one per CPU, at most one per run)."),
+    jobs: int = typer.Option(0, "--jobs", "-j", min=0, help="Worker processes (0: one per CPU core, at most one "
+                                                            "per run; local executor only)."),
     executor: ExecutorName = typer.Option(
         ExecutorName.local, "--executor",
         help="local (worker processes on this machine) or dask (tasks on the cluster of --scheduler, each run "
@@ -138,37 +139,34 @@ def evaluate(
     baseline: Optional[Path] = typer.Option(None, "--baseline", help="Stored results.json to compare against."),
     tol_t_dt: float = TOL_T_DT,
     tol_r_fd: float = TOL_R_FD,
+    across_versions: bool = ACROSS_VERSIONS,
 ):
     """Fit a detector on nominal runs, run it on every run of a dataset, score and tabulate the results.
 
     With several detectors, each is fitted and run in turn, and one table compares them."""
-    from ..evaluate import Tolerances, compare_results, evaluate_detector, load_dataset, load_training, read_results
+    from ..evaluate import Tolerances, compare_results, evaluate as evaluate_one, load_dataset, load_training, \
+        read_results
     from ..evaluate.executors import make_executor
     from ..evaluate.lineup import find_detectors
-    from ..evaluate.submission import check_key_given
 
     contenders = find_detectors(detectors, name, parse_params(param))
     if len(contenders) > 1 and baseline is not None:
         raise typer.BadParameter("--baseline compares one detector; give one detector", param_hint="--baseline")
-    if executor is ExecutorName.dask and jobs is not None:
+    if executor is ExecutorName.dask and jobs:
         raise typer.BadParameter("--jobs is for the local executor; a Dask cluster runs as many runs at a time as "
                                  "its workers have threads", param_hint="--jobs")
     tolerances = Tolerances(tol_t_dt, tol_r_fd)
     old = read_results(baseline) if baseline is not None else None
-    dataset = load_dataset(data)
-    if key is not None:
-        check_key_given(dataset, key)  # its content is read after the detections
-    training = load_training(train)
-    options = dict(mode=mode.value, jobs=jobs, timeout_s=timeout, fit_timeout_s=fit_timeout, memory_mb=memory_mb,
-                   key=key, probe_runs=probe_runs, probe_seed=probe_seed)
+    dataset, training = load_dataset(data), load_training(train)
+    options = dict(mode=mode.value, jobs=jobs or None, timeout_s=timeout, fit_timeout_s=fit_timeout,
+                   memory_mb=memory_mb, key=key, probe_runs=probe_runs, probe_seed=probe_seed)
     with make_executor(executor.value, scheduler) as runner:
         if len(contenders) > 1:
             return _evaluate_several(contenders, dataset, training, out_dir, executor=runner, **options)
-        source, det = contenders[0].source, contenders[0].detector
         with progress(MofNCompleteColumn()) as bar:
             task = bar.add_task("evaluating", total=len(dataset.runs))
-            results = evaluate_detector(source, det, dataset, training, executor=runner,
-                                        on_run=lambda i, r: bar.advance(task), **options)
+            results = evaluate_one(contenders[0], dataset, training, executor=runner,
+                                   on_run=lambda i, r: bar.advance(task), **options)
     _print_results(results)
     if out_dir is not None:
         for path in results.write(out_dir):
@@ -180,61 +178,60 @@ def evaluate(
     _print_logs(results, out_dir)
     _all_failed(results)
     if old is not None:
-        _gate(compare_results(old, results, tolerances), out_dir)
+        _gate(compare_results(old, results, tolerances, across_versions=across_versions), out_dir)
 
 
-def _evaluate_several(contenders, dataset, training, out_dir: Optional[Path], **options) -> None:
+def _evaluate_several(contenders, data, train, out_dir: Optional[Path], **options) -> None:
     """Each detector in turn (a fit that fails is a row of the table, and the others go on), then the table."""
-    from ..evaluate import evaluate_detector
-    from ..evaluate.lineup import COLUMNS, LEGEND, Entry, comparison_notes, comparison_rows, comparison_title, \
-        write_comparison
+    from ..evaluate.lineup import COLUMNS, LEGEND, comparison_notes, comparison_rows, comparison_title, \
+        evaluate_lineup
     from ..evaluate.tables import notes, summary_lines
 
-    entries = []
-    for c in contenders:
-        with progress(MofNCompleteColumn()) as bar:
-            task = bar.add_task(c.label, total=len(dataset.runs))
-            try:
-                results = evaluate_detector(c.source, c.detector, dataset, training,
-                                            on_run=lambda i, r: bar.advance(task), **options)
-            except DetectorError as exc:
-                entries.append(Entry(c, error=str(exc)))
-                out.print(f"{c.label}: not evaluated: {exc}", highlight=False)
-                continue
-        entries.append(Entry(c, results))
-        out.print(f"{c.label}: {results.detector['name']} ({results.detector['source']})", highlight=False)
-        for line in summary_lines(results):
-            out.print(f"  {line}", highlight=False)
-        for run_id, note in notes(results):
-            out.print(f"  {run_id}: {note}", highlight=False, soft_wrap=True)
-        if out_dir is not None:
-            paths = results.write(out_dir / c.label)
-            out.print(f"  wrote {out_dir / c.label}: {', '.join(p.name for p in paths)}", highlight=False)
-            _delay_figure(results, out_dir / c.label)
+    with progress(MofNCompleteColumn()) as bar:
+        tasks = {}
+
+        def on_start(c):
+            tasks[c.label] = bar.add_task(c.label, total=len(data.runs))
+
+        def on_done(entry):
+            c, results = entry.contender, entry.results
+            bar.remove_task(tasks[c.label])
+            if results is None:
+                out.print(f"{c.label}: not evaluated: {entry.error}", highlight=False)
+                return
+            out.print(f"{c.label}: {results.detector['name']} ({results.detector['source']})", highlight=False)
+            for line in summary_lines(results):
+                out.print(f"  {line}", highlight=False)
+            for run_id, note in notes(results):
+                out.print(f"  {run_id}: {note}", highlight=False, soft_wrap=True)
+            if entry.paths:
+                out.print(f"  wrote {out_dir / c.label}: {', '.join(p.name for p in entry.paths)}", highlight=False)
+                _delay_figure(results, out_dir / c.label)
+
+        lineup = evaluate_lineup(contenders, data, train, out_dir=out_dir, on_start=on_start, on_done=on_done,
+                                 on_run=lambda c, i, r: bar.advance(tasks[c.label]), **options)
+    entries = lineup.entries
     table = Table(title=comparison_title(entries), box=box.SIMPLE_HEAD, padding=(0, 0), show_edge=False)
     for col in COLUMNS:
         table.add_column(col, no_wrap=True, min_width=len(col), justify="left" if col == "label" else "right")
     for row in comparison_rows(entries):
         table.add_row(*row)
-    out.print(table)
+    print_table(table)
     out.print(LEGEND, highlight=False, soft_wrap=True)
     for label, note in comparison_notes(entries):
         out.print(f"  {label}: {note}", highlight=False, soft_wrap=True)
-    if out_dir is not None:
-        for path in write_comparison(entries, out_dir):
-            out.print(f"wrote {path}", highlight=False)
-    failed = [e.contender.label for e in entries if e.results is None or _every_run_failed(e.results)]
-    if failed:
-        raise DetectorError(f"{len(failed)} of {len(entries)} detectors could not be evaluated: {', '.join(failed)}")
-
-
-def _every_run_failed(results) -> bool:
-    return bool(results.runs) and all(r.get("status") != "ok" for r in results.runs)
+    for path in lineup.paths:
+        out.print(f"wrote {path}", highlight=False)
+    if lineup.failed:
+        raise DetectorError(f"{len(lineup.failed)} of {len(entries)} detectors could not be evaluated: "
+                            f"{', '.join(lineup.failed)}")
 
 
 def _all_failed(results) -> None:
     """DetectorError (exit 1) when no run ended well: a table of failures is no result."""
-    if _every_run_failed(results):
+    from ..evaluate.lineup import every_run_failed
+
+    if every_run_failed(results):
         failed = results.runs
         kinds = sorted({str(r.get("status")) for r in failed})
         first = str(failed[0].get("error"))
@@ -320,9 +317,11 @@ def score(
     decisions: Path = typer.Argument(..., help="Results folder of 'damadics evaluate' on a hidden dataset (or its "
                                      "decisions.parquet)."),
     key: Path = typer.Option(..., "--key", help="Key file of the hidden dataset."),
-    out_dir: Optional[Path] = typer.Option(None, "--out", help="Folder for the scored results.json/.csv/.md."),
+    out_dir: Optional[Path] = out_option("Folder for the scored results.json/.csv/.md and decisions.parquet.",
+                                         required=False),
 ):
-    """Score the decisions of an evaluation run without the key (the second phase: where the key is kept)."""
+    """Score with the key the decisions of an evaluation that ran without it (the second phase of a hidden
+    dataset, where the key is kept): every run that finished is scored from its stored decisions."""
     from ..evaluate.submission import score_decisions
 
     results = score_decisions(decisions, key)
@@ -337,24 +336,27 @@ def compare(
     new: Path = typer.Argument(..., help="New results.json (or the folder holding it)."),
     tol_t_dt: float = TOL_T_DT,
     tol_r_fd: float = TOL_R_FD,
+    across_versions: bool = ACROSS_VERSIONS,
 ):
-    """Compare results with a baseline; print a Markdown diff; exit 3 on a regression beyond the tolerances."""
+    """Compare results with a baseline; print a Markdown diff; exit 3 on a regression beyond the tolerances.
+    Results scored on different versions of a suite are refused (exit 1) unless --across-versions."""
     from ..evaluate import Tolerances, compare_results, read_results
 
-    _gate(compare_results(read_results(old), read_results(new), Tolerances(tol_t_dt, tol_r_fd)), None)
+    _gate(compare_results(read_results(old), read_results(new), Tolerances(tol_t_dt, tol_r_fd),
+                          across_versions=across_versions), None)
 
 
 def detectability(
     suites: List[str] = typer.Argument(None, help="Suite names, folders or files (default: step1)."),
-    out_dir: Path = typer.Option(..., "--out", "-o", help="Folder for detectability.md, .json and .png."),
-    jobs: int = typer.Option(0, "--jobs", "-j", min=0, help="Worker processes (0: one per CPU)."),
+    out_dir: Path = out_option("Folder for detectability.md, .json and .png."),
+    jobs: int = typer.Option(0, "--jobs", "-j", min=0, help=JOBS_HELP),
     strengths: bool = typer.Option(True, "--strengths/--no-strengths",
                                    help="Also find each fault's smallest detectable strength (19 bisections)."),
     plot: bool = typer.Option(True, "--plot/--no-plot", help="Draw the heat map (needs matplotlib)."),
 ):
     """Each fault's signature on the measured signals, from twin runs with and without it (same seed, same
     inputs): which scenarios any method could detect, and the finest partition into diagnoses it could reach."""
-    from ..dataset.generate import prepare_output
+    from ..dataset import prepare_output
     from ..evaluate.detectability import analyse, write_report
     from ..faults.catalogue import FAULT_FREE_DIAGNOSIS as DGN0
     from ..scenario.suites import load_suites

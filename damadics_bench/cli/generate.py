@@ -9,15 +9,17 @@ from typing import Optional
 
 import typer
 
-from ._common import err, out, progress
+from ._common import JOBS_HELP, ExecutorName, err, out, out_option, progress
 
 
 def generate(
     suites: Optional[list[str]] = typer.Argument(
         None, help="Shipped suite names (step1, nominal, examples), folders or YAML files."),
-    out_dir: Path = typer.Option(..., "--out", "-o", help="Dataset directory to write."),
-    jobs: int = typer.Option(0, "--jobs", "-j", help="Parallel processes (0: all cores)."),
-    executor: str = typer.Option("local", "--executor", help="local (processes on this machine) or dask."),
+    out_dir: Path = out_option("Dataset directory to write."),
+    jobs: int = typer.Option(0, "--jobs", "-j", min=0, help=JOBS_HELP),
+    executor: ExecutorName = typer.Option(ExecutorName.local, "--executor",
+                                          help="local (processes on this machine) or dask (tasks on the cluster of "
+                                               "--scheduler, which must see the output folder at the same path)."),
     scheduler: Optional[str] = typer.Option(None, "--scheduler", help="Dask scheduler address (with --executor dask)."),
     hidden: bool = typer.Option(False, "--hidden", help="Draw a hidden-fault (Step II) dataset instead of suites."),
     secret: Optional[int] = typer.Option(None, "--secret-seed", help="Secret seed of --hidden (default: random)."),
@@ -35,25 +37,23 @@ def generate(
     import time
 
     from ..dataset.generate import Interrupted, generate as render_all
+    from ..dataset.hidden import plan_hidden
     from ..scenario.suites import load_suites
 
     seed_list = _seeds(seeds) if seeds is not None else None
     if seed_list and hidden:
         raise typer.BadParameter("--hidden draws its own seeds; --seeds is for suites", param_hint="--seeds")
-    extra = {}
+    plan = None
     if hidden:
-        from ..dataset.hidden import guessable, open_hidden
-
         if suites:
             raise typer.BadParameter("--hidden draws its own scenarios; give no suites")
-        key_path = key or out_dir.with_name(out_dir.name + ".key.json")
-        scenarios, salt, digest, secret_seed, resumed = open_hidden(out_dir, key_path, secret, duration)
-        warning = guessable(secret_seed)
-        if warning:
-            err.print(f"warning: {warning}", highlight=False)
-        extra = {"hidden_salt": salt, "key_sha256": digest}
-        how = "resuming with the existing key file" if resumed else "key file"
-        out.print(f"{how} {key_path}: sha256 {digest} (published in {out_dir}/index.json)", highlight=False)
+        plan = plan_hidden(out_dir, key, secret_seed=secret, duration_s=duration)
+        if plan.warning:
+            err.print(f"warning: {plan.warning}", highlight=False)
+        how = "resuming with the existing key file" if plan.resumed else "key file"
+        out.print(f"{how} {plan.key_path}: sha256 {plan.key_sha256} (published in {out_dir}/index.json)",
+                  highlight=False)
+        scenarios = plan.scenarios
     elif not suites:
         raise typer.BadParameter("give at least one suite, folder or scenario file (or --hidden)")
     else:
@@ -74,8 +74,11 @@ def generate(
 
         try:
             with _sigterm_as_interrupt() as caught:
-                render_all(scenarios, out_dir, jobs=jobs or None, executor=executor, scheduler=scheduler,
-                           on_run=on_run, seeds=seed_list, **extra)
+                options = dict(jobs=jobs or None, executor=executor.value, scheduler=scheduler, on_run=on_run)
+                if plan is not None:
+                    plan.generate(**options)
+                else:
+                    render_all(scenarios, out_dir, seeds=seed_list, **options)
         except Interrupted as stop:
             err.print(f"interrupted: {stop.complete} of {stop.total} runs are complete in {out_dir} (listed in its "
                       f"index.json); run the same command again to finish the rest", highlight=False)

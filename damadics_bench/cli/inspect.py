@@ -11,7 +11,7 @@ from rich.markup import escape
 from rich.text import Text
 
 from ..errors import DamadicsError
-from ._common import err, out
+from ._common import err, out, out_option, print_table
 
 
 def list_(what: str = typer.Argument("all", help="faults, suites, a suite name, or all.")):
@@ -36,7 +36,7 @@ def list_(what: str = typer.Argument("all", help="faults, suites, a suite name, 
         for f in FAULTS:
             table.add_row(f.id, f.group, f.description, f.nature, f"[{f.limits[0]:g}, {f.limits[1]:g}]",
                           f"{f.direction:+d}", " ".join(f.step1_modes))
-        out.print(table)
+        print_table(table)
     names = SHIPPED if what in ("all", "suites") else ([] if what == "faults" else [what])
     for name in names:
         try:
@@ -50,7 +50,7 @@ def list_(what: str = typer.Argument("all", help="faults, suites, a suite name, 
         for sc in scenarios:
             table.add_row(sc.id, ",".join(e.fault for e in sc.faults) or "-", sc.mode or "-",
                           f"{sc.duration_s:g}", str(sc.seed))
-        out.print(table)
+        print_table(table)
 
 
 def show(run_file: Path = typer.Argument(..., help="A run file (.parquet).")):
@@ -84,7 +84,7 @@ def show(run_file: Path = typer.Argument(..., help="A run file (.parquet).")):
         counts[name] = col.size - finite.size
         stats = (f"{finite.min():.6g}", f"{finite.mean():.6g}", f"{finite.max():.6g}") if finite.size else ("-",) * 3
         table.add_row(name, *stats, Text(str(counts[name]), style="bold red") if counts[name] else "0")
-    out.print(table)
+    print_table(table)
     bad = {name: n for name, n in counts.items() if n}
     if bad:
         err.print(f"[bold red]warning:[/] {escape(str(run_file))} holds {sum(bad.values())} non-finite values in "
@@ -94,7 +94,7 @@ def show(run_file: Path = typer.Argument(..., help="A run file (.parquet).")):
 
 def plot(
     run_file: Path = typer.Argument(..., help="A run file (.parquet)."),
-    output: Path = typer.Option(..., "-o", "--output", help="Image to write (.png, .svg, .pdf)."),
+    output: Path = out_option("Image to write (.png, .svg, .pdf)."),
     start: Optional[float] = typer.Option(None, "--start", help="Plot from this time on [s]."),
     stop: Optional[float] = typer.Option(None, "--stop", help="Plot up to this time [s]."),
     decisions: Optional[Path] = typer.Option(

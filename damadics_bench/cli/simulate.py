@@ -9,12 +9,12 @@ from pathlib import Path
 
 import typer
 
-from ._common import out, progress
+from ._common import out, out_option, progress
 
 
 def simulate(
     scenario: Path = typer.Argument(..., help="Scenario YAML file."),
-    output: Path = typer.Option(..., "-o", "--output", help="Run file to write (.parquet)."),
+    output: Path = out_option("Run file to write (.parquet)."),
     memory_budget: str | None = typer.Option(
         None, "--memory-budget", help="Most memory the run's output may take, e.g. 8G (default: "
                                       "$DAMADICS_MEMORY_BUDGET, else the memory available now)."),
@@ -28,9 +28,9 @@ def simulate(
 
     budget = parse_size(memory_budget) if memory_budget is not None else None
     if output.is_dir():
-        raise DatasetError(f"--output {output} is a directory; give the run file to write, e.g. {output / 'run.parquet'}")
+        raise DatasetError(f"--out {output} is a directory; give the run file to write, e.g. {output / 'run.parquet'}")
     if output.parent.exists() and not output.parent.is_dir():
-        raise DatasetError(f"--output {output}: {output.parent} is not a directory")
+        raise DatasetError(f"--out {output}: {output.parent} is not a directory")
     sc = load_scenario(scenario)
     with progress("{task.completed:,.0f}/{task.total:,.0f} s simulated") as bar:
         task = bar.add_task(sc.id, total=sc.duration_s)

@@ -3,6 +3,9 @@
 The suite is drawn by :func:`damadics_bench.scenario.hidden_suite.draw_hidden_suite`. The run files hold only the
 detector's columns and public metadata. The truth goes to a separate key file; its SHA-256 is stored in the dataset
 index when the data are published (commit), and checked when a result is scored (reveal).
+
+:func:`generate_hidden` is the protocol in one call; :func:`plan_hidden` and :meth:`HiddenPlan.generate` are its
+two halves (the key is written, and can be reported, before the minutes of simulation).
 """
 
 from __future__ import annotations
@@ -11,8 +14,9 @@ import hashlib
 import json
 import os
 import tempfile
+from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Annotated, Literal
+from typing import Annotated, Callable, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, StrictInt, ValidationError
 
@@ -189,3 +193,54 @@ def open_hidden(out_dir: str | Path, key_path: str | Path, secret_seed: int | No
     secret = new_secret_seed() if secret_seed is None else int(secret_seed)
     scenarios, doc, salt = draw_hidden(secret, duration_s)
     return scenarios, salt, write_key(doc, key), secret, False
+
+
+def default_key_path(out_dir: str | Path) -> Path:
+    """Where the key of a hidden dataset in ``out_dir`` goes unless told: ``OUT.key.json`` beside the folder."""
+    out = Path(out_dir)
+    return out.with_name(out.name + ".key.json")
+
+
+@dataclass(frozen=True)
+class HiddenPlan:
+    """A hidden dataset ready to render: its drawn scenarios, and its key written (or found again, to resume).
+
+    ``warning`` says when the secret seed is guessable (None otherwise). :meth:`generate` renders the runs."""
+
+    directory: Path
+    key_path: Path
+    key_sha256: str
+    secret_seed: int
+    resumed: bool
+    scenarios: list
+    salt: bytes = field(repr=False)
+    warning: str | None = None
+
+    def generate(self, *, jobs: int | None = None, executor: str = "local", scheduler: str | None = None,
+                 on_run: Callable | None = None) -> list[dict]:
+        """Render the runs without their fault information, publish the key's SHA-256 in the index; the index
+        records (see :func:`~damadics_bench.dataset.generate.generate`, which it calls)."""
+        return generate(self.scenarios, self.directory, jobs=jobs, executor=executor, scheduler=scheduler,
+                        on_run=on_run, hidden_salt=self.salt, key_sha256=self.key_sha256)
+
+
+def plan_hidden(out_dir: str | Path, key_path: str | Path | None = None, *, secret_seed: int | None = None,
+                duration_s: float = 3600.0) -> HiddenPlan:
+    """The first half of the hidden-dataset protocol: draw the suite from a secret and keep its truth in the key
+    file (``key_path``, default :func:`default_key_path`), or find an existing key again to resume (see
+    :func:`open_hidden`). Nothing is simulated yet: :meth:`HiddenPlan.generate` does that."""
+    key = Path(key_path) if key_path is not None else default_key_path(out_dir)
+    scenarios, salt, digest, secret, resumed = open_hidden(out_dir, key, secret_seed, duration_s)
+    return HiddenPlan(Path(out_dir), key, digest, secret, resumed, scenarios, salt, guessable(secret))
+
+
+def generate_hidden(out_dir: str | Path, key_path: str | Path | None = None, *, secret_seed: int | None = None,
+                    duration_s: float = 3600.0, jobs: int | None = None, executor: str = "local",
+                    scheduler: str | None = None, on_run: Callable | None = None) -> HiddenPlan:
+    """The hidden-dataset protocol in one call (benchmark Step II): draw one fault per group from a secret seed
+    (``secret_seed``, default 128 random bits), write the truth to the key file and the runs, without any fault
+    information, to ``out_dir``, whose index publishes the key's SHA-256. A rerun resumes with the same key. The
+    plan is returned (its key path, key hash, and a warning when the seed is guessable)."""
+    plan = plan_hidden(out_dir, key_path, secret_seed=secret_seed, duration_s=duration_s)
+    plan.generate(jobs=jobs, executor=executor, scheduler=scheduler, on_run=on_run)
+    return plan

@@ -18,6 +18,7 @@ import copy
 import hashlib
 import importlib.metadata
 import importlib.util
+import os
 import re
 import sys
 import traceback
@@ -37,8 +38,10 @@ NAME_ATTRIBUTE = "__detector__"
 class DetectorSource:
     """Where a detector comes from: enough for a worker process to load the same one again.
 
-    ``kind`` is ``"file"`` (``location`` is the resolved path) or ``"entry_point"`` (``location`` is its name);
-    ``name`` is the attribute chosen in the file (None for an entry point); ``params`` overrides parameters.
+    ``kind`` is ``"file"`` (``location`` is the resolved path), ``"entry_point"`` (``location`` is its name) or
+    ``"module"`` (``location`` is an importable module, as for a detector object of an installed package);
+    ``name`` is the attribute chosen in the file or module (None for an entry point); ``params`` overrides
+    parameters.
     """
 
     kind: str
@@ -50,6 +53,8 @@ class DetectorSource:
     def label(self) -> str:
         if self.kind == "entry_point":
             return f"{self.location} (entry point)"
+        if self.kind == "module":
+            return f"{self.location}.{self.name}"
         return f"{self.location}:{self.name}" if self.name else self.location
 
     @property
@@ -61,6 +66,8 @@ class DetectorSource:
 
     def import_module(self) -> ModuleType | None:
         """Import the file (once per process), so that classes defined in it can be unpickled."""
+        if self.kind == "module":
+            return _import_module(self.location)
         if self.kind != "file":
             return None
         return import_file(Path(self.location))
@@ -69,6 +76,9 @@ class DetectorSource:
         """A fresh, unfitted detector, with ``params`` applied."""
         if self.kind == "file":
             det = _pick_from_module(self.import_module(), Path(self.location), self.name)[1]
+        elif self.kind == "module":
+            obj = getattr(self.import_module(), str(self.name), None)
+            det = _instantiate(f"{self.location}.{self.name}", self.label, obj)
         else:
             det = _from_entry_point(self.location)
         if self.params:
@@ -76,9 +86,30 @@ class DetectorSource:
         return det
 
 
+def resolve_path_params(params: dict | None, folder: str | Path | None = None) -> dict:
+    """``params`` with every relative path among its text values made absolute from ``folder`` (default: the
+    working directory), since the detector runs in a worker process with a folder of its own. A text value is
+    taken for a path when it names something that exists there, or holds a separator and its parent folder exists
+    (``data/train-faults`` before it is generated); ``~`` is expanded. Other values stay as they are."""
+    base = Path(folder) if folder is not None else Path.cwd()
+    out = {}
+    for key, value in (params or {}).items():
+        if isinstance(value, str) and value.strip() and "\n" not in value:
+            path = Path(value).expanduser()
+            if value.startswith("~"):
+                value = str(path)
+            elif not path.is_absolute():
+                candidate = base / path
+                if candidate.exists() or (("/" in value or "\\" in value) and candidate.parent.is_dir()):
+                    value = str(Path(os.path.abspath(candidate)))
+        out[key] = value
+    return out
+
+
 def find_detector(target: str, name: str | None = None, params: dict | None = None) -> tuple[DetectorSource, Detector]:
-    """Locate a detector given a file path or an entry-point name; returns its source and a fresh instance."""
-    params = dict(params or {})
+    """Locate a detector given a file path or an entry-point name; returns its source and a fresh instance.
+    Relative paths among ``params`` are made absolute from the working directory (:func:`resolve_path_params`)."""
+    params = resolve_path_params(params)
     path = Path(target).expanduser()
     if looks_like_path(target, path):
         if not path.exists():
@@ -227,6 +258,37 @@ def _instantiate(where, name: str, obj) -> Detector:
 
 
 # -- entry points -------------------------------------------------------------------------------------------------
+
+
+def _import_module(name: str) -> ModuleType:
+    try:
+        return importlib.import_module(name)
+    except Exception as exc:  # noqa: BLE001 - an installed package's import
+        raise DetectorError(f"module {name!r} of the detector failed to import: {type(exc).__name__}: {exc}") from None
+
+
+def source_of(detector) -> DetectorSource:
+    """Where a worker process finds ``detector`` (a Detector instance or subclass) again: the file its class is
+    defined in (a script run as ``__main__`` included, whose top level then runs again in each worker: keep the
+    work under ``if __name__ == "__main__":``), or the installed module. An instance's parameters travel with it
+    (:meth:`Detector.get_params`, relative paths made absolute); its fitted state does not (the worker fits)."""
+    cls = detector if isinstance(detector, type) else type(detector)
+    if not (isinstance(cls, type) and issubclass(cls, Detector)):
+        raise DetectorError(f"expected a Detector instance or subclass, a detector file or a registered name, got "
+                            f"{type(detector).__name__}")
+    params = {} if isinstance(detector, type) else resolve_path_params(detector.get_params())
+    module = sys.modules.get(cls.__module__)
+    file = getattr(module, "__file__", None)
+    if "." in cls.__qualname__ or getattr(module, cls.__name__, None) is not cls:
+        raise DetectorError(f"detector class {cls.__qualname__} is not defined at the top level of its module "
+                            f"{cls.__module__}; a worker process could not find it there")
+    if cls.__module__ == "__main__" or cls.__module__.startswith("_damadics_user_"):
+        if not file:
+            raise DetectorError(f"detector class {cls.__name__} is defined at the prompt or in a notebook, where a "
+                                f"worker process cannot load it; define it in a .py file and give that file (or "
+                                f"import the class from it)")
+        return DetectorSource("file", str(Path(file).resolve()), cls.__name__, params)
+    return DetectorSource("module", cls.__module__, cls.__name__, params)
 
 
 def _from_entry_point(name: str) -> Detector:

@@ -6,7 +6,9 @@ names below load their modules on first use.
 * :meth:`Results.write`, :func:`read_results` -- results.json / .csv / .md and decisions.parquet;
 * :func:`compare_results` -- the regression gate against a stored results file (:class:`Tolerances`);
 * :class:`LocalExecutor`, :class:`DaskExecutor` -- where the jobs run (``evaluate_detector(..., executor=...)``);
-* :func:`find_detectors`, :func:`read_detector_list` -- several detectors (files, names, YAML lists) to compare.
+* :func:`evaluate` -- one detector, given as an object, a file or a registered name, on dataset directories;
+* :func:`evaluate_lineup`, :func:`find_detectors`, :func:`read_detector_list` -- several detectors (files, names,
+  YAML lists) evaluated in turn and compared in one table.
 * :func:`score_decisions` -- stored decisions of a hidden dataset scored against its key, where the key is kept.
 """
 
@@ -19,7 +21,8 @@ _EXPORTS = {
     **{name: (".data", name) for name in ("KEY_SCHEMA", "Dataset", "Run", "Truth", "load_dataset", "load_training")},
     **{name: (".executors", name) for name in ("DaskExecutor", "LocalExecutor", "make_executor")},
     **{name: (".harness", name) for name in ("JobResult", "run_jobs")},
-    **{name: (".lineup", name) for name in ("find_detectors", "read_detector_list")},
+    **{name: (".lineup", name) for name in ("Lineup", "as_contender", "evaluate", "evaluate_lineup", "find_detectors",
+                                            "read_detector_list")},
     **{name: (".results", name) for name in ("RESULTS_SCHEMA", "Results", "read_results")},
     "evaluate_detector": (".evaluation", "evaluate_detector"),
     "score_decisions": (".submission", "score_decisions"),

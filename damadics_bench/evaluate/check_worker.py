@@ -16,7 +16,7 @@ from typing import Literal
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from ..detect.check import CHECKS, CheckResult, check_name
-from ..detect.discover import looks_like_path
+from ..detect.discover import looks_like_path, resolve_path_params
 from ..errors import DetectorError
 from . import channel
 from .defaults import DEFAULT_CHECK_TIMEOUT_S
@@ -53,6 +53,7 @@ def check_in_worker(target: str, name: str | None, params: dict, train=None, pro
     path = Path(target).expanduser()
     if looks_like_path(target, path):
         target = str(path.resolve())  # the worker runs in a folder of its own: a relative path would miss
+    params = resolve_path_params(params)  # so would a relative path among the parameters
 
     def args():
         return (target, name, params, [channel.frame_bytes(f) for f in train] if train is not None else [],

@@ -1,4 +1,6 @@
-"""Several detectors evaluated on the same data in one call, and the one table that compares them.
+"""Detectors as the evaluation takes them, one or several: :func:`evaluate` runs one detector given as an object,
+a file or a registered name; :func:`evaluate_lineup` runs several in turn on the same data, and the one table
+compares them.
 
 The detectors are detector files, registered detector names, or detector lists: YAML files of the form
 
@@ -14,7 +16,11 @@ The detectors are detector files, registered detector names, or detector lists: 
 
 A bare list of such entries reads the same. ``label`` defaults to ``name`` when given, else to the file's name
 without ``.py`` (or the registered name); labels must differ, and each detector's results go to the folder of its
-label. A list is validated as a whole before anything runs, with one line per problem.
+label. A list is validated as a whole before anything runs, with one line per problem. Relative paths among
+``params`` are taken from the list's folder, as ``detector`` is; given directly, from the working directory.
+
+The detector runs in worker processes, which load it again from its file: a script that calls :func:`evaluate`
+keeps that call under ``if __name__ == "__main__":``.
 """
 
 from __future__ import annotations
@@ -23,9 +29,9 @@ import math
 import os
 import re
 import statistics
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Optional
+from typing import Any, Callable, Optional, Union
 
 import pandas as pd
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
@@ -35,7 +41,7 @@ from .._text import markdown_table
 from .._validation import describe, fail, format_errors
 from .._yaml import read_yaml_file
 from ..detect.base import Detector
-from ..detect.discover import DetectorSource, find_detector, looks_like_path
+from ..detect.discover import DetectorSource, find_detector, looks_like_path, resolve_path_params, source_of
 from ..errors import DetectorError, ScoreError
 from ..score import is_determined
 from .tables import NONE, fmt_rate, fmt_time, t_dt_basis
@@ -108,7 +114,8 @@ def read_detector_list(path: str | os.PathLike) -> list[DetectorEntry]:
     except ValidationError as exc:
         raise DetectorError(format_errors(exc, str(path), DetectorList, what=WHAT)) from None
     folder = path.parent
-    return [entry.model_copy(update={"detector": _resolve(entry.detector, folder)}) for entry in entries]
+    return [entry.model_copy(update={"detector": _resolve(entry.detector, folder),
+                                     "params": resolve_path_params(entry.params, folder)}) for entry in entries]
 
 
 def _resolve(target: str, folder: Path) -> str:
@@ -154,6 +161,124 @@ def _default_label(source: DetectorSource, name: str | None) -> str:
     return re.sub(r"[^A-Za-z0-9_.+-]", "_", base).lstrip("._+-") or "detector"
 
 
+#: What :func:`evaluate` takes for a detector: an instance or subclass, a detector file, or a registered name.
+DetectorLike = Union[Detector, type, str, os.PathLike, "Contender"]
+
+
+def as_contender(detector: DetectorLike, name: str | None = None, params: dict | None = None,
+                 label: str | None = None) -> Contender:
+    """``detector`` as the evaluation takes it: a :class:`~damadics_bench.detect.Detector` instance or subclass
+    (its class defined at the top level of a .py file or an installed module), a detector file or a registered
+    detector name (found as ``damadics evaluate`` finds it, with ``name`` and ``params``); a Contender is taken as
+    it is."""
+    if isinstance(detector, Contender):
+        return detector
+    if isinstance(detector, (str, os.PathLike)):
+        source, det = find_detector(str(detector), name, params)
+    else:
+        if name is not None:
+            raise DetectorError("name picks a detector in a file; it does not apply to a detector object")
+        source = source_of(detector)
+        if params:
+            source = DetectorSource(source.kind, source.location, source.name,
+                                    {**source.params, **resolve_path_params(params)})
+        det = source.load()  # as a worker will: what cannot be loaded there fails here, before any fit
+    return Contender(label or _default_label(source, name or source.name), source, det)
+
+
+def _dataset(data, role: str):
+    from .data import Dataset, load_dataset, load_training
+
+    if isinstance(data, Dataset):
+        return data
+    return load_training(data) if role == "train" else load_dataset(data)
+
+
+def evaluate(detector: DetectorLike, data, train, *, name: str | None = None, params: dict | None = None,
+             key: str | os.PathLike | None = None, **options):
+    """Fit ``detector`` on the fault-free runs of ``train``, run it on every run of ``data``, score: the
+    :class:`~damadics_bench.evaluate.results.Results`.
+
+    ``detector`` is a Detector instance or subclass, a detector file or a registered name (:func:`as_contender`);
+    ``data`` and ``train`` are dataset directories or loaded datasets. ``key`` is the key file of a hidden dataset,
+    checked now and read once every detection has finished. ``options`` are those of
+    :func:`~damadics_bench.evaluate.evaluation.evaluate_detector` (``mode``, ``jobs``, ``timeout_s``, ``executor``,
+    ``on_run``, ...). The detector runs in worker processes: from a script, call this under
+    ``if __name__ == "__main__":``.
+    """
+    from .evaluation import evaluate_detector
+    from .submission import check_key_given
+
+    contender = as_contender(detector, name, params)
+    dataset = _dataset(data, "data")
+    if key is not None:
+        check_key_given(dataset, key)
+    return evaluate_detector(contender.source, contender.detector, dataset, _dataset(train, "train"), key=key,
+                             **options)
+
+
+@dataclass
+class Lineup:
+    """Several detectors evaluated on the same data: one entry per detector, in order, and the comparison files
+    written (none without an output folder)."""
+
+    entries: list["Entry"]
+    paths: list[Path]
+
+    @property
+    def failed(self) -> list[str]:
+        """Labels of the detectors without a result: a fit that failed, or every run failed."""
+        return [e.contender.label for e in self.entries if e.results is None or every_run_failed(e.results)]
+
+
+def every_run_failed(results) -> bool:
+    return bool(results.runs) and all(r.get("status") != "ok" for r in results.runs)
+
+
+def evaluate_lineup(detectors, data, train, *, out_dir: str | os.PathLike | None = None,
+                    key: str | os.PathLike | None = None,
+                    on_start: Callable[[Contender], None] | None = None,
+                    on_run: Callable[[Contender, int, Any], None] | None = None,
+                    on_done: Callable[["Entry"], None] | None = None, **options) -> Lineup:
+    """Each detector in turn on the same data (a fit that fails is an entry with its error, and the others go on),
+    each one's results written to ``out_dir/LABEL`` and the comparison to ``out_dir`` (:func:`write_comparison`).
+
+    ``detectors`` are :class:`Contender` s (:func:`find_detectors`), or anything :func:`as_contender` takes;
+    ``data``, ``train``, ``key`` and ``options`` are as for :func:`evaluate`. ``on_start`` and ``on_done`` are
+    called before and after each detector, ``on_run`` after each of its runs."""
+    from .evaluation import evaluate_detector
+    from .submission import check_key_given
+
+    contenders = [d if isinstance(d, Contender) else as_contender(d) for d in detectors]
+    labels = [c.label for c in contenders]
+    twice = sorted({label for label in labels if labels.count(label) > 1})
+    if twice:
+        raise DetectorError(f"two detectors of the line-up are labelled {twice[0]!r}, the name of their results "
+                            f"folder; give each a distinct label")
+    dataset, training = _dataset(data, "data"), _dataset(train, "train")
+    if key is not None:
+        check_key_given(dataset, key)
+    entries = []
+    for c in contenders:
+        if on_start is not None:
+            on_start(c)
+        run_done = None if on_run is None else (lambda i, r, c=c: on_run(c, i, r))
+        try:
+            results = evaluate_detector(c.source, c.detector, dataset, training, key=key, on_run=run_done,
+                                        **options)
+        except DetectorError as exc:
+            entry = Entry(c, error=str(exc))
+        else:
+            entry = Entry(c, results)
+            if out_dir is not None:
+                entry.paths = results.write(Path(out_dir) / c.label)
+        entries.append(entry)
+        if on_done is not None:
+            on_done(entry)
+    paths = write_comparison(entries, out_dir) if out_dir is not None else []
+    return Lineup(entries, paths)
+
+
 # -- the comparison table ---------------------------------------------------------------------------------------
 
 #: Columns of the printed comparison table, narrow enough for 80 columns (the Markdown table also has the
@@ -173,6 +298,7 @@ class Entry:
     contender: Contender
     results: object = None  # Results
     error: str | None = None
+    paths: list = field(default_factory=list)  # the results files written
 
     @property
     def folder(self) -> str:

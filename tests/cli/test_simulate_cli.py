@@ -140,7 +140,7 @@ def test_an_existing_folder_as_output_is_refused_before_simulating(tmp_path):
     folder.mkdir()
     res = runner.invoke(app, ["simulate", str(write(tmp_path, GOOD)), "-o", str(folder)])
     assert res.exit_code == 1
-    assert res.output == (f"error: --output {folder} is a directory; give the run file to write, e.g. "
+    assert res.output == (f"error: --out {folder} is a directory; give the run file to write, e.g. "
                           f"{folder / 'run.parquet'}\n")
     assert list(folder.iterdir()) == []
 
