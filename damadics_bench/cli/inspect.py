@@ -14,7 +14,8 @@ from ..errors import DamadicsError
 from ._common import err, out, out_option, print_table
 
 
-def list_(what: str = typer.Argument("all", help="faults, suites, a suite name, or all.")):
+def list_(what: str = typer.Argument("all", help="faults, suites, a suite name (step1, or a version: step1-v2), "
+                                                  "or all.")):
     """List the fault catalogue and the shipped suites with their scenarios."""
     from rich.table import Table
 
@@ -44,7 +45,9 @@ def list_(what: str = typer.Argument("all", help="faults, suites, a suite name, 
         except DamadicsError as exc:
             err.print(f"suite {name}: {exc}", highlight=False)
             continue
-        table = Table(title=f"suite {name}: {len(scenarios)} scenarios", box=box.SIMPLE_HEAD, show_edge=False)
+        version = scenarios[0].suite if scenarios and scenarios[0].suite not in (None, name) else None
+        title = f"suite {name}" + (f" ({version})" if version else "") + f": {len(scenarios)} scenarios"
+        table = Table(title=title, box=box.SIMPLE_HEAD, show_edge=False)
         for col in ("id", "fault", "mode", "duration [s]", "seed"):
             table.add_column(col)
         for sc in scenarios:

@@ -10,6 +10,7 @@ from __future__ import annotations
 import hashlib
 import hmac
 import os
+import re
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable, Iterable
@@ -57,16 +58,48 @@ def hidden_record(record: dict, digest: str) -> dict:
 
 def replicate(scenarios, seeds) -> list[tuple]:
     """(scenario, scenario id) pairs: each scenario once as it is (``seeds`` None), or once per noise seed, as a
-    copy with that seed and the id ``<id>-s<seed>`` that keeps the original id as its scenario id (the runs of
-    one scenario are scored together)."""
+    copy with that seed, scored with the other seeds of its scenario as one scenario.
+
+    A run's name says its seed: where a scenario's id names its own seed (``nominal-dgen-seed101``, ``...-s3``),
+    the new seed takes its place (``nominal-dgen-seed201``, scenario id ``nominal-dgen``); otherwise the id
+    gets ``-s<seed>`` (``S1-f01-AB-s2``, scenario id ``S1-f01-AB``). Scenarios that differ only in their seed
+    become one run per seed, not copies: the ids above are then the same, and the run is made once. Two runs of
+    other ids that would hold the same data are refused (DatasetError), since that would count the same data
+    twice."""
     if not seeds:
         return [(sc, sc.id) for sc in scenarios]
-    return [(sc.model_copy(update={"id": f"{sc.id}-s{seed}", "seed": int(seed)}), sc.id)
-            for sc in scenarios for seed in seeds]
+    runs: dict[str, tuple] = {}
+    same_data: dict[str, str] = {}
+    for sc in scenarios:
+        for seed in seeds:
+            run_id, scenario_id = _seeded_id(sc.id, sc.seed, int(seed))
+            copy = sc.model_copy(update={"id": run_id, "seed": int(seed)})
+            data = copy.model_copy(update={"id": "run"}).content_hash()  # what the run holds, whatever its name
+            if run_id in runs:
+                if same_data.get(data) != run_id:
+                    raise DatasetError(f"--seeds: scenario {sc.id} ({sc.source}) with seed {seed} would be the run "
+                                       f"{run_id}, a name another scenario takes for other data")
+                continue  # the same run again: a scenario that differs from one already taken only in its seed
+            if data in same_data:
+                raise DatasetError(f"--seeds: runs {same_data[data]} and {run_id} would hold the same data (their "
+                                   f"scenarios differ only in the seed that --seeds replaces); give one of them")
+            runs[run_id], same_data[data] = (copy, scenario_id), run_id
+    return list(runs.values())
+
+
+def _seeded_id(scenario_id: str, old_seed: int, seed: int) -> tuple[str, str]:
+    """(run id, scenario id) of the copy of scenario ``scenario_id`` with noise seed ``seed`` (see
+    :func:`replicate`)."""
+    token = re.compile(rf"(?P<mark>seed|(?<=[-_.])s){old_seed}(?![0-9])", re.IGNORECASE)  # seed101, -s3
+    if len(token.findall(scenario_id)) == 1:
+        family = re.sub(rf"[-_.]?{token.pattern}", "", scenario_id, flags=re.IGNORECASE).strip("-_.")
+        return token.sub(lambda m: f"{m['mark']}{seed}", scenario_id), family or scenario_id
+    return f"{scenario_id}-s{seed}", scenario_id
 
 
 def _existing(scenario, path: Path, digest: str) -> bool:
-    """Whether ``path`` is already the complete run file of ``scenario`` (same content hash, same kernel)."""
+    """Whether ``path`` is already the complete run file of ``scenario`` (same content hash, same kernel, same
+    suite version)."""
     from ..simulate.driver import KERNEL_REVISION
 
     if not path.is_file():
@@ -75,7 +108,8 @@ def _existing(scenario, path: Path, digest: str) -> bool:
         meta = read_metadata(path)
     except DatasetError:
         return False  # unreadable or foreign: render again
-    return meta.get("scenario_sha256") == digest and meta.get("kernel_revision") == KERNEL_REVISION
+    return (meta.get("scenario_sha256") == digest and meta.get("kernel_revision") == KERNEL_REVISION
+            and meta.get("suite") == scenario.suite)
 
 
 def _record(scenario, name: str, rows: int, scenario_id, hidden_salt, digest: str, sha256: str | None) -> dict:
@@ -102,11 +136,13 @@ def render(scenario, out_dir: str, hidden_salt: bytes | None = None, scenario_id
     except SimulationError as exc:
         return RunDone(_record(scenario, name, 0, scenario_id, hidden_salt, digest, None), 0.0, False,
                        error=str(exc))
+    if scenario.suite is not None:  # the versioned shipped suite the run belongs to (step1-v2)
+        result.metadata["suite"] = scenario.suite
     if hidden_salt is None:
         write_run(result, path)
     else:
         meta = {k: result.metadata[k] for k in ("model", "noise", "sample_time_s", "integrator", "kernel_revision",
-                                                "package", "package_version")}
+                                                "package", "package_version", "suite") if k in result.metadata}
         meta.update(scenario_id=scenario.id, scenario_sha256=digest, hidden=True,
                     benchmark=scenario.benchmark.model_dump() if scenario.benchmark else None)
         write_run(result, path, columns=DETECTOR_COLUMNS, metadata=meta)

@@ -23,6 +23,7 @@ from pydantic import BaseModel, ConfigDict, Field, StrictInt, ValidationError
 from .._validation import format_errors
 from ..errors import DatasetError
 from ..scenario.hidden_suite import draw_hidden_suite
+from ..scenario.versions import latest
 from .generate import generate, prepare_output, public_digest  # noqa: F401 - public_digest: the hidden runs' hash
 
 KEY_SCHEMA = "damadics-key/1"
@@ -31,6 +32,8 @@ KEY_SCHEMA = "damadics-key/1"
 def draw_hidden(secret_seed: int, duration_s: float = 3600.0) -> tuple[list, dict, bytes]:
     """(scenarios, key document, salt) of a hidden suite drawn from ``secret_seed``."""
     scenarios, truth, salt = draw_hidden_suite(secret_seed, duration_s)
+    suite = latest("hidden").name  # the version of the hidden suite, recorded in every run file
+    scenarios = [sc.in_suite(suite) for sc in scenarios]
     return scenarios, {"schema": KEY_SCHEMA, "secret_seed": int(secret_seed), "runs": truth}, salt
 
 

@@ -69,6 +69,7 @@ class Comparison:
     tolerances: Tolerances
     changes: list[Change] = field(default_factory=list)
     warnings: list[str] = field(default_factory=list)
+    suites: list = field(default_factory=list)  # the suite versions of the new results (step1-v2)
 
     @property
     def regressions(self) -> list[Change]:
@@ -83,8 +84,9 @@ class Comparison:
         head = f"## damadics compare: {n} regression{'s' if n != 1 else ''}" if n else \
             "## damadics compare: no regression"
         tol = self.tolerances
-        lines = [head, "", f"Baseline `{self.old_label}`, new `{self.new_label}`; tolerances: t_dt +{tol.t_dt_s:g} s, "
-                 f"false-alarm rate +{tol.r_fd:g}.", ""]
+        on = f" on {_versions_text(self.suites)}" if self.suites else ""
+        lines = [head, "", f"Baseline `{self.old_label}`, new `{self.new_label}`{on}; tolerances: t_dt "
+                 f"+{tol.t_dt_s:g} s, false-alarm rate +{tol.r_fd:g}.", ""]
         lines += [f"> warning: {w}" for w in self.warnings] + ([""] if self.warnings else [])
         if self.changes:
             rows = [[c.scenario, c.fault or ("" if c.scenario == SUMMARY else "none"), c.what, c.old, c.new,
@@ -95,13 +97,35 @@ class Comparison:
         return "\n".join(lines)
 
 
-def compare_results(old, new, tolerances: Tolerances | None = None) -> Comparison:
-    """Compare two :class:`~damadics_bench.evaluate.results.Results` (baseline first)."""
+def suite_versions(results) -> list:
+    """The versioned shipped suites results were scored on (``["step1-v2"]``; empty for data of no shipped suite,
+    and for results written before suites had versions)."""
+    return list((results.dataset or {}).get("suites") or [])
+
+
+def _versions_text(names: list) -> str:
+    return ", ".join(str(n) if n is not None else "unversioned runs" for n in names) or "no suite version"
+
+
+def compare_results(old, new, tolerances: Tolerances | None = None, *, across_versions: bool = False) -> Comparison:
+    """Compare two :class:`~damadics_bench.evaluate.results.Results` (baseline first). Results scored on different
+    versions of a suite (:mod:`damadics_bench.scenario.versions`) are refused with a ScoreError unless
+    ``across_versions``: their numbers differ for reasons other than the detector."""
     tol = tolerances or Tolerances()
     if old.mode != new.mode:
         raise ScoreError(f"cannot compare {old.mode}-mode results ({old.source or 'baseline'}) with {new.mode}-mode "
                          f"results; evaluate both with the same --mode")
+    versions = suite_versions(old), suite_versions(new)
+    if versions[0] != versions[1] and not across_versions:
+        raise ScoreError(f"cannot compare results scored on {_versions_text(versions[0])} ({old.source or 'baseline'})"
+                         f" with results scored on {_versions_text(versions[1])}: a new suite version moves the "
+                         f"numbers for reasons other than the detector; evaluate both on the same version, or "
+                         f"compare anyway with --across-versions")
     cmp = Comparison(_label(old), _label(new), tol)
+    if versions[0] != versions[1]:
+        cmp.warnings.append(f"compared across suite versions, as asked: {_versions_text(versions[0])} (baseline) "
+                            f"against {_versions_text(versions[1])}; differences may come from the suite")
+    cmp.suites = versions[1]
     old_hash, new_hash = old.dataset.get("index_sha256"), new.dataset.get("index_sha256")
     if old_hash != new_hash:
         cmp.warnings.append(f"the datasets differ (index sha256 {str(old_hash)[:12]} vs {str(new_hash)[:12]}); "

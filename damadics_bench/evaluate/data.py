@@ -119,6 +119,7 @@ class Run:
     truth: Truth | None  # None: hidden dataset without its key
     truth_from_key: bool = False
     rows: int = 0  # the file's row count, checked against the index
+    suite: str | None = None  # the versioned shipped suite the run was rendered as (step1-v2), from its metadata
 
 
 @dataclass(frozen=True)
@@ -133,7 +134,15 @@ class Dataset:
     def describe(self) -> dict:
         return {"path": str(self.directory), "index_sha256": self.index_sha256, "hidden": self.hidden,
                 "key_sha256": self.key_sha256, "runs": len(self.runs),
-                "seeds": sorted({run.seed for run in self.runs if run.seed is not None})}
+                "seeds": sorted({run.seed for run in self.runs if run.seed is not None}),
+                "suites": self.suites}
+
+    @property
+    def suites(self) -> list[str]:
+        """The versioned shipped suites the runs were rendered as (``step1-v2``), sorted; a run of no shipped
+        suite (a folder, a file, a sweep) adds ``None`` to it."""
+        names = {run.suite for run in self.runs}
+        return sorted(n for n in names if n is not None) + ([None] if None in names and len(names) > 1 else [])
 
 
 def sha256_file(path: str | os.PathLike) -> str:
@@ -211,8 +220,9 @@ def _run(directory: Path, rec: dict, hidden: bool, key_runs: dict | None, role: 
     if truth is not None:
         overlapping_faults(truth.faults, where)
     fault = truth.fault if truth is not None else None
+    suite = meta.get("suite") if isinstance(meta.get("suite"), str) else None
     return Run(str(rec["run_id"]), str(rec.get("scenario_id") or rec["run_id"]), fault, rec.get("mode"),
-               rec.get("seed"), path, truth, key_runs is not None, rows)
+               rec.get("seed"), path, truth, key_runs is not None, rows, suite)
 
 
 def _zone_of(meta: dict, name: str):

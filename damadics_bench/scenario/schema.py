@@ -522,6 +522,7 @@ class Scenario(_Model):
 
     _source: str = PrivateAttr(default="<scenario>")
     _model_sha256: Optional[str] = PrivateAttr(default=None)
+    _suite: Optional[str] = PrivateAttr(default=None)  # the versioned shipped suite it comes from (step1-v2)
 
     @field_validator("sample_time_s")
     @classmethod
@@ -570,6 +571,17 @@ class Scenario(_Model):
     def source(self) -> str:
         """Where the scenario came from (a file path or ``<scenario>``), as used in error messages."""
         return self._source
+
+    @property
+    def suite(self) -> str | None:
+        """The versioned shipped suite the scenario belongs to (``step1-v2``), None for any other scenario; run
+        files record it (:mod:`damadics_bench.scenario.versions`)."""
+        return self._suite
+
+    def in_suite(self, suite: str | None) -> "Scenario":
+        """This scenario marked as part of the versioned suite ``suite`` (in place; returns it)."""
+        self._suite = suite
+        return self
 
     @property
     def model_path(self) -> Path | None:

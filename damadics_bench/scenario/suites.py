@@ -1,6 +1,7 @@
 """Suites: named or on-disk collections of scenarios, and sweeps that expand a matrix into scenarios.
 
-A suite argument is a shipped suite name (``step1``, ``nominal``, ``examples``), a folder (every ``*.yaml`` in it,
+A suite argument is a shipped suite name (``step1``, ``nominal``, ``examples``, each the latest version, or a
+version such as ``step1-v2``: :mod:`.versions`), a folder (every ``*.yaml`` in it,
 recursively, in name order) or a YAML file. A YAML file is a scenario, or a sweep when it has a ``matrix`` key::
 
     sweep: my-sweep                     # a name for messages
@@ -45,6 +46,7 @@ from ..faults.catalogue import (
     STEP1_FAULT_START_S,
     step1_mode,
 )
+from . import versions
 from .schema import Scenario, scenario_from_dict
 from .yaml_io import load_scenario
 
@@ -77,19 +79,24 @@ def load_suite(spec: str | Path, *, max_scenarios: int | None = None) -> list[Sc
     ``max_scenarios`` raises the limit of a sweep's expansion (:func:`scenario_limit`)."""
     text = str(spec)
     path = Path(text).expanduser()
-    if text in SHIPPED:
-        files = _files(shipped_root() / text)
+    shipped = versions.resolve(text)
+    if shipped is not None and shipped.suite in SHIPPED:
+        files = _files(shipped_root() / shipped.suite)
     elif path.is_dir():
         files = _files(path)
     elif path.is_file():
         files = [path]
     else:
-        hint = did_you_mean(text, SHIPPED)
-        raise ScenarioError(f"suite {text!r}: no such suite or file{hint}; shipped suites: {', '.join(SHIPPED)}")
+        hint = did_you_mean(text, [*SHIPPED, *(v.name for s in SHIPPED for v in versions.SUITE_VERSIONS[s])])
+        raise ScenarioError(f"suite {text!r}: no such suite or file{hint}; shipped suites: "
+                            f"{', '.join(f'{s} ({versions.latest(s).name})' for s in SHIPPED)}")
     scenarios = [sc for f in files
                  for sc in load_file(f, in_folder=len(files) > 1 or not path.is_file(), max_scenarios=max_scenarios)]
     if not scenarios:
         raise ScenarioError(f"suite {text!r} holds no scenarios")
+    if shipped is not None and shipped.suite in SHIPPED:
+        for sc in scenarios:
+            sc.in_suite(shipped.name)
     return scenarios
 
 

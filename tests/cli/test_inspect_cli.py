@@ -73,7 +73,7 @@ def test_list_fits_80_columns():
         assert f" {f.id} " in text
         # the description, wrapped over lines, is all there
         assert all(word in text for word in f.description.split())
-    assert "suite step1: 44 scenarios" in text and "S1-f19-AS" in text
+    assert "suite step1 (step1-v2): 44 scenarios" in text and "S1-f19-AS" in text
 
 
 def test_install_hint_keeps_its_extra(tmp_path, monkeypatch):
