@@ -149,12 +149,12 @@ def evaluate(
     from ..evaluate.executors import make_executor
     from ..evaluate.lineup import find_detectors
 
-    contenders = find_detectors(detectors, name, parse_params(param))
-    if len(contenders) > 1 and baseline is not None:
-        raise typer.BadParameter("--baseline compares one detector; give one detector", param_hint="--baseline")
     if executor is ExecutorName.dask and jobs:
         raise typer.BadParameter("--jobs is for the local executor; a Dask cluster runs as many runs at a time as "
                                  "its workers have threads", param_hint="--jobs")
+    contenders = find_detectors(detectors, name, parse_params(param))
+    if len(contenders) > 1 and baseline is not None:
+        raise typer.BadParameter("--baseline compares one detector; give one detector", param_hint="--baseline")
     tolerances = Tolerances(tol_t_dt, tol_r_fd)
     old = read_results(baseline) if baseline is not None else None
     dataset, training = load_dataset(data), load_training(train)

@@ -1,0 +1,10 @@
+"""Names of ``damadics_bench`` for type checkers: the module loads them lazily (written by tests/architecture/test_typing.py)."""
+
+from .errors import DamadicsError as DamadicsError
+from .faults.catalogue import FAULTS as FAULTS, get_fault as get_fault
+from .scenario import load_scenario as load_scenario, scenario_from_dict as scenario_from_dict
+from .simulate.driver import SimulationResult as SimulationResult, simulate as run_scenario
+
+__version__: str
+
+__all__ = ['DamadicsError', 'FAULTS', 'SimulationResult', 'get_fault', 'load_scenario', 'run_scenario', 'scenario_from_dict']

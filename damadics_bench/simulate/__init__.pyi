@@ -1,0 +1,5 @@
+"""Names of ``damadics_bench.simulate`` for type checkers: the module loads them lazily (written by tests/architecture/test_typing.py)."""
+
+from .driver import SimulationResult as SimulationResult, run as run, simulate as simulate
+
+__all__ = ['SimulationResult', 'run', 'simulate']
