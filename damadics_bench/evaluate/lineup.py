@@ -172,7 +172,7 @@ def as_contender(detector: DetectorLike, name: str | None = None, params: dict |
     detector name (found as ``damadics evaluate`` finds it, with ``name`` and ``params``); a Contender is taken as
     it is."""
     if isinstance(detector, Contender):
-        return detector
+        return detector if label is None else Contender(label, detector.source, detector.detector)
     if isinstance(detector, (str, os.PathLike)):
         source, det = find_detector(str(detector), name, params)
     else:
@@ -183,6 +183,9 @@ def as_contender(detector: DetectorLike, name: str | None = None, params: dict |
             source = DetectorSource(source.kind, source.location, source.name,
                                     {**source.params, **resolve_path_params(params)})
         det = source.load()  # as a worker will: what cannot be loaded there fails here, before any fit
+    if label is not None and not (re.match(LABEL_PATTERN, label) and len(label) <= 64):
+        raise DetectorError(f"label {label!r} must be a folder name: up to 64 letters, digits, _ . + or -, "
+                            f"beginning with a letter or digit")
     return Contender(label or _default_label(source, name or source.name), source, det)
 
 
@@ -243,13 +246,17 @@ def evaluate_lineup(detectors, data, train, *, out_dir: str | os.PathLike | None
     """Each detector in turn on the same data (a fit that fails is an entry with its error, and the others go on),
     each one's results written to ``out_dir/LABEL`` and the comparison to ``out_dir`` (:func:`write_comparison`).
 
-    ``detectors`` are :class:`Contender` s (:func:`find_detectors`), or anything :func:`as_contender` takes;
+    ``detectors`` are :class:`Contender` s (:func:`find_detectors`), anything :func:`as_contender` takes, or a
+    mapping of labels to such detectors;
     ``data``, ``train``, ``key`` and ``options`` are as for :func:`evaluate`. ``on_start`` and ``on_done`` are
     called before and after each detector, ``on_run`` after each of its runs."""
     from .evaluation import evaluate_detector
     from .submission import check_key_given
 
-    contenders = [d if isinstance(d, Contender) else as_contender(d) for d in detectors]
+    if isinstance(detectors, dict):  # label -> detector
+        contenders = [as_contender(d, label=label) for label, d in detectors.items()]
+    else:
+        contenders = [as_contender(d) for d in detectors]
     labels = [c.label for c in contenders]
     twice = sorted({label for label in labels if labels.count(label) > 1})
     if twice:

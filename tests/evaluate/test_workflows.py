@@ -1,0 +1,169 @@
+"""The workflows as library calls: one detector given as an object, a file or a name (`evaluate`), several in
+turn (`evaluate_lineup`); relative paths among a detector's parameters taken from the caller's folder; the README's
+Python snippet run as a script; and the printed tables whole through a pipe at 80 columns."""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+from typer.testing import CliRunner
+
+from damadics_bench.cli import app
+from damadics_bench.detect import Detector
+from damadics_bench.errors import DetectorError
+from damadics_bench.evaluate import evaluate, evaluate_lineup
+from damadics_bench.evaluate.tables import fmt_rate, fmt_time
+
+from .conftest import BASELINES
+from .datasets import TEST_RUNS, TRAIN_RUNS, make_dataset
+from .detectors import ALWAYS, write
+
+pytestmark = pytest.mark.slow  # every test here starts worker processes
+REPO = Path(__file__).resolve().parents[2]
+
+
+class Level(Detector):
+    """Alarms when F leaves the band of the training runs by ``margin``; with ``reference``, a text file holding
+    the band's half-width instead (read in fit, in the worker)."""
+
+    def __init__(self, margin=0.05, reference=None):
+        self.margin = margin
+        self.reference = reference
+
+    def fit(self, runs):
+        values = np.concatenate([r["F"].to_numpy() for r in runs])
+        self.centre_ = float(values.mean())
+        self.width_ = float(Path(self.reference).read_text()) if self.reference else float(values.std()) * 4
+        return self
+
+    def detect(self, frame):
+        return pd.DataFrame({"detected": (frame["F"] - self.centre_).abs() > self.width_ + self.margin},
+                            index=frame.index)
+
+
+def test_a_detector_object_of_an_importable_module_is_evaluated(datasets):
+    results = evaluate(Level(margin=0.02), datasets["data"], datasets["train"], jobs=2, probe_runs=0)
+    assert [r["status"] for r in results.runs] == ["ok"] * len(TEST_RUNS)
+    assert results.detector["source"] == f"{__name__}.Level" and results.detector["parameters"]["margin"] == 0.02
+
+
+def test_a_detector_file_and_a_class_are_evaluated_alike(datasets, tmp_path):
+    path = write(tmp_path, ALWAYS)
+    by_file = evaluate(str(path), datasets["data"], datasets["train"], jobs=2, probe_runs=0)
+    assert by_file.detector["name"] == "Always" and {r["status"] for r in by_file.runs} == {"ok"}
+    with pytest.raises(DetectorError, match="expected a Detector instance or subclass"):
+        evaluate(object(), datasets["data"], datasets["train"])
+
+
+def test_a_relative_path_parameter_is_taken_from_the_callers_folder(datasets, tmp_path, monkeypatch):
+    (tmp_path / "ref").mkdir()
+    (tmp_path / "ref" / "width.txt").write_text("0.5")
+    monkeypatch.chdir(tmp_path)
+    results = evaluate(Level(reference="ref/width.txt"), datasets["data"], datasets["train"], jobs=2, probe_runs=0)
+    assert {r["status"] for r in results.runs} == {"ok"}
+    assert results.detector["parameters"]["reference"] == str(tmp_path / "ref" / "width.txt")
+
+
+def test_a_path_parameter_on_the_command_line_is_plain_text_from_the_working_folder(datasets, tmp_path,
+                                                                                    monkeypatch):
+    detector = tmp_path / "level.py"
+    detector.write_text(f"from {__name__} import Level\n\ndetector = Level()\n")
+    (tmp_path / "data").mkdir()
+    (tmp_path / "data" / "width.txt").write_text("0.5")
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.syspath_prepend(str(REPO))
+    res = CliRunner().invoke(app, ["evaluate", "level.py", "-p", "reference=data/width.txt", "-p", "margin=0.1",
+                                   "--data", str(datasets["data"]), "--train", str(datasets["train"]), "-o", "res",
+                                   "--probe-runs", "0"])
+    assert res.exit_code == 0, res.output
+    params = json.loads((tmp_path / "res" / "results.json").read_text())["detector"]["parameters"]
+    assert params == {"margin": 0.1, "reference": str(tmp_path / "data" / "width.txt")}
+
+
+def test_a_lineup_of_objects_under_labels_writes_each_folder_and_the_comparison(datasets, tmp_path):
+    seen = []
+    lineup = evaluate_lineup({"tight": Level(margin=0.01), "loose": Level(margin=0.5), "files": BASELINES /
+                              "residual_threshold.py"}, datasets["data"], datasets["train"], out_dir=tmp_path,
+                             jobs=2, probe_runs=0, on_done=lambda e: seen.append(e.contender.label))
+    assert seen == ["tight", "loose", "files"] and lineup.failed == []
+    assert [p.name for p in lineup.paths] == ["detectors.md", "detectors.csv"]
+    assert all((tmp_path / label / "results.json").is_file() for label in seen)
+    rows = pd.read_csv(tmp_path / "detectors.csv")
+    assert list(rows["label"]) == seen and rows.loc[0, "detected"] >= rows.loc[1, "detected"]
+
+
+#: Alarms 3 s in every 97 s: a false-detection rate of a few percent, whose digits a cut cell would hide.
+FLICKER = '''\
+import pandas as pd
+from damadics_bench.detect import Detector
+
+
+class Flicker(Detector):
+    def detect(self, frame):
+        return pd.DataFrame({"detected": (frame["t_s"] % 97) < 3}, index=frame.index)
+'''
+
+
+def _run_ids_and_cells(results_json: Path) -> list[tuple[str, str, str]]:
+    runs = json.loads(results_json.read_text())["runs"]
+    return [(r["run_id"], fmt_rate(r.get("r_fd")), fmt_time(r.get("t_dt"))) for r in runs]
+
+
+def _piped(*args, cwd: Path) -> str:
+    env = {**os.environ, "COLUMNS": "80", "PYTHONPATH": str(REPO)}
+    res = subprocess.run([sys.executable, "-m", "damadics_bench.cli", *map(str, args)], capture_output=True,
+                         text=True, cwd=cwd, env=env)
+    assert res.returncode == 0, res.stdout + res.stderr
+    return res.stdout
+
+
+def test_tables_through_a_pipe_at_80_columns_show_every_run_id_and_number_whole(tmp_path):
+    """The case of the report: `damadics score` through a pipe cut r_fd to `0.0…` and run ids to `S1-f01-…`."""
+    from damadics_bench.dataset import generate_hidden
+
+    long_ids = [(f"S1-{run_id}-s201-with-a-name-longer-than-a-narrow-terminal", faults, mode, seed)
+                for run_id, faults, mode, seed in TEST_RUNS]
+    data, train = make_dataset(tmp_path / "data", long_ids), make_dataset(tmp_path / "train", TRAIN_RUNS)
+    flicker = write(tmp_path, FLICKER, "flicker.py")
+    text = _piped("evaluate", flicker, "--data", data, "--train", train, "-o", "res",
+                  "-j", "2", cwd=tmp_path)
+    cells = _run_ids_and_cells(tmp_path / "res" / "results.json")
+    assert any(r_fd not in ("–", "0.000") for _, r_fd, _ in cells)  # a false-detection rate to be cut
+    for run_id, r_fd, t_dt in cells:
+        [row] = [line for line in text.splitlines() if line.startswith(run_id + " ")]
+        assert re.search(rf"\s{re.escape(t_dt)}\s.*\s{re.escape(r_fd)}\s", row), row
+    assert "…" not in text
+    plan = generate_hidden(tmp_path / "hidden", secret_seed=2**70, duration_s=1500.0, jobs=1)
+    _piped("evaluate", flicker, "--data", plan.directory, "--train", train, "-o",
+           "hres", "-j", "2", cwd=tmp_path)
+    text = _piped("score", "hres", "--key", plan.key_path, "-o", "scored", cwd=tmp_path)
+    cells = _run_ids_and_cells(tmp_path / "scored" / "results.json")
+    assert any(r_fd not in ("–", "0.000") for _, r_fd, _ in cells)
+    for run_id, r_fd, t_dt in cells:
+        [row] = [line for line in text.splitlines() if line.startswith(run_id + " ")]
+        assert re.search(rf"\s{re.escape(t_dt)}\s.*\s{re.escape(r_fd)}\s", row), row
+    assert "…" not in text
+
+
+def test_the_readme_python_snippet_runs_as_a_script(tmp_path):
+    readme = (REPO / "README.md").read_text()
+    [snippet] = [b for b in re.findall(r"```python\n(.*?)```", readme, flags=re.S)
+                 if 'if __name__ == "__main__":' in b and "evaluate(" in b]
+    make_dataset(tmp_path / "data" / "step1")
+    make_dataset(tmp_path / "data" / "nominal", TRAIN_RUNS)
+    write(tmp_path, ALWAYS, "my_detector.py")
+    script = tmp_path / "evaluate_mine.py"
+    script.write_text(snippet)
+    res = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, cwd=tmp_path,
+                         env={**os.environ, "PYTHONPATH": str(REPO)})
+    assert res.returncode == 0, res.stderr[-3000:]
+    assert (tmp_path / "results" / "results.json").is_file() and "S1" not in res.stderr
+    assert all(run_id in res.stdout for run_id, *_ in TEST_RUNS)
