@@ -156,7 +156,10 @@ class LearnedIsolator(Detector):
             generate(load_suite(SWEEP), folder)  # resumes: runs already there are kept
         files = sorted(folder.glob("*.parquet"))
         if not files:
-            raise ValueError(f"no training runs in {folder}; make them with: damadics generate {SWEEP} --out {folder}")
+            what = "holds no run files" if folder.is_dir() else "does not exist"
+            where = "" if folder.is_absolute() else f" (relative to {Path.cwd()})"
+            raise ValueError(f"training_data {folder}{where} {what}; make the training runs with: damadics generate "
+                             f"{SWEEP} --out {folder}")
         return [pd.read_parquet(f, columns=["t_s", "CV", "P1", "P2", "T1", "X", "F", "fault_id"]) for f in files]
 
     def fit(self, runs):

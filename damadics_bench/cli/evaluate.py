@@ -49,7 +49,9 @@ def _print_results(results) -> None:
     from ..evaluate.tables import notes, summary_lines, table_columns, table_rows
 
     columns = table_columns(bool(results.detector.get("isolates")))[:-1]  # notes go below the table
-    table = Table(title=f"{results.detector['name']} on {results.dataset['path']} ({results.mode} mode; times in s)",
+    suites = "".join(f"{name}, " for name in results.dataset.get("suites") or [] if name)
+    table = Table(title=f"{results.detector['name']} on {results.dataset['path']} ({suites}{results.mode} mode; "
+                        f"times in s)",
                   box=box.SIMPLE_HEAD, padding=(0, 0), show_edge=False)
     for col in columns:
         table.add_column(col, no_wrap=True, min_width=len(col),

@@ -14,7 +14,8 @@ from ._common import JOBS_HELP, ExecutorName, err, out, out_option, progress
 
 def generate(
     suites: Optional[list[str]] = typer.Argument(
-        None, help="Shipped suite names (step1, nominal, examples), folders or YAML files."),
+        None, help="Shipped suite names (step1, nominal, examples: the latest version; or a version such as "
+                   "step1-v2), folders or YAML files."),
     out_dir: Path = out_option("Dataset directory to write."),
     jobs: int = typer.Option(0, "--jobs", "-j", min=0, help=JOBS_HELP),
     executor: ExecutorName = typer.Option(ExecutorName.local, "--executor",
@@ -27,7 +28,9 @@ def generate(
     duration: float = typer.Option(3600.0, "--duration", help="Run length of --hidden [s]."),
     seeds: Optional[str] = typer.Option(
         None, "--seeds", help="Noise seeds, comma-separated (e.g. 1,2,3): every scenario is run once per seed, as "
-                              "<id>-s<seed>, and scored as one scenario."),
+                              "<id>-s<seed> (or with the seed its id names replaced: nominal-dgen-seed101 becomes "
+                              "nominal-dgen-seed201), and scored as one scenario; scenarios that differ only in "
+                              "their seed give one run per seed."),
 ):
     """Render every scenario of the suites to Parquet run files and an index; reruns resume.
 
