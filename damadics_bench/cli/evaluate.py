@@ -83,7 +83,9 @@ def _gate(comparison, out_dir: Optional[Path]) -> None:
     text = comparison.to_markdown()
     out.print(text, markup=False, highlight=False, soft_wrap=True)
     if out_dir is not None:
-        (out_dir / "comparison.md").write_text(text + "\n")
+        from .._files import atomic_write_text
+
+        atomic_write_text(out_dir / "comparison.md", text + "\n")
     if comparison.regressions:
         scenarios = comparison.regressed_scenarios
         listed = f" in {', '.join(scenarios)}" if scenarios else " in the summary"
