@@ -78,6 +78,12 @@ class DetectorSource:
             det = _pick_from_module(self.import_module(), Path(self.location), self.name)[1]
         elif self.kind == "module":
             obj = getattr(self.import_module(), str(self.name), None)
+            if isinstance(obj, type) and issubclass(obj, Detector) and self.params:
+                try:  # built from its parameters: a class may have no defaults for some (an adapter's estimator)
+                    return obj(**self.params)
+                except Exception as exc:  # noqa: BLE001 - user code
+                    raise DetectorError(f"{self.label}: cannot create it from its parameters "
+                                        f"({', '.join(self.params)}): {type(exc).__name__}: {exc}") from None
             det = _instantiate(f"{self.location}.{self.name}", self.label, obj)
         else:
             det = _from_entry_point(self.location)

@@ -55,3 +55,19 @@ def test_relative_paths_among_parameters_are_taken_from_the_callers_folder(tmp_p
     assert not out["home"].startswith("~")
     monkeypatch.chdir(tmp_path)
     assert source_of(Plain(folder="data/runs")).params["folder"] == str(tmp_path / "data" / "runs")
+
+
+class Required(Detector):
+    """A parameter without a default, as an adapter's estimator."""
+
+    def __init__(self, estimator, margin=1.0):
+        self.estimator = estimator
+        self.margin = margin
+
+    def detect(self, frame):
+        return pd.DataFrame({"detected": False}, index=frame.index)
+
+
+def test_an_instance_whose_class_has_a_required_parameter_is_built_again_from_its_parameters():
+    det = source_of(Required(estimator=[1, 2], margin=2.0)).load()
+    assert (type(det).__name__, det.estimator, det.margin) == ("Required", [1, 2], 2.0)
