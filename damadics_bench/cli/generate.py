@@ -39,7 +39,7 @@ def generate(
     """
     import time
 
-    from ..dataset.generate import Interrupted, generate as render_all
+    from ..dataset.generate import Interrupted, generate as render_all, replicate
     from ..dataset.hidden import plan_hidden
     from ..scenario.suites import load_suites
 
@@ -61,12 +61,12 @@ def generate(
         raise typer.BadParameter("give at least one suite, folder or scenario file (or --hidden)")
     else:
         scenarios = load_suites(suites)
-    replicas = len(seed_list) if seed_list else 1
-    total_s = replicas * sum(sc.duration_s for sc in scenarios)
+    runs = [sc for sc, _ in replicate(scenarios, seed_list)]  # what will be rendered (checked before any work)
+    total_s = sum(sc.duration_s for sc in runs)
     start = time.perf_counter()
     counts = {"done": 0, "skipped": 0, "simulated": 0.0}
     with progress("{task.completed}/{task.total} runs", "{task.fields[speed]}") as bar:
-        task = bar.add_task("generate", total=replicas * len(scenarios), speed="")
+        task = bar.add_task("generate", total=len(runs), speed="")
 
         def on_run(item):
             counts["done"] += 1
@@ -87,7 +87,7 @@ def generate(
                       f"index.json); run the same command again to finish the rest", highlight=False)
             raise typer.Exit(128 + caught.get("signal", signal.SIGINT)) from None
     wall = time.perf_counter() - start
-    out.print(f"{out_dir}: {replicas * len(scenarios)} runs ({counts['skipped']} already there), "
+    out.print(f"{out_dir}: {len(runs)} runs ({counts['skipped']} already there), "
               f"{total_s:,.0f} s of scenarios, "
               f"{counts['simulated']:,.0f} s simulated in {wall:.1f} s", highlight=False)
 

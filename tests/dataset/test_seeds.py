@@ -68,6 +68,7 @@ def test_generate_nominal_with_seeds_writes_distinct_runs(tmp_path):
 
     res = CliRunner().invoke(app, ["generate", "nominal", "--seeds", "201", "-o", str(tmp_path / "d"), "-j", "1"])
     assert res.exit_code == 0, res.output
+    assert "4 runs (0 already there), 14,400 s of scenarios" in res.output
     runs = read_index(tmp_path / "d")["runs"]
     assert sorted(r["run_id"] for r in runs) == ["nominal-dgen-seed201", "nominal-high-seed201", "nominal-low-seed201",
                                                  "nominal-warm-low-dp-seed201"]
