@@ -256,21 +256,9 @@ def check(
 ):
     """Check that a detector keeps the plug-in contract (one line per check; exit 1 when one fails). The detector
     runs in a worker process with a time limit; what it prints is shown apart, after the checks."""
-    from ..evaluate.check_worker import check_in_worker
-    from ..evaluate.data import load_dataset, load_training, read_frame
-
+    from ..evaluate.check_worker import check_data, check_in_worker
     params = parse_params(param)
-    train_frames = [read_frame(r) for r in load_training(train).runs] if train is not None else None
-    probe = None
-    if data is not None:
-        runs = load_dataset(data).runs
-        probe = read_frame(next((r for r in runs if r.fault), runs[0]))
-    if train_frames is None or probe is None:
-        from ..scenario.check_data import probe_data
-
-        default_train, default_probe = probe_data()
-        train_frames = default_train if train_frames is None else train_frames
-        probe = default_probe if probe is None else probe
+    train_frames, probe = check_data(train, data)
     out.print(_check_plan(detector, train_frames, probe, train, data, timeout), highlight=False, soft_wrap=True)
     run = check_in_worker(detector, name, params, train_frames, probe, timeout_s=timeout)
     out.print(f"checking {run.label}", highlight=False)

@@ -92,3 +92,23 @@ def check_in_worker(target: str, name: str | None, params: dict, train=None, pro
         else:
             results.append(CheckResult("answer", "fail", why))
     return CheckRun(label, results, job.output, job.output_bytes)
+
+
+def check_data(train_dir=None, data_dir=None) -> tuple[list, object]:
+    """(fit runs, probe run) of ``damadics check``: the fault-free runs of the dataset ``train_dir`` and the first
+    faulty run of ``data_dir`` (its first run when none has a fault), each as a frame; the built-in simulated ones
+    (:func:`damadics_bench.scenario.check_data.probe_data`) for what is not given."""
+    from .data import load_dataset, load_training, read_frame
+
+    train = [read_frame(r) for r in load_training(train_dir).runs] if train_dir is not None else None
+    probe = None
+    if data_dir is not None:
+        runs = load_dataset(data_dir).runs
+        probe = read_frame(next((r for r in runs if r.fault), runs[0]))
+    if train is None or probe is None:
+        from ..scenario.check_data import probe_data
+
+        default_train, default_probe = probe_data()
+        train = default_train if train is None else train
+        probe = default_probe if probe is None else probe
+    return train, probe
