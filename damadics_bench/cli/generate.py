@@ -40,7 +40,7 @@ def generate(
     import time
 
     from ..dataset.generate import Interrupted, generate as render_all, replicate
-    from ..dataset.hidden import plan_hidden
+    from ..dataset.generate import plan_hidden
     from ..scenario.suites import load_suites
 
     seed_list = _seeds(seeds) if seeds is not None else None

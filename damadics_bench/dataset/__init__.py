@@ -1,7 +1,8 @@
-"""Datasets: Parquet run files with provenance, and the index of a dataset directory."""
+"""Datasets: Parquet run files with provenance, and the index of a dataset directory; :func:`generate` renders
+suites into one, :func:`generate_hidden` a hidden (Step II) one."""
 
-from .generate import generate, prepare_output
-from .hidden import HiddenPlan, generate_hidden, plan_hidden
+from .folder import prepare_output
+from .generate import HiddenPlan, generate, generate_hidden, plan_hidden
 from .index import INDEX_NAME, read_index, write_index
 from .parquet import read_metadata, read_run, write_run
 

@@ -3,28 +3,26 @@
 The suite is drawn by :func:`damadics_bench.scenario.hidden_suite.draw_hidden_suite`. The run files hold only the
 detector's columns and public metadata. The truth goes to a separate key file; its SHA-256 is stored in the dataset
 index when the data are published (commit), and checked when a result is scored (reveal).
-
-:func:`generate_hidden` is the protocol in one call; :func:`plan_hidden` and :meth:`HiddenPlan.generate` are its
-two halves (the key is written, and can be reported, before the minutes of simulation).
 """
 
 from __future__ import annotations
 
 import hashlib
+import hmac
 import json
 import os
-import tempfile
-from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Annotated, Callable, Literal
+from typing import Annotated, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, StrictInt, ValidationError
 
+from .._files import atomic_write_bytes, sha256
 from .._validation import format_errors
 from ..errors import DatasetError
+from .folder import output_lock, prepare_output
 from ..scenario.hidden_suite import draw_hidden_suite
 from ..scenario.versions import latest
-from .generate import generate, prepare_output, public_digest  # noqa: F401 - public_digest: the hidden runs' hash
+from ..scenario.truth import RunTruth
 
 KEY_SCHEMA = "damadics-key/1"
 
@@ -37,6 +35,11 @@ def draw_hidden(secret_seed: int, duration_s: float = 3600.0) -> tuple[list, dic
     return scenarios, {"schema": KEY_SCHEMA, "secret_seed": int(secret_seed), "runs": truth}, salt
 
 
+def public_digest(scenario, salt: bytes) -> str:
+    """A keyed hash of the scenario for resume: stable for the same secret, useless without it."""
+    return hmac.new(salt, scenario.content_hash().encode(), hashlib.sha256).hexdigest()
+
+
 def key_bytes(key: dict) -> bytes:
     """The bytes of a key file (canonical JSON: the same key gives the same bytes and so the same SHA-256)."""
     return (json.dumps(key, indent=1, sort_keys=True) + "\n").encode()
@@ -45,35 +48,39 @@ def key_bytes(key: dict) -> bytes:
 def write_key(key: dict, path: str | Path) -> str:
     """Write a new key file, readable by its owner only (0600), and return the SHA-256 of its bytes.
 
-    An existing file is never replaced (the key is the only copy of the truth): the file is written under a
-    temporary name and linked to ``path``, which fails when ``path`` exists."""
+    An existing file is never replaced (the key is the only copy of the truth): the file is written exclusively
+    (:func:`~damadics_bench._files.atomic_write` with ``exclusive``), which fails when ``path`` exists."""
     data = key_bytes(key)
     path = Path(path)
     try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-        try:
-            os.fchmod(fd, 0o600)
-            with os.fdopen(fd, "wb") as fh:
-                fh.write(data)
-                fh.flush()
-                os.fsync(fh.fileno())
-            try:
-                os.link(tmp, path)
-            except FileExistsError:
-                raise
-            except OSError:  # a file system without hard links: create the file exclusively instead
-                with open(os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600), "wb") as fh:
-                    fh.write(data)
-                    fh.flush()
-                    os.fsync(fh.fileno())
-        finally:
-            Path(tmp).unlink(missing_ok=True)
+        atomic_write_bytes(path, data, mode=0o600, exclusive=True)
     except FileExistsError:
         raise DatasetError(f"key file {path} exists; a key file is never overwritten") from None
     except OSError as exc:
         raise DatasetError(f"cannot write the key file {path}: {exc.strerror or exc}") from None
-    return hashlib.sha256(data).hexdigest()
+    return sha256(data)
+
+
+def run_digest(salt: bytes, run_id: str, table) -> str:
+    """The keyed digest that binds a hidden run's file to its run id: an HMAC (keyed by the suite's secret salt) of
+    the run id and the bytes of every detector column of ``table`` (an Arrow table or a mapping of arrays). Without
+    the secret it can be neither made for other data nor moved to another run."""
+    import numpy as np
+
+    from ..signals import DETECTOR_COLUMNS
+
+    mac = hmac.new(salt, b"damadics-run/1\0" + run_id.encode() + b"\0", hashlib.sha256)
+    for name in DETECTOR_COLUMNS:
+        column = table.column(name).to_numpy() if hasattr(table, "column") else table[name]
+        mac.update(name.encode() + b"\0" + np.ascontiguousarray(column, dtype="<f8").tobytes())
+    return mac.hexdigest()
+
+
+def hidden_salt(secret_seed: int) -> bytes:
+    """The secret salt of the hidden suite drawn from ``secret_seed``."""
+    from ..scenario.hidden_suite import suite_salt
+
+    return suite_salt(secret_seed)
 
 
 def verify_key(key_path: str | Path, expected_sha256: str | None) -> dict:
@@ -85,11 +92,11 @@ def verify_key(key_path: str | Path, expected_sha256: str | None) -> dict:
         raise DatasetError(f"cannot read the key file {path}: {exc.strerror or exc}") from None
     if expected_sha256 is None:
         raise DatasetError(f"{path}: the dataset index publishes no key hash (not a hidden dataset)")
-    digest = hashlib.sha256(data).hexdigest()
+    digest = sha256(data)
     if digest != expected_sha256:
         raise DatasetError(f"{path}: SHA-256 {digest[:16]}... does not match the dataset's published key hash "
                            f"{expected_sha256[:16]}...; this key does not belong to this dataset")
-    return read_key_json(path, data)  # its format is checked by the reader (evaluate.data)
+    return read_key_json(path, data)  # its format is checked by the reader (dataset.load)
 
 
 #: A secret seed below this is guessable. The run ids in ``index.json`` come from the same random stream as the
@@ -109,13 +116,15 @@ def guessable(secret_seed: int) -> str | None:
             f"--secret-seed for a random 128-bit secret")
 
 
-class _KeySecret(BaseModel):
-    """What resuming needs of a key file: its schema and secret seed."""
+class KeyFile(BaseModel):
+    """The key file of a hidden dataset: its schema, its secret seed (from which the suite, its salt and the keyed
+    digests of its runs are drawn again) and the truth of each run."""
 
-    model_config = ConfigDict(extra="ignore")
+    model_config = ConfigDict(extra="ignore", frozen=True)
 
     schema_: Literal[KEY_SCHEMA] = Field(alias="schema")
     secret_seed: Annotated[StrictInt, Field(ge=0)]
+    runs: dict[str, RunTruth]
 
 
 def read_key_json(path: Path, data: bytes):
@@ -162,6 +171,11 @@ def open_hidden(out_dir: str | Path, key_path: str | Path, secret_seed: int | No
 
     out, key = Path(out_dir), Path(key_path)
     check_key_outside(key, out)
+    with output_lock(prepare_output(out)):  # refused at once while another generation writes there
+        return _open_hidden(out, key, secret_seed, duration_s, new_secret_seed)
+
+
+def _open_hidden(out: Path, key: Path, secret_seed, duration_s, new_secret_seed):
     published = _published_key(out)
     if key.exists():
         try:
@@ -169,9 +183,9 @@ def open_hidden(out_dir: str | Path, key_path: str | Path, secret_seed: int | No
         except OSError as exc:
             raise DatasetError(f"cannot read the key file {key}: {exc.strerror or exc}") from None
         try:
-            secret = _KeySecret.model_validate(read_key_json(key, data)).secret_seed
+            secret = KeyFile.model_validate(read_key_json(key, data)).secret_seed
         except ValidationError as exc:
-            raise DatasetError(format_errors(exc, str(key), _KeySecret, what="key file")) from None
+            raise DatasetError(format_errors(exc, str(key), KeyFile, what="key file")) from None
         if secret_seed is not None and secret_seed != secret:
             raise DatasetError(f"key file {key} exists and holds another secret seed; it is never overwritten: "
                                f"leave out --secret-seed to resume with it, or give a new --key and --out")
@@ -180,16 +194,14 @@ def open_hidden(out_dir: str | Path, key_path: str | Path, secret_seed: int | No
             raise DatasetError(f"key file {key} is not the key its secret seed gives with --duration {duration_s:g} "
                                f"(another --duration, another version, or an edited key); it is never overwritten: "
                                f"rerun with the options it was made with, or give a new --key and --out")
-        digest = hashlib.sha256(data).hexdigest()
+        digest = sha256(data)
         if published is not None and published != digest:
             raise DatasetError(f"{out}/index.json publishes the key hash {published[:16]}..., but {key} hashes "
                                f"{digest[:16]}...: this key does not belong to this dataset")
-        prepare_output(out)
         return scenarios, salt, digest, secret, True
     if published is not None:
         raise DatasetError(f"{out} is a hidden dataset whose key (sha256 {published[:16]}...) is not at {key}; give "
                            f"its --key to resume, or choose a new --out")
-    prepare_output(out)
     if any(out.glob("*.parquet")):
         raise DatasetError(f"{out} already holds run files, but {key} does not exist; a new hidden dataset needs a "
                            f"folder without runs (or give the --key of the dataset to resume it)")
@@ -202,48 +214,3 @@ def default_key_path(out_dir: str | Path) -> Path:
     """Where the key of a hidden dataset in ``out_dir`` goes unless told: ``OUT.key.json`` beside the folder."""
     out = Path(out_dir)
     return out.with_name(out.name + ".key.json")
-
-
-@dataclass(frozen=True)
-class HiddenPlan:
-    """A hidden dataset ready to render: its drawn scenarios, and its key written (or found again, to resume).
-
-    ``warning`` says when the secret seed is guessable (None otherwise). :meth:`generate` renders the runs."""
-
-    directory: Path
-    key_path: Path
-    key_sha256: str
-    secret_seed: int
-    resumed: bool
-    scenarios: list
-    salt: bytes = field(repr=False)
-    warning: str | None = None
-
-    def generate(self, *, jobs: int | None = None, executor: str = "local", scheduler: str | None = None,
-                 on_run: Callable | None = None) -> list[dict]:
-        """Render the runs without their fault information, publish the key's SHA-256 in the index; the index
-        records (see :func:`~damadics_bench.dataset.generate.generate`, which it calls)."""
-        return generate(self.scenarios, self.directory, jobs=jobs, executor=executor, scheduler=scheduler,
-                        on_run=on_run, hidden_salt=self.salt, key_sha256=self.key_sha256)
-
-
-def plan_hidden(out_dir: str | Path, key_path: str | Path | None = None, *, secret_seed: int | None = None,
-                duration_s: float = 3600.0) -> HiddenPlan:
-    """The first half of the hidden-dataset protocol: draw the suite from a secret and keep its truth in the key
-    file (``key_path``, default :func:`default_key_path`), or find an existing key again to resume (see
-    :func:`open_hidden`). Nothing is simulated yet: :meth:`HiddenPlan.generate` does that."""
-    key = Path(key_path) if key_path is not None else default_key_path(out_dir)
-    scenarios, salt, digest, secret, resumed = open_hidden(out_dir, key, secret_seed, duration_s)
-    return HiddenPlan(Path(out_dir), key, digest, secret, resumed, scenarios, salt, guessable(secret))
-
-
-def generate_hidden(out_dir: str | Path, key_path: str | Path | None = None, *, secret_seed: int | None = None,
-                    duration_s: float = 3600.0, jobs: int | None = None, executor: str = "local",
-                    scheduler: str | None = None, on_run: Callable | None = None) -> HiddenPlan:
-    """The hidden-dataset protocol in one call (benchmark Step II): draw one fault per group from a secret seed
-    (``secret_seed``, default 128 random bits), write the truth to the key file and the runs, without any fault
-    information, to ``out_dir``, whose index publishes the key's SHA-256. A rerun resumes with the same key. The
-    plan is returned (its key path, key hash, and a warning when the seed is guessable)."""
-    plan = plan_hidden(out_dir, key_path, secret_seed=secret_seed, duration_s=duration_s)
-    plan.generate(jobs=jobs, executor=executor, scheduler=scheduler, on_run=on_run)
-    return plan

@@ -44,6 +44,7 @@ from ..detect.base import Detector
 from ..detect.discover import DetectorSource, find_detector, looks_like_path, resolve_path_params, source_of
 from ..errors import DetectorError, ScoreError
 from ..score import is_determined
+from .facts import DetectorFacts
 from .tables import NONE, fmt_rate, fmt_time, t_dt_basis
 
 LIST_SUFFIXES = (".yaml", ".yml")
@@ -93,7 +94,7 @@ class Contender:
 
     label: str
     source: DetectorSource
-    detector: Detector
+    detector: Detector | DetectorFacts  # facts only, when it was found in a worker
 
 
 def is_detector_list(target: str) -> bool:
@@ -125,25 +126,28 @@ def _resolve(target: str, folder: Path) -> str:
     return target
 
 
-def find_detectors(targets: list[str], name: str | None = None, params: dict | None = None) -> list[Contender]:
+def find_detectors(targets: list[str], name: str | None = None, params: dict | None = None, *,
+                   find=find_detector) -> list[Contender]:
     """Every detector that ``targets`` name (detector files, registered names, detector lists), each found and
-    instantiated; ``name`` and ``params`` apply to a single detector given directly."""
+    instantiated by ``find`` (:func:`~damadics_bench.detect.find_detector` in this process, or
+    :func:`~.finding.find_in_worker`); ``name`` and ``params`` apply to a single detector given directly."""
     if not targets:
         raise DetectorError("give at least one detector file, registered detector or detector list")
     single = len(targets) == 1 and not is_detector_list(targets[0])
     if (name is not None or params) and not single:
         raise DetectorError("--detector and --param apply to one detector; give several detectors their names and "
                             "parameters in a detector list file")
+    params = resolve_path_params(params) if params else params  # relative paths from the caller's folder
     found: list[tuple[Contender, str]] = []
     for target in targets:
         if not is_detector_list(target):
-            source, det = find_detector(target, name, params)
+            source, det = find(target, name, params)
             found.append((Contender(_default_label(source, name), source, det), target))
             continue
         for i, entry in enumerate(read_detector_list(target)):
             where = f"{WHAT} {target}: detectors[{i}] ({entry.detector})"
             try:
-                source, det = find_detector(entry.detector, entry.name, entry.params)
+                source, det = find(entry.detector, entry.name, entry.params)
             except DetectorError as exc:
                 raise DetectorError(f"{where}: {exc}") from None
             found.append((Contender(entry.label or _default_label(source, entry.name), source, det), where))
@@ -242,14 +246,16 @@ def evaluate_lineup(detectors, data, train, *, out_dir: str | os.PathLike | None
                     key: str | os.PathLike | None = None,
                     on_start: Callable[[Contender], None] | None = None,
                     on_run: Callable[[Contender, int, Any], None] | None = None,
-                    on_done: Callable[["Entry"], None] | None = None, **options) -> Lineup:
+                    on_done: Callable[["Entry"], None] | None = None,
+                    also: Callable[[Contender, Any], list] | None = None, **options) -> Lineup:
     """Each detector in turn on the same data (a fit that fails is an entry with its error, and the others go on),
     each one's results written to ``out_dir/LABEL`` and the comparison to ``out_dir`` (:func:`write_comparison`).
 
     ``detectors`` are :class:`Contender` s (:func:`find_detectors`), anything :func:`as_contender` takes, or a
     mapping of labels to such detectors;
     ``data``, ``train``, ``key`` and ``options`` are as for :func:`evaluate`. ``on_start`` and ``on_done`` are
-    called before and after each detector, ``on_run`` after each of its runs."""
+    called before and after each detector, ``on_run`` after each of its runs; ``also(contender, results)`` gives
+    the writers of further files of a detector's results folder (see ``Results.write``)."""
     from .evaluation import evaluate_detector
     from .submission import check_key_given
 
@@ -278,7 +284,7 @@ def evaluate_lineup(detectors, data, train, *, out_dir: str | os.PathLike | None
         else:
             entry = Entry(c, results)
             if out_dir is not None:
-                entry.paths = results.write(Path(out_dir) / c.label)
+                entry.paths = results.write(Path(out_dir) / c.label, also=also(c, results) if also else ())
         entries.append(entry)
         if on_done is not None:
             on_done(entry)
@@ -330,7 +336,7 @@ def mean_r_fd(runs: list[dict]) -> float:
 
 def _record(entry: Entry) -> dict:
     c, res = entry.contender, entry.results
-    rec = {"label": c.label, "detector": type(c.detector).__name__, "source": c.source.label,
+    rec = {"label": c.label, "detector": DetectorFacts.of(c.detector).class_name, "source": c.source.label,
            "results": f"{entry.folder}/" if res is not None else None, "error": entry.error}
     if res is None:
         return rec

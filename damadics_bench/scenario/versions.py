@@ -56,14 +56,19 @@ SUITE_VERSIONS: dict[str, tuple[SuiteVersion, ...]] = {
     "nominal": (SuiteVersion("nominal", 1, 1, None, _V1),
                 SuiteVersion("nominal", 2, 2, "d6505e1c3ee39727ae8a1e0e45838eade46720c7981db0515074bd3291f4811b",
                              _V2)),
+    # example2 now names its column map instead of restating it: a new fingerprint, the same numbers (its run file
+    # compared column by column with the one of the restated map: equal)
     "examples": (SuiteVersion("examples", 1, 1, None, _V1),
-                 SuiteVersion("examples", 2, 2, "28b3e341b4bd01e08f34dfb3eaa5b6dc6c813bc98fe98e33714f8f1f84f8a130",
+                 SuiteVersion("examples", 2, 2, "70f9a50752638f848801650b6068bac84248ddade1a63f67a8d4b8561625ecab",
                               _V2)),
+    "nominal-test": (SuiteVersion("nominal-test", 1, 2,
+                                  "36d052aabebe415e526568a80816b472cf21f86b2d05a5dbd1838d4372c2f9de",
+                                  "the first release (kernel revision 2)"),),
     "hidden": (SuiteVersion("hidden", 1, 1, None, _V1),
                SuiteVersion("hidden", 2, 2, "ecdc720549954e6d1905944d3fad32b9389298c2539f7ab8b684faffbd3b0b03",
                             _V2)),
 }
-_VERSIONED = re.compile(r"^(?P<suite>[a-z0-9_]+)-v(?P<version>\d+)$")
+_VERSIONED = re.compile(r"^(?P<suite>[a-z0-9_-]+?)-v(?P<version>\d+)$")
 
 
 def latest(suite: str) -> SuiteVersion:

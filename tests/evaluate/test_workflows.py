@@ -144,7 +144,7 @@ def test_tables_through_a_pipe_at_80_columns_show_every_run_id_and_number_whole(
     plan = generate_hidden(tmp_path / "hidden", secret_seed=2**70, duration_s=1500.0, jobs=1)
     _piped("evaluate", flicker, "--data", plan.directory, "--train", train, "-o",
            "hres", "-j", "2", cwd=tmp_path)
-    text = _piped("score", "hres", "--key", plan.key_path, "-o", "scored", cwd=tmp_path)
+    text = _piped("score", "hres", "--key", plan.key_path, "--data", plan.directory, "-o", "scored", cwd=tmp_path)
     cells = _run_ids_and_cells(tmp_path / "scored" / "results.json")
     assert any(r_fd not in ("–", "0.000") for _, r_fd, _ in cells)
     for run_id, r_fd, t_dt in cells:
