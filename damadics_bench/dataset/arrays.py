@@ -34,7 +34,7 @@ def fault_ids(t: np.ndarray, events) -> np.ndarray:
     """The fault number per sample of ``t`` (0: none) for a run's fault events: where the event's FGen value is not
     zero (the scorer's notion of active)."""
     from ..faults.catalogue import get_fault
-    from .load import fault_strength
+    from .run_columns import fault_strength
 
     ids = np.zeros(np.size(t), dtype=np.int8)
     for ev in events:
@@ -43,7 +43,7 @@ def fault_ids(t: np.ndarray, events) -> np.ndarray:
 
 
 def _labels(run: "Run", t: np.ndarray) -> np.ndarray:
-    from .load import _table
+    from .run_columns import run_columns as _table
 
     if run.truth is None:
         raise DatasetError(f"run {run.run_id} is hidden: its fault labels are in the key (load the dataset with "
@@ -71,7 +71,7 @@ def _window(run: "Run", t: np.ndarray, window_s) -> np.ndarray:
 
 def to_pandas(data: "Dataset", *, signals: Sequence[str] = MEASUREMENT_NAMES, window_s=None) -> pd.DataFrame:
     """One frame of every run: ``run_id``, ``t_s``, the signals and ``fault_id`` (0: fault-free)."""
-    from .load import read_frame
+    from .run_columns import read_frame
 
     _check_signals(signals)
     parts = []
@@ -90,7 +90,7 @@ def to_arrays(data: "Dataset", *, signals: Sequence[str] = MEASUREMENT_NAMES, wi
               lags: int = 0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """``(X, y, groups)``: X of shape (samples, len(signals) * (lags + 1)), the signals then their lags 1..k in
     that order; y the fault number per sample; groups the run id per sample."""
-    from .load import read_frame
+    from .run_columns import read_frame
 
     _check_signals(signals)
     if not isinstance(lags, (int, np.integer)) or lags < 0:

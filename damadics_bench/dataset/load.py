@@ -35,6 +35,7 @@ from . import hidden as hidden_files
 from .hidden import KEY_SCHEMA, KeyFile, hidden_salt, run_digest
 from .index import INDEX_NAME, read_index
 from .parquet import metadata_of
+from .run_columns import fault_strength, read_frame, run_columns as _table  # noqa: F401 - their home before
 
 __all__ = ["KEY_SCHEMA", "Dataset", "Run", "RunTruth", "fault_strength", "load_dataset", "load_training",
            "read_frame", "read_scoring_inputs"]
@@ -258,21 +259,6 @@ def read_key(path: str | os.PathLike, published: str | None, directory: str | os
     return dict(_read_key(Path(path), published, Path(directory), run_ids).runs)
 
 
-def _table(run: Run, columns) -> pa.Table:
-    """Columns of a run, from the bytes read when the dataset was loaded (never from the file again)."""
-    if not run.content:
-        raise DatasetError(f"run {run.run_id}: its file's bytes were not kept (load the dataset with load_dataset)")
-    try:
-        return pq.read_table(io.BytesIO(run.content), columns=list(columns))
-    except (OSError, pa.ArrowException) as exc:
-        raise DatasetError(f"run {run.run_id} ({run.path}): unreadable ({exc})") from None
-
-
-def read_frame(run: Run) -> pd.DataFrame:
-    """The columns a detector may see, on a default RangeIndex."""
-    return _table(run, DETECTOR_COLUMNS).to_pandas()
-
-
 def read_scoring_inputs(run: Run) -> tuple[np.ndarray, np.ndarray]:
     """(time [s], signed fault strength [-]) of a run: from its file, or rebuilt from the key's fault events."""
     use_file = FAULT_STRENGTH in run.columns and run.truth is not None and not run.truth_from_key
@@ -281,16 +267,3 @@ def read_scoring_inputs(run: Run) -> tuple[np.ndarray, np.ndarray]:
     if use_file:
         return t, table.column(FAULT_STRENGTH).to_numpy()
     return t, fault_strength(t, run.truth.faults if run.truth else ())
-
-
-def fault_strength(t: np.ndarray, faults) -> np.ndarray:
-    """The FGen signed fault value on the grid ``t`` for a list of fault events (summed where they overlap)."""
-    from ..faults.profile import FGEN_INFINITY, fgen_series
-
-    t = np.ascontiguousarray(t, dtype=float)
-    fs = np.zeros(t.size)
-    for ev in faults:
-        stop = FGEN_INFINITY if ev.stop_s is None else ev.stop_s
-        fs += fgen_series(t, float(ev.start_s), float(ev.strength), float(ev.development_s or 0.0),
-                          float(ev.direction), float(stop))
-    return fs

@@ -47,7 +47,12 @@ def imported(dotted: str, path: Path):
     package = dotted if path.name == "__init__.py" else dotted.rpartition(".")[0]
     tree = ast.parse(path.read_text())
     top = {id(n) for n in tree.body}
+    # an import under `if TYPE_CHECKING:` is read by type checkers only, never run: it is no import of the code
+    typing_only = {id(n) for block in ast.walk(tree) if isinstance(block, ast.If) and _is_type_checking(block.test)
+                   for stmt in block.body for n in ast.walk(stmt)}
     for node in ast.walk(tree):
+        if id(node) in typing_only:
+            continue
         if isinstance(node, ast.ImportFrom):
             if node.level:
                 base = package.split(".")[: len(package.split(".")) - node.level + 1]
@@ -64,6 +69,11 @@ def imported(dotted: str, path: Path):
         for name in names:
             if name.startswith("damadics_bench"):
                 yield name, node.lineno, id(node) in top
+
+
+def _is_type_checking(test) -> bool:
+    return (isinstance(test, ast.Name) and test.id == "TYPE_CHECKING") or (
+        isinstance(test, ast.Attribute) and test.attr == "TYPE_CHECKING")
 
 
 def unit_of(target: str) -> str:

@@ -9,7 +9,7 @@ from .datasets import TRAIN_RUNS
 
 
 def test_the_given_datasets_give_the_fit_runs_and_the_first_faulty_run(datasets):
-    from damadics_bench.evaluate.data import load_dataset, read_frame
+    from damadics_bench.dataset.load import load_dataset, read_frame
 
     train, probe = check_data(datasets["train"], datasets["data"])
     runs = load_dataset(datasets["data"]).runs

@@ -87,8 +87,9 @@ def test_a_run_file_records_its_suite_version_and_a_rerun_renders_an_unversioned
     [sc] = [s.model_copy(update={"duration_s": 60.0}) for s in load_suite("nominal")[:1]]
     done = render(sc, str(tmp_path))
     assert not done.skipped and read_metadata(tmp_path / done.record["file"])["suite"] == "nominal-v2"
-    assert render(sc, str(tmp_path)).skipped  # the same run, the same version: kept
-    assert not render(sc.in_suite(None), str(tmp_path)).skipped  # another version (none): rendered again
+    known = done.record["sha256"]  # what the index of a resumed generation lists for the file
+    assert render(sc, str(tmp_path), known_sha256=known).skipped  # the same run, the same version: kept
+    assert not render(sc.in_suite(None), str(tmp_path), known_sha256=known).skipped  # no version: rendered again
     assert "suite" not in read_metadata(tmp_path / done.record["file"])
 
 
