@@ -194,7 +194,7 @@ def as_contender(detector: DetectorLike, name: str | None = None, params: dict |
 
 
 def _dataset(data, role: str):
-    from .data import Dataset, load_dataset, load_training
+    from ..dataset.load import Dataset, load_dataset, load_training
 
     if isinstance(data, Dataset):
         return data
