@@ -150,6 +150,12 @@ def evaluate(
     tol_t_dt: float = TOL_T_DT,
     tol_r_fd: float = TOL_R_FD,
     across_versions: bool = ACROSS_VERSIONS,
+    detectability: Optional[Path] = typer.Option(
+        None, "--detectability", help="detectability.json of the suite (damadics detectability --out); default: the "
+                                      "shipped Step I table. Detections of what it calls undetectable are named."),
+    twins: bool = typer.Option(True, "--twins/--no-twins",
+                               help="Score faulty runs against their fault-free twins when the dataset has them "
+                                    "(generate step1 --twins); --no-twins: DABLib's Step I scoring, each run alone."),
 ):
     """Fit a detector on nominal runs, run it on every run of a dataset, score and tabulate the results.
 
@@ -172,7 +178,8 @@ def evaluate(
     old = read_results(baseline) if baseline is not None else None
     dataset, training = load_dataset(data), load_training(train)
     options = dict(mode=mode.value, jobs=jobs or None, timeout_s=timeout, fit_timeout_s=fit_timeout,
-                   memory_mb=memory_mb, key=key, probe_runs=probe_runs, probe_seed=probe_seed)
+                   memory_mb=memory_mb, key=key, probe_runs=probe_runs, probe_seed=probe_seed,
+                   detectability=detectability, twins=twins)
     with make_executor(executor.value, scheduler) as runner:
         if len(contenders) > 1:
             return _evaluate_several(contenders, dataset, training, out_dir, executor=runner, **options)
@@ -388,6 +395,8 @@ def detectability(
               f"{len(det.groups) - 1} groups of faults a pattern can tell apart, "
               f"{len(det.groups[DGN0])} faults in {DGN0}", highlight=False)
     out.print(", ".join(str(p) for p in paths.values()), highlight=False)
+    out.print(f"evaluate --detectability {paths['json']} names every detection of what it calls undetectable",
+              highlight=False)
 
 
 def register(app: typer.Typer) -> None:

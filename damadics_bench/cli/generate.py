@@ -31,6 +31,13 @@ def generate(
                               "<id>-s<seed> (or with the seed its id names replaced: nominal-dgen-seed101 becomes "
                               "nominal-dgen-seed201), and scored as one scenario; scenarios that differ only in "
                               "their seed give one run per seed."),
+    twins: bool = typer.Option(
+        False, "--twins", help="Add each faulty scenario's fault-free twin (same inputs, noise and seed, no fault, id "
+                               "<id>-twin); evaluate then counts an alarm on the twin at the moment of a "
+                               "detection as a false alarm."),
+    model: Optional[str] = typer.Option(
+        None, "--model", help="Run every scenario under this model: a calibrated model file (model.yaml of damadics "
+                              "calibrate) or a model id, instead of the scenario's own."),
 ):
     """Render every scenario of the suites to Parquet run files and an index; reruns resume.
 
@@ -39,13 +46,14 @@ def generate(
     """
     import time
 
-    from ..dataset.generate import Interrupted, generate as render_all, replicate
-    from ..dataset.generate import plan_hidden
-    from ..scenario.suites import load_suites
+    from ..dataset.generate import Interrupted, generate as render_all, plan_hidden, replicate
+    from ..scenario.suites import load_suites, with_model
 
     seed_list = _seeds(seeds) if seeds is not None else None
     if seed_list and hidden:
         raise typer.BadParameter("--hidden draws its own seeds; --seeds is for suites", param_hint="--seeds")
+    if twins and hidden:
+        raise typer.BadParameter("--hidden draws its own fault-free runs; --twins is for suites", param_hint="--twins")
     plan = None
     if hidden:
         if suites:
@@ -61,6 +69,12 @@ def generate(
         raise typer.BadParameter("give at least one suite, folder or scenario file (or --hidden)")
     else:
         scenarios = load_suites(suites)
+        if twins:
+            from ..scenario.suites import with_twins
+
+            scenarios = with_twins(scenarios)
+    if model is not None:
+        scenarios = with_model(scenarios, model)
     runs = [sc for sc, _ in replicate(scenarios, seed_list)]  # what will be rendered (checked before any work)
     total_s = sum(sc.duration_s for sc in runs)
     start = time.perf_counter()

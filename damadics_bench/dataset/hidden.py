@@ -20,8 +20,7 @@ from .._files import atomic_write_bytes, sha256
 from .._validation import format_errors
 from ..errors import DatasetError
 from .folder import output_lock, prepare_output
-from ..scenario.hidden_suite import draw_hidden_suite
-from ..scenario.versions import latest
+from ..scenario.hidden_suite import HIDDEN_SUITE, draw_hidden_suite
 from ..scenario.truth import RunTruth
 
 KEY_SCHEMA = "damadics-key/1"
@@ -30,9 +29,9 @@ KEY_SCHEMA = "damadics-key/1"
 def draw_hidden(secret_seed: int, duration_s: float = 3600.0) -> tuple[list, dict, bytes]:
     """(scenarios, key document, salt) of a hidden suite drawn from ``secret_seed``."""
     scenarios, truth, salt = draw_hidden_suite(secret_seed, duration_s)
-    suite = latest("hidden").name  # the version of the hidden suite, recorded in every run file
-    scenarios = [sc.in_suite(suite) for sc in scenarios]
-    return scenarios, {"schema": KEY_SCHEMA, "secret_seed": int(secret_seed), "runs": truth}, salt
+    scenarios = [sc.in_suite(HIDDEN_SUITE) for sc in scenarios]  # the suite version, in every run file
+    key = {"schema": KEY_SCHEMA, "suite": HIDDEN_SUITE, "secret_seed": int(secret_seed), "runs": truth}
+    return scenarios, key, salt
 
 
 def public_digest(scenario, salt: bytes) -> str:

@@ -47,26 +47,30 @@ class SuiteVersion:
 _V1 = "the first release (kernel revision 1)"
 _V2 = "the chamber pressure from the gas law (kernel revision 2): every run's numbers moved"
 
+#: The model's parameter set gained the wider effect library's parameters, all off (Step I and the examples
+#: simulate byte-identically, as that library's tests check): new fingerprints, the same versions.
 #: Every version of every shipped suite, oldest first. ``hidden`` is the hidden-fault (Step II) suite that
 #: ``damadics generate --hidden`` draws; its fingerprint is that of the draw of secret seed 0 over 3600 s.
 SUITE_VERSIONS: dict[str, tuple[SuiteVersion, ...]] = {
     "step1": (SuiteVersion("step1", 1, 1, None, _V1),
-              SuiteVersion("step1", 2, 2, "1ee7459ac77a60b220db01edad4b089f32654897dfc67dc9650f7305676b8825",
+              SuiteVersion("step1", 2, 2, "7aa2cf2e0a20aed5169cc3f008c10416b0d53a7d300677a9e0395373455f9052",
                            _V2)),
     "nominal": (SuiteVersion("nominal", 1, 1, None, _V1),
-                SuiteVersion("nominal", 2, 2, "d6505e1c3ee39727ae8a1e0e45838eade46720c7981db0515074bd3291f4811b",
+                SuiteVersion("nominal", 2, 2, "a41d8bdd27648e3839ccdf42bfbf5bba2797773f7a3c369fa6bf097a82d8a25e",
                              _V2)),
     # example2 now names its column map instead of restating it: a new fingerprint, the same numbers (its run file
     # compared column by column with the one of the restated map: equal)
     "examples": (SuiteVersion("examples", 1, 1, None, _V1),
-                 SuiteVersion("examples", 2, 2, "70f9a50752638f848801650b6068bac84248ddade1a63f67a8d4b8561625ecab",
+                 SuiteVersion("examples", 2, 2, "a8ab76455250f4c732192226f3653963c2adcdab050975b2b9ed7aa42934bc4d",
                               _V2)),
     "nominal-test": (SuiteVersion("nominal-test", 1, 2,
-                                  "36d052aabebe415e526568a80816b472cf21f86b2d05a5dbd1838d4372c2f9de",
+                                  "bb91d59fcd30433bbd754b8f69638eae7834371e3da0f19e5727cb45fbd18337",
                                   "the first release (kernel revision 2)"),),
     "hidden": (SuiteVersion("hidden", 1, 1, None, _V1),
-               SuiteVersion("hidden", 2, 2, "ecdc720549954e6d1905944d3fad32b9389298c2539f7ab8b684faffbd3b0b03",
-                            _V2)),
+               SuiteVersion("hidden", 2, 2, None, _V2),
+               SuiteVersion("hidden", 3, 2, "302a1552d11bf2e0ee4dfe288d1acbef979e667a6490de196b0790a76424a7a9",
+                            "onsets spread over the run and fault-free runs among the hidden ones "
+                            "(scenario.hidden_suite.HIDDEN_SUITE)")),
 }
 _VERSIONED = re.compile(r"^(?P<suite>[a-z0-9_-]+?)-v(?P<version>\d+)$")
 

@@ -12,8 +12,8 @@ from damadics_bench.cli import app
 
 COMMANDS = typer.main.get_command(app).commands
 #: The commands that write files, and those that only print.
-WRITERS = {"simulate", "generate", "plot", "evaluate", "score", "detectability", "calibrate"}
-READERS = {"schema", "list", "show", "check", "compare"}
+WRITERS = {"simulate", "generate", "plot", "evaluate", "score", "detectability", "calibrate", "ingest"}
+READERS = {"schema", "list", "show", "check", "compare", "suite"}
 
 
 def _options(command) -> dict[str, TyperOption]:
