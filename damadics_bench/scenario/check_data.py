@@ -66,11 +66,11 @@ def probe_data() -> tuple[list[pd.DataFrame], pd.DataFrame]:
 
 @functools.lru_cache(maxsize=1)
 def _simulated_long() -> pd.DataFrame:
-    from ..simulate import simulate
+    from ..simulate import run
     from .schema import scenario_from_dict
 
     sc = scenario_from_dict(probe_scenario(LONG_SEED, LONG_FAULTS, LONG_DURATION_S), source="checker long probe")
-    return simulate(sc).to_pandas()[list(DETECTOR_COLUMNS)]
+    return run(sc.spec()).to_pandas()[list(DETECTOR_COLUMNS)]
 
 
 def long_probe() -> pd.DataFrame:
