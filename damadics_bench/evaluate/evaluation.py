@@ -22,7 +22,7 @@ import pandas as pd
 
 from .. import __version__
 from .._text import jsonable
-from ..detect.base import DETECTED, FAULT_FREE, SCORE, Detector
+from ..detect.base import DETECTED, FAULT_FREE, SCORE, Detector, check_declaration
 from ..detect.causality import cut_points, looks_ahead
 from ..detect.discover import DetectorSource
 from ..errors import DamadicsError, DetectorError
@@ -94,6 +94,8 @@ def evaluate_detector(
         raise DetectorError(f"unknown scoring mode {mode!r}; modes: {', '.join(MODES)}")
     ceiling = detectability_for(data.runs, detectability)  # before any run: a bad file is an error now
     user_file = source.location if source.kind == "file" else None
+    if isinstance(detector, Detector):
+        check_declaration(detector)  # before anything is built from the diagnoses
     facts = DetectorFacts.of(detector)
     preload = facts.preload
     declared = facts.declared

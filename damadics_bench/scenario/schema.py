@@ -443,6 +443,9 @@ TRAJECTORY_KINDS = {
 }
 
 
+_KIND_OF = {cls: kind for kind, cls in TRAJECTORY_KINDS.items()}
+
+
 def _one_kind(data: Any) -> Any:
     """A trajectory names exactly one kind, with a value; anything else gets its own message."""
     kinds = ", ".join(TRAJECTORY_KINDS)
@@ -465,7 +468,8 @@ def _one_kind(data: Any) -> Any:
 #: One input signal over time: a mapping with exactly one key, the trajectory kind, validated by that kind's class.
 Trajectory = Annotated[
     Union[tuple(Annotated[cls, Tag(kind)] for kind, cls in TRAJECTORY_KINDS.items())],
-    Discriminator(lambda data: next(iter(data)) if isinstance(data, dict) and data else None),
+    Discriminator(lambda data: next(iter(data)) if isinstance(data, dict) and data
+                  else _KIND_OF.get(type(data))),  # a mapping when validated, a trajectory when serialised
     BeforeValidator(_one_kind),
 ]
 SumTrajectory.model_rebuild()
