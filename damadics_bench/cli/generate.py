@@ -9,15 +9,18 @@ from typing import Optional
 
 import typer
 
-from ._common import err, out, progress
+from ._common import JOBS_HELP, ExecutorName, err, out, out_option, progress
 
 
 def generate(
     suites: Optional[list[str]] = typer.Argument(
-        None, help="Shipped suite names (step1, nominal, examples), folders or YAML files."),
-    out_dir: Path = typer.Option(..., "--out", "-o", help="Dataset directory to write."),
-    jobs: int = typer.Option(0, "--jobs", "-j", help="Parallel processes (0: all cores)."),
-    executor: str = typer.Option("local", "--executor", help="local (processes on this machine) or dask."),
+        None, help="Shipped suite names (step1, nominal, examples: the latest version; or a version such as "
+                   "step1-v2), folders or YAML files."),
+    out_dir: Path = out_option("Dataset directory to write."),
+    jobs: int = typer.Option(0, "--jobs", "-j", min=0, help=JOBS_HELP),
+    executor: ExecutorName = typer.Option(ExecutorName.local, "--executor",
+                                          help="local (processes on this machine) or dask (tasks on the cluster of "
+                                               "--scheduler, which must see the output folder at the same path)."),
     scheduler: Optional[str] = typer.Option(None, "--scheduler", help="Dask scheduler address (with --executor dask)."),
     hidden: bool = typer.Option(False, "--hidden", help="Draw a hidden-fault (Step II) dataset instead of suites."),
     secret: Optional[int] = typer.Option(None, "--secret-seed", help="Secret seed of --hidden (default: random)."),
@@ -25,7 +28,9 @@ def generate(
     duration: float = typer.Option(3600.0, "--duration", help="Run length of --hidden [s]."),
     seeds: Optional[str] = typer.Option(
         None, "--seeds", help="Noise seeds, comma-separated (e.g. 1,2,3): every scenario is run once per seed, as "
-                              "<id>-s<seed>, and scored as one scenario."),
+                              "<id>-s<seed> (or with the seed its id names replaced: nominal-dgen-seed101 becomes "
+                              "nominal-dgen-seed201), and scored as one scenario; scenarios that differ only in "
+                              "their seed give one run per seed."),
     twins: bool = typer.Option(
         False, "--twins", help="Add each faulty scenario's fault-free twin (same inputs, noise and seed, no fault, id "
                                "<id>-twin); evaluate then counts an alarm on the twin at the moment of a "
@@ -41,7 +46,7 @@ def generate(
     """
     import time
 
-    from ..dataset.generate import Interrupted, generate as render_all
+    from ..dataset.generate import Interrupted, generate as render_all, plan_hidden, replicate
     from ..scenario.suites import load_suites, with_model
 
     seed_list = _seeds(seeds) if seeds is not None else None
@@ -49,20 +54,17 @@ def generate(
         raise typer.BadParameter("--hidden draws its own seeds; --seeds is for suites", param_hint="--seeds")
     if twins and hidden:
         raise typer.BadParameter("--hidden draws its own fault-free runs; --twins is for suites", param_hint="--twins")
-    extra = {}
+    plan = None
     if hidden:
-        from ..dataset.hidden import guessable, open_hidden
-
         if suites:
             raise typer.BadParameter("--hidden draws its own scenarios; give no suites")
-        key_path = key or out_dir.with_name(out_dir.name + ".key.json")
-        scenarios, salt, digest, secret_seed, resumed = open_hidden(out_dir, key_path, secret, duration)
-        warning = guessable(secret_seed)
-        if warning:
-            err.print(f"warning: {warning}", highlight=False)
-        extra = {"hidden_salt": salt, "key_sha256": digest}
-        how = "resuming with the existing key file" if resumed else "key file"
-        out.print(f"{how} {key_path}: sha256 {digest} (published in {out_dir}/index.json)", highlight=False)
+        plan = plan_hidden(out_dir, key, secret_seed=secret, duration_s=duration)
+        if plan.warning:
+            err.print(f"warning: {plan.warning}", highlight=False)
+        how = "resuming with the existing key file" if plan.resumed else "key file"
+        out.print(f"{how} {plan.key_path}: sha256 {plan.key_sha256} (published in {out_dir}/index.json)",
+                  highlight=False)
+        scenarios = plan.scenarios
     elif not suites:
         raise typer.BadParameter("give at least one suite, folder or scenario file (or --hidden)")
     else:
@@ -73,12 +75,12 @@ def generate(
             scenarios = with_twins(scenarios)
     if model is not None:
         scenarios = with_model(scenarios, model)
-    replicas = len(seed_list) if seed_list else 1
-    total_s = replicas * sum(sc.duration_s for sc in scenarios)
+    runs = [sc for sc, _ in replicate(scenarios, seed_list)]  # what will be rendered (checked before any work)
+    total_s = sum(sc.duration_s for sc in runs)
     start = time.perf_counter()
     counts = {"done": 0, "skipped": 0, "simulated": 0.0}
     with progress("{task.completed}/{task.total} runs", "{task.fields[speed]}") as bar:
-        task = bar.add_task("generate", total=replicas * len(scenarios), speed="")
+        task = bar.add_task("generate", total=len(runs), speed="")
 
         def on_run(item):
             counts["done"] += 1
@@ -89,14 +91,17 @@ def generate(
 
         try:
             with _sigterm_as_interrupt() as caught:
-                render_all(scenarios, out_dir, jobs=jobs or None, executor=executor, scheduler=scheduler,
-                           on_run=on_run, seeds=seed_list, **extra)
+                options = dict(jobs=jobs or None, executor=executor.value, scheduler=scheduler, on_run=on_run)
+                if plan is not None:
+                    plan.generate(**options)
+                else:
+                    render_all(scenarios, out_dir, seeds=seed_list, **options)
         except Interrupted as stop:
             err.print(f"interrupted: {stop.complete} of {stop.total} runs are complete in {out_dir} (listed in its "
                       f"index.json); run the same command again to finish the rest", highlight=False)
             raise typer.Exit(128 + caught.get("signal", signal.SIGINT)) from None
     wall = time.perf_counter() - start
-    out.print(f"{out_dir}: {replicas * len(scenarios)} runs ({counts['skipped']} already there), "
+    out.print(f"{out_dir}: {len(runs)} runs ({counts['skipped']} already there), "
               f"{total_s:,.0f} s of scenarios, "
               f"{counts['simulated']:,.0f} s simulated in {wall:.1f} s", highlight=False)
 

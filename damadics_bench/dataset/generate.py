@@ -10,7 +10,8 @@ depends only on its scenario, so serial, parallel and Dask runs give bit-identic
 from __future__ import annotations
 
 import os
-from dataclasses import dataclass
+import re
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable, Iterable
 
@@ -23,7 +24,7 @@ from ..errors import DamadicsError, DatasetError, SimulationError
 from ..scenario.truth import truth_of
 from ..signals import DETECTOR_COLUMNS
 from .folder import output_lock, prepare_output, read_known_hashes, remove_journal, remove_partial, write_journal
-from .hidden import public_digest, run_digest
+from .hidden import default_key_path, guessable, open_hidden, public_digest, run_digest
 from .index import INDEX_NAME, write_index
 from .parquet import metadata_of, run_table, table_bytes, write_file
 
@@ -59,18 +60,50 @@ def hidden_record(record: dict, digest: str) -> dict:
 
 def replicate(scenarios, seeds) -> list[tuple]:
     """(scenario, scenario id) pairs: each scenario once as it is (``seeds`` None), or once per noise seed, as a
-    copy with that seed and the id ``<id>-s<seed>`` that keeps the original id as its scenario id (the runs of
-    one scenario are scored together)."""
+    copy with that seed, scored with the other seeds of its scenario as one scenario.
+
+    A run's name says its seed: where a scenario's id names its own seed (``nominal-dgen-seed101``, ``...-s3``),
+    the new seed takes its place (``nominal-dgen-seed201``, scenario id ``nominal-dgen``); otherwise the id
+    gets ``-s<seed>`` (``S1-f01-AB-s2``, scenario id ``S1-f01-AB``). Scenarios that differ only in their seed
+    become one run per seed, not copies: the ids above are then the same, and the run is made once. Two runs of
+    other ids that would hold the same data are refused (DatasetError), since that would count the same data
+    twice."""
     if not seeds:
         return [(sc, sc.id) for sc in scenarios]
-    return [(sc.model_copy(update={"id": f"{sc.id}-s{seed}", "seed": int(seed)}), sc.id)
-            for sc in scenarios for seed in seeds]
+    runs: dict[str, tuple] = {}
+    same_data: dict[str, str] = {}
+    for sc in scenarios:
+        for seed in seeds:
+            run_id, scenario_id = _seeded_id(sc.id, sc.seed, int(seed))
+            copy = sc.model_copy(update={"id": run_id, "seed": int(seed)})
+            data = copy.model_copy(update={"id": "run"}).content_hash()  # what the run holds, whatever its name
+            if run_id in runs:
+                if same_data.get(data) != run_id:
+                    raise DatasetError(f"--seeds: scenario {sc.id} ({sc.source}) with seed {seed} would be the run "
+                                       f"{run_id}, a name another scenario takes for other data")
+                continue  # the same run again: a scenario that differs from one already taken only in its seed
+            if data in same_data:
+                raise DatasetError(f"--seeds: runs {same_data[data]} and {run_id} would hold the same data (their "
+                                   f"scenarios differ only in the seed that --seeds replaces); give one of them")
+            runs[run_id], same_data[data] = (copy, scenario_id), run_id
+    return list(runs.values())
 
 
-def _existing(path: Path, digest: str, known_sha256: str | None) -> str | None:
+def _seeded_id(scenario_id: str, old_seed: int, seed: int) -> tuple[str, str]:
+    """(run id, scenario id) of the copy of scenario ``scenario_id`` with noise seed ``seed`` (see
+    :func:`replicate`)."""
+    token = re.compile(rf"(?P<mark>seed|(?<=[-_.])s){old_seed}(?![0-9])", re.IGNORECASE)  # seed101, -s3
+    if len(token.findall(scenario_id)) == 1:
+        family = re.sub(rf"[-_.]?{token.pattern}", "", scenario_id, flags=re.IGNORECASE).strip("-_.")
+        return token.sub(lambda m: f"{m['mark']}{seed}", scenario_id), family or scenario_id
+    return f"{scenario_id}-s{seed}", scenario_id
+
+
+def _existing(path: Path, digest: str, known_sha256: str | None, suite: str | None = None) -> str | None:
     """The SHA-256 of ``path`` when it is already the complete run file of the scenario whose content hash is
     ``digest``: its bytes hash to ``known_sha256`` (what the previous index or the journal lists), and it holds the
-    same scenario hash and kernel revision. None (render it again) otherwise, or when nothing lists it."""
+    same scenario hash, kernel revision and suite version (``suite``). None (render it again) otherwise, or when
+    nothing lists it."""
     from ..simulate.driver import KERNEL_REVISION
 
     if known_sha256 is None or not path.is_file():
@@ -86,7 +119,8 @@ def _existing(path: Path, digest: str, known_sha256: str | None) -> str | None:
         meta = metadata_of(pq.ParquetFile(pa.BufferReader(data)).schema_arrow, path)
     except (DatasetError, OSError, pa.ArrowException):
         return None  # unreadable or foreign: render again
-    same = meta.get("scenario_sha256") == digest and meta.get("kernel_revision") == KERNEL_REVISION
+    same = (meta.get("scenario_sha256") == digest and meta.get("kernel_revision") == KERNEL_REVISION
+            and meta.get("suite") == suite)
     return found if same else None
 
 
@@ -109,7 +143,7 @@ def render(scenario, out_dir: str, hidden_salt: bytes | None = None, scenario_id
     name = f"{scenario.id}.parquet"
     path = Path(out_dir) / name
     digest = scenario.content_hash() if hidden_salt is None else public_digest(scenario, hidden_salt)
-    kept = _existing(path, digest, known_sha256)
+    kept = _existing(path, digest, known_sha256, scenario.suite)
     if kept is not None:
         return RunDone(_record(scenario, name, scenario.n_samples, scenario_id, hidden_salt, digest, kept), 0.0, True)
     try:
@@ -117,11 +151,13 @@ def render(scenario, out_dir: str, hidden_salt: bytes | None = None, scenario_id
     except SimulationError as exc:
         return RunDone(_record(scenario, name, 0, scenario_id, hidden_salt, digest, None), 0.0, False,
                        error=str(exc))
+    if scenario.suite is not None:  # the versioned shipped suite the run belongs to (step1-v2)
+        result.metadata["suite"] = scenario.suite
     if hidden_salt is None:
         table = run_table(result)
     else:
         meta = {k: result.metadata[k] for k in ("model", "noise", "sample_time_s", "integrator", "kernel_revision",
-                                                "package", "package_version")}
+                                                "package", "package_version", "suite") if k in result.metadata}
         meta.update(scenario_id=scenario.id, scenario_sha256=digest, hidden=True,
                     benchmark=scenario.benchmark.model_dump() if scenario.benchmark else None,
                     run_digest=run_digest(hidden_salt, scenario.id, {c: result[c] for c in DETECTOR_COLUMNS}))
@@ -143,7 +179,7 @@ def _completed(runs, out: Path, salt, known: dict[str, str]) -> list[dict]:
     for sc, sid in runs:
         name = f"{sc.id}.parquet"
         digest = sc.content_hash() if salt is None else public_digest(sc, salt)
-        kept = _existing(out / name, digest, known.get(name))
+        kept = _existing(out / name, digest, known.get(name), sc.suite)
         if kept is not None:
             records.append(_record(sc, name, sc.n_samples, sid, salt, digest, kept))
     return records
@@ -261,3 +297,50 @@ def _generate(scenarios, out: Path, *, jobs, executor, scheduler, on_run, hidden
         raise SimulationError(f"{out}: {len(failed)} of {len(ordered)} runs failed and were not written "
                               f"(the other {len(records)} are complete):\n  " + "\n  ".join(sorted(failed)))
     return sorted(records, key=lambda r: r["run_id"])
+
+
+# -- the hidden-dataset protocol (Step II) in one call --------------------------------------------------------
+
+@dataclass(frozen=True)
+class HiddenPlan:
+    """A hidden dataset ready to render: its drawn scenarios, and its key written (or found again, to resume).
+
+    ``warning`` says when the secret seed is guessable (None otherwise). :meth:`generate` renders the runs."""
+
+    directory: Path
+    key_path: Path
+    key_sha256: str
+    secret_seed: int
+    resumed: bool
+    scenarios: list
+    salt: bytes = field(repr=False)
+    warning: str | None = None
+
+    def generate(self, *, jobs: int | None = None, executor: str = "local", scheduler: str | None = None,
+                 on_run: Callable | None = None) -> list[dict]:
+        """Render the runs without their fault information, publish the key's SHA-256 in the index; the index
+        records (see :func:`~damadics_bench.dataset.generate.generate`, which it calls)."""
+        return generate(self.scenarios, self.directory, jobs=jobs, executor=executor, scheduler=scheduler,
+                        on_run=on_run, hidden_salt=self.salt, key_sha256=self.key_sha256)
+
+
+def plan_hidden(out_dir: str | Path, key_path: str | Path | None = None, *, secret_seed: int | None = None,
+                duration_s: float = 3600.0) -> HiddenPlan:
+    """The first half of the hidden-dataset protocol: draw the suite from a secret and keep its truth in the key
+    file (``key_path``, default :func:`default_key_path`), or find an existing key again to resume (see
+    :func:`open_hidden`). Nothing is simulated yet: :meth:`HiddenPlan.generate` does that."""
+    key = Path(key_path) if key_path is not None else default_key_path(out_dir)
+    scenarios, salt, digest, secret, resumed = open_hidden(out_dir, key, secret_seed, duration_s)
+    return HiddenPlan(Path(out_dir), key, digest, secret, resumed, scenarios, salt, guessable(secret))
+
+
+def generate_hidden(out_dir: str | Path, key_path: str | Path | None = None, *, secret_seed: int | None = None,
+                    duration_s: float = 3600.0, jobs: int | None = None, executor: str = "local",
+                    scheduler: str | None = None, on_run: Callable | None = None) -> HiddenPlan:
+    """The hidden-dataset protocol in one call (benchmark Step II): draw one fault per group from a secret seed
+    (``secret_seed``, default 128 random bits), write the truth to the key file and the runs, without any fault
+    information, to ``out_dir``, whose index publishes the key's SHA-256. A rerun resumes with the same key. The
+    plan is returned (its key path, key hash, and a warning when the seed is guessable)."""
+    plan = plan_hidden(out_dir, key_path, secret_seed=secret_seed, duration_s=duration_s)
+    plan.generate(jobs=jobs, executor=executor, scheduler=scheduler, on_run=on_run)
+    return plan

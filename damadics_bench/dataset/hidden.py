@@ -29,6 +29,7 @@ KEY_SCHEMA = "damadics-key/1"
 def draw_hidden(secret_seed: int, duration_s: float = 3600.0) -> tuple[list, dict, bytes]:
     """(scenarios, key document, salt) of a hidden suite drawn from ``secret_seed``."""
     scenarios, truth, salt = draw_hidden_suite(secret_seed, duration_s)
+    scenarios = [sc.in_suite(HIDDEN_SUITE) for sc in scenarios]  # the suite version, in every run file
     key = {"schema": KEY_SCHEMA, "suite": HIDDEN_SUITE, "secret_seed": int(secret_seed), "runs": truth}
     return scenarios, key, salt
 
@@ -206,3 +207,9 @@ def _open_hidden(out: Path, key: Path, secret_seed, duration_s, new_secret_seed)
     secret = new_secret_seed() if secret_seed is None else int(secret_seed)
     scenarios, doc, salt = draw_hidden(secret, duration_s)
     return scenarios, salt, write_key(doc, key), secret, False
+
+
+def default_key_path(out_dir: str | Path) -> Path:
+    """Where the key of a hidden dataset in ``out_dir`` goes unless told: ``OUT.key.json`` beside the folder."""
+    out = Path(out_dir)
+    return out.with_name(out.name + ".key.json")

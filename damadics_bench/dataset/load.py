@@ -35,6 +35,7 @@ from . import hidden as hidden_files
 from .hidden import KEY_SCHEMA, KeyFile, hidden_salt, run_digest
 from .index import INDEX_NAME, read_index
 from .parquet import metadata_of
+from .run_columns import fault_strength, read_frame, run_columns as _table  # noqa: F401 - their home before
 
 __all__ = ["KEY_SCHEMA", "Dataset", "Run", "RunTruth", "fault_strength", "load_dataset", "load_training",
            "read_frame", "read_scoring_inputs"]
@@ -54,6 +55,7 @@ class Run:
     sha256: str = ""  # of the file's bytes, checked against the index
     columns: tuple[str, ...] = ()  # the file's columns
     content: bytes = dataclasses.field(default=b"", repr=False, compare=False)  # the file's checked bytes
+    suite: str | None = None  # the versioned shipped suite the run was rendered as (step1-v2), from its metadata
 
 
 @dataclass(frozen=True)
@@ -69,7 +71,15 @@ class Dataset:
     def describe(self) -> dict:
         return {"path": str(self.directory), "index_sha256": self.index_sha256, "hidden": self.hidden,
                 "key_sha256": self.key_sha256, "runs": len(self.runs),
-                "seeds": sorted({run.seed for run in self.runs if run.seed is not None})}
+                "seeds": sorted({run.seed for run in self.runs if run.seed is not None}),
+                "suites": self.suites}
+
+    @property
+    def suites(self) -> list:
+        """The versioned shipped suites the runs were rendered as (``step1-v2``), sorted; a run of no shipped
+        suite (a folder, a file, a sweep) among versioned ones adds ``None``."""
+        names = {run.suite for run in self.runs}
+        return sorted(n for n in names if n is not None) + ([None] if None in names and len(names) > 1 else [])
 
     def to_arrays(self, *, signals=MEASUREMENT_NAMES, window_s=None, lags: int = 0):
         """``(X, y, groups)`` for scikit-learn or PyOD (:func:`~damadics_bench.dataset.arrays.to_arrays`)."""
@@ -183,8 +193,9 @@ def _run(directory: Path, rec: dict, hidden: bool, role: str) -> Run:
         _labels(where, rec, {"fault": truth.fault, "mode": scenario.get("mode"), "seed": scenario.get("seed"),
                              "t_on_s": truth.t_on_s, "t_hor_s": truth.t_hor_s})
     fault = truth.fault if truth is not None else None
+    suite = meta.get("suite") if isinstance(meta.get("suite"), str) else None
     return Run(str(rec["run_id"]), str(rec.get("scenario_id") or rec["run_id"]), fault, rec.get("mode"),
-               rec.get("seed"), path, truth, False, rows, digest, tuple(schema.names), content)
+               rec.get("seed"), path, truth, False, rows, digest, tuple(schema.names), content, suite)
 
 
 def _keyed(data: Dataset, run: Run, entry: RunTruth, salt: bytes) -> Run:
@@ -248,21 +259,6 @@ def read_key(path: str | os.PathLike, published: str | None, directory: str | os
     return dict(_read_key(Path(path), published, Path(directory), run_ids).runs)
 
 
-def _table(run: Run, columns) -> pa.Table:
-    """Columns of a run, from the bytes read when the dataset was loaded (never from the file again)."""
-    if not run.content:
-        raise DatasetError(f"run {run.run_id}: its file's bytes were not kept (load the dataset with load_dataset)")
-    try:
-        return pq.read_table(io.BytesIO(run.content), columns=list(columns))
-    except (OSError, pa.ArrowException) as exc:
-        raise DatasetError(f"run {run.run_id} ({run.path}): unreadable ({exc})") from None
-
-
-def read_frame(run: Run) -> pd.DataFrame:
-    """The columns a detector may see, on a default RangeIndex."""
-    return _table(run, DETECTOR_COLUMNS).to_pandas()
-
-
 def read_scoring_inputs(run: Run) -> tuple[np.ndarray, np.ndarray]:
     """(time [s], signed fault strength [-]) of a run: from its file, or rebuilt from the key's fault events."""
     use_file = FAULT_STRENGTH in run.columns and run.truth is not None and not run.truth_from_key
@@ -271,16 +267,3 @@ def read_scoring_inputs(run: Run) -> tuple[np.ndarray, np.ndarray]:
     if use_file:
         return t, table.column(FAULT_STRENGTH).to_numpy()
     return t, fault_strength(t, run.truth.faults if run.truth else ())
-
-
-def fault_strength(t: np.ndarray, faults) -> np.ndarray:
-    """The FGen signed fault value on the grid ``t`` for a list of fault events (summed where they overlap)."""
-    from ..faults.profile import FGEN_INFINITY, fgen_series
-
-    t = np.ascontiguousarray(t, dtype=float)
-    fs = np.zeros(t.size)
-    for ev in faults:
-        stop = FGEN_INFINITY if ev.stop_s is None else ev.stop_s
-        fs += fgen_series(t, float(ev.start_s), float(ev.strength), float(ev.development_s or 0.0),
-                          float(ev.direction), float(stop))
-    return fs

@@ -21,7 +21,7 @@ from typing import Literal
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from ..detect.check import CHECKS, CheckResult, check_name
-from ..detect.discover import DetectorSource, looks_like_path
+from ..detect.discover import DetectorSource, looks_like_path, resolve_path_params
 from ..errors import DetectorError
 from . import channel
 from .defaults import DEFAULT_CHECK_TIMEOUT_S
@@ -63,6 +63,7 @@ def check_in_worker(target: str, name: str | None, params: dict, train=None, pro
     is_file = looks_like_path(target, path)
     if is_file:
         target = str(path.resolve())  # the worker runs in a folder of its own: a relative path would miss
+    params = resolve_path_params(params)  # so would a relative path among the parameters
     if train is None or probe is None:
         from ..scenario.check_data import probe_data
 
@@ -177,3 +178,23 @@ def fresh_outputs(source, train: list[bytes], probe: bytes, rows: int, *,
     if run.status != OK:
         return f"detect() in a fresh process failed: {run.error}"
     return run.value
+
+
+def check_data(train_dir=None, data_dir=None) -> tuple[list, object]:
+    """(fit runs, probe run) of ``damadics check``: the fault-free runs of the dataset ``train_dir`` and the first
+    faulty run of ``data_dir`` (its first run when none has a fault), each as a frame; the built-in simulated ones
+    (:func:`damadics_bench.scenario.check_data.probe_data`) for what is not given."""
+    from ..dataset.load import load_dataset, load_training, read_frame
+
+    train = [read_frame(r) for r in load_training(train_dir).runs] if train_dir is not None else None
+    probe = None
+    if data_dir is not None:
+        runs = load_dataset(data_dir).runs
+        probe = read_frame(next((r for r in runs if r.fault), runs[0]))
+    if train is None or probe is None:
+        from ..scenario.check_data import probe_data
+
+        default_train, default_probe = probe_data()
+        train = default_train if train is None else train
+        probe = default_probe if probe is None else probe
+    return train, probe

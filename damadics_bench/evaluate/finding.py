@@ -13,7 +13,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from ..detect.discover import DetectorSource, looks_like_path
+from ..detect.discover import DetectorSource, looks_like_path, resolve_path_params
 from ..errors import DetectorError
 from .defaults import DEFAULT_FIT_TIMEOUT_S
 from .facts import DetectorFacts
@@ -30,7 +30,7 @@ def find_in_worker(target: str, name: str | None = None, params: dict | None = N
     """:func:`~damadics_bench.detect.find_detector` run in a worker process, under ``timeout_s`` and ``memory_mb``:
     the detector's source and its facts. A detector that cannot be found, or whose import or construction
     raises, exits, crashes or hangs, raises DetectorError (one line)."""
-    params = dict(params or {})
+    params = resolve_path_params(params)  # the worker runs in a folder of its own: relative paths from here
     path = Path(target).expanduser()
     if looks_like_path(target, path):
         if not path.exists():
