@@ -15,7 +15,6 @@ hidden dataset without its key can still be run (the decisions are written) but 
 from __future__ import annotations
 
 import dataclasses
-import io
 import os
 from dataclasses import dataclass
 from pathlib import Path
