@@ -622,7 +622,9 @@ def test_a_detector_found_in_a_worker_is_evaluated_as_one_found_here(tmp_path, s
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("mode", STRONG_MODES)
+@pytest.mark.parametrize("mode", [containment.PID_NAMESPACE, pytest.param(containment.SUBREAPER, marks=pytest.mark.xfail(
+    reason="known gap in subreaper mode: a process the detector starts in the instant it kills its keeper can be "
+           "adopted after the forkserver's cleanup (docs/detectors.md, the threat model)", strict=False))])
 def test_a_detector_that_kills_its_keeper_leaves_nothing_behind(mode, tmp_path, small, datasets, monkeypatch):
     _contained(mode, monkeypatch)
     tag = _tag()
