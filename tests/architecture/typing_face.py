@@ -31,7 +31,7 @@ class Threshold(Detector):
 
 
 def simulate_one() -> pd.DataFrame:
-    result = db.run_scenario(db.load_scenario("scenarios/examples/example3-f13-incipient.yaml"))
+    result = db.run(db.load_scenario("scenarios/examples/example3-f13-incipient.yaml").spec())
     return result.to_pandas()
 
 
