@@ -63,7 +63,7 @@ from ..simulate.spec import RunSpec
 from ..simulate.terms import Table
 from .._validation import Number, describe, fail, format_errors, json_schema
 from .._yaml import read_yaml_file
-from .files import read_table
+from .files import LUBLIN_DAILY_COLUMNS, read_table  # noqa: F401  (LUBLIN_DAILY_COLUMNS: re-exported)
 
 INPUT_SIGNALS = ("CV", "P1", "P2", "T1")
 OUTPUT_SIGNALS = ("X", "F")
