@@ -18,7 +18,7 @@ import os
 from pathlib import Path, PurePosixPath
 from typing import Annotated, Literal, Optional
 
-from pydantic import BaseModel, ConfigDict, Field, StrictBool, StrictInt, ValidationError, field_validator, \
+from pydantic import AfterValidator, BaseModel, ConfigDict, Field, StrictBool, StrictInt, ValidationError, field_validator, \
     model_validator
 
 from .._files import atomic_write_text, sha256
@@ -32,6 +32,15 @@ INDEX_SCHEMA = "damadics-dataset/2"
 RUN_FIELDS = ("run_id", "scenario_id", "fault", "mode", "seed", "rows", "scenario_sha256", "file", "sha256",
               "t_on_s", "t_hor_s")
 
+def _fault_id(value: str) -> str:
+    try:
+        return get_fault(value).id
+    except ScenarioError as exc:
+        raise fail(str(exc)) from None
+
+
+#: A fault id as the catalogue spells it (``"F13"`` and ``"f13"`` read as ``"f13"``); an unknown one is one message.
+FaultId = Annotated[str, AfterValidator(_fault_id)]
 Sha256 = Annotated[str, Field(pattern=r"^[0-9a-f]{64}$")]
 RunId = Annotated[str, Field(pattern=ID_PATTERN)]
 
@@ -43,7 +52,7 @@ class IndexRun(BaseModel):
 
     run_id: RunId
     scenario_id: Optional[RunId] = None  # null: the run id
-    fault: Optional[str] = None
+    fault: Optional[FaultId] = None
     mode: Optional[str] = None
     seed: Optional[Annotated[StrictInt, Field(ge=0)]] = None
     rows: Annotated[StrictInt, Field(ge=0)]
@@ -52,16 +61,6 @@ class IndexRun(BaseModel):
     sha256: Sha256
     t_on_s: Optional[Number] = None
     t_hor_s: Optional[Number] = None
-
-    @field_validator("fault")
-    @classmethod
-    def _known(cls, value: str | None) -> str | None:
-        if value is None:
-            return None
-        try:
-            return get_fault(value).id
-        except ScenarioError as exc:
-            raise fail(str(exc)) from None
 
     @field_validator("file")
     @classmethod

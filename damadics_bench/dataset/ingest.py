@@ -28,12 +28,12 @@ import pyarrow as pa
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
 
 from .._validation import format_errors
-from ..errors import DatasetError, InputDataError, ScenarioError
+from ..errors import DatasetError, InputDataError
 from ..faults.catalogue import get_fault
 from ..scenario.truth import run_truth
 from ..signals import BY_NAME, DETECTOR_COLUMNS, FAULT_ID, FAULT_STRENGTH, MEASUREMENT_NAMES, TIME
 from .arrays import fault_ids
-from .index import write_index
+from .index import FaultId, write_index
 from .load import fault_strength
 from .parquet import arrow_schema, write_table_atomic
 
@@ -58,17 +58,9 @@ class LogRow(BaseModel):
 
     date: str
     actuator: Annotated[int, Field(ge=1)]
-    fault: str
+    fault: FaultId
     start_s: Annotated[float, Field(ge=0)]
     end_s: Annotated[float, Field(ge=0)]
-
-    @field_validator("fault")
-    @classmethod
-    def _known(cls, value: str) -> str:
-        try:
-            return get_fault(value).id
-        except ScenarioError as exc:
-            raise ValueError(str(exc)) from None
 
     @field_validator("date")
     @classmethod

@@ -115,17 +115,25 @@ def resolve_path_params(params: dict | None, folder: str | Path | None = None) -
     return out
 
 
+def detector_file(target: str) -> Path | None:
+    """The detector file ``target`` names, resolved (None for an entry-point name); DetectorError when it is
+    missing or a folder."""
+    path = Path(target).expanduser()
+    if not looks_like_path(target, path):
+        return None
+    if not path.exists():
+        raise DetectorError(f"detector file {target} not found")
+    if path.is_dir():
+        raise DetectorError(f"{target} is a directory; give the Python file that defines the detector")
+    return path.resolve()
+
+
 def find_detector(target: str, name: str | None = None, params: dict | None = None) -> tuple[DetectorSource, Detector]:
     """Locate a detector given a file path or an entry-point name; returns its source and a fresh instance.
     Relative paths among ``params`` are made absolute from the working directory (:func:`resolve_path_params`)."""
     params = resolve_path_params(params)
-    path = Path(target).expanduser()
-    if looks_like_path(target, path):
-        if not path.exists():
-            raise DetectorError(f"detector file {target} not found")
-        if path.is_dir():
-            raise DetectorError(f"{target} is a directory; give the Python file that defines the detector")
-        path = path.resolve()
+    path = detector_file(target)
+    if path is not None:
         module = import_file(path)
         chosen, det = _pick_from_module(module, path, name)
         source = DetectorSource("file", str(path), chosen, params)

@@ -11,9 +11,8 @@ diagnoses and preload list (:class:`~.facts.DetectorFacts`).
 from __future__ import annotations
 
 import json
-from pathlib import Path
 
-from ..detect.discover import DetectorSource, looks_like_path, resolve_path_params
+from ..detect.discover import DetectorSource, detector_file, resolve_path_params
 from ..errors import DetectorError
 from .defaults import DEFAULT_FIT_TIMEOUT_S
 from .facts import DetectorFacts
@@ -31,13 +30,9 @@ def find_in_worker(target: str, name: str | None = None, params: dict | None = N
     the detector's source and its facts. A detector that cannot be found, or whose import or construction
     raises, exits, crashes or hangs, raises DetectorError (one line)."""
     params = resolve_path_params(params)  # the worker runs in a folder of its own: relative paths from here
-    path = Path(target).expanduser()
-    if looks_like_path(target, path):
-        if not path.exists():
-            raise DetectorError(f"detector file {target} not found")
-        if path.is_dir():
-            raise DetectorError(f"{target} is a directory; give the Python file that defines the detector")
-        target = str(path.resolve())  # the worker runs in a folder of its own: a relative path would miss
+    path = detector_file(target)
+    if path is not None:
+        target = str(path)  # resolved: the worker runs in a folder of its own, where a relative path would miss
     user_file = target if target.endswith(".py") else None
     [job] = run_jobs([Job(find_job, (target, name, params), MAX_ANSWER_BYTES)], workers=1, timeout_s=timeout_s,
                      memory_mb=memory_mb, user_file=user_file)
