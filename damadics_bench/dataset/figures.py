@@ -113,7 +113,9 @@ def run_figure(run_file, *, start_s: float | None = None, stop_s: float | None =
     notes: list[str] = []
 
     residuals = None
-    if residual and faults:
+    if residual and faults and scenario.get("measured"):  # written by ingest: nothing to simulate a twin from
+        notes.append("no residual panel: a measured record has no simulated fault-free twin")
+    elif residual and faults:
         try:
             twin = fault_free_twin(meta, until_s=float(t[-1]), where=where)
         except DamadicsError as exc:

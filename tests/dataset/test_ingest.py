@@ -86,3 +86,53 @@ def test_bad_logs_and_records_are_one_message(tmp_path):
     ingest(_Rec(), tmp_path / "once", run_id="r")
     with pytest.raises(DatasetError, match="not an empty folder"):
         ingest(_Rec(), tmp_path / "once", run_id="r")
+
+
+def _moving_record(n, t_offset_s, drop=()):
+    """A record whose stem follows CV, except where ``drop`` ((start, stop) in file seconds) holds it 0.2 lower."""
+    rng = np.random.default_rng(1)
+    cv = np.clip(0.6 + 0.05 * np.cumsum(rng.standard_normal(n)) / np.sqrt(n), 0.3, 0.9)
+    x = cv + 0.002 * rng.standard_normal(n)
+    t = np.arange(n, dtype=float)
+    for start, stop in drop:
+        x[(t + t_offset_s > start) & (t + t_offset_s < stop)] -= 0.2
+    return _Rec(t=t, t_offset_s=t_offset_s, inputs={"CV": cv, "P1": np.full(n, 3.5e6), "P2": np.full(n, 2.6e6),
+                                                     "T1": np.full(n, 100.0)},
+                outputs={"X": x, "F": np.full(n, 0.4)})
+
+
+def test_an_ingested_record_plots_its_logged_faults_without_a_twin(tmp_path):
+    from damadics_bench.dataset.figures import run_figure
+
+    log = tmp_path / "faults.csv"
+    log.write_text(LOG)
+    done = ingest(_Rec(), tmp_path / "step3", run_id="a3", fault_log=log, date="2001-11-17", actuator=3)
+    (run,) = load_dataset(done.directory).runs
+    fig, notes = run_figure(run.path)
+    # loop, flow, pressures and the fault strength; no residual panel, since nothing simulates a measured record
+    assert [ax.get_ylabel() for ax in fig.axes][3] == "fault strength" and len(fig.axes) == 4
+    assert notes == ["no residual panel: a measured record has no simulated fault-free twin"]
+
+
+@pytest.mark.slow  # starts worker processes
+def test_step3_a_detector_is_scored_against_the_fault_log(tmp_path):
+    """Trained on a fault-free record, evaluated on a record of a day whose log holds a fault where the stem lags."""
+    from damadics_bench.evaluate import evaluate
+
+    from ..conftest import REPO
+
+    log = tmp_path / "faults.csv"
+    log.write_text(LOG)
+    train = ingest(_moving_record(1800, 0.0), tmp_path / "train", run_id="fault-free").directory
+    # the record's 57000-58200 s hold both f16 events of actuator 3 and the start of its f19 one; the stem lags
+    # during the first f16 event only
+    data = ingest(_moving_record(1200, 57000.0, drop=[(57475, 57530)]), tmp_path / "step3", run_id="a3",
+                  fault_log=log, date="2001-11-17", actuator=3).directory
+    results = evaluate(str(REPO / "baselines" / "residual_threshold.py"), data, train, jobs=1, probe_runs=0)
+    (row,) = results.runs
+    assert row["status"] == "ok" and row["fault"] == "f16"
+    # the benchmark indexes score the first event (475-530 s on the run's axis): detected inside it (t_dt is the
+    # delay from its onset)
+    assert row["t_dt"] is not None and 0.0 <= row["t_dt"] < 55.0
+    # event-wise: three logged episodes, one of them detected, and no alarm raised between them
+    assert (row["episodes"], row["episodes_detected"], row["false_alarm_episodes"]) == (3, 1, 0)
