@@ -54,3 +54,36 @@ def test_any_suite_runs_under_a_calibrated_model():
     assert [sc.faults for sc in moved] == [sc.faults for sc in step1]
     res = _run("generate", "step1", "--model", "/nowhere/model.yaml", "--out", "/tmp/never-written")
     assert res.exit_code == 1 and "calibrated model file /nowhere/model.yaml not found" in res.output
+
+
+def test_ingest_of_a_daily_file_takes_its_date_actuator_and_range_for_the_fault_log(tmp_path):
+    """A synthetic Lublin daily file of 17 Nov 2001 (20 minutes from 57000 s) with the artificial-fault index's
+    layout: the name gives the date, the shipped map the actuator, --range the part of the day."""
+    import numpy as np
+
+    from damadics_bench.measured.records import LUBLIN_DAILY_COLUMNS
+
+    n = 1200
+    columns = {c: np.ones(n) for c in LUBLIN_DAILY_COLUMNS}
+    columns.update({"t": 57000 + np.arange(n), "P74_00": np.full(n, 3500.0), "P74_01": np.full(n, 2600.0),
+                    "T74_00": np.full(n, 100.7), "F74_00": np.full(n, 13.5), "LC74_20CV": np.full(n, 60.0),
+                    "LC74_20X": np.full(n, 60.0)})
+    rows = ["\t".join(f"{columns[c][i]:g}" for c in LUBLIN_DAILY_COLUMNS) for i in range(n)]
+    daily = tmp_path / "17112001.txt"
+    daily.write_text("\n".join(rows) + "\n")
+    log = tmp_path / "faults.csv"
+    log.write_text("date_iso,actuator,fault,start_s,end_s\n2001-11-17,3,f16,57475,57530\n"
+                   "2001-11-17,3,f16,57675,57800\n2001-11-17,2,f17,57500,57600\n2001-11-09,3,f18,57500,57600\n")
+    res = _run("ingest", daily, "--map", "lublin-daily-actuator3", "--out", tmp_path / "step3", "--faults", log,
+               "--range", "57500:58200")
+    assert res.exit_code == 0, res.output
+    # the range starts inside the first event: it is cut at the run's start; the other actuator and day are left out
+    assert "f16 0-30 s, f16 175-300 s" in res.output
+    (run,) = load_dataset(tmp_path / "step3").runs
+    assert run.rows == 700 and [(f.fault, f.start_s, f.stop_s) for f in run.truth.faults] == [
+        ("f16", 0.0, 30.0), ("f16", 175.0, 300.0)]
+    # a file whose name gives no date needs --date
+    other = tmp_path / "record.txt"
+    other.write_bytes(daily.read_bytes())
+    bad = _run("ingest", other, "--map", "lublin-daily-actuator3", "--out", tmp_path / "x", "--faults", log)
+    assert bad.exit_code == 1 and "--date" in bad.output
