@@ -79,7 +79,8 @@ def from_record(
     model: Path = typer.Option(..., "--model", help="Calibrated model file (model.yaml of damadics calibrate)."),
     out_dir: Path = typer.Option(..., "--out", "-o", help="New suite folder."),
     span: str | None = typer.Option(None, "--range", help=_RANGE_HELP),
-    hours: float = typer.Option(1.0, "--hours", min=0.0, help="Fault-free hours to cover (with --faults none)."),
+    hours: float | None = typer.Option(None, "--hours", min=0.0, show_default=False,
+                                       help="Fault-free hours to cover (with --faults none; default 1)."),
     faults: str = typer.Option("none", "--faults", help="none: fault-free runs; step1: one run per Step I scenario; training: every fault at "
                                                "three strengths in 20-minute runs (to train a learned isolator)."),
     seed: int = typer.Option(0, "--seed", min=0, help="Seed of the surrogate inputs and the runs' noise."),
@@ -89,11 +90,14 @@ def from_record(
 
     if faults not in FAULT_CHOICES:
         raise typer.BadParameter(f"must be one of {', '.join(FAULT_CHOICES)}, got {faults!r}", param_hint="--faults")
+    if hours is not None and faults != "none":
+        raise typer.BadParameter(f"applies to --faults none only (--faults {faults} has the runs of its own table)",
+                                 param_hint="--hours")
     rec = _record(record, column_map, span)
     with progress("{task.completed}/{task.total} runs") as bar:
         task = bar.add_task("writing the suite", total=None)
-        suite = write_plant_suite(rec, out_dir, model, faults=faults, hours=hours, seed=seed,
-                                  provenance={"range": span},
+        suite = write_plant_suite(rec, out_dir, model, faults=faults, hours=1.0 if hours is None else hours,
+                                  seed=seed, provenance={"range": span},
                                   progress=lambda done, total: bar.update(task, completed=done, total=total))
     out.print(f"{suite.folder}: {len(suite.scenario_files)} scenarios, {suite.hours:.2f} simulated hours; "
               f"make the runs with: damadics generate {suite.folder} --out DATA", highlight=False)

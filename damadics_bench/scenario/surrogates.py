@@ -18,6 +18,11 @@ A plain phase-randomised surrogate keeps the spectra exactly but gives Gaussian 
 physical ranges (a CV above 100 %, a pressure drop of the wrong sign); IAAFT trades a small spectral error for
 the exact marginals, which matter more here.
 
+A signal logged in coarse steps (the Lublin hour's T1: 0.1 degC, 12 levels in half an hour) keeps its values but
+not quite its spectrum: the reordering of tied values makes it change level more often (581 changes against 338
+in 1704 s), which lifts its power above about 0.02 Hz by up to 2.2 times. Its range, spread and cross-correlation
+with the other inputs are kept.
+
 Surrogates longer than the record are made of independent surrogates of the record's length, joined by a
 raised-cosine cross-fade so that no step appears at a join. Fourier surrogates are periodic: when a record ends far
 from where it starts, its surrogate holds a jump; :func:`end_mismatch` measures it so that a caller can pick a range
@@ -89,11 +94,13 @@ def long_surrogate(x: np.ndarray, n_out: int, rng: np.random.Generator, *, fade:
     if not 0 <= fade < n:
         raise ValueError(f"fade must be in [0, {n}), got {fade}")
     out = iaaft(x, rng, iterations)
+    low, high = x.min(axis=0), x.max(axis=0)
     w = 0.5 - 0.5 * np.cos(np.pi * (np.arange(fade) + 0.5) / fade)[:, None] if fade else None
     while out.shape[0] < n_out:
         nxt = iaaft(x, rng, iterations)
         if fade:
-            joined = out[-fade:] * (1.0 - w) + nxt[:fade] * w
+            # a convex mix stays in the record's range, but for rounding (101.2 * a + 101.2 * b can exceed 101.2)
+            joined = np.clip(out[-fade:] * (1.0 - w) + nxt[:fade] * w, low, high)
             out = np.concatenate([out[:-fade], joined, nxt[fade:]])
         else:
             out = np.concatenate([out, nxt])

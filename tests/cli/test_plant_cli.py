@@ -43,6 +43,9 @@ def test_a_plant_suite_from_the_first_half_runs_under_the_calibrated_model(tmp_p
     bad = _run("suite", "from-record", shared_data(RECORD), "--map", "lublin-actuator3", "--model", MODEL,
                "--out", tmp_path / "x", "--range", "100:50")
     assert bad.exit_code == 2 and "STOP must be after START" in bad.output
+    ignored = _run("suite", "from-record", shared_data(RECORD), "--map", "lublin-actuator3", "--model", MODEL,
+                   "--out", tmp_path / "y", "--faults", "step1", "--hours", "3")
+    assert ignored.exit_code == 2 and "--faults none only" in ignored.output and not (tmp_path / "y").exists()
 
 
 def test_any_suite_runs_under_a_calibrated_model():

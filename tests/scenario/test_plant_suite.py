@@ -93,3 +93,52 @@ def test_a_training_sweep_holds_every_fault_at_three_strengths():
     assert {d["faults"][0]["fault"] for d in docs} == {f"f{i}" for i in range(1, 20)}
     assert {d["faults"][0]["strength"] for d in docs} == {0.2, 0.45, 0.8}
     assert all(d["duration_s"] == 1200.0 and d["faults"][0]["start_s"] == 400.0 for d in docs)
+
+
+def _band_power(a, n=256, bands=6):
+    """Welch power of ``a`` (Hann windows of ``n``, half overlap), averaged in ``bands`` log-spaced bands from
+    2/n to 0.5 cycles per sample."""
+    w = np.hanning(n)
+    p = np.mean([np.abs(np.fft.rfft((a[i:i + n] - a[i:i + n].mean()) * w)) ** 2
+                 for i in range(0, len(a) - n + 1, n // 2)], axis=0)
+    f = np.fft.rfftfreq(n)
+    edges = np.logspace(np.log10(2 / n), np.log10(0.5), bands + 1)
+    return np.array([p[(f >= lo) & (f < hi)].mean() for lo, hi in zip(edges[:-1], edges[1:])])
+
+
+def _xcorr(u, v, lag):
+    u, v = (u - u.mean()) / u.std(), (v - v.mean()) / v.std()
+    return np.mean(u[max(0, -lag):len(u) - max(0, lag)] * v[max(0, lag):len(v) - max(0, -lag)])
+
+
+def test_plant_inputs_have_the_real_hour_s_ranges_spectra_and_cross_correlation():
+    """The inputs of a plant-like run (several surrogates joined) against the first half of the Lublin hour."""
+    from damadics_bench.measured import read_record
+    from damadics_bench.scenario.plant_suite import MAX_TRIM, matched_range
+    from damadics_bench.scenario.surrogates import long_surrogate
+
+    from ..conftest import shared_data
+
+    signals = ("CV", "P1", "P2", "T1")
+    rec = read_record(shared_data("lublin-actuator3-2001-10-11.csv"), "lublin-actuator3").window(0, 1800)
+    x = np.column_stack([rec.inputs[s] for s in signals])
+    i0, i1 = matched_range(x, int(MAX_TRIM * len(x)))
+    # 8000 s: five surrogates of the 1704-s range with four cross-fades, as a 2-hour plant run has them
+    y = long_surrogate(x[i0:i1], 8000, np.random.default_rng(5))
+    assert np.all(y.min(axis=0) >= x.min(axis=0)) and np.all(y.max(axis=0) <= x.max(axis=0))
+    # spread within 10 % (measured: within 5 %)
+    np.testing.assert_allclose(y.std(axis=0), x.std(axis=0), rtol=0.1)
+    # spectra of CV, P1, P2 in six bands from 0.008 to 0.5 Hz: within a factor 1.3 (|log| 0.25) in every band
+    # (measured: 0.08 at most; a 1800-s Welch estimate varies by about that from stretch to stretch)
+    for j, s in enumerate(signals[:3]):
+        ratio = np.log(_band_power(y[:, j]) / _band_power(x[:, j]))
+        assert np.abs(ratio).max() < 0.25, (s, ratio)
+    # T1 is logged in 0.1 degC steps (12 levels in the half hour); reordering tied values makes its surrogate change
+    # level more often, which lifts its power above 0.02 Hz by up to 2.2 times (|log| 0.77 measured): a known
+    # limit of IAAFT on quantised data, bounded here so that it cannot grow unseen
+    assert np.abs(np.log(_band_power(y[:, 3]) / _band_power(x[:, 3]))).max() < 1.0
+    # cross-correlation of every pair at lags -30..30 s: within 0.1 of the record's (measured: 0.04 at most)
+    for i in range(4):
+        for j in range(i + 1, 4):
+            for lag in range(-30, 31, 5):
+                assert abs(_xcorr(y[:, i], y[:, j], lag) - _xcorr(x[:, i], x[:, j], lag)) < 0.1, (i, j, lag)

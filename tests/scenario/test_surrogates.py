@@ -88,3 +88,13 @@ def test_bad_input_is_refused():
     with pytest.raises(ValueError, match="at least 4"):
         iaaft(np.array([1.0, 2.0]), np.random.default_rng(0))
     assert end_mismatch(np.array([0.0, 1.0, 0.0]))[0] == 0.0
+
+
+def test_joins_keep_a_constant_and_a_quantised_signal_inside_their_values():
+    rng = np.random.default_rng(6)
+    x = _record(n=500)
+    x[:, 1] = 101.2  # a convex mix of 101.2 with itself rounds above it for some weights
+    x[:, 2] = np.round(100.1 + np.cumsum(rng.standard_normal(500)) * 0.02, 1).clip(100.1, 101.2)
+    y = long_surrogate(x, 3000, np.random.default_rng(9), fade=100)
+    assert np.all(y[:, 1] <= 101.2) and np.all(y[:, 1] >= 101.2)
+    assert y[:, 2].min() >= x[:, 2].min() and y[:, 2].max() <= x[:, 2].max()
