@@ -60,6 +60,14 @@ def evaluate(work: Path, baseline: str, data: Path, train: Path, name: str, trai
     return json.loads((out / "results.json").read_text())
 
 
+def _revision() -> str:
+    """The short commit of the code that made the table, marked -dirty when the work tree has changes."""
+    rev = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=REPO, capture_output=True, text=True)
+    dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=REPO, capture_output=True,
+                           text=True)
+    return (rev.stdout.strip() or "unknown") + ("-dirty" if dirty.stdout.strip() else "")
+
+
 def detectable(path: Path) -> set[str]:
     """The scenarios the twin runs call detectable."""
     return {r["scenario"] for r in json.loads(path.read_text())["scenarios"] if r["verdict"] == "detectable"}
@@ -96,7 +104,7 @@ def main() -> None:
     damadics("detectability", work / "plant-step1", "--out", work / "detect-plant", "--no-strengths",
              reuse_if=keep(work / "detect-plant" / "detectability.json"))
     ceiling = detectable(work / "detect-plant" / "detectability.json")
-    rows = []
+    rows, goal = [], []
     for baseline, label in BASELINES.items():
         dab = evaluate(work, baseline, data / "step1", data / "nominal", "step1", data / "learned-training")
         real_a = evaluate(work, baseline, data / "real-second-half", data / "nominal", "real-dablib",
@@ -106,6 +114,7 @@ def main() -> None:
         real_b = evaluate(work, baseline, data / "real-second-half", data / "plant-nominal", "real-plant",
                           data / "plant-training")
         hit = detected_ids(plant)
+        goal.append((label, real_b["summary"]["mean_false_alarm_fraction"], len(ceiling - hit)))
         rows.append(f"| {label} | {dab['summary']['detected']}/{dab['summary']['total']} "
                     f"| {plant['summary']['detected']}/{plant['summary']['total']} "
                     f"| {len(hit & ceiling)}/{len(ceiling)} "
@@ -114,7 +123,10 @@ def main() -> None:
     table = "\n".join([
         "| baseline | Step I (DABLib) detected | plant-like Step I detected | of its detectable | false-alarm "
         "fraction, real 2nd half, fitted on `nominal` | ... fitted on plant-like nominal |",
-        "|---|---|---|---|---|---|", *rows])
+        "|---|---|---|---|---|---|", *rows, "",
+        f"Made by `python docs/make_sim_to_real.py` at commit {_revision()}; {len(ceiling)} of the "
+        f"{len(json.loads((work / 'detect-plant' / 'detectability.json').read_text())['scenarios'])} plant-like "
+        f"Step I scenarios are detectable under the plant's disturbance."])
     readme = REPO / "README.md"
     text = readme.read_text()
     start, end = "<!-- sim-to-real:start -->", "<!-- sim-to-real:end -->"
@@ -123,6 +135,14 @@ def main() -> None:
         text = head + start + "\n" + table + "\n" + end + rest.split(end, 1)[1]
         readme.write_text(text)
     print(table)
+    # the issue's goal: two baselines at FA <= 0.01 on the real half when fitted on plant-like runs, and the best of
+    # them missing at most 3 of the detectable plant scenarios
+    low = [(label, fa, missed) for label, fa, missed in goal if fa <= 0.01]
+    print(f"fitted on plant-like nominal runs, {len(low)} baseline(s) at a false-alarm fraction <= 0.01 on the real "
+          f"held-out half: {', '.join(f'{label} {fa:.3f}' for label, fa, _ in low) or 'none'}")
+    if low:
+        label, _, missed = min(low, key=lambda g: g[2])
+        print(f"the best of them, {label}, misses {missed} of the {len(ceiling)} detectable plant-like scenarios")
 
 
 if __name__ == "__main__":
