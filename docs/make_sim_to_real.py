@@ -73,11 +73,20 @@ def detectable(path: Path) -> set[str]:
     return {r["scenario"] for r in json.loads(path.read_text())["scenarios"] if r["verdict"] == "detectable"}
 
 
-def detected_ids(res: dict) -> set[str]:
-    """The faulty scenarios a result detected (a determined detection time)."""
-    from damadics_bench.score import is_determined
+def detected_ids(res: dict, bounded: bool = False) -> set[str]:
+    """The faulty scenarios a result detected (a determined detection time); with ``bounded``, only those detected
+    with at most one false alarm per fault-free hour and r_td >= 0.05 (``score.detected_at_bounded_far``), so that
+    an alarm that happens to fall after the onset of a detector that alarms every few minutes does not count."""
+    from damadics_bench.score import detected_at_bounded_far, is_determined
 
-    return {r["scenario_id"] for r in res["runs"] if r.get("fault") and is_determined(r.get("t_dt"))}
+    keep = detected_at_bounded_far if bounded else (lambda r: is_determined(r.get("t_dt")))
+    return {r["scenario_id"] for r in res["runs"] if r.get("fault") and keep(r)}
+
+
+def real_alarms_per_hour(res: dict) -> float:
+    """False alarms (alarm episodes) per hour on the fault-free real half."""
+    (run,) = res["runs"]
+    return 3600.0 * run["false_alarm_episodes"] / run["fault_free_s"]
 
 
 def main() -> None:
@@ -113,17 +122,21 @@ def main() -> None:
                          data / "plant-training")
         real_b = evaluate(work, baseline, data / "real-second-half", data / "plant-nominal", "real-plant",
                           data / "plant-training")
-        hit = detected_ids(plant)
-        goal.append((label, real_b["summary"]["mean_false_alarm_fraction"], len(ceiling - hit)))
+        hit, hit_bounded = detected_ids(plant), detected_ids(plant, bounded=True)
+        goal.append((label, real_b["summary"]["mean_false_alarm_fraction"], len(ceiling - hit),
+                     len(ceiling - hit_bounded)))
         rows.append(f"| {label} | {dab['summary']['detected']}/{dab['summary']['total']} "
                     f"| {plant['summary']['detected']}/{plant['summary']['total']} "
                     f"| {len(hit & ceiling)}/{len(ceiling)} "
+                    f"| {len(hit_bounded & ceiling)}/{len(ceiling)} "
                     f"| {real_a['summary']['mean_false_alarm_fraction']:.3f} "
-                    f"| {real_b['summary']['mean_false_alarm_fraction']:.3f} |")
+                    f"| {real_b['summary']['mean_false_alarm_fraction']:.3f} "
+                    f"| {real_alarms_per_hour(real_b):.0f} |")
     table = "\n".join([
-        "| baseline | Step I (DABLib) detected | plant-like Step I detected | of its detectable | false-alarm "
-        "fraction, real 2nd half, fitted on `nominal` | ... fitted on plant-like nominal |",
-        "|---|---|---|---|---|---|", *rows, "",
+        "| baseline | Step I (DABLib) detected | plant-like Step I detected | of its detectable | of its detectable, "
+        "at ≤ 1 false alarm/h | false-alarm fraction, real 2nd half, fitted on `nominal` | ... fitted on plant-like "
+        "nominal | false alarms per hour there |",
+        "|---|---|---|---|---|---|---|---|", *rows, "",
         f"Made by `python docs/make_sim_to_real.py` at commit {_revision()}; {len(ceiling)} of the "
         f"{len(json.loads((work / 'detect-plant' / 'detectability.json').read_text())['scenarios'])} plant-like "
         f"Step I scenarios are detectable under the plant's disturbance."])
@@ -137,12 +150,14 @@ def main() -> None:
     print(table)
     # the issue's goal: two baselines at FA <= 0.01 on the real half when fitted on plant-like runs, and the best of
     # them missing at most 3 of the detectable plant scenarios
-    low = [(label, fa, missed) for label, fa, missed in goal if fa <= 0.01]
+    low = [g for g in goal if g[1] <= 0.01]
     print(f"fitted on plant-like nominal runs, {len(low)} baseline(s) at a false-alarm fraction <= 0.01 on the real "
-          f"held-out half: {', '.join(f'{label} {fa:.3f}' for label, fa, _ in low) or 'none'}")
-    if low:
-        label, _, missed = min(low, key=lambda g: g[2])
-        print(f"the best of them, {label}, misses {missed} of the {len(ceiling)} detectable plant-like scenarios")
+          f"held-out half: {', '.join(f'{g[0]} {g[1]:.3f}' for g in low) or 'none'}")
+    for k, what in ((2, "detected"), (3, "detected at <= 1 false alarm per hour")):
+        if low:
+            best = min(low, key=lambda g: g[k])
+            print(f"counting {what}: the best of them, {best[0]}, misses {best[k]} of the {len(ceiling)} detectable "
+                  f"plant-like scenarios (goal: at most 3)")
 
 
 if __name__ == "__main__":
