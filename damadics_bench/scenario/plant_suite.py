@@ -31,7 +31,7 @@ import numpy as np
 import pandas as pd
 import yaml
 
-from .._files import atomic_write, atomic_write_text
+from .._files import atomic_folder, atomic_write, atomic_write_text
 from ..errors import InputDataError
 from ..faults.catalogue import STEP1_T_ON_S
 from ..signals import INPUTS as INPUT_SIGNALS, TIME
@@ -84,6 +84,26 @@ def matched_range(x: np.ndarray, max_trim: int) -> tuple[int, int]:
     return int(i0), int(n - j)
 
 
+def _refuse_bridged_gaps(record) -> None:
+    """Refuse a range that holds an input gap longer than the column map allows.
+
+    The record reader bridges such a gap by a straight line and keeps the outputs there out of its error measures
+    (``usable`` is False where the outputs are finite); a surrogate would copy that line's values and spectrum into
+    every run. Records without ``usable`` (built in code) are taken as they are."""
+    usable, outputs = getattr(record, "usable", None), getattr(record, "outputs", None)
+    if not usable or not outputs:
+        return
+    bridged = np.zeros(len(record.t), dtype=bool)
+    for name, ok in usable.items():
+        bridged |= ~np.asarray(ok, dtype=bool) & np.isfinite(np.asarray(outputs[name], dtype=float))
+    if bridged.any():
+        first = float(record.t[np.argmax(bridged)] + getattr(record, "t_offset_s", 0.0))
+        raise InputDataError(f"record {record.source}: the range holds an input gap longer than the column map's "
+                             f"max_input_gap_s, bridged by a straight line ({int(bridged.sum())} samples with their "
+                             f"settling time, the first at {first:g} s); a plant-like suite would copy it into "
+                             f"every run: choose a --range without it")
+
+
 def _step1_faults() -> list[dict]:
     from .suites import step1_documents  # the one Step I table
 
@@ -106,6 +126,7 @@ def plant_documents(record: _Record, *, model_file: str, faults: str = "none", h
     if x.shape[0] < 64:
         raise InputDataError(f"record {record.source}: {x.shape[0]} samples in the range; a plant-like suite needs "
                              f"at least 64 (widen --range)")
+    _refuse_bridged_gaps(record)
     i0, i1 = matched_range(x, int(MAX_TRIM * x.shape[0]))
     base = x[i0:i1]
     if faults == "none":
@@ -171,41 +192,44 @@ def _sha256(path: Path) -> str:
 def write_plant_suite(record: _Record, out_dir: str | Path, model_path: str | Path, *, faults: str = "none",
                       hours: float = 1.0, seed: int = 0, provenance: dict[str, Any] | None = None,
                       progress=None) -> PlantSuite:
-    """Write a plant-like suite into ``out_dir`` (created; an existing non-empty folder is refused)."""
+    """Write a plant-like suite into ``out_dir`` (a new or empty folder), whole or not at all."""
     out = Path(out_dir)
     model_path = Path(model_path)
-    if out.exists() and any(out.iterdir()):
+    if out.exists() and (not out.is_dir() or any(out.iterdir())):
         raise InputDataError(f"{out} is not empty; a plant suite is written into a new or empty folder")
     if not model_path.is_file():
         raise InputDataError(f"model file {model_path} not found")
-    (out / "inputs").mkdir(parents=True, exist_ok=True)
-    shutil.copyfile(model_path, out / "model.yaml")
     docs = list(plant_documents(record, model_file="model.yaml", faults=faults, hours=hours, seed=seed))
     x = np.column_stack([np.asarray(record.inputs[s], dtype=float) for s in INPUT_SIGNALS])
     i0, i1 = matched_range(x, int(MAX_TRIM * x.shape[0]))
-    files = []
-    for k, (doc, frame) in enumerate(docs):
-        atomic_write(out / "inputs" / f"{doc['id']}.parquet", lambda f, fr=frame: fr.to_parquet(f, index=False))
-        path = out / f"{doc['id']}.yaml"
-        atomic_write_text(path, "# plant-like scenario written by `damadics suite from-record` (see suite.json)\n"
-                          + yaml.safe_dump(doc, sort_keys=False, default_flow_style=None, width=110))
-        files.append(path)
-        if progress is not None:
-            progress(k + 1, len(docs))
-    hours_total = sum(d["duration_s"] for d, _ in docs) / 3600.0
-    meta = {
-        "format": PLANT_SUITE_FORMAT,
-        "record": record.source,
-        "column_map": record.map_id,
-        "model_sha256": _sha256(out / "model.yaml"),
-        "faults": faults,
-        "seed": seed,
-        "runs": len(docs),
-        "hours": hours_total,
-        "range_samples_used": [i0, i1],
-        "end_mismatch_sd": [float(v) for v in end_mismatch(x[i0:i1])],
-        "method": "multivariate IAAFT surrogates of CV, P1, P2, T1 (Schreiber and Schmitz 1996, 2000)",
-        **(provenance or {}),
-    }
-    atomic_write_text(out / "suite.json", json.dumps(meta, indent=2) + "\n")
-    return PlantSuite(out, files, hours_total, (i0, i1))
+    names, seconds = [], 0.0
+    with atomic_folder(out, replaceable=lambda p: not any(p.iterdir())) as tmp:
+        (tmp / "inputs").mkdir()
+        shutil.copyfile(model_path, tmp / "model.yaml")
+        for k, (doc, frame) in enumerate(docs):
+            atomic_write(tmp / "inputs" / f"{doc['id']}.parquet", lambda f, fr=frame: fr.to_parquet(f, index=False))
+            atomic_write_text(tmp / f"{doc['id']}.yaml",
+                              "# plant-like scenario written by `damadics suite from-record` (see suite.json)\n"
+                              + yaml.safe_dump(doc, sort_keys=False, default_flow_style=None, width=110))
+            names.append(f"{doc['id']}.yaml")
+            seconds += doc["duration_s"]
+            if progress is not None:
+                progress(k + 1, len(docs))
+        hours_total = seconds / 3600.0
+        meta = {
+            "format": PLANT_SUITE_FORMAT,
+            "record": record.source,
+            "column_map": record.map_id,
+            "model_sha256": _sha256(tmp / "model.yaml"),
+            "faults": faults,
+            "seed": seed,
+            "runs": len(names),
+            "hours": hours_total,
+            "range_samples_used": [i0, i1],
+            "end_mismatch_sd": [float(v) for v in end_mismatch(x[i0:i1])],
+            "method": "multivariate IAAFT surrogates of CV, P1, P2, T1 (Schreiber and Schmitz 1996, 2000)",
+            **(provenance or {}),
+        }
+        atomic_write_text(tmp / "suite.json", json.dumps(meta, indent=2) + "\n")
+    return PlantSuite(out, [out / n for n in names], hours_total, (i0, i1))
+

@@ -90,3 +90,21 @@ def test_ingest_of_a_daily_file_takes_its_date_actuator_and_range_for_the_fault_
     other.write_bytes(daily.read_bytes())
     bad = _run("ingest", other, "--map", "lublin-daily-actuator3", "--out", tmp_path / "x", "--faults", log)
     assert bad.exit_code == 1 and "--date" in bad.output
+
+
+def test_a_range_with_a_bridged_input_gap_is_refused_and_nothing_is_written(tmp_path):
+    import pandas as pd
+
+    frame = pd.read_csv(shared_data(RECORD))
+    frame.loc[500:560, "CV_percent"] = float("nan")  # 61 s: longer than the map's 10-s max_input_gap_s
+    gap = tmp_path / "gap.csv"
+    frame.to_csv(gap, index=False)
+    res = _run("suite", "from-record", gap, "--map", "lublin-actuator3", "--model", MODEL, "--out",
+               tmp_path / "plant", "--range", "0:1800")
+    assert res.exit_code == 1 and "input gap longer than the column map's max_input_gap_s" in res.output
+    assert "first at 500 s" in res.output
+    assert not (tmp_path / "plant").exists() and [p.name for p in tmp_path.iterdir()] == ["gap.csv"]
+    # after the gap and its settling time the range is usable
+    res = _run("suite", "from-record", gap, "--map", "lublin-actuator3", "--model", MODEL, "--out",
+               tmp_path / "plant", "--range", "700:1800", "--hours", "0.25")
+    assert res.exit_code == 0, res.output
