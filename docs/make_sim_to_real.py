@@ -18,8 +18,11 @@ Steps, each a ``damadics`` command as a user would type it (the work folder keep
 
 The table goes between the ``<!-- sim-to-real:start -->`` and ``<!-- sim-to-real:end -->`` markers of README.md.
 
-Usage: ``python docs/make_sim_to_real.py [WORK_DIR] [--reuse]`` (default ./out/sim-to-real; ``--reuse`` keeps what
-WORK_DIR already holds). The record is read from $DAMADICS_DATA (default ../shared/data).
+Usage: ``python docs/make_sim_to_real.py [WORK_DIR] [--reuse]`` (default ./out/sim-to-real, which must be new or
+empty). ``--reuse`` keeps what WORK_DIR already holds: the calibration, the suites, the real half, the detectability
+table and every results folder are taken as they are, so reuse only what the current code would make again;
+``generate`` always resumes, redoing a run whose scenario or kernel changed. The record is read from $DAMADICS_DATA
+(default ../shared/data).
 """
 
 from __future__ import annotations
@@ -52,11 +55,12 @@ def damadics(*args, reuse_if: Path | None = None) -> None:
     print(f"  {' '.join(map(str, args[:2]))} ... {time.perf_counter() - t0:.0f} s", file=sys.stderr)
 
 
-def evaluate(work: Path, baseline: str, data: Path, train: Path, name: str, training_faults: Path) -> dict:
+def evaluate(work: Path, baseline: str, data: Path, train: Path, name: str, training_faults: Path,
+             reuse: bool) -> dict:
     out = work / "results" / f"{Path(baseline).stem}-{name}"
     params = ["-p", f"training_data={training_faults}"] if baseline == "learned_isolator.py" else []
     damadics("evaluate", REPO / "baselines" / baseline, "--data", data, "--train", train, "--out", out, *params,
-             reuse_if=out / "results.json")
+             reuse_if=out / "results.json" if reuse else None)
     return json.loads((out / "results.json").read_text())
 
 
@@ -93,6 +97,8 @@ def main() -> None:
     args = [a for a in sys.argv[1:] if not a.startswith("--")]
     work = Path(args[0] if args else "out/sim-to-real").resolve()
     reuse = "--reuse" in sys.argv
+    if not reuse and work.is_dir() and any(work.iterdir()):
+        sys.exit(f"{work} is not empty: give a new folder, or --reuse to keep what it holds")
     work.mkdir(parents=True, exist_ok=True)
     data = work / "data"
     keep = (lambda p: p) if reuse else (lambda p: None)
@@ -109,19 +115,19 @@ def main() -> None:
                        (REPO / "baselines" / "learned-training.yaml", "learned-training")):
         damadics("generate", suite, "--out", data / out)  # resumes what is there
     damadics("ingest", RECORD, "--map", MAP, "--range", SECOND, "--out", data / "real-second-half",
-             reuse_if=data / "real-second-half" / "index.json")
+             reuse_if=keep(data / "real-second-half" / "index.json"))
     damadics("detectability", work / "plant-step1", "--out", work / "detect-plant", "--no-strengths",
              reuse_if=keep(work / "detect-plant" / "detectability.json"))
     ceiling = detectable(work / "detect-plant" / "detectability.json")
     rows, goal = [], []
     for baseline, label in BASELINES.items():
-        dab = evaluate(work, baseline, data / "step1", data / "nominal", "step1", data / "learned-training")
+        dab = evaluate(work, baseline, data / "step1", data / "nominal", "step1", data / "learned-training", reuse)
         real_a = evaluate(work, baseline, data / "real-second-half", data / "nominal", "real-dablib",
-                          data / "learned-training")
+                          data / "learned-training", reuse)
         plant = evaluate(work, baseline, data / "plant-step1", data / "plant-nominal", "plant-step1",
-                         data / "plant-training")
+                         data / "plant-training", reuse)
         real_b = evaluate(work, baseline, data / "real-second-half", data / "plant-nominal", "real-plant",
-                          data / "plant-training")
+                          data / "plant-training", reuse)
         hit, hit_bounded = detected_ids(plant), detected_ids(plant, bounded=True)
         goal.append((label, real_b["summary"]["mean_false_alarm_fraction"], len(ceiling - hit),
                      len(ceiling - hit_bounded)))
