@@ -143,7 +143,7 @@ def main() -> None:
         "at ≤ 1 false alarm/h | false-alarm fraction, real 2nd half, fitted on `nominal` | ... fitted on plant-like "
         "nominal | false alarms per hour there |",
         "|---|---|---|---|---|---|---|---|", *rows, "",
-        f"Made by `python docs/make_sim_to_real.py` at commit {_revision()}; {len(ceiling)} of the "
+        f"Made by `python docs/make_sim_to_real.py` at commit {_revision()};\n{len(ceiling)} of the "
         f"{len(json.loads((work / 'detect-plant' / 'detectability.json').read_text())['scenarios'])} plant-like "
         f"Step I scenarios are detectable under the plant's disturbance."])
     readme = REPO / "README.md"
