@@ -203,6 +203,7 @@ def write_plant_suite(record: _Record, out_dir: str | Path, model_path: str | Pa
     x = np.column_stack([np.asarray(record.inputs[s], dtype=float) for s in INPUT_SIGNALS])
     i0, i1 = matched_range(x, int(MAX_TRIM * x.shape[0]))
     names, seconds = [], 0.0
+    t0 = float(getattr(record, "t_offset_s", 0.0)) + float(record.t[0])
     with atomic_folder(out, replaceable=lambda p: not any(p.iterdir())) as tmp:
         (tmp / "inputs").mkdir()
         shutil.copyfile(model_path, tmp / "model.yaml")
@@ -225,6 +226,8 @@ def write_plant_suite(record: _Record, out_dir: str | Path, model_path: str | Pa
             "seed": seed,
             "runs": len(names),
             "hours": hours_total,
+            # the record's time span the surrogates drew on (file seconds), whatever --range asked for
+            "record_window_s": [t0 + i0 * float(record.sample_time_s), t0 + i1 * float(record.sample_time_s)],
             "range_samples_used": [i0, i1],
             "end_mismatch_sd": [float(v) for v in end_mismatch(x[i0:i1])],
             "method": "multivariate IAAFT surrogates of CV, P1, P2, T1 (Schreiber and Schmitz 1996, 2000)",

@@ -39,6 +39,9 @@ def test_a_plant_suite_from_the_first_half_runs_under_the_calibrated_model(tmp_p
     assert len(scenarios) == 2 and sum(sc.duration_s for sc in scenarios) == 1800
     meta = json.loads((tmp_path / "plant" / "suite.json").read_text())
     assert meta["range"] == "0:1800" and meta["seed"] == 3 and meta["runs"] == 2
+    # the span the surrogates drew on: the range with its ends trimmed to meet (range_samples_used)
+    i0, i1 = meta["range_samples_used"]
+    assert meta["record_window_s"] == [float(i0), float(i1)] and 0 <= i0 < i1 <= 1800
     assert all(sc.model_path == (tmp_path / "plant" / "model.yaml").resolve() for sc in scenarios)
     bad = _run("suite", "from-record", shared_data(RECORD), "--map", "lublin-actuator3", "--model", MODEL,
                "--out", tmp_path / "x", "--range", "100:50")
