@@ -42,6 +42,7 @@ def independent():
             "F": 100 * (real["F_t_per_h"] / 40 - model["F"]).to_numpy()}
 
 
+@pytest.mark.slow
 def test_before_agrees_with_the_simulator_validation(calibrated, independent):
     cal, _, doc = calibrated
     t = independent["t"]
@@ -75,6 +76,7 @@ def test_before_agrees_with_the_simulator_validation(calibrated, independent):
         assert np.sqrt(ms / full.sum()) == pytest.approx(ref, abs=0.05)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("signal", ["X", "F"])
 def test_after_is_lower_on_the_held_out_half(calibrated, signal):
     _cal, _, doc = calibrated
@@ -82,6 +84,7 @@ def test_after_is_lower_on_the_held_out_half(calibrated, signal):
     assert doc["after"][signal]["rms"] < doc["before"][signal]["rms"]
 
 
+@pytest.mark.slow
 def test_selected_effects_are_plausible(calibrated):
     _, _, doc = calibrated
     for name in doc["selected"]:
@@ -101,6 +104,7 @@ def test_selected_effects_are_plausible(calibrated):
     assert doc["selected_at_bound"] == {}
 
 
+@pytest.mark.slow
 def test_ranking_covers_every_candidate(calibrated):
     _cal, _, doc = calibrated
     assert [r["effect"] for r in doc["ranking"]] != []
@@ -112,6 +116,7 @@ def test_ranking_covers_every_candidate(calibrated):
     assert doc["timing"]["jobs"] == 2 and doc["timing"]["total_s"] > 0  # the time is a measurement, not a test
 
 
+@pytest.mark.slow
 def test_what_stays_unexplained_is_reported(calibrated):
     _, paths, doc = calibrated
     res = doc["residual"]
@@ -129,6 +134,7 @@ def test_what_stays_unexplained_is_reported(calibrated):
         assert f"Refused: `{r['effect']}`" in text
 
 
+@pytest.mark.slow
 def test_report_files(calibrated):
     _cal, paths, doc = calibrated
     folder = paths["json"].parent
@@ -139,6 +145,7 @@ def test_report_files(calibrated):
     assert sorted(model.effects) == sorted(doc["selected"])
 
 
+@pytest.mark.slow
 def test_findings_point_to_effects_of_the_catalogue(calibrated):
     _cal, _, doc = calibrated
     names = {e.name for e in EFFECTS}
@@ -147,6 +154,7 @@ def test_findings_point_to_effects_of_the_catalogue(calibrated):
     assert pointed and pointed <= names, sorted(pointed - names)
 
 
+@pytest.mark.slow
 @pytest.mark.xfail(strict=False, reason=(
     "known regression: since the spike and tail components joined the disturbance model beside the white floor, "
     "the replayed low-pass share of the real hour is 0.87 of the measured one, outside the 10 % this test holds "
@@ -171,6 +179,7 @@ def test_the_disturbance_model_replays_the_residual(calibrated):
     assert (paths["json"].parent / "disturbance_spectrum.png").stat().st_size > 10_000
 
 
+@pytest.mark.slow
 def test_the_report_reads(calibrated):
     _cal, paths, doc = calibrated
     text = paths["markdown"].read_text()

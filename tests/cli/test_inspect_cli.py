@@ -61,6 +61,7 @@ def test_flags_still_take_no_value():
     assert res.exit_code == 0 and "f19" in res.output
 
 
+@pytest.mark.slow
 def test_list_fits_80_columns():
     env = {**os.environ, "COLUMNS": "80"}
     res = subprocess.run([sys.executable, "-m", "damadics_bench.cli", "list"], capture_output=True, text=True,

@@ -45,6 +45,7 @@ def test_a_plant_suite_from_the_first_half_runs_under_the_calibrated_model(tmp_p
     assert bad.exit_code == 2 and "STOP must be after START" in bad.output
 
 
+@pytest.mark.slow
 def test_any_suite_runs_under_a_calibrated_model():
     step1 = load_suite("step1")[:3]
     moved = with_model(step1, MODEL)

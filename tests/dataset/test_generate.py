@@ -49,6 +49,7 @@ def file_bytes(folder: Path) -> dict[str, bytes]:
     return {p.name: p.read_bytes() for p in sorted(folder.glob("*.parquet"))}
 
 
+@pytest.mark.slow
 def test_parallel_equals_serial_and_resume(tmp_path):
     suite = small_suite(tmp_path / "suite")
     serial = generate(load_suite(suite), tmp_path / "serial", jobs=1)
@@ -172,6 +173,7 @@ def _wait_for_files(out: Path, count: int, proc, timeout=120):
         time.sleep(0.05)
 
 
+@pytest.mark.slow
 def test_sigkill_leaves_complete_files_and_rerun_completes(tmp_path):
     suite = small_suite(tmp_path / "suite", n=6, duration=1500)
     reference = tmp_path / "reference"
@@ -196,6 +198,7 @@ def test_sigkill_leaves_complete_files_and_rerun_completes(tmp_path):
     assert json.loads((out / "index.json").read_text()) == json.loads((reference / "index.json").read_text())
 
 
+@pytest.mark.slow
 def test_ctrl_c_exits_cleanly_with_a_message(tmp_path):
     suite = small_suite(tmp_path / "suite", n=6, duration=1500)
     out = tmp_path / "interrupted"
@@ -208,6 +211,7 @@ def test_ctrl_c_exits_cleanly_with_a_message(tmp_path):
     assert list(out.glob(".*.tmp")) == []
 
 
+@pytest.mark.slow
 def test_dask_executor_writes_the_same_files(tmp_path):
     import distributed
     suite = small_suite(tmp_path / "suite", n=3)

@@ -70,6 +70,7 @@ def suite(tmp_path_factory) -> Path:
     return small_suite(tmp_path_factory.mktemp("stop") / "suite", n=N_RUNS, duration=6000)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM], ids=["ctrl-c", "sigterm"])
 def test_a_signal_ends_the_workers_writes_the_index_and_tells_the_true_count(suite, tmp_path, signum):
     out = tmp_path / "out"
@@ -93,6 +94,7 @@ def test_a_signal_ends_the_workers_writes_the_index_and_tells_the_true_count(sui
     assert list(out.glob(".*.tmp")) == []
 
 
+@pytest.mark.slow
 def test_workers_die_with_their_parent(suite, tmp_path):
     out = tmp_path / "out"
     proc = start(suite, out)
@@ -102,6 +104,7 @@ def test_workers_die_with_their_parent(suite, tmp_path):
     assert_gone(workers)
 
 
+@pytest.mark.slow
 def test_an_interrupted_library_generation_raises_with_the_count_and_ends_its_workers(tmp_path):
     suite = small_suite(tmp_path / "suite", n=6, duration=300)
     out = tmp_path / "out"
@@ -144,6 +147,7 @@ def _task(i):
     return i * 10
 
 
+@pytest.mark.slow
 def test_run_tasks_reports_a_dead_worker_and_raises_what_a_task_raises():
     results = []
     with pytest.raises(ValueError, match="two"):
@@ -159,6 +163,7 @@ def _exits_on_odd(i):
     return i
 
 
+@pytest.mark.slow
 def test_run_tasks_replaces_dead_workers_and_finishes_every_task():
     seen = dict(run_tasks(_exits_on_odd, [(i,) for i in range(7)], 2))
     assert sorted(seen) == list(range(7))
@@ -178,6 +183,7 @@ def _set_offset(offset):
     _OFFSET[0] = offset
 
 
+@pytest.mark.slow
 def test_a_pool_keeps_its_workers_and_their_initializer_across_maps_and_keeps_order():
     from damadics_bench._pool import Pool, PoolError
 

@@ -51,12 +51,14 @@ def unchanged(made) -> bool:
             and (made["out"] / "index.json").read_bytes() == made["index"])
 
 
+@pytest.mark.slow
 def test_the_key_is_private_and_no_warning_for_a_large_secret(made):
     assert made["key"].stat().st_mode & 0o777 == 0o600
     assert "warning" not in made["output"]
     assert json.loads(made["key_bytes"])["secret_seed"] == SECRET
 
 
+@pytest.mark.slow
 def test_a_rerun_resumes_with_the_existing_key(made):
     res = runner.invoke(app, hidden_args(made["out"]))  # no --secret-seed: the key's own
     assert res.exit_code == 0, res.output
@@ -66,6 +68,7 @@ def test_a_rerun_resumes_with_the_existing_key(made):
     assert unchanged(made)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("extra,message", [
     (["--secret-seed", SECRET + 1], "exists and holds another secret seed; it is never overwritten: leave out "
                                     "--secret-seed to resume with it, or give a new --key and --out"),
@@ -79,6 +82,7 @@ def test_a_rerun_that_would_change_the_key_is_refused(made, extra, message):
     assert unchanged(made) and len(list(made["out"].glob("*.parquet"))) == runs
 
 
+@pytest.mark.slow
 def test_a_hidden_dataset_without_its_key_is_not_given_a_new_one(made, tmp_path):
     other = tmp_path / "new.key.json"
     res = runner.invoke(app, hidden_args(made["out"], "--key", other))
@@ -88,6 +92,7 @@ def test_a_hidden_dataset_without_its_key_is_not_given_a_new_one(made, tmp_path)
     assert not other.exists() and unchanged(made)
 
 
+@pytest.mark.slow
 def test_run_files_without_an_index_are_not_given_a_new_key(made, tmp_path):
     out = tmp_path / "runs"
     out.mkdir()
@@ -111,6 +116,7 @@ def test_a_key_anywhere_inside_the_dataset_is_refused(tmp_path):
     assert not out.exists()
 
 
+@pytest.mark.slow
 def test_the_key_folder_is_created_and_a_small_secret_is_warned_about(tmp_path):
     key = tmp_path / "keys" / "deep" / "k.json"
     res = runner.invoke(app, hidden_args(tmp_path / "d", "--key", key, "--secret-seed", 3))
@@ -177,6 +183,7 @@ TAMPERED = [
 ]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("change,message", [c[1:] for c in TAMPERED], ids=[c[0] for c in TAMPERED])
 def test_a_tampered_key_with_a_matching_hash_is_one_message(made, tmp_path, change, message):
     data = change if isinstance(change, bytes) else json.dumps(change(json.loads(made["key_bytes"]))).encode()

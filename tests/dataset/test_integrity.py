@@ -64,6 +64,7 @@ def flip_a_byte_of(path: Path, column: str) -> int:
     raise AssertionError(f"no single-value damage found in {path}")
 
 
+@pytest.mark.slow
 def test_a_damaged_run_file_is_rendered_again_never_blessed(made, tmp_path):
     data = Path(shutil.copytree(made["data"], tmp_path / "data"))
     flip_a_byte_of(data / "run-0.parquet", "X")
@@ -76,6 +77,7 @@ def test_a_damaged_run_file_is_rendered_again_never_blessed(made, tmp_path):
     load_dataset(data)  # and the dataset is whole again
 
 
+@pytest.mark.slow
 def test_a_file_no_index_lists_is_rendered_again_and_the_journal_keeps_finished_runs(made, tmp_path):
     data = Path(shutil.copytree(made["data"], tmp_path / "data"))
     (data / "index.json").unlink()  # as after kill -9: no index, only files
@@ -92,6 +94,7 @@ def test_a_file_no_index_lists_is_rendered_again_and_the_journal_keeps_finished_
     assert file_bytes(data) == made["bytes"] and not (data / JOURNAL_NAME).exists()
 
 
+@pytest.mark.slow
 def test_a_journal_entry_does_not_vouch_for_a_damaged_file(made, tmp_path):
     data = Path(shutil.copytree(made["data"], tmp_path / "data"))
     (data / "index.json").unlink()
@@ -102,6 +105,7 @@ def test_a_journal_entry_does_not_vouch_for_a_damaged_file(made, tmp_path):
     assert skipped["run-0"] is False and file_bytes(data) == made["bytes"]
 
 
+@pytest.mark.slow
 def test_a_second_generate_into_the_same_folder_is_refused_and_touches_nothing(made, tmp_path):
     data = Path(shutil.copytree(made["data"], tmp_path / "data"))
     partial = data / ".run-0.parquet.abc123.tmp"  # the first writer's file in progress
@@ -132,6 +136,7 @@ def test_one_atomic_writer_never_replaces_in_exclusive_mode(tmp_path):
     assert path.read_bytes() == b"second" and sha256(path) == sha256(b"second")
 
 
+@pytest.mark.slow
 def test_a_symbolic_link_loop_as_a_run_file_is_one_message(made, tmp_path):
     data = Path(shutil.copytree(made["data"], tmp_path / "data"))
     (data / "run-0.parquet").unlink()
@@ -162,6 +167,7 @@ def _swap_in_index(data: Path) -> tuple[str, str]:
     return a["run_id"], b["run_id"]
 
 
+@pytest.mark.slow
 def test_files_swapped_between_two_runs_are_refused(hidden, tmp_path):
     data = Path(shutil.copytree(hidden["data"], tmp_path / "data"))
     first, second = _swap_in_index(data)
@@ -170,6 +176,7 @@ def test_files_swapped_between_two_runs_are_refused(hidden, tmp_path):
         load_dataset(data)
 
 
+@pytest.mark.slow
 def test_a_swap_that_also_rewrites_the_files_run_ids_is_refused_by_the_keyed_digest(hidden, tmp_path):
     data = Path(shutil.copytree(hidden["data"], tmp_path / "data"))
     first, second = _swap_in_index(data)

@@ -104,6 +104,7 @@ def test_a_hidden_run_has_no_empty_panel_and_no_warning(tmp_path):
     assert "hidden run" in fig._suptitle.get_text()
 
 
+@pytest.mark.slow
 def test_cli_plot_window_and_bad_window(run_file, tmp_path):
     out = tmp_path / "run.png"
     res = runner.invoke(app, ["plot", str(run_file), "-o", str(out), "--start", "550", "--stop", "950"])
@@ -135,6 +136,7 @@ def test_a_long_window_is_drawn_as_bin_means_and_ranges(tmp_path):
     assert f"means over {every} s" in fig._suptitle.get_text()
 
 
+@pytest.mark.slow
 def test_a_twin_that_cannot_be_rebuilt_is_a_note_not_a_wrong_residual(run_file, tmp_path):
     frame, meta = read_run(run_file)
     meta["scenario"]["seed"] = 4  # no longer the scenario its hash stands for

@@ -18,6 +18,7 @@ def _data(sc) -> str:
     return sc.model_copy(update={"id": "run"}).content_hash()
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("suite", SHIPPED)
 def test_seeds_make_one_run_per_scenario_and_seed_and_never_the_same_data_twice(suite):
     scenarios = load_suite(suite)
@@ -40,6 +41,7 @@ def test_nominal_with_a_seed_gives_four_runs_named_by_that_seed():
     assert {sid for _, sid in runs} == {"nominal-dgen", "nominal-high", "nominal-low", "nominal-warm-low-dp"}
 
 
+@pytest.mark.slow
 def test_step1_runs_keep_their_ids_with_the_seed_appended():
     runs = replicate(load_suite("step1"), [1, 2])
     assert [(sc.id, sid) for sc, sid in runs[:2]] == [("S1-f01-AB-s1", "S1-f01-AB"), ("S1-f01-AB-s2", "S1-f01-AB")]

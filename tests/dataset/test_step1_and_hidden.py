@@ -39,6 +39,7 @@ def step1(tmp_path_factory):
     return out
 
 
+@pytest.mark.slow
 def test_step1_has_the_44_scenarios_of_the_table(step1):
     expected = {f"S1-f{f:02d}-{m}" for f, (modes, _) in TABLE.items() for m in modes.split()}
     assert len(expected) == 44
@@ -47,6 +48,7 @@ def test_step1_has_the_44_scenarios_of_the_table(step1):
     assert sum(r["rows"] for r in index["runs"]) == 662_100  # the suite's 662 100 simulated seconds
 
 
+@pytest.mark.slow
 def test_every_step1_file_matches_the_table(step1):
     for path in sorted(step1.glob("S1-*.parquet")):
         number, mode = int(path.stem[4:6]), path.stem[7:]
@@ -73,6 +75,7 @@ def test_every_step1_file_matches_the_table(step1):
         np.testing.assert_allclose(f, expected, rtol=0, atol=1e-12)
 
 
+@pytest.mark.slow
 def test_step1_f13_incipient_agrees_with_the_simulink_trace(step1):
     trace = pd.read_csv(shared_data("dablib-example3-f13-incipient.csv"))
     ours = pd.read_parquet(step1 / "S1-f13-IS.parquet").iloc[: len(trace)]
@@ -84,6 +87,7 @@ def test_step1_f13_incipient_agrees_with_the_simulink_trace(step1):
         assert np.sqrt(np.mean(d[900:] ** 2)) <= 0.0035
 
 
+@pytest.mark.slow
 def test_files_read_back_without_this_package(step1):
     for path in sorted(step1.glob("S1-*.parquet"))[:5]:
         a = pd.read_parquet(path)
@@ -94,6 +98,7 @@ def test_files_read_back_without_this_package(step1):
         assert list(a.columns[:7]) == ["t_s", "CV", "P1", "P2", "T1", "X", "F"]
 
 
+@pytest.mark.slow
 def test_hidden_suite_reveals_nothing_and_key_verifies(tmp_path):
     out, key = tmp_path / "hidden", tmp_path / "secret.key.json"
     res = runner.invoke(app, ["generate", "--hidden", "--secret-seed", "11", "--out", str(out), "--key", str(key),
@@ -125,6 +130,7 @@ def test_hidden_suite_reveals_nothing_and_key_verifies(tmp_path):
         verify_key(key, index["key_sha256"])
 
 
+@pytest.mark.slow
 def test_hidden_rerun_resumes_with_the_same_secret(tmp_path):
     args = ["generate", "--hidden", "--secret-seed", "3", "--out", str(tmp_path / "h"), "--duration", "1500"]
     first = runner.invoke(app, args)

@@ -83,6 +83,7 @@ def test_higher_scores_mean_faulty_for_scikit_learn_and_for_pyod():
     assert from_estimator(IForest())._higher_is_faulty() is True
 
 
+@pytest.mark.slow
 def test_an_estimator_that_scores_a_batch_as_a_whole_is_scored_row_by_row():
     optional_module("pyod")
     from pyod.models.ecod import ECOD
@@ -98,6 +99,7 @@ def test_an_estimator_that_scores_a_batch_as_a_whole_is_scored_row_by_row():
     assert iforest().fit(TRAIN).row_alone_ is True
 
 
+@pytest.mark.slow
 def test_an_estimator_that_scores_a_batch_as_a_whole_fits_on_fewer_rows_by_default():
     optional_module("pyod")
     from pyod.models.ecod import ECOD
@@ -151,6 +153,7 @@ def documented(marker: str) -> str:
     return example
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("marker,module", [("ECOD()", "pyod"), ("IsolationForest(", "sklearn")])
 def test_the_documented_examples_are_found_in_a_file_and_pass_every_check(tmp_path, marker, module):
     optional_module(module)

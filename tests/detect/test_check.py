@@ -46,6 +46,7 @@ def test_there_are_four_baselines():
                                            "residual_threshold.py"]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("path", BASELINES, ids=[p.stem for p in BASELINES])
 def test_every_shipped_baseline_passes_every_check(path, tmp_path_factory, monkeypatch):
     if path.name == "learned_isolator.py":

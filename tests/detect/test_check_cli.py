@@ -13,6 +13,7 @@ from . import samples
 runner = CliRunner()
 
 
+@pytest.mark.slow
 def test_a_good_detector_passes_with_one_line_per_check(tmp_path):
     res = runner.invoke(app, ["check", str(samples.write(tmp_path, samples.GOOD))])
     assert res.exit_code == 0, res.output
@@ -20,6 +21,7 @@ def test_a_good_detector_passes_with_one_line_per_check(tmp_path):
     assert f"all {len(CHECKS)} checks passed" in res.output
 
 
+@pytest.mark.slow
 def test_a_failing_check_exits_1_and_is_named(tmp_path):
     res = runner.invoke(app, ["check", str(samples.write(tmp_path, samples.LOOKAHEAD))])
     assert res.exit_code == 1
@@ -28,6 +30,7 @@ def test_a_failing_check_exits_1_and_is_named(tmp_path):
     assert "Traceback" not in res.output
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("text,line", [
     (samples.LOOKAHEAD, "FAIL causal: looks ahead"),
     (samples.WRONG_LENGTH, "FAIL output_length_and_index: detect() returned 999 rows for an input of 1000 rows"),
@@ -39,6 +42,7 @@ def test_check_catches_each_broken_detector(tmp_path, text, line):
     assert res.exit_code == 1 and line in res.output and "Traceback" not in res.output
 
 
+@pytest.mark.slow
 def test_parameters_from_the_command_line(tmp_path):
     # A threshold of 10 on |CV - X| (at most 1) never alarms; the checks still pass, and the label shows the file.
     res = runner.invoke(app, ["check", str(samples.write(tmp_path, samples.GOOD)), "-p", "threshold=10"])

@@ -85,6 +85,7 @@ def test_spells_last_their_mean_duration_and_keep_their_share():
     assert wide.sum() / len(starts) == pytest.approx(20.0, rel=0.05)  # 5000 spells: +-1.4 %
 
 
+@pytest.mark.slow
 def test_a_heavy_tailed_disturbance_replays_its_tails(tmp_path):
     d = {"white_rms": 0.2, "components": [BAND], "innovations": {"kind": "student-t", "dof": 6.0}}
     res = replay(tmp_path, {"X": d}, "t", duration_s=20000.0)

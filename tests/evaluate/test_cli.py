@@ -38,6 +38,7 @@ def stored(datasets, tmp_path_factory):
     return out, res.output
 
 
+@pytest.mark.slow
 def test_evaluate_prints_the_table_and_writes_the_files(stored):
     out, text = stored
     assert "ResidualThreshold on" in text and "clean mode" in text
@@ -52,6 +53,7 @@ def test_evaluate_prints_the_table_and_writes_the_files(stored):
     assert all(f"wrote {out / n}" in text for n in names)
 
 
+@pytest.mark.slow
 def test_a_worse_detector_against_the_stored_result_exits_3_naming_the_scenarios(stored, datasets, tmp_path):
     baseline, _ = stored
     res = evaluate(datasets, *WORSE, "--baseline", baseline / "results.json", "--out", tmp_path)
@@ -65,6 +67,7 @@ def test_a_worse_detector_against_the_stored_result_exits_3_naming_the_scenarios
     assert (tmp_path / "comparison.md").read_text().startswith("## damadics compare:")
 
 
+@pytest.mark.slow
 def test_the_same_detector_against_its_own_result_exits_0(stored, datasets):
     baseline, _ = stored
     res = evaluate(datasets, "--baseline", baseline / "results.json")
@@ -72,6 +75,7 @@ def test_the_same_detector_against_its_own_result_exits_0(stored, datasets):
     assert "## damadics compare: no regression" in res.output
 
 
+@pytest.mark.slow
 def test_compare_two_stored_results(stored, datasets, tmp_path):
     baseline, _ = stored
     assert evaluate(datasets, *WORSE, "--out", tmp_path).exit_code == 0
@@ -84,6 +88,7 @@ def test_compare_two_stored_results(stored, datasets, tmp_path):
     assert wide.exit_code == 3 and "regression(s) in f1-AM" in wide.output and "f16-IS |" not in wide.output
 
 
+@pytest.mark.slow
 def test_evaluate_survives_a_detector_that_raises_hangs_and_exits(harness_data, datasets, tmp_path):
     from .detectors import MISBEHAVING
     from .test_harness import MEMORY_MB, TIMEOUT_S  # where their numbers come from is said there

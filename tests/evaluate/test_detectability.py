@@ -48,11 +48,13 @@ def test_the_twin_has_the_same_noise_and_no_fault():
     assert np.array_equal(run(sc.spec())["F"][before], twin["F"][before])
 
 
+@pytest.mark.slow
 def test_a_fault_no_output_shows_is_undetectable(signatures):
     f14 = signatures["S1-f14-AB"]
     assert f14.largest == 0.0 and f14.verdict == "undetectable" and set(f14.pattern()) == {"0"}
 
 
+@pytest.mark.slow
 def test_the_flow_sensor_fault_moves_f_alone(signatures):
     f19 = signatures["S1-f19-AS"]
     assert f19.verdict == "detectable" and f19.pattern() == ("0", "+", "0", "0", "0", "0")
@@ -85,6 +87,7 @@ def test_the_pattern_says_which_signals_move_their_sign_and_whether_it_persists(
     assert _sig("f1", 1, 4, 0).verdict == "marginal" and _sig("f1", 1, 5, 0).verdict == "detectable"
 
 
+@pytest.mark.slow
 def test_faults_with_one_pattern_share_a_group_and_the_undetectable_go_to_dgn0(signatures):
     synthetic = [_sig("f1", 0.5, 20, -30), _sig("f7", 0.75, 8, -6), _sig("f7", 0.25, 1, 1),  # f7's strongest counts
                  _sig("f10", 1.0, 20, 30), _sig("f12", 1.0, 2, 2)]

@@ -116,6 +116,7 @@ def test_picalc_mode_sees_an_abrupt_fault_one_sample_late(residual, datasets):
     assert "t_dm" not in picalc["nominal"]
 
 
+@pytest.mark.slow
 def test_serial_and_parallel_evaluations_agree(residual, datasets):
     def strip(runs):
         return [{k: v for k, v in r.items() if k != "elapsed_s"} for r in runs]

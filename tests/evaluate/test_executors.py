@@ -58,6 +58,7 @@ def misbehaved(cluster, tmp_path_factory, harness_data, datasets):
     return both(cluster, path, harness_data, datasets["train"], timeout_s=TIMEOUT_S, memory_mb=MEMORY_MB)
 
 
+@pytest.mark.slow
 def test_a_crashing_and_hanging_detector_gives_the_same_rows_on_dask(misbehaved):
     local, dask = misbehaved
     assert comparable(dask) == comparable(local)
@@ -70,12 +71,14 @@ def test_a_crashing_and_hanging_detector_gives_the_same_rows_on_dask(misbehaved)
     assert status["sysexit-800"][0] == "error" and status["sysexit-800"][1].startswith("SystemExit: 5")
 
 
+@pytest.mark.slow
 def test_the_dask_worker_survives_its_jobs_crashes(misbehaved, cluster):
     # os._exit and the memory blow-up ended the job's own process, not the Dask worker: it is still the same one
     assert cluster.run(os.getpid) == cluster.started_pids
     assert cluster.submit(sum, [1, 2], pure=False).result() == 3
 
 
+@pytest.mark.slow
 def test_timing_says_which_executor_ran(misbehaved, cluster):
     local, dask = misbehaved
     assert local.timing["executor"] == "local" and local.timing["jobs"] == 3
@@ -84,6 +87,7 @@ def test_timing_says_which_executor_ran(misbehaved, cluster):
     assert "jobs" not in dask.settings and dask.settings == local.settings
 
 
+@pytest.mark.slow
 def test_a_scored_evaluation_is_identical_with_its_decisions(cluster, datasets):
     local, dask = both(cluster, BASELINES / "residual_threshold.py", datasets["data"], datasets["train"])
     assert comparable(dask) == comparable(local)
@@ -92,6 +96,7 @@ def test_a_scored_evaluation_is_identical_with_its_decisions(cluster, datasets):
     pd.testing.assert_frame_equal(dask.decisions, local.decisions)
 
 
+@pytest.mark.slow
 def test_progress_is_reported_once_per_run(cluster, datasets):
     source, det = find_detector(str(BASELINES / "residual_threshold.py"))
     seen = []
@@ -100,6 +105,7 @@ def test_progress_is_reported_once_per_run(cluster, datasets):
     assert sorted(seen) == [(i, "ok") for i in range(6)]
 
 
+@pytest.mark.slow
 def test_a_task_that_fails_on_the_cluster_is_an_error_result(cluster):
     # run_jobs refuses the unknown option inside the task, so the task itself raises on the Dask worker
     [result] = DaskExecutor(cluster).run([(sum, ([1, 2],))], bogus=1)
@@ -128,6 +134,7 @@ def cli(*args):
     return CliRunner().invoke(app, [str(a) for a in args])
 
 
+@pytest.mark.slow
 def test_evaluate_on_dask_from_the_command_line_writes_the_local_results(cluster, datasets, tmp_path):
     common = [BASELINES / "residual_threshold.py", "--data", datasets["data"], "--train", datasets["train"]]
     local = cli("evaluate", *common, "-j", 2, "--out", tmp_path / "local")
@@ -145,6 +152,7 @@ def test_evaluate_on_dask_from_the_command_line_writes_the_local_results(cluster
         (tmp_path / "dask" / "decisions.parquet").read_bytes()
 
 
+@pytest.mark.slow
 def test_relative_dataset_paths_reach_the_dask_workers(cluster, datasets, tmp_path, monkeypatch):
     # The Dask worker process started in the folder the tests started in; the evaluation runs from another one.
     monkeypatch.chdir(datasets["data"].parent)
@@ -156,6 +164,7 @@ def test_relative_dataset_paths_reach_the_dask_workers(cluster, datasets, tmp_pa
     assert doc["dataset"]["path"] == datasets["data"].name and doc["summary"]["statuses"]["ok"] == 6
 
 
+@pytest.mark.slow
 def test_several_detectors_on_dask(cluster, datasets, tmp_path):
     res = cli("evaluate", BASELINES / "residual_threshold.py", BASELINES / "pca_t2_spe.py", "--data",
               datasets["data"], "--train", datasets["train"], "--executor", "dask", "--scheduler",

@@ -33,6 +33,7 @@ def evaluated(datasets, tmp_path_factory):
     return out, res.output
 
 
+@pytest.mark.slow
 def test_evaluate_writes_the_delay_figure(evaluated):
     out, text = evaluated
     assert f"wrote {out / 'delays.png'}" in text
@@ -72,6 +73,7 @@ def test_decisions_of_a_run(evaluated, datasets):
     assert all(name.startswith("DGN") for name in ticks[:-1])
 
 
+@pytest.mark.slow
 def test_plot_with_decisions_from_the_cli(evaluated, datasets, tmp_path):
     out, _ = evaluated
     png = tmp_path / "f16.png"

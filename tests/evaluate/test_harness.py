@@ -28,6 +28,7 @@ def misbehaved(tmp_path_factory, harness_data, datasets):
     return {r["run_id"]: r for r in results.runs}, results
 
 
+@pytest.mark.slow
 def test_the_well_behaved_run_is_scored(misbehaved):
     runs, _ = misbehaved
     assert runs["ok-300"]["status"] == "ok" and runs["ok-300"]["scored"]
@@ -108,6 +109,7 @@ class Preloading(Detector):
 '''
 
 
+@pytest.mark.slow
 def test_a_detector_s_preload_is_imported_once_before_the_workers_start(tmp_path, datasets):
     import json
     import os

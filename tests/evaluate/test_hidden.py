@@ -37,6 +37,7 @@ def evaluate(hidden, datasets, key):
     return evaluate_detector(source, det, data, load_training(datasets["train"]), jobs=2)
 
 
+@pytest.mark.slow
 def test_with_its_key_every_run_is_scored_against_the_key(hidden, datasets):
     results = evaluate(hidden, datasets, hidden["key"])
     assert results.dataset["key_sha256"] is not None

@@ -52,6 +52,7 @@ def rows(results) -> dict:
 # -- 1. the answer channel ------------------------------------------------------------------------------------------
 
 
+@pytest.mark.slow
 def test_a_pickle_sent_down_the_pipe_is_never_unpickled(tmp_path, small, datasets):
     marker = tmp_path / "unpickled"
     text = hostile.PICKLE_BOMB.replace("class Bomb:", f"BOMB_MARKER = {str(marker)!r}\n\n\nclass Bomb:")
@@ -62,6 +63,7 @@ def test_a_pickle_sent_down_the_pipe_is_never_unpickled(tmp_path, small, dataset
     assert not marker.exists()  # the __reduce__ payload never ran, in the evaluation or anywhere
 
 
+@pytest.mark.slow
 def test_an_integer_in_the_pipe_is_an_error_row(tmp_path, small, datasets):
     results = evaluate(write(tmp_path, hostile.INTEGER), small, datasets["train"], probe_runs=0)
     assert {r["status"] for r in results.runs} == {"error"}
@@ -88,6 +90,7 @@ def test_forged_answers_in_the_right_framing_are_checked_field_by_field(tmp_path
     assert results.summary["statuses"]["error"] == 6 and results.decisions is None
 
 
+@pytest.mark.slow
 def test_fitted_state_that_exits_when_unpickled_costs_rows_not_the_evaluation(tmp_path, small, datasets):
     report = tmp_path / "unpickled-in"
     results = evaluate(write(tmp_path, hostile.EXITING_STATE), small, datasets["train"], jobs=2,
@@ -102,6 +105,7 @@ def test_fitted_state_that_exits_when_unpickled_costs_rows_not_the_evaluation(tm
 # -- 2. what a worker holds and leaves behind -----------------------------------------------------------------------
 
 
+@pytest.mark.slow
 def test_a_worker_holds_its_frame_and_nothing_else(tmp_path, small, datasets):
     report = tmp_path / "seen"
     results = evaluate(write(tmp_path, hostile.PRYING), small, datasets["train"], jobs=2, probe_runs=0,
@@ -121,6 +125,7 @@ def test_a_worker_holds_its_frame_and_nothing_else(tmp_path, small, datasets):
     assert seen[0]["cwd"] != seen[1]["cwd"]
 
 
+@pytest.mark.slow
 def test_children_die_with_their_run_and_an_exit_is_not_a_timeout(tmp_path, small, datasets):
     report = tmp_path / "children"
     results = evaluate(write(tmp_path, hostile.FORKING), small, datasets["train"], jobs=2, probe_runs=0,
@@ -153,6 +158,7 @@ def _wait_for(condition, what: str, bound_s: float = 120.0) -> None:
         time.sleep(0.1)
 
 
+@pytest.mark.slow
 def test_workers_die_with_a_killed_evaluation(tmp_path, small, datasets):
     import signal
 
@@ -170,6 +176,7 @@ def test_workers_die_with_a_killed_evaluation(tmp_path, small, datasets):
     _wait_for(lambda: not any(_alive(p) for p in pids), "the workers to die")
 
 
+@pytest.mark.slow
 def test_the_detector_s_output_goes_to_a_bounded_log_never_into_evaluate_s(tmp_path, small, datasets):
     out = tmp_path / "out"
     res = subprocess.run([sys.executable, "-m", "damadics_bench.cli", "evaluate", str(write(tmp_path, hostile.NOISY)),
@@ -202,6 +209,7 @@ def hidden(tmp_path_factory):
     return root / "data", root / "data.key.json"
 
 
+@pytest.mark.slow
 def test_the_key_is_read_only_after_every_detection(hidden, datasets, monkeypatch):
     import damadics_bench.dataset.hidden as hidden_module
 
@@ -216,6 +224,7 @@ def test_the_key_is_read_only_after_every_detection(hidden, datasets, monkeypatc
     assert all(r["scored"] for r in results.runs)
 
 
+@pytest.mark.slow
 def test_decisions_written_without_the_key_are_scored_elsewhere_with_it(hidden, datasets, tmp_path):
     data, key = hidden
 
@@ -240,6 +249,7 @@ def test_decisions_written_without_the_key_are_scored_elsewhere_with_it(hidden, 
     assert "detected:" in text
 
 
+@pytest.mark.slow
 def test_score_refuses_a_key_of_another_dataset(hidden, datasets, tmp_path):
     from damadics_bench.dataset.hidden import draw_hidden, write_key
 
@@ -263,6 +273,7 @@ def looking_ahead(tmp_path_factory, datasets):
     return [evaluate(path, datasets["data"], datasets["train"], jobs=jobs, probe_runs=3) for jobs in (2, 1)]
 
 
+@pytest.mark.slow
 def test_a_detector_that_looks_ahead_is_non_causal_in_evaluate(looking_ahead):
     results = looking_ahead[0]
     probe = results.summary["causality"]
@@ -281,6 +292,7 @@ def test_a_detector_that_looks_ahead_is_non_causal_in_evaluate(looking_ahead):
                                f"changes, at random and late (seed 0): NOT CAUSAL") for line in lines)
 
 
+@pytest.mark.slow
 def test_the_probe_gives_the_same_results_for_any_number_of_jobs(looking_ahead):
     def strip(runs):
         return [{k: v for k, v in r.items() if k != "elapsed_s"} for r in runs]
@@ -353,6 +365,7 @@ def test_a_centred_window_is_non_causal_in_evaluate(tmp_path, datasets, seed):
     assert probe["non_causal_runs"] == probe["probed_runs"] and len(probe["probed_runs"]) == 2
 
 
+@pytest.mark.slow
 def test_a_hundred_thousand_diagnoses_are_refused_before_anything_runs(tmp_path, small, datasets):
     path = write(tmp_path, hostile.MANY_DIAGNOSES)
     with pytest.raises(DetectorError, match="Many declares 100000 diagnoses; at most 20"):
@@ -363,6 +376,7 @@ def test_a_hundred_thousand_diagnoses_are_refused_before_anything_runs(tmp_path,
     assert "Traceback" not in res.output and not (tmp_path / "out").exists()
 
 
+@pytest.mark.slow
 def test_evaluate_refuses_a_detector_object_declaring_too_many_diagnoses(small, datasets):
     from damadics_bench.detect import Detector
     from damadics_bench.detect.discover import DetectorSource
@@ -374,6 +388,7 @@ def test_evaluate_refuses_a_detector_object_declaring_too_many_diagnoses(small, 
         evaluate_detector(DetectorSource("file", "unused.py"), Many(), load_dataset(small), load_training(datasets["train"]))
 
 
+@pytest.mark.slow
 def test_a_detector_that_fails_on_a_cut_run_is_non_causal(tmp_path, small, datasets):
     results = evaluate(write(tmp_path, hostile.NEEDS_WHOLE_RUN), small, datasets["train"], probe_runs=2)
     row = rows(results)["ok-300"]  # every cut of the 300-sample run is shorter than 300
@@ -393,6 +408,7 @@ def test_evaluate_help_states_the_probe_and_its_cost():
 CHECK_TIMEOUT_S = 30
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("text, reason", [
     (hostile.CHECK_SYS_EXIT, "detect() raised SystemExit: 0"),
     (hostile.CHECK_OS_EXIT, "the worker process exited with code 0 before returning a result"),
@@ -417,6 +433,7 @@ def test_a_detector_that_exits_on_import_fails_check(tmp_path):
     assert "  | all 13 checks passed" in res.output
 
 
+@pytest.mark.slow
 def test_check_finds_a_detector_given_by_a_relative_path(tmp_path, monkeypatch):
     write(tmp_path, hostile.CHECK_CHATTY)
     monkeypatch.chdir(tmp_path)  # the worker runs elsewhere, in a folder of its own
@@ -431,6 +448,7 @@ def test_sys_exit_while_the_detector_is_built_fails_check_pointing_into_the_file
     assert "FAIL parameters_stored: SystemExit: 4 (my_detector.py, line 8, in __init__)" in res.output
 
 
+@pytest.mark.slow
 def test_check_shows_the_detector_s_output_apart_and_says_what_it_runs(tmp_path):
     res = runner.invoke(app, ["check", str(write(tmp_path, hostile.CHECK_CHATTY))])
     assert res.exit_code == 0, res.output
@@ -443,6 +461,7 @@ def test_check_shows_the_detector_s_output_apart_and_says_what_it_runs(tmp_path)
     assert lines[-1] == f"all {len(CHECKS)} checks passed"
 
 
+@pytest.mark.slow
 def test_a_run_file_unreadable_when_its_job_starts_is_an_error_row(small, datasets, monkeypatch):
     import damadics_bench.evaluate.evaluation as run_module
 

@@ -56,6 +56,7 @@ def made(tmp_path_factory, datasets) -> dict:
     return {"root": root, "data": data, "other": other, "reference": evaluate(load_dataset(data), datasets["train"])}
 
 
+@pytest.mark.slow
 def test_a_dataset_regenerated_while_evaluate_runs_is_scored_as_it_was_read(made, datasets, tmp_path):
     data = Path(shutil.copytree(made["data"], tmp_path / "data"))
     loaded = load_dataset(data)
@@ -71,6 +72,7 @@ def test_a_dataset_regenerated_while_evaluate_runs_is_scored_as_it_was_read(made
     assert results.dataset["index_sha256"] == loaded.index_sha256 == made["reference"].dataset["index_sha256"]
 
 
+@pytest.mark.slow
 def test_no_run_file_is_read_again_after_the_dataset_is_loaded(made, datasets, tmp_path):
     data = Path(shutil.copytree(made["data"], tmp_path / "data"))
     loaded = load_dataset(data)
@@ -104,6 +106,7 @@ def tree(folder: Path) -> dict[str, bytes]:
     return {str(p.relative_to(folder)): p.read_bytes() for p in sorted(folder.rglob("*")) if p.is_file()}
 
 
+@pytest.mark.slow
 def test_a_full_disk_leaves_the_previous_results_folder_whole(made, tmp_path, monkeypatch):
     out = tmp_path / "results"
     previous = made["reference"]
@@ -122,6 +125,7 @@ def test_a_full_disk_leaves_the_previous_results_folder_whole(made, tmp_path, mo
     assert read_results(out).detector["name"] == "Other" and not (out / "delays.png").exists()  # replaced whole
 
 
+@pytest.mark.slow
 def test_a_full_disk_on_a_first_write_leaves_no_folder(made, tmp_path, monkeypatch):
     _full_disk_at("results.md", monkeypatch)
     with pytest.raises(ScoreError, match="No space left on device; nothing was written$"):
@@ -129,6 +133,7 @@ def test_a_full_disk_on_a_first_write_leaves_no_folder(made, tmp_path, monkeypat
     assert list(tmp_path.iterdir()) == []
 
 
+@pytest.mark.slow
 def test_a_folder_holding_other_files_is_never_replaced(made, tmp_path):
     out = tmp_path / "mine"
     out.mkdir()
@@ -138,6 +143,7 @@ def test_a_folder_holding_other_files_is_never_replaced(made, tmp_path):
     assert tree(out) == {"thesis.tex": b"years of work"}
 
 
+@pytest.mark.slow
 def test_evaluate_on_a_full_disk_is_one_line_and_keeps_the_previous_folder(made, datasets, tmp_path, monkeypatch):
     out = tmp_path / "results"
     made["reference"].write(out)
@@ -207,6 +213,7 @@ TAMPERING = {
 }
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("case", list(TAMPERING))
 def test_a_tampered_submission_is_refused_with_one_message(blind, tmp_path, case):
     edit_runs, edit_decisions, message = TAMPERING[case]
@@ -217,6 +224,7 @@ def test_a_tampered_submission_is_refused_with_one_message(blind, tmp_path, case
     assert res.exit_code == 1 and "Traceback" not in res.output and len(res.output.strip().splitlines()) <= 3
 
 
+@pytest.mark.slow
 def test_an_untouched_submission_is_scored_and_score_needs_the_dataset(blind, tmp_path):
     results = score_decisions(blind["blind"], blind["key"], blind["data"])
     assert all(r["scored"] for r in results.runs) and results.summary["total"] == 4
@@ -224,6 +232,7 @@ def test_an_untouched_submission_is_scored_and_score_needs_the_dataset(blind, tm
     assert res.exit_code == 2 and "--data" in res.output
 
 
+@pytest.mark.slow
 def test_a_submission_made_on_another_dataset_is_refused(blind, made):
     with pytest.raises(ScoreError, match="the results were made on a dataset whose index.json has SHA-256"):
         score_decisions(blind["blind"], blind["key"], made["data"])

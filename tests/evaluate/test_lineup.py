@@ -44,6 +44,7 @@ def two_files(datasets, tmp_path_factory):
     return out, res.output
 
 
+@pytest.mark.slow
 def test_two_detector_files_give_one_table_and_a_folder_each(two_files):
     out, text = two_files
     assert "2 detectors on" in text and "clean mode" in text
@@ -86,6 +87,7 @@ def test_the_median_of_the_table_is_that_of_the_detector_s_scenarios(two_files):
     assert pd.read_csv(out / "detectors.csv").set_index("label").loc["residual_threshold", "median_t_dt_s"] == t_dt[1]
 
 
+@pytest.mark.slow
 def test_a_detector_list_with_labels_and_parameters(datasets, tmp_path):
     shutil.copy(RESIDUAL, tmp_path / "residual.py")  # a detector file relative to the list
     path = detector_list(tmp_path, """\

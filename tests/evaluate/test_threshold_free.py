@@ -47,6 +47,7 @@ def labelled_scores(out):
             for rid, g in zone.groupby("run_id")}
 
 
+@pytest.mark.slow
 def test_each_record_holds_the_scores_of_its_written_score_column(residual):
     optional_module("sklearn")
     results, out = residual
@@ -116,6 +117,7 @@ def test_a_detector_without_a_score_gets_no_threshold_free_scores(datasets, tmp_
     assert "ROC-AUC" not in (tmp_path / "out" / "results.md").read_text()
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("marker,module", [("ECOD()", "pyod"), ("IsolationForest(", "sklearn")])
 def test_the_documented_adapters_evaluate_on_a_small_suite(datasets, tmp_path, marker, module):
     optional_module(module)

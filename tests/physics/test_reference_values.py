@@ -17,6 +17,7 @@ FLOW_T_H = ["358.7", "102.8", "29.44", "17.86", "8.44", "3.98", "2.74", "0.0"]
 PLUG_N = [1767, 2020, 2437, 2638, 3034, 3534, 3856, 4418]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("xr,flow,force", list(zip(TRAVEL, FLOW_T_H, PLUG_N)))
 def test_valve_flow_and_plug_force(xr, flow, force):
     pv = valve.vapour_pressure(43.0, P)
@@ -27,6 +28,7 @@ def test_valve_flow_and_plug_force(xr, flow, force):
     assert valve.plug_force(p1e, 2.6e6, valve.pressure_recovery(xr, P), P) == pytest.approx(force, abs=0.5)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("t,rho,pv", [(20, 999.9, 2.59e3), (43, 992.7, 8.80e3), (100.7, 959.4, 97.7e3)])
 def test_water_properties(t, rho, pv):
     assert valve.water_density(3.5e6, t, P) == pytest.approx(rho, abs=0.05)  # printed to 0.1 kg/m3
@@ -55,6 +57,7 @@ def test_positioner_feedback_lever():
     assert positioner.feedback_pv(0.0381, P) == pytest.approx(1.0, abs=1e-6)
 
 
+@pytest.mark.slow
 def test_ep_transducer_at_rest_and_f12():
     # §4.3: CVP = 0.0016 at CVI = 0, zero at CVI = -0.04, saturation +1 / -0.55
     assert positioner.ep_transducer(0.0, 0.0, P) == pytest.approx(0.0016, abs=1e-12)

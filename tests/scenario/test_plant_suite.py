@@ -51,6 +51,7 @@ def test_fault_free_runs_add_up_to_the_hours_asked_and_are_not_the_record():
     assert not np.array_equal(runs[0][1]["CV"], runs[1][1]["CV"])
 
 
+@pytest.mark.slow
 def test_step1_faults_carry_the_table_and_the_same_seed_gives_the_same_suite():
     rec = _record()
     step1 = step1_documents()

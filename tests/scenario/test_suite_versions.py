@@ -59,6 +59,7 @@ def test_the_fingerprint_moves_with_a_scenario_the_kernel_and_the_fault_table(mo
     assert versions.fingerprint(scenarios) != base
 
 
+@pytest.mark.slow
 def test_the_bare_name_is_the_latest_version():
     assert [sc.suite for sc in load_suite("step1")] == ["step1-v2"] * 44
     assert [sc.id for sc in load_suite("step1-v2")] == [sc.id for sc in load_suite("step1")]

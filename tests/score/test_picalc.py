@@ -132,6 +132,7 @@ def test_decisions_are_binarised_at_one_half():
     assert picalc_indexes(**run, **ZONE)["t_dt"] == 49.0
 
 
+@pytest.mark.slow
 @settings(max_examples=300, deadline=None)  # 300 traces, as in spec §1.8's agreement check
 @given(any_trace())
 def test_agrees_with_the_sample_by_sample_reference(trace):

@@ -11,6 +11,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import pytest
 from hypothesis import given, settings
 
 from damadics_bench.score import clean_indexes, picalc_indexes
@@ -51,6 +52,7 @@ def check_ranges(values, *, t_on, t_hor, t_to, missing):
     ok("r_mi", 0.0, R_MI_MAX)
 
 
+@pytest.mark.slow
 @settings(max_examples=300, deadline=None)  # 300 random traces, the size of the spec's §1.8 agreement check
 @given(step_like_trace())
 def test_picalc_indexes_stay_in_the_hlp_ranges(case):
@@ -64,6 +66,7 @@ def test_picalc_indexes_stay_in_the_hlp_ranges(case):
         assert 0.0 < res["dacc"] <= 1.0
 
 
+@pytest.mark.slow
 @settings(max_examples=300, deadline=None)
 @given(step_like_trace())
 def test_clean_indexes_stay_in_the_hlp_ranges(case):

@@ -190,6 +190,7 @@ def false_alarms(run, threshold):
                          t_hor_s=float(run.t[-1]) + run.dt)["false_alarm_episodes"]
 
 
+@pytest.mark.slow
 def test_the_threshold_is_the_lowest_from_which_the_rate_holds_everywhere_above():
     rng = np.random.default_rng(11)
     runs = []

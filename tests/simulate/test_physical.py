@@ -100,6 +100,7 @@ def run_of(inputs, events, noise=True):
     return scenario(inputs=inputs, faults=events, duration_s=ONSET_S + AFTER_ONSET_S, noise=noise)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("fault", FAULTS, ids=lambda f: f.id)
 def test_every_fault_and_strength_stays_physical(pool, fault):
     cases = [(f"{fault.id} {s:+} abrupt DGen", run_of(DGEN_INPUTS, [fault_event(fault, s)]))
@@ -112,6 +113,7 @@ def test_every_fault_and_strength_stays_physical(pool, fault):
     check_runs(pool, cases)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("fault_id", ["f4", "f8"])
 def test_dead_band_faults_swept_finely(pool, fault_id):
     fault = next(f for f in FAULTS if f.id == fault_id)
@@ -119,6 +121,7 @@ def test_dead_band_faults_swept_finely(pool, fault_id):
                 for s in np.round(np.arange(0.5, 1.0001, 0.02), 2)])
 
 
+@pytest.mark.slow
 def test_step1_dataset_is_physical(tmp_path):
     # the files `damadics generate step1` writes, read back: all 44, every column
     records = generate(load_suite("step1"), tmp_path, jobs=os.cpu_count())
@@ -127,6 +130,7 @@ def test_step1_dataset_is_physical(tmp_path):
     assert not failures, failures
 
 
+@pytest.mark.slow
 def test_hidden_draws_are_physical(pool):
     # 20 fixed secret seeds, 80 runs, all four fault groups; each run is checked in full, ground truth included
     check_runs(pool, [(f"seed {seed} {sc.id}", sc) for seed in range(1000, 1020) for sc in draw_hidden(seed)[0]])

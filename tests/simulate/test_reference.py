@@ -118,6 +118,7 @@ def assert_agree(fast, slow, loop=False):
 # kernel against reference
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("fault", FAULTS, ids=lambda f: f.id)
 def test_kernel_matches_reference_for_each_abrupt_fault(fault):
     # via the scenario path (damadics_bench.simulate); noise on for the odd faults, so both paths are covered;
@@ -156,6 +157,7 @@ EFFECT_CASES = [
 ]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("fields,changed", [c[1:] for c in EFFECT_CASES], ids=[c[0] for c in EFFECT_CASES])
 def test_kernel_matches_reference_with_each_effect(fields, changed):
     params = P._replace(**fields)
@@ -167,6 +169,7 @@ def test_kernel_matches_reference_with_each_effect(fields, changed):
     assert effect > 1e-3  # the effect is on in this run, not a no-op compared twice
 
 
+@pytest.mark.slow
 def test_kernel_matches_reference_with_every_effect_and_noise_on_the_benchmark_inputs():
     # all effects at once, with the positioner and valve parameters an effect can change too, on DGen's inputs,
     # 10 s at the 0.1 s scope rate (rows between steps), noise on
@@ -178,6 +181,7 @@ def test_kernel_matches_reference_with_every_effect_and_noise_on_the_benchmark_i
     assert_agree(fast, slow)
 
 
+@pytest.mark.slow
 def test_kernel_matches_reference_with_table_ramp_and_sum_inputs():
     fast, slow = both(inputs=TABLE_INPUTS)
     assert_agree(fast, slow)
@@ -185,6 +189,7 @@ def test_kernel_matches_reference_with_table_ramp_and_sum_inputs():
     assert column(slow, "CV")[t == 3.0] == 0.45  # right-continuous at the step, in both
 
 
+@pytest.mark.slow
 def test_kernel_matches_reference_in_the_closed_loop():
     # PI level loop (model-spec §7.2): the level starts 1 cm above its set point, so the controller acts from
     # t = 0; the set point steps down at 6 s, and P1 carries a disturbance
@@ -220,6 +225,7 @@ def test_guard_stops_kernel_and_reference_at_the_same_step_and_state(fields, fau
         driver.run(RunSpec(params, sc.input_terms(), faults=sc.faults, **kw))
 
 
+@pytest.mark.slow
 def test_compiled_and_plain_physics_give_the_same_bits():
     # The reference calls the physics as its Python source (py_func) for speed; the compiled functions, which the
     # kernel inlines, give the very same numbers (exact equality, not a tolerance). A 1.5 s run with a small
@@ -268,6 +274,7 @@ def step_ratio(runs, name):
     return d1, d2, d1 / d2
 
 
+@pytest.mark.slow
 def test_rk4_is_fourth_order_on_the_input_filter(step_runs):
     # The set point (= l2) depends on CV alone, through the two filter lags: the continuous part without any
     # memory. Measured: max differences 1.19e-11 (h vs h/2) and 7.41e-13 (h/2 vs h/4), ratio 16.07 = 2^4.006

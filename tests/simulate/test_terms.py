@@ -66,6 +66,7 @@ def test_evaluate_terms_sums_and_empty_is_zero():
 finite = st.floats(-1e6, 1e6, allow_nan=False)
 
 
+@pytest.mark.slow
 @given(
     # knot times on a 0.01 s grid: np.interp, the reference, itself overflows for subnormal knot spacings
     knots=st.lists(st.tuples(st.integers(-10_000, 10_000).map(lambda i: i / 100), finite), min_size=1, max_size=12,
