@@ -16,6 +16,9 @@ from .synthetic import measured_frame, measured_record
 #: Record length [s]: 15 min, fit 60-450 s, judged on 450-900 s. The effects act on the positioner's and the
 #: transmitters' time scales (0.3-10 s), so 6.5 min of the Lublin inputs' busy CV show each of them many times.
 DURATION_S = 900.0
+#: What the tests of a finding need: the ranking, the selection and the held-out errors. The identifiability test of
+#: the selection and the separating runs (tests/calibrate/test_identify.py) take a third of a calibration's time.
+FINDING_ONLY = {"identifiability": False, "separate": False}
 #: A held-out RMS above this [% of span] is an error the effect made visible: 3.5x the transducer noise
 #: (sigma 0.14 %, model-spec §8.26), which is all that remains once the right effect is fitted.
 VISIBLE_PCT = 0.5
@@ -55,7 +58,7 @@ def test_realistic_friction_stays_below_the_noise():
 @pytest.mark.slow
 @pytest.mark.parametrize("name", list(INJECTED))
 def test_an_undeclared_effect_is_found(name, pool):
-    cal = calibrate(measured_record({name: INJECTED[name]}, duration_s=DURATION_S), executor=pool)
+    cal = calibrate(measured_record({name: INJECTED[name]}, duration_s=DURATION_S), executor=pool, **FINDING_ONLY)
     visible = _visible(cal)
     assert visible, f"{name} at {INJECTED[name]} should change the record beyond the noise"
     assert cal.ranking[0].effect == name, [(r.effect, round(r.ratio, 3)) for r in cal.ranking[:3]]
@@ -67,7 +70,7 @@ def test_an_undeclared_effect_is_found(name, pool):
 @pytest.mark.slow
 def test_two_effects_are_both_selected(pool):
     effects = {n: INJECTED[n] for n in ("positioner_parameters", "valve_characteristic")}
-    cal = calibrate(measured_record(effects, duration_s=DURATION_S), executor=pool)
+    cal = calibrate(measured_record(effects, duration_s=DURATION_S), executor=pool, **FINDING_ONLY)
     assert sorted(cal.selected) == sorted(effects)
     for s in _visible(cal):
         assert cal.calibrated.held[s]["rms"] <= 0.5 * cal.reference.held[s]["rms"], s
@@ -77,7 +80,7 @@ def test_two_effects_are_both_selected(pool):
 def test_a_disturbance_outside_the_library_is_reported_not_attributed(pool):
     # a 2 % amplitude oscillation at 0.05 Hz on the flow reading (a pulsating pump, say): no effect models it
     disturbance = lambda t: 0.02 * np.sin(2 * np.pi * 0.05 * t)
-    cal = calibrate(measured_record({}, duration_s=DURATION_S, f_disturbance=disturbance), executor=pool)
+    cal = calibrate(measured_record({}, duration_s=DURATION_S, f_disturbance=disturbance), executor=pool, **FINDING_ONLY)
     assert cal.selected == []
     summary = cal.residual_summary()
     assert not summary["white"]

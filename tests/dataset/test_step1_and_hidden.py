@@ -13,10 +13,11 @@ import pytest
 from typer.testing import CliRunner
 
 from damadics_bench.cli import app
-from damadics_bench.dataset import read_index
+from damadics_bench.dataset import read_index, read_run
 from damadics_bench.dataset.hidden import verify_key
 from damadics_bench.errors import DatasetError
 from tests.conftest import shared_data
+from tests.simulate.test_physical import physical_problems
 
 runner = CliRunner()
 
@@ -46,6 +47,16 @@ def test_step1_has_the_44_scenarios_of_the_table(step1):
     index = read_index(step1)
     assert {r["run_id"] for r in index["runs"]} == expected
     assert sum(r["rows"] for r in index["runs"]) == 662_100  # the suite's 662 100 simulated seconds
+
+
+@pytest.mark.slow
+def test_every_step1_file_is_physical(step1):
+    # the files `damadics generate step1` writes, read back: all 44, every column (the checks of
+    # tests/simulate/test_physical.py)
+    runs = read_index(step1)["runs"]
+    assert len(runs) == 44
+    failures = {r["run_id"]: p for r in runs if (p := physical_problems(read_run(step1 / r["file"])[0]))}
+    assert not failures, failures
 
 
 @pytest.mark.slow

@@ -7,7 +7,8 @@ The grid that came before this one passed while Step I's f4 IM run held NaN. It 
 0.8 or more empties the chamber about 290 s after the onset, and f4 IM reaches that strength only after about
 3,800 s. So that grid was too short to see the drain, and it never ran a slow fault for long enough. The grid
 below runs 1,800 s after every onset. It sweeps f4 and f8, the faults that widen the stem's dead band, finely
-over 0.5-1.0. It also covers the Step I suite at full length and 20 hidden Step II draws.
+over 0.5-1.0. It also covers 20 hidden Step II draws, and the Step I suite at full length, on the files that
+`damadics generate step1` writes (tests/dataset/test_step1_and_hidden.py, which renders the suite once).
 """
 
 from __future__ import annotations
@@ -21,12 +22,9 @@ import pytest
 
 from damadics_bench import FAULTS
 from damadics_bench.simulate import run
-from damadics_bench.dataset import read_run
-from damadics_bench.dataset.generate import generate
 from damadics_bench.dataset.hidden import draw_hidden
 from damadics_bench.errors import SimulationError
 from damadics_bench.physics.parameters import DABLIB_1_22 as P
-from damadics_bench.scenario.suites import load_suite
 from damadics_bench.signals import MEASUREMENT_NAMES
 from damadics_bench.simulate import driver
 
@@ -119,15 +117,6 @@ def test_dead_band_faults_swept_finely(pool, fault_id):
     fault = next(f for f in FAULTS if f.id == fault_id)
     check_runs(pool, [(f"{fault_id} {s:.2f}", run_of(DGEN_INPUTS, [fault_event(fault, s)]))
                 for s in np.round(np.arange(0.5, 1.0001, 0.02), 2)])
-
-
-@pytest.mark.slow
-def test_step1_dataset_is_physical(tmp_path):
-    # the files `damadics generate step1` writes, read back: all 44, every column
-    records = generate(load_suite("step1"), tmp_path, jobs=os.cpu_count())
-    assert len(records) == 44
-    failures = {r["run_id"]: p for r in records if (p := physical_problems(read_run(tmp_path / r["file"])[0]))}
-    assert not failures, failures
 
 
 @pytest.mark.slow
