@@ -77,6 +77,15 @@ def detectable(path: Path) -> set[str]:
     return {r["scenario"] for r in json.loads(path.read_text())["scenarios"] if r["verdict"] == "detectable"}
 
 
+def _not_detectable(verdicts: dict[str, str]) -> dict[str, list[str]]:
+    """The scenarios of each verdict other than detectable (marginal, undetectable), in order."""
+    out: dict[str, list[str]] = {}
+    for scenario, verdict in verdicts.items():
+        if verdict != "detectable":
+            out.setdefault(verdict, []).append(scenario)
+    return out
+
+
 def detected_ids(res: dict, bounded: bool = False) -> set[str]:
     """The faulty scenarios a result detected (a determined detection time); with ``bounded``, only those detected
     with at most one false alarm per fault-free hour and r_td >= 0.05 (``score.detected_at_bounded_far``), so that
@@ -119,6 +128,8 @@ def main() -> None:
     damadics("detectability", work / "plant-step1", "--out", work / "detect-plant", "--no-strengths",
              reuse_if=keep(work / "detect-plant" / "detectability.json"))
     ceiling = detectable(work / "detect-plant" / "detectability.json")
+    verdicts = {r["scenario"]: r["verdict"]
+                for r in json.loads((work / "detect-plant" / "detectability.json").read_text())["scenarios"]}
     rows, goal = [], []
     for baseline, label in BASELINES.items():
         dab = evaluate(work, baseline, data / "step1", data / "nominal", "step1", data / "learned-training", reuse)
@@ -144,8 +155,8 @@ def main() -> None:
         "nominal | false alarms per hour there |",
         "|---|---|---|---|---|---|---|---|", *rows, "",
         f"Made by `python docs/make_sim_to_real.py` at commit {_revision()};\n{len(ceiling)} of the "
-        f"{len(json.loads((work / 'detect-plant' / 'detectability.json').read_text())['scenarios'])} plant-like "
-        f"Step I scenarios are detectable under the plant's disturbance."])
+        f"{len(verdicts)} plant-like Step I scenarios are detectable under the plant's disturbance"
+        + "".join(f"; {verdict}: {', '.join(ids)}" for verdict, ids in _not_detectable(verdicts).items()) + "."])
     readme = REPO / "README.md"
     text = readme.read_text()
     start, end = "<!-- sim-to-real:start -->", "<!-- sim-to-real:end -->"
