@@ -70,6 +70,10 @@ def ingest(
     done = write(rec, out_dir, run_id=rid, fault_log=faults, date=date or d, actuator=actuator or a,
                  provenance={"range": span})
     what = ", ".join(f"{e['fault']} {e['start_s']:g}-{e['stop_s']:g} s" for e in done.faults) or "fault-free"
+    if faults is not None and not done.faults:
+        t0 = rec.t_offset_s
+        what += (f" (the fault log holds no event of {date or d}, actuator {actuator or a}, within "
+                 f"{t0:g}-{t0 + done.rows * rec.sample_time_s:g} s of the day)")
     out.print(f"{done.directory}: run {done.run_id}, {done.rows} samples, {what}", highlight=False)
 
 

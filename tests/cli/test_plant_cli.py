@@ -89,6 +89,10 @@ def test_ingest_of_a_daily_file_takes_its_date_actuator_and_range_for_the_fault_
     (run,) = load_dataset(tmp_path / "step3").runs
     assert run.rows == 700 and [(f.fault, f.start_s, f.stop_s) for f in run.truth.faults] == [
         ("f16", 0.0, 30.0), ("f16", 175.0, 300.0)]
+    # a day the log has nothing for is said so, not only called fault-free
+    quiet = _run("ingest", daily, "--map", "lublin-daily-actuator3", "--out", tmp_path / "quiet", "--faults", log,
+                 "--date", "2001-11-20")
+    assert quiet.exit_code == 0 and "no event of 2001-11-20, actuator 3, within 57000-58200 s" in quiet.output
     # a file whose name gives no date needs --date
     other = tmp_path / "record.txt"
     other.write_bytes(daily.read_bytes())
