@@ -66,9 +66,10 @@ def evaluate(work: Path, baseline: str, data: Path, train: Path, name: str, trai
 
 def _revision() -> str:
     """The short commit of the code that made the table, marked -dirty when the work tree has changes."""
-    rev = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=REPO, capture_output=True, text=True)
+    rev = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=REPO, capture_output=True, text=True,
+                         check=False)
     dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=REPO, capture_output=True,
-                           text=True)
+                           text=True, check=False)
     return (rev.stdout.strip() or "unknown") + ("-dirty" if dirty.stdout.strip() else "")
 
 
@@ -154,9 +155,9 @@ def main() -> None:
         "at ≤ 1 false alarm/h | false-alarm fraction, real 2nd half, fitted on `nominal` | ... fitted on plant-like "
         "nominal | false alarms per hour there |",
         "|---|---|---|---|---|---|---|---|", *rows, "",
-        f"Made by `python docs/make_sim_to_real.py` at commit {_revision()};\n{len(ceiling)} of the "
-        f"{len(verdicts)} plant-like Step I scenarios are detectable under the plant's disturbance"
-        + "".join(f"; {verdict}: {', '.join(ids)}" for verdict, ids in _not_detectable(verdicts).items()) + "."])
+        (f"Made by `python docs/make_sim_to_real.py` at commit {_revision()};\n{len(ceiling)} of the "
+         f"{len(verdicts)} plant-like Step I scenarios are detectable under the plant's disturbance"
+         + "".join(f"; {verdict}: {', '.join(ids)}" for verdict, ids in _not_detectable(verdicts).items()) + ".")])
     readme = REPO / "README.md"
     text = readme.read_text()
     start, end = "<!-- sim-to-real:start -->", "<!-- sim-to-real:end -->"

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -104,7 +105,7 @@ def _band_power(a, n=256, bands=6):
                  for i in range(0, len(a) - n + 1, n // 2)], axis=0)
     f = np.fft.rfftfreq(n)
     edges = np.logspace(np.log10(2 / n), np.log10(0.5), bands + 1)
-    return np.array([p[(f >= lo) & (f < hi)].mean() for lo, hi in zip(edges[:-1], edges[1:])])
+    return np.array([p[(f >= lo) & (f < hi)].mean() for lo, hi in itertools.pairwise(edges)])
 
 
 def _xcorr(u, v, lag):
