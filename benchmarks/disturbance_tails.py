@@ -74,7 +74,8 @@ def main() -> None:
     fitted = d["check"]
     params = with_effects(get_model(cal.base), cal.model.effects)
     masks = {s: cal.windows.mask(cal.record, "held", s) for s in OUTPUT_SIGNALS}
-    before = replay(cal.record, params, gaussian(d["model"]), cal.calibrated.outputs, masks, [])
+    before = replay(cal.record, params, gaussian(d["model"]), cal.calibrated.outputs, masks, [],
+                    seeds=fitted["seeds"])
 
     def cell(v, lo, hi, pct=False):
         u = "%" if pct else ""

@@ -209,10 +209,16 @@ def _band_start(f, p, model, span) -> Component:
     return Component("band", float(f[k]), max(2.0 / span, float(f[hi] - f[lo])), math.sqrt(max(power, 1e-6)))
 
 
-def fit_process(x: np.ndarray, ok: np.ndarray, sample_time_s: float, white_floor: float = 0.0) -> SignalDisturbance:
+def fit_process(x: np.ndarray, ok: np.ndarray, sample_time_s: float, white_floor: float = 0.0,
+                powers_of: np.ndarray | None = None, spikes: Component | None = None) -> SignalDisturbance:
     """White noise plus coloured components fitted to a line-free residual (mean removed, 0 where not usable). The
     white part is at least ``white_floor`` [% of span]: the transducer noise, which every noisy simulation has, so
-    a model with less white noise would not be what the simulation replays."""
+    a model with less white noise would not be what the simulation replays.
+
+    ``x`` is the residual without its spikes, so that they do not lift the white level the likelihood fits; with
+    ``spikes`` (their component) the variances are then set to hold the powers of ``powers_of``, the residual with
+    them, whose periodogram the spikes' white density is part of (:func:`_match_band_powers`): a replay draws the
+    spikes on top of the process, and the record's shares of the variance are those of the residual with them."""
     e = np.where(ok, x, np.nan)
     f, p = periodogram(e, sample_time_s)
     span = len(x) * sample_time_s
@@ -240,7 +246,11 @@ def fit_process(x: np.ndarray, ok: np.ndarray, sample_time_s: float, white_floor
             break
         kinds, current = new_kinds, best
     comps = sorted(current["components"], key=lambda c: c.frequency_hz)
-    return _match_band_powers(f, p, SignalDisturbance(current["white"], tuple(comps)), sample_time_s)
+    extra = 0.0
+    if spikes is not None and powers_of is not None:
+        p = periodogram(np.where(ok, powers_of, np.nan), sample_time_s)[1]
+        extra = spikes.variance(sample_time_s)
+    return _match_band_powers(f, p, SignalDisturbance(current["white"], tuple(comps)), sample_time_s, extra)
 
 
 # -- spikes and tails ------------------------------------------------------------------------------------------
@@ -329,21 +339,6 @@ def additive_outliers(x: np.ndarray, ok: np.ndarray, order: int = 20) -> tuple[n
             break
     u = sps.lfilter(a, [1.0], y)
     size = np.where(flag, found, sps.lfilter(a, [1.0], u[::-1])[::-1] / r0)
-    return flag, size
-    n = int(ok.sum())
-    one = float(chi2.isf(SPIKE_ALPHA / n, 1))
-    two = float(chi2.isf(SPIKE_ALPHA / n, 2))
-    second = float(chi2.isf(SPIKE_ALPHA, 1))  # the pair found, its second sample tested alone
-    single = g * g / (r0 * sigma2)
-    det = r0 * r0 - r1 * r1
-    ga, gb = g[:-1], g[1:]
-    pair = (r0 * ga * ga - 2 * r1 * ga * gb + r0 * gb * gb) / (det * sigma2)
-    best_single = np.maximum(single[:-1], single[1:])
-    for t in np.flatnonzero((pair > two) & (pair - best_single > second) & ok[:-1] & ok[1:]):
-        flag[t:t + 2] = True
-        size[t] = (r0 * ga[t] - r1 * gb[t]) / det
-        size[t + 1] = (r0 * gb[t] - r1 * ga[t]) / det
-    flag |= (single > one) & ok
     return flag, size
 
 
@@ -512,18 +507,19 @@ def half_power_band(c: Component) -> tuple[float, float]:
 
 
 def _match_band_powers(f: np.ndarray, p: np.ndarray, fitted: SignalDisturbance,
-                       sample_time_s: float) -> SignalDisturbance:
+                       sample_time_s: float, extra_white: float = 0.0) -> SignalDisturbance:
     """The fitted shapes and white level with the component variances that give the periodogram ``p``'s power
     over the whole range and in each component's half-power band (least squares of the relative misses, variances
     non-negative; a component left with none is dropped). The white level stays the likelihood's: it is the floor
     far from the components, where a band's share of the power under a sampled window scatters (by about
-    1 / sqrt(B T)) and is not the white part's to make up."""
+    1 / sqrt(B T)) and is not the white part's to make up. ``extra_white`` [%^2 per sample] is white power in ``p``
+    beyond the white part's (spikes), counted as known like the white part."""
     if not fitted.components:
         return fitted
     rows = [np.ones(len(f), dtype=bool)]
     rows += [(f >= lo) & (f <= hi) for lo, hi in map(half_power_band, fitted.components)]
     unit = [Component(c.kind, c.frequency_hz, c.width_hz, 1.0).psd(f, sample_time_s) for c in fitted.components]
-    white = 2.0 * sample_time_s * fitted.white_rms**2
+    white = 2.0 * sample_time_s * (fitted.white_rms**2 + extra_white)
     a = np.array([[u[r].sum() for u in unit] for r in rows])
     b = np.array([float(np.sum(p[r] - white)) for r in rows])
     keep = b > 0
@@ -555,8 +551,9 @@ def analyse(e: np.ndarray, sample_time_s: float, name: str, references: dict[str
     references = {k: v[part] for k, v in references.items()}
     lines, x = find_lines(e, sample_time_s, name, reference=references.get("CV"))
     ok = np.isfinite(e)
-    spikes, x = find_spikes(x, ok, sample_time_s)
-    fitted = fit_process(x, ok, sample_time_s, white_floor)
+    spikes, clean = find_spikes(x, ok, sample_time_s)
+    fitted = fit_process(clean, ok, sample_time_s, white_floor, powers_of=x, spikes=spikes["component"])
+    x = clean
     tails = fit_innovations(x, ok, sample_time_s)
     model = SignalDisturbance(_round(fitted.white_rms), tuple(
         [Component("line", _round(d["frequency_hz"]), 0.0, _round(d["rms"])) for d in lines]
@@ -620,8 +617,12 @@ def measure(residuals: dict[str, np.ndarray], mask: dict[str, np.ndarray], sampl
 
 #: Seeds of the simulations that replay a measured disturbance to check it: the share of the variance in a band
 #: of B Hz, estimated from one window of T s, scatters by about 1 / sqrt(B T) (10 % for the 0.05 Hz band of the
-#: Lublin flow over 30 min), so the check pools CHECK_RUNS simulations (their scatter 1 / sqrt(CHECK_RUNS) of that).
-CHECK_SEED, CHECK_RUNS = 1, 8
+#: Lublin flow over 30 min; 16 % for the low-pass part of the Lublin X, 0.022 Hz to its half power, measured 12.3 %
+#: over 800 draws of its model), so the check pools enough simulations for the pooled share of the narrowest part
+#: it compares to scatter by CHECK_SCATTER at most: 1 / (CHECK_SCATTER^2 B T) runs, at least CHECK_RUNS and at most
+#: CHECK_MAX_RUNS (29 on the Lublin hour, whose check then takes about 7 s of one core). CHECK_SCATTER is a third
+#: of the 10 % to which the calibration's tests hold each part, so that the seeds' draw is not what decides them.
+CHECK_SEED, CHECK_RUNS, CHECK_MAX_RUNS, CHECK_SCATTER = 1, 8, 32, 0.03
 #: The replayed RMS may miss the measured one by this fraction before the check warns: twice the 10 % scatter of a
 #: band's share above, and more than the pooled runs' own scatter of the RMS (4 % on the Lublin hour).
 REPLAY_TOLERANCE = 0.2
@@ -655,24 +656,46 @@ def tail_check(measured: np.ndarray, simulated: list[np.ndarray]) -> dict:
                 "single_runs": [min(s[k] for s in single), max(s[k] for s in single)]} for k in m}
 
 
+def check_runs(measured: dict[str, np.ndarray], parts: list[dict], sample_time_s: float) -> int:
+    """How many simulations the replay check pools (CHECK_SEED): enough that the pooled share of the narrowest band
+    or low-pass part it compares (one with CHECK_MIN_SHARE of its signal's measured variance) scatters by
+    CHECK_SCATTER at most, between CHECK_RUNS and CHECK_MAX_RUNS."""
+    need = float(CHECK_RUNS)
+    for name, e in measured.items():
+        own = [d for d in parts if d["signal"] == name and d["kind"] != "line"]
+        span = len(e) * sample_time_s
+        for d, share in zip(own, band_shares(e, sample_time_s, own)):
+            if share >= CHECK_MIN_SHARE:
+                bt = max((d["to_hz"] - d["from_hz"]) * span, 1.0)
+                need = max(need, 1.0 / (CHECK_SCATTER**2 * bt))
+    return int(min(CHECK_MAX_RUNS, math.ceil(need)))
+
+
 def replay(record, params, disturbance: Disturbance, outputs: dict[str, np.ndarray], mask: dict[str, np.ndarray],
            parts: list[dict], seeds=None) -> dict:
     """Simulate the record's inputs with the model and its disturbance (noise on; one run per seed) and compare the
-    residual of those simulations (minus the noise-free model ``outputs``) with the measured one over ``mask``:
+    residual of those simulations (minus the noise-free model ``outputs``) with the measured one over ``mask``
+    (seeds from CHECK_SEED on, as many as :func:`check_runs` asks, unless ``seeds`` are given):
     RMS and the share of the variance in each line and band (``parts``, from :func:`measure`), pooled over the
     runs, with the range over single runs."""
     from ..simulate import run
 
-    seeds = list(range(CHECK_SEED, CHECK_SEED + CHECK_RUNS)) if seeds is None else list(seeds)
+    dt = record.sample_time_s
+    measured_of = {}
+    for name in disturbance.signals:
+        m = mask[name][:len(outputs[name])]
+        measured_of[name] = np.where(m, 100.0 * (record.outputs[name][:len(m)] - outputs[name]), np.nan)[_span(m)]
+    if seeds is None:
+        seeds = list(range(CHECK_SEED, CHECK_SEED + check_runs(measured_of, parts, dt)))
+    seeds = list(seeds)
     spec = record.spec(params, noise=True, disturbance=disturbance,
                        label=f"record {record.source}: disturbance check")
     runs = [run(spec.replace(seed=seed)) for seed in seeds]
-    dt = record.sample_time_s
     out = {"seeds": seeds, "signals": {}, "spectra": {}, "warnings": []}
     for name in disturbance.signals:
         m = mask[name][:len(outputs[name])]
         part = _span(m)
-        measured = np.where(m, 100.0 * (record.outputs[name][:len(m)] - outputs[name]), np.nan)[part]
+        measured = measured_of[name]
         simulated = [np.where(m, 100.0 * (np.asarray(r[name])[:len(m)] - outputs[name]), np.nan)[part]
                      for r in runs]
         own = [d for d in parts if d["signal"] == name]

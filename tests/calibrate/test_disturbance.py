@@ -5,11 +5,14 @@ as the calibration does after its selection (the effect fits are not needed for 
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
 from damadics_bench.calibrate.diagnose import peaks
-from damadics_bench.calibrate.disturbance_fit import find_lines, measure
+from damadics_bench.calibrate.disturbance_fit import (CHECK_MAX_RUNS, CHECK_RUNS, REPLAY_TOLERANCE, check_runs,
+                                                      find_lines, measure, replay)
 from damadics_bench.calibrate.residuals import residuals, simulate_record, split_windows
 from damadics_bench.effects import Component, SignalDisturbance
 from damadics_bench.physics.parameters import DABLIB_1_22
@@ -107,3 +110,42 @@ def test_a_clean_record_gives_white_noise_only(reference_outputs):
         # 1000 samples estimate sigma to +-2.2 % (1/sqrt(2n)); 15 % leaves room for the CV noise the positioner
         # passes on
         assert d.white_rms == pytest.approx(NOISE_PCT, rel=0.15)
+
+
+def test_the_replay_check_warns_beyond_20_percent(reference_outputs):
+    """A disturbance model whose simulations miss the measured RMS by more than REPLAY_TOLERANCE is said to; the
+    one measured on the record is not."""
+    rec = measured_record({}, duration_s=DURATION_S)
+    found, _res, masks, _w = _measure(rec, reference_outputs)
+    fitted = found["model"]
+    # two seeds: the RMS of 1000 white samples scatters by 2.2 % (1/sqrt(2n)), far inside the 20 %
+    check = replay(rec, DABLIB_1_22, fitted, reference_outputs, masks, [], seeds=[1, 2])
+    assert check["warnings"] == []
+    assert check["seeds"] == [1, 2]
+    for s in ("X", "F"):
+        assert check["signals"][s]["rms"]["ratio"] == pytest.approx(1.0, abs=REPLAY_TOLERANCE)
+    # F's white part 1.3 times too wide (+30 %, beyond the 20 %); X's as measured
+    loud = dataclasses.replace(fitted, signals={**fitted.signals, "F": SignalDisturbance(
+        1.3 * fitted.signals["F"].white_rms)})
+    check = replay(rec, DABLIB_1_22, loud, reference_outputs, masks, [], seeds=[1, 2])
+    (w,) = check["warnings"]
+    assert w["signal"] == "F" and w["ratio"] == pytest.approx(1.3, abs=0.05)
+    assert "beyond ±20 %" in w["text"]
+
+
+def test_the_check_pools_enough_runs_for_its_narrowest_part():
+    """The number of replays: enough that the pooled share of the narrowest compared part scatters by 3 % (a part
+    of B Hz over T s scatters by 1/sqrt(B T) per run), between the bounds."""
+    rng = np.random.default_rng(0)
+    e = rng.standard_normal(1800)
+    broad = {"signal": "X", "kind": "band", "from_hz": 0.05, "to_hz": 0.45}
+    narrow = {"signal": "X", "kind": "low-pass", "from_hz": 0.0, "to_hz": 0.0218}
+    assert check_runs({"X": e}, [broad], 1.0) == CHECK_RUNS  # B T = 720: 2 runs would do; at least CHECK_RUNS
+    # B T = 39: 1 / (0.03^2 * 39) = 28.5 -> 29 runs, as on the Lublin X
+    assert check_runs({"X": e}, [broad, narrow], 1.0) == 29
+    line = {"signal": "X", "kind": "line", "from_hz": 0.1, "to_hz": 0.1}
+    assert check_runs({"X": e}, [line], 1.0) == CHECK_RUNS  # a line's share is no band's
+    tiny = {"signal": "X", "kind": "band", "from_hz": 0.1, "to_hz": 0.1001}
+    assert check_runs({"X": e}, [tiny], 1.0) == CHECK_RUNS  # a part with < 2 % of the variance is not compared
+    held = e + 2.0 * np.sin(2 * np.pi * 0.1 * np.arange(1800))  # ... one with most of it is, and caps the count
+    assert check_runs({"X": held}, [tiny], 1.0) == CHECK_MAX_RUNS

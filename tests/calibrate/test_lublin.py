@@ -147,10 +147,6 @@ def test_findings_point_to_effects_of_the_catalogue(calibrated):
     assert pointed and pointed <= names, sorted(pointed - names)
 
 
-@pytest.mark.xfail(strict=False, reason=(
-    "known regression: since the spike and tail components joined the disturbance model beside the white floor, "
-    "the replayed low-pass share of the real hour is 0.87 of the measured one, outside the 10 % this test holds "
-    "(the calibration's own replay check warns only beyond 20 %)"))
 def test_the_disturbance_model_replays_the_residual(calibrated):
     cal, paths, doc = calibrated
     model = load_model_file(paths["model"])
