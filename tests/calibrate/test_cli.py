@@ -34,6 +34,7 @@ def calibrated(tmp_path_factory):
     return result, record, out
 
 
+@pytest.mark.slow
 def test_calibrate_writes_the_report(calibrated):
     result, _, out = calibrated
     assert result.exit_code == 0, result.output
@@ -60,6 +61,7 @@ def test_calibrate_writes_the_report(calibrated):
     assert "disturbance X: white 0.1" in result.output
 
 
+@pytest.mark.slow
 def test_a_scenario_can_use_the_calibrated_model(calibrated, tmp_path):
     result, _record, out = calibrated
     assert result.exit_code == 0, result.output
@@ -75,6 +77,7 @@ def test_a_scenario_can_use_the_calibrated_model(calibrated, tmp_path):
     assert np.abs(calibrated_run["F"] - reference_run["F"]).max() > 0.02  # kvs 100 vs 120: ~1/6 less flow
 
 
+@pytest.mark.slow
 def test_a_generated_run_calibrates_back_to_its_model(calibrated, tmp_path):
     # the loop closed: the calibrated model renders a run file, and calibrating that run (shipped map damadics-run)
     # finds the same effect again. 3 %: the run's P1', P2' carry 5.6 kPa of transducer noise each, which through the
@@ -151,6 +154,7 @@ def test_a_map_without_a_signal(tmp_path, good_frame):
     assert "signals: no column mapped for F" in " ".join(result.output.split())
 
 
+@pytest.mark.slow
 def test_start_and_stop_cut_the_record(tmp_path, good_frame):
     path = tmp_path / "rec.csv"
     good_frame.to_csv(path, index=False)
@@ -168,6 +172,7 @@ def test_missing_record(tmp_path):
     assert result.exit_code == 1 and "nope.csv not found" in result.output
 
 
+@pytest.mark.slow
 def test_parquet_record(tmp_path, good_frame):
     path = tmp_path / "rec.parquet"
     pd.DataFrame(good_frame).to_parquet(path)

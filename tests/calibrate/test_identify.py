@@ -113,6 +113,7 @@ def on_lublin_inputs(request, tmp_path_factory):
     return truth, result.output, paths, json.loads(paths["json"].read_text())
 
 
+@pytest.mark.slow
 def test_the_true_effect_and_the_other_stand_in_one_group(on_lublin_inputs):
     truth, output, paths, doc = on_lublin_inputs
     assert len(doc["selected"]) == 1
@@ -127,6 +128,7 @@ def test_the_true_effect_and_the_other_stand_in_one_group(on_lublin_inputs):
     assert f"confounded: {' ~ '.join(group['effects'])} (p = " in output
 
 
+@pytest.mark.slow
 def test_the_tool_writes_a_separating_run(on_lublin_inputs):
     truth, output, paths, doc = on_lublin_inputs
     a, b = doc["confounded"][0]["effects"]
@@ -175,6 +177,7 @@ def remeasured(on_lublin_inputs, pool):
     return truth, calibrate(rec, effects=CANDIDATES, executor=pool, separate=False), doc["separating"][0]
 
 
+@pytest.mark.slow
 def test_the_separating_run_singles_out_the_true_effect(remeasured):
     truth, cal, expected = remeasured
     assert cal.selected == [truth]
@@ -188,6 +191,7 @@ def test_the_separating_run_singles_out_the_true_effect(remeasured):
     assert abs(-test["statistic"] - predicted) < 2.0
 
 
+@pytest.mark.slow
 def test_a_clean_record_selects_nothing_and_has_no_group(pool, tmp_path):
     rec = measured_record({}, duration_s=RECORD_S, seed=11, f_disturbance=_noise(1))
     cal = calibrate(rec, effects=CANDIDATES, executor=pool)
@@ -199,6 +203,7 @@ def test_a_clean_record_selects_nothing_and_has_no_group(pool, tmp_path):
     assert "No effect was selected, so there is no reading to single out." in paths["markdown"].read_text()
 
 
+@pytest.mark.slow
 def test_a_rival_the_test_finds_better_replaces_the_selected_effect(pool):
     # the valve law with 1 % noise on F over 20 min: ranked by their fits alone, the flow-meter gain comes first
     # (held-out F RMS 1.030 against 1.106 %), but the valve law refitted in its place is better (1.004 %), and the

@@ -19,6 +19,9 @@ from tests.conftest import shared_data
 
 from .synthetic import LUBLIN
 
+#: Every test here reads one calibration of the real hour.
+pytestmark = pytest.mark.slow
+
 @pytest.fixture(scope="module")
 def calibrated(tmp_path_factory):
     rec = read_record(shared_data(LUBLIN), "lublin-actuator3")
@@ -188,7 +191,6 @@ def test_the_report_reads(calibrated):
         assert f"- **{r['finding']}**" in text and len(r["fits"]) == len(r["points_to"])
 
 
-@pytest.mark.slow
 def test_the_real_hour_is_not_called_adequate(calibrated):
     _cal, paths, doc = calibrated
     # the flow band at 0.18 Hz that no input drives (above) is structure no library effect explains

@@ -52,6 +52,7 @@ def test_realistic_friction_stays_below_the_noise():
     assert 0 < np.sqrt(np.mean(change**2)) < VISIBLE_PCT
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", list(INJECTED))
 def test_an_undeclared_effect_is_found(name, pool):
     cal = calibrate(measured_record({name: INJECTED[name]}, duration_s=DURATION_S), executor=pool)
@@ -63,6 +64,7 @@ def test_an_undeclared_effect_is_found(name, pool):
         assert cal.calibrated.held[s]["rms"] <= 0.5 * cal.reference.held[s]["rms"], s
 
 
+@pytest.mark.slow
 def test_two_effects_are_both_selected(pool):
     effects = {n: INJECTED[n] for n in ("positioner_parameters", "valve_characteristic")}
     cal = calibrate(measured_record(effects, duration_s=DURATION_S), executor=pool)
@@ -71,6 +73,7 @@ def test_two_effects_are_both_selected(pool):
         assert cal.calibrated.held[s]["rms"] <= 0.5 * cal.reference.held[s]["rms"], s
 
 
+@pytest.mark.slow
 def test_a_disturbance_outside_the_library_is_reported_not_attributed(pool):
     # a 2 % amplitude oscillation at 0.05 Hz on the flow reading (a pulsating pump, say): no effect models it
     disturbance = lambda t: 0.02 * np.sin(2 * np.pi * 0.05 * t)
@@ -92,6 +95,7 @@ def test_a_disturbance_outside_the_library_is_reported_not_attributed(pool):
     assert any(f["id"] == "F_peak" and "not in the inputs" in f["text"] for f in summary["findings"])
 
 
+@pytest.mark.slow
 def test_the_reference_model_itself_selects_nothing(pool):
     stages = []
     cal = calibrate(measured_record({}, duration_s=DURATION_S), executor=pool,
