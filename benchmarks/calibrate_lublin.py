@@ -6,15 +6,16 @@ written into a temporary folder. Prints the wall time, the CPU seconds (this pro
 step's time. On a machine shared with other work the wall time moves with the load; the CPU seconds halved are what
 the run takes on two idle cores when both workers stay busy, its lower bound. The target: at most 120 s on 2 cores.
 
-Measured on the 2-core machine shared with other work (load average 17-20), 9 candidate effects, 2 processes:
+Measured on the 2-core machine shared with other work (load average 3.5 before, 7.0 after), 17 candidate
+effects, 2 processes:
 
-    wall 862.0 s (calibration 803.5 s, report and figures 58.5 s), CPU 61.2 s: on 2 idle cores about 31-61 s
-    steps: candidates 489.9 s, selection 111.3 s, identify 55.4 s, disturbance 38.9 s, adequacy 15.9 s,
-    separate 80.9 s
+    wall 216.7 s (calibration 205.4 s, report and figures 11.3 s), CPU 77.2 s: on 2 idle cores about 39-77 s
+    steps: candidates 77.8 s, selection 68.2 s, identify 12.8 s, disturbance 28.8 s, adequacy 1.9 s,
+    separate 14.3 s
 
-so the hour takes at most about 61 s on two idle cores (its CPU seconds, were nothing run in parallel), against the
-120 s allowed; the adequacy tests and the discovered term are under 2 s of it (1.7 s in the run that wrote
-docs/calibration).
+so the hour takes at most about 77 s on two idle cores (its CPU seconds, were nothing run in parallel), against the
+120 s allowed; the disturbance step includes the 29 replays of its check, the adequacy tests and the discovered
+term take under 2 s.
 
 Usage: ``python benchmarks/calibrate_lublin.py [RECORD.csv] [--jobs N]`` (default record: $DAMADICS_DATA or
 ../shared/data).

@@ -1,28 +1,28 @@
 """The tails of the plant's residual against those the calibrated disturbance replays.
 
 Calibrates the real Lublin hour (every candidate effect, as ``damadics calibrate`` does), then replays the measured
-disturbance on the record's inputs with the calibrated model (the check of the calibration: 8 seeds, noise on) twice:
+disturbance on the record's inputs with the calibrated model (the seeds of the calibration's check, noise on) twice:
 as fitted (its spikes and the innovations chosen by the held-out likelihood) and with normal innovations and no
 spikes (the disturbance model before tails were modelled). Prints, per signal, the excess kurtosis and the 99.9 %
 quantile of |e| of the held-out residual against each replay (pooled over the seeds, the range over single runs in
 brackets), the innovations chosen with their held-out log-likelihoods, and the spikes found.
 
-Measured on the 2-core machine shared with other work (load average ~10; the calibration took 248 s of wall time,
-with quantisation selected on both readings: the logger writes X to 0.1 % and F to 0.1 t/h):
+Measured on the 2-core machine shared with other work (load average 4-7; the calibration took 96 s of wall time,
+with quantisation selected on both readings: the logger writes X to 0.1 % and F to 0.1 t/h), 29 seeds:
 
     | signal | measure | measured | replayed, normal innovations, no spikes | replayed, as calibrated |
     |---|---|---|---|---|
-    | X | excess kurtosis | 1.55 | -0.08 (-0.17–0.01) | 1.26 (-0.05–3.39) |
-    | X | 99.9 % quantile of abs(e) [% of span] | 9.03 | 5.66 (5.36–5.72) | 6.35 (5.68–9.61) |
-    | F | excess kurtosis | 0.19 | 0.02 (-0.19–0.23) | 0.12 (-0.02–0.32) |
-    | F | 99.9 % quantile of abs(e) [% of span] | 15.88 | 16.01 (15.11–17.04) | 16.29 (14.31–16.99) |
+    | X | excess kurtosis | 1.55 | -0.01 (-0.18–0.26) | 1.52 (-0.16–5.84) |
+    | X | 99.9 % quantile of abs(e) [% of span] | 9.03 | 5.95 (5.16–6.35) | 6.44 (5.32–10.89) |
+    | F | excess kurtosis | 0.19 | 0.05 (-0.19–0.37) | 0.11 (-0.14–0.70) |
+    | F | 99.9 % quantile of abs(e) [% of span] | 15.88 | 15.79 (13.86–17.35) | 16.80 (13.48–19.72) |
 
 X's tails are three outlying samples in the held-out half hour (9.6 % at 2508 s, 8.9 and 10.7 % at 3130-3131 s):
 without them its excess kurtosis is 0.37. They are kept as spikes (held-out gain 10.7 nats); the whitened residual
-between them is normal (a t gains 0.3 nats). Three spikes in 1800 samples replay as 0-9 per run, so a single run's
-kurtosis and 99.9 % quantile scatter widely around the measured ones (brackets); pooled over 8 runs the kurtosis
-comes back to within 0.3. F's innovations come in spells of a mixture (3.3 nats over the normal), its tails close to
-normal already.
+between them is normal (a t gains 0.3 nats). Pooled over the seeds the kurtosis comes back (1.52); the 99.9 %
+quantile only in part (6.44 against 9.03): the record's three spikes are all 9-11 %, the replayed ones normal of
+RMS 7.4 %, so mostly smaller. F's innovations come in spells of a mixture (7.0 nats over the normal), its tails
+close to normal already.
 
 Usage: ``python benchmarks/disturbance_tails.py [RECORD.csv] [--jobs N] [--model OUT.yaml]`` (default record:
 $DAMADICS_DATA or ../shared/data; with ``--model`` the calibrated model file is written there).
