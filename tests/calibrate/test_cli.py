@@ -108,6 +108,7 @@ def good_frame():
     return measured_frame({}, duration_s=900.0)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("change, message", [
     (lambda f: f.drop(columns="P2_kPa"), "column 'P2_kPa' (mapped to P2) is not in the file"),
     (lambda f: f.assign(X_percent=["stuck"] * len(f)), ("column 'X_percent' (X) must hold numbers; data row 1 holds "
@@ -130,6 +131,7 @@ def test_bad_records_give_one_message(tmp_path, good_frame, change, message):
     assert not (tmp_path / "o" / "report.json").exists()
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("args, message", [
     (["--map", "lublin-actuator"], "no such file or shipped map (did you mean lublin-actuator3?)"),
     (["--map", "lublin-actuator3", "--effects", "stick_slip"], ("unknown effect 'stick_slip' (did you mean "
@@ -143,6 +145,7 @@ def test_bad_options_give_one_message(tmp_path, good_frame, args, message):
     assert message in " ".join(result.output.split())
 
 
+@pytest.mark.slow
 def test_a_map_without_a_signal(tmp_path, good_frame):
     path, cmap = tmp_path / "rec.csv", tmp_path / "map.yaml"
     good_frame.to_csv(path, index=False)
