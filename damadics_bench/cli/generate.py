@@ -26,6 +26,10 @@ def generate(
     secret: Optional[int] = typer.Option(None, "--secret-seed", help="Secret seed of --hidden (default: random)."),
     key: Optional[Path] = typer.Option(None, "--key", help="Key file of --hidden (default: OUT.key.json)."),
     duration: float = typer.Option(3600.0, "--duration", help="Run length of --hidden [s]."),
+    runs: Optional[int] = typer.Option(
+        None, "--runs", min=1, help="Runs with a fault in --hidden (default 4: one per fault group; more take the "
+                                    "groups in turn), beside a third to a half as many fault-free runs (2-4 for 4). "
+                                    "A resumed dataset keeps the number its key holds."),
     seeds: Optional[str] = typer.Option(
         None, "--seeds", help="Noise seeds, comma-separated (e.g. 1,2,3): every scenario is run once per seed, as "
                               "<id>-s<seed> (or with the seed its id names replaced: nominal-dgen-seed101 becomes "
@@ -41,8 +45,9 @@ def generate(
 ):
     """Render every scenario of the suites to Parquet run files and an index; reruns resume.
 
-    With --hidden, draw one fault per group from a secret seed, write runs without any fault information and the
-    truth to a separate key file whose SHA-256 goes into the dataset index.
+    With --hidden, draw one fault per group (or --runs faulty runs) and fault-free runs from a secret seed, write
+    runs without any fault information and the truth to a separate key file whose SHA-256 goes into the dataset
+    index.
     """
     import time
 
@@ -54,11 +59,14 @@ def generate(
         raise typer.BadParameter("--hidden draws its own seeds; --seeds is for suites", param_hint="--seeds")
     if twins and hidden:
         raise typer.BadParameter("--hidden draws its own fault-free runs; --twins is for suites", param_hint="--twins")
+    if runs is not None and not hidden:
+        raise typer.BadParameter("--runs is the size of a --hidden dataset; a suite's runs are its scenarios",
+                                 param_hint="--runs")
     plan = None
     if hidden:
         if suites:
             raise typer.BadParameter("--hidden draws its own scenarios; give no suites")
-        plan = plan_hidden(out_dir, key, secret_seed=secret, duration_s=duration)
+        plan = plan_hidden(out_dir, key, secret_seed=secret, duration_s=duration, runs=runs)
         if plan.warning:
             err.print(f"warning: {plan.warning}", highlight=False)
         how = "resuming with the existing key file" if plan.resumed else "key file"

@@ -325,22 +325,28 @@ class HiddenPlan:
 
 
 def plan_hidden(out_dir: str | Path, key_path: str | Path | None = None, *, secret_seed: int | None = None,
-                duration_s: float = 3600.0) -> HiddenPlan:
+                duration_s: float = 3600.0, runs: int | None = None) -> HiddenPlan:
     """The first half of the hidden-dataset protocol: draw the suite from a secret and keep its truth in the key
     file (``key_path``, default :func:`default_key_path`), or find an existing key again to resume (see
-    :func:`open_hidden`). Nothing is simulated yet: :meth:`HiddenPlan.generate` does that."""
+    :func:`open_hidden`). Nothing is simulated yet: :meth:`HiddenPlan.generate` does that.
+
+    ``runs`` is the number of runs with a fault: None is one per fault group (4) for a new key, or as many as an
+    existing key holds; more take the groups in turn, and the fault-free runs grow with them (a third to a half of
+    the suite). The same secret with the default draws the same suite, run files and key, as before ``runs``."""
     key = Path(key_path) if key_path is not None else default_key_path(out_dir)
-    scenarios, salt, digest, secret, resumed = open_hidden(out_dir, key, secret_seed, duration_s)
+    scenarios, salt, digest, secret, resumed = open_hidden(out_dir, key, secret_seed, duration_s, runs)
     return HiddenPlan(Path(out_dir), key, digest, secret, resumed, scenarios, salt, guessable(secret))
 
 
 def generate_hidden(out_dir: str | Path, key_path: str | Path | None = None, *, secret_seed: int | None = None,
-                    duration_s: float = 3600.0, jobs: int | None = None, executor: str = "local",
-                    scheduler: str | None = None, on_run: Callable | None = None) -> HiddenPlan:
-    """The hidden-dataset protocol in one call (benchmark Step II): draw one fault per group from a secret seed
-    (``secret_seed``, default 128 random bits), write the truth to the key file and the runs, without any fault
-    information, to ``out_dir``, whose index publishes the key's SHA-256. A rerun resumes with the same key. The
-    plan is returned (its key path, key hash, and a warning when the seed is guessable)."""
-    plan = plan_hidden(out_dir, key_path, secret_seed=secret_seed, duration_s=duration_s)
+                    duration_s: float = 3600.0, runs: int | None = None, jobs: int | None = None,
+                    executor: str = "local", scheduler: str | None = None,
+                    on_run: Callable | None = None) -> HiddenPlan:
+    """The hidden-dataset protocol in one call (benchmark Step II): draw one fault per group (or ``runs`` faulty
+    runs, the groups in turn; see :func:`plan_hidden`) from a secret seed (``secret_seed``, default 128 random
+    bits), write the truth to the key file and the runs, without any fault information, to ``out_dir``, whose index
+    publishes the key's SHA-256. A rerun resumes with the same key. The plan is returned (its key path, key hash,
+    and a warning when the seed is guessable)."""
+    plan = plan_hidden(out_dir, key_path, secret_seed=secret_seed, duration_s=duration_s, runs=runs)
     plan.generate(jobs=jobs, executor=executor, scheduler=scheduler, on_run=on_run)
     return plan

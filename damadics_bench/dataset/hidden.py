@@ -20,15 +20,23 @@ from .._files import atomic_write_bytes, sha256
 from .._validation import format_errors
 from ..errors import DatasetError
 from .folder import output_lock, prepare_output
-from ..scenario.hidden_suite import HIDDEN_SUITE, draw_hidden_suite
+from ..scenario.hidden_suite import (
+    DEFAULT_FAULT_RUNS,
+    HIDDEN_SUITE,
+    MAX_FAULT_RUNS,
+    check_fault_runs,
+    draw_hidden_suite,
+)
 from ..scenario.truth import RunTruth
 
 KEY_SCHEMA = "damadics-key/1"
 
 
-def draw_hidden(secret_seed: int, duration_s: float = 3600.0) -> tuple[list, dict, bytes]:
-    """(scenarios, key document, salt) of a hidden suite drawn from ``secret_seed``."""
-    scenarios, truth, salt = draw_hidden_suite(secret_seed, duration_s)
+def draw_hidden(secret_seed: int, duration_s: float = 3600.0,
+                fault_runs: int = DEFAULT_FAULT_RUNS) -> tuple[list, dict, bytes]:
+    """(scenarios, key document, salt) of a hidden suite drawn from ``secret_seed``, with ``fault_runs`` runs that
+    hold a fault (see :func:`~damadics_bench.scenario.hidden_suite.draw_hidden_suite`)."""
+    scenarios, truth, salt = draw_hidden_suite(secret_seed, duration_s, fault_runs)
     scenarios = [sc.in_suite(HIDDEN_SUITE) for sc in scenarios]  # the suite version, in every run file
     key = {"schema": KEY_SCHEMA, "suite": HIDDEN_SUITE, "secret_seed": int(secret_seed), "runs": truth}
     return scenarios, key, salt
@@ -158,23 +166,28 @@ def _published_key(out_dir: Path) -> str | None:
     return doc.get("key_sha256") if isinstance(doc, dict) and isinstance(doc.get("key_sha256"), str) else None
 
 
-def open_hidden(out_dir: str | Path, key_path: str | Path, secret_seed: int | None, duration_s: float):
+def open_hidden(out_dir: str | Path, key_path: str | Path, secret_seed: int | None, duration_s: float,
+                fault_runs: int | None = None):
     """(scenarios, salt, key SHA-256, secret seed, resumed) of a hidden dataset to generate into ``out_dir``.
 
-    A key file that exists is never replaced: the suite is drawn again from its secret seed, and must give the same
-    key (else the options differ from those it was made with, and nothing is done). Without a key file, a new
-    secret (``secret_seed``, or 128 random bits) is drawn and its key written, unless ``out_dir`` already holds a
-    hidden dataset or run files, which would be left without their key.
+    A key file that exists is never replaced: the suite is drawn again from its secret seed, with as many faulty
+    runs as the key holds (``fault_runs``, when given, must be that number), and must give the same key (else the
+    options differ from those it was made with, and nothing is done). Without a key file, a new secret
+    (``secret_seed``, or 128 random bits) is drawn with ``fault_runs`` faulty runs (default
+    :data:`~damadics_bench.scenario.hidden_suite.DEFAULT_FAULT_RUNS`) and its key written, unless ``out_dir``
+    already holds a hidden dataset or run files, which would be left without their key.
     """
     from ..scenario.hidden_suite import new_secret_seed
 
+    if fault_runs is not None:
+        fault_runs = check_fault_runs(fault_runs)
     out, key = Path(out_dir), Path(key_path)
     check_key_outside(key, out)
     with output_lock(prepare_output(out)):  # refused at once while another generation writes there
-        return _open_hidden(out, key, secret_seed, duration_s, new_secret_seed)
+        return _open_hidden(out, key, secret_seed, duration_s, fault_runs, new_secret_seed)
 
 
-def _open_hidden(out: Path, key: Path, secret_seed, duration_s, new_secret_seed):
+def _open_hidden(out: Path, key: Path, secret_seed, duration_s, fault_runs, new_secret_seed):
     published = _published_key(out)
     if key.exists():
         try:
@@ -182,15 +195,21 @@ def _open_hidden(out: Path, key: Path, secret_seed, duration_s, new_secret_seed)
         except OSError as exc:
             raise DatasetError(f"cannot read the key file {key}: {exc.strerror or exc}") from None
         try:
-            secret = KeyFile.model_validate(read_key_json(key, data)).secret_seed
+            existing = KeyFile.model_validate(read_key_json(key, data))
         except ValidationError as exc:
             raise DatasetError(format_errors(exc, str(key), KeyFile, what="key file")) from None
+        secret = existing.secret_seed
         if secret_seed is not None and secret_seed != secret:
             raise DatasetError(f"key file {key} exists and holds another secret seed; it is never overwritten: "
                                f"leave out --secret-seed to resume with it, or give a new --key and --out")
-        scenarios, doc, salt = draw_hidden(secret, duration_s)
+        held = sum(1 for truth in existing.runs.values() if truth.faults)
+        if fault_runs is not None and fault_runs != held:
+            raise DatasetError(f"key file {key} exists and holds {held} runs with a fault, not {fault_runs}; it is "
+                               f"never overwritten: leave out --runs to resume with it, or give a new --key and --out")
+        scenarios, doc, salt = draw_hidden(secret, duration_s, min(max(held, 1), MAX_FAULT_RUNS))
         if key_bytes(doc) != data:
             raise DatasetError(f"key file {key} is not the key its secret seed gives with --duration {duration_s:g} "
+                               f"and {held} runs with a fault "
                                f"(another --duration, another version, or an edited key); it is never overwritten: "
                                f"rerun with the options it was made with, or give a new --key and --out")
         digest = sha256(data)
@@ -205,7 +224,7 @@ def _open_hidden(out: Path, key: Path, secret_seed, duration_s, new_secret_seed)
         raise DatasetError(f"{out} already holds run files, but {key} does not exist; a new hidden dataset needs a "
                            f"folder without runs (or give the --key of the dataset to resume it)")
     secret = new_secret_seed() if secret_seed is None else int(secret_seed)
-    scenarios, doc, salt = draw_hidden(secret, duration_s)
+    scenarios, doc, salt = draw_hidden(secret, duration_s, DEFAULT_FAULT_RUNS if fault_runs is None else fault_runs)
     return scenarios, salt, write_key(doc, key), secret, False
 
 

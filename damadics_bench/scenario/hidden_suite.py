@@ -3,9 +3,11 @@
 Version 3 (``hidden-v3``). The secret seed draws
 
 * one run per fault group (valve, servomotor, positioner, external), each with one fault of that group, its
-  strength, an abrupt or incipient development, sometimes an end inside the run;
-* between :data:`FAULT_FREE_RUNS` fault-free runs, alike in every other way: same length, zone and inputs, a noise
-  seed of their own;
+  strength, an abrupt or incipient development, sometimes an end inside the run; with ``fault_runs`` other than
+  :data:`DEFAULT_FAULT_RUNS`, the groups in turn (every group once per round of four, the groups of the last,
+  short round drawn);
+* between :data:`FAULT_FREE_RUNS` fault-free runs (per four faulty runs, see :func:`fault_free_range`), alike in
+  every other way: same length, zone and inputs, a noise seed of their own;
 * the order of all the runs, and their names (random tokens).
 
 The onset of each fault is uniform over the run, from :data:`MIN_LEAD_S` after t_on to :data:`MIN_FAULT_S` before
@@ -36,7 +38,12 @@ HIDDEN_SUITE_VERSION = 3
 HIDDEN_SUITE = f"hidden-v{HIDDEN_SUITE_VERSION}"
 #: Run names are random letters; no 'f', so a name can never read like a fault id.
 _TOKEN_LETTERS = list("abcdeghjkmnpqrstuvwxyz")
-#: Fewest and most fault-free runs in a suite (both included).
+#: Runs with a fault in a suite unless told: one per fault group.
+DEFAULT_FAULT_RUNS = len(GROUPS)
+#: Most runs with a fault in a suite (run names are 8 random letters, drawn again on a clash).
+MAX_FAULT_RUNS = 1000
+#: Fewest and most fault-free runs (both included) beside the :data:`DEFAULT_FAULT_RUNS` faulty ones; other
+#: numbers of faulty runs scale both (:func:`fault_free_range`).
 FAULT_FREE_RUNS = (2, 4)
 #: Shortest fault-free lead-in between t_on and an onset [s], and shortest fault time before the end of the run [s].
 MIN_LEAD_S = 60.0
@@ -66,19 +73,46 @@ def _event(rng, group: str, t_on: float, duration_s: float) -> dict:
             "direction": fault.direction, "stop_s": stop}
 
 
-def draw_hidden_suite(secret_seed: int, duration_s: float = 3600.0) -> tuple[list, dict, bytes]:
-    """(scenarios, the truth of each run by run id, salt) of a hidden suite drawn from ``secret_seed``."""
+def fault_free_range(fault_runs: int = DEFAULT_FAULT_RUNS) -> tuple[int, int]:
+    """Fewest and most fault-free runs (both included) beside ``fault_runs`` faulty ones: :data:`FAULT_FREE_RUNS`
+    scaled from four faulty runs and rounded up, so the share of fault-free runs stays between a third and a half."""
+    lo, hi = FAULT_FREE_RUNS
+    return -(-lo * fault_runs // DEFAULT_FAULT_RUNS), -(-hi * fault_runs // DEFAULT_FAULT_RUNS)
+
+
+def check_fault_runs(fault_runs) -> int:
+    """``fault_runs`` as an int, or one clean error."""
+    if isinstance(fault_runs, bool) or not isinstance(fault_runs, (int, np.integer)) \
+            or not 1 <= fault_runs <= MAX_FAULT_RUNS:
+        raise DatasetError(f"a hidden suite holds 1 to {MAX_FAULT_RUNS} runs with a fault, got {fault_runs!r}")
+    return int(fault_runs)
+
+
+def draw_hidden_suite(secret_seed: int, duration_s: float = 3600.0,
+                      fault_runs: int = DEFAULT_FAULT_RUNS) -> tuple[list, dict, bytes]:
+    """(scenarios, the truth of each run by run id, salt) of a hidden suite drawn from ``secret_seed``, with
+    ``fault_runs`` runs that hold a fault (the groups in turn) and :func:`fault_free_range` fault-free ones.
+
+    The default draws exactly what it drew before ``fault_runs`` existed: the same secret gives the same suite."""
     if duration_s < MIN_DURATION_S:
         raise DatasetError(f"hidden runs need at least {MIN_DURATION_S:g} s (set-up zone and room for a fault), got "
                            f"{duration_s:g}")
+    fault_runs = check_fault_runs(fault_runs)
     rng, salt = _stream(secret_seed)
-    fault_free = int(rng.integers(FAULT_FREE_RUNS[0], FAULT_FREE_RUNS[1] + 1))
-    kinds = [*GROUPS, *([None] * fault_free)]
+    lo, hi = fault_free_range(fault_runs)
+    fault_free = int(rng.integers(lo, hi + 1))
+    rounds, rest = divmod(fault_runs, len(GROUPS))
+    groups = [*GROUPS] * rounds
+    if rest:  # the last round is short: which groups it holds is drawn (only then, so the default stream is kept)
+        groups += [GROUPS[int(i)] for i in sorted(rng.choice(len(GROUPS), rest, replace=False))]
+    kinds = [*groups, *([None] * fault_free)]
     scenarios, key_runs = [], {}
     t_on = STEP1_T_ON_S
     bench = {"t_on_s": t_on, "t_hor_s": duration_s}
     for k in rng.permutation(len(kinds)):
         run_id = _token(rng)
+        while run_id in key_runs:  # two random names alike: about 1 in 30 000 draws at the most runs (2000 names)
+            run_id = _token(rng)
         seed = int(rng.integers(2**31))
         group = kinds[int(k)]
         events = [] if group is None else [_event(rng, group, t_on, duration_s)]

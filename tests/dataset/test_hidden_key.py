@@ -79,6 +79,40 @@ def test_a_rerun_that_would_change_the_key_is_refused(made, extra, message):
     assert unchanged(made) and len(list(made["out"].glob("*.parquet"))) == runs
 
 
+def test_a_rerun_with_another_number_of_faulty_runs_is_refused(made):
+    res = runner.invoke(app, hidden_args(made["out"], "--runs", 5))
+    assert res.exit_code == 1 and "Traceback" not in res.output
+    assert (f"key file {made['key']} exists and holds 4 runs with a fault, not 5; it is never overwritten: leave out "
+            f"--runs to resume with it") in flat(res.output)
+    assert unchanged(made)
+    again = runner.invoke(app, hidden_args(made["out"], "--runs", 4))  # the number it holds: resumed
+    assert again.exit_code == 0 and "resuming with the existing key file" in flat(again.output)
+    assert unchanged(made)
+
+
+def test_runs_is_for_hidden_datasets_only(tmp_path):
+    res = runner.invoke(app, ["generate", "examples", "--out", str(tmp_path / "x"), "--runs", "5"])
+    assert res.exit_code == 2 and "--runs is the size of a --hidden dataset" in flat(res.output)
+    assert not (tmp_path / "x").exists()
+
+
+@pytest.mark.slow
+def test_runs_draws_that_many_faulty_runs_and_a_rerun_keeps_them(tmp_path):
+    from damadics_bench.faults import get_fault
+    from damadics_bench.faults.catalogue import GROUPS
+
+    out = tmp_path / "h"
+    res = runner.invoke(app, hidden_args(out, "--runs", 6))
+    assert res.exit_code == 0, res.output
+    key = json.loads((tmp_path / "h.key.json").read_bytes())
+    faulty = [r["faults"][0]["fault"] for r in key["runs"].values() if r["faults"]]
+    assert len(faulty) == 6 and {get_fault(f).group for f in faulty} == set(GROUPS)
+    assert 3 <= len(key["runs"]) - 6 <= 6  # fault-free: half to all of the faulty number
+    assert sorted(p.stem for p in out.glob("*.parquet")) == sorted(key["runs"])
+    again = runner.invoke(app, hidden_args(out))  # no --runs: the key's own six
+    assert again.exit_code == 0 and f"{len(key['runs'])} runs ({len(key['runs'])} already there)" in flat(again.output)
+
+
 def test_a_hidden_dataset_without_its_key_is_not_given_a_new_one(made, tmp_path):
     other = tmp_path / "new.key.json"
     res = runner.invoke(app, hidden_args(made["out"], "--key", other))
