@@ -88,9 +88,7 @@ def _gate(comparison, out_dir: Optional[Path]) -> None:
 
         atomic_write_text(out_dir / "comparison.md", text + "\n")
     if comparison.regressions:
-        scenarios = comparison.regressed_scenarios
-        listed = f" in {', '.join(scenarios)}" if scenarios else " in the summary"
-        raise RegressionFound(f"{len(comparison.regressions)} regression(s){listed}")
+        raise RegressionFound(comparison.regressions_text())
 
 
 def _delay_figure(results, out_dir: Path, shown: Optional[Path] = None, said: Optional[list] = None) -> None:

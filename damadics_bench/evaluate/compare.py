@@ -82,9 +82,26 @@ class Comparison:
     def regressed_scenarios(self) -> list[str]:
         return sorted({c.scenario for c in self.regressions if c.scenario != SUMMARY})
 
+    def regressions_text(self) -> str:
+        """Every regression, by where it is: ``3 regressions: f1-AM (detection), f16-IS (t_dt), the summary
+        (scenarios detected)``. Each change is named once, so the count is the number of names in brackets (a lost
+        detection is also one fewer scenario detected in the summary: two regressions, one scenario)."""
+        n = len(self.regressions)
+        if not n:
+            return "no regression"
+        where: dict[str, list[str]] = {}
+        for c in self.regressions:
+            where.setdefault(c.scenario, []).append(c.what)
+        parts = [f"{'the summary' if sid == SUMMARY else sid} ({', '.join(whats)})"
+                 for sid, whats in sorted(where.items(), key=lambda item: (item[0] == SUMMARY, item[0]))]
+        return f"{n} regression{'s' if n != 1 else ''}: " + ", ".join(parts)
+
     def to_markdown(self) -> str:
         n = len(self.regressions)
-        head = f"## damadics compare: {n} regression{'s' if n != 1 else ''}" if n else \
+        scenarios, in_summary = len(self.regressed_scenarios), sum(c.scenario == SUMMARY for c in self.regressions)
+        parts = ([f"in {scenarios} scenario{'s' if scenarios != 1 else ''}"] if scenarios else []) + \
+            ([f"{in_summary} in the summary"] if in_summary else [])
+        head = f"## damadics compare: {n} regression{'s' if n != 1 else ''} ({', '.join(parts)})" if n else \
             "## damadics compare: no regression"
         tol = self.tolerances
         on = f" on {_versions_text(self.suites)}" if self.suites else ""

@@ -60,7 +60,12 @@ def test_a_worse_detector_against_the_stored_result_exits_3_naming_the_scenarios
     assert "| f1-AM | f1 | detection |" in res.output  # f1 at strength 0.5 stays below 0.3
     assert "| f16-IS | f16 | t_dt |" in res.output  # the incipient f16 crosses 0.3 about 20 s later
     # f15 is detected about 2 s later, inside the 5 s default tolerance, so only two scenarios regress.
-    assert "regression(s) in f1-AM, f16-IS" in res.output
+    flat = " ".join(res.output.split())
+    # f1's lost detection is also one scenario fewer detected in the summary; each regression is named once
+    assert re.search(r"error: (\d+) regressions: f1-AM \(detection, isolation\), f16-IS \(t_dt\), the summary "
+                     r"\(scenarios detected, [^)]*\)", flat)
+    count = int(re.search(r"error: (\d+) regressions", flat)[1])
+    assert count == flat.count("**regression**") and f"## damadics compare: {count} regressions (in 2 scenarios" in flat
     assert "Traceback" not in res.output
     assert (tmp_path / "comparison.md").read_text().startswith("## damadics compare:")
 
@@ -76,12 +81,15 @@ def test_compare_two_stored_results(stored, datasets, tmp_path):
     baseline, _ = stored
     assert evaluate(datasets, *WORSE, "--out", tmp_path).exit_code == 0
     res = invoke("compare", baseline / "results.json", tmp_path / "results.json")
-    assert res.exit_code == 3 and "regression(s) in f1-AM, f16-IS" in res.output
+    assert res.exit_code == 3 and "regressions: f1-AM (detection, isolation), f16-IS (t_dt), the summary" in " ".join(
+        res.output.split())
     same = invoke("compare", baseline, baseline)
     assert same.exit_code == 0 and "no regression" in same.output
     # A 100 s tolerance on t_dt (far above f16's 20 s) leaves only the lost detection of f1.
     wide = invoke("compare", baseline, tmp_path, "--tol-t-dt", 100)
-    assert wide.exit_code == 3 and "regression(s) in f1-AM" in wide.output and "f16-IS |" not in wide.output
+    assert wide.exit_code == 3 and "regressions: f1-AM (detection, isolation), the summary" in " ".join(
+        wide.output.split())
+    assert "f16-IS" not in wide.output
 
 
 def test_evaluate_survives_a_detector_that_raises_hangs_and_exits(harness_data, datasets, tmp_path):

@@ -131,6 +131,19 @@ def test_median_by_mode_in_the_summary():
         ("S-f1", "t_dt"), ("S-f2", "t_dt"), ("(summary)", "median t_dt AB")}
 
 
+def test_the_count_of_regressions_and_the_places_named_agree():
+    runs = with_("S-f1", t_dt=None)  # a lost detection: the scenario, and the summary's count and AB median
+    for r in runs:
+        if r["scenario_id"] == "S-f13":
+            r.update(t_dt=320.0, r_fd=0.05)  # two regressions of one scenario (later, more false alarms) and IS median
+    cmp = changed(runs)[0]
+    assert len(cmp.regressions) == 6 and cmp.regressed_scenarios == ["S-f1", "S-f13"]
+    assert cmp.regressions_text() == ("6 regressions: S-f1 (detection), S-f13 (t_dt, r_fd), the summary (scenarios "
+                                      "detected, median t_dt AB, median t_dt IS)")
+    assert cmp.to_markdown().startswith("## damadics compare: 6 regressions (in 2 scenarios, 3 in the summary)")
+    assert changed(BASE)[0].regressions_text() == "no regression"
+
+
 def test_markdown_lists_each_change():
     text = changed(with_("S-f1", t_dt=None))[0].to_markdown()
     assert text.startswith("## damadics compare: 3 regressions")  # the scenario, and the summary: count, AB median
