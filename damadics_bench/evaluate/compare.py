@@ -32,7 +32,7 @@ from .._text import markdown_table
 from ..errors import ScoreError
 from ..score import is_determined, is_isolated
 from .defaults import DEFAULT_R_FD, DEFAULT_T_DT_S
-from .tables import NONE, fmt_median, fmt_rate, t_dt_basis
+from .tables import NONE, fault_label, fmt_median, fmt_rate, t_dt_basis, truth_withheld
 
 SUMMARY = "(summary)"  # the scenario column of a change in the summary
 #: Change of a mean threshold-free score beyond which compare lists it: 0.01 is well above the spread of a mean over
@@ -109,7 +109,7 @@ class Comparison:
                  f"+{tol.t_dt_s:g} s, false-alarm rate +{tol.r_fd:g}.", ""]
         lines += [f"> warning: {w}" for w in self.warnings] + ([""] if self.warnings else [])
         if self.changes:
-            rows = [[c.scenario, c.fault or ("" if c.scenario == SUMMARY else "none"), c.what, c.old, c.new,
+            rows = [[c.scenario, c.fault or "", c.what, c.old, c.new,
                      "**regression**" if c.regression else "improvement"] for c in self.changes]
             lines += [markdown_table(["scenario", "fault", "change", "baseline", "new", ""], rows), ""]
         else:
@@ -152,7 +152,7 @@ def compare_results(old, new, tolerances: Tolerances | None = None, *, across_ve
                             f"scenarios are matched by id")
     isolating = _isolates(old), _isolates(new)
     same_kind = isolating[0] == isolating[1]
-    before, after = _by_scenario(old.runs), _by_scenario(new.runs)
+    before, after = _by_scenario(old.runs, truth_withheld(old)), _by_scenario(new.runs, truth_withheld(new))
     for sid, a in before.items():
         if sid not in after:
             cmp.changes.append(Change(sid, a["fault"], "missing", f"{a['runs']} run(s)", "absent", True))
@@ -189,8 +189,9 @@ def _label(results) -> str:
     return f"{results.source} ({name})" if results.source else name
 
 
-def _by_scenario(runs: list[dict]) -> dict[str, dict]:
-    """Per scenario: fault, status, detected, median t_dt, false-alarm rate, isolated."""
+def _by_scenario(runs: list[dict], withheld: bool = False) -> dict[str, dict]:
+    """Per scenario: fault (its label: ``none`` fault-free, ``hidden`` when ``withheld``), status, detected, median
+    t_dt, false-alarm rate, isolated."""
     groups: dict[str, list[dict]] = {}
     for r in runs:
         groups.setdefault(str(r["scenario_id"]), []).append(r)
@@ -202,7 +203,7 @@ def _by_scenario(runs: list[dict]) -> dict[str, dict]:
         fa_key = "r_fd" if faulty else "false_alarm_fraction"
         fa = [float(r[fa_key]) for r in rs if is_determined(r.get(fa_key))]
         out[sid] = {
-            "fault": rs[0].get("fault"),
+            "fault": fault_label(rs[0], withheld),
             "faulty": faulty,
             "runs": len(rs),
             "t_dt_runs": len(t_dt),

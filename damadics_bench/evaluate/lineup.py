@@ -43,7 +43,7 @@ from .._yaml import read_yaml_file
 from ..detect.base import Detector
 from ..detect.discover import DetectorSource, find_detector, looks_like_path, resolve_path_params, source_of
 from ..errors import DetectorError, ScoreError
-from ..score import is_determined
+from ..score import false_alarms, is_determined
 from .facts import DetectorFacts
 from .tables import NONE, fmt_rate, fmt_time, t_dt_basis
 
@@ -296,12 +296,15 @@ def evaluate_lineup(detectors, data, train, *, out_dir: str | os.PathLike | None
 
 #: Columns of the printed comparison table, narrow enough for 80 columns (the Markdown table also has the
 #: detector's class, the runs by status, the fit and run times apart, and a note).
-COLUMNS = ("label", "ok", "detected", "isolated", "t_dt [s]", "of runs", "r_fd", "time [s]")
+COLUMNS = ("label", "ok", "detected", "isolated", "t_dt", "of runs", "r_fd", "FA/h", "FA frac", "time")
 MARKDOWN_COLUMNS = ("label", "detector", "ok", "error", "timeout", "detected", "isolated", "median t_dt [s]",
-                    "of runs", "mean r_fd", "FA fraction", "fit [s]", "runs [s]", "note")
+                    "of runs", "mean r_fd", "FA/h", "FA fraction", "fit [s]", "runs [s]", "note")
 LEGEND = ("ok: runs that finished, of all. Detected, isolated: faulty scenarios detected (isolated) in every run. "
           "t_dt: the median over the faulty scenarios of each one's median t_dt; of runs: the detected runs it is "
-          "taken over. r_fd: the mean false detection rate of the faulty runs. Time: fit and runs, wall time.")
+          "taken over. r_fd: the mean false detection rate of the faulty runs. FA/h: false alarms per fault-free "
+          "hour, over all the fault-free time of the runs (the fault-free runs, and the faulty runs before their "
+          "fault). FA frac: the mean false-alarm fraction of the fault-free runs. Time: fit and runs, wall time. "
+          "t_dt and time in s.")
 
 
 @dataclass
@@ -334,6 +337,13 @@ def mean_r_fd(runs: list[dict]) -> float:
     return statistics.fmean(values) if values else math.nan
 
 
+def false_alarms_per_hour(runs: list[dict]) -> float:
+    """False-alarm episodes per fault-free hour over every scored run (NaN without fault-free time)."""
+    counts = [false_alarms(r) for r in runs if r.get("scored") and r.get("status") == "ok"]
+    hours = sum(h for _, h in counts)
+    return sum(c for c, _ in counts) / hours if hours > 0 else math.nan
+
+
 def _record(entry: Entry) -> dict:
     c, res = entry.contender, entry.results
     rec = {"label": c.label, "detector": DetectorFacts.of(c.detector).class_name, "source": c.source.label,
@@ -347,7 +357,8 @@ def _record(entry: Entry) -> dict:
         "timeouts": statuses.get("timeout"), "total": s.get("total"), "detected": s.get("detected"),
         "isolated": s.get("isolated"), "median_t_dt_s": overall_median_t_dt(res.runs),
         "median_t_dt_scenarios": scenarios, "median_t_dt_runs": runs,
-        "mean_r_fd": mean_r_fd(res.runs), "mean_false_alarm_fraction": s.get("mean_false_alarm_fraction"),
+        "mean_r_fd": mean_r_fd(res.runs), "false_alarms_per_hour": false_alarms_per_hour(res.runs),
+        "mean_false_alarm_fraction": s.get("mean_false_alarm_fraction"),
         "fit_s": res.timing.get("fit_s"), "runs_s": res.timing.get("runs_s"),
     })
     return rec
@@ -371,15 +382,21 @@ def comparison_rows(entries: list[Entry], columns=COLUMNS) -> list[list[str]]:
                 "detector": r["detector"], "ok": f"{r['ok']}/{r['runs']}" if columns is COLUMNS else str(r["ok"]),
                 "error": str(r["errors"]), "timeout": str(r["timeouts"]), "detected": f"{r['detected']}/{r['total']}",
                 "isolated": f"{r['isolated']}/{r['total']}" if r["isolated"] is not None else NONE,
-                "t_dt [s]": fmt_time(r["median_t_dt_s"]),
+                "t_dt": fmt_time(r["median_t_dt_s"]),
                 "of runs": _basis(r["median_t_dt_scenarios"], r["median_t_dt_runs"]),
-                "r_fd": fmt_rate(r["mean_r_fd"]), "FA fraction": fmt_rate(r["mean_false_alarm_fraction"]),
-                "time [s]": fmt_time(_sum(r["fit_s"], r["runs_s"])),
+                "r_fd": fmt_rate(r["mean_r_fd"]), "FA/h": _per_hour(r["false_alarms_per_hour"]),
+                "FA fraction": fmt_rate(r["mean_false_alarm_fraction"]),
+                "time": fmt_time(_sum(r["fit_s"], r["runs_s"])),
                 "fit [s]": fmt_time(r["fit_s"]), "runs [s]": fmt_time(r["runs_s"]), "note": "",
             }
-            cells["median t_dt [s]"], cells["mean r_fd"] = cells["t_dt [s]"], cells["r_fd"]
+            cells["median t_dt [s]"], cells["mean r_fd"] = cells["t_dt"], cells["r_fd"]
+            cells["FA frac"] = cells["FA fraction"]
         rows.append([r["label"]] + [cells.get(col, NONE) for col in columns[1:]])
     return rows
+
+
+def _per_hour(x) -> str:
+    return NONE if x is None or (isinstance(x, float) and math.isnan(x)) else f"{x:.3g}"
 
 
 def _sum(*values) -> float | None:
@@ -402,9 +419,9 @@ def comparison_title(entries: list[Entry]) -> str:
 
 
 def comparison_markdown(entries: list[Entry]) -> str:
-    return "\n".join([f"# {comparison_title(entries)}", "", LEGEND + " FA fraction: the mean false-alarm fraction "
-                      "of the fault-free runs. Each detector's results are in the folder of its label.", "", markdown_table(MARKDOWN_COLUMNS, comparison_rows(entries, MARKDOWN_COLUMNS)),
-                      ""])
+    return "\n".join([f"# {comparison_title(entries)}", "",
+                      LEGEND + " Each detector's results are in the folder of its label.", "",
+                      markdown_table(MARKDOWN_COLUMNS, comparison_rows(entries, MARKDOWN_COLUMNS)), ""])
 
 
 def write_comparison(entries: list[Entry], out_dir: str | os.PathLike) -> list[Path]:

@@ -34,7 +34,15 @@ from .._files import atomic_folder, atomic_write, atomic_write_text
 from .._text import jsonable
 from .._validation import Number, describe, fail, format_errors, short_repr
 from ..errors import ScoreError
-from ..score import BOUNDED_FAR_PER_H, INDEX_NAMES, MOMENT_NAMES, R_TD_FLOOR, confusion_table, suite_summary
+from ..score import (
+    BOUNDED_FAR_PER_H,
+    INDEX_NAMES,
+    MOMENT_NAMES,
+    R_TD_FLOOR,
+    confusion_table,
+    false_alarms,
+    suite_summary,
+)
 from ..detect.base import DETECTED, SCORE
 from .harness import STATUSES
 
@@ -200,6 +208,8 @@ class Summary(_Open):
     median_t_dt_by_mode: Optional[dict[str, OptNumber]] = None
     median_t_dt_by_group: Optional[dict[str, OptNumber]] = None
     mean_false_alarm_fraction: OptNumber = None
+    fault_free_hours: OptNumber = None
+    fault_free_false_alarms_per_hour: OptNumber = None
     detected_at_bounded_far: Optional[StrictInt] = None
     detected_undetectable: Optional[list[str]] = None
     false_alarms_per_hour: OptNumber = None
@@ -272,6 +282,8 @@ def summarize(runs: list[dict], *, isolating: bool, detectability: dict | None =
           if r["fault"] is None and r["status"] == "ok" and _finite(r.get("false_alarm_fraction"))]
     free = [r for r in scored if r["fault"] is None and r["status"] == "ok"]
     alarmed = sum(1 for r in free if (r.get("false_alarm_episodes") or 0) > 0)
+    free_alarms = [false_alarms(r) for r in free]
+    free_hours = sum(h for _, h in free_alarms)
     summary = {
         "runs": len(runs),
         "statuses": {s: statuses.get(s, 0) for s in STATUSES},
@@ -285,6 +297,9 @@ def summarize(runs: list[dict], *, isolating: bool, detectability: dict | None =
         "median_t_dt_by_mode": suite["median_t_dt_by_mode"],
         "median_t_dt_by_group": suite["median_t_dt_by_group"],
         "mean_false_alarm_fraction": float(np.mean(fa)) if fa else None,
+        "fault_free_hours": free_hours if free else None,
+        "fault_free_false_alarms_per_hour": (sum(c for c, _ in free_alarms) / free_hours
+                                             if free and free_hours > 0 else None),
         "detected_at_bounded_far": suite["detected_at_bounded_far"],
         "bounded_far": {"false_alarms_per_h": BOUNDED_FAR_PER_H, "r_td_floor": R_TD_FLOOR},
         "false_alarms_per_hour": suite["false_alarms_per_hour"],

@@ -10,7 +10,23 @@ from ..score import is_determined
 from .scoring import FALSE_ALARM_RATES_PER_H, delay_field
 
 NONE = "–"
+#: The fault of a run of a hidden dataset scored without its key: unknown here, which is not fault-free.
+HIDDEN = "hidden"
 _FAULT_ORDER = {f.id: f.number for f in FAULTS}
+
+
+def truth_withheld(results) -> bool:
+    """Whether ``results`` are of a hidden dataset evaluated without its key (no run's fault is known)."""
+    data = results.dataset or {}
+    return bool(data.get("hidden")) and not data.get("key_sha256")
+
+
+def fault_label(record: dict, withheld: bool = False) -> str:
+    """A run's fault for a table: its id, ``none`` for a fault-free run, ``hidden`` when the truth is withheld
+    (``withheld``: see :func:`truth_withheld`)."""
+    if record.get("fault"):
+        return str(record["fault"])
+    return HIDDEN if withheld else "none"
 
 
 def fmt_time(x) -> str:
@@ -58,9 +74,10 @@ def table_rows(results, *, note_width: int = 60, scored: bool = False) -> list[l
     results that have them; the printed table leaves them to results.md, for width)."""
     isolating = bool(results.detector.get("isolates"))
     scored = scored and has_score(results)
+    withheld = truth_withheld(results)
     rows = []
     for r in results.runs:
-        row = [r["run_id"], r["fault"] or "none", r["mode"] or NONE, r["status"], fmt_time(r.get("t_dt")),
+        row = [r["run_id"], fault_label(r, withheld), r["mode"] or NONE, r["status"], fmt_time(r.get("t_dt")),
                fmt_time(r.get("first_alarm_delay_s"))]
         if isolating:
             row += [fmt_time(r.get("t_it")), fmt_rate(r.get("r_ti"))]
@@ -102,14 +119,18 @@ def summary_lines(results) -> list[str]:
     """The summary in a few lines of plain text."""
     s = results.summary
     st = s["statuses"]
-    lines = [
-        f"runs: {s['runs']} ({st['ok']} ok, {st['error']} error, {st['timeout']} timeout"
-        + (f", {st['non_causal']} non_causal" if st.get("non_causal") else "")
-        + f"); scored: {s['scored_runs']}, fault-free: {s['fault_free_runs']}",
-        detection_line(s)
-        + (f", isolated: {s['isolated']}/{s['total']}{_size(s)}" if s.get("isolated") is not None else ""),
-    ]
-    if s.get("detected_at_bounded_far") is not None:
+    runs_line = (f"runs: {s['runs']} ({st['ok']} ok, {st['error']} error, {st['timeout']} timeout"
+                 + (f", {st['non_causal']} non_causal" if st.get("non_causal") else "") + ")")
+    if truth_withheld(results) and not s.get("scored_runs"):
+        return [runs_line + "; not scored: the faults of a hidden dataset are in its key, which was not given",
+                "score them where the key is kept: damadics score RESULTS --key KEY --data DATA",
+                *causality_lines(s.get("causality"))]
+    lines = [runs_line + f"; scored: {s['scored_runs']}, fault-free: {s['fault_free_runs']}"]
+    faulty = bool(s.get("total"))
+    if faulty or not s.get("fault_free_runs"):
+        lines.append(detection_line(s) + (f", isolated: {s['isolated']}/{s['total']}{_size(s)}"
+                                          if s.get("isolated") is not None else ""))
+    if faulty and s.get("detected_at_bounded_far") is not None:
         far = s.get("bounded_far") or {}
         lines.append(f"detected at a bounded false-alarm rate (<= {far.get('false_alarms_per_h', 1):g} false alarm per "
                      f"fault-free hour and r_td >= {far.get('r_td_floor', 0):g}): "
@@ -123,12 +144,31 @@ def summary_lines(results) -> list[str]:
     if medians:
         lines.append("median t_dt by mode: " + ", ".join(
             f"{k} {fmt_median(v, *t_dt_basis(results.runs, k))}" for k, v in medians.items()))
-    if s.get("mean_false_alarm_fraction") is not None:
-        lines.append(f"mean false-alarm fraction of the fault-free runs: {s['mean_false_alarm_fraction']:.4f}")
+    lines += fault_free_lines(s)
     lines += causality_lines(s.get("causality"))
     lines += threshold_free_lines(s.get("threshold_free"))
     warnings = list(s.get("warnings") or []) + list((s.get("threshold_free") or {}).get("warnings") or [])
     return lines + [f"warning: {w}" for w in warnings]
+
+
+def fault_free_lines(s: dict) -> list[str]:
+    """What the fault-free runs of a suite show: their false alarms per hour, the runs alarmed on, the mean share
+    of their time in alarm (none when the suite has no scored fault-free run)."""
+    free = s.get("fault_free_runs") or 0
+    if not free or s.get("mean_false_alarm_fraction") is None:
+        return []
+    runs = f"{free} run{'s' if free != 1 else ''}"
+    parts = []
+    if s.get("fault_free_false_alarms_per_hour") is not None:
+        parts.append(f"false alarms {_general(s['fault_free_false_alarms_per_hour'])} per hour over "
+                     f"{s['fault_free_hours']:.2f} h of {runs}")
+    else:
+        parts.append(runs)
+    if s.get("fault_free_alarmed") is not None:
+        parts.append(f"alarmed on {s['fault_free_alarmed']} of {free}")
+    parts.append(f"mean false-alarm fraction {s['mean_false_alarm_fraction']:.4f}")
+    head = "fault-free suite, no run with a fault" if not s.get("total") else "fault-free runs"
+    return [f"{head}: " + ", ".join(parts)]
 
 
 def _chance(s: dict) -> str:
@@ -166,19 +206,25 @@ def threshold_free_lines(tf: dict | None) -> list[str]:
     def with_chance(name: str) -> str:
         return f"{fmt_rate(tf.get(name + '_mean'))} (chance {fmt_rate(tf.get(name + '_chance'))})"
 
-    lines = [
-        f"score, threshold-free over the {tf['faulty_runs']} runs with a fault (means over the runs): ROC-AUC "
-        f"{with_chance('roc_auc')}, AP {with_chance('average_precision')}; TimeEval's PR-AUC "
-        f"{with_chance('pr_auc')}, range PR-AUC {with_chance('range_pr_auc')}; all {tf['runs']} runs pooled: "
-        f"ROC-AUC {fmt_rate(tf['roc_auc_pooled'])}, AP {fmt_rate(tf.get('average_precision_pooled'))} (chance "
-        f"{fmt_rate(tf.get('average_precision_pooled_chance'))}), TimeEval's PR-AUC {fmt_rate(tf['pr_auc_pooled'])}",
-    ]
-    for at in tf.get("at_false_alarm_rate") or []:
-        median = fmt_time(at["median_delay_s"])
+    faulty = bool(tf.get("faulty_runs"))
+    lines = []
+    if faulty:  # without a faulty run there is nothing to rank against: no line of dashes
         lines.append(
-            f"score at {at['rate_per_h']:g} false alarm(s) per hour of the {at['fault_free_h']:.2f} fault-free hours "
-            f"(threshold {_general(at.get('threshold'))}, {at.get('false_alarms')} false alarm(s)): first alarm in "
-            f"{at['detected']}/{at['faulty_runs']} runs, median delay {median}" + (" s" if median != NONE else ""))
+            f"score, threshold-free over the {tf['faulty_runs']} runs with a fault (means over the runs): ROC-AUC "
+            f"{with_chance('roc_auc')}, AP {with_chance('average_precision')}; TimeEval's PR-AUC "
+            f"{with_chance('pr_auc')}, range PR-AUC {with_chance('range_pr_auc')}; all {tf['runs']} runs pooled: "
+            f"ROC-AUC {fmt_rate(tf['roc_auc_pooled'])}, AP {fmt_rate(tf.get('average_precision_pooled'))} (chance "
+            f"{fmt_rate(tf.get('average_precision_pooled_chance'))}), TimeEval's PR-AUC "
+            f"{fmt_rate(tf['pr_auc_pooled'])}")
+    for at in tf.get("at_false_alarm_rate") or []:
+        head = (f"score at {at['rate_per_h']:g} false alarm(s) per hour of the {at['fault_free_h']:.2f} fault-free "
+                f"hours (threshold {_general(at.get('threshold'))}, {at.get('false_alarms')} false alarm(s))")
+        if not faulty:
+            lines.append(head)
+            continue
+        median = fmt_time(at["median_delay_s"])
+        lines.append(f"{head}: first alarm in {at['detected']}/{at['faulty_runs']} runs, median delay {median}"
+                     + (" s" if median != NONE else ""))
     if tf.get("error"):
         lines.append(f"note: {tf['error']}")
     return lines
