@@ -117,12 +117,12 @@ def _run_ids_and_cells(results_json: Path) -> list[tuple[str, str, str]]:
     return [(r["run_id"], fmt_rate(r.get("r_fd")), fmt_time(r.get("t_dt"))) for r in runs]
 
 
-def _piped(*args, cwd: Path) -> str:
+def _piped(*args, cwd: Path, code: int = 0, both: bool = False) -> str:
     env = {**os.environ, "COLUMNS": "80", "PYTHONPATH": str(REPO)}
     res = subprocess.run([sys.executable, "-m", "damadics_bench.cli", *map(str, args)], capture_output=True,
                          text=True, cwd=cwd, env=env)
-    assert res.returncode == 0, res.stdout + res.stderr
-    return res.stdout
+    assert res.returncode == code, res.stdout + res.stderr
+    return res.stdout + res.stderr if both else res.stdout
 
 
 def test_tables_through_a_pipe_at_80_columns_show_every_run_id_and_number_whole(tmp_path):
@@ -151,6 +151,44 @@ def test_tables_through_a_pipe_at_80_columns_show_every_run_id_and_number_whole(
         [row] = [line for line in text.splitlines() if line.startswith(run_id + " ")]
         assert re.search(rf"\s{re.escape(t_dt)}\s.*\s{re.escape(r_fd)}\s", row), row
     assert "…" not in text
+
+
+def test_compare_check_and_the_detector_table_through_a_pipe_at_80_columns_are_whole(tmp_path):
+    """compare (long scenario ids), the table of several detectors (a long label), check and a hidden dataset
+    without its key, at 80 columns through a pipe: nothing cut, every id and number as written in the files."""
+    from damadics_bench.dataset import generate_hidden
+
+    long_ids = [(f"S1-{run_id}-s201-with-a-name-longer-than-a-narrow-terminal", faults, mode, seed)
+                for run_id, faults, mode, seed in TEST_RUNS]
+    data, train = make_dataset(tmp_path / "data", long_ids), make_dataset(tmp_path / "train", TRAIN_RUNS)
+    flicker, always = write(tmp_path, FLICKER, "flicker.py"), write(tmp_path, ALWAYS, "always.py")
+    _piped("evaluate", flicker, "--data", data, "--train", train, "-o", "a", "-j", "2", cwd=tmp_path)
+    _piped("evaluate", always, "--data", data, "--train", train, "-o", "b", "-j", "2", cwd=tmp_path)
+    text = _piped("compare", "a", "b", cwd=tmp_path, code=3, both=True)  # Always: no detection, all false alarm
+    assert "…" not in text
+    regressed = [line.split(" | ")[0].lstrip("| ") for line in text.splitlines() if "**regression**" in line]
+    assert regressed and all(sid == "(summary)" or sid.endswith("-longer-than-a-narrow-terminal")
+                             for sid in regressed)
+    count = int(re.search(r"error: (\d+) regressions:", text)[1])
+    assert count == len(regressed)  # the count of the last line is the rows marked in the table
+    label = "flicker-with-a-label-of-sixty-characters-to-overflow-80-cols"
+    (tmp_path / "two.yaml").write_text(f"detectors:\n  - {{detector: flicker.py, label: {label}}}\n"
+                                       f"  - {{detector: always.py, label: always}}\n")
+    text = _piped("evaluate", "two.yaml", "--data", data, "--train", train, "-o", "two", "-j", "2", cwd=tmp_path)
+    assert "…" not in text
+    table = pd.read_csv(tmp_path / "two" / "detectors.csv").set_index("label")
+    [row] = [line for line in text.splitlines() if line.startswith(label + " ")]
+    assert row.split()[1:3] == [f"{table.loc[label, 'ok']}/{table.loc[label, 'runs']}",
+                                f"{table.loc[label, 'detected']}/{table.loc[label, 'total']}"]
+    assert fmt_rate(table.loc[label, "mean_r_fd"]) in row.split()
+    text = _piped("check", flicker, "--train", train, "--data", data, cwd=tmp_path)
+    assert "…" not in text and "all" in text and "checks passed" in text
+    plan = generate_hidden(tmp_path / "hidden", secret_seed=2**70, duration_s=1500.0, jobs=1)
+    text = _piped("evaluate", flicker, "--data", plan.directory, "--train", train, "-j", "2", cwd=tmp_path)
+    runs = sorted(p.stem for p in plan.directory.glob("*.parquet"))
+    rows = [line.split() for line in text.splitlines() if line.split() and line.split()[0] in runs]
+    assert sorted(r[0] for r in rows) == runs and {r[1] for r in rows} == {"hidden"}  # not "none": unknown
+    assert "not scored: the faults of a hidden dataset are in its key" in " ".join(text.split())
 
 
 def test_the_readme_python_snippet_runs_as_a_script(tmp_path):
