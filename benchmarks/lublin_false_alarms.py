@@ -68,4 +68,7 @@ def main(nominal: Path, learned: Path | None) -> None:
 
 
 if __name__ == "__main__":
+    if not 2 <= len(sys.argv) <= 3:
+        sys.exit("usage: python benchmarks/lublin_false_alarms.py NOMINAL_DIR [LEARNED_TRAINING_DIR] (the record is "
+                 "read from $DAMADICS_DATA, default ../shared/data)")
     main(Path(sys.argv[1]), Path(sys.argv[2]) if len(sys.argv) > 2 else None)
