@@ -28,8 +28,8 @@ def generate(
     duration: float = typer.Option(3600.0, "--duration", help="Run length of --hidden [s]."),
     runs: Optional[int] = typer.Option(
         None, "--runs", min=1, help="Runs with a fault in --hidden (default 4: one per fault group; more take the "
-                                    "groups in turn), beside a third to a half as many fault-free runs (2-4 for 4). "
-                                    "A resumed dataset keeps the number its key holds."),
+                                    "groups in turn), beside N/2 to N fault-free runs, rounded up (2-4 for 4). A "
+                                    "resumed dataset keeps the number its key holds."),
     seeds: Optional[str] = typer.Option(
         None, "--seeds", help="Noise seeds, comma-separated (e.g. 1,2,3): every scenario is run once per seed, as "
                               "<id>-s<seed> (or with the seed its id names replaced: nominal-dgen-seed101 becomes "
