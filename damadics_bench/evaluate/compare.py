@@ -150,6 +150,11 @@ def compare_results(old, new, tolerances: Tolerances | None = None, *, across_ve
     if old_hash != new_hash:
         cmp.warnings.append(f"the datasets differ (index sha256 {str(old_hash)[:12]} vs {str(new_hash)[:12]}); "
                             f"scenarios are matched by id")
+    withheld = [name for name, res in (("baseline", old), ("new", new)) if truth_withheld(res)]
+    if withheld:
+        cmp.warnings.append(f"the {' and the '.join(withheld)} results are of a hidden dataset evaluated without its "
+                            f"key: no run of {'them' if len(withheld) > 1 else 'it'} is scored, so only statuses and "
+                            f"missing runs are compared; score them with the key (damadics score) and compare those")
     isolating = _isolates(old), _isolates(new)
     same_kind = isolating[0] == isolating[1]
     before, after = _by_scenario(old.runs, truth_withheld(old)), _by_scenario(new.runs, truth_withheld(new))

@@ -58,6 +58,13 @@ def test_compare_of_two_submissions_without_the_key_reads_hidden():
     cmp = compare_results(old, results(WITHHELD[:1], hidden=True))  # a run gone: a regression, fault unknown
     assert [(c.scenario, c.fault, c.what) for c in cmp.changes] == [("H-def", "hidden", "missing")]
     assert "| H-def | hidden | missing |" in cmp.to_markdown()
+    # nothing was scored on either side: "no regression" must not read as "as good as before"
+    same = compare_results(old, old)
+    assert same.regressions == [] and same.warnings == [
+        "the baseline and the new results are of a hidden dataset evaluated without its key: no run of them is "
+        "scored, so only statuses and missing runs are compared; score them with the key (damadics score) and "
+        "compare those"]
+    assert "> warning: the baseline and the new results are of a hidden dataset" in same.to_markdown()
 
 
 # -- a fault-free suite -------------------------------------------------------------------------------------------
