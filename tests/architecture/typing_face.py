@@ -37,7 +37,7 @@ def simulate_one() -> pd.DataFrame:
 
 def datasets() -> tuple[list[dict], HiddenPlan, Path]:
     records: list[dict] = generate([db.load_scenario("s.yaml")], "out", jobs=2)
-    plan: HiddenPlan = plan_hidden("hidden", secret_seed=2**100, duration_s=3600.0)
+    plan: HiddenPlan = plan_hidden("hidden", secret_seed=2**100, duration_s=3600.0, runs=8)
     key: Path = plan.key_path
     again: HiddenPlan = generate_hidden("hidden", key, jobs=None, executor="local")
     frame, meta = read_run("out/run.parquet")
