@@ -112,9 +112,10 @@ def clock_summary(truth: dict, t_alarm_s: float) -> dict:
     return summarize(records, isolating=False)
 
 
-def test_a_clock_at_any_fixed_time_detects_at_most_its_share_at_chance():
+@pytest.mark.parametrize("runs", [DEFAULT_FAULT_RUNS, 1, 9])
+def test_a_clock_at_any_fixed_time_detects_at_most_its_share_at_chance(runs):
     for seed in range(8):
-        truth = draw_hidden_suite(seed, DURATION_S)[1]
+        truth = draw_hidden_suite(seed, DURATION_S, runs)[1]
         for t_alarm in (0.0, 400.0, 800.0, 1200.0, 1440.0, DURATION_S):
             s = clock_summary(truth, t_alarm)
             assert s["detected_at_bounded_far"] <= s["chance_detected"], (seed, t_alarm)
