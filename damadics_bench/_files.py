@@ -5,7 +5,7 @@ the old file or the new one, never a part. The new file gets the permissions the
 ``mode`` says otherwise (the secret key of a hidden dataset is written 0600). With ``exclusive=True`` an existing
 file is never replaced: the temporary file is linked to the name, which fails when the name exists.
 :func:`atomic_folder` does the same for a whole folder of results: it is written under a temporary sibling and
-renamed into place at the end.
+renamed into place at the end. :func:`remove_tree` removes a scratch folder, whatever its user made of it.
 """
 
 from __future__ import annotations
@@ -86,6 +86,27 @@ def atomic_write_text(path: str | os.PathLike, text: str, *, mode: int | None = 
                       exclusive: bool = False) -> Path:
     """:func:`atomic_write` of a UTF-8 text."""
     return atomic_write_bytes(path, text.encode("utf-8"), mode=mode, exclusive=exclusive)
+
+
+def remove_tree(path: str | os.PathLike) -> None:
+    """Remove the folder ``path`` and all it holds, also folders made unreadable or unwritable in it (their mode is
+    put back to 0700 first; links are removed, never followed); what cannot be removed is left, without an error."""
+    path = os.fspath(path)
+    try:
+        if os.path.islink(path) or not os.path.isdir(path):
+            return
+        os.chmod(path, 0o700)
+    except OSError:
+        pass
+    for root, dirs, _ in os.walk(path):  # top down: a folder's mode is fixed before the walk goes into it
+        for name in dirs:
+            full = os.path.join(root, name)
+            try:
+                if not os.path.islink(full):
+                    os.chmod(full, 0o700)
+            except OSError:
+                pass
+    shutil.rmtree(path, ignore_errors=True)
 
 
 @contextlib.contextmanager

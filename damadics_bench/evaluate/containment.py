@@ -137,7 +137,9 @@ def describe(mode: str, forkserver_apart: bool | None = None) -> dict:
 
 
 def _children_map() -> dict[int, list[int]]:
-    """{parent pid: [pids of its live children]} of every process this user can see, from /proc."""
+    """{parent pid: [pids of its children]} of every process this user can see, from /proc. Children that have ended
+    but are not reaped yet (zombies) are listed too: a live process read before its parent died still names that
+    parent, and is found through it."""
     tree: dict[int, list[int]] = {}
     for entry in os.listdir("/proc"):
         if not entry.isdigit():
@@ -147,25 +149,29 @@ def _children_map() -> dict[int, list[int]]:
                 fields = fh.read().rsplit(b")", 1)[1].split()
         except OSError:
             continue
-        if fields[0] in (b"Z", b"X"):  # dead, waiting to be reaped
-            continue
         tree.setdefault(int(fields[1]), []).append(int(entry))
     return tree
 
 
 def children(parent: int) -> list[int]:
-    """Live children of ``parent``."""
+    """Children of ``parent`` (zombies included)."""
     return _children_map().get(parent, [])
 
 
-def descendants(root: int) -> list[int]:
-    """Live processes below ``root``."""
-    tree, found, todo = _children_map(), [], [root]
+def below(roots, tree: dict[int, list[int]] | None = None) -> list[int]:
+    """``roots`` and every process below them (zombies included), from one look at /proc (or ``tree``)."""
+    tree = _children_map() if tree is None else tree
+    found, todo = [], list(roots)
     while todo:
-        for child in tree.get(todo.pop(), []):
-            found.append(child)
-            todo.append(child)
+        pid = todo.pop()
+        found.append(pid)
+        todo.extend(tree.get(pid, []))
     return found
+
+
+def descendants(root: int) -> list[int]:
+    """Processes below ``root`` (zombies included)."""
+    return below([root])[1:]
 
 
 def reap() -> None:
@@ -180,15 +186,16 @@ def reap() -> None:
 
 
 def kill_below(root: int) -> int:
-    """Kill every process below ``root`` (this process, a subreaper) until none is left; how many were killed."""
+    """Kill every process below ``root`` (this process, a child subreaper) until none is left, not even one that has
+    ended and waits to be reaped; how many kill signals were sent."""
     killed = 0
     for _ in range(KILL_ROUNDS):
-        below = descendants(root)
-        if not below:
+        found = descendants(root)
+        if not found:
             break
-        for pid in below:
+        for pid in found:
             try:
-                os.kill(pid, signal.SIGKILL)
+                os.kill(pid, signal.SIGKILL)  # a no-op on a zombie
                 killed += 1
             except OSError:
                 pass

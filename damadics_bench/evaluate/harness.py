@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import multiprocessing as mp
 import os
-import shutil
 import signal
 import tempfile
 import threading
@@ -26,6 +25,7 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from multiprocessing.connection import wait
 
+from .._files import remove_tree
 from . import channel, containment, worker
 
 OK, ERROR, TIMEOUT, NON_CAUSAL = "ok", "error", "timeout", "non_causal"
@@ -216,9 +216,15 @@ def _start(ctx, job: Job, args: tuple, memory_mb, user_file, wanted: str) -> _Ru
     proc = ctx.Process(target=worker.child_main,
                        args=(result_send, output_send, job.fn, args, memory_mb, user_file, workdir, wanted),
                        name="damadics-job")
-    with _keepers_lock:  # registered before a sweep can look (see _sweep)
-        proc.start()
-        _keepers.add(proc.pid)
+    try:
+        with _keepers_lock:  # registered before a sweep can look (see _sweep)
+            proc.start()
+            _keepers.add(proc.pid)
+    except BaseException:  # no worker (no memory or processes left to fork one, a forkserver gone)
+        for conn in (result_recv, result_send, output_recv, output_send):
+            conn.close()
+        remove_tree(workdir)
+        raise
     result_send.close()
     output_send.close()
     fds = []
@@ -280,7 +286,7 @@ def _end(r: _Running) -> None:
         if fd is not None:
             os.close(fd)
             setattr(r, name, None)
-    shutil.rmtree(r.workdir, ignore_errors=True)
+    remove_tree(r.workdir)  # the keeper removes it as it ends; not when it was killed
 
 
 _keepers: set[int] = set()  # process ids of the live keepers of every run_jobs of this process
@@ -290,7 +296,10 @@ _keepers_lock = threading.Lock()
 def _sweep() -> None:
     """Kill what a keeper killed before its time left behind: without a PID namespace, its orphans go to the
     forkserver (a child subreaper, see :mod:`._forkserver`); every child of the forkserver that is not a live keeper
-    is one, and is killed with every process below it. (Call with ``_keepers_lock`` held.)"""
+    is one, and is killed with every process below it. The job of a killed keeper is still dying when this starts,
+    and what it started comes to the forkserver only once it has died: so the sweep goes on until the forkserver
+    has no child but keepers, not even one waiting to be reaped (at most :data:`STOP_GRACE_S`). (Call with
+    ``_keepers_lock`` held.)"""
     try:
         from multiprocessing import forkserver
 
@@ -299,13 +308,28 @@ def _sweep() -> None:
         return
     if server is None:
         return
-    orphans = [pid for pid in containment.children(server) if pid not in _keepers]
-    for pid in orphans:
-        for below in [pid, *containment.descendants(pid)]:
+    end = time.monotonic() + STOP_GRACE_S
+    while True:
+        tree = containment._children_map()
+        orphans = [pid for pid in tree.get(server, []) if pid not in _keepers]
+        if not orphans or time.monotonic() > end or not _alive(server):
+            return
+        for pid in containment.below(orphans, tree):
             try:
-                os.kill(below, signal.SIGKILL)
+                os.kill(pid, signal.SIGKILL)
             except OSError:
                 pass
+        time.sleep(0.005)
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        pass
+    return True
 
 
 def _stop(proc) -> None:

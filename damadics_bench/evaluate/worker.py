@@ -25,6 +25,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .._files import remove_tree
 from .._pool import die_with_parent
 from ..detect.base import declared_names
 from ..detect.discover import DetectorSource
@@ -204,6 +205,7 @@ def child_main(result_conn, output_conn, fn, args, memory_mb: float | None, user
     except _Stop:
         pass
     _end_job(mode, pid, group)
+    remove_tree(workdir)  # here, so that it goes also when the evaluation was killed and cannot remove it
     _end_like(status)
 
 

@@ -212,3 +212,20 @@ def test_two_generates_at_once_one_is_refused_the_other_finishes(tmp_path):
         said, _ = first.communicate(timeout=600)
     assert first.returncode == 0, said
     assert "2 runs (0 already there)" in flat(said) and len(load_dataset(out).runs) == 2
+
+
+def test_a_scratch_folder_is_removed_whole_and_a_link_in_it_is_not_followed(tmp_path):
+    from damadics_bench._files import remove_tree
+
+    outside = tmp_path / "outside"
+    outside.mkdir()
+    (outside / "keep.txt").write_text("kept")
+    scratch = tmp_path / "scratch"
+    (scratch / "locked" / "deep").mkdir(parents=True)
+    (scratch / "locked" / "deep" / "f").write_text("x")
+    (scratch / "link").symlink_to(outside, target_is_directory=True)
+    os.chmod(scratch / "locked" / "deep", 0o000)
+    os.chmod(scratch / "locked", 0o000)
+    remove_tree(scratch)
+    assert not scratch.exists()
+    assert (outside / "keep.txt").read_text() == "kept" and oct(outside.stat().st_mode & 0o777) != "0o700"

@@ -8,6 +8,7 @@ import json
 import os
 import subprocess
 import sys
+import tempfile
 from pathlib import Path
 
 import pytest
@@ -537,14 +538,20 @@ def test_children_die_with_an_evaluation_ended_by_any_signal(mode, signum, comma
     args, workers = ([str(write(tmp_path, hostile.SLEEPING_PARENT)), "--data", str(small), "--train",
                       str(datasets["train"]), "-j", "2", "--probe-runs", "0"], 2) if command == "evaluate" else \
         ([str(write(tmp_path, hostile.SLEEPING_PARENT))], 1)
+    scratch = tmp_path / "tmp"  # the evaluation's temporary folder, where the workers' folders are made
+    scratch.mkdir()
     proc = subprocess.Popen([sys.executable, "-m", "damadics_bench.cli", command, *args, *params],
-                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True,
+                            env={**os.environ, "TMPDIR": str(scratch)})
     try:
         _wait_for(lambda: report.exists() and len(report.read_text().split()) == workers, "the workers to start")
+        assert len(list(scratch.glob("damadics-job-*"))) == workers
     finally:
         proc.send_signal(signum)
         proc.wait()
     _wait_for(lambda: _survivors(tag) == 0, "the workers' children to die")  # they sleep for 300 s
+    # the evaluation could not remove its workers' folders: each keeper removes its own as it ends
+    _wait_for(lambda: not list(scratch.glob("damadics-job-*")), "the workers' folders to be removed")
 
 
 @pytest.mark.slow
@@ -622,13 +629,14 @@ def test_a_detector_found_in_a_worker_is_evaluated_as_one_found_here(tmp_path, s
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("mode", [containment.PID_NAMESPACE, pytest.param(containment.SUBREAPER, marks=pytest.mark.xfail(
-    reason="known gap in subreaper mode: a process the detector starts in the instant it kills its keeper can be "
-           "adopted after the forkserver's cleanup (docs/detectors.md, the threat model)", strict=False))])
+@pytest.mark.parametrize("mode", STRONG_MODES)
 def test_a_detector_that_kills_its_keeper_leaves_nothing_behind(mode, tmp_path, small, datasets, monkeypatch):
     _contained(mode, monkeypatch)
-    tag = _tag()
+    tag, scratch = _tag(), tmp_path / "tmp"
+    scratch.mkdir()
+    monkeypatch.setattr(tempfile, "tempdir", str(scratch))  # where the workers' folders are made
     results = evaluate(write(tmp_path, hostile.KILLS_ITS_KEEPER), small, datasets["train"], jobs=2, probe_runs=0,
                        params={"tag": tag}, timeout_s=30.0)  # in a PID namespace the runs sleep to their timeout
     assert {r["status"] for r in results.runs} <= {"error", "timeout"}
     assert _survivors(tag) == 0
+    assert list(scratch.iterdir()) == []  # a killed keeper's folder is removed by the evaluation
