@@ -6,11 +6,14 @@ the old file or the new one, never a part. The new file gets the permissions the
 file is never replaced: the temporary file is linked to the name, which fails when the name exists.
 :func:`atomic_folder` does the same for a whole folder of results: it is written under a temporary sibling and
 renamed into place at the end. :func:`remove_tree` removes a scratch folder, whatever its user made of it.
+:func:`link_problem` says why a path whose symbolic links lead nowhere cannot be read or written; neither writer
+writes through (or over) such a link.
 """
 
 from __future__ import annotations
 
 import contextlib
+import errno
 import hashlib
 import os
 import shutil
@@ -30,6 +33,39 @@ def sha256(source: Union[bytes, bytearray, memoryview, str, os.PathLike]) -> str
     return h.hexdigest()
 
 
+def link_problem(path: str | os.PathLike) -> str | None:
+    """Why ``path`` cannot be followed, when the reason is a symbolic link: "goes through a loop of symbolic links"
+    (itself, or a folder on its way), or "is a symbolic link to T, which does not exist" (or goes through one);
+    None otherwise (``path``
+    can be followed, or does not exist, or fails for another reason, which its reader says)."""
+    try:
+        os.stat(path)
+        return None
+    except OSError as exc:
+        if exc.errno == errno.ELOOP:
+            return "goes through a loop of symbolic links"
+        if exc.errno == errno.ENOENT:
+            if os.path.islink(path):
+                return f"is a symbolic link to {os.readlink(path)}, which does not exist"
+            for folder in Path(path).parents:  # a folder on the way that is such a link
+                if os.path.islink(folder) and not os.path.exists(folder):
+                    return f"goes through {folder}, a symbolic link to {os.readlink(folder)}, which does not exist"
+        return None
+    except (TypeError, ValueError):  # not a path at all (a NUL byte, an object)
+        return None
+
+
+def missing(path: str | os.PathLike) -> str:
+    """How to say that ``path`` cannot be found: its :func:`link_problem`, or "not found"."""
+    return link_problem(path) or "not found"
+
+
+def _refuse_broken_link(path: Path) -> None:
+    problem = link_problem(path)
+    if problem is not None:
+        raise OSError(errno.ELOOP if "loop" in problem else errno.ENOENT, problem, str(path))
+
+
 def _current_umask() -> int:
     mask = os.umask(0o022)  # reading the umask means setting it; it is put back at once
     os.umask(mask)
@@ -45,6 +81,7 @@ def atomic_write(path: str | os.PathLike, write: Callable[[BinaryIO], None], *, 
     """Create or replace ``path`` with what ``write(file)`` writes. Raises OSError when the folder is not
     writable, FileExistsError when ``exclusive`` and ``path`` exists; nothing is left behind on any error."""
     path = Path(path)
+    _refuse_broken_link(path)  # os.replace would put the file in the link's place
     folder = path.parent if str(path.parent) else Path(".")
     folder.mkdir(parents=True, exist_ok=True)
     if exclusive and os.path.lexists(path):
@@ -121,6 +158,7 @@ def atomic_folder(path: str | os.PathLike, *, replaceable: Callable[[Path], bool
     an instant there is no folder at ``path``, never a mixed one; the old folder is removed afterwards."""
     path = Path(path)
     parent = path.parent if str(path.parent) else Path(".")
+    _refuse_broken_link(path)
     if path.exists() and not path.is_dir():
         raise NotADirectoryError(20, "Not a directory", str(path))
     if path.is_dir() and not replaceable(path):

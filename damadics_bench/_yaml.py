@@ -14,6 +14,8 @@ would block or never end.
 
 from __future__ import annotations
 
+import errno
+import os
 import re
 import stat
 from pathlib import Path
@@ -144,8 +146,13 @@ def read_text_file(path, *, what: str = "scenario", error=ScenarioError) -> str:
     try:
         mode = Path(path).stat().st_mode
     except FileNotFoundError:
+        if os.path.islink(path):  # the words of _files.link_problem, which this layer cannot import
+            raise error(f"{what} {source}: is a symbolic link to {os.readlink(path)}, which does not exist") \
+                from None
         raise error(f"{what} {source}: file not found") from None
     except OSError as exc:
+        if exc.errno == errno.ELOOP:
+            raise error(f"{what} {source}: goes through a loop of symbolic links") from None
         raise error(f"{what} {source}: cannot read file: {exc.strerror or exc}") from None
     if not stat.S_ISREG(mode):
         kind = "a folder" if stat.S_ISDIR(mode) else "not a regular file (a FIFO, socket or device)"

@@ -70,14 +70,56 @@ class Group(_TextHelp, TyperGroup):
     pass
 
 
+def _labels(fn) -> dict[str, str]:
+    """{parameter name: how the command line spells it}: an option's first long flag (``--out``), an argument's
+    name in words."""
+    import inspect
+    import typing
+
+    from typer.models import OptionInfo
+
+    labels = {}
+    for name, par in inspect.signature(fn).parameters.items():
+        infos = [par.default, *getattr(par.annotation, "__metadata__", ())]
+        if isinstance(par.annotation, str):  # postponed annotations: Annotated metadata only once resolved
+            try:
+                infos += getattr(typing.get_type_hints(fn, include_extras=True).get(name), "__metadata__", ())
+            except Exception:  # noqa: BLE001 - a label is a nicety
+                pass
+        flags = [d for info in infos if isinstance(info, OptionInfo) for d in (info.param_decls or ())
+                 if d.startswith("--")]
+        labels[name] = flags[0].split("/")[0] if flags else name.replace("_", " ")
+    return labels
+
+
+def _refuse_broken_links(kwargs: dict, labels: dict[str, str]) -> None:
+    """One message, before any work, for a path given on the command line (to read or to write) whose symbolic
+    links lead nowhere: a loop of links, or a link to nothing (see :func:`damadics_bench._files.link_problem`)."""
+    import os
+
+    from .._files import link_problem
+    from ..errors import DamadicsError
+
+    for name, value in kwargs.items():
+        for item in value if isinstance(value, (list, tuple)) else (value,):
+            if not isinstance(item, (str, os.PathLike)) or not str(item):
+                continue
+            problem = link_problem(item)
+            if problem is not None:
+                raise DamadicsError(f"{labels.get(name, name)} {item}: {problem}")
+
+
 def guard(fn):
     """Turn a DamadicsError into one message on stderr and its exit code (1 bad input, 3 regression); Ctrl-C
-    into exit code 130."""
+    into exit code 130. A path argument whose symbolic links lead nowhere is refused first."""
     from ..errors import DamadicsError
+
+    labels = _labels(fn)
 
     @functools.wraps(fn)
     def wrapper(*args, **kwargs):
         try:
+            _refuse_broken_links(kwargs, labels)
             return fn(*args, **kwargs)
         except DamadicsError as exc:
             if _state["debug"]:

@@ -17,7 +17,7 @@ import tempfile
 from pathlib import Path
 from typing import Iterator
 
-from .._files import atomic_write_text
+from .._files import atomic_write_text, link_problem
 from ..errors import DatasetError
 
 LOCK_NAME = ".damadics.lock"
@@ -28,9 +28,9 @@ JOURNAL_SCHEMA = "damadics-journal/1"
 def prepare_output(out_dir: str | os.PathLike) -> Path:
     """Create the output directory (or check it): a folder, writable."""
     out = Path(out_dir)
-    if out.is_symlink() and not out.exists():  # mkdir would say "File exists"
-        raise DatasetError(f"output directory {out} is a symbolic link that leads nowhere (a loop, or a target that "
-                           f"does not exist: {os.readlink(out)})")
+    problem = link_problem(out)  # mkdir would say "File exists"
+    if problem is not None:
+        raise DatasetError(f"output directory {out} {problem}")
     if out.exists() and not out.is_dir():
         raise DatasetError(f"output directory {out} is a file")
     try:

@@ -21,7 +21,7 @@ from typing import Annotated, Literal, Optional
 from pydantic import AfterValidator, BaseModel, ConfigDict, Field, StrictBool, StrictInt, ValidationError, field_validator, \
     model_validator
 
-from .._files import atomic_write_text, sha256
+from .._files import atomic_write_text, link_problem, sha256
 from .._validation import Number, describe, fail, format_errors
 from ..errors import DatasetError, ScenarioError
 from ..faults import get_fault
@@ -126,9 +126,11 @@ def read_index(directory: str | os.PathLike, *, check_hashes: bool = True, conte
     directory = Path(directory)
     path = directory / INDEX_NAME
     if not directory.is_dir():
-        what = "does not exist" if not directory.exists() else "is not a folder"
+        what = link_problem(directory) or ("does not exist" if not directory.exists() else "is not a folder")
         raise DatasetError(f"{directory} {what}; a dataset is a folder with an {INDEX_NAME} and its run files, as "
                            f"'damadics generate SUITE --out {directory}' writes it")
+    if content is None and link_problem(path) is not None:
+        raise DatasetError(f"dataset index {path} {link_problem(path)}")
     if content is None and not path.is_file():
         raise DatasetError(f"{directory}: no {INDEX_NAME}, so it is not a dataset; 'damadics generate SUITE --out "
                            f"{directory}' writes the run files and their {INDEX_NAME}")

@@ -27,6 +27,7 @@ import pandas as pd
 import pyarrow as pa
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
 
+from .._files import missing
 from .._validation import format_errors
 from ..errors import DatasetError, InputDataError
 from ..faults.catalogue import get_fault
@@ -87,7 +88,7 @@ def read_fault_log(path: str | Path) -> list[LogRow]:
     try:
         frame = pd.read_csv(path, dtype={"date_ddmmyyyy": str})
     except FileNotFoundError:
-        raise InputDataError(f"fault log {path} not found") from None
+        raise InputDataError(f"fault log {path} {missing(path)}") from None
     except (OSError, ValueError, pd.errors.ParserError) as exc:
         raise InputDataError(f"fault log {path}: not a readable CSV file ({exc})") from None
     needed = {"actuator", "fault", "start_s", "end_s"}

@@ -26,6 +26,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from types import ModuleType
 
+from .._files import missing
 from ..errors import DetectorError, did_you_mean
 from .base import Detector, check_declaration
 
@@ -122,7 +123,7 @@ def detector_file(target: str) -> Path | None:
     if not looks_like_path(target, path):
         return None
     if not path.exists():
-        raise DetectorError(f"detector file {target} not found")
+        raise DetectorError(f"detector file {target} {missing(path)}")
     if path.is_dir():
         raise DetectorError(f"{target} is a directory; give the Python file that defines the detector")
     return path.resolve()

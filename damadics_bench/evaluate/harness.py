@@ -26,6 +26,7 @@ from dataclasses import dataclass, field
 from multiprocessing.connection import wait
 
 from .._files import remove_tree
+from ..errors import DamadicsError
 from . import channel, containment, worker
 
 OK, ERROR, TIMEOUT, NON_CAUSAL = "ok", "error", "timeout", "non_causal"
@@ -75,7 +76,13 @@ def context(preload=()):
     finding the detector) is stopped, between jobs, and the next job starts one that has them."""
     if "forkserver" not in mp.get_all_start_methods():
         return mp.get_context("spawn")
-    from multiprocessing import forkserver
+    from multiprocessing import forkserver, util
+
+    # the forkserver listens on a socket in this folder, and a socket's path holds at most 107 bytes (Linux)
+    if len(util.get_temp_dir()) + len("/listener-12345678") > 107:
+        raise DamadicsError(f"the temporary folder {tempfile.gettempdir()} has too long a path for the socket of "
+                            f"the worker processes ({len(util.get_temp_dir())} characters with its own subfolder; "
+                            "at most 89); set TMPDIR to a shorter folder")
 
     ctx = mp.get_context("forkserver")
     server = forkserver._forkserver

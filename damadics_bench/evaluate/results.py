@@ -30,7 +30,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 from pydantic import BaseModel, ConfigDict, Field, StrictBool, StrictInt, ValidationError, create_model, field_validator
 
-from .._files import atomic_folder, atomic_write, atomic_write_text
+from .._files import atomic_folder, atomic_write, atomic_write_text, missing
 from .._text import jsonable
 from .._validation import Number, describe, fail, format_errors, short_repr
 from ..errors import ScoreError
@@ -227,7 +227,7 @@ def read_results(path: str | os.PathLike) -> Results:
     if path.is_dir():
         path = path / RESULTS_JSON
     if not path.is_file():
-        raise ScoreError(f"results file {path} not found")
+        raise ScoreError(f"results file {path} {missing(path)}")
     try:
         doc = json.loads(path.read_bytes())
     except (OSError, ValueError) as exc:  # ValueError: bad JSON, bad UTF-8, an integer of thousands of digits
@@ -355,7 +355,7 @@ def read_decisions(path: Path) -> dict[str, dict[str, np.ndarray]]:
     and their types, no missing value, finite increasing times and a finite score per run (the one reader of the
     file)."""
     if not path.is_file():
-        raise ScoreError(f"decisions file {path} not found")
+        raise ScoreError(f"decisions file {path} {missing(path)}")
     try:
         table = pq.read_table(path)
     except (OSError, pa.ArrowException) as exc:

@@ -18,6 +18,7 @@ from types import SimpleNamespace
 
 import numpy as np
 
+from .._files import missing
 from ..dataset.load import Dataset, load_dataset, read_scoring_inputs, require_published_key
 from ..detect.base import DETECTED, SCORE, declared_names
 from ..errors import DatasetError, ScoreError
@@ -31,7 +32,7 @@ def check_key_given(data: Dataset, key: str | os.PathLike) -> None:
     read only after the detections)."""
     require_published_key(data.published_key_sha256, data.directory)
     if not Path(key).is_file():
-        raise DatasetError(f"key file {key} not found")
+        raise DatasetError(f"key file {key} {missing(key)}")
 
 
 def score_decisions(path: str | os.PathLike, key: str | os.PathLike, data: str | os.PathLike) -> Results:

@@ -19,6 +19,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from .._files import missing
 from ..errors import InputDataError, did_you_mean
 
 PARQUET_SUFFIXES = (".parquet", ".pq")
@@ -89,7 +90,7 @@ def read_table(path: str | Path, where: str, *, fmt: str | None = None, delimite
     try:
         stat = path.stat()
     except OSError:
-        raise InputDataError(f"{where}: data file {path} not found") from None
+        raise InputDataError(f"{where}: data file {path} {missing(path)}") from None
     if not _stat.S_ISREG(stat.st_mode):  # a FIFO or a device would block or never end
         what = "a folder" if _stat.S_ISDIR(stat.st_mode) else "not a regular file (a FIFO, socket or device)"
         raise InputDataError(f"{where}: data file {path} is {what}; expected a CSV or Parquet file")

@@ -31,7 +31,7 @@ import numpy as np
 import pandas as pd
 import yaml
 
-from .._files import atomic_write, atomic_write_text
+from .._files import atomic_write, atomic_write_text, missing
 from ..errors import InputDataError
 from ..faults.catalogue import STEP1_T_ON_S
 from ..signals import INPUTS as INPUT_SIGNALS, TIME
@@ -177,7 +177,7 @@ def write_plant_suite(record: _Record, out_dir: str | Path, model_path: str | Pa
     if out.exists() and any(out.iterdir()):
         raise InputDataError(f"{out} is not empty; a plant suite is written into a new or empty folder")
     if not model_path.is_file():
-        raise InputDataError(f"model file {model_path} not found")
+        raise InputDataError(f"model file {model_path} {missing(model_path)}")
     (out / "inputs").mkdir(parents=True, exist_ok=True)
     shutil.copyfile(model_path, out / "model.yaml")
     docs = list(plant_documents(record, model_file="model.yaml", faults=faults, hours=hours, seed=seed))

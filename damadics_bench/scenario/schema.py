@@ -40,6 +40,7 @@ from pydantic import (
     model_validator,
 )
 
+from .._files import link_problem
 from .._validation import Number as Num, describe, fail as _fail, format_errors, json_schema, unknown_key
 from .._validation import number as _num
 from ..errors import InputDataError, ModelError, ScenarioError
@@ -679,6 +680,9 @@ class Scenario(_Model):
             path = Path(value).expanduser()
             if not path.is_absolute():
                 path = _base_dir(info) / path
+            problem = link_problem(path)
+            if problem is not None:
+                raise _fail(f"calibrated model file {path} {problem}")
             path = path.resolve()
             if not path.is_file():
                 raise _fail(f"calibrated model file {path} not found")

@@ -36,6 +36,7 @@ from typing import Annotated, Any, Optional, Union
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
 
+from .._files import link_problem
 from .._validation import describe, fail, format_errors, json_schema, short_repr
 from .._yaml import parse_yaml, read_text_file
 from ..errors import ScenarioError, did_you_mean
@@ -71,7 +72,9 @@ def shipped_root() -> Path:
 
 
 def _files(folder: Path) -> list[Path]:
-    return sorted(p for p in folder.rglob("*") if p.suffix in (".yaml", ".yml") and p.is_file())
+    # a link that leads nowhere is listed, so that reading it says so, instead of leaving its scenario out unsaid
+    return sorted(p for p in folder.rglob("*") if p.suffix in (".yaml", ".yml")
+                  and (p.is_file() or link_problem(p) is not None))
 
 
 def load_suite(spec: str | Path, *, max_scenarios: int | None = None) -> list[Scenario]:

@@ -139,7 +139,7 @@ def test_output_directory_is_a_file_or_unwritable(tmp_path):
     (tmp_path / "loop-a").symlink_to(tmp_path / "loop-b")
     (tmp_path / "loop-b").symlink_to(tmp_path / "loop-a")
     res = runner.invoke(app, ["generate", str(suite), "--out", str(tmp_path / "loop-a")])
-    assert res.exit_code == 1 and "symbolic link that leads nowhere" in res.output, res.output
+    assert res.exit_code == 1 and "goes through a loop of symbolic links" in res.output, res.output
     assert "File exists" not in res.output
 
 
