@@ -8,15 +8,18 @@ it inlines: after an edit of ``physics/`` alone the cached kernel would still be
 digest of every compiled source beside the cache and drops the cache when the digest changes
 (:func:`drop_stale_cache`). The run driver calls :func:`ensure_fresh_cache` before it first calls the kernel, so
 that importing the package deletes nothing. This covers the cache numba keeps beside the sources; one under
-``NUMBA_CACHE_DIR`` is left to whoever set it.
+``NUMBA_CACHE_DIR`` is left to whoever set it. A cache file that cannot be written or read (a full disk, a file
+size limit) costs a compilation, never the run.
 """
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 from pathlib import Path
 
 import numba
+from numba.core.caching import FunctionCache
 
 #: The sub-packages whose functions are compiled (and inlined into one another).
 COMPILED = ("physics", "effects", "faults", "simulate")
@@ -65,9 +68,30 @@ def ensure_fresh_cache() -> None:
         _checked = True
 
 
+class _SparingCache(FunctionCache):
+    """numba's on-disk cache of one function, which does without the disk when the disk refuses: a cache file that
+    cannot be written (a full disk, a file size limit, a read-only folder) or read leaves the function compiled in
+    memory only, to be compiled again by the next process, instead of failing the run. (numba removes its own
+    temporary file when a write fails, and renames a file into place only once it is whole.)"""
+
+    @contextlib.contextmanager
+    def _guard_against_spurious_io_errors(self):
+        try:
+            yield
+        except OSError:
+            pass
+
+
+def _compiled(fn, opts):
+    dispatcher = numba.njit(**opts)(fn)
+    if opts.get("cache") and hasattr(dispatcher, "_cache"):
+        dispatcher._cache = _SparingCache(dispatcher.py_func)  # what Dispatcher.enable_caching does, with the guard
+    return dispatcher
+
+
 def njit(fn=None, **options):
     opts = {"cache": True, "fastmath": False, "error_model": "numpy"}
     opts.update(options)
     if fn is None:
-        return lambda f: numba.njit(**opts)(f)
-    return numba.njit(**opts)(fn)
+        return lambda f: _compiled(f, opts)
+    return _compiled(fn, opts)

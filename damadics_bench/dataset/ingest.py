@@ -27,7 +27,7 @@ import pandas as pd
 import pyarrow as pa
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
 
-from .._files import missing
+from .._files import atomic_folder, missing
 from .._validation import format_errors
 from ..errors import DatasetError, InputDataError
 from ..faults.catalogue import get_fault
@@ -184,10 +184,14 @@ def ingest(record: _Record, out_dir: str | Path, *, run_id: str, fault_log: str 
                          "actuator": actuator, **(provenance or {})}}
     schema = arrow_schema(COLUMNS, meta)
     table = pa.Table.from_arrays([pa.array(columns[c], type=schema.field(c).type) for c in COLUMNS], schema=schema)
-    out.mkdir(parents=True, exist_ok=True)
     file = f"{run_id}.parquet"
-    write_table_atomic(table, out / file)
-    write_index(out, [{"run_id": run_id, "scenario_id": run_id, "fault": truth.fault, "mode": None, "seed": None,
-                       "rows": n, "scenario_sha256": scenario_sha, "file": file, "t_on_s": 0.0,
-                       "t_hor_s": duration}])
+    try:  # the run file and its index, whole or not at all (a full disk leaves no run file without an index)
+        with atomic_folder(out, replaceable=lambda folder: not any(folder.iterdir())) as tmp:
+            write_table_atomic(table, tmp / file)
+            write_index(tmp, [{"run_id": run_id, "scenario_id": run_id, "fault": truth.fault, "mode": None,
+                               "seed": None, "rows": n, "scenario_sha256": scenario_sha, "file": file,
+                               "t_on_s": 0.0, "t_hor_s": duration}])
+    except (OSError, DatasetError) as exc:
+        reason = exc.strerror if isinstance(exc, OSError) and exc.strerror else str(exc).rsplit(": ", 1)[-1]
+        raise DatasetError(f"cannot write the dataset {out} ({reason}); nothing was written") from None
     return Ingested(out, run_id, n, events_checked)

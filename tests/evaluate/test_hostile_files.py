@@ -4,15 +4,23 @@ what is wrong with it, exit 1, and nothing is written."""
 
 from __future__ import annotations
 
+import os
 import shutil
+import subprocess
+import sys
 from pathlib import Path
 
+import pyarrow.parquet as pq
 import pytest
 from typer.testing import CliRunner
 
 from damadics_bench.cli import app
 
+from ..calibrate.synthetic import measured_frame
+from ..dataset.test_generate import SCENARIO as _SCENARIO
 from .conftest import BASELINES
+
+SCENARIO = _SCENARIO.format(id="run-0", duration=200, seed=0)  # 200 samples at 1 s
 
 runner = CliRunner()
 LOOP = "goes through a loop of symbolic links"
@@ -122,3 +130,47 @@ def test_a_results_folder_holding_a_loop_is_named_as_such(tmp_path, command):
                         ["score", str(results), "--key", "k.json", "--data", str(tmp_path)])
     assert res.exit_code == 1
     assert res.output.strip() == f"error: results file {results / 'results.json'} {LOOP}", res.output
+
+
+# -- a file size limit (ulimit -f) or a full disk ------------------------------------------------------------------
+# Python ignores SIGXFSZ, so a write past the limit fails with EFBIG ("File too large"), as a full disk fails with
+# ENOSPC: the same error path.
+
+
+def _limited(command: str, blocks: int, cwd: Path, **env) -> subprocess.CompletedProcess:
+    return subprocess.run(["bash", "-c", f"ulimit -f {blocks}; exec {command}"], capture_output=True, text=True,
+                          cwd=cwd, env={**os.environ, **env})
+
+
+@pytest.mark.slow
+def test_a_numba_cache_that_cannot_be_written_costs_a_compilation_not_the_run(tmp_path):
+    """numba's cache files of the kernel are about 0.1 to 1 MB each; 64 blocks hold none of the larger ones, and
+    hold the 200-sample run file."""
+    cache = tmp_path / "numba-cache"
+    cache.mkdir()
+    (tmp_path / "s.yaml").write_text(SCENARIO)
+    proc = _limited(f"{sys.executable} -m damadics_bench.cli simulate s.yaml -o run.parquet", 64, tmp_path,
+                    NUMBA_CACHE_DIR=str(cache))
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    assert "Traceback" not in proc.stderr
+    assert pq.read_table(tmp_path / "run.parquet").num_rows == 200
+    assert not [p for p in cache.rglob("*") if ".tmp." in p.name]  # no partial cache file left
+
+
+def test_ingest_on_a_full_disk_leaves_nothing(tmp_path, monkeypatch):
+    import errno
+
+    from damadics_bench.dataset import ingest as ingest_module
+
+    record = tmp_path / "rec.csv"
+    measured_frame({}, duration_s=400.0).to_csv(record, index=False)
+
+    def full(*args, **kwargs):
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    monkeypatch.setattr(ingest_module, "write_index", full)  # after the run file: the worst moment
+    out = tmp_path / "out"
+    res = runner.invoke(app, ["ingest", str(record), "--map", "lublin-actuator3", "--out", str(out)])
+    assert res.exit_code == 1
+    assert res.output.strip() == f"error: cannot write the dataset {out} (No space left on device); nothing was written"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["rec.csv"]  # no folder, no temporary sibling
