@@ -593,7 +593,7 @@ def test_import_output_goes_to_the_fit_log_never_into_evaluate_s(tmp_path, small
     (hostile.IMPORT_OS_EXIT, "exited with code 0 before returning a result"),
     (hostile.IMPORT_SIGSEGV, "killed by SIGSEGV"),
     (hostile.IMPORT_SLEEP, "timed out after 5 s (the fit's time limit, --fit-timeout)"),
-])
+], ids=["os-exit", "sigsegv", "sleep"])
 def test_a_detector_that_ends_or_hangs_its_import_is_one_error(body, says, tmp_path, small, datasets):
     res = subprocess.run([sys.executable, "-m", "damadics_bench.cli", "evaluate", str(write(tmp_path, body)),
                           "--data", str(small), "--train", str(datasets["train"]), "--out", str(tmp_path / "out"),

@@ -174,3 +174,29 @@ def test_ingest_on_a_full_disk_leaves_nothing(tmp_path, monkeypatch):
     assert res.exit_code == 1
     assert res.output.strip() == f"error: cannot write the dataset {out} (No space left on device); nothing was written"
     assert sorted(p.name for p in tmp_path.iterdir()) == ["rec.csv"]  # no folder, no temporary sibling
+
+
+def test_a_temporary_folder_too_long_for_the_forkserver_s_socket_is_one_message(monkeypatch):
+    from multiprocessing import util
+
+    from damadics_bench.errors import DamadicsError
+    from damadics_bench.evaluate import harness
+
+    long = "/tmp/" + "d" * 100  # a socket's path holds at most 107 bytes; the forkserver adds "/listener-XXXXXXXX"
+    monkeypatch.setattr(util, "get_temp_dir", lambda: long)
+    with pytest.raises(DamadicsError, match="has too long a path for the socket of the worker processes .*set "
+                                            "TMPDIR to a shorter folder"):
+        harness.context()
+
+
+def test_every_test_the_round_table_names_exists():
+    """docs/robustness.md's table of the hostile round names its tests; a renamed or removed test shows here."""
+    import re
+
+    root = Path(__file__).resolve().parents[2]
+    text = (root / "docs" / "robustness.md").read_text()
+    table = text[text.index("### The hostile round of issue 20"):]
+    named = re.findall(r"`(tests/[\w/]+\.py)::(\w+)(?:\[[^`]*\])?`", table)
+    assert len(named) > 50
+    for path, function in named:
+        assert f"\ndef {function}(" in (root / path).read_text(), f"{path}::{function}"
