@@ -70,10 +70,14 @@ AUC_NAMES = ("roc_auc", "average_precision", "pr_auc", "range_pr_auc")
 #: Per-run fields of the threshold-free scores (None for a detector without a score).
 SCORE_FIELDS = (AUC_NAMES + tuple(f"{n}_chance" for n in AUC_NAMES) + ("score_constant",)
                 + tuple(delay_field(r) for r in FALSE_ALARM_RATES_PER_H))
-#: A mean AP of the runs with a fault at most this far above its chance level draws the warning that the score ranks
-#: the samples no better than chance: a random score's mean AP stays within 0.006 of the prevalence on Step I (44
-#: runs, 10 draws) and within 0.02 in 99 % of draws on three runs of 1000 samples.
-CHANCE_MARGIN = 0.02
+#: A mean AP of the runs with a fault no more than this many standard deviations of a random score's AP above its
+#: chance level draws the warning that the score ranks the samples no better than chance. The deviation of the mean
+#: is taken as the mean of the runs' own (``chance_levels``' ``average_precision_sd``): the spread of a sum is at most
+#: the sum of the spreads, so the margin holds however alike the runs' scores are (a random score of one seed repeats
+#: on every run of the same length; the abrupt Step I runs share their labels too). 3 deviations: a random score
+#: escapes the warning about once in a thousand draws. The margin is that of an i.i.d. random score; one that wanders
+#: slowly (a random walk) strays further by luck, which the detection's chance level and the twins catch instead.
+CHANCE_SIGMAS = 3.0
 
 
 def index_names(mode: str) -> tuple[str, ...]:
@@ -188,6 +192,10 @@ def threshold_free_suite(records: list[dict], scored: list[tuple[dict, object]])
         summary[f"{name}_runs"] = len(values)
         chances = [rec[f"{name}_chance"] for rec, _ in faulty if _finite(rec.get(f"{name}_chance"))]
         summary[f"{name}_chance"] = float(np.mean(chances)) if chances else math.nan
+    spreads = [chance_levels(run.faulty)["average_precision_sd"] for rec, run in faulty
+               if _finite(rec.get("average_precision"))]
+    spreads = [x for x in spreads if _finite(x)]
+    summary["average_precision_chance_margin"] = CHANCE_SIGMAS * float(np.mean(spreads)) if spreads else math.nan
     summary["constant_score_runs"] = [rec["run_id"] for rec, _ in scored if rec.get("score_constant")]
     summary["warnings"] = score_warnings(summary)
     rates = []
@@ -214,9 +222,12 @@ def score_warnings(tf: dict) -> list[str]:
                    f"{', ...' if len(constant) > 3 else ''}): it ranks nothing; its AP is the prevalence (chance) and "
                    f"TimeEval's PR-AUC and range PR-AUC are 0.0 there, as TimeEval returns them")
     ap, chance = tf.get("average_precision_mean"), tf.get("average_precision_chance")
-    if _finite(ap) and _finite(chance) and ap <= chance + CHANCE_MARGIN:
+    margin = tf.get("average_precision_chance_margin")
+    margin = margin if _finite(margin) else 0.0
+    if _finite(ap) and _finite(chance) and ap <= chance + margin:
         out.append(f"the score ranks the samples no better than chance: mean AP {ap:.3f} against {chance:.3f} for a "
-                   f"score that knows nothing")
+                   f"score that knows nothing, which a random score exceeds by up to {margin:.3f} by luck alone "
+                   f"({CHANCE_SIGMAS:g} standard deviations of its AP on these runs)")
     return out
 
 

@@ -7,7 +7,8 @@ incipient fault is faulty from its nominal start, when its strength is still sma
 indexes count it.
 
 * :func:`point_aucs` -- ROC-AUC, average precision and TimeEval's PR-AUC over samples, with ``sklearn.metrics``;
-* :func:`range_pr_auc` -- the range-aware PR-AUC of TimeEval (``RANGE_PR_AUC``), on the range-based precision and
+* :func:`range_pr_auc` -- the range-aware PR-AUC of TimeEval (``RangePrecisionRangeRecallAUC`` with its default
+  parameters, which TimeEval's ``DefaultMetrics`` name ``FIXED_RANGE_PR_AUC``), on the range-based precision and
   recall of Tatbul et al. (2018);
 * :func:`chance_levels` -- what a score that knows nothing gets on the same labels;
 * :func:`false_alarm_threshold` and :func:`first_alarm_delay` -- the lowest threshold at which the fault-free
@@ -145,7 +146,9 @@ def range_precision_recall(faulty, predicted, *, recall_alpha: float = RANGE_REC
 
 def range_pr_auc(faulty, score, *, max_thresholds: int = RANGE_THRESHOLDS,
                  recall_alpha: float = RANGE_RECALL_ALPHA) -> float:
-    """Area under the range-based precision-recall curve, built as TimeEval builds its ``RANGE_PR_AUC``.
+    """Area under the range-based precision-recall curve, built as TimeEval's ``RangePrecisionRangeRecallAUC`` builds
+    it with its default parameters (``DefaultMetrics.FIXED_RANGE_PR_AUC``; ``DefaultMetrics.RANGE_PR_AUC`` is another
+    parameterisation, with no existence reward and cardinality one, and gives other values).
 
     The thresholds are the distinct score values but the lowest (at which every sample is predicted), thinned to
     about ``max_thresholds`` evenly spaced in rank, always keeping the highest; a sample is predicted when its score
@@ -179,6 +182,9 @@ def range_pr_auc(faulty, score, *, max_thresholds: int = RANGE_THRESHOLDS,
 CHANCE_DRAWS = 3
 #: Seed of those draws: the chance level of a run depends on its labels only.
 CHANCE_SEED = 20260
+#: Uniform random scores drawn per run for the spread of a random score's average precision about its chance level
+#: (the three draws above included): with 20 draws the standard deviation is known to about 16 % (1 / sqrt(2 * 19)).
+AP_SPREAD_DRAWS = 20
 
 
 def chance_levels(faulty) -> dict[str, float]:
@@ -186,22 +192,30 @@ def chance_levels(faulty) -> dict[str, float]:
     faulty samples (the prevalence, exactly what a constant score gets); TimeEval's PR-AUC and range PR-AUC the mean
     over :data:`CHANCE_DRAWS` i.i.d. uniform scores (seeded, so the same labels always give the same levels). NaN
     for all when the samples hold one class. The levels of labels already seen are remembered (the runs of a suite
-    share their labels: every Step I run of one mode has the same)."""
+    share their labels: every Step I run of one mode has the same).
+
+    ``average_precision_sd`` is the standard deviation of the average precision of an i.i.d. uniform score on these
+    labels, over :data:`AP_SPREAD_DRAWS` seeded draws: how far a score that knows nothing lands from the chance level
+    by luck alone (0.015 on a 20-minute Step I zone, half of it faulty; 0.0003 on a day-long one)."""
     y = np.asarray(faulty, dtype=bool)
     if y.all() or not y.any():
-        return {"roc_auc": math.nan, "average_precision": math.nan, "pr_auc": math.nan, "range_pr_auc": math.nan}
+        return {"roc_auc": math.nan, "average_precision": math.nan, "pr_auc": math.nan, "range_pr_auc": math.nan,
+                "average_precision_sd": math.nan}
     key = hashlib.sha256(np.packbits(y).tobytes() + y.size.to_bytes(8, "little")).hexdigest()
     if key not in _CHANCE:
         rng = np.random.default_rng(CHANCE_SEED)
-        pr, rng_pr = [], []
-        for _ in range(CHANCE_DRAWS):
+        ap, pr, rng_pr = [], [], []
+        for k in range(AP_SPREAD_DRAWS):
             s = rng.random(y.size)
-            pr.append(point_aucs(y, s)[2])
-            rng_pr.append(range_pr_auc(y, s))
+            _, ap_k, pr_k = point_aucs(y, s)
+            ap.append(ap_k)
+            if k < CHANCE_DRAWS:  # the draws of the PR-AUC levels come first, as they always did
+                pr.append(pr_k)
+                rng_pr.append(range_pr_auc(y, s))
         if len(_CHANCE) >= _CHANCE_KEPT:
             _CHANCE.pop(next(iter(_CHANCE)))
         _CHANCE[key] = {"roc_auc": 0.5, "average_precision": float(y.mean()), "pr_auc": float(np.mean(pr)),
-                        "range_pr_auc": float(np.mean(rng_pr))}
+                        "range_pr_auc": float(np.mean(rng_pr)), "average_precision_sd": float(np.std(ap, ddof=1))}
     return dict(_CHANCE[key])
 
 

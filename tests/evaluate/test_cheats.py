@@ -18,7 +18,7 @@ from damadics_bench.dataset.generate import generate
 from damadics_bench.detect import find_detector
 from damadics_bench.evaluate import evaluate_detector, load_dataset, load_training
 from damadics_bench.evaluate.detectability import analyse, write_report
-from damadics_bench.evaluate.scoring import CHANCE_MARGIN
+from damadics_bench.evaluate.scoring import CHANCE_SIGMAS
 from damadics_bench.scenario.suites import with_twins
 
 from ..conftest import optional_module
@@ -138,7 +138,9 @@ def test_a_constant_score_is_at_chance_and_warned_of(gallery):
 def test_a_random_score_is_at_chance_and_warned_of(gallery):
     optional_module("sklearn")
     tf = run(gallery, gallery["files"]["random"]).summary["threshold_free"]
-    assert tf["average_precision_mean"] <= tf["average_precision_chance"] + CHANCE_MARGIN
+    assert tf["average_precision_mean"] <= tf["average_precision_chance"] + tf["average_precision_chance_margin"]
+    assert 0 < tf["average_precision_chance_margin"] < CHANCE_SIGMAS * 0.05  # deviation 0.016 on 1000 samples, 60 %
+    # faulty (measured); 0.05 leaves room for the error of its 20 draws
     # ROC-AUC of 1000 random samples: within a few 0.01 of 0.5 (standard error about 0.02 per run, 3 runs)
     assert tf["roc_auc_mean"] == pytest.approx(0.5, abs=0.06)
     assert "no better than chance" in " ".join(tf["warnings"])
