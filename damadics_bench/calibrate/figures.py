@@ -6,6 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .._plot import pyplot
 from .diagnose import MOTION_PCT_PER_S
 from .records import OUTPUT_SIGNALS
 from .spectra import welch
@@ -15,22 +16,13 @@ ZOOM_S = 300.0
 _LABEL = {"X": "X' (closing travel) [-]", "F": "F' (flow / 40 t/h) [-]"}
 
 
-def _pyplot():
-    import matplotlib
-
-    matplotlib.use("Agg", force=True)
-    import matplotlib.pyplot as plt
-
-    return plt
-
-
 def _split(ax, cal):
     ax.axvline(cal.windows.held_s[0], color="0.5", lw=0.8, ls="--")
 
 
 def plot_all(cal, out_dir: Path) -> dict[str, str]:
     """Write every figure into ``out_dir``; returns {figure name: file name}."""
-    plt = _pyplot()
+    plt = pyplot()
     t = cal.record.t
     files = {}
 

@@ -17,6 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .._plot import pyplot
 from ..errors import DamadicsError
 from ..signals import FAULT_STRENGTH, MEASUREMENT_NAMES, TIME
 from .parquet import read_run
@@ -46,33 +47,19 @@ class Decisions:
     note: str = ""
 
 
-def _pyplot():
-    try:
-        import matplotlib
-
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
-    except ImportError:
-        raise DamadicsError("plotting needs matplotlib: pip install 'damadics-bench[plot]'") from None
-    return plt
-
-
 def fault_free_twin(meta: dict, *, until_s: float | None = None, where: str = "run"):
     """The measurements of the run's fault-free twin, as a DataFrame, simulated up to ``until_s`` (the whole run
     by default; the samples before it are the same either way, since the simulation is causal and the noise is
     drawn in time order). Raises DamadicsError when the file's scenario cannot be rebuilt as it was."""
     from ..scenario import scenario_from_dict
-    from ..simulate import run
+    from ..scenario.suites import run_twin
 
     doc = _scenario_input(meta.get("scenario") or {})
     scenario = scenario_from_dict(doc, source=f"{where} (its provenance)")
     if meta.get("scenario_sha256") and scenario.content_hash() != meta["scenario_sha256"]:
         raise DamadicsError(f"{where}: the scenario in its provenance does not hash to its scenario_sha256 (the "
                             f"file was edited, or a data or model file the scenario names has changed)")
-    update: dict = {"faults": []}
-    if until_s is not None and until_s < scenario.duration_s:
-        update["duration_s"] = until_s + scenario.sample_time_s  # the sample at until_s included
-    return run(scenario.model_copy(update=update).spec()).to_pandas()
+    return run_twin(scenario, until_s=until_s).to_pandas()
 
 
 def _scenario_input(node):
@@ -90,7 +77,7 @@ def run_figure(run_file, *, start_s: float | None = None, stop_s: float | None =
                decisions: Decisions | None = None):
     """(matplotlib Figure, notes) of a run file between ``start_s`` and ``stop_s`` [s]; ``notes`` say what could
     not be drawn and why."""
-    plt = _pyplot()
+    plt = pyplot()
     frame, meta = read_run(run_file)
     where = str(run_file)
     t_all = frame[TIME].to_numpy()
@@ -174,7 +161,7 @@ def run_figure(run_file, *, start_s: float | None = None, stop_s: float | None =
 
 def plot_run(run_file, output, **options) -> tuple[Path, list[str]]:
     """Draw :func:`run_figure` (same options) into ``output`` (.png, .svg, .pdf): (path, notes)."""
-    plt = _pyplot()
+    plt = pyplot()
     fig, notes = run_figure(run_file, **options)
     output = Path(output)
     try:

@@ -33,6 +33,7 @@ from typing import Callable
 import numpy as np
 
 from .._files import atomic_write_text
+from .._plot import pyplot
 from .._pool import WorkerDied, run_tasks
 from .._text import jsonable, markdown_table
 from ..errors import ScenarioError
@@ -40,7 +41,7 @@ from ..faults import FAULTS, get_fault
 from ..faults.catalogue import ABRUPT_T_HOR_S, FAULT_FREE_DIAGNOSIS, STEP1_FAULT_START_S, STEP1_T_ON_S
 from ..physics.parameters import get_model
 from ..scenario import Scenario, scenario_from_dict
-from ..scenario.suites import DGEN_INPUTS
+from ..scenario.suites import DGEN_INPUTS, run_twin
 
 #: The measured signals a residual can be built on; CV - X is the positioner's control error.
 SIGNALS = ("X", "F", "CV-X", "P1", "P2", "T1")
@@ -105,11 +106,6 @@ def measured(frame) -> dict[str, np.ndarray]:
     return {s: cols["CV"] - cols["X"] if s == "CV-X" else cols[s] for s in SIGNALS}
 
 
-def fault_free(scenario: Scenario) -> Scenario:
-    """The twin of ``scenario``: the same inputs, seed and model, no fault."""
-    return scenario.model_copy(update={"faults": []})
-
-
 def signature(scenario: Scenario, nominal: dict[str, np.ndarray] | None = None) -> Signature:
     """The signature of the (first) fault of ``scenario`` from its twin runs; ``nominal`` is the fault-free twin's
     :func:`measured` signals when already simulated."""
@@ -117,7 +113,7 @@ def signature(scenario: Scenario, nominal: dict[str, np.ndarray] | None = None) 
 
     event = scenario.faults[0]
     faulty = measured(run(scenario.spec()))
-    nominal = measured(run(fault_free(scenario).spec())) if nominal is None else nominal
+    nominal = measured(run_twin(scenario)) if nominal is None else nominal
     t = np.arange(len(faulty["X"])) * scenario.sample_time_s
     t_on = scenario.benchmark.t_on_s if scenario.benchmark else 0.0
     t_hor = scenario.benchmark.t_hor_s if scenario.benchmark else scenario.duration_s
@@ -153,9 +149,7 @@ def abrupt_scenario(fault: str, strength: float) -> Scenario:
 def smallest_strength(fault: str) -> float | None:
     """The smallest strength [0-1] at which an abrupt ``fault`` reaches :data:`DETECTABLE_SIGMA` on some signal
     (grid, then bisection to 1/64 of the last grid step); None when even strength 1 does not."""
-    from ..simulate import run
-
-    nominal = measured(run(fault_free(abrupt_scenario(fault, 0.0)).spec()))  # the same twin for every strength
+    nominal = measured(run_twin(abrupt_scenario(fault, 0.0)))  # the same twin for every strength
 
     def seen(strength: float) -> bool:
         return signature(abrupt_scenario(fault, strength), nominal).largest >= DETECTABLE_SIGMA
@@ -176,10 +170,7 @@ def seed_variability(seeds=(7, 8)) -> dict[str, dict[str, float]]:
     """How much the fault-free actuator differs from itself between two noise seeds (same inputs), per signal,
     in noise sigma over the Step I zone: what a residual against a perfect model meets, which the twin runs take
     out."""
-    from ..simulate import run
-
-    a, b = (measured(run(fault_free(abrupt_scenario("f1", 0.0).model_copy(update={"seed": s})).spec()))
-            for s in seeds)
+    a, b = (measured(run_twin(abrupt_scenario("f1", 0.0).model_copy(update={"seed": s}))) for s in seeds)
     zone = slice(round(STEP1_T_ON_S), round(ABRUPT_T_HOR_S))
     out = {}
     for s in SIGNALS:
@@ -366,10 +357,7 @@ def markdown(det: Detectability) -> str:
 
 def heat_map(det: Detectability, path) -> None:
     """Signed peak change per scenario and signal, on a symmetric log scale [sigma]."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
     from matplotlib.colors import SymLogNorm
 
     values = np.array([[s.peak[x] for x in SIGNALS] for s in det.signatures])

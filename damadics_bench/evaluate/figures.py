@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from .._plot import pyplot
 from .._text import natural_key
 from ..dataset.figures import Decisions
 from ..detect.base import DETECTED, SCORE
@@ -105,14 +106,11 @@ def delay_table(results: Results) -> tuple[list[str], list[str], dict]:
 def write_delay_figure(results: Results, out_dir: str | os.PathLike) -> Path | None:
     """Draw the detection delay t_dt per fault (rows) and mode (columns) into ``out_dir/delays.png``: the median
     over the cell's runs, coloured on a log scale, with the count detected. None when no faulty run was scored.
-    Raises ImportError when matplotlib is not installed."""
+    Raises PlottingUnavailable (an ImportError) when matplotlib is not installed."""
     faults, modes, cells = delay_table(results)
     if not cells:
         return None
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
     from matplotlib.colors import LogNorm
 
     grid = np.full((len(faults), len(modes)), np.nan)

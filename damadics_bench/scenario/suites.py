@@ -318,6 +318,19 @@ def twin(scenario: Scenario) -> Scenario:
                                        "description": f"fault-free twin of {scenario.id}"})
 
 
+def run_twin(scenario: Scenario, *, until_s: float | None = None):
+    """The run (:func:`damadics_bench.simulate.run`'s result) of the fault-free :func:`twin` of ``scenario``, the one
+    place a twin is simulated: by the twin runs of the detectability report and by a run file's residual figure.
+    With ``until_s`` [s] it stops at the sample at ``until_s`` (included); the samples before it are those of the
+    whole twin, since the simulation is causal and the noise is drawn in time order."""
+    from ..simulate import run
+
+    twin_scenario = twin(scenario)
+    if until_s is not None and until_s < twin_scenario.duration_s:
+        twin_scenario = twin_scenario.model_copy(update={"duration_s": until_s + twin_scenario.sample_time_s})
+    return run(twin_scenario.spec())
+
+
 def with_twins(scenarios: list[Scenario]) -> list[Scenario]:
     """Each scenario with a fault followed by its fault-free :func:`twin` (fault-free scenarios stay alone)."""
     out = []

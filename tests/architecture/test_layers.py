@@ -15,7 +15,7 @@ ROOT = Path(__file__).resolve().parents[2] / "damadics_bench"
 #: The allowed order, lowest first: a module may import from its own sub-package and from lower layers only.
 LAYERS = [
     {"errors", "signals"},  # the one error family, the one table of signals
-    {"_jit", "_lazy", "_files", "_yaml", "_text", "_validation", "_pool"},  # shared helpers
+    {"_jit", "_lazy", "_files", "_yaml", "_text", "_validation", "_pool", "_plot"},  # shared helpers
     {"__init__"},  # the package face: lazy names only (and __version__, which any module may read)
     {"physics", "faults"},  # the model as functions, the fault catalogue
     {"effects", "score"},  # optional model extensions; the benchmark indexes (pure functions)

@@ -19,12 +19,12 @@ from damadics_bench.evaluate.detectability import (
     STRENGTH_GRID,
     Signature,
     abrupt_scenario,
-    fault_free,
     partition,
     signature,
     smallest_strength,
 )
-from damadics_bench.scenario.suites import shipped_root
+from damadics_bench.scenario import suites
+from damadics_bench.scenario.suites import run_twin, shipped_root
 from damadics_bench.simulate import run
 
 STEP1 = shipped_root() / "step1"
@@ -42,8 +42,8 @@ def signatures():
 
 def test_the_twin_has_the_same_noise_and_no_fault():
     sc = abrupt_scenario("f19", 0.5)
-    twin = run(fault_free(sc).spec())
-    assert not fault_free(sc).faults and np.all(twin["fault_strength"] == 0)
+    twin = run_twin(sc)
+    assert not suites.twin(sc).faults and np.all(twin["fault_strength"] == 0)
     before = twin["t_s"] < 900.0  # before the onset the two runs are the same samples, noise included
     assert np.array_equal(run(sc.spec())["F"][before], twin["F"][before])
 
@@ -61,9 +61,9 @@ def test_the_flow_sensor_fault_moves_f_alone(signatures):
 def test_the_smallest_strength_of_the_flow_sensor_fault_is_where_f_times_strength_reaches_the_threshold():
     # f19 scales the reading: F' = F (1 + s) for its benchmark direction -1, so the change is s F and the ideal
     # residual reaches the threshold at s = DETECTABLE_SIGMA sigma / max F after the onset
-    twin = run(fault_free(abrupt_scenario("f19", 1.0)).spec())
+    twin = run_twin(abrupt_scenario("f19", 1.0))
     after = (twin["t_s"] >= 900.0) & (twin["t_s"] < 1500.0)
-    clean_f = run(fault_free(abrupt_scenario("f19", 1.0)).model_copy(update={"noise": False}).spec())["F"]
+    clean_f = run_twin(abrupt_scenario("f19", 1.0).model_copy(update={"noise": False}))["F"]
     expected = DETECTABLE_SIGMA * NOISE_SIGMA / np.max(clean_f[after])
     found = smallest_strength("f19")
     step = max(b - a for a, b in zip((0.0, *STRENGTH_GRID), STRENGTH_GRID) if a < found <= b)
