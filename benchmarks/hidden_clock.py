@@ -10,10 +10,13 @@ scorer, for T every 60 s over the run. Printed per T, as means over the seeds:
 * ``chance``: the share of fault-free runs the clock alarms on, what a detector blind to the signals detects at
   chance (``summary.chance_detected`` over the faulty runs).
 
-It ends with the largest excess of ``bounded`` over ``chance`` over all T, with its standard error over the seeds:
-at most zero, up to the sampling error, when the suite leaves a clock nothing to win.
+It ends with the largest mean excess of ``bounded`` over ``chance`` over the T at which the clock alarms, with its
+standard error over the seeds, and the largest excess in any single draw at any T: at most zero when the suite leaves
+a clock nothing to win. 200 seeds of 3600 s runs (hidden-v3): -0.211 +- 0.015 at T = 3300 s, +0.000 in the draw
+that favours the clock most, while the share detected without the bound reaches 0.794.
 
-Usage: ``python benchmarks/hidden_clock.py [SEEDS] [DURATION_S]`` (default 50 seeds of 3600 s runs, about a minute)
+Usage: ``python benchmarks/hidden_clock.py [SEEDS] [DURATION_S]`` (default 50 seeds of 3600 s runs, about half a
+minute on an idle core)
 """
 
 from __future__ import annotations
@@ -70,12 +73,15 @@ def main(seeds: int, duration_s: float) -> None:
     for j, t_alarm in enumerate(grid):
         if j % 5 == 0 or j == grid.size - 1:
             print(f"{t_alarm:7.0f} {detected[:, j].mean():9.3f} {bounded[:, j].mean():8.3f} {chance[:, j].mean():7.3f}")
-    excess = bounded - chance
+    alarms = grid < duration_s  # a clock set at the end of the run never alarms: nothing to win, nothing to lose
+    excess = (bounded - chance)[:, alarms]
     j = int(np.argmax(excess.mean(axis=0)))
     err = excess[:, j].std(ddof=1) / np.sqrt(seeds)
-    print(f"largest excess of bounded over chance: {excess[:, j].mean():+.3f} +- {err:.3f} (at T = {grid[j]:.0f} s); "
-          f"largest share detected without the false-alarm bound: {detected.mean(axis=0).max():.3f} "
-          f"(at T = {grid[int(np.argmax(detected.mean(axis=0)))]:.0f} s)")
+    per_draw = excess.max(axis=1)
+    print(f"largest excess of bounded over chance, over the clocks that alarm: {excess[:, j].mean():+.3f} +- "
+          f"{err:.3f} (at T = {grid[alarms][j]:.0f} s); in the single draw and T that favour the clock most: "
+          f"{per_draw.max():+.3f}; largest share detected without the false-alarm bound: "
+          f"{detected.mean(axis=0).max():.3f} (at T = {grid[int(np.argmax(detected.mean(axis=0)))]:.0f} s)")
 
 
 if __name__ == "__main__":
