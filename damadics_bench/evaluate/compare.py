@@ -129,6 +129,12 @@ def compare_results(old, new, tolerances: Tolerances | None = None, *, across_ve
         cmp.warnings.append(f"compared across suite versions, as asked: {_versions_text(versions[0])} (baseline) "
                             f"against {_versions_text(versions[1])}; differences may come from the suite")
     cmp.suites = versions[1]
+    paired = bool((old.summary or {}).get("paired_runs")), bool((new.summary or {}).get("paired_runs"))
+    if paired[0] != paired[1]:
+        cmp.warnings.append(f"{'the baseline' if paired[0] else 'the new results'} scored faulty runs against their "
+                            f"fault-free twins and {'the new results' if paired[0] else 'the baseline'} did not "
+                            f"(evaluate --no-twins, or a dataset without twins): a detection a twin voids counts in "
+                            f"one and not in the other")
     old_hash, new_hash = old.dataset.get("index_sha256"), new.dataset.get("index_sha256")
     if old_hash != new_hash:
         cmp.warnings.append(f"the datasets differ (index sha256 {str(old_hash)[:12]} vs {str(new_hash)[:12]}); "

@@ -232,3 +232,17 @@ def test_the_printed_summary_gives_the_runs_of_each_median():
         seeded("S-c", "f13", "IS", [300.0])
     line = next(x for x in summary_lines(results(runs)) if x.startswith("median t_dt by mode"))
     assert line == "median t_dt by mode: AB 16 s (median of 2 scenarios, 4 runs), IS 300 s (1 run)"
+
+
+def test_results_scored_against_twins_and_alone_are_flagged():
+    # a clock "detects" S-f1 alone; against its twin, which alarms at the same moment, it does not
+    alone = results(copy.deepcopy(BASE))
+    paired_runs = copy.deepcopy(BASE)
+    paired_runs[0].update(twin_alarm_at_detection=True, twin_false_alarm_episodes=1, twin_fault_free_s=1200.0)
+    paired = results(paired_runs)
+    assert paired.summary["paired_runs"] == 1 and alone.summary["paired_runs"] == 0
+    cmp = compare_results(paired, alone)
+    assert any("the baseline scored faulty runs against their fault-free twins and the new results did not" in w
+               for w in cmp.warnings)
+    assert any("the new results scored" in w for w in compare_results(alone, paired).warnings)
+    assert not any("twins" in w for w in compare_results(alone, alone).warnings)
