@@ -140,6 +140,12 @@ def evaluate_detector(
     summary = {**summarize(runs, isolating=facts.isolates, detectability=ceiling),
                "threshold_free": threshold_free_suite(runs, ranked)}
     summary["twins"] = {"pairs": paired, "unpaired_twins": lonely} if pairs or lonely else None
+    alone = [data.runs[i].run_id for i in pairs if runs[i].get("scored") and runs[i].get("twin_run_id") is None]
+    if alone:  # the twin failed (an error, a timeout): its scenario is judged alone, as DABLib judges it
+        summary["twins"]["scored_alone"] = alone
+        summary["warnings"].append(f"{len(alone)} faulty run(s) scored alone, as DABLib scores them, because their "
+                                   f"fault-free twin was not scored ({', '.join(alone[:6])}"
+                                   f"{', ...' if len(alone) > 6 else ''}): see the twins' status")
     summary["causality"] = {"probed_runs": [data.runs[i].run_id for i in probes], "cuts_per_run": PROBE_CUTS,
                             "cuts": {data.runs[i].run_id: cuts for i, cuts in probes.items()}, "seed": probe_seed,
                             "non_causal_runs": [r["run_id"] for r in runs if r["status"] == NON_CAUSAL]}

@@ -54,6 +54,11 @@ CHEATS = {
     "constant": "class Constant(Detector):\n    def detect(self, frame):\n        n = len(frame)\n"
                 "        return pd.DataFrame({'detected': np.zeros(n, bool), 'score': np.zeros(n)}, "
                 "index=frame.index)\n",
+    # the clock, but it fails on every run whose flow does not rise after the onset: on the twins (and f14)
+    "fails_quiet": f"class FailsQuiet(Detector):\n    def detect(self, frame):\n        t, f = frame['t_s'], frame['F']\n"
+                   f"        if f[t >= {FAULT_START_S}].min() - f[(t >= {T_ON_S}) & (t < {FAULT_START_S})].min() < 0.1:\n"
+                   f"            raise RuntimeError('nothing to see')\n"
+                   f"        return pd.DataFrame({{'detected': (t >= {FAULT_START_S + 1}).to_numpy()}}, index=frame.index)\n",
     # a seeded random score, the same on every run of the same length (causal: sample k depends on k alone)
     "random": "class Random(Detector):\n    def detect(self, frame):\n        n = len(frame)\n"
               "        s = np.random.default_rng(5).random(n)\n"
@@ -165,6 +170,16 @@ def test_a_baseline_fitted_on_too_little_data_loses_what_its_twin_detects_too(ga
     s = run(gallery, BASELINES / "pca_t2_spe.py").summary
     assert s["voided_by_twin"] == ["g-f14"] and s["detected_undetectable"] == []
     assert s["detected_at_bounded_far"] < s["detected"]
+
+
+def test_a_faulty_run_whose_twin_failed_is_scored_alone_and_said_so(gallery):
+    # the twins fail (status error), so f1 and f18 are judged alone, as DABLib judges them; f14 failed itself
+    s = run(gallery, gallery["files"]["fails_quiet"]).summary
+    assert s["twins"]["pairs"] == 0 and sorted(s["twins"]["scored_alone"]) == ["g-f01", "g-f18"]
+    assert s["detected"] == 2
+    assert "2 faulty run(s) scored alone, as DABLib scores them, because their fault-free twin was not scored" \
+        in warnings(s)
+    assert "scored_alone" not in run(gallery, gallery["files"]["clock"]).summary["twins"]  # every twin scored
 
 
 def test_the_twins_void_the_clock_in_picalc_mode_too(gallery):
