@@ -247,3 +247,16 @@ def test_a_suite_whose_fault_free_time_cannot_start_an_alarm_gets_every_threshol
     run = label_run(t, np.zeros(t.size), faults=[(300.0, 900.0)], t_on_s=300.0, t_hor_s=1500.0)
     found = false_alarm_threshold([run], 1.0)
     assert found["threshold"] == -math.inf and found["false_alarms"] == 0
+
+
+def test_a_score_constant_but_for_one_sample_escapes_timeevals_guard_and_not_ap():
+    optional_module("sklearn")
+    y = np.zeros(1000, bool)
+    y[700:] = True
+    faulty_one = np.r_[np.zeros(999), 1.0]  # the distinct sample is faulty: the curve (0, 1), (1/300, 1), (1, 0.3)
+    _, ap, pr = point_aucs(y, faulty_one)
+    assert pr == pytest.approx(1 / 300 + (1 - 1 / 300) * (1 + 0.3) / 2, abs=EXACT)  # 0.651: the trapezoid's reward
+    assert ap == pytest.approx(0.3 + 0.7 / 300, abs=EXACT)  # AP: the prevalence, plus that one sample's share
+    fault_free_one = np.r_[1.0, np.zeros(999)]  # the distinct sample is fault-free: (0, 1), (0, 0)... (1, 0.3)
+    _, ap, pr = point_aucs(y, fault_free_one)
+    assert pr == pytest.approx(0.3 / 2, abs=EXACT) and ap == pytest.approx(0.3, abs=EXACT)
