@@ -7,7 +7,12 @@ import numpy as np
 import pytest
 
 from damadics_bench.dataset.load import fault_strength
-from damadics_bench.evaluate.scoring import CHANCE_SIGMAS, labelled, score_run, threshold_free_suite
+from damadics_bench.evaluate.scoring import (
+    CHANCE_SIGMAS,
+    labelled,
+    score_run,
+    threshold_free_suite,
+)
 from damadics_bench.scenario.truth import run_truth
 from damadics_bench.score import chance_levels, point_aucs
 
