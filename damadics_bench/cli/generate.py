@@ -32,9 +32,10 @@ def generate(
                               "nominal-dgen-seed201), and scored as one scenario; scenarios that differ only in "
                               "their seed give one run per seed."),
     twins: bool = typer.Option(
-        False, "--twins", help="Add each faulty scenario's fault-free twin (same inputs, noise and seed, no fault, id "
-                               "<id>-twin); evaluate then counts an alarm on the twin at the moment of a "
-                               "detection as a false alarm."),
+        False, "--twins/--no-twins", help="Add each faulty scenario's fault-free twin (same inputs, noise and seed, "
+                                          "no fault, id <id>-twin); evaluate then counts an alarm on the twin at the "
+                                          "moment of a detection as a false alarm. --no-twins (the default): the "
+                                          "scenarios alone."),
     model: Optional[str] = typer.Option(
         None, "--model", help="Run every scenario under this model: a calibrated model file (model.yaml of damadics "
                               "calibrate) or a model id, instead of the scenario's own."),
