@@ -102,6 +102,10 @@ def test_generate_twins_writes_pairs_that_evaluate_pairs_and_refuses_a_false_twi
     assert sorted(lonely) == ["other-twin-s1", "other-twin-s2"]  # no scenario "other" to be the twin of
     bad = runner.invoke(app, ["generate", "--hidden", "--twins", "--out", str(tmp_path / "h")])
     assert bad.exit_code == 2 and "is for suites" in " ".join(bad.output.split())
+    alone = runner.invoke(app, ["generate", str(tmp_path / "pair.yaml"), "--no-twins", "--out", str(tmp_path / "alone"),
+                                "--jobs", "1"])
+    assert alone.exit_code == 0, alone.output
+    assert [r["run_id"] for r in read_index(tmp_path / "alone")["runs"]] == ["pair"]
 
 
 def test_the_moment_of_a_detection_is_the_edge_t_dt_is_measured_to():
