@@ -15,6 +15,7 @@ from ..dataset.figures import Decisions
 from ..detect.base import DETECTED, SCORE
 from ..errors import DatasetError, ScoreError
 from ..faults.catalogue import STEP1_MODES
+from ..score import is_detected
 from .results import DECISIONS, RESULTS_JSON, Results, _finite, read_decisions, read_results
 
 DELAY_FIGURE = "delays.png"
@@ -64,6 +65,9 @@ def run_decisions(results_dir: str | os.PathLike, run_file: str | os.PathLike) -
     detected_at = start + t_dt if _finite(t_dt) and start is not None else None
     note = f"t_dt = {t_dt:g} s" if _finite(t_dt) else ("not detected" if record.get("scored") and record.get("fault")
                                                           else "")
+    if _finite(t_dt) and record.get("twin_alarm_at_detection"):
+        twin = record.get("twin_run_id")
+        note += f", not a detection: its fault-free twin{' ' + twin if twin else ''} alarms at the same moment"
     return Decisions(label=f"{results.detector.get('name', 'detector')} ({results.mode} mode)",
                      t_s=frame["t_s"].to_numpy(float), detected=frame[DETECTED].to_numpy(bool),
                      diagnoses=diagnoses, detected_at_s=detected_at, note=note)
@@ -89,13 +93,14 @@ def _fault_start(record: dict, run_file) -> float | None:
 
 def delay_table(results: Results) -> tuple[list[str], list[str], dict]:
     """(faults, modes, cells) of the scored faulty runs: each cell (fault, mode) holds the t_dt [s] of its runs
-    (None for a run not detected)."""
+    (None for a run not detected, or whose detection its fault-free twin voids: :func:`~damadics_bench.score.is_detected`,
+    as the summary counts it)."""
     cells: dict[tuple[str, str], list] = {}
     for r in results.runs:
         if not r.get("scored") or not r.get("fault"):
             continue
         key = (str(r["fault"]), str(r.get("mode") or "-"))
-        cells.setdefault(key, []).append(r.get("t_dt") if _finite(r.get("t_dt")) else None)
+        cells.setdefault(key, []).append(r.get("t_dt") if _finite(r.get("t_dt")) and is_detected(r) else None)
     faults = sorted({f for f, _ in cells}, key=natural_key)
     found = {m for _, m in cells}
     # Step I's modes in the benchmark's order, then other mode labels in natural order

@@ -187,3 +187,13 @@ def test_the_twins_void_the_clock_in_picalc_mode_too(gallery):
     # detection is the rising edge t_dt is measured to, not the nominal start plus t_dt
     s = run(gallery, gallery["files"]["clock"], mode="picalc").summary
     assert s["detected"] == 0 and s["voided_by_twin"] == ["g-f01", "g-f14", "g-f18"]
+
+
+def test_a_run_s_decisions_drawn_against_its_twin_say_the_detection_is_void(gallery, tmp_path):
+    from damadics_bench.evaluate.figures import run_decisions
+
+    results = run(gallery, gallery["files"]["clock"])
+    results.write(tmp_path / "res")
+    f14 = next(r.path for r in gallery["data"].runs if r.run_id == "g-f14")
+    dec = run_decisions(tmp_path / "res", f14)
+    assert dec.note == "t_dt = 1 s, not a detection: its fault-free twin g-f14-twin alarms at the same moment"

@@ -83,3 +83,21 @@ def test_plot_with_decisions_from_the_cli(evaluated, datasets, tmp_path):
                               str(out)])
     assert res.exit_code == 1
     assert f"{out / 'results.json'} has no run 'train-1'" in " ".join(res.output.split())
+
+
+def test_a_detection_its_twin_voids_is_drawn_as_missed():
+    from damadics_bench.evaluate import Results
+    from damadics_bench.evaluate.results import summarize
+
+    def rec(run_id, fault, t_dt, **twin):
+        return {"run_id": run_id, "scenario_id": run_id, "fault": fault, "mode": "AB", "status": "ok", "scored": True,
+                "t_dt": t_dt, "r_td": 0.9, **twin}
+
+    runs = [rec("a", "f1", 1.0, twin_alarm_at_detection=True, twin_run_id="a-twin"),  # a clock: the twin alarms too
+            rec("b", "f2", 3.0, twin_alarm_at_detection=False, twin_run_id="b-twin"),
+            rec("c", "f3", 4.0)]  # no twin: DABLib's scoring
+    results = Results(detector={"name": "D"}, dataset={}, train={}, mode="clean", settings={}, package_version="0",
+                      runs=runs, summary=summarize(runs, isolating=False))
+    _, _, cells = delay_table(results)
+    assert cells == {("f1", "AB"): [None], ("f2", "AB"): [3.0], ("f3", "AB"): [4.0]}  # as the summary counts them
+    assert results.summary["detected"] == 2
