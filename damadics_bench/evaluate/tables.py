@@ -82,6 +82,8 @@ def _note(r: dict) -> str:
         return r.get("error") or ""
     if not r.get("scored"):
         return "not scored (hidden dataset without its key)"
+    if r.get("twin_alarm_at_detection"):
+        return f"void: twin {r.get('twin_run_id')} alarms at that moment"
     reason = (r.get("reasons") or {}).get("t_dt")
     return reason if reason and reason != "no_fault" else ""
 

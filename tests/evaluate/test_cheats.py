@@ -197,3 +197,8 @@ def test_a_run_s_decisions_drawn_against_its_twin_say_the_detection_is_void(gall
     f14 = next(r.path for r in gallery["data"].runs if r.run_id == "g-f14")
     dec = run_decisions(tmp_path / "res", f14)
     assert dec.note == "t_dt = 1 s, not a detection: its fault-free twin g-f14-twin alarms at the same moment"
+    from damadics_bench.evaluate.tables import table_rows
+
+    notes = {row[0]: row[-1] for row in table_rows(results)}
+    assert notes["g-f14"] == "void: twin g-f14-twin alarms at that moment"
+    assert notes["g-f14-twin"] == ""
