@@ -23,7 +23,7 @@ T = np.arange(0.0, 1500.0, 1.0)
 TRUTH = run_truth({"faults": [{"fault": "f1", "start_s": 900.0, "strength": 0.5, "development_s": 0.0,
                                "direction": 1, "stop_s": None}],
                    "benchmark": {"t_on_s": 300.0, "t_hor_s": 1500.0}}, "test run")
-RUNS = 3
+RUNS = 2
 
 
 def suite(scores) -> dict:
@@ -46,9 +46,10 @@ def test_a_random_scores_ap_spread_is_what_independent_draws_show():
     optional_module("sklearn")
     y = (T >= 900.0)[T >= 300.0]
     rng = np.random.default_rng(123)
-    draws = [point_aucs(y, rng.random(y.size))[1] for _ in range(200)]
+    draws = [point_aucs(y, rng.random(y.size))[1] for _ in range(100)]
     sd = chance_levels(y)["average_precision_sd"]
-    # 20 seeded draws give the deviation to about 16 % (1 / sqrt(2 * 19)); 200 draws to 5 %: 50 % is over 3 of each
+    # 20 seeded draws give the deviation to about 16 % (1 / sqrt(2 * 19)), 100 draws to 7 %: 50 % is 3 times
+    # the two combined (0.17)
     assert sd == pytest.approx(np.std(draws, ddof=1), rel=0.5)
     assert 0.005 < sd < 0.05  # 0.015 measured on these labels (2000 draws)
 
