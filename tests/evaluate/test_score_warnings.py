@@ -51,7 +51,7 @@ def test_a_random_scores_ap_spread_is_what_independent_draws_show():
     # 20 seeded draws give the deviation to about 16 % (1 / sqrt(2 * 19)), 100 draws to 7 %: 50 % is 3 times
     # the two combined (0.17)
     assert sd == pytest.approx(np.std(draws, ddof=1), rel=0.5)
-    assert 0.005 < sd < 0.05  # 0.015 measured on these labels (2000 draws)
+    assert 0.005 < sd < 0.05  # 0.0149 measured on these labels (400 draws)
 
 
 def test_a_random_score_repeated_on_every_run_is_warned_of_whatever_its_seed():
