@@ -226,7 +226,7 @@ def score_warnings(tf: dict) -> list[str]:
     margin = margin if _finite(margin) else 0.0
     if _finite(ap) and _finite(chance) and ap <= chance + margin:
         out.append(f"the score ranks the samples no better than chance: mean AP {ap:.3f} against {chance:.3f} for a "
-                   f"score that knows nothing, which a random score exceeds by up to {margin:.3f} by luck alone "
+                   f"score that knows nothing, within the {margin:.3f} a random score reaches by luck "
                    f"({CHANCE_SIGMAS:g} standard deviations of its AP on these runs)")
     return out
 
