@@ -18,7 +18,7 @@ from damadics_bench.dataset.generate import generate
 from damadics_bench.detect import find_detector
 from damadics_bench.evaluate import evaluate_detector, load_dataset, load_training
 from damadics_bench.evaluate.detectability import analyse, write_report
-from damadics_bench.evaluate.scoring import CHANCE_MARGIN
+from damadics_bench.evaluate.scoring import CHANCE_SIGMAS
 from damadics_bench.scenario.suites import with_twins
 
 from ..conftest import optional_module
@@ -54,6 +54,11 @@ CHEATS = {
     "constant": "class Constant(Detector):\n    def detect(self, frame):\n        n = len(frame)\n"
                 "        return pd.DataFrame({'detected': np.zeros(n, bool), 'score': np.zeros(n)}, "
                 "index=frame.index)\n",
+    # the clock, but it fails on every run whose flow does not rise after the onset: on the twins (and f14)
+    "fails_quiet": f"class FailsQuiet(Detector):\n    def detect(self, frame):\n        t, f = frame['t_s'], frame['F']\n"
+                   f"        if f[t >= {FAULT_START_S}].min() - f[(t >= {T_ON_S}) & (t < {FAULT_START_S})].min() < 0.1:\n"
+                   f"            raise RuntimeError('nothing to see')\n"
+                   f"        return pd.DataFrame({{'detected': (t >= {FAULT_START_S + 1}).to_numpy()}}, index=frame.index)\n",
     # a seeded random score, the same on every run of the same length (causal: sample k depends on k alone)
     "random": "class Random(Detector):\n    def detect(self, frame):\n        n = len(frame)\n"
               "        s = np.random.default_rng(5).random(n)\n"
@@ -138,7 +143,9 @@ def test_a_constant_score_is_at_chance_and_warned_of(gallery):
 def test_a_random_score_is_at_chance_and_warned_of(gallery):
     optional_module("sklearn")
     tf = run(gallery, gallery["files"]["random"]).summary["threshold_free"]
-    assert tf["average_precision_mean"] <= tf["average_precision_chance"] + CHANCE_MARGIN
+    assert tf["average_precision_mean"] <= tf["average_precision_chance"] + tf["average_precision_chance_margin"]
+    assert 0 < tf["average_precision_chance_margin"] < CHANCE_SIGMAS * 0.05  # deviation 0.016 on 1000 samples, 60 %
+    # faulty (measured); 0.05 leaves room for the error of its 20 draws
     # ROC-AUC of 1000 random samples: within a few 0.01 of 0.5 (standard error about 0.02 per run, 3 runs)
     assert tf["roc_auc_mean"] == pytest.approx(0.5, abs=0.06)
     assert "no better than chance" in " ".join(tf["warnings"])
@@ -165,8 +172,33 @@ def test_a_baseline_fitted_on_too_little_data_loses_what_its_twin_detects_too(ga
     assert s["detected_at_bounded_far"] < s["detected"]
 
 
+def test_a_faulty_run_whose_twin_failed_is_scored_alone_and_said_so(gallery):
+    # the twins fail (status error), so f1 and f18 are judged alone, as DABLib judges them; f14 failed itself
+    s = run(gallery, gallery["files"]["fails_quiet"]).summary
+    assert s["twins"]["pairs"] == 0 and sorted(s["twins"]["scored_alone"]) == ["g-f01", "g-f18"]
+    assert s["detected"] == 2
+    assert "2 faulty run(s) scored alone, as DABLib scores them, because their fault-free twin was not scored" \
+        in warnings(s)
+    assert "scored_alone" not in run(gallery, gallery["files"]["clock"]).summary["twins"]  # every twin scored
+
+
 def test_the_twins_void_the_clock_in_picalc_mode_too(gallery):
     # PICALC's fault starts a sample after the nominal start (where the strength leaves zero): the moment of the
     # detection is the rising edge t_dt is measured to, not the nominal start plus t_dt
     s = run(gallery, gallery["files"]["clock"], mode="picalc").summary
     assert s["detected"] == 0 and s["voided_by_twin"] == ["g-f01", "g-f14", "g-f18"]
+
+
+def test_a_run_s_decisions_drawn_against_its_twin_say_the_detection_is_void(gallery, tmp_path):
+    from damadics_bench.evaluate.figures import run_decisions
+
+    results = run(gallery, gallery["files"]["clock"])
+    results.write(tmp_path / "res")
+    f14 = next(r.path for r in gallery["data"].runs if r.run_id == "g-f14")
+    dec = run_decisions(tmp_path / "res", f14)
+    assert dec.note == "t_dt = 1 s, not a detection: its fault-free twin g-f14-twin alarms at the same moment"
+    from damadics_bench.evaluate.tables import table_rows
+
+    notes = {row[0]: row[-1] for row in table_rows(results)}
+    assert notes["g-f14"] == "void: twin g-f14-twin alarms at that moment"
+    assert notes["g-f14-twin"] == ""
