@@ -99,6 +99,7 @@ def test_a_path_whose_links_lead_nowhere_is_one_message_before_any_work(place, a
     assert _listing(place) == before  # nothing written, not even through or over the link
 
 
+@pytest.mark.slow
 def test_a_dataset_whose_index_is_a_loop_is_named_as_such(datasets, tmp_path):
     data = tmp_path / "data"
     shutil.copytree(datasets["train"], data)
