@@ -31,7 +31,7 @@ import numpy as np
 import pandas as pd
 import yaml
 
-from .._files import atomic_write, atomic_write_text, missing
+from .._files import atomic_folder, atomic_write, atomic_write_text, missing
 from ..errors import InputDataError
 from ..faults.catalogue import STEP1_T_ON_S
 from ..signals import INPUTS as INPUT_SIGNALS, TIME
@@ -178,34 +178,40 @@ def write_plant_suite(record: _Record, out_dir: str | Path, model_path: str | Pa
         raise InputDataError(f"{out} is not empty; a plant suite is written into a new or empty folder")
     if not model_path.is_file():
         raise InputDataError(f"model file {model_path} {missing(model_path)}")
-    (out / "inputs").mkdir(parents=True, exist_ok=True)
-    shutil.copyfile(model_path, out / "model.yaml")
     docs = list(plant_documents(record, model_file="model.yaml", faults=faults, hours=hours, seed=seed))
     x = np.column_stack([np.asarray(record.inputs[s], dtype=float) for s in INPUT_SIGNALS])
     i0, i1 = matched_range(x, int(MAX_TRIM * x.shape[0]))
-    files = []
-    for k, (doc, frame) in enumerate(docs):
-        atomic_write(out / "inputs" / f"{doc['id']}.parquet", lambda f, fr=frame: fr.to_parquet(f, index=False))
-        path = out / f"{doc['id']}.yaml"
-        atomic_write_text(path, "# plant-like scenario written by `damadics suite from-record` (see suite.json)\n"
-                          + yaml.safe_dump(doc, sort_keys=False, default_flow_style=None, width=110))
-        files.append(path)
-        if progress is not None:
-            progress(k + 1, len(docs))
     hours_total = sum(d["duration_s"] for d, _ in docs) / 3600.0
-    meta = {
-        "format": PLANT_SUITE_FORMAT,
-        "record": record.source,
-        "column_map": record.map_id,
-        "model_sha256": _sha256(out / "model.yaml"),
-        "faults": faults,
-        "seed": seed,
-        "runs": len(docs),
-        "hours": hours_total,
-        "range_samples_used": [i0, i1],
-        "end_mismatch_sd": [float(v) for v in end_mismatch(x[i0:i1])],
-        "method": "multivariate IAAFT surrogates of CV, P1, P2, T1 (Schreiber and Schmitz 1996, 2000)",
-        **(provenance or {}),
-    }
-    atomic_write_text(out / "suite.json", json.dumps(meta, indent=2) + "\n")
+    names = []
+    try:  # the whole suite or nothing: written into a temporary sibling, renamed into place (a full disk leaves none)
+        with atomic_folder(out, replaceable=lambda folder: not any(folder.iterdir())) as tmp:
+            (tmp / "inputs").mkdir()
+            shutil.copyfile(model_path, tmp / "model.yaml")
+            for k, (doc, frame) in enumerate(docs):
+                atomic_write(tmp / "inputs" / f"{doc['id']}.parquet",
+                             lambda f, fr=frame: fr.to_parquet(f, index=False))
+                atomic_write_text(tmp / f"{doc['id']}.yaml",
+                                  "# plant-like scenario written by `damadics suite from-record` (see suite.json)\n"
+                                  + yaml.safe_dump(doc, sort_keys=False, default_flow_style=None, width=110))
+                names.append(f"{doc['id']}.yaml")
+                if progress is not None:
+                    progress(k + 1, len(docs))
+            meta = {
+                "format": PLANT_SUITE_FORMAT,
+                "record": record.source,
+                "column_map": record.map_id,
+                "model_sha256": _sha256(tmp / "model.yaml"),
+                "faults": faults,
+                "seed": seed,
+                "runs": len(docs),
+                "hours": hours_total,
+                "range_samples_used": [i0, i1],
+                "end_mismatch_sd": [float(v) for v in end_mismatch(x[i0:i1])],
+                "method": "multivariate IAAFT surrogates of CV, P1, P2, T1 (Schreiber and Schmitz 1996, 2000)",
+                **(provenance or {}),
+            }
+            atomic_write_text(tmp / "suite.json", json.dumps(meta, indent=2) + "\n")
+    except OSError as exc:
+        raise InputDataError(f"cannot write the suite {out} ({exc.strerror or exc}); nothing was written") from None
+    files = [out / name for name in names]
     return PlantSuite(out, files, hours_total, (i0, i1))

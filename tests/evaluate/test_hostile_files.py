@@ -201,3 +201,28 @@ def test_every_test_the_round_table_names_exists():
     assert len(named) > 50
     for path, function in named:
         assert f"\ndef {function}(" in (root / path).read_text(), f"{path}::{function}"
+
+
+def test_a_plant_suite_on_a_full_disk_leaves_nothing(tmp_path, monkeypatch):
+    import errno
+
+    from damadics_bench.scenario import plant_suite
+
+    record = tmp_path / "rec.csv"
+    measured_frame({}, duration_s=900.0).to_csv(record, index=False)
+    written = []
+
+    def fills_up(path, text, **kwargs):  # the first scenario file fits, the second finds the disk full
+        if written:
+            raise OSError(errno.ENOSPC, "No space left on device")
+        written.append(path)
+        Path(path).write_text(text)
+
+    monkeypatch.setattr(plant_suite, "atomic_write_text", fills_up)
+    out = tmp_path / "suite"
+    res = runner.invoke(app, ["suite", "from-record", str(record), "--map", "lublin-actuator3", "--model",
+                              str(Path(__file__).resolve().parents[2] / "docs" / "calibration" / "model.yaml"),
+                              "--out", str(out), "--hours", "0.5"])
+    assert res.exit_code == 1 and written
+    assert res.output.strip() == f"error: cannot write the suite {out} (No space left on device); nothing was written"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["rec.csv"]
