@@ -33,10 +33,10 @@ def sha256(source: Union[bytes, bytearray, memoryview, str, os.PathLike]) -> str
     return h.hexdigest()
 
 
-def link_problem(path: str | os.PathLike) -> str | None:
+def link_problem(path: str | os.PathLike, *, through: bool = False) -> str | None:
     """Why ``path`` cannot be followed, when the reason is a symbolic link: "goes through a loop of symbolic links"
-    (itself, or a folder on its way), or "is a symbolic link to T, which does not exist" (or goes through one);
-    None otherwise (``path``
+    (itself, or a folder on its way), or "is a symbolic link to T, which does not exist"; with ``through``, also a
+    folder on its way that is such a link (which a command may yet create the target of). None otherwise (``path``
     can be followed, or does not exist, or fails for another reason, which its reader says)."""
     try:
         os.stat(path)
@@ -47,7 +47,7 @@ def link_problem(path: str | os.PathLike) -> str | None:
         if exc.errno == errno.ENOENT:
             if os.path.islink(path):
                 return f"is a symbolic link to {os.readlink(path)}, which does not exist"
-            for folder in Path(path).parents:  # a folder on the way that is such a link
+            for folder in Path(path).parents if through else ():  # a folder on the way that is such a link
                 if os.path.islink(folder) and not os.path.exists(folder):
                     return f"goes through {folder}, a symbolic link to {os.readlink(folder)}, which does not exist"
         return None
@@ -57,11 +57,11 @@ def link_problem(path: str | os.PathLike) -> str | None:
 
 def missing(path: str | os.PathLike) -> str:
     """How to say that ``path`` cannot be found: its :func:`link_problem`, or "not found"."""
-    return link_problem(path) or "not found"
+    return link_problem(path, through=True) or "not found"
 
 
 def _refuse_broken_link(path: Path) -> None:
-    problem = link_problem(path)
+    problem = link_problem(path, through=True)
     if problem is not None:
         raise OSError(errno.ELOOP if "loop" in problem else errno.ENOENT, problem, str(path))
 

@@ -86,15 +86,17 @@ def _listing(folder: Path) -> list[str]:
     return sorted(str(p.relative_to(folder)) for p in folder.rglob("*"))
 
 
-@pytest.mark.parametrize("link, problem", LINKS, ids=[name for name, _ in LINKS])
-@pytest.mark.parametrize("args, names", CASES, ids=[" ".join(a).replace("{link}", "LINK") for a, _ in CASES])
+# a folder on the way that links to nothing is left to the command, which may make its target (a key in OUT/link)
+PATHS = [pytest.param(args, names, link, problem, id=f"{' '.join(args).replace('{link}', 'LINK')}-{link}")
+         for args, names in CASES for link, problem in LINKS if not (link == "gone" and "{link}/" in names)]
+
+
+@pytest.mark.parametrize("args, names, link, problem", PATHS)
 def test_a_path_whose_links_lead_nowhere_is_one_message_before_any_work(place, args, names, link, problem):
     before = _listing(place)
     res = runner.invoke(app, [a.format(link=link) for a in args])
     lines = res.output.strip().splitlines()
     assert res.exit_code == 1 and len(lines) == 1, res.output
-    if problem == GONE and "{link}/" in names:
-        problem = "goes through gone, a symbolic link to nothing-here, which does not exist"
     assert lines[0] == f"error: {names.format(link=link)}: {problem}"
     assert _listing(place) == before  # nothing written, not even through or over the link
 
