@@ -12,7 +12,8 @@ dies with its parent, and then contains the job it runs in one of three ways, th
 ``subreaper``
     The keeper is a child subreaper (``prctl(PR_SET_CHILD_SUBREAPER)``): a process orphaned below it (a double-forked
     daemon) becomes its child instead of init's. When the job ends, or the keeper is told to stop, it kills every
-    process below it until none is left.
+    process below it until none is left. A keeper that the job kills hands its orphans to the forkserver, a
+    subreaper too, and the evaluation kills them (:func:`damadics_bench.evaluate.harness._sweep`).
 ``process-group``
     Elsewhere (not Linux): the job's process group is killed when its run ends; a child that leaves the group
     survives.
