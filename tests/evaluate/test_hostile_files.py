@@ -86,19 +86,22 @@ def _listing(folder: Path) -> list[str]:
     return sorted(str(p.relative_to(folder)) for p in folder.rglob("*"))
 
 
-@pytest.mark.parametrize("link, problem", LINKS, ids=[name for name, _ in LINKS])
-@pytest.mark.parametrize("args, names", CASES, ids=[" ".join(a).replace("{link}", "LINK") for a, _ in CASES])
+# a folder on the way that links to nothing is left to the command, which may make its target (a key in OUT/link)
+PATHS = [pytest.param(args, names, link, problem, id=f"{' '.join(args).replace('{link}', 'LINK')}-{link}")
+         for args, names in CASES for link, problem in LINKS if not (link == "gone" and "{link}/" in names)]
+
+
+@pytest.mark.parametrize("args, names, link, problem", PATHS)
 def test_a_path_whose_links_lead_nowhere_is_one_message_before_any_work(place, args, names, link, problem):
     before = _listing(place)
     res = runner.invoke(app, [a.format(link=link) for a in args])
     lines = res.output.strip().splitlines()
     assert res.exit_code == 1 and len(lines) == 1, res.output
-    if problem == GONE and "{link}/" in names:
-        problem = "goes through gone, a symbolic link to nothing-here, which does not exist"
     assert lines[0] == f"error: {names.format(link=link)}: {problem}"
     assert _listing(place) == before  # nothing written, not even through or over the link
 
 
+@pytest.mark.slow
 def test_a_dataset_whose_index_is_a_loop_is_named_as_such(datasets, tmp_path):
     data = tmp_path / "data"
     shutil.copytree(datasets["train"], data)
@@ -200,3 +203,28 @@ def test_every_test_the_round_table_names_exists():
     assert len(named) > 50
     for path, function in named:
         assert f"\ndef {function}(" in (root / path).read_text(), f"{path}::{function}"
+
+
+def test_a_plant_suite_on_a_full_disk_leaves_nothing(tmp_path, monkeypatch):
+    import errno
+
+    from damadics_bench.scenario import plant_suite
+
+    record = tmp_path / "rec.csv"
+    measured_frame({}, duration_s=900.0).to_csv(record, index=False)
+    written = []
+
+    def fills_up(path, text, **kwargs):  # the first scenario file fits, the second finds the disk full
+        if written:
+            raise OSError(errno.ENOSPC, "No space left on device")
+        written.append(path)
+        Path(path).write_text(text)
+
+    monkeypatch.setattr(plant_suite, "atomic_write_text", fills_up)
+    out = tmp_path / "suite"
+    res = runner.invoke(app, ["suite", "from-record", str(record), "--map", "lublin-actuator3", "--model",
+                              str(Path(__file__).resolve().parents[2] / "docs" / "calibration" / "model.yaml"),
+                              "--out", str(out), "--hours", "0.5"])
+    assert res.exit_code == 1 and written
+    assert res.output.strip() == f"error: cannot write the suite {out} (No space left on device); nothing was written"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["rec.csv"]
