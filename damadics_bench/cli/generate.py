@@ -26,23 +26,29 @@ def generate(
     secret: Optional[int] = typer.Option(None, "--secret-seed", help="Secret seed of --hidden (default: random)."),
     key: Optional[Path] = typer.Option(None, "--key", help="Key file of --hidden (default: OUT.key.json)."),
     duration: float = typer.Option(3600.0, "--duration", help="Run length of --hidden [s]."),
+    runs: Optional[int] = typer.Option(
+        None, "--runs", min=1, help="Runs with a fault in --hidden (default 4: one per fault group; more take the "
+                                    "groups in turn), beside N/2 to N fault-free runs, rounded up (2-4 for 4). A "
+                                    "resumed dataset keeps the number its key holds."),
     seeds: Optional[str] = typer.Option(
         None, "--seeds", help="Noise seeds, comma-separated (e.g. 1,2,3): every scenario is run once per seed, as "
                               "<id>-s<seed> (or with the seed its id names replaced: nominal-dgen-seed101 becomes "
                               "nominal-dgen-seed201), and scored as one scenario; scenarios that differ only in "
                               "their seed give one run per seed."),
     twins: bool = typer.Option(
-        False, "--twins", help="Add each faulty scenario's fault-free twin (same inputs, noise and seed, no fault, id "
-                               "<id>-twin); evaluate then counts an alarm on the twin at the moment of a "
-                               "detection as a false alarm."),
+        False, "--twins/--no-twins", help="Add each faulty scenario's fault-free twin (same inputs, noise and seed, "
+                                          "no fault, id <id>-twin); evaluate then counts an alarm on the twin at the "
+                                          "moment of a detection as a false alarm. --no-twins (the default): the "
+                                          "scenarios alone."),
     model: Optional[str] = typer.Option(
         None, "--model", help="Run every scenario under this model: a calibrated model file (model.yaml of damadics "
                               "calibrate) or a model id, instead of the scenario's own."),
 ):
     """Render every scenario of the suites to Parquet run files and an index; reruns resume.
 
-    With --hidden, draw one fault per group from a secret seed, write runs without any fault information and the
-    truth to a separate key file whose SHA-256 goes into the dataset index.
+    With --hidden, draw one fault per group (or --runs faulty runs) and fault-free runs from a secret seed, write
+    runs without any fault information and the truth to a separate key file whose SHA-256 goes into the dataset
+    index.
     """
     import time
 
@@ -54,11 +60,14 @@ def generate(
         raise typer.BadParameter("--hidden draws its own seeds; --seeds is for suites", param_hint="--seeds")
     if twins and hidden:
         raise typer.BadParameter("--hidden draws its own fault-free runs; --twins is for suites", param_hint="--twins")
+    if runs is not None and not hidden:
+        raise typer.BadParameter("--runs is the size of a --hidden dataset; a suite's runs are its scenarios",
+                                 param_hint="--runs")
     plan = None
     if hidden:
         if suites:
             raise typer.BadParameter("--hidden draws its own scenarios; give no suites")
-        plan = plan_hidden(out_dir, key, secret_seed=secret, duration_s=duration)
+        plan = plan_hidden(out_dir, key, secret_seed=secret, duration_s=duration, runs=runs)
         if plan.warning:
             err.print(f"warning: {plan.warning}", highlight=False)
         how = "resuming with the existing key file" if plan.resumed else "key file"

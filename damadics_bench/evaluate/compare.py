@@ -32,7 +32,7 @@ from .._text import markdown_table
 from ..errors import ScoreError
 from ..score import is_determined, is_isolated
 from .defaults import DEFAULT_R_FD, DEFAULT_T_DT_S
-from .tables import NONE, fmt_median, fmt_rate, t_dt_basis
+from .tables import NONE, fault_label, fmt_median, fmt_rate, t_dt_basis, truth_withheld
 
 SUMMARY = "(summary)"  # the scenario column of a change in the summary
 #: Change of a mean threshold-free score beyond which compare lists it: 0.01 is well above the spread of a mean over
@@ -82,9 +82,26 @@ class Comparison:
     def regressed_scenarios(self) -> list[str]:
         return sorted({c.scenario for c in self.regressions if c.scenario != SUMMARY})
 
+    def regressions_text(self) -> str:
+        """Every regression, by where it is: ``3 regressions: f1-AM (detection), f16-IS (t_dt), the summary
+        (scenarios detected)``. Each change is named once, so the count is the number of names in brackets (a lost
+        detection is also one fewer scenario detected in the summary: two regressions, one scenario)."""
+        n = len(self.regressions)
+        if not n:
+            return "no regression"
+        where: dict[str, list[str]] = {}
+        for c in self.regressions:
+            where.setdefault(c.scenario, []).append(c.what)
+        parts = [f"{'the summary' if sid == SUMMARY else sid} ({', '.join(whats)})"
+                 for sid, whats in sorted(where.items(), key=lambda item: (item[0] == SUMMARY, item[0]))]
+        return f"{n} regression{'s' if n != 1 else ''}: " + ", ".join(parts)
+
     def to_markdown(self) -> str:
         n = len(self.regressions)
-        head = f"## damadics compare: {n} regression{'s' if n != 1 else ''}" if n else \
+        scenarios, in_summary = len(self.regressed_scenarios), sum(c.scenario == SUMMARY for c in self.regressions)
+        parts = ([f"in {scenarios} scenario{'s' if scenarios != 1 else ''}"] if scenarios else []) + \
+            ([f"{in_summary} in the summary"] if in_summary else [])
+        head = f"## damadics compare: {n} regression{'s' if n != 1 else ''} ({', '.join(parts)})" if n else \
             "## damadics compare: no regression"
         tol = self.tolerances
         on = f" on {_versions_text(self.suites)}" if self.suites else ""
@@ -92,7 +109,7 @@ class Comparison:
                  f"+{tol.t_dt_s:g} s, false-alarm rate +{tol.r_fd:g}.", ""]
         lines += [f"> warning: {w}" for w in self.warnings] + ([""] if self.warnings else [])
         if self.changes:
-            rows = [[c.scenario, c.fault or ("" if c.scenario == SUMMARY else "none"), c.what, c.old, c.new,
+            rows = [[c.scenario, c.fault or "", c.what, c.old, c.new,
                      "**regression**" if c.regression else "improvement"] for c in self.changes]
             lines += [markdown_table(["scenario", "fault", "change", "baseline", "new", ""], rows), ""]
         else:
@@ -129,13 +146,24 @@ def compare_results(old, new, tolerances: Tolerances | None = None, *, across_ve
         cmp.warnings.append(f"compared across suite versions, as asked: {_versions_text(versions[0])} (baseline) "
                             f"against {_versions_text(versions[1])}; differences may come from the suite")
     cmp.suites = versions[1]
+    paired = bool((old.summary or {}).get("paired_runs")), bool((new.summary or {}).get("paired_runs"))
+    if paired[0] != paired[1]:
+        cmp.warnings.append(f"{'the baseline' if paired[0] else 'the new results'} scored faulty runs against their "
+                            f"fault-free twins and {'the new results' if paired[0] else 'the baseline'} did not "
+                            f"(evaluate --no-twins, or a dataset without twins): a detection a twin voids counts in "
+                            f"one and not in the other")
     old_hash, new_hash = old.dataset.get("index_sha256"), new.dataset.get("index_sha256")
     if old_hash != new_hash:
         cmp.warnings.append(f"the datasets differ (index sha256 {str(old_hash)[:12]} vs {str(new_hash)[:12]}); "
                             f"scenarios are matched by id")
+    withheld = [name for name, res in (("baseline", old), ("new", new)) if truth_withheld(res)]
+    if withheld:
+        cmp.warnings.append(f"the {' and the '.join(withheld)} results are of a hidden dataset evaluated without its "
+                            f"key: no run of {'them' if len(withheld) > 1 else 'it'} is scored, so only statuses and "
+                            f"missing runs are compared; score them with the key (damadics score) and compare those")
     isolating = _isolates(old), _isolates(new)
     same_kind = isolating[0] == isolating[1]
-    before, after = _by_scenario(old.runs), _by_scenario(new.runs)
+    before, after = _by_scenario(old.runs, truth_withheld(old)), _by_scenario(new.runs, truth_withheld(new))
     for sid, a in before.items():
         if sid not in after:
             cmp.changes.append(Change(sid, a["fault"], "missing", f"{a['runs']} run(s)", "absent", True))
@@ -172,8 +200,9 @@ def _label(results) -> str:
     return f"{results.source} ({name})" if results.source else name
 
 
-def _by_scenario(runs: list[dict]) -> dict[str, dict]:
-    """Per scenario: fault, status, detected, median t_dt, false-alarm rate, isolated."""
+def _by_scenario(runs: list[dict], withheld: bool = False) -> dict[str, dict]:
+    """Per scenario: fault (its label: ``none`` fault-free, ``hidden`` when ``withheld``), status, detected, median
+    t_dt, false-alarm rate, isolated."""
     groups: dict[str, list[dict]] = {}
     for r in runs:
         groups.setdefault(str(r["scenario_id"]), []).append(r)
@@ -185,7 +214,7 @@ def _by_scenario(runs: list[dict]) -> dict[str, dict]:
         fa_key = "r_fd" if faulty else "false_alarm_fraction"
         fa = [float(r[fa_key]) for r in rs if is_determined(r.get(fa_key))]
         out[sid] = {
-            "fault": rs[0].get("fault"),
+            "fault": fault_label(rs[0], withheld),
             "faulty": faulty,
             "runs": len(rs),
             "t_dt_runs": len(t_dt),

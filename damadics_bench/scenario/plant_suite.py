@@ -31,7 +31,7 @@ import numpy as np
 import pandas as pd
 import yaml
 
-from .._files import atomic_folder, atomic_write, atomic_write_text
+from .._files import atomic_folder, atomic_write, atomic_write_text, missing
 from ..errors import InputDataError
 from ..faults.catalogue import STEP1_T_ON_S
 from ..signals import INPUTS as INPUT_SIGNALS, TIME
@@ -198,41 +198,44 @@ def write_plant_suite(record: _Record, out_dir: str | Path, model_path: str | Pa
     if out.exists() and (not out.is_dir() or any(out.iterdir())):
         raise InputDataError(f"{out} is not empty; a plant suite is written into a new or empty folder")
     if not model_path.is_file():
-        raise InputDataError(f"model file {model_path} not found")
+        raise InputDataError(f"model file {model_path} {missing(model_path)}")
     docs = list(plant_documents(record, model_file="model.yaml", faults=faults, hours=hours, seed=seed))
     x = np.column_stack([np.asarray(record.inputs[s], dtype=float) for s in INPUT_SIGNALS])
     i0, i1 = matched_range(x, int(MAX_TRIM * x.shape[0]))
-    names, seconds = [], 0.0
+    hours_total = sum(d["duration_s"] for d, _ in docs) / 3600.0
+    names = []
     t0 = float(getattr(record, "t_offset_s", 0.0)) + float(record.t[0])
-    with atomic_folder(out, replaceable=lambda p: not any(p.iterdir())) as tmp:
-        (tmp / "inputs").mkdir()
-        shutil.copyfile(model_path, tmp / "model.yaml")
-        for k, (doc, frame) in enumerate(docs):
-            atomic_write(tmp / "inputs" / f"{doc['id']}.parquet", lambda f, fr=frame: fr.to_parquet(f, index=False))
-            atomic_write_text(tmp / f"{doc['id']}.yaml",
-                              "# plant-like scenario written by `damadics suite from-record` (see suite.json)\n"
-                              + yaml.safe_dump(doc, sort_keys=False, default_flow_style=None, width=110))
-            names.append(f"{doc['id']}.yaml")
-            seconds += doc["duration_s"]
-            if progress is not None:
-                progress(k + 1, len(docs))
-        hours_total = seconds / 3600.0
-        meta = {
-            "format": PLANT_SUITE_FORMAT,
-            "record": record.source,
-            "column_map": record.map_id,
-            "model_sha256": _sha256(tmp / "model.yaml"),
-            "faults": faults,
-            "seed": seed,
-            "runs": len(names),
-            "hours": hours_total,
-            # the record's time span the surrogates drew on (file seconds), whatever --range asked for
-            "record_window_s": [t0 + i0 * float(record.sample_time_s), t0 + i1 * float(record.sample_time_s)],
-            "range_samples_used": [i0, i1],
-            "end_mismatch_sd": [float(v) for v in end_mismatch(x[i0:i1])],
-            "method": "multivariate IAAFT surrogates of CV, P1, P2, T1 (Schreiber and Schmitz 1996, 2000)",
-            **(provenance or {}),
-        }
-        atomic_write_text(tmp / "suite.json", json.dumps(meta, indent=2) + "\n")
-    return PlantSuite(out, [out / n for n in names], hours_total, (i0, i1))
-
+    try:  # the whole suite or nothing: written into a temporary sibling, renamed into place (a full disk leaves none)
+        with atomic_folder(out, replaceable=lambda folder: not any(folder.iterdir())) as tmp:
+            (tmp / "inputs").mkdir()
+            shutil.copyfile(model_path, tmp / "model.yaml")
+            for k, (doc, frame) in enumerate(docs):
+                atomic_write(tmp / "inputs" / f"{doc['id']}.parquet",
+                             lambda f, fr=frame: fr.to_parquet(f, index=False))
+                atomic_write_text(tmp / f"{doc['id']}.yaml",
+                                  "# plant-like scenario written by `damadics suite from-record` (see suite.json)\n"
+                                  + yaml.safe_dump(doc, sort_keys=False, default_flow_style=None, width=110))
+                names.append(f"{doc['id']}.yaml")
+                if progress is not None:
+                    progress(k + 1, len(docs))
+            meta = {
+                "format": PLANT_SUITE_FORMAT,
+                "record": record.source,
+                "column_map": record.map_id,
+                "model_sha256": _sha256(tmp / "model.yaml"),
+                "faults": faults,
+                "seed": seed,
+                "runs": len(docs),
+                "hours": hours_total,
+                # the record's time span the surrogates drew on (file seconds), whatever --range asked for
+                "record_window_s": [t0 + i0 * float(record.sample_time_s), t0 + i1 * float(record.sample_time_s)],
+                "range_samples_used": [i0, i1],
+                "end_mismatch_sd": [float(v) for v in end_mismatch(x[i0:i1])],
+                "method": "multivariate IAAFT surrogates of CV, P1, P2, T1 (Schreiber and Schmitz 1996, 2000)",
+                **(provenance or {}),
+            }
+            atomic_write_text(tmp / "suite.json", json.dumps(meta, indent=2) + "\n")
+    except OSError as exc:
+        raise InputDataError(f"cannot write the suite {out} ({exc.strerror or exc}); nothing was written") from None
+    files = [out / name for name in names]
+    return PlantSuite(out, files, hours_total, (i0, i1))

@@ -36,6 +36,7 @@ from typing import Annotated, Any, Optional, Union
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
 
+from .._files import link_problem
 from .._validation import describe, fail, format_errors, json_schema, short_repr
 from .._yaml import parse_yaml, read_text_file
 from ..errors import ScenarioError, did_you_mean
@@ -71,7 +72,9 @@ def shipped_root() -> Path:
 
 
 def _files(folder: Path) -> list[Path]:
-    return sorted(p for p in folder.rglob("*") if p.suffix in (".yaml", ".yml") and p.is_file())
+    # a link that leads nowhere is listed, so that reading it says so, instead of leaving its scenario out unsaid
+    return sorted(p for p in folder.rglob("*") if p.suffix in (".yaml", ".yml")
+                  and (p.is_file() or link_problem(p) is not None))
 
 
 def load_suite(spec: str | Path, *, max_scenarios: int | None = None) -> list[Scenario]:
@@ -316,6 +319,19 @@ def twin(scenario: Scenario) -> Scenario:
     the id ``<id>-twin``. Its transducer noise is the scenario's, sample for sample (the same seed)."""
     return scenario.model_copy(update={"id": scenario.id + TWIN_SUFFIX, "faults": [],
                                        "description": f"fault-free twin of {scenario.id}"})
+
+
+def run_twin(scenario: Scenario, *, until_s: float | None = None):
+    """The run (:func:`damadics_bench.simulate.run`'s result) of the fault-free :func:`twin` of ``scenario``, the one
+    place a twin is simulated: by the twin runs of the detectability report and by a run file's residual figure.
+    With ``until_s`` [s] it stops at the sample at ``until_s`` (included); the samples before it are those of the
+    whole twin, since the simulation is causal and the noise is drawn in time order."""
+    from ..simulate import run
+
+    twin_scenario = twin(scenario)
+    if until_s is not None and until_s < twin_scenario.duration_s:
+        twin_scenario = twin_scenario.model_copy(update={"duration_s": until_s + twin_scenario.sample_time_s})
+    return run(twin_scenario.spec())
 
 
 def with_twins(scenarios: list[Scenario]) -> list[Scenario]:

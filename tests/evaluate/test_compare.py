@@ -131,6 +131,19 @@ def test_median_by_mode_in_the_summary():
         ("S-f1", "t_dt"), ("S-f2", "t_dt"), ("(summary)", "median t_dt AB")}
 
 
+def test_the_count_of_regressions_and_the_places_named_agree():
+    runs = with_("S-f1", t_dt=None)  # a lost detection: the scenario, and the summary's count and AB median
+    for r in runs:
+        if r["scenario_id"] == "S-f13":
+            r.update(t_dt=320.0, r_fd=0.05)  # two regressions of one scenario (later, more false alarms) and IS median
+    cmp = changed(runs)[0]
+    assert len(cmp.regressions) == 6 and cmp.regressed_scenarios == ["S-f1", "S-f13"]
+    assert cmp.regressions_text() == ("6 regressions: S-f1 (detection), S-f13 (t_dt, r_fd), the summary (scenarios "
+                                      "detected, median t_dt AB, median t_dt IS)")
+    assert cmp.to_markdown().startswith("## damadics compare: 6 regressions (in 2 scenarios, 3 in the summary)")
+    assert changed(BASE)[0].regressions_text() == "no regression"
+
+
 def test_markdown_lists_each_change():
     text = changed(with_("S-f1", t_dt=None))[0].to_markdown()
     assert text.startswith("## damadics compare: 3 regressions")  # the scenario, and the summary: count, AB median
@@ -232,3 +245,17 @@ def test_the_printed_summary_gives_the_runs_of_each_median():
         seeded("S-c", "f13", "IS", [300.0])
     line = next(x for x in summary_lines(results(runs)) if x.startswith("median t_dt by mode"))
     assert line == "median t_dt by mode: AB 16 s (median of 2 scenarios, 4 runs), IS 300 s (1 run)"
+
+
+def test_results_scored_against_twins_and_alone_are_flagged():
+    # a clock "detects" S-f1 alone; against its twin, which alarms at the same moment, it does not
+    alone = results(copy.deepcopy(BASE))
+    paired_runs = copy.deepcopy(BASE)
+    paired_runs[0].update(twin_alarm_at_detection=True, twin_false_alarm_episodes=1, twin_fault_free_s=1200.0)
+    paired = results(paired_runs)
+    assert paired.summary["paired_runs"] == 1 and alone.summary["paired_runs"] == 0
+    cmp = compare_results(paired, alone)
+    assert any("the baseline scored faulty runs against their fault-free twins and the new results did not" in w
+               for w in cmp.warnings)
+    assert any("the new results scored" in w for w in compare_results(alone, paired).warnings)
+    assert not any("twins" in w for w in compare_results(alone, alone).warnings)
