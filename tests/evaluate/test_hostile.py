@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import json
 import os
+import shutil
 import subprocess
 import sys
 import tempfile
@@ -550,15 +551,17 @@ def test_processes_that_daemonise_end_with_the_checks(mode, tmp_path, monkeypatc
 @pytest.mark.parametrize("signum", [signal.SIGKILL, signal.SIGTERM])
 @pytest.mark.parametrize("mode", STRONG_MODES)
 def test_children_die_with_an_evaluation_ended_by_any_signal(mode, signum, command, tmp_path, small, datasets,
-                                                             monkeypatch):
+                                                             monkeypatch, request):
     _contained(mode, monkeypatch)
     tag, report = _tag(), tmp_path / "started"
     params = ["-p", f"tag={json.dumps(tag)}", "-p", f"report={json.dumps(str(report))}"]
     args, workers = ([str(write(tmp_path, hostile.SLEEPING_PARENT)), "--data", str(small), "--train",
                       str(datasets["train"]), "-j", "2", "--probe-runs", "0"], 2) if command == "evaluate" else \
         ([str(write(tmp_path, hostile.SLEEPING_PARENT))], 1)
-    scratch = tmp_path / "tmp"  # the evaluation's temporary folder, where the workers' folders are made
-    scratch.mkdir()
+    # the evaluation's temporary folder, where the workers' folders are made: a short path of its own, since
+    # tmp_path under pytest-xdist is longer than a worker's socket path may be (the evaluation refuses it)
+    scratch = Path(tempfile.mkdtemp(prefix="dh-"))
+    request.addfinalizer(lambda: shutil.rmtree(scratch, ignore_errors=True))
     proc = subprocess.Popen([sys.executable, "-m", "damadics_bench.cli", command, *args, *params],
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True,
                             env={**os.environ, "TMPDIR": str(scratch)})
