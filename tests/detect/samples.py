@@ -11,6 +11,8 @@ from __future__ import annotations
 import textwrap
 from pathlib import Path
 
+from tests.evaluate import hostile
+
 HEADER = """\
 import numpy as np
 import pandas as pd
@@ -146,25 +148,8 @@ class Forgets(Detector):
         return pd.DataFrame({"detected": (frame["CV"] - frame["X"]).abs() > self.limit}, index=frame.index)
 """
 
-# Reads 120 s ahead, but only on runs longer than 1700 samples (the short probe run of 1000 never shows it).
-LATE_LOOKAHEAD = HEADER + """
-class LateAhead(Detector):
-    def detect(self, frame):
-        r = (frame["CV"] - frame["X"]).abs()
-        if len(frame) > 1700:
-            r = r.shift(-120).fillna(r)
-        t = frame["t_s"].to_numpy()
-        return pd.DataFrame({"detected": (r > 0.2) & (t >= t[0] + 60)}, index=frame.index)
-"""
-
-# Averages over a centred window of 61 samples: each decision reads 30 samples ahead.
-CENTRED_WINDOW = HEADER + """
-class Centred(Detector):
-    def detect(self, frame):
-        r = (frame["CV"] - frame["X"]).abs().rolling(61, center=True, min_periods=1).mean()
-        t = frame["t_s"].to_numpy()
-        return pd.DataFrame({"detected": (r > 0.15) & (t >= t[0] + 60)}, index=frame.index)
-"""
+# The look-ahead that only long runs show, and the centred window: the detectors evaluate's probe is tried on
+LATE_LOOKAHEAD, CENTRED_WINDOW = hostile.LATE_LOOKAHEAD, hostile.CENTRED_WINDOW
 
 # Keeps what fit() learns in a module global: a fresh process running detect() has the default, 0, and alarms.
 GLOBAL_STATE = HEADER + """
