@@ -7,6 +7,10 @@ held-out window from the split to the end of the record.
 
 from __future__ import annotations
 
+import hashlib
+import pickle
+import threading
+from collections import OrderedDict
 from dataclasses import dataclass
 
 import numpy as np
@@ -14,7 +18,7 @@ import numpy as np
 from ..errors import InputDataError
 from ..physics.parameters import ActuatorParams
 from ..simulate import run
-from .records import OUTPUT_SIGNALS, Record
+from .records import INPUT_SIGNALS, OUTPUT_SIGNALS, Record
 
 PCT = 100.0
 #: DABLib's validation claim: the stem-position error stays below 7.5 % of span (model-spec §9.1).
@@ -59,16 +63,75 @@ def split_windows(record: Record, fit_fraction: float = 0.5, *, startup_s: float
     return Windows(fit_s=(startup_s, split), held_s=(split, end), fit=fit, held=held)
 
 
+class _Runs:
+    """The outputs of recent noise-free runs, by everything that determines them: the record's time grid and
+    inputs, the parameters and the duration (a run with noise off is a function of these alone). Bounded in bytes,
+    least recently used out first; the arrays are read-only, so no caller can change what the next one gets.
+
+    The fits of one calibration start every candidate at the reference model and judge the chosen model more than
+    once (the selection, the groups, the calibrated assessment), and calibrations of records that share their
+    inputs screen each candidate at the same points (the Sobol design is fixed): those runs are made once per
+    process."""
+
+    def __init__(self, max_bytes: int):
+        self.max_bytes, self.bytes = max_bytes, 0
+        self._entries: OrderedDict[bytes, dict[str, np.ndarray]] = OrderedDict()
+        self._lock = threading.Lock()
+
+    @staticmethod
+    def key(record: Record, params: ActuatorParams, duration_s: float) -> bytes:
+        h = hashlib.blake2b(pickle.dumps((tuple(params), float(duration_s), float(record.sample_time_s)), 5))
+        h.update(np.ascontiguousarray(record.t, dtype=float).tobytes())
+        for name in INPUT_SIGNALS:
+            h.update(name.encode())
+            h.update(np.ascontiguousarray(record.inputs[name], dtype=float).tobytes())
+        return h.digest()
+
+    def get(self, key: bytes) -> dict[str, np.ndarray] | None:
+        with self._lock:
+            out = self._entries.get(key)
+            if out is not None:
+                self._entries.move_to_end(key)
+                return dict(out)
+        return None
+
+    def put(self, key: bytes, out: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+        out = {name: np.array(v, dtype=float) for name, v in out.items()}  # own, contiguous copies
+        for v in out.values():
+            v.flags.writeable = False
+        size = sum(v.nbytes for v in out.values())
+        with self._lock:
+            if size <= self.max_bytes // 16 and key not in self._entries:
+                self._entries[key] = out
+                self.bytes += size
+                while self.bytes > self.max_bytes:
+                    _k, old = self._entries.popitem(last=False)
+                    self.bytes -= sum(v.nbytes for v in old.values())
+        return dict(out)
+
+
+#: 64 MiB of recent runs per process: about 4,000 runs of a 15-min record at 1 s, 600 of an hour.
+_RUNS = _Runs(64 * 2**20)
+
+
 def simulate_record(record: Record, params: ActuatorParams, duration_s: float | None = None,
                     terms: dict | None = None) -> dict[str, np.ndarray]:
-    """Model outputs X' and F' (span units) on the record's grid, noise off; ``duration_s`` cuts the run short."""
+    """Model outputs X' and F' (span units, read-only arrays) on the record's grid, noise off; ``duration_s`` cuts
+    the run short; ``terms`` are the record's own :meth:`~Record.terms`, when the caller has them built. A run made
+    before in this process with the same record inputs, parameters and duration is not made again (:class:`_Runs`).
+    """
+    duration = record.duration_s if duration_s is None else duration_s
+    key = _Runs.key(record, params, duration)
+    out = _RUNS.get(key)
+    if out is not None:
+        return out
     spec = record.spec(params, noise=False)
     if terms is not None:
         spec = spec.replace(inputs=terms)
     if duration_s is not None:
         spec = spec.replace(duration_s=duration_s)
     res = run(spec)
-    return {name: np.asarray(res[name]) for name in OUTPUT_SIGNALS}
+    return _RUNS.put(key, {name: res[name] for name in OUTPUT_SIGNALS})
 
 
 def residuals(record: Record, model: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
