@@ -43,7 +43,7 @@ from .records import OUTPUT_SIGNALS, Record
 from .residuals import Windows, error_stats, residuals, simulate_record
 
 #: A candidate (or the next effect of a combination) must lower the held-out error ratio by this fraction. On a
-#: record of the reference model with noise (test_synthetic, 7.5 min windows) fitted effects move it by under 0.5 %;
+#: record of the reference model with noise (test_synthetic, 6-min windows) fitted effects move it by under 0.5 %;
 #: the effects kept on the Lublin hour lower it by 3.5 % each.
 MARGIN = 0.02
 #: ... and lower the held-out RMS of X or F by at least this much [% of span]: a fifth of the transducer noise

@@ -13,9 +13,11 @@ from damadics_bench.effects import EFFECTS
 
 from .synthetic import measured_frame, measured_record
 
-#: Record length [s]: 15 min, fit 60-450 s, judged on 450-900 s. The effects act on the positioner's and the
-#: transmitters' time scales (0.3-10 s), so 6.5 min of the Lublin inputs' busy CV show each of them many times.
-DURATION_S = 900.0
+#: Record length [s]: 12 min, fit 60-360 s, judged on 360-720 s, the shortest record whose two windows each last the
+#: 300 s a calibration asks for. The effects act on the positioner's and the transmitters' time scales (0.3-10 s),
+#: so the 5 min of the Lublin inputs' busy CV in each window show every one of them many times (each test below
+#: passed on 15-min records as well; the held-out RMS is judged over 360 samples instead of 450).
+DURATION_S = 720.0
 #: What the tests of a finding need: the ranking, the selection and the held-out errors. The identifiability test of
 #: the selection and the separating runs (tests/calibrate/test_identify.py) take a third of a calibration's time.
 FINDING_ONLY = {"identifiability": False, "separate": False}
@@ -42,7 +44,7 @@ def _visible(cal):
 
 #: Friction of a few hundred N is left out of INJECTED: with the chamber pressure from the gas law (README, "The
 #: model"), the positioner overcomes it within a fraction of a second, and the record changes by less than the
-#: noise (0.18 % of span on X for 700/400 N; 0.47 % under the DABLib wiring, whose clipped volume rate let the
+#: noise (0.18 % of span on X for 700/400 N over the held-out half of this record or of a 15-min one; 0.47 % under the DABLib wiring, whose clipped volume rate let the
 #: stem overshoot at every slip). The test below keeps that fact checked.
 FRICTION = {"static_n": 700.0, "coulomb_n": 400.0}
 
@@ -87,8 +89,8 @@ def test_a_disturbance_outside_the_library_is_reported_not_attributed(pool):
     lines = [p for p in summary["peaks"] if p["signal"] == "F"]
     assert lines, summary["peaks"]
     top = lines[0]
-    # within one frequency step of the held-out window (1/T, T = 450 s); the line carries 2 %/sqrt(2) = 1.41 % RMS
-    # (least squares in 0.14 % noise over 450 samples: scatter 0.01 %; 5 % leaves room for what the selection's
+    # within one frequency step of the held-out window (1/T, T = 360 s); the line carries 2 %/sqrt(2) = 1.41 % RMS
+    # (least squares in 0.14 % noise over 360 samples: scatter 0.14 % * sqrt(2 / 360) = 0.01 %; 5 % leaves room for what the selection's
     # effects take up of the line)
     step = 1 / (cal.windows.held_s[1] - cal.windows.held_s[0])
     assert top["frequency_hz"] == pytest.approx(0.05, abs=step)
@@ -109,8 +111,8 @@ def test_the_reference_model_itself_selects_nothing(pool):
     assert [(n, d) for n, d, _ in stages] == [("reference", 0)] + [("fitting", 1)] * (1 + count) + [
         ("selecting", 2), ("identifiability", 3), ("disturbance", 4), ("separating", 5)]
     assert {t for _, _, t in stages} == {6}
-    # what is left is the transducer noise: sigma 0.14 % of span (model-spec §8.26); 450 samples estimate it
-    # to +-3.3 % (1/sqrt(2n)), 15 % leaves room for the CV noise the positioner passes on
+    # what is left is the transducer noise: sigma 0.14 % of span (model-spec §8.26); 360 samples estimate it
+    # to +-3.7 % (1/sqrt(2n)), 15 % leaves room for the CV noise the positioner passes on
     for s in ("X", "F"):
         assert cal.calibrated.held[s]["rms"] == pytest.approx(0.1414, rel=0.15)
     assert cal.residual_summary()["peaks"] == []
