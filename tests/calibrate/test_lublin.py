@@ -1,6 +1,7 @@
 """Calibration against the real Lublin hour (Actuator 3, 11 Oct 2001): fit on the first 30 min, judge on the last 30.
 
-One calibration with every candidate effect of the catalogue, on two processes, shared by the tests below.
+One calibration with every candidate effect of the catalogue, on two processes, shared by the tests below (without
+the separating runs, which tests/calibrate/test_identify.py tests).
 """
 
 from __future__ import annotations
@@ -22,7 +23,10 @@ from .synthetic import LUBLIN
 @pytest.fixture(scope="module")
 def calibrated(tmp_path_factory):
     rec = read_record(shared_data(LUBLIN), "lublin-actuator3")
-    cal = calibrate(rec, fit_fraction=0.5, jobs=2)
+    # no separating runs: no test below reads them (the groups they would be designed for are still formed, so the
+    # report's verdict on what the data single out is tested); tests/calibrate/test_identify.py tests the runs the
+    # tool writes, and that a calibration on one singles out the true effect
+    cal = calibrate(rec, fit_fraction=0.5, jobs=2, separate=False)
     out = tmp_path_factory.mktemp("lublin-calibration")
     paths = write_report(cal, out)
     return cal, paths, json.loads(paths["json"].read_text())
