@@ -93,8 +93,9 @@ def test_a_generated_run_calibrates_back_to_its_model(calibrated, tmp_path):
     sc = scenario_from_dict({"id": "rendered", "duration_s": 900, "noise": True, "seed": 4, "inputs": inputs,
                              "model": str(out / "model.yaml")})
     run_file = write_run(run(sc.spec()), tmp_path / "rendered.parquet")
+    # in this process (the fixture's calibration runs the command on worker processes)
     again = runner.invoke(app, ["calibrate", str(run_file), "--map", "damadics-run", "--out", str(tmp_path / "c"),
-                                "--effects", CANDIDATES, "--jobs", "2"])
+                                "--effects", CANDIDATES, "--jobs", "1"])
     assert again.exit_code == 0, again.output
     first = json.loads((out / "report.json").read_text())["parameters"]["valve_characteristic"]
     second = json.loads((tmp_path / "c" / "report.json").read_text())

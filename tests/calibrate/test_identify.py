@@ -106,8 +106,10 @@ def on_lublin_inputs(request, tmp_path_factory):
     measured_frame({truth: TRUTH[truth]}, duration_s=RECORD_S, seed=11, f_disturbance=_noise(1)).to_csv(record,
                                                                                                        index=False)
     out = folder / "calibration"
+    # in this process: two candidates are not worth the start of worker processes (a few CPU seconds each); the
+    # fits are the same in any process, and tests/calibrate/test_cli.py runs the command on workers
     result = CliRunner().invoke(app, ["calibrate", str(record), "--map", "lublin-actuator3", "--out", str(out),
-                                      "--jobs", "2", "--effects", ",".join(CANDIDATES)])
+                                      "--jobs", "1", "--effects", ",".join(CANDIDATES)])
     assert result.exit_code == 0, result.output
     paths = {"json": out / "report.json", "markdown": out / "report.md", "record": record}
     return truth, result.output, paths, json.loads(paths["json"].read_text())
