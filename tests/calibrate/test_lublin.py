@@ -21,12 +21,12 @@ from tests.conftest import shared_data
 from .synthetic import LUBLIN
 
 @pytest.fixture(scope="module")
-def calibrated(tmp_path_factory):
+def calibrated(tmp_path_factory, pool):
     rec = read_record(shared_data(LUBLIN), "lublin-actuator3")
     # no separating runs: no test below reads them (the groups they would be designed for are still formed, so the
     # report's verdict on what the data single out is tested); tests/calibrate/test_identify.py tests the runs the
     # tool writes, and that a calibration on one singles out the true effect
-    cal = calibrate(rec, fit_fraction=0.5, jobs=2, separate=False)
+    cal = calibrate(rec, fit_fraction=0.5, executor=pool, separate=False)  # the session's two worker processes
     out = tmp_path_factory.mktemp("lublin-calibration")
     paths = write_report(cal, out)
     return cal, paths, json.loads(paths["json"].read_text())
