@@ -1,0 +1,94 @@
+"""The noise-free runs a calibration repeats are made once per process (residuals._Runs): a repeat gives the same
+outputs without running the model, anything that determines a run (an input sample, a parameter, the duration)
+runs it again, and no caller can change what the next one gets."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from damadics_bench.calibrate import residuals as R
+from damadics_bench.effects import with_effects
+from damadics_bench.physics.parameters import DABLIB_1_22
+
+from .synthetic import measured_record
+
+#: 5 min of the Lublin inputs: the cache does not depend on the length.
+DURATION_S = 300.0
+
+
+@pytest.fixture()
+def counted(monkeypatch):
+    """simulate_record with a fresh cache, counting the model runs it makes."""
+    runs = []
+    real = R.run
+
+    def run(spec):
+        runs.append(spec)
+        return real(spec)
+
+    monkeypatch.setattr(R, "run", run)
+    monkeypatch.setattr(R, "_RUNS", R._Runs(R._RUNS.max_bytes))
+    return runs
+
+
+def test_a_repeated_run_is_made_once_and_gives_the_same_outputs(counted):
+    rec = measured_record({}, duration_s=DURATION_S)
+    first = R.simulate_record(rec, DABLIB_1_22)
+    again = R.simulate_record(rec, DABLIB_1_22, None, rec.terms())
+    assert len(counted) == 1
+    for s in ("X", "F"):
+        np.testing.assert_array_equal(again[s], first[s])
+        assert again[s].dtype == np.float64 and len(again[s]) == len(rec.t)
+    # what a run made without the cache gives, to the bit
+    fresh = R.run(rec.spec(DABLIB_1_22, noise=False))
+    for s in ("X", "F"):
+        np.testing.assert_array_equal(first[s], np.asarray(fresh[s]))
+
+
+def test_what_determines_a_run_runs_it_again(counted):
+    rec = measured_record({}, duration_s=DURATION_S)
+    R.simulate_record(rec, DABLIB_1_22)
+    R.simulate_record(rec, DABLIB_1_22, 200.0)  # shorter
+    R.simulate_record(rec, with_effects(DABLIB_1_22, {"valve_characteristic": {"kvs_m3_per_h": 100.0,
+                                                                                "exponent": 4.6}}))
+    rec.inputs["CV"][150] += 0.01  # one input sample moved
+    R.simulate_record(rec, DABLIB_1_22)
+    assert len(counted) == 4
+    # a record with other measured outputs but the same inputs shares the runs: the model never sees the outputs
+    other = measured_record({"f_sensor_gain_bias": {"gain": 0.9, "bias": 0.03}}, duration_s=DURATION_S)
+    R.simulate_record(other, DABLIB_1_22)
+    assert len(counted) == 4
+
+
+def test_no_caller_changes_what_the_next_one_gets(counted):
+    rec = measured_record({}, duration_s=DURATION_S)
+    out = R.simulate_record(rec, DABLIB_1_22)
+    with pytest.raises(ValueError):
+        out["X"][0] = 0.5
+    out["X"] = np.zeros(3)  # replacing an entry of the returned dict leaves the cache's alone
+    assert len(R.simulate_record(rec, DABLIB_1_22)["X"]) == len(rec.t)
+
+
+def test_the_cache_keeps_to_its_size(monkeypatch):
+    rec = measured_record({}, duration_s=DURATION_S)
+    entry = 2 * 8 * len(rec.t)  # X and F, float64
+    monkeypatch.setattr(R, "_RUNS", R._Runs(16 * entry))  # room for 16 runs (one may take a 16th of it)
+    runs = []
+    real = R.run
+    monkeypatch.setattr(R, "run", lambda spec: runs.append(spec) or real(spec))
+    params = [with_effects(DABLIB_1_22, {"positioner_parameters": {"gain": 100.0 - k, "supply_pa": 6e5}})
+              for k in range(17)]
+    for p in params:
+        R.simulate_record(rec, p)
+    assert len(runs) == 17 and R._RUNS.bytes == 16 * entry
+    R.simulate_record(rec, params[-1])
+    R.simulate_record(rec, params[1])
+    assert len(runs) == 17  # the latest 16 are kept
+    R.simulate_record(rec, params[0])
+    assert len(runs) == 18  # the oldest was let go
+    # a run larger than a 16th of the room is made, and not kept
+    monkeypatch.setattr(R, "_RUNS", R._Runs(15 * entry))
+    R.simulate_record(rec, params[0])
+    R.simulate_record(rec, params[0])
+    assert len(runs) == 20 and R._RUNS.bytes == 0
