@@ -1,5 +1,5 @@
 """Each effect of the wider library fitted back from a synthetic record made with it (the Lublin inputs, noise on,
-15 min): selected against the rivals that explain the same residual otherwise, with its parameters recovered; and
+12 min, 15 for a drift): selected against the rivals that explain the same residual otherwise, with its parameters recovered; and
 the lattice rule of quantisation (:data:`~damadics_bench.calibrate.fit.LATTICE_SHARE`)."""
 
 from __future__ import annotations
@@ -12,7 +12,12 @@ from damadics_bench.calibrate.fit import lattice_step, on_lattice, saturation_st
 
 from .synthetic import measured_record
 
-DURATION_S = 900.0
+#: Record length [s]: 12 min (fit 60-360 s, judged on 360-720 s), the shortest with both windows of the 300 s a
+#: calibration asks for: a limit or a step is read off the readings, and a leak or a play acts at every sample.
+DURATION_S = 720.0
+#: ... but 15 min for a drift (fit 60-450 s): its rate is told from the slow oscillation over the fit window, and
+#: over 300 s of it the rate of x_sensor_drift comes back 10 % low (0.045 per h for 0.05).
+DRIFT_DURATION_S = 900.0
 
 #: effect, its parameters in the record, the rivals it must beat (those that explain the same residual otherwise:
 #: a gain or bias of the same reading, the valve law for the flow), and how closely each parameter must come back.
@@ -36,7 +41,8 @@ CASES = [
 @pytest.mark.slow
 @pytest.mark.parametrize("name, params, rivals, tolerance", CASES, ids=[c[0] for c in CASES])
 def test_each_new_effect_is_fitted_back(name, params, rivals, tolerance, pool):
-    cal = calibrate(measured_record({name: params}, duration_s=DURATION_S), effects=[name, *rivals],
+    duration = DRIFT_DURATION_S if name.endswith("_drift") else DURATION_S
+    cal = calibrate(measured_record({name: params}, duration_s=duration), effects=[name, *rivals],
                     executor=pool, identifiability=False, separate=False)
     assert cal.selected == [name], [(s.effect, s.accepted, s.reason) for s in cal.selection.steps]
     fitted = cal.model.effects[name]
