@@ -303,6 +303,13 @@ class SignalDisturbance:
         """RMS of the whole disturbance [% of span] at the sample time."""
         return math.sqrt(self.white_rms**2 + sum(c.variance(sample_time_s) for c in self.components))
 
+    def reading_rms_at(self, sample_time_s: float, own_noise_rms: float) -> float:
+        """RMS [% of span] of what a simulation adds to the reading at the sample time: the disturbance whose white
+        part is topped up from the transducer's own noise ``own_noise_rms`` (see :meth:`sample`), that noise
+        included."""
+        return math.sqrt(max(self.white_rms**2, own_noise_rms**2)
+                         + sum(c.variance(sample_time_s) for c in self.components))
+
     def sample(self, n: int, sample_time_s: float, rng: np.random.Generator, *,
                own_noise_rms: float = 0.0) -> np.ndarray:
         """``n`` samples [% of span]; the white part is reduced by ``own_noise_rms``, the noise the simulator's

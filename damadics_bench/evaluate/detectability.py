@@ -3,7 +3,9 @@
 Every scenario of a suite that has a fault is run twice: as it is, and without its faults (same seed, so the same
 transducer noise, and the same inputs). The difference of the measured signals, faulty minus fault-free, is the
 fault's signature with the noise taken out: what an ideal residual (one built on the true model) would show. It is
-measured on X, F, CV - X, P1, P2 and T1 in units of the transducer noise sigma, as
+measured on X, F, CV - X, P1, P2 and T1 in units of the noise such a residual meets on each signal
+(:func:`noise_levels`): the transducer noise sigma, and under a calibrated model with a disturbance, the whole
+disturbance of the reading as the simulation replays it (a plant's residual). It is given as
 
 * ``peak``: the largest change after the fault's onset, with its sign (the transient);
 * ``low`` and ``high``: the most negative and the most positive change within the last :data:`STATIC_WINDOW_S` of
@@ -11,8 +13,10 @@ measured on X, F, CV - X, P1, P2 and T1 in units of the transducer noise sigma, 
   sine, and many faults show only over part of its period (clogging at the top of the stroke, for example).
 
 A scenario is *detectable* when its peak reaches :data:`DETECTABLE_SIGMA` on some signal, *marginal* between
-:data:`MARGINAL_SIGMA` and that, and *undetectable* below: no method can then tell the fault from the noise on
-the benchmark's measurements, and every such scenario lowers the ceiling of what a method can detect.
+:data:`MARGINAL_SIGMA` and that, and *undetectable* below: a single-sample test cannot then tell the fault from the
+noise on the benchmark's measurements, and every such scenario lowers the ceiling of what a method can detect.
+The ceiling is that of a test on one sample at a time: a method that averages over time can see a slow, lasting
+change below it (more so under a disturbance whose power sits away from the change's frequencies).
 
 Isolability: a signal's qualitative signature is ``+``, ``-`` or ``+-`` (a static change beyond
 :data:`PATTERN_SIGMA` upwards, downwards or both), ``t+`` or ``t-`` (a transient beyond it that does not persist)
@@ -76,6 +80,8 @@ class Signature:
     peak: dict[str, float]  # signed largest change after the onset
     low: dict[str, float]  # most negative change in the last STATIC_WINDOW_S of the zone (0 if none)
     high: dict[str, float]  # most positive change there (0 if none)
+    # the unit of each signal's changes [span]: the noise a residual on the true model meets (noise_levels)
+    sigma: dict[str, float] = field(default_factory=lambda: dict.fromkeys(SIGNALS, NOISE_SIGMA))
     largest: float = field(init=False)
     verdict: str = field(init=False)
 
@@ -106,13 +112,30 @@ def measured(frame) -> dict[str, np.ndarray]:
     return {s: cols["CV"] - cols["X"] if s == "CV-X" else cols[s] for s in SIGNALS}
 
 
+def noise_levels(spec) -> dict[str, float]:
+    """The noise [span, one sample's sigma] that a residual built on the true model meets on each signal of
+    :data:`SIGNALS` in a run of ``spec`` (a :class:`~damadics_bench.simulate.RunSpec`): the model's transducer
+    noise, and on X and F, when the model carries a calibrated disturbance of that reading, the whole disturbance
+    the simulation adds to it (the transducer noise included, which the disturbance's white part tops up). CV is
+    clean, so CV - X meets the noise of X. A run without noise keeps the transducer sigma as its unit."""
+    sigma = float(spec.params.noise_sigma)
+    levels = dict.fromkeys(SIGNALS, sigma)
+    if spec.noise and spec.disturbance is not None:
+        for name, d in spec.disturbance.signals.items():
+            levels[name] = d.reading_rms_at(spec.sample_time_s, own_noise_rms=100.0 * sigma) / 100.0
+        levels["CV-X"] = levels["X"]
+    return levels
+
+
 def signature(scenario: Scenario, nominal: dict[str, np.ndarray] | None = None) -> Signature:
     """The signature of the (first) fault of ``scenario`` from its twin runs; ``nominal`` is the fault-free twin's
     :func:`measured` signals when already simulated."""
     from ..simulate import run
 
     event = scenario.faults[0]
-    faulty = measured(run(scenario.spec()))
+    spec = scenario.spec()
+    sigma = noise_levels(spec)
+    faulty = measured(run(spec))
     nominal = measured(run_twin(scenario)) if nominal is None else nominal
     t = np.arange(len(faulty["X"])) * scenario.sample_time_s
     t_on = scenario.benchmark.t_on_s if scenario.benchmark else 0.0
@@ -122,12 +145,12 @@ def signature(scenario: Scenario, nominal: dict[str, np.ndarray] | None = None) 
     last = after & (t >= end - STATIC_WINDOW_S) & (t < end)
     peak, low, high = {}, {}, {}
     for s in SIGNALS:
-        d = (faulty[s] - nominal[s]) / NOISE_SIGMA
+        d = (faulty[s] - nominal[s]) / sigma[s]
         peak[s] = _largest(d[after])
         window = d[last] if last.any() else np.zeros(1)
         low[s], high[s] = min(0.0, float(window.min())), max(0.0, float(window.max()))
     return Signature(scenario.id, get_fault(event.fault).id, scenario.mode, float(event.strength),
-                     float(event.development_s), peak, low, high)
+                     float(event.development_s), peak, low, high, sigma)
 
 
 def _largest(d: np.ndarray) -> float:
@@ -202,9 +225,11 @@ class Detectability:
         lo, hi = self.ceiling()
         return {
             "kind": "damadics-detectability/1",
-            "units": {"peak": "largest change after the onset [transducer noise sigma]",
+            "units": {"peak": "largest change after the onset [sigma: the scenario's own, per signal]",
                       "low": f"most negative change in the last {STATIC_WINDOW_S:g} s of the zone [sigma]",
                       "high": f"most positive change in the last {STATIC_WINDOW_S:g} s of the zone [sigma]",
+                      "sigma": "the noise a residual on the true model meets, per signal and sample [span]: the "
+                               "transducer noise, and a calibrated model's disturbance of X and F",
                       "noise_sigma": NOISE_SIGMA},
             "thresholds": {"detectable_sigma": DETECTABLE_SIGMA, "marginal_sigma": MARGINAL_SIGMA,
                            "pattern_sigma": PATTERN_SIGMA},
@@ -297,6 +322,23 @@ def _why(sig: Signature) -> str:
     return f"largest change {sig.largest:.1f} sigma, on {signal}"
 
 
+def _units(det: Detectability) -> str:
+    """The sentence that says in which sigma the changes are given."""
+    levels = {tuple(sig.sigma[x] for x in SIGNALS) for sig in det.signatures}
+    transducer = {sig.sigma["P1"] for sig in det.signatures}
+    if levels <= {(NOISE_SIGMA,) * len(SIGNALS)}:
+        return f"in units of the transducer noise (sigma = {NOISE_SIGMA:.5f} of span)."
+    if len(levels) > 1:
+        return ("in units of the noise a residual on the true model meets on each signal: the transducer noise, "
+                "and a calibrated model's disturbance of X and F, which differ between the scenarios (each "
+                "scenario's sigma is in detectability.json).")
+    (level,) = levels
+    (noise,) = transducer
+    own = ", ".join(f"{x} {v:.4f}" for x, v in zip(SIGNALS, level) if v != noise)
+    return (f"in units of the noise a residual on the true model meets on each signal: the transducer noise "
+            f"(sigma = {noise:.5f} of span) and, under the calibrated model's disturbance, {own} of span.")
+
+
 def markdown(det: Detectability) -> str:
     lo, hi = det.ceiling()
     n = len(det.signatures)
@@ -305,8 +347,8 @@ def markdown(det: Detectability) -> str:
         "# Detectability and isolability",
         "",
         f"Twin runs (the scenario with and without its fault: same seed, same inputs) give each fault's change on "
-        f"the measured signals, in units of the transducer noise (sigma = {NOISE_SIGMA:.5f} of span). A scenario is "
-        f"detectable when the change reaches {DETECTABLE_SIGMA:g} sigma, marginal from {MARGINAL_SIGMA:g} sigma.",
+        f"the measured signals, {_units(det)} A scenario is detectable when the change reaches "
+        f"{DETECTABLE_SIGMA:g} sigma, marginal from {MARGINAL_SIGMA:g} sigma (a test on one sample at a time).",
         "",
         f"**Ceiling: {lo} of {n} scenarios are detectable, {hi} with the marginal ones.** No method can detect the "
         f"others from the benchmark's measurements:",
@@ -369,7 +411,7 @@ def heat_map(det: Detectability, path) -> None:
     ax.set_yticks(range(len(det.signatures)),
                   [f"{s.scenario}{'' if s.verdict == 'detectable' else ' (' + s.verdict + ')'}"
                    for s in det.signatures], fontsize=7)
-    fig.colorbar(image, ax=ax, label="peak change [noise sigma]")
+    fig.colorbar(image, ax=ax, label="peak change [sigma of the signal's noise]")
     ax.set_title("Fault signatures: faulty minus fault-free twin")
     fig.tight_layout()
     fig.savefig(path, dpi=120)
@@ -390,4 +432,4 @@ def write_report(det: Detectability, out_dir, *, plot: bool = True) -> dict[str,
 
 
 __all__ = ["DETECTABLE_SIGMA", "MARGINAL_SIGMA", "NOISE_SIGMA", "SIGNALS", "Detectability", "Signature", "analyse",
-           "partition", "signature", "smallest_strength", "write_report"]
+           "noise_levels", "partition", "signature", "smallest_strength", "write_report"]

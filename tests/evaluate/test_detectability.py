@@ -15,6 +15,7 @@ from damadics_bench.evaluate.detectability import (
     BISECTIONS,
     DETECTABLE_SIGMA,
     NOISE_SIGMA,
+    noise_levels,
     SIGNALS,
     STRENGTH_GRID,
     Signature,
@@ -143,3 +144,49 @@ def test_two_workers_give_the_signatures_of_one_in_the_same_order(signatures):
     assert [s.scenario for s in result.signatures] == list(FOUR)
     assert result.signatures == tuple(signatures[sid] for sid in FOUR)  # computed in this process
     assert seen == [(i, 4) for i in range(1, 5)]
+
+
+def _under_a_disturbance(tmp_path, sid, f_rms):
+    """Step I scenario ``sid`` under a model that is DABLib plus a white disturbance of F of ``f_rms`` [% of span]
+    and none of X: the physics is DABLib's, only the F reading's noise grows."""
+    import yaml
+
+    from damadics_bench.scenario import load_scenario
+
+    model = tmp_path / "plant.yaml"
+    model.write_text(yaml.safe_dump({"kind": "damadics-model/1", "id": "plant", "base": "dablib-1.22",
+                                     "effects": {}, "disturbance": {"sample_time_s": 1.0,
+                                                                    "F": {"white_rms": f_rms, "components": []}}}))
+    doc = yaml.safe_load((STEP1 / f"{sid}.yaml").read_text()) | {"model": str(model)}
+    path = tmp_path / f"{sid}.yaml"
+    path.write_text(yaml.safe_dump(doc))
+    return load_scenario(STEP1 / f"{sid}.yaml"), load_scenario(path)
+
+
+def test_the_noise_levels_are_the_transducer_s_unless_a_calibrated_disturbance_adds_to_a_reading(tmp_path):
+    dablib, plant = _under_a_disturbance(tmp_path, "S1-f19-AS", 3.0)
+    assert noise_levels(dablib.spec()) == dict.fromkeys(SIGNALS, NOISE_SIGMA)
+    levels = noise_levels(plant.spec())
+    assert levels["F"] == pytest.approx(0.03)  # the disturbance's 3 % of span, the transducer's 0.14 % within it
+    assert {s: v for s, v in levels.items() if s != "F"} == dict.fromkeys(("X", "CV-X", "P1", "P2", "T1"),
+                                                                         NOISE_SIGMA)
+    quiet = plant.model_copy(update={"noise": False})
+    assert noise_levels(quiet.spec()) == dict.fromkeys(SIGNALS, NOISE_SIGMA)  # no noise: the unit stays
+
+
+@pytest.mark.slow
+def test_a_change_the_transducer_noise_shows_can_hide_under_the_plant_s_disturbance(tmp_path, signatures):
+    # f19 moves F alone, by about 0.2 of span at strength 0.25: ~140 transducer sigma. Under a 5 % disturbance of F
+    # (about what the calibrated Lublin hour leaves on F) the same change (the twins share the disturbance) is
+    # measured against 0.05 instead of 0.0014, and falls to ~4 sigma: marginal, no longer detectable
+    dablib = signatures["S1-f19-AS"]
+    _, plant = _under_a_disturbance(tmp_path, "S1-f19-AS", 5.0)
+    sig = signature(plant)
+    assert sig.sigma["F"] == pytest.approx(0.05)
+    # 1e-3: the change in span moves only where the disturbance pushes F against its clip at 0 or 1
+    assert sig.peak["F"] == pytest.approx(dablib.peak["F"] * NOISE_SIGMA / 0.05, rel=1e-3)
+    assert dablib.verdict == "detectable" and sig.verdict == "marginal"
+    from damadics_bench.evaluate.detectability import Detectability, markdown
+
+    text = markdown(Detectability((sig,), {}, *partition([sig])))
+    assert "under the calibrated model's disturbance, F 0.0500 of span" in text
