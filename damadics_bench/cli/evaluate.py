@@ -375,7 +375,9 @@ def detectability(
     plot: bool = typer.Option(True, "--plot/--no-plot", help="Draw the heat map (needs matplotlib)."),
 ):
     """Each fault's signature on the measured signals, from twin runs with and without it (same seed, same
-    inputs): which scenarios any method could detect, and the finest partition into diagnoses it could reach."""
+    inputs), in units of the noise each signal carries (the transducer noise, and a calibrated model's disturbance
+    of X and F): which scenarios a test on one sample at a time could detect, and the finest partition into
+    diagnoses a method could reach."""
     from ..dataset import prepare_output
     from ..evaluate.detectability import analyse, write_report
     from ..faults.catalogue import FAULT_FREE_DIAGNOSIS as DGN0
