@@ -163,6 +163,7 @@ def evaluate(
     from ..evaluate.executors import make_executor
     from ..evaluate.finding import find_in_worker
     from ..evaluate.lineup import find_detectors
+    from ..evaluate.results import check_results_folder
 
     if executor is ExecutorName.dask and jobs:
         raise typer.BadParameter("--jobs is for the local executor; a Dask cluster runs as many runs at a time as "
@@ -172,6 +173,8 @@ def evaluate(
                                 find=functools.partial(find_in_worker, timeout_s=fit_timeout, memory_mb=memory_mb))
     if len(contenders) > 1 and baseline is not None:
         raise typer.BadParameter("--baseline compares one detector; give one detector", param_hint="--baseline")
+    if out_dir is not None:  # a folder that cannot take the results is said before the evaluation, not after
+        check_results_folder(out_dir, lineup=len(contenders) > 1)
     tolerances = Tolerances(tol_t_dt, tol_r_fd)
     old = read_results(baseline) if baseline is not None else None
     dataset, training = load_dataset(data), load_training(train)

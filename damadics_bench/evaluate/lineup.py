@@ -268,6 +268,10 @@ def evaluate_lineup(detectors, data, train, *, out_dir: str | os.PathLike | None
     if twice:
         raise DetectorError(f"two detectors of the line-up are labelled {twice[0]!r}, the name of their results "
                             f"folder; give each a distinct label")
+    if out_dir is not None:
+        from .results import check_results_folder
+
+        check_results_folder(out_dir, lineup=True)
     dataset, training = _dataset(data, "data"), _dataset(train, "train")
     if key is not None:
         check_key_given(dataset, key)

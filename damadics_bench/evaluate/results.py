@@ -30,7 +30,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 from pydantic import BaseModel, ConfigDict, Field, StrictBool, StrictInt, ValidationError, create_model, field_validator
 
-from .._files import atomic_folder, atomic_write, atomic_write_text, missing
+from .._files import atomic_folder, atomic_write, atomic_write_text, link_problem, missing
 from .._text import jsonable
 from .._validation import Number, describe, fail, format_errors, short_repr
 from ..errors import ScoreError
@@ -140,6 +140,28 @@ RESULTS_ENTRIES = frozenset({RESULTS_JSON, RESULTS_CSV, RESULTS_MD, DECISIONS, L
 
 def _only_results(folder: Path) -> bool:
     return all(p.name in RESULTS_ENTRIES for p in folder.iterdir())
+
+
+def check_results_folder(out_dir: str | os.PathLike, *, lineup: bool = False) -> None:
+    """Raise :class:`ScoreError` when ``out_dir`` could not take the results that :meth:`Results.write` (or, with
+    ``lineup``, an evaluation of several detectors) would write there, so that it is said before the evaluation
+    runs: a symbolic link that leads nowhere, a file, a folder holding other files (a results folder only), or a
+    place whose first existing folder cannot be written. Writing checks again; this only says it sooner."""
+    out = Path(out_dir)
+    problem = link_problem(out, through=True)
+    if problem is None and out.exists() and not out.is_dir():
+        problem = "is a file"
+    if problem is None and out.is_dir() and not lineup and not _only_results(out):
+        problem = ("holds files that are not results of an evaluation, which would be replaced; give --out a new "
+                   "folder, or one that holds results only")
+    if problem is None:
+        existing = next(p for p in (out, *out.absolute().parents) if p.exists())
+        if not existing.is_dir():
+            problem = f"cannot be made ({existing} is a file)"
+        elif not os.access(existing, os.W_OK | os.X_OK):
+            problem = f"cannot be written ({existing} is not writable)"
+    if problem is not None:
+        raise ScoreError(f"cannot write the results folder {out}: {problem}; nothing was evaluated")
 
 
 # -- the results.json format as read back ------------------------------------------------------------------------
