@@ -1,6 +1,8 @@
 # Fault-free test runs for measuring false alarms: operating points and seeds that the training suite `nominal`
-# does not hold, twelve one-hour runs (12 simulated hours: a rate of one false alarm per hour is then seen about
-# twelve times, within roughly +-30 % at one standard deviation of a Poisson count).
+# does not hold, twelve one-hour runs. False alarms are counted from 300 s, as in Step I: every run starts from rest
+# (the stem at 0 with CV at its mean), and the first seconds of the stem catching up are the simulation's start, not
+# the plant's behaviour. That leaves 11 scored hours: a rate of one false alarm per hour is then seen about eleven
+# times, within roughly +-30 % at one standard deviation of a Poisson count.
 sweep: nominal-test
 id: "nominal-test-{op}-seed{seed}"
 matrix:
@@ -19,6 +21,7 @@ template:
   sample_time_s: 1.0
   seed: "{seed}"
   noise: true
+  benchmark: {t_on_s: 300.0, t_hor_s: 3600.0}
   inputs:
     CV: {sine: {mean: 0.5, amplitude: 0.25, frequency_hz: 0.01}}
     P1: {sine: {mean: 3.5e6, amplitude: 1.75e5, frequency_hz: 0.1}}
