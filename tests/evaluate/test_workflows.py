@@ -11,13 +11,11 @@ import subprocess
 import sys
 from pathlib import Path
 
-import numpy as np
 import pandas as pd
 import pytest
 from typer.testing import CliRunner
 
 from damadics_bench.cli import app
-from damadics_bench.detect import Detector
 from damadics_bench.errors import DetectorError
 from damadics_bench.evaluate import evaluate, evaluate_lineup
 from damadics_bench.evaluate.tables import fmt_rate, fmt_time
@@ -25,34 +23,17 @@ from damadics_bench.evaluate.tables import fmt_rate, fmt_time
 from .conftest import BASELINES
 from .datasets import TEST_RUNS, TRAIN_RUNS, make_dataset
 from .detectors import ALWAYS, write
+from .level import Level
 
 pytestmark = pytest.mark.slow  # every test here starts worker processes
 REPO = Path(__file__).resolve().parents[2]
 
 
-class Level(Detector):
-    """Alarms when F leaves the band of the training runs by ``margin``; with ``reference``, a text file holding
-    the band's half-width instead (read in fit, in the worker)."""
-
-    def __init__(self, margin=0.05, reference=None):
-        self.margin = margin
-        self.reference = reference
-
-    def fit(self, runs):
-        values = np.concatenate([r["F"].to_numpy() for r in runs])
-        self.centre_ = float(values.mean())
-        self.width_ = float(Path(self.reference).read_text()) if self.reference else float(values.std()) * 4
-        return self
-
-    def detect(self, frame):
-        return pd.DataFrame({"detected": (frame["F"] - self.centre_).abs() > self.width_ + self.margin},
-                            index=frame.index)
-
-
 def test_a_detector_object_of_an_importable_module_is_evaluated(datasets):
     results = evaluate(Level(margin=0.02), datasets["data"], datasets["train"], jobs=2, probe_runs=0)
     assert [r["status"] for r in results.runs] == ["ok"] * len(TEST_RUNS)
-    assert results.detector["source"] == f"{__name__}.Level" and results.detector["parameters"]["margin"] == 0.02
+    assert results.detector["source"] == "tests.evaluate.level.Level"
+    assert results.detector["parameters"]["margin"] == 0.02
 
 
 def test_a_detector_file_and_a_class_are_evaluated_alike(datasets, tmp_path):
@@ -75,7 +56,7 @@ def test_a_relative_path_parameter_is_taken_from_the_callers_folder(datasets, tm
 def test_a_path_parameter_on_the_command_line_is_plain_text_from_the_working_folder(datasets, tmp_path,
                                                                                     monkeypatch):
     detector = tmp_path / "level.py"
-    detector.write_text(f"from {__name__} import Level\n\ndetector = Level()\n")
+    detector.write_text("from tests.evaluate.level import Level\n\ndetector = Level()\n")
     (tmp_path / "data").mkdir()
     (tmp_path / "data" / "width.txt").write_text("0.5")
     monkeypatch.chdir(tmp_path)
