@@ -1,12 +1,13 @@
-"""Datasets shared by the evaluation tests, simulated once per session (about 1 s in all)."""
+"""Datasets shared by the evaluation tests, simulated once per session (about 1 s in all).
+
+The simulator is imported in the fixtures, not here: test modules import this one (for BASELINES), and worker
+processes that run a detector class of a test module import that module, so this import costs every job."""
 
 from __future__ import annotations
 
 from pathlib import Path
 
 import pytest
-
-from .datasets import TRAIN_RUNS, make_dataset
 
 REPO = Path(__file__).resolve().parents[2]
 BASELINES = REPO / "baselines"
@@ -22,11 +23,15 @@ HARNESS_LENGTHS = {"ok-300": 300.0, "raise-400": 400.0, "sleep-500": 500.0, "exi
 @pytest.fixture(scope="session")
 def datasets(tmp_path_factory) -> dict[str, Path]:
     """{"data": the six-run test dataset, "train": two fault-free runs}."""
+    from .datasets import TRAIN_RUNS, make_dataset
+
     root = tmp_path_factory.mktemp("datasets")
     return {"data": make_dataset(root / "data"), "train": make_dataset(root / "train", TRAIN_RUNS)}
 
 
 @pytest.fixture(scope="session")
 def harness_data(tmp_path_factory) -> Path:
+    from .datasets import make_dataset
+
     root = tmp_path_factory.mktemp("harness")
     return make_dataset(root / "data", HARNESS_RUNS, duration_s=HARNESS_LENGTHS)
