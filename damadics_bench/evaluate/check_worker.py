@@ -64,14 +64,16 @@ def check_in_worker(target: str, name: str | None, params: dict, train=None, pro
     if is_file:
         target = str(path.resolve())  # the worker runs in a folder of its own: a relative path would miss
     params = resolve_path_params(params)  # so would a relative path among the parameters
-    if train is None or probe is None:
-        from ..scenario.check_data import probe_data
+    from ..scenario.check_data import long_probe, probe_data
 
+    if train is None or probe is None:
         default_train, default_probe = probe_data()
         train = default_train if train is None else train
         probe = default_probe if probe is None else probe
     train_bytes = [channel.frame_bytes(f) for f in train]
     probe_bytes = channel.frame_bytes(probe)
+    # simulated here (once per process) and sent: the worker would import the simulator and run it on every check
+    long_bytes = channel.frame_bytes(long_probe())
     start = time.monotonic()
     deadline = None if timeout_s is None else start + timeout_s
     source = DetectorSource("file" if is_file else "entry_point", target, name if is_file else None, dict(params))
@@ -80,7 +82,7 @@ def check_in_worker(target: str, name: str | None, params: dict, train=None, pro
                           deadline=None if timeout_s is None else start + FRESH_SHARE * timeout_s)
 
     def args():
-        return (target, name, params, train_bytes, probe_bytes, fresh)
+        return (target, name, params, train_bytes, probe_bytes, fresh, long_bytes)
 
     user_file = target if target.endswith(".py") else None
     [job] = run_jobs([Job(check_job, args, MAX_ANSWER_BYTES)], workers=1, timeout_s=_left(deadline),
