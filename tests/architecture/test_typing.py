@@ -72,31 +72,49 @@ def test_each_lazy_face_has_a_stub_naming_its_exports(face):
     assert _stub_names(stub) == exports, f"{stub} is out of date: python tests/architecture/test_typing.py --write"
 
 
-def _mypy(script: Path, tmp_path: Path) -> subprocess.CompletedProcess:
+#: A script that misuses the public faces: mypy must report lines 4, 5 and 6.
+MISUSE = (
+    "from damadics_bench.dataset import plan_hidden\n"
+    "from damadics_bench.evaluate import evaluate_lineup\n"
+    "from damadics_bench.scenario.versions import resolve\n"
+    "plan = plan_hidden('out', secret_seed='seven')\n"       # a string for an int
+    "evaluate_lineup(['a.py'], 'data', 'train', out_dir=3)\n"  # an int for a folder
+    "version: int = resolve('step1')\n"                    # a SuiteVersion, not an int
+)
+
+
+@pytest.fixture(scope="module")
+def mypy_run(tmp_path_factory) -> tuple[subprocess.CompletedProcess, Path, Path]:
+    """mypy once over both scripts, the good one and the misuse (it checks each file on its own, and names the file
+    on every line it reports; one run instead of two saves a start of mypy and a reading of the library)."""
     if shutil.which("mypy") is None and importlib.util.find_spec("mypy") is None:
         pytest.fail("mypy is not installed: pip install -e '.[dev]'")
-    return subprocess.run([*MYPY, str(script)], capture_output=True, text=True, cwd=ROOT)
+    good = HERE / "typing_face.py"
+    misuse = tmp_path_factory.mktemp("typing") / "misuse.py"
+    misuse.write_text(MISUSE)
+    res = subprocess.run([*MYPY, str(good), str(misuse)], capture_output=True, text=True, cwd=ROOT)
+    return res, good, misuse
+
+
+def _lines_of(res: subprocess.CompletedProcess, script: Path) -> list[str]:
+    """What mypy said about ``script`` (it names the file as given, or relative to the working folder)."""
+    names = {str(script), str(script.relative_to(ROOT)) if script.is_relative_to(ROOT) else str(script)}
+    return [line for line in res.stdout.splitlines() if line.split(":")[0] in names]
 
 
 @pytest.mark.slow
-def test_a_script_through_the_public_faces_type_checks(tmp_path):
-    res = _mypy(HERE / "typing_face.py", tmp_path)
-    assert res.returncode == 0, res.stdout + res.stderr
+def test_a_script_through_the_public_faces_type_checks(mypy_run):
+    res, good, misuse = mypy_run
+    # the only words of the run are about the misuse: nothing about this script, no crash, no usage error
+    assert res.returncode in (0, 1) and res.stderr == "", res.stdout + res.stderr
+    assert _lines_of(res, good) == [], res.stdout
+    assert all(line.split(":")[0] == str(misuse) for line in res.stdout.splitlines()), res.stdout
 
 
 @pytest.mark.slow
-def test_mypy_finds_a_misuse_of_the_public_faces(tmp_path):
-    script = tmp_path / "misuse.py"
-    script.write_text(
-        "from damadics_bench.dataset import plan_hidden\n"
-        "from damadics_bench.evaluate import evaluate_lineup\n"
-        "from damadics_bench.scenario.versions import resolve\n"
-        "plan = plan_hidden('out', secret_seed='seven')\n"       # a string for an int
-        "evaluate_lineup(['a.py'], 'data', 'train', out_dir=3)\n"  # an int for a folder
-        "version: int = resolve('step1')\n"                    # a SuiteVersion, not an int
-    )
-    res = _mypy(script, tmp_path)
-    lines = [line for line in res.stdout.splitlines() if ": error:" in line]
+def test_mypy_finds_a_misuse_of_the_public_faces(mypy_run):
+    res, _, misuse = mypy_run
+    lines = [line for line in _lines_of(res, misuse) if ": error:" in line]
     assert res.returncode == 1 and [line.split(":")[1] for line in lines] == ["4", "5", "6"], res.stdout
 
 
