@@ -129,6 +129,20 @@ def _record(scenario, name: str, rows: int, scenario_id, hidden_salt, digest: st
     return rec if hidden_salt is None else hidden_record(rec, digest)
 
 
+def _kept(scenario, out_dir: str, hidden_salt: bytes | None, scenario_id: str | None,
+          known_sha256: str | None) -> RunDone | None:
+    """The run of ``scenario`` as done when its file in ``out_dir`` is already complete (:func:`_existing`), else
+    None."""
+    if known_sha256 is None:
+        return None
+    name = f"{scenario.id}.parquet"
+    digest = scenario.content_hash() if hidden_salt is None else public_digest(scenario, hidden_salt)
+    kept = _existing(Path(out_dir) / name, digest, known_sha256, scenario.suite)
+    if kept is None:
+        return None
+    return RunDone(_record(scenario, name, scenario.n_samples, scenario_id, hidden_salt, digest, kept), 0.0, True)
+
+
 def render(scenario, out_dir: str, hidden_salt: bytes | None = None, scenario_id: str | None = None,
            known_sha256: str | None = None) -> RunDone:
     """Simulate one scenario into ``out_dir/<id>.parquet``, unless the file there is already that run's
@@ -140,12 +154,12 @@ def render(scenario, out_dir: str, hidden_salt: bytes | None = None, scenario_id
     """
     from ..simulate import run
 
+    kept = _kept(scenario, out_dir, hidden_salt, scenario_id, known_sha256)
+    if kept is not None:
+        return kept
     name = f"{scenario.id}.parquet"
     path = Path(out_dir) / name
     digest = scenario.content_hash() if hidden_salt is None else public_digest(scenario, hidden_salt)
-    kept = _existing(path, digest, known_sha256, scenario.suite)
-    if kept is not None:
-        return RunDone(_record(scenario, name, scenario.n_samples, scenario_id, hidden_salt, digest, kept), 0.0, True)
     try:
         result = run(scenario.spec())
     except SimulationError as exc:
@@ -190,11 +204,23 @@ def _local(runs, out: str, jobs: int, salt, known: dict[str, str]) -> Iterable[R
         for sc, sid in runs:
             yield render(sc, out, salt, sid, known.get(f"{sc.id}.parquet"))
         return
-    tasks = run_tasks(render, [(sc, out, salt, sid, known.get(f"{sc.id}.parquet")) for sc, sid in runs], jobs, name="damadics-generate")
+    # the runs already complete are taken here: worker processes (each importing the simulator) start only for the
+    # runs left to render
+    todo = []
+    for sc, sid in runs:
+        kept = _kept(sc, out, salt, sid, known.get(f"{sc.id}.parquet"))
+        if kept is None:
+            todo.append((sc, sid))
+        else:
+            yield kept
+    if not todo:
+        return
+    tasks = run_tasks(render, [(sc, out, salt, sid, known.get(f"{sc.id}.parquet")) for sc, sid in todo],
+                      min(jobs, len(todo)), name="damadics-generate")
     try:
         for i, done in tasks:
             if isinstance(done, WorkerDied):
-                sc, sid = runs[i]
+                sc, sid = todo[i]
                 done = RunDone(run_record(sc, f"{sc.id}.parquet", 0, sid), 0.0, False,
                                error=f"scenario {sc.id}: the worker process {done.how()}")
             yield done
