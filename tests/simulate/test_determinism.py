@@ -50,24 +50,31 @@ def test_chunk_size_does_not_change_results(monkeypatch):
     assert np.array_equal(whole.values, chunked.values)
 
 
+def fault_pair_scenario():
+    """Two faults, one incipient, with noise, at a short sample time: 3200 rows of 8 s."""
+    return scenario(faults=[{"fault": "f13", "start_s": 2, "strength": 0.5, "development_s": 3},
+                            {"fault": "f4", "start_s": 1, "strength": 0.1, "development_s": 0}],
+                    duration_s=8, noise=True, seed=5, sample_time_s=0.0025)
+
+
 _SCRIPT = """
 import sys, numpy as np
-from tests.simulate.helpers import scenario
+from tests.simulate.test_determinism import fault_pair_scenario
 from damadics_bench.simulate import run
-sc = scenario(faults=[{"fault": "f13", "start_s": 2, "strength": 0.5, "development_s": 3},
-                      {"fault": "f4", "start_s": 1, "strength": 0.1, "development_s": 0}],
-              duration_s=8, noise=True, seed=5, sample_time_s=0.0025)
-np.save(sys.argv[1], run(sc.spec()).values)
+np.save(sys.argv[1], run(fault_pair_scenario().spec()).values)
 """
 
 
 def test_disabling_numba_gives_the_same_results(tmp_path):
+    import numba
+
     repo = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
-    results = {}
-    for jit in ("0", "1"):
-        out = tmp_path / f"jit{jit}.npy"
-        env = {**os.environ, "NUMBA_DISABLE_JIT": jit, "PYTHONPATH": repo}
-        subprocess.run([sys.executable, "-c", _SCRIPT, str(out)], check=True, env=env, cwd=repo)
-        results[jit] = np.load(out)
-    assert results["0"].shape == (3200, len(ALL_COLUMNS) - 1)
-    np.testing.assert_array_equal(results["0"], results["1"])
+    out = tmp_path / "plain.npy"
+    env = {**os.environ, "NUMBA_DISABLE_JIT": "1", "PYTHONPATH": repo}
+    subprocess.run([sys.executable, "-c", _SCRIPT, str(out)], check=True, env=env, cwd=repo)
+    plain = np.load(out)
+    # the compiled kernel in this process (the plain one needs a fresh interpreter: numba reads the variable once)
+    assert not numba.config.DISABLE_JIT
+    compiled = run(fault_pair_scenario().spec()).values
+    assert plain.shape == (3200, len(ALL_COLUMNS) - 1)
+    np.testing.assert_array_equal(plain, compiled)
