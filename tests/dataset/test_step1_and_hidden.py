@@ -112,8 +112,10 @@ def test_files_read_back_without_this_package(step1):
 @pytest.mark.slow
 def test_hidden_suite_reveals_nothing_and_key_verifies(tmp_path):
     out, key = tmp_path / "hidden", tmp_path / "secret.key.json"
+    # rendered in this process (-j 1): the files are those of any number of workers (tests/dataset/test_generate.py),
+    # and two worker processes would each import the simulator for six short runs
     res = runner.invoke(app, ["generate", "--hidden", "--secret-seed", "11", "--out", str(out), "--key", str(key),
-                              "--duration", "1800"])
+                              "--duration", "1800", "-j", "1"])
     assert res.exit_code == 0, res.output
     index = read_index(out)
     assert index["hidden"] is True and index["key_sha256"] in res.output.replace("\n", "")
