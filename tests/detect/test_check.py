@@ -14,6 +14,7 @@ from damadics_bench.detect.base import MAX_DIAGNOSES
 from damadics_bench.detect.causality import cut_points
 from damadics_bench.detect.check import MAX_CUTS, NO_FRESH
 from damadics_bench.errors import DetectorError
+from damadics_bench.evaluate.worker import _one_thread
 
 from . import samples
 
@@ -55,7 +56,10 @@ def test_every_shipped_baseline_passes_every_check(path, tmp_path_factory, monke
         monkeypatch.setenv("DAMADICS_CACHE", str(tmp_path_factory.mktemp("cache")))
     _, det = find_detector(str(path))
     det = det.clone().set_params(**QUICK.get(path.name, {})) if path.name in QUICK else det
-    results = check_detector(det)
+    # one thread for the native thread pools, as the evaluation's workers run a detector (OMP_NUM_THREADS, 1): the gradient boosting's
+    # OpenMP threads wait on each other when every core is busy (its fit took 6 s beside other work, 0.4 s alone)
+    with _one_thread():
+        results = check_detector(det)
     assert len(results) == len(CHECKS)
     assert not_passed(results) == []
 
