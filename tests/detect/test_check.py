@@ -5,6 +5,7 @@ run it (tests/evaluate/test_check_testing.py runs the pytest helper)."""
 
 from __future__ import annotations
 
+import sys
 from pathlib import Path
 
 import pytest
@@ -55,6 +56,15 @@ def test_every_shipped_baseline_passes_every_check(path, tmp_path_factory, monke
         # its training runs are simulated into the cache folder on first use; keep them out of the home folder
         monkeypatch.setenv("DAMADICS_CACHE", str(tmp_path_factory.mktemp("cache")))
     _, det = find_detector(str(path))
+    if path.name == "learned_isolator.py":
+        # the training runs rendered in this process (jobs=1) into the folder that fit() then resumes from, finding
+        # every run complete: the same files (parallel equals serial, tests/dataset/test_generate.py), without two
+        # spawned workers that would each import the simulator first
+        from damadics_bench.dataset.generate import generate
+        from damadics_bench.scenario.suites import load_suite
+
+        baseline = sys.modules[type(det).__module__]
+        generate(load_suite(baseline.SWEEP), baseline.cache_dir() / "learned-training", jobs=1)
     det = det.clone().set_params(**QUICK.get(path.name, {})) if path.name in QUICK else det
     # one thread for the native thread pools, as the evaluation's workers run a detector (OMP_NUM_THREADS, 1): the gradient boosting's
     # OpenMP threads wait on each other when every core is busy (its fit took 6 s beside other work, 0.4 s alone)
