@@ -66,8 +66,9 @@ def test_every_shipped_baseline_passes_every_check(path, tmp_path_factory, monke
         baseline = sys.modules[type(det).__module__]
         generate(load_suite(baseline.SWEEP), baseline.cache_dir() / "learned-training", jobs=1)
     det = det.clone().set_params(**QUICK.get(path.name, {})) if path.name in QUICK else det
-    # one thread for the native thread pools, as the evaluation's workers run a detector (OMP_NUM_THREADS, 1): the gradient boosting's
-    # OpenMP threads wait on each other when every core is busy (its fit took 6 s beside other work, 0.4 s alone)
+    # one thread in the native thread pools (OMP_NUM_THREADS, default 1), as the evaluation's workers run a
+    # detector: the gradient boosting's OpenMP threads wait on each other when every core is busy (a fit of the
+    # learned isolator took 6 s beside other work, 0.4 s alone)
     with _one_thread():
         results = check_detector(det)
     assert len(results) == len(CHECKS)
