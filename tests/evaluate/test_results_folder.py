@@ -66,8 +66,9 @@ def test_a_results_folder_is_evaluated_into_again(tmp_path, datasets):
     mark = tmp_path / "fitted"
     detector = tmp_path / "marking.py"
     detector.write_text(MARKING.format(mark=str(mark)))
+    # no causality probes (--probe-runs 0): what is tested is the folder, written twice
     args = ["evaluate", str(detector), "--data", str(datasets["data"]), "--train", str(datasets["train"]), "-j",
-            "1", "--out", str(tmp_path / "out")]
+            "1", "--out", str(tmp_path / "out"), "--probe-runs", "0"]
     for _ in range(2):  # the second time, the folder holds results only: it is replaced
         mark.unlink(missing_ok=True)
         res = runner.invoke(app, args)
