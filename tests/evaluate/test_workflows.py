@@ -7,6 +7,7 @@ from __future__ import annotations
 import json
 import os
 import re
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -183,12 +184,13 @@ def test_compare_check_and_the_detector_table_through_a_pipe_at_80_columns_are_w
     assert "not scored: the faults of a hidden dataset are in its key" in " ".join(text.split())
 
 
-def test_the_readme_python_snippet_runs_as_a_script(tmp_path):
+def test_the_readme_python_snippet_runs_as_a_script(tmp_path, datasets):
     readme = (REPO / "README.md").read_text()
     [snippet] = [b for b in re.findall(r"```python\n(.*?)```", readme, flags=re.S)
                  if 'if __name__ == "__main__":' in b and "evaluate(" in b]
-    make_dataset(tmp_path / "data" / "step1")
-    make_dataset(tmp_path / "data" / "nominal", TRAIN_RUNS)
+    # the session's test suite and training runs (TEST_RUNS, TRAIN_RUNS), copied where the snippet looks
+    shutil.copytree(datasets["data"], tmp_path / "data" / "step1")
+    shutil.copytree(datasets["train"], tmp_path / "data" / "nominal")
     write(tmp_path, ALWAYS, "my_detector.py")
     script = tmp_path / "evaluate_mine.py"
     script.write_text(snippet)
