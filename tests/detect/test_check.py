@@ -5,6 +5,7 @@ run it (tests/evaluate/test_check_testing.py runs the pytest helper)."""
 
 from __future__ import annotations
 
+import sys
 from pathlib import Path
 
 import pytest
@@ -14,6 +15,7 @@ from damadics_bench.detect.base import MAX_DIAGNOSES
 from damadics_bench.detect.causality import cut_points
 from damadics_bench.detect.check import MAX_CUTS, NO_FRESH
 from damadics_bench.errors import DetectorError
+from damadics_bench.evaluate.worker import _one_thread
 
 from . import samples
 
@@ -54,8 +56,21 @@ def test_every_shipped_baseline_passes_every_check(path, tmp_path_factory, monke
         # its training runs are simulated into the cache folder on first use; keep them out of the home folder
         monkeypatch.setenv("DAMADICS_CACHE", str(tmp_path_factory.mktemp("cache")))
     _, det = find_detector(str(path))
+    if path.name == "learned_isolator.py":
+        # the training runs rendered in this process (jobs=1) into the folder that fit() then resumes from, finding
+        # every run complete: the same files (parallel equals serial, tests/dataset/test_generate.py), without two
+        # spawned workers that would each import the simulator first
+        from damadics_bench.dataset.generate import generate
+        from damadics_bench.scenario.suites import load_suite
+
+        baseline = sys.modules[type(det).__module__]
+        generate(load_suite(baseline.SWEEP), baseline.cache_dir() / "learned-training", jobs=1)
     det = det.clone().set_params(**QUICK.get(path.name, {})) if path.name in QUICK else det
-    results = check_detector(det)
+    # one thread in the native thread pools (OMP_NUM_THREADS, default 1), as the evaluation's workers run a
+    # detector: the gradient boosting's OpenMP threads wait on each other when every core is busy (a fit of the
+    # learned isolator took 6 s beside other work, 0.4 s alone)
+    with _one_thread():
+        results = check_detector(det)
     assert len(results) == len(CHECKS)
     assert not_passed(results) == []
 
