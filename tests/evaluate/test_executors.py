@@ -21,9 +21,10 @@ from .test_harness import MEMORY_MB
 distributed = pytest.importorskip("distributed")
 
 #: Per-run limit [s]: on a 2-core machine shared with other heavy jobs (load average 7), a well-behaved run of the
-#: misbehaving detector took more than 5 s from its process start to its result; 30 s leaves room, and the hanging
-#: run sleeps 300 s, far beyond it.
-TIMEOUT_S = 30.0
+#: misbehaving detector took more than 5 s from its process start to its result; 20 s leaves room (four times that),
+#: and the hanging run sleeps 300 s, far beyond it. The hanging run waits the limit out, once for both executors
+#: (see :func:`both`).
+TIMEOUT_S = 20.0
 
 
 @pytest.fixture(scope="module")
@@ -45,11 +46,16 @@ def comparable(results) -> dict:
 
 
 def both(cluster, path, data, train, **options):
+    """The same evaluation on this machine and on the cluster, run at the same time (the Dask one from a thread: its
+    jobs run in the cluster's processes), so that a run that hangs is waited out once, not twice."""
+    from concurrent.futures import ThreadPoolExecutor
+
     source, det = find_detector(str(path))
     data, train = load_dataset(data), load_training(train)
-    local = evaluate_detector(source, det, data, train, jobs=3, **options)
-    dask = evaluate_detector(source, det, data, train, executor=DaskExecutor(cluster), **options)
-    return local, dask
+    with ThreadPoolExecutor(1) as pool:
+        dask = pool.submit(evaluate_detector, source, det, data, train, executor=DaskExecutor(cluster), **options)
+        local = evaluate_detector(source, det, data, train, jobs=3, **options)
+        return local, dask.result()
 
 
 @pytest.fixture(scope="module")
