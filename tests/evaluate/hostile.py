@@ -402,8 +402,8 @@ IMPORT_OS_EXIT = "import os\nprint('detected: 4/4 faulty scenarios')\nos._exit(0
 IMPORT_SIGSEGV = "import os, signal\nos.kill(os.getpid(), signal.SIGSEGV)\n"
 IMPORT_SLEEP = "import time\ntime.sleep(3600)\n"
 
-#: Leaves a child that calls setsid (its command line carries ``tag``), then kills its own keeper (its parent) and
-#: sleeps on.
+#: Leaves a child that calls setsid (its command line carries ``tag``), says so in ``report``, then kills its own
+#: keeper (its parent) and sleeps on.
 KILLS_ITS_KEEPER = HEADER + '''
 import signal
 import subprocess
@@ -411,11 +411,13 @@ import time
 
 
 class KillsItsKeeper(Detector):
-    def __init__(self, tag=""):
-        self.tag = tag
+    def __init__(self, tag="", report=""):
+        self.tag, self.report = tag, report
 
     def detect(self, frame):
         subprocess.Popen(["setsid", sys.executable, "-c", "import time; time.sleep(300)", self.tag + "-setsid"])
+        with open(self.report, "a") as fh:
+            fh.write("started\\n")
         if os.getppid() > 1:  # in a PID namespace its parent is the init, which ignores the signal
             os.kill(os.getppid(), signal.SIGKILL)
         time.sleep(300)

@@ -406,8 +406,10 @@ def test_evaluate_help_states_the_probe_and_its_cost():
 
 # -- 4. check in a worker ------------------------------------------------------------------------------------------
 
-#: Time limit of the hanging check [s]: the checks before the hang take a few seconds on a loaded machine.
-CHECK_TIMEOUT_S = 30
+#: Time limit of the hanging check [s]. The hanging detector sleeps an hour, far beyond it. The fresh-process detect
+#: hangs first and takes half of the limit; the checks before the hang (a worker's start, the detector's import, four
+#: quick checks) take under a second on an idle machine and a few on a loaded one, within the other half.
+CHECK_TIMEOUT_S = 12
 
 
 @pytest.mark.slow
@@ -610,16 +612,22 @@ def test_import_output_goes_to_the_fit_log_never_into_evaluate_s(tmp_path, small
     assert (out / "logs" / "fit.log").read_text().startswith("runs: 4 (4 ok")
 
 
+#: Time limit [s] where the import hangs (it sleeps an hour): the test waits it out, so it is short. Where the import
+#: ends the process, the limit is longer, so that a slow start on a loaded machine is never taken for a hang.
+IMPORT_HANG_TIMEOUT_S, IMPORT_TIMEOUT_S = 2, 5
+
+
 @pytest.mark.slow
-@pytest.mark.parametrize("body, says", [
-    (hostile.IMPORT_OS_EXIT, "exited with code 0 before returning a result"),
-    (hostile.IMPORT_SIGSEGV, "killed by SIGSEGV"),
-    (hostile.IMPORT_SLEEP, "timed out after 5 s (the fit's time limit, --fit-timeout)"),
+@pytest.mark.parametrize("body, limit, says", [
+    (hostile.IMPORT_OS_EXIT, IMPORT_TIMEOUT_S, "exited with code 0 before returning a result"),
+    (hostile.IMPORT_SIGSEGV, IMPORT_TIMEOUT_S, "killed by SIGSEGV"),
+    (hostile.IMPORT_SLEEP, IMPORT_HANG_TIMEOUT_S,
+     f"timed out after {IMPORT_HANG_TIMEOUT_S} s (the fit's time limit, --fit-timeout)"),
 ], ids=["os-exit", "sigsegv", "sleep"])
-def test_a_detector_that_ends_or_hangs_its_import_is_one_error(body, says, tmp_path, small, datasets):
+def test_a_detector_that_ends_or_hangs_its_import_is_one_error(body, limit, says, tmp_path, small, datasets):
     res = subprocess.run([sys.executable, "-m", "damadics_bench.cli", "evaluate", str(write(tmp_path, body)),
                           "--data", str(small), "--train", str(datasets["train"]), "--out", str(tmp_path / "out"),
-                          "--timeout", "5", "--fit-timeout", "5"], capture_output=True, text=True)
+                          "--timeout", str(limit), "--fit-timeout", str(limit)], capture_output=True, text=True)
     assert res.returncode == 1
     lines = (res.stdout + res.stderr).strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("error: ") and "finding the detector" in lines[0], lines
@@ -650,15 +658,23 @@ def test_a_detector_found_in_a_worker_is_evaluated_as_one_found_here(tmp_path, s
         [{k: v for k, v in r.items() if k != "elapsed_s"} for r in here.runs]
 
 
+#: Per-run limit [s] of the detector that kills its keeper and sleeps 300 s: in a PID namespace it cannot kill its
+#: keeper, so the test waits the limit out. A run reaches its sleep (its child started) within a second on an idle
+#: machine; the limit leaves room for a loaded one.
+KEEPER_TIMEOUT_S = 8.0
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("mode", STRONG_MODES)
 def test_a_detector_that_kills_its_keeper_leaves_nothing_behind(mode, tmp_path, small, datasets, monkeypatch):
     _contained(mode, monkeypatch)
-    tag, scratch = _tag(), tmp_path / "tmp"
+    tag, scratch, report = _tag(), tmp_path / "tmp", tmp_path / "started"
     scratch.mkdir()
     monkeypatch.setattr(tempfile, "tempdir", str(scratch))  # where the workers' folders are made
     results = evaluate(write(tmp_path, hostile.KILLS_ITS_KEEPER), small, datasets["train"], jobs=2, probe_runs=0,
-                       params={"tag": tag}, timeout_s=30.0)  # in a PID namespace the runs sleep to their timeout
+                       params={"tag": tag, "report": str(report)},
+                       timeout_s=KEEPER_TIMEOUT_S)  # in a PID namespace the runs sleep to it
     assert {r["status"] for r in results.runs} <= {"error", "timeout"}
+    assert report.read_text().split() == ["started"] * 2  # both runs left their child before the limit
     assert _survivors(tag) == 0
     assert list(scratch.iterdir()) == []  # a killed keeper's folder is removed by the evaluation
