@@ -5,22 +5,19 @@ what is wrong with it, exit 1, and nothing is written."""
 from __future__ import annotations
 
 import os
+import shlex
 import shutil
 import subprocess
 import sys
 from pathlib import Path
 
-import pyarrow.parquet as pq
 import pytest
 from typer.testing import CliRunner
 
 from damadics_bench.cli import app
 
 from ..calibrate.synthetic import measured_frame
-from ..dataset.test_generate import SCENARIO as _SCENARIO
 from .conftest import BASELINES
-
-SCENARIO = _SCENARIO.format(id="run-0", duration=200, seed=0)  # 200 samples at 1 s
 
 runner = CliRunner()
 LOOP = "goes through a loop of symbolic links"
@@ -140,24 +137,36 @@ def test_a_results_folder_holding_a_loop_is_named_as_such(tmp_path, command):
 # ENOSPC: the same error path.
 
 
-def _limited(command: str, blocks: int, cwd: Path, **env) -> subprocess.CompletedProcess:
+def _limited(command: str, blocks: int | str, cwd: Path, **env) -> subprocess.CompletedProcess:
     return subprocess.run(["bash", "-c", f"ulimit -f {blocks}; exec {command}"], capture_output=True, text=True,
                           cwd=cwd, env={**os.environ, **env})
 
 
+#: A process that calls a compiled function of the package and says what it got and what numba's cache did.
+_COMPILED_CALL = ("from damadics_bench.physics._util import clip; s = clip.stats; "
+                  "print(clip(2.0, 0.0, 1.0), sum(s.cache_hits.values()), sum(s.cache_misses.values()))")
+
+
 @pytest.mark.slow
 def test_a_numba_cache_that_cannot_be_written_costs_a_compilation_not_the_run(tmp_path):
-    """numba's cache files of the kernel are about 0.1 to 1 MB each; 64 blocks hold none of the larger ones, and
-    hold the 200-sample run file."""
+    """Every compiled function of the package, the simulation kernel's too, gets its on-disk cache from the one
+    ``njit`` of damadics_bench/_jit.py; here one of the physics' small ones (``clip``), which compiles in about a
+    second where the kernel takes half a minute. Its cache data file is about 13 kB: a file size limit of 8 blocks
+    (8 kB) refuses it (numba alone raises "File too large" then), and holds the index file of about 1.4 kB."""
     cache = tmp_path / "numba-cache"
     cache.mkdir()
-    (tmp_path / "s.yaml").write_text(SCENARIO)
-    proc = _limited(f"{sys.executable} -m damadics_bench.cli simulate s.yaml -o run.parquet", 64, tmp_path,
+    for _ in range(2):  # the next process finds no cache either, and compiles again
+        proc = _limited(f"{sys.executable} -c {shlex.quote(_COMPILED_CALL)}", 8, tmp_path, NUMBA_CACHE_DIR=str(cache))
+        assert proc.returncode == 0, proc.stdout + proc.stderr
+        assert "Traceback" not in proc.stderr
+        assert proc.stdout.split() == ["1.0", "0", "1"]  # the right value, compiled here (no cache hit, one miss)
+        assert not list(cache.rglob("*.nbc"))  # no cache data was written
+        assert not [p for p in cache.rglob("*") if ".tmp." in p.name]  # no partial cache file left
+    # without the limit the same call writes its cache: the limit was what refused it
+    proc = _limited(f"{sys.executable} -c {shlex.quote(_COMPILED_CALL)}", "unlimited", tmp_path,
                     NUMBA_CACHE_DIR=str(cache))
-    assert proc.returncode == 0, proc.stdout + proc.stderr
-    assert "Traceback" not in proc.stderr
-    assert pq.read_table(tmp_path / "run.parquet").num_rows == 200
-    assert not [p for p in cache.rglob("*") if ".tmp." in p.name]  # no partial cache file left
+    assert proc.returncode == 0 and proc.stdout.split() == ["1.0", "0", "1"], proc.stdout + proc.stderr
+    assert len(list(cache.rglob("*.nbc"))) == 1
 
 
 def test_ingest_on_a_full_disk_leaves_nothing(tmp_path, monkeypatch):
