@@ -20,6 +20,7 @@ from damadics_bench._pool import WorkerDied, run_tasks
 from damadics_bench.dataset.generate import Interrupted, generate
 from damadics_bench.scenario.suites import load_suite
 
+from .pool_tasks import exits_on_odd, fails_on_one_and_two, set_offset, square_plus_offset
 from .test_generate import small_suite
 
 REPO = Path(__file__).resolve().parents[2]
@@ -61,8 +62,19 @@ def _cmdline(p: psutil.Process) -> list[str]:
 
 
 def assert_gone(processes: list[psutil.Process]) -> None:
-    _, alive = psutil.wait_procs(processes, timeout=HANG_GUARD_S)
-    assert alive == [], alive
+    """Wait until each of ``processes`` has ended: gone, or a zombie (dead, waiting to be reaped by its new parent,
+    which a container's init may do only seconds later)."""
+    deadline = time.monotonic() + HANG_GUARD_S
+    while alive := [p for p in processes if _running(p)]:
+        assert time.monotonic() < deadline, alive
+        time.sleep(0.05)
+
+
+def _running(p: psutil.Process) -> bool:
+    try:
+        return p.is_running() and p.status() != psutil.STATUS_ZOMBIE  # is_running: not a new process of that id
+    except psutil.NoSuchProcess:
+        return False
 
 
 @pytest.fixture(scope="module")
@@ -139,60 +151,35 @@ def test_an_interrupted_dask_generation_cancels_the_queue_and_writes_the_index(t
     assert len(list(out.glob("*.parquet"))) < 6
 
 
-def _task(i):
-    if i == 1:
-        os._exit(9)
-    if i == 2:
-        raise ValueError("two")
-    return i * 10
-
-
 @pytest.mark.slow
 def test_run_tasks_reports_a_dead_worker_and_raises_what_a_task_raises():
     results = []
     with pytest.raises(ValueError, match="two"):
-        for i, value in run_tasks(_task, [(0,), (1,), (2,), (3,)], 1):
+        for i, value in run_tasks(fails_on_one_and_two, [(0,), (1,), (2,), (3,)], 1):
             results.append((i, value.exitcode if isinstance(value, WorkerDied) else value))
     assert results == [(0, 0), (1, 9)]
     assert [p for p in multiprocessing.active_children() if p.name == "damadics-worker"] == []
 
 
-def _exits_on_odd(i):
-    if i % 2:
-        os._exit(9)
-    return i
-
-
 @pytest.mark.slow
 def test_run_tasks_replaces_dead_workers_and_finishes_every_task():
-    seen = dict(run_tasks(_exits_on_odd, [(i,) for i in range(7)], 2))
+    seen = dict(run_tasks(exits_on_odd, [(i,) for i in range(7)], 2))
     assert sorted(seen) == list(range(7))
     assert {i: v for i, v in seen.items() if not isinstance(v, WorkerDied)} == {0: 0, 2: 2, 4: 4, 6: 6}
     assert {i: v.exitcode for i, v in seen.items() if isinstance(v, WorkerDied)} == {1: 9, 3: 9, 5: 9}
     assert [p for p in multiprocessing.active_children() if p.name == "damadics-worker"] == []
 
 
-def _square_plus_offset(x):
-    return x * x + _OFFSET[0]
-
-
-_OFFSET = [0]
-
-
-def _set_offset(offset):
-    _OFFSET[0] = offset
-
-
 @pytest.mark.slow
 def test_a_pool_keeps_its_workers_and_their_initializer_across_maps_and_keeps_order():
     from damadics_bench._pool import Pool, PoolError
 
-    with Pool(2, initializer=_set_offset, initargs=(100,)) as pool:
-        assert pool.map(_square_plus_offset, range(6)) == [100 + i * i for i in range(6)]
+    with Pool(2, initializer=set_offset, initargs=(100,)) as pool:
+        assert pool.map(square_plus_offset, range(6)) == [100 + i * i for i in range(6)]
         first = {p.pid for p in multiprocessing.active_children() if p.name == "damadics-worker"}
-        assert pool.map(_square_plus_offset, [7]) == [149]
+        assert pool.map(square_plus_offset, [7]) == [149]
         assert {p.pid for p in multiprocessing.active_children() if p.name == "damadics-worker"} == first
         with pytest.raises(PoolError, match="exited with code 9"):
-            pool.map(_exits_on_odd, [1])
-        assert pool.map(_exits_on_odd, [2, 4]) == [2, 4]  # the dead worker was replaced
+            pool.map(exits_on_odd, [1])
+        assert pool.map(exits_on_odd, [2, 4]) == [2, 4]  # the dead worker was replaced
     assert [p for p in multiprocessing.active_children() if p.name == "damadics-worker"] == []

@@ -1,0 +1,33 @@
+"""Tasks for the process-pool tests of test_generate_stop.py, in a module of their own that imports nothing heavy:
+each spawned worker imports the module of the function it runs, and the test module's imports (the command line,
+pytest) would cost every worker about a second."""
+
+from __future__ import annotations
+
+import os
+
+
+def fails_on_one_and_two(i):
+    """Ends its process on 1, raises on 2, else ``10 * i``."""
+    if i == 1:
+        os._exit(9)
+    if i == 2:
+        raise ValueError("two")
+    return i * 10
+
+
+def exits_on_odd(i):
+    if i % 2:
+        os._exit(9)
+    return i
+
+
+_OFFSET = [0]
+
+
+def square_plus_offset(x):
+    return x * x + _OFFSET[0]
+
+
+def set_offset(offset):
+    _OFFSET[0] = offset
