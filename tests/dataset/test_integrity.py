@@ -199,11 +199,12 @@ def test_a_swap_that_also_rewrites_the_files_run_ids_is_refused_by_the_keyed_dig
 
 @pytest.mark.slow
 def test_two_generates_at_once_one_is_refused_the_other_finishes(tmp_path):
+    import signal
     import subprocess
     import sys
     import time
 
-    suite = small_suite(tmp_path / "suite", n=2, duration=60_000)  # a few seconds of simulation: time to collide
+    suite = small_suite(tmp_path / "suite", n=2, duration=20_000)  # about a second of simulation after the lock
     out = tmp_path / "data"
     first = subprocess.Popen([sys.executable, "-m", "damadics_bench.cli", "generate", str(suite), "--out", str(out),
                               "--jobs", "1"], cwd=Path(__file__).resolve().parents[2], stdout=subprocess.PIPE,
@@ -213,7 +214,12 @@ def test_two_generates_at_once_one_is_refused_the_other_finishes(tmp_path):
         while not ((out / LOCK_NAME).is_file() and (out / LOCK_NAME).read_text().strip() == str(first.pid)):
             assert first.poll() is None and time.monotonic() < deadline, first.communicate()[0]
             time.sleep(0.05)
-        res = runner.invoke(app, ["generate", str(suite), "--out", str(out), "--jobs", "1"])
+        first.send_signal(signal.SIGSTOP)  # the first holds its lock, paused mid-way, while the second tries
+        try:
+            assert first.poll() is None, "the first generate ended before the second could collide with it"
+            res = runner.invoke(app, ["generate", str(suite), "--out", str(out), "--jobs", "1"])
+        finally:
+            first.send_signal(signal.SIGCONT)
         assert res.exit_code == 1 and f"(process {first.pid})" in flat(res.output), res.output
     finally:
         said, _ = first.communicate(timeout=600)
