@@ -72,6 +72,10 @@ def check_in_worker(target: str, name: str | None, params: dict, train=None, pro
         probe = default_probe if probe is None else probe
     train_bytes = [channel.frame_bytes(f) for f in train]
     probe_bytes = channel.frame_bytes(probe)
+    from ..scenario.check_data import long_probe
+
+    # simulated here (once per process), so that the check worker need not load the simulator to make it again
+    long_bytes = channel.frame_bytes(long_probe())
     start = time.monotonic()
     deadline = None if timeout_s is None else start + timeout_s
     source = DetectorSource("file" if is_file else "entry_point", target, name if is_file else None, dict(params))
@@ -80,7 +84,7 @@ def check_in_worker(target: str, name: str | None, params: dict, train=None, pro
                           deadline=None if timeout_s is None else start + FRESH_SHARE * timeout_s)
 
     def args():
-        return (target, name, params, train_bytes, probe_bytes, fresh)
+        return (target, name, params, train_bytes, probe_bytes, fresh, long_bytes)
 
     user_file = target if target.endswith(".py") else None
     [job] = run_jobs([Job(check_job, args, MAX_ANSWER_BYTES)], workers=1, timeout_s=_left(deadline),

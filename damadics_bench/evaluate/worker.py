@@ -94,10 +94,11 @@ def find_job(target: str, name: str | None, params: dict) -> bytes:
 
 
 def check_job(target: str, name: str | None, params: dict, train_frames: list[bytes], probe: bytes | None,
-              fresh: bytes | str | None = None) -> bytes:
+              fresh: bytes | str | None = None, long: bytes | None = None) -> bytes:
     """Find the detector and run the contract checks on it; each result is emitted as a JSON part when it is known
     (so that a detector that ends the process mid-way still leaves the checks before it), the label first.
-    ``fresh`` is what :func:`~.check_worker.fresh_outputs` gave (decisions from fresh processes, or why not)."""
+    ``fresh`` is what :func:`~.check_worker.fresh_outputs` gave (decisions from fresh processes, or why not);
+    ``long`` is the long probe run (default: simulated here, which loads the simulator into the worker)."""
     import json
 
     from ..detect import check_detector, find_detector
@@ -111,14 +112,16 @@ def check_job(target: str, name: str | None, params: dict, train_frames: list[by
     emit(json.dumps({"label": source.label}).encode())
     train = [channel.read_frame(f) for f in train_frames] if train_frames else None
     frame = channel.read_frame(probe) if probe is not None else None
+    long_frame = channel.read_frame(long) if long is not None else None
     if isinstance(fresh, bytes) and frame is not None:
         try:
             fresh = channel.read_decisions(fresh, len(frame), declared_names(det))
         except channel.ChannelError as exc:
             fresh = f"malformed decisions from the fresh process: {exc}"
     with _one_thread():
-        check_detector(det, train, frame, fresh=fresh if frame is not None else None, on_result=lambda r: emit(json.dumps(
-            {"name": r.name, "status": r.status, "message": r.message}).encode()))
+        check_detector(det, train, frame, fresh=fresh if frame is not None else None, long=long_frame,
+                       on_result=lambda r: emit(json.dumps(
+                           {"name": r.name, "status": r.status, "message": r.message}).encode()))
     return b""
 
 
