@@ -37,7 +37,6 @@ from typing import Literal, Optional
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, model_validator
-from scipy import signal as sps
 
 from .._validation import Number, fail
 from ..errors import ModelError
@@ -265,6 +264,8 @@ class Component:
         cov = np.array([[gamma[abs(i - j)] for j in range(p)] for i in range(p)])
         before = np.linalg.cholesky(cov) @ rng.standard_normal(p)
         e = innovations.draw(rng, n, sample_time_s)
+        from scipy import signal as sps  # here, not at import: scipy.signal takes most of a second to import
+
         zi = sps.lfiltic([1.0], a, y=before)
         sd = self.innovation_sd(sample_time_s)
         return sd * sps.lfilter([1.0], a, e, zi=zi)[0]
