@@ -408,8 +408,8 @@ def test_evaluate_help_states_the_probe_and_its_cost():
 
 #: Time limit of the hanging check [s]. The hanging detector sleeps an hour, far beyond it. The fresh-process detect
 #: hangs first and takes half of the limit; the checks before the hang (a worker's start, the detector's import, four
-#: quick checks) take under a second on an idle machine and a few on a loaded one, within the other half.
-CHECK_TIMEOUT_S = 12
+#: quick checks) take about 0.3 s on an idle machine, within the other half on a loaded one.
+CHECK_TIMEOUT_S = 10
 
 
 @pytest.mark.slow
@@ -659,9 +659,9 @@ def test_a_detector_found_in_a_worker_is_evaluated_as_one_found_here(tmp_path, s
 
 
 #: Per-run limit [s] of the detector that kills its keeper and sleeps 300 s: in a PID namespace it cannot kill its
-#: keeper, so the test waits the limit out. A run reaches its sleep (its child started) within a second on an idle
+#: keeper, so the test waits the limit out. A run reaches its sleep (its child started) in about 0.3 s on an idle
 #: machine; the limit leaves room for a loaded one.
-KEEPER_TIMEOUT_S = 8.0
+KEEPER_TIMEOUT_S = 6.0
 
 
 @pytest.mark.slow
