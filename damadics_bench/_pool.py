@@ -10,6 +10,9 @@ pool kills the workers (SIGKILL) and nothing more is computed. A worker ignores 
 reaches the whole process group; the parent decides what stops), and dies with its parent: on Linux through
 ``prctl(PR_SET_PDEATHSIG, SIGKILL)``, elsewhere through a thread that watches the parent's process id; an idle
 worker also ends when its pipe closes. A worker that dies is replaced (its initializer runs again).
+
+How many processes a command uses when it is not told (``--jobs`` absent or 0, ``jobs=None`` in the library) is
+:func:`default_jobs`: one per CPU core, or ``$DAMADICS_JOBS``.
 """
 
 from __future__ import annotations
@@ -29,8 +32,24 @@ from typing import Callable, Iterable, Iterator
 
 from .errors import DamadicsError
 
+#: The environment variable that sets the number of worker processes used when none is given.
+JOBS_ENV = "DAMADICS_JOBS"
 PR_SET_PDEATHSIG = 1  # from <linux/prctl.h>
 WATCH_PERIOD_S = 0.5  # how often the fallback watchdog looks at the parent's process id
+
+
+def default_jobs(at_most: int | None = None) -> int:
+    """The number of worker processes to use when the caller gives none: ``$DAMADICS_JOBS`` when it is set (a
+    positive whole number: a shared machine, or a test run that already runs one process per core), else one per
+    CPU core; never more than ``at_most`` (the number of tasks), never less than 1."""
+    text = os.environ.get(JOBS_ENV, "").strip()
+    if text:
+        n = int(text) if text.isdigit() else 0
+        if n < 1:
+            raise DamadicsError(f"${JOBS_ENV} must be a positive whole number of worker processes, got {text!r}")
+    else:
+        n = os.cpu_count() or 1
+    return max(1, n if at_most is None else min(n, at_most))
 
 
 @functools.lru_cache(maxsize=1)

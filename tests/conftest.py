@@ -65,3 +65,12 @@ def pytest_collection_modifyitems(config, items):
         defs = info.name2fixturedefs.values() if info is not None else ()
         if any(d and d[-1].scope in _SHARED_SCOPES for d in defs):
             item.add_marker(pytest.mark.xdist_group(item.nodeid.split("::")[0]))
+
+
+def pytest_configure(config):
+    """Each pytest-xdist worker already takes a core: the package's own pools in it (and in the commands it starts)
+    default to one process (``$DAMADICS_JOBS``), so two workers do not start four or more processes that wait for
+    the same two cores, each paying the simulator's import. A test that asks for workers (``jobs=2``, ``-j 2``)
+    still gets them; a ``DAMADICS_JOBS`` already set is kept."""
+    if os.environ.get("PYTEST_XDIST_WORKER"):
+        os.environ.setdefault("DAMADICS_JOBS", "1")

@@ -4,14 +4,13 @@ residuals it leaves."""
 
 from __future__ import annotations
 
-import os
 import time
 from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from .._pool import PoolError
+from .._pool import PoolError, default_jobs
 from ..effects import EFFECTS, CalibratedModel, get_effect, with_effects
 from ..errors import DamadicsError, InputDataError
 from ..measured.sanity import check_record
@@ -165,7 +164,7 @@ def calibrate(record: Record, *, fit_fraction: float = 0.5, jobs: int | None = N
                           ratio=1.0, aic=info["aic"], bic=info["bic"])
 
     t_fit = time.perf_counter()
-    n_jobs = max(1, min(jobs or os.cpu_count() or 1, len(names)))
+    n_jobs = max(1, min(jobs, len(names))) if jobs else default_jobs(len(names))
     own_pool = worker_pool(n_jobs, problem) if executor is None and n_jobs > 1 else None
     pool = executor if executor is not None else own_pool
     try:

@@ -149,7 +149,7 @@ class ExecutorName(str, Enum):
 
 
 #: The help of every ``--jobs``: 0 is all cores, in every command.
-JOBS_HELP = "Worker processes (0: one per CPU core)."
+JOBS_HELP = "Worker processes (0: one per CPU core, or $DAMADICS_JOBS when set)."
 
 
 def out_option(help: str, required: bool = True):

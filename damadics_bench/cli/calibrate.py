@@ -16,7 +16,8 @@ def calibrate(
     out_dir: Path = typer.Option(..., "--out", "-o", help="Directory for report.md, report.json, model.yaml."),
     fit_fraction: float = typer.Option(0.5, "--fit-fraction", min=0.05, max=0.95,
                                        help="Share of the record to fit on; the rest is held out for judging."),
-    jobs: int = typer.Option(0, "--jobs", "-j", min=0, help="Worker processes for the candidate fits (0: one per CPU core)."),
+    jobs: int = typer.Option(0, "--jobs", "-j", min=0, help="Worker processes for the candidate fits (0: one per "
+                                                            "CPU core, or $DAMADICS_JOBS when set)."),
     effects: str | None = typer.Option(None, "--effects",
                                        help="Comma-separated candidate effects (default: the whole catalogue)."),
     start: float | None = typer.Option(None, "--start", help="Use the record from this time on [s, file time]."),

@@ -120,8 +120,9 @@ def evaluate(
     name: Optional[str] = NAME_OPT,
     param: List[str] = PARAM_OPT,
     mode: Mode = typer.Option(Mode.clean, "--mode", help="clean (nominal fault times, NaN + reason) or picalc."),
-    jobs: int = typer.Option(0, "--jobs", "-j", min=0, help="Worker processes (0: one per CPU core, at most one "
-                                                            "per run; local executor only)."),
+    jobs: int = typer.Option(0, "--jobs", "-j", min=0, help="Worker processes (0: one per CPU core, or "
+                                                            "$DAMADICS_JOBS when set; at most one per run; local "
+                                                            "executor only)."),
     executor: ExecutorName = typer.Option(
         ExecutorName.local, "--executor",
         help="local (worker processes on this machine) or dask (tasks on the cluster of --scheduler, each run "

@@ -19,7 +19,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from .._files import sha256
-from .._pool import WorkerDied, open_dask_client, run_tasks
+from .._pool import WorkerDied, default_jobs, open_dask_client, run_tasks
 from ..errors import DamadicsError, DatasetError, SimulationError
 from ..scenario.truth import truth_of
 from ..signals import DETECTOR_COLUMNS
@@ -286,7 +286,7 @@ def _generate(scenarios, out: Path, *, jobs, executor, scheduler, on_run, hidden
     remove_partial(out)
     before = {p.name: _stamp(p) for p in out.glob("*.parquet")}
     ordered = sorted(replicate(scenarios, seeds), key=lambda run: -run[0].duration_s)  # longest first: balance
-    jobs = jobs or os.cpu_count() or 1
+    jobs = jobs or default_jobs()
     if executor == "local":
         done = _local(ordered, str(out), min(jobs, len(ordered)), hidden_salt, known)
     elif executor == "dask":

@@ -38,7 +38,7 @@ import numpy as np
 
 from .._files import atomic_write_text
 from .._plot import pyplot
-from .._pool import WorkerDied, run_tasks
+from .._pool import WorkerDied, default_jobs, run_tasks
 from .._text import jsonable, markdown_table
 from ..errors import ScenarioError
 from ..faults import FAULTS, get_fault
@@ -306,7 +306,7 @@ def analyse(scenarios, *, jobs: int | None = None, progress: Callable[[int, int]
     tasks = [(signature, sc) for sc in faulty]
     if strengths:
         tasks += [(_smallest_job, f.id) for f in FAULTS]
-    results = _run(tasks, max(1, min(jobs or os.cpu_count() or 1, len(tasks))), progress)
+    results = _run(tasks, max(1, min(jobs, len(tasks))) if jobs else default_jobs(len(tasks)), progress)
     signatures = tuple(results[:len(faulty)])
     smallest = dict(results[len(faulty):])
     groups, patterns = partition(signatures)

@@ -21,6 +21,7 @@ import numpy as np
 import pandas as pd
 
 from .. import __version__
+from .._pool import default_jobs
 from .._text import jsonable
 from ..detect.base import DETECTED, FAULT_FREE, SCORE, Detector, check_declaration
 from ..detect.causality import cut_points, looks_ahead
@@ -46,10 +47,6 @@ PROBE_CUTS = 4
 PROBE_CHANGES, PROBE_LATE = 2, 0.95
 #: Room for the Arrow IPC framing besides the decision columns' own bytes [bytes].
 ANSWER_OVERHEAD_BYTES = 1 << 20
-
-
-def default_jobs(n_runs: int) -> int:
-    return max(1, min(os.cpu_count() or 1, n_runs))
 
 
 def evaluate_detector(

@@ -13,14 +13,15 @@ over 0.5-1.0. It also covers 20 hidden Step II draws, and the Step I suite at fu
 
 from __future__ import annotations
 
-import os
 from concurrent.futures import ProcessPoolExecutor
 from multiprocessing import get_context
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
 
 from damadics_bench import FAULTS
+from damadics_bench._pool import default_jobs
 from damadics_bench.simulate import run
 from damadics_bench.dataset.hidden import draw_hidden
 from damadics_bench.errors import SimulationError
@@ -73,7 +74,11 @@ def problems_of_run(sc) -> list[str]:
 
 @pytest.fixture(scope="module")
 def pool():
-    with ProcessPoolExecutor(max_workers=os.cpu_count() or 1, mp_context=get_context("spawn")) as executor:
+    jobs = default_jobs()
+    if jobs == 1:  # one core for this process (under pytest-xdist, $DAMADICS_JOBS=1): the runs are made here
+        yield SimpleNamespace(map=map)
+        return
+    with ProcessPoolExecutor(max_workers=jobs, mp_context=get_context("spawn")) as executor:
         yield executor
 
 
