@@ -184,7 +184,9 @@ def calibrate(record: Record, *, fit_fraction: float = 0.5, jobs: int | None = N
     except (BrokenProcessPool, PoolError) as exc:
         raise DamadicsError(f"calibration: a worker process died ({exc}); it may have run out of memory or been "
                             f"killed, or the main module cannot be re-imported by 'spawn' (a script read from "
-                            f"stdin); run with jobs=1 (--jobs 1)") from None
+                            f"stdin, or one that calibrates outside an 'if __name__ == \"__main__\":' block, which "
+                            f"every worker then runs again); guard the script's work, or run with jobs=1 (--jobs 1)"
+                            ) from None
     finally:
         if own_pool is not None:
             own_pool.close()
