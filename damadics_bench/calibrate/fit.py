@@ -210,7 +210,6 @@ class Evaluator:
     def __init__(self, problem: Problem):
         self.problem = problem
         self.record = problem.record
-        self.terms = problem.record.terms()
         self.base = get_model(problem.base)
         w = problem.windows
         self.fit_stop = w.fit_s[1]
@@ -221,21 +220,15 @@ class Evaluator:
         self.n_fit = n
         self.weights = {s: n[s] / sum(n.values()) for s in OUTPUT_SIGNALS}
         self.evaluations = 0
-        self._kernel: dict = {}  # duration -> (kernel parameters, their outputs)
 
     def model(self, values, duration_s: float | None = None) -> dict[str, np.ndarray]:
         """The model's X and F (span units, noise off) with the effects ``values``, over the first ``duration_s``.
 
         The kernel runs for the effects that act inside it; the reading effects (drift, quantisation, saturation)
         are applied to its outputs, as the run driver applies them, so a fit that moves only those re-runs
-        nothing (the last kernel outputs of each duration are kept)."""
+        nothing (:func:`simulate_record` keeps the kernel runs already made)."""
         params = with_effects(self.base, values)
-        kernel = without_readings(params)
-        held = self._kernel.get(duration_s)
-        if held is None or held[0] != kernel:
-            held = (kernel, simulate_record(self.record, kernel, duration_s, self.terms))
-            self._kernel[duration_s] = held
-        out = held[1]
+        out = simulate_record(self.record, without_readings(params), duration_s)
         t = np.arange(len(out["X"])) * (steps_per_row(self.record.sample_time_s) * STEP_S)  # as the driver's
         return {s: reading(out[s], t, params, s) for s in OUTPUT_SIGNALS}
 
@@ -436,7 +429,7 @@ _evaluator: Evaluator | None = None  # the worker process's evaluator, built by 
 
 
 def _start_worker(problem: Problem) -> None:
-    """Executor initializer: build the worker's evaluator once (the record and its model terms)."""
+    """Executor initializer: build the worker's evaluator once (the record, its windows and masks)."""
     global _evaluator
     _evaluator = Evaluator(problem)
 

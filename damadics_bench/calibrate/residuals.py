@@ -114,20 +114,17 @@ class _Runs:
 _RUNS = _Runs(64 * 2**20)
 
 
-def simulate_record(record: Record, params: ActuatorParams, duration_s: float | None = None,
-                    terms: dict | None = None) -> dict[str, np.ndarray]:
+def simulate_record(record: Record, params: ActuatorParams, duration_s: float | None = None
+                    ) -> dict[str, np.ndarray]:
     """Model outputs X' and F' (span units, read-only arrays) on the record's grid, noise off; ``duration_s`` cuts
-    the run short; ``terms`` are the record's own :meth:`~Record.terms`, when the caller has them built. A run made
-    before in this process with the same record inputs, parameters and duration is not made again (:class:`_Runs`).
-    """
+    the run short. A run made before in this process with the same record inputs, parameters and duration is not
+    made again (:class:`_Runs`)."""
     duration = record.duration_s if duration_s is None else duration_s
     key = _Runs.key(record, params, duration)
     out = _RUNS.get(key)
     if out is not None:
         return out
     spec = record.spec(params, noise=False)
-    if terms is not None:
-        spec = spec.replace(inputs=terms)
     if duration_s is not None:
         spec = spec.replace(duration_s=duration_s)
     res = run(spec)

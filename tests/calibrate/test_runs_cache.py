@@ -35,7 +35,7 @@ def counted(monkeypatch):
 def test_a_repeated_run_is_made_once_and_gives_the_same_outputs(counted):
     rec = measured_record({}, duration_s=DURATION_S)
     first = R.simulate_record(rec, DABLIB_1_22)
-    again = R.simulate_record(rec, DABLIB_1_22, None, rec.terms())
+    again = R.simulate_record(rec, DABLIB_1_22)
     assert len(counted) == 1
     for s in ("X", "F"):
         np.testing.assert_array_equal(again[s], first[s])
