@@ -12,7 +12,7 @@ reaches the whole process group; the parent decides what stops), and dies with i
 worker also ends when its pipe closes. A worker that dies is replaced (its initializer runs again).
 
 How many processes a command uses when it is not told (``--jobs`` absent or 0, ``jobs=None`` in the library) is
-:func:`default_jobs`: one per CPU core, or ``$DAMADICS_JOBS``.
+:func:`worker_count`: one per CPU core, or ``$DAMADICS_JOBS``.
 """
 
 from __future__ import annotations
@@ -38,12 +38,15 @@ PR_SET_PDEATHSIG = 1  # from <linux/prctl.h>
 WATCH_PERIOD_S = 0.5  # how often the fallback watchdog looks at the parent's process id
 
 
-def default_jobs(at_most: int | None = None) -> int:
-    """The number of worker processes to use when the caller gives none: ``$DAMADICS_JOBS`` when it is set (a
-    positive whole number: a shared machine, or a test run that already runs one process per core), else one per
-    CPU core; never more than ``at_most`` (the number of tasks), never less than 1."""
+def worker_count(asked: int | None = None, at_most: int | None = None) -> int:
+    """The number of worker processes to start: ``asked`` when the caller gives one; for None or 0, the default:
+    ``$DAMADICS_JOBS`` when it is set (a positive whole number: a shared machine, or a test run that already runs
+    one process per core), else one per CPU core. Never more than ``at_most`` (the number of tasks), never less
+    than 1."""
     text = os.environ.get(JOBS_ENV, "").strip()
-    if text:
+    if asked:
+        n = asked
+    elif text:
         n = int(text) if text.isdigit() else 0
         if n < 1:
             raise DamadicsError(f"${JOBS_ENV} must be a positive whole number of worker processes, got {text!r}")

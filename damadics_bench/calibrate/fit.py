@@ -34,7 +34,7 @@ import numpy as np
 from scipy.optimize import least_squares, minimize
 from scipy.stats import qmc
 
-from .._pool import Pool, default_jobs
+from .._pool import Pool, worker_count
 from ..effects import EFFECTS, get_effect, with_effects
 from ..effects.physics import reading, without_readings
 from ..physics.parameters import STEP_S, get_model
@@ -455,7 +455,7 @@ def worker_pool(jobs: int | None = None, problem: Problem | None = None) -> Pool
     and threads, killed on an interruption). With ``problem``, each builds that problem's evaluator once, at its
     start; a pool without one (kept for several calibrations) builds an evaluator per task."""
     init = {"initializer": _start_worker, "initargs": (problem,)} if problem is not None else {}
-    return Pool(max(1, jobs) if jobs else default_jobs(), name="damadics-calibrate", **init)
+    return Pool(worker_count(jobs), name="damadics-calibrate", **init)
 
 
 def fit_candidates(problem: Problem, names=None, jobs: int | None = None, executor=None) -> list[Candidate]:
@@ -463,7 +463,7 @@ def fit_candidates(problem: Problem, names=None, jobs: int | None = None, execut
     names = list(names or [e.name for e in EFFECTS])
     # the costliest (most parameters) first, so the processes finish together
     order = sorted(names, key=lambda n: -len(get_effect(n).parameters))
-    jobs = max(1, min(jobs, len(order))) if jobs else default_jobs(len(order))
+    jobs = worker_count(jobs, len(order))
     if executor is not None:
         results = list(executor.map(_fit_one, [problem] * len(order), order))
     elif jobs == 1:

@@ -10,7 +10,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .._pool import PoolError, default_jobs
+from .._pool import PoolError, worker_count
 from ..effects import EFFECTS, CalibratedModel, get_effect, with_effects
 from ..errors import DamadicsError, InputDataError
 from ..measured.sanity import check_record
@@ -164,7 +164,7 @@ def calibrate(record: Record, *, fit_fraction: float = 0.5, jobs: int | None = N
                           ratio=1.0, aic=info["aic"], bic=info["bic"])
 
     t_fit = time.perf_counter()
-    n_jobs = max(1, min(jobs, len(names))) if jobs else default_jobs(len(names))
+    n_jobs = worker_count(jobs, len(names))
     own_pool = worker_pool(n_jobs, problem) if executor is None and n_jobs > 1 else None
     pool = executor if executor is not None else own_pool
     try:

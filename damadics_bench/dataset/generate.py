@@ -19,7 +19,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from .._files import sha256
-from .._pool import WorkerDied, default_jobs, open_dask_client, run_tasks
+from .._pool import WorkerDied, open_dask_client, run_tasks, worker_count
 from ..errors import DamadicsError, DatasetError, SimulationError
 from ..scenario.truth import truth_of
 from ..signals import DETECTOR_COLUMNS
@@ -215,8 +215,9 @@ def _local(runs, out: str, jobs: int, salt, known: dict[str, str]) -> Iterable[R
             yield kept
     if not todo:
         return
-    tasks = run_tasks(render, [(sc, out, salt, sid, known.get(f"{sc.id}.parquet")) for sc, sid in todo],
-                      min(jobs, len(todo)), name="damadics-generate")
+    # (no known hash: each of these was found incomplete above, and is rendered without being read again)
+    tasks = run_tasks(render, [(sc, out, salt, sid, None) for sc, sid in todo], min(jobs, len(todo)),
+                      name="damadics-generate")
     try:
         for i, done in tasks:
             if isinstance(done, WorkerDied):
@@ -286,7 +287,7 @@ def _generate(scenarios, out: Path, *, jobs, executor, scheduler, on_run, hidden
     remove_partial(out)
     before = {p.name: _stamp(p) for p in out.glob("*.parquet")}
     ordered = sorted(replicate(scenarios, seeds), key=lambda run: -run[0].duration_s)  # longest first: balance
-    jobs = jobs or default_jobs()
+    jobs = worker_count(jobs)
     if executor == "local":
         done = _local(ordered, str(out), min(jobs, len(ordered)), hidden_salt, known)
     elif executor == "dask":

@@ -308,8 +308,7 @@ class SignalDisturbance:
         """RMS [% of span] of what a simulation adds to the reading at the sample time: the disturbance whose white
         part is topped up from the transducer's own noise ``own_noise_rms`` (see :meth:`sample`), that noise
         included."""
-        return math.sqrt(max(self.white_rms**2, own_noise_rms**2)
-                         + sum(c.variance(sample_time_s) for c in self.components))
+        return math.sqrt(self.rms_at(sample_time_s)**2 + max(own_noise_rms**2 - self.white_rms**2, 0.0))
 
     def sample(self, n: int, sample_time_s: float, rng: np.random.Generator, *,
                own_noise_rms: float = 0.0) -> np.ndarray:

@@ -29,7 +29,6 @@ of that kind can reach. Undetectable faults go to the fault-free diagnosis.
 from __future__ import annotations
 
 import json
-import os
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Callable
@@ -38,7 +37,7 @@ import numpy as np
 
 from .._files import atomic_write_text
 from .._plot import pyplot
-from .._pool import WorkerDied, default_jobs, run_tasks
+from .._pool import WorkerDied, run_tasks, worker_count
 from .._text import jsonable, markdown_table
 from ..errors import ScenarioError
 from ..faults import FAULTS, get_fault
@@ -306,7 +305,7 @@ def analyse(scenarios, *, jobs: int | None = None, progress: Callable[[int, int]
     tasks = [(signature, sc) for sc in faulty]
     if strengths:
         tasks += [(_smallest_job, f.id) for f in FAULTS]
-    results = _run(tasks, max(1, min(jobs, len(tasks))) if jobs else default_jobs(len(tasks)), progress)
+    results = _run(tasks, worker_count(jobs, len(tasks)), progress)
     signatures = tuple(results[:len(faulty)])
     smallest = dict(results[len(faulty):])
     groups, patterns = partition(signatures)

@@ -21,7 +21,7 @@ import numpy as np
 import pandas as pd
 
 from .. import __version__
-from .._pool import default_jobs
+from .._pool import worker_count
 from .._text import jsonable
 from ..detect.base import DETECTED, FAULT_FREE, SCORE, Detector, check_declaration
 from ..detect.causality import cut_points, looks_ahead
@@ -100,7 +100,7 @@ def evaluate_detector(
     t0 = time.perf_counter()
     fitted, fit_out = _fit(executor, source, train, fit_timeout_s, memory_mb, user_file, preload)
     t1 = time.perf_counter()
-    jobs = jobs or default_jobs(len(data.runs))
+    jobs = jobs or worker_count(at_most=len(data.runs))
     run_list = [Job(detect_job, _args(source, fitted, run), _answer_bound(run, declared)) for run in data.runs]
     options = dict(workers=jobs, timeout_s=timeout_s, memory_mb=memory_mb, user_file=user_file, preload=preload)
     outcomes = executor.run(run_list, on_done=on_run, **options)

@@ -7,24 +7,25 @@ import os
 import pytest
 from typer.testing import CliRunner
 
-from damadics_bench._pool import JOBS_ENV, default_jobs
+from damadics_bench._pool import JOBS_ENV, worker_count
 from damadics_bench.cli import app
 from damadics_bench.errors import DamadicsError
 
 
 def test_the_default_is_one_process_per_core_unless_the_variable_says(monkeypatch):
     monkeypatch.delenv(JOBS_ENV, raising=False)
-    assert default_jobs() == (os.cpu_count() or 1)
-    assert default_jobs(at_most=1) == 1 and default_jobs(at_most=0) == 1  # never none
+    assert worker_count() == worker_count(0) == (os.cpu_count() or 1)
+    assert worker_count(at_most=1) == 1 and worker_count(at_most=0) == 1  # never none
     monkeypatch.setenv(JOBS_ENV, "3")
-    assert default_jobs() == 3 and default_jobs(at_most=2) == 2 and default_jobs(at_most=10) == 3
+    assert worker_count() == 3 and worker_count(at_most=2) == 2 and worker_count(at_most=10) == 3
+    assert worker_count(5) == 5 and worker_count(5, at_most=2) == 2  # what the caller asks comes first
 
 
 @pytest.mark.parametrize("text", ["0", "-1", "two", "1.5"])
 def test_a_variable_that_is_no_positive_count_is_one_message(monkeypatch, tmp_path, text):
     monkeypatch.setenv(JOBS_ENV, text)
     with pytest.raises(DamadicsError, match=f"DAMADICS_JOBS must be a positive whole number.*{text!r}"):
-        default_jobs()
+        worker_count()
     res = CliRunner().invoke(app, ["generate", "nominal", "--out", str(tmp_path / "out")])
     assert res.exit_code == 1 and "DAMADICS_JOBS must be a positive whole number" in res.output
     assert "Traceback" not in res.output and not list((tmp_path / "out").glob("*.parquet"))

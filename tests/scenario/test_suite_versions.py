@@ -4,7 +4,6 @@ version, and results of two versions are compared only when asked."""
 
 from __future__ import annotations
 
-import json
 
 import pytest
 

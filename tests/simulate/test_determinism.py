@@ -8,7 +8,6 @@ import subprocess
 import sys
 
 import numpy as np
-import pytest
 import pyarrow.parquet as pq
 
 from damadics_bench.simulate import run

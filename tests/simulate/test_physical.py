@@ -21,7 +21,7 @@ import numpy as np
 import pytest
 
 from damadics_bench import FAULTS
-from damadics_bench._pool import default_jobs
+from damadics_bench._pool import worker_count
 from damadics_bench.simulate import run
 from damadics_bench.dataset.hidden import draw_hidden
 from damadics_bench.errors import SimulationError
@@ -74,7 +74,7 @@ def problems_of_run(sc) -> list[str]:
 
 @pytest.fixture(scope="module")
 def pool():
-    jobs = default_jobs()
+    jobs = worker_count()
     if jobs == 1:  # one core for this process (under pytest-xdist, $DAMADICS_JOBS=1): the runs are made here
         yield SimpleNamespace(map=map)
         return
