@@ -161,6 +161,13 @@ def test_the_documented_examples_are_found_in_a_file_and_pass_every_check(tmp_pa
     path.write_text(documented(marker))
     source, det = find_detector(str(path))
     assert source.name == "detector"
+    if marker == "ECOD()":
+        # ECOD scores a batch as a whole, so it is called on one row at a time (the path these checks are about);
+        # the causality checks re-run the probe runs cut at up to 24 points, about 5 000 calls at the default 5 s
+        # (13 s of CPU). Scored every 20 s, the same path (held scores, the scoring grid from the run's start, the
+        # cuts at any sample) is checked with a quarter of the calls; the evaluation of the documented example as
+        # it stands is tests/evaluate/test_threshold_free.py's
+        det.set_params(score_every_s=20.0)
     results = check_detector(det)
     assert [r for r in results if r.status != "pass"] == [r for r in results if r.name == "fresh_processes"]
     assert {r.status for r in results if r.name == "fresh_processes"} == {"skip"}  # run by the slow tests

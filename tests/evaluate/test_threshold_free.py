@@ -13,6 +13,7 @@ import pandas as pd
 import pytest
 
 from damadics_bench.detect import find_detector
+from damadics_bench.detect.adapters import EstimatorDetector
 from damadics_bench.evaluate import evaluate_detector, load_dataset, load_training, read_results
 from damadics_bench.evaluate.scoring import SCORE_FIELDS, delay_field
 from damadics_bench.score import point_aucs, range_pr_auc
@@ -119,9 +120,14 @@ def test_a_detector_without_a_score_gets_no_threshold_free_scores(datasets, tmp_
 
 @pytest.mark.slow
 @pytest.mark.parametrize("marker,module", [("ECOD()", "pyod"), ("IsolationForest(", "sklearn")])
-def test_the_documented_adapters_evaluate_on_a_small_suite(datasets, tmp_path, marker, module):
+def test_the_documented_adapters_evaluate_on_a_small_suite(datasets, tmp_path, monkeypatch, marker, module):
     optional_module(module)
     optional_module("sklearn")
+    # the forkserver imports the estimator's module once, as it starts, where each of the evaluation's worker
+    # processes (the fit, six runs, two causality probes) would import it again (PyOD: about 1.5 s of CPU each);
+    # the same jobs run the same code in processes of their own (Detector.preload, damadics_bench/detect/base.py)
+    estimator_module = {"pyod": "pyod.models.ecod", "sklearn": "sklearn.ensemble"}[module]
+    monkeypatch.setattr(EstimatorDetector, "preload", (*EstimatorDetector.preload, estimator_module))
     path = tmp_path / "my_detector.py"
     path.write_text(documented(marker))
     results = evaluate(path, datasets)
