@@ -145,7 +145,9 @@ def test_hidden_suite_reveals_nothing_and_key_verifies(tmp_path):
 
 @pytest.mark.slow
 def test_hidden_rerun_resumes_with_the_same_secret(tmp_path):
-    args = ["generate", "--hidden", "--secret-seed", "3", "--out", str(tmp_path / "h"), "--duration", "1500"]
+    # in this process (-j 1), as above: resuming skips the files already there whichever the number of workers
+    args = ["generate", "--hidden", "--secret-seed", "3", "--out", str(tmp_path / "h"), "--duration", "1500",
+            "-j", "1"]
     first = runner.invoke(app, args)
     files = {p.name: p.read_bytes() for p in (tmp_path / "h").glob("*.parquet")}
     second = runner.invoke(app, args)

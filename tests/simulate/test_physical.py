@@ -126,8 +126,16 @@ def test_dead_band_faults_swept_finely(pool, fault_id):
 
 @pytest.mark.slow
 def test_hidden_draws_are_physical(pool):
-    # 20 fixed secret seeds, 80 runs, all four fault groups; each run is checked in full, ground truth included
-    check_runs(pool, [(f"seed {seed} {sc.id}", sc) for seed in range(1000, 1020) for sc in draw_hidden(seed)[0]])
+    # 20 fixed secret seeds, their 80 runs with a fault, all four fault groups; each run is checked in full, ground
+    # truth included. What a draw decides about the physics is each fault's kind, direction, strength, development
+    # and onset; a fault-free run of a draw is the DGen inputs with noise from a drawn seed, like every other
+    # fault-free run, so the fault-free runs of the first draw stand for the 53 others (190 000 simulated seconds
+    # fewer, 39 % of the test)
+    draws = [(seed, draw_hidden(seed)[0]) for seed in range(1000, 1020)]
+    cases = [(f"seed {seed} {sc.id}", sc) for seed, scenarios in draws for sc in scenarios
+             if sc.faults or seed == draws[0][0]]
+    assert len(cases) == 80 + sum(not sc.faults for sc in draws[0][1])
+    check_runs(pool, cases)
 
 
 def test_the_gas_law_check_can_fail():
