@@ -26,8 +26,10 @@ def invoke(*args):
 
 
 def evaluate(datasets, *targets_and_options):
+    # no causality probes: they re-run two runs of each detector in worker processes of their own (2 of its 9), and
+    # what they find is tested with the evaluation itself (test_harness.py, test_hostile.py); no test here reads it
     return invoke("evaluate", *targets_and_options, "--data", datasets["data"], "--train", datasets["train"],
-                  "-j", 2)
+                  "-j", 2, "--probe-runs", 0)
 
 
 def detector_list(folder, text: str, name: str = "detectors.yaml"):
