@@ -162,11 +162,11 @@ def test_the_documented_examples_are_found_in_a_file_and_pass_every_check(tmp_pa
     source, det = find_detector(str(path))
     assert source.name == "detector"
     if marker == "ECOD()":
-        # ECOD scores a batch as a whole, so it is called on one row at a time (the path these checks are about);
-        # the causality checks re-run the probe runs cut at up to 24 points, about 5 000 calls at the default 5 s
-        # (13 s of CPU). Scored every 20 s, the same path (held scores, the scoring grid from the run's start, the
-        # cuts at any sample) is checked with a quarter of the calls; the evaluation of the documented example as
-        # it stands is tests/evaluate/test_threshold_free.py's
+        # ECOD scores a batch as a whole, so it is called on one row at a time (the path these checks are about):
+        # at the default 5 s the checks make about 5 300 calls (13 s of CPU), most of them in the causality checks,
+        # which re-run the probe runs cut at up to 24 points. Scored every 20 s, the same path (held scores, the
+        # scoring grid from the run's start, cuts at any sample) is checked with about 1 400 calls; the documented
+        # example as it stands is evaluated by tests/evaluate/test_threshold_free.py
         det.set_params(score_every_s=20.0)
     results = check_detector(det)
     assert [r for r in results if r.status != "pass"] == [r for r in results if r.name == "fresh_processes"]
