@@ -111,7 +111,8 @@ def _piped(*args, cwd: Path, code: int = 0, both: bool = False) -> str:
 def piped(tmp_path_factory) -> dict:
     """What both tests of tables through a pipe start from, made once: the test suite under run ids longer than a
     narrow terminal, the training runs, the Flicker and Always detector files, Flicker evaluated on the suite through
-    a pipe (its folder ``res`` and the text it printed) and a hidden dataset (``plan``)."""
+    a pipe (its folder ``res`` and the text it printed), a hidden dataset (``plan``) and Flicker evaluated on it
+    through a pipe (its folder ``hres`` and the text it printed, ``hidden_text``)."""
     from damadics_bench.dataset import generate_hidden
 
     root = tmp_path_factory.mktemp("piped")
@@ -121,18 +122,13 @@ def piped(tmp_path_factory) -> dict:
     flicker, always = write(root, FLICKER, "flicker.py"), write(root, ALWAYS, "always.py")
     text = _piped("evaluate", flicker, "--data", data, "--train", train, "-o", "res", "-j", "2", cwd=root)
     plan = generate_hidden(root / "hidden", secret_seed=2**70, duration_s=1500.0, jobs=1)
+    hidden_text = _piped("evaluate", flicker, "--data", plan.directory, "--train", train, "-o", "hres", "-j", "2",
+                         cwd=root)
     return {"root": root, "data": data, "train": train, "flicker": flicker, "always": always, "text": text,
-            "plan": plan}
+            "plan": plan, "hidden_text": hidden_text}
 
 
-def _in_process(*args, cwd: Path, monkeypatch) -> None:
-    """A command whose printed text no test reads, run in this process (a fresh interpreter costs its imports)."""
-    monkeypatch.chdir(cwd)
-    res = CliRunner().invoke(app, [*map(str, args)])
-    assert res.exit_code == 0, res.output
-
-
-def test_tables_through_a_pipe_at_80_columns_show_every_run_id_and_number_whole(piped, monkeypatch):
+def test_tables_through_a_pipe_at_80_columns_show_every_run_id_and_number_whole(piped):
     """The case of the report: `damadics score` through a pipe cut r_fd to `0.0…` and run ids to `S1-f01-…`."""
     root, text, plan = piped["root"], piped["text"], piped["plan"]
     cells = _run_ids_and_cells(root / "res" / "results.json")
@@ -141,8 +137,6 @@ def test_tables_through_a_pipe_at_80_columns_show_every_run_id_and_number_whole(
         [row] = [line for line in text.splitlines() if line.startswith(run_id + " ")]
         assert re.search(rf"\s{re.escape(t_dt)}\s.*\s{re.escape(r_fd)}\s", row), row
     assert "…" not in text
-    _in_process("evaluate", piped["flicker"], "--data", plan.directory, "--train", piped["train"], "-o", "hres",
-                "-j", "2", cwd=root, monkeypatch=monkeypatch)
     text = _piped("score", "hres", "--key", plan.key_path, "--data", plan.directory, "-o", "scored", cwd=root)
     cells = _run_ids_and_cells(root / "scored" / "results.json")
     assert any(r_fd not in ("–", "0.000") for _, r_fd, _ in cells)
@@ -152,19 +146,10 @@ def test_tables_through_a_pipe_at_80_columns_show_every_run_id_and_number_whole(
     assert "…" not in text
 
 
-def test_compare_check_and_the_detector_table_through_a_pipe_at_80_columns_are_whole(piped, monkeypatch):
+def test_compare_check_and_the_detector_table_through_a_pipe_at_80_columns_are_whole(piped):
     """compare (long scenario ids), the table of several detectors (a long label), check and a hidden dataset
     without its key, at 80 columns through a pipe: nothing cut, every id and number as written in the files."""
     root, data, train, flicker, plan = (piped[k] for k in ("root", "data", "train", "flicker", "plan"))
-    _in_process("evaluate", piped["always"], "--data", data, "--train", train, "-o", "b", "-j", "2", cwd=root,
-                monkeypatch=monkeypatch)
-    text = _piped("compare", "res", "b", cwd=root, code=3, both=True)  # Always: no detection, all false alarm
-    assert "…" not in text
-    regressed = [line.split(" | ")[0].lstrip("| ") for line in text.splitlines() if "**regression**" in line]
-    assert regressed and all(sid == "(summary)" or sid.endswith("-longer-than-a-narrow-terminal")
-                             for sid in regressed)
-    count = int(re.search(r"error: (\d+) regressions:", text)[1])
-    assert count == len(regressed)  # the count of the last line is the rows marked in the table
     label = "flicker-with-a-label-of-sixty-characters-to-overflow-80-cols"
     (root / "two.yaml").write_text(f"detectors:\n  - {{detector: flicker.py, label: {label}}}\n"
                                    f"  - {{detector: always.py, label: always}}\n")
@@ -175,9 +160,17 @@ def test_compare_check_and_the_detector_table_through_a_pipe_at_80_columns_are_w
     assert row.split()[1:3] == [f"{table.loc[label, 'ok']}/{table.loc[label, 'runs']}",
                                 f"{table.loc[label, 'detected']}/{table.loc[label, 'total']}"]
     assert fmt_rate(table.loc[label, "mean_r_fd"]) in row.split()
+    # Always's results folder of that lineup (an evaluation of always.py like any other) against Flicker's
+    text = _piped("compare", "res", "two/always", cwd=root, code=3, both=True)  # no detection, all false alarm
+    assert "…" not in text
+    regressed = [line.split(" | ")[0].lstrip("| ") for line in text.splitlines() if "**regression**" in line]
+    assert regressed and all(sid == "(summary)" or sid.endswith("-longer-than-a-narrow-terminal")
+                             for sid in regressed)
+    count = int(re.search(r"error: (\d+) regressions:", text)[1])
+    assert count == len(regressed)  # the count of the last line is the rows marked in the table
     text = _piped("check", flicker, "--train", train, "--data", data, cwd=root)
     assert "…" not in text and "all" in text and "checks passed" in text
-    text = _piped("evaluate", flicker, "--data", plan.directory, "--train", train, "-j", "2", cwd=root)
+    text = piped["hidden_text"]  # Flicker evaluated on the hidden dataset without its key
     runs = sorted(p.stem for p in plan.directory.glob("*.parquet"))
     rows = [line.split() for line in text.splitlines() if line.split() and line.split()[0] in runs]
     assert sorted(r[0] for r in rows) == runs and {r[1] for r in rows} == {"hidden"}  # not "none": unknown
