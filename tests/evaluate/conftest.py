@@ -35,3 +35,19 @@ def harness_data(tmp_path_factory) -> Path:
 
     root = tmp_path_factory.mktemp("harness")
     return make_dataset(root / "data", HARNESS_RUNS, duration_s=HARNESS_LENGTHS)
+
+
+@pytest.fixture(scope="session")
+def residual_results(datasets, tmp_path_factory):
+    """(results, folder they were written to) of the residual baseline evaluated on ``datasets`` with two workers
+    and every other option at its default: one evaluation for the modules that read it (test_evaluate.py,
+    test_threshold_free.py), which must leave both unchanged."""
+    from damadics_bench.detect import find_detector
+    from damadics_bench.evaluate import evaluate_detector, load_dataset, load_training
+
+    source, det = find_detector(str(BASELINES / "residual_threshold.py"))
+    results = evaluate_detector(source, det, load_dataset(datasets["data"]), load_training(datasets["train"]),
+                                jobs=2)
+    out = tmp_path_factory.mktemp("residual-results")
+    results.write(out)
+    return results, out

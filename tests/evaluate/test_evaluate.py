@@ -23,11 +23,9 @@ def run_baseline(datasets, name="residual_threshold.py", **options):
 
 
 @pytest.fixture(scope="module")
-def residual(datasets, tmp_path_factory):
-    results = run_baseline(datasets, jobs=2)
-    out = tmp_path_factory.mktemp("results")
-    results.write(out)
-    return results, out
+def residual(residual_results):
+    """run_baseline(datasets, jobs=2) and the folder it was written to (evaluated once, tests/evaluate/conftest.py)."""
+    return residual_results
 
 
 def test_results_json_holds_what_a_report_needs(residual, datasets):

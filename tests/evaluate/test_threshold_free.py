@@ -20,7 +20,6 @@ from damadics_bench.score import point_aucs, range_pr_auc
 
 from ..conftest import optional_module
 from ..detect.test_adapters import documented
-from .conftest import BASELINES
 from .datasets import FAULT_START_S, T_HOR_S, T_ON_S
 from .detectors import ALWAYS, write
 
@@ -33,11 +32,10 @@ def evaluate(path, datasets):
 
 
 @pytest.fixture(scope="module")
-def residual(datasets, tmp_path_factory):
-    results = evaluate(BASELINES / "residual_threshold.py", datasets)
-    out = tmp_path_factory.mktemp("scores")
-    results.write(out)
-    return results, out
+def residual(residual_results):
+    """evaluate(BASELINES / "residual_threshold.py", datasets) and the folder it was written to (evaluated once,
+    tests/evaluate/conftest.py)."""
+    return residual_results
 
 
 def labelled_scores(out):
