@@ -45,5 +45,7 @@ def test_the_variable_sets_the_workers_of_a_command_without_jobs(monkeypatch, tm
         res = CliRunner().invoke(app, ["generate", "nominal", "--out", str(tmp_path / value), "--duration", "20"])
         assert res.exit_code == 0, res.output
         assert seen[-1] == expected
-    res = CliRunner().invoke(app, ["generate", "nominal", "--out", str(tmp_path / "j"), "--duration", "20", "-j", "2"])
-    assert res.exit_code == 0 and seen[-1] == 2  # --jobs wins over the variable
+    # --jobs wins over the variable: asked for fewer workers than it says (and so rendered here, with no pool of
+    # worker processes to start)
+    res = CliRunner().invoke(app, ["generate", "nominal", "--out", str(tmp_path / "j"), "--duration", "20", "-j", "1"])
+    assert res.exit_code == 0 and seen[-1] == 1
