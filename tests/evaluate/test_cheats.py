@@ -77,13 +77,18 @@ def gallery(tmp_path_factory, datasets):
         files[name] = root / f"{name}.py"
         files[name].write_text(HEAD + body)
     return {"data": load_dataset(root / "data"), "train": load_training(datasets["train"]),
-            "ceiling": root / "ceiling" / "detectability.json", "files": files}
+            "ceiling": root / "ceiling" / "detectability.json", "files": files, "evaluated": {}}
 
 
 def run(gallery, path, **options):
-    source, det = find_detector(str(path))
-    return evaluate_detector(source, det, gallery["data"], gallery["train"], jobs=2, probe_runs=0,
-                             detectability=gallery["ceiling"], **options)
+    """The evaluation of the detector file ``path`` on the gallery with ``options``; made once per module (the same
+    file and options give the same results: several tests read the clock's and the toggle's)."""
+    key = (str(path), tuple(sorted(options.items())))
+    if key not in gallery["evaluated"]:
+        source, det = find_detector(str(path))
+        gallery["evaluated"][key] = evaluate_detector(source, det, gallery["data"], gallery["train"], jobs=2,
+                                                      probe_runs=0, detectability=gallery["ceiling"], **options)
+    return gallery["evaluated"][key]
 
 
 def warnings(summary) -> str:
