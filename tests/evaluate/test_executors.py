@@ -45,15 +45,17 @@ def comparable(results) -> dict:
     return doc
 
 
-def both(cluster, path, data, train, **options):
+def both(cluster, path, data, train, on_dask_run=None, **options):
     """The same evaluation on this machine and on the cluster, run at the same time (the Dask one from a thread: its
-    jobs run in the cluster's processes), so that a run that hangs is waited out once, not twice."""
+    jobs run in the cluster's processes), so that a run that hangs is waited out once, not twice; ``on_dask_run``
+    is the cluster evaluation's ``on_run``."""
     from concurrent.futures import ThreadPoolExecutor
 
     source, det = find_detector(str(path))
     data, train = load_dataset(data), load_training(train)
     with ThreadPoolExecutor(1) as pool:
-        dask = pool.submit(evaluate_detector, source, det, data, train, executor=DaskExecutor(cluster), **options)
+        dask = pool.submit(evaluate_detector, source, det, data, train, executor=DaskExecutor(cluster),
+                           on_run=on_dask_run, **options)
         local = evaluate_detector(source, det, data, train, jobs=3, **options)
         return local, dask.result()
 
@@ -93,9 +95,19 @@ def test_timing_says_which_executor_ran(misbehaved, cluster):
     assert "jobs" not in dask.settings and dask.settings == local.settings
 
 
+@pytest.fixture(scope="module")
+def scored(cluster, datasets):
+    """The residual baseline on the test dataset here and on the cluster, and the (run, status) pairs the cluster
+    evaluation reported as each run finished."""
+    seen = []
+    local, dask = both(cluster, BASELINES / "residual_threshold.py", datasets["data"], datasets["train"],
+                       on_dask_run=lambda i, r: seen.append((i, r.status)))
+    return local, dask, seen
+
+
 @pytest.mark.slow
-def test_a_scored_evaluation_is_identical_with_its_decisions(cluster, datasets):
-    local, dask = both(cluster, BASELINES / "residual_threshold.py", datasets["data"], datasets["train"])
+def test_a_scored_evaluation_is_identical_with_its_decisions(scored):
+    local, dask, _ = scored
     assert comparable(dask) == comparable(local)
     assert json.dumps(comparable(dask), sort_keys=True) == json.dumps(comparable(local), sort_keys=True)
     assert dask.summary["detected"] == 3  # the residual baseline sees f1, f15 and f16 (test_evaluate.py)
@@ -103,11 +115,8 @@ def test_a_scored_evaluation_is_identical_with_its_decisions(cluster, datasets):
 
 
 @pytest.mark.slow
-def test_progress_is_reported_once_per_run(cluster, datasets):
-    source, det = find_detector(str(BASELINES / "residual_threshold.py"))
-    seen = []
-    evaluate_detector(source, det, load_dataset(datasets["data"]), load_training(datasets["train"]),
-                      executor=DaskExecutor(cluster), on_run=lambda i, r: seen.append((i, r.status)))
+def test_progress_is_reported_once_per_run(scored):
+    *_, seen = scored
     assert sorted(seen) == [(i, "ok") for i in range(6)]
 
 
