@@ -226,20 +226,27 @@ def test_the_key_is_read_only_after_every_detection(hidden, datasets, monkeypatc
     assert all(r["scored"] for r in results.runs)
 
 
+def _cli(*args) -> str:
+    res = runner.invoke(app, [str(a) for a in args])
+    assert res.exit_code == 0, res.output
+    return res.output
+
+
+@pytest.fixture(scope="module")
+def blind(hidden, datasets, tmp_path_factory) -> Path:
+    """The residual baseline's results on the hidden dataset, evaluated without the key (by two tests)."""
+    out = tmp_path_factory.mktemp("blind") / "blind"
+    _cli("evaluate", BASELINES / "residual_threshold.py", "--data", hidden[0], "--train", datasets["train"], "--out",
+         out, "-j", 2)
+    return out
+
+
 @pytest.mark.slow
-def test_decisions_written_without_the_key_are_scored_elsewhere_with_it(hidden, datasets, tmp_path):
+def test_decisions_written_without_the_key_are_scored_elsewhere_with_it(hidden, blind, datasets, tmp_path):
     data, key = hidden
-
-    def cli(*args):
-        res = runner.invoke(app, [str(a) for a in args])
-        assert res.exit_code == 0, res.output
-        return res.output
-
-    residual = BASELINES / "residual_threshold.py"
-    cli("evaluate", residual, "--data", data, "--train", datasets["train"], "--out", tmp_path / "blind", "-j", 2)
-    text = cli("score", tmp_path / "blind", "--key", key, "--data", data, "--out", tmp_path / "scored")
-    cli("evaluate", residual, "--data", data, "--train", datasets["train"], "--key", key, "--out", tmp_path / "keyed",
-        "-j", 2)
+    text = _cli("score", blind, "--key", key, "--data", data, "--out", tmp_path / "scored")
+    _cli("evaluate", BASELINES / "residual_threshold.py", "--data", data, "--train", datasets["train"], "--key", key,
+         "--out", tmp_path / "keyed", "-j", 2)
     scored = json.loads((tmp_path / "scored" / "results.json").read_text())
     keyed = json.loads((tmp_path / "keyed" / "results.json").read_text())
 
@@ -252,16 +259,13 @@ def test_decisions_written_without_the_key_are_scored_elsewhere_with_it(hidden, 
 
 
 @pytest.mark.slow
-def test_score_refuses_a_key_of_another_dataset(hidden, datasets, tmp_path):
+def test_score_refuses_a_key_of_another_dataset(hidden, blind, tmp_path):
     from damadics_bench.dataset.hidden import draw_hidden, write_key
 
     data, _ = hidden
     other = tmp_path / "other.key.json"
     write_key(draw_hidden(8, 1500.0)[1], other)
-    res = runner.invoke(app, ["evaluate", str(BASELINES / "residual_threshold.py"), "--data", str(data), "--train",
-                              str(datasets["train"]), "--out", str(tmp_path / "blind")])
-    assert res.exit_code == 0, res.output
-    res = runner.invoke(app, ["score", str(tmp_path / "blind"), "--key", str(other), "--data", str(data)])
+    res = runner.invoke(app, ["score", str(blind), "--key", str(other), "--data", str(data)])
     assert res.exit_code == 1 and "does not match the dataset's published key hash" in res.output
     assert "Traceback" not in res.output
 
@@ -408,8 +412,8 @@ def test_evaluate_help_states_the_probe_and_its_cost():
 
 #: Time limit of the hanging check [s]. The hanging detector sleeps an hour, far beyond it. The fresh-process detect
 #: hangs first and takes half of the limit; the checks before the hang (a worker's start, the detector's import, four
-#: quick checks) take about 0.3 s on an idle machine, within the other half on a loaded one.
-CHECK_TIMEOUT_S = 10
+#: quick checks) take about 0.3 s on an idle machine, ten times less than the other half (3 s) is.
+CHECK_TIMEOUT_S = 6
 
 
 @pytest.mark.slow
@@ -660,8 +664,8 @@ def test_a_detector_found_in_a_worker_is_evaluated_as_one_found_here(tmp_path, s
 
 #: Per-run limit [s] of the detector that kills its keeper and sleeps 300 s: in a PID namespace it cannot kill its
 #: keeper, so the test waits the limit out. A run reaches its sleep (its child started) in about 0.3 s on an idle
-#: machine; the limit leaves room for a loaded one.
-KEEPER_TIMEOUT_S = 6.0
+#: machine; the limit is ten times that, for a loaded one (and a hundredth of the 300 s the detector sleeps).
+KEEPER_TIMEOUT_S = 3.0
 
 
 @pytest.mark.slow
