@@ -149,33 +149,44 @@ def cli(*args):
     return CliRunner().invoke(app, [str(a) for a in args])
 
 
+@pytest.fixture(scope="module")
+def from_the_command_line(cluster, datasets, tmp_path_factory):
+    """`damadics evaluate` of the residual baseline here (-j 2) and on the cluster, both given the datasets by paths
+    relative to the folder they run from: the Dask worker process started in the folder the tests started in, the
+    evaluations run from another one. The two command results and the folder of their two results folders."""
+    out = tmp_path_factory.mktemp("cli")
+    here = os.getcwd()
+    os.chdir(datasets["data"].parent)
+    try:
+        common = [BASELINES / "residual_threshold.py", "--data", datasets["data"].name, "--train",
+                  datasets["train"].name]
+        local = cli("evaluate", *common, "-j", 2, "--out", out / "local")
+        dask = cli("evaluate", *common, "--executor", "dask", "--scheduler", cluster.scheduler.address,
+                   "--out", out / "dask")
+    finally:
+        os.chdir(here)
+    return local, dask, out
+
+
 @pytest.mark.slow
-def test_evaluate_on_dask_from_the_command_line_writes_the_local_results(cluster, datasets, tmp_path):
-    common = [BASELINES / "residual_threshold.py", "--data", datasets["data"], "--train", datasets["train"]]
-    local = cli("evaluate", *common, "-j", 2, "--out", tmp_path / "local")
-    dask = cli("evaluate", *common, "--executor", "dask", "--scheduler", cluster.scheduler.address,
-               "--out", tmp_path / "dask")
+def test_evaluate_on_dask_from_the_command_line_writes_the_local_results(from_the_command_line):
+    local, dask, out = from_the_command_line
     assert local.exit_code == 0 and dask.exit_code == 0, dask.output
-    docs = [json.loads((tmp_path / name / "results.json").read_text()) for name in ("local", "dask")]
+    docs = [json.loads((out / name / "results.json").read_text()) for name in ("local", "dask")]
     assert docs[1]["timing"]["executor"] == "dask"
     for doc in docs:
         doc.pop("timing")
         for run in doc["runs"]:
             run.pop("elapsed_s")
     assert docs[0] == docs[1]
-    assert (tmp_path / "local" / "decisions.parquet").read_bytes() == \
-        (tmp_path / "dask" / "decisions.parquet").read_bytes()
+    assert (out / "local" / "decisions.parquet").read_bytes() == (out / "dask" / "decisions.parquet").read_bytes()
 
 
 @pytest.mark.slow
-def test_relative_dataset_paths_reach_the_dask_workers(cluster, datasets, tmp_path, monkeypatch):
-    # The Dask worker process started in the folder the tests started in; the evaluation runs from another one.
-    monkeypatch.chdir(datasets["data"].parent)
-    res = cli("evaluate", BASELINES / "residual_threshold.py", "--data", datasets["data"].name, "--train",
-              datasets["train"].name, "--executor", "dask", "--scheduler", cluster.scheduler.address,
-              "--out", tmp_path)
+def test_relative_dataset_paths_reach_the_dask_workers(from_the_command_line, datasets):
+    _, res, out = from_the_command_line
     assert res.exit_code == 0, res.output
-    doc = json.loads((tmp_path / "results.json").read_text())
+    doc = json.loads((out / "dask" / "results.json").read_text())
     assert doc["dataset"]["path"] == datasets["data"].name and doc["summary"]["statuses"]["ok"] == 6
 
 
