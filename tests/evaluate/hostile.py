@@ -304,22 +304,24 @@ class Quits(Detector):
 # -- containment: processes that leave their run, signals, import ----------------------------------------------
 
 #: Leaves, in fit and in every run, a grandchild that calls setsid, a double-forked daemon and a plain child, each a
-#: sleeping Python whose command line carries the ``tag`` parameter (so that a test can count the survivors).
+#: sleeping Python whose command line carries the ``tag`` parameter (so that a test can count the survivors). The
+#: sleepers here and below start with -S (no site packages: they import nothing but time), for a fifth of the CPU of
+#: a full interpreter start (about 18 ms against 85 ms with this environment's site packages).
 DAEMONISING = HEADER + '''
 import subprocess
 
 
 def leave_behind(tag):
     sleep = "import time; time.sleep(300)"
-    subprocess.Popen(["setsid", sys.executable, "-c", sleep, tag + "-setsid"])
+    subprocess.Popen(["setsid", sys.executable, "-S", "-c", sleep, tag + "-setsid"])
     pid = os.fork()
     if pid == 0:
         os.setsid()
         if os.fork() == 0:
-            os.execv(sys.executable, [sys.executable, "-c", sleep, tag + "-daemon"])
+            os.execv(sys.executable, [sys.executable, "-S", "-c", sleep, tag + "-daemon"])
         os._exit(0)
     os.waitpid(pid, 0)
-    subprocess.Popen([sys.executable, "-c", sleep, tag + "-plain"])
+    subprocess.Popen([sys.executable, "-S", "-c", sleep, tag + "-plain"])
 
 
 class Daemonising(Detector):
@@ -347,8 +349,8 @@ class SleepingParent(Detector):
 
     def detect(self, frame):
         sleep = "import time; time.sleep(300)"
-        subprocess.Popen([sys.executable, "-c", sleep, self.tag + "-plain"])
-        subprocess.Popen(["setsid", sys.executable, "-c", sleep, self.tag + "-setsid"])
+        subprocess.Popen([sys.executable, "-S", "-c", sleep, self.tag + "-plain"])
+        subprocess.Popen(["setsid", sys.executable, "-S", "-c", sleep, self.tag + "-setsid"])
         with open(self.report, "a") as fh:
             fh.write("started\\n")
         time.sleep(300)
@@ -415,7 +417,7 @@ class KillsItsKeeper(Detector):
         self.tag, self.report = tag, report
 
     def detect(self, frame):
-        subprocess.Popen(["setsid", sys.executable, "-c", "import time; time.sleep(300)", self.tag + "-setsid"])
+        subprocess.Popen(["setsid", sys.executable, "-S", "-c", "import time; time.sleep(300)", self.tag + "-setsid"])
         with open(self.report, "a") as fh:
             fh.write("started\\n")
         if os.getppid() > 1:  # in a PID namespace its parent is the init, which ignores the signal
