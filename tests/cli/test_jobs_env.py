@@ -31,10 +31,27 @@ def test_a_variable_that_is_no_positive_count_is_one_message(monkeypatch, tmp_pa
     assert "Traceback" not in res.output and not list((tmp_path / "out").glob("*.parquet"))
 
 
+#: A scenario of 30 s: the suite below has two, so that two workers are not capped to the number of runs.
+SCENARIO = """\
+id: {id}
+duration_s: 30
+seed: {seed}
+inputs:
+  CV: {{sine: {{mean: 0.5, amplitude: 0.25, frequency_hz: 0.01}}}}
+  P1: {{constant: 3.5e6}}
+  P2: {{constant: 2.6e6}}
+  T1: {{constant: 43.0}}
+"""
+
+
 def test_the_variable_sets_the_workers_of_a_command_without_jobs(monkeypatch, tmp_path):
     import importlib
 
     gen = importlib.import_module("damadics_bench.dataset.generate")  # the module, not the function it exports
+    suite = tmp_path / "suite"
+    suite.mkdir()
+    for i in (1, 2):  # two short runs, where the shipped nominal suite would simulate eight hours each time
+        (suite / f"s{i}.yaml").write_text(SCENARIO.format(id=f"short-{i}", seed=i))
 
     seen = []
     real = gen._local
@@ -42,10 +59,10 @@ def test_the_variable_sets_the_workers_of_a_command_without_jobs(monkeypatch, tm
                                                                                                       *rest))
     for value, expected in (("1", 1), ("2", 2)):
         monkeypatch.setenv(JOBS_ENV, value)
-        res = CliRunner().invoke(app, ["generate", "nominal", "--out", str(tmp_path / value), "--duration", "20"])
+        res = CliRunner().invoke(app, ["generate", str(suite), "--out", str(tmp_path / value)])
         assert res.exit_code == 0, res.output
         assert seen[-1] == expected
     # --jobs wins over the variable: asked for fewer workers than it says (and so rendered here, with no pool of
     # worker processes to start)
-    res = CliRunner().invoke(app, ["generate", "nominal", "--out", str(tmp_path / "j"), "--duration", "20", "-j", "1"])
+    res = CliRunner().invoke(app, ["generate", str(suite), "--out", str(tmp_path / "j"), "-j", "1"])
     assert res.exit_code == 0 and seen[-1] == 1
