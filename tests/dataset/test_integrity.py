@@ -204,7 +204,9 @@ def test_two_generates_at_once_one_is_refused_the_other_finishes(tmp_path):
     import sys
     import time
 
-    suite = small_suite(tmp_path / "suite", n=2, duration=20_000)  # about a second of simulation after the lock
+    # about a second of simulation in all after the lock (0.065 ms per simulated second here), twenty times the 50 ms
+    # it may take this test to see the lock and stop the first generate there
+    suite = small_suite(tmp_path / "suite", n=2, duration=8_000)
     out = tmp_path / "data"
     first = subprocess.Popen([sys.executable, "-m", "damadics_bench.cli", "generate", str(suite), "--out", str(out),
                               "--jobs", "1"], cwd=Path(__file__).resolve().parents[2], stdout=subprocess.PIPE,
