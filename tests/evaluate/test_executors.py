@@ -21,10 +21,10 @@ from .test_harness import MEMORY_MB
 distributed = pytest.importorskip("distributed")
 
 #: Per-run limit [s]: on a 2-core machine shared with other heavy jobs (load average 7), a well-behaved run of the
-#: misbehaving detector took more than 5 s from its process start to its result; 20 s leaves room (four times that),
-#: and the hanging run sleeps 300 s, far beyond it. The hanging run waits the limit out, once for both executors
-#: (see :func:`both`).
-TIMEOUT_S = 20.0
+#: misbehaving detector took more than 5 s from its process start to its result; 12 s leaves room (more than twice
+#: that), and the hanging run sleeps 300 s, 25 times the limit. The hanging run waits the limit out, once for both
+#: executors (see :func:`both`).
+TIMEOUT_S = 12.0
 
 
 @pytest.fixture(scope="module")
@@ -45,15 +45,17 @@ def comparable(results) -> dict:
     return doc
 
 
-def both(cluster, path, data, train, **options):
+def both(cluster, path, data, train, on_dask_run=None, **options):
     """The same evaluation on this machine and on the cluster, run at the same time (the Dask one from a thread: its
-    jobs run in the cluster's processes), so that a run that hangs is waited out once, not twice."""
+    jobs run in the cluster's processes), so that a run that hangs is waited out once, not twice; ``on_dask_run``
+    is the cluster evaluation's ``on_run``."""
     from concurrent.futures import ThreadPoolExecutor
 
     source, det = find_detector(str(path))
     data, train = load_dataset(data), load_training(train)
     with ThreadPoolExecutor(1) as pool:
-        dask = pool.submit(evaluate_detector, source, det, data, train, executor=DaskExecutor(cluster), **options)
+        dask = pool.submit(evaluate_detector, source, det, data, train, executor=DaskExecutor(cluster),
+                           on_run=on_dask_run, **options)
         local = evaluate_detector(source, det, data, train, jobs=3, **options)
         return local, dask.result()
 
@@ -93,9 +95,19 @@ def test_timing_says_which_executor_ran(misbehaved, cluster):
     assert "jobs" not in dask.settings and dask.settings == local.settings
 
 
+@pytest.fixture(scope="module")
+def scored(cluster, datasets):
+    """The residual baseline on the test dataset here and on the cluster, and the (run, status) pairs the cluster
+    evaluation reported as each run finished."""
+    seen = []
+    local, dask = both(cluster, BASELINES / "residual_threshold.py", datasets["data"], datasets["train"],
+                       on_dask_run=lambda i, r: seen.append((i, r.status)))
+    return local, dask, seen
+
+
 @pytest.mark.slow
-def test_a_scored_evaluation_is_identical_with_its_decisions(cluster, datasets):
-    local, dask = both(cluster, BASELINES / "residual_threshold.py", datasets["data"], datasets["train"])
+def test_a_scored_evaluation_is_identical_with_its_decisions(scored):
+    local, dask, _ = scored
     assert comparable(dask) == comparable(local)
     assert json.dumps(comparable(dask), sort_keys=True) == json.dumps(comparable(local), sort_keys=True)
     assert dask.summary["detected"] == 3  # the residual baseline sees f1, f15 and f16 (test_evaluate.py)
@@ -103,11 +115,8 @@ def test_a_scored_evaluation_is_identical_with_its_decisions(cluster, datasets):
 
 
 @pytest.mark.slow
-def test_progress_is_reported_once_per_run(cluster, datasets):
-    source, det = find_detector(str(BASELINES / "residual_threshold.py"))
-    seen = []
-    evaluate_detector(source, det, load_dataset(datasets["data"]), load_training(datasets["train"]),
-                      executor=DaskExecutor(cluster), on_run=lambda i, r: seen.append((i, r.status)))
+def test_progress_is_reported_once_per_run(scored):
+    *_, seen = scored
     assert sorted(seen) == [(i, "ok") for i in range(6)]
 
 
@@ -140,33 +149,44 @@ def cli(*args):
     return CliRunner().invoke(app, [str(a) for a in args])
 
 
+@pytest.fixture(scope="module")
+def from_the_command_line(cluster, datasets, tmp_path_factory):
+    """`damadics evaluate` of the residual baseline here (-j 2) and on the cluster, both given the datasets by paths
+    relative to the folder they run from: the Dask worker process started in the folder the tests started in, the
+    evaluations run from another one. The two command results and the folder of their two results folders."""
+    out = tmp_path_factory.mktemp("cli")
+    here = os.getcwd()
+    os.chdir(datasets["data"].parent)
+    try:
+        common = [BASELINES / "residual_threshold.py", "--data", datasets["data"].name, "--train",
+                  datasets["train"].name]
+        local = cli("evaluate", *common, "-j", 2, "--out", out / "local")
+        dask = cli("evaluate", *common, "--executor", "dask", "--scheduler", cluster.scheduler.address,
+                   "--out", out / "dask")
+    finally:
+        os.chdir(here)
+    return local, dask, out
+
+
 @pytest.mark.slow
-def test_evaluate_on_dask_from_the_command_line_writes_the_local_results(cluster, datasets, tmp_path):
-    common = [BASELINES / "residual_threshold.py", "--data", datasets["data"], "--train", datasets["train"]]
-    local = cli("evaluate", *common, "-j", 2, "--out", tmp_path / "local")
-    dask = cli("evaluate", *common, "--executor", "dask", "--scheduler", cluster.scheduler.address,
-               "--out", tmp_path / "dask")
+def test_evaluate_on_dask_from_the_command_line_writes_the_local_results(from_the_command_line):
+    local, dask, out = from_the_command_line
     assert local.exit_code == 0 and dask.exit_code == 0, dask.output
-    docs = [json.loads((tmp_path / name / "results.json").read_text()) for name in ("local", "dask")]
+    docs = [json.loads((out / name / "results.json").read_text()) for name in ("local", "dask")]
     assert docs[1]["timing"]["executor"] == "dask"
     for doc in docs:
         doc.pop("timing")
         for run in doc["runs"]:
             run.pop("elapsed_s")
     assert docs[0] == docs[1]
-    assert (tmp_path / "local" / "decisions.parquet").read_bytes() == \
-        (tmp_path / "dask" / "decisions.parquet").read_bytes()
+    assert (out / "local" / "decisions.parquet").read_bytes() == (out / "dask" / "decisions.parquet").read_bytes()
 
 
 @pytest.mark.slow
-def test_relative_dataset_paths_reach_the_dask_workers(cluster, datasets, tmp_path, monkeypatch):
-    # The Dask worker process started in the folder the tests started in; the evaluation runs from another one.
-    monkeypatch.chdir(datasets["data"].parent)
-    res = cli("evaluate", BASELINES / "residual_threshold.py", "--data", datasets["data"].name, "--train",
-              datasets["train"].name, "--executor", "dask", "--scheduler", cluster.scheduler.address,
-              "--out", tmp_path)
+def test_relative_dataset_paths_reach_the_dask_workers(from_the_command_line, datasets):
+    _, res, out = from_the_command_line
     assert res.exit_code == 0, res.output
-    doc = json.loads((tmp_path / "results.json").read_text())
+    doc = json.loads((out / "dask" / "results.json").read_text())
     assert doc["dataset"]["path"] == datasets["data"].name and doc["summary"]["statuses"]["ok"] == 6
 
 
