@@ -3,7 +3,10 @@ simulator (the Lublin inputs, noise on) with effects inside the library, outside
 
 from __future__ import annotations
 
+import hashlib
 import json
+from collections.abc import Mapping
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -15,6 +18,7 @@ from damadics_bench.effects import EFFECTS
 from damadics_bench.effects.disturbance import SignalDisturbance
 from damadics_bench.effects.library import STRUCTURE_KINDS
 
+from .runs_on_disk import shared
 from .synthetic import CORPUS, corpus_record
 
 RNG = np.random.default_rng(7)
@@ -123,13 +127,33 @@ IN_LIBRARY = {
 }
 
 
-@pytest.fixture(scope="module")
-def corpus(pool):
-    out = {}
-    for name in CORPUS:
-        out[name] = calibrate(corpus_record(name, DURATION_S), executor=pool, identifiability=False,
-                              separate=False)
-    return out
+class _Corpus(Mapping):
+    """The corpus's calibrations by name, each made when a test first asks for it and once in a test session
+    (:func:`.runs_on_disk.shared`): the tests of one record, not the whole corpus, wait for it, and the 13
+    calibrations spread over the pytest-xdist workers."""
+
+    def __init__(self, folder, pool):
+        self._folder, self._pool = folder, pool
+
+    def __getitem__(self, name: str):
+        if name not in CORPUS:
+            raise KeyError(name)
+        # what determines the result: the record's recipe (tests/calibrate/synthetic.py) and the options
+        recipe = hashlib.sha256((Path(__file__).parent / "synthetic.py").read_bytes()).hexdigest()
+        key = f"adequacy corpus {name} {DURATION_S} s, recipe {recipe}, identifiability and separate off"
+        return shared(self._folder, key, lambda: calibrate(corpus_record(name, DURATION_S), executor=self._pool,
+                                                           identifiability=False, separate=False))
+
+    def __iter__(self):
+        return iter(CORPUS)
+
+    def __len__(self):
+        return len(CORPUS)
+
+
+@pytest.fixture()
+def corpus(pool, shared_folder):
+    return _Corpus(shared_folder / "calibrations", pool)
 
 
 @pytest.mark.slow
