@@ -10,12 +10,20 @@ digest of every compiled source beside the cache and drops the cache when the di
 that importing the package deletes nothing. This covers the cache numba keeps beside the sources; one under
 ``NUMBA_CACHE_DIR`` is left to whoever set it. A cache file that cannot be written or read (a full disk, a file
 size limit) costs a compilation, never the run.
+
+numba compiles a function at its first call with new argument types and only then writes the cache, so processes
+that start together on an empty cache (the workers of a first ``damadics generate``, a test session's workers) would
+each compile the kernel, about 30 s of CPU apiece. :func:`compiled_for` makes the first compilation one process at a
+time: the others wait for it and load the result from the cache (about a second).
 """
 
 from __future__ import annotations
 
 import contextlib
 import hashlib
+import os
+import tempfile
+import threading
 from pathlib import Path
 
 import numba
@@ -24,6 +32,7 @@ from numba.core.caching import FunctionCache
 #: The sub-packages whose functions are compiled (and inlined into one another).
 COMPILED = ("physics", "effects", "faults", "simulate")
 DIGEST_NAME = "numba-sources.sha256"
+LOCK_NAME = "numba-compile.lock"
 
 
 def sources_digest(root: Path) -> str:
@@ -66,6 +75,57 @@ def ensure_fresh_cache() -> None:
     if not _checked:
         drop_stale_cache(Path(__file__).resolve().parent)
         _checked = True
+
+
+_compile_thread_lock = threading.Lock()
+
+
+def _lock_paths() -> list[Path]:
+    """Where the compile lock may live: beside numba's cache (``NUMBA_CACHE_DIR``, or the package's own
+    ``__pycache__``), else in the temporary folder, under a name of the package's path."""
+    root = Path(__file__).resolve().parent
+    first = Path(numba.config.CACHE_DIR) if numba.config.CACHE_DIR else root / "__pycache__"
+    tag = hashlib.sha256(str(root).encode()).hexdigest()[:16]
+    return [first / LOCK_NAME, Path(tempfile.gettempdir()) / f"damadics-{tag}-{LOCK_NAME}"]
+
+
+@contextlib.contextmanager
+def _compile_lock():
+    """An exclusive lock shared by every process of this installation (``fcntl.flock``, released when its file is
+    closed, so also when the holder dies), and by the threads of this one; where no lock file can be opened, only
+    the threads wait for each other."""
+    with _compile_thread_lock:
+        fd = None
+        for path in _lock_paths():
+            try:
+                path.parent.mkdir(parents=True, exist_ok=True)
+                fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o666)
+                break
+            except OSError:
+                continue
+        try:
+            if fd is not None:
+                import fcntl
+
+                fcntl.flock(fd, fcntl.LOCK_EX)
+            yield
+        finally:
+            if fd is not None:
+                os.close(fd)
+
+
+def compiled_for(dispatcher, *args) -> None:
+    """Have ``dispatcher`` (a function of :func:`njit`) compiled for the types of ``args`` before it is called with
+    them: taken from memory if this process has it, else loaded from numba's cache or compiled, one process at a
+    time (see the module docstring). Does nothing for a plain function (``NUMBA_DISABLE_JIT=1``)."""
+    overloads = getattr(dispatcher, "overloads", None)
+    if overloads is None:
+        return
+    types = tuple(dispatcher.typeof_pyval(a) for a in args)
+    if types in overloads:
+        return
+    with _compile_lock():
+        dispatcher.compile(types)  # reads the cache another process wrote while this one waited
 
 
 class _SparingCache(FunctionCache):

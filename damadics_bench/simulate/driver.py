@@ -10,7 +10,7 @@ from typing import Any, Callable, Iterable, Sequence
 import numpy as np
 import pandas as pd
 
-from .._jit import ensure_fresh_cache
+from .._jit import compiled_for, ensure_fresh_cache
 from ..effects.physics import reading, readings_on
 from ..errors import ModelError, ScenarioError, SimulationError
 from ..faults.catalogue import FAULTS, get_fault
@@ -199,6 +199,7 @@ def run(spec: RunSpec, *, progress: Callable[[float], None] | None = None,
 
     state = np.empty(K.N_STATE)
     mem = np.empty(K.N_MEM)
+    compiled_for(K.initial_state, params, state, mem)
     K.initial_state(params, state, mem)
     out = np.empty((n_rows, K.N_OUT))
     lp = _NO_LOOP if loop is None else loop
@@ -220,6 +221,11 @@ def run(spec: RunSpec, *, progress: Callable[[float], None] | None = None,
         cv_noise = np.zeros(steps)
         row_noise = np.zeros((K.N_ROW_NOISE, rows))  # one row per transducer, so each is a contiguous array
         level_noise = np.zeros(steps if noise and loop is not None else 0)
+        if row0 == 0:  # the kernel for this run's types, before its first call (another process may compile it)
+            compiled_for(K.gaussian, rngs["CV"], sigma, cv_noise)
+            compiled_for(K.advance, state, mem, k0, steps, STEP_S, row_every, params, inputs, faults, cv_noise,
+                         row_noise, noise, out[row0:row0 + rows], row0, lp, loop_state, level_noise, x_buffer,
+                         f_buffer)
         if noise:
             K.gaussian(rngs["CV"], sigma, cv_noise)
             for g, row in zip(row_rngs, row_noise):

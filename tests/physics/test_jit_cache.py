@@ -1,8 +1,17 @@
-"""The numba cache is dropped when a compiled source changes, including one whose functions are only inlined."""
+"""The numba cache is dropped when a compiled source changes, including one whose functions are only inlined; and
+processes that start together on an empty cache compile a function once."""
 
 from __future__ import annotations
 
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
 from damadics_bench._jit import DIGEST_NAME, drop_stale_cache
+from tests.conftest import REPO
 
 
 def _tree(root):
@@ -43,3 +52,46 @@ def test_cache_is_dropped_only_when_a_compiled_source_changes(tmp_path):
     assert drop_stale_cache(tmp_path)
     assert not any(f.exists() for f in files)
     assert (tmp_path / "physics" / "valve.py").exists() and (tmp_path / "simulate" / "kernel.py").exists()
+
+
+# Each child waits until both are ready, then asks for clip's compilation at the same moment; it prints clip's
+# result, its cache hits and its compilations.
+_RACE = """
+import os, sys, time
+from pathlib import Path
+folder = Path(sys.argv[1])
+(folder / f"ready-{sys.argv[2]}").touch()
+while len(list(folder.glob("ready-*"))) < 2:
+    time.sleep(0.01)
+from damadics_bench._jit import compiled_for
+from damadics_bench.physics._util import clip
+compiled_for(clip, 2.0, 0.0, 1.0)
+s = clip.stats
+print(clip(2.0, 0.0, 1.0), sum(s.cache_hits.values()), sum(s.cache_misses.values()))
+"""
+
+
+@pytest.mark.slow
+def test_processes_starting_on_an_empty_cache_compile_once(tmp_path):
+    # two processes that need the same function at once on an empty cache: one compiles it, the other waits for it
+    # and loads it from the cache (without the lock each would compile it)
+    env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path / "cache"), "PYTHONPATH": str(REPO)}
+    procs = [subprocess.Popen([sys.executable, "-c", _RACE, str(tmp_path), str(i)], env=env, text=True,
+                              stdout=subprocess.PIPE, stderr=subprocess.PIPE) for i in range(2)]
+    outs = [p.communicate(timeout=300) for p in procs]
+    assert all(p.returncode == 0 for p in procs), [err for _out, err in outs]
+    rows = sorted(tuple(out.split()) for out, _err in outs)
+    assert rows == [("1.0", "0", "1"), ("1.0", "1", "0")], rows
+
+
+def test_a_function_compiled_before_its_first_call_is_not_compiled_again():
+    from damadics_bench._jit import compiled_for
+    from damadics_bench.physics._util import interp
+
+    xp, fp = np.array([0.0, 1.0]), np.array([0.0, 2.0])
+    compiled_for(interp, 0.25, xp, fp)
+    count = len(interp.overloads)
+    assert interp(0.25, xp, fp) == 0.5
+    assert len(interp.overloads) == count  # the call found the compiled version
+    compiled_for(interp, 0.5, xp, fp)  # the same types again: nothing new
+    assert len(interp.overloads) == count
