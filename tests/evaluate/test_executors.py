@@ -21,10 +21,10 @@ from .test_harness import MEMORY_MB
 distributed = pytest.importorskip("distributed")
 
 #: Per-run limit [s]: on a 2-core machine shared with other heavy jobs (load average 7), a well-behaved run of the
-#: misbehaving detector took more than 5 s from its process start to its result; 12 s leaves room (more than twice
-#: that), and the hanging run sleeps 300 s, 25 times the limit. The hanging run waits the limit out, once for both
-#: executors (see :func:`both`).
-TIMEOUT_S = 12.0
+#: misbehaving detector took more than 5 s from its process start to its result; 20 s leaves room (four times that),
+#: and the hanging run sleeps 300 s, far beyond it. The hanging run waits the limit out, once for both executors
+#: (see :func:`both`).
+TIMEOUT_S = 20.0
 
 
 @pytest.fixture(scope="module")
