@@ -8,6 +8,8 @@ fails in CI (``CI=true``), so CI never passes without the reference checks.
 from __future__ import annotations
 
 import os
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -67,6 +69,34 @@ def pytest_collection_modifyitems(config, items):
             item.add_marker(pytest.mark.xdist_group(item.nodeid.split("::")[0]))
 
 
+#: A one-second run, for :func:`pytest_configure`'s warm-up process.
+_WARM_UP = """
+from damadics_bench.physics.parameters import DABLIB_1_22
+from damadics_bench.simulate import RunSpec, run
+from damadics_bench.simulate.terms import Const
+run(RunSpec(DABLIB_1_22, {k: [Const(v)] for k, v in dict(CV=0.5, P1=3.5e6, P2=2.6e6, T1=20.0).items()},
+            duration_s=1.0, noise=True))
+"""
+_warm_up = []
+
+
+def _start_warm_up() -> None:
+    """On an empty numba cache (a fresh clone, as in CI) the first run compiles the kernel, about 30 s of one core.
+    The session's first process starts a run of its own at once, while the pytest-xdist workers start and collect:
+    it compiles the kernel under the package's compile lock (damadics_bench/_jit.py), and the workers' first runs
+    wait for it and load it from the cache. On a filled cache it costs a process start."""
+    _warm_up.append(subprocess.Popen([sys.executable, "-c", _WARM_UP], stdout=subprocess.DEVNULL,
+                                     stderr=subprocess.DEVNULL, env={**os.environ, "PYTHONPATH": os.pathsep.join(
+                                         p for p in (str(REPO), os.environ.get("PYTHONPATH")) if p)}))
+
+
+def pytest_unconfigure(config):
+    for proc in _warm_up:
+        if proc.poll() is None:
+            proc.kill()
+        proc.wait()
+
+
 def pytest_configure(config):
     """Each pytest-xdist worker already takes a core: the package's own pools in it (and in the commands it starts)
     default to one process (``$DAMADICS_JOBS``), so two workers do not start four or more processes that wait for
@@ -74,3 +104,5 @@ def pytest_configure(config):
     still gets them; a ``DAMADICS_JOBS`` already set is kept."""
     if os.environ.get("PYTEST_XDIST_WORKER"):
         os.environ.setdefault("DAMADICS_JOBS", "1")
+    else:
+        _start_warm_up()
