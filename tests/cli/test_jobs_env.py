@@ -10,6 +10,7 @@ from typer.testing import CliRunner
 from damadics_bench._pool import JOBS_ENV, worker_count
 from damadics_bench.cli import app
 from damadics_bench.errors import DamadicsError
+from tests.dataset.test_generate import small_suite
 
 
 def test_the_default_is_one_process_per_core_unless_the_variable_says(monkeypatch):
@@ -31,27 +32,13 @@ def test_a_variable_that_is_no_positive_count_is_one_message(monkeypatch, tmp_pa
     assert "Traceback" not in res.output and not list((tmp_path / "out").glob("*.parquet"))
 
 
-#: A scenario of 30 s: the suite below has two, so that two workers are not capped to the number of runs.
-SCENARIO = """\
-id: {id}
-duration_s: 30
-seed: {seed}
-inputs:
-  CV: {{sine: {{mean: 0.5, amplitude: 0.25, frequency_hz: 0.01}}}}
-  P1: {{constant: 3.5e6}}
-  P2: {{constant: 2.6e6}}
-  T1: {{constant: 43.0}}
-"""
-
-
 def test_the_variable_sets_the_workers_of_a_command_without_jobs(monkeypatch, tmp_path):
     import importlib
 
     gen = importlib.import_module("damadics_bench.dataset.generate")  # the module, not the function it exports
-    suite = tmp_path / "suite"
-    suite.mkdir()
-    for i in (1, 2):  # two short runs, where the shipped nominal suite would simulate eight hours each time
-        (suite / f"s{i}.yaml").write_text(SCENARIO.format(id=f"short-{i}", seed=i))
+    # two runs of a minute or two (not the shipped nominal suite's eight hours), so that two workers are not capped
+    # to the number of runs
+    suite = small_suite(tmp_path / "suite", n=2, duration=60)
 
     seen = []
     real = gen._local
