@@ -3,10 +3,8 @@ simulator (the Lublin inputs, noise on) with effects inside the library, outside
 
 from __future__ import annotations
 
-import hashlib
 import json
 from collections.abc import Mapping
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -18,7 +16,7 @@ from damadics_bench.effects import EFFECTS
 from damadics_bench.effects.disturbance import SignalDisturbance
 from damadics_bench.effects.library import STRUCTURE_KINDS
 
-from .runs_on_disk import shared
+from .once import shared
 from .synthetic import CORPUS, corpus_record
 
 RNG = np.random.default_rng(7)
@@ -129,7 +127,7 @@ IN_LIBRARY = {
 
 class _Corpus(Mapping):
     """The corpus's calibrations by name, each made when a test first asks for it and once in a test session
-    (:func:`.runs_on_disk.shared`): the tests of one record, not the whole corpus, wait for it, and the 13
+    (:func:`.once.shared`): the tests of one record, not the whole corpus, wait for it, and the 13
     calibrations spread over the pytest-xdist workers."""
 
     def __init__(self, folder, pool):
@@ -138,11 +136,10 @@ class _Corpus(Mapping):
     def __getitem__(self, name: str):
         if name not in CORPUS:
             raise KeyError(name)
-        # what determines the result: the record's recipe (tests/calibrate/synthetic.py) and the options
-        recipe = hashlib.sha256((Path(__file__).parent / "synthetic.py").read_bytes()).hexdigest()
-        key = f"adequacy corpus {name} {DURATION_S} s, recipe {recipe}, identifiability and separate off"
-        return shared(self._folder, key, lambda: calibrate(corpus_record(name, DURATION_S), executor=self._pool,
-                                                           identifiability=False, separate=False))
+        # the session's folder is new each session: the record's name and length, with the options below, fix it
+        return shared(self._folder, f"adequacy corpus {name} {DURATION_S} s",
+                      lambda: calibrate(corpus_record(name, DURATION_S), executor=self._pool, identifiability=False,
+                                        separate=False))
 
     def __iter__(self):
         return iter(CORPUS)

@@ -7,7 +7,6 @@ import os
 import subprocess
 import sys
 
-import numpy as np
 import pytest
 
 from damadics_bench._jit import DIGEST_NAME, drop_stale_cache
@@ -85,13 +84,15 @@ def test_processes_starting_on_an_empty_cache_compile_once(tmp_path):
 
 
 def test_a_function_compiled_before_its_first_call_is_not_compiled_again():
-    from damadics_bench._jit import compiled_for
-    from damadics_bench.physics._util import interp
+    from damadics_bench._jit import compiled_for, njit
 
-    xp, fp = np.array([0.0, 1.0]), np.array([0.0, 2.0])
-    compiled_for(interp, 0.25, xp, fp)
-    count = len(interp.overloads)
-    assert interp(0.25, xp, fp) == 0.5
-    assert len(interp.overloads) == count  # the call found the compiled version
-    compiled_for(interp, 0.5, xp, fp)  # the same types again: nothing new
-    assert len(interp.overloads) == count
+    def twice(x):
+        return 2.0 * x
+
+    fn = njit(twice, cache=False)  # a dispatcher of its own, compiled for nothing yet
+    assert len(fn.overloads) == 0
+    compiled_for(fn, 0.25)
+    assert len(fn.overloads) == 1
+    assert fn(0.25) == 0.5 and len(fn.overloads) == 1  # the call found the compiled version
+    compiled_for(fn, 0.5)  # the same types again: nothing new
+    assert len(fn.overloads) == 1
