@@ -6,15 +6,19 @@ it, and the calibration is told nothing about how it was made.
 
 from __future__ import annotations
 
+import json
+
 import numpy as np
 import pandas as pd
 
-from damadics_bench.calibrate import load_column_map, record_from_frame
+from damadics_bench.calibrate import calibrate, load_column_map, record_from_frame
 from damadics_bench.effects import with_effects
 from damadics_bench.physics.parameters import DABLIB_1_22
-from damadics_bench.simulate.terms import Table
 from damadics_bench.simulate import RunSpec, run
+from damadics_bench.simulate.terms import Table
 from tests.conftest import shared_data
+
+from .once import shared
 
 LUBLIN = "lublin-actuator3-2001-10-11.csv"
 
@@ -48,6 +52,39 @@ def measured_frame(effects: dict, duration_s: float = 1200.0, seed: int = 11, f_
 def measured_record(effects: dict, **kwargs):
     return record_from_frame(measured_frame(effects, **kwargs), load_column_map("lublin-actuator3"),
                              source=f"synthetic {'+'.join(effects) or 'reference'}")
+
+
+#: Record length [s]: 12 min, fit 60-360 s, judged on 360-720 s, the shortest record whose two windows each last the
+#: 300 s a calibration asks for. The effects act on the positioner's and the transmitters' time scales (0.3-10 s),
+#: so the 5 min of the Lublin inputs' busy CV in each window show every one of them many times (the tests of
+#: tests/calibrate/test_synthetic.py passed on 15-min records as well; the held-out RMS is judged over 360 samples
+#: instead of 450). The adequacy corpus's 13 calibrations use it too, so that they run in a few minutes.
+DURATION_S = 720.0
+#: What the tests of a finding need: the ranking, the selection and the held-out errors. The identifiability test of
+#: the selection and the separating runs (tests/calibrate/test_identify.py) take a third of a calibration's time.
+FINDING_ONLY = {"identifiability": False, "separate": False}
+#: Realistic strengths: Actuator 3's own specification (positioner gain 40, supply 240 kPa, model-spec §7.1),
+#: a valve sized 100 m3/h with a flatter characteristic, friction of a few hundred N against the diaphragm's
+#: ~3 kN, transmitter lags/delays of seconds, calibration errors of a few % of span, a dead zone of +-1 %.
+INJECTED = {
+    "positioner_parameters": {"gain": 40.0, "supply_pa": 240e3},
+    "valve_characteristic": {"kvs_m3_per_h": 100.0, "exponent": 4.6},
+    "x_transmitter_dynamics": {"lag_s": 2.0, "delay_s": 1.0},
+    "f_transmitter_dynamics": {"lag_s": 3.0, "delay_s": 1.0},
+    "x_sensor_gain_bias": {"gain": 0.97, "bias": 0.04},
+    "f_sensor_gain_bias": {"gain": 0.95, "bias": 0.04},
+    "cv_sample_timing": {"hold_s": 2.0, "shift_s": 1.5},
+    "positioner_dead_zone": {"dead_zone": 0.02},
+}
+
+
+def finding(folder, pool, effects: dict):
+    """The calibration (:data:`FINDING_ONLY`, on ``pool``) of :func:`measured_record` of ``effects`` over
+    :data:`DURATION_S`, made once in a test session (:func:`.once.shared` in ``folder``): the tests of a finding
+    (tests/calibrate/test_synthetic.py) and the adequacy corpus's records of library effects ask for the same ones."""
+    key = f"finding {json.dumps(effects, sort_keys=True)} {DURATION_S} s"
+    return shared(folder, key, lambda: calibrate(measured_record(effects, duration_s=DURATION_S), executor=pool,
+                                                 **FINDING_ONLY))
 
 
 # -- the adequacy corpus: effects added with numpy to the reference model's readings --------------------------------
@@ -103,10 +140,11 @@ def _f_drift(frame):
 #: calibration that finds them leaves only the transducer noise.
 CORPUS = {
     "clean": ({}, [], ()),
-    "f_delay_3s": ({"f_transmitter_dynamics": {"lag_s": 0.0, "delay_s": 3.0}}, [], ()),
-    "x_lag_5s": ({"x_transmitter_dynamics": {"lag_s": 5.0, "delay_s": 0.0}}, [], ()),
-    "f_gain_bias": ({"f_sensor_gain_bias": {"gain": 0.9, "bias": 0.03}}, [], ()),
-    "cv_late_2s": ({"cv_sample_timing": {"hold_s": 0.0, "shift_s": 2.0}}, [], ()),
+    # the records of tests/calibrate/test_synthetic.py (the same calibrations, see finding)
+    "f_lag_3s_delay_1s": ({"f_transmitter_dynamics": INJECTED["f_transmitter_dynamics"]}, [], ()),
+    "x_lag_2s_delay_1s": ({"x_transmitter_dynamics": INJECTED["x_transmitter_dynamics"]}, [], ()),
+    "f_gain_95pct_bias_4pct": ({"f_sensor_gain_bias": INJECTED["f_sensor_gain_bias"]}, [], ()),
+    "cv_held_2s_late_1_5s": ({"cv_sample_timing": INJECTED["cv_sample_timing"]}, [], ()),
     "f_clipped_at_50pct": ({}, [_f_clip], ("saturation",)),
     "f_leak_sqrt_dp": ({}, [_f_leak], ("dependence",)),
     "f_45_spikes": ({}, [_f_spikes], ("outliers",)),

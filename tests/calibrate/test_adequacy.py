@@ -9,15 +9,15 @@ from collections.abc import Mapping
 import numpy as np
 import pytest
 
-from damadics_bench.calibrate import calibrate
 from damadics_bench.calibrate import adequacy as A
+from damadics_bench.calibrate import calibrate
 from damadics_bench.calibrate.report import ReportFile, markdown, report_dict
 from damadics_bench.effects import EFFECTS
 from damadics_bench.effects.disturbance import SignalDisturbance
 from damadics_bench.effects.library import STRUCTURE_KINDS
 
 from .once import shared
-from .synthetic import CORPUS, corpus_record
+from .synthetic import CORPUS, DURATION_S, FINDING_ONLY, corpus_record, finding
 
 RNG = np.random.default_rng(7)
 #: The transducer noise [% of span] (model-spec §8.26): the white residual of a model that explains a record.
@@ -111,16 +111,12 @@ def test_drift_beyond_the_disturbance_model():
 
 # -- the corpus ------------------------------------------------------------------------------------------------------
 
-#: Record length [s]: the shortest the calibration takes with half of it held out (each window >= 300 s after the
-#: 60 s start-up), so that the 13 calibrations run in a few minutes.
-DURATION_S = 720.0
-
 #: The library effect each in-library record must select (one of them, where the record cannot tell them apart).
 IN_LIBRARY = {
-    "f_delay_3s": {"f_transmitter_dynamics"},
-    "x_lag_5s": {"x_transmitter_dynamics"},
-    "f_gain_bias": {"f_sensor_gain_bias", "valve_characteristic"},
-    "cv_late_2s": {"cv_sample_timing"},
+    "f_lag_3s_delay_1s": {"f_transmitter_dynamics"},
+    "x_lag_2s_delay_1s": {"x_transmitter_dynamics"},
+    "f_gain_95pct_bias_4pct": {"f_sensor_gain_bias", "valve_characteristic"},
+    "cv_held_2s_late_1_5s": {"cv_sample_timing"},
     "f_delay_and_spikes": {"f_transmitter_dynamics"},
 }
 
@@ -136,10 +132,12 @@ class _Corpus(Mapping):
     def __getitem__(self, name: str):
         if name not in CORPUS:
             raise KeyError(name)
-        # the session's folder is new each session: the record's name and length, with the options below, fix it
+        effects, edits, _kinds = CORPUS[name]
+        if not edits:  # a record of the simulator alone: the calibration the tests of a finding share
+            return finding(self._folder, self._pool, effects)
+        # the session's folder is new each session: the record's name and length, with the options, fix it
         return shared(self._folder, f"adequacy corpus {name} {DURATION_S} s",
-                      lambda: calibrate(corpus_record(name, DURATION_S), executor=self._pool, identifiability=False,
-                                        separate=False))
+                      lambda: calibrate(corpus_record(name, DURATION_S), executor=self._pool, **FINDING_ONLY))
 
     def __iter__(self):
         return iter(CORPUS)
@@ -150,7 +148,7 @@ class _Corpus(Mapping):
 
 @pytest.fixture()
 def corpus(pool, shared_folder):
-    return _Corpus(shared_folder / "calibrations", pool)
+    return _Corpus(shared_folder, pool)
 
 
 @pytest.mark.slow

@@ -11,33 +11,19 @@ import pytest
 from damadics_bench.calibrate import calibrate
 from damadics_bench.effects import EFFECTS
 
-from .synthetic import measured_frame, measured_record
+from .synthetic import (
+    DURATION_S,
+    FINDING_ONLY,
+    INJECTED,
+    finding,
+    measured_frame,
+    measured_record,
+)
 
-#: Record length [s]: 12 min, fit 60-360 s, judged on 360-720 s, the shortest record whose two windows each last the
-#: 300 s a calibration asks for. The effects act on the positioner's and the transmitters' time scales (0.3-10 s),
-#: so the 5 min of the Lublin inputs' busy CV in each window show every one of them many times (each test below
-#: passed on 15-min records as well; the held-out RMS is judged over 360 samples instead of 450).
-DURATION_S = 720.0
-#: What the tests of a finding need: the ranking, the selection and the held-out errors. The identifiability test of
-#: the selection and the separating runs (tests/calibrate/test_identify.py) take a third of a calibration's time.
-FINDING_ONLY = {"identifiability": False, "separate": False}
 #: A held-out RMS above this [% of span] is an error the effect made visible: 3.5x the transducer noise
 #: (sigma 0.14 %, model-spec §8.26), which is all that remains once the right effect is fitted.
 VISIBLE_PCT = 0.5
 
-#: Realistic strengths: Actuator 3's own specification (positioner gain 40, supply 240 kPa, model-spec §7.1),
-#: a valve sized 100 m3/h with a flatter characteristic, friction of a few hundred N against the diaphragm's
-#: ~3 kN, transmitter lags/delays of seconds, calibration errors of a few % of span, a dead zone of +-1 %.
-INJECTED = {
-    "positioner_parameters": {"gain": 40.0, "supply_pa": 240e3},
-    "valve_characteristic": {"kvs_m3_per_h": 100.0, "exponent": 4.6},
-    "x_transmitter_dynamics": {"lag_s": 2.0, "delay_s": 1.0},
-    "f_transmitter_dynamics": {"lag_s": 3.0, "delay_s": 1.0},
-    "x_sensor_gain_bias": {"gain": 0.97, "bias": 0.04},
-    "f_sensor_gain_bias": {"gain": 0.95, "bias": 0.04},
-    "cv_sample_timing": {"hold_s": 2.0, "shift_s": 1.5},
-    "positioner_dead_zone": {"dead_zone": 0.02},
-}
 def _visible(cal):
     return [s for s in ("X", "F") if cal.reference.held[s]["rms"] > VISIBLE_PCT]
 
@@ -59,8 +45,8 @@ def test_realistic_friction_stays_below_the_noise():
 
 @pytest.mark.slow
 @pytest.mark.parametrize("name", list(INJECTED))
-def test_an_undeclared_effect_is_found(name, pool):
-    cal = calibrate(measured_record({name: INJECTED[name]}, duration_s=DURATION_S), executor=pool, **FINDING_ONLY)
+def test_an_undeclared_effect_is_found(name, pool, shared_folder):
+    cal = finding(shared_folder, pool, {name: INJECTED[name]})
     visible = _visible(cal)
     assert visible, f"{name} at {INJECTED[name]} should change the record beyond the noise"
     assert cal.ranking[0].effect == name, [(r.effect, round(r.ratio, 3)) for r in cal.ranking[:3]]
