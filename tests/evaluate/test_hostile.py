@@ -149,12 +149,17 @@ def _alive(pid: int) -> bool:
     return state not in ("Z", "X")  # a zombie is dead, waiting for its new parent to reap it
 
 
-def _wait_for(condition, what: str, bound_s: float = 120.0) -> None:
-    """Poll until ``condition()`` holds; the bound only keeps a broken harness from hanging the test run."""
+def _wait_for(condition, what: str, bound_s: float = 120.0, proc=None, stderr: Path | None = None) -> None:
+    """Poll until ``condition()`` holds; the bound only keeps a broken harness from hanging the test run. With
+    ``proc``, the command being waited on, fail as soon as it ends first (with the end of its ``stderr`` file): what
+    it was to start will not start then."""
     import time
 
     end = time.monotonic() + bound_s
     while not condition():
+        if proc is not None and proc.poll() is not None:
+            said = stderr.read_text(errors="replace")[-2000:] if stderr is not None and stderr.exists() else ""
+            raise AssertionError(f"{what}: the command ended first, exit code {proc.returncode}\n{said}")
         if time.monotonic() > end:
             raise AssertionError(f"still waiting for {what} after {bound_s:g} s")
         time.sleep(0.1)
@@ -164,13 +169,15 @@ def _wait_for(condition, what: str, bound_s: float = 120.0) -> None:
 def test_workers_die_with_a_killed_evaluation(tmp_path, small, datasets):
     import signal
 
-    report = tmp_path / "sleeping"
-    proc = subprocess.Popen([sys.executable, "-m", "damadics_bench.cli", "evaluate",
-                             str(write(tmp_path, hostile.SLEEPER)), "--data", str(small), "--train",
-                             str(datasets["train"]), "-p", f"report={json.dumps(str(report))}", "-j", "2"],
-                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    report, said = tmp_path / "sleeping", tmp_path / "stderr.txt"
+    with open(said, "w") as err:
+        proc = subprocess.Popen([sys.executable, "-m", "damadics_bench.cli", "evaluate",
+                                 str(write(tmp_path, hostile.SLEEPER)), "--data", str(small), "--train",
+                                 str(datasets["train"]), "-p", f"report={json.dumps(str(report))}", "-j", "2"],
+                                stdout=subprocess.DEVNULL, stderr=err)
     try:
-        _wait_for(lambda: report.exists() and len(report.read_text().split()) == 2, "both workers to start")
+        _wait_for(lambda: report.exists() and len(report.read_text().split()) == 2, "both workers to start",
+                  proc=proc, stderr=said)
     finally:
         proc.send_signal(signal.SIGKILL)
         proc.wait()
@@ -568,11 +575,14 @@ def test_children_die_with_an_evaluation_ended_by_any_signal(mode, signum, comma
     # tmp_path under pytest-xdist is longer than a worker's socket path may be (the evaluation refuses it)
     scratch = Path(tempfile.mkdtemp(prefix="dh-"))
     request.addfinalizer(lambda: shutil.rmtree(scratch, ignore_errors=True))
-    proc = subprocess.Popen([sys.executable, "-m", "damadics_bench.cli", command, *args, *params],
-                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True,
-                            env={**os.environ, "TMPDIR": str(scratch)})
+    said = tmp_path / "stderr.txt"
+    with open(said, "w") as err:
+        proc = subprocess.Popen([sys.executable, "-m", "damadics_bench.cli", command, *args, *params],
+                                stdout=subprocess.DEVNULL, stderr=err, start_new_session=True,
+                                env={**os.environ, "TMPDIR": str(scratch)})
     try:
-        _wait_for(lambda: report.exists() and len(report.read_text().split()) == workers, "the workers to start")
+        _wait_for(lambda: report.exists() and len(report.read_text().split()) == workers, "the workers to start",
+                  proc=proc, stderr=said)
         assert len(list(scratch.glob("damadics-job-*"))) == workers
     finally:
         proc.send_signal(signum)
