@@ -119,8 +119,8 @@ def compiled_for(dispatcher, *args) -> None:
     them: taken from memory if this process has it, else loaded from numba's cache or compiled, one process at a
     time (see the module docstring). Does nothing for a plain function (``NUMBA_DISABLE_JIT=1``), nor once the
     function has compiled code in this process: the package calls each of its functions with one set of types, and
-    typing the arguments here costs about 1.5 ms a call (the parameter tuple has a type per field), a tenth of a
-    short calibration run."""
+    typing a run's arguments here costs about 0.6 ms (the parameter tuple has a type per field), 3 % of a
+    calibration's CPU."""
     overloads = getattr(dispatcher, "overloads", None)
     if overloads is None or len(overloads) > 0:
         return
