@@ -125,8 +125,6 @@ def compiled_for(dispatcher, *args) -> None:
     if overloads is None or len(overloads) > 0:
         return
     types = tuple(dispatcher.typeof_pyval(a) for a in args)
-    if types in overloads:
-        return
     with _compile_lock():
         dispatcher.compile(types)  # reads the cache another process wrote while this one waited
 

@@ -94,5 +94,5 @@ def test_a_function_compiled_before_its_first_call_is_not_compiled_again():
     compiled_for(fn, 0.25)
     assert len(fn.overloads) == 1
     assert fn(0.25) == 0.5 and len(fn.overloads) == 1  # the call found the compiled version
-    compiled_for(fn, 0.5)  # the same types again: nothing new
+    compiled_for(fn, 0.5)  # the same types again: the compiled version is kept, nothing new is made
     assert len(fn.overloads) == 1
