@@ -6,8 +6,8 @@ steps (scipy least_squares, fast where the error surface is smooth) and bounded 
 the kinks that backlash, dead zones and friction put in the surface) refine it.
 Scan periods are profiled over multiples of the record's sample time (:data:`ON_SAMPLE_GRID`), quantisation steps on
 the lattice the record's readings lie on (:data:`FROM_LATTICE`); saturation limits start at the record's extreme
-readings (:data:`FROM_EXTREMES`). The reading effects (drift, quantisation, saturation) act on the kernel's outputs,
-so the kernel is not re-run while only they change (:meth:`Evaluator.model`).
+readings (:data:`FROM_EXTREMES`). The reading effects (drift, quantisation, saturation) and the sensors' gains and biases
+act on the kernel's outputs, so the kernel is not re-run while only they change (:meth:`Evaluator.model`).
 
 The objective is the Gaussian log-likelihood of the fit-window residuals with one variance per signal, written
 relative to the reference model: ``J = sum_s (n_s / N) ln(MSE_s / MSE_s,ref)`` (0 for the reference model, -0.1
@@ -36,7 +36,6 @@ from scipy.stats import qmc
 
 from .._pool import Pool, worker_count
 from ..effects import EFFECTS, get_effect, with_effects
-from ..effects.physics import reading, without_readings
 from ..physics.parameters import STEP_S, get_model
 from ..simulate.driver import steps_per_row
 from .records import OUTPUT_SIGNALS, Record
@@ -224,13 +223,10 @@ class Evaluator:
     def model(self, values, duration_s: float | None = None) -> dict[str, np.ndarray]:
         """The model's X and F (span units, noise off) with the effects ``values``, over the first ``duration_s``.
 
-        The kernel runs for the effects that act inside it; the reading effects (drift, quantisation, saturation)
-        are applied to its outputs, as the run driver applies them, so a fit that moves only those re-runs
-        nothing (:func:`simulate_record` keeps the kernel runs already made)."""
-        params = with_effects(self.base, values)
-        out = simulate_record(self.record, without_readings(params), duration_s)
-        t = np.arange(len(out["X"])) * (steps_per_row(self.record.sample_time_s) * STEP_S)  # as the driver's
-        return {s: reading(out[s], t, params, s) for s in OUTPUT_SIGNALS}
+        The kernel runs only for the effects that act inside it: the reading effects (drift, quantisation,
+        saturation) and a sensor's gain and bias are applied to its outputs, so a fit that moves only those re-runs
+        nothing (:func:`simulate_record`)."""
+        return simulate_record(self.record, with_effects(self.base, values), duration_s)
 
     def fit_residuals(self, values) -> tuple[dict[str, np.ndarray], dict[str, float]]:
         """Residuals [% of span] of the usable fit-window samples, per signal, and their mean squares."""

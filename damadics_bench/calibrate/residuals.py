@@ -15,9 +15,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .._jit import compiled_for
+from ..effects.physics import reading, without_readings
 from ..errors import InputDataError
-from ..physics.parameters import ActuatorParams
+from ..physics.parameters import DABLIB_1_22, STEP_S, ActuatorParams
+from ..signals import ALL_COLUMNS
+from ..simulate import kernel as K
 from ..simulate import run
+from ..simulate.driver import steps_per_row
 from .records import INPUT_SIGNALS, OUTPUT_SIGNALS, Record
 
 PCT = 100.0
@@ -114,21 +119,62 @@ class _Runs:
 _RUNS = _Runs(64 * 2**20)
 
 
+#: Per signal, the sensor fields that act on the kernel's output alone when the transmitter has no lag or delay
+#: (noise off, no fault: a record's replay), and the result column of the true quantity its reading is then made
+#: from (the kernel's output columns follow ALL_COLUMNS after the time).
+SENSOR_FIELDS = {"X": ("x_gain", "x_bias", "x_lag_s", "x_delay_s", ALL_COLUMNS[1 + K.OUT_X_M]),
+                 "F": ("f_gain", "f_bias", "f_lag_s", "f_delay_s", ALL_COLUMNS[1 + K.OUT_F_T_H])}
+
+
+def _kernel_params(params: ActuatorParams) -> tuple[ActuatorParams, dict[str, bool]]:
+    """The parameters the kernel runs for ``params`` on a record, and per signal whether its reading is made from
+    the run's true quantity afterwards: the reading effects off (:func:`without_readings`), and the sensor gain and
+    bias off for a signal whose transmitter has no dynamics (in the kernel they sit before the lag)."""
+    kernel = without_readings(params)
+    after = {}
+    for name, (gain, bias, lag, delay, _truth) in SENSOR_FIELDS.items():
+        after[name] = not (getattr(params, lag) > 0.0 or getattr(params, delay) > 0.0)  # the kernel's own test
+        if after[name]:
+            kernel = kernel._replace(**{gain: getattr(DABLIB_1_22, gain), bias: getattr(DABLIB_1_22, bias)})
+    return kernel, after
+
+
 def simulate_record(record: Record, params: ActuatorParams, duration_s: float | None = None
                     ) -> dict[str, np.ndarray]:
     """Model outputs X' and F' (span units, read-only arrays) on the record's grid, noise off; ``duration_s`` cuts
-    the run short. A run made before in this process with the same record inputs, parameters and duration is not
-    made again (:class:`_Runs`)."""
+    the run short. The same bits as :func:`~damadics_bench.simulate.run` of the record's spec, made with fewer runs:
+
+    - the kernel runs with the reading effects off and, for a signal whose transmitter has no lag or delay, the
+      sensor gain and bias off; the stem displacement or flow of that run is kept, and the reading made from it
+      (:func:`~damadics_bench.simulate.kernel.x_readings`), the reading effects applied as the run driver applies
+      them. So parameters that differ only in those effects share one run.
+    - A run made before in this process with the same record inputs, kernel parameters and duration is not made
+      again (:class:`_Runs`).
+    """
     duration = record.duration_s if duration_s is None else duration_s
-    key = _Runs.key(record, params, duration)
+    kernel, after = _kernel_params(params)
+    key = _Runs.key(record, kernel, duration)
     out = _RUNS.get(key)
-    if out is not None:
-        return out
-    spec = record.spec(params, noise=False)
-    if duration_s is not None:
-        spec = spec.replace(duration_s=duration_s)
-    res = run(spec)
-    return _RUNS.put(key, {name: res[name] for name in OUTPUT_SIGNALS})
+    if out is None:
+        spec = record.spec(kernel, noise=False)
+        if duration_s is not None:
+            spec = spec.replace(duration_s=duration_s)
+        res = run(spec)
+        out = _RUNS.put(key, {name: res[SENSOR_FIELDS[name][-1] if after[name] else name] for name in OUTPUT_SIGNALS})
+    readers = {"X": K.x_readings, "F": K.f_readings}
+    n = len(out["X"])
+    t = np.arange(n) * (steps_per_row(record.sample_time_s) * STEP_S)  # the driver's times
+    result = {}
+    for name in OUTPUT_SIGNALS:
+        y = out[name]
+        if after[name]:
+            y = np.empty(n)
+            compiled_for(readers[name], out[name], params, y)
+            readers[name](out[name], params, y)
+        y = np.array(reading(y, t, params, name), dtype=float)
+        y.flags.writeable = False
+        result[name] = y
+    return result
 
 
 def residuals(record: Record, model: dict[str, np.ndarray]) -> dict[str, np.ndarray]:

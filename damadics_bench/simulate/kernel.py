@@ -664,6 +664,26 @@ def advance(state, mem, k0, n_steps, h, row_every, p, inputs, faults, cv_noise, 
     return -1, GUARD_OK
 
 
+@njit
+def x_readings(x_m, p, out):
+    """The X readings [-] that :func:`advance` writes for rows whose stem displacement [m] is ``x_m`` (the run's
+    true_X_m), with the noise off, no sensor fault and no transmitter lag or delay, under the X sensor gain and
+    bias of ``p``: the same operations on the same operands, so the same bits, without running the kernel again."""
+    for r in range(x_m.shape[0]):
+        x_meas = rod_sensor(x_m[r], 0.0, p)[1]
+        out[r] = transducer(sensor_gain_bias(x_meas, p.x_gain, p.x_bias, p.span_x_m), p.span_x_m, 0.0, 0.0)
+
+
+@njit
+def f_readings(flow_t_h, p, out):
+    """The F readings [-] that :func:`advance` writes for rows whose total flow [t/h] is ``flow_t_h`` (the run's
+    true_F_t_per_h), as :func:`x_readings` for X: noise off, no f19, no transmitter dynamics, the F gain and bias
+    of ``p``."""
+    for r in range(flow_t_h.shape[0]):
+        out[r] = transducer(sensor_gain_bias(flow_t_h[r], p.f_gain, p.f_bias, p.span_f_t_h), p.span_f_t_h, 0.0,
+                            0.0)
+
+
 @njit(inline="always")
 def loop_derivatives(flow_t_h, error, level, lag, integral, lp):
     """(d level, d lag, d integral)/dt of the closed loop."""

@@ -92,3 +92,33 @@ def test_the_cache_keeps_to_its_size(monkeypatch):
     R.simulate_record(rec, params[0])
     R.simulate_record(rec, params[0])
     assert len(runs) == 20 and R._RUNS.bytes == 0
+
+
+#: Sensor effects at strengths within their bounds, each signal on its own and both together.
+SENSORS = [
+    {"x_sensor_gain_bias": {"gain": 0.97, "bias": 0.04}},
+    {"f_sensor_gain_bias": {"gain": 1.06, "bias": -0.03}},
+    {"x_sensor_gain_bias": {"gain": 1.02, "bias": -0.01}, "f_sensor_gain_bias": {"gain": 0.95, "bias": 0.04}},
+]
+
+
+@pytest.mark.parametrize("extra", [
+    {},  # the readings made from the true quantities alone
+    {"f_transmitter_dynamics": {"lag_s": 3.0, "delay_s": 1.0}},  # F read in the kernel, X after it
+    {"x_sensor_drift": {"rate_per_h": 0.02, "amplitude": 0.01, "period_s": 600.0, "phase_rad": 0.3},
+     "f_saturation": {"low": 0.0, "high": 0.5}},  # reading effects after the gain and bias
+], ids=["gain-bias", "with-f-dynamics", "with-readings"])
+def test_a_sensor_gain_and_bias_share_the_run_and_give_its_bits(counted, extra):
+    rec = measured_record({}, duration_s=DURATION_S)
+    valve = {"valve_characteristic": {"kvs_m3_per_h": 100.0, "exponent": 4.6}}
+    for effects in SENSORS:
+        params = with_effects(DABLIB_1_22, {**valve, **extra, **effects})
+        out = R.simulate_record(rec, params)
+        fresh = R.run(rec.spec(params, noise=False))  # the record's own run, every effect in the driver
+        for s in ("X", "F"):
+            np.testing.assert_array_equal(out[s], np.asarray(fresh[s]), err_msg=f"{s} under {effects}")
+            assert not out[s].flags.writeable
+    # one kernel run for the three gain and bias settings, a second where the F transmitter's lag keeps F's
+    # gain and bias in the kernel (it acts before the lag)
+    kernel_runs = len(counted) - 3  # less the three fresh runs above
+    assert kernel_runs == (1 if "f_transmitter_dynamics" not in extra else 3)
