@@ -7,14 +7,14 @@ workers): on a machine shared with other work the wall time moves with the load,
 what the run takes on two idle cores (when the two workers stay busy). Then the identifiability test's share, the
 time of each separating design, the confounded groups and the separating runs.
 
-Measured on the 2-core machine shared with other work (load average 10-12), every candidate effect, 2 processes:
+Measured on the 2-core machine (load average 1.3), every candidate effect, 2 processes:
 
-    calibration without the identifiability test:   391.4 s,   53.4 CPU s
-    calibration with it and the separating runs:    396.7 s,   67.2 CPU s (ratio 1.01 wall, 1.26 CPU)
-    identifiability test 26.4 s; one separating run designed in 26.0 s (17 excitations)
+    calibration without the identifiability test:    48.2 s,   65.8 CPU s
+    calibration with it and the separating runs:     55.8 s,   75.3 CPU s (ratio 1.16 wall, 1.14 CPU)
+    identifiability test 3.3 s; one separating run designed in 4.8 s (17 excitations)
 
-so on two idle cores the hour takes at most 67 s with everything (the CPU seconds, were nothing run in
-parallel), against the 120 s allowed, and the separating design well under its 60 s even at that load.
+so on two idle cores the hour takes at most 75 s with everything (the CPU seconds, were nothing run in
+parallel), against the 120 s allowed, and the separating design well under its 60 s.
 
 Usage: ``python benchmarks/calibrate_identify.py [RECORD.csv] [--jobs N] [--out DIR]`` (default record:
 $DAMADICS_DATA or ../shared/data; with ``--out`` the report and the separating scenarios are written there).

@@ -6,16 +6,14 @@ written into a temporary folder. Prints the wall time, the CPU seconds (this pro
 step's time. On a machine shared with other work the wall time moves with the load; the CPU seconds halved are what
 the run takes on two idle cores when both workers stay busy, its lower bound. The target: at most 120 s on 2 cores.
 
-Measured on the 2-core machine shared with other work (load average 3.5 before, 7.0 after), 17 candidate
-effects, 2 processes:
+Measured on the 2-core machine (load average 1.3 before and after), 17 candidate effects, 2 processes:
 
-    wall 216.7 s (calibration 205.4 s, report and figures 11.3 s), CPU 77.2 s: on 2 idle cores about 39-77 s
-    steps: candidates 77.8 s, selection 68.2 s, identify 12.8 s, disturbance 28.8 s, adequacy 1.9 s,
-    separate 14.3 s
+    wall 61.4 s (calibration 59.1 s, report and figures 2.3 s), CPU 78.3 s: on 2 idle cores about 39-78 s
+    steps: candidates 30.6 s, selection 10.4 s, identify 2.4 s, disturbance 9.7 s, adequacy 0.3 s, separate 4.7 s
 
-so the hour takes at most about 77 s on two idle cores (its CPU seconds, were nothing run in parallel), against the
+so the hour takes at most about 78 s on two idle cores (its CPU seconds, were nothing run in parallel), against the
 120 s allowed; the disturbance step includes the 29 replays of its check, the adequacy tests and the discovered
-term take under 2 s.
+term take under 1 s.
 
 Usage: ``python benchmarks/calibrate_lublin.py [RECORD.csv] [--jobs N]`` (default record: $DAMADICS_DATA or
 ../shared/data).
