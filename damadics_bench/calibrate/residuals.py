@@ -69,8 +69,9 @@ def split_windows(record: Record, fit_fraction: float = 0.5, *, startup_s: float
 
 
 class _Runs:
-    """The outputs of recent noise-free runs, by everything that determines them: the record's time grid and
-    inputs, the parameters and the duration (a run with noise off is a function of these alone). Bounded in bytes,
+    """The outputs of recent noise-free runs (per signal its reading, or the true quantity it is made from: see
+    :func:`simulate_record`), by everything that determines them: the record's time grid and inputs, the
+    parameters and the duration (a run with noise off is a function of these alone). Bounded in bytes,
     least recently used out first; the arrays are read-only, so no caller can change what the next one gets.
 
     The fits of one calibration start every candidate at the reference model and judge the chosen model more than
@@ -119,11 +120,12 @@ class _Runs:
 _RUNS = _Runs(64 * 2**20)
 
 
-#: Per signal, the sensor fields that act on the kernel's output alone when the transmitter has no lag or delay
-#: (noise off, no fault: a record's replay), and the result column of the true quantity its reading is then made
-#: from (the kernel's output columns follow ALL_COLUMNS after the time).
-SENSOR_FIELDS = {"X": ("x_gain", "x_bias", "x_lag_s", "x_delay_s", ALL_COLUMNS[1 + K.OUT_X_M]),
-                 "F": ("f_gain", "f_bias", "f_lag_s", "f_delay_s", ALL_COLUMNS[1 + K.OUT_F_T_H])}
+#: Per signal: its sensor's gain and bias fields, its transmitter's lag and delay fields, the result column of the
+#: true quantity its reading is made from (the kernel's output columns follow ALL_COLUMNS after the time) and the
+#: kernel function that makes it. With no lag or delay (noise off and no fault, as in a record's replay) the gain
+#: and bias act on that reading alone.
+SENSORS = {"X": (("x_gain", "x_bias"), ("x_lag_s", "x_delay_s"), ALL_COLUMNS[1 + K.OUT_X_M], K.x_readings),
+           "F": (("f_gain", "f_bias"), ("f_lag_s", "f_delay_s"), ALL_COLUMNS[1 + K.OUT_F_T_H], K.f_readings)}
 
 
 def _kernel_params(params: ActuatorParams) -> tuple[ActuatorParams, dict[str, bool]]:
@@ -132,10 +134,10 @@ def _kernel_params(params: ActuatorParams) -> tuple[ActuatorParams, dict[str, bo
     bias off for a signal whose transmitter has no dynamics (in the kernel they sit before the lag)."""
     kernel = without_readings(params)
     after = {}
-    for name, (gain, bias, lag, delay, _truth) in SENSOR_FIELDS.items():
-        after[name] = not (getattr(params, lag) > 0.0 or getattr(params, delay) > 0.0)  # the kernel's own test
+    for name, (gain_bias, dynamics, _truth, _reader) in SENSORS.items():
+        after[name] = not any(getattr(params, f) > 0.0 for f in dynamics)  # the kernel's own test
         if after[name]:
-            kernel = kernel._replace(**{gain: getattr(DABLIB_1_22, gain), bias: getattr(DABLIB_1_22, bias)})
+            kernel = kernel._replace(**{f: getattr(DABLIB_1_22, f) for f in gain_bias})
     return kernel, after
 
 
@@ -160,17 +162,16 @@ def simulate_record(record: Record, params: ActuatorParams, duration_s: float | 
         if duration_s is not None:
             spec = spec.replace(duration_s=duration_s)
         res = run(spec)
-        out = _RUNS.put(key, {name: res[SENSOR_FIELDS[name][-1] if after[name] else name] for name in OUTPUT_SIGNALS})
-    readers = {"X": K.x_readings, "F": K.f_readings}
+        out = _RUNS.put(key, {name: res[SENSORS[name][2] if after[name] else name] for name in OUTPUT_SIGNALS})
     n = len(out["X"])
     t = np.arange(n) * (steps_per_row(record.sample_time_s) * STEP_S)  # the driver's times
     result = {}
     for name in OUTPUT_SIGNALS:
         y = out[name]
         if after[name]:
-            y = np.empty(n)
-            compiled_for(readers[name], out[name], params, y)
-            readers[name](out[name], params, y)
+            reader, y = SENSORS[name][3], np.empty(n)
+            compiled_for(reader, out[name], params, y)
+            reader(out[name], params, y)
         y = np.array(reading(y, t, params, name), dtype=float)
         y.flags.writeable = False
         result[name] = y
