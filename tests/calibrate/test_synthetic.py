@@ -9,7 +9,6 @@ import numpy as np
 import pytest
 
 from damadics_bench.calibrate import calibrate
-from damadics_bench.effects import EFFECTS
 
 from .synthetic import (
     DURATION_S,
@@ -87,16 +86,11 @@ def test_a_disturbance_outside_the_library_is_reported_not_attributed(pool):
 
 
 @pytest.mark.slow
-def test_the_reference_model_itself_selects_nothing(pool):
-    stages = []
-    cal = calibrate(measured_record({}, duration_s=DURATION_S), executor=pool,
-                    progress=lambda name, done, total: stages.append((name.split()[0], done, total)))
+def test_the_reference_model_itself_selects_nothing(pool, shared_folder):
+    # the calibration of the adequacy corpus's clean record (tests/calibrate/test_adequacy.py): with nothing
+    # selected, the identifiability test and the separating runs have nothing to work on
+    cal = finding(shared_folder, pool, {})
     assert cal.selected == [] and cal.model.effects == {}
-    # each stage is reported as it starts, in order, for a progress bar; each candidate fit as it ends
-    count = len(EFFECTS)
-    assert [(n, d) for n, d, _ in stages] == [("reference", 0)] + [("fitting", 1)] * (1 + count) + [
-        ("selecting", 2), ("identifiability", 3), ("disturbance", 4), ("separating", 5)]
-    assert {t for _, _, t in stages} == {6}
     # what is left is the transducer noise: sigma 0.14 % of span (model-spec §8.26); 360 samples estimate it
     # to +-3.7 % (1/sqrt(2n)), 15 % leaves room for the CV noise the positioner passes on
     for s in ("X", "F"):
@@ -107,3 +101,15 @@ def test_the_reference_model_itself_selects_nothing(pool):
     for s in ("X", "F"):
         d = cal.model.disturbance.signals[s]
         assert d.components == () and d.white_rms == pytest.approx(0.1414, rel=0.15)
+
+
+@pytest.mark.slow
+def test_each_stage_is_reported_as_it_starts(pool):
+    stages = []
+    names = ["x_sensor_gain_bias", "f_sensor_gain_bias"]  # two candidates that share the reference model's run
+    calibrate(measured_record({}, duration_s=DURATION_S), executor=pool, effects=names,
+              progress=lambda name, done, total: stages.append((name.split()[0], done, total)))
+    # each stage is reported as it starts, in order, for a progress bar; each candidate fit as it ends
+    assert [(n, d) for n, d, _ in stages] == [("reference", 0)] + [("fitting", 1)] * (1 + len(names)) + [
+        ("selecting", 2), ("identifiability", 3), ("disturbance", 4), ("separating", 5)]
+    assert {t for _, _, t in stages} == {6}
