@@ -81,7 +81,8 @@ INJECTED = {
 def finding(folder, pool, effects: dict):
     """The calibration (:data:`FINDING_ONLY`, on ``pool``) of :func:`measured_record` of ``effects`` over
     :data:`DURATION_S`, made once in a test session (:func:`.once.shared` in ``folder``): the tests of a finding
-    (tests/calibrate/test_synthetic.py) and the adequacy corpus's records of library effects ask for the same ones."""
+    (tests/calibrate/test_synthetic.py) and the adequacy corpus's records of the simulator alone (the clean one and
+    those of library effects) ask for the same ones."""
     key = f"finding {json.dumps(effects, sort_keys=True)} {DURATION_S} s"
     return shared(folder, key, lambda: calibrate(measured_record(effects, duration_s=DURATION_S), executor=pool,
                                                  **FINDING_ONLY))
@@ -139,7 +140,7 @@ def _f_drift(frame):
 #: library): the corpus of tests/calibrate/test_adequacy.py. The effects in the library are the simulator's own, so a
 #: calibration that finds them leaves only the transducer noise.
 CORPUS = {
-    "clean": ({}, [], ()),
+    "clean": ({}, [], ()),  # also test_synthetic's record of the reference model
     # the records of tests/calibrate/test_synthetic.py (the same calibrations, see finding)
     "f_lag_3s_delay_1s": ({"f_transmitter_dynamics": INJECTED["f_transmitter_dynamics"]}, [], ()),
     "x_lag_2s_delay_1s": ({"x_transmitter_dynamics": INJECTED["x_transmitter_dynamics"]}, [], ()),
