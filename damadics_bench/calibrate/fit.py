@@ -6,8 +6,8 @@ steps (scipy least_squares, fast where the error surface is smooth) and bounded 
 the kinks that backlash, dead zones and friction put in the surface) refine it.
 Scan periods are profiled over multiples of the record's sample time (:data:`ON_SAMPLE_GRID`), quantisation steps on
 the lattice the record's readings lie on (:data:`FROM_LATTICE`); saturation limits start at the record's extreme
-readings (:data:`FROM_EXTREMES`). The reading effects (drift, quantisation, saturation) and the sensors' gains and biases
-act on the kernel's outputs, so the kernel is not re-run while only they change (:meth:`Evaluator.model`).
+readings (:data:`FROM_EXTREMES`). The reading effects (drift, quantisation, saturation) and the sensors' gains and
+biases act on the kernel's outputs, so the kernel is not re-run while only they change (:meth:`Evaluator.model`).
 
 The objective is the Gaussian log-likelihood of the fit-window residuals with one variance per signal, written
 relative to the reference model: ``J = sum_s (n_s / N) ln(MSE_s / MSE_s,ref)`` (0 for the reference model, -0.1

@@ -118,7 +118,7 @@ def test_a_sensor_gain_and_bias_share_the_run_and_give_its_bits(counted, extra):
         for s in ("X", "F"):
             np.testing.assert_array_equal(out[s], np.asarray(fresh[s]), err_msg=f"{s} under {effects}")
             assert not out[s].flags.writeable
-    # one kernel run for the three gain and bias settings, a second where the F transmitter's lag keeps F's
-    # gain and bias in the kernel (it acts before the lag)
+    # one kernel run for the three gain and bias settings; with the F transmitter's lag, F's gain and bias stay in
+    # the kernel (they act before the lag), so each of the three F settings has a run of its own
     kernel_runs = len(counted) - 3  # less the three fresh runs above
     assert kernel_runs == (1 if "f_transmitter_dynamics" not in extra else 3)
