@@ -172,7 +172,7 @@ def simulate_record(record: Record, params: ActuatorParams, duration_s: float | 
             reader, y = SENSORS[name][3], np.empty(n)
             compiled_for(reader, out[name], params, y)
             reader(out[name], params, y)
-        y = np.array(reading(y, t, params, name), dtype=float)
+        y = reading(y, t, params, name)  # y itself (the cached array) with every reading effect off
         y.flags.writeable = False
         result[name] = y
     return result

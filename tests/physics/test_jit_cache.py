@@ -96,3 +96,5 @@ def test_a_function_compiled_before_its_first_call_is_not_compiled_again():
     assert fn(0.25) == 0.5 and len(fn.overloads) == 1  # the call found the compiled version
     compiled_for(fn, 0.5)  # the same types again: the compiled version is kept, nothing new is made
     assert len(fn.overloads) == 1
+    compiled_for(fn, 1)  # with compiled code in this process it returns at once, without typing its arguments
+    assert len(fn.overloads) == 1
