@@ -59,7 +59,14 @@ def pytest_collection_modifyitems(config, items):
     The suite runs with ``--dist loadgroup`` (pyproject.toml): a test in an ``xdist_group`` runs on the worker
     that runs the rest of its group, every other test goes to whichever worker is free. Grouping by file each test
     that uses such a fixture computes the fixture once, as in a single process, while independent tests (one
-    calibration each, say) still spread over the workers. A test that names its own group keeps it."""
+    calibration each, say) still spread over the workers. A test that names its own group keeps it.
+
+    The files of :data:`SIMULATOR_FREE` form two groups of their own, the files taken in turn."""
+    free = sorted({item.nodeid.split("::")[0] for item in items if item.nodeid.startswith(SIMULATOR_FREE)})
+    for item in items:
+        path = item.nodeid.split("::")[0]
+        if path in free and item.get_closest_marker("xdist_group") is None:
+            item.add_marker(pytest.mark.xdist_group(f"simulator-free-{free.index(path) % 2}"))
     for item in items:
         if item.get_closest_marker("xdist_group") is not None:
             continue
@@ -67,6 +74,17 @@ def pytest_collection_modifyitems(config, items):
         defs = info.name2fixturedefs.values() if info is not None else ()
         if any(d and d[-1].scope in _SHARED_SCOPES for d in defs):
             item.add_marker(pytest.mark.xdist_group(item.nodeid.split("::")[0]))
+
+
+#: Test folders and files none of whose tests runs the simulator or takes the package's compile lock: 218 tests,
+#: about 40 s of one core. On an empty numba cache (a fresh clone, as in CI) the kernel takes about 35 s to compile in
+#: the warm-up process (:func:`_start_warm_up`), under that lock, and a worker's first run waits for it.
+#: pytest-xdist hands out the groups with the most tests first, so these tests, in two groups larger than any other,
+#: are what the two workers run while the kernel compiles: the workers' first fixtures that simulate waited 29 s and
+#: 29 s for it before, 11 s and 8 s with these groups. One here that did run the simulator would only wait as the
+#: others do.
+SIMULATOR_FREE = ("tests/architecture/", "tests/score/", "tests/fuzz/", "tests/physics/test_docstrings.py",
+                  "tests/physics/test_reference_values.py")
 
 
 #: A one-second run, for :func:`pytest_configure`'s warm-up process.
