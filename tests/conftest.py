@@ -99,7 +99,7 @@ _warm_up = []
 
 
 def _start_warm_up() -> None:
-    """On an empty numba cache (a fresh clone, as in CI) the first run compiles the kernel, about 30 s of one core.
+    """On an empty numba cache (a fresh clone, as in CI) the first run compiles the kernel, about 35 s of one core.
     The session's first process starts a run of its own at once, while the pytest-xdist workers start and collect:
     it compiles the kernel under the package's compile lock (damadics_bench/_jit.py), and the workers' first runs
     wait for it and load it from the cache. On a filled cache it costs a process start."""
