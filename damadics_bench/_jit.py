@@ -27,7 +27,7 @@ import threading
 from pathlib import Path
 
 import numba
-from numba.core.caching import FunctionCache
+from numba.core.caching import FunctionCache, NullCache
 
 #: The sub-packages whose functions are compiled (and inlined into one another).
 COMPILED = ("physics", "effects", "faults", "simulate")
@@ -120,12 +120,14 @@ def compiled_for(dispatcher, *args) -> None:
     time (see the module docstring). Does nothing for a plain function (``NUMBA_DISABLE_JIT=1``), nor once the
     function has compiled code in this process: the package calls each of its functions with one set of types, and
     typing a run's arguments here costs about 0.6 ms (the parameter tuple has a type per field), 3 % of a
-    calibration's CPU."""
+    calibration's CPU. A function without an on-disk cache (``cache=False``) has nothing to share with other
+    processes: it is compiled at once, without waiting for another process's compilation."""
     overloads = getattr(dispatcher, "overloads", None)
     if overloads is None or len(overloads) > 0:
         return
     types = tuple(dispatcher.typeof_pyval(a) for a in args)
-    with _compile_lock():
+    cached = not isinstance(getattr(dispatcher, "_cache", None), NullCache)
+    with _compile_lock() if cached else contextlib.nullcontext():
         dispatcher.compile(types)  # reads the cache another process wrote while this one waited
 
 

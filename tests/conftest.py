@@ -63,10 +63,11 @@ def pytest_collection_modifyitems(config, items):
 
     The files of :data:`SIMULATOR_FREE` form two groups of their own, the files taken in turn."""
     free = sorted({item.nodeid.split("::")[0] for item in items if item.nodeid.startswith(SIMULATOR_FREE)})
+    half = {path: i % 2 for i, path in enumerate(free)}
     for item in items:
         path = item.nodeid.split("::")[0]
-        if path in free and item.get_closest_marker("xdist_group") is None:
-            item.add_marker(pytest.mark.xdist_group(f"simulator-free-{free.index(path) % 2}"))
+        if path in half and item.get_closest_marker("xdist_group") is None:
+            item.add_marker(pytest.mark.xdist_group(f"simulator-free-{half[path]}"))
     for item in items:
         if item.get_closest_marker("xdist_group") is not None:
             continue
@@ -76,15 +77,14 @@ def pytest_collection_modifyitems(config, items):
             item.add_marker(pytest.mark.xdist_group(item.nodeid.split("::")[0]))
 
 
-#: Test folders and files none of whose tests runs the simulator or takes the package's compile lock: 218 tests,
-#: about 40 s of one core. On an empty numba cache (a fresh clone, as in CI) the kernel takes about 35 s to compile in
+#: Test folders none of whose tests runs the simulator or waits for the package's compile lock: 221 tests, about
+#: 40 s of one core. On an empty numba cache (a fresh clone, as in CI) the kernel takes about 35 s to compile in
 #: the warm-up process (:func:`_start_warm_up`), under that lock, and a worker's first run waits for it.
 #: pytest-xdist hands out the groups with the most tests first, so these tests, in two groups larger than any other,
 #: are what the two workers run while the kernel compiles: the workers' first fixtures that simulate waited 29 s and
 #: 29 s for it before, 11 s and 8 s with these groups. One here that did run the simulator would only wait as the
 #: others do.
-SIMULATOR_FREE = ("tests/architecture/", "tests/score/", "tests/fuzz/", "tests/physics/test_docstrings.py",
-                  "tests/physics/test_reference_values.py")
+SIMULATOR_FREE = ("tests/architecture/", "tests/score/", "tests/fuzz/", "tests/physics/")
 
 
 #: A one-second run, for :func:`pytest_configure`'s warm-up process.

@@ -98,3 +98,43 @@ def test_a_function_compiled_before_its_first_call_is_not_compiled_again():
     assert len(fn.overloads) == 1
     compiled_for(fn, 1)  # with compiled code in this process it returns at once, without typing its arguments
     assert len(fn.overloads) == 1
+
+
+_HOLD = """
+import fcntl, os, sys, time
+fd = os.open(sys.argv[1], os.O_RDWR | os.O_CREAT, 0o666)
+fcntl.flock(fd, fcntl.LOCK_EX)
+print("held", flush=True)
+time.sleep(120)
+"""
+
+
+@pytest.mark.slow
+def test_a_function_without_a_disk_cache_does_not_wait_for_the_compile_lock(tmp_path, monkeypatch):
+    # another process holds the compile lock (as the warm-up of a test session does while it compiles the kernel):
+    # a function with nothing on disk to share is compiled without waiting for it. The lock is one of the test's
+    # own, so that the test does not wait for the session's warm-up either
+    import threading
+
+    from damadics_bench import _jit
+    from damadics_bench._jit import compiled_for, njit
+
+    def halve(x):
+        return 0.5 * x
+
+    fn = njit(halve, cache=False)
+    path = tmp_path / _jit.LOCK_NAME
+    monkeypatch.setattr(_jit, "_lock_paths", lambda: [path])
+    worker = threading.Thread(target=compiled_for, args=(fn, 0.25))
+    holder = subprocess.Popen([sys.executable, "-c", _HOLD, str(path)], stdout=subprocess.PIPE, text=True)
+    try:
+        assert holder.stdout.readline().strip() == "held"
+        worker.start()
+        worker.join(timeout=60)  # a compilation of a one-line function takes well under a second
+        assert not worker.is_alive(), "compiled_for waited for another process's compile lock"
+        assert len(fn.overloads) == 1 and fn(0.25) == 0.125
+    finally:
+        holder.kill()
+        holder.wait()
+        if worker.is_alive():  # it got the lock now
+            worker.join()
