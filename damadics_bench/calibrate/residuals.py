@@ -69,7 +69,7 @@ def split_windows(record: Record, fit_fraction: float = 0.5, *, startup_s: float
 
 
 class _Runs:
-    """The outputs of recent noise-free runs (per signal its reading, or the true quantity it is made from: see
+    """The outputs of recent noise-free runs (per signal its reading, or the true quantities it is made from: see
     :func:`simulate_record`), by everything that determines them: the record's time grid and inputs, the
     parameters and the duration (a run with noise off is a function of these alone). Bounded in bytes,
     least recently used out first; the arrays are read-only, so no caller can change what the next one gets.
@@ -116,7 +116,8 @@ class _Runs:
         return dict(out)
 
 
-#: 64 MiB of recent runs per process: about 4,000 runs of a 15-min record at 1 s, 600 of an hour.
+#: 64 MiB of recent runs per process: about 2,000 runs of a 15-min record at 1 s, 500 of an hour (four columns
+#: each: the stem displacement, P1, P2 and T1 that X and F are made from).
 _RUNS = _Runs(64 * 2**20)
 
 
@@ -128,17 +129,35 @@ SENSORS = {"X": (("x_gain", "x_bias"), ("x_lag_s", "x_delay_s"), ALL_COLUMNS[1 +
            "F": (("f_gain", "f_bias"), ("f_lag_s", "f_delay_s"), ALL_COLUMNS[1 + K.OUT_F_T_H], K.f_readings)}
 
 
+#: The true columns of a run from which :func:`~damadics_bench.simulate.kernel.flows` makes its flow.
+FLOW_INPUTS = tuple(ALL_COLUMNS[1 + c] for c in (K.OUT_X_M, K.OUT_P1F, K.OUT_P2F, K.OUT_T1F))
+
+
 def _kernel_params(params: ActuatorParams) -> tuple[ActuatorParams, dict[str, bool]]:
     """The parameters the kernel runs for ``params`` on a record, and per signal whether its reading is made from
     the run's true quantity afterwards: the reading effects off (:func:`without_readings`), and the sensor gain and
-    bias off for a signal whose transmitter has no dynamics (in the kernel they sit before the lag)."""
+    bias off for a signal whose transmitter has no dynamics (in the kernel they sit before the lag). When F is
+    read afterwards, its flow is made afterwards too, so the valve law's parameters (kernel.FLOW_ONLY) are the
+    reference's in the run."""
     kernel = without_readings(params)
     after = {}
     for name, (gain_bias, dynamics, _truth, _reader) in SENSORS.items():
         after[name] = not any(getattr(params, f) > 0.0 for f in dynamics)  # the kernel's own test
         if after[name]:
             kernel = kernel._replace(**{f: getattr(DABLIB_1_22, f) for f in gain_bias})
+    if after["F"]:
+        kernel = kernel._replace(**{f: getattr(DABLIB_1_22, f) for f in K.FLOW_ONLY})
     return kernel, after
+
+
+def _flow(out: dict[str, np.ndarray], params: ActuatorParams) -> np.ndarray:
+    """The true flow [t/h] of a run with the valve law of ``params``, from the cached columns of a run that
+    differs from it at most in that law (:func:`_kernel_params`)."""
+    cols = [out[c] for c in FLOW_INPUTS]
+    flow = np.empty(len(cols[0]))
+    compiled_for(K.flows, *cols, params, flow)
+    K.flows(*cols, params, flow)
+    return flow
 
 
 def simulate_record(record: Record, params: ActuatorParams, duration_s: float | None = None
@@ -150,6 +169,9 @@ def simulate_record(record: Record, params: ActuatorParams, duration_s: float | 
       sensor gain and bias off; the stem displacement or flow of that run is kept, and the reading made from it
       (:func:`~damadics_bench.simulate.kernel.x_readings`), the reading effects applied as the run driver applies
       them. So parameters that differ only in those effects share one run.
+    - When F is read so, its flow is made from the run's stem displacement, pressures and temperature under the
+      valve law of ``params`` (:func:`~damadics_bench.simulate.kernel.flows`): a valve characteristic or a seat
+      leak needs no run of its own either.
     - A run made before in this process with the same record inputs, kernel parameters and duration is not made
       again (:class:`_Runs`).
     """
@@ -162,16 +184,21 @@ def simulate_record(record: Record, params: ActuatorParams, duration_s: float | 
         if duration_s is not None:
             spec = spec.replace(duration_s=duration_s)
         res = run(spec)
-        out = _RUNS.put(key, {name: res[SENSORS[name][2] if after[name] else name] for name in OUTPUT_SIGNALS})
-    n = len(out["X"])
+        cols = [SENSORS[name][2] if after[name] else name for name in OUTPUT_SIGNALS]
+        if after["F"]:  # the flow is made from these afterwards
+            cols = [c for c in cols if c != SENSORS["F"][2]] + list(FLOW_INPUTS)
+        out = _RUNS.put(key, {c: res[c] for c in cols})
+    n = len(next(iter(out.values())))
     t = np.arange(n) * (steps_per_row(record.sample_time_s) * STEP_S)  # the driver's times
     result = {}
     for name in OUTPUT_SIGNALS:
-        y = out[name]
-        if after[name]:
+        if not after[name]:
+            y = out[name]
+        else:
+            truth = _flow(out, params) if name == "F" else out[SENSORS[name][2]]
             reader, y = SENSORS[name][3], np.empty(n)
-            compiled_for(reader, out[name], params, y)
-            reader(out[name], params, y)
+            compiled_for(reader, truth, params, y)
+            reader(truth, params, y)
         y = reading(y, t, params, name)  # y itself (the cached array) with every reading effect off
         y.flags.writeable = False
         result[name] = y

@@ -442,6 +442,22 @@ def derivatives(l1, l2, mass, vel, pos, ex, u, held, p):
     return d_l1, d_l2, u.mass_flow, force * (1.0 / p.moving_mass_kg), vel
 
 
+#: The parameters that act on the flow alone (the valve law and the standing seat leak), not on the stem's motion:
+#: a run that differs from another in these only has the same stem displacement and pressures (:func:`flows`).
+FLOW_ONLY = ("kvs_m3_per_h", "kv_exponent", "kv_linear_from", "seat_leak_f6")
+
+
+@njit(inline="always")
+def valve_and_bypass_flows(x, p1f, p2f, t1f, pv, f2, f3, f5, f6, f18, p):
+    """Flow through the valve and through the bypass [t/h] at stem displacement ``x`` [m], the pressures ``p1f``,
+    ``p2f`` [Pa] and temperature ``t1f`` [degC] after the external fault blocks, vapour pressure ``pv`` [Pa], under
+    the faults f2, f3, f5, f6 and f18 of that step."""
+    xf = plug_travel(x * (1.0 / p.stroke_m), f2, f3)
+    f6 = f6 if p.seat_leak_f6 == 0.0 else standing_seat_leak(f6, p.seat_leak_f6)
+    fv = external_leakage(valve_flow(xf, inlet_pressure(p1f, pv), p2f, t1f, pv, f2, f3, f6, p), f5)
+    return fv, bypass_flow(f18, p1f, p2f, pv, p)
+
+
 @njit(inline="always")
 def applied_force(pabs, vel, x, ex, u, held, p):
     """Net force on the stem before friction [N], at displacement ``x`` [m]."""
@@ -551,11 +567,8 @@ def advance(state, mem, k0, n_steps, h, row_every, p, inputs, faults, cv_noise, 
             if row or loop_on or f_dynamics:
                 p1f, p2f = (p1l, p2l) if loop_on else (ex[EX_P1F, q], ex[EX_P2F, q])
                 t1f, pv = ex[EX_T1F, q], ex[EX_PV, q]
-                xf = plug_travel(x * (1.0 / p.stroke_m), f[F2, q], f[F3, q])
-                f6 = f[F6, q] if p.seat_leak_f6 == 0.0 else standing_seat_leak(f[F6, q], p.seat_leak_f6)
-                fv = external_leakage(valve_flow(xf, inlet_pressure(p1f, pv), p2f, t1f, pv, f[F2, q], f[F3, q],
-                                                 f6, p), f[F5, q])
-                fb = bypass_flow(f[F18, q], p1f, p2f, pv, p)
+                fv, fb = valve_and_bypass_flows(x, p1f, p2f, t1f, pv, f[F2, q], f[F3, q], f[F5, q], f[F6, q],
+                                                f[F18, q], p)
                 flow = fv + fb
                 f_read = sensor_gain_bias(flow, p.f_gain, p.f_bias, p.span_f_t_h)
                 if f_dynamics:
@@ -682,6 +695,19 @@ def f_readings(flow_t_h, p, out):
     for r in range(flow_t_h.shape[0]):
         out[r] = transducer(sensor_gain_bias(flow_t_h[r], p.f_gain, p.f_bias, p.span_f_t_h), p.span_f_t_h, 0.0,
                             0.0)
+
+
+@njit
+def flows(x_m, p1f, p2f, t1f, p, out):
+    """The total flow [t/h] that :func:`advance` writes for rows of an open-loop run without faults whose stem
+    displacement [m], pressures [Pa] and temperature [degC] are ``x_m``, ``p1f``, ``p2f``, ``t1f`` (the run's true_X_m,
+    true_P1_Pa, true_P2_Pa, true_T1_degC), under the valve parameters of ``p``: the same operations on the same
+    operands (the vapour pressure as :func:`time_functions` computes it), so the same bits. A run with other
+    :data:`FLOW_ONLY` parameters gives those four columns unchanged, so this makes its flow without running it."""
+    for r in range(x_m.shape[0]):
+        fv, fb = valve_and_bypass_flows(x_m[r], p1f[r], p2f[r], t1f[r], vapour_pressure(t1f[r], p), 0.0, 0.0, 0.0,
+                                        0.0, 0.0, p)
+        out[r] = fv + fb
 
 
 @njit(inline="always")

@@ -50,8 +50,8 @@ def test_what_determines_a_run_runs_it_again(counted):
     rec = measured_record({}, duration_s=DURATION_S)
     R.simulate_record(rec, DABLIB_1_22)
     R.simulate_record(rec, DABLIB_1_22, 200.0)  # shorter
-    R.simulate_record(rec, with_effects(DABLIB_1_22, {"valve_characteristic": {"kvs_m3_per_h": 100.0,
-                                                                                "exponent": 4.6}}))
+    R.simulate_record(rec, with_effects(DABLIB_1_22, {"positioner_parameters": {"gain": 40.0,
+                                                                                 "supply_pa": 240e3}}))
     rec.inputs["CV"][150] += 0.01  # one input sample moved
     R.simulate_record(rec, DABLIB_1_22)
     assert len(counted) == 4
@@ -72,7 +72,7 @@ def test_no_caller_changes_what_the_next_one_gets(counted):
 
 def test_the_cache_keeps_to_its_size(monkeypatch):
     rec = measured_record({}, duration_s=DURATION_S)
-    entry = 2 * 8 * len(rec.t)  # X and F, float64
+    entry = 4 * 8 * len(rec.t)  # the stem displacement, P1, P2 and T1 that X and F are made from, float64
     monkeypatch.setattr(R, "_RUNS", R._Runs(16 * entry))  # room for 16 runs (one may take a 16th of it)
     runs = []
     real = R.run
@@ -122,3 +122,28 @@ def test_a_sensor_gain_and_bias_share_the_run_and_give_its_bits(counted, extra):
     # the kernel (they act before the lag), so each of the three F settings has a run of its own
     kernel_runs = len(counted) - 3  # less the three fresh runs above
     assert kernel_runs == (1 if "f_transmitter_dynamics" not in extra else 3)
+
+
+#: The valve law and the standing seat leak (kernel.FLOW_ONLY) within their bounds, with other effects beside them.
+VALVES = [
+    {"valve_characteristic": {"kvs_m3_per_h": 100.0, "exponent": 4.6}},
+    {"valve_characteristic": {"kvs_m3_per_h": 160.0, "exponent": 3.1}, "seat_leakage": {"strength": 0.4}},
+    {"seat_leakage": {"strength": 0.9}, "f_sensor_gain_bias": {"gain": 0.95, "bias": 0.04}},
+]
+
+
+@pytest.mark.parametrize("extra, kernel_runs", [
+    ({}, 1),  # the flow made from the reference run's stem, pressures and temperature
+    ({"positioner_parameters": {"gain": 40.0, "supply_pa": 240e3}}, 1),  # the stem moves otherwise: one run for all
+    ({"f_transmitter_dynamics": {"lag_s": 3.0, "delay_s": 1.0}}, 3),  # F made in the kernel, per step: a run each
+], ids=["valve", "with-positioner", "with-f-dynamics"])
+def test_a_valve_law_shares_the_run_and_gives_its_bits(counted, extra, kernel_runs):
+    rec = measured_record({}, duration_s=DURATION_S)
+    for effects in VALVES:
+        params = with_effects(DABLIB_1_22, {**extra, **effects})
+        out = R.simulate_record(rec, params)
+        fresh = R.run(rec.spec(params, noise=False))  # the record's own run, the valve law in the kernel
+        for s in ("X", "F"):
+            np.testing.assert_array_equal(out[s], np.asarray(fresh[s]), err_msg=f"{s} under {effects}")
+        assert np.abs(out["F"] - np.asarray(R.run(rec.spec(with_effects(DABLIB_1_22, extra)))["F"])).max() > 1e-3
+    assert len(counted) - 2 * len(VALVES) == kernel_runs  # less the fresh runs above
