@@ -122,9 +122,13 @@ class PoolError(DamadicsError):
     """A task of :meth:`Pool.map` was lost with its worker process."""
 
 
-def _serve(conn, parent_pid: int, initializer, initargs) -> None:
+def _serve(conn, parent_pid: int) -> None:
     die_with_parent(parent_pid)
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        initializer, initargs = conn.recv()
+    except (EOFError, OSError):
+        return
     if initializer is not None:
         initializer(*initargs)
     while True:
@@ -164,12 +168,20 @@ class Pool:
         self.close()
 
     def _start(self):
+        """Start a worker; its initializer and arguments go down its own connection, not with the process
+        object: 'spawn' writes that object into a pipe whose reading end the parent holds until the write is done,
+        so a worker that dies as it starts (a script without a main guard, which it runs again) would leave a
+        write larger than the pipe's buffer (the arguments of a calibration of an hour) waiting for ever. On the
+        connection, its death is an error here, and the worker is then one that died before it took a task."""
         parent, child = self._ctx.Pipe()
-        proc = self._ctx.Process(target=_serve, args=(child, os.getpid(), *self._init), daemon=True,
-                                 name=self._name)
+        proc = self._ctx.Process(target=_serve, args=(child, os.getpid()), daemon=True, name=self._name)
         proc.start()
         child.close()
         self._live[parent] = [proc, None]
+        try:
+            parent.send(self._init)
+        except OSError:
+            proc.kill()
         return parent
 
     def imap_unordered(self, fn: Callable, tasks: Iterable[tuple]) -> Iterator[tuple[int, object]]:
