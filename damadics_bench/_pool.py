@@ -32,6 +32,11 @@ from typing import Callable, Iterable, Iterator
 
 from .errors import DamadicsError
 
+#: Why a worker process may die as it starts, for the messages of the callers of the pool and of the harness.
+DIED_STARTING = ("it may have run out of memory or been killed, or the main module cannot be imported again by the "
+                 "worker processes (a script read from stdin, or one that does its work outside an 'if __name__ == "
+                 "\"__main__\":' block, which every worker then runs again as it starts); guard the script's work")
+
 #: The environment variable that sets the number of worker processes used when none is given.
 JOBS_ENV = "DAMADICS_JOBS"
 PR_SET_PDEATHSIG = 1  # from <linux/prctl.h>

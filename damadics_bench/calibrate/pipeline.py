@@ -10,7 +10,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .._pool import PoolError, worker_count
+from .._pool import DIED_STARTING, PoolError, worker_count
 from ..effects import EFFECTS, CalibratedModel, get_effect, with_effects
 from ..errors import DamadicsError, InputDataError
 from ..measured.sanity import check_record
@@ -182,11 +182,8 @@ def calibrate(record: Record, *, fit_fraction: float = 0.5, jobs: int | None = N
         if identifiability:
             selection, groups = identify(problem, ranking, reference, selection, margin=margin, executor=pool)
     except (BrokenProcessPool, PoolError) as exc:
-        raise DamadicsError(f"calibration: a worker process died ({exc}); it may have run out of memory or been "
-                            f"killed, or the main module cannot be re-imported by 'spawn' (a script read from "
-                            f"stdin, or one that calibrates outside an 'if __name__ == \"__main__\":' block, which "
-                            f"every worker then runs again); guard the script's work, or run with jobs=1 (--jobs 1)"
-                            ) from None
+        raise DamadicsError(f"calibration: a worker process died ({exc}); {DIED_STARTING}, or run with jobs=1 "
+                            f"(--jobs 1)") from None
     finally:
         if own_pool is not None:
             own_pool.close()

@@ -26,6 +26,7 @@ from dataclasses import dataclass, field
 from multiprocessing.connection import wait
 
 from .._files import remove_tree
+from .._pool import DIED_STARTING
 from ..errors import DamadicsError
 from . import channel, containment, worker
 
@@ -227,10 +228,13 @@ def _start(ctx, job: Job, args: tuple, memory_mb, user_file, wanted: str) -> _Ru
         with _keepers_lock:  # registered before a sweep can look (see _sweep)
             proc.start()
             _keepers.add(proc.pid)
-    except BaseException:  # no worker (no memory or processes left to fork one, a forkserver gone)
+    except BaseException as exc:  # no worker (no memory or processes left to fork one, a forkserver gone)
         for conn in (result_recv, result_send, output_recv, output_send):
             conn.close()
         remove_tree(workdir)
+        if isinstance(exc, BrokenPipeError):  # it died before it read what it was to run
+            raise DamadicsError(f"evaluation: a worker process ended as it started ({exc}); {DIED_STARTING}"
+                                ) from None
         raise
     result_send.close()
     output_send.close()

@@ -192,3 +192,21 @@ def test_the_readme_python_snippet_runs_as_a_script(tmp_path, datasets):
     assert res.returncode == 0, res.stderr[-3000:]
     assert (tmp_path / "results" / "results.json").is_file() and "S1" not in res.stderr
     assert all(run_id in res.stdout for run_id, *_ in TEST_RUNS)
+
+
+@pytest.mark.slow
+def test_a_script_without_the_main_guard_is_told_to_add_it(tmp_path, datasets):
+    # the snippet's evaluation at the top level: each worker runs the script again as it starts, and Python stops
+    # it there, before it reads its job; the evaluation used to end in a bare BrokenPipeError from multiprocessing
+    write(tmp_path, ALWAYS, "my_detector.py")
+    script = tmp_path / "evaluate_mine.py"
+    script.write_text("from damadics_bench.evaluate import evaluate\n"
+                      f"evaluate('my_detector.py', {str(datasets['data'])!r}, {str(datasets['train'])!r}, jobs=2)"
+                      ".write('results')\n")
+    res = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, cwd=tmp_path,
+                         env={**os.environ, "PYTHONPATH": str(REPO)}, timeout=300)  # seconds, where it fails
+    assert res.returncode == 1
+    last = res.stderr.strip().splitlines()[-1]
+    assert last.startswith("damadics_bench.errors.DamadicsError: evaluation: a worker process ended as it started")
+    assert "if __name__ == \"__main__\":" in last and "guard the script's work" in last
+    assert not (tmp_path / "results").exists()
