@@ -19,7 +19,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from .._files import sha256
-from .._pool import WorkerDied, open_dask_client, run_tasks, worker_count
+from .._pool import DIED_STARTING, WorkerDied, open_dask_client, run_tasks, worker_count
 from ..errors import DamadicsError, DatasetError, SimulationError
 from ..scenario.truth import truth_of
 from ..signals import DETECTOR_COLUMNS
@@ -35,6 +35,7 @@ class RunDone:
     simulated_s: float  # simulated time of the run [s] (0 when skipped)
     skipped: bool
     error: str | None = None  # why the run failed (no file was written for it)
+    died: bool = False  # it failed because its worker process ended
 
 
 def run_record(scenario, file: str, rows: int, scenario_id: str | None = None) -> dict:
@@ -223,7 +224,7 @@ def _local(runs, out: str, jobs: int, salt, known: dict[str, str]) -> Iterable[R
             if isinstance(done, WorkerDied):
                 sc, sid = todo[i]
                 done = RunDone(run_record(sc, f"{sc.id}.parquet", 0, sid), 0.0, False,
-                               error=f"scenario {sc.id}: the worker process {done.how()}")
+                               error=f"scenario {sc.id}: the worker process {done.how()}", died=True)
             yield done
     finally:
         tasks.close()  # kills the workers
@@ -294,7 +295,7 @@ def _generate(scenarios, out: Path, *, jobs, executor, scheduler, on_run, hidden
         done = _dask(ordered, str(out), scheduler, hidden_salt, known)
     else:
         raise DamadicsError(f"unknown executor {executor!r}; use 'local' or 'dask'")
-    records, failed = [], []
+    records, failed, died = [], [], False
     finished = {}  # file -> SHA-256 of every run file complete so far (the journal)
     try:
         for item in done:
@@ -304,6 +305,7 @@ def _generate(scenarios, out: Path, *, jobs, executor, scheduler, on_run, hidden
                 write_journal(out, finished)
             else:
                 failed.append(item.error)
+                died = died or item.died
             if on_run is not None:
                 on_run(item)
     except KeyboardInterrupt:
@@ -322,7 +324,8 @@ def _generate(scenarios, out: Path, *, jobs, executor, scheduler, on_run, hidden
     remove_journal(out)
     if failed:
         raise SimulationError(f"{out}: {len(failed)} of {len(ordered)} runs failed and were not written "
-                              f"(the other {len(records)} are complete):\n  " + "\n  ".join(sorted(failed)))
+                              f"(the other {len(records)} are complete):\n  " + "\n  ".join(sorted(failed))
+                              + (f"\nwhere a worker process ended, {DIED_STARTING}" if died else ""))
     return sorted(records, key=lambda r: r["run_id"])
 
 

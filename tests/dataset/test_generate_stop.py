@@ -183,3 +183,19 @@ def test_a_pool_keeps_its_workers_and_their_initializer_across_maps_and_keeps_or
             pool.map(exits_on_odd, [1])
         assert pool.map(exits_on_odd, [2, 4]) == [2, 4]  # the dead worker was replaced
     assert [p for p in multiprocessing.active_children() if p.name == "damadics-worker"] == []
+
+
+@pytest.mark.slow
+def test_a_script_without_the_main_guard_is_told_to_add_it(tmp_path):
+    # each spawned worker runs the script again as it starts, and dies there (the folder is being written): every
+    # run fails with a worker that exited, and the message says what a script must do
+    script = tmp_path / "generate_mine.py"
+    script.write_text("from damadics_bench.dataset.generate import generate\n"
+                      "from damadics_bench.scenario.suites import load_suite\n"
+                      f"generate(load_suite('examples')[:2], {str(tmp_path / 'out')!r}, jobs=2)\n")
+    res = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, cwd=tmp_path,
+                         env={**os.environ, "PYTHONPATH": str(REPO)}, timeout=300)  # seconds, where it fails
+    assert res.returncode == 1
+    tail = res.stderr[res.stderr.rindex("SimulationError"):]
+    assert "2 of 2 runs failed" in tail and "the worker process exited with code 1" in tail
+    assert "where a worker process ended" in tail and "if __name__ == \"__main__\":" in tail
