@@ -37,7 +37,7 @@ import numpy as np
 
 from .._files import atomic_write_text
 from .._plot import pyplot
-from .._pool import WorkerDied, run_tasks, worker_count
+from .._pool import DIED_STARTING, WorkerDied, run_tasks, worker_count
 from .._text import jsonable, markdown_table
 from ..errors import ScenarioError
 from ..faults import FAULTS, get_fault
@@ -287,7 +287,7 @@ def _run(tasks, jobs: int, progress) -> list:
         if isinstance(value, WorkerDied):
             fn, arg = tasks[i]
             what = getattr(arg, "id", arg)
-            raise ScenarioError(f"detectability of {what}: the worker process {value.how()}")
+            raise ScenarioError(f"detectability of {what}: the worker process {value.how()}; {DIED_STARTING}")
         results[i] = value
         if progress:
             progress(done, len(tasks))
