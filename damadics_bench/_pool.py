@@ -28,14 +28,14 @@ import time
 from collections import deque
 from multiprocessing import get_context
 from multiprocessing.connection import wait
+from multiprocessing.reduction import ForkingPickler
 from typing import Callable, Iterable, Iterator
 
 from .errors import DamadicsError
 
 #: Why a worker process may die as it starts, for the messages of the callers of the pool and of the harness.
-DIED_STARTING = ("it may have run out of memory or been killed, or the main module cannot be imported again by the "
-                 "worker processes (a script read from stdin, or one that does its work outside an 'if __name__ == "
-                 "\"__main__\":' block, which every worker then runs again as it starts); guard the script's work")
+DIED_STARTING = ("if this ran from a Python script: every worker process imports the script again as it starts, so "
+                 "the script must keep its work under 'if __name__ == \"__main__\":'")
 
 #: The environment variable that sets the number of worker processes used when none is given.
 JOBS_ENV = "DAMADICS_JOBS"
@@ -161,7 +161,7 @@ class Pool:
     def __init__(self, workers: int, initializer: Callable | None = None, initargs: tuple = (),
                  name: str = "damadics-worker"):
         self.workers = max(1, int(workers))
-        self._init = (initializer, tuple(initargs))
+        self._init = ForkingPickler.dumps((initializer, tuple(initargs)))  # once, and what does not pickle fails here
         self._name = name
         self._ctx = get_context("spawn")
         self._live: dict = {}  # connection -> [process, index of the task it holds or None]
@@ -184,9 +184,15 @@ class Pool:
         child.close()
         self._live[parent] = [proc, None]
         try:
-            parent.send(self._init)
-        except OSError:
+            parent.send_bytes(self._init)
+        except OSError:  # it ended before it read them: the next wait sees its end
             proc.kill()
+        except BaseException:  # interrupted while the worker was still to read them
+            del self._live[parent]
+            proc.kill()
+            proc.join()
+            parent.close()
+            raise
         return parent
 
     def imap_unordered(self, fn: Callable, tasks: Iterable[tuple]) -> Iterator[tuple[int, object]]:
@@ -265,8 +271,8 @@ class Pool:
         results: list = [None] * len(tasks)
         for i, value in self.imap_unordered(fn, tasks):
             if isinstance(value, WorkerDied):
-                raise PoolError(f"a worker process {value.how()} while it computed {getattr(fn, '__name__', fn)}"
-                                f"{tasks[i]!r:.200}")
+                raise PoolError(f"a worker process {value.how()} (the task: {getattr(fn, '__name__', fn)}"
+                                f"{tasks[i]!r:.200})")
             results[i] = value
         return results
 

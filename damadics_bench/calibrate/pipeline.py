@@ -182,8 +182,8 @@ def calibrate(record: Record, *, fit_fraction: float = 0.5, jobs: int | None = N
         if identifiability:
             selection, groups = identify(problem, ranking, reference, selection, margin=margin, executor=pool)
     except (BrokenProcessPool, PoolError) as exc:
-        raise DamadicsError(f"calibration: a worker process died ({exc}); {DIED_STARTING}, or run with jobs=1 "
-                            f"(--jobs 1)") from None
+        raise DamadicsError(f"calibration: a worker process died ({exc}); it may have run out of memory or been "
+                            f"killed; {DIED_STARTING} (or calibrate with jobs=1, --jobs 1)") from None
     finally:
         if own_pool is not None:
             own_pool.close()

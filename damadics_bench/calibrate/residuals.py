@@ -17,7 +17,7 @@ import numpy as np
 
 from .._jit import compiled_for
 from ..effects.physics import reading, without_readings
-from ..errors import InputDataError
+from ..errors import InputDataError, SimulationError
 from ..physics.parameters import DABLIB_1_22, STEP_S, ActuatorParams
 from ..signals import ALL_COLUMNS
 from ..simulate import kernel as K
@@ -116,21 +116,20 @@ class _Runs:
         return dict(out)
 
 
-#: 64 MiB of recent runs per process: about 2,000 runs of a 15-min record at 1 s, 500 of an hour (four columns
-#: each: the stem displacement, P1, P2 and T1 that X and F are made from).
+#: 64 MiB of recent runs per process: about 2,000 runs of a 15-min record at 1 s, 500 of an hour (four columns each,
+#: the stem displacement, P1, P2 and T1 that X and F are made from; five when X is read in the kernel). A run of more
+#: than a 16th of it (at 1 s, about 36 h) is made and not kept.
 _RUNS = _Runs(64 * 2**20)
 
 
-#: Per signal: its sensor's gain and bias fields, its transmitter's lag and delay fields, the result column of the
-#: true quantity its reading is made from (the kernel's output columns follow ALL_COLUMNS after the time) and the
-#: kernel function that makes it. With no lag or delay (noise off and no fault, as in a record's replay) the gain
-#: and bias act on that reading alone.
-SENSORS = {"X": (("x_gain", "x_bias"), ("x_lag_s", "x_delay_s"), ALL_COLUMNS[1 + K.OUT_X_M], K.x_readings),
-           "F": (("f_gain", "f_bias"), ("f_lag_s", "f_delay_s"), ALL_COLUMNS[1 + K.OUT_F_T_H], K.f_readings)}
-
-
-#: The true columns of a run from which :func:`~damadics_bench.simulate.kernel.flows` makes its flow.
-FLOW_INPUTS = tuple(ALL_COLUMNS[1 + c] for c in (K.OUT_X_M, K.OUT_P1F, K.OUT_P2F, K.OUT_T1F))
+#: Per signal: its sensor's gain and bias fields, its transmitter's lag and delay fields, the result columns its true
+#: quantity is made from (the kernel's output columns follow ALL_COLUMNS after the time) and the kernel function
+#: that makes the reading of that quantity. X is read from the stem displacement; F from the flow that kernel.flows
+#: makes of the stem displacement, P1, P2 and T1 under the valve law asked for. With no lag or delay (noise off and
+#: no fault, as in a record's replay) the gain and bias act on that reading alone.
+SENSORS = {"X": (("x_gain", "x_bias"), ("x_lag_s", "x_delay_s"), (ALL_COLUMNS[1 + K.OUT_X_M],), K.x_readings),
+           "F": (("f_gain", "f_bias"), ("f_lag_s", "f_delay_s"),
+                 tuple(ALL_COLUMNS[1 + c] for c in (K.OUT_X_M, K.OUT_P1F, K.OUT_P2F, K.OUT_T1F)), K.f_readings)}
 
 
 def _kernel_params(params: ActuatorParams) -> tuple[ActuatorParams, dict[str, bool]]:
@@ -150,13 +149,20 @@ def _kernel_params(params: ActuatorParams) -> tuple[ActuatorParams, dict[str, bo
     return kernel, after
 
 
-def _flow(out: dict[str, np.ndarray], params: ActuatorParams) -> np.ndarray:
-    """The true flow [t/h] of a run with the valve law of ``params``, from the cached columns of a run that
-    differs from it at most in that law (:func:`_kernel_params`)."""
-    cols = [out[c] for c in FLOW_INPUTS]
+def _truth(record: Record, name: str, out: dict[str, np.ndarray], params: ActuatorParams) -> np.ndarray:
+    """The true quantity signal ``name`` reads, from the cached columns of a run that differs from ``params`` at
+    most in what :func:`_kernel_params` takes out of the run: the stem displacement, or the flow [t/h] under the
+    valve law of ``params``."""
+    cols = [out[c] for c in SENSORS[name][2]]
+    if name == "X":
+        return cols[0]
     flow = np.empty(len(cols[0]))
     compiled_for(K.flows, *cols, params, flow)
     K.flows(*cols, params, flow)
+    if not np.isfinite(flow).all():  # as the run driver refuses an output that is not finite
+        r = int(np.flatnonzero(~np.isfinite(flow))[0])
+        raise SimulationError(f"record {record.source}: the flow under the valve law of the model is {flow[r]} at "
+                              f"row {r}")
     return flow
 
 
@@ -166,12 +172,12 @@ def simulate_record(record: Record, params: ActuatorParams, duration_s: float | 
     the run short. The same bits as :func:`~damadics_bench.simulate.run` of the record's spec, made with fewer runs:
 
     - the kernel runs with the reading effects off and, for a signal whose transmitter has no lag or delay, the
-      sensor gain and bias off; the stem displacement or flow of that run is kept, and the reading made from it
-      (:func:`~damadics_bench.simulate.kernel.x_readings`), the reading effects applied as the run driver applies
-      them. So parameters that differ only in those effects share one run.
-    - When F is read so, its flow is made from the run's stem displacement, pressures and temperature under the
-      valve law of ``params`` (:func:`~damadics_bench.simulate.kernel.flows`): a valve characteristic or a seat
-      leak needs no run of its own either.
+      sensor gain and bias off; the columns of that run its true quantity is made from are kept, and the reading
+      made from it (:func:`~damadics_bench.simulate.kernel.x_readings`), the reading effects applied as the run
+      driver applies them. So parameters that differ only in those effects share one run.
+    - The flow F is read from is made from the run's stem displacement, pressures and temperature under the valve
+      law of ``params`` (:func:`~damadics_bench.simulate.kernel.flows`): a valve characteristic or a seat leak needs
+      no run of its own either.
     - A run made before in this process with the same record inputs, kernel parameters and duration is not made
       again (:class:`_Runs`).
     """
@@ -184,9 +190,7 @@ def simulate_record(record: Record, params: ActuatorParams, duration_s: float | 
         if duration_s is not None:
             spec = spec.replace(duration_s=duration_s)
         res = run(spec)
-        cols = [SENSORS[name][2] if after[name] else name for name in OUTPUT_SIGNALS]
-        if after["F"]:  # the flow is made from these afterwards
-            cols = [c for c in cols if c != SENSORS["F"][2]] + list(FLOW_INPUTS)
+        cols = dict.fromkeys(c for name in OUTPUT_SIGNALS for c in (SENSORS[name][2] if after[name] else (name,)))
         out = _RUNS.put(key, {c: res[c] for c in cols})
     n = len(next(iter(out.values())))
     t = np.arange(n) * (steps_per_row(record.sample_time_s) * STEP_S)  # the driver's times
@@ -195,7 +199,7 @@ def simulate_record(record: Record, params: ActuatorParams, duration_s: float | 
         if not after[name]:
             y = out[name]
         else:
-            truth = _flow(out, params) if name == "F" else out[SENSORS[name][2]]
+            truth = _truth(record, name, out, params)
             reader, y = SENSORS[name][3], np.empty(n)
             compiled_for(reader, truth, params, y)
             reader(truth, params, y)

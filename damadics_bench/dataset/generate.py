@@ -325,7 +325,8 @@ def _generate(scenarios, out: Path, *, jobs, executor, scheduler, on_run, hidden
     if failed:
         raise SimulationError(f"{out}: {len(failed)} of {len(ordered)} runs failed and were not written "
                               f"(the other {len(records)} are complete):\n  " + "\n  ".join(sorted(failed))
-                              + (f"\nwhere a worker process ended, {DIED_STARTING}" if died else ""))
+                              + (f"\nwhere a worker process ended: {DIED_STARTING} (or generate with jobs=1)"
+                                 if died else ""))
     return sorted(records, key=lambda r: r["run_id"])
 
 

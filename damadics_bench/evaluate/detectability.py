@@ -287,7 +287,8 @@ def _run(tasks, jobs: int, progress) -> list:
         if isinstance(value, WorkerDied):
             fn, arg = tasks[i]
             what = getattr(arg, "id", arg)
-            raise ScenarioError(f"detectability of {what}: the worker process {value.how()}; {DIED_STARTING}")
+            raise ScenarioError(f"detectability of {what}: the worker process {value.how()}; {DIED_STARTING} (or "
+                                f"analyse with jobs=1)")
         results[i] = value
         if progress:
             progress(done, len(tasks))

@@ -233,7 +233,7 @@ def _start(ctx, job: Job, args: tuple, memory_mb, user_file, wanted: str) -> _Ru
             conn.close()
         remove_tree(workdir)
         if isinstance(exc, BrokenPipeError):  # it died before it read what it was to run
-            raise DamadicsError(f"evaluation: a worker process ended as it started ({exc}); {DIED_STARTING}"
+            raise DamadicsError(f"a worker process for the detector ended as it started ({exc}); {DIED_STARTING}"
                                 ) from None
         raise
     result_send.close()

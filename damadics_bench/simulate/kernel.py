@@ -443,7 +443,8 @@ def derivatives(l1, l2, mass, vel, pos, ex, u, held, p):
 
 
 #: The parameters that act on the flow alone (the valve law and the standing seat leak), not on the stem's motion:
-#: a run that differs from another in these only has the same stem displacement and pressures (:func:`flows`).
+#: an open-loop run that differs from another in these only has the same stem displacement, pressures and
+#: temperature (:func:`flows`); in the closed loop the flow sets the pipe pressures.
 FLOW_ONLY = ("kvs_m3_per_h", "kv_exponent", "kv_linear_from", "seat_leak_f6")
 
 
@@ -690,7 +691,7 @@ def x_readings(x_m, p, out):
 @njit
 def f_readings(flow_t_h, p, out):
     """The F readings [-] that :func:`advance` writes for rows whose total flow [t/h] is ``flow_t_h`` (the run's
-    true_F_t_per_h), as :func:`x_readings` for X: noise off, no f19, no transmitter dynamics, the F gain and bias
+    true_F_t_per_h, or :func:`flows`), as :func:`x_readings` for X: noise off, no f19, no transmitter dynamics, the F gain and bias
     of ``p``."""
     for r in range(flow_t_h.shape[0]):
         out[r] = transducer(sensor_gain_bias(flow_t_h[r], p.f_gain, p.f_bias, p.span_f_t_h), p.span_f_t_h, 0.0,

@@ -10,6 +10,7 @@ import pytest
 from damadics_bench.calibrate import residuals as R
 from damadics_bench.effects import with_effects
 from damadics_bench.physics.parameters import DABLIB_1_22
+from damadics_bench.simulate import kernel as K
 
 from .synthetic import measured_record
 
@@ -135,8 +136,9 @@ VALVES = [
 @pytest.mark.parametrize("extra, kernel_runs", [
     ({}, 1),  # the flow made from the reference run's stem, pressures and temperature
     ({"positioner_parameters": {"gain": 40.0, "supply_pa": 240e3}}, 1),  # the stem moves otherwise: one run for all
+    ({"x_transmitter_dynamics": {"lag_s": 2.0, "delay_s": 1.0}}, 1),  # X read in the kernel, the flow after it
     ({"f_transmitter_dynamics": {"lag_s": 3.0, "delay_s": 1.0}}, 3),  # F made in the kernel, per step: a run each
-], ids=["valve", "with-positioner", "with-f-dynamics"])
+], ids=["valve", "with-positioner", "with-x-dynamics", "with-f-dynamics"])
 def test_a_valve_law_shares_the_run_and_gives_its_bits(counted, extra, kernel_runs):
     rec = measured_record({}, duration_s=DURATION_S)
     for effects in VALVES:
@@ -147,3 +149,21 @@ def test_a_valve_law_shares_the_run_and_gives_its_bits(counted, extra, kernel_ru
             np.testing.assert_array_equal(out[s], np.asarray(fresh[s]), err_msg=f"{s} under {effects}")
         assert np.abs(out["F"] - np.asarray(R.run(rec.spec(with_effects(DABLIB_1_22, extra)))["F"])).max() > 1e-3
     assert len(counted) - 2 * len(VALVES) == kernel_runs  # less the fresh runs above
+
+
+def test_the_flow_only_parameters_move_the_flow_alone():
+    # each of kernel.FLOW_ONLY, set where it bites on this record (X 48-77 % of travel: the linear shut-off from
+    # 50 %), leaves the columns the flow is made from as they were, and kernel.flows makes the run's own flow of them
+    rec = measured_record({}, duration_s=DURATION_S)
+    base = R.run(rec.spec(DABLIB_1_22))
+    moved = {"kvs_m3_per_h": 100.0, "kv_exponent": 4.0, "kv_linear_from": 0.5, "seat_leak_f6": 0.3}
+    assert set(moved) == set(K.FLOW_ONLY)
+    for field, value in moved.items():
+        params = DABLIB_1_22._replace(**{field: value})
+        res = R.run(rec.spec(params))
+        for column in R.SENSORS["F"][2]:
+            np.testing.assert_array_equal(np.asarray(res[column]), np.asarray(base[column]), err_msg=field)
+        flow = np.empty(len(rec.t))
+        K.flows(*(np.asarray(base[c]) for c in R.SENSORS["F"][2]), params, flow)
+        np.testing.assert_array_equal(flow, np.asarray(res["true_F_t_per_h"]), err_msg=field)
+        assert np.abs(flow - np.asarray(base["true_F_t_per_h"])).max() > 0.01, field  # [t/h]: it does act

@@ -197,5 +197,8 @@ def test_a_script_without_the_main_guard_is_told_to_add_it(tmp_path):
                          env={**os.environ, "PYTHONPATH": str(REPO)}, timeout=300)  # seconds, where it fails
     assert res.returncode == 1
     tail = res.stderr[res.stderr.rindex("SimulationError"):]
-    assert "2 of 2 runs failed" in tail and "the worker process exited with code 1" in tail
-    assert "where a worker process ended" in tail and "if __name__ == \"__main__\":" in tail
+    assert "2 of 2 runs failed" in tail
+    # it died starting, after the task was sent (its exit code) or before (it is then said to have taken none)
+    assert tail.count("the worker process exited with code 1") + tail.count("ended before it took the task") == 2
+    assert "where a worker process ended: if this ran from a Python script" in tail
+    assert "'if __name__ == \"__main__\":'" in tail

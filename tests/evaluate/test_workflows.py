@@ -198,6 +198,8 @@ def test_the_readme_python_snippet_runs_as_a_script(tmp_path, datasets):
 def test_a_script_without_the_main_guard_is_told_to_add_it(tmp_path, datasets):
     # the snippet's evaluation at the top level: each worker runs the script again as it starts, and Python stops
     # it there, before it reads its job; the evaluation used to end in a bare BrokenPipeError from multiprocessing
+    # (a job larger than a pipe's 64 kB, as the fit's with these training runs; a smaller one is written whole and
+    # the job then fails as a worker that exited)
     write(tmp_path, ALWAYS, "my_detector.py")
     script = tmp_path / "evaluate_mine.py"
     script.write_text("from damadics_bench.evaluate import evaluate\n"
@@ -207,6 +209,7 @@ def test_a_script_without_the_main_guard_is_told_to_add_it(tmp_path, datasets):
                          env={**os.environ, "PYTHONPATH": str(REPO)}, timeout=300)  # seconds, where it fails
     assert res.returncode == 1
     last = res.stderr.strip().splitlines()[-1]
-    assert last.startswith("damadics_bench.errors.DamadicsError: evaluation: a worker process ended as it started")
-    assert "if __name__ == \"__main__\":" in last and "guard the script's work" in last
+    assert last.startswith("damadics_bench.errors.DamadicsError: a worker process for the detector ended as it "
+                           "started")
+    assert "must keep its work under 'if __name__ == \"__main__\":'" in last
     assert not (tmp_path / "results").exists()
