@@ -185,6 +185,16 @@ def test_a_pool_keeps_its_workers_and_their_initializer_across_maps_and_keeps_or
     assert [p for p in multiprocessing.active_children() if p.name == "damadics-worker"] == []
 
 
+def test_an_initializer_argument_that_does_not_pickle_fails_before_a_worker_starts():
+    import threading
+
+    from damadics_bench._pool import Pool
+
+    with pytest.raises(TypeError, match="cannot pickle"):  # it used to fail in the first worker's start
+        Pool(2, initializer=set_offset, initargs=(threading.Lock(),))
+    assert [p for p in multiprocessing.active_children() if p.name == "damadics-worker"] == []
+
+
 @pytest.mark.slow
 def test_a_script_without_the_main_guard_is_told_to_add_it(tmp_path):
     # each spawned worker runs the script again as it starts, and dies there (the folder is being written): every
