@@ -199,10 +199,11 @@ def test_an_initializer_argument_that_does_not_pickle_fails_before_a_worker_star
 def test_a_script_without_the_main_guard_is_told_to_add_it(tmp_path):
     # each spawned worker runs the script again as it starts, and dies there (the folder is being written): every
     # run fails with a worker that exited, and the message says what a script must do
+    suite = small_suite(tmp_path / "suite", n=2)
     script = tmp_path / "generate_mine.py"
     script.write_text("from damadics_bench.dataset.generate import generate\n"
                       "from damadics_bench.scenario.suites import load_suite\n"
-                      f"generate(load_suite('examples')[:2], {str(tmp_path / 'out')!r}, jobs=2)\n")
+                      f"generate(load_suite({str(suite)!r}), {str(tmp_path / 'out')!r}, jobs=2)\n")
     res = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, cwd=tmp_path,
                          env={**os.environ, "PYTHONPATH": str(REPO)}, timeout=300)  # seconds, where it fails
     assert res.returncode == 1
