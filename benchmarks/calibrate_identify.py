@@ -7,13 +7,14 @@ workers): on a machine shared with other work the wall time moves with the load,
 what the run takes on two idle cores (when the two workers stay busy). Then the identifiability test's share, the
 time of each separating design, the confounded groups and the separating runs.
 
-Measured on the 2-core machine (load average 1.3), every candidate effect, 2 processes:
+Measured on the 2-core machine (load average 1.2), every candidate effect, 2 processes, two runs:
 
-    calibration without the identifiability test:    48.2 s,   65.8 CPU s
-    calibration with it and the separating runs:     55.8 s,   75.3 CPU s (ratio 1.16 wall, 1.14 CPU)
-    identifiability test 3.3 s; one separating run designed in 4.8 s (17 excitations)
+    calibration without the identifiability test:    46.4 s,   64.9 CPU s | 41.8 s,   57.0 CPU s
+    calibration with it and the separating runs:     48.4 s,   65.4 CPU s | 45.3 s,   60.9 CPU s
+                                                     (ratio 1.04 wall, 1.01 CPU | 1.08 wall, 1.07 CPU)
+    one separating run designed in 5.3 s and 5.1 s (17 excitations)
 
-so on two idle cores the hour takes at most 75 s with everything (the CPU seconds, were nothing run in
+so on two idle cores the hour takes at most 66 s with everything (the CPU seconds, were nothing run in
 parallel), against the 120 s allowed, and the separating design well under its 60 s.
 
 Usage: ``python benchmarks/calibrate_identify.py [RECORD.csv] [--jobs N] [--out DIR]`` (default record:

@@ -6,12 +6,12 @@ written into a temporary folder. Prints the wall time, the CPU seconds (this pro
 step's time. On a machine shared with other work the wall time moves with the load; the CPU seconds halved are what
 the run takes on two idle cores when both workers stay busy, its lower bound. The target: at most 120 s on 2 cores.
 
-Measured on the 2-core machine (load average 1.3 before and after), 17 candidate effects, 2 processes:
+Measured on the 2-core machine (load average 1.1 before, 1.2 after), 17 candidate effects, 2 processes:
 
-    wall 61.4 s (calibration 59.1 s, report and figures 2.3 s), CPU 78.3 s: on 2 idle cores about 39-78 s
-    steps: candidates 30.6 s, selection 10.4 s, identify 2.4 s, disturbance 9.7 s, adequacy 0.3 s, separate 4.7 s
+    wall 51.6 s (calibration 48.6 s, report and figures 3.0 s), CPU 67.7 s: on 2 idle cores about 34-68 s
+    steps: candidates 26.5 s, selection 6.7 s, identify 0.7 s, disturbance 8.3 s, adequacy 0.3 s, separate 5.0 s
 
-so the hour takes at most about 78 s on two idle cores (its CPU seconds, were nothing run in parallel), against the
+so the hour takes at most about 68 s on two idle cores (its CPU seconds, were nothing run in parallel), against the
 120 s allowed; the disturbance step includes the 29 replays of its check, the adequacy tests and the discovered
 term take under 1 s.
 
