@@ -691,8 +691,8 @@ def x_readings(x_m, p, out):
 @njit
 def f_readings(flow_t_h, p, out):
     """The F readings [-] that :func:`advance` writes for rows whose total flow [t/h] is ``flow_t_h`` (the run's
-    true_F_t_per_h, or :func:`flows`), as :func:`x_readings` for X: noise off, no f19, no transmitter dynamics, the F gain and bias
-    of ``p``."""
+    true_F_t_per_h, or :func:`flows`), as :func:`x_readings` for X: noise off, no f19, no transmitter dynamics,
+    the F gain and bias of ``p``."""
     for r in range(flow_t_h.shape[0]):
         out[r] = transducer(sensor_gain_bias(flow_t_h[r], p.f_gain, p.f_bias, p.span_f_t_h), p.span_f_t_h, 0.0,
                             0.0)

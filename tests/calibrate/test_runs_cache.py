@@ -141,14 +141,15 @@ VALVES = [
 ], ids=["valve", "with-positioner", "with-x-dynamics", "with-f-dynamics"])
 def test_a_valve_law_shares_the_run_and_gives_its_bits(counted, extra, kernel_runs):
     rec = measured_record({}, duration_s=DURATION_S)
+    reference_f = np.asarray(R.run(rec.spec(with_effects(DABLIB_1_22, extra)))["F"])  # the reference valve law
     for effects in VALVES:
         params = with_effects(DABLIB_1_22, {**extra, **effects})
         out = R.simulate_record(rec, params)
         fresh = R.run(rec.spec(params, noise=False))  # the record's own run, the valve law in the kernel
         for s in ("X", "F"):
             np.testing.assert_array_equal(out[s], np.asarray(fresh[s]), err_msg=f"{s} under {effects}")
-        assert np.abs(out["F"] - np.asarray(R.run(rec.spec(with_effects(DABLIB_1_22, extra)))["F"])).max() > 1e-3
-    assert len(counted) - 2 * len(VALVES) == kernel_runs  # less the fresh runs above
+        assert np.abs(out["F"] - reference_f).max() > 1e-3
+    assert len(counted) - 1 - len(VALVES) == kernel_runs  # less the runs made directly above
 
 
 def test_the_flow_only_parameters_move_the_flow_alone():
