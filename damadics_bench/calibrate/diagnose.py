@@ -11,8 +11,9 @@ import math
 import numpy as np
 from scipy.stats import chi2
 
-from ..physics import valve as V
+from .._jit import compiled_for
 from ..physics.parameters import ActuatorParams
+from ..simulate import kernel as K
 from .disturbance_fit import COHERENT, find_lines
 from .records import OUTPUT_SIGNALS, Record
 from .spectra import band_coherence, peak_band, smoothed, welch
@@ -162,19 +163,18 @@ def dominant_band(e: np.ndarray, sample_time_s: float, references: dict[str, np.
 
 
 def valve_alone(record: Record, params: ActuatorParams) -> np.ndarray:
-    """F' [span units] of the valve law fed with the measured X and the measured P1, P2, T1 (no positioner),
-    clipped to the transmitter's range like the model's F'."""
+    """F' [span units] of the valve law of ``params`` fed with the measured X and the measured P1, P2, T1 (no
+    positioner), clipped to the transmitter's range like the model's F'; NaN where X is not finite. The flow is the
+    kernel's own (:func:`~damadics_bench.simulate.kernel.flows`: valve, bypass and standing seat leak, no fault)."""
     x = np.clip(record.outputs["X"], 0.0, 1.0)
+    ok = np.isfinite(x)
+    cols = [np.ascontiguousarray(v[ok], dtype=float) for v in
+            (x * params.span_x_m, record.inputs["P1"], record.inputs["P2"], record.inputs["T1"])]
+    flow = np.empty(len(cols[0]))
+    compiled_for(K.flows, *cols, params, flow)
+    K.flows(*cols, params, flow)
     out = np.full(len(x), np.nan)
-    for i in range(len(x)):
-        if not np.isfinite(x[i]):
-            continue
-        t1 = float(record.inputs["T1"][i])
-        pv = V.vapour_pressure(t1, params)
-        p1e = V.inlet_pressure(float(record.inputs["P1"][i]), pv)
-        xf = V.plug_travel(float(x[i]), 0.0, 0.0)
-        fv = V.valve_flow(xf, p1e, float(record.inputs["P2"][i]), t1, pv, 0.0, 0.0, 0.0, params)
-        out[i] = min(max(fv / params.span_f_t_h, 0.0), 1.0)  # the flow transmitter's range, as the model's F'
+    out[ok] = np.clip(flow / params.span_f_t_h, 0.0, 1.0)  # the flow transmitter's range, as the model's F'
     return out
 
 

@@ -20,6 +20,7 @@ from damadics_bench.calibrate.residuals import (
     simulate_record,
     split_windows,
 )
+from damadics_bench.effects import with_effects
 from damadics_bench.physics.parameters import DABLIB_1_22
 from tests.conftest import shared_data
 
@@ -78,14 +79,17 @@ def test_static_map_and_direction_means():
     assert d["rising"] == 0.5 and d["falling"] == -0.5 and d["difference"] == 1.0
 
 
-def test_valve_alone_reproduces_the_model_flow():
+@pytest.mark.parametrize("effects", [{}, {"valve_characteristic": {"kvs_m3_per_h": 100.0, "exponent": 4.6}},
+                                     {"seat_leakage": {"strength": 0.3}}], ids=["reference", "valve", "seat-leak"])
+def test_valve_alone_reproduces_the_model_flow(effects):
     # fed with the model's own X (noise off), the valve law alone must give the model's F: the component check
-    # separates the valve from the positioner only if it is the same valve law
+    # separates the valve from the positioner only if it is the same valve law, the calibrated one's included
+    params = with_effects(DABLIB_1_22, effects)
     frame = measured_frame({}, duration_s=600.0)
     rec = record_from_frame(frame, load_column_map("lublin-actuator3"))
-    model = simulate_record(rec, DABLIB_1_22)
+    model = simulate_record(rec, params)
     rec.outputs["X"] = model["X"]
-    fv = valve_alone(rec, DABLIB_1_22)
+    fv = valve_alone(rec, params)
     # the model's F row is sampled at the same instant as X; 1e-9: round-off of one evaluation of the valve law
     np.testing.assert_allclose(fv, model["F"], atol=1e-9)
 
