@@ -1,6 +1,9 @@
 """What passes between the evaluation and its workers, as bytes in fixed formats: nothing here is unpickled.
 
-A worker answers with a sequence of *messages*: zero or more ``part`` messages, then one ``ok`` or ``error``. Each
+A worker answers with a sequence of *messages*: zero or more ``part`` messages, then one ``ok`` or ``error``. Its
+keeper writes :data:`STARTED` before the job runs, so that a worker that died before any of the package's code ran
+in it (Python stopped it while it imported the main script again, say) is told apart from a job that ended without
+answering; the harness takes that mark off before it decodes the job's messages. Each
 message is a fixed binary head (magic, header length, payload length), a JSON header and an opaque payload. The
 reader checks every field of the header against a strict model; a byte that does not fit makes the whole answer
 malformed (:class:`ChannelError`), and the run becomes an error row.
@@ -50,6 +53,11 @@ def encode(kind: str, payload: bytes = b"", *, elapsed_s: float = 0.0, error: st
     header = json.dumps({"kind": kind, "elapsed_s": float(elapsed_s), "error": error, "traceback": traceback},
                         ensure_ascii=True).encode()
     return _HEAD.pack(MAGIC, len(header), len(payload)) + header + payload
+
+
+#: The bytes a worker's keeper writes first, before its job runs (not a message of the job: a job that writes a
+#: ``start`` message itself sends a malformed answer).
+STARTED = encode("start")
 
 
 def decode(data: bytes) -> tuple[list[Message], bool]:

@@ -259,7 +259,7 @@ def _drain(r: _Running) -> None:
             r.result_fd = None
             break
         r.answer += chunk
-        if len(r.answer) > r.max_answer_bytes:
+        if len(r.answer) > r.max_answer_bytes + len(channel.STARTED):
             r.overflow = True
     while r.output_fd is not None:
         chunk = _read(r.output_fd)
@@ -361,10 +361,17 @@ def _stop(proc) -> None:
         proc.kill()
 
 
+def _job_answer(r: _Running) -> tuple[bool, bytes]:
+    """Whether the worker's keeper started (its :data:`~.channel.STARTED` mark came), and what the job sent."""
+    answer = bytes(r.answer)
+    started = answer.startswith(channel.STARTED)
+    return started, answer[len(channel.STARTED):] if started else answer
+
+
 def _parts(r: _Running) -> tuple[bytes, ...]:
     """The parts a job sent before it was stopped (none when what it sent is malformed)."""
     try:
-        messages, _ = channel.decode(bytes(r.answer))
+        messages, _ = channel.decode(_job_answer(r)[1])
     except channel.ChannelError:
         return ()
     return tuple(m.payload for m in messages if m.kind == "part")
@@ -376,14 +383,22 @@ def _result(r: _Running) -> JobResult:
     if r.overflow:
         return JobResult(ERROR, error=f"the worker sent more than {r.max_answer_bytes} bytes as its answer",
                          elapsed_s=elapsed, **out)
+    started, answer = _job_answer(r)
     try:
-        messages, complete = channel.decode(bytes(r.answer))
+        messages, complete = channel.decode(answer)
     except channel.ChannelError as exc:
         return JobResult(ERROR, error=f"malformed answer from the worker: {exc}", elapsed_s=elapsed, **out)
     parts = tuple(m.payload for m in messages if m.kind == "part")
     if not complete:
         code = r.proc.exitcode
-        error = FORKSERVER_DIED if code == FORKSERVER_LOST_CODE and _forkserver_gone() else _exit_message(code)
+        if code == FORKSERVER_LOST_CODE and _forkserver_gone():
+            error = FORKSERVER_DIED
+        elif not started and not answer and code is not None and code > 0:
+            # none of the package's code ran in it: Python ended it while it set itself up, which for a worker of
+            # a script means importing the script again (its traceback went to the evaluation's standard error)
+            error = f"the worker process exited with code {code} as it started, before its job began; {DIED_STARTING}"
+        else:
+            error = _exit_message(code)
         return JobResult(ERROR, error=error, elapsed_s=elapsed, parts=parts, **out)
     last = messages[-1]
     if last.kind == OK:

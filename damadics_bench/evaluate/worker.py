@@ -166,6 +166,7 @@ def child_main(result_conn, output_conn, fn, args, memory_mb: float | None, user
     the module docstring), contain the job as ``wanted`` (see :mod:`.containment`), fork it, wait for it, kill
     whatever it left, and end the way the job ended (its exit code, or the signal that killed it)."""
     parent = os.getppid()
+    os.write(result_conn.fileno(), channel.STARTED)  # a pipe takes these few bytes whole, at once
     os.setsid()
     _close_forkserver_pipe()
     _release_resource_tracker()

@@ -36,7 +36,9 @@ def test_an_error_message_carries_its_text():
     (b"DMDX" + (5).to_bytes(4, "big") + (0).to_bytes(8, "big") + b"[1,2]", "invalid header (header: Input should be"),
     (b"DMDX" + (2).to_bytes(4, "big") + (0).to_bytes(8, "big") + b"{}", "invalid header (kind: Field required"),
     (b"DMDX" + (3).to_bytes(4, "big") + (0).to_bytes(8, "big") + b"\xff\xfe\x00", "invalid header"),
-], ids=["pickle", "two-finals", "huge-header", "list-header", "empty-header", "not-utf8"])
+    # the keeper's mark is taken off before the job's messages are decoded: a job that sends one sends no message
+    (channel.STARTED, "invalid header (kind: Input should be 'part', 'ok' or 'error'"),
+], ids=["pickle", "two-finals", "huge-header", "list-header", "empty-header", "not-utf8", "a-job-s-start-mark"])
 def test_malformed_answers_are_refused(data, message):
     with pytest.raises(ChannelError, match=message.replace("(", r"\(")):
         channel.decode(data)

@@ -194,22 +194,31 @@ def test_the_readme_python_snippet_runs_as_a_script(tmp_path, datasets):
     assert all(run_id in res.stdout for run_id, *_ in TEST_RUNS)
 
 
+#: How an evaluation from a script without the main guard ends, by the size of the fit's job: one larger than a
+#: pipe's 64 kB (the fit's on the two training runs) is still being written when the worker dies; a smaller one
+#: (one short training run) is written whole, and the worker dies before the package's code runs in it.
+UNGUARDED = {"large job": "damadics_bench.errors.DamadicsError: a worker process for the detector ended as it started",
+             "small job": "damadics_bench.errors.DetectorError: fitting {detector}:Always on {train} failed: the "
+                          "worker process exited with code 1 as it started, before its job began; "}
+
+
 @pytest.mark.slow
-def test_a_script_without_the_main_guard_is_told_to_add_it(tmp_path, datasets):
+@pytest.mark.parametrize("size", UNGUARDED)
+def test_a_script_without_the_main_guard_is_told_to_add_it(tmp_path, datasets, size):
     # the snippet's evaluation at the top level: each worker runs the script again as it starts, and Python stops
-    # it there, before it reads its job; the evaluation used to end in a bare BrokenPipeError from multiprocessing
-    # (a job larger than a pipe's 64 kB, as the fit's with these training runs; a smaller one is written whole and
-    # the job then fails as a worker that exited)
+    # it there; the evaluation used to end in a bare BrokenPipeError from multiprocessing (large job), or as a
+    # worker that "exited with code 1 before returning a result", as a detector's own crash would (small job)
     write(tmp_path, ALWAYS, "my_detector.py")
+    data, train = datasets["data"], datasets["train"]
+    if size == "small job":
+        data = train = make_dataset(tmp_path / "tiny", TRAIN_RUNS[:1], duration_s={TRAIN_RUNS[0][0]: 300.0})
     script = tmp_path / "evaluate_mine.py"
     script.write_text("from damadics_bench.evaluate import evaluate\n"
-                      f"evaluate('my_detector.py', {str(datasets['data'])!r}, {str(datasets['train'])!r}, jobs=2)"
-                      ".write('results')\n")
+                      f"evaluate('my_detector.py', {str(data)!r}, {str(train)!r}, jobs=2).write('results')\n")
     res = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, cwd=tmp_path,
                          env={**os.environ, "PYTHONPATH": str(REPO)}, timeout=300)  # seconds, where it fails
     assert res.returncode == 1
     last = res.stderr.strip().splitlines()[-1]
-    assert last.startswith("damadics_bench.errors.DamadicsError: a worker process for the detector ended as it "
-                           "started")
+    assert last.startswith(UNGUARDED[size].format(detector=tmp_path / "my_detector.py", train=train))
     assert "must keep its work under 'if __name__ == \"__main__\":'" in last
     assert not (tmp_path / "results").exists()
