@@ -21,6 +21,7 @@ import ctypes
 import ctypes.util
 import functools
 import os
+import reprlib
 import signal
 import sys
 import threading
@@ -121,6 +122,16 @@ class WorkerDied(Exception):
                 name = f"signal {-self.exitcode}"
             return f"was killed by {name}" + (" (out of memory?)" if -self.exitcode == signal.SIGKILL else "")
         return f"exited with code {self.exitcode}"
+
+
+_TASK_REPR = reprlib.Repr()
+_TASK_REPR.maxother = _TASK_REPR.maxstring = 80
+
+
+def _short_repr(args: tuple) -> str:
+    """A task's arguments on one line, each shortened to about 80 characters (a calibration's problem holds whole
+    arrays)."""
+    return " ".join(_TASK_REPR.repr(args).split())
 
 
 class PoolError(DamadicsError):
@@ -272,7 +283,7 @@ class Pool:
         for i, value in self.imap_unordered(fn, tasks):
             if isinstance(value, WorkerDied):
                 raise PoolError(f"a worker process {value.how()} (the task: {getattr(fn, '__name__', fn)}"
-                                f"{tasks[i]!r:.200})")
+                                f"{_short_repr(tasks[i])})")
             results[i] = value
         return results
 

@@ -31,3 +31,15 @@ def square_plus_offset(x):
 
 def set_offset(offset):
     _OFFSET[0] = offset
+
+
+class Bulky:
+    """An argument whose repr runs over many lines, as a numpy array's does."""
+
+    def __repr__(self):
+        return "Bulky([" + ",\n       ".join(str(float(i)) for i in range(10_000)) + "])"
+
+
+def exits_holding(data, label):
+    """Ends its process, whatever ``data`` and ``label``."""
+    os._exit(9)

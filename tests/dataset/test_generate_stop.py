@@ -20,7 +20,7 @@ from damadics_bench._pool import WorkerDied, run_tasks
 from damadics_bench.dataset.generate import Interrupted, generate
 from damadics_bench.scenario.suites import load_suite
 
-from .pool_tasks import exits_on_odd, fails_on_one_and_two, set_offset, square_plus_offset
+from .pool_tasks import Bulky, exits_holding, exits_on_odd, fails_on_one_and_two, set_offset, square_plus_offset
 from .test_generate import small_suite
 
 REPO = Path(__file__).resolve().parents[2]
@@ -183,6 +183,17 @@ def test_a_pool_keeps_its_workers_and_their_initializer_across_maps_and_keeps_or
             pool.map(exits_on_odd, [1])
         assert pool.map(exits_on_odd, [2, 4]) == [2, 4]  # the dead worker was replaced
     assert [p for p in multiprocessing.active_children() if p.name == "damadics-worker"] == []
+
+
+@pytest.mark.slow
+def test_a_lost_task_is_named_on_one_short_line():
+    from damadics_bench._pool import Pool, PoolError
+
+    with Pool(1) as pool, pytest.raises(PoolError) as err:  # as a calibration's task: a problem of arrays, an effect
+        pool.map(exits_holding, [Bulky()], ["the-effect"])
+    message = str(err.value)
+    assert "\n" not in message and len(message) < 300 and message.endswith(", 'the-effect'))"), message
+    assert message.startswith("a worker process exited with code 9 (the task: exits_holding(Bulky([0.0, "), message
 
 
 def test_an_initializer_argument_that_does_not_pickle_fails_before_a_worker_starts():
