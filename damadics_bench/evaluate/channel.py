@@ -1,12 +1,13 @@
 """What passes between the evaluation and its workers, as bytes in fixed formats: nothing here is unpickled.
 
-A worker answers with a sequence of *messages*: zero or more ``part`` messages, then one ``ok`` or ``error``. Its
-keeper writes :data:`STARTED` before the job runs, so that a worker that died before any of the package's code ran
-in it (Python stopped it while it imported the main script again, say) is told apart from a job that ended without
-answering; the harness takes that mark off before it decodes the job's messages. Each
+A worker answers with a sequence of *messages*: zero or more ``part`` messages, then one ``ok`` or ``error``. Each
 message is a fixed binary head (magic, header length, payload length), a JSON header and an opaque payload. The
 reader checks every field of the header against a strict model; a byte that does not fit makes the whole answer
 malformed (:class:`ChannelError`), and the run becomes an error row.
+
+Before its job runs, the worker's keeper writes :data:`STARTED`, which the harness takes off before it decodes the
+job's messages: so a worker that died before any of the package's code ran in it (Python stopping it as it imports
+the main script again, say) is told apart from a job that ended without answering.
 
 Run frames (the measured columns a detector sees) and decisions travel as Arrow IPC streams. Decisions are checked
 against what the run may hold: ``detected`` first, then declared diagnoses (boolean, no missing values) and an
