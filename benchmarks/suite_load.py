@@ -21,12 +21,13 @@ import time
 def _cpu_ticks() -> tuple[int, int]:
     """(busy, total) clock ticks of all cores since boot."""
     with open("/proc/stat") as fh:
-        values = [int(v) for v in fh.readline().split()[1:]]
-    idle = values[3] + values[4]  # idle and iowait
-    return sum(values) - idle, sum(values)
+        # user nice system idle iowait irq softirq steal (guest and guest_nice are already in user and nice)
+        values = [int(v) for v in fh.readline().split()[1:9]]
+    not_busy = values[3] + values[4] + values[7]  # idle, iowait, and steal (time another guest had the core)
+    return sum(values) - not_busy, sum(values)
 
 
-def main(args: list[str]) -> None:
+def main(args: list[str]) -> int:
     cores = os.cpu_count() or 1
     print(f"cores {cores}, load average before the start {os.getloadavg()[0]:.2f}")
     samples: list[float] = []  # cores busy over each half second
@@ -61,7 +62,8 @@ def main(args: list[str]) -> None:
     print(f"machine busy {busy:.0f} core-s ({busy / wall:.2f} of {cores} cores on average); "
           f"{100 * low:.0f} % of the half-seconds with more than half a core idle")
     print(f"a suite that keeps every core busy needs at least {busy / cores:.0f} s for this much work")
+    return code
 
 
 if __name__ == "__main__":
-    main(sys.argv[1:])
+    sys.exit(main(sys.argv[1:]))

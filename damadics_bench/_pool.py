@@ -128,10 +128,14 @@ _TASK_REPR = reprlib.Repr()
 _TASK_REPR.maxother = _TASK_REPR.maxstring = 80
 
 
-def _short_repr(args: tuple) -> str:
-    """A task's arguments on one line, each shortened to about 80 characters (a calibration's problem holds whole
-    arrays)."""
-    return " ".join(_TASK_REPR.repr(args).split())
+def _short_repr(args: tuple, limit: int = 300) -> str:
+    """A task's arguments on one line of at most about ``limit`` characters, each shortened to about 80 (a
+    calibration's problem holds whole arrays); a count of them where they cannot be shown."""
+    try:
+        text = " ".join(_TASK_REPR.repr(args).split())
+    except Exception:  # noqa: BLE001 - reprlib picks its formatter by type name; a class named like a builtin fails
+        return f"(<{len(args)} argument(s)>)"
+    return text if len(text) <= limit else text[:limit - 3] + "..."
 
 
 class PoolError(DamadicsError):

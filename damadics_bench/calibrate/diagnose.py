@@ -165,7 +165,8 @@ def dominant_band(e: np.ndarray, sample_time_s: float, references: dict[str, np.
 def valve_alone(record: Record, params: ActuatorParams) -> np.ndarray:
     """F' [span units] of the valve law of ``params`` fed with the measured X and the measured P1, P2, T1 (no
     positioner), clipped to the transmitter's range like the model's F'; NaN where X is not finite. The flow is the
-    kernel's own (:func:`~damadics_bench.simulate.kernel.flows`: valve, bypass and standing seat leak, no fault)."""
+    kernel's own (:func:`~damadics_bench.simulate.kernel.flows`: valve, bypass and standing seat leak, no fault).
+    The X reading is taken as the stem's travel: an X sensor gain or bias of ``params`` is not undone."""
     x = np.clip(record.outputs["X"], 0.0, 1.0)
     ok = np.isfinite(x)
     cols = [np.ascontiguousarray(v[ok], dtype=float) for v in

@@ -363,9 +363,8 @@ def _stop(proc) -> None:
 
 def _job_answer(r: _Running) -> tuple[bool, bytes]:
     """Whether the worker's keeper started (its :data:`~.channel.STARTED` mark came), and what the job sent."""
-    answer = bytes(r.answer)
-    started = answer.startswith(channel.STARTED)
-    return started, answer[len(channel.STARTED):] if started else answer
+    started = r.answer.startswith(channel.STARTED)
+    return started, bytes(memoryview(r.answer)[len(channel.STARTED):] if started else r.answer)  # one copy
 
 
 def _parts(r: _Running) -> tuple[bytes, ...]:
@@ -396,7 +395,8 @@ def _result(r: _Running) -> JobResult:
         elif not started and not answer and code is not None and code > 0:
             # none of the package's code ran in it: Python ended it while it set itself up, which for a worker of
             # a script means importing the script again (its traceback went to the evaluation's standard error)
-            error = f"the worker process exited with code {code} as it started, before its job began; {DIED_STARTING}"
+            error = (f"the worker process exited with code {code} as it started, before its job began (Python's "
+                     f"traceback is on standard error); {DIED_STARTING}")
         else:
             error = _exit_message(code)
         return JobResult(ERROR, error=error, elapsed_s=elapsed, parts=parts, **out)

@@ -196,6 +196,17 @@ def test_a_lost_task_is_named_on_one_short_line():
     assert message.startswith("a worker process exited with code 9 (the task: exits_holding(Bulky([0.0, "), message
 
 
+def test_a_task_s_arguments_stay_short_where_reprlib_would_not_bound_them_or_fails():
+    from damadics_bench._pool import _short_repr
+
+    nested = "x" * 80
+    for _ in range(6):  # six levels of six: reprlib alone gives 3.7 MB
+        nested = (nested,) * 6
+    assert len(_short_repr((nested,))) <= 300
+    named_like_a_builtin = type("list", (), {})()  # reprlib picks its formatter by the type's name, and fails here
+    assert _short_repr((named_like_a_builtin, "the-effect")) == "(<2 argument(s)>)"
+
+
 def test_an_initializer_argument_that_does_not_pickle_fails_before_a_worker_starts():
     import threading
 
