@@ -11,11 +11,10 @@ import math
 import numpy as np
 from scipy.stats import chi2
 
-from .._jit import compiled_for
 from ..physics.parameters import ActuatorParams
-from ..simulate import kernel as K
 from .disturbance_fit import COHERENT, find_lines
 from .records import OUTPUT_SIGNALS, Record
+from .residuals import valve_flows
 from .spectra import band_coherence, peak_band, smoothed, welch
 
 #: Lags of the Ljung-Box statistic [samples]: 20 s at 1 s sampling, past the positioner's slowest time constant.
@@ -165,15 +164,12 @@ def dominant_band(e: np.ndarray, sample_time_s: float, references: dict[str, np.
 def valve_alone(record: Record, params: ActuatorParams) -> np.ndarray:
     """F' [span units] of the valve law of ``params`` fed with the measured X and the measured P1, P2, T1 (no
     positioner), clipped to the transmitter's range like the model's F'; NaN where X is not finite. The flow is the
-    kernel's own (:func:`~damadics_bench.simulate.kernel.flows`: valve, bypass and standing seat leak, no fault).
+    kernel's own (:func:`.residuals.valve_flows`: valve, bypass and standing seat leak, no fault).
     The X reading is taken as the stem's travel: an X sensor gain or bias of ``params`` is not undone."""
     x = np.clip(record.outputs["X"], 0.0, 1.0)
     ok = np.isfinite(x)
-    cols = [np.ascontiguousarray(v[ok], dtype=float) for v in
-            (x * params.span_x_m, record.inputs["P1"], record.inputs["P2"], record.inputs["T1"])]
-    flow = np.empty(len(cols[0]))
-    compiled_for(K.flows, *cols, params, flow)
-    K.flows(*cols, params, flow)
+    flow = valve_flows(*(np.ascontiguousarray(v[ok], dtype=float) for v in
+                         (x * params.span_x_m, record.inputs["P1"], record.inputs["P2"], record.inputs["T1"])), params)
     out = np.full(len(x), np.nan)
     out[ok] = np.clip(flow / params.span_f_t_h, 0.0, 1.0)  # the flow transmitter's range, as the model's F'
     return out

@@ -149,6 +149,17 @@ def _kernel_params(params: ActuatorParams) -> tuple[ActuatorParams, dict[str, bo
     return kernel, after
 
 
+def valve_flows(x_m: np.ndarray, p1f: np.ndarray, p2f: np.ndarray, t1f: np.ndarray, params: ActuatorParams
+                ) -> np.ndarray:
+    """The kernel's total flow [t/h] (:func:`~damadics_bench.simulate.kernel.flows`, no fault) at stem
+    displacements ``x_m`` [m], pressures ``p1f``, ``p2f`` [Pa] and temperatures ``t1f`` [degC] (contiguous float
+    arrays of one length), under the valve law of ``params``."""
+    flow = np.empty(len(x_m))
+    compiled_for(K.flows, x_m, p1f, p2f, t1f, params, flow)
+    K.flows(x_m, p1f, p2f, t1f, params, flow)
+    return flow
+
+
 def _truth(record: Record, name: str, out: dict[str, np.ndarray], params: ActuatorParams) -> np.ndarray:
     """The true quantity signal ``name`` reads, from the cached columns of a run that differs from ``params`` at
     most in what :func:`_kernel_params` takes out of the run: the stem displacement, or the flow [t/h] under the
@@ -156,9 +167,7 @@ def _truth(record: Record, name: str, out: dict[str, np.ndarray], params: Actuat
     cols = [out[c] for c in SENSORS[name][2]]
     if name == "X":
         return cols[0]
-    flow = np.empty(len(cols[0]))
-    compiled_for(K.flows, *cols, params, flow)
-    K.flows(*cols, params, flow)
+    flow = valve_flows(*cols, params)
     if not np.isfinite(flow).all():  # as the run driver refuses an output that is not finite
         r = int(np.flatnonzero(~np.isfinite(flow))[0])
         raise SimulationError(f"record {record.source}: the flow under the valve law of the model is {flow[r]} at "

@@ -393,8 +393,7 @@ def _result(r: _Running) -> JobResult:
         if code == FORKSERVER_LOST_CODE and _forkserver_gone():
             error = FORKSERVER_DIED
         elif not started and not answer and code is not None and code > 0:
-            # none of the package's code ran in it: Python ended it while it set itself up, which for a worker of
-            # a script means importing the script again (its traceback went to the evaluation's standard error)
+            # no mark: Python ended it while it set itself up, before any of the package's code ran in it
             error = (f"the worker process exited with code {code} as it started, before its job began (Python's "
                      f"traceback is on standard error); {DIED_STARTING}")
         else:

@@ -199,8 +199,8 @@ def test_the_readme_python_snippet_runs_as_a_script(tmp_path, datasets):
 #: (one short training run) is written whole, and the worker dies before the package's code runs in it.
 UNGUARDED = {"large job": "damadics_bench.errors.DamadicsError: a worker process for the detector ended as it started",
              "small job": "damadics_bench.errors.DetectorError: fitting {detector}:Always on {train} failed: the "
-                          "worker process exited with code 1 as it started, before its job began (Python's traceback is on "
-                          "standard error); "}
+                          "worker process exited with code 1 as it started, before its job began (Python's "
+                          "traceback is on standard error); "}
 
 
 @pytest.mark.slow
