@@ -9,7 +9,10 @@ back. The parent hands out the next task when a result arrives, so nothing is qu
 pool kills the workers (SIGKILL) and nothing more is computed. A worker ignores SIGINT (a Ctrl-C at a terminal
 reaches the whole process group; the parent decides what stops), and dies with its parent: on Linux through
 ``prctl(PR_SET_PDEATHSIG, SIGKILL)``, elsewhere through a thread that watches the parent's process id; an idle
-worker also ends when its pipe closes. A worker that dies is replaced (its initializer runs again).
+worker also ends when its pipe closes. A worker that dies is replaced (its initializer runs again), unless no worker
+of the pool has yet been ready for a task and :data:`START_ATTEMPTS` have died starting: the cause is then one that
+every new worker meets (a script without the main guard, an initializer that fails), so the tasks left are reported
+lost at once, not after one more start per task.
 
 How many processes a command uses when it is not told (``--jobs`` absent or 0, ``jobs=None`` in the library) is
 :func:`worker_count`: one per CPU core, or ``$DAMADICS_JOBS``.
@@ -40,6 +43,10 @@ DIED_STARTING = ("if this ran from a Python script: every worker process imports
 
 #: The environment variable that sets the number of worker processes used when none is given.
 JOBS_ENV = "DAMADICS_JOBS"
+#: How many workers of a pool may die as they start, before any has been ready for a task, until it starts no more.
+START_ATTEMPTS = 2
+#: What a worker sends once its initializer has run: the parent then knows that it started.
+READY = "ready"
 PR_SET_PDEATHSIG = 1  # from <linux/prctl.h>
 WATCH_PERIOD_S = 0.5  # how often the fallback watchdog looks at the parent's process id
 
@@ -106,22 +113,27 @@ def open_dask_client(scheduler):
 
 
 class WorkerDied(Exception):
-    """A worker process ended while it held a task (``exitcode`` None: it ended before it took the task)."""
+    """A task lost with a worker process: its worker ended while it held the task (``exitcode`` None: it ended
+    before it took the task). ``starting``: the worker ended before it was ready for a task, or (the pool having
+    stopped starting workers, see :data:`START_ATTEMPTS`) the task's would have; ``exitcode`` is then that of the
+    last worker that died starting."""
 
-    def __init__(self, index: int, exitcode: int | None):
-        super().__init__(index, exitcode)
-        self.index, self.exitcode = index, exitcode
+    def __init__(self, index: int, exitcode: int | None, starting: bool = False):
+        super().__init__(index, exitcode, starting)
+        self.index, self.exitcode, self.starting = index, exitcode, starting
 
     def how(self) -> str:
         if self.exitcode is None:
-            return "ended before it took the task"
-        if self.exitcode < 0:
+            text = "ended before it took the task"
+        elif self.exitcode < 0:
             try:
                 name = signal.Signals(-self.exitcode).name
             except ValueError:
                 name = f"signal {-self.exitcode}"
-            return f"was killed by {name}" + (" (out of memory?)" if -self.exitcode == signal.SIGKILL else "")
-        return f"exited with code {self.exitcode}"
+            text = f"was killed by {name}" + (" (out of memory?)" if -self.exitcode == signal.SIGKILL else "")
+        else:
+            text = f"exited with code {self.exitcode}"
+        return text + (" as it started, before it was ready for a task" if self.starting else "")
 
 
 _TASK_REPR = reprlib.Repr()
@@ -139,7 +151,11 @@ def _short_repr(args: tuple, limit: int = 300) -> str:
 
 
 class PoolError(DamadicsError):
-    """A task of :meth:`Pool.map` was lost with its worker process."""
+    """A task of :meth:`Pool.map` was lost with its worker process (``starting``: as the worker started)."""
+
+    def __init__(self, message: str, starting: bool = False):
+        super().__init__(message)
+        self.starting = starting
 
 
 def _serve(conn, parent_pid: int) -> None:
@@ -151,6 +167,7 @@ def _serve(conn, parent_pid: int) -> None:
         return
     if initializer is not None:
         initializer(*initargs)
+    conn.send(READY)
     while True:
         try:
             task = conn.recv()
@@ -179,7 +196,9 @@ class Pool:
         self._init = ForkingPickler.dumps((initializer, tuple(initargs)))  # once, and what does not pickle fails here
         self._name = name
         self._ctx = get_context("spawn")
-        self._live: dict = {}  # connection -> [process, index of the task it holds or None]
+        self._live: dict = {}  # connection -> [process, index of the task it holds or None, whether it is ready]
+        self._ready = False  # whether a worker of this pool has been ready for a task
+        self._start_deaths, self._start_exit = 0, None  # workers that died starting, and the last one's exit code
 
     def __enter__(self):
         return self
@@ -197,7 +216,7 @@ class Pool:
         proc = self._ctx.Process(target=_serve, args=(child, os.getpid()), daemon=True, name=self._name)
         proc.start()
         child.close()
-        self._live[parent] = [proc, None]
+        self._live[parent] = [proc, None, False]
         try:
             parent.send_bytes(self._init)
         except OSError:  # it ended before it read them: the next wait sees its end
@@ -212,7 +231,7 @@ class Pool:
 
     def imap_unordered(self, fn: Callable, tasks: Iterable[tuple]) -> Iterator[tuple[int, object]]:
         """``(i, fn(*tasks[i]))`` in the order they finish. An exception raised by ``fn`` is raised here; a worker
-        that dies yields ``(i, WorkerDied(i, exitcode))`` and is replaced. When the caller stops iterating early (or
+        that dies yields ``(i, WorkerDied(i, exitcode))`` and is replaced (but see :data:`START_ATTEMPTS`). When the caller stops iterating early (or
         an exception passes through), the workers still holding a task are killed before this generator returns."""
         live = self._live
         pending = deque(enumerate(tasks))
@@ -231,29 +250,45 @@ class Pool:
             live[conn][1] = i
             return None
 
+        def may_start() -> bool:
+            return self._ready or self._start_deaths < START_ATTEMPTS
+
+        def replace() -> Iterator[tuple[int, object]]:
+            """A new worker for the next task, or, where the pool starts no more, every task left reported lost."""
+            if may_start():
+                lost = hand_out(self._start())
+                if lost is not None:
+                    yield lost, WorkerDied(lost, None)
+            elif not live:
+                while pending:
+                    i, _args = pending.popleft()
+                    yield i, WorkerDied(i, self._start_exit, starting=True)
+
         def died(conn) -> Iterator[tuple[int, object]]:
-            proc, held = live.pop(conn)
+            proc, held, started = live.pop(conn)
             if proc.is_alive():
                 proc.kill()
             proc.join(5.0)
             conn.close()
+            if not started:
+                self._start_deaths, self._start_exit = self._start_deaths + 1, proc.exitcode
             if held is not None:
-                yield held, WorkerDied(held, proc.exitcode)
+                yield held, WorkerDied(held, proc.exitcode, starting=not started)
             if pending and len(live) < self.workers:
-                lost = hand_out(self._start())
-                if lost is not None:
-                    yield lost, WorkerDied(lost, None)
+                yield from replace()
 
         finished = False
         try:
+            if not may_start():
+                yield from replace()
             while len(live) < min(self.workers, len(pending)):
                 self._start()
-            for conn in [c for c, (_, held) in live.items() if held is None]:
+            for conn in [c for c, entry in live.items() if entry[1] is None]:
                 lost = hand_out(conn)
                 if lost is not None:
                     yield lost, WorkerDied(lost, None)
-            while any(held is not None for _, held in live.values()) or (pending and live):
-                ready = set(wait(list(live) + [proc.sentinel for proc, _ in live.values()]))
+            while any(entry[1] is not None for entry in live.values()) or (pending and live):
+                ready = set(wait(list(live) + [entry[0].sentinel for entry in live.values()]))
                 for conn in [c for c in list(live) if c in ready or live[c][0].sentinel in ready]:
                     try:
                         message = conn.recv() if conn.poll() else None
@@ -263,6 +298,9 @@ class Pool:
                         if not live[conn][0].is_alive() or conn in ready:
                             yield from died(conn)
                         continue
+                    if message == READY:
+                        live[conn][2] = self._ready = True
+                        continue
                     i, ok, value = message
                     lost = hand_out(conn)
                     if not ok:
@@ -271,13 +309,11 @@ class Pool:
                     if lost is not None:
                         yield lost, WorkerDied(lost, None)
                 if pending and not live:  # every worker died and none could be started
-                    lost = hand_out(self._start())
-                    if lost is not None:
-                        yield lost, WorkerDied(lost, None)
+                    yield from replace()
             finished = True
         finally:
             if not finished:
-                self._kill([c for c, (_, held) in live.items() if held is not None])
+                self._kill([c for c, entry in live.items() if entry[1] is not None])
 
     def map(self, fn: Callable, *iterables) -> list:
         """``[fn(*args) for args in zip(*iterables)]``, computed in the workers; a task lost with its worker raises
@@ -287,13 +323,13 @@ class Pool:
         for i, value in self.imap_unordered(fn, tasks):
             if isinstance(value, WorkerDied):
                 raise PoolError(f"a worker process {value.how()} (the task: {getattr(fn, '__name__', fn)}"
-                                f"{_short_repr(tasks[i])})")
+                                f"{_short_repr(tasks[i])})", starting=value.starting)
             results[i] = value
         return results
 
     def _kill(self, conns) -> None:
         for conn in conns:
-            proc, _ = self._live.pop(conn)
+            proc = self._live.pop(conn)[0]
             if proc.is_alive():
                 proc.kill()
             proc.join(5.0)

@@ -182,8 +182,9 @@ def calibrate(record: Record, *, fit_fraction: float = 0.5, jobs: int | None = N
         if identifiability:
             selection, groups = identify(problem, ranking, reference, selection, margin=margin, executor=pool)
     except (BrokenProcessPool, PoolError) as exc:
-        raise DamadicsError(f"calibration: a worker process died ({exc}); it may have run out of memory or been "
-                            f"killed; {DIED_STARTING} (or calibrate with jobs=1, --jobs 1)") from None
+        why = "" if getattr(exc, "starting", False) else "; it may have run out of memory or been killed"
+        raise DamadicsError(f"calibration: a worker process died ({exc}){why}; {DIED_STARTING} (or calibrate with "
+                            "jobs=1, --jobs 1)") from None
     finally:
         if own_pool is not None:
             own_pool.close()

@@ -36,6 +36,7 @@ class RunDone:
     skipped: bool
     error: str | None = None  # why the run failed (no file was written for it)
     died: bool = False  # it failed because its worker process ended
+    starting: str = ""  # how its worker process ended, where it ended as it started (damadics_bench._pool)
 
 
 def run_record(scenario, file: str, rows: int, scenario_id: str | None = None) -> dict:
@@ -224,7 +225,8 @@ def _local(runs, out: str, jobs: int, salt, known: dict[str, str]) -> Iterable[R
             if isinstance(done, WorkerDied):
                 sc, sid = todo[i]
                 done = RunDone(run_record(sc, f"{sc.id}.parquet", 0, sid), 0.0, False,
-                               error=f"scenario {sc.id}: the worker process {done.how()}", died=True)
+                               error=f"scenario {sc.id}: the worker process {done.how()}", died=True,
+                               starting=done.how() if done.starting else "")
             yield done
     finally:
         tasks.close()  # kills the workers
@@ -295,7 +297,7 @@ def _generate(scenarios, out: Path, *, jobs, executor, scheduler, on_run, hidden
         done = _dask(ordered, str(out), scheduler, hidden_salt, known)
     else:
         raise DamadicsError(f"unknown executor {executor!r}; use 'local' or 'dask'")
-    records, failed, died = [], [], False
+    records, failed, died, starting = [], [], False, []
     finished = {}  # file -> SHA-256 of every run file complete so far (the journal)
     try:
         for item in done:
@@ -306,6 +308,8 @@ def _generate(scenarios, out: Path, *, jobs, executor, scheduler, on_run, hidden
             else:
                 failed.append(item.error)
                 died = died or item.died
+                if item.starting:
+                    starting.append(item.starting)
             if on_run is not None:
                 on_run(item)
     except KeyboardInterrupt:
@@ -323,8 +327,12 @@ def _generate(scenarios, out: Path, *, jobs, executor, scheduler, on_run, hidden
     write_index(out, records, hidden=hidden_salt is not None, key_sha256=key_sha256)
     remove_journal(out)
     if failed:
-        raise SimulationError(f"{out}: {len(failed)} of {len(ordered)} runs failed and were not written "
-                              f"(the other {len(records)} are complete):\n  " + "\n  ".join(sorted(failed))
+        head = (f"{out}: {len(failed)} of {len(ordered)} runs failed and were not written "
+                f"({f'the other {len(records)} are complete' if records else 'none is complete'})")
+        if len(starting) == len(failed):  # no worker could start: one cause, said once
+            raise SimulationError(f"{head}: the worker process {starting[-1]}; {DIED_STARTING} (or generate with "
+                                  "jobs=1)")
+        raise SimulationError(f"{head}:\n  " + "\n  ".join(sorted(failed))
                               + (f"\nwhere a worker process ended: {DIED_STARTING} (or generate with jobs=1)"
                                  if died else ""))
     return sorted(records, key=lambda r: r["run_id"])

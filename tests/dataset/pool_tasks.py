@@ -43,3 +43,17 @@ class Bulky:
 def exits_holding(data, label):
     """Ends its process, whatever ``data`` and ``label``."""
     os._exit(9)
+
+
+def exits_starting(log):
+    """An initializer that notes its process in the file ``log``, then ends it."""
+    with open(log, "a") as fh:
+        fh.write(f"{os.getpid()}\n")
+    os._exit(3)
+
+
+def exits_the_first_time(marker):
+    """An initializer that ends its process when the file ``marker`` does not exist yet, and creates it."""
+    if not os.path.exists(marker):
+        open(marker, "w").close()
+        os._exit(3)

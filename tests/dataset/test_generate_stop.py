@@ -20,7 +20,8 @@ from damadics_bench._pool import WorkerDied, run_tasks
 from damadics_bench.dataset.generate import Interrupted, generate
 from damadics_bench.scenario.suites import load_suite
 
-from .pool_tasks import Bulky, exits_holding, exits_on_odd, fails_on_one_and_two, set_offset, square_plus_offset
+from .pool_tasks import (Bulky, exits_holding, exits_on_odd, exits_starting, exits_the_first_time, fails_on_one_and_two,
+                         set_offset, square_plus_offset)
 from .test_generate import small_suite
 
 REPO = Path(__file__).resolve().parents[2]
@@ -186,6 +187,39 @@ def test_a_pool_keeps_its_workers_and_their_initializer_across_maps_and_keeps_or
 
 
 @pytest.mark.slow
+@pytest.mark.parametrize("workers", [1, 2])
+def test_a_pool_whose_workers_all_die_starting_stops_starting_them(tmp_path, workers):
+    from damadics_bench._pool import START_ATTEMPTS, Pool, PoolError
+
+    log = tmp_path / "starts.txt"
+    with Pool(workers, initializer=exits_starting, initargs=(str(log),)) as pool:
+        seen = dict(pool.imap_unordered(square_plus_offset, [(i,) for i in range(12)]))
+        assert sorted(seen) == list(range(12))  # every task is reported lost, none computed
+        assert all(isinstance(v, WorkerDied) and v.starting and v.exitcode == 3 for v in seen.values()), seen
+        # each worker started costs an import of the package; before, one more was started for every task. One
+        # worker dying may be seen before its sibling's death is, so a second worker may start one more.
+        starts = len(log.read_text().split())
+        assert START_ATTEMPTS <= starts <= START_ATTEMPTS + workers - 1, starts
+        with pytest.raises(PoolError, match="exited with code 3 as it started, before it was ready for a task"):
+            pool.map(square_plus_offset, [5])  # a pool that gave up starts nobody for its next map either
+        assert len(log.read_text().split()) == starts
+    assert [p for p in multiprocessing.active_children() if p.name == "damadics-worker"] == []
+
+
+@pytest.mark.slow
+def test_a_worker_that_dies_starting_once_is_replaced_and_the_tasks_are_done(tmp_path):
+    from damadics_bench._pool import Pool
+
+    with Pool(1, initializer=exits_the_first_time, initargs=(str(tmp_path / "marker"),)) as pool:
+        # the first worker dies starting, holding the first task; the second starts, and is then replaced as any
+        # worker that dies (exits_on_odd ends its process on odd numbers)
+        seen = dict(pool.imap_unordered(exits_on_odd, [(i,) for i in range(6)]))
+    assert isinstance(seen[0], WorkerDied) and seen[0].starting
+    assert {i: v for i, v in seen.items() if not isinstance(v, WorkerDied)} == {2: 2, 4: 4}
+    assert {i for i, v in seen.items() if isinstance(v, WorkerDied) and not v.starting} == {1, 3, 5}
+
+
+@pytest.mark.slow
 def test_a_lost_task_is_named_on_one_short_line():
     from damadics_bench._pool import Pool, PoolError
 
@@ -230,8 +264,7 @@ def test_a_script_without_the_main_guard_is_told_to_add_it(tmp_path):
                          env={**os.environ, "PYTHONPATH": str(REPO)}, timeout=300)  # seconds, where it fails
     assert res.returncode == 1
     tail = res.stderr[res.stderr.rindex("SimulationError"):]
-    assert "2 of 2 runs failed" in tail
-    # it died starting, after the task was sent (its exit code) or before (it is then said to have taken none)
-    assert tail.count("the worker process exited with code 1") + tail.count("ended before it took the task") == 2
-    assert "where a worker process ended: if this ran from a Python script" in tail
-    assert "'if __name__ == \"__main__\":'" in tail
+    # every worker died as it started: one cause, said once, with what a script must do
+    assert "2 of 2 runs failed and were not written (none is complete): the worker process exited with code 1 as " \
+           "it started, before it was ready for a task; if this ran from a Python script" in tail
+    assert tail.count("the worker process") == 1 and "'if __name__ == \"__main__\":'" in tail
