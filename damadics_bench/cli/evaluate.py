@@ -14,7 +14,7 @@ from rich.markup import escape
 from rich.progress import MofNCompleteColumn
 from rich.table import Table
 
-from ..errors import DetectorError, RegressionFound
+from ..errors import DetectorError, RegressionFound, ScoreError
 from ..evaluate.defaults import (DEFAULT_CHECK_TIMEOUT_S, DEFAULT_FIT_TIMEOUT_S, DEFAULT_PROBE_RUNS,
                                  DEFAULT_PROBE_SEED, DEFAULT_R_FD, DEFAULT_T_DT_S, DEFAULT_TIMEOUT_S)
 from ._common import JOBS_HELP, ExecutorName, out, out_option, parse_params, print_table, progress
@@ -348,6 +348,10 @@ def score(
     dataset, where the key is kept): every run that finished is scored from its stored decisions."""
     from ..evaluate.submission import score_decisions
 
+    scored = decisions if decisions.is_dir() else decisions.parent
+    if out_dir is not None and out_dir.resolve() == scored.resolve():
+        raise ScoreError(f"--out {out_dir} is the folder of the decisions being scored, which writing the scores "
+                         f"would replace (its logs included); give --out a folder of its own, e.g. {out_dir}-scored")
     results = score_decisions(decisions, key, data)
     _print_results(results)
     if out_dir is not None:

@@ -17,6 +17,7 @@ from pathlib import Path
 from types import SimpleNamespace
 
 import numpy as np
+import pandas as pd
 
 from .._files import missing
 from ..dataset.load import Dataset, load_dataset, read_scoring_inputs, require_published_key
@@ -72,6 +73,9 @@ def score_decisions(path: str | os.PathLike, key: str | os.PathLike, data: str |
                 ranked.append((record, labelled(t, columns[SCORE], run.truth)))
         runs.append(record)
     threshold_free = threshold_free_suite(runs, ranked)
+    # the decisions go with the scores, so that the scored folder is whole (and can be scored again)
+    frame = pd.concat([pd.DataFrame({"run_id": run_id, **cols}) for run_id, cols in decisions.items()],
+                      ignore_index=True) if decisions else None
     described = dict(results.dataset)
     described["key_sha256"] = published
     return Results(detector=detector, dataset=described, train=results.train, mode=results.mode,
@@ -80,7 +84,7 @@ def score_decisions(path: str | os.PathLike, key: str | os.PathLike, data: str |
                             "threshold_free": threshold_free,
                             **({"causality": results.summary["causality"]}
                                if isinstance(results.summary, dict) and "causality" in results.summary else {})},
-                   decisions=None, timing=results.timing, fit_log=results.fit_log)
+                   decisions=frame, timing=results.timing, fit_log=results.fit_log)
 
 
 def _same_dataset(results: Results, dataset: Dataset) -> None:

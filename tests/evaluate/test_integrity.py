@@ -233,6 +233,24 @@ def test_an_untouched_submission_is_scored_and_score_needs_the_dataset(blind, tm
 
 
 @pytest.mark.slow
+def test_the_scored_folder_holds_the_decisions_and_never_replaces_them(blind, tmp_path):
+    # scored into a folder of its own, with the decisions beside the scores: that folder scores again to the same
+    args = ["--key", str(blind["key"]), "--data", str(blind["data"])]
+    res = runner.invoke(app, ["score", str(blind["blind"]), *args, "--out", str(tmp_path / "scored")])
+    assert res.exit_code == 0, res.output
+    assert "decisions.parquet" in res.output
+    again = score_decisions(tmp_path / "scored", blind["key"], blind["data"])
+    assert again.to_dict()["runs"] == read_results(tmp_path / "scored").to_dict()["runs"]
+    # into the folder being scored: refused, the decisions and the logs there kept
+    copy = tmp_path / "copy"
+    shutil.copytree(blind["blind"], copy)
+    before = sorted(p.relative_to(copy) for p in copy.rglob("*"))
+    res = runner.invoke(app, ["score", str(copy), *args, "--out", str(copy)])
+    assert res.exit_code == 1 and "is the folder of the decisions being scored" in res.output, res.output
+    assert "Traceback" not in res.output and sorted(p.relative_to(copy) for p in copy.rglob("*")) == before
+
+
+@pytest.mark.slow
 def test_a_submission_made_on_another_dataset_is_refused(blind, made):
     with pytest.raises(ScoreError, match="the results were made on a dataset whose index.json has SHA-256"):
         score_decisions(blind["blind"], blind["key"], made["data"])
