@@ -297,8 +297,13 @@ def summarize(runs: list[dict], *, isolating: bool, detectability: dict | None =
     records = [{"scenario": r["scenario_id"], "fault": r["fault"], "mode": r["mode"],
                 **{k: r.get(k) for k in SUMMARY_RUN_FIELDS}}
                for r in scored]
+    # a run with a fault that was not scored (it failed, timed out or looked ahead) missed its fault: left out, it
+    # would take its scenario out of the count, and a detector that fails where it would miss would score higher
+    unscored = [{"scenario": r["scenario_id"], "fault": r["fault"], "mode": r["mode"],
+                 **dict.fromkeys(SUMMARY_RUN_FIELDS)}
+                for r in runs if not r.get("scored") and r.get("fault") is not None]
     verdicts = (detectability or {}).get("verdicts") or {}
-    suite = suite_summary(records, verdicts=verdicts)
+    suite = suite_summary(records + unscored, verdicts=verdicts)
     statuses = Counter(r["status"] for r in runs)
     fa = [r["false_alarm_fraction"] for r in scored
           if r["fault"] is None and r["status"] == "ok" and _finite(r.get("false_alarm_fraction"))]
@@ -335,6 +340,7 @@ def summarize(runs: list[dict], *, isolating: bool, detectability: dict | None =
         "paired_runs": suite["paired_runs"],
         "voided_by_twin": suite["voided_by_twin"],
         "detected_blips": suite["detected_blips"],
+        "unscored_faulty_runs": len(unscored),
     }
     summary["warnings"] = detection_warnings(summary, fa)
     if isolating and records:
@@ -373,6 +379,14 @@ def detection_warnings(summary: dict, fault_free_fractions: list[float]) -> list
         out.append(f"{len(voided)} scenario(s) detected alone are not detections: on the fault-free twin the alarm is "
                    f"up at the same moment ({', '.join(voided[:6])}{', ...' if len(voided) > 6 else ''}); "
                    f"--no-twins gives DABLib's Step I scoring, which counts them")
+    unscored = summary.get("unscored_faulty_runs") or 0
+    if unscored:
+        out.append(f"{unscored} run(s) with a fault did not finish (error, timeout or non-causal) and count as "
+                   f"missed in the {total} scenarios; the threshold-free scores leave them out")
+    if detected and summary.get("paired_runs") == 0 and summary.get("fault_free_runs") == 0:
+        out.append("nothing here tells the detections from chance: the dataset has neither fault-free twins nor "
+                   "fault-free runs, so a detector blind to the signals (an alarm at a fixed time) detects as much; "
+                   "generate the suite with --twins, or add fault-free runs")
     if summary.get("paired_runs") == 0 and summary.get("detected_undetectable"):
         out.append("the detector finds faults the measurements do not show; score it against fault-free twins "
                    "(damadics generate step1 --twins) to see whether it alarms without the fault as well")

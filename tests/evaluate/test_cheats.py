@@ -181,7 +181,8 @@ def test_a_faulty_run_whose_twin_failed_is_scored_alone_and_said_so(gallery):
     # the twins fail (status error), so f1 and f18 are judged alone, as DABLib judges them; f14 failed itself
     s = run(gallery, gallery["files"]["fails_quiet"]).summary
     assert s["twins"]["pairs"] == 0 and sorted(s["twins"]["scored_alone"]) == ["g-f01", "g-f18"]
-    assert s["detected"] == 2
+    assert s["detected"] == 2 and s["total"] == 3  # f14, where it failed, counts as missed
+    assert "1 run(s) with a fault did not finish" in warnings(s)
     assert "2 faulty run(s) scored alone, as DABLib scores them, because their fault-free twin was not scored" \
         in warnings(s)
     assert "scored_alone" not in run(gallery, gallery["files"]["clock"]).summary["twins"]  # every twin scored
