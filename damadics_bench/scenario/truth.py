@@ -60,6 +60,21 @@ class RunTruth(BaseModel):
                        f"give faults[{i}] a stop_s at or before {number(b.start_s)} s, or start faults[{j}] later")
         return self
 
+    @model_validator(mode="after")
+    def _inside_the_zone(self):
+        """Every fault starts inside the benchmark zone: the scores count a fault from its onset in the zone, and the
+        zone's time without a fault started in it as fault-free, so a fault active from before the zone would
+        turn its detection into false alarms, and one after the zone is never scored."""
+        if self.benchmark is None:
+            return self
+        t_on, t_hor = self.benchmark.t_on_s, self.benchmark.t_hor_s
+        for i, ev in enumerate(self.faults):
+            if not t_on <= ev.start_s < t_hor:
+                raise fail(f"must lie in the benchmark zone [t_on_s, t_hor_s) = [{number(t_on)}, {number(t_hor)}) s, "
+                           f"where the fault is scored, got {number(ev.start_s)}; start the fault inside the zone, "
+                           f"or move the zone (benchmark.t_on_s, t_hor_s) to hold it", "faults", i, "start_s")
+        return self
+
     @property
     def events(self) -> tuple[FaultEvent, ...]:
         """The fault events in time order."""

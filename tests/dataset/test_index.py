@@ -18,6 +18,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from typer.testing import CliRunner
 
+from damadics_bench._validation import number
 from damadics_bench.cli import app
 from damadics_bench.dataset import read_index
 from damadics_bench.dataset.generate import generate
@@ -199,6 +200,32 @@ def test_overlapping_faults_are_refused_before_anything_is_simulated(tmp_path):
     res = runner.invoke(app, ["simulate", str(tmp_path / "two.yaml"), "-o", str(tmp_path / "two.parquet")])
     assert res.exit_code == 1 and "are active at the same time" in res.output
     assert not (tmp_path / "two.parquet").exists()
+
+
+@pytest.mark.parametrize("start", [10, 30 - 1e-6, 300, 400])
+def test_a_fault_outside_the_benchmark_zone_is_refused_before_anything_is_simulated(tmp_path, start):
+    # the zone is [30, 300) s: a fault from before it would be scored as the zone's fault-free time (its detection a
+    # run of false alarms), one from its end on would never be scored
+    (tmp_path / "early.yaml").write_text(SCENARIO.format(id="early", duration=300, seed=1).replace(
+        "start_s: 50", f"start_s: {start}").replace("duration_s: 300", "duration_s: 500"))
+    res = runner.invoke(app, ["generate", str(tmp_path / "early.yaml"), "--out", str(tmp_path / "out")])
+    assert res.exit_code == 1 and "Traceback" not in res.output
+    assert (f"faults[0].start_s must lie in the benchmark zone [t_on_s, t_hor_s) = [30, 300) s, where the fault is "
+            f"scored, got {number(start)}") in " ".join(res.output.split()), res.output
+    assert not (tmp_path / "out").exists()
+
+
+def test_a_run_file_whose_fault_starts_before_its_zone_is_refused(copy_of):
+    data = copy_of()
+    path = data / "run-0.parquet"
+    table = pq.read_table(path)
+    meta = json.loads(table.schema.metadata[b"damadics"])
+    meta["scenario"]["faults"][0]["start_s"] = 20.0  # the zone is [30, 100) s
+    pq.write_table(table.replace_schema_metadata({b"damadics": json.dumps(meta).encode()}), path)
+    edit_index(data, lambda doc: doc["runs"][0].update(sha256=hashlib.sha256(path.read_bytes()).hexdigest()))
+    message = refused(data)
+    assert "run run-0 (run-0.parquet)" in message and "got 20" in message
+    assert "faults[0].start_s must lie in the benchmark zone [t_on_s, t_hor_s) = [30, 100) s" in message, message
 
 
 def test_faults_one_after_the_other_are_each_labelled(tmp_path):
