@@ -51,7 +51,7 @@ from ..simulate import terms as T
 from ..simulate.grid import sample_count, steps_per_sample
 from ..simulate.spec import RunSpec
 from ..measured.files import load_column, read_table
-from ..measured.records import load_column_map, read_record
+from ..measured.records import PRESSURE_RANGE_PA, PRESSURE_UNITS, load_column_map, read_record
 
 MODEL_FILE_SUFFIXES = (".yaml", ".yml")
 ID_PATTERN = r"^[A-Za-z0-9][A-Za-z0-9._-]*$"
@@ -784,6 +784,7 @@ class Scenario(_Model):
                 elif isinstance(sub, RecordTrajectory):
                     sub.record.load(f"scenario {self._source}: {path}.record")
         self._check_cv()
+        self._check_pressures_and_temperature()
 
     def _check_cv(self) -> None:
         """CV stays in [0, 1] over the run (a percentage or a set point in metres is a silent wrong result)."""
@@ -796,6 +797,40 @@ class Scenario(_Model):
             hint = " (it looks like percent: scale it by 0.01)" if 1.5 < hi <= 100.0 + CV_SLACK and lo >= 0 else ""
             raise ScenarioError(f"scenario {self._source}: inputs.CV must stay in [0, 1] ({what}), got "
                                 f"{v:.6g} at t = {t:g} s{hint}")
+
+    def _check_pressures_and_temperature(self) -> None:
+        """P1 and P2 (open loop: in the closed loop they add to the pipe's pressures) within the pressures the model
+        works at, from the 1 bar a measured record is held to up to the model's own limit, and P1 at or above P2;
+        T1 within the model's limits of the medium. The model clips an input beyond its limit, and lets a reversed
+        drop pass flow forwards, so a pressure in kPa or MPa, a temperature in kelvin or swapped pressures would be
+        a silent wrong result."""
+        params = get_model(self.model) if self.model_path is None else self.calibrated_model.params()
+        limits = {"T1": (0.0, params.temperature_in_max_c, "degC", "the medium's temperature")}
+        if self.closed_loop is None:
+            limits = {name: (PRESSURE_RANGE_PA[0], params.pressure_max_pa, "Pa", "the valve's pressures")
+                      for name in ("P1", "P2")} | limits
+        for name, (low, high, unit, what) in limits.items():
+            (t_lo, lo), (t_hi, hi) = getattr(self.inputs, name).extremes(self.duration_s)
+            if low <= lo and hi <= high:
+                continue
+            t, v = (t_lo, lo) if lo < low else (t_hi, hi)
+            if unit == "Pa":
+                fits = [u for u, f in PRESSURE_UNITS.items() if f != 1.0 and low <= lo * f and hi * f <= high]
+                hint = f" (it looks like {' or '.join(fits)}: the model's unit is Pa)" if fits else ""
+            else:
+                hint = " (it looks like kelvin: subtract 273.15)" if low <= lo - 273.15 and hi - 273.15 <= high else ""
+            span = f"{low / 1e6:g} to {high / 1e6:g} MPa" if unit == "Pa" else f"{low:g} to {high:g} {unit}"
+            raise ScenarioError(f"scenario {self._source}: inputs.{name} must stay within {span} ({what} the model "
+                                f"{self.model} works at; it clips a value beyond), got {v:.6g} {unit} at t = {t:g} s"
+                                f"{hint}")
+        if self.closed_loop is None:
+            t = self.sample_times()
+            drop = self.inputs.P1.value(t) - self.inputs.P2.value(t)
+            if drop.size and drop.min() < 0.0:
+                k = int(np.argmin(drop))
+                raise ScenarioError(f"scenario {self._source}: inputs.P1 must stay at or above inputs.P2 (the water "
+                                    f"flows from the inlet P1 to the outlet P2; the model does not reverse the flow), "
+                                    f"got P1 - P2 = {drop[k] / 1e3:.6g} kPa at t = {t[k]:g} s")
 
     def spec(self) -> RunSpec:
         """The scenario compiled to a plain :class:`~damadics_bench.simulate.spec.RunSpec`, which

@@ -103,6 +103,41 @@ def test_a_cv_file_in_percent_is_refused(tmp_path):
     assert scenario_from_dict(doc(inputs={**BASE["inputs"], "CV": cv}), base_dir=tmp_path).id == "lim"
 
 
+# -- P1, P2 and T1 -------------------------------------------------------------------------------------------------
+
+@pytest.mark.parametrize("name, value, found", [
+    ("P1", {"constant": 3500}, "inputs.P1 must stay within 0.1 to 4 MPa (the valve's pressures the model dablib-1.22 "
+                               "works at; it clips a value beyond), got 3500 Pa at t = 0 s (it looks like kPa: the "
+                               "model's unit is Pa)"),
+    ("P2", {"sine": {"mean": 2.6, "amplitude": 0.1, "frequency_hz": 0.01}}, "inputs.P2 must stay within 0.1 to 4 MPa"),
+    ("P1", {"constant": 4.5e6}, "got 4.5e+06 Pa at t = 0 s"),  # above the model's 4 MPa, where it clips
+    ("T1", {"constant": 316.15}, "inputs.T1 must stay within 0 to 200 degC (the medium's temperature the model "
+                                 "dablib-1.22 works at; it clips a value beyond), got 316.15 degC at t = 0 s (it looks "
+                                 "like kelvin: subtract 273.15)"),
+    ("T1", {"constant": -5}, "got -5 degC at t = 0 s"),
+])
+def test_a_pressure_or_temperature_the_model_would_clip_is_refused(name, value, found):
+    # the model clips its inputs to its own limits: a pressure in kPa or MPa, a temperature in kelvin, would run
+    assert found in error(doc(inputs={**BASE["inputs"], name: value}))
+
+
+def test_a_reversed_pressure_drop_is_refused():
+    # the valve law takes the square root of |P1 - P2|: with P2 above P1 it would pass flow forwards
+    p2 = {"sine": {"mean": 3.0e6, "amplitude": 6e5, "frequency_hz": 0.01}}  # above P1's 3.5 MPa at t = 25 s
+    assert error(doc(inputs={**BASE["inputs"], "P2": p2})) == (
+        "scenario lim.yaml: inputs.P1 must stay at or above inputs.P2 (the water flows from the inlet P1 to the "
+        "outlet P2; the model does not reverse the flow), got P1 - P2 = -100 kPa at t = 25 s")
+    assert scenario_from_dict(doc(inputs={**BASE["inputs"], "P2": {"constant": 3.5e6}})).id == "lim"  # no drop
+
+
+def test_the_closed_loop_leaves_the_pressures_to_the_pipe():
+    # in the closed loop P1 and P2 add to the pipe's own pressures (0 is no change); T1 is still the medium's
+    inputs = {**BASE["inputs"], "P1": {"constant": 0}, "P2": {"constant": 0}}
+    assert scenario_from_dict(doc(inputs=inputs, closed_loop={"controller": "PI"})).id == "lim"
+    assert "inputs.T1 must stay within" in error(doc(inputs={**inputs, "T1": {"constant": 300}},
+                                                     closed_loop={"controller": "PI"}))
+
+
 def test_the_closed_loop_names_the_set_point():
     msg = error(doc(inputs={**BASE["inputs"], "CV": {"constant": 1.2}}, closed_loop={"controller": "PI"}))
     assert "inputs.CV must stay in [0, 1] (the level set point as a fraction of the 2 m span), got 1.2" in msg
