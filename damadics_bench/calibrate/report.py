@@ -76,6 +76,9 @@ class ReportFile(BaseModel):
     unexplained: list[Unexplained] = Field(description="what remains, largest share first (empty when adequate)")
     discovered: Discovered = Field(description="a sparse regression of what remains on readable terms; reported, "
                                                "never added to the model")
+    record_warnings: list[str] = Field(default_factory=list, description="what points at the record or its column "
+                                       "map rather than at the plant (a large error before any fit, a selected "
+                                       "effect on a bound of its range)")
 
 
 def report_json_schema() -> dict:
@@ -90,6 +93,31 @@ def _stats(d: dict) -> dict:
 
 def _within_bounds(effect: str, values: dict) -> bool:
     return all(p.lower <= values[p.name] <= p.upper for p in get_effect(effect).parameters)
+
+
+#: A held-out mean error of the reference model beyond this [% of span] draws a warning: the real Lublin hour's is
+#: +1.8 % on F and +0.3 % on X; a flow logged in kg/s read as t/h, or pressures in psi read as kPa, give 26-30 %.
+REFERENCE_OFFSET_WARNING_PCT = 10.0
+
+
+def record_warnings(cal) -> list[str]:
+    """What in a calibration points at the record or its map rather than at the plant: the reference model off by
+    more than :data:`REFERENCE_OFFSET_WARNING_PCT` on average before any fit, a selected effect with a parameter
+    on a bound of its range. The console and the report say them."""
+    out = []
+    for s in OUTPUT_SIGNALS:
+        mean = cal.reference.held[s]["mean"]
+        if abs(mean) > REFERENCE_OFFSET_WARNING_PCT:
+            out.append(f"the reference model misses {s} by a mean of {mean:+.1f} % of span on the held-out window, "
+                       f"before any fit (more than {REFERENCE_OFFSET_WARNING_PCT:g} %): a wrong unit or scale of a "
+                       f"column in the map does this, and an effect may then absorb it; check the map")
+    for name in cal.selected:
+        pushed = get_effect(name).pushed_to_bound(cal.model.effects[name])
+        if pushed:
+            out.append(f"{name} has {', '.join(pushed)} on a bound of its range: the data asked for more than the "
+                       "effect allows, so it may stand in for something the library does not model, or for a wrong "
+                       "unit or scale of a column in the map")
+    return out
 
 
 def report_dict(cal, model_file: str = "model.yaml", figures: dict | None = None) -> dict:
@@ -130,6 +158,7 @@ def report_dict(cal, model_file: str = "model.yaml", figures: dict | None = None
         "parameters": parameters,
         "selected_at_bound": {n: pushed for n, values in parameters.items()
                               if (pushed := get_effect(n).pushed_to_bound(values))},
+        "record_warnings": record_warnings(cal),
         # candidates that would lower the error only with a parameter on a bound: what they would absorb stays
         # unexplained
         "refused_at_bound": [{k: r[k] for k in ("effect", "parameters", "at_bound", "held_out_ratio", "rms_X",
@@ -238,10 +267,8 @@ def markdown(doc: dict) -> str:
     if doc["selected"]:
         lines += _lines(("effect", "parameter", "fitted", f"reference ({doc['base']})", "unit", "range"),
                         explain.parameter_rows(doc["selected"], doc["parameters"])) + [""]
-    for name, params in doc["selected_at_bound"].items():
-        note = (f"Note: `{name}` has {', '.join(params)} on a bound of its range: the data asked for more than "
-                f"the effect allows, so it may stand in for something the library does not model.")
-        lines += [note, ""]
+    for text in doc["record_warnings"]:
+        lines += [f"Warning: {text}.", ""]
     lines += identify_markdown(doc)
     res = doc["residual"]
     lines += ["## What stays unexplained (held-out window, calibrated model)", ""]

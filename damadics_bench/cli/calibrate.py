@@ -44,7 +44,7 @@ def calibrate(
     from ..calibrate import calibrate as run_calibration
     from ..calibrate import write_report
     from ..calibrate.explain import share_pct
-    from ..calibrate.report import check_out_dir
+    from ..calibrate.report import check_out_dir, record_warnings
 
     check_out_dir(out_dir)
     names = [n.strip() for n in effects.split(",") if n.strip()] if effects else None
@@ -67,6 +67,8 @@ def calibrate(
     chosen = "; ".join(f"{n} (" + ", ".join(f"{k}={v:.4g}" for k, v in cal.model.effects[n].items()) + ")"
                        for n in cal.selected) or "none (the reference model stands)"
     out.print(f"selected: {chosen}", highlight=False)
+    for text in record_warnings(cal):
+        err.print(f"warning: {text}", highlight=False)
     for g in cal.confounded:
         if len(g.effects) > 1:
             out.print(f"confounded: {' ~ '.join(g.effects)} (p = {g.p_value:.2g}): the record cannot tell them apart",

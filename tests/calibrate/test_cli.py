@@ -168,6 +168,23 @@ def test_start_and_stop_cut_the_record(tmp_path, good_frame):
     doc = json.loads((tmp_path / "o" / "report.json").read_text())
     assert doc["record"]["samples"] == 750 and doc["record"]["t_offset_s"] == 100
     assert doc["windows"]["held_out_s"] == [375.0, 750.0]
+    assert "warning: the reference model misses" not in result.output  # a record in the model's own units
+
+
+@pytest.mark.slow
+def test_a_record_in_a_wrong_unit_is_warned_of_though_an_effect_absorbs_it(tmp_path, good_frame):
+    # F logged in kg/s read as t/h (1/3.6 of its value): the valve law absorbs it (held-out F RMS 30.8 -> 0.7 %,
+    # as if the fit had found the plant); the error before any fit is what shows the map
+    path = tmp_path / "kgs.csv"
+    good_frame.assign(F_t_per_h=good_frame["F_t_per_h"] / 3.6).to_csv(path, index=False)
+    result = runner.invoke(app, ["calibrate", str(path), "--map", "lublin-actuator3", "--out", str(tmp_path / "o"),
+                                 "--effects", "valve_characteristic", "--jobs", "1"])
+    assert result.exit_code == 0, result.output
+    said = "the reference model misses F by a mean of -30.3 % of span on the held-out window, before any fit"
+    assert f"warning: {said}" in " ".join(result.output.split()), result.output
+    (warning,) = json.loads((tmp_path / "o" / "report.json").read_text())["record_warnings"]
+    assert warning.startswith(said) and "check the map" in warning
+    assert f"Warning: {said}" in (tmp_path / "o" / "report.md").read_text()
 
 
 def test_missing_record(tmp_path):

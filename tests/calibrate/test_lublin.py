@@ -106,6 +106,7 @@ def test_selected_effects_are_plausible(calibrated):
         lo, hi, off = (np.array([getattr(p, a) for p in effect.parameters]) for a in ("lower", "upper", "off"))
         assert not np.any((np.minimum(v - lo, hi - v) <= tol) & (np.abs(v - off) > tol)), (name, values)
     assert doc["selected_at_bound"] == {}
+    assert doc["record_warnings"] == []  # the real hour in its own units: nothing points at the map
 
 
 @pytest.mark.slow
