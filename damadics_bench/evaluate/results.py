@@ -33,7 +33,7 @@ from pydantic import BaseModel, ConfigDict, Field, StrictBool, StrictInt, Valida
 from .._files import atomic_folder, atomic_write, atomic_write_text, link_problem, missing
 from .._text import jsonable
 from .._validation import Number, describe, fail, format_errors, short_repr
-from ..errors import ScoreError
+from ..errors import DamadicsError, ScoreError
 from ..score import (
     BOUNDED_FAR_PER_H,
     INDEX_NAMES,
@@ -277,9 +277,34 @@ def read_results(path: str | os.PathLike) -> Results:
         ResultsFile.model_validate(doc)
     except ValidationError as exc:
         raise ScoreError(format_errors(exc, str(path), ResultsFile, what="results file")) from None
+    _summary_follows_from_runs(doc, path)
     return Results(doc["detector"], doc["dataset"], doc.get("train") or {}, doc["mode"], doc.get("settings") or {},
                    doc.get("package_version", "?"), doc["runs"], doc["summary"], source=str(path),
                    timing=doc.get("timing") or {}, fit_log=doc.get("fit_log"))
+
+
+#: The counts of a summary that :func:`read_results` checks against its runs.
+CHECKED_COUNTS = ("total", "detected", "detected_at_bounded_far", "isolated")
+
+
+def _summary_follows_from_runs(doc: dict, path: Path) -> None:
+    """Each run listed once, and the headline counts of the summary what its runs give: a file edited by hand (or
+    damaged) would otherwise pass a comparison with the numbers it states."""
+    ids = Counter(str(r.get("run_id")) for r in doc["runs"])
+    twice = sorted(run_id for run_id, n in ids.items() if n > 1)
+    if twice:
+        raise ScoreError(f"{path}: run {twice[0]!r} is listed {ids[twice[0]]} times"
+                         + (f" ({len(twice)} runs are listed more than once)" if len(twice) > 1 else "")
+                         + "; results list each run once")
+    try:
+        again = summarize(doc["runs"], isolating=bool((doc.get("detector") or {}).get("isolates")))
+    except (DamadicsError, KeyError, TypeError, ValueError) as exc:
+        raise ScoreError(f"{path}: its runs cannot be summarised ({type(exc).__name__}: {exc})") from None
+    for key in CHECKED_COUNTS:
+        stated = doc["summary"].get(key)
+        if stated != again[key]:
+            raise ScoreError(f"{path}: summary.{key} is {stated!r}, but its runs give {again[key]!r}: the file was "
+                             f"edited or damaged; use the results as the evaluation wrote them")
 
 
 #: The run fields the suite summary reads.

@@ -104,12 +104,7 @@ def _same_dataset(results: Results, dataset: Dataset) -> None:
 def _one_record_per_run(results: Results, dataset: Dataset) -> dict:
     """run id -> (its record in the results, the dataset's run): every run of the dataset exactly once."""
     where = results.source
-    counts = Counter(str(r.get("run_id")) for r in results.runs)
-    twice = sorted(run_id for run_id, n in counts.items() if n > 1)
-    if twice:
-        raise ScoreError(f"{where}: run {twice[0]!r} is listed {counts[twice[0]]} times"
-                         + (f" ({len(twice)} runs are listed more than once)" if len(twice) > 1 else "")
-                         + "; a submission lists every run of the dataset once")
+    counts = Counter(str(r.get("run_id")) for r in results.runs)  # each once (read_results checks it)
     runs = {run.run_id: run for run in dataset.runs}
     foreign = sorted(set(counts) - set(runs))
     if foreign:

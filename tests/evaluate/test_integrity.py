@@ -113,7 +113,7 @@ def test_a_full_disk_leaves_the_previous_results_folder_whole(made, tmp_path, mo
     previous.write(out)
     (out / "delays.png").write_bytes(b"the previous figure")
     before = tree(out)
-    other = dataclasses.replace(previous, detector={**previous.detector, "name": "Other"}, runs=previous.runs[:1])
+    other = dataclasses.replace(previous, detector={**previous.detector, "name": "Other"})
     _full_disk_at("decisions.parquet", monkeypatch)
     with pytest.raises(ScoreError, match=rf"^cannot write the results folder {out}: No space left on device; the "
                                          rf"previous results there are left as they were$"):
@@ -202,8 +202,8 @@ def _tampered(blind: dict, folder: Path, edit_runs=None, edit_decisions=None) ->
 
 TAMPERING = {
     "a run dropped": (lambda runs: runs[1:], None, r"1 of the \d runs of the dataset .* are missing, e\.g\. "),
-    "a run listed twice": (lambda runs: runs + runs[:1], None, r"run 'H-\w+' is listed 2 times; a submission lists "
-                                                               r"every run of the dataset once"),
+    "a run listed twice": (lambda runs: runs + runs[:1], None, r"run 'H-\w+' is listed 2 times; results list each "
+                                                               r"run once"),
     "2 samples": (None, lambda part: part.iloc[:2], r"2 samples from 0 s to 1 s, every 1 s, but its run file "
                                                     r"H-\w+\.parquet has 1500 samples"),
     "cut at 1000 s": (None, lambda part: part[part["t_s"] < 1000.0], r"1000 samples from 0 s to 999 s"),

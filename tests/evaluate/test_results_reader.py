@@ -128,3 +128,22 @@ def test_a_long_schema_string_is_quoted_short(tmp_path):
     with pytest.raises(ScoreError) as info:
         read_results(path)
     assert len(str(info.value)) < 300 and "found 'damadics-res" in str(info.value)  # cut in the middle
+
+
+@pytest.mark.parametrize("edit, problem", [
+    (lambda doc: doc["summary"].update(detected=5), "summary.detected is 5, but its runs give 2"),
+    (lambda doc: doc["summary"].update(total=1), "summary.total is 1, but its runs give 2"),
+    (lambda doc: doc["runs"].pop(0), "summary.total is 2, but its runs give 1"),  # a missed run taken out
+    (lambda doc: doc["runs"][0].update(t_dt=None), "summary.detected is 2, but its runs give 1"),
+    (lambda doc: doc["runs"].append(copy.deepcopy(doc["runs"][0])), "run 'S-f1' is listed 2 times; results list "
+                                                                    "each run once"),
+])
+def test_a_summary_that_does_not_follow_from_its_runs_is_refused(tmp_path, edit, problem):
+    # compare trusts the counts it reads: a file edited by hand would pass with the numbers it states
+    doc = results_doc()
+    edit(doc)
+    with pytest.raises(ScoreError) as info:
+        read_results(write(tmp_path, doc))
+    assert problem in str(info.value)
+    res = runner.invoke(app, ["compare", str(write(tmp_path, results_doc(), "base.json")), str(tmp_path / "results.json")])
+    assert res.exit_code == 1 and problem in " ".join(res.output.split()) and "Traceback" not in res.output
