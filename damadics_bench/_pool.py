@@ -231,8 +231,9 @@ class Pool:
 
     def imap_unordered(self, fn: Callable, tasks: Iterable[tuple]) -> Iterator[tuple[int, object]]:
         """``(i, fn(*tasks[i]))`` in the order they finish. An exception raised by ``fn`` is raised here; a worker
-        that dies yields ``(i, WorkerDied(i, exitcode))`` and is replaced (but see :data:`START_ATTEMPTS`). When the caller stops iterating early (or
-        an exception passes through), the workers still holding a task are killed before this generator returns."""
+        that dies yields ``(i, WorkerDied(i, exitcode))`` and is replaced (but see :data:`START_ATTEMPTS`). When
+        the caller stops iterating early (or an exception passes through), the workers still holding a task are
+        killed before this generator returns."""
         live = self._live
         pending = deque(enumerate(tasks))
 

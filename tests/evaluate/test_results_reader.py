@@ -145,5 +145,6 @@ def test_a_summary_that_does_not_follow_from_its_runs_is_refused(tmp_path, edit,
     with pytest.raises(ScoreError) as info:
         read_results(write(tmp_path, doc))
     assert problem in str(info.value)
-    res = runner.invoke(app, ["compare", str(write(tmp_path, results_doc(), "base.json")), str(tmp_path / "results.json")])
+    base = write(tmp_path, results_doc(), "base.json")
+    res = runner.invoke(app, ["compare", str(base), str(tmp_path / "results.json")])
     assert res.exit_code == 1 and problem in " ".join(res.output.split()) and "Traceback" not in res.output
