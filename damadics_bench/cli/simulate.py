@@ -29,6 +29,9 @@ def simulate(
     budget = parse_size(memory_budget) if memory_budget is not None else None
     if output.is_dir():
         raise DatasetError(f"--out {output} is a directory; give the run file to write, e.g. {output / 'run.parquet'}")
+    if output.suffix.lower() != ".parquet":  # the file is Parquet whatever its name: a .csv would mislead
+        raise DatasetError(f"--out {output}: a run file is Parquet; give it the suffix .parquet, e.g. "
+                           f"{output.with_suffix('.parquet')} (damadics show prints it as a table)")
     if output.parent.exists() and not output.parent.is_dir():
         raise DatasetError(f"--out {output}: {output.parent} is not a directory")
     sc = load_scenario(scenario)

@@ -145,6 +145,15 @@ def test_an_existing_folder_as_output_is_refused_before_simulating(tmp_path):
     assert list(folder.iterdir()) == []
 
 
+def test_an_output_named_other_than_parquet_is_refused_before_simulating(tmp_path):
+    # the file would be Parquet whatever its name: out.csv would hold no CSV
+    res = runner.invoke(app, ["simulate", str(write(tmp_path, GOOD)), "-o", str(tmp_path / "out.csv")])
+    assert res.exit_code == 1 and "Traceback" not in res.output
+    assert (f"--out {tmp_path / 'out.csv'}: a run file is Parquet; give it the suffix .parquet, e.g. "
+            f"{tmp_path / 'out.parquet'}") in " ".join(res.output.split())
+    assert list(tmp_path.glob("out.*")) == []
+
+
 def test_a_run_that_cannot_fit_the_memory_budget_is_refused_up_front(tmp_path, monkeypatch):
     from damadics_bench.simulate.driver import MEMORY_BUDGET_ENV, output_bytes
     from damadics_bench.signals import ALL_COLUMNS
