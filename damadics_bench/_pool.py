@@ -280,14 +280,14 @@ class Pool:
 
         finished = False
         try:
-            if not may_start():
-                yield from replace()
-            while len(live) < min(self.workers, len(pending)):
+            while may_start() and len(live) < min(self.workers, len(pending)):
                 self._start()
             for conn in [c for c, entry in live.items() if entry[1] is None]:
                 lost = hand_out(conn)
                 if lost is not None:
                     yield lost, WorkerDied(lost, None)
+            if pending and not live:  # a pool that starts no more workers (START_ATTEMPTS)
+                yield from replace()
             while any(entry[1] is not None for entry in live.values()) or (pending and live):
                 ready = set(wait(list(live) + [entry[0].sentinel for entry in live.values()]))
                 for conn in [c for c in list(live) if c in ready or live[c][0].sentinel in ready]:
