@@ -282,8 +282,10 @@ def check(
     timeout: float = typer.Option(DEFAULT_CHECK_TIMEOUT_S, "--timeout", min=0.001,
                                   help="Wall-time limit of all the checks together, in seconds."),
 ):
-    """Check that a detector keeps the plug-in contract (one line per check; exit 1 when one fails). The detector
-    runs in a worker process with a time limit; what it prints is shown apart, after the checks."""
+    """Check that a detector keeps the plug-in contract (one line per check; exit 1 when one fails). A check that
+    does not apply is shown as SKIP and not counted as passed: the score checks of a detector without a 'score'
+    column, say. The detector runs in a worker process with a time limit; what it prints is shown apart, after the
+    checks."""
     from ..evaluate.check_worker import check_data, check_in_worker
     params = parse_params(param)
     train_frames, probe = check_data(train, data)
@@ -300,7 +302,12 @@ def check(
     if failed:
         raise DetectorError(f"{len(failed)} of {len(run.results)} checks failed: "
                             f"{', '.join(r.name for r in failed)}")
-    out.print(f"all {len(run.results)} checks passed", highlight=False)
+    skipped = [r.name for r in run.results if r.status == "skip"]
+    if skipped:  # a skipped check asked nothing of the detector: it is not counted as passed
+        out.print(f"{len(run.results) - len(skipped)} of {len(run.results)} checks passed, {len(skipped)} skipped: "
+                  f"{', '.join(skipped)}", highlight=False)
+    else:
+        out.print(f"all {len(run.results)} checks passed", highlight=False)
 
 
 #: Lines of the detector's own output that `check` shows (each behind a bar, so none reads as a checker line).

@@ -364,11 +364,17 @@ def check_picklable(ctx: Context) -> None:
         raise CheckFailed(f"the unpickled detector decides differently: {where}")
 
 
+#: Why the score checks are skipped for a detector that gives decisions alone: there is nothing of the score to check.
+NO_SCORE = "the output has no 'score' column (the score is optional)"
+
+
 def check_score_values(ctx: Context) -> None:
     """The optional 'score' column is a float, finite at every sample (on the input's index, as every column)."""
     out = ctx.output()
     if not isinstance(out, pd.DataFrame):
         raise Skipped("the output is not a DataFrame")
+    if SCORE not in out.columns:
+        raise Skipped(NO_SCORE)
     _as_check(check_score, out)
 
 
@@ -379,7 +385,7 @@ def check_score_causal(ctx: Context) -> None:
     if not isinstance(out, pd.DataFrame):
         raise Skipped("the output is not a DataFrame")
     if SCORE not in out.columns:
-        return
+        raise Skipped(NO_SCORE)
     full_decisions = ctx.valid_output()
     try:
         full = check_score(out)

@@ -78,7 +78,8 @@ def test_every_shipped_baseline_passes_every_check(path, tmp_path_factory, monke
 @pytest.mark.parametrize("text", [samples.GOOD, samples.ISOLATING], ids=["detection-only", "isolating"])
 def test_a_detector_that_keeps_the_contract_passes(tmp_path, text):
     results = run_checks(tmp_path, text)
-    assert not_passed(results) == []
+    # both give decisions alone: the score checks have nothing to check
+    assert [(r.name, r.status) for r in not_passed(results)] == [("score_values", "skip"), ("score_causal", "skip")]
     assert results["fresh_processes"].status == "skip"  # in this process: nothing to compare with
 
 

@@ -17,8 +17,23 @@ runner = CliRunner()
 def test_a_good_detector_passes_with_one_line_per_check(tmp_path):
     res = runner.invoke(app, ["check", str(samples.write(tmp_path, samples.GOOD))])
     assert res.exit_code == 0, res.output
+    lines = res.output.splitlines()
+    # GOOD gives decisions alone: its score checks are skipped, and the last line does not count them as passed
+    assert [line.split()[1] for line in lines if line.startswith("SKIP ")] == ["score_values:", "score_causal:"]
+    assert sum(line.startswith("PASS ") for line in lines) == len(CHECKS) - 2
+    assert lines[-1] == f"{len(CHECKS) - 2} of {len(CHECKS)} checks passed, 2 skipped: score_values, score_causal"
+
+
+@pytest.mark.slow
+def test_a_detector_with_a_score_passes_every_check(tmp_path):
+    text = samples.GOOD.replace('pd.DataFrame({"detected": (frame["CV"] - frame["X"]).abs() > self.threshold}',
+                                'pd.DataFrame({"detected": (frame["CV"] - frame["X"]).abs() > self.threshold, '
+                                '"score": (frame["CV"] - frame["X"]).abs()}')
+    assert text != samples.GOOD
+    res = runner.invoke(app, ["check", str(samples.write(tmp_path, text))])
+    assert res.exit_code == 0, res.output
     assert sum(line.startswith("PASS ") for line in res.output.splitlines()) == len(CHECKS)
-    assert f"all {len(CHECKS)} checks passed" in res.output
+    assert res.output.splitlines()[-1] == f"all {len(CHECKS)} checks passed"
 
 
 @pytest.mark.slow

@@ -17,5 +17,6 @@ def test_the_documented_example_passes_the_checker(tmp_path):
     path.write_text(example)
     _, det = find_detector(str(path))
     results = check_detector(det)
-    assert [r for r in results if r.status != "pass"] == [r for r in results if r.name == "fresh_processes"]
-    assert {r.status for r in results if r.name == "fresh_processes"} == {"skip"}  # run by the slow tests
+    # the fresh-process check is run by the slow tests; the example gives no score, so the score checks are skipped
+    assert {r.name: r.status for r in results if r.status != "pass"} == {
+        "fresh_processes": "skip", "score_values": "skip", "score_causal": "skip"}

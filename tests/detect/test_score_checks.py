@@ -31,7 +31,19 @@ def failures(results: dict) -> dict:
 
 
 def test_a_causal_finite_score_passes_every_check(tmp_path):
-    assert failures(checked(tmp_path, "residual.rolling(10, min_periods=1).mean()")) == {}
+    results = checked(tmp_path, "residual.rolling(10, min_periods=1).mean()")
+    assert failures(results) == {}
+    assert results["score_values"].status == results["score_causal"].status == "pass"
+
+
+def test_without_a_score_the_score_checks_are_skipped_not_passed(tmp_path):
+    # decisions alone: nothing of a score was checked, so neither score check may read as passed
+    _, det = find_detector(str(samples.write(tmp_path, samples.GOOD)))
+    results = {r.name: r for r in check_detector(det)}
+    assert failures(results) == {}
+    for name in ("score_values", "score_causal"):
+        assert results[name].status == "skip", name
+        assert "no 'score' column" in results[name].message
 
 
 @pytest.mark.parametrize("expr,message", [

@@ -24,13 +24,15 @@ NAMES = [check_name(fn) for fn in CHECKS]
 
 
 class Residual(Detector):
-    """Keeps the contract; defined at module level so that a fresh process imports it by name."""
+    """Keeps the contract, with a score (so that every check applies); defined at module level so that a fresh
+    process imports it by name."""
 
     def __init__(self, threshold=0.2):
         self.threshold = threshold
 
     def detect(self, frame):
-        return pd.DataFrame({"detected": (frame["CV"] - frame["X"]).abs() > self.threshold}, index=frame.index)
+        residual = (frame["CV"] - frame["X"]).abs()
+        return pd.DataFrame({"detected": residual > self.threshold, "score": residual}, index=frame.index)
 
 
 LEVEL = 0.0
@@ -101,7 +103,9 @@ def test_state_kept_outside_the_instance_fails_check(tmp_path, text, name):
 @pytest.mark.slow
 def test_a_good_detector_passes_every_check_in_fresh_processes(tmp_path):
     run = check_in_worker(str(samples.write(tmp_path, samples.GOOD)), None, {})
-    assert [(r.name, r.status) for r in run.results] == [(n, "pass") for n in NAMES]
+    # GOOD gives no score: the score checks are skipped, every other passes
+    assert [(r.name, r.status) for r in run.results] == [
+        (n, "skip" if n.startswith("score_") else "pass") for n in NAMES]
 
 
 @pytest.mark.slow
@@ -127,8 +131,9 @@ def test_a_fit_that_fails_only_in_a_fresh_process_is_named():
     assert results["fresh_processes"].status == "fail"
     assert results["fresh_processes"].message.endswith("as the evaluation runs it: fit() in a fresh process failed: "
                                                        "ValueError: boom")
+    residual = (probe["CV"] - probe["X"]).abs().to_numpy()
     same = {r.name: r for r in check_detector(Residual(), train, probe,
-                                              fresh={"detected": (probe["CV"] - probe["X"]).abs().to_numpy() > 0.2})}
+                                              fresh={"detected": residual > 0.2, "score": residual})}
     assert same["fresh_processes"].status == "pass"
     other = {r.name: r for r in check_detector(Residual(), train, probe, fresh={"detected": np.ones(len(probe), bool)})}
     assert re.search(r"'detected' at t = \d+ s is False when fitted and run in one process but True when fitted and "

@@ -473,7 +473,8 @@ def test_check_shows_the_detector_s_output_apart_and_says_what_it_runs(tmp_path)
     assert "in a fresh process" in lines[0] and "long probe run (4000 samples" in lines[0]
     assert not any(line.startswith("FAIL") for line in lines)
     assert "  | FAIL causal: all 13 checks passed" in lines
-    assert lines[-1] == f"all {len(CHECKS)} checks passed"
+    # the chatty detector gives no score: its two score checks are skipped
+    assert lines[-1] == f"{len(CHECKS) - 2} of {len(CHECKS)} checks passed, 2 skipped: score_values, score_causal"
 
 
 @pytest.mark.slow
@@ -555,7 +556,8 @@ def test_processes_that_daemonise_end_with_the_checks(mode, tmp_path, monkeypatc
     _contained(mode, monkeypatch)
     tag = _tag()
     run = check_in_worker(str(write(tmp_path, hostile.DAEMONISING)), None, {"tag": tag})
-    assert {r.status for r in run.results} == {"pass"}
+    assert {r.name for r in run.results if r.status != "pass"} == {"score_values", "score_causal"}  # no score
+    assert {r.status for r in run.results if not r.name.startswith("score_")} == {"pass"}
     assert _survivors(tag) == 0
 
 

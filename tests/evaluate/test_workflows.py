@@ -169,7 +169,7 @@ def test_compare_check_and_the_detector_table_through_a_pipe_at_80_columns_are_w
     count = int(re.search(r"error: (\d+) regressions:", text)[1])
     assert count == len(regressed)  # the count of the last line is the rows marked in the table
     text = _piped("check", flicker, "--train", train, "--data", data, cwd=root)
-    assert "…" not in text and "all" in text and "checks passed" in text
+    assert "…" not in text and "checks passed, 2 skipped: score_values, score_causal" in text  # Flicker: no score
     text = piped["hidden_text"]  # Flicker evaluated on the hidden dataset without its key
     runs = sorted(p.stem for p in plan.directory.glob("*.parquet"))
     rows = [line.split() for line in text.splitlines() if line.split() and line.split()[0] in runs]
