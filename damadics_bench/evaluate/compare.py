@@ -127,6 +127,19 @@ def _versions_text(names: list) -> str:
     return ", ".join(str(n) if n is not None else "unversioned runs" for n in names) or "no suite version"
 
 
+def _why_unpaired(results) -> str:
+    """Why ``results`` scored no faulty run against its fault-free twin, as its own record tells."""
+    if (results.settings or {}).get("twins") is False:
+        return "evaluated with --no-twins"
+    twins = (results.summary or {}).get("twins")
+    if not twins:
+        return "its dataset has no fault-free twins"
+    alone = twins.get("scored_alone") or []
+    if alone:
+        return f"the twins of its {len(alone)} faulty run(s) were not scored: see their status"
+    return "no faulty run was scored together with its twin: see the runs' status"
+
+
 def compare_results(old, new, tolerances: Tolerances | None = None, *, across_versions: bool = False) -> Comparison:
     """Compare two :class:`~damadics_bench.evaluate.results.Results` (baseline first). Results scored on different
     versions of a suite (:mod:`damadics_bench.scenario.versions`) are refused with a ScoreError unless
@@ -150,8 +163,8 @@ def compare_results(old, new, tolerances: Tolerances | None = None, *, across_ve
     if paired[0] != paired[1]:
         cmp.warnings.append(f"{'the baseline' if paired[0] else 'the new results'} scored faulty runs against their "
                             f"fault-free twins and {'the new results' if paired[0] else 'the baseline'} did not "
-                            f"(evaluate --no-twins, or a dataset without twins): a detection a twin voids counts in "
-                            f"one and not in the other")
+                            f"({_why_unpaired(new if paired[0] else old)}): a detection a twin voids counts in one and "
+                            f"not in the other")
     old_hash, new_hash = old.dataset.get("index_sha256"), new.dataset.get("index_sha256")
     if old_hash != new_hash:
         cmp.warnings.append(f"the datasets differ (index sha256 {str(old_hash)[:12]} vs {str(new_hash)[:12]}); "

@@ -259,3 +259,21 @@ def test_results_scored_against_twins_and_alone_are_flagged():
                for w in cmp.warnings)
     assert any("the new results scored" in w for w in compare_results(alone, paired).warnings)
     assert not any("twins" in w for w in compare_results(alone, alone).warnings)
+
+
+@pytest.mark.parametrize("settings,twins,reason", [
+    ({"twins": False}, None, "(evaluated with --no-twins)"),
+    ({"twins": True}, None, "(its dataset has no fault-free twins)"),
+    ({"twins": True}, {"pairs": 0, "unpaired_twins": [], "scored_alone": ["S-f1"]},
+     "(the twins of its 1 faulty run(s) were not scored: see their status)"),
+])
+def test_the_flag_says_why_the_other_results_have_no_pair(settings, twins, reason):
+    # the reason is read from the unpaired results' own record: a twin that errored is not a dataset without twins
+    paired_runs = copy.deepcopy(BASE)
+    paired_runs[0].update(twin_alarm_at_detection=False, twin_false_alarm_episodes=0, twin_fault_free_s=1200.0)
+    alone = results(copy.deepcopy(BASE))
+    alone.settings = settings
+    alone.summary["twins"] = twins
+    for cmp in (compare_results(results(paired_runs), alone), compare_results(alone, results(paired_runs))):
+        [warning] = [w for w in cmp.warnings if "fault-free twins" in w]
+        assert reason in warning, warning
