@@ -183,6 +183,7 @@ def _run(directory: Path, rec: dict, hidden: bool, role: str) -> Run:
         raise DatasetError(f"{where} lacks the column(s) {', '.join(missing)}")
     if rows != rec["rows"]:
         raise DatasetError(f"{where} has {rows} rows, but {INDEX_NAME} lists {rec['rows']}")
+    _check_values(where, content)
     if hidden:
         truth = None
         _labels(where, rec, {"t_on_s": _zone_of(meta, "t_on_s"), "t_hor_s": _zone_of(meta, "t_hor_s")})
@@ -195,6 +196,36 @@ def _run(directory: Path, rec: dict, hidden: bool, role: str) -> Run:
     suite = meta.get("suite") if isinstance(meta.get("suite"), str) else None
     return Run(str(rec["run_id"]), str(rec.get("scenario_id") or rec["run_id"]), fault, rec.get("mode"),
                rec.get("seed"), path, truth, False, rows, digest, tuple(schema.names), content, suite)
+
+
+#: A reading further than this many transducer spans from zero is no measurement: a simulated one lies in [0, 1]
+#: (the transducers clip), a measured one a little outside at most (a sensor over its range). A value beyond it is
+#: damage that the index's hash did not catch (a file changed and its hash rewritten, say).
+PLAUSIBLE_SPANS = 10.0
+
+
+def _check_values(where: str, content: bytes) -> None:
+    """Refuse a run whose detector columns hold what no run holds: a time that is not finite and increasing, a
+    reading that is not finite or lies beyond :data:`PLAUSIBLE_SPANS`."""
+    try:
+        table = pq.read_table(pa.BufferReader(content), columns=list(DETECTOR_COLUMNS))
+    except (OSError, pa.ArrowException) as exc:
+        raise DatasetError(f"{where}: unreadable ({exc})") from None
+    t = table.column(TIME).to_numpy().astype(float)
+    bad = ~np.isfinite(t)
+    bad[1:] |= ~(np.diff(t) > 0)
+    if bad.any():
+        r = int(np.argmax(bad))
+        raise DatasetError(f"{where}: its time column {TIME} is not finite and increasing at row {r} "
+                           f"({float(t[r])!r} s); the file was changed after it was written (regenerate the dataset)")
+    for name in MEASUREMENT_NAMES:
+        v = table.column(name).to_numpy().astype(float)
+        bad = ~(np.abs(v) <= PLAUSIBLE_SPANS)  # NaN too
+        if bad.any():
+            r = int(np.argmax(bad))
+            raise DatasetError(f"{where}: column {name} holds {int(bad.sum())} value(s) that no reading takes, the "
+                               f"first {float(v[r])!r} at row {r} (a reading is finite and within {PLAUSIBLE_SPANS:g} spans "
+                               f"of zero); the file was changed after it was written (regenerate the dataset)")
 
 
 def _keyed(data: Dataset, run: Run, entry: RunTruth, salt: bytes) -> Run:

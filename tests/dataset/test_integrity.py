@@ -145,6 +145,40 @@ def test_a_symbolic_link_loop_as_a_run_file_is_one_message(made, tmp_path):
         load_dataset(data)
 
 
+# -- damage the index's hash does not show ------------------------------------------------------------------------
+
+def _rewrite_with_its_hash(data: Path, file: str, column: str, row: int, value: float) -> None:
+    """Set one value of a run file's column and write the file's new hash into the index."""
+    path = data / file
+    table = pq.read_table(path)
+    values = table.column(column).to_numpy().copy()
+    values[row] = value
+    table = table.set_column(table.schema.get_field_index(column), column, pa.array(values))
+    pq.write_table(table, path)
+    doc = json.loads((data / "index.json").read_text())
+    next(r for r in doc["runs"] if r["file"] == file)["sha256"] = sha256(path)
+    (data / "index.json").write_text(json.dumps(doc))
+
+
+@pytest.mark.parametrize("column,value,says", [
+    ("X", 1.3e306, r"column X holds 1 value\(s\) that no reading takes, the first 1\.3e\+306 at row 17"),
+    ("F", float("nan"), r"column F holds 1 value\(s\) that no reading takes, the first nan at row 17"),
+    ("t_s", 3.0, r"its time column t_s is not finite and increasing at row 17 \(3\.0 s\)"),
+])
+def test_values_no_run_holds_are_refused_though_the_hash_was_rewritten(made, tmp_path, column, value, says):
+    data = Path(shutil.copytree(made["data"], tmp_path / "data"))
+    _rewrite_with_its_hash(data, "run-0.parquet", column, 17, value)
+    with pytest.raises(DatasetError, match=rf"run run-0 \(run-0.parquet\): {says}.*changed after it was written"):
+        load_dataset(data)
+
+
+def test_a_reading_a_little_beyond_its_span_is_loaded(made, tmp_path):
+    # a measured record may read over its transducer's range (ingested plant data): only the implausible is refused
+    data = Path(shutil.copytree(made["data"], tmp_path / "data"))
+    _rewrite_with_its_hash(data, "run-0.parquet", "X", 17, 1.02)
+    assert load_dataset(data).runs[0].run_id == "run-0"
+
+
 # -- hidden datasets: a keyed digest binds each file to its run -------------------------------------------------
 
 
