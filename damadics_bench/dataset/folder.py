@@ -42,6 +42,17 @@ def prepare_output(out_dir: str | os.PathLike) -> Path:
     return out
 
 
+def remove_if_unused(out: Path) -> None:
+    """Remove ``out`` when it holds nothing but its lock file (a folder made for a generation that failed before it
+    wrote anything); call with the lock held. A folder with anything else in it is left as it is."""
+    try:
+        if {p.name for p in out.iterdir()} <= {LOCK_NAME}:
+            (out / LOCK_NAME).unlink(missing_ok=True)
+            out.rmdir()
+    except OSError:
+        pass
+
+
 def remove_partial(out: Path) -> None:
     """Remove the temporary files of run files that a killed or dead writer left (call with the lock held)."""
     for stale in out.glob(".*.tmp"):

@@ -183,6 +183,10 @@ def test_a_malformed_key_on_a_rerun_is_one_message(tmp_path, text, message):
     assert res.exit_code == 1 and "Traceback" not in res.output
     assert f"key file {key}" in flat(res.output) and message in flat(res.output)
     assert key.read_text() == text
+    assert not (tmp_path / "d").exists()  # refused before it wrote anything: the folder made for it goes too
+    (tmp_path / "mine").mkdir()  # a folder that was there before is left there, as it was
+    res = runner.invoke(app, hidden_args(tmp_path / "mine", "--key", key))
+    assert res.exit_code == 1 and (tmp_path / "mine").is_dir()
 
 
 # -- a tampered key read for scoring ---------------------------------------------------------------------------
