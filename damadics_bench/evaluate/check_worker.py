@@ -87,7 +87,7 @@ def check_in_worker(target: str, name: str | None, params: dict, train=None, pro
     user_file = target if target.endswith(".py") else None
     [job] = run_jobs([Job(check_job, args, MAX_ANSWER_BYTES)], workers=1, timeout_s=_left(deadline),
                      user_file=user_file)
-    label, results = target, []
+    label, labelled, results = target, False, []
     for part in job.parts:
         try:
             doc = json.loads(part)
@@ -96,7 +96,7 @@ def check_in_worker(target: str, name: str | None, params: dict, train=None, pro
         if isinstance(doc, dict) and set(doc) == {"error"} and isinstance(doc["error"], str):
             raise DetectorError(doc["error"][:2000])
         if isinstance(doc, dict) and set(doc) == {"label"} and isinstance(doc["label"], str):
-            label = doc["label"][:500]
+            label, labelled = doc["label"][:500], True
             continue
         try:
             checked = _Result.model_validate(doc)
@@ -108,7 +108,10 @@ def check_in_worker(target: str, name: str | None, params: dict, train=None, pro
     names = [check_name(fn) for fn in CHECKS]
     if job.status != OK or [r.name for r in results] != names:
         why = job.error if job.status != OK else "the worker ended without reporting every check"
-        if job.status == TIMEOUT:
+        if job.status == TIMEOUT and not labelled:  # find_detector never returned: no check had begun
+            why = (f"the detector was not imported and built within {timeout_s:g} s (its module or its __init__ "
+                   f"sleeps, hangs or is slow; --timeout sets the limit)")
+        elif job.status == TIMEOUT:
             why = f"the checks timed out after {timeout_s:g} s (a detector that sleeps or hangs)"
         results = [r for r in results if r.name in names]
         missing = [n for n in names if n not in done]

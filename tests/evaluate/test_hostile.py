@@ -440,6 +440,18 @@ def test_check_cannot_be_fooled_or_hung(tmp_path, text, reason):
     assert "checks failed" in res.output and "Traceback" not in res.output
 
 
+@pytest.mark.slow
+def test_a_detector_whose_import_hangs_is_said_so_by_check(tmp_path):
+    # the import never returns: no check began, so the message names the import, not the checks
+    res = runner.invoke(app, ["check", str(write(tmp_path, hostile.IMPORT_SLEEP)), "--timeout",
+                              str(IMPORT_HANG_TIMEOUT_S)])
+    assert res.exit_code == 1, res.output
+    text = " ".join(res.output.split())
+    assert (f"FAIL parameters_stored: the detector was not imported and built within {IMPORT_HANG_TIMEOUT_S} s"
+            in text), res.output
+    assert "the checks timed out" not in text and "Traceback" not in res.output
+
+
 def test_a_detector_that_exits_on_import_fails_check(tmp_path):
     res = runner.invoke(app, ["check", str(write(tmp_path, hostile.CHECK_EXIT_ON_IMPORT))])
     assert res.exit_code == 1, res.output
