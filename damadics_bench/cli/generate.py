@@ -110,7 +110,7 @@ def generate(
                       f"index.json); run the same command again to finish the rest", highlight=False)
             raise typer.Exit(128 + caught.get("signal", signal.SIGINT)) from None
     wall = time.perf_counter() - start
-    out.print(f"{out_dir}: {len(runs)} runs ({counts['skipped']} already there), "
+    out.print(f"{out_dir}: {len(runs)} run{'' if len(runs) == 1 else 's'} ({counts['skipped']} already there), "
               f"{total_s:,.0f} s of scenarios, "
               f"{counts['simulated']:,.0f} s simulated in {wall:.1f} s", highlight=False)
 

@@ -115,6 +115,11 @@ def confusion_table(records: Iterable[Mapping]) -> pd.DataFrame:
     return table
 
 
+def _listed(values) -> str:
+    """Values for a message: "f1 and none", not "['None', 'f1']"."""
+    return " and ".join(sorted("none" if v is None else str(v) for v in values))
+
+
 def suite_summary(records: Iterable[Mapping], *, verdicts: Mapping[str, str] | None = None) -> dict:
     """Scenarios detected and isolated out of all, the size of the isolating diagnoses, and the median t_dt per
     mode and per fault group; detection with its false alarms and r_td, and at a bounded false-alarm rate.
@@ -149,10 +154,9 @@ def suite_summary(records: Iterable[Mapping], *, verdicts: Mapping[str, str] | N
         faults = faults_of[sid]
         modes = {r.get("mode") for r in recs}
         if len(faults) > 1 or len(modes) > 1:
-            raise ScoreError(
-                f"scenario {sid!r} has runs with different faults {sorted(map(str, faults))} or modes "
-                f"{sorted(map(str, modes))}; runs of one scenario must agree"
-            )
+            which = "faults" if len(faults) > 1 else "modes"
+            raise ScoreError(f"scenario {sid!r} has runs with different {which} "
+                             f"({_listed(faults if len(faults) > 1 else modes)}); runs of one scenario must agree")
         t_dt = [float(r["t_dt"]) for r in recs if is_detected(r)]
         per_scenario.append({
             "scenario": sid,

@@ -66,6 +66,13 @@ def test_parallel_equals_serial_and_resume(tmp_path):
         ("run-0", True), ("run-1", True), ("run-2", False), ("run-3", True)]
 
 
+def test_one_run_is_said_in_the_singular(tmp_path):
+    suite = small_suite(tmp_path / "suite", n=1, duration=100)
+    res = runner.invoke(app, ["generate", str(suite), "--out", str(tmp_path / "out"), "-j", "1"])
+    assert res.exit_code == 0, res.output
+    assert f"{tmp_path / 'out'}: 1 run (0 already there)" in " ".join(res.output.split())
+
+
 def test_seeds_run_every_scenario_once_per_seed_under_one_scenario_id(tmp_path):
     suite = small_suite(tmp_path / "suite", n=2)
     res = runner.invoke(app, ["generate", str(suite), "--out", str(tmp_path / "out"), "--seeds", "7,8", "-j", "1"])

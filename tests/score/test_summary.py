@@ -102,8 +102,10 @@ class TestSuiteSummary:
         assert s["isolated"] == 0 and math.isnan(s["isolation_size_mean"]) and math.isnan(s["isolation_size_median"])
 
     def test_runs_of_one_scenario_must_agree(self):
-        with pytest.raises(ScoreError, match="scenario 'S1' has runs with different faults"):
+        with pytest.raises(ScoreError, match=r"scenario 'S1' has runs with different faults \(f1 and f2\)"):
             suite_summary([rec("S1", "f1", "AS"), rec("S1", "f2", "AS")])
+        with pytest.raises(ScoreError, match=r"scenario 'S1' has runs with different modes \(AS and none\)"):
+            suite_summary([rec("S1", "f1", "AS"), rec("S1", "f1", None)])
 
     def test_records_need_a_scenario(self):
         with pytest.raises(ScoreError, match="run record 1 has no 'scenario' id"):
