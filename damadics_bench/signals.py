@@ -36,6 +36,9 @@ MEASUREMENTS = (
 )
 MEASUREMENT_NAMES = tuple(s.name for s in MEASUREMENTS)
 BY_NAME = {s.name: s for s in MEASUREMENTS}
+#: A reading further than this many transducer spans from zero is no measurement: a simulated one lies in [0, 1] (the
+#: transducers clip), a measured one a little outside at most (a sensor over its range).
+PLAUSIBLE_SPANS = 10.0
 
 #: Columns a detector may see.
 DETECTOR_COLUMNS = (TIME,) + MEASUREMENT_NAMES

@@ -1,9 +1,9 @@
 """Datasets as an evaluation reads them: the checked index, each run's file read once, and its ground truth.
 
 :func:`load_dataset` reads every run file's bytes once, checks them against the index (SHA-256, run id, scenario
-hash, row count, the labels of the truth) and keeps them: the frame a detector sees, the time grid and the fault
-strength the scorer uses, and the truth all come from those same bytes, so that a dataset rewritten while an
-evaluation runs is never scored new file against old truth.
+hash, row count, the labels of the truth) and their detector columns for values no run holds, and keeps them: the
+frame a detector sees, the time grid and the fault strength the scorer uses, and the truth all come from those
+same bytes, so that a dataset rewritten while an evaluation runs is never scored new file against old truth.
 
 Ground truth of a run (:class:`~damadics_bench.scenario.truth.RunTruth`) is its fault events and benchmark zone. For
 an ordinary dataset it comes from the run file's provenance (the resolved scenario); for a hidden (Step II) dataset
@@ -29,7 +29,7 @@ from .._files import sha256
 from .._validation import format_errors
 from ..errors import DatasetError
 from ..scenario.truth import RunTruth, run_truth, zone_of
-from ..signals import DETECTOR_COLUMNS, FAULT_STRENGTH, MEASUREMENT_NAMES, TIME
+from ..signals import DETECTOR_COLUMNS, FAULT_STRENGTH, MEASUREMENT_NAMES, PLAUSIBLE_SPANS, TIME
 from . import hidden as hidden_files
 from .hidden import KEY_SCHEMA, KeyFile, hidden_salt, run_digest
 from .index import INDEX_NAME, read_index
@@ -198,34 +198,40 @@ def _run(directory: Path, rec: dict, hidden: bool, role: str) -> Run:
                rec.get("seed"), path, truth, False, rows, digest, tuple(schema.names), content, suite)
 
 
-#: A reading further than this many transducer spans from zero is no measurement: a simulated one lies in [0, 1]
-#: (the transducers clip), a measured one a little outside at most (a sensor over its range). A value beyond it is
-#: damage that the index's hash did not catch (a file changed and its hash rewritten, say).
-PLAUSIBLE_SPANS = 10.0
-
-
 def _check_values(where: str, content: bytes) -> None:
-    """Refuse a run whose detector columns hold what no run holds: a time that is not finite and increasing, a
-    reading that is not finite or lies beyond :data:`PLAUSIBLE_SPANS`."""
+    """Refuse a run whose detector columns hold what no run holds: a column that is not numbers, a time that is not
+    finite and increasing, a reading that is not finite or lies beyond :data:`~damadics_bench.signals.PLAUSIBLE_SPANS`
+    of zero. Damage the index's hash does not show (a file changed and its hash rewritten with it) is refused when
+    it is gross."""
     try:
         table = pq.read_table(pa.BufferReader(content), columns=list(DETECTOR_COLUMNS))
     except (OSError, pa.ArrowException) as exc:
         raise DatasetError(f"{where}: unreadable ({exc})") from None
-    t = table.column(TIME).to_numpy().astype(float)
+    changed = "the file was changed after it was written (regenerate the dataset)"
+    columns = {}
+    for name in DETECTOR_COLUMNS:
+        kind = table.schema.field(name).type
+        if not (pa.types.is_floating(kind) or pa.types.is_integer(kind)):
+            raise DatasetError(f"{where}: column {name} holds {kind} values, not numbers; {changed}")
+        columns[name] = table.column(name).to_numpy().astype(float)
+    t = columns[TIME]
     bad = ~np.isfinite(t)
-    bad[1:] |= ~(np.diff(t) > 0)
     if bad.any():
         r = int(np.argmax(bad))
-        raise DatasetError(f"{where}: its time column {TIME} is not finite and increasing at row {r} "
-                           f"({float(t[r])!r} s); the file was changed after it was written (regenerate the dataset)")
+        raise DatasetError(f"{where}: its time column {TIME} is {float(t[r])!r} at row {r}; {changed}")
+    back = np.flatnonzero(~(np.diff(t) > 0))
+    if back.size:
+        r = int(back[0])
+        raise DatasetError(f"{where}: its time column {TIME} does not increase from row {r} ({float(t[r])!r} s) to "
+                           f"row {r + 1} ({float(t[r + 1])!r} s); {changed}")
     for name in MEASUREMENT_NAMES:
-        v = table.column(name).to_numpy().astype(float)
+        v = columns[name]
         bad = ~(np.abs(v) <= PLAUSIBLE_SPANS)  # NaN too
         if bad.any():
             r = int(np.argmax(bad))
             raise DatasetError(f"{where}: column {name} holds {int(bad.sum())} value(s) that no reading takes, the "
-                               f"first {float(v[r])!r} at row {r} (a reading is finite and within {PLAUSIBLE_SPANS:g} spans "
-                               f"of zero); the file was changed after it was written (regenerate the dataset)")
+                               f"first {float(v[r])!r} at row {r} (a reading is finite and within "
+                               f"{PLAUSIBLE_SPANS:g} spans of zero); {changed}")
 
 
 def _keyed(data: Dataset, run: Run, entry: RunTruth, salt: bytes) -> Run:

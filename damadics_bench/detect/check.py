@@ -485,7 +485,7 @@ def check_detector(detector: Detector, train: list[pd.DataFrame] | None = None,
         except CheckFailed as exc:
             results.append(CheckResult(check_name(fn), "fail", str(exc)))
         except Skipped as exc:
-            results.append(CheckResult(check_name(fn), "skip", f"skipped: {exc}"))
+            results.append(CheckResult(check_name(fn), "skip", str(exc)))  # SKIP says it
         except USER_ERRORS as exc:  # user code failing inside a check
             results.append(CheckResult(check_name(fn), "fail", f"raised {_describe(exc)}"))
         else:

@@ -117,7 +117,7 @@ def check_in_worker(target: str, name: str | None, params: dict, train=None, pro
         missing = [n for n in names if n not in done]
         if missing:
             results.append(CheckResult(missing[0], "fail", why))
-            results += [CheckResult(n, "skip", "skipped: the checks ended early") for n in missing[1:]]
+            results += [CheckResult(n, "skip", "the checks ended early") for n in missing[1:]]
         else:
             results.append(CheckResult("answer", "fail", why))
     return CheckRun(label, results, job.output, job.output_bytes)

@@ -129,7 +129,10 @@ def _versions_text(names: list) -> str:
 
 def _why_unpaired(results) -> str:
     """Why ``results`` scored no faulty run against its fault-free twin, as its own record tells."""
-    if (results.settings or {}).get("twins") is False:
+    settings = results.settings or {}
+    if "twins" not in settings:
+        return "its results do not record whether twins were used"
+    if settings["twins"] is False:
         return "evaluated with --no-twins"
     twins = (results.summary or {}).get("twins")
     if not twins:
@@ -137,6 +140,8 @@ def _why_unpaired(results) -> str:
     alone = twins.get("scored_alone") or []
     if alone:
         return f"the twins of its {len(alone)} faulty run(s) were not scored: see their status"
+    if twins.get("unpaired_twins") and not twins.get("pairs"):
+        return f"its {len(twins['unpaired_twins'])} twin run(s) match no faulty run of its dataset"
     return "no faulty run was scored together with its twin: see the runs' status"
 
 

@@ -58,6 +58,7 @@ from pydantic import (
 
 from ..errors import InputDataError, did_you_mean
 from ..physics.parameters import STEP_S
+from ..signals import BY_NAME, PLAUSIBLE_SPANS
 from ..simulate.grid import steps_per_sample
 from ..simulate.spec import RunSpec
 from ..simulate.terms import Table
@@ -79,9 +80,12 @@ LUBLIN_ACTUATORS = {
 _LUBLIN_SCALES = {"P1": 1000.0, "P2": 1000.0, "T1": 1.0, "CV": 0.01, "X": 0.01, "F": 1.0 / 40.0}
 #: Most grid samples per row of the file (the rest are missing rows).
 MAX_GRID_FACTOR = 10
-#: Plausible values in model units: ten transducer spans either side (P in Pa, T1 in degC, X and F in spans).
-PLAUSIBLE = {"P1": (-4.0e7, 4.0e7), "P2": (-4.0e7, 4.0e7), "T1": (-273.15, 2000.0), "X": (-10.0, 10.0),
-             "F": (-10.0, 10.0)}
+#: Plausible values in model units: PLAUSIBLE_SPANS transducer spans either side (P in Pa, T1 in degC, not below
+#: absolute zero; X and F in spans).
+PLAUSIBLE = {"P1": (-PLAUSIBLE_SPANS * BY_NAME["P1"].span, PLAUSIBLE_SPANS * BY_NAME["P1"].span),
+             "P2": (-PLAUSIBLE_SPANS * BY_NAME["P2"].span, PLAUSIBLE_SPANS * BY_NAME["P2"].span),
+             "T1": (-273.15, PLAUSIBLE_SPANS * BY_NAME["T1"].span),
+             "X": (-PLAUSIBLE_SPANS, PLAUSIBLE_SPANS), "F": (-PLAUSIBLE_SPANS, PLAUSIBLE_SPANS)}
 #: Where the median of a pressure of this actuator lies [Pa] (transducer span 4 MPa; the Lublin hour: P1 3.6 MPa,
 #: P2 2.6 MPa).
 PRESSURE_RANGE_PA = (1.0e5, 6.0e6)

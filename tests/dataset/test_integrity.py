@@ -163,12 +163,29 @@ def _rewrite_with_its_hash(data: Path, file: str, column: str, row: int, value: 
 @pytest.mark.parametrize("column,value,says", [
     ("X", 1.3e306, r"column X holds 1 value\(s\) that no reading takes, the first 1\.3e\+306 at row 17"),
     ("F", float("nan"), r"column F holds 1 value\(s\) that no reading takes, the first nan at row 17"),
-    ("t_s", 3.0, r"its time column t_s is not finite and increasing at row 17 \(3\.0 s\)"),
+    ("X", -11.0, r"column X holds 1 value\(s\) that no reading takes, the first -11\.0 at row 17"),
+    ("t_s", 3.0, r"its time column t_s does not increase from row 16 \(16\.0 s\) to row 17 \(3\.0 s\)"),
+    ("t_s", 100.0, r"its time column t_s does not increase from row 17 \(100\.0 s\) to row 18 \(18\.0 s\)"),
+    ("t_s", float("inf"), r"its time column t_s is inf at row 17"),
 ])
 def test_values_no_run_holds_are_refused_though_the_hash_was_rewritten(made, tmp_path, column, value, says):
     data = Path(shutil.copytree(made["data"], tmp_path / "data"))
     _rewrite_with_its_hash(data, "run-0.parquet", column, 17, value)
     with pytest.raises(DatasetError, match=rf"run run-0 \(run-0.parquet\): {says}.*changed after it was written"):
+        load_dataset(data)
+
+
+def test_a_column_of_text_is_refused_in_one_line(made, tmp_path):
+    data = Path(shutil.copytree(made["data"], tmp_path / "data"))
+    path = data / "run-0.parquet"
+    table = pq.read_table(path)
+    text = pa.array([str(v) for v in table.column("t_s").to_pylist()])
+    pq.write_table(table.set_column(table.schema.get_field_index("t_s"), "t_s", text), path)
+    doc = json.loads((data / "index.json").read_text())
+    doc["runs"][0]["sha256"] = sha256(path)
+    (data / "index.json").write_text(json.dumps(doc))
+    with pytest.raises(DatasetError, match=r"run run-0 \(run-0.parquet\): column t_s holds string values, not "
+                                           r"numbers; the file was changed after it was written"):
         load_dataset(data)
 
 

@@ -145,4 +145,4 @@ def test_an_unpicklable_detector_fails_picklable_only(tmp_path):
     run = check_in_worker(str(samples.write(tmp_path, samples.UNPICKLABLE)), None, {})
     got = {r.name: r for r in run.results}
     assert [n for n, r in got.items() if r.status == "fail"] == ["picklable"]
-    assert got["fresh_processes"].message == "skipped: the fitted detector cannot be pickled (see picklable)"
+    assert got["fresh_processes"].message == "the fitted detector cannot be pickled (see picklable)"

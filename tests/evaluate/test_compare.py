@@ -262,7 +262,10 @@ def test_results_scored_against_twins_and_alone_are_flagged():
 
 
 @pytest.mark.parametrize("settings,twins,reason", [
+    ({}, None, "(its results do not record whether twins were used)"),
     ({"twins": False}, None, "(evaluated with --no-twins)"),
+    ({"twins": True}, {"pairs": 0, "unpaired_twins": ["S-x-twin"]},
+     "(its 1 twin run(s) match no faulty run of its dataset)"),
     ({"twins": True}, None, "(its dataset has no fault-free twins)"),
     ({"twins": True}, {"pairs": 0, "unpaired_twins": [], "scored_alone": ["S-f1"]},
      "(the twins of its 1 faulty run(s) were not scored: see their status)"),

@@ -440,11 +440,22 @@ def test_check_cannot_be_fooled_or_hung(tmp_path, text, reason):
     assert "checks failed" in res.output and "Traceback" not in res.output
 
 
+#: A detector whose __init__ sleeps an hour.
+INIT_SLEEP = """import time
+from damadics_bench.detect import Detector
+
+
+class Slow(Detector):
+    def __init__(self):
+        time.sleep(3600)
+"""
+
+
 @pytest.mark.slow
-def test_a_detector_whose_import_hangs_is_said_so_by_check(tmp_path):
-    # the import never returns: no check began, so the message names the import, not the checks
-    res = runner.invoke(app, ["check", str(write(tmp_path, hostile.IMPORT_SLEEP)), "--timeout",
-                              str(IMPORT_HANG_TIMEOUT_S)])
+@pytest.mark.parametrize("text", [hostile.IMPORT_SLEEP, INIT_SLEEP], ids=["import", "init"])
+def test_a_detector_whose_import_hangs_is_said_so_by_check(tmp_path, text):
+    # the import (or the construction) never returns: no check began, so the message names it, not the checks
+    res = runner.invoke(app, ["check", str(write(tmp_path, text)), "--timeout", str(IMPORT_HANG_TIMEOUT_S)])
     assert res.exit_code == 1, res.output
     text = " ".join(res.output.split())
     assert (f"FAIL parameters_stored: the detector was not imported and built within {IMPORT_HANG_TIMEOUT_S} s"
