@@ -9,6 +9,7 @@ from pathlib import Path
 
 from typing import Literal, Optional
 
+import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
 from .._files import atomic_folder, atomic_write_text
@@ -100,10 +101,44 @@ def _within_bounds(effect: str, values: dict) -> bool:
 REFERENCE_OFFSET_WARNING_PCT = 10.0
 
 
+#: The stem moves after the controller output: the changes of X follow those of CV. On the real Lublin hour the
+#: cross-correlation of their one-sample changes peaks at X one sample (1 s) after CV, at 0.64 (0.63-0.67 in each
+#: quarter hour); with CV and X swapped in the map it peaks at X one sample before CV, at 0.64, and with X recorded
+#: reversed (100 - X) at X one sample before CV, at 0.25. None of the simulated records of the calibration tests
+#: (every injected effect and the adequacy corpus) peaks before CV. A peak at X before CV of at least
+#: ORDER_MIN_CORRELATION (about 12 times the 1/sqrt(n) of uncorrelated changes over an hour) draws a warning; the
+#: peak is sought within ORDER_MAX_LAG samples either way.
+ORDER_MIN_CORRELATION = 0.2
+ORDER_MAX_LAG = 10
+
+
+def x_before_cv(record) -> tuple[float, float] | None:
+    """(lag [s], correlation) when the changes of the record's X lead those of its CV, which a stem that follows its
+    controller never does; None otherwise, and for a record too short or too still to tell."""
+    cv = np.asarray(record.inputs["CV"], dtype=float)
+    x = np.where(record.usable["X"], np.asarray(record.outputs["X"], dtype=float), np.nan)
+    a, b = np.diff(cv), np.diff(x)
+    ok = np.isfinite(a) & np.isfinite(b)
+    if ok.sum() < 20 * ORDER_MAX_LAG:
+        return None
+    a, b = np.where(ok, a - a[ok].mean(), 0.0), np.where(ok, b - b[ok].mean(), 0.0)
+    scale = math.sqrt(float(np.sum(a * a)) * float(np.sum(b * b)))
+    if scale == 0.0:
+        return None
+    n = len(a)
+    corr = {k: float(np.sum(a[max(0, -k):n - max(0, k)] * b[max(0, k):n - max(0, -k)])) / scale
+            for k in range(-ORDER_MAX_LAG, ORDER_MAX_LAG + 1)}  # k > 0: X k samples after CV
+    k = max(corr, key=corr.get)
+    if k < 0 and corr[k] >= ORDER_MIN_CORRELATION:
+        return k * record.sample_time_s, corr[k]
+    return None
+
+
 def record_warnings(cal) -> list[str]:
     """What in a calibration points at the record or its map rather than at the plant: the reference model off by
-    more than :data:`REFERENCE_OFFSET_WARNING_PCT` on average before any fit, a selected effect with a parameter
-    on a bound of its range. The console and the report say them."""
+    more than :data:`REFERENCE_OFFSET_WARNING_PCT` on average before any fit, X changing before CV
+    (:func:`x_before_cv`), a selected effect with a parameter on a bound of its range. The console and the report
+    say them."""
     out = []
     for s in OUTPUT_SIGNALS:
         mean = cal.reference.held[s]["mean"]
@@ -111,6 +146,11 @@ def record_warnings(cal) -> list[str]:
             out.append(f"the reference model misses {s} by a mean of {mean:+.1f} % of span on the held-out window, "
                        f"before any fit (more than {REFERENCE_OFFSET_WARNING_PCT:g} %): a wrong unit or scale of a "
                        f"column in the map does this, and an effect may then absorb it; check the map")
+    lead = x_before_cv(cal.record)
+    if lead is not None:
+        out.append(f"X changes {-lead[0]:g} s before CV (the correlation of their changes peaks there, at "
+                   f"{lead[1]:.2f}), but a stem follows its controller output: CV and X may be swapped in the map, X "
+                   f"recorded reversed, or their clocks apart; check the map")
     for name in cal.selected:
         pushed = get_effect(name).pushed_to_bound(cal.model.effects[name])
         if pushed:

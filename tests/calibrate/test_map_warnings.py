@@ -1,0 +1,75 @@
+"""A record whose X leads its CV is warned of: a stem follows its controller output, so CV and X swapped in the map,
+X recorded reversed, or their clocks apart. Read from the real Lublin hour, changed as a wrong map would change it;
+the simulated records of the calibration tests never draw it."""
+
+from __future__ import annotations
+
+from types import SimpleNamespace
+
+import pandas as pd
+import pytest
+
+from damadics_bench.calibrate.report import x_before_cv, record_warnings
+from damadics_bench.measured.records import load_column_map, record_from_frame
+from tests.conftest import shared_data
+
+from .synthetic import DURATION_S, INJECTED, LUBLIN, measured_record
+
+MAP = load_column_map("lublin-actuator3")
+
+
+@pytest.fixture(scope="module")
+def hour() -> pd.DataFrame:
+    return pd.read_csv(shared_data(LUBLIN))
+
+
+def swapped(df):
+    out = df.copy()
+    out["X_percent"], out["CV_percent"] = df["CV_percent"], df["X_percent"]
+    return out
+
+
+def early(df, seconds):
+    out = df.copy()
+    out["X_percent"] = df["X_percent"].shift(-seconds).ffill()
+    return out
+
+
+def reversed_x(df):
+    out = df.copy()
+    out["X_percent"] = 100 - df["X_percent"]
+    return out
+
+
+def test_the_real_hour_is_not_warned_of(hour):
+    assert x_before_cv(record_from_frame(hour, MAP)) is None
+
+
+@pytest.mark.parametrize("change,lag", [(swapped, -1.0), (lambda df: early(df, 5), -4.0), (reversed_x, -1.0)],
+                         ids=["swapped", "X clock 5 s early", "X reversed"])
+def test_x_before_cv_is_found(hour, change, lag):
+    # measured on this hour: the changes of X follow CV's by one sample (1 s); swapped, X leads by as much; with X's
+    # clock 5 s early it leads by 4 s; reversed, the largest positive correlation moves to X one sample before CV
+    found = x_before_cv(record_from_frame(change(hour), MAP))
+    assert found is not None and found[0] == lag
+
+
+def test_the_warning_says_what_to_check(hour):
+    rec = record_from_frame(swapped(hour), MAP)
+    held = {"mean": 0.0}
+    cal = SimpleNamespace(record=rec, reference=SimpleNamespace(held={"X": held, "F": held}), selected=[])
+    [warning] = record_warnings(cal)
+    assert warning.startswith("X changes 1 s before CV") and "CV and X may be swapped in the map" in warning
+
+
+@pytest.mark.parametrize("effects", [{}, *({name: p} for name, p in INJECTED.items())],
+                         ids=["reference", *INJECTED])
+def test_no_simulated_record_draws_it(effects):
+    # the simulator's stem follows CV, through every effect the calibration tests inject (a lagged transmitter too)
+    assert x_before_cv(measured_record(effects, duration_s=DURATION_S)) is None
+
+
+def test_a_still_cv_tells_nothing(hour):
+    still = hour.copy()
+    still["CV_percent"] = 50.0
+    assert x_before_cv(record_from_frame(still, MAP)) is None
