@@ -27,8 +27,9 @@ from pydantic import ValidationError
 
 from .._files import sha256
 from .._validation import format_errors
-from ..errors import DatasetError
+from ..errors import DatasetError, ScoreError
 from ..scenario.truth import RunTruth, run_truth, zone_of
+from ..score.indexes import BOUNDARY_TOL, check_time
 from ..signals import DETECTOR_COLUMNS, FAULT_STRENGTH, MEASUREMENT_NAMES, PLAUSIBLE_SPANS, TIME
 from . import hidden as hidden_files
 from .hidden import KEY_SCHEMA, KeyFile, hidden_salt, run_digest
@@ -183,7 +184,7 @@ def _run(directory: Path, rec: dict, hidden: bool, role: str) -> Run:
         raise DatasetError(f"{where} lacks the column(s) {', '.join(missing)}")
     if rows != rec["rows"]:
         raise DatasetError(f"{where} has {rows} rows, but {INDEX_NAME} lists {rec['rows']}")
-    _check_values(where, content)
+    _check_values(where, content, meta.get("sample_time_s"))
     if hidden:
         truth = None
         _labels(where, rec, {"t_on_s": _zone_of(meta, "t_on_s"), "t_hor_s": _zone_of(meta, "t_hor_s")})
@@ -198,16 +199,18 @@ def _run(directory: Path, rec: dict, hidden: bool, role: str) -> Run:
                rec.get("seed"), path, truth, False, rows, digest, tuple(schema.names), content, suite)
 
 
-def _check_values(where: str, content: bytes) -> None:
-    """Refuse a run whose detector columns hold what no run holds: a column that is not numbers, a time that is not
-    finite and increasing, a reading that is not finite or lies beyond :data:`~damadics_bench.signals.PLAUSIBLE_SPANS`
-    of zero. Damage the index's hash does not show (a file changed and its hash rewritten with it) is refused when
-    it is gross."""
+def _check_values(where: str, content: bytes, sample_time_s=None) -> None:
+    """Refuse a run whose detector columns hold what no run holds: a column that is not numbers; a time that is not
+    finite and increasing, or not the uniform grid from 0 of the file's own ``sample_time_s`` (the scorer's grid,
+    :func:`~damadics_bench.score.indexes.check_time`); a reading that is not finite or lies beyond
+    :data:`~damadics_bench.signals.PLAUSIBLE_SPANS` of zero. Damage the index's hash does not show (a file changed
+    and its hash rewritten with it) is refused when it is gross."""
     try:
         table = pq.read_table(pa.BufferReader(content), columns=list(DETECTOR_COLUMNS))
     except (OSError, pa.ArrowException) as exc:
         raise DatasetError(f"{where}: unreadable ({exc})") from None
-    changed = "the file was changed after it was written (regenerate the dataset)"
+    changed = ("no run that damadics writes holds this: the file (and the hash its index lists) was changed after "
+               "it was written; generate or ingest the dataset again")
     columns = {}
     for name in DETECTOR_COLUMNS:
         kind = table.schema.field(name).type
@@ -224,6 +227,15 @@ def _check_values(where: str, content: bytes) -> None:
         r = int(back[0])
         raise DatasetError(f"{where}: its time column {TIME} does not increase from row {r} ({float(t[r])!r} s) to "
                            f"row {r + 1} ({float(t[r + 1])!r} s); {changed}")
+    if t.size >= 2:
+        try:
+            _, dt = check_time(t)
+        except ScoreError as exc:
+            raise DatasetError(f"{where}: its time column {TIME} is not a uniform grid ({exc}); {changed}") from None
+        step = float(sample_time_s) if isinstance(sample_time_s, (int, float)) and sample_time_s > 0 else dt
+        if abs(dt - step) > BOUNDARY_TOL * step or abs(float(t[0])) > BOUNDARY_TOL * step:
+            raise DatasetError(f"{where}: its time column {TIME} runs from {float(t[0])!r} s in steps of {dt!r} s, "
+                               f"but a run's grid starts at 0 in steps of its sample time ({step!r} s); {changed}")
     for name in MEASUREMENT_NAMES:
         v = columns[name]
         bad = ~(np.abs(v) <= PLAUSIBLE_SPANS)  # NaN too

@@ -368,13 +368,25 @@ def check_picklable(ctx: Context) -> None:
 NO_SCORE = "the output has no 'score' column (the score is optional)"
 
 
+def _score_or_skip(ctx: Context, out: pd.DataFrame) -> None:
+    """Skipped when the detector gives no score; CheckFailed when it gives one on the long probe run but not on the
+    probe run (a score on some calls only: the probe's score checks would check nothing)."""
+    if SCORE in out.columns:
+        return
+    if ctx.long is not None:
+        long = ctx.run("long")
+        if isinstance(long, pd.DataFrame) and SCORE in long.columns:
+            raise CheckFailed(f"detect() returns a {SCORE!r} column on the long probe run ({len(ctx.long)} samples) "
+                              f"but not on the probe run ({len(ctx.probe)} samples); give it on every call or on none")
+    raise Skipped(NO_SCORE)
+
+
 def check_score_values(ctx: Context) -> None:
     """The optional 'score' column is a float, finite at every sample (on the input's index, as every column)."""
     out = ctx.output()
     if not isinstance(out, pd.DataFrame):
         raise Skipped("the output is not a DataFrame")
-    if SCORE not in out.columns:
-        raise Skipped(NO_SCORE)
+    _score_or_skip(ctx, out)
     _as_check(check_score, out)
 
 
@@ -384,8 +396,10 @@ def check_score_causal(ctx: Context) -> None:
     out = ctx.output()
     if not isinstance(out, pd.DataFrame):
         raise Skipped("the output is not a DataFrame")
-    if SCORE not in out.columns:
-        raise Skipped(NO_SCORE)
+    try:
+        _score_or_skip(ctx, out)
+    except CheckFailed:  # said once, by score_values
+        raise Skipped("the score is given on some calls only (see score_values)") from None
     full_decisions = ctx.valid_output()
     try:
         full = check_score(out)

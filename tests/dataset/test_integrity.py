@@ -5,6 +5,7 @@ file is bound to its run id (and, in a hidden dataset, by a keyed digest of its 
 from __future__ import annotations
 
 import json
+import re
 import os
 import shutil
 from pathlib import Path
@@ -167,11 +168,13 @@ def _rewrite_with_its_hash(data: Path, file: str, column: str, row: int, value: 
     ("t_s", 3.0, r"its time column t_s does not increase from row 16 \(16\.0 s\) to row 17 \(3\.0 s\)"),
     ("t_s", 100.0, r"its time column t_s does not increase from row 17 \(100\.0 s\) to row 18 \(18\.0 s\)"),
     ("t_s", float("inf"), r"its time column t_s is inf at row 17"),
+    ("t_s", 17.5, r"its time column t_s is not a uniform grid \(time_s must be a uniform grid"),
+    ("t_s", 17.00001, r"its time column t_s is not a uniform grid"),  # 1e-5 s off: 10x the scorer's 1e-6 of a step
 ])
 def test_values_no_run_holds_are_refused_though_the_hash_was_rewritten(made, tmp_path, column, value, says):
     data = Path(shutil.copytree(made["data"], tmp_path / "data"))
     _rewrite_with_its_hash(data, "run-0.parquet", column, 17, value)
-    with pytest.raises(DatasetError, match=rf"run run-0 \(run-0.parquet\): {says}.*changed after it was written"):
+    with pytest.raises(DatasetError, match=rf"run run-0 \(run-0.parquet\): {says}.*no run that damadics writes"):
         load_dataset(data)
 
 
@@ -185,7 +188,25 @@ def test_a_column_of_text_is_refused_in_one_line(made, tmp_path):
     doc["runs"][0]["sha256"] = sha256(path)
     (data / "index.json").write_text(json.dumps(doc))
     with pytest.raises(DatasetError, match=r"run run-0 \(run-0.parquet\): column t_s holds string values, not "
-                                           r"numbers; the file was changed after it was written"):
+                                           r"numbers; no run that damadics writes holds this"):
+        load_dataset(data)
+
+
+@pytest.mark.parametrize("shift,says", [
+    (1000.0, "runs from 1000.0 s in steps of 1.0 s, but a run's grid starts at 0 in steps of its sample time"),
+    (-5.0, "runs from -5.0 s in steps of 1.0 s"),
+])
+def test_a_time_axis_moved_whole_is_refused(made, tmp_path, shift, says):
+    # every step still 1 s, so only the start tells: scored, the fault would fall outside its zone
+    data = Path(shutil.copytree(made["data"], tmp_path / "data"))
+    path = data / "run-0.parquet"
+    table = pq.read_table(path)
+    moved = pa.array(table.column("t_s").to_numpy() + shift)
+    pq.write_table(table.set_column(table.schema.get_field_index("t_s"), "t_s", moved), path)
+    doc = json.loads((data / "index.json").read_text())
+    next(r for r in doc["runs"] if r["file"] == "run-0.parquet")["sha256"] = sha256(path)
+    (data / "index.json").write_text(json.dumps(doc))
+    with pytest.raises(DatasetError, match=re.escape(says)):
         load_dataset(data)
 
 

@@ -73,3 +73,20 @@ def test_decisions_leave_the_score_out_and_outputs_carry_it_as_float64():
     assert list(got["score"]) == [0.0, 2.0, 3.0, 1.0]
     with pytest.raises(DetectorError, match="'extra', which is not a declared diagnosis nor 'score'"):
         decisions(out.assign(extra=True), frame, ())
+
+
+def test_a_score_given_on_some_calls_only_fails_score_values(tmp_path):
+    # a score on the long probe run (4000 samples) alone: the probe run's score checks would check nothing, so
+    # skipping them as "no score" would hide it
+    text = SCORED.replace('return pd.DataFrame({"detected": residual > 0.2, "score": SCORE}, index=frame.index)',
+                          'out = {"detected": residual > 0.2}\n'
+                          '        if len(frame) > 2000:\n'
+                          '            out["score"] = residual\n'
+                          '        return pd.DataFrame(out, index=frame.index)')
+    assert text != SCORED
+    _, det = find_detector(str(samples.write(tmp_path, text)))
+    results = {r.name: r for r in check_detector(det)}
+    assert failures(results) == {"score_values": "detect() returns a 'score' column on the long probe run (4000 "
+                                                 "samples) but not on the probe run (1000 samples); give it on every "
+                                                 "call or on none"}
+    assert results["score_causal"].status == "skip" and "see score_values" in results["score_causal"].message
