@@ -42,9 +42,24 @@ def prepare_output(out_dir: str | os.PathLike) -> Path:
     return out
 
 
-def remove_if_unused(out: Path) -> None:
-    """Remove ``out`` when it holds nothing but its lock file (a folder made for a generation that failed before it
-    wrote anything); call with the lock held. A folder with anything else in it is left as it is."""
+@contextlib.contextmanager
+def locked_output(out_dir: str | os.PathLike) -> Iterator[Path]:
+    """The output folder, created or checked (:func:`prepare_output`), with its write lock held
+    (:func:`output_lock`). When the block raises and the folder was made for it and holds nothing but its lock (a
+    generation refused or failed before it wrote anything), the folder goes too; a folder that was there, or that
+    holds anything else, is left as it is."""
+    new = not os.path.lexists(out_dir)
+    out = prepare_output(out_dir)
+    with output_lock(out):
+        try:
+            yield out
+        except BaseException:
+            if new:
+                _remove_if_unused(out)
+            raise
+
+
+def _remove_if_unused(out: Path) -> None:
     try:
         if {p.name for p in out.iterdir()} <= {LOCK_NAME}:
             (out / LOCK_NAME).unlink(missing_ok=True)

@@ -23,7 +23,7 @@ from .._pool import DIED_STARTING, WorkerDied, open_dask_client, run_tasks, work
 from ..errors import DamadicsError, DatasetError, SimulationError
 from ..scenario.truth import truth_of
 from ..signals import DETECTOR_COLUMNS
-from .folder import output_lock, prepare_output, read_known_hashes, remove_journal, remove_partial, write_journal
+from .folder import locked_output, read_known_hashes, remove_journal, remove_partial, write_journal
 from .hidden import default_key_path, guessable, open_hidden, public_digest, run_digest
 from .index import INDEX_NAME, write_index
 from .parquet import metadata_of, run_table, table_bytes, write_file
@@ -279,8 +279,7 @@ def generate(
     """
     for sc in scenarios:
         truth_of(sc)
-    out = prepare_output(out_dir)
-    with output_lock(out):
+    with locked_output(out_dir) as out:
         return _generate(scenarios, out, jobs=jobs, executor=executor, scheduler=scheduler, on_run=on_run,
                          hidden_salt=hidden_salt, key_sha256=key_sha256, seeds=seeds)
 

@@ -19,7 +19,7 @@ from pydantic import BaseModel, ConfigDict, Field, StrictInt, ValidationError
 from .._files import atomic_write_bytes, sha256
 from .._validation import format_errors
 from ..errors import DatasetError
-from .folder import output_lock, prepare_output, remove_if_unused
+from .folder import locked_output
 from ..scenario.hidden_suite import (
     DEFAULT_FAULT_RUNS,
     HIDDEN_SUITE,
@@ -183,14 +183,8 @@ def open_hidden(out_dir: str | Path, key_path: str | Path, secret_seed: int | No
         fault_runs = check_fault_runs(fault_runs)
     out, key = Path(out_dir), Path(key_path)
     check_key_outside(key, out)
-    new_folder = not out.exists()
-    with output_lock(prepare_output(out)):  # refused at once while another generation writes there
-        try:
-            return _open_hidden(out, key, secret_seed, duration_s, fault_runs, new_secret_seed)
-        except DatasetError:
-            if new_folder:  # refused before anything was written: the folder made for it goes too
-                remove_if_unused(out)
-            raise
+    with locked_output(out):  # refused at once while another generation writes there
+        return _open_hidden(out, key, secret_seed, duration_s, fault_runs, new_secret_seed)
 
 
 def _open_hidden(out: Path, key: Path, secret_seed, duration_s, fault_runs, new_secret_seed):

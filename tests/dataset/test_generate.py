@@ -18,6 +18,7 @@ from damadics_bench.cli import app
 from damadics_bench.dataset import read_index
 from damadics_bench.dataset.folder import JOURNAL_NAME
 from damadics_bench.dataset.generate import generate
+from damadics_bench.errors import DamadicsError
 from damadics_bench.physics.parameters import DABLIB_1_22, MODELS
 from damadics_bench.scenario.suites import load_suite
 
@@ -64,6 +65,19 @@ def test_parallel_equals_serial_and_resume(tmp_path):
     generate(load_suite(suite), tmp_path / "serial", jobs=1, on_run=events.append)
     assert sorted((e.record["run_id"], e.skipped) for e in events) == [
         ("run-0", True), ("run-1", True), ("run-2", False), ("run-3", True)]
+
+
+def test_a_generation_that_fails_before_writing_leaves_no_folder_it_made(tmp_path):
+    # an executor that cannot run (here, an unknown one) fails before any run is written: the folder made for the
+    # generation goes with it; a folder that was there before stays
+    scenarios = load_suite(small_suite(tmp_path / "suite", n=1, duration=100))
+    with pytest.raises(DamadicsError, match="unknown executor 'nowhere'"):
+        generate(scenarios, tmp_path / "new", jobs=1, executor="nowhere")
+    assert not (tmp_path / "new").exists()
+    (tmp_path / "mine").mkdir()
+    with pytest.raises(DamadicsError, match="unknown executor"):
+        generate(scenarios, tmp_path / "mine", jobs=1, executor="nowhere")
+    assert (tmp_path / "mine").is_dir()
 
 
 def test_one_run_is_said_in_the_singular(tmp_path):
