@@ -389,10 +389,15 @@ class SumTrajectory(TrajectoryKind):
     def value(self, t):
         return np.sum([child.value(t) for child in self.sum], axis=0)
 
+    @staticmethod
+    def _grid(duration_s: float) -> np.ndarray:
+        """A grid of about 1 s over [0, duration_s] (1001 to 200,001 points)."""
+        return np.linspace(0.0, duration_s, min(_RANGE_POINTS, max(1001, math.ceil(duration_s) + 1)))
+
     def _critical_times(self, duration_s):
-        # the parts' own turning points and knots, and a grid of about 1 s (1001 to 200,001 points)
-        grid = np.linspace(0.0, duration_s, min(_RANGE_POINTS, max(1001, math.ceil(duration_s) + 1)))
-        return np.concatenate([grid, *(np.asarray(c._critical_times(duration_s), float) for c in self.sum)])
+        # the parts' own turning points and knots, and the grid
+        return np.concatenate([self._grid(duration_s),
+                               *(np.asarray(c._critical_times(duration_s), float) for c in self.sum)])
 
     def resolved(self):
         return {"sum": [child.resolved() for child in self.sum]}
@@ -824,9 +829,15 @@ class Scenario(_Model):
                                 f"{self.model} works at; it clips a value beyond), got {v:.6g} {unit} at t = {t:g} s"
                                 f"{hint}")
         if self.closed_loop is None:
-            t = self.sample_times()
-            drop = self.inputs.P1.value(t) - self.inputs.P2.value(t)
-            if drop.size and drop.min() < 0.0:
+            # at the knots and turning points of both, and on the grid a sum is sampled on: the sample times of a
+            # long run would cost memory and time in proportion (1e8 rows, 3 GB and 9 s) before the run's memory
+            # budget is even checked
+            p1, p2 = self.inputs.P1, self.inputs.P2
+            t = np.concatenate([np.asarray(tr._critical_times(self.duration_s), float) for tr in (p1, p2)]
+                               + [SumTrajectory._grid(self.duration_s)])
+            t = np.unique(np.clip(t, 0.0, self.duration_s))
+            drop = p1.value(t) - p2.value(t)
+            if drop.min() < 0.0:
                 k = int(np.argmin(drop))
                 raise ScenarioError(f"scenario {self._source}: inputs.P1 must stay at or above inputs.P2 (the water "
                                     f"flows from the inlet P1 to the outlet P2; the model does not reverse the flow), "

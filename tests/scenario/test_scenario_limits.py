@@ -253,3 +253,13 @@ def test_the_limit_can_be_raised_or_lowered(tmp_path, monkeypatch):
     monkeypatch.setenv(MAX_SCENARIOS_ENV, "many")
     with pytest.raises(ScenarioError, match=f"{MAX_SCENARIOS_ENV} must be a whole number >= 1, got 'many'"):
         load_suite(path)
+
+
+def test_the_pressure_drop_of_the_longest_run_is_checked_without_its_samples():
+    # 1e9 s at 2.5 ms is 4e11 samples (3.2 TB as one array): the drop is checked at the knots and turning points of
+    # P1 and P2, so a reversal between two knots of a table is found, and a valid scenario of that length loads
+    long = {"duration_s": 1e9, "sample_time_s": 0.0025}
+    steps = {"steps": [[0, 3.0e6], [7.25e8, 3.6e6], [7.25e8 + 0.01, 3.0e6]]}  # above P1's 3.5 MPa for 10 ms
+    assert error(doc(**long, inputs={**BASE["inputs"], "P2": steps})).endswith(
+        "got P1 - P2 = -100 kPa at t = 7.25e+08 s")
+    assert scenario_from_dict(doc(**long)).n_samples == 4 * 10**11
