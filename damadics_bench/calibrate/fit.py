@@ -481,8 +481,7 @@ def improves(trial: Candidate, current: Candidate, margin: float = MARGIN) -> tu
     is not plausible: the data asked for more than the effect can give, so the effect would stand in for something
     else, and it is not selected however much it lowers the error."""
     drop = max(current.held[s]["rms"] - trial.held[s]["rms"] for s in OUTPUT_SIGNALS)
-    pushed = [f"{name}.{p}" for name, values in trial.values.items()
-              for p in get_effect(name).pushed_to_bound(values)]
+    pushed = pushed_to_bounds(trial.values)
     lattice = [s for s in OUTPUT_SIGNALS if "on_lattice" in trial.held[s] and "on_lattice" not in current.held[s]]
     if lattice:  # a quantisation added: judged by the likelihood of the readings (LATTICE_SHARE)
         share = min(trial.held[s]["on_lattice"] for s in lattice)
@@ -501,6 +500,12 @@ def improves(trial: Candidate, current: Candidate, margin: float = MARGIN) -> tu
     if pushed:
         why += f"; {', '.join(pushed)} on a bound of its range (needs none)"
     return ok, why
+
+
+def pushed_to_bounds(values: dict[str, dict[str, float]]) -> list[str]:
+    """``effect.parameter`` for every parameter of ``values`` fitted onto a bound of its range (other than its off
+    value: :meth:`~damadics_bench.effects.library.Effect.pushed_to_bound`)."""
+    return [f"{name}.{p}" for name, v in values.items() for p in get_effect(name).pushed_to_bound(v)]
 
 
 def _trial(problem: Problem, name: str, chosen: dict, start: dict) -> Candidate:
@@ -574,10 +579,13 @@ def select(problem: Problem, ranking: list[Candidate], reference: Candidate, mar
 
 
 def _refit(ev: Evaluator, names, start, previous: Candidate) -> Candidate:
-    """Joint refit of ``names`` from ``start`` (Gauss-Newton); the previous state if it is not better."""
+    """Joint refit of ``names`` from ``start`` (Gauss-Newton); the previous state if it is not better, or if it
+    pushes a parameter onto a bound of its range that ``previous`` did not hold there (the selection refuses such a
+    fit, :func:`improves`, and the refit must not bring it in after the test)."""
     k = sum(len(get_effect(n).parameters) for n in names)
     result = polish(ev, names, start)
-    if result.objective >= previous.objective:
+    if result.objective >= previous.objective or set(pushed_to_bounds(result.values)) - set(
+            pushed_to_bounds(previous.values)):
         return previous
     return evaluate_candidate(ev, result, k, effect=previous.effect)
 

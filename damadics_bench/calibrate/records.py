@@ -16,6 +16,7 @@ from ..measured.records import (  # noqa: F401  (re-exported)
     column_map_from_dict,
     column_map_json_schema,
     load_column_map,
+    out_of_range,
     lublin_daily_map,
     read_lublin_daily,
     read_record,

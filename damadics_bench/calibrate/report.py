@@ -22,7 +22,7 @@ from . import explain
 from .fit import ABS_MARGIN_PCT
 from .identify import markdown_lines as identify_markdown
 from .separate import write_design
-from .records import OUTPUT_SIGNALS
+from .records import OUTPUT_SIGNALS, out_of_range
 
 REPORT_KIND = "damadics-calibration/1"
 
@@ -108,16 +108,25 @@ REFERENCE_OFFSET_WARNING_PCT = 10.0
 #: (every injected effect and the adequacy corpus) peaks before CV. A peak at X before CV of at least
 #: ORDER_MIN_CORRELATION (about 12 times the 1/sqrt(n) of uncorrelated changes over an hour) draws a warning; the
 #: peak is sought within ORDER_MAX_LAG samples either way.
+#: The flow follows the stem at once: on the real hour the changes of F and X correlate at -0.83 in the same sample
+#: (the flow falls as this valve's stem rises), and with F's clock 1, 2, 4 or 8 s early the peak moves to F as many
+#: seconds before X, at -0.83. Of the simulated records only one with a lagged X transmitter (2 s lag, 1 s delay)
+#: peaks with F first (2 s, -0.65), which that effect, once fitted, explains.
 ORDER_MIN_CORRELATION = 0.2
 ORDER_MAX_LAG = 10
 
 
-def x_before_cv(record) -> tuple[float, float] | None:
-    """(lag [s], correlation) when the changes of the record's X lead those of its CV, which a stem that follows its
-    controller never does; None otherwise, and for a record too short or too still to tell."""
-    cv = np.asarray(record.inputs["CV"], dtype=float)
-    x = np.where(record.usable["X"], np.asarray(record.outputs["X"], dtype=float), np.nan)
-    a, b = np.diff(cv), np.diff(x)
+def _changes(record, name: str) -> np.ndarray:
+    v = record.inputs[name] if name in record.inputs else np.where(record.usable[name], record.outputs[name], np.nan)
+    return np.diff(np.asarray(v, dtype=float))
+
+
+def leads(record, first: str, then: str, signed: bool = True) -> tuple[float, float] | None:
+    """(lag [s], correlation) when the changes of signal ``then`` lead those of ``first``: the cross-correlation of
+    their one-sample changes peaks (within :data:`ORDER_MAX_LAG` samples, at :data:`ORDER_MIN_CORRELATION` or
+    more; its largest value, or with ``signed`` False its largest magnitude) with ``then`` first. None otherwise,
+    and for a record too short or too still to tell."""
+    a, b = _changes(record, first), _changes(record, then)
     ok = np.isfinite(a) & np.isfinite(b)
     if ok.sum() < 20 * ORDER_MAX_LAG:
         return None
@@ -127,18 +136,32 @@ def x_before_cv(record) -> tuple[float, float] | None:
         return None
     n = len(a)
     corr = {k: float(np.sum(a[max(0, -k):n - max(0, k)] * b[max(0, k):n - max(0, -k)])) / scale
-            for k in range(-ORDER_MAX_LAG, ORDER_MAX_LAG + 1)}  # k > 0: X k samples after CV
-    k = max(corr, key=corr.get)
-    if k < 0 and corr[k] >= ORDER_MIN_CORRELATION:
+            for k in range(-ORDER_MAX_LAG, ORDER_MAX_LAG + 1)}  # k > 0: ``then`` k samples after ``first``
+    k = max(corr, key=(lambda j: corr[j]) if signed else (lambda j: abs(corr[j])))
+    if k < 0 and abs(corr[k]) >= ORDER_MIN_CORRELATION:
         return k * record.sample_time_s, corr[k]
     return None
 
 
+def x_before_cv(record) -> tuple[float, float] | None:
+    """(lag [s], correlation) when the changes of the record's X lead those of its CV, which a stem that follows its
+    controller never does (:func:`leads`; the largest positive correlation, so that X recorded reversed shows)."""
+    return leads(record, "CV", "X")
+
+
+def f_before_x(record) -> tuple[float, float] | None:
+    """(lag [s], correlation) when the changes of the record's F lead those of its X (:func:`leads`, by magnitude:
+    whether the flow rises or falls with the stem depends on the valve's action). The flow follows the stem at
+    once, so F leads the X reading only by the lag of the X transmitter."""
+    return leads(record, "X", "F", signed=False)
+
+
 def record_warnings(cal) -> list[str]:
     """What in a calibration points at the record or its map rather than at the plant: the reference model off by
-    more than :data:`REFERENCE_OFFSET_WARNING_PCT` on average before any fit, X changing before CV
-    (:func:`x_before_cv`), a selected effect with a parameter on a bound of its range. The console and the report
-    say them."""
+    more than :data:`REFERENCE_OFFSET_WARNING_PCT` on average before any fit, CV, X or F beyond what a transmitter
+    reads (:func:`~damadics_bench.measured.records.out_of_range`), X changing before CV (:func:`x_before_cv`), F
+    changing before X with no X transmitter lag selected (:func:`f_before_x`), a selected effect with a parameter
+    on a bound of its range. The console and the report say them."""
     out = []
     for s in OUTPUT_SIGNALS:
         mean = cal.reference.held[s]["mean"]
@@ -146,11 +169,22 @@ def record_warnings(cal) -> list[str]:
             out.append(f"the reference model misses {s} by a mean of {mean:+.1f} % of span on the held-out window, "
                        f"before any fit (more than {REFERENCE_OFFSET_WARNING_PCT:g} %): a wrong unit or scale of a "
                        f"column in the map does this, and an effect may then absorb it; check the map")
-    lead = x_before_cv(cal.record)
+    rec = cal.record
+    for name in ("CV", "X", "F"):  # fractions of their spans (the pressures and T1 are in physical units)
+        values = rec.inputs[name] if name in rec.inputs else np.where(rec.usable[name], rec.outputs[name], np.nan)
+        if warning := out_of_range(rec, name, np.asarray(values, dtype=float)):
+            out.append(warning)
+    lead = x_before_cv(rec)
     if lead is not None:
         out.append(f"X changes {-lead[0]:g} s before CV (the correlation of their changes peaks there, at "
                    f"{lead[1]:.2f}), but a stem follows its controller output: CV and X may be swapped in the map, X "
                    f"recorded reversed, or their clocks apart; check the map")
+    lead = f_before_x(rec)
+    if lead is not None and "x_transmitter_dynamics" not in cal.selected:
+        out.append(f"F changes {-lead[0]:g} s before X (the correlation of their changes peaks there, at "
+                   f"{lead[1]:.2f}), but the flow follows the stem at once, and no lag of the X transmitter was "
+                   f"found to explain it: the clocks of X and F may be apart; check the map (an effect fitted to F "
+                   f"may stand in for the shift)")
     for name in cal.selected:
         pushed = get_effect(name).pushed_to_bound(cal.model.effects[name])
         if pushed:

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import typer
 
-from ._common import Command, Group, guard, out, progress
+from ._common import Command, Group, err, guard, out, progress
 
 suite_app = typer.Typer(help="Make suites of scenarios: plant-like suites from a measured record.",
                         no_args_is_help=True, add_completion=False, cls=Group)
@@ -74,6 +74,8 @@ def ingest(
         t0 = rec.t_offset_s
         what += (f" (the fault log holds no event of {date or d}, actuator {actuator or a}, within "
                  f"{t0:g}-{t0 + done.rows * rec.sample_time_s:g} s of the day)")
+    for warning in done.warnings:
+        err.print(f"warning: {warning}", highlight=False)
     out.print(f"{done.directory}: run {done.run_id}, {done.rows} samples, {what}", highlight=False)
 
 

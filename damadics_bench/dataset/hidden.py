@@ -168,7 +168,10 @@ def _published_key(out_dir: Path) -> str | None:
 
 def open_hidden(out_dir: str | Path, key_path: str | Path, secret_seed: int | None, duration_s: float,
                 fault_runs: int | None = None):
-    """(scenarios, salt, key SHA-256, secret seed, resumed) of a hidden dataset to generate into ``out_dir``.
+    """(scenarios, salt, key SHA-256, secret seed, how) of a hidden dataset to generate into ``out_dir``; ``how``
+    is "new" (a key file written), "resumed" (the key file's dataset already begun or finished in ``out_dir``) or
+    "again" (an existing key file's dataset drawn again into a folder that holds none of it: a second copy, scored
+    with the same key).
 
     A key file that exists is never replaced: the suite is drawn again from its secret seed, with as many faulty
     runs as the key holds (``fault_runs``, when given, must be that number), and must give the same key (else the
@@ -216,7 +219,8 @@ def _open_hidden(out: Path, key: Path, secret_seed, duration_s, fault_runs, new_
         if published is not None and published != digest:
             raise DatasetError(f"{out}/index.json publishes the key hash {published[:16]}..., but {key} hashes "
                                f"{digest[:16]}...: this key does not belong to this dataset")
-        return scenarios, salt, digest, secret, True
+        begun = published is not None or any(out.glob("*.parquet"))
+        return scenarios, salt, digest, secret, "resumed" if begun else "again"
     if published is not None:
         raise DatasetError(f"{out} is a hidden dataset whose key (sha256 {published[:16]}...) is not at {key}; give "
                            f"its --key to resume, or choose a new --out")
@@ -225,7 +229,7 @@ def _open_hidden(out: Path, key: Path, secret_seed, duration_s, fault_runs, new_
                            f"folder without runs (or give the --key of the dataset to resume it)")
     secret = new_secret_seed() if secret_seed is None else int(secret_seed)
     scenarios, doc, salt = draw_hidden(secret, duration_s, DEFAULT_FAULT_RUNS if fault_runs is None else fault_runs)
-    return scenarios, salt, write_key(doc, key), secret, False
+    return scenarios, salt, write_key(doc, key), secret, "new"
 
 
 def default_key_path(out_dir: str | Path) -> Path:

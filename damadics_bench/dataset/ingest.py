@@ -31,6 +31,7 @@ from .._files import atomic_folder, missing
 from .._validation import format_errors
 from ..errors import DatasetError, InputDataError
 from ..faults.catalogue import get_fault
+from ..measured.records import out_of_range
 from ..scenario.truth import run_truth
 from ..signals import BY_NAME, DETECTOR_COLUMNS, FAULT_ID, FAULT_STRENGTH, MEASUREMENT_NAMES, TIME
 from .arrays import fault_ids
@@ -134,6 +135,7 @@ class Ingested:
     run_id: str
     rows: int
     faults: list[dict]
+    warnings: tuple[str, ...] = ()  # readings beyond a transmitter's range (out_of_range)
 
 
 def ingest(record: _Record, out_dir: str | Path, *, run_id: str, fault_log: str | Path | None = None,
@@ -161,6 +163,7 @@ def ingest(record: _Record, out_dir: str | Path, *, run_id: str, fault_log: str 
             raise InputDataError(f"record {record.source}: {name} is missing at {int(bad.sum())} sample(s), the "
                                  f"first at {first:g} s; choose a --range without gaps")
         columns[name] = values
+    warnings = tuple(w for name in MEASUREMENT_NAMES if (w := out_of_range(record, name, columns[name])))
     events: list[dict] = []
     if fault_log is not None:
         if date is None or actuator is None:
@@ -194,4 +197,4 @@ def ingest(record: _Record, out_dir: str | Path, *, run_id: str, fault_log: str 
     except (OSError, DatasetError) as exc:
         reason = exc.strerror if isinstance(exc, OSError) and exc.strerror else str(exc).rsplit(": ", 1)[-1]
         raise DatasetError(f"cannot write the dataset {out} ({reason}); nothing was written") from None
-    return Ingested(out, run_id, n, events_checked)
+    return Ingested(out, run_id, n, events_checked, warnings)

@@ -80,6 +80,26 @@ LUBLIN_ACTUATORS = {
 _LUBLIN_SCALES = {"P1": 1000.0, "P2": 1000.0, "T1": 1.0, "CV": 0.01, "X": 0.01, "F": 1.0 / 40.0}
 #: Most grid samples per row of the file (the rest are missing rows).
 MAX_GRID_FACTOR = 10
+#: The readings a 4-20 mA transmitter gives as measurements, as fractions of its span: 3.8 to 20.5 mA (NAMUR NE 43;
+#: below or above is its failure signal). The simulated runs lie within 0 and 1, so a detector trained on them has
+#: never seen a reading beyond this range, and one that far out is more often a wrong scale in the column map.
+TRANSMITTER_RANGE = ((3.8 - 4.0) / 16.0, (20.5 - 4.0) / 16.0)
+
+
+def out_of_range(record, name: str, values: np.ndarray) -> str | None:
+    """A warning when the reading ``values`` of measurement ``name`` (fractions of its span, one per sample of
+    ``record``, NaN where not usable) leaves :data:`TRANSMITTER_RANGE`; None when it stays within."""
+    lo, hi = TRANSMITTER_RANGE
+    beyond = (values < lo) | (values > hi)
+    if not beyond.any():
+        return None
+    i = int(np.argmax(np.where(beyond, np.abs(np.clip(values, lo, hi) - values), 0.0)))
+    return (f"record {record.source}: {name} reads {100 * values[i]:.1f} % of its span at "
+            f"{float(record.t[i] + record.t_offset_s):g} s ({int(beyond.sum())} of {values.size} samples beyond "
+            f"{100 * lo:g} to {100 * hi:g} %, where a 4-20 mA transmitter reads; the simulated runs stay within 0 to "
+            f"100 %): check the column's unit and scale in the map {record.map_id}")
+
+
 #: Plausible values in model units: PLAUSIBLE_SPANS transducer spans either side (P in Pa, T1 in degC, not below
 #: absolute zero; X and F in spans).
 PLAUSIBLE = {"P1": (-PLAUSIBLE_SPANS * BY_NAME["P1"].span, PLAUSIBLE_SPANS * BY_NAME["P1"].span),

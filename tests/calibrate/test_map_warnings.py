@@ -9,7 +9,7 @@ from types import SimpleNamespace
 import pandas as pd
 import pytest
 
-from damadics_bench.calibrate.report import x_before_cv, record_warnings
+from damadics_bench.calibrate.report import f_before_x, record_warnings, x_before_cv
 from damadics_bench.measured.records import load_column_map, record_from_frame
 from tests.conftest import shared_data
 
@@ -73,3 +73,47 @@ def test_a_still_cv_tells_nothing(hour):
     still = hour.copy()
     still["CV_percent"] = 50.0
     assert x_before_cv(record_from_frame(still, MAP)) is None
+
+
+def test_a_reading_beyond_a_transmitter_s_range_is_warned_of(hour):
+    # X at 1.2 times its logged value: up to 93 %, within the range, on this hour; 1.5 times reads 116 % of the span
+    held = {"mean": 0.0}
+    for scale, warned in ((1.2, False), (1.5, True)):
+        rec = record_from_frame(hour.assign(X_percent=hour["X_percent"] * scale), MAP)
+        cal = SimpleNamespace(record=rec, reference=SimpleNamespace(held={"X": held, "F": held}), selected=[])
+        warnings = [w for w in record_warnings(cal) if "of its span" in w]
+        assert bool(warnings) == warned, warnings
+    assert warnings[0].startswith(f"record {rec.source}: X reads 116.3 % of its span at ")
+    assert warnings[0].endswith("check the column's unit and scale in the map lublin-actuator3")
+
+
+def f_early(df, seconds):
+    out = df.copy()
+    out["F_t_per_h"] = df["F_t_per_h"].shift(-seconds).ffill()
+    return out
+
+
+def test_f_before_x_is_found_and_only_then(hour):
+    # the flow follows the stem in the same sample on this hour; with F's clock early it leads X by as much
+    assert f_before_x(record_from_frame(hour, MAP)) is None
+    for seconds in (1, 4):
+        found = f_before_x(record_from_frame(f_early(hour, seconds), MAP))
+        assert found is not None and found[0] == -seconds
+
+
+@pytest.mark.parametrize("effects", [{}, *({name: p} for name, p in INJECTED.items())],
+                         ids=["reference", *INJECTED])
+def test_only_a_lagged_x_transmitter_puts_f_first_in_a_simulated_record(effects):
+    found = f_before_x(measured_record(effects, duration_s=DURATION_S))
+    assert (found is not None) == ("x_transmitter_dynamics" in effects), found
+
+
+def test_f_first_is_warned_of_unless_an_x_transmitter_lag_was_selected(hour):
+    rec = record_from_frame(f_early(hour, 4), MAP)
+    held = {"mean": 0.0}
+    calibration = lambda selected: SimpleNamespace(record=rec, reference=SimpleNamespace(held={"X": held, "F": held}),
+                                                   selected=selected,
+                                                   model=SimpleNamespace(effects={n: INJECTED[n] for n in selected}))
+    [warning] = record_warnings(calibration([]))
+    assert warning.startswith("F changes 4 s before X") and "the clocks of X and F may be apart" in warning
+    assert record_warnings(calibration(["x_transmitter_dynamics"])) == []

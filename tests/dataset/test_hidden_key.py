@@ -118,6 +118,24 @@ def test_runs_draws_that_many_faulty_runs_and_a_rerun_keeps_them(tmp_path):
 
 
 @pytest.mark.slow
+def test_an_existing_key_for_a_new_folder_is_said_to_draw_a_second_copy(made, tmp_path):
+    # not "resuming": the new folder holds nothing of the key's dataset, which it now receives a second time
+    copy = tmp_path / "copy"
+    res = runner.invoke(app, hidden_args(copy, "--key", made["key"]))
+    assert res.exit_code == 0, res.output
+    text = flat(res.output)
+    assert "resuming" not in text and f"drawing again the dataset of the existing key file {made['key']}" in text
+    assert (f"warning: {copy} holds none of this key's dataset: it becomes a second copy of the dataset the key was "
+            "made for, with the same runs and the same truth") in text
+    assert unchanged(made)
+    runs = sorted(p.name for p in made["out"].glob("*.parquet"))
+    assert sorted(p.name for p in copy.glob("*.parquet")) == runs
+    assert all((copy / r).read_bytes() == (made["out"] / r).read_bytes() for r in runs)  # the same runs
+    again = runner.invoke(app, hidden_args(copy, "--key", made["key"]))  # now it holds them: resumed
+    assert again.exit_code == 0 and "resuming with the existing key file" in flat(again.output)
+
+
+@pytest.mark.slow
 def test_a_hidden_dataset_without_its_key_is_not_given_a_new_one(made, tmp_path):
     other = tmp_path / "new.key.json"
     res = runner.invoke(app, hidden_args(made["out"], "--key", other))

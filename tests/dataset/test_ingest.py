@@ -136,3 +136,18 @@ def test_step3_a_detector_is_scored_against_the_fault_log(tmp_path):
     assert row["t_dt"] is not None and 0.0 <= row["t_dt"] < 55.0
     # event-wise: three logged episodes, one of them detected, and no alarm raised between them
     assert (row["episodes"], row["episodes_detected"], row["false_alarm_episodes"]) == (3, 1, 0)
+
+
+def test_a_reading_beyond_a_transmitter_s_range_is_warned_of_and_written(tmp_path):
+    # X at 130 % of its span (a column in per mille read as percent, or a wrong span): written as measured, warned of
+    rec = _Rec()
+    rec.outputs = {**rec.outputs, "X": np.where(np.arange(1200) == 700, 1.3, 0.55)}
+    done = ingest(rec, tmp_path / "far", run_id="far")
+    [warning] = done.warnings
+    assert warning == ("record 17112001.txt: X reads 130.0 % of its span at 57700 s (1 of 1200 samples beyond -1.25 "
+                       "to 103.125 %, where a 4-20 mA transmitter reads; the simulated runs stay within 0 to 100 %): "
+                       "check the column's unit and scale in the map lublin-daily-actuator3")
+    assert read_frame(load_dataset(done.directory).runs[0])["X"].max() == 1.3
+    # within the range a transmitter reads (NAMUR NE 43: 3.8-20.5 mA), a little over the span is no warning
+    rec.outputs = {**rec.outputs, "X": np.full(1200, 1.02)}
+    assert ingest(rec, tmp_path / "near", run_id="near").warnings == ()
