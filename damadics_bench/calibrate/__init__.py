@@ -15,16 +15,15 @@ calibrated model file.
 >>> write_report(cal, "calibration/")                                               # doctest: +SKIP
 """
 
-from .pipeline import Calibration, calibrate
-from .records import (
-    ColumnMap,
-    Record,
-    load_column_map,
-    read_lublin_daily,
-    read_record,
-    record_from_frame,
-)
-from .report import write_report
+from .._lazy import lazy_exports
 
-__all__ = ["Calibration", "ColumnMap", "Record", "calibrate", "load_column_map", "read_lublin_daily", "read_record",
-           "record_from_frame", "write_report"]
+# lazy (PEP 562), so that a worker process that needs the fit alone (calibrate.fit) does not import the report,
+# the diagnosis and the adequacy test with scipy.stats, scipy.ndimage and matplotlib's helpers
+_EXPORTS = {
+    **{name: (".pipeline", name) for name in ("Calibration", "calibrate")},
+    **{name: (".records", name) for name in ("ColumnMap", "Record", "load_column_map", "read_lublin_daily",
+                                             "read_record", "record_from_frame")},
+    "write_report": (".report", "write_report"),
+}
+__all__ = sorted(_EXPORTS)
+__getattr__, __dir__ = lazy_exports(__name__, _EXPORTS)

@@ -21,7 +21,7 @@ HERE = Path(__file__).resolve().parent
 ROOT = HERE.parents[1]
 PACKAGE = ROOT / "damadics_bench"
 #: The package faces whose names load lazily, each with a stub beside its __init__.py.
-LAZY_FACES = ("damadics_bench", "damadics_bench.evaluate", "damadics_bench.simulate")
+LAZY_FACES = ("damadics_bench", "damadics_bench.calibrate", "damadics_bench.evaluate", "damadics_bench.simulate")
 #: mypy on the user's script only: the library's modules are read for their signatures (errors inside them are not
 #: the user's), every function the script calls must be annotated, and no cache is left in the repository.
 MYPY = [sys.executable, "-m", "mypy", "--follow-imports=silent", "--ignore-missing-imports", "--no-incremental",
