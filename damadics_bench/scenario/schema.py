@@ -67,6 +67,9 @@ CV_RANGE = (0.0, 1.0)
 CV_SLACK = 1e-9
 #: Most time points at which a sum of trajectories is evaluated to find its range.
 _RANGE_POINTS = 200_001
+#: The P1 >= P2 check reads every output sample of a run of up to this many (194 days at 1 s, about a second), a
+#: block at a time; a longer run is checked at the knots and turning points of both and on the range grid.
+DROP_CHECK_SAMPLES, DROP_CHECK_BLOCK = 2**24, 2**20
 
 # ---------------------------------------------------------------------------------------------------------------
 # helpers
@@ -791,6 +794,11 @@ class Scenario(_Model):
         self._check_cv()
         self._check_pressures_and_temperature()
 
+    def _lowest_drop(self, times: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+        """(P1 - P2, times) at ``times`` (clipped to the run, each once)."""
+        t = np.unique(np.clip(np.concatenate(times), 0.0, self.duration_s))
+        return self.inputs.P1.value(t) - self.inputs.P2.value(t), t
+
     def _check_cv(self) -> None:
         """CV stays in [0, 1] over the run (a percentage or a set point in metres is a silent wrong result)."""
         (t_lo, lo), (t_hi, hi) = self.inputs.CV.extremes(self.duration_s)
@@ -829,14 +837,17 @@ class Scenario(_Model):
                                 f"{self.model} works at; it clips a value beyond), got {v:.6g} {unit} at t = {t:g} s"
                                 f"{hint}")
         if self.closed_loop is None:
-            # at the knots and turning points of both, and on the grid a sum is sampled on: the sample times of a
-            # long run would cost memory and time in proportion (1e8 rows, 3 GB and 9 s) before the run's memory
-            # budget is even checked
+            # at the knots and turning points of both, and at every output sample of a run of up to
+            # DROP_CHECK_SAMPLES (a block at a time); beyond, on the grid a sum is sampled on: the samples of the
+            # longest run would take hours and terabytes before its memory budget is checked
             p1, p2 = self.inputs.P1, self.inputs.P2
-            t = np.concatenate([np.asarray(tr._critical_times(self.duration_s), float) for tr in (p1, p2)]
-                               + [SumTrajectory._grid(self.duration_s)])
-            t = np.unique(np.clip(t, 0.0, self.duration_s))
-            drop = p1.value(t) - p2.value(t)
+            drop, t = self._lowest_drop([np.asarray(tr._critical_times(self.duration_s), float) for tr in (p1, p2)]
+                                        + [SumTrajectory._grid(self.duration_s)])
+            n = self.n_samples
+            for i0 in range(0, n if n <= DROP_CHECK_SAMPLES else 0, DROP_CHECK_BLOCK):
+                block = self._lowest_drop([np.arange(i0, min(n, i0 + DROP_CHECK_BLOCK)) * self.sample_time_s])
+                if block[0].min() < drop.min():
+                    drop, t = block
             if drop.min() < 0.0:
                 k = int(np.argmin(drop))
                 raise ScenarioError(f"scenario {self._source}: inputs.P1 must stay at or above inputs.P2 (the water "

@@ -263,3 +263,13 @@ def test_the_pressure_drop_of_the_longest_run_is_checked_without_its_samples():
     assert error(doc(**long, inputs={**BASE["inputs"], "P2": steps})).endswith(
         "got P1 - P2 = -100 kPa at t = 7.25e+08 s")
     assert scenario_from_dict(doc(**long)).n_samples == 4 * 10**11
+
+
+def test_a_reversal_between_the_turning_points_of_both_pressures_is_found_at_the_samples():
+    # a falling P1 against a 0.5 Hz P2: the lowest drop is at neither's turning point, and a 1 s grid meets the
+    # sine at its zero crossings only; the samples (every 0.1 s) hold it
+    inputs = {**BASE["inputs"], "P1": {"ramp": {"start_s": 0, "slope": -1000.0, "initial": 2.0e6}},
+              "P2": {"sine": {"mean": 0.9e6, "amplitude": 0.2e6, "frequency_hz": 0.5}}}
+    assert error(doc(duration_s=1000.0, sample_time_s=0.1, inputs=inputs,
+                     benchmark={"t_on_s": 10.0, "t_hor_s": 1000.0})).endswith(
+        "got P1 - P2 = -98.5 kPa at t = 998.5 s")
