@@ -70,13 +70,13 @@ def generate(
         plan = plan_hidden(out_dir, key, secret_seed=secret, duration_s=duration, runs=runs)
         if plan.warning:
             err.print(f"warning: {plan.warning}", highlight=False)
-        how = {"new": "key file", "resumed": "resuming with the existing key file",
-               "again": "drawing again the dataset of the existing key file"}[plan.key]
+        how = ("drawing again the dataset of the existing key file" if plan.fresh else
+               "resuming with the existing key file" if plan.resumed else "key file")
         out.print(f"{how} {plan.key_path}: sha256 {plan.key_sha256} (published in {out_dir}/index.json)",
                   highlight=False)
-        if plan.key == "again":
-            err.print(f"warning: {out_dir} holds none of this key's dataset: it becomes a second copy of the dataset "
-                      "the key was made for, with the same runs and the same truth", highlight=False)
+        if plan.fresh:
+            err.print(f"warning: {out_dir} holds nothing of this key's dataset yet: it is drawn there again, with "
+                      "the runs and the truth of any copy made before from this key", highlight=False)
         scenarios = plan.scenarios
     elif not suites:
         raise typer.BadParameter("give at least one suite, folder or scenario file (or --hidden)")

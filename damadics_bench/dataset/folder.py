@@ -47,15 +47,19 @@ def locked_output(out_dir: str | os.PathLike) -> Iterator[Path]:
     """The output folder, created or checked (:func:`prepare_output`), with its write lock held
     (:func:`output_lock`). When the block raises and the folder was made for it and holds nothing but its lock (a
     generation refused or failed before it wrote anything), the folder goes too; a folder that was there, or that
-    holds anything else, is left as it is."""
+    holds anything else, is left as it is (without a lock file it did not hold before)."""
     new = not os.path.lexists(out_dir)
     out = prepare_output(out_dir)
+    lock_new = not os.path.lexists(out / LOCK_NAME)
     with output_lock(out):
         try:
             yield out
         except BaseException:
             if new:
                 _remove_if_unused(out)
+            elif lock_new:
+                with contextlib.suppress(OSError):
+                    (out / LOCK_NAME).unlink()
             raise
 
 

@@ -343,19 +343,19 @@ def _generate(scenarios, out: Path, *, jobs, executor, scheduler, on_run, hidden
 class HiddenPlan:
     """A hidden dataset ready to render: its drawn scenarios, and its key written (or found again, to resume).
 
-    ``key`` says where the key came from: "new" (written now), "resumed" (an existing key whose dataset is begun or
-    done in ``directory``) or "again" (an existing key whose dataset is drawn again into a folder without it: a
-    second copy, scored with the same key). ``warning`` says when the secret seed is guessable (None otherwise).
-    :meth:`generate` renders the runs."""
+    ``resumed`` when the key file existed, ``fresh`` when it did and ``directory`` held nothing of its dataset (it
+    is drawn again there: a copy of any made before, scored with the same key). ``warning`` says when the secret
+    seed is guessable (None otherwise). :meth:`generate` renders the runs."""
 
     directory: Path
     key_path: Path
     key_sha256: str
     secret_seed: int
-    key: str
+    resumed: bool
     scenarios: list
     salt: bytes = field(repr=False)
     warning: str | None = None
+    fresh: bool = False
 
     def generate(self, *, jobs: int | None = None, executor: str = "local", scheduler: str | None = None,
                  on_run: Callable | None = None) -> list[dict]:
@@ -375,8 +375,8 @@ def plan_hidden(out_dir: str | Path, key_path: str | Path | None = None, *, secr
     existing key holds; more take the groups in turn, and the fault-free runs grow with them (a third to a half of
     the suite). The same secret with the default draws the same suite, run files and key, as before ``runs``."""
     key = Path(key_path) if key_path is not None else default_key_path(out_dir)
-    scenarios, salt, digest, secret, how = open_hidden(out_dir, key, secret_seed, duration_s, runs)
-    return HiddenPlan(Path(out_dir), key, digest, secret, how, scenarios, salt, guessable(secret))
+    scenarios, salt, digest, secret, resumed, fresh = open_hidden(out_dir, key, secret_seed, duration_s, runs)
+    return HiddenPlan(Path(out_dir), key, digest, secret, resumed, scenarios, salt, guessable(secret), fresh)
 
 
 def generate_hidden(out_dir: str | Path, key_path: str | Path | None = None, *, secret_seed: int | None = None,

@@ -19,7 +19,7 @@ from pydantic import BaseModel, ConfigDict, Field, StrictInt, ValidationError
 from .._files import atomic_write_bytes, sha256
 from .._validation import format_errors
 from ..errors import DatasetError
-from .folder import locked_output
+from .folder import JOURNAL_NAME, locked_output
 from ..scenario.hidden_suite import (
     DEFAULT_FAULT_RUNS,
     HIDDEN_SUITE,
@@ -168,10 +168,9 @@ def _published_key(out_dir: Path) -> str | None:
 
 def open_hidden(out_dir: str | Path, key_path: str | Path, secret_seed: int | None, duration_s: float,
                 fault_runs: int | None = None):
-    """(scenarios, salt, key SHA-256, secret seed, how) of a hidden dataset to generate into ``out_dir``; ``how``
-    is "new" (a key file written), "resumed" (the key file's dataset already begun or finished in ``out_dir``) or
-    "again" (an existing key file's dataset drawn again into a folder that holds none of it: a second copy, scored
-    with the same key).
+    """(scenarios, salt, key SHA-256, secret seed, resumed, fresh) of a hidden dataset to generate into ``out_dir``:
+    ``resumed`` when the key file existed, ``fresh`` when it did and ``out_dir`` holds nothing of its dataset yet
+    (no run file, journal or published key: the dataset is drawn again there, a copy of any made before).
 
     A key file that exists is never replaced: the suite is drawn again from its secret seed, with as many faulty
     runs as the key holds (``fault_runs``, when given, must be that number), and must give the same key (else the
@@ -219,8 +218,13 @@ def _open_hidden(out: Path, key: Path, secret_seed, duration_s, fault_runs, new_
         if published is not None and published != digest:
             raise DatasetError(f"{out}/index.json publishes the key hash {published[:16]}..., but {key} hashes "
                                f"{digest[:16]}...: this key does not belong to this dataset")
-        begun = published is not None or any(out.glob("*.parquet"))
-        return scenarios, salt, digest, secret, "resumed" if begun else "again"
+        present = {p.name for p in out.glob("*.parquet")}
+        foreign = sorted(present - {f"{run_id}.parquet" for run_id in existing.runs})
+        if foreign:
+            raise DatasetError(f"{out} holds run files that are not of the dataset of the key {key} "
+                               f"({', '.join(foreign[:3])}{', ...' if len(foreign) > 3 else ''}); choose a new --out")
+        fresh = published is None and not present and not (out / JOURNAL_NAME).exists()
+        return scenarios, salt, digest, secret, True, fresh
     if published is not None:
         raise DatasetError(f"{out} is a hidden dataset whose key (sha256 {published[:16]}...) is not at {key}; give "
                            f"its --key to resume, or choose a new --out")
@@ -229,7 +233,7 @@ def _open_hidden(out: Path, key: Path, secret_seed, duration_s, fault_runs, new_
                            f"folder without runs (or give the --key of the dataset to resume it)")
     secret = new_secret_seed() if secret_seed is None else int(secret_seed)
     scenarios, doc, salt = draw_hidden(secret, duration_s, DEFAULT_FAULT_RUNS if fault_runs is None else fault_runs)
-    return scenarios, salt, write_key(doc, key), secret, "new"
+    return scenarios, salt, write_key(doc, key), secret, False, False
 
 
 def default_key_path(out_dir: str | Path) -> Path:

@@ -125,14 +125,28 @@ def test_an_existing_key_for_a_new_folder_is_said_to_draw_a_second_copy(made, tm
     assert res.exit_code == 0, res.output
     text = flat(res.output)
     assert "resuming" not in text and f"drawing again the dataset of the existing key file {made['key']}" in text
-    assert (f"warning: {copy} holds none of this key's dataset: it becomes a second copy of the dataset the key was "
-            "made for, with the same runs and the same truth") in text
+    assert (f"warning: {copy} holds nothing of this key's dataset yet: it is drawn there again, with the runs and "
+            "the truth of any copy made before from this key") in text
     assert unchanged(made)
     runs = sorted(p.name for p in made["out"].glob("*.parquet"))
     assert sorted(p.name for p in copy.glob("*.parquet")) == runs
     assert all((copy / r).read_bytes() == (made["out"] / r).read_bytes() for r in runs)  # the same runs
     again = runner.invoke(app, hidden_args(copy, "--key", made["key"]))  # now it holds them: resumed
     assert again.exit_code == 0 and "resuming with the existing key file" in flat(again.output)
+
+
+@pytest.mark.slow
+def test_an_existing_key_is_refused_for_a_folder_holding_other_run_files(made, tmp_path):
+    # a folder holding a run file of another dataset (an ingested record, say) and no published key
+    other = tmp_path / "other"
+    other.mkdir()
+    first = sorted(made["out"].glob("*.parquet"))[0]
+    (other / "lublin-hour.parquet").write_bytes(first.read_bytes())
+    res = runner.invoke(app, hidden_args(other, "--key", made["key"]))
+    assert res.exit_code == 1
+    assert (f"{other} holds run files that are not of the dataset of the key {made['key']} (lublin-hour.parquet); "
+            "choose a new --out") in flat(res.output)
+    assert sorted(p.name for p in other.iterdir()) == ["lublin-hour.parquet"] and unchanged(made)
 
 
 @pytest.mark.slow
