@@ -17,8 +17,8 @@ calibrated model file.
 
 from .._lazy import lazy_exports
 
-# lazy (PEP 562), so that a worker process that needs the fit alone (calibrate.fit) does not import the report,
-# the diagnosis and the adequacy test with scipy.stats, scipy.ndimage and matplotlib's helpers
+# lazy (PEP 562), so that a worker process that needs the fit alone (calibrate.fit) does not import the pipeline,
+# the report, the diagnosis and the adequacy test (scipy.ndimage and the report's helpers among them)
 _EXPORTS = {
     **{name: (".pipeline", name) for name in ("Calibration", "calibrate")},
     **{name: (".records", name) for name in ("ColumnMap", "Record", "load_column_map", "read_lublin_daily",

@@ -543,9 +543,9 @@ def select(problem: Problem, ranking: list[Candidate], reference: Candidate, mar
         return Selection(values={}, steps=tuple(steps), final=None)
     t0 = time.perf_counter()
     first = useful[0]
-    current = _refit(ev, [first.effect], first.values, first)
+    current, refit_note = _refit(ev, [first.effect], first.values, first)
     steps.append(Step(first.effect, True, f"best candidate on its own: {improves(first, reference, margin)[1]}; "
-                                          f"refitted (Gauss-Newton): ratio {current.ratio:.3f}",
+                                          f"{refit_note}",
                       ratio=current.ratio, delta_bic=current.bic - reference.bic, time_s=time.perf_counter() - t0))
     pending = useful[1:]
     while pending:
@@ -560,13 +560,13 @@ def select(problem: Problem, ranking: list[Candidate], reference: Candidate, mar
         best = min(passing, key=lambda i: trials[i].ratio) if passing else None
         if best is not None:
             t0 = time.perf_counter()
-            refitted = _refit(ev, list(trials[best].values), trials[best].values, trials[best])
+            refitted, refit_note = _refit(ev, list(trials[best].values), trials[best].values, trials[best])
             refit_s = time.perf_counter() - t0
         for i, (cand, trial) in enumerate(zip(pending, trials)):
             ok, why = verdicts[i]
             reason = f"added to {'+'.join(chosen)}: {why}"
             if i == best:
-                reason += f"; all refitted jointly: ratio {refitted.ratio:.3f}"
+                reason += f"; all jointly: {refit_note}"
             elif ok:
                 reason += f"; passes, but {pending[best].effect} does better"
             steps.append(Step(cand.effect, i == best, reason, ratio=trial.ratio, delta_bic=trial.bic - current.bic,
@@ -578,16 +578,20 @@ def select(problem: Problem, ranking: list[Candidate], reference: Candidate, mar
     return Selection(values={n: dict(v) for n, v in current.values.items()}, steps=tuple(steps), final=current)
 
 
-def _refit(ev: Evaluator, names, start, previous: Candidate) -> Candidate:
-    """Joint refit of ``names`` from ``start`` (Gauss-Newton); the previous state if it is not better, or if it
-    pushes a parameter onto a bound of its range that ``previous`` did not hold there (the selection refuses such a
-    fit, :func:`improves`, and the refit must not bring it in after the test)."""
+def _refit(ev: Evaluator, names, start, previous: Candidate) -> tuple[Candidate, str]:
+    """Joint refit of ``names`` from ``start`` (Gauss-Newton), and what became of it for the selection's steps: the
+    previous state if the refit is not better, or if it pushes a parameter onto a bound of its range (the
+    selection refuses such a fit, :func:`improves`, and a refit must not bring one in after that test)."""
     k = sum(len(get_effect(n).parameters) for n in names)
     result = polish(ev, names, start)
-    if result.objective >= previous.objective or set(pushed_to_bounds(result.values)) - set(
-            pushed_to_bounds(previous.values)):
-        return previous
-    return evaluate_candidate(ev, result, k, effect=previous.effect)
+    if result.objective >= previous.objective:
+        return previous, f"the refit (Gauss-Newton) found nothing better: ratio {previous.ratio:.3f}"
+    pushed = pushed_to_bounds(result.values)
+    if pushed:
+        return previous, (f"the refit (Gauss-Newton) was not taken, as it put {', '.join(pushed)} on a bound of its "
+                          f"range: ratio {previous.ratio:.3f}")
+    refitted = evaluate_candidate(ev, result, k, effect=previous.effect)
+    return refitted, f"refitted (Gauss-Newton): ratio {refitted.ratio:.3f}"
 
 
 def polish(ev: Evaluator, names, start, *, iterations: int = 6) -> Fit:

@@ -23,4 +23,5 @@ from ..measured.records import (  # noqa: F401  (re-exported)
     record_from_frame,
     shipped_map_names,
     shipped_maps_dir,
+    span_fraction,
 )

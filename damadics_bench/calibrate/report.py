@@ -22,7 +22,7 @@ from . import explain
 from .fit import ABS_MARGIN_PCT
 from .identify import markdown_lines as identify_markdown
 from .separate import write_design
-from .records import OUTPUT_SIGNALS, out_of_range
+from .records import INPUT_SIGNALS, OUTPUT_SIGNALS, out_of_range, span_fraction
 
 REPORT_KIND = "damadics-calibration/1"
 
@@ -116,9 +116,10 @@ ORDER_MIN_CORRELATION = 0.2
 ORDER_MAX_LAG = 10
 
 
-def _changes(record, name: str) -> np.ndarray:
+def _values(record, name: str) -> np.ndarray:
+    """Signal ``name`` of ``record`` in the model's units, NaN where an output is not usable."""
     v = record.inputs[name] if name in record.inputs else np.where(record.usable[name], record.outputs[name], np.nan)
-    return np.diff(np.asarray(v, dtype=float))
+    return np.asarray(v, dtype=float)
 
 
 def leads(record, first: str, then: str, signed: bool = True) -> tuple[float, float] | None:
@@ -126,7 +127,7 @@ def leads(record, first: str, then: str, signed: bool = True) -> tuple[float, fl
     their one-sample changes peaks (within :data:`ORDER_MAX_LAG` samples, at :data:`ORDER_MIN_CORRELATION` or
     more; its largest value, or with ``signed`` False its largest magnitude) with ``then`` first. None otherwise,
     and for a record too short or too still to tell."""
-    a, b = _changes(record, first), _changes(record, then)
+    a, b = np.diff(_values(record, first)), np.diff(_values(record, then))
     ok = np.isfinite(a) & np.isfinite(b)
     if ok.sum() < 20 * ORDER_MAX_LAG:
         return None
@@ -138,7 +139,7 @@ def leads(record, first: str, then: str, signed: bool = True) -> tuple[float, fl
     corr = {k: float(np.sum(a[max(0, -k):n - max(0, k)] * b[max(0, k):n - max(0, -k)])) / scale
             for k in range(-ORDER_MAX_LAG, ORDER_MAX_LAG + 1)}  # k > 0: ``then`` k samples after ``first``
     k = max(corr, key=(lambda j: corr[j]) if signed else (lambda j: abs(corr[j])))
-    if k < 0 and abs(corr[k]) >= ORDER_MIN_CORRELATION:
+    if k < 0 and (corr[k] if signed else abs(corr[k])) >= ORDER_MIN_CORRELATION:
         return k * record.sample_time_s, corr[k]
     return None
 
@@ -158,10 +159,11 @@ def f_before_x(record) -> tuple[float, float] | None:
 
 def record_warnings(cal) -> list[str]:
     """What in a calibration points at the record or its map rather than at the plant: the reference model off by
-    more than :data:`REFERENCE_OFFSET_WARNING_PCT` on average before any fit, CV, X or F beyond what a transmitter
-    reads (:func:`~damadics_bench.measured.records.out_of_range`), X changing before CV (:func:`x_before_cv`), F
-    changing before X with no X transmitter lag selected (:func:`f_before_x`), a selected effect with a parameter
-    on a bound of its range. The console and the report say them."""
+    more than :data:`REFERENCE_OFFSET_WARNING_PCT` on average before any fit, a signal read beyond what a
+    transmitter gives (:func:`~damadics_bench.measured.records.out_of_range`), X changing before CV
+    (:func:`x_before_cv`), F changing before X by more than a selected X transmitter lag explains
+    (:func:`f_before_x`), a selected effect with a parameter on a bound of its range. The console and the report
+    say them."""
     out = []
     for s in OUTPUT_SIGNALS:
         mean = cal.reference.held[s]["mean"]
@@ -170,9 +172,8 @@ def record_warnings(cal) -> list[str]:
                        f"before any fit (more than {REFERENCE_OFFSET_WARNING_PCT:g} %): a wrong unit or scale of a "
                        f"column in the map does this, and an effect may then absorb it; check the map")
     rec = cal.record
-    for name in ("CV", "X", "F"):  # fractions of their spans (the pressures and T1 are in physical units)
-        values = rec.inputs[name] if name in rec.inputs else np.where(rec.usable[name], rec.outputs[name], np.nan)
-        if warning := out_of_range(rec, name, np.asarray(values, dtype=float)):
+    for name in (*INPUT_SIGNALS, *OUTPUT_SIGNALS):
+        if warning := out_of_range(rec, name, span_fraction(name, _values(rec, name))):
             out.append(warning)
     lead = x_before_cv(rec)
     if lead is not None:
@@ -180,11 +181,16 @@ def record_warnings(cal) -> list[str]:
                    f"{lead[1]:.2f}), but a stem follows its controller output: CV and X may be swapped in the map, X "
                    f"recorded reversed, or their clocks apart; check the map")
     lead = f_before_x(rec)
-    if lead is not None and "x_transmitter_dynamics" not in cal.selected:
+    x_lag = cal.model.effects.get("x_transmitter_dynamics", {}) if "x_transmitter_dynamics" in cal.selected else {}
+    x_lag_s = x_lag.get("lag_s", 0.0) + x_lag.get("delay_s", 0.0)
+    if lead is not None and -lead[0] > x_lag_s + rec.sample_time_s:  # a lag that long would explain the lead
+        on_f = [n for n in cal.selected if get_effect(n).signals == ("F",)]
         out.append(f"F changes {-lead[0]:g} s before X (the correlation of their changes peaks there, at "
-                   f"{lead[1]:.2f}), but the flow follows the stem at once, and no lag of the X transmitter was "
-                   f"found to explain it: the clocks of X and F may be apart; check the map (an effect fitted to F "
-                   f"may stand in for the shift)")
+                   f"{lead[1]:.2f}), but the flow follows the stem at once, and "
+                   + (f"the X transmitter's fitted lag and delay ({x_lag_s:.2g} s) explain less" if x_lag else
+                      "no lag of the X transmitter was found to explain it")
+                   + ": the clocks of X and F may be apart; check the map"
+                   + (f" ({', '.join(on_f)}, fitted to F alone, may stand in for the shift)" if on_f else ""))
     for name in cal.selected:
         pushed = get_effect(name).pushed_to_bound(cal.model.effects[name])
         if pushed:

@@ -31,9 +31,9 @@ from .._files import atomic_folder, missing
 from .._validation import format_errors
 from ..errors import DatasetError, InputDataError
 from ..faults.catalogue import get_fault
-from ..measured.records import out_of_range
+from ..measured.records import out_of_range, span_fraction
 from ..scenario.truth import run_truth
-from ..signals import BY_NAME, DETECTOR_COLUMNS, FAULT_ID, FAULT_STRENGTH, MEASUREMENT_NAMES, TIME
+from ..signals import DETECTOR_COLUMNS, FAULT_ID, FAULT_STRENGTH, MEASUREMENT_NAMES, TIME
 from .arrays import fault_ids
 from .index import FaultId, write_index
 from .load import fault_strength
@@ -154,9 +154,7 @@ def ingest(record: _Record, out_dir: str | Path, *, run_id: str, fault_log: str 
         if values is None:
             raise InputDataError(f"record {record.source}: no {name} column in the map {record.map_id}; a dataset "
                                  f"needs all of {', '.join(MEASUREMENT_NAMES)}")
-        values = np.asarray(values, dtype=float)
-        if name in record.inputs and name != "CV":  # model units (Pa, degC) -> fraction of the transducer span
-            values = values / BY_NAME[name].span
+        values = span_fraction(name, values)  # model units (Pa, degC) -> fraction of the transducer span
         bad = ~np.isfinite(values)
         if bad.any():
             first = float(t[np.argmax(bad)] + record.t_offset_s)

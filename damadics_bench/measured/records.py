@@ -86,16 +86,24 @@ MAX_GRID_FACTOR = 10
 TRANSMITTER_RANGE = ((3.8 - 4.0) / 16.0, (20.5 - 4.0) / 16.0)
 
 
+def span_fraction(name: str, values) -> np.ndarray:
+    """Values of signal ``name`` in the model's units as fractions of its transducer's span (P1, P2 in Pa and T1 in
+    degC divided by the span; CV, X and F are fractions already)."""
+    values = np.asarray(values, dtype=float)
+    return values / BY_NAME[name].span if name in ("P1", "P2", "T1") else values
+
+
 def out_of_range(record, name: str, values: np.ndarray) -> str | None:
-    """A warning when the reading ``values`` of measurement ``name`` (fractions of its span, one per sample of
-    ``record``, NaN where not usable) leaves :data:`TRANSMITTER_RANGE`; None when it stays within."""
+    """A warning when the readings ``values`` of signal ``name`` (fractions of its span, :func:`span_fraction`, one
+    per sample of ``record``, NaN where not usable) leave :data:`TRANSMITTER_RANGE`; None when they stay within."""
     lo, hi = TRANSMITTER_RANGE
     beyond = (values < lo) | (values > hi)
     if not beyond.any():
         return None
     i = int(np.argmax(np.where(beyond, np.abs(np.clip(values, lo, hi) - values), 0.0)))
     return (f"record {record.source}: {name} reads {100 * values[i]:.1f} % of its span at "
-            f"{float(record.t[i] + record.t_offset_s):g} s ({int(beyond.sum())} of {values.size} samples beyond "
+            f"{float(record.t[i] + record.t_offset_s):g} s ({int(beyond.sum())} of {int(np.isfinite(values).sum())} "
+            f"samples beyond "
             f"{100 * lo:g} to {100 * hi:g} %, where a 4-20 mA transmitter reads; the simulated runs stay within 0 to "
             f"100 %): check the column's unit and scale in the map {record.map_id}")
 

@@ -6,10 +6,11 @@ from __future__ import annotations
 
 from types import SimpleNamespace
 
+import numpy as np
 import pandas as pd
 import pytest
 
-from damadics_bench.calibrate.report import f_before_x, record_warnings, x_before_cv
+from damadics_bench.calibrate.report import f_before_x, leads, record_warnings, x_before_cv
 from damadics_bench.measured.records import load_column_map, record_from_frame
 from tests.conftest import shared_data
 
@@ -75,6 +76,16 @@ def test_a_still_cv_tells_nothing(hour):
     assert x_before_cv(record_from_frame(still, MAP)) is None
 
 
+def test_a_lead_is_the_largest_positive_correlation_when_signed_and_the_largest_magnitude_when_not():
+    # b is -a two samples early: its changes lead a's with a correlation of -1
+    a = np.cumsum(np.random.default_rng(3).standard_normal(2000))
+    b = -np.concatenate([a[2:], a[-1:].repeat(2)])
+    rec = SimpleNamespace(inputs={"CV": a}, outputs={"X": b}, usable={"X": np.ones(2000, bool)}, sample_time_s=1.0)
+    assert leads(rec, "CV", "X") is None  # signed: a reversed reading leads only through a positive peak
+    lag, corr = leads(rec, "CV", "X", signed=False)
+    assert lag == -2.0 and corr == pytest.approx(-1.0, abs=0.01)  # 0.01: the two end samples held
+
+
 def test_a_reading_beyond_a_transmitter_s_range_is_warned_of(hour):
     # X at 1.2 times its logged value: up to 93 %, within the range, on this hour; 1.5 times reads 116 % of the span
     held = {"mean": 0.0}
@@ -108,12 +119,21 @@ def test_only_a_lagged_x_transmitter_puts_f_first_in_a_simulated_record(effects)
     assert (found is not None) == ("x_transmitter_dynamics" in effects), found
 
 
-def test_f_first_is_warned_of_unless_an_x_transmitter_lag_was_selected(hour):
-    rec = record_from_frame(f_early(hour, 4), MAP)
+def test_f_first_is_warned_of_unless_a_long_enough_x_transmitter_lag_was_selected(hour):
     held = {"mean": 0.0}
-    calibration = lambda selected: SimpleNamespace(record=rec, reference=SimpleNamespace(held={"X": held, "F": held}),
-                                                   selected=selected,
-                                                   model=SimpleNamespace(effects={n: INJECTED[n] for n in selected}))
-    [warning] = record_warnings(calibration([]))
-    assert warning.startswith("F changes 4 s before X") and "the clocks of X and F may be apart" in warning
-    assert record_warnings(calibration(["x_transmitter_dynamics"])) == []
+
+    def warnings(seconds, selected):
+        rec = record_from_frame(f_early(hour, seconds), MAP)
+        cal = SimpleNamespace(record=rec, reference=SimpleNamespace(held={"X": held, "F": held}), selected=selected,
+                              model=SimpleNamespace(effects={n: INJECTED[n] for n in selected}))
+        return record_warnings(cal)
+
+    [warning] = warnings(4, [])
+    assert warning.startswith("F changes 4 s before X") and warning.endswith(
+        "no lag of the X transmitter was found to explain it: the clocks of X and F may be apart; check the map")
+    # the injected X transmitter: 2 s lag and 1 s delay, which with one sample explain a lead of 4 s, not of 8 s
+    assert warnings(4, ["x_transmitter_dynamics"]) == []
+    [warning] = warnings(8, ["x_transmitter_dynamics", "f_transmitter_dynamics"])
+    assert warning.startswith("F changes 8 s before X") and warning.endswith(
+        "the X transmitter's fitted lag and delay (3 s) explain less: the clocks of X and F may be apart; check the "
+        "map (f_transmitter_dynamics, fitted to F alone, may stand in for the shift)")

@@ -14,7 +14,7 @@ def refit_to(monkeypatch, values: dict, objective: float, previous: F.Candidate)
     monkeypatch.setattr(F, "polish", lambda ev, names, start: F.Fit(values, objective, {}, 1))
     monkeypatch.setattr(F, "evaluate_candidate", lambda ev, fitted, k, **labels: F.Candidate(
         fitted.values, fitted.objective, {}, 1, **labels))
-    return F._refit(None, [NAME], previous.values, previous)
+    return F._refit(None, [NAME], previous.values, previous)[0]
 
 
 def test_a_refit_onto_a_bound_keeps_the_fit_it_started_from(monkeypatch):
@@ -27,9 +27,15 @@ def test_a_refit_onto_a_bound_keeps_the_fit_it_started_from(monkeypatch):
     assert refit_to(monkeypatch, within, -0.5, previous) is previous  # inside but worse
 
 
-def test_a_parameter_already_on_its_bound_does_not_stop_a_refit(monkeypatch):
-    # a quantity held on a bound before the refit (a fixed effect chosen earlier) is no new push
-    held = {NAME: {**INSIDE[NAME], "supply_pa": 140e3}}
-    previous = F.Candidate(held, -1.0, {}, 1, effect=NAME)
-    moved = {NAME: {**held[NAME], "gain": 60.0}}
-    assert refit_to(monkeypatch, moved, -2.0, previous).values == moved
+def test_the_step_says_whether_the_refit_was_taken(monkeypatch):
+    previous = F.Candidate(INSIDE, -1.0, {}, 1, ratio=0.9, effect=NAME)
+    monkeypatch.setattr(F, "evaluate_candidate", lambda ev, fitted, k, **labels: F.Candidate(
+        fitted.values, fitted.objective, {}, 1, ratio=0.8, **labels))
+    for values, objective, note in (
+            ({NAME: {**INSIDE[NAME], "supply_pa": 140e3}}, -2.0,
+             "the refit (Gauss-Newton) was not taken, as it put positioner_parameters.supply_pa on a bound of its "
+             "range: ratio 0.900"),
+            (INSIDE, -0.5, "the refit (Gauss-Newton) found nothing better: ratio 0.900"),
+            ({NAME: {**INSIDE[NAME], "gain": 60.0}}, -2.0, "refitted (Gauss-Newton): ratio 0.800")):
+        monkeypatch.setattr(F, "polish", lambda ev, names, start, v=values, j=objective: F.Fit(v, j, {}, 1))
+        assert F._refit(None, [NAME], INSIDE, previous)[1] == note
