@@ -184,7 +184,8 @@ def record_warnings(cal) -> list[str]:
     x_lag = cal.model.effects.get("x_transmitter_dynamics", {}) if "x_transmitter_dynamics" in cal.selected else {}
     x_lag_s = x_lag.get("lag_s", 0.0) + x_lag.get("delay_s", 0.0)
     if lead is not None and -lead[0] > x_lag_s + rec.sample_time_s:  # a lag that long would explain the lead
-        on_f = [n for n in cal.selected if get_effect(n).signals == ("F",)]
+        on_f = [n for n in cal.selected if get_effect(n).signals == ("F",)  # what can shape F against X
+                and {"dependence", "hysteresis"} & set(get_effect(n).explains)]
         out.append(f"F changes {-lead[0]:g} s before X (the correlation of their changes peaks there, at "
                    f"{lead[1]:.2f}), but the flow follows the stem at once, and "
                    + (f"the X transmitter's fitted lag and delay ({x_lag_s:.2g} s) explain less" if x_lag else
