@@ -671,15 +671,21 @@ def check_runs(measured: dict[str, np.ndarray], parts: list[dict], sample_time_s
     return int(min(CHECK_MAX_RUNS, math.ceil(need)))
 
 
-def replay(record, params, disturbance: Disturbance, outputs: dict[str, np.ndarray], mask: dict[str, np.ndarray],
-           parts: list[dict], seeds=None) -> dict:
-    """Simulate the record's inputs with the model and its disturbance (noise on; one run per seed) and compare the
-    residual of those simulations (minus the noise-free model ``outputs``) with the measured one over ``mask``
-    (seeds from CHECK_SEED on, as many as :func:`check_runs` asks, unless ``seeds`` are given):
-    RMS and the share of the variance in each line and band (``parts``, from :func:`measure`), pooled over the
-    runs, with the range over single runs."""
+def _replayed(spec, seed: int, names: tuple[str, ...]) -> dict[str, np.ndarray]:
+    """The signals ``names`` of the run of ``spec`` with ``seed`` (a task of :func:`replay`)."""
     from ..simulate import run
 
+    result = run(spec.replace(seed=seed))
+    return {name: np.asarray(result[name]) for name in names}
+
+
+def replay(record, params, disturbance: Disturbance, outputs: dict[str, np.ndarray], mask: dict[str, np.ndarray],
+           parts: list[dict], seeds=None, executor=None) -> dict:
+    """Simulate the record's inputs with the model and its disturbance (noise on; one run per seed, on
+    ``executor``'s processes when given) and compare the residual of those simulations (minus the noise-free model
+    ``outputs``) with the measured one over ``mask`` (seeds from CHECK_SEED on, as many as :func:`check_runs` asks,
+    unless ``seeds`` are given): RMS and the share of the variance in each line and band (``parts``, from
+    :func:`measure`), pooled over the runs, with the range over single runs."""
     dt = record.sample_time_s
     measured_of = {}
     for name in disturbance.signals:
@@ -690,7 +696,9 @@ def replay(record, params, disturbance: Disturbance, outputs: dict[str, np.ndarr
     seeds = list(seeds)
     spec = record.spec(params, noise=True, disturbance=disturbance,
                        label=f"record {record.source}: disturbance check")
-    runs = [run(spec.replace(seed=seed)) for seed in seeds]
+    names = tuple(disturbance.signals)
+    runs = list((executor.map if executor is not None else map)(_replayed, [spec] * len(seeds), seeds,
+                                                                [names] * len(seeds)))
     out = {"seeds": seeds, "signals": {}, "spectra": {}, "warnings": []}
     for name in disturbance.signals:
         m = mask[name][:len(outputs[name])]

@@ -181,6 +181,19 @@ def calibrate(record: Record, *, fit_fraction: float = 0.5, jobs: int | None = N
         step("identifiability")
         if identifiability:
             selection, groups = identify(problem, ranking, reference, selection, margin=margin, executor=pool)
+        t_done = time.perf_counter()
+
+        values = selection.values
+        step("disturbance")
+        params1 = with_effects(params0, values)
+        calibrated = _assess(record, windows, params1, "held", outputs=None if values else ref.outputs)
+        t_disturbance = time.perf_counter()
+        masks = {s: windows.mask(record, "held", s) for s in OUTPUT_SIGNALS}
+        inputs = {"CV": 100.0 * record.inputs["CV"], "P1-P2": record.inputs["P1"] - record.inputs["P2"]}
+        disturbance = measure(calibrated.residuals, masks, record.sample_time_s, windows.held_s, inputs,
+                              white_floor=100.0 * params1.noise_sigma)
+        disturbance["check"] = replay(record, params1, disturbance["model"], calibrated.outputs, masks,
+                                      disturbance["lines"] + disturbance["bands"], executor=pool)
     except (BrokenProcessPool, PoolError) as exc:
         why = "" if getattr(exc, "starting", False) else "; it may have run out of memory or been killed"
         raise DamadicsError(f"calibration: a worker process died ({exc}){why}; {DIED_STARTING} (or calibrate with "
@@ -188,19 +201,6 @@ def calibrate(record: Record, *, fit_fraction: float = 0.5, jobs: int | None = N
     finally:
         if own_pool is not None:
             own_pool.close()
-    t_done = time.perf_counter()
-
-    values = selection.values
-    step("disturbance")
-    params1 = with_effects(params0, values)
-    calibrated = _assess(record, windows, params1, "held", outputs=None if values else ref.outputs)
-    t_disturbance = time.perf_counter()
-    masks = {s: windows.mask(record, "held", s) for s in OUTPUT_SIGNALS}
-    inputs = {"CV": 100.0 * record.inputs["CV"], "P1-P2": record.inputs["P1"] - record.inputs["P2"]}
-    disturbance = measure(calibrated.residuals, masks, record.sample_time_s, windows.held_s, inputs,
-                          white_floor=100.0 * params1.noise_sigma)
-    disturbance["check"] = replay(record, params1, disturbance["model"], calibrated.outputs, masks,
-                                  disturbance["lines"] + disturbance["bands"])
     t_adequacy = time.perf_counter()
     adequacy = assess(record, windows, calibrated.outputs, calibrated.residuals, disturbance, calibrated.diagnosis,
                       100.0 * params1.noise_sigma)

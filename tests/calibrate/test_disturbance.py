@@ -149,3 +149,23 @@ def test_the_check_pools_enough_runs_for_its_narrowest_part():
     assert check_runs({"X": e}, [tiny], 1.0) == CHECK_RUNS  # a part with < 2 % of the variance is not compared
     held = e + 2.0 * np.sin(2 * np.pi * 0.1 * np.arange(1800))  # ... one with most of it is, and caps the count
     assert check_runs({"X": held}, [tiny], 1.0) == CHECK_MAX_RUNS
+
+
+@pytest.mark.slow
+def test_the_replays_made_on_worker_processes_are_the_replays_made_here(reference_outputs, pool):
+    # each replay is a run of its own seed: the same bits in any process, so the check is the same
+    rec = measured_record({}, duration_s=DURATION_S)
+    found, _res, masks, _w = _measure(rec, reference_outputs)
+    parts = found["lines"] + found["bands"]
+    here = replay(rec, DABLIB_1_22, found["model"], reference_outputs, masks, parts, seeds=[1, 2, 3])
+    asked = []
+
+    class Watched:  # the session's pool, counting what it is given
+        def map(self, fn, *iterables):
+            asked.append(len(iterables[0]))
+            return pool.map(fn, *iterables)
+
+    there = replay(rec, DABLIB_1_22, found["model"], reference_outputs, masks, parts, seeds=[1, 2, 3],
+                   executor=Watched())
+    assert asked == [3]  # the three runs went to the workers
+    np.testing.assert_equal(there, here)  # exact, arrays and NaN included
