@@ -1,8 +1,9 @@
 """One run's decisions to one record of benchmark indexes, with the scorer of :mod:`damadics_bench.score`.
 
 The zone [t_on, t_hor) is the run's benchmark zone, or the whole run when the scenario has none. The true fault is
-the first fault event of the run; clean mode takes its nominal start and stop as t_from and t_to, PICALC mode reads
-them from the fault strength as the calculator does. Event metrics (first-alarm delay, false alarms per hour) cover
+the first fault event of the run; clean mode takes its nominal start and stop as t_from and t_to, and in a run with
+more events computes the indexes over the zone up to the next event's start; PICALC mode reads them from the fault
+strength as the calculator does. Event metrics (first-alarm delay, false alarms per hour) cover
 every fault episode (a run's truth never holds two at once: :class:`~damadics_bench.scenario.truth.RunTruth`).
 
 Isolation inputs: a method that declares diagnoses is scored through
@@ -116,7 +117,10 @@ def score_run(t: np.ndarray, fault_strength: np.ndarray, decided: Mapping[str, n
         record.update(picalc_indexes(t, fault_strength, dd, pid, cid, ffid, fv, t_on_s=t_on, t_hor_s=t_hor))
         record["reasons"] = {}
     else:
-        res = clean_indexes(t, fault_strength, dd, pid, cid, ffid, fv, t_on_s=t_on, t_hor_s=t_hor,
+        # the indexes judge one fault: with more events, over the zone up to the next one's start, so that the
+        # detection of a later fault is neither a false detection nor a recovery of the first
+        until = min([t_hor, *(ev.start_s for ev in truth.events[1:] if ev.start_s > t_on)])
+        res = clean_indexes(t, fault_strength, dd, pid, cid, ffid, fv, t_on_s=t_on, t_hor_s=until,
                             t_from_s=first.start_s if first else None,
                             t_to_s=first.stop_s if first else None)
         record.update(res.values)
