@@ -24,7 +24,9 @@ def generate(
     scheduler: Optional[str] = typer.Option(None, "--scheduler", help="Dask scheduler address (with --executor dask)."),
     hidden: bool = typer.Option(False, "--hidden", help="Draw a hidden-fault (Step II) dataset instead of suites."),
     secret: Optional[int] = typer.Option(None, "--secret-seed", help="Secret seed of --hidden (default: random)."),
-    key: Optional[Path] = typer.Option(None, "--key", help="Key file of --hidden (default: OUT.key.json)."),
+    key: Optional[Path] = typer.Option(None, "--key", help="Key file of --hidden (default: OUT.key.json); one that "
+                                       "exists is never overwritten: its dataset is resumed, or drawn again into a "
+                                       "folder that holds none of it."),
     duration: float = typer.Option(3600.0, "--duration", help="Run length of --hidden [s]."),
     runs: Optional[int] = typer.Option(
         None, "--runs", min=1, help="Runs with a fault in --hidden (default 4: one per fault group; more take the "
