@@ -45,9 +45,9 @@ def prepare_output(out_dir: str | os.PathLike) -> Path:
 @contextlib.contextmanager
 def locked_output(out_dir: str | os.PathLike) -> Iterator[Path]:
     """The output folder, created or checked (:func:`prepare_output`), with its write lock held
-    (:func:`output_lock`). When the block raises and the folder was made for it and holds nothing but its lock (a
-    generation refused or failed before it wrote anything), the folder goes too; a folder that was there, or that
-    holds anything else, is left as it is (without a lock file it did not hold before)."""
+    (:func:`output_lock`). When the block raises, what was made for it goes: its lock file, and the folder itself
+    when it then holds nothing (a generation refused or failed before it wrote anything); a folder that was there,
+    or anything written into it, stays."""
     new = not os.path.lexists(out_dir)
     out = prepare_output(out_dir)
     lock_new = not os.path.lexists(out / LOCK_NAME)
@@ -55,21 +55,12 @@ def locked_output(out_dir: str | os.PathLike) -> Iterator[Path]:
         try:
             yield out
         except BaseException:
-            if new:
-                _remove_if_unused(out)
-            elif lock_new:
-                with contextlib.suppress(OSError):
+            with contextlib.suppress(OSError):
+                if lock_new:
                     (out / LOCK_NAME).unlink()
+                if new:
+                    out.rmdir()  # only an empty folder
             raise
-
-
-def _remove_if_unused(out: Path) -> None:
-    try:
-        if {p.name for p in out.iterdir()} <= {LOCK_NAME}:
-            (out / LOCK_NAME).unlink(missing_ok=True)
-            out.rmdir()
-    except OSError:
-        pass
 
 
 def remove_partial(out: Path) -> None:
