@@ -794,10 +794,11 @@ class Scenario(_Model):
         self._check_cv()
         self._check_pressures_and_temperature()
 
-    def _lowest_drop(self, times: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
-        """(P1 - P2, times) at ``times`` (clipped to the run, each once)."""
-        t = np.unique(np.clip(np.concatenate(times), 0.0, self.duration_s))
-        return self.inputs.P1.value(t) - self.inputs.P2.value(t), t
+    def _lowest_drop(self, t: np.ndarray) -> tuple[float, float]:
+        """(lowest P1 - P2, its time) over the times ``t``."""
+        drop = self.inputs.P1.value(t) - self.inputs.P2.value(t)
+        k = int(np.argmin(drop))
+        return float(drop[k]), float(t[k])
 
     def _check_cv(self) -> None:
         """CV stays in [0, 1] over the run (a percentage or a set point in metres is a silent wrong result)."""
@@ -840,19 +841,18 @@ class Scenario(_Model):
             # at the knots and turning points of both, and at every output sample of a run of up to
             # DROP_CHECK_SAMPLES (a block at a time); beyond, on the grid a sum is sampled on: the samples of the
             # longest run would take hours and terabytes before its memory budget is checked
-            p1, p2 = self.inputs.P1, self.inputs.P2
-            drop, t = self._lowest_drop([np.asarray(tr._critical_times(self.duration_s), float) for tr in (p1, p2)]
-                                        + [SumTrajectory._grid(self.duration_s)])
+            knots = [np.asarray(tr._critical_times(self.duration_s), float) for tr in (self.inputs.P1, self.inputs.P2)]
+            lowest = [self._lowest_drop(np.clip(np.concatenate(knots + [SumTrajectory._grid(self.duration_s)]), 0.0,
+                                                self.duration_s))]
             n = self.n_samples
-            for i0 in range(0, n if n <= DROP_CHECK_SAMPLES else 0, DROP_CHECK_BLOCK):
-                block = self._lowest_drop([np.arange(i0, min(n, i0 + DROP_CHECK_BLOCK)) * self.sample_time_s])
-                if block[0].min() < drop.min():
-                    drop, t = block
-            if drop.min() < 0.0:
-                k = int(np.argmin(drop))
+            if n <= DROP_CHECK_SAMPLES:
+                lowest += [self._lowest_drop(np.arange(i, min(n, i + DROP_CHECK_BLOCK)) * self.sample_time_s)
+                           for i in range(0, n, DROP_CHECK_BLOCK)]
+            drop, t = min(lowest)
+            if drop < 0.0:
                 raise ScenarioError(f"scenario {self._source}: inputs.P1 must stay at or above inputs.P2 (the water "
                                     f"flows from the inlet P1 to the outlet P2; the model does not reverse the flow), "
-                                    f"got P1 - P2 = {drop[k] / 1e3:.6g} kPa at t = {t[k]:g} s")
+                                    f"got P1 - P2 = {drop / 1e3:.6g} kPa at t = {t:g} s")
 
     def spec(self) -> RunSpec:
         """The scenario compiled to a plain :class:`~damadics_bench.simulate.spec.RunSpec`, which
