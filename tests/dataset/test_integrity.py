@@ -148,17 +148,25 @@ def test_a_symbolic_link_loop_as_a_run_file_is_one_message(made, tmp_path):
 
 # -- damage the index's hash does not show ------------------------------------------------------------------------
 
-def _rewrite_with_its_hash(data: Path, file: str, column: str, row: int, value: float) -> None:
-    """Set one value of a run file's column and write the file's new hash into the index."""
+def _with_its_hash(data: Path, file: str, column: str, values: pa.Array) -> None:
+    """Replace a run file's column with ``values`` and write the file's new hash into the index."""
     path = data / file
     table = pq.read_table(path)
-    values = table.column(column).to_numpy().copy()
-    values[row] = value
-    table = table.set_column(table.schema.get_field_index(column), column, pa.array(values))
-    pq.write_table(table, path)
+    pq.write_table(table.set_column(table.schema.get_field_index(column), column, values), path)
     doc = json.loads((data / "index.json").read_text())
     next(r for r in doc["runs"] if r["file"] == file)["sha256"] = sha256(path)
     (data / "index.json").write_text(json.dumps(doc))
+
+
+def _column(data: Path, file: str, column: str) -> np.ndarray:
+    return pq.read_table(data / file).column(column).to_numpy().copy()
+
+
+def _rewrite_with_its_hash(data: Path, file: str, column: str, row: int, value: float) -> None:
+    """Set one value of a run file's column and write the file's new hash into the index."""
+    values = _column(data, file, column)
+    values[row] = value
+    _with_its_hash(data, file, column, pa.array(values))
 
 
 @pytest.mark.parametrize("column,value,says", [
@@ -180,13 +188,7 @@ def test_values_no_run_holds_are_refused_though_the_hash_was_rewritten(made, tmp
 
 def test_a_column_of_text_is_refused_in_one_line(made, tmp_path):
     data = Path(shutil.copytree(made["data"], tmp_path / "data"))
-    path = data / "run-0.parquet"
-    table = pq.read_table(path)
-    text = pa.array([str(v) for v in table.column("t_s").to_pylist()])
-    pq.write_table(table.set_column(table.schema.get_field_index("t_s"), "t_s", text), path)
-    doc = json.loads((data / "index.json").read_text())
-    doc["runs"][0]["sha256"] = sha256(path)
-    (data / "index.json").write_text(json.dumps(doc))
+    _with_its_hash(data, "run-0.parquet", "t_s", pa.array([str(v) for v in _column(data, "run-0.parquet", "t_s")]))
     with pytest.raises(DatasetError, match=r"run run-0 \(run-0.parquet\): column t_s holds string values, not "
                                            r"numbers; no run that damadics writes holds this"):
         load_dataset(data)
@@ -199,13 +201,7 @@ def test_a_column_of_text_is_refused_in_one_line(made, tmp_path):
 def test_a_time_axis_moved_whole_is_refused(made, tmp_path, shift, says):
     # every step still 1 s, so only the start tells: scored, the fault would fall outside its zone
     data = Path(shutil.copytree(made["data"], tmp_path / "data"))
-    path = data / "run-0.parquet"
-    table = pq.read_table(path)
-    moved = pa.array(table.column("t_s").to_numpy() + shift)
-    pq.write_table(table.set_column(table.schema.get_field_index("t_s"), "t_s", moved), path)
-    doc = json.loads((data / "index.json").read_text())
-    next(r for r in doc["runs"] if r["file"] == "run-0.parquet")["sha256"] = sha256(path)
-    (data / "index.json").write_text(json.dumps(doc))
+    _with_its_hash(data, "run-0.parquet", "t_s", pa.array(_column(data, "run-0.parquet", "t_s") + shift))
     with pytest.raises(DatasetError, match=re.escape(says)):
         load_dataset(data)
 
